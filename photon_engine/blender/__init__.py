@@ -1,0 +1,21 @@
+"""The Blender side: the only package that imports bpy. It translates; it does no light transport."""
+
+import bpy
+
+from . import engine, properties, ui
+
+
+def register():
+    if engine.PhotonMapEngine.is_registered:
+        return
+    properties.register()
+    bpy.utils.register_class(engine.PhotonMapEngine)
+    ui.register()
+
+
+def unregister():
+    if not engine.PhotonMapEngine.is_registered:
+        return
+    ui.unregister()
+    bpy.utils.unregister_class(engine.PhotonMapEngine)
+    properties.unregister()

@@ -1,0 +1,206 @@
+"""Evaluated depsgraph -> one core Scene: meshes, instances, materials, lights, camera, world.
+
+Meshes are read with modifiers applied (the evaluated objects), triangulated
+by Blender (loop triangles), and transformed to world space here in float64
+before the builder rebases everything near the origin. Mesh data shared by
+many instances is read once.
+"""
+
+import math
+from dataclasses import replace
+from typing import NamedTuple
+
+import numpy as np
+
+from ..core.scene import AreaLight, Camera, PointLight, SceneBuilder, SpotLight, SunLight
+from .materials import material_row, world_radiance
+
+# Object types that have a surface (Blender converts them to meshes for rendering).
+SURFACE_TYPES = {"MESH", "CURVE", "SURFACE", "META", "FONT"}
+
+
+def render_size(scene):
+    """Rendered width and height in pixels, with the resolution percentage applied."""
+    r = scene.render
+    scale = r.resolution_percentage / 100.0
+    return max(1, int(r.resolution_x * scale)), max(1, int(r.resolution_y * scale))
+
+
+def scene_from_depsgraph(depsgraph):
+    """(core Scene, warnings) for what the depsgraph renders."""
+    scene = depsgraph.scene
+    warnings = []
+    builder = SceneBuilder()
+    lights = []
+    meshes = {}
+    for inst in depsgraph.object_instances:
+        obj = inst.object
+        if obj.type == "LIGHT":
+            record = light_record(obj, _matrix(inst.matrix_world), warnings)
+            if record is not None:
+                lights.append(record)
+        elif obj.type in SURFACE_TYPES:
+            mesh = _mesh_arrays(obj, meshes, warnings)
+            if mesh is None:
+                continue
+            matrix = _matrix(inst.matrix_world)
+            material = np.array([builder.material(_material_key(m), **material_row(m, warnings))
+                                 for m in mesh.slots], dtype=np.int64)
+            local_material = np.clip(mesh.material_index, 0, len(mesh.slots) - 1)
+            world_pos = mesh.positions @ matrix[:3, :3].T + matrix[:3, 3]
+            world_normals = mesh.normals.reshape(-1, 3) @ _normal_matrix(matrix).T
+            with np.errstate(invalid="ignore", divide="ignore"):
+                world_normals /= np.linalg.norm(world_normals, axis=1, keepdims=True)
+            name = obj.name if not inst.is_instance else f"{obj.name} (instance of {inst.parent.name})"
+            builder.add_mesh(name, world_pos, mesh.triangles, world_normals.reshape(-1, 3, 3),
+                             material[local_material])
+
+    camera = camera_record(scene, depsgraph, warnings)
+    world = world_radiance(scene.world, warnings)
+    built = builder.build(camera=camera, lights=lights, world=world, film_transparent=scene.render.film_transparent)
+    return built, warnings
+
+
+# --- meshes ----------------------------------------------------------------------
+
+def _matrix(m):
+    # matrix_world of an instance is reused by the iterator: copy it now.
+    return np.array([list(row) for row in m], dtype=np.float64)
+
+
+def _normal_matrix(matrix):
+    linear = matrix[:3, :3]
+    try:
+        return np.linalg.inv(linear).T
+    except np.linalg.LinAlgError:
+        return linear  # a flattened object: its normals are meaningless anyway
+
+
+def _material_key(material):
+    return None if material is None else material.original.name_full
+
+
+def _mesh_key(obj):
+    data = obj.data
+    return data.as_pointer() if obj.type == "MESH" and data is not None else ("object", obj.as_pointer())
+
+
+class MeshArrays(NamedTuple):
+    """One evaluated mesh in object space."""
+
+    positions: np.ndarray       # (nv, 3) float64
+    triangles: np.ndarray       # (nt, 3) int32
+    normals: np.ndarray         # (nt, 3, 3) float32 corner normals (smooth, flat and custom alike)
+    slots: list                 # material per slot (None for an empty slot); at least one entry
+    material_index: np.ndarray  # (nt,) int32 slot of each triangle
+
+
+def _mesh_arrays(obj, cache, warnings):
+    """MeshArrays of an evaluated object, read once per mesh datablock; None when it has no triangles."""
+    key = _mesh_key(obj)
+    if key in cache:
+        return cache[key]
+    try:
+        mesh = obj.to_mesh()
+    except RuntimeError as error:
+        warnings.append(f"Object '{obj.name}': could not be converted to a mesh ({error}); skipped")
+        cache[key] = None
+        return None
+    if mesh is None:
+        cache[key] = None
+        return None
+    try:
+        mesh.calc_loop_triangles()
+        nv, nt = len(mesh.vertices), len(mesh.loop_triangles)
+        positions = np.empty(nv * 3, np.float32)
+        mesh.vertices.foreach_get("co", positions)
+        triangles = np.empty(nt * 3, np.int32)
+        mesh.loop_triangles.foreach_get("vertices", triangles)
+        loops = np.empty(nt * 3, np.int32)
+        mesh.loop_triangles.foreach_get("loops", loops)
+        material_index = np.empty(nt, np.int32)
+        mesh.loop_triangles.foreach_get("material_index", material_index)
+        corner = np.empty(len(mesh.loops) * 3, np.float32)
+        if hasattr(mesh, "corner_normals"):           # Blender 4.1 and later
+            mesh.corner_normals.foreach_get("vector", corner)
+        else:
+            mesh.calc_normals_split()
+            mesh.loops.foreach_get("normal", corner)
+        normals = corner.reshape(-1, 3)[loops].reshape(nt, 3, 3)
+        slots = [s.material for s in obj.material_slots] or list(mesh.materials) or [None]
+    finally:
+        obj.to_mesh_clear()
+    entry = MeshArrays(positions.reshape(nv, 3).astype(np.float64), triangles.reshape(nt, 3), normals, slots,
+                       material_index) if nt else None
+    cache[key] = entry
+    return entry
+
+
+# --- lights ------------------------------------------------------------------------
+
+def light_record(obj, matrix, warnings):
+    """The core record of a Blender light, in Blender's units (see core/lights.py for what they mean)."""
+    light = obj.data
+    color = np.array(light.color[:3], dtype=np.float64)
+    if getattr(light, "use_temperature", False):
+        color = color * np.array(light.temperature_color[:3], dtype=np.float64)
+    power = color * float(light.energy) * 2.0 ** float(getattr(light, "exposure", 0.0))
+    normalize = bool(getattr(light, "normalize", True))
+    visible = bool(getattr(obj, "visible_camera", False))
+    position = matrix[:3, 3].copy()
+    axis_z = matrix[:3, 2]
+    down = -axis_z / max(np.linalg.norm(axis_z), 1e-300)
+    if light.type in ("POINT", "SPOT"):
+        radius = float(light.shadow_soft_size)
+        soft = bool(getattr(light, "use_soft_falloff", True))
+        if not normalize:
+            # Unnormalised, Blender's power is the radiance x pi of the light's
+            # surface (of a point: intensity x pi); express it as a power.
+            power = power * (4.0 * np.pi * radius * radius if radius > 0.0 else 4.0)
+        if light.type == "POINT":
+            return PointLight(obj.name, position, power, radius, soft, visible)
+        try:
+            local_from_world = np.linalg.inv(matrix[:3, :3])
+        except np.linalg.LinAlgError:
+            warnings.append(f"Light '{obj.name}': the spot's object is scaled to zero; skipped")
+            return None
+        return SpotLight(obj.name, position, power, down, float(light.spot_size), float(light.spot_blend),
+                         radius, soft, visible, local_from_world)
+    if light.type == "SUN":
+        angle = float(light.angle)
+        if not normalize and angle > 0.0:
+            # Unnormalised, the strength is the sun's radiance.
+            power = power * np.pi * np.sin(0.5 * angle) ** 2
+        return SunLight(obj.name, down, power, angle)
+    if light.type == "AREA":
+        shape = light.shape
+        size_x = float(light.size)
+        size_y = float(light.size_y) if shape in ("RECTANGLE", "ELLIPSE") else size_x
+        record = AreaLight(obj.name, position, 0.5 * size_x * matrix[:3, 0], 0.5 * size_y * matrix[:3, 1], down,
+                           power, "ELLIPSE" if shape in ("DISK", "ELLIPSE") else "RECTANGLE",
+                           float(getattr(light, "spread", math.pi)), visible)
+        if not normalize:
+            # Unnormalised, the power is per square metre of light.
+            record = replace(record, power=power * record.area)
+        return record
+    warnings.append(f"Light '{obj.name}': light type {light.type} is not supported; skipped")
+    return None
+
+
+# --- camera ------------------------------------------------------------------------
+
+def camera_record(scene, depsgraph, warnings):
+    if scene.camera is None:
+        return None
+    cam = scene.camera.evaluated_get(depsgraph)
+    width, height = render_size(scene)
+    r = scene.render
+    if cam.type != "CAMERA":
+        warnings.append(f"Object '{cam.name}' is the scene camera but not a camera; using its view as a camera")
+    elif cam.data.type == "PANO":
+        warnings.append(f"Camera '{cam.name}': panoramic cameras are not supported; rendering as perspective")
+    projection = cam.calc_matrix_camera(depsgraph, x=width, y=height, scale_x=r.pixel_aspect_x,
+                                        scale_y=r.pixel_aspect_y)
+    to_world = _matrix(cam.matrix_world.normalized())
+    ortho = cam.type == "CAMERA" and cam.data.type == "ORTHO"
+    return Camera(to_world=to_world, projection=_matrix(projection), width=width, height=height, orthographic=ortho)

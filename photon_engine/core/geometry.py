@@ -1,0 +1,163 @@
+"""The Embree scene: batched nearest-hit and occlusion queries on threads, and robust ray offsets.
+
+embreex traces one ray at a time with the GIL released, so a batch is cut into
+chunks that a thread pool sized to the cores runs side by side. All triangles
+of the scene are one Embree geometry, so Embree's primID is our triangle index.
+"""
+
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .parallel import WORKERS, map_chunks
+from .sampling import abs_max, dot, gather
+
+# Smallest chunk handed to a thread: below this the pool's overhead (~20 us a
+# task) outweighs the ~1.5 ms of tracing.
+MIN_CHUNK = 4096
+
+# Ray origins are moved off a surface along its geometric normal by this share of
+# the largest coordinate magnitude involved (the triangle's corners and the hit
+# point). float32 keeps 24 bits, so 2^-17 is about 64 units in the last place:
+# well above the rounding of the hit point and of Embree's own arithmetic, and
+# far below any feature size a scene can represent in float32.
+OFFSET_SCALE = 2.0 ** -17
+
+# Rays that must reach infinity (sun, world) stop at this distance; Embree
+# treats it as unbounded and it stays finite in float32.
+FAR = 1e30
+
+@dataclass
+class Hits:
+    """Nearest hits of a batch of rays. `prim` is -1 for a miss; the other fields are then undefined."""
+
+    prim: np.ndarray  # (n,) int32 triangle index or -1
+    t: np.ndarray     # (n,) float32 distance along the (unit) ray direction
+    u: np.ndarray     # (n,) float32 barycentric weight of corner 1
+    v: np.ndarray     # (n,) float32 barycentric weight of corner 2
+
+    @property
+    def hit(self):
+        return self.prim >= 0
+
+
+class Geometry:
+    """One Embree scene over the scene's triangles, with per-triangle data for shading and offsets.
+
+    Per-triangle vectors are (3, nt) float32 like the batches that gather them.
+    """
+
+    def __init__(self, positions, triangles):
+        from embreex import rtcore_scene
+        from embreex.mesh_construction import TriangleMesh
+
+        positions = np.ascontiguousarray(positions, dtype=np.float32)
+        triangles = np.ascontiguousarray(triangles, dtype=np.int32)
+        self.triangle_count = len(triangles)
+        corners = positions[triangles] if len(triangles) else np.zeros((0, 3, 3), np.float32)
+        # Corner 0 and the two edges from it, for hit points p = v0 + u e1 + v e2.
+        self.v0 = np.ascontiguousarray(corners[:, 0].T)
+        self.e1 = np.ascontiguousarray((corners[:, 1] - corners[:, 0]).T)
+        self.e2 = np.ascontiguousarray((corners[:, 2] - corners[:, 0]).T)
+        c = corners.astype(np.float64)
+        cross = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]).reshape(-1, 3)
+        double_area = np.linalg.norm(cross, axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            self.normals = np.ascontiguousarray(np.nan_to_num(cross / double_area[:, None]).T, dtype=np.float32)
+        self.areas = 0.5 * double_area                                   # (nt,) float64
+        self.magnitude = np.abs(corners).reshape(-1, 9).max(axis=1, initial=0.0).astype(np.float32)  # (nt,)
+        self.seconds = 0.0    # thread-seconds spent inside Embree calls (for the render's stats)
+        self.rays = 0         # rays traced (64-bit Python int)
+        self._seconds_lock = threading.Lock()
+        self._scene = None
+        if self.triangle_count:
+            self._scene = rtcore_scene.EmbreeScene()
+            TriangleMesh(self._scene, positions, triangles)
+            # The first query commits (builds the BVH); do it here so that its
+            # cost is not charged to the first batch of rays.
+            self._scene.run(np.zeros((1, 3), np.float32), np.array([[0, 0, 1]], np.float32), query="OCCLUDED")
+
+    # --- queries -----------------------------------------------------------------
+
+    def intersect(self, origins, directions, tmax=None):
+        """Nearest hits. origins, directions (3, n) (directions unit); tmax None, a number or (n,)."""
+        n = origins.shape[1]
+        if n == 0 or self._scene is None:
+            return Hits(np.full(n, -1, np.int32), np.full(n, np.inf, np.float32),
+                        np.zeros(n, np.float32), np.zeros(n, np.float32))
+        o, d, t = self._prepare(origins, directions, tmax)
+        parts = self._run(o, d, t, "INTERSECT")
+        if len(parts) == 1:
+            p = parts[0]
+            return Hits(prim=p["primID"], t=p["tfar"], u=p["u"], v=p["v"])
+        return Hits(prim=np.concatenate([p["primID"] for p in parts]),
+                    t=np.concatenate([p["tfar"] for p in parts]),
+                    u=np.concatenate([p["u"] for p in parts]),
+                    v=np.concatenate([p["v"] for p in parts]))
+
+    def occluded(self, origins, directions, tmax=None):
+        """True where something lies on the ray within (0, tmax). Same arguments as intersect."""
+        n = origins.shape[1]
+        if n == 0 or self._scene is None:
+            return np.zeros(n, bool)
+        o, d, t = self._prepare(origins, directions, tmax)
+        parts = self._run(o, d, t, "OCCLUDED")
+        return (parts[0] if len(parts) == 1 else np.concatenate(parts)) == 0
+
+    def _prepare(self, origins, directions, tmax):
+        # embreex wants (n, 3) float32 rows
+        o = np.ascontiguousarray(origins.T, dtype=np.float32)
+        d = np.ascontiguousarray(directions.T, dtype=np.float32)
+        n = len(o)
+        if tmax is None:
+            t = np.full(n, FAR, np.float32)
+        else:
+            t = np.minimum(np.broadcast_to(np.asarray(tmax, dtype=np.float32), (n,)), np.float32(FAR))
+        return o, d, t
+
+    def _run(self, o, d, t, query):
+        n = len(o)
+        count = max(1, min(4 * WORKERS, -(-n // MIN_CHUNK)))
+        bounds = np.linspace(0, n, count + 1).astype(np.int64)
+
+        def one(i):
+            a, b = bounds[i], bounds[i + 1]
+            start = time.perf_counter()
+            # embreex writes tfar in place, so each chunk passes its own slice.
+            if query == "INTERSECT":
+                out = self._scene.run(o[a:b], d[a:b], dists=t[a:b], output=1)
+            else:
+                out = self._scene.run(o[a:b], d[a:b], dists=t[a:b], query="OCCLUDED")
+            seconds = time.perf_counter() - start
+            with self._seconds_lock:
+                self.seconds += seconds
+            return out
+
+        results = map_chunks(one, count)
+        with self._seconds_lock:
+            self.rays += int(n)
+        return results
+
+    # --- surface data at hits --------------------------------------------------------
+
+    def hit_points(self, prim, u, v):
+        """Hit positions (3, n) float32 from triangle indices and barycentrics u, v (n,).
+
+        Interpolating the corners keeps the error at the rounding of the
+        corners, where o + t d would add the error of t times the ray length.
+        """
+        return gather(self.v0, prim) + u * gather(self.e1, prim) + v * gather(self.e2, prim)
+
+    def offset_origins(self, points, prim, toward):
+        """Ray origins (3, n) just off the surface of triangle `prim` at `points`, on the side of `toward`.
+
+        points (3, n) on the triangles, toward (3, n) the directions the new
+        rays will take. The offset scales with the coordinates' magnitude (the
+        precision float32 has there), not a fixed epsilon.
+        """
+        ng = gather(self.normals, prim)
+        magnitude = np.maximum(np.take(self.magnitude, prim), abs_max(points))
+        step = np.where(dot(ng, toward) >= 0.0, np.float32(OFFSET_SCALE), np.float32(-OFFSET_SCALE)) * magnitude
+        return points + ng * step.astype(points.dtype)

@@ -1,0 +1,92 @@
+"""Threads: batches of work side by side on the cores, and Embree chunks when the caller is alone.
+
+embreex and most numpy loops release the GIL, so threads use every core.
+Work is cut into batches whose random numbers depend only on the batch
+index; `run_batches` runs them on one thread per core. Inside a batch,
+Embree queries run on the batch's own thread (the cores are already busy);
+called from anywhere else, a large query is cut into chunks for the pool.
+"""
+
+import os
+import threading
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+
+def _workers():
+    """Threads to use: PHOTON_MAP_THREADS if set (tests pin it to check determinism), else the cores."""
+    text = os.environ.get("PHOTON_MAP_THREADS", "")
+    try:
+        return max(1, int(text)) if text else max(1, os.cpu_count() or 1)
+    except ValueError:
+        return max(1, os.cpu_count() or 1)
+
+
+WORKERS = _workers()
+
+_local = threading.local()
+_pools = {}
+_pools_lock = threading.Lock()
+
+
+def _pool(kind):
+    with _pools_lock:
+        if kind not in _pools:
+            _pools[kind] = ThreadPoolExecutor(max_workers=WORKERS, thread_name_prefix=f"photon-{kind}")
+        return _pools[kind]
+
+
+def inside_batch():
+    """True on a thread that runs a batch: its queries should not fan out again."""
+    return getattr(_local, "in_batch", False)
+
+
+def map_chunks(fn, count):
+    """[fn(i) for i in range(count)] on the chunk pool (or inline inside a batch)."""
+    if count == 1 or inside_batch() or WORKERS == 1:
+        return [fn(i) for i in range(count)]
+    return list(_pool("chunks").map(fn, range(count)))
+
+
+def run_batches(fn, count, done=None):
+    """Run fn(b) for b in range(count), WORKERS at a time; done(b, result) is called as each ends.
+
+    done may return False to stop: batches not yet started are dropped and
+    the function returns False (the ones running finish first). Results are
+    handed to `done` on the calling thread, so it may write shared buffers.
+    """
+    def marked(b):
+        _local.in_batch = True
+        try:
+            return fn(b)
+        finally:
+            _local.in_batch = False
+
+    if WORKERS == 1 or count <= 1:
+        for b in range(count):
+            result = marked(b)
+            if done is not None and done(b, result) is False:
+                return False
+        return True
+
+    pool = _pool("batches")
+    pending = {}
+    next_batch = 0
+    # Keep a little more than one batch per worker queued, so no core idles
+    # while the calling thread handles a finished batch.
+    window = 2 * WORKERS
+    stopped = False
+    while next_batch < count or pending:
+        while not stopped and next_batch < count and len(pending) < window:
+            pending[pool.submit(marked, next_batch)] = next_batch
+            next_batch += 1
+        finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+        for future in finished:
+            b = pending.pop(future)
+            result = future.result()
+            if done is not None and not stopped and done(b, result) is False:
+                stopped = True
+        if stopped:
+            for future in pending:
+                future.cancel()
+            wait(pending)
+            return False
+    return True

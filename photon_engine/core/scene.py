@@ -1,0 +1,497 @@
+"""The core scene: immutable records of geometry, materials, lights, camera and settings, and validate().
+
+Everything here is plain data in world space (rebased near the origin by the
+exporter) and in Blender's units: light power in watts, sun strength in W/m^2,
+emission and background as radiance. `validate()` repairs what can be repaired,
+drops what cannot, and says what it did in warnings that name the object.
+"""
+
+from dataclasses import dataclass, field, fields, replace
+from functools import cached_property
+
+import numpy as np
+
+
+class SceneError(ValueError):
+    """A scene that cannot be rendered at all; the message is for the user."""
+
+
+class SettingsError(ValueError):
+    """Render settings that make no sense; the message is for the user."""
+
+
+# --- materials -----------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Materials:
+    """The material table, one row per material; triangles index it.
+
+    `diffuse`, `specular`, `transmission` are the article's d, s, t per RGB
+    channel with d + s + t <= 1; `emission` is emitted radiance [W/(sr m^2)].
+    """
+
+    names: tuple
+    diffuse: np.ndarray       # (m, 3) float32
+    specular: np.ndarray      # (m, 3) float32
+    transmission: np.ndarray  # (m, 3) float32
+    emission: np.ndarray      # (m, 3) float32
+    ior: np.ndarray           # (m,) float32
+    roughness: np.ndarray     # (m,) float32
+
+    @staticmethod
+    def build(rows):
+        """From a list of dicts with the field names (missing fields take the defaults of `default_material`)."""
+        rows = [dict(default_material(), **r) for r in rows]
+        f3 = lambda k: np.array([r[k] for r in rows], dtype=np.float32).reshape(len(rows), 3)
+        f1 = lambda k: np.array([r[k] for r in rows], dtype=np.float32).reshape(len(rows))
+        return Materials(
+            names=tuple(r["name"] for r in rows),
+            diffuse=f3("diffuse"), specular=f3("specular"), transmission=f3("transmission"),
+            emission=f3("emission"), ior=f1("ior"), roughness=f1("roughness"),
+        )
+
+    def __len__(self):
+        return len(self.names)
+
+    # (3, m) copies that batches gather columns from (core code is structure-of-arrays)
+    @cached_property
+    def diffuse_t(self):
+        return np.ascontiguousarray(self.diffuse.T)
+
+    @cached_property
+    def specular_t(self):
+        return np.ascontiguousarray(self.specular.T)
+
+    @cached_property
+    def transmission_t(self):
+        return np.ascontiguousarray(self.transmission.T)
+
+    @cached_property
+    def emission_t(self):
+        return np.ascontiguousarray(self.emission.T)
+
+
+def default_material(name="Default"):
+    """What a surface without a material is: Cycles' default grey diffuse."""
+    return dict(name=name, diffuse=(0.8, 0.8, 0.8), specular=(0.0, 0.0, 0.0), transmission=(0.0, 0.0, 0.0),
+                emission=(0.0, 0.0, 0.0), ior=1.5, roughness=0.5)
+
+
+# --- lights ----------------------------------------------------------------------
+# Power and strength are Blender's (colour x energy x 2^exposure already applied);
+# core/lights.py turns them into intensity and radiance (ALGORITHM.md, units).
+
+@dataclass(frozen=True)
+class PointLight:
+    name: str
+    position: np.ndarray   # (3,)
+    power: np.ndarray      # (3,) W
+    radius: float = 0.0    # the emitter's radius; 0 is a true point
+    soft_falloff: bool = True     # Blender's default: a disk facing each point, rather than a sphere
+    camera_visible: bool = False  # seen by camera rays (Blender's Ray Visibility > Camera)
+
+
+@dataclass(frozen=True)
+class SpotLight:
+    name: str
+    position: np.ndarray   # (3,)
+    power: np.ndarray      # (3,) W, the power the light would have without its cone
+    direction: np.ndarray  # (3,) unit, the way the light shines (the object's -Z)
+    spot_size: float       # full cone angle [rad]
+    spot_blend: float      # 0..1, the share of the cone over which the edge fades
+    radius: float = 0.0
+    soft_falloff: bool = True
+    camera_visible: bool = False
+    # world -> light-local linear map (the inverse of the object's rotation and
+    # scale); a non-uniformly scaled spot has an elliptical cone. None: a round
+    # cone around `direction`.
+    local_from_world: np.ndarray = None
+
+
+@dataclass(frozen=True)
+class SunLight:
+    name: str
+    direction: np.ndarray   # (3,) unit, the way the light travels (the object's -Z)
+    irradiance: np.ndarray  # (3,) W/m^2 on a surface facing the sun
+    angle: float = 0.0      # angular diameter [rad]
+
+
+@dataclass(frozen=True)
+class AreaLight:
+    name: str
+    center: np.ndarray   # (3,)
+    half_u: np.ndarray   # (3,) half the extent along the light's local X
+    half_v: np.ndarray   # (3,) half the extent along the light's local Y
+    normal: np.ndarray   # (3,) unit, the side that emits (the object's -Z)
+    power: np.ndarray    # (3,) W, emitted one-sided
+    shape: str = "RECTANGLE"  # RECTANGLE (square too) or ELLIPSE (disk too)
+    spread: float = np.pi     # Blender's spread angle [rad]; pi is Lambertian
+    camera_visible: bool = False
+
+    @property
+    def area(self):
+        cross = np.linalg.norm(np.cross(self.half_u, self.half_v))
+        return float(4.0 * cross if self.shape == "RECTANGLE" else np.pi * cross)
+
+
+LIGHT_TYPES = (PointLight, SpotLight, SunLight, AreaLight)
+
+
+# --- camera ----------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Camera:
+    """A pinhole or orthographic camera; clip space as Blender's projection matrices (OpenGL)."""
+
+    to_world: np.ndarray    # (4, 4) camera -> world; the camera looks along its -Z
+    projection: np.ndarray  # (4, 4) camera -> clip space, with lens, sensor fit and shift
+    width: int
+    height: int
+    orthographic: bool = False
+
+
+# --- settings --------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Settings:
+    """Render settings; the names are those of `scene.photon_map` (DESIGN.md)."""
+
+    global_photons: int = 200_000
+    caustic_photons: int = 100_000
+    global_gather: int = 100
+    caustic_gather: int = 60
+    max_radius: float = 0.0
+    final_gather_rays: int = 32
+    samples: int = 16
+    max_depth: int = 8
+    seed: int = 0
+    filter_width: float = 1.5   # pixel filter width [px] (Blender's Film > Filter Size)
+
+    def validate(self):
+        """Raise SettingsError naming the first nonsense value; return self when all make sense."""
+        def need(ok, message):
+            if not ok:
+                raise SettingsError(message)
+        for f in fields(self):
+            value = getattr(self, f.name)
+            need(isinstance(value, (int, float, np.integer, np.floating)) and np.isfinite(value),
+                 f"setting {f.name} = {value!r} is not a finite number")
+        need(self.global_photons >= 0, f"global_photons must be 0 or more (got {self.global_photons})")
+        need(self.caustic_photons >= 0, f"caustic_photons must be 0 or more (got {self.caustic_photons})")
+        need(self.global_gather >= 1, f"global_gather must be at least 1 photon (got {self.global_gather})")
+        need(self.caustic_gather >= 1, f"caustic_gather must be at least 1 photon (got {self.caustic_gather})")
+        need(self.max_radius >= 0.0, f"max_radius must be 0 (automatic) or a positive distance (got {self.max_radius})")
+        need(self.final_gather_rays >= 0, f"final_gather_rays must be 0 or more (got {self.final_gather_rays})")
+        need(self.samples >= 1, f"samples must be at least 1 per pixel (got {self.samples})")
+        need(self.max_depth >= 1, f"max_depth must be at least 1 (got {self.max_depth})")
+        need(0.0 <= self.filter_width <= 16.0, f"filter_width must be between 0 and 16 pixels (got {self.filter_width})")
+        return self
+
+
+# --- the scene -------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Scene:
+    """All triangles of all objects in one table, in world space shifted by -origin."""
+
+    positions: np.ndarray        # (nv, 3) float32
+    triangles: np.ndarray        # (nt, 3) int32 indices into positions
+    corner_normals: np.ndarray   # (nt, 3, 3) float32 shading normal at each corner
+    material_index: np.ndarray   # (nt,) int32 into materials
+    object_index: np.ndarray     # (nt,) int32 into object_names
+    object_names: tuple
+    materials: Materials
+    lights: tuple = ()
+    camera: Camera = None
+    world: np.ndarray = field(default_factory=lambda: np.zeros(3))  # (3,) background radiance
+    origin: np.ndarray = field(default_factory=lambda: np.zeros(3))  # world position of local (0, 0, 0)
+    film_transparent: bool = False
+
+    @property
+    def triangle_count(self):
+        return int(len(self.triangles))
+
+    @cached_property
+    def corner_normals_t(self):
+        """(corner, xyz, triangle) float32: shading normals as the batches gather them."""
+        return np.ascontiguousarray(np.transpose(self.corner_normals, (1, 2, 0)), dtype=np.float32)
+
+    def bounds(self):
+        """(lo, hi) of the positions that triangles use, float64; zeros for an empty scene."""
+        if len(self.triangles) == 0:
+            return np.zeros(3), np.zeros(3)
+        used = self.positions[np.unique(self.triangles)].astype(np.float64)
+        return used.min(axis=0), used.max(axis=0)
+
+    @cached_property
+    def emissive_triangles_any(self):
+        return bool(np.any(self.materials.emission > 0.0))
+
+    def emissive_triangles(self):
+        """Indices of triangles whose material emits."""
+        emits = np.any(self.materials.emission > 0.0, axis=1)
+        return np.flatnonzero(emits[self.material_index])
+
+    def has_light(self):
+        return bool(self.lights) or len(self.emissive_triangles()) > 0 or bool(np.any(self.world > 0.0))
+
+
+def empty_scene(**kwargs):
+    """A scene with no triangles (tests and builders start from it)."""
+    base = dict(positions=np.zeros((0, 3), np.float32), triangles=np.zeros((0, 3), np.int32),
+                corner_normals=np.zeros((0, 3, 3), np.float32), material_index=np.zeros(0, np.int32),
+                object_index=np.zeros(0, np.int32), object_names=(), materials=Materials.build([default_material()]))
+    base.update(kwargs)
+    return Scene(**base)
+
+
+# --- validation ------------------------------------------------------------------
+
+# A triangle is degenerate when its area is below this share of the square of
+# its longest edge: such slivers have no usable normal in float32.
+DEGENERATE_AREA_RATIO = 1e-10
+
+
+def validate(scene, require_camera=True):
+    """Return (scene, warnings): the scene with bad input repaired or removed, and what was done.
+
+    Raises SceneError when nothing can be rendered (no camera).
+    """
+    warnings = []
+    if require_camera and scene.camera is None:
+        raise SceneError("the scene has no camera: add a camera and make it the scene's active camera")
+    if scene.camera is not None:
+        cam = scene.camera
+        if cam.width < 1 or cam.height < 1:
+            raise SceneError(f"the render resolution {cam.width} x {cam.height} has no pixels")
+        if not (np.all(np.isfinite(cam.to_world)) and np.all(np.isfinite(cam.projection))):
+            raise SceneError("the camera's transform or lens is not finite")
+
+    scene = _validate_geometry(scene, warnings)
+    scene = replace(scene, materials=_validate_materials(scene.materials, warnings))
+    scene = replace(scene, lights=tuple(_validate_lights(scene.lights, warnings)))
+    world = np.asarray(scene.world, dtype=np.float64)
+    if not np.all(np.isfinite(world)) or np.any(world < 0.0):
+        warnings.append(f"World: background colour {world.tolist()} is not a finite non-negative colour; using black")
+        world = np.zeros(3)
+    scene = replace(scene, world=world)
+    if not scene.has_light():
+        warnings.append("the scene has no lights (no light objects, no emissive materials, black world): "
+                        "the light passes are black")
+    return scene, warnings
+
+
+def _validate_geometry(scene, warnings):
+    pos = np.asarray(scene.positions, dtype=np.float32)
+    tri = np.asarray(scene.triangles, dtype=np.int64)
+    nt = len(tri)
+    if nt == 0:
+        return scene
+    bad_index = np.any((tri < 0) | (tri >= len(pos)), axis=1)
+    safe = np.where(bad_index[:, None], 0, tri)
+    corners = pos[safe].astype(np.float64)                          # (nt, 3, 3)
+    non_finite = ~np.all(np.isfinite(corners), axis=(1, 2)) | bad_index
+    with np.errstate(invalid="ignore", over="ignore"):
+        e1 = corners[:, 1] - corners[:, 0]
+        e2 = corners[:, 2] - corners[:, 0]
+        e3 = corners[:, 2] - corners[:, 1]
+        cross = np.cross(e1, e2)
+        area2 = np.sqrt(np.einsum("ij,ij->i", cross, cross))
+        longest2 = np.max(np.stack([np.einsum("ij,ij->i", e, e) for e in (e1, e2, e3)]), axis=0)
+        degenerate = ~non_finite & ~(area2 > DEGENERATE_AREA_RATIO * longest2)
+    drop = non_finite | degenerate
+
+    names = scene.object_names
+    obj = np.asarray(scene.object_index)
+    for o in np.unique(obj[drop]):
+        parts = []
+        n_bad = int(np.count_nonzero(non_finite & (obj == o)))
+        n_deg = int(np.count_nonzero(degenerate & (obj == o)))
+        if n_bad:
+            parts.append(f"{n_bad} with NaN, infinite or missing vertices")
+        if n_deg:
+            parts.append(f"{n_deg} of zero area")
+        warnings.append(f"Object '{_name(names, o)}': skipped {' and '.join(parts)} triangles")
+
+    keep = ~drop
+    normals = np.asarray(scene.corner_normals, dtype=np.float32)[keep]
+    # Shading normals that are not finite unit vectors are replaced by the
+    # geometric normal; a normal on the far side of the face is kept (custom
+    # normals may do that on purpose) and handled by the shading code.
+    ng = cross[keep] / area2[keep][:, None]
+    length = np.linalg.norm(normals.astype(np.float64), axis=2)
+    bad_normal = ~np.isfinite(length) | (length < 1e-6)
+    if np.any(bad_normal):
+        for o in np.unique(obj[keep][np.any(bad_normal, axis=1)]):
+            warnings.append(f"Object '{_name(names, o)}': replaced invalid shading normals by face normals")
+        fixed = np.where(bad_normal[:, :, None], ng[:, None, :], normals / np.where(bad_normal, 1.0, length)[:, :, None])
+        normals = fixed.astype(np.float32)
+    else:
+        normals = (normals / length[:, :, None]).astype(np.float32)
+
+    # Vertices that no kept triangle uses may be NaN; zero them so that nothing
+    # downstream (bounds, Embree) ever reads a non-finite coordinate.
+    pos = pos.copy()
+    pos[~np.all(np.isfinite(pos), axis=1)] = 0.0
+    mat = np.asarray(scene.material_index, dtype=np.int64)[keep]
+    n_mat = len(scene.materials)
+    mat = np.where((mat < 0) | (mat >= n_mat), 0, mat)
+    return replace(scene, positions=pos, triangles=tri[keep].astype(np.int32), corner_normals=normals,
+                   material_index=mat.astype(np.int32), object_index=obj[keep].astype(np.int32))
+
+
+def _validate_materials(m, warnings):
+    diffuse, specular, transmission = (np.array(a, dtype=np.float64) for a in (m.diffuse, m.specular, m.transmission))
+    emission = np.array(m.emission, dtype=np.float64)
+    ior = np.array(m.ior, dtype=np.float64)
+    rough = np.array(m.roughness, dtype=np.float64)
+    for i, name in enumerate(m.names):
+        notes = []
+        dst = np.stack([diffuse[i], specular[i], transmission[i]])
+        if not np.all(np.isfinite(dst)) or np.any(dst < 0.0):
+            notes.append("reflectance or transmission outside [0, 1] or not a number; clamped")
+            dst = np.clip(np.nan_to_num(dst, nan=0.0, posinf=1.0, neginf=0.0), 0.0, None)
+        total = dst.sum(axis=0)
+        if np.any(total > 1.0 + 1e-6):
+            notes.append(f"diffuse + specular + transmission = {np.round(total, 3).tolist()} exceeds 1; "
+                         "scaled down to conserve energy")
+            dst = dst / np.maximum(total, 1.0)
+        diffuse[i], specular[i], transmission[i] = dst
+        if not np.all(np.isfinite(emission[i])) or np.any(emission[i] < 0.0):
+            notes.append("emission is not a finite non-negative colour; set to black")
+            emission[i] = 0.0
+        if not (np.isfinite(ior[i]) and ior[i] > 0.0):
+            notes.append(f"IOR {ior[i]} is not a positive number; using 1.5")
+            ior[i] = 1.5
+        if not (np.isfinite(rough[i]) and 0.0 <= rough[i] <= 1.0):
+            notes.append(f"roughness {rough[i]} is outside [0, 1]; clamped")
+            rough[i] = np.clip(np.nan_to_num(rough[i], nan=0.5), 0.0, 1.0)
+        if notes:
+            warnings.append(f"Material '{name}': " + "; ".join(notes))
+    f32 = lambda a: a.astype(np.float32)
+    return replace(m, diffuse=f32(diffuse), specular=f32(specular), transmission=f32(transmission),
+                   emission=f32(emission), ior=f32(ior), roughness=f32(rough))
+
+
+def _validate_lights(lights, warnings):
+    for light in lights:
+        values = [np.asarray(getattr(light, f.name), dtype=np.float64) for f in fields(light)
+                  if f.name not in ("name", "shape") and getattr(light, f.name) is not None]
+        if not all(np.all(np.isfinite(v)) for v in values):
+            warnings.append(f"Light '{light.name}': position, direction, size or power is not finite; skipped")
+            continue
+        emitted = light.irradiance if isinstance(light, SunLight) else light.power
+        if np.any(np.asarray(emitted) < 0.0):
+            warnings.append(f"Light '{light.name}': negative power; skipped")
+            continue
+        if not np.any(np.asarray(emitted) > 0.0):
+            warnings.append(f"Light '{light.name}': zero power; skipped")
+            continue
+        if isinstance(light, AreaLight) and not light.area > 0.0:
+            warnings.append(f"Light '{light.name}': area light of zero size; skipped")
+            continue
+        if isinstance(light, (PointLight, SpotLight)) and light.radius < 0.0:
+            light = replace(light, radius=0.0)
+        if isinstance(light, SpotLight) and not light.spot_size > 0.0:
+            warnings.append(f"Light '{light.name}': spot cone of zero angle; skipped")
+            continue
+        yield light
+
+
+def _name(names, index):
+    return names[index] if 0 <= index < len(names) else f"#{index}"
+
+
+# --- building ----------------------------------------------------------------------
+
+class SceneBuilder:
+    """Collects meshes in world space (float64), then builds one Scene rebased near the origin.
+
+    float32 keeps about 7 digits, so a scene 1e5 units from the origin would
+    lose millimetres; shifting everything by the centre of the geometry's
+    bounds first keeps the precision where the scene is.
+    """
+
+    def __init__(self):
+        self._meshes = []
+        self._materials = []
+        self._material_keys = {}
+        self._objects = []
+
+    def material(self, key, **row):
+        """Index of the material known as `key`, adding it (with `row` fields) the first time."""
+        if key not in self._material_keys:
+            self._material_keys[key] = len(self._materials)
+            self._materials.append(dict(default_material(str(key)), **row))
+        return self._material_keys[key]
+
+    def add_mesh(self, name, positions, triangles, corner_normals=None, material=None):
+        """positions (nv, 3) world space; triangles (nt, 3); corner_normals (nt, 3, 3) or None for flat;
+        material an index (from material()) or (nt,) indices, None for the default material."""
+        positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+        triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+        if material is None:
+            material = self.material("__default__", name="Default")
+        material = np.broadcast_to(np.asarray(material, dtype=np.int64), (len(triangles),))
+        if corner_normals is None:
+            corner_normals = _flat_normals(positions, triangles)
+        self._objects.append(str(name))
+        self._meshes.append((positions, triangles, np.asarray(corner_normals, dtype=np.float64).reshape(-1, 3, 3),
+                             material, len(self._objects) - 1))
+        return self
+
+    def build(self, camera=None, lights=(), world=(0.0, 0.0, 0.0), film_transparent=False, rebase=True):
+        all_pos = [m[0] for m in self._meshes]
+        origin = np.zeros(3)
+        if rebase and all_pos:
+            pos = np.concatenate(all_pos)
+            pos = pos[np.all(np.isfinite(pos), axis=1)]
+            if len(pos):
+                origin = 0.5 * (pos.min(axis=0) + pos.max(axis=0))
+        positions, triangles, normals, materials, objects = [], [], [], [], []
+        base = 0
+        for pos, tri, cn, mat, obj in self._meshes:
+            positions.append(pos - origin)
+            triangles.append(tri + base)
+            normals.append(cn)
+            materials.append(mat)
+            objects.append(np.full(len(tri), obj))
+            base += len(pos)
+        cat = lambda parts, shape, dtype: (np.concatenate(parts) if parts else np.zeros(shape)).astype(dtype)
+        rows = self._materials or [default_material()]
+        return Scene(
+            positions=cat(positions, (0, 3), np.float32),
+            triangles=cat(triangles, (0, 3), np.int32),
+            corner_normals=cat(normals, (0, 3, 3), np.float32),
+            material_index=cat(materials, (0,), np.int32),
+            object_index=cat(objects, (0,), np.int32),
+            object_names=tuple(self._objects),
+            materials=Materials.build(rows),
+            lights=tuple(shifted(light, origin) for light in lights),
+            camera=shifted(camera, origin) if camera is not None else None,
+            world=np.asarray(world, dtype=np.float64),
+            origin=origin,
+            film_transparent=bool(film_transparent),
+        )
+
+
+def shifted(record, origin):
+    """A light or camera record moved by -origin (directions are unchanged)."""
+    origin = np.asarray(origin, dtype=np.float64)
+    if isinstance(record, (PointLight, SpotLight)):
+        return replace(record, position=np.asarray(record.position, np.float64) - origin)
+    if isinstance(record, AreaLight):
+        return replace(record, center=np.asarray(record.center, np.float64) - origin)
+    if isinstance(record, Camera):
+        m = np.array(record.to_world, dtype=np.float64)
+        m[:3, 3] -= origin
+        return replace(record, to_world=m)
+    return record
+
+
+def _flat_normals(positions, triangles):
+    c = positions[triangles] if len(triangles) else np.zeros((0, 3, 3))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
+        n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    return np.repeat(n[:, None, :], 3, axis=1)
