@@ -52,7 +52,10 @@ def pixel_means(values, spp):
 
 # --- pixel filter ------------------------------------------------------------
 
-FILTER_TABLE_SIZE = 1024
+# Entries of the filter's inverse-CDF table. The window vanishes like a high
+# power at its edges, so the first and last entries stretch over a wide
+# stretch of offsets; with 2^16 entries they hold 1.5e-5 of the samples each.
+FILTER_TABLE_SIZE = 1 << 16
 
 
 def blackman_harris(x, width):

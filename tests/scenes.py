@@ -1,0 +1,63 @@
+"""Core scenes for tests, built without Blender."""
+
+import numpy as np
+
+from photon_engine.core import Camera, SceneBuilder
+from photon_engine.core.camera import look_at, orthographic, perspective
+
+
+def quad(half, z=0.0):
+    """Vertices and triangles of the square [-half, half]^2 at height z, facing +z."""
+    v = [(-half, -half, z), (half, -half, z), (half, half, z), (-half, half, z)]
+    return np.array(v, dtype=np.float64), np.array([(0, 1, 2), (0, 2, 3)])
+
+
+def icosphere(radius=1.0, center=(0.0, 0.0, 0.0), subdivisions=3):
+    """A triangulated sphere, outward winding."""
+    t = (1.0 + 5 ** 0.5) / 2.0
+    v = [(-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0), (0, -1, t), (0, 1, t), (0, -1, -t), (0, 1, -t),
+         (t, 0, -1), (t, 0, 1), (-t, 0, -1), (-t, 0, 1)]
+    f = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4), (11, 10, 2),
+         (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8), (3, 8, 9), (4, 9, 5), (2, 4, 11),
+         (6, 2, 10), (8, 6, 7), (9, 8, 1)]
+    verts = [np.array(p, float) / np.linalg.norm(p) for p in v]
+    for _ in range(subdivisions):
+        cache, faces = {}, []
+
+        def mid(a, b):
+            key = (min(a, b), max(a, b))
+            if key not in cache:
+                m = verts[a] + verts[b]
+                verts.append(m / np.linalg.norm(m))
+                cache[key] = len(verts) - 1
+            return cache[key]
+        for a, b, c in f:
+            ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
+            faces += [(a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca)]
+        f = faces
+    return np.array(verts) * radius + np.asarray(center, float), np.array(f)
+
+
+def plane_scene(lights, albedo=0.5, size=100.0, width=64, height=64, view=8.0, ortho=True):
+    """A large diffuse floor at z = 0 seen from above by a camera at height 10."""
+    b = SceneBuilder()
+    m = b.material("floor", diffuse=(albedo,) * 3)
+    v, f = quad(size / 2.0)
+    b.add_mesh("Floor", v, f, material=m)
+    to_world = look_at((0.0, 0.0, 10.0), (0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0))
+    proj = orthographic(view, width, height) if ortho else perspective(np.radians(45.0), width, height)
+    # rebase=False: tests compute answers in the coordinates they wrote
+    return b.build(camera=Camera(to_world, proj, width, height, orthographic=ortho), lights=lights, rebase=False)
+
+
+def floor_points(width=64, height=64, view=8.0):
+    """World positions (h, w, 3) of the pixel centres on the floor of plane_scene (orthographic, from above).
+
+    Worked out from the camera's definition, not with the renderer's code: the
+    view spans `view` units across, x to the right, y up the image.
+    """
+    step = view / width
+    xs = -view / 2.0 + (np.arange(width) + 0.5) * step
+    ys = view * height / width / 2.0 - (np.arange(height) + 0.5) * step
+    x, y = np.meshgrid(xs, ys)
+    return np.stack([x, y, np.zeros_like(x)], axis=-1)

@@ -1,0 +1,102 @@
+"""Bad input is repaired or refused with a message that names what is wrong; no NaN reaches a pass."""
+
+import numpy as np
+import pytest
+
+from photon_engine.core import (Camera, PointLight, SceneBuilder, SceneError, Settings, SettingsError, render,
+                                validate)
+from photon_engine.core import film
+from photon_engine.core.camera import look_at, perspective
+from scenes import plane_scene, quad
+
+
+def broken_scene():
+    """A floor, plus an object 'Broken' with NaN and infinite vertices and zero-area triangles."""
+    b = SceneBuilder()
+    v, f = quad(5.0)
+    b.add_mesh("Floor", v, f)
+    nan = np.nan
+    vertices = np.array([(0, 0, 1), (1, 0, 1), (0, 1, 1),        # a good triangle
+                         (nan, 0, 1), (1, 1, 1), (0, 2, 1),      # a NaN corner
+                         (np.inf, 0, 1), (2, 2, 1), (1, 2, 1),   # an infinite corner
+                         (0, 0, 2), (1, 1, 2), (2, 2, 2),        # collinear: zero area
+                         (3, 3, 3), (3, 3, 3), (4, 4, 3)])       # two coincident corners
+    b.add_mesh("Broken", vertices, np.arange(15).reshape(5, 3))
+    cam = Camera(look_at((0, -6, 4), (0, 0, 0)), perspective(np.radians(60), 48, 32), 48, 32)
+    light = PointLight("Lamp", np.array([0.0, 0.0, 4.0]), np.full(3, 100.0))
+    return b.build(camera=cam, lights=[light])
+
+
+def test_nan_vertices_and_zero_area_triangles_are_dropped_with_a_warning_naming_the_object():
+    out = render(broken_scene(), Settings(samples=4))
+    named = [w for w in out.warnings if "'Broken'" in w]
+    assert len(named) == 1, out.warnings
+    assert "2 with NaN, infinite or missing vertices" in named[0] and "2 of zero area" in named[0]
+    assert not any("'Floor'" in w for w in out.warnings)
+    for name, image in out.passes.items():
+        assert np.all(np.isfinite(image)), name
+    # the floor is still lit: the render went on
+    assert out.passes["Direct"].mean() > 0.01
+
+
+def test_validate_keeps_the_good_triangles():
+    scene, _ = validate(broken_scene())
+    assert scene.triangle_count == 2 + 1  # the floor's two and Broken's one good triangle
+
+
+def test_bad_shading_normals_are_replaced_by_face_normals():
+    b = SceneBuilder()
+    v, f = quad(5.0)
+    normals = np.full((2, 3, 3), np.nan)
+    b.add_mesh("Odd Normals", v, f, corner_normals=normals)
+    scene = b.build(camera=plane_scene([]).camera, lights=[PointLight("L", np.array([0, 0, 3.0]), np.ones(3))])
+    out = render(scene, Settings(samples=1))
+    assert any("'Odd Normals'" in w and "normals" in w for w in out.warnings)
+    assert np.all(np.isfinite(out.passes["Normal"]))
+    assert out.passes["Direct"].mean() > 0.0
+
+
+def test_a_scene_without_a_camera_is_refused_with_a_clear_message():
+    scene = plane_scene([PointLight("L", np.array([0, 0, 3.0]), np.ones(3))])
+    from dataclasses import replace
+    with pytest.raises(SceneError, match="no camera"):
+        render(replace(scene, camera=None), Settings())
+
+
+def test_a_scene_without_lights_renders_black_light_passes_and_says_why():
+    out = render(plane_scene([]), Settings(samples=1))
+    assert any("no lights" in w for w in out.warnings)
+    for name in film.LIGHT_TERMS:
+        assert np.all(out.passes[name] == 0.0)
+    assert np.all(out.passes["Albedo"] > 0.0)  # the geometry passes are still there
+
+
+def test_lights_with_zero_or_nan_power_are_skipped_by_name():
+    lights = [PointLight("Dark", np.array([0, 0, 3.0]), np.zeros(3)),
+              PointLight("Broken Lamp", np.array([np.nan, 0, 3.0]), np.ones(3)),
+              PointLight("Good", np.array([0, 0, 3.0]), np.full(3, 10.0))]
+    out = render(plane_scene(lights), Settings(samples=1))
+    assert any("'Dark'" in w and "zero power" in w for w in out.warnings)
+    assert any("'Broken Lamp'" in w for w in out.warnings)
+    assert out.stats["lights"] == 1
+
+
+@pytest.mark.parametrize("field, value, words", [
+    ("samples", 0, "samples"), ("global_photons", -5, "global_photons"), ("max_radius", -1.0, "max_radius"),
+    ("max_depth", 0, "max_depth"), ("samples", float("nan"), "samples"), ("filter_width", 1e9, "filter_width"),
+])
+def test_nonsense_settings_are_refused_before_any_work(field, value, words):
+    settings = Settings(**{field: value})
+    with pytest.raises(SettingsError, match=words):
+        render(broken_scene(), settings)
+
+
+def test_materials_whose_reflectances_sum_past_one_are_scaled_with_a_warning():
+    b = SceneBuilder()
+    m = b.material("Too Bright", diffuse=(0.9, 0.9, 0.9), specular=(0.5, 0.0, 0.0))
+    v, f = quad(5.0)
+    b.add_mesh("Floor", v, f, material=m)
+    scene, warnings = validate(b.build(camera=plane_scene([]).camera, lights=[]))
+    assert any("'Too Bright'" in w and "exceeds 1" in w for w in warnings)
+    total = scene.materials.diffuse + scene.materials.specular + scene.materials.transmission
+    assert np.all(total <= 1.0 + 1e-6)
