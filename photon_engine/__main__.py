@@ -50,8 +50,16 @@ def _assign(scene, assignment):
             value = float(text)
         else:
             value = text
-        setattr(target, attr, value)
     except (TypeError, ValueError) as error:
+        raise ValueError(f"--set {assignment!r}: {error}") from None
+    prop = target.bl_rna.properties.get(attr) if hasattr(target, "bl_rna") else None
+    if prop is not None and prop.type in ("INT", "FLOAT") and not isinstance(value, bool):
+        # Blender would clamp silently; a value out of range on the command line is a mistake
+        if value < prop.hard_min or value > prop.hard_max:
+            raise ValueError(f"--set {assignment!r}: {path} must be between {prop.hard_min} and {prop.hard_max}")
+    try:
+        setattr(target, attr, value)
+    except (TypeError, ValueError, AttributeError) as error:
         raise ValueError(f"--set {assignment!r}: {error}") from None
 
 

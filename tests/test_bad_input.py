@@ -100,3 +100,17 @@ def test_materials_whose_reflectances_sum_past_one_are_scaled_with_a_warning():
     assert any("'Too Bright'" in w and "exceeds 1" in w for w in warnings)
     total = scene.materials.diffuse + scene.materials.specular + scene.materials.transmission
     assert np.all(total <= 1.0 + 1e-6)
+
+
+def test_a_cancelled_render_stops_at_the_next_batch():
+    from photon_engine.core import Cancelled
+    calls = []
+
+    def progress(fraction, message):
+        calls.append(fraction)
+        return False  # the user pressed Esc
+    scene = plane_scene([PointLight("L", np.array([0, 0, 3.0]), np.ones(3))], width=256, height=256)
+    with pytest.raises(Cancelled):
+        render(scene, Settings(samples=64), progress)
+    # the camera pass has 256 batches; a cancel must not wait for all of them
+    assert len(calls) <= 4

@@ -35,6 +35,10 @@ def scene_from_depsgraph(depsgraph):
     meshes = {}
     for inst in depsgraph.object_instances:
         obj = inst.object
+        # A render's depsgraph has already left out objects hidden from rendering;
+        # a viewport one has not. show_self is off for an emitter that hides itself.
+        if obj.original.hide_render or not inst.show_self:
+            continue
         if obj.type == "LIGHT":
             record = light_record(obj, _matrix(inst.matrix_world), warnings)
             if record is not None:

@@ -1,0 +1,128 @@
+"""Photon Map against Cycles rendering the same scene in the same process.
+
+Cycles' direct diffuse radiance is its Diffuse Direct pass times its Diffuse
+Color pass; ours is the Direct pass. Each engine renders twice with different
+seeds: the difference of the two gives each engine's own noise, so a block of
+pixels is judged against the noise of both rather than a hand-picked tolerance.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+import blend
+import make_samples
+
+pytestmark = [pytest.mark.blender, pytest.mark.slow]
+
+BLOCK = 8
+
+
+def two_renders(bpy, scene, tmp_path, engine, samples):
+    """Direct diffuse radiance of two renders with seeds 1 and 2."""
+    images = []
+    for seed in (1, 2):
+        if engine == "CYCLES":
+            blend.use_cycles(scene, samples, seed=seed)
+            passes = blend.render_passes(bpy, scene, tmp_path / f"cycles_{seed}.exr", "CYCLES")
+            images.append(blend.cycles_direct_diffuse(passes))
+        else:
+            scene.photon_map.samples = samples
+            scene.photon_map.seed = seed
+            passes = blend.render_passes(bpy, scene, tmp_path / f"photon_{seed}.exr")
+            images.append(passes["Direct"])
+    return images
+
+
+def block_statistics(a, b, size):
+    """Block means of the average of two independent renders, and the variance of those means.
+
+    Pixels are independent (each sample lands in one pixel), so the variance of
+    a block's mean is the pixel variance / pixels, and the pixel variance is
+    estimated from the two renders' differences over the block.
+    """
+    mean = blend.block_means(0.5 * (a + b), size)
+    half_diff_sq = blend.block_means(((a - b) / 2.0) ** 2, size)  # E[((a - b) / 2)^2] = var(pixel) / 2
+    var_of_mean = half_diff_sq * (size * size) / (size * size - 1) / (size * size)
+    return mean, var_of_mean
+
+
+def compare(ours, theirs, size=BLOCK):
+    """Block means of both engines and the z-score of their difference (on the mean of RGB)."""
+    m1, v1 = block_statistics(*ours, size)
+    m2, v2 = block_statistics(*theirs, size)
+    grey = lambda x: x.mean(axis=-1)
+    # the RGB channels' noise is almost perfectly correlated, so the grey
+    # value's variance is close to the mean of the channels' variances
+    z = (grey(m1) - grey(m2)) / np.sqrt(grey(v1) + grey(v2) + 1e-12)
+    return m1, m2, z
+
+
+def test_cornell_box_direct_light_matches_cycles(bpy, tmp_path):
+    scene = make_samples.cornell_box(resolution=128)
+    ours = two_renders(bpy, scene, tmp_path, "PHOTON_MAP", samples=64)
+    theirs = two_renders(bpy, scene, tmp_path, "CYCLES", samples=128)
+    m1, m2, z = compare(ours, theirs)
+    mean_ours = np.mean(ours[0] + ours[1]) / 2
+    mean_cycles = np.mean(theirs[0] + theirs[1]) / 2
+    assert mean_ours == pytest.approx(mean_cycles, rel=0.02)
+    # Per 8x8 block, the difference is noise: |z| beyond 4.5 has odds of 7e-6 per block.
+    lit = (m1.mean(-1) > 1e-3) | (m2.mean(-1) > 1e-3)
+    assert lit.sum() > 100
+    worst = np.abs(z[lit]).max()
+    assert worst < 4.5, f"block z-scores up to {worst:.1f}"
+    # and the spread of z is that of noise, not of a bias that grows with brightness
+    assert np.mean(z[lit] ** 2) < 2.0
+
+
+def light_plane(bpy, kind, **props):
+    """A grey floor, a camera looking down on it from 6 m, and one light."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    blend.add_plane(bpy, scene, size=30.0, material=blend.diffuse_material(bpy, "Grey", (0.5, 0.5, 0.5)))
+    blend.add_camera(bpy, scene, location=(0.0, 0.0, 6.0), lens=24.0)
+    transform = {k: props.pop(k) for k in ("location", "rotation", "scale") if k in props}
+    light = blend.add_light(bpy, scene, kind, location=transform.get("location", (0.3, -0.2, 2.0)),
+                            rotation=transform.get("rotation", (0.0, 0.0, 0.0)), **props)
+    if "scale" in transform:
+        light.scale = transform["scale"]
+    world = bpy.data.worlds.new("Black")
+    world.color = (0.0, 0.0, 0.0)
+    scene.world = world
+    if world.node_tree is not None:
+        world.node_tree.nodes["Background"].inputs["Strength"].default_value = 0.0
+    blend.small_render(scene, 48, 48)
+    return scene
+
+
+LIGHTS = {
+    "point with radius, soft falloff": ("POINT", dict(energy=300.0, shadow_soft_size=0.5)),
+    "point as a sphere": ("POINT", dict(energy=300.0, shadow_soft_size=0.5, use_soft_falloff=False)),
+    "point with exposure and temperature": ("POINT", dict(energy=100.0, exposure=1.5, use_temperature=True,
+                                                          temperature=3500.0, color=(0.9, 1.0, 0.8))),
+    "point not normalized": ("POINT", dict(energy=30.0, shadow_soft_size=0.3, normalize=False)),
+    "spot with blend": ("SPOT", dict(energy=800.0, spot_size=math.radians(70), spot_blend=0.4)),
+    "spot scaled into an ellipse": ("SPOT", dict(energy=800.0, spot_size=math.radians(50), spot_blend=0.2,
+                                                 scale=(2.0, 1.0, 1.0))),
+    "sun with an angle": ("SUN", dict(energy=2.0, angle=math.radians(30), rotation=(0.4, 0.2, 0.0))),
+    "sun not normalized": ("SUN", dict(energy=2.0, angle=math.radians(20), normalize=False)),
+    "disk area light": ("AREA", dict(energy=200.0, shape="DISK", size=1.5, rotation=(0.3, 0.0, 0.0))),
+    "rectangle with a narrow spread": ("AREA", dict(energy=200.0, shape="RECTANGLE", size=1.0, size_y=0.5,
+                                                    spread=math.radians(60))),
+    "square not normalized, scaled": ("AREA", dict(energy=40.0, size=0.5, normalize=False, scale=(2.0, 1.0, 1.0))),
+}
+
+
+@pytest.mark.parametrize("case", list(LIGHTS))
+def test_each_light_has_the_brightness_cycles_gives_it(bpy, tmp_path, case):
+    kind, props = LIGHTS[case]
+    scene = light_plane(bpy, kind, **dict(props))
+    ours = two_renders(bpy, scene, tmp_path, "PHOTON_MAP", samples=32)
+    theirs = two_renders(bpy, scene, tmp_path, "CYCLES", samples=64)
+    mean_ours = np.mean(ours[0] + ours[1]) / 2
+    mean_cycles = np.mean(theirs[0] + theirs[1]) / 2
+    assert mean_cycles > 1e-3
+    assert mean_ours == pytest.approx(mean_cycles, rel=0.02)
+    _, _, z = compare(ours, theirs, size=6)
+    assert np.abs(z).max() < 5.0, f"block z-scores up to {np.abs(z).max():.1f}"
