@@ -5,6 +5,7 @@ import os
 
 import numpy as np
 
+import make_samples
 from photon_engine.core import film
 
 
@@ -51,16 +52,7 @@ def cycles_direct_diffuse(passes):
 
 
 def diffuse_material(bpy, name, color):
-    mat = bpy.data.materials.new(name)
-    if mat.node_tree is None:
-        mat.use_nodes = True
-    tree = mat.node_tree
-    tree.nodes.clear()
-    out = tree.nodes.new("ShaderNodeOutputMaterial")
-    bsdf = tree.nodes.new("ShaderNodeBsdfDiffuse")
-    bsdf.inputs["Color"].default_value = (*color, 1.0)
-    tree.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
-    return mat
+    return make_samples.diffuse_material(name, color)
 
 
 def add_plane(bpy, scene, name="Floor", size=20.0, material=None, location=(0.0, 0.0, 0.0)):

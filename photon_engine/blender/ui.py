@@ -8,50 +8,38 @@ ENGINE = PhotonMapEngine.bl_idname
 
 
 class PhotonMapPanel:
+    """A Render Properties panel listing some of scene.photon_map's settings (`props`)."""
+
     bl_space_type = "PROPERTIES"
     bl_region_type = "WINDOW"
     bl_context = "render"
     COMPAT_ENGINES = {ENGINE}
+    props = ()
 
     @classmethod
     def poll(cls, context):
         return context.engine in cls.COMPAT_ENGINES
 
-
-class RENDER_PT_photon_map_sampling(PhotonMapPanel, bpy.types.Panel):
-    bl_label = "Sampling"
-
     def draw(self, context):
         layout = self.layout
         layout.use_property_split = True
-        pm = context.scene.photon_map
-        layout.prop(pm, "samples")
-        layout.prop(pm, "max_depth")
-        layout.prop(pm, "seed")
+        for name in self.props:
+            layout.prop(context.scene.photon_map, name)
+
+
+class RENDER_PT_photon_map_sampling(PhotonMapPanel, bpy.types.Panel):
+    bl_label = "Sampling"
+    props = ("samples", "max_depth", "seed")
 
 
 class RENDER_PT_photon_map_photons(PhotonMapPanel, bpy.types.Panel):
     bl_label = "Photons"
-
-    def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        pm = context.scene.photon_map
-        layout.prop(pm, "global_photons")
-        layout.prop(pm, "caustic_photons")
+    props = ("global_photons", "caustic_photons")
 
 
 class RENDER_PT_photon_map_gathering(PhotonMapPanel, bpy.types.Panel):
     bl_label = "Gathering"
-
-    def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        pm = context.scene.photon_map
-        layout.prop(pm, "global_gather")
-        layout.prop(pm, "caustic_gather")
-        layout.prop(pm, "max_radius")
-        layout.prop(pm, "final_gather_rays")
+    props = ("global_gather", "caustic_gather", "max_radius", "final_gather_rays")
 
 
 CLASSES = (RENDER_PT_photon_map_sampling, RENDER_PT_photon_map_photons, RENDER_PT_photon_map_gathering)
