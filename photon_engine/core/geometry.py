@@ -30,6 +30,17 @@ OFFSET_SCALE = 2.0 ** -17
 FAR = 1e30
 
 @dataclass
+class Surface:
+    """The shading frame at a set of hits: (3, k) float32 vectors."""
+
+    prim: np.ndarray      # (k,) triangle
+    points: np.ndarray    # (3, k) hit positions
+    ng: np.ndarray        # (3, k) geometric normal on the side the ray came from
+    ns: np.ndarray        # (3, k) shading normal on that same side
+    front: np.ndarray     # (k,) True where the ray met the front of the triangle (its winding): entering
+
+
+@dataclass
 class Hits:
     """Nearest hits of a batch of rays. `prim` is -1 for a miss; the other fields are then undefined."""
 
@@ -49,7 +60,7 @@ class Geometry:
     Per-triangle vectors are (3, nt) float32 like the batches that gather them.
     """
 
-    def __init__(self, positions, triangles):
+    def __init__(self, positions, triangles, corner_normals=None):
         from embreex import rtcore_scene
         from embreex.mesh_construction import TriangleMesh
 
@@ -67,6 +78,10 @@ class Geometry:
         with np.errstate(invalid="ignore", divide="ignore"):
             self.normals = np.ascontiguousarray(np.nan_to_num(cross / double_area[:, None]).T, dtype=np.float32)
         self.areas = 0.5 * double_area                                   # (nt,) float64
+        if corner_normals is None:
+            corner_normals = np.repeat(self.normals.T[:, None, :], 3, axis=1)
+        # (corner, xyz, triangle): shading normals as batches gather them
+        self.corner_normals = np.ascontiguousarray(np.transpose(corner_normals, (1, 2, 0)), dtype=np.float32)
         self.magnitude = np.abs(corners).reshape(-1, 9).max(axis=1, initial=0.0).astype(np.float32)  # (nt,)
         self.seconds = 0.0    # thread-seconds spent inside Embree calls (for the render's stats)
         self.rays = 0         # rays traced (64-bit Python int)
@@ -149,6 +164,22 @@ class Geometry:
         corners, where o + t d would add the error of t times the ray length.
         """
         return gather(self.v0, prim) + u * gather(self.e1, prim) + v * gather(self.e2, prim)
+
+    def surface(self, prim, u, v, directions):
+        """The Surface at hits on triangles prim (k,) with barycentrics u, v, met by rays along directions (3, k)."""
+        points = self.hit_points(prim, u, v)
+        ng = gather(self.normals, prim)
+        front = dot(ng, directions) < 0.0
+        ng *= np.where(front, np.float32(1.0), np.float32(-1.0))
+        cn = self.corner_normals
+        ns = (1.0 - u - v) * gather(cn[0], prim) + u * gather(cn[1], prim) + v * gather(cn[2], prim)
+        # Surfaces are two-sided: the shading normal turns to the viewer's side;
+        # where interpolation cancels out (opposed corner normals) it is the face's.
+        length = np.sqrt(dot(ns, ns))
+        ok = length > 1e-6
+        scale = np.where(dot(ns, ng) < 0.0, np.float32(-1.0), np.float32(1.0)) / np.where(ok, length, 1.0)
+        ns = np.where(ok, ns * scale, ng)
+        return Surface(prim=prim, points=points, ng=ng, ns=ns, front=front)
 
     def offset_origins(self, points, prim, toward):
         """Ray origins (3, n) just off the surface of triangle `prim` at `points`, on the side of `toward`.

@@ -15,7 +15,9 @@ from . import film, sampling
 from .camera import RayGenerator
 from .geometry import Geometry
 from .lights import build_lights
+from . import materials
 from .parallel import WORKERS, run_batches
+from .photons import trace_maps
 from .sampling import gather, scatter
 from .scene import validate
 
@@ -24,6 +26,14 @@ from .scene import validate
 # (3, n) temporaries, smaller ones pay numpy's per-call overhead. A batch
 # takes about 10 ms, so a cancel is seen at once.
 BATCH_SAMPLES = 1 << 14
+
+# The share of the progress bar given to photon tracing.
+PHOTON_SHARE = 0.3
+
+# Photon-map lookups for the Photon Map pass are made for this many samples
+# of each pixel at most (a lookup costs as much as several rays; the pass is
+# a view of the map, and a few samples anti-alias it).
+MAP_SAMPLES_PER_PIXEL = 4
 
 
 class Cancelled(Exception):
@@ -35,6 +45,7 @@ class RenderResult:
     passes: dict                                 # name -> (h, w, c) float32, row 0 at the top
     stats: dict = field(default_factory=dict)    # measured figures: seconds per phase, rays, counts
     warnings: list = field(default_factory=list)
+    log: list = field(default_factory=list)      # what was traced and what was skipped, in words
 
 
 def render(scene, settings, progress=None):
@@ -45,12 +56,22 @@ def render(scene, settings, progress=None):
     report = progress or (lambda fraction, message: True)
 
     t = time.perf_counter()
-    geometry = Geometry(scene.positions, scene.triangles)
+    geometry = Geometry(scene.positions, scene.triangles, scene.corner_normals)
     lights = build_lights(scene, geometry)
     stats = {"triangles": scene.triangle_count, "lights": len(lights), "seconds_bvh": time.perf_counter() - t}
 
+    # --- Stage 1: photon tracing into the maps ---------------------------------------
     t = time.perf_counter()
-    passes, nonfinite = _camera_pass(scene, settings, geometry, lights, report)
+    maps, map_stats, notes = trace_maps(scene, geometry, lights, settings,
+                                        lambda f, message: report(PHOTON_SHARE * f, message))
+    if maps is None:
+        raise Cancelled()
+    stats.update(map_stats, seconds_photons=time.perf_counter() - t)
+
+    # --- Stage 2: camera rays, reading the maps --------------------------------------
+    t = time.perf_counter()
+    passes, nonfinite = _camera_pass(scene, settings, geometry, lights, maps,
+                                     lambda f, message: report(PHOTON_SHARE + (1.0 - PHOTON_SHARE) * f, message))
     stats["seconds_camera"] = time.perf_counter() - t
     if nonfinite:
         warnings.append(f"{nonfinite} camera samples had NaN or infinite values and were set to zero")
@@ -59,10 +80,10 @@ def render(scene, settings, progress=None):
     stats.update(seconds_total=time.perf_counter() - started, seconds_embree=geometry.seconds,
                  threads=WORKERS, rays=geometry.rays, samples_per_pixel=settings.samples,
                  width=scene.camera.width, height=scene.camera.height)
-    return RenderResult(passes=passes, stats=stats, warnings=warnings)
+    return RenderResult(passes=passes, stats=stats, warnings=warnings, log=notes)
 
 
-def _camera_pass(scene, settings, geometry, lights, report):
+def _camera_pass(scene, settings, geometry, lights, maps, report):
     cam = scene.camera
     width, height, spp = cam.width, cam.height, settings.samples
     generator = RayGenerator(cam)
@@ -81,7 +102,8 @@ def _camera_pass(scene, settings, geometry, lights, report):
         u = sampling.uniform(rng, 2, len(pixel))
         x = (pixel % width).astype(np.float32) + (0.5 + film.filter_offsets(u[0], settings.filter_width))
         y = (pixel // width).astype(np.float32) + (0.5 + film.filter_offsets(u[1], settings.filter_width))
-        samples = shade_camera_rays(scene, geometry, lights, generator, generator.rays(x, y), rng)
+        first = (np.arange(len(pixel)) % spp) < MAP_SAMPLES_PER_PIXEL
+        samples = shade_camera_rays(scene, geometry, lights, maps, generator, generator.rays(x, y), first, rng)
         means, bad_count = {}, 0
         for name, values in samples.items():
             if not np.isfinite(values.sum()):
@@ -91,6 +113,9 @@ def _camera_pass(scene, settings, geometry, lights, report):
             if name == "Depth":
                 # not a light quantity: the first sample's, as in Blender
                 means[name] = values[:, ::spp].T
+            elif name == "Photon Map":
+                m = min(spp, MAP_SAMPLES_PER_PIXEL)
+                means[name] = film.pixel_means(values.reshape(3, -1, spp)[:, :, :m].reshape(3, -1), m)
             else:
                 means[name] = film.pixel_means(values, spp)
         return p0, p1, means, bad_count
@@ -111,8 +136,11 @@ def _camera_pass(scene, settings, geometry, lights, report):
     return passes, nonfinite[0]
 
 
-def shade_camera_rays(scene, geometry, lights, generator, rays, rng):
+def shade_camera_rays(scene, geometry, lights, maps, generator, rays, map_samples, rng):
     """Per-sample values (c, n) float32 of the passes a camera ray fills, by pass name.
+
+    map_samples (n,) marks the samples that look the photon map up for the
+    Photon Map pass.
 
     "Alpha" is the Combined pass's alpha; Combined's colour is the sum of the
     light terms, formed once per pixel by film.combine.
@@ -125,6 +153,7 @@ def shade_camera_rays(scene, geometry, lights, generator, rays, rng):
     depth = np.full((1, n), film.DEPTH_OF_BACKGROUND, np.float32)
     normal = np.zeros((3, n), np.float32)
     albedo = np.zeros((3, n), np.float32)
+    photon_view = np.zeros((3, n), np.float32)
     alpha = hit.astype(np.float32) if scene.film_transparent else np.ones(n, np.float32)
 
     # Lights seen directly add their radiance and let the ray pass, as in Cycles.
@@ -142,47 +171,25 @@ def shade_camera_rays(scene, geometry, lights, generator, rays, rng):
 
     idx = np.flatnonzero(hit)
     if len(idx):
-        surface = surface_at(scene, geometry, hits, idx, gather(rays.directions, idx))
-        m = surface.material
-        kd = gather(scene.materials.diffuse_t, m)
+        prim = hits.prim[idx]
+        surface = geometry.surface(prim, hits.u[idx], hits.v[idx], gather(rays.directions, idx))
+        m = np.take(scene.material_index, prim)
+        wo = -gather(rays.directions, idx)
+        c = materials.coefficients(scene.materials, m, np.maximum(sampling.dot(wo, surface.ns), 0.0))
+        kd = c.diffuse
         if scene.emissive_triangles_any:
             emission[:, hit] += gather(scene.materials.emission_t, m)
         scatter(direct, hit, kd * (direct_irradiance(geometry, lights, surface, rng) * np.float32(1.0 / np.pi)))
         depth[0, hit] = generator.depth(surface.points)
         scatter(normal, hit, surface.ns)
         scatter(albedo, hit, kd)
+        if maps.irradiance is not None:
+            look = np.flatnonzero(map_samples[idx] & (kd.max(axis=0) > 0.0))
+            e = maps.irradiance.lookup(gather(surface.points, look), gather(surface.ns, look), maps.max_radius)
+            photon_view[:, idx[look]] = gather(kd, look) * (e * np.float32(1.0 / np.pi))
 
     return {"Emission": emission, "Direct": direct, "Depth": depth, "Normal": normal, "Albedo": albedo,
-            "Alpha": alpha[None, :]}
-
-
-@dataclass
-class Surface:
-    """Shading frame at a set of hits: (3, k) float32 vectors."""
-
-    prim: np.ndarray      # (k,) triangle
-    points: np.ndarray    # (3, k) hit positions
-    ng: np.ndarray        # (3, k) geometric normal on the side the ray came from
-    ns: np.ndarray        # (3, k) shading normal on that same side
-    material: np.ndarray  # (k,) material index
-
-
-def surface_at(scene, geometry, hits, idx, directions):
-    prim = hits.prim[idx]
-    u = hits.u[idx]
-    v = hits.v[idx]
-    points = geometry.hit_points(prim, u, v)
-    ng = gather(geometry.normals, prim)
-    ng *= np.where(sampling.dot(ng, directions) > 0.0, np.float32(-1.0), np.float32(1.0))
-    cn = scene.corner_normals_t  # (corner, xyz, triangle)
-    ns = (1.0 - u - v) * gather(cn[0], prim) + u * gather(cn[1], prim) + v * gather(cn[2], prim)
-    # Surfaces are two-sided: the shading normal turns to the viewer's side;
-    # where interpolation cancels out (opposed corner normals) it is the face's.
-    length = sampling.length(ns)
-    ok = length > 1e-6
-    scale = np.where(sampling.dot(ns, ng) < 0.0, np.float32(-1.0), np.float32(1.0)) / np.where(ok, length, 1.0)
-    ns = np.where(ok, ns * scale, ng)
-    return Surface(prim=prim, points=points, ng=ng, ns=ns, material=np.take(scene.material_index, prim))
+            "Photon Map": photon_view, "Alpha": alpha[None, :]}
 
 
 def direct_irradiance(geometry, lights, surface, rng):

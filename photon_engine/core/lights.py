@@ -18,6 +18,13 @@ direction `wi`, the free distance a shadow ray must travel (`tmax`), and
 `li` = incident radiance / pdf (per unit solid angle), so that a BSDF f gives
 the estimate f * li * cos(theta). Light constants are float32 like the
 points they meet, so that no batch is promoted to float64.
+
+Photon emission: `power()` is the light's emitted power (3,) [W]; `emit(n, rng)`
+returns n photons whose powers sum to it (exactly, for every light but a
+non-uniformly scaled spot and multi-coloured emissive meshes, where the sum is
+exact in expectation); `emit_toward(n, rng, targets)` aims n photons at a set of
+bounding spheres (the caustic map's specular objects), each photon weighted by
+1 / pdf so that every path through the targets carries its true power.
 """
 
 from dataclasses import dataclass
@@ -39,6 +46,131 @@ class LightSample:
 
 def _safe_inverse(x):
     return 1.0 / np.where(x > 0.0, x, np.inf)
+
+
+# --- photon emission: shared pieces -------------------------------------------------
+
+@dataclass
+class Photons:
+    """Emitted photons: (3, n) float32 origins, directions (unit) and powers [W]."""
+
+    origins: np.ndarray
+    directions: np.ndarray
+    power: np.ndarray
+
+
+@dataclass
+class Targets:
+    """Bounding spheres that caustic photons are aimed at: centres (3, J), radii (J,), float64."""
+
+    centers: np.ndarray
+    radii: np.ndarray
+
+
+def _photons(origins, directions, power):
+    return Photons(np.array(origins, np.float32), np.array(directions, np.float32), np.array(power, np.float32))
+
+
+def _pick(weights, u):
+    """Index (n,) into the rows of weights (J, n) drawn with probability weights / their column sums."""
+    cdf = np.cumsum(weights, axis=0)
+    cdf = cdf / cdf[-1]
+    return np.minimum((u[None, :] > cdf).sum(axis=0), weights.shape[0] - 1)
+
+
+def sample_cones(q, targets, rng):
+    """Directions (3, n) from points q (3, n) towards the target spheres, and their pdf (n,) per steradian.
+
+    A mixture of the cones the spheres subtend, each chosen in proportion to
+    its solid angle; a point inside a sphere uses the whole sphere of
+    directions. The pdf sums over every cone a direction lies in.
+    """
+    q = np.asarray(q, np.float64)
+    n = q.shape[1]
+    to_c = targets.centers[:, :, None] - q[:, None, :]                      # (3, J, n)
+    d2 = np.einsum("ijk,ijk->jk", to_c, to_c)
+    r2 = (targets.radii ** 2)[:, None]
+    inside = d2 <= r2
+    sin2 = np.where(inside, 1.0, r2 / np.maximum(d2, 1e-300))
+    cos_max = np.where(inside, -1.0, np.sqrt(np.maximum(0.0, 1.0 - sin2)))
+    omega = np.where(inside, 4.0 * np.pi, 2.0 * np.pi * sin2 / (1.0 + np.maximum(cos_max, 0.0)))
+    weights = omega / omega.sum(axis=0)
+    u = rng.random((3, n))
+    j = _pick(weights, u[0])
+    cols = np.arange(n)
+    axis = to_c[:, j, cols] / np.sqrt(np.maximum(d2[j, cols], 1e-300))
+    local = sampling.uniform_cone(u[1], u[2], cos_max[j, cols])
+    directions = sampling.to_world(local, np.where(inside[j, cols], np.array([[0.0], [0.0], [1.0]]), axis))
+    # every cone that contains the direction adds to the pdf
+    cos_to = np.einsum("ijk,ik->jk", to_c, directions) / np.sqrt(np.maximum(d2, 1e-300))
+    contains = inside | (cos_to >= cos_max)
+    pdf = (weights * contains / omega).sum(axis=0)
+    return directions, pdf
+
+
+def sample_beams(directions, targets, scene_sphere, rng):
+    """Origins (3, n) of parallel photons travelling along `directions` (3, n) through the target spheres.
+
+    Each photon starts in the plane perpendicular to its direction, on the
+    disk one target sphere casts there (chosen in proportion to the disk's
+    area), moved upstream out of the scene's bounding sphere. Returns
+    (origins, pdf per unit perpendicular area).
+    """
+    n = directions.shape[1]
+    radii = targets.radii
+    weights = np.broadcast_to((radii ** 2 / (radii ** 2).sum())[:, None], (len(radii), n))
+    u = rng.random((3, n))
+    j = _pick(weights, u[0])
+    xy = sampling.concentric_disk(u[1], u[2]) * radii[j]
+    t, b = sampling.orthonormal_basis(directions)
+    points = targets.centers[:, j] + xy[0] * t + xy[1] * b
+    # which disks contain the point (distance to each centre across the beam)
+    rel = points[:, None, :] - targets.centers[:, :, None]                   # (3, J, n)
+    along = np.einsum("ijk,ik->jk", rel, directions)
+    across2 = np.einsum("ijk,ijk->jk", rel, rel) - along ** 2
+    contains = across2 <= (radii ** 2)[:, None] * (1.0 + 1e-9)
+    pdf = (weights * contains / (np.pi * radii ** 2)[:, None]).sum(axis=0)
+    center, radius = scene_sphere
+    back = np.einsum("ij,ij->j", points - center[:, None], directions) + 1.01 * radius
+    return points - back * directions, pdf
+
+
+def allocate(total, weights):
+    """Split `total` photons in proportion to weights (largest remainders); every positive weight gets one."""
+    weights = np.asarray(weights, dtype=np.float64)
+    if total <= 0 or not np.any(weights > 0):
+        return np.zeros(len(weights), np.int64)
+    share = total * weights / weights.sum()
+    counts = np.floor(share).astype(np.int64)
+    order = np.argsort(-(share - counts), kind="stable")
+    counts[order[:int(total - counts.sum())]] += 1
+    counts[(weights > 0) & (counts == 0)] = 1
+    return counts
+
+
+def _spot_cosines(u, cos_half, smooth):
+    """cos(angle to the axis) (n,) drawn with density proportional to Blender's spot attenuation.
+
+    The attenuation is 1 on cos in [cos_half + smooth, 1] and smoothstep
+    x^2 (3 - 2x), x = (cos - cos_half) / smooth, below: the two parts hold
+    (1 - cos_half - smooth) and smooth / 2 of the mass. Inside the band the
+    CDF x^3 - x^4 / 2 is inverted by bisection.
+    """
+    flat = 1.0 - cos_half - smooth
+    band = 0.5 * smooth
+    v = u * (flat + band)
+    in_band = v < band
+    target = v / max(band, 1e-300)  # in [0, 1): CDF value within the band, times 2 -> compare with 2 F(x)
+    lo = np.zeros_like(u)
+    hi = np.ones_like(u)
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        f = 2.0 * (mid ** 3 - 0.5 * mid ** 4)
+        below = f < target
+        lo = np.where(below, mid, lo)
+        hi = np.where(below, hi, mid)
+    x = 0.5 * (lo + hi)
+    return np.where(in_band, cos_half + smooth * x, cos_half + smooth + (v - band))
 
 
 class _RoundEmitter:
@@ -91,6 +223,40 @@ class _RoundEmitter:
         # a point inside the sphere sees the light as a point at its centre
         li = np.where(inside, self.intensity * _safe_inverse(d2), li)
         return np.where(inside, axis, wi), np.where(inside, d, np.maximum(dist, 0.0)), li
+
+    # photon emission (the direction profile is overridden by Spot)
+
+    def power(self):
+        return 4.0 * np.pi * self.intensity[:, 0].astype(np.float64)
+
+    def _emit_from(self, n, rng):
+        """Origins (3, n) and outward normals (or None for a point) of emission points on the light."""
+        center = self.position.astype(np.float64)
+        if self.radius <= 0.0:
+            return np.broadcast_to(center, (3, n)), None
+        normal = sampling.uniform_sphere(rng.random(n), rng.random(n))
+        return center + self.radius * normal, normal
+
+    def emit(self, n, rng):
+        # The article's point light: rejection sampling of the sphere; a light
+        # with a radius emits from its surface, cosine-distributed (Lambertian).
+        origins, normal = self._emit_from(n, rng)
+        if normal is None:
+            directions = sampling.sphere_by_rejection(rng, n)
+        else:
+            directions = sampling.to_world(sampling.cosine_hemisphere(rng.random(n), rng.random(n)), normal)
+        return _photons(origins, directions, np.broadcast_to(self.power()[:, None] / n, (3, n)))
+
+    def emit_toward(self, n, rng, targets):
+        origins, normal = self._emit_from(n, rng)
+        directions, pdf = sample_cones(origins, targets, rng)
+        if normal is None:
+            weight = 1.0 / (n * pdf)                       # intensity I per steradian
+            return _photons(origins, directions, self.intensity.astype(np.float64) * weight)
+        cos = np.maximum(0.0, np.einsum("ij,ij->j", normal, directions))
+        area = 4.0 * np.pi * self.radius ** 2
+        radiance = self.intensity.astype(np.float64) / (np.pi * self.radius ** 2)
+        return _photons(origins, directions, radiance * (cos * area / (n * pdf)))
 
     def visible(self, origins, directions, tmax):
         """Where camera rays see the light before tmax: (mask (n,), radiance (3, 1) or (3, n))."""
@@ -156,6 +322,39 @@ class Spot(_RoundEmitter):
         wi, dist, li = self._sample(p, rng)
         return LightSample(wi, dist, li * self.cone(p))
 
+    def _world_from_local(self):
+        return np.linalg.inv(self.local_from_world.astype(np.float64))
+
+    def power(self):
+        # I x the solid angle the attenuation weighs: 2 pi (1 - cos_half - smooth / 2)
+        # in the light's own (unscaled) frame
+        cos_half = np.cos(0.5 * self.spot_size)
+        smooth = (1.0 - cos_half) * self.spot_blend
+        return 2.0 * np.pi * (1.0 - cos_half - 0.5 * smooth) * self.intensity[:, 0].astype(np.float64)
+
+    def emit(self, n, rng):
+        # Directions drawn from the cone's own profile, so photons are equal;
+        # a non-uniformly scaled spot stretches the solid angle by the
+        # Jacobian |det M| / |M d|^3 of d -> M d / |M d|, which weights them.
+        cos_half = float(np.cos(0.5 * self.spot_size))
+        smooth = (1.0 - cos_half) * self.spot_blend
+        c = _spot_cosines(rng.random(n), cos_half, smooth)
+        sin = np.sqrt(np.maximum(0.0, 1.0 - c * c))
+        phi = 2.0 * np.pi * rng.random(n)
+        local = np.stack([sin * np.cos(phi), sin * np.sin(phi), -c])     # the spot shines along local -Z
+        m = self._world_from_local()
+        world = m @ local
+        stretch = np.sqrt(np.einsum("ij,ij->j", world, world))
+        jacobian = abs(np.linalg.det(m)) / stretch ** 3
+        origins = np.broadcast_to(self.position.astype(np.float64), (3, n))
+        return _photons(origins, world / stretch, self.power()[:, None] * (jacobian / n))
+
+    def emit_toward(self, n, rng, targets):
+        origins = np.broadcast_to(self.position.astype(np.float64), (3, n))
+        directions, pdf = sample_cones(origins, targets, rng)
+        cone = self.cone(directions.astype(np.float32) + self.position).astype(np.float64)
+        return _photons(origins, directions, self.intensity.astype(np.float64) * (cone / (n * pdf)))
+
 
 class Sun:
     camera_visible = False
@@ -171,6 +370,32 @@ class Sun:
         # uniform-cone estimate L * solid angle = E * 2 / (1 + cos(half)).
         scale = 2.0 / (1.0 + self.cos_max) if half > 0.0 else 1.0
         self.li = column(np.asarray(record.irradiance, dtype=np.float64) * scale)
+        self.scene_sphere = None  # (centre (3,), radius), set by build_lights
+
+    def power(self):
+        # the flux into the scene's bounding sphere: radiance x solid angle x pi R^2
+        _, radius = self.scene_sphere
+        return self.li[:, 0].astype(np.float64) * np.pi * radius ** 2
+
+    def _directions(self, n, rng):
+        toward = np.broadcast_to(-self.toward.astype(np.float64), (3, n))
+        if self.cos_max >= 1.0:
+            return np.array(toward)
+        local = sampling.uniform_cone(rng.random(n), rng.random(n), self.cos_max)
+        return sampling.to_world(local, np.ascontiguousarray(toward))
+
+    def emit(self, n, rng):
+        center, radius = self.scene_sphere
+        whole = Targets(center[:, None], np.array([radius]))
+        return self.emit_toward(n, rng, whole)
+
+    def emit_toward(self, n, rng, targets):
+        # Radiance is constant over the sun's cone and directions are drawn
+        # uniformly in it, so a photon through area dA across its beam carries
+        # E_cone dA with E_cone = L x solid angle.
+        directions = self._directions(n, rng)
+        origins, pdf = sample_beams(directions, targets, self.scene_sphere, rng)
+        return _photons(origins, directions, self.li.astype(np.float64) / (n * pdf))
 
     def sample_li(self, p, normals, rng):
         n = p.shape[1]
@@ -213,6 +438,25 @@ class Area:
         xy = sampling.concentric_disk(u[0], u[1]) if self.shape == "ELLIPSE" else 2.0 * u - 1.0
         return self.center + xy[0] * self.half_u + xy[1] * self.half_v
 
+    def power(self):
+        # Lambertian: L pi A; Blender's spread profile keeps that total
+        return self.radiance[:, 0].astype(np.float64) * np.pi * self.area
+
+    def emit(self, n, rng):
+        origins = self._points(rng.random((2, n)))
+        normal = np.broadcast_to(self.normal.astype(np.float64), (3, n))
+        local = sampling.cosine_hemisphere(rng.random(n), rng.random(n))
+        directions = sampling.to_world(local, np.ascontiguousarray(normal))
+        weight = self.spread_factor(local[2]) / n
+        return _photons(origins, directions, self.power()[:, None] * weight)
+
+    def emit_toward(self, n, rng, targets):
+        origins = self._points(rng.random((2, n)))
+        directions, pdf = sample_cones(origins, targets, rng)
+        cos = np.einsum("ij,ij->j", np.broadcast_to(self.normal.astype(np.float64), (3, n)), directions)
+        weight = np.maximum(cos, 0.0) * self.spread_factor(cos) * self.area / (n * pdf)
+        return _photons(origins, directions, self.radiance.astype(np.float64) * weight)
+
     def sample_li(self, p, normals, rng):
         to_light = self._points(uniform(rng, 2, p.shape[1])) - p
         d2 = dot(to_light, to_light)
@@ -251,6 +495,38 @@ class EmissiveTriangles:
         self.total = float(self.cdf[-1])
         # 1 / pdf per unit area of a point on each triangle: area / P(triangle)
         self.inv_pdf = (geometry.areas[self.prims] * self.total / weight).astype(np.float32)
+        # both sides emit: each triangle's power is 2 pi A L
+        self.triangle_power = 2.0 * np.pi * geometry.areas[self.prims][:, None] * radiance   # (k, 3)
+
+    def power(self):
+        return self.triangle_power.sum(axis=0)
+
+    def _emission_points(self, n, rng):
+        u = rng.random((3, n))
+        pick = np.minimum(np.searchsorted(self.cdf, u[0] * self.total, side="right"), len(self.prims) - 1)
+        prim = self.prims[pick]
+        b1, b2 = sampling.uniform_triangle(u[1], u[2])
+        g = self.geometry
+        points = g.v0[:, prim] + b1 * g.e1[:, prim].astype(np.float64) + b2 * g.e2[:, prim].astype(np.float64)
+        return pick, points, g.normals[:, prim].astype(np.float64)
+
+    def emit(self, n, rng):
+        # a triangle in proportion to its (mean-RGB) power, a uniform point, a
+        # cosine direction on a random side: every photon carries the same
+        # mean-RGB power, coloured like its triangle
+        pick, points, normal = self._emission_points(n, rng)
+        side = np.where(rng.random(n) < 0.5, 1.0, -1.0)
+        directions = sampling.to_world(sampling.cosine_hemisphere(rng.random(n), rng.random(n)), normal * side)
+        share = self.triangle_power[pick].mean(axis=1) / self.triangle_power.mean(axis=1).sum()
+        return _photons(points, directions, self.triangle_power[pick].T / (n * share))
+
+    def emit_toward(self, n, rng, targets):
+        pick, points, normal = self._emission_points(n, rng)
+        directions, pdf = sample_cones(points, targets, rng)
+        cos = np.abs(np.einsum("ij,ij->j", normal, directions))
+        area_pdf = 1.0 / self.inv_pdf[pick].astype(np.float64)
+        radiance = self.radiance[:, pick].astype(np.float64)
+        return _photons(points, directions, radiance * (cos / (n * area_pdf * pdf)))
 
     def sample_li(self, p, normals, rng):
         u = uniform(rng, 3, p.shape[1])
@@ -278,6 +554,21 @@ class World:
 
     def __init__(self, radiance):
         self.radiance = column(radiance)
+        self.scene_sphere = None  # (centre (3,), radius), set by build_lights
+
+    def power(self):
+        # the flux into the scene's bounding sphere from every direction: L x 4 pi x pi R^2
+        _, radius = self.scene_sphere
+        return self.radiance[:, 0].astype(np.float64) * 4.0 * np.pi ** 2 * radius ** 2
+
+    def emit(self, n, rng):
+        center, radius = self.scene_sphere
+        return self.emit_toward(n, rng, Targets(center[:, None], np.array([radius])))
+
+    def emit_toward(self, n, rng, targets):
+        directions = sampling.uniform_sphere(rng.random(n), rng.random(n))
+        origins, pdf = sample_beams(directions, targets, self.scene_sphere, rng)
+        return _photons(origins, directions, self.radiance.astype(np.float64) * (4.0 * np.pi / (n * pdf)))
 
     def sample_li(self, p, normals, rng):
         n = p.shape[1]
@@ -291,6 +582,14 @@ class World:
 _RUNTIME = {PointLight: Point, SpotLight: Spot, SunLight: Sun, AreaLight: Area}
 
 
+def scene_sphere(scene):
+    """(centre (3,), radius) of a sphere around the scene's geometry; a unit sphere for an empty scene."""
+    lo, hi = scene.bounds()
+    center = 0.5 * (lo + hi)
+    radius = 0.5 * float(np.linalg.norm(hi - lo))
+    return center, (radius if radius > 0.0 else 1.0)
+
+
 def build_lights(scene, geometry):
     """The runtime lights of a validated scene: its light records, emissive triangles, the world."""
     lights = [_RUNTIME[type(record)](record) for record in scene.lights]
@@ -299,4 +598,8 @@ def build_lights(scene, geometry):
         lights.append(EmissiveTriangles(geometry, prims, scene.materials.emission[scene.material_index[prims]]))
     if np.any(np.asarray(scene.world) > 0.0):
         lights.append(World(scene.world))
+    sphere = scene_sphere(scene)
+    for light in lights:
+        if hasattr(light, "scene_sphere"):
+            light.scene_sphere = sphere
     return lights

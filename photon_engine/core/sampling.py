@@ -13,7 +13,8 @@ import numpy as np
 # adding samples to one phase never shifts the random numbers of another.
 STREAM_CAMERA = 0
 STREAM_PHOTONS = 1
-STREAM_GATHER = 2
+STREAM_CAUSTIC = 2
+STREAM_GATHER = 3
 
 
 def rng(seed, stream, index):

@@ -24,10 +24,13 @@ class SettingsError(ValueError):
 
 @dataclass(frozen=True)
 class Materials:
-    """The material table, one row per material; triangles index it.
+    """The material table, one row per material; triangles index it (core/materials.py uses it).
 
     `diffuse`, `specular`, `transmission` are the article's d, s, t per RGB
-    channel with d + s + t <= 1; `emission` is emitted radiance [W/(sr m^2)].
+    channel with d + s + t <= 1; `coat` is the share of the surface under a
+    dielectric specular layer of index `coat_ior` (its Fresnel reflection is
+    taken from the diffuse part); `ior` is the glass's index; `emission` is
+    emitted radiance [W/(sr m^2)].
     """
 
     names: tuple
@@ -37,6 +40,8 @@ class Materials:
     emission: np.ndarray      # (m, 3) float32
     ior: np.ndarray           # (m,) float32
     roughness: np.ndarray     # (m,) float32
+    coat: np.ndarray          # (m,) float32, 0..1
+    coat_ior: np.ndarray      # (m,) float32
 
     @staticmethod
     def build(rows):
@@ -47,8 +52,14 @@ class Materials:
         return Materials(
             names=tuple(r["name"] for r in rows),
             diffuse=f3("diffuse"), specular=f3("specular"), transmission=f3("transmission"),
-            emission=f3("emission"), ior=f1("ior"), roughness=f1("roughness"),
+            emission=f3("emission"), ior=f1("ior"), roughness=f1("roughness"), coat=f1("coat"),
+            coat_ior=f1("coat_ior"),
         )
+
+    @cached_property
+    def has_specular(self):
+        """Per material: can it reflect or refract specularly (focus light into caustics)?"""
+        return np.any(self.specular > 0.0, axis=1) | np.any(self.transmission > 0.0, axis=1) | (self.coat > 0.0)
 
     def __len__(self):
         return len(self.names)
@@ -74,7 +85,7 @@ class Materials:
 def default_material(name="Default"):
     """What a surface without a material is: Cycles' default grey diffuse."""
     return dict(name=name, diffuse=(0.8, 0.8, 0.8), specular=(0.0, 0.0, 0.0), transmission=(0.0, 0.0, 0.0),
-                emission=(0.0, 0.0, 0.0), ior=1.5, roughness=0.5)
+                emission=(0.0, 0.0, 0.0), ior=1.5, roughness=0.5, coat=0.0, coat_ior=1.5)
 
 
 # --- lights ----------------------------------------------------------------------
@@ -211,10 +222,6 @@ class Scene:
     def triangle_count(self):
         return int(len(self.triangles))
 
-    @cached_property
-    def corner_normals_t(self):
-        """(corner, xyz, triangle) float32: shading normals as the batches gather them."""
-        return np.ascontiguousarray(np.transpose(self.corner_normals, (1, 2, 0)), dtype=np.float32)
 
     def bounds(self):
         """(lo, hi) of the positions that triangles use, float64; zeros for an empty scene."""
@@ -345,6 +352,8 @@ def _validate_materials(m, warnings):
     emission = np.array(m.emission, dtype=np.float64)
     ior = np.array(m.ior, dtype=np.float64)
     rough = np.array(m.roughness, dtype=np.float64)
+    coat = np.array(m.coat, dtype=np.float64)
+    coat_ior = np.array(m.coat_ior, dtype=np.float64)
     for i, name in enumerate(m.names):
         notes = []
         dst = np.stack([diffuse[i], specular[i], transmission[i]])
@@ -363,6 +372,12 @@ def _validate_materials(m, warnings):
         if not (np.isfinite(ior[i]) and ior[i] > 0.0):
             notes.append(f"IOR {ior[i]} is not a positive number; using 1.5")
             ior[i] = 1.5
+        if not (np.isfinite(coat[i]) and 0.0 <= coat[i] <= 1.0):
+            notes.append(f"coat weight {coat[i]} is outside [0, 1]; clamped")
+            coat[i] = np.clip(np.nan_to_num(coat[i]), 0.0, 1.0)
+        if not (np.isfinite(coat_ior[i]) and coat_ior[i] >= 1.0):
+            notes.append(f"coat IOR {coat_ior[i]} is below 1 or not a number; using 1.5")
+            coat_ior[i] = 1.5
         if not (np.isfinite(rough[i]) and 0.0 <= rough[i] <= 1.0):
             notes.append(f"roughness {rough[i]} is outside [0, 1]; clamped")
             rough[i] = np.clip(np.nan_to_num(rough[i], nan=0.5), 0.0, 1.0)
@@ -370,7 +385,8 @@ def _validate_materials(m, warnings):
             warnings.append(f"Material '{name}': " + "; ".join(notes))
     f32 = lambda a: a.astype(np.float32)
     return replace(m, diffuse=f32(diffuse), specular=f32(specular), transmission=f32(transmission),
-                   emission=f32(emission), ior=f32(ior), roughness=f32(rough))
+                   emission=f32(emission), ior=f32(ior), roughness=f32(rough), coat=f32(coat),
+                   coat_ior=f32(coat_ior))
 
 
 def _validate_lights(lights, warnings):

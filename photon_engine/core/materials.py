@@ -1,0 +1,250 @@
+"""Surface scattering, batched: the article's d / s / t model, Fresnel, GGX lobes, Russian roulette.
+
+A material is the article's triple of reflectances per RGB channel:
+- d, diffuse: Lambertian reflection (under an optional dielectric coat);
+- s, specular: mirror reflection, or a GGX lobe when rough (metals, Glossy);
+- t, transmission: a dielectric interface (Glass): Fresnel splits it into
+  reflection and refraction, which the colour t tints.
+A coat (Principled's dielectric specular layer) lies over the whole diffuse
+base of a material whose `coat` weight is above zero; it reflects a Fresnel
+share F of the light, the rest reaching the base: at a hit d_eff = d (1 - F)
+and s_eff = s + coat F. Since d <= coat for such materials (the exporter makes
+d = coat x base colour), the coefficients never sum above one.
+
+Directions are (3, n); `wo` points away from the surface towards where the
+light or ray came from; normals are on the side of wo.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import sampling
+from .sampling import dot, gather
+
+LOBE_NONE = 0       # absorbed, or a sample that left below the surface
+LOBE_DIFFUSE = 1
+LOBE_SPECULAR = 2
+LOBE_TRANSMISSION = 3
+
+# Below this roughness a lobe is a perfect mirror or a smooth interface: GGX
+# with alpha = roughness^2 < 1e-6 is a delta for every purpose in float32.
+SMOOTH_ROUGHNESS = 1e-3
+
+
+# --- Fresnel -----------------------------------------------------------------------
+
+def fresnel_dielectric(cos_i, eta):
+    """Unpolarised Fresnel reflectance for cos_i >= 0 from the side with relative IOR eta = n_t / n_i.
+
+    Returns 1 beyond the critical angle (total internal reflection).
+    """
+    cos_i = np.clip(cos_i, 0.0, 1.0)
+    sin2_t = (1.0 - cos_i * cos_i) / (eta * eta)
+    tir = sin2_t >= 1.0
+    cos_t = np.sqrt(np.maximum(0.0, 1.0 - sin2_t))
+    rs = (cos_i - eta * cos_t) / np.maximum(cos_i + eta * cos_t, 1e-30)
+    rp = (eta * cos_i - cos_t) / np.maximum(eta * cos_i + cos_t, 1e-30)
+    return np.where(tir, 1.0, 0.5 * (rs * rs + rp * rp)).astype(np.result_type(cos_i, np.float32))
+
+
+def reflect(wo, n):
+    """Mirror of wo about n (both (3, k), wo pointing away)."""
+    return 2.0 * dot(wo, n) * n - wo
+
+
+def refract(wo, n, eta):
+    """Refracted direction through the interface with normal n (wo's side), eta = n_t / n_i.
+
+    Returns (direction, valid); invalid where total internal reflection happens.
+    """
+    cos_i = dot(wo, n)
+    sin2_t = (1.0 - cos_i * cos_i) / (eta * eta)
+    valid = sin2_t < 1.0
+    cos_t = np.sqrt(np.maximum(0.0, 1.0 - sin2_t))
+    return -wo / eta + (cos_i / eta - cos_t) * n, valid
+
+
+# --- GGX -----------------------------------------------------------------------------
+
+def ggx_lambda(cos_theta, alpha):
+    cos2 = np.clip(cos_theta * cos_theta, 1e-12, 1.0)
+    tan2 = (1.0 - cos2) / cos2
+    return 0.5 * (np.sqrt(1.0 + alpha * alpha * tan2) - 1.0)
+
+
+def ggx_g1(cos_theta, alpha):
+    """Smith's masking for GGX."""
+    return 1.0 / (1.0 + ggx_lambda(cos_theta, alpha))
+
+
+def ggx_d(cos_m, alpha):
+    """The GGX normal distribution D(m) for cos(theta_m) = cos_m (per unit solid angle, projected area 1)."""
+    a2 = alpha * alpha
+    c2 = cos_m * cos_m
+    denom = c2 * (a2 - 1.0) + 1.0
+    return np.where(cos_m > 0.0, a2 / (np.pi * denom * denom), 0.0)
+
+
+def sample_ggx_visible_normal(wo_local, alpha, u1, u2):
+    """A microfacet normal (3, k) in the local frame, drawn from the normals wo sees (Heitz 2018)."""
+    vh = sampling.normalize(np.stack([alpha * wo_local[0], alpha * wo_local[1], wo_local[2]]))
+    lensq = vh[0] * vh[0] + vh[1] * vh[1]
+    inv = 1.0 / np.sqrt(np.where(lensq > 0.0, lensq, 1.0))
+    t1 = np.where(lensq > 0.0, np.stack([-vh[1] * inv, vh[0] * inv, np.zeros_like(inv)]),
+                  np.stack([np.ones_like(inv), np.zeros_like(inv), np.zeros_like(inv)]))
+    t2 = sampling.cross(vh, t1)
+    r = np.sqrt(u1)
+    phi = (2.0 * np.pi) * u2
+    p1 = r * np.cos(phi)
+    p2 = r * np.sin(phi)
+    s = 0.5 * (1.0 + vh[2])
+    p2 = (1.0 - s) * np.sqrt(np.maximum(0.0, 1.0 - p1 * p1)) + s * p2
+    nh = p1 * t1 + p2 * t2 + np.sqrt(np.maximum(0.0, 1.0 - p1 * p1 - p2 * p2)) * vh
+    return sampling.normalize(np.stack([alpha * nh[0], alpha * nh[1], np.maximum(nh[2], 1e-7)]))
+
+
+# --- coefficients at hits ----------------------------------------------------------------
+
+@dataclass
+class Coefficients:
+    """The article's d, s, t (3, k) at a set of hits, for light arriving from wo."""
+
+    diffuse: np.ndarray
+    specular: np.ndarray
+    transmission: np.ndarray
+
+
+def coefficients(materials, m, cos_o):
+    """d_eff, s_eff, t_eff for material indices m (k,) seen at cos(theta_o) = cos_o (k,)."""
+    d = gather(materials.diffuse_t, m)
+    s = gather(materials.specular_t, m)
+    t = gather(materials.transmission_t, m)
+    coat = np.take(materials.coat, m)
+    if np.any(coat > 0.0):
+        f = np.where(coat > 0.0, fresnel_dielectric(cos_o, np.take(materials.coat_ior, m)), 0.0)
+        d = d * (1.0 - f)
+        s = s + coat * f
+    return Coefficients(d, s, t)
+
+
+# --- scattering --------------------------------------------------------------------
+
+@dataclass
+class Bounce:
+    """The outcome of Russian roulette and lobe sampling at k hits."""
+
+    lobe: np.ndarray       # (k,) LOBE_*; LOBE_NONE: the path ends here
+    direction: np.ndarray  # (3, k) the new direction (unit), where lobe != LOBE_NONE
+    weight: np.ndarray     # (3, k) power (or throughput) multiplier, never above 1 in total for photons
+    transmitted: np.ndarray  # (k,) True where the new direction crosses the surface
+
+
+def roulette_probabilities(c, power):
+    """Probabilities (3 rows: d, s, t) of each lobe, the coefficients weighted by the power's colour.
+
+    With p_x = sum_c x_c P_c / sum_c P_c, a surviving photon's power P_c x_c / p_x
+    keeps its total sum_c P_c exactly, and the expected power leaving per
+    channel is P_c (d_c + s_c + t_c).
+    """
+    total = power.sum(axis=0)
+    inv = 1.0 / np.where(total > 0.0, total, np.inf)
+    return np.stack([dot(c.diffuse, power), dot(c.specular, power), dot(c.transmission, power)]) * inv
+
+
+def scatter(materials, m, c, wo, ns, entering, power, rng):
+    """Russian roulette over d / s / t and a direction from the chosen lobe.
+
+    materials, m: the table and material per hit; c: Coefficients at the hits;
+    wo (3, k); ns (3, k) shading normal on wo's side; entering (k,) True where
+    the path enters the object (hits the front of its geometry); power (3, k)
+    the photon powers (for camera paths, the path throughput).
+    """
+    k = wo.shape[1]
+    u = sampling.uniform(rng, 4, k)
+    p = roulette_probabilities(c, power)
+    cum_d = p[0]
+    cum_s = cum_d + p[1]
+    cum_t = cum_s + p[2]
+    lobe = np.where(u[0] < cum_d, LOBE_DIFFUSE,
+                    np.where(u[0] < cum_s, LOBE_SPECULAR, np.where(u[0] < cum_t, LOBE_TRANSMISSION, LOBE_NONE)))
+    coefficient = np.where(lobe == LOBE_DIFFUSE, c.diffuse,
+                           np.where(lobe == LOBE_SPECULAR, c.specular, c.transmission))
+    chosen_p = np.choose(np.clip(lobe - 1, 0, 2), p)
+    weight = coefficient / np.where(lobe != LOBE_NONE, chosen_p, np.inf)
+
+    direction = np.zeros((3, k), np.float32)
+    transmitted = np.zeros(k, bool)
+    alpha = np.square(np.take(materials.roughness, m)).astype(np.float32)
+
+    # diffuse: cosine-distributed around the normal (f cos / pdf = d, already in the weight)
+    sel = np.flatnonzero(lobe == LOBE_DIFFUSE)
+    if len(sel):
+        local = sampling.cosine_hemisphere(u[1, sel], u[2, sel])
+        direction[:, sel] = sampling.to_world(local, ns[:, sel])
+
+    # specular reflection: a mirror, or the microfacet normal of a GGX lobe
+    sel = np.flatnonzero(lobe == LOBE_SPECULAR)
+    if len(sel):
+        d, g = _reflect_lobe(wo[:, sel], ns[:, sel], alpha[sel], u[1, sel], u[2, sel])
+        direction[:, sel] = d
+        weight[:, sel] *= g
+
+    # transmission: a dielectric interface, Fresnel choosing reflection or refraction
+    sel = np.flatnonzero(lobe == LOBE_TRANSMISSION)
+    if len(sel):
+        ior = np.take(materials.ior, m[sel])
+        eta = np.where(entering[sel], ior, 1.0 / ior).astype(np.float32)
+        d, g, through = _dielectric_lobe(wo[:, sel], ns[:, sel], alpha[sel], eta, u[1, sel], u[2, sel], u[3, sel])
+        direction[:, sel] = d
+        weight[:, sel] *= g
+        transmitted[sel] = through
+
+    dead = ~np.isfinite(weight).all(axis=0) | (weight.max(axis=0) <= 0.0)
+    lobe = np.where(dead, LOBE_NONE, lobe)
+    weight[:, dead] = 0.0
+    return Bounce(lobe=lobe, direction=direction, weight=weight.astype(np.float32), transmitted=transmitted)
+
+
+def _local(v, t, b, n):
+    return np.stack([dot(v, t), dot(v, b), dot(v, n)])
+
+
+def _reflect_lobe(wo, ns, alpha, u1, u2):
+    """Directions and weights (G1 of the new direction; 0 below the surface) of mirror / GGX reflection."""
+    smooth = alpha < SMOOTH_ROUGHNESS ** 2
+    mirror = reflect(wo, ns)
+    if np.all(smooth):
+        return mirror, np.ones_like(alpha)
+    t, b = sampling.orthonormal_basis(ns)
+    wo_l = _local(wo, t, b, ns)
+    a = np.maximum(alpha, SMOOTH_ROUGHNESS ** 2)
+    m_l = sample_ggx_visible_normal(wo_l, a, u1, u2)
+    m = m_l[0] * t + m_l[1] * b + m_l[2] * ns
+    wi = reflect(wo, m)
+    cos_i = dot(wi, ns)
+    g = np.where(cos_i > 0.0, ggx_g1(cos_i, a), 0.0)
+    return np.where(smooth, mirror, wi), np.where(smooth, 1.0, g).astype(np.float32)
+
+
+def _dielectric_lobe(wo, ns, alpha, eta, u1, u2, u3):
+    """A glass interface: (directions, weights, transmitted) with Fresnel choosing reflect or refract."""
+    smooth = alpha < SMOOTH_ROUGHNESS ** 2
+    a = np.maximum(alpha, SMOOTH_ROUGHNESS ** 2)
+    if np.all(smooth):
+        m = ns
+    else:
+        t, b = sampling.orthonormal_basis(ns)
+        m_l = sample_ggx_visible_normal(_local(wo, t, b, ns), a, u1, u2)
+        m = np.where(smooth, ns, m_l[0] * t + m_l[1] * b + m_l[2] * ns)
+    cos_om = np.maximum(dot(wo, m), 0.0)
+    f = fresnel_dielectric(cos_om, eta)
+    through = u3 >= f
+    refracted, valid = refract(wo, m, eta)
+    through &= valid
+    wi = np.where(through, sampling.normalize(refracted), reflect(wo, m))
+    cos_i = dot(wi, ns)
+    # a reflected direction must leave above the surface, a refracted one below
+    ok = np.where(through, cos_i < 0.0, cos_i > 0.0)
+    g = np.where(smooth, 1.0, ggx_g1(np.abs(cos_i), a))
+    return wi, np.where(ok, g, 0.0).astype(np.float32), through

@@ -1,0 +1,249 @@
+"""Photon tracing (stage 1 of the method): photons from the lights into the global and caustic maps.
+
+Photons are emitted in batches of whole index ranges: photon i of a map
+belongs to the light whose share of the count holds i (shares in proportion
+to power), and batch b draws from its own random stream, so the maps depend
+on the seed alone. A batch is traced bounce by bounce, its live photons
+compacted after every bounce.
+
+At each hit: a surface with a diffuse part stores the photon (the global map
+at every such hit; the caustic map only when the path since the light was
+specular, at least one bounce, and ends there); then Russian roulette over
+d / s / t decides what happens next.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import materials, sampling
+from .lights import Targets, allocate
+from .parallel import run_batches
+from .photon_map import PhotonMap
+from .sampling import dot, gather
+
+# Photons emitted per batch: a batch keeps its arrays in the caches between
+# bounces (see the camera pass's BATCH_SAMPLES) and takes tens of milliseconds.
+BATCH_PHOTONS = 1 << 14
+
+GLOBAL = "global"
+CAUSTIC = "caustic"
+
+# Specular objects beyond this count are aimed at as one bounding sphere:
+# the emission pdf sums over every target, per photon.
+MAX_TARGETS = 32
+
+
+@dataclass
+class TraceStats:
+    emitted: int = 0      # photons emitted (64-bit: Python int)
+    bounces: int = 0      # surface interactions traced (rays cast)
+    stored: int = 0
+    seconds: float = 0.0
+    per_light: dict = field(default_factory=dict)
+
+
+def specular_targets(scene, geometry):
+    """Bounding spheres of the objects whose materials can focus light, or None when there are none."""
+    specular = scene.materials.has_specular[scene.material_index]
+    if not np.any(specular):
+        return None
+    objects = scene.object_index[specular]
+    tris = np.flatnonzero(specular)
+    corners = np.stack([geometry.v0[:, tris], geometry.v0[:, tris] + geometry.e1[:, tris],
+                        geometry.v0[:, tris] + geometry.e2[:, tris]]).astype(np.float64)   # (3 corners, 3, k)
+    keys = np.unique(objects)
+    if len(keys) > MAX_TARGETS:
+        objects = np.zeros_like(objects)
+        keys = np.zeros(1, objects.dtype)
+    centers, radii = [], []
+    for key in keys:
+        pts = corners[:, :, objects == key].transpose(1, 0, 2).reshape(3, -1)
+        lo, hi = pts.min(axis=1), pts.max(axis=1)
+        center = 0.5 * (lo + hi)
+        radius = float(np.sqrt(((pts - center[:, None]) ** 2).sum(axis=0)).max())
+        centers.append(center)
+        radii.append(radius * (1.0 + 1e-4) + 1e-6)
+    return Targets(np.stack(centers, axis=1), np.array(radii))
+
+
+def trace_map(kind, scene, geometry, lights, settings, count, targets=None, report=None):
+    """Trace `count` photons into a map of `kind` (GLOBAL or CAUSTIC). Returns (PhotonMap, TraceStats).
+
+    report(fraction, message) may return False to stop; then None is returned.
+    """
+    started = time.perf_counter()
+    weights = [float(np.mean(light.power())) for light in lights]
+    if kind == CAUSTIC:
+        weights = [w * _target_share(light, targets) for w, light in zip(weights, lights)]
+    counts = allocate(count, weights)
+    starts = np.concatenate([[0], np.cumsum(counts)])
+    total = int(starts[-1])
+    batches = -(-total // BATCH_PHOTONS)
+    stream = sampling.STREAM_PHOTONS if kind == GLOBAL else sampling.STREAM_CAUSTIC
+    stats = TraceStats(emitted=total, per_light={light.name: int(c) for light, c in zip(lights, counts)})
+    results = {}
+
+    def batch(b):
+        rng = sampling.rng(settings.seed, stream, b)
+        lo, hi = b * BATCH_PHOTONS, min(total, (b + 1) * BATCH_PHOTONS)
+        parts = []
+        for light, n, start in zip(lights, counts, starts[:-1]):
+            a, z = max(lo, start), min(hi, start + n)
+            if z <= a:
+                continue
+            k = int(z - a)
+            photons = light.emit_toward(k, rng, targets) if kind == CAUSTIC else light.emit(k, rng)
+            photons.power *= np.float32(k / n)  # emit() shares the light's power among k; the light has n
+            parts.append(photons)
+        o = np.concatenate([p.origins for p in parts], axis=1)
+        d = np.concatenate([p.directions for p in parts], axis=1)
+        power = np.concatenate([p.power for p in parts], axis=1)
+        return trace(kind, scene, geometry, settings.max_depth, o, d, power, rng)
+
+    def done(b, result):
+        results[b] = result
+        if report is None:
+            return True
+        return report(len(results) / max(batches, 1), f"Tracing {kind} photons") is not False
+
+    if not run_batches(batch, batches, done):
+        return None, stats
+    ordered = [results[b] for b in range(batches)]
+    stored = [r[0] for r in ordered]
+    stats.bounces = int(sum(r[1] for r in ordered))
+    cat = (lambda i: np.concatenate([s[i] for s in stored], axis=1)) if stored else (lambda i: np.zeros((3, 0)))
+    photon_map = PhotonMap(cat(0), cat(1), cat(2), cat(3), emitted=total)
+    stats.stored = len(photon_map)
+    stats.seconds = time.perf_counter() - started
+    return photon_map, stats
+
+
+def _target_share(light, targets):
+    """Rough share of a light's photons that can reach the targets (for splitting the caustic count)."""
+    position = getattr(light, "position", None)
+    if position is None:
+        return 1.0
+    to = targets.centers - position.astype(np.float64)
+    d2 = (to ** 2).sum(axis=0)
+    sin2 = np.minimum(1.0, targets.radii ** 2 / np.maximum(d2, 1e-300))
+    return float(np.minimum(1.0, (0.5 * sin2 / (1.0 + np.sqrt(1.0 - sin2))).sum()) + 1e-3)
+
+
+def trace(kind, scene, geometry, max_depth, o, d, power, rng):
+    """Trace one batch of photons. Returns ((position, power, direction, normal) of stored photons, bounces)."""
+    mats = scene.materials
+    specular_only = np.ones(o.shape[1], bool)   # every bounce so far was specular
+    stored = []
+    bounces = 0
+    for depth in range(max_depth):
+        if o.shape[1] == 0:
+            break
+        hits = geometry.intersect(o, d)
+        bounces += o.shape[1]
+        keep = np.flatnonzero(hits.hit)
+        if len(keep) == 0:
+            break
+        d, power, specular_only = gather(d, keep), gather(power, keep), specular_only[keep]
+        prim = hits.prim[keep]
+        surface = geometry.surface(prim, hits.u[keep], hits.v[keep], d)
+        p, ns, entering = surface.points, surface.ns, surface.front
+        m = np.take(scene.material_index, prim)
+        wo = -d
+        c = materials.coefficients(mats, m, np.maximum(dot(wo, ns), 0.0))
+        diffuse_here = c.diffuse.max(axis=0) > 0.0
+
+        store = diffuse_here if kind == GLOBAL else diffuse_here & specular_only & (depth > 0)
+        if np.any(store):
+            stored.append((gather(p, np.flatnonzero(store)), gather(power, np.flatnonzero(store)),
+                           gather(d, np.flatnonzero(store)), gather(ns, np.flatnonzero(store))))
+
+        bounce = materials.scatter(mats, m, c, wo, ns, entering, power, rng)
+        go_on = bounce.lobe != materials.LOBE_NONE
+        if kind == CAUSTIC:
+            # a caustic path ends at its first diffuse surface
+            go_on &= bounce.lobe != materials.LOBE_DIFFUSE
+        specular_only &= bounce.lobe != materials.LOBE_DIFFUSE
+        alive = np.flatnonzero(go_on)
+        d = gather(bounce.direction, alive)
+        power = gather(power * bounce.weight, alive)
+        specular_only = specular_only[alive]
+        o = geometry.offset_origins(gather(p, alive), prim[alive], d)
+
+    if stored:
+        out = tuple(np.concatenate([s[i] for s in stored], axis=1) for i in range(4))
+    else:
+        out = tuple(np.zeros((3, 0), np.float32) for _ in range(4))
+    return out, bounces
+
+
+@dataclass
+class Maps:
+    """What stage 2 reads: the photon maps, the precomputed irradiance, the search radius."""
+
+    global_map: PhotonMap = None
+    caustic_map: PhotonMap = None
+    irradiance: object = None    # IrradianceCache over the global map
+    max_radius: float = 0.0
+
+
+# With max_radius = 0 the search radius is this share of the scene's bounding
+# sphere: large enough that k photons are found wherever light arrives at
+# all, small enough to stop a sparse region from blurring across the scene.
+AUTO_RADIUS_SHARE = 0.1
+
+
+def trace_maps(scene, geometry, lights, settings, report=None):
+    """Stage 1: the global and caustic maps, as the scene needs them. Returns (Maps, stats, notes).
+
+    notes say in words what was traced and what was skipped and why.
+    """
+    from .lights import scene_sphere
+    from .photon_map import IrradianceCache
+
+    maps = Maps()
+    _, radius = scene_sphere(scene)
+    maps.max_radius = float(settings.max_radius) if settings.max_radius > 0.0 else AUTO_RADIUS_SHARE * radius
+    stats, notes = {}, []
+    if not lights:
+        notes.append("no photons traced: the scene has no lights")
+        return maps, stats, notes
+
+    if settings.global_photons > 0:
+        maps.global_map, s = trace_map(GLOBAL, scene, geometry, lights, settings, settings.global_photons,
+                                       report=report)
+        if maps.global_map is None:
+            return None, stats, notes
+        t = time.perf_counter()
+        maps.irradiance = IrradianceCache.build(maps.global_map, settings.global_gather, maps.max_radius)
+        stats.update(_map_stats(GLOBAL, maps.global_map, s), seconds_irradiance=time.perf_counter() - t)
+        notes.append(_describe(GLOBAL, maps.global_map, s))
+    else:
+        notes.append("global map skipped: global_photons is 0")
+
+    targets = specular_targets(scene, geometry)
+    if targets is None:
+        notes.append("caustic map skipped: no surface in the scene reflects or refracts specularly")
+    elif settings.caustic_photons <= 0:
+        notes.append("caustic map skipped: caustic_photons is 0")
+    else:
+        maps.caustic_map, s = trace_map(CAUSTIC, scene, geometry, lights, settings, settings.caustic_photons,
+                                        targets=targets, report=report)
+        if maps.caustic_map is None:
+            return None, stats, notes
+        stats.update(_map_stats(CAUSTIC, maps.caustic_map, s))
+        notes.append(_describe(CAUSTIC, maps.caustic_map, s) + f", aimed at {targets.radii.size} specular object(s)")
+    return maps, stats, notes
+
+
+def _map_stats(kind, photon_map, s):
+    return {f"{kind}_emitted": s.emitted, f"{kind}_stored": s.stored, f"{kind}_bounces": s.bounces,
+            f"{kind}_seconds": s.seconds, f"{kind}_bytes": photon_map.nbytes}
+
+
+def _describe(kind, photon_map, s):
+    rate = s.bounces / s.seconds / 1e6 if s.seconds > 0 else 0.0
+    return (f"{kind} map: {s.emitted:,} photons emitted, {s.stored:,} stored "
+            f"({photon_map.nbytes / 2 ** 20:.1f} MiB), {s.bounces:,} bounces in {s.seconds:.2f} s "
+            f"({rate:.2f} M bounces/s)")
