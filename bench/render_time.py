@@ -48,9 +48,11 @@ def main():
         out = core.render(core_scene, properties.to_settings(scene))
         s = out.stats
         share = s["seconds_embree"] / (s["seconds_total"] * s["threads"])
-        print(f"run {run + 1}: {wall:.2f} s in Blender (export, render, passes); core render {s['seconds_total']:.2f} s, "
+        print(f"run {run + 1}: {wall:.2f} s in Blender (export, render, passes); core render {s['seconds_total']:.2f} s "
+              f"= photons {s.get('seconds_photons', 0.0):.2f} s (of which precomputed irradiance "
+              f"{s.get('seconds_irradiance', 0.0):.2f} s) + camera pass {s['seconds_camera']:.2f} s; "
               f"Embree {s['seconds_embree']:.2f} thread-s of {s['seconds_total'] * s['threads']:.2f} "
-              f"({100 * share:.0f}%), {s['rays'] / s['seconds_total'] / 1e6:.1f} M rays/s")
+              f"({100 * share:.0f}%)")
 
 
 if __name__ == "__main__":

@@ -256,3 +256,74 @@ def test_the_repository_root_is_an_extension_package_that_registers(bpy, empty_b
     empty_blend.render.engine = "PHOTON_MAP"
     assert empty_blend.render.engine == "PHOTON_MAP"
     assert hasattr(empty_blend, "photon_map")
+
+
+def _material_rows(bpy, build):
+    from photon_engine.blender.materials import material_row
+    mat = bpy.data.materials.new("Probe")
+    if mat.node_tree is None:
+        mat.use_nodes = True
+    tree = mat.node_tree
+    tree.nodes.clear()
+    out = tree.nodes.new("ShaderNodeOutputMaterial")
+    tree.links.new(build(tree).outputs[0], out.inputs["Surface"])
+    warnings = []
+    return material_row(mat, warnings), warnings
+
+
+def test_principled_bsdf_becomes_diffuse_under_a_coat_metal_and_glass(bpy, empty_blend):
+    def principled(metallic, transmission, level=0.5):
+        def build(tree):
+            node = tree.nodes.new("ShaderNodeBsdfPrincipled")
+            node.inputs["Base Color"].default_value = (0.5, 0.25, 1.0, 1.0)
+            node.inputs["Metallic"].default_value = metallic
+            node.inputs["Transmission Weight"].default_value = transmission
+            node.inputs["Specular IOR Level"].default_value = level
+            node.inputs["IOR"].default_value = 1.5
+            return node
+        return build
+    row, _ = _material_rows(bpy, principled(0.0, 0.0))
+    np.testing.assert_allclose(row["diffuse"], (0.5, 0.25, 1.0))
+    assert row["coat"] == pytest.approx(1.0) and row["coat_ior"] == pytest.approx(1.5, rel=1e-6)
+    row, _ = _material_rows(bpy, principled(1.0, 0.0))
+    np.testing.assert_allclose(row["specular"], (0.5, 0.25, 1.0))
+    assert row["coat"] == 0.0 and max(row["diffuse"]) == 0.0
+    row, _ = _material_rows(bpy, principled(0.25, 1.0))
+    np.testing.assert_allclose(row["transmission"], (0.375, 0.1875, 0.75))
+    np.testing.assert_allclose(row["specular"], (0.125, 0.0625, 0.25))
+    row, _ = _material_rows(bpy, principled(0.0, 0.0, level=1.0))
+    # twice the IOR's normal-incidence reflectance: F0 = 0.08
+    assert ((row["coat_ior"] - 1) / (row["coat_ior"] + 1)) ** 2 == pytest.approx(0.08, rel=1e-6)
+
+
+def test_glass_glossy_mix_and_unsupported_shaders(bpy, empty_blend):
+    def glass(tree):
+        node = tree.nodes.new("ShaderNodeBsdfGlass")
+        node.inputs["IOR"].default_value = 1.33
+        return node
+    row, warnings = _material_rows(bpy, glass)
+    assert row["transmission"] == pytest.approx((1.0, 1.0, 1.0)) and row["ior"] == pytest.approx(1.33)
+    assert not warnings
+
+    def mix(tree):
+        node = tree.nodes.new("ShaderNodeMixShader")
+        node.inputs[0].default_value = 0.25
+        diffuse = tree.nodes.new("ShaderNodeBsdfDiffuse")
+        diffuse.inputs["Color"].default_value = (1, 1, 1, 1)
+        glossy = tree.nodes.new("ShaderNodeBsdfGlossy")
+        glossy.inputs["Color"].default_value = (1, 1, 1, 1)
+        glossy.inputs["Roughness"].default_value = 0.2
+        tree.links.new(diffuse.outputs[0], node.inputs[1])
+        tree.links.new(glossy.outputs[0], node.inputs[2])
+        return node
+    row, _ = _material_rows(bpy, mix)
+    assert row["diffuse"] == pytest.approx((0.75,) * 3) and row["specular"] == pytest.approx((0.25,) * 3)
+    assert row["roughness"] == pytest.approx(0.2)
+
+    def toon(tree):
+        node = tree.nodes.new("ShaderNodeBsdfToon")
+        node.inputs["Color"].default_value = (0.2, 0.4, 0.6, 1)
+        return node
+    row, warnings = _material_rows(bpy, toon)
+    assert row["diffuse"] == pytest.approx((0.2, 0.4, 0.6))
+    assert any("Probe" in w and "Toon" in w for w in warnings)

@@ -55,6 +55,8 @@ def render_frame(engine, depsgraph):
         out = core.render(core_scene, settings, progress)
         for message in warnings + out.warnings:
             engine.report({"WARNING"}, message)
+        for line in out.log:
+            log(line)
         write_passes(result, out.passes)
         stats.update(out.stats)
         summary = (f"{stats['width']} x {stats['height']}, {stats['samples_per_pixel']} samples: "

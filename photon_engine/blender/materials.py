@@ -1,8 +1,18 @@
 """Blender materials and worlds -> rows of the core material table and the background radiance.
 
 A material is read from the shader node linked to its active Material Output's
-Surface. Only constant inputs are read: a linked input (a texture, a math
-node) falls back to the socket's own value, with a warning naming the material.
+Surface, as the article's d / s / t (core/materials.py):
+- Diffuse BSDF: d = Color;  Glossy / Metallic BSDF: s = Color, with roughness;
+- Glass BSDF: t = Color, with IOR and roughness (Fresnel splits reflection and
+  refraction); Transparent BSDF: t = Color at IOR 1; Refraction: as glass;
+- Principled BSDF: metallic m and transmission w split the base colour C into
+  s = m C, t = (1 - m) w C, d = (1 - m)(1 - w) C, the last under a dielectric
+  coat whose Fresnel reflectance is the IOR's scaled by 2 x Specular IOR Level;
+  Emission Color x Strength;
+- Emission: Color x Strength;  Mix and Add Shader: the weighted sum of both.
+Only constant inputs are read: a linked input (a texture, a math node) falls
+back to the socket's own value, and anything not modelled is named in a
+warning with the material.
 """
 
 import numpy as np
@@ -45,12 +55,18 @@ def _linked_node(socket):
     return node
 
 
+# Principled inputs whose effect Photon Map does not model, with their neutral values.
+_PRINCIPLED_IGNORED = {"Subsurface Weight": 0.0, "Coat Weight": 0.0, "Sheen Weight": 0.0, "Anisotropic": 0.0,
+                       "Thin Film Thickness": 0.0}
+
+_ZERO = (0.0, 0.0, 0.0)
+
+
 def material_row(material, warnings):
     """Core material fields (see core.scene.Materials) for a Blender material; None -> default grey."""
     if material is None:
         return dict(name="Default")
     name = material.name
-    row = dict(name=name)
     tree = material.node_tree
     surface = None
     if tree is not None:
@@ -58,26 +74,86 @@ def material_row(material, warnings):
         surface = _linked_node(output.inputs.get("Surface")) if output is not None else None
     if surface is None:
         # No shader nodes: the viewport colour is the best meaning of the material.
-        row["diffuse"] = _rgb(material.diffuse_color)
-        return row
+        return dict(name=name, diffuse=_rgb(material.diffuse_color))
+    row = shader_row(surface, name, warnings)
+    row["name"] = name
+    return row
 
-    kind = surface.type
+
+def _blank():
+    return dict(diffuse=_ZERO, specular=_ZERO, transmission=_ZERO, emission=_ZERO, ior=1.5, roughness=0.0,
+                coat=0.0, coat_ior=1.5)
+
+
+def _scale(c, k):
+    return tuple(k * x for x in c)
+
+
+def shader_row(node, material_name, warnings):
+    """The d / s / t fields of the shader tree whose output is `node`."""
+    value = lambda input_name, default=None: _value(node, input_name, material_name, warnings, default)
+    row = _blank()
+    kind = node.type
     if kind == "BSDF_DIFFUSE":
-        row["diffuse"] = _rgb(_value(surface, "Color", name, warnings))
+        row["diffuse"] = _rgb(value("Color"))
     elif kind == "BSDF_PRINCIPLED":
-        row["diffuse"] = _rgb(_value(surface, "Base Color", name, warnings))
-        strength = _value(surface, "Emission Strength", name, warnings, 0.0)
-        row["emission"] = tuple(c * strength for c in _rgb(_value(surface, "Emission Color", name, warnings)))
-        row["roughness"] = _value(surface, "Roughness", name, warnings, 0.5)
-        row["ior"] = _value(surface, "IOR", name, warnings, 1.5)
+        base = _rgb(value("Base Color"))
+        metallic = float(min(max(value("Metallic", 0.0), 0.0), 1.0))
+        glass = float(min(max(value("Transmission Weight", 0.0), 0.0), 1.0))
+        ior = float(value("IOR", 1.5))
+        level = float(max(value("Specular IOR Level", 0.5), 0.0))
+        dielectric = (1.0 - metallic) * (1.0 - glass)
+        row.update(diffuse=_scale(base, dielectric), specular=_scale(base, metallic),
+                   transmission=_scale(base, (1.0 - metallic) * glass), ior=ior,
+                   roughness=float(value("Roughness", 0.5)))
+        # The dielectric layer over the diffuse base: F0 of the IOR, scaled by
+        # 2 x Specular IOR Level (0.5 is the IOR's own), as the IOR that has it.
+        f0 = min(((ior - 1.0) / (ior + 1.0)) ** 2 * 2.0 * level, 0.999)
+        if f0 > 0.0 and dielectric > 0.0:
+            root = f0 ** 0.5
+            row.update(coat=dielectric, coat_ior=(1.0 + root) / (1.0 - root))
+        strength = float(value("Emission Strength", 0.0))
+        row["emission"] = _scale(_rgb(value("Emission Color")), strength)
+        ignored = [k for k, neutral in _PRINCIPLED_IGNORED.items()
+                   if node.inputs.get(k) is not None and float(node.inputs[k].default_value) != neutral]
+        if ignored:
+            warnings.append(f"Material '{material_name}': Principled BSDF {', '.join(ignored)} "
+                            "are not modelled by Photon Map and are ignored")
+    elif kind in ("BSDF_GLOSSY", "BSDF_ANISOTROPIC"):
+        row.update(specular=_rgb(value("Color")), roughness=float(value("Roughness", 0.0)))
+    elif kind == "BSDF_METALLIC":
+        row.update(specular=_rgb(value("Base Color")), roughness=float(value("Roughness", 0.0)))
+    elif kind == "BSDF_GLASS":
+        row.update(transmission=_rgb(value("Color")), ior=float(value("IOR", 1.5)),
+                   roughness=float(value("Roughness", 0.0)))
+    elif kind == "BSDF_REFRACTION":
+        row.update(transmission=_rgb(value("Color")), ior=float(value("IOR", 1.5)),
+                   roughness=float(value("Roughness", 0.0)))
+        warnings.append(f"Material '{material_name}': Refraction BSDF is rendered as glass (it also reflects)")
+    elif kind == "BSDF_TRANSPARENT":
+        # straight through: an interface of IOR 1 never reflects or bends
+        row.update(transmission=_rgb(value("Color")), ior=1.0)
     elif kind == "EMISSION":
-        strength = _value(surface, "Strength", name, warnings, 1.0)
-        row["diffuse"] = (0.0, 0.0, 0.0)
-        row["emission"] = tuple(c * strength for c in _rgb(_value(surface, "Color", name, warnings)))
+        row["emission"] = _scale(_rgb(value("Color")), float(value("Strength", 1.0)))
+    elif kind in ("MIX_SHADER", "ADD_SHADER"):
+        inputs = [sock for sock in node.inputs if sock.type == "SHADER"]
+        if kind == "MIX_SHADER":
+            fac = float(min(max(value("Factor", 0.5) if node.inputs.get("Factor") else value("Fac", 0.5), 0.0), 1.0))
+            weights = (1.0 - fac, fac)
+        else:
+            weights = (1.0, 1.0)
+        parts = [(w, shader_row(_linked_node(sock), material_name, warnings) if sock.is_linked else _blank())
+                 for w, sock in zip(weights, inputs)]
+        for key in ("diffuse", "specular", "transmission", "emission"):
+            row[key] = tuple(sum(w * part[key][i] for w, part in parts) for i in range(3))
+        row["coat"] = sum(w * part["coat"] for w, part in parts)
+        # one roughness and IOR per material: the heavier specular part's
+        main = max(parts, key=lambda wp: wp[0] * (sum(wp[1]["specular"]) + sum(wp[1]["transmission"]) + wp[1]["coat"]))
+        row.update(ior=main[1]["ior"], roughness=main[1]["roughness"], coat_ior=main[1]["coat_ior"])
     else:
-        color = surface.inputs.get("Color") or surface.inputs.get("Base Color")
+        color = node.inputs.get("Color") or node.inputs.get("Base Color")
         row["diffuse"] = _rgb(color.default_value) if color is not None else (0.8, 0.8, 0.8)
-        warnings.append(f"Material '{name}': the {surface.bl_label} shader is not supported yet; "
+        warnings.append(f"Material '{material_name}': the {node.bl_label} shader is not supported; "
                         "rendering it as a diffuse surface of its colour")
     return row
 

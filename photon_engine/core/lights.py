@@ -121,7 +121,7 @@ def sample_beams(directions, targets, scene_sphere, rng):
     weights = np.broadcast_to((radii ** 2 / (radii ** 2).sum())[:, None], (len(radii), n))
     u = rng.random((3, n))
     j = _pick(weights, u[0])
-    xy = sampling.concentric_disk(u[1], u[2]) * radii[j]
+    xy = sampling.uniform_disk(u[1], u[2]) * radii[j]
     t, b = sampling.orthonormal_basis(directions)
     points = targets.centers[:, j] + xy[0] * t + xy[1] * b
     # which disks contain the point (distance to each centre across the beam)
@@ -202,7 +202,7 @@ class _RoundEmitter:
         u = uniform(rng, 2, p.shape[1])
         if self.soft:
             # a uniform point on the facing disk: li = L cos_l A / dist^2
-            xy = np.float32(r) * sampling.concentric_disk(u[0], u[1])
+            xy = np.float32(r) * sampling.uniform_disk(u[0], u[1])
             t, b = sampling.orthonormal_basis(axis)
             to_q = to_light + xy[0] * t + xy[1] * b
             dist2 = dot(to_q, to_q)
@@ -435,7 +435,7 @@ class Area:
         return np.where(front, np.maximum(0.0, self.tan_half - tan_t) * self.spread_norm, 0.0).astype(cos_l.dtype)
 
     def _points(self, u):
-        xy = sampling.concentric_disk(u[0], u[1]) if self.shape == "ELLIPSE" else 2.0 * u - 1.0
+        xy = sampling.uniform_disk(u[0], u[1]) if self.shape == "ELLIPSE" else 2.0 * u - 1.0
         return self.center + xy[0] * self.half_u + xy[1] * self.half_v
 
     def power(self):

@@ -23,9 +23,11 @@ from .parallel import run_batches
 from .photon_map import PhotonMap
 from .sampling import dot, gather
 
-# Photons emitted per batch: a batch keeps its arrays in the caches between
-# bounces (see the camera pass's BATCH_SAMPLES) and takes tens of milliseconds.
-BATCH_PHOTONS = 1 << 14
+# Photons emitted per batch. Measured on the Cornell box with two threads
+# (bench/photon_rate.py): 2^16 and 2^17 trace about 1.8 M bounces/s, 2^14
+# about 1.1 M: the later bounces of a small batch are arrays too short for
+# numpy, and the threads then contend for the interpreter between calls.
+BATCH_PHOTONS = 1 << 16
 
 GLOBAL = "global"
 CAUSTIC = "caustic"

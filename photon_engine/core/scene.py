@@ -174,7 +174,7 @@ class Settings:
     max_radius: float = 0.0
     final_gather_rays: int = 32
     samples: int = 16
-    max_depth: int = 8
+    max_depth: int = 16
     seed: int = 0
     filter_width: float = 1.5   # pixel filter width [px] (Blender's Film > Filter Size)
 
