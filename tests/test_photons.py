@@ -274,15 +274,26 @@ def test_gathering_equals_a_brute_force_search():
         np.testing.assert_allclose(dist[i][:len(got)], np.sort(d[want]), rtol=1e-6)
 
 
-def test_precomputed_irradiance_looks_up_the_nearest_photon_on_a_like_facing_surface():
+def test_precomputed_irradiance_is_unbiased_and_only_for_like_facing_surfaces():
     photon_map = uniform_map(density=3.0)
     cache = IrradianceCache.build(photon_map, k=50, max_radius=0.5)
-    assert len(cache) == len(photon_map) // 4
+    # a bin about one estimate radius across: far fewer estimates than photons
+    assert 0 < len(cache) < len(photon_map) / 8
     rng = np.random.default_rng(3)
-    points = np.stack([rng.uniform(-1, 1, 2000), rng.uniform(-1, 1, 2000), np.zeros(2000)]).astype(np.float32)
-    up = np.tile(np.array([[0.0], [0.0], [1.0]], np.float32), (1, 2000))
-    assert cache.lookup(points, up, 0.5)[0].mean() == pytest.approx(3.0, rel=0.02)
+    q = 20000
+    points = np.stack([rng.uniform(-1, 1, q), rng.uniform(-1, 1, q), np.zeros(q)]).astype(np.float32)
+    up = np.tile(np.array([[0.0], [0.0], [1.0]], np.float32), (1, q))
+    # the mean over the floor: each lookup is one estimate of k = 50 photons (14% noise),
+    # and about 25,000 distinct estimates are averaged
+    assert cache.lookup(points, up, 0.5)[0].mean() == pytest.approx(3.0, rel=0.005)
     assert np.all(cache.lookup(points, -up, 0.5) == 0.0)
+    # the estimate's radius is known where it was made
+    assert np.median(cache.radius_near(points, up)) == pytest.approx(np.sqrt(50 / (np.pi * 3.0 / cache_power(photon_map))),
+                                                                     rel=0.1)
+
+
+def cache_power(photon_map):
+    return float(photon_map.power[0, 0])
 
 
 # --- whole scenes ------------------------------------------------------------------------

@@ -1,8 +1,9 @@
 """Photon maps: compact storage, the kd-tree, k-nearest gathering, radiance estimates, precomputed irradiance.
 
-A stored photon costs 34 bytes: position and power as float32 triples (24),
+A stored photon costs 35 bytes: position and power as float32 triples (24),
 the surface normal as three float16 (6), its travel direction as an
-octahedral unit vector in two int16 (4). The kd-tree is scipy's cKDTree over
+octahedral unit vector in two int16 (4), and one byte saying whether its path
+had a diffuse bounce (an indirect photon) or not (direct or caustic light). The kd-tree is scipy's cKDTree over
 the positions; its queries run on every core (workers=-1).
 
 The estimate of irradiance at x with normal n gathers the k nearest photons
@@ -20,18 +21,12 @@ uniform density the k photons strictly inside the disk then make an unbiased
 estimate (with r at the k-th photon, it is biased by k / (k - 1)).
 """
 
-from dataclasses import dataclass
-
 import numpy as np
 
 # Photons count towards an estimate only on surfaces whose normal is within
 # about 25 degrees of the query's: photons of a wall meeting the floor at a
 # corner lie inside the gather sphere but not on the floor.
 NORMAL_COS = 0.9
-
-# Precomputed irradiance is kept at every PRECOMPUTE_STRIDE-th photon of the
-# global map (Christensen 1999 used about one in four).
-PRECOMPUTE_STRIDE = 4
 
 # The Gaussian kernel's sharpness (Jensen's beta).
 GAUSS_BETA = 1.953
@@ -94,16 +89,19 @@ def kernel_norm(kernel):
 class PhotonMap:
     """Stored photons of one map, structure-of-arrays."""
 
-    BYTES_PER_PHOTON = 34
+    BYTES_PER_PHOTON = 35
 
     # Points per kd-tree query: bounds the (points x k) neighbour arrays to tens of MB.
     QUERY_CHUNK = 1 << 14
 
-    def __init__(self, position, power, direction, normal, emitted):
+    def __init__(self, position, power, direction, normal, emitted, indirect=None):
         self.position = np.ascontiguousarray(position, np.float32)      # (3, n)
         self.power = np.ascontiguousarray(power, np.float32)            # (3, n) W
         self.normal = np.ascontiguousarray(normal, np.float16)          # (3, n) the surface's, on the photon's side
         self.direction = encode_octahedral(direction)                   # (2, n) the way the photon travelled
+        n = self.position.shape[1]
+        # (n,) 1 where the photon's path had a diffuse bounce before this hit
+        self.indirect = np.zeros(n, np.uint8) if indirect is None else np.asarray(indirect, np.uint8)
         self.emitted = int(emitted)                                     # photons emitted for this map
         self._tree = None
 
@@ -112,7 +110,8 @@ class PhotonMap:
 
     @property
     def nbytes(self):
-        return self.position.nbytes + self.power.nbytes + self.direction.nbytes + self.normal.nbytes
+        return (self.position.nbytes + self.power.nbytes + self.direction.nbytes + self.normal.nbytes
+                + self.indirect.nbytes)
 
     @property
     def tree(self):
@@ -130,21 +129,43 @@ class PhotonMap:
                                       workers=-1)
         return dist.reshape(-1, k), index.reshape(-1, k)
 
-    def irradiance(self, points, normals, k, max_radius, kernel="cone"):
-        """Irradiance estimates E (3, q) at points (3, q) on surfaces with unit normals (3, q)."""
+    def irradiance(self, points, normals, k, max_radius, kernel="cone", only_indirect=False, radius_out=None,
+                   selves=None):
+        """Irradiance estimates E (3, q) at points (3, q) on surfaces with unit normals (3, q).
+
+        only_indirect: count only photons that had a diffuse bounce. radius_out,
+        an array (q,), receives each estimate's radius. selves (q,): when the
+        points are photons of this map, their indices: each is left out of its
+        own estimate (it sits at distance 0 with the kernel's largest weight,
+        which would bias the estimate by about (k + 2) / (k - 1) with the cone;
+        without it, the other photons around a photon are as unbiased a sample
+        as around any point).
+        """
         q = points.shape[1]
         out = np.zeros((3, q), np.float32)
         if len(self) == 0 or q == 0:
             return out
         for a in range(0, q, self.QUERY_CHUNK):
             b = min(q, a + self.QUERY_CHUNK)
-            out[:, a:b] = self._irradiance(points[:, a:b], np.asarray(normals[:, a:b], np.float32), k, max_radius,
-                                           kernel)
+            e, r = self._irradiance(points[:, a:b], np.asarray(normals[:, a:b], np.float32), k, max_radius, kernel,
+                                    only_indirect, None if selves is None else selves[a:b])
+            out[:, a:b] = e
+            if radius_out is not None:
+                radius_out[a:b] = r
         return out
 
-    def _irradiance(self, points, normals, k, max_radius, kernel):
+    def _irradiance(self, points, normals, k, max_radius, kernel, only_indirect, selves):
         q = points.shape[1]
-        dist, index = self.nearest(points, k + 1, max_radius)
+        if selves is None:
+            dist, index = self.nearest(points, k + 1, max_radius)
+        else:
+            dist, index = self.nearest(points, k + 2, max_radius)
+            # drop the query's own photon (normally the first neighbour), else the last
+            own = index == np.asarray(selves)[:, None]
+            drop = np.where(own.any(axis=1), np.argmax(own, axis=1), k + 1)
+            keep = np.arange(k + 2)[None, :] != drop[:, None]
+            dist = dist[keep].reshape(q, k + 1)
+            index = index[keep].reshape(q, k + 1)
         found = index < len(self)
         radius = np.maximum(np.where(found[:, k], dist[:, k], max_radius), 1e-12)
         use = found[:, :k]
@@ -152,43 +173,132 @@ class PhotonMap:
         agree = np.zeros((q, k), np.float32)
         for axis in range(3):
             agree += np.take(self.normal[axis], flat).reshape(q, k) * normals[axis][:, None]
-        w = (kernel_weights((dist[:, :k] / radius[:, None]).astype(np.float32), kernel)
-             * (use & (agree > NORMAL_COS)))
+        keep = use & (agree > NORMAL_COS)
+        if only_indirect:
+            keep &= np.take(self.indirect, flat).reshape(q, k) > 0
+        w = kernel_weights((dist[:, :k] / radius[:, None]).astype(np.float32), kernel) * keep
         total = np.stack([(np.take(self.power[c], flat).reshape(q, k) * w).sum(axis=1, dtype=np.float64)
                           for c in range(3)])
-        return (total / (np.pi * radius ** 2 * kernel_norm(kernel))).astype(np.float32)
+        return (total / (np.pi * radius ** 2 * kernel_norm(kernel))).astype(np.float32), radius
 
 
-@dataclass
+def _normal_bucket(normals):
+    """0..5: the axis and sign of each normal's largest component (3, q) -> (q,)."""
+    a = np.abs(normals)
+    axis = np.argmax(a, axis=0)
+    sign = np.take_along_axis(normals, axis[None, :], axis=0)[0] < 0.0
+    return (2 * axis + sign).astype(np.int64)
+
+
 class IrradianceCache:
-    """Irradiance precomputed at a subset of the global map's photons (Christensen 1999)."""
+    """Irradiance precomputed over the global map's surfaces (after Christensen 1999), for fast lookups.
 
-    position: np.ndarray    # (3, m) float32
-    normal: np.ndarray      # (3, m) float32
-    irradiance: np.ndarray  # (3, m) float32
-    tree: object
+    The map's photons are binned into a grid of cubes (about an estimate's
+    radius across) and six normal directions. Each bin holds one estimate,
+    made at the cube's centre projected onto the plane of its photons: a
+    point fixed by the geometry, not by where the photons fell. (Estimates at
+    points taken from the photons are biased: at their mean position about
+    2% high on a white furnace, since it leans to where photons cluster; at
+    one of them, itself left out, about 1/k low, since its bin then holds one
+    photon fewer than a bin around a fixed point.) Where the projected centre
+    falls outside the bin's photons (a bin across the edge of a surface), the
+    estimate is made at one of them, left out of its own estimate. A lookup reads
+    its own bin by a sorted-key search; a query whose bin is empty (at the
+    edges of what photons reached) takes the nearest like-facing bin within
+    the search radius by kd-tree.
+    """
 
-    # Among this many nearest cache points, the first whose normal agrees is used.
+    # Bins are this share of the median estimate radius across: smaller bins
+    # follow the light more closely, larger ones cost fewer estimates and
+    # leave fewer queries to the kd-tree fallback.
+    CELL_SHARE = 1.0
+    # Photons sampled to find the median estimate radius before binning.
+    RADIUS_PROBES = 2000
+    # The kd-tree fallback looks at this many nearest bins for a like-facing one.
     CANDIDATES = 4
 
-    @staticmethod
-    def build(photon_map, k, max_radius, kernel="cone", stride=PRECOMPUTE_STRIDE):
+    def __init__(self, position, normal, irradiance, radius, cell, origin, keys):
         from scipy.spatial import cKDTree
-        pick = np.arange(0, len(photon_map), stride)
-        position = photon_map.position[:, pick]
-        normal = photon_map.normal[:, pick].astype(np.float32)
-        e = photon_map.irradiance(position, normal, k, max_radius, kernel)
-        tree = cKDTree(position.T.astype(np.float64), leafsize=16, balanced_tree=False) if len(pick) else None
-        return IrradianceCache(position, normal, e, tree)
+        self.position = position        # (3, m) float32 bin positions
+        self.normal = normal            # (3, m) float32
+        self.irradiance = irradiance    # (3, m) float32
+        self.radius = radius            # (m,) float32: each estimate's gather radius
+        self.cell, self.origin, self.keys = cell, origin, keys   # keys (m,) sorted
+        m = position.shape[1]
+        self.tree = cKDTree(position.T.astype(np.float64), leafsize=16, balanced_tree=False) if m else None
+
+    @staticmethod
+    def build(photon_map, k, max_radius, kernel="cone", only_indirect=False):
+        n = len(photon_map)
+        empty = lambda: IrradianceCache(np.zeros((3, 0), np.float32), np.zeros((3, 0), np.float32),
+                                        np.zeros((3, 0), np.float32), np.zeros(0, np.float32), 1.0, np.zeros(3),
+                                        np.zeros(0, np.int64))
+        if n == 0:
+            return empty()
+        position = photon_map.position
+        normal = photon_map.normal.astype(np.float32)
+        # the typical estimate radius, from a sample of photons
+        probe = np.linspace(0, n - 1, min(n, IrradianceCache.RADIUS_PROBES)).astype(np.int64)
+        dist, _ = photon_map.nearest(position[:, probe], k + 1, max_radius)
+        typical = float(np.median(np.where(np.isfinite(dist[:, k]), dist[:, k], max_radius)))
+        lo = position.min(axis=1).astype(np.float64)
+        extent = float(np.max(position.max(axis=1).astype(np.float64) - lo))
+        # 2^19 cells per axis at most, so that a key fits in 64 bits
+        cell = max(IrradianceCache.CELL_SHARE * typical, extent / (1 << 18), 1e-9)
+        origin = lo - cell
+        keys = _bin_keys(position, normal, cell, origin)
+        order = np.argsort(keys, kind="stable")
+        unique, first = np.unique(keys[order], return_index=True)
+        pos = position[:, order].astype(np.float64)
+        n_sum = np.add.reduceat(normal[:, order].astype(np.float64), first, axis=1)
+        n_bin = n_sum / np.maximum(np.sqrt((n_sum ** 2).sum(axis=0)), 1e-12)
+        lo_bin = np.minimum.reduceat(pos, first, axis=1)
+        hi_bin = np.maximum.reduceat(pos, first, axis=1)
+        rep = order[first]                                           # a photon of each bin
+        # the cube's centre, projected onto the plane through a photon of the bin
+        cells = unique // 6
+        index3 = np.stack([cells >> 38, (cells >> 19) & ((1 << 19) - 1), cells & ((1 << 19) - 1)])
+        centre = origin[:, None] + (index3 + 0.5) * cell
+        p0 = position[:, rep].astype(np.float64)
+        point = centre - n_bin * ((centre - p0) * n_bin).sum(axis=0)
+        margin = 0.25 * cell
+        inside = np.all((point >= lo_bin - margin) & (point <= hi_bin + margin), axis=0)
+        point = np.where(inside, point, p0).astype(np.float32)
+        selves = np.where(inside, -1, rep)
+        radius = np.zeros(len(unique), np.float32)
+        e = photon_map.irradiance(point, n_bin.astype(np.float32), k, max_radius, kernel,
+                                  only_indirect=only_indirect, radius_out=radius, selves=selves)
+        return IrradianceCache(point, n_bin.astype(np.float32), e, radius, cell, origin, unique)
 
     def __len__(self):
         return self.position.shape[1]
 
+    @property
+    def nbytes(self):
+        return (self.position.nbytes + self.normal.nbytes + self.irradiance.nbytes + self.radius.nbytes
+                + self.keys.nbytes)
+
+    def _slots(self, points, normals):
+        """The bin of each point, and whether it exists."""
+        keys = _bin_keys(points, normals, self.cell, self.origin)
+        slot = np.minimum(np.searchsorted(self.keys, keys), len(self.keys) - 1)
+        return slot, self.keys[slot] == keys
+
     def lookup(self, points, normals, max_radius):
-        """Irradiance (3, q) of the nearest cache point on a like-facing surface within max_radius (else 0)."""
+        """Irradiance (3, q) near points (3, q) on like-facing surfaces; 0 where no bin is within max_radius."""
         q = points.shape[1]
-        if self.tree is None or q == 0:
-            return np.zeros((3, q), np.float32)
+        out = np.zeros((3, q), np.float32)
+        if len(self) == 0 or q == 0:
+            return out
+        slot, found = self._slots(points, normals)
+        out[:, found] = self.irradiance[:, slot[found]]
+        missing = np.flatnonzero(~found)
+        if len(missing):
+            out[:, missing] = self._nearest(points[:, missing], normals[:, missing], max_radius)
+        return out
+
+    def _nearest(self, points, normals, max_radius):
+        q = points.shape[1]
         c = min(self.CANDIDATES, len(self))
         dist, index = self.tree.query(np.asarray(points, np.float64).T, k=c, distance_upper_bound=max_radius,
                                       workers=-1)
@@ -201,3 +311,18 @@ class IrradianceCache:
         has = ok[np.arange(q), first]
         chosen = idx[np.arange(q), first]
         return np.where(has, self.irradiance[:, chosen], 0.0).astype(np.float32)
+
+    def radius_near(self, points, normals):
+        """The estimate radius (q,) of each point's bin: how far the map blurs there (the median where no bin)."""
+        q = points.shape[1]
+        if len(self) == 0 or q == 0:
+            return np.full(q, np.inf, np.float32)
+        slot, found = self._slots(points, normals)
+        return np.where(found, self.radius[slot], np.float32(np.median(self.radius)))
+
+
+def _bin_keys(points, normals, cell, origin):
+    """Keys (q,) int64 of the grid cell and normal bucket of each point."""
+    c = np.floor((np.asarray(points, np.float64) - origin[:, None]) / cell).astype(np.int64)
+    c = np.clip(c, 0, (1 << 19) - 1)
+    return ((c[0] << 38) | (c[1] << 19) | c[2]) * 6 + _normal_bucket(np.asarray(normals, np.float32))
