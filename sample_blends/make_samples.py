@@ -1,7 +1,11 @@
 """Builds the sample .blend files beside this script. Run: ./dev python sample_blends/make_samples.py
 
-cornell_box.blend  the Cornell box: diffuse white, red and green walls, two white
-                   boxes, a square area light under the ceiling, black world.
+cornell_box.blend      the Cornell box: diffuse white, red and green walls, two
+                       white boxes, a square area light under the ceiling, black world.
+cornell_spheres.blend  the same box with a mirror sphere and a glass sphere: the
+                       glass focuses the light into a caustic on the floor.
+metal_ring.blend       a mirror-metal ring on a floor under a low sun: the cardioid
+                       caustic of a coffee cup.
 
 The scene functions are also used by the tests, which build the same scenes
 in memory.
@@ -115,14 +119,117 @@ def cornell_box(resolution=512, light_power=40.0):
     return scene
 
 
+def glossy_material(name, color, roughness=0.0):
+    """A material whose surface is one Glossy BSDF (a metal or mirror)."""
+    mat = bpy.data.materials.new(name)
+    if mat.node_tree is None:
+        mat.use_nodes = True
+    tree = mat.node_tree
+    tree.nodes.clear()
+    out = tree.nodes.new("ShaderNodeOutputMaterial")
+    bsdf = tree.nodes.new("ShaderNodeBsdfGlossy")
+    bsdf.inputs["Color"].default_value = (*color, 1.0)
+    bsdf.inputs["Roughness"].default_value = roughness
+    tree.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
+    return mat
+
+
+def glass_material(name, ior=1.5, color=(1.0, 1.0, 1.0), roughness=0.0):
+    """A material whose surface is one Glass BSDF."""
+    mat = bpy.data.materials.new(name)
+    if mat.node_tree is None:
+        mat.use_nodes = True
+    tree = mat.node_tree
+    tree.nodes.clear()
+    out = tree.nodes.new("ShaderNodeOutputMaterial")
+    bsdf = tree.nodes.new("ShaderNodeBsdfGlass")
+    bsdf.inputs["Color"].default_value = (*color, 1.0)
+    bsdf.inputs["IOR"].default_value = ior
+    bsdf.inputs["Roughness"].default_value = roughness
+    tree.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
+    return mat
+
+
+def sphere_object(name, radius, location, material, scene, subdivisions=4):
+    """A smooth-shaded icosphere."""
+    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=subdivisions, radius=radius, location=location)
+    obj = bpy.context.active_object
+    obj.name = name
+    obj.data.name = name
+    obj.data.materials.append(material)
+    for polygon in obj.data.polygons:
+        polygon.use_smooth = True
+    if obj.name not in scene.collection.objects and obj.users_collection[0] != scene.collection:
+        scene.collection.objects.link(obj)
+    return obj
+
+
+def cornell_spheres(resolution=512, light_power=40.0):
+    """The Cornell box with a mirror sphere (left, back) and a glass sphere (right, front) instead of boxes."""
+    scene = cornell_box(resolution, light_power)
+    scene.name = "Cornell Spheres"
+    for name in ("Tall Box", "Short Box"):
+        bpy.data.objects.remove(bpy.data.objects[name], do_unlink=True)
+    sphere_object("Mirror Sphere", 0.35, (-0.45, 0.35, 0.35), glossy_material("Mirror", (0.9, 0.9, 0.9)), scene)
+    sphere_object("Glass Sphere", 0.35, (0.45, -0.3, 0.35), glass_material("Glass", 1.5), scene)
+    return scene
+
+
+def metal_ring(resolution=512, sun_strength=4.0, sun_elevation=20.0):
+    """A thin-walled mirror ring (a cylinder with a Solidify modifier) on a white floor, a low sun."""
+    scene = reset()
+    scene.name = "Metal Ring"
+    floor = diffuse_material("Floor", (0.8, 0.8, 0.8))
+    mesh_object("Floor", [(-4, -4, 0), (4, -4, 0), (4, 4, 0), (-4, 4, 0)], [(0, 1, 2, 3)], floor, scene)
+    bpy.ops.mesh.primitive_cylinder_add(vertices=128, radius=1.0, depth=0.5, end_fill_type="NOTHING",
+                                        location=(0.0, 0.0, 0.25))
+    ring = bpy.context.active_object
+    ring.name = "Ring"
+    ring.data.materials.append(glossy_material("Polished Metal", (0.9, 0.85, 0.7)))
+    for polygon in ring.data.polygons:
+        polygon.use_smooth = True
+    solidify = ring.modifiers.new("Wall", "SOLIDIFY")
+    solidify.thickness = 0.03
+    solidify.offset = 1.0   # outwards: the inner face stays at radius 1
+
+    sun_data = bpy.data.lights.new("Sun", "SUN")
+    sun_data.energy = sun_strength
+    sun_data.angle = math.radians(0.5)
+    sun = bpy.data.objects.new("Sun", sun_data)
+    # sun_elevation degrees above the horizon, shining from the left (towards +x)
+    sun.rotation_euler = (math.radians(90.0 - sun_elevation), 0.0, math.radians(-90.0))
+    scene.collection.objects.link(sun)
+
+    cam_data = bpy.data.cameras.new("Camera")
+    cam_data.lens = 40.0
+    cam = bpy.data.objects.new("Camera", cam_data)
+    cam.location = (0.0, -3.2, 3.6)
+    cam.rotation_euler = (math.radians(42.0), 0.0, 0.0)
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+
+    black_world(scene)
+    scene.render.resolution_x = resolution
+    scene.render.resolution_y = resolution
+    scene.render.resolution_percentage = 100
+    return scene
+
+
+SAMPLES = {"cornell_box": cornell_box, "cornell_spheres": cornell_spheres, "metal_ring": metal_ring}
+
+
 def save(path):
+    if os.path.exists(path):
+        os.remove(path)  # no .blend1 backup beside it
     bpy.ops.wm.save_as_mainfile(filepath=path, compress=True)
 
 
 def main():
-    cornell_box()
-    save(os.path.join(HERE, "cornell_box.blend"))
-    print("wrote", os.path.join(HERE, "cornell_box.blend"), file=sys.stderr)
+    for name, build in SAMPLES.items():
+        build()
+        path = os.path.join(HERE, f"{name}.blend")
+        save(path)
+        print("wrote", path, file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -40,6 +40,7 @@ def use_cycles(scene, samples, seed=0, bounces=0):
     cy.caustics_refractive = True
     cy.sample_clamp_direct = 0.0
     cy.sample_clamp_indirect = 0.0
+    cy.blur_glossy = 0.0
     layer = scene.view_layers[0]
     layer.use_pass_diffuse_direct = True
     layer.use_pass_diffuse_indirect = True

@@ -30,6 +30,9 @@ def two_renders(bpy, scene, tmp_path, engine, samples):
         else:
             scene.photon_map.samples = samples
             scene.photon_map.seed = seed
+            # only Direct is compared: keep the photon terms cheap
+            scene.photon_map.global_photons = 10_000
+            scene.photon_map.final_gather_rays = 1
             passes = blend.render_passes(bpy, scene, tmp_path / f"photon_{seed}.exr")
             images.append(passes["Direct"])
     return images
@@ -126,3 +129,64 @@ def test_each_light_has_the_brightness_cycles_gives_it(bpy, tmp_path, case):
     assert mean_ours == pytest.approx(mean_cycles, rel=0.02)
     _, _, z = compare(ours, theirs, size=6)
     assert np.abs(z).max() < 5.0, f"block z-scores up to {np.abs(z).max():.1f}"
+
+
+# --- the full image ------------------------------------------------------------------
+
+def downsample(image, factor=4):
+    return blend.block_means(image, factor)
+
+
+def relative_rmse(a, b):
+    return float(np.sqrt(np.mean((a - b) ** 2)) / np.mean(b))
+
+
+def test_cornell_box_combined_matches_cycles(bpy, tmp_path):
+    scene = make_samples.cornell_box(resolution=128)
+    combined = {}
+    for engine, samples in (("CYCLES", 512), ("PHOTON_MAP", 16)):
+        for seed in (1, 2):
+            if engine == "CYCLES":
+                blend.use_cycles(scene, samples, seed=seed, bounces=64)
+            else:
+                scene.photon_map.samples = samples
+                scene.photon_map.seed = seed
+            passes = blend.render_passes(bpy, scene, tmp_path / f"{engine}_{seed}.exr", engine)
+            combined[engine, seed] = downsample(passes["Combined"][..., :3])
+    cycles = 0.5 * (combined["CYCLES", 1] + combined["CYCLES", 2])
+    ours = combined["PHOTON_MAP", 1]
+    assert ours.mean() == pytest.approx(cycles.mean(), rel=0.02)
+    # Each engine's own noise, from the difference of its two renders: rmse(a - b) / sqrt(2).
+    noise_cycles = relative_rmse(combined["CYCLES", 1], combined["CYCLES", 2]) / np.sqrt(2)
+    noise_ours = relative_rmse(combined["PHOTON_MAP", 1], combined["PHOTON_MAP", 2]) / np.sqrt(2)
+    # Against the mean of Cycles' two renders, pure noise would give
+    # sqrt(ours^2 + cycles^2 / 2). Allowed beyond it: 3% for what a photon map
+    # does by design, blurring light over its gather radius (the corners of the
+    # box, the edges of shadows).
+    expected_noise = np.sqrt(noise_ours ** 2 + noise_cycles ** 2 / 2)
+    error = relative_rmse(ours, cycles)
+    assert error < np.sqrt(expected_noise ** 2 + 0.03 ** 2), (error, noise_ours, noise_cycles)
+
+
+def test_glass_and_mirror_spheres_terms_match_cycles_passes(bpy, tmp_path):
+    scene = make_samples.cornell_spheres(resolution=96)
+    blend.use_cycles(scene, 512, seed=1, bounces=64)
+    layer = scene.view_layers[0]
+    for name in ("glossy_direct", "glossy_indirect", "glossy_color", "transmission_direct",
+                 "transmission_indirect", "transmission_color"):
+        setattr(layer, f"use_pass_{name}", True)
+    c = blend.render_passes(bpy, scene, tmp_path / "cycles.exr", "CYCLES")
+    scene.photon_map.samples = 16
+    o = blend.render_passes(bpy, scene, tmp_path / "ours.exr")
+    glossy = (c["Glossy Direct"] + c["Glossy Indirect"]) * c["Glossy Color"]
+    transmission = (c["Transmission Direct"] + c["Transmission Indirect"]) * c["Transmission Color"]
+    pairs = {
+        "Direct": (o["Direct"], c["Diffuse Direct"] * c["Diffuse Color"]),
+        "Indirect + Caustics": (o["Indirect"] + o["Caustics"], c["Diffuse Indirect"] * c["Diffuse Color"]),
+        "Specular": (o["Specular"], glossy + transmission),
+        "Combined": (o["Combined"][..., :3], c["Combined"][..., :3]),
+    }
+    for name, (ours, theirs) in pairs.items():
+        assert theirs.mean() > 1e-3, name
+        np.testing.assert_allclose(ours.mean(axis=(0, 1)), theirs.mean(axis=(0, 1)), rtol=0.05, err_msg=name)
+    assert o["Caustics"].mean() > 0.01 * o["Combined"][..., :3].mean()   # the caustic map did contribute

@@ -132,8 +132,9 @@ def passes_from_channels(channels, layer=None):
         return {}
     lay = layer if layer is not None else sorted(groups)[0]
     order = dict(PASSES)
+    canonical = "RGBAXYZUVW"
     out = {}
     for name, chans in groups[lay].items():
-        names = order.get(name, "".join(sorted(chans)))
+        names = order.get(name) or sorted(chans, key=lambda c: (canonical.find(c) % len(canonical + " "), c))
         out[name] = np.stack([chans[c] for c in names if c in chans], axis=-1)
     return out

@@ -39,6 +39,11 @@ class Surface:
     ns: np.ndarray        # (3, k) shading normal on that same side
     front: np.ndarray     # (k,) True where the ray met the front of the triangle (its winding): entering
 
+    def take(self, at):
+        """The Surface at a subset of the hits (indices into these)."""
+        return Surface(prim=self.prim[at], points=gather(self.points, at), ng=gather(self.ng, at),
+                       ns=gather(self.ns, at), front=self.front[at])
+
 
 @dataclass
 class Hits:

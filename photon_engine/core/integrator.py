@@ -13,7 +13,7 @@ import numpy as np
 
 from . import film, sampling
 from .camera import RayGenerator
-from .geometry import Geometry
+from .geometry import FAR, Geometry
 from .lights import build_lights
 from . import materials
 from .parallel import WORKERS, run_batches
@@ -83,10 +83,30 @@ def render(scene, settings, progress=None):
     return RenderResult(passes=passes, stats=stats, warnings=warnings, log=notes)
 
 
+@dataclass
+class Context:
+    """What shading reads: the scene, its Embree geometry, the lights and the maps."""
+
+    scene: object
+    geometry: object
+    lights: list
+    maps: object
+    settings: object
+    generator: object
+    # Photon-map terms (Caustics, Photon Map) are evaluated on this many of a
+    # pixel's samples, each weighted by spp / that many.
+    map_samples: int = 1
+
+    @property
+    def shaped_lights(self):
+        return [light for light in self.lights if hasattr(light, "visible")]
+
+
 def _camera_pass(scene, settings, geometry, lights, maps, report):
     cam = scene.camera
     width, height, spp = cam.width, cam.height, settings.samples
     generator = RayGenerator(cam)
+    ctx = Context(scene, geometry, lights, maps, settings, generator, min(spp, MAP_SAMPLES_PER_PIXEL))
     passes = film.new_passes(width, height)
     flat = {name: image.reshape(width * height, -1) for name, image in passes.items()}
     pixels = width * height
@@ -102,8 +122,8 @@ def _camera_pass(scene, settings, geometry, lights, maps, report):
         u = sampling.uniform(rng, 2, len(pixel))
         x = (pixel % width).astype(np.float32) + (0.5 + film.filter_offsets(u[0], settings.filter_width))
         y = (pixel // width).astype(np.float32) + (0.5 + film.filter_offsets(u[1], settings.filter_width))
-        first = (np.arange(len(pixel)) % spp) < MAP_SAMPLES_PER_PIXEL
-        samples = shade_camera_rays(scene, geometry, lights, maps, generator, generator.rays(x, y), first, rng)
+        map_sample = (np.arange(len(pixel)) % spp) < ctx.map_samples
+        samples = shade_camera_rays(ctx, generator.rays(x, y), map_sample, rng)
         means, bad_count = {}, 0
         for name, values in samples.items():
             if not np.isfinite(values.sum()):
@@ -113,9 +133,6 @@ def _camera_pass(scene, settings, geometry, lights, maps, report):
             if name == "Depth":
                 # not a light quantity: the first sample's, as in Blender
                 means[name] = values[:, ::spp].T
-            elif name == "Photon Map":
-                m = min(spp, MAP_SAMPLES_PER_PIXEL)
-                means[name] = film.pixel_means(values.reshape(3, -1, spp)[:, :, :m].reshape(3, -1), m)
             else:
                 means[name] = film.pixel_means(values, spp)
         return p0, p1, means, bad_count
@@ -136,85 +153,306 @@ def _camera_pass(scene, settings, geometry, lights, maps, report):
     return passes, nonfinite[0]
 
 
-def shade_camera_rays(scene, geometry, lights, maps, generator, rays, map_samples, rng):
-    """Per-sample values (c, n) float32 of the passes a camera ray fills, by pass name.
+def _add(target, columns, values):
+    """target[:, columns] += values (3, j), where columns (j,) may repeat (several light samples of one point)."""
+    k = target.shape[1]
+    for row in range(target.shape[0]):
+        target[row] += np.bincount(columns, weights=values[row], minlength=k).astype(np.float32)
 
-    map_samples (n,) marks the samples that look the photon map up for the
-    Photon Map pass.
 
-    "Alpha" is the Combined pass's alpha; Combined's colour is the sum of the
-    light terms, formed once per pixel by film.combine.
+def _add_unique(target, columns, values):
+    """target[:, columns] += values for distinct columns."""
+    for row in range(target.shape[0]):
+        target[row, columns] += values[row]
+
+
+def shade_camera_rays(ctx, rays, map_sample, rng):
+    """Per-sample values (c, n) float32 of every pass, by pass name, for a batch of camera rays.
+
+    The path follows the specular part of each surface (mirrors, glass, glossy
+    lobes) up to max_depth bounces; at the diffuse part of every surface it
+    meets, the four terms are computed as at a first hit: into their own
+    passes at the first hit, into Specular behind a specular bounce. map_sample
+    (n,) marks the samples that evaluate the photon-map terms.
     """
+    scene, geometry, settings = ctx.scene, ctx.geometry, ctx.settings
+    mats = scene.materials
     n = rays.origins.shape[1]
-    hits = geometry.intersect(rays.origins, rays.directions, rays.tmax)
-    hit = hits.hit
-    emission = np.zeros((3, n), np.float32)
-    direct = np.zeros((3, n), np.float32)
-    depth = np.full((1, n), film.DEPTH_OF_BACKGROUND, np.float32)
-    normal = np.zeros((3, n), np.float32)
-    albedo = np.zeros((3, n), np.float32)
-    photon_view = np.zeros((3, n), np.float32)
-    alpha = hit.astype(np.float32) if scene.film_transparent else np.ones(n, np.float32)
+    out = {name: np.zeros((3, n), np.float32) for name in
+           ("Emission", "Direct", "Specular", "Caustics", "Indirect", "Photon Map", "Normal", "Albedo")}
+    out["Depth"] = np.full((1, n), film.DEPTH_OF_BACKGROUND, np.float32)
+    alpha = np.ones(n, np.float32)
+    map_weight = np.float32(settings.samples / ctx.map_samples)
 
-    # Lights seen directly add their radiance and let the ray pass, as in Cycles.
-    t_first = None
-    for light in lights:
-        if not light.camera_visible:
-            continue
-        if t_first is None:
-            t_first = np.where(hit, hits.t, rays.tmax)
-        mask, radiance = light.visible(rays.origins, rays.directions, t_first)
-        emission += np.where(mask, radiance, np.float32(0.0))
+    sample = np.arange(n)                    # the camera sample each live path belongs to
+    o, d, tmax = rays.origins, rays.directions, rays.tmax
+    beta = np.ones((3, n), np.float32)       # path throughput
+    sees_emission = np.ones(n, bool)         # the last bounce was a delta: light seen directly counts
+    world = np.any(scene.world > 0.0)
+    for depth in range(settings.max_depth + 1):
+        first = depth == 0
+        hits = geometry.intersect(o, d, tmax)
+        hit = hits.hit
+        if first:
+            if scene.film_transparent:
+                alpha = hit.astype(np.float32)
 
-    if not scene.film_transparent and np.any(scene.world > 0.0):
-        emission += np.where(hit, np.float32(0.0), sampling.column(scene.world))
+        # --- light seen along the ray: shaped lights, the world where nothing is hit
+        seen_target = out["Emission"] if first else out["Specular"]
+        t_first = None
+        for light in ctx.shaped_lights:
+            if first and not light.camera_visible:
+                continue
+            if t_first is None:
+                t_first = np.where(hit, hits.t, tmax)
+            mask, radiance = light.visible(o, d, t_first)
+            mask &= sees_emission
+            if np.any(mask):
+                at = np.flatnonzero(mask)
+                _add_unique(seen_target, sample[at], gather(np.broadcast_to(radiance, d.shape), at) * gather(beta, at))
+        if world and not (first and scene.film_transparent):
+            at = np.flatnonzero(~hit & sees_emission)
+            _add_unique(seen_target, sample[at], sampling.column(scene.world) * gather(beta, at))
 
-    idx = np.flatnonzero(hit)
-    if len(idx):
+        idx = np.flatnonzero(hit)
+        if len(idx) == 0:
+            break
         prim = hits.prim[idx]
-        surface = geometry.surface(prim, hits.u[idx], hits.v[idx], gather(rays.directions, idx))
+        wo = -gather(d, idx)
+        surface = geometry.surface(prim, hits.u[idx], hits.v[idx], -wo)
         m = np.take(scene.material_index, prim)
-        wo = -gather(rays.directions, idx)
-        c = materials.coefficients(scene.materials, m, np.maximum(sampling.dot(wo, surface.ns), 0.0))
-        kd = c.diffuse
+        c = materials.coefficients(mats, m, np.maximum(sampling.dot(wo, surface.ns), 0.0))
+        b = gather(beta, idx)
+        at = sample[idx]
         if scene.emissive_triangles_any:
-            emission[:, hit] += gather(scene.materials.emission_t, m)
-        scatter(direct, hit, kd * (direct_irradiance(geometry, lights, surface, rng) * np.float32(1.0 / np.pi)))
-        depth[0, hit] = generator.depth(surface.points)
-        scatter(normal, hit, surface.ns)
-        scatter(albedo, hit, kd)
-        if maps.irradiance is not None:
-            look = np.flatnonzero(map_samples[idx] & (kd.max(axis=0) > 0.0))
+            e = gather(mats.emission_t, m) * sees_emission[idx]
+            _add_unique(seen_target, at, b * e)
+        if first:
+            out["Depth"][0, at] = ctx.generator.depth(surface.points)
+            scatter(out["Normal"], at, surface.ns)
+            scatter(out["Albedo"], at, np.minimum(c.diffuse + c.specular + c.transmission, 1.0))
+
+        # --- the four terms at the diffuse part, and glossy direct light
+        terms = surface_terms(ctx, surface, m, c, wo, map_sample[at], rng)
+        targets = ("Direct", "Caustics", "Indirect") if first else ("Specular",) * 3
+        caustics = None if terms.caustics is None else terms.caustics * map_weight
+        for name, value in zip(targets, (terms.direct, caustics, terms.indirect)):
+            if value is not None:
+                _add_unique(out[name], at, b * value)
+        if terms.glossy is not None:
+            _add_unique(out["Specular"], at, b * terms.glossy)
+        if first and terms.photon_view is not None:
+            _add_unique(out["Photon Map"], at, terms.photon_view * map_weight)
+
+        # --- on through the specular part
+        specular = materials.Coefficients(np.zeros_like(c.diffuse), c.specular, c.transmission)
+        if depth == settings.max_depth or not np.any(specular.specular.max(axis=0) + specular.transmission.max(axis=0)):
+            break
+        bounce = materials.scatter(mats, m, specular, wo, surface.ns, surface.front, b, rng)
+        go = np.flatnonzero(bounce.lobe != materials.LOBE_NONE)
+        if len(go) == 0:
+            break
+        smooth = np.take(mats.roughness, m) < materials.SMOOTH_ROUGHNESS
+        # light reached through a delta bounce, or through glass (never light-sampled), counts when seen
+        sees_emission = (smooth | (bounce.lobe == materials.LOBE_TRANSMISSION))[go]
+        d = gather(bounce.direction, go)
+        beta = gather(b * bounce.weight, go)
+        o = geometry.offset_origins(gather(surface.points, go), prim[go], d)
+        tmax = np.full(len(go), FAR, np.float32)
+        sample = at[go]
+    out["Alpha"] = alpha[None, :]
+    return out
+
+
+@dataclass
+class Terms:
+    """Radiance towards wo (3, k) of each term at a set of surface points (None: nothing there)."""
+
+    direct: np.ndarray = None      # I1 off the diffuse part
+    caustics: np.ndarray = None    # I3 (for map samples only; the caller weights it)
+    indirect: np.ndarray = None    # I4
+    glossy: np.ndarray = None      # direct light off rough specular lobes (part of I2)
+    photon_view: np.ndarray = None  # the global map read directly (for map samples only)
+
+
+def surface_terms(ctx, surface, m, c, wo, map_sample, rng):
+    """The light terms at surface points with coefficients c, seen from wo."""
+    scene, maps, settings = ctx.scene, ctx.maps, ctx.settings
+    k = surface.points.shape[1]
+    terms = Terms()
+    kd = c.diffuse
+    diffuse = kd.max(axis=0) > 0.0
+    rough = np.take(scene.materials.roughness, m) >= materials.SMOOTH_ROUGHNESS
+    glossy = rough & (c.specular.max(axis=0) > 0.0)
+    need = np.flatnonzero(diffuse | glossy)
+    if len(need) == 0:
+        return terms
+    inv_pi = np.float32(1.0 / np.pi)
+
+    # I1 and glossy direct light: one light sample per light, shared by both lobes
+    if ctx.lights:
+        part = surface.take(need)
+        wi, li, point = sample_direct(ctx.geometry, ctx.lights, part, rng)
+        cos = sampling.dot(gather(part.ns, point), wi)
+        direct = np.zeros((3, k), np.float32)
+        _add(direct, need[point], li * np.maximum(cos, 0.0))
+        terms.direct = kd * direct * inv_pi
+        if np.any(glossy):
+            alpha = np.square(np.take(scene.materials.roughness, m[need][point])).astype(np.float32)
+            f = materials.ggx_reflection(gather(wo, need[point]), wi, gather(part.ns, point), alpha)
+            g = np.zeros((3, k), np.float32)
+            _add(g, need[point], gather(c.specular, need[point]) * li * (f * glossy[need][point]))
+            terms.glossy = g
+
+    at = np.flatnonzero(diffuse)
+    if len(at) == 0:
+        return terms
+    points, normals = gather(surface.points, at), gather(surface.ns, at)
+
+    # I3: the caustic map, where it has photons
+    if maps.caustic_map is not None and len(maps.caustic_map):
+        look = at[map_sample[at]]
+        if len(look):
+            e = maps.caustic_map.irradiance(gather(surface.points, look), gather(surface.ns, look),
+                                            settings.caustic_gather, maps.max_radius, kernel="cone",
+                                            occupied=maps.caustic_cells)
+            caustics = np.zeros((3, k), np.float32)
+            scatter(caustics, look, gather(kd, look) * e * inv_pi)
+            terms.caustics = caustics
+
+    # I4: final gathering from the global map
+    if maps.irradiance is not None:
+        indirect = np.zeros((3, k), np.float32)
+        if settings.final_gather_rays > 0:
+            scatter(indirect, at, gather(kd, at) * final_gather(ctx, surface.take(at),
+                                                                        settings.final_gather_rays, rng))
+        else:
+            e = maps.indirect_irradiance.lookup(points, normals, maps.max_radius)
+            scatter(indirect, at, gather(kd, at) * e * inv_pi)
+        terms.indirect = indirect
+        look = at[map_sample[at]]
+        if len(look):
+            view = np.zeros((3, k), np.float32)
             e = maps.irradiance.lookup(gather(surface.points, look), gather(surface.ns, look), maps.max_radius)
-            photon_view[:, idx[look]] = gather(kd, look) * (e * np.float32(1.0 / np.pi))
+            scatter(view, look, gather(kd, look) * e * inv_pi)
+            terms.photon_view = view
+    return terms
 
-    return {"Emission": emission, "Direct": direct, "Depth": depth, "Normal": normal, "Albedo": albedo,
-            "Photon Map": photon_view, "Alpha": alpha[None, :]}
 
+def sample_direct(geometry, lights, surface, rng):
+    """One light sample per light at each point, with shadow rays.
 
-def direct_irradiance(geometry, lights, surface, rng):
-    """Irradiance E (3, k) float32 from every light at the surface points, with shadow rays.
-
-    One sample per light per point; the shadow rays of all lights go to Embree
-    in one batch.
+    Returns (wi (3, j), li (3, j), point (j,)): the unoccluded samples that
+    arrive on the side the surface is seen from (by both normals: the
+    geometric test stops light leaking through thin walls), their radiance /
+    pdf, and the index of their point.
     """
     k = surface.points.shape[1]
-    if not lights or k == 0:
-        return np.zeros((3, k), np.float32)
-    samples = [light.sample_li(surface.points, surface.ns, rng) for light in lights]
-    count = len(samples)
-    wi = np.concatenate([s.wi for s in samples], axis=1) if count > 1 else samples[0].wi
-    tmax = np.concatenate([s.tmax for s in samples]) if count > 1 else samples[0].tmax
-    li = np.concatenate([np.broadcast_to(s.li, (3, k)) for s in samples], axis=1) if count > 1 else samples[0].li
-    tile = (lambda a: np.tile(a, (1, count)) if a.ndim == 2 else np.tile(a, count)) if count > 1 else (lambda a: a)
-    cos = sampling.dot(tile(surface.ns), wi)
-    # Light must arrive on the side the surface is seen from by both normals:
-    # the geometric test stops light leaking through thin walls.
-    act = np.flatnonzero((cos > 0.0) & (sampling.dot(tile(surface.ng), wi) > 0.0) & (li.max(axis=0) > 0.0))
-    contrib = np.zeros((3, k * count), np.float32)
-    if len(act):
-        w = gather(wi, act)
-        origins = geometry.offset_origins(gather(tile(surface.points), act), tile(surface.prim)[act], w)
-        free = act[~geometry.occluded(origins, w, tmax[act])]
-        contrib[:, free] = gather(np.broadcast_to(li, (3, k * count)), free) * cos[free]
-    return contrib.reshape(3, count, k).sum(axis=1) if count > 1 else contrib
+    ws, ls, ps = [], [], []
+    for light in lights:
+        s = light.sample_li(surface.points, surface.ns, rng)
+        li = np.broadcast_to(s.li, (3, k))
+        ok = np.flatnonzero((sampling.dot(surface.ns, s.wi) > 0.0) & (sampling.dot(surface.ng, s.wi) > 0.0)
+                            & (li.max(axis=0) > 0.0))
+        if len(ok) == 0:
+            continue
+        w = gather(s.wi, ok)
+        origins = geometry.offset_origins(gather(surface.points, ok), surface.prim[ok], w)
+        free = ~geometry.occluded(origins, w, s.tmax[ok])
+        ws.append(w[:, free])
+        ls.append(gather(li, ok[free]))
+        ps.append(ok[free])
+    if not ws:
+        return np.zeros((3, 0), np.float32), np.zeros((3, 0), np.float32), np.zeros(0, np.int64)
+    return np.concatenate(ws, axis=1), np.concatenate(ls, axis=1), np.concatenate(ps)
+
+
+# A gather ray that meets a surface closer than this share of the map's
+# estimate radius there would read light blurred over the corner it is in;
+# it computes that surface's light itself instead.
+CLOSE_SHARE = 1.0
+
+# Specular surfaces a gather ray passes through before reading the map.
+GATHER_SPECULAR_DEPTH = 4
+
+
+def final_gather(ctx, surface, rays_per_point, rng):
+    """Indirect light (3, k): the mean of what `rays_per_point` cosine rays from each point find.
+
+    What a ray finds at a diffuse surface is that surface's reflected light as
+    the precomputed irradiance gives it (albedo / pi x E); a specular surface
+    passes the ray on; light sources and the world found along the way are
+    direct light or caustics, counted by their own terms, and add nothing.
+    The result times the first surface's albedo is its indirect radiance.
+    """
+    scene, geometry, maps = ctx.scene, ctx.geometry, ctx.maps
+    mats = scene.materials
+    k = surface.points.shape[1]
+    r = rays_per_point
+    owner = np.repeat(np.arange(k), r)
+    u = sampling.uniform(rng, 2, k * r)
+    d = sampling.to_world(sampling.cosine_hemisphere(u[0], u[1]), gather(surface.ns, owner))
+    o = geometry.offset_origins(gather(surface.points, owner), np.repeat(surface.prim, r), d)
+    beta = np.ones((3, k * r), np.float32)
+    found = np.zeros((3, k * r), np.float32)
+    path = np.arange(k * r)
+    inv_pi = np.float32(1.0 / np.pi)
+    for depth in range(GATHER_SPECULAR_DEPTH + 1):
+        hits = geometry.intersect(o, d)
+        idx = np.flatnonzero(hits.hit)
+        if len(idx) == 0:
+            break
+        prim = hits.prim[idx]
+        wo = -gather(d, idx)
+        s2 = geometry.surface(prim, hits.u[idx], hits.v[idx], -wo)
+        m = np.take(scene.material_index, prim)
+        c = materials.coefficients(mats, m, np.maximum(sampling.dot(wo, s2.ns), 0.0))
+        b = gather(beta, idx)
+        diffuse = np.flatnonzero(c.diffuse.max(axis=0) > 0.0)
+        if len(diffuse):
+            p2, n2 = gather(s2.points, diffuse), gather(s2.ns, diffuse)
+            e = maps.irradiance.lookup(p2, n2, maps.max_radius)
+            close = hits.t[idx[diffuse]] < CLOSE_SHARE * maps.irradiance.radius_near(p2, n2)
+            if np.any(close):
+                e[:, close] = _close_irradiance(ctx, s2.take(diffuse[close]), rng)
+            _add_unique(found, path[idx[diffuse]], gather(b, diffuse) * gather(c.diffuse, diffuse) * e * inv_pi)
+        if depth == GATHER_SPECULAR_DEPTH:
+            break
+        specular = materials.Coefficients(np.zeros_like(c.diffuse), c.specular, c.transmission)
+        on = np.flatnonzero(specular.specular.max(axis=0) + specular.transmission.max(axis=0) > 0.0)
+        if len(on) == 0:
+            break
+        bounce = materials.scatter(mats, m[on], materials.Coefficients(*(gather(x, on) for x in
+                                   (specular.diffuse, specular.specular, specular.transmission))),
+                                   gather(wo, on), gather(s2.ns, on), s2.front[on], gather(b, on), rng)
+        go = np.flatnonzero(bounce.lobe != materials.LOBE_NONE)
+        if len(go) == 0:
+            break
+        d = gather(bounce.direction, go)
+        beta = gather(gather(b, on) * bounce.weight, go)
+        o = geometry.offset_origins(gather(gather(s2.points, on), go), prim[on][go], d)
+        path = path[idx[on][go]]
+    return found.reshape(3, k, r).mean(axis=2)
+
+
+def _close_irradiance(ctx, surface, rng):
+    """Irradiance (3, k) at surfaces too close to a gather ray's start for the map: direct light by
+    shadow rays, plus one further gather ray reading the map."""
+    geometry, maps, mats = ctx.geometry, ctx.maps, ctx.scene.materials
+    k = surface.points.shape[1]
+    e = np.zeros((3, k), np.float32)
+    if ctx.lights:
+        wi, li, point = sample_direct(geometry, ctx.lights, surface, rng)
+        _add(e, point, li * np.maximum(sampling.dot(gather(surface.ns, point), wi), 0.0))
+    u = sampling.uniform(rng, 2, k)
+    d = sampling.to_world(sampling.cosine_hemisphere(u[0], u[1]), surface.ns)
+    hits = geometry.intersect(geometry.offset_origins(surface.points, surface.prim, d), d)
+    idx = np.flatnonzero(hits.hit)
+    if len(idx):
+        prim = hits.prim[idx]
+        s3 = geometry.surface(prim, hits.u[idx], hits.v[idx], gather(d, idx))
+        m = np.take(ctx.scene.material_index, prim)
+        c = materials.coefficients(mats, m, np.maximum(-sampling.dot(gather(d, idx), s3.ns), 0.0))
+        # E = pi x L found by a cosine ray; L = albedo / pi x E there
+        _add_unique(e, idx, c.diffuse * maps.irradiance.lookup(s3.points, s3.ns, maps.max_radius))
+    return e

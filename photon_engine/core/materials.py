@@ -86,6 +86,19 @@ def ggx_d(cos_m, alpha):
     return np.where(cos_m > 0.0, a2 / (np.pi * denom * denom), 0.0)
 
 
+def ggx_reflection(wo, wi, n, alpha):
+    """f cos(theta_i) (k,) of a GGX reflection lobe of unit reflectance, for light from wi seen from wo.
+
+    With Smith's separable masking, f = D(h) G1(wo) G1(wi) / (4 cos_o cos_i);
+    this is the lobe that _reflect_lobe samples, whose weight f cos / pdf is G1(wi).
+    """
+    cos_o = dot(wo, n)
+    cos_i = dot(wi, n)
+    h = sampling.normalize(wo + wi)
+    value = ggx_d(dot(h, n), alpha) * ggx_g1(cos_o, alpha) * ggx_g1(cos_i, alpha) / (4.0 * np.maximum(cos_o, 1e-7))
+    return np.where((cos_o > 0.0) & (cos_i > 0.0), value, 0.0).astype(np.float32)
+
+
 def sample_ggx_visible_normal(wo_local, alpha, u1, u2):
     """A microfacet normal (3, k) in the local frame, drawn from the normals wo sees (Heitz 2018)."""
     vh = sampling.normalize(np.stack([alpha * wo_local[0], alpha * wo_local[1], wo_local[2]]))

@@ -130,7 +130,7 @@ class PhotonMap:
         return dist.reshape(-1, k), index.reshape(-1, k)
 
     def irradiance(self, points, normals, k, max_radius, kernel="cone", only_indirect=False, radius_out=None,
-                   selves=None):
+                   selves=None, occupied=None):
         """Irradiance estimates E (3, q) at points (3, q) on surfaces with unit normals (3, q).
 
         only_indirect: count only photons that had a diffuse bounce. radius_out,
@@ -139,12 +139,23 @@ class PhotonMap:
         own estimate (it sits at distance 0 with the kernel's largest weight,
         which would bias the estimate by about (k + 2) / (k - 1) with the cone;
         without it, the other photons around a photon are as unbiased a sample
-        as around any point).
+        as around any point). occupied: an Occupancy of this map; points outside
+        it have no photon within max_radius and are not searched.
         """
         q = points.shape[1]
         out = np.zeros((3, q), np.float32)
         if len(self) == 0 or q == 0:
             return out
+        if occupied is not None:
+            near = np.flatnonzero(occupied.contains(points))
+            if len(near) < q:
+                if len(near):
+                    radius = None if radius_out is None else np.zeros(len(near), np.float32)
+                    out[:, near] = self.irradiance(points[:, near], normals[:, near], k, max_radius, kernel,
+                                                   only_indirect, radius, None if selves is None else selves[near])
+                    if radius_out is not None:
+                        radius_out[near] = radius
+                return out
         for a in range(0, q, self.QUERY_CHUNK):
             b = min(q, a + self.QUERY_CHUNK)
             e, r = self._irradiance(points[:, a:b], np.asarray(normals[:, a:b], np.float32), k, max_radius, kernel,
@@ -180,6 +191,39 @@ class PhotonMap:
         total = np.stack([(np.take(self.power[c], flat).reshape(q, k) * w).sum(axis=1, dtype=np.float64)
                           for c in range(3)])
         return (total / (np.pi * radius ** 2 * kernel_norm(kernel))).astype(np.float32), radius
+
+
+class Occupancy:
+    """Which cubes of space (max_radius across) lie within max_radius of some photon of a map."""
+
+    def __init__(self, photon_map, max_radius):
+        self.cell = float(max_radius)
+        if len(photon_map) == 0:
+            self.origin, self.keys = np.zeros(3), np.zeros(0, np.int64)
+            return
+        position = photon_map.position.astype(np.float64)
+        self.origin = position.min(axis=1) - 2.0 * self.cell
+        span = np.floor((position.max(axis=1) - self.origin) / self.cell).astype(np.int64) + 3
+        self.cell = max(self.cell, float(np.max(span)) * self.cell / (1 << 20))   # keys in 63 bits
+        cells = np.unique(self._cells(position), axis=1)
+        offsets = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="ij")).reshape(3, -1)
+        grown = (cells[:, :, None] + offsets[:, None, :]).reshape(3, -1)
+        self.keys = np.unique(self._key(grown))
+
+    def _cells(self, points):
+        return np.floor((np.asarray(points, np.float64) - self.origin[:, None]) / self.cell).astype(np.int64)
+
+    @staticmethod
+    def _key(cells):
+        c = np.clip(cells, 0, (1 << 20) - 1)
+        return (c[0] << 40) | (c[1] << 20) | c[2]
+
+    def contains(self, points):
+        if len(self.keys) == 0:
+            return np.zeros(points.shape[1], bool)
+        keys = self._key(self._cells(points))
+        slot = np.minimum(np.searchsorted(self.keys, keys), len(self.keys) - 1)
+        return self.keys[slot] == keys
 
 
 def _normal_bucket(normals):

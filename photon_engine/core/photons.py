@@ -115,8 +115,10 @@ def trace_map(kind, scene, geometry, lights, settings, count, targets=None, repo
     ordered = [results[b] for b in range(batches)]
     stored = [r[0] for r in ordered]
     stats.bounces = int(sum(r[1] for r in ordered))
-    cat = (lambda i: np.concatenate([s[i] for s in stored], axis=1)) if stored else (lambda i: np.zeros((3, 0)))
-    photon_map = PhotonMap(cat(0), cat(1), cat(2), cat(3), emitted=total)
+    if not stored:
+        stored = [tuple(np.zeros((3, 0), np.float32) for _ in range(4)) + (np.zeros(0, bool),)]
+    cat = lambda i: np.concatenate([s[i] for s in stored], axis=-1)
+    photon_map = PhotonMap(cat(0), cat(1), cat(2), cat(3), emitted=total, indirect=cat(4))
     stats.stored = len(photon_map)
     stats.seconds = time.perf_counter() - started
     return photon_map, stats
@@ -134,9 +136,13 @@ def _target_share(light, targets):
 
 
 def trace(kind, scene, geometry, max_depth, o, d, power, rng):
-    """Trace one batch of photons. Returns ((position, power, direction, normal) of stored photons, bounces)."""
+    """Trace one batch of photons.
+
+    Returns ((position, power, direction, normal, indirect) of the stored photons, bounces traced).
+    """
     mats = scene.materials
     specular_only = np.ones(o.shape[1], bool)   # every bounce so far was specular
+    bounced = np.zeros(o.shape[1], bool)        # some bounce so far was diffuse
     stored = []
     bounces = 0
     for depth in range(max_depth):
@@ -147,7 +153,8 @@ def trace(kind, scene, geometry, max_depth, o, d, power, rng):
         keep = np.flatnonzero(hits.hit)
         if len(keep) == 0:
             break
-        d, power, specular_only = gather(d, keep), gather(power, keep), specular_only[keep]
+        d, power = gather(d, keep), gather(power, keep)
+        specular_only, bounced = specular_only[keep], bounced[keep]
         prim = hits.prim[keep]
         surface = geometry.surface(prim, hits.u[keep], hits.v[keep], d)
         p, ns, entering = surface.points, surface.ns, surface.front
@@ -158,8 +165,8 @@ def trace(kind, scene, geometry, max_depth, o, d, power, rng):
 
         store = diffuse_here if kind == GLOBAL else diffuse_here & specular_only & (depth > 0)
         if np.any(store):
-            stored.append((gather(p, np.flatnonzero(store)), gather(power, np.flatnonzero(store)),
-                           gather(d, np.flatnonzero(store)), gather(ns, np.flatnonzero(store))))
+            at = np.flatnonzero(store)
+            stored.append((gather(p, at), gather(power, at), gather(d, at), gather(ns, at), bounced[at]))
 
         bounce = materials.scatter(mats, m, c, wo, ns, entering, power, rng)
         go_on = bounce.lobe != materials.LOBE_NONE
@@ -167,16 +174,17 @@ def trace(kind, scene, geometry, max_depth, o, d, power, rng):
             # a caustic path ends at its first diffuse surface
             go_on &= bounce.lobe != materials.LOBE_DIFFUSE
         specular_only &= bounce.lobe != materials.LOBE_DIFFUSE
+        bounced |= bounce.lobe == materials.LOBE_DIFFUSE
         alive = np.flatnonzero(go_on)
         d = gather(bounce.direction, alive)
         power = gather(power * bounce.weight, alive)
-        specular_only = specular_only[alive]
+        specular_only, bounced = specular_only[alive], bounced[alive]
         o = geometry.offset_origins(gather(p, alive), prim[alive], d)
 
     if stored:
-        out = tuple(np.concatenate([s[i] for s in stored], axis=1) for i in range(4))
+        out = tuple(np.concatenate([s[i] for s in stored], axis=-1) for i in range(5))
     else:
-        out = tuple(np.zeros((3, 0), np.float32) for _ in range(4))
+        out = tuple(np.zeros((3, 0), np.float32) for _ in range(4)) + (np.zeros(0, bool),)
     return out, bounces
 
 
@@ -186,7 +194,9 @@ class Maps:
 
     global_map: PhotonMap = None
     caustic_map: PhotonMap = None
-    irradiance: object = None    # IrradianceCache over the global map
+    irradiance: object = None           # IrradianceCache over the global map
+    indirect_irradiance: object = None  # the same from photons that bounced diffusely (final_gather_rays = 0)
+    caustic_cells: object = None        # Occupancy of the caustic map
     max_radius: float = 0.0
 
 
@@ -202,7 +212,7 @@ def trace_maps(scene, geometry, lights, settings, report=None):
     notes say in words what was traced and what was skipped and why.
     """
     from .lights import scene_sphere
-    from .photon_map import IrradianceCache
+    from .photon_map import IrradianceCache, Occupancy
 
     maps = Maps()
     _, radius = scene_sphere(scene)
@@ -219,6 +229,9 @@ def trace_maps(scene, geometry, lights, settings, report=None):
             return None, stats, notes
         t = time.perf_counter()
         maps.irradiance = IrradianceCache.build(maps.global_map, settings.global_gather, maps.max_radius)
+        if settings.final_gather_rays == 0:
+            maps.indirect_irradiance = IrradianceCache.build(maps.global_map, settings.global_gather,
+                                                             maps.max_radius, only_indirect=True)
         stats.update(_map_stats(GLOBAL, maps.global_map, s), seconds_irradiance=time.perf_counter() - t)
         notes.append(_describe(GLOBAL, maps.global_map, s))
     else:
@@ -234,6 +247,7 @@ def trace_maps(scene, geometry, lights, settings, report=None):
                                         targets=targets, report=report)
         if maps.caustic_map is None:
             return None, stats, notes
+        maps.caustic_cells = Occupancy(maps.caustic_map, maps.max_radius)
         stats.update(_map_stats(CAUSTIC, maps.caustic_map, s))
         notes.append(_describe(CAUSTIC, maps.caustic_map, s) + f", aimed at {targets.radii.size} specular object(s)")
     return maps, stats, notes

@@ -172,7 +172,7 @@ class Settings:
     global_gather: int = 100
     caustic_gather: int = 60
     max_radius: float = 0.0
-    final_gather_rays: int = 32
+    final_gather_rays: int = 4
     samples: int = 16
     max_depth: int = 16
     seed: int = 0
