@@ -285,15 +285,12 @@ def test_precomputed_irradiance_is_unbiased_and_only_for_like_facing_surfaces():
     up = np.tile(np.array([[0.0], [0.0], [1.0]], np.float32), (1, q))
     # the mean over the floor: each lookup is one estimate of k = 50 photons (14% noise),
     # and about 25,000 distinct estimates are averaged
-    assert cache.lookup(points, up, 0.5)[0].mean() == pytest.approx(3.0, rel=0.005)
+    e, radius = cache.lookup(points, up, 0.5, with_radius=True)
+    assert e[0].mean() == pytest.approx(3.0, rel=0.005)
     assert np.all(cache.lookup(points, -up, 0.5) == 0.0)
-    # the estimate's radius is known where it was made
-    assert np.median(cache.radius_near(points, up)) == pytest.approx(np.sqrt(50 / (np.pi * 3.0 / cache_power(photon_map))),
-                                                                     rel=0.1)
-
-
-def cache_power(photon_map):
-    return float(photon_map.power[0, 0])
+    # the estimate's radius is known where it was made: k photons at the map's density
+    density = 3.0 / float(photon_map.power[0, 0])     # photons per square metre
+    assert np.median(radius) == pytest.approx(np.sqrt(50 / (np.pi * density)), rel=0.1)
 
 
 # --- whole scenes ------------------------------------------------------------------------

@@ -101,7 +101,7 @@ def write_exr(path, passes, layer=""):
         if name not in passes:
             continue
         image = np.asarray(passes[name], dtype=np.float32)
-        for i, c in enumerate(chans):
+        for i, c in enumerate(chans[:image.shape[-1]]):
             channels[f"{prefix}{name}.{c}"] = np.ascontiguousarray(image[..., i])
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     OpenEXR.File(header, channels).write(str(path))

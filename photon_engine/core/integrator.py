@@ -411,8 +411,8 @@ def final_gather(ctx, surface, rays_per_point, rng):
         diffuse = np.flatnonzero(c.diffuse.max(axis=0) > 0.0)
         if len(diffuse):
             p2, n2 = gather(s2.points, diffuse), gather(s2.ns, diffuse)
-            e = maps.irradiance.lookup(p2, n2, maps.max_radius)
-            close = hits.t[idx[diffuse]] < CLOSE_SHARE * maps.irradiance.radius_near(p2, n2)
+            e, blur = maps.irradiance.lookup(p2, n2, maps.max_radius, with_radius=True)
+            close = hits.t[idx[diffuse]] < CLOSE_SHARE * blur
             if np.any(close):
                 e[:, close] = _close_irradiance(ctx, s2.take(diffuse[close]), rng)
             _add_unique(found, path[idx[diffuse]], gather(b, diffuse) * gather(c.diffuse, diffuse) * e * inv_pi)

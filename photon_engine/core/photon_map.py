@@ -228,10 +228,11 @@ class Occupancy:
 
 def _normal_bucket(normals):
     """0..5: the axis and sign of each normal's largest component (3, q) -> (q,)."""
-    a = np.abs(normals)
-    axis = np.argmax(a, axis=0)
-    sign = np.take_along_axis(normals, axis[None, :], axis=0)[0] < 0.0
-    return (2 * axis + sign).astype(np.int64)
+    ax, ay, az = np.abs(normals[0]), np.abs(normals[1]), np.abs(normals[2])
+    use_x = (ax >= ay) & (ax >= az)
+    use_y = ~use_x & (ay >= az)
+    component = np.where(use_x, normals[0], np.where(use_y, normals[1], normals[2]))
+    return (2 * (use_y + 2 * (~use_x & ~use_y)) + (component < 0.0)).astype(np.int64)
 
 
 class IrradianceCache:
@@ -328,17 +329,24 @@ class IrradianceCache:
         slot = np.minimum(np.searchsorted(self.keys, keys), len(self.keys) - 1)
         return slot, self.keys[slot] == keys
 
-    def lookup(self, points, normals, max_radius):
-        """Irradiance (3, q) near points (3, q) on like-facing surfaces; 0 where no bin is within max_radius."""
+    def lookup(self, points, normals, max_radius, with_radius=False):
+        """Irradiance (3, q) near points (3, q) on like-facing surfaces; 0 where no bin is within max_radius.
+
+        with_radius: also return the estimate radius (q,) there (how far the map blurs; the median radius
+        where the point has no bin of its own).
+        """
         q = points.shape[1]
         out = np.zeros((3, q), np.float32)
         if len(self) == 0 or q == 0:
-            return out
+            return (out, np.full(q, np.inf, np.float32)) if with_radius else out
         slot, found = self._slots(points, normals)
-        out[:, found] = self.irradiance[:, slot[found]]
+        for row in range(3):
+            out[row] = np.where(found, np.take(self.irradiance[row], slot), 0.0)
         missing = np.flatnonzero(~found)
         if len(missing):
             out[:, missing] = self._nearest(points[:, missing], normals[:, missing], max_radius)
+        if with_radius:
+            return out, np.where(found, np.take(self.radius, slot), np.float32(self.median_radius))
         return out
 
     def _nearest(self, points, normals, max_radius):
@@ -356,13 +364,9 @@ class IrradianceCache:
         chosen = idx[np.arange(q), first]
         return np.where(has, self.irradiance[:, chosen], 0.0).astype(np.float32)
 
-    def radius_near(self, points, normals):
-        """The estimate radius (q,) of each point's bin: how far the map blurs there (the median where no bin)."""
-        q = points.shape[1]
-        if len(self) == 0 or q == 0:
-            return np.full(q, np.inf, np.float32)
-        slot, found = self._slots(points, normals)
-        return np.where(found, self.radius[slot], np.float32(np.median(self.radius)))
+    @property
+    def median_radius(self):
+        return float(np.median(self.radius)) if len(self.radius) else float("inf")
 
 
 def _bin_keys(points, normals, cell, origin):

@@ -1,0 +1,68 @@
+"""Renders the sample scenes and writes, per scene, a sheet of Combined and every light pass: docs/<scene>.png
+
+    ./dev python docs/make_pictures.py [--size 256] [--samples 64]
+
+Each panel is linear radiance through the same exposure (the scene's Combined
+99.5th percentile maps to white) and the sRGB curve, so that the passes can be
+compared with each other and they add up to Combined.
+"""
+
+import argparse
+import os
+import sys
+import tempfile
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path[:0] = [ROOT, os.path.join(ROOT, "sample_blends"), os.path.join(ROOT, "tests")]
+
+PANELS = ("Combined", "Direct", "Indirect", "Caustics", "Specular", "Emission", "Photon Map")
+
+
+def srgb(x):
+    x = np.clip(x, 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--size", type=int, default=256)
+    parser.add_argument("--samples", type=int, default=64)
+    parser.add_argument("--scenes", nargs="+", default=["cornell_box", "cornell_spheres", "metal_ring"])
+    args = parser.parse_args()
+
+    import bpy
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    import blend
+    import make_samples
+    import photon_engine
+    photon_engine.register()
+    tmp = tempfile.mkdtemp()
+    for name in args.scenes:
+        scene = make_samples.SAMPLES[name](resolution=args.size)
+        pm = scene.photon_map
+        pm.samples = args.samples
+        pm.global_photons, pm.caustic_photons, pm.final_gather_rays = 400_000, 400_000, 2
+        passes = blend.render_passes(bpy, scene, os.path.join(tmp, f"{name}.exr"))
+        white = float(np.percentile(passes["Combined"][..., :3], 99.5)) or 1.0
+        fig, axes = plt.subplots(1, len(PANELS), figsize=(2.4 * len(PANELS), 2.7))
+        for ax, panel in zip(axes, PANELS):
+            ax.imshow(srgb(passes[panel][..., :3] / white))
+            ax.set_title(panel, fontsize=10)
+            ax.axis("off")
+        fig.suptitle(f"{name}: {args.size} x {args.size}, {args.samples} samples, 400k + 400k photons, "
+                     "2 gather rays", fontsize=9)
+        fig.tight_layout()
+        path = os.path.join(HERE, f"{name}.png")
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        print("wrote", os.path.relpath(path, ROOT))
+
+
+if __name__ == "__main__":
+    main()
