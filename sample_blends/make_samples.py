@@ -30,19 +30,34 @@ def reset():
     return bpy.context.scene
 
 
-def diffuse_material(name, color):
-    """A material whose surface is one Diffuse BSDF of the colour."""
+def node_material(name, node_type, **inputs):
+    """A material whose surface is one shader node of `node_type`, with the given input values."""
     mat = bpy.data.materials.new(name)
     if mat.node_tree is None:  # Blender before 5.0 creates materials without nodes
         mat.use_nodes = True
     tree = mat.node_tree
     tree.nodes.clear()
     out = tree.nodes.new("ShaderNodeOutputMaterial")
-    bsdf = tree.nodes.new("ShaderNodeBsdfDiffuse")
-    bsdf.inputs["Color"].default_value = (*color, 1.0)
-    tree.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
-    mat.diffuse_color = (*color, 1.0)
+    bsdf = tree.nodes.new(node_type)
+    for key, value in inputs.items():
+        bsdf.inputs[key].default_value = (*value, 1.0) if key == "Color" else value
+    tree.links.new(bsdf.outputs[0], out.inputs["Surface"])
+    if "Color" in inputs:
+        mat.diffuse_color = (*inputs["Color"], 1.0)
     return mat
+
+
+def diffuse_material(name, color):
+    return node_material(name, "ShaderNodeBsdfDiffuse", Color=color)
+
+
+def glossy_material(name, color, roughness=0.0):
+    """A metal or mirror."""
+    return node_material(name, "ShaderNodeBsdfGlossy", Color=color, Roughness=roughness)
+
+
+def glass_material(name, ior=1.5, color=(1.0, 1.0, 1.0), roughness=0.0):
+    return node_material(name, "ShaderNodeBsdfGlass", Color=color, IOR=ior, Roughness=roughness)
 
 
 def mesh_object(name, vertices, faces, material, scene):
@@ -63,6 +78,27 @@ def box_object(name, size, location, rotation_z, material, scene):
     obj.location = location
     obj.rotation_euler = (0.0, 0.0, rotation_z)
     return obj
+
+
+def add_camera(scene, location, rotation, lens):
+    data = bpy.data.cameras.new("Camera")
+    data.lens = lens
+    data.sensor_width = 36.0
+    cam = bpy.data.objects.new("Camera", data)
+    cam.location = location
+    cam.rotation_euler = rotation
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    return cam
+
+
+def finish(scene, resolution):
+    """A black world and a square resolution."""
+    black_world(scene)
+    scene.render.resolution_x = resolution
+    scene.render.resolution_y = resolution
+    scene.render.resolution_percentage = 100
+    return scene
 
 
 def black_world(scene):
@@ -103,51 +139,8 @@ def cornell_box(resolution=512, light_power=40.0):
     light.location = (0.0, 0.0, 1.98)  # just under the ceiling, facing down (-Z)
     scene.collection.objects.link(light)
 
-    cam_data = bpy.data.cameras.new("Camera")
-    cam_data.lens = 50.0
-    cam_data.sensor_width = 36.0
-    cam = bpy.data.objects.new("Camera", cam_data)
-    cam.location = (0.0, -4.0, 1.0)
-    cam.rotation_euler = (math.radians(90.0), 0.0, 0.0)
-    scene.collection.objects.link(cam)
-    scene.camera = cam
-
-    black_world(scene)
-    scene.render.resolution_x = resolution
-    scene.render.resolution_y = resolution
-    scene.render.resolution_percentage = 100
-    return scene
-
-
-def glossy_material(name, color, roughness=0.0):
-    """A material whose surface is one Glossy BSDF (a metal or mirror)."""
-    mat = bpy.data.materials.new(name)
-    if mat.node_tree is None:
-        mat.use_nodes = True
-    tree = mat.node_tree
-    tree.nodes.clear()
-    out = tree.nodes.new("ShaderNodeOutputMaterial")
-    bsdf = tree.nodes.new("ShaderNodeBsdfGlossy")
-    bsdf.inputs["Color"].default_value = (*color, 1.0)
-    bsdf.inputs["Roughness"].default_value = roughness
-    tree.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
-    return mat
-
-
-def glass_material(name, ior=1.5, color=(1.0, 1.0, 1.0), roughness=0.0):
-    """A material whose surface is one Glass BSDF."""
-    mat = bpy.data.materials.new(name)
-    if mat.node_tree is None:
-        mat.use_nodes = True
-    tree = mat.node_tree
-    tree.nodes.clear()
-    out = tree.nodes.new("ShaderNodeOutputMaterial")
-    bsdf = tree.nodes.new("ShaderNodeBsdfGlass")
-    bsdf.inputs["Color"].default_value = (*color, 1.0)
-    bsdf.inputs["IOR"].default_value = ior
-    bsdf.inputs["Roughness"].default_value = roughness
-    tree.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
-    return mat
+    add_camera(scene, (0.0, -4.0, 1.0), (math.radians(90.0), 0.0, 0.0), lens=50.0)
+    return finish(scene, resolution)
 
 
 def sphere_object(name, radius, location, material, scene, subdivisions=4):
@@ -200,19 +193,8 @@ def metal_ring(resolution=512, sun_strength=4.0, sun_elevation=20.0):
     sun.rotation_euler = (math.radians(90.0 - sun_elevation), 0.0, math.radians(-90.0))
     scene.collection.objects.link(sun)
 
-    cam_data = bpy.data.cameras.new("Camera")
-    cam_data.lens = 40.0
-    cam = bpy.data.objects.new("Camera", cam_data)
-    cam.location = (0.0, -3.2, 3.6)
-    cam.rotation_euler = (math.radians(42.0), 0.0, 0.0)
-    scene.collection.objects.link(cam)
-    scene.camera = cam
-
-    black_world(scene)
-    scene.render.resolution_x = resolution
-    scene.render.resolution_y = resolution
-    scene.render.resolution_percentage = 100
-    return scene
+    add_camera(scene, (0.0, -3.2, 3.6), (math.radians(42.0), 0.0, 0.0), lens=40.0)
+    return finish(scene, resolution)
 
 
 SAMPLES = {"cornell_box": cornell_box, "cornell_spheres": cornell_spheres, "metal_ring": metal_ring}

@@ -3,8 +3,6 @@
 import math
 import os
 
-import numpy as np
-
 import make_samples
 from photon_engine.core import film
 

@@ -1,12 +1,10 @@
 """Passes: Combined is the exact sum of the light terms, the pixel filter, EXR files, determinism."""
 
-import json
 import os
 import subprocess
 import sys
 
 import numpy as np
-import pytest
 
 from photon_engine.core import PointLight, SceneBuilder, Settings, render
 from photon_engine.core import film

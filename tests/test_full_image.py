@@ -6,7 +6,7 @@ import pytest
 from photon_engine.core import Camera, PointLight, SceneBuilder, Settings, SunLight, render
 from photon_engine.core import film
 from photon_engine.core.camera import look_at, orthographic
-from scenes import floor_points, icosphere, quad
+from scenes import floor_points, quad
 
 ALBEDO = 0.5
 

@@ -66,7 +66,6 @@ def test_spot_emits_its_cone_power_with_blenders_falloff(blend):
     light = L.Spot(record)
     ph = light.emit(N, sampling.rng(0, 0, 2))
     cos_half = np.cos(size / 2)
-    smooth = (1 - cos_half) * blend
     # the power is I times the integral of the attenuation over the sphere
     c = np.linspace(cos_half, 1, 200001)
     intensity = 40.0 / (4 * np.pi)

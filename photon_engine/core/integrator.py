@@ -217,11 +217,7 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
         idx = np.flatnonzero(hit)
         if len(idx) == 0:
             break
-        prim = hits.prim[idx]
-        wo = -gather(d, idx)
-        surface = geometry.surface(prim, hits.u[idx], hits.v[idx], -wo)
-        m = np.take(scene.material_index, prim)
-        c = materials.coefficients(mats, m, np.maximum(sampling.dot(wo, surface.ns), 0.0))
+        prim, wo, surface, m, c = _at_hits(ctx, hits, idx, d)
         b = gather(beta, idx)
         at = sample[idx]
         if scene.emissive_triangles_any:
@@ -245,23 +241,52 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
             _add_unique(out["Photon Map"], at, terms.photon_view * map_weight)
 
         # --- on through the specular part
-        specular = materials.Coefficients(np.zeros_like(c.diffuse), c.specular, c.transmission)
-        if depth == settings.max_depth or not np.any(specular.specular.max(axis=0) + specular.transmission.max(axis=0)):
+        if depth == settings.max_depth:
             break
-        bounce = materials.scatter(mats, m, specular, wo, surface.ns, surface.front, b, rng)
-        go = np.flatnonzero(bounce.lobe != materials.LOBE_NONE)
-        if len(go) == 0:
+        on = np.arange(len(idx))
+        step = _specular_bounce(ctx, on, prim, wo, surface, m, c, b, rng)
+        if step is None:
             break
-        smooth = np.take(mats.roughness, m) < materials.SMOOTH_ROUGHNESS
+        go, lobe, o, d, beta = step
+        smooth = np.take(mats.roughness, m[go]) < materials.SMOOTH_ROUGHNESS
         # light reached through a delta bounce, or through glass (never light-sampled), counts when seen
-        sees_emission = (smooth | (bounce.lobe == materials.LOBE_TRANSMISSION))[go]
-        d = gather(bounce.direction, go)
-        beta = gather(b * bounce.weight, go)
-        o = geometry.offset_origins(gather(surface.points, go), prim[go], d)
+        sees_emission = smooth | (lobe == materials.LOBE_TRANSMISSION)
         tmax = np.full(len(go), FAR, np.float32)
         sample = at[go]
     out["Alpha"] = alpha[None, :]
     return out
+
+
+def _at_hits(ctx, hits, idx, d):
+    """(prim, wo, Surface, material, Coefficients) at the hits idx of rays with directions d."""
+    prim = hits.prim[idx]
+    wo = -gather(d, idx)
+    surface = ctx.geometry.surface(prim, hits.u[idx], hits.v[idx], -wo)
+    m = np.take(ctx.scene.material_index, prim)
+    c = materials.coefficients(ctx.scene.materials, m, np.maximum(sampling.dot(wo, surface.ns), 0.0))
+    return prim, wo, surface, m, c
+
+
+def _specular_bounce(ctx, on, prim, wo, surface, m, c, b, rng):
+    """Russian roulette and a new direction from the specular part (s, t) of the hits `on`.
+
+    Returns (go, lobe, origins, directions, throughput) of the paths that go
+    on (go indexes the hits), or None when none does.
+    """
+    if len(on) == 0 or not np.any(c.specular[:, on].max(axis=0) + c.transmission[:, on].max(axis=0) > 0.0):
+        return None
+    specular = materials.Coefficients(np.zeros((3, len(on)), np.float32), gather(c.specular, on),
+                                      gather(c.transmission, on))
+    bounce = materials.scatter(ctx.scene.materials, m[on], specular, gather(wo, on), gather(surface.ns, on),
+                               surface.front[on], gather(b, on), rng)
+    keep = np.flatnonzero(bounce.lobe != materials.LOBE_NONE)
+    if len(keep) == 0:
+        return None
+    go = on[keep]
+    d = gather(bounce.direction, keep)
+    beta = gather(gather(b, on) * bounce.weight, keep)
+    o = ctx.geometry.offset_origins(gather(surface.points, go), prim[go], d)
+    return go, bounce.lobe[keep], o, d, beta
 
 
 @dataclass
@@ -385,8 +410,7 @@ def final_gather(ctx, surface, rays_per_point, rng):
     direct light or caustics, counted by their own terms, and add nothing.
     The result times the first surface's albedo is its indirect radiance.
     """
-    scene, geometry, maps = ctx.scene, ctx.geometry, ctx.maps
-    mats = scene.materials
+    geometry, maps = ctx.geometry, ctx.maps
     k = surface.points.shape[1]
     r = rays_per_point
     owner = np.repeat(np.arange(k), r)
@@ -402,11 +426,7 @@ def final_gather(ctx, surface, rays_per_point, rng):
         idx = np.flatnonzero(hits.hit)
         if len(idx) == 0:
             break
-        prim = hits.prim[idx]
-        wo = -gather(d, idx)
-        s2 = geometry.surface(prim, hits.u[idx], hits.v[idx], -wo)
-        m = np.take(scene.material_index, prim)
-        c = materials.coefficients(mats, m, np.maximum(sampling.dot(wo, s2.ns), 0.0))
+        prim, wo, s2, m, c = _at_hits(ctx, hits, idx, d)
         b = gather(beta, idx)
         diffuse = np.flatnonzero(c.diffuse.max(axis=0) > 0.0)
         if len(diffuse):
@@ -418,20 +438,12 @@ def final_gather(ctx, surface, rays_per_point, rng):
             _add_unique(found, path[idx[diffuse]], gather(b, diffuse) * gather(c.diffuse, diffuse) * e * inv_pi)
         if depth == GATHER_SPECULAR_DEPTH:
             break
-        specular = materials.Coefficients(np.zeros_like(c.diffuse), c.specular, c.transmission)
-        on = np.flatnonzero(specular.specular.max(axis=0) + specular.transmission.max(axis=0) > 0.0)
-        if len(on) == 0:
+        on = np.flatnonzero(c.specular.max(axis=0) + c.transmission.max(axis=0) > 0.0)
+        step = _specular_bounce(ctx, on, prim, wo, s2, m, c, b, rng) if len(on) else None
+        if step is None:
             break
-        bounce = materials.scatter(mats, m[on], materials.Coefficients(*(gather(x, on) for x in
-                                   (specular.diffuse, specular.specular, specular.transmission))),
-                                   gather(wo, on), gather(s2.ns, on), s2.front[on], gather(b, on), rng)
-        go = np.flatnonzero(bounce.lobe != materials.LOBE_NONE)
-        if len(go) == 0:
-            break
-        d = gather(bounce.direction, go)
-        beta = gather(gather(b, on) * bounce.weight, go)
-        o = geometry.offset_origins(gather(gather(s2.points, on), go), prim[on][go], d)
-        path = path[idx[on][go]]
+        go, _, o, d, beta = step
+        path = path[idx[go]]
     return found.reshape(3, k, r).mean(axis=2)
 
 
