@@ -80,10 +80,14 @@ def box_object(name, size, location, rotation_z, material, scene):
     return obj
 
 
-def add_camera(scene, location, rotation, lens):
+def add_camera(scene, location, rotation, lens=50.0, ortho_scale=None):
+    """A camera (orthographic when ortho_scale is given), made the scene's camera."""
     data = bpy.data.cameras.new("Camera")
     data.lens = lens
     data.sensor_width = 36.0
+    if ortho_scale is not None:
+        data.type = "ORTHO"
+        data.ortho_scale = ortho_scale
     cam = bpy.data.objects.new("Camera", data)
     cam.location = location
     cam.rotation_euler = rotation

@@ -67,17 +67,7 @@ def add_plane(bpy, scene, name="Floor", size=20.0, material=None, location=(0.0,
 
 
 def add_camera(bpy, scene, location=(0.0, 0.0, 10.0), rotation=(0.0, 0.0, 0.0), ortho_scale=None, lens=50.0):
-    data = bpy.data.cameras.new("Camera")
-    data.lens = lens
-    if ortho_scale is not None:
-        data.type = "ORTHO"
-        data.ortho_scale = ortho_scale
-    cam = bpy.data.objects.new("Camera", data)
-    cam.location = location
-    cam.rotation_euler = rotation
-    scene.collection.objects.link(cam)
-    scene.camera = cam
-    return cam
+    return make_samples.add_camera(scene, location, rotation, lens=lens, ortho_scale=ortho_scale)
 
 
 def add_light(bpy, scene, kind, name=None, location=(0.0, 0.0, 3.0), rotation=(0.0, 0.0, 0.0), **props):
