@@ -1,8 +1,5 @@
 """Helpers for tests that drive Blender (bpy): render a scene with an engine and read its passes back."""
 
-import math
-import os
-
 import make_samples
 from photon_engine.core import film
 
@@ -88,15 +85,7 @@ def small_render(scene, width, height, samples=16):
     scene.photon_map.samples = samples
 
 
-def degrees(x):
-    return math.radians(x)
-
-
 def block_means(image, size):
     """Means over size x size blocks of an (h, w, c) image: (h / size, w / size, c)."""
     h, w = image.shape[:2]
     return image[:h - h % size, :w - w % size].reshape(h // size, size, w // size, size, -1).mean(axis=(1, 3))
-
-
-def here(*parts):
-    return os.path.join(os.path.dirname(os.path.abspath(__file__)), *parts)

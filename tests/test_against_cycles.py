@@ -176,7 +176,10 @@ def test_glass_and_mirror_spheres_terms_match_cycles_passes(bpy, tmp_path):
                  "transmission_indirect", "transmission_color"):
         setattr(layer, f"use_pass_{name}", True)
     c = blend.render_passes(bpy, scene, tmp_path / "cycles.exr", "CYCLES")
-    scene.photon_map.samples = 16
+    # The Specular pass holds the light's reflections in the spheres: a few
+    # pixels of radiance 40, whose share of a pixel takes many samples to settle.
+    scene.photon_map.samples = 64
+    scene.photon_map.final_gather_rays = 1
     o = blend.render_passes(bpy, scene, tmp_path / "ours.exr")
     glossy = (c["Glossy Direct"] + c["Glossy Indirect"]) * c["Glossy Color"]
     transmission = (c["Transmission Direct"] + c["Transmission Indirect"]) * c["Transmission Color"]

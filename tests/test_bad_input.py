@@ -102,15 +102,19 @@ def test_materials_whose_reflectances_sum_past_one_are_scaled_with_a_warning():
     assert np.all(total <= 1.0 + 1e-6)
 
 
-def test_a_cancelled_render_stops_at_the_next_batch():
+@pytest.mark.parametrize("phase", ["Tracing", "Rendering"])
+def test_a_cancelled_render_stops_at_the_next_batch(phase):
     from photon_engine.core import Cancelled
+    from photon_engine.core.parallel import WORKERS
     calls = []
 
     def progress(fraction, message):
-        calls.append(fraction)
-        return False  # the user pressed Esc
+        calls.append(message)
+        return not message.startswith(phase)  # the user pressed Esc during this phase
     scene = plane_scene([PointLight("L", np.array([0, 0, 3.0]), np.ones(3))], width=256, height=256)
     with pytest.raises(Cancelled):
-        render(scene, Settings(samples=64), progress)
-    # the camera pass has 256 batches; a cancel must not wait for all of them
-    assert len(calls) <= 4
+        render(scene, Settings(samples=64, global_photons=2_000_000), progress)
+    in_phase = [m for m in calls if m.startswith(phase)]
+    # 31 photon batches, 256 camera batches: the cancel is seen after one of
+    # them, and only the few already queued on the threads may still report
+    assert 1 <= len(in_phase) <= 1 + 2 * WORKERS, calls

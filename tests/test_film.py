@@ -74,11 +74,14 @@ def test_exr_files_keep_every_pass_exactly(tmp_path):
 
 
 RENDER_SNIPPET = """
-import sys, json, numpy as np
+import sys, numpy as np
 sys.path.insert(0, {root!r}); sys.path.insert(0, {tests!r})
-from test_film import emissive_scene
+from test_photons import glass_ball_scene
 from photon_engine.core import render, Settings
-p = render(emissive_scene(), Settings(samples=8, seed={seed})).passes
+# 64 x 48 pixels x 32 samples: six camera batches; photons in several batches; a caustic map
+p = render(glass_ball_scene(), Settings(samples=32, seed={seed}, global_photons=150_000,
+                                        caustic_photons=150_000)).passes
+assert p["Caustics"].max() > 0
 np.save(sys.argv[1], np.concatenate([p[k].reshape(-1) for k in sorted(p)]))
 """
 

@@ -48,9 +48,11 @@ def scene_from_depsgraph(depsgraph):
             if mesh is None:
                 continue
             matrix = _matrix(inst.matrix_world)
+            # slots are the object's (a slot may link its material to the object, not the mesh)
+            slots = [s.material for s in obj.material_slots] or list(mesh.materials) or [None]
             material = np.array([builder.material(_material_key(m), **material_row(m, warnings))
-                                 for m in mesh.slots], dtype=np.int64)
-            local_material = np.clip(mesh.material_index, 0, len(mesh.slots) - 1)
+                                 for m in slots], dtype=np.int64)
+            local_material = np.clip(mesh.material_index, 0, len(slots) - 1)
             world_pos = mesh.positions @ matrix[:3, :3].T + matrix[:3, 3]
             world_normals = mesh.normals.reshape(-1, 3) @ _normal_matrix(matrix).T
             with np.errstate(invalid="ignore", divide="ignore"):
@@ -95,7 +97,7 @@ class MeshArrays(NamedTuple):
     positions: np.ndarray       # (nv, 3) float64
     triangles: np.ndarray       # (nt, 3) int32
     normals: np.ndarray         # (nt, 3, 3) float32 corner normals (smooth, flat and custom alike)
-    slots: list                 # material per slot (None for an empty slot); at least one entry
+    materials: list             # the mesh's own materials (used when the object has no slots)
     material_index: np.ndarray  # (nt,) int32 slot of each triangle
 
 
@@ -131,11 +133,11 @@ def _mesh_arrays(obj, cache, warnings):
             mesh.calc_normals_split()
             mesh.loops.foreach_get("normal", corner)
         normals = corner.reshape(-1, 3)[loops].reshape(nt, 3, 3)
-        slots = [s.material for s in obj.material_slots] or list(mesh.materials) or [None]
+        own_materials = list(mesh.materials)
     finally:
         obj.to_mesh_clear()
-    entry = MeshArrays(positions.reshape(nv, 3).astype(np.float64), triangles.reshape(nt, 3), normals, slots,
-                       material_index) if nt else None
+    entry = MeshArrays(positions.reshape(nv, 3).astype(np.float64), triangles.reshape(nt, 3), normals,
+                       own_materials, material_index) if nt else None
     cache[key] = entry
     return entry
 

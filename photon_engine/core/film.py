@@ -84,7 +84,7 @@ def filter_offsets(u, width):
     table = _filter_table(float(width))
     t = u * np.float32(FILTER_TABLE_SIZE)
     i = np.minimum(t.astype(np.int32), FILTER_TABLE_SIZE - 1)
-    f = t - i
+    f = t - i.astype(np.float32)
     lo = np.take(table, i)
     return lo + f * (np.take(table, i + 1) - lo)
 

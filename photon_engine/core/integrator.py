@@ -99,7 +99,8 @@ class Context:
 
     @property
     def shaped_lights(self):
-        return [light for light in self.lights if hasattr(light, "visible")]
+        """Lights a ray can meet: area lights and round lights with a radius."""
+        return [light for light in self.lights if getattr(light, "has_shape", False)]
 
 
 def _camera_pass(scene, settings, geometry, lights, maps, report):
@@ -124,18 +125,18 @@ def _camera_pass(scene, settings, geometry, lights, maps, report):
         y = (pixel // width).astype(np.float32) + (0.5 + film.filter_offsets(u[1], settings.filter_width))
         map_sample = (np.arange(len(pixel)) % spp) < ctx.map_samples
         samples = shade_camera_rays(ctx, generator.rays(x, y), map_sample, rng)
-        means, bad_count = {}, 0
+        means, bad_samples = {}, np.zeros(len(pixel), bool)
         for name, values in samples.items():
             if not np.isfinite(values.sum()):
                 bad = ~np.isfinite(values)
-                bad_count += int(np.count_nonzero(np.any(bad, axis=0)))
+                bad_samples |= np.any(bad, axis=0)
                 values = np.where(bad, np.float32(0.0), values)
             if name == "Depth":
                 # not a light quantity: the first sample's, as in Blender
                 means[name] = values[:, ::spp].T
             else:
                 means[name] = film.pixel_means(values, spp)
-        return p0, p1, means, bad_count
+        return p0, p1, means, int(np.count_nonzero(bad_samples))
 
     def store(b, result):
         p0, p1, means, bad_count = result
@@ -229,7 +230,7 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
             scatter(out["Albedo"], at, np.minimum(c.diffuse + c.specular + c.transmission, 1.0))
 
         # --- the four terms at the diffuse part, and glossy direct light
-        terms = surface_terms(ctx, surface, m, c, wo, map_sample[at], rng)
+        terms = surface_terms(ctx, surface, m, c, wo, map_sample[at], first, rng)
         targets = ("Direct", "Caustics", "Indirect") if first else ("Specular",) * 3
         caustics = None if terms.caustics is None else terms.caustics * map_weight
         for name, value in zip(targets, (terms.direct, caustics, terms.indirect)):
@@ -300,8 +301,8 @@ class Terms:
     photon_view: np.ndarray = None  # the global map read directly (for map samples only)
 
 
-def surface_terms(ctx, surface, m, c, wo, map_sample, rng):
-    """The light terms at surface points with coefficients c, seen from wo."""
+def surface_terms(ctx, surface, m, c, wo, map_sample, first, rng):
+    """The light terms at surface points with coefficients c, seen from wo (first: seen by the camera)."""
     scene, maps, settings = ctx.scene, ctx.maps, ctx.settings
     k = surface.points.shape[1]
     terms = Terms()
@@ -355,7 +356,7 @@ def surface_terms(ctx, surface, m, c, wo, map_sample, rng):
             e = maps.indirect_irradiance.lookup(points, normals, maps.max_radius)
             scatter(indirect, at, gather(kd, at) * e * inv_pi)
         terms.indirect = indirect
-        look = at[map_sample[at]]
+        look = at[map_sample[at]] if first else at[:0]
         if len(look):
             view = np.zeros((3, k), np.float32)
             e = maps.irradiance.lookup(gather(surface.points, look), gather(surface.ns, look), maps.max_radius)
@@ -449,22 +450,26 @@ def final_gather(ctx, surface, rays_per_point, rng):
 
 def _close_irradiance(ctx, surface, rng):
     """Irradiance (3, k) at surfaces too close to a gather ray's start for the map: direct light by
-    shadow rays, plus one further gather ray reading the map."""
-    geometry, maps, mats = ctx.geometry, ctx.maps, ctx.scene.materials
+    shadow rays and the caustic map's, plus one further gather ray reading the global map.
+
+    (The further ray stops at the first surface it meets; light it would find
+    through a mirror or glass there is left out, a small loss in the corners
+    this fallback serves.)"""
+    geometry, maps = ctx.geometry, ctx.maps
     k = surface.points.shape[1]
     e = np.zeros((3, k), np.float32)
     if ctx.lights:
         wi, li, point = sample_direct(geometry, ctx.lights, surface, rng)
         _add(e, point, li * np.maximum(sampling.dot(gather(surface.ns, point), wi), 0.0))
+    if maps.caustic_map is not None and len(maps.caustic_map):
+        e += maps.caustic_map.irradiance(surface.points, surface.ns, ctx.settings.caustic_gather, maps.max_radius,
+                                         occupied=maps.caustic_cells)
     u = sampling.uniform(rng, 2, k)
     d = sampling.to_world(sampling.cosine_hemisphere(u[0], u[1]), surface.ns)
     hits = geometry.intersect(geometry.offset_origins(surface.points, surface.prim, d), d)
     idx = np.flatnonzero(hits.hit)
     if len(idx):
-        prim = hits.prim[idx]
-        s3 = geometry.surface(prim, hits.u[idx], hits.v[idx], gather(d, idx))
-        m = np.take(ctx.scene.material_index, prim)
-        c = materials.coefficients(mats, m, np.maximum(-sampling.dot(gather(d, idx), s3.ns), 0.0))
+        _, _, s3, _, c = _at_hits(ctx, hits, idx, d)
         # E = pi x L found by a cosine ray; L = albedo / pi x E there
         _add_unique(e, idx, c.diffuse * maps.irradiance.lookup(s3.points, s3.ns, maps.max_radius))
     return e

@@ -1,6 +1,6 @@
 """Lights at render time: per type, the radiometric quantities and direct-light sampling.
 
-Units follow Blender and Cycles (ALGORITHM.md):
+Units follow Blender and Cycles, so that a scene is as bright in both:
 - point and spot of power P [W]: radiant intensity I = P / (4 pi) [W/sr]; a spot
   has that intensity inside its cone, faded at the edge by its blend;
   with a radius r the light has radiance I / (pi r^2) over a sphere, or over a
@@ -186,8 +186,9 @@ class _RoundEmitter:
         self.intensity = column(np.asarray(power, dtype=np.float64) / (4.0 * np.pi))
         self.radius = float(radius)
         self.soft = bool(soft_falloff)
-        self.camera_visible = bool(camera_visible) and self.radius > 0.0
-        self.radiance = self.intensity / np.float32(np.pi * self.radius ** 2) if self.radius > 0.0 else None
+        self.has_shape = self.radius > 0.0   # a true point can never be hit by a ray
+        self.camera_visible = bool(camera_visible) and self.has_shape
+        self.radiance = self.intensity / np.float32(np.pi * self.radius ** 2) if self.has_shape else None
 
     def _sample(self, p, rng):
         """(wi, tmax, li before any cone) for points p."""
@@ -322,6 +323,11 @@ class Spot(_RoundEmitter):
         wi, dist, li = self._sample(p, rng)
         return LightSample(wi, dist, li * self.cone(p))
 
+    def visible(self, origins, directions, tmax):
+        # the emitter shines on the viewer only as far as the cone reaches it
+        mask, radiance = super().visible(origins, directions, tmax)
+        return mask, radiance * self.cone(origins)
+
     def _world_from_local(self):
         return np.linalg.inv(self.local_from_world.astype(np.float64))
 
@@ -419,6 +425,7 @@ class Area:
         self.shape = record.shape
         self.area = record.area
         self.radiance = column(np.asarray(record.power, dtype=np.float64) / (np.pi * self.area))
+        self.has_shape = True
         self.camera_visible = bool(record.camera_visible)
         half = 0.5 * float(np.clip(record.spread, 0.0, np.pi))
         self.tan_half = float(np.tan(half)) if half < 0.5 * np.pi - 1e-6 else None

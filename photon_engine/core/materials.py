@@ -150,7 +150,6 @@ class Bounce:
     lobe: np.ndarray       # (k,) LOBE_*; LOBE_NONE: the path ends here
     direction: np.ndarray  # (3, k) the new direction (unit), where lobe != LOBE_NONE
     weight: np.ndarray     # (3, k) power (or throughput) multiplier, never above 1 in total for photons
-    transmitted: np.ndarray  # (k,) True where the new direction crosses the surface
 
 
 def roulette_probabilities(c, power):
@@ -187,7 +186,6 @@ def scatter(materials, m, c, wo, ns, entering, power, rng):
     weight = coefficient / np.where(lobe != LOBE_NONE, chosen_p, np.inf)
 
     direction = np.zeros((3, k), np.float32)
-    transmitted = np.zeros(k, bool)
     alpha = np.square(np.take(materials.roughness, m)).astype(np.float32)
 
     # diffuse: cosine-distributed around the normal (f cos / pdf = d, already in the weight)
@@ -208,15 +206,14 @@ def scatter(materials, m, c, wo, ns, entering, power, rng):
     if len(sel):
         ior = np.take(materials.ior, m[sel])
         eta = np.where(entering[sel], ior, 1.0 / ior).astype(np.float32)
-        d, g, through = _dielectric_lobe(wo[:, sel], ns[:, sel], alpha[sel], eta, u[1, sel], u[2, sel], u[3, sel])
+        d, g = _dielectric_lobe(wo[:, sel], ns[:, sel], alpha[sel], eta, u[1, sel], u[2, sel], u[3, sel])
         direction[:, sel] = d
         weight[:, sel] *= g
-        transmitted[sel] = through
 
     dead = ~np.isfinite(weight).all(axis=0) | (weight.max(axis=0) <= 0.0)
     lobe = np.where(dead, LOBE_NONE, lobe)
     weight[:, dead] = 0.0
-    return Bounce(lobe=lobe, direction=direction, weight=weight.astype(np.float32), transmitted=transmitted)
+    return Bounce(lobe=lobe, direction=direction, weight=weight.astype(np.float32))
 
 
 def _local(v, t, b, n):
@@ -241,7 +238,7 @@ def _reflect_lobe(wo, ns, alpha, u1, u2):
 
 
 def _dielectric_lobe(wo, ns, alpha, eta, u1, u2, u3):
-    """A glass interface: (directions, weights, transmitted) with Fresnel choosing reflect or refract."""
+    """A glass interface: (directions, weights) with Fresnel choosing reflection or refraction."""
     smooth = alpha < SMOOTH_ROUGHNESS ** 2
     a = np.maximum(alpha, SMOOTH_ROUGHNESS ** 2)
     if np.all(smooth):
@@ -260,4 +257,4 @@ def _dielectric_lobe(wo, ns, alpha, eta, u1, u2, u3):
     # a reflected direction must leave above the surface, a refracted one below
     ok = np.where(through, cos_i < 0.0, cos_i > 0.0)
     g = np.where(smooth, 1.0, ggx_g1(np.abs(cos_i), a))
-    return wi, np.where(ok, g, 0.0).astype(np.float32), through
+    return wi, np.where(ok, g, 0.0).astype(np.float32)

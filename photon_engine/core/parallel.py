@@ -73,20 +73,20 @@ def run_batches(fn, count, done=None):
     # Keep a little more than one batch per worker queued, so no core idles
     # while the calling thread handles a finished batch.
     window = 2 * WORKERS
-    stopped = False
-    while next_batch < count or pending:
-        while not stopped and next_batch < count and len(pending) < window:
-            pending[pool.submit(marked, next_batch)] = next_batch
-            next_batch += 1
-        finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-        for future in finished:
-            b = pending.pop(future)
-            result = future.result()
-            if done is not None and not stopped and done(b, result) is False:
-                stopped = True
-        if stopped:
-            for future in pending:
-                future.cancel()
-            wait(pending)
-            return False
-    return True
+    try:
+        while next_batch < count or pending:
+            while next_batch < count and len(pending) < window:
+                pending[pool.submit(marked, next_batch)] = next_batch
+                next_batch += 1
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in finished:
+                b = pending.pop(future)
+                result = future.result()   # a batch's exception is raised here
+                if done is not None and done(b, result) is False:
+                    return False
+        return True
+    finally:
+        # stopped, failed or done: nothing of this call runs on after it returns
+        for future in pending:
+            future.cancel()
+        wait(pending)

@@ -4,7 +4,8 @@ A stored photon costs 35 bytes: position and power as float32 triples (24),
 the surface normal as three float16 (6), its travel direction as an
 octahedral unit vector in two int16 (4), and one byte saying whether its path
 had a diffuse bounce (an indirect photon) or not (direct or caustic light). The kd-tree is scipy's cKDTree over
-the positions; its queries run on every core (workers=-1).
+the positions; a query made outside the batch threads runs on every core
+used (inside a batch, on the batch's own thread, since the cores are busy).
 
 The estimate of irradiance at x with normal n gathers the k nearest photons
 within the maximum radius, keeps those that lie on a surface facing the same
@@ -30,6 +31,11 @@ NORMAL_COS = 0.9
 
 # The Gaussian kernel's sharpness (Jensen's beta).
 GAUSS_BETA = 1.953
+
+
+def _query_workers():
+    from .parallel import WORKERS, inside_batch
+    return 1 if inside_batch() else WORKERS
 
 
 # --- unit vectors in 32 bits ------------------------------------------------------
@@ -89,8 +95,6 @@ def kernel_norm(kernel):
 class PhotonMap:
     """Stored photons of one map, structure-of-arrays."""
 
-    BYTES_PER_PHOTON = 35
-
     # Points per kd-tree query: bounds the (points x k) neighbour arrays to tens of MB.
     QUERY_CHUNK = 1 << 14
 
@@ -126,7 +130,7 @@ class PhotonMap:
         Missing neighbours have distance inf and index len(self), as scipy returns them.
         """
         dist, index = self.tree.query(np.asarray(points, np.float64).T, k=k, distance_upper_bound=max_radius,
-                                      workers=-1)
+                                      workers=_query_workers())
         return dist.reshape(-1, k), index.reshape(-1, k)
 
     def irradiance(self, points, normals, k, max_radius, kernel="cone", only_indirect=False, radius_out=None,
@@ -338,7 +342,8 @@ class IrradianceCache:
         q = points.shape[1]
         out = np.zeros((3, q), np.float32)
         if len(self) == 0 or q == 0:
-            return (out, np.full(q, np.inf, np.float32)) if with_radius else out
+            # no map: nothing blurs, and nothing is near enough to need care
+            return (out, np.zeros(q, np.float32)) if with_radius else out
         slot, found = self._slots(points, normals)
         for row in range(3):
             out[row] = np.where(found, np.take(self.irradiance[row], slot), 0.0)
@@ -353,7 +358,7 @@ class IrradianceCache:
         q = points.shape[1]
         c = min(self.CANDIDATES, len(self))
         dist, index = self.tree.query(np.asarray(points, np.float64).T, k=c, distance_upper_bound=max_radius,
-                                      workers=-1)
+                                      workers=_query_workers())
         dist, index = dist.reshape(q, c), index.reshape(q, c)
         found = np.isfinite(dist)
         idx = np.where(found, index, 0)

@@ -13,7 +13,7 @@ d / s / t decides what happens next.
 """
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -43,7 +43,6 @@ class TraceStats:
     bounces: int = 0      # surface interactions traced (rays cast)
     stored: int = 0
     seconds: float = 0.0
-    per_light: dict = field(default_factory=dict)
 
 
 def specular_targets(scene, geometry):
@@ -84,7 +83,7 @@ def trace_map(kind, scene, geometry, lights, settings, count, targets=None, repo
     total = int(starts[-1])
     batches = -(-total // BATCH_PHOTONS)
     stream = sampling.STREAM_PHOTONS if kind == GLOBAL else sampling.STREAM_CAUSTIC
-    stats = TraceStats(emitted=total, per_light={light.name: int(c) for light, c in zip(lights, counts)})
+    stats = TraceStats(emitted=total)
     results = {}
 
     def batch(b):
@@ -115,8 +114,7 @@ def trace_map(kind, scene, geometry, lights, settings, count, targets=None, repo
     ordered = [results[b] for b in range(batches)]
     stored = [r[0] for r in ordered]
     stats.bounces = int(sum(r[1] for r in ordered))
-    if not stored:
-        stored = [tuple(np.zeros((3, 0), np.float32) for _ in range(4)) + (np.zeros(0, bool),)]
+    stored = stored or [_NOTHING_STORED]
     cat = lambda i: np.concatenate([s[i] for s in stored], axis=-1)
     photon_map = PhotonMap(cat(0), cat(1), cat(2), cat(3), emitted=total, indirect=cat(4))
     stats.stored = len(photon_map)
@@ -141,11 +139,12 @@ def trace(kind, scene, geometry, max_depth, o, d, power, rng):
     Returns ((position, power, direction, normal, indirect) of the stored photons, bounces traced).
     """
     mats = scene.materials
-    specular_only = np.ones(o.shape[1], bool)   # every bounce so far was specular
+    # Caustic paths end at their first diffuse bounce, so every caustic photon
+    # still flying has had only specular bounces.
     bounced = np.zeros(o.shape[1], bool)        # some bounce so far was diffuse
     stored = []
     bounces = 0
-    for depth in range(max_depth):
+    for depth in range(max_depth + 1):          # the hit after emission, then max_depth bounces
         if o.shape[1] == 0:
             break
         hits = geometry.intersect(o, d)
@@ -153,8 +152,7 @@ def trace(kind, scene, geometry, max_depth, o, d, power, rng):
         keep = np.flatnonzero(hits.hit)
         if len(keep) == 0:
             break
-        d, power = gather(d, keep), gather(power, keep)
-        specular_only, bounced = specular_only[keep], bounced[keep]
+        d, power, bounced = gather(d, keep), gather(power, keep), bounced[keep]
         prim = hits.prim[keep]
         surface = geometry.surface(prim, hits.u[keep], hits.v[keep], d)
         p, ns, entering = surface.points, surface.ns, surface.front
@@ -163,29 +161,31 @@ def trace(kind, scene, geometry, max_depth, o, d, power, rng):
         c = materials.coefficients(mats, m, np.maximum(dot(wo, ns), 0.0))
         diffuse_here = c.diffuse.max(axis=0) > 0.0
 
-        store = diffuse_here if kind == GLOBAL else diffuse_here & specular_only & (depth > 0)
+        store = diffuse_here if kind == GLOBAL else diffuse_here & (depth > 0)
         if np.any(store):
             at = np.flatnonzero(store)
             stored.append((gather(p, at), gather(power, at), gather(d, at), gather(ns, at), bounced[at]))
+        if depth == max_depth:
+            break
 
         bounce = materials.scatter(mats, m, c, wo, ns, entering, power, rng)
         go_on = bounce.lobe != materials.LOBE_NONE
         if kind == CAUSTIC:
             # a caustic path ends at its first diffuse surface
             go_on &= bounce.lobe != materials.LOBE_DIFFUSE
-        specular_only &= bounce.lobe != materials.LOBE_DIFFUSE
         bounced |= bounce.lobe == materials.LOBE_DIFFUSE
         alive = np.flatnonzero(go_on)
         d = gather(bounce.direction, alive)
         power = gather(power * bounce.weight, alive)
-        specular_only, bounced = specular_only[alive], bounced[alive]
+        bounced = bounced[alive]
         o = geometry.offset_origins(gather(p, alive), prim[alive], d)
 
-    if stored:
-        out = tuple(np.concatenate([s[i] for s in stored], axis=-1) for i in range(5))
-    else:
-        out = tuple(np.zeros((3, 0), np.float32) for _ in range(4)) + (np.zeros(0, bool),)
-    return out, bounces
+    parts = stored or [_NOTHING_STORED]
+    return tuple(np.concatenate([s[i] for s in parts], axis=-1) for i in range(5)), bounces
+
+
+# (position, power, direction, normal, indirect) of no photon
+_NOTHING_STORED = tuple(np.zeros((3, 0), np.float32) for _ in range(4)) + (np.zeros(0, bool),)
 
 
 @dataclass
@@ -228,6 +228,7 @@ def trace_maps(scene, geometry, lights, settings, report=None):
         if maps.global_map is None:
             return None, stats, notes
         t = time.perf_counter()
+        maps.global_map.tree  # built here, once, not by the first batch threads that need it
         maps.irradiance = IrradianceCache.build(maps.global_map, settings.global_gather, maps.max_radius)
         if settings.final_gather_rays == 0:
             maps.indirect_irradiance = IrradianceCache.build(maps.global_map, settings.global_gather,
@@ -247,6 +248,7 @@ def trace_maps(scene, geometry, lights, settings, report=None):
                                         targets=targets, report=report)
         if maps.caustic_map is None:
             return None, stats, notes
+        maps.caustic_map.tree
         maps.caustic_cells = Occupancy(maps.caustic_map, maps.max_radius)
         stats.update(_map_stats(CAUSTIC, maps.caustic_map, s))
         notes.append(_describe(CAUSTIC, maps.caustic_map, s) + f", aimed at {targets.radii.size} specular object(s)")

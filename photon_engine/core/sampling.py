@@ -14,7 +14,6 @@ import numpy as np
 STREAM_CAMERA = 0
 STREAM_PHOTONS = 1
 STREAM_CAUSTIC = 2
-STREAM_GATHER = 3
 
 
 def rng(seed, stream, index):
@@ -62,10 +61,10 @@ def gather(table, index):
     return out
 
 
-def scatter(dst, mask, src):
-    """dst[:, mask] = src for a (c, n) dst, a boolean mask (n,) and src (c, count(mask)), row by row."""
+def scatter(dst, where, src):
+    """dst[:, where] = src for a (c, n) dst, where a boolean mask (n,) or distinct indices, row by row."""
     for row in range(dst.shape[0]):
-        dst[row][mask] = src[row]
+        dst[row][where] = src[row]
 
 
 def transform(matrix, v):
@@ -138,18 +137,6 @@ def cosine_hemisphere(u1, u2):
     d = uniform_disk(u1, u2)
     z = np.sqrt(np.maximum(0.0, 1.0 - d[0] * d[0] - d[1] * d[1]))
     return np.stack([d[0], d[1], z])
-
-
-def cosine_hemisphere_pdf(cos_theta):
-    return np.maximum(cos_theta, 0.0) / np.pi
-
-
-def uniform_hemisphere(u1, u2):
-    """Uniform direction on the hemisphere around +z; pdf 1 / (2 pi)."""
-    z = u1
-    r = np.sqrt(np.maximum(0.0, 1.0 - z * z))
-    phi = (2.0 * np.pi) * u2
-    return np.stack([r * np.cos(phi), r * np.sin(phi), z])
 
 
 def uniform_cone(u1, u2, cos_max):

@@ -90,7 +90,7 @@ def default_material(name="Default"):
 
 # --- lights ----------------------------------------------------------------------
 # Power and strength are Blender's (colour x energy x 2^exposure already applied);
-# core/lights.py turns them into intensity and radiance (ALGORITHM.md, units).
+# core/lights.py turns them into intensity and radiance.
 
 @dataclass(frozen=True)
 class PointLight:
@@ -165,7 +165,7 @@ class Camera:
 
 @dataclass(frozen=True)
 class Settings:
-    """Render settings; the names are those of `scene.photon_map` (DESIGN.md)."""
+    """Render settings; the names are those of Blender's `scene.photon_map`."""
 
     global_photons: int = 200_000
     caustic_photons: int = 100_000
@@ -259,13 +259,13 @@ def empty_scene(**kwargs):
 DEGENERATE_AREA_RATIO = 1e-10
 
 
-def validate(scene, require_camera=True):
+def validate(scene):
     """Return (scene, warnings): the scene with bad input repaired or removed, and what was done.
 
     Raises SceneError when nothing can be rendered (no camera).
     """
     warnings = []
-    if require_camera and scene.camera is None:
+    if scene.camera is None:
         raise SceneError("the scene has no camera: add a camera and make it the scene's active camera")
     if scene.camera is not None:
         cam = scene.camera
