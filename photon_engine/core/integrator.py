@@ -342,9 +342,7 @@ def surface_terms(ctx, surface, m, c, wo, map_sample, first, rng):
             e = maps.caustic_map.irradiance(gather(surface.points, look), gather(surface.ns, look),
                                             settings.caustic_gather, maps.max_radius, kernel="cone",
                                             occupied=maps.caustic_cells)
-            caustics = np.zeros((3, k), np.float32)
-            scatter(caustics, look, gather(kd, look) * e * inv_pi)
-            terms.caustics = caustics
+            terms.caustics = _reflected(k, kd, look, e)
 
     # I4: final gathering from the global map
     if maps.irradiance is not None:
@@ -353,16 +351,20 @@ def surface_terms(ctx, surface, m, c, wo, map_sample, first, rng):
             scatter(indirect, at, gather(kd, at) * final_gather(ctx, surface.take(at),
                                                                         settings.final_gather_rays, rng))
         else:
-            e = maps.indirect_irradiance.lookup(points, normals, maps.max_radius)
-            scatter(indirect, at, gather(kd, at) * e * inv_pi)
+            indirect = _reflected(k, kd, at, maps.indirect_irradiance.lookup(points, normals, maps.max_radius))
         terms.indirect = indirect
         look = at[map_sample[at]] if first else at[:0]
         if len(look):
-            view = np.zeros((3, k), np.float32)
             e = maps.irradiance.lookup(gather(surface.points, look), gather(surface.ns, look), maps.max_radius)
-            scatter(view, look, gather(kd, look) * e * inv_pi)
-            terms.photon_view = view
+            terms.photon_view = _reflected(k, kd, look, e)
     return terms
+
+
+def _reflected(k, kd, at, irradiance):
+    """Diffuse radiance (3, k): albedo / pi x irradiance at the columns `at`, zero elsewhere."""
+    out = np.zeros((3, k), np.float32)
+    scatter(out, at, gather(kd, at) * irradiance * np.float32(1.0 / np.pi))
+    return out
 
 
 def sample_direct(geometry, lights, surface, rng):

@@ -33,7 +33,7 @@ import numpy as np
 
 from . import sampling
 from .geometry import FAR, OFFSET_SCALE
-from .sampling import column, dot, uniform
+from .sampling import column, dot, gather, uniform
 from .scene import AreaLight, PointLight, SpotLight, SunLight
 
 
@@ -133,6 +133,12 @@ def sample_beams(directions, targets, scene_sphere, rng):
     center, radius = scene_sphere
     back = np.einsum("ij,ij->j", points - center[:, None], directions) + 1.01 * radius
     return points - back * directions, pdf
+
+
+def _whole(scene_sphere):
+    """The scene's bounding sphere as the one target: parallel photons that cover the scene."""
+    center, radius = scene_sphere
+    return Targets(np.asarray(center, np.float64)[:, None], np.array([radius]))
 
 
 def allocate(total, weights):
@@ -391,9 +397,7 @@ class Sun:
         return sampling.to_world(local, np.ascontiguousarray(toward))
 
     def emit(self, n, rng):
-        center, radius = self.scene_sphere
-        whole = Targets(center[:, None], np.array([radius]))
-        return self.emit_toward(n, rng, whole)
+        return self.emit_toward(n, rng, _whole(self.scene_sphere))
 
     def emit_toward(self, n, rng, targets):
         # Radiance is constant over the sun's cone and directions are drawn
@@ -508,14 +512,16 @@ class EmissiveTriangles:
     def power(self):
         return self.triangle_power.sum(axis=0)
 
-    def _emission_points(self, n, rng):
-        u = rng.random((3, n))
+    def _points(self, u):
+        """(pick into the emissive list, triangle, point (3, n) float32) for uniform numbers u (3, n)."""
         pick = np.minimum(np.searchsorted(self.cdf, u[0] * self.total, side="right"), len(self.prims) - 1)
         prim = self.prims[pick]
         b1, b2 = sampling.uniform_triangle(u[1], u[2])
-        g = self.geometry
-        points = g.v0[:, prim] + b1 * g.e1[:, prim].astype(np.float64) + b2 * g.e2[:, prim].astype(np.float64)
-        return pick, points, g.normals[:, prim].astype(np.float64)
+        return pick, prim, self.geometry.hit_points(prim, b1, b2)
+
+    def _emission_points(self, n, rng):
+        pick, prim, points = self._points(uniform(rng, 3, n))
+        return pick, points.astype(np.float64), gather(self.geometry.normals, prim).astype(np.float64)
 
     def emit(self, n, rng):
         # a triangle in proportion to its (mean-RGB) power, a uniform point, a
@@ -536,11 +542,7 @@ class EmissiveTriangles:
         return _photons(points, directions, radiance * (cos / (n * area_pdf * pdf)))
 
     def sample_li(self, p, normals, rng):
-        u = uniform(rng, 3, p.shape[1])
-        pick = np.minimum(np.searchsorted(self.cdf, u[0] * self.total, side="right"), len(self.prims) - 1)
-        prim = self.prims[pick]
-        b1, b2 = sampling.uniform_triangle(u[1], u[2])
-        q = self.geometry.hit_points(prim, b1, b2)
+        pick, prim, q = self._points(uniform(rng, 3, p.shape[1]))
         to_light = q - p
         d2 = dot(to_light, to_light)
         d = np.sqrt(d2)
@@ -569,8 +571,7 @@ class World:
         return self.radiance[:, 0].astype(np.float64) * 4.0 * np.pi ** 2 * radius ** 2
 
     def emit(self, n, rng):
-        center, radius = self.scene_sphere
-        return self.emit_toward(n, rng, Targets(center[:, None], np.array([radius])))
+        return self.emit_toward(n, rng, _whole(self.scene_sphere))
 
     def emit_toward(self, n, rng, targets):
         directions = sampling.uniform_sphere(rng.random(n), rng.random(n))
