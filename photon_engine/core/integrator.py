@@ -17,6 +17,7 @@ from .geometry import FAR, Geometry
 from .lights import build_lights
 from . import materials
 from .parallel import WORKERS, run_batches
+from .map_cache import maps_key
 from .photons import trace_maps
 from .sampling import gather, scatter
 from .scene import validate
@@ -48,8 +49,14 @@ class RenderResult:
     log: list = field(default_factory=list)      # what was traced and what was skipped, in words
 
 
-def render(scene, settings, progress=None):
-    """Render every pass of `scene`. progress(fraction, message) may return False to cancel."""
+def render(scene, settings, progress=None, map_cache=None, map_directory=None):
+    """Render every pass of `scene`. progress(fraction, message) may return False to cancel.
+
+    map_cache (a map_cache.MapCache) keeps the photon maps between renders:
+    when nothing they depend on changed, they are read from it, not traced
+    again. map_directory: also save them there, one file per key, and read a
+    file whose key matches.
+    """
     started = time.perf_counter()
     settings = settings.validate()
     scene, warnings = validate(scene)
@@ -62,10 +69,8 @@ def render(scene, settings, progress=None):
 
     # --- Stage 1: photon tracing into the maps ---------------------------------------
     t = time.perf_counter()
-    maps, map_stats, notes = trace_maps(scene, geometry, lights, settings,
-                                        lambda f, message: report(PHOTON_SHARE * f, message))
-    if maps is None:
-        raise Cancelled()
+    maps, map_stats, notes = _photon_maps(scene, geometry, lights, settings, report, map_cache, map_directory,
+                                          warnings)
     stats.update(map_stats, seconds_photons=time.perf_counter() - t)
 
     # --- Stage 2: camera rays, reading the maps --------------------------------------
@@ -81,6 +86,35 @@ def render(scene, settings, progress=None):
                  threads=WORKERS, rays=geometry.rays, samples_per_pixel=settings.samples,
                  width=scene.camera.width, height=scene.camera.height)
     return RenderResult(passes=passes, stats=stats, warnings=warnings, log=notes)
+
+
+def _photon_maps(scene, geometry, lights, settings, report, cache, directory, warnings):
+    """Stage 1: the maps from the cache when their key matches, else traced (and kept there)."""
+    photon_report = lambda f, message: report(PHOTON_SHARE * f, message)
+    key = found = None
+    if cache is not None:
+        key = maps_key(scene, settings)
+        try:
+            found = cache.get(key, directory)
+        except ValueError as error:
+            warnings.append(f"{error}; tracing the photon maps again")
+    if found is not None:
+        maps, map_stats, notes, source = found
+        photon_report(1.0, f"Photon maps read from {source}")
+        notes = list(notes) + [f"photon maps reused from {source} (nothing they depend on changed)"]
+        return maps, dict(map_stats, maps_source=source, maps_key=key), notes
+    maps, map_stats, notes = trace_maps(scene, geometry, lights, settings, photon_report)
+    if maps is None:
+        raise Cancelled()
+    if cache is not None:
+        try:
+            path = cache.put(key, maps, map_stats, notes, directory)
+        except OSError as error:
+            warnings.append(f"the photon maps could not be saved in {directory} ({error}); the render goes on")
+            path = None
+        if path:
+            notes = notes + [f"photon maps saved to {path}"]
+    return maps, dict(map_stats, maps_source="traced", maps_key=key), notes
 
 
 @dataclass

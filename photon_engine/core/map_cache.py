@@ -1,0 +1,194 @@
+"""Photon maps kept between renders: in memory, and optionally in a file.
+
+The maps depend on the scene's geometry, materials, lights and world and on
+the photon settings, never on the camera. `maps_key` hashes exactly those, so
+a render whose key matches an earlier one reads that render's maps instead of
+tracing photons again (an animation where only the camera moves, a re-render
+after orbiting), and any change to what the maps depend on gives a new key.
+
+A file holds one set of maps and the key it was made for; it is read only
+when that key equals the wanted one, so a stale file is never used. Files are
+written to a temporary name and renamed into place, so a reader on another
+machine of a render farm sees a whole file or none.
+"""
+
+import hashlib
+import json
+import os
+import tempfile
+from collections import OrderedDict
+from dataclasses import fields
+
+import numpy as np
+
+from .photon_map import IrradianceCache, Occupancy, PhotonMap
+from .photons import Maps
+
+# Bumped whenever what the maps hold, or how photons are traced, changes.
+FORMAT = 1
+
+# Settings the maps depend on (the camera-side settings are left out).
+PHOTON_SETTINGS = ("global_photons", "caustic_photons", "global_gather", "caustic_gather", "max_radius",
+                   "max_depth", "seed")
+
+
+def maps_key(scene, settings):
+    """A hex digest of everything the photon maps of `scene` (validated) depend on."""
+    h = hashlib.blake2b(digest_size=20)
+
+    def add(value):
+        if isinstance(value, np.ndarray):
+            a = np.ascontiguousarray(value)
+            h.update(f"{a.dtype.str}{a.shape}".encode())
+            h.update(a.tobytes())
+        else:
+            h.update(repr(value).encode())
+        h.update(b"|")
+
+    add(FORMAT)
+    for name in ("positions", "triangles", "corner_normals", "material_index"):
+        add(getattr(scene, name))
+    for f in fields(scene.materials):
+        add(getattr(scene.materials, f.name))
+    for light in scene.lights:
+        add(type(light).__name__)
+        for f in fields(light):
+            value = getattr(light, f.name)
+            add(np.asarray(value) if value is not None and not isinstance(value, str) else value)
+    add(np.asarray(scene.world, np.float64))
+    for name in PHOTON_SETTINGS:
+        add(getattr(settings, name))
+    # the direct-read indirect estimate exists only when final gathering is off
+    add(settings.final_gather_rays == 0)
+    return h.hexdigest()
+
+
+class MapCache:
+    """The maps of the last few renders, by key; with `directory`, also one file per key there."""
+
+    def __init__(self, entries=2):
+        self.entries = entries
+        self._maps = OrderedDict()   # key -> (maps, stats, notes)
+
+    def get(self, key, directory=None):
+        """(maps, stats, notes, source) for `key`, source "memory" or "file"; None when nothing matches."""
+        if key in self._maps:
+            self._maps.move_to_end(key)
+            return (*self._maps[key], "memory")
+        if directory:
+            found = load(file_for(directory, key), key)
+            if found is not None:
+                self._remember(key, found)
+                return (*found, "file")
+        return None
+
+    def put(self, key, maps, stats, notes, directory=None):
+        """Keep the maps for `key`; with `directory`, also write them there. Returns the file written or None."""
+        self._remember(key, (maps, stats, notes))
+        if directory:
+            path = file_for(directory, key)
+            save(path, key, maps, stats, notes)
+            return path
+        return None
+
+    def clear(self):
+        self._maps.clear()
+
+    def _remember(self, key, entry):
+        self._maps[key] = entry
+        self._maps.move_to_end(key)
+        while len(self._maps) > self.entries:
+            self._maps.popitem(last=False)
+
+
+def file_for(directory, key):
+    return os.path.join(directory, f"photon_maps_{key}.npz")
+
+
+# --- files -------------------------------------------------------------------------
+
+def _photon_map_arrays(prefix, m):
+    return {f"{prefix}position": m.position, f"{prefix}power": m.power, f"{prefix}normal": m.normal,
+            f"{prefix}direction": m.direction, f"{prefix}indirect": m.indirect,
+            f"{prefix}emitted": np.int64(m.emitted)}
+
+
+def _photon_map_from(prefix, a):
+    m = PhotonMap.__new__(PhotonMap)
+    m.position, m.power = a[f"{prefix}position"], a[f"{prefix}power"]
+    m.normal, m.direction = a[f"{prefix}normal"], a[f"{prefix}direction"]
+    m.indirect, m.emitted = a[f"{prefix}indirect"], int(a[f"{prefix}emitted"])
+    m._tree = None
+    return m
+
+
+def _irradiance_arrays(prefix, c):
+    return {f"{prefix}position": c.position, f"{prefix}normal": c.normal, f"{prefix}irradiance": c.irradiance,
+            f"{prefix}radius": c.radius, f"{prefix}cell": np.float64(c.cell), f"{prefix}origin": c.origin,
+            f"{prefix}keys": c.keys}
+
+
+def _irradiance_from(prefix, a):
+    return IrradianceCache(a[f"{prefix}position"], a[f"{prefix}normal"], a[f"{prefix}irradiance"],
+                           a[f"{prefix}radius"], float(a[f"{prefix}cell"]), a[f"{prefix}origin"], a[f"{prefix}keys"])
+
+
+def save(path, key, maps, stats, notes):
+    """Write `maps` and the key they were made for to `path`, atomically."""
+    arrays = {"key": np.array(key), "format": np.int64(FORMAT), "max_radius": np.float64(maps.max_radius),
+              "meta": np.array(json.dumps({"stats": stats, "notes": notes}))}
+    for prefix, m in (("global_", maps.global_map), ("caustic_", maps.caustic_map)):
+        if m is not None:
+            arrays.update(_photon_map_arrays(prefix, m))
+    for prefix, c in (("irradiance_", maps.irradiance), ("indirect_", maps.indirect_irradiance)):
+        if c is not None:
+            arrays.update(_irradiance_arrays(prefix, c))
+    if maps.caustic_cells is not None:
+        arrays.update(cells_cell=np.float64(maps.caustic_cells.cell), cells_origin=maps.caustic_cells.origin,
+                      cells_keys=maps.caustic_cells.keys)
+    directory = os.path.dirname(os.path.abspath(path))
+    os.makedirs(directory, exist_ok=True)
+    fd, temporary = tempfile.mkstemp(prefix=".photon_maps_", suffix=".npz", dir=directory)
+    try:
+        with os.fdopen(fd, "wb") as out:
+            np.savez(out, **arrays)
+        os.replace(temporary, path)
+    except BaseException:
+        if os.path.exists(temporary):
+            os.remove(temporary)
+        raise
+
+
+def load(path, key):
+    """(maps, stats, notes) from `path` when it holds the maps for `key`; None when absent or made for another.
+
+    A file that cannot be read (truncated, another format) raises ValueError
+    naming it; the caller traces the maps again.
+    """
+    if not os.path.exists(path):
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            a = {name: data[name] for name in data.files}
+    except Exception as error:
+        raise ValueError(f"photon map file {path} cannot be read ({type(error).__name__}: {error})") from error
+    if str(a.get("key")) != key or int(a.get("format", -1)) != FORMAT:
+        return None
+    try:
+        maps = Maps(max_radius=float(a["max_radius"]))
+        if "global_position" in a:
+            maps.global_map = _photon_map_from("global_", a)
+        if "caustic_position" in a:
+            maps.caustic_map = _photon_map_from("caustic_", a)
+        if "irradiance_position" in a:
+            maps.irradiance = _irradiance_from("irradiance_", a)
+        if "indirect_position" in a:
+            maps.indirect_irradiance = _irradiance_from("indirect_", a)
+        if "cells_keys" in a:
+            cells = Occupancy.__new__(Occupancy)
+            cells.cell, cells.origin, cells.keys = float(a["cells_cell"]), a["cells_origin"], a["cells_keys"]
+            maps.caustic_cells = cells
+        meta = json.loads(str(a["meta"]))
+    except (KeyError, ValueError) as error:
+        raise ValueError(f"photon map file {path} is incomplete ({error})") from error
+    return maps, meta["stats"], meta["notes"]

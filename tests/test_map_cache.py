@@ -1,0 +1,119 @@
+"""Photon maps reused between renders: only when nothing they depend on changed; files never stale."""
+
+import os
+import shutil
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from photon_engine.core import Camera, PointLight, SceneBuilder, Settings, render, validate
+from photon_engine.core.camera import look_at, perspective
+from photon_engine.core.map_cache import MapCache, file_for, maps_key
+from scenes import icosphere, quad
+
+SETTINGS = Settings(global_photons=20_000, caustic_photons=20_000, samples=2, final_gather_rays=2)
+
+
+def camera(eye, size=24):
+    return Camera(look_at(eye, (0.0, 0.0, 0.5), up=(0.0, 0.0, 1.0)), perspective(np.radians(50.0), size, size),
+                  size, size)
+
+
+def glass_scene(eye=(0.0, -4.0, 3.0), light_at=(0.5, 0.5, 4.0), floor=(0.7, 0.7, 0.7)):
+    """A floor, a glass ball above it (so there is a caustic map) and a point light."""
+    b = SceneBuilder()
+    v, f = quad(4.0)
+    b.add_mesh("Floor", v, f, material=b.material("floor", diffuse=floor))
+    v, f = icosphere(0.5, (0.0, 0.0, 1.0), subdivisions=2)
+    b.add_mesh("Ball", v, f, material=b.material("glass", transmission=(1.0,) * 3, ior=1.5))
+    light = PointLight("Lamp", np.array(light_at, float), np.array([300.0] * 3))
+    return b.build(camera=camera(eye), lights=[light])
+
+
+def images_equal(a, b):
+    return all(np.array_equal(a.passes[name], b.passes[name]) for name in a.passes)
+
+
+def test_the_key_ignores_the_camera_and_camera_settings_but_nothing_the_maps_depend_on():
+    base = glass_scene()
+    key = maps_key(base, SETTINGS)
+    assert maps_key(glass_scene(eye=(3.0, -3.0, 2.0)), SETTINGS) == key
+    assert maps_key(base, replace(SETTINGS, samples=64, filter_width=2.0)) == key
+    changed = [glass_scene(light_at=(0.5, 0.6, 4.0)), glass_scene(floor=(0.7, 0.7, 0.6)),
+               replace(base, positions=base.positions * np.float32(1.001)),
+               replace(base, world=np.array([0.1, 0.1, 0.1]))]
+    assert all(maps_key(scene, SETTINGS) != key for scene in changed)
+    for name, value in [("global_photons", 20_001), ("caustic_photons", 1), ("global_gather", 50),
+                        ("caustic_gather", 10), ("max_radius", 0.5), ("max_depth", 3), ("seed", 7),
+                        ("final_gather_rays", 0)]:
+        assert maps_key(base, replace(SETTINGS, **{name: value})) != key, name
+
+
+def test_a_camera_move_reuses_the_maps_and_renders_what_fresh_maps_give():
+    cache = MapCache()
+    first = render(glass_scene(), SETTINGS, map_cache=cache)
+    assert first.stats["maps_source"] == "traced"
+    moved = glass_scene(eye=(3.0, -3.0, 2.0))
+    second = render(moved, SETTINGS, map_cache=cache)
+    assert second.stats["maps_source"] == "memory"
+    assert images_equal(second, render(moved, SETTINGS))
+    # camera-side settings do not touch the maps either
+    assert render(moved, replace(SETTINGS, samples=3), map_cache=cache).stats["maps_source"] == "memory"
+
+
+@pytest.mark.parametrize("change", ["light", "material", "photons"])
+def test_a_change_to_what_the_maps_depend_on_traces_them_again(change):
+    cache = MapCache()
+    render(glass_scene(), SETTINGS, map_cache=cache)
+    scene, settings = glass_scene(), SETTINGS
+    if change == "light":
+        scene = glass_scene(light_at=(0.0, 0.5, 4.0))
+    elif change == "material":
+        scene = glass_scene(floor=(0.7, 0.2, 0.2))
+    else:
+        settings = replace(SETTINGS, global_photons=25_000)
+    again = render(scene, settings, map_cache=cache)
+    assert again.stats["maps_source"] == "traced"
+    assert images_equal(again, render(scene, settings))
+
+
+def test_maps_saved_to_a_file_are_read_by_another_renderer_and_give_the_same_image(tmp_path):
+    scene = glass_scene()
+    first = render(scene, SETTINGS, map_cache=MapCache(), map_directory=str(tmp_path))
+    path = file_for(str(tmp_path), first.stats["maps_key"])
+    assert os.path.isfile(path)
+    assert first.stats["caustic_stored"] > 0 and first.stats["global_stored"] > 0
+    # a fresh cache stands for another process or another machine of a farm
+    second = render(glass_scene(eye=(3.0, -3.0, 2.0)), SETTINGS, map_cache=MapCache(), map_directory=str(tmp_path))
+    assert second.stats["maps_source"] == "file"
+    assert second.stats["global_stored"] == first.stats["global_stored"]
+    assert images_equal(second, render(glass_scene(eye=(3.0, -3.0, 2.0)), SETTINGS))
+
+
+def test_a_stale_or_broken_file_is_never_used(tmp_path):
+    directory = str(tmp_path)
+    old = render(glass_scene(), SETTINGS, map_cache=MapCache(), map_directory=directory)
+    moved_light = glass_scene(light_at=(0.0, 0.5, 4.0))
+    new_key = maps_key(validate(moved_light)[0], SETTINGS)   # the key of the scene as rendered
+    assert render(moved_light, SETTINGS, map_cache=MapCache()).stats["maps_key"] == new_key
+    # the old maps under the new key's name: the key inside the file is checked, not the name
+    shutil.copy(file_for(directory, old.stats["maps_key"]), file_for(directory, new_key))
+    result = render(moved_light, SETTINGS, map_cache=MapCache(), map_directory=directory)
+    assert result.stats["maps_source"] == "traced"
+    assert images_equal(result, render(moved_light, SETTINGS))
+    # a truncated file: a warning, and the maps are traced again
+    with open(file_for(directory, new_key), "r+b") as f:
+        f.truncate(100)
+    broken = render(moved_light, SETTINGS, map_cache=MapCache(), map_directory=directory)
+    assert broken.stats["maps_source"] == "traced"
+    assert any("cannot be read" in w for w in broken.warnings)
+    assert images_equal(broken, result)
+
+
+def test_a_directory_that_cannot_be_written_warns_and_the_render_goes_on(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    result = render(glass_scene(), SETTINGS, map_cache=MapCache(), map_directory=str(blocker / "maps"))
+    assert any("could not be saved" in w for w in result.warnings)
+    assert np.all(np.isfinite(result.passes["Combined"]))
