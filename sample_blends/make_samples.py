@@ -1,4 +1,4 @@
-"""Builds the sample .blend files beside this script. Run: ./dev python sample_blends/make_samples.py
+"""Builds the sample .blend files beside this script. Run: ./dev python sample_blends/make_samples.py [NAME ...]
 
 cornell_box.blend      the Cornell box: diffuse white, red and green walls, two
                        white boxes, a square area light under the ceiling, black world.
@@ -6,6 +6,8 @@ cornell_spheres.blend  the same box with a mirror sphere and a glass sphere: the
                        glass focuses the light into a caustic on the floor.
 metal_ring.blend       a mirror-metal ring on a floor under a low sun: the cardioid
                        caustic of a coffee cup.
+compositing.blend      the glass and mirror spheres box, small, whose compositor
+                       recombines the passes: caustics boosted, indirect light tinted.
 
 The scene functions are also used by the tests, which build the same scenes
 in memory.
@@ -201,7 +203,101 @@ def metal_ring(resolution=512, sun_strength=4.0, sun_elevation=20.0):
     return finish(scene, resolution)
 
 
-SAMPLES = {"cornell_box": cornell_box, "cornell_spheres": cornell_spheres, "metal_ring": metal_ring}
+# The compositing sample's recombination of the passes: Emission + Direct +
+# Specular + CAUSTICS_GAIN x Caustics + Indirect x INDIRECT_TINT.
+CAUSTICS_GAIN = 2.0
+INDIRECT_TINT = (1.0, 0.85, 0.7)
+
+
+def compositor_output(scene):
+    """An empty compositor node tree for `scene`, and the input socket that takes the composite.
+
+    Blender 5.0 keeps the compositor in a node group of its own
+    (scene.compositing_node_group) whose Group Output is the result; before
+    5.0 it is scene.node_tree (with use_nodes) ending in a Composite node.
+    """
+    if hasattr(scene, "compositing_node_group"):
+        tree = bpy.data.node_groups.new(f"{scene.name} Compositor", "CompositorNodeTree")
+        tree.interface.new_socket("Image", in_out="OUTPUT", socket_type="NodeSocketColor")
+        scene.compositing_node_group = tree
+        output = tree.nodes.new("NodeGroupOutput")
+    else:
+        scene.use_nodes = True
+        tree = scene.node_tree
+        tree.nodes.clear()
+        output = tree.nodes.new("CompositorNodeComposite")
+    scene.render.use_compositing = True
+    return tree, output.inputs["Image"]
+
+
+def mix_colors(tree, blend_type, a, b, label, location):
+    """A compositor node giving a `blend_type` b ('ADD', 'MULTIPLY') at full factor; returns its output.
+
+    a and b are output sockets to link, or RGB values. Blender 5.0 mixes
+    colours with the generic Mix node; before 5.0 the compositor has its own.
+    """
+    if hasattr(bpy.types, "CompositorNodeMixRGB"):
+        node = tree.nodes.new("CompositorNodeMixRGB")
+        factor, in_a, in_b = node.inputs[0], node.inputs[1], node.inputs[2]
+        out = node.outputs[0]
+    else:
+        node = tree.nodes.new("ShaderNodeMix")
+        node.data_type = "RGBA"
+        sockets = {s.identifier: s for s in (*node.inputs, *node.outputs)}
+        factor, in_a, in_b = sockets["Factor_Float"], sockets["A_Color"], sockets["B_Color"]
+        out = sockets["Result_Color"]
+    node.blend_type = blend_type
+    node.label = label
+    node.location = location
+    factor.default_value = 1.0
+    for socket, value in ((in_a, a), (in_b, b)):
+        if isinstance(value, bpy.types.NodeSocket):
+            tree.links.new(value, socket)
+        else:
+            socket.default_value = (*value, 1.0)
+    return out
+
+
+def recombine_passes(scene, caustics_gain, indirect_tint):
+    """Compositor: Emission + Direct + Specular + caustics_gain x Caustics + Indirect x indirect_tint."""
+    tree, composite = compositor_output(scene)
+    layers = tree.nodes.new("CompositorNodeRLayers")
+    layers.scene = scene
+    layers.location = (-700.0, 0.0)
+    passes = layers.outputs
+    caustics = mix_colors(tree, "MULTIPLY", passes["Caustics"], (caustics_gain,) * 3, "Caustics Gain",
+                          (-400.0, -250.0))
+    indirect = mix_colors(tree, "MULTIPLY", passes["Indirect"], indirect_tint, "Indirect Tint", (-400.0, -450.0))
+    total = mix_colors(tree, "ADD", passes["Emission"], passes["Direct"], "+ Direct", (-400.0, 200.0))
+    total = mix_colors(tree, "ADD", total, passes["Specular"], "+ Specular", (-200.0, 150.0))
+    total = mix_colors(tree, "ADD", total, caustics, "+ Caustics", (0.0, 100.0))
+    total = mix_colors(tree, "ADD", total, indirect, "+ Indirect", (200.0, 50.0))
+    tree.links.new(total, composite)
+    composite.node.location = (450.0, 50.0)
+    return tree
+
+
+def use_photon_map(scene):
+    """Make Photon Map the scene's engine (registering it first), so that Render Layers nodes show its passes."""
+    root = os.path.dirname(HERE)
+    if root not in sys.path:
+        sys.path.insert(0, root)
+    import photon_engine
+    photon_engine.register()
+    scene.render.engine = "PHOTON_MAP"
+
+
+def compositing(resolution=128, light_power=40.0):
+    """The glass and mirror spheres box, small, composited with the caustics boosted and the indirect light tinted."""
+    scene = cornell_spheres(resolution, light_power)
+    scene.name = "Compositing"
+    use_photon_map(scene)
+    recombine_passes(scene, CAUSTICS_GAIN, INDIRECT_TINT)
+    return scene
+
+
+SAMPLES = {"cornell_box": cornell_box, "cornell_spheres": cornell_spheres, "metal_ring": metal_ring,
+           "compositing": compositing}
 
 
 def save(path):
@@ -210,8 +306,14 @@ def save(path):
     bpy.ops.wm.save_as_mainfile(filepath=path, compress=True)
 
 
-def main():
+def main(names):
+    """Make the named samples (all of them when none is named)."""
+    unknown = sorted(set(names) - set(SAMPLES))
+    if unknown:
+        raise SystemExit(f"error: no sample named {', '.join(unknown)}; the samples are {', '.join(SAMPLES)}")
     for name, build in SAMPLES.items():
+        if names and name not in names:
+            continue
         build()
         path = os.path.join(HERE, f"{name}.blend")
         save(path)
@@ -219,4 +321,4 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])
