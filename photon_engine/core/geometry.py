@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import timing
 from .parallel import WORKERS, map_chunks
 from .sampling import abs_max, dot, gather
 
@@ -153,6 +154,7 @@ class Geometry:
             seconds = time.perf_counter() - start
             with self._seconds_lock:
                 self.seconds += seconds
+            timing.add("embree", seconds)
             return out
 
         results = map_chunks(one, count)

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import film, sampling
+from . import film, sampling, timing
 from .camera import RayGenerator
 from .geometry import FAR, Geometry
 from .lights import build_lights
@@ -58,6 +58,7 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None):
     file whose key matches.
     """
     started = time.perf_counter()
+    probe = timing.Probe()
     settings = settings.validate()
     scene, warnings = validate(scene)
     report = progress or (lambda fraction, message: True)
@@ -72,6 +73,7 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None):
     maps, map_stats, notes = _photon_maps(scene, geometry, lights, settings, report, map_cache, map_directory,
                                           warnings)
     stats.update(map_stats, seconds_photons=time.perf_counter() - t)
+    stats.update(probe.mark("photons"))   # with the BVH build and validation before it
 
     # --- Stage 2: camera rays, reading the maps --------------------------------------
     t = time.perf_counter()
@@ -85,6 +87,7 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None):
     stats.update(seconds_total=time.perf_counter() - started, seconds_embree=geometry.seconds,
                  threads=WORKERS, rays=geometry.rays, samples_per_pixel=settings.samples,
                  width=scene.camera.width, height=scene.camera.height)
+    stats.update(probe.mark("camera"))
     return RenderResult(passes=passes, stats=stats, warnings=warnings, log=notes)
 
 

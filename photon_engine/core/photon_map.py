@@ -24,6 +24,8 @@ estimate (with r at the k-th photon, it is biased by k / (k - 1)).
 
 import numpy as np
 
+from . import timing
+
 # Photons count towards an estimate only on surfaces whose normal is within
 # about 25 degrees of the query's: photons of a wall meeting the floor at a
 # corner lie inside the gather sphere but not on the floor.
@@ -121,7 +123,8 @@ class PhotonMap:
     def tree(self):
         if self._tree is None:
             from scipy.spatial import cKDTree
-            self._tree = cKDTree(self.position.T.astype(np.float64), leafsize=16, balanced_tree=False)
+            with timing.timed("kdtree_build"):
+                self._tree = cKDTree(self.position.T.astype(np.float64), leafsize=16, balanced_tree=False)
         return self._tree
 
     def nearest(self, points, k, max_radius):
@@ -129,8 +132,9 @@ class PhotonMap:
 
         Missing neighbours have distance inf and index len(self), as scipy returns them.
         """
-        dist, index = self.tree.query(np.asarray(points, np.float64).T, k=k, distance_upper_bound=max_radius,
-                                      workers=_query_workers())
+        tree, points, workers = self.tree, np.asarray(points, np.float64).T, _query_workers()
+        with timing.timed("kdtree_query", workers):
+            dist, index = tree.query(points, k=k, distance_upper_bound=max_radius, workers=workers)
         return dist.reshape(-1, k), index.reshape(-1, k)
 
     def irradiance(self, points, normals, k, max_radius, kernel="cone", only_indirect=False, radius_out=None,
@@ -170,6 +174,10 @@ class PhotonMap:
         return out
 
     def _irradiance(self, points, normals, k, max_radius, kernel, only_indirect, selves):
+        with timing.timed("map_estimate"):
+            return self._estimate(points, normals, k, max_radius, kernel, only_indirect, selves)
+
+    def _estimate(self, points, normals, k, max_radius, kernel, only_indirect, selves):
         q = points.shape[1]
         if selves is None:
             dist, index = self.nearest(points, k + 1, max_radius)
@@ -274,7 +282,8 @@ class IrradianceCache:
         self.radius = radius            # (m,) float32: each estimate's gather radius
         self.cell, self.origin, self.keys = cell, origin, keys   # keys (m,) sorted
         m = position.shape[1]
-        self.tree = cKDTree(position.T.astype(np.float64), leafsize=16, balanced_tree=False) if m else None
+        with timing.timed("kdtree_build"):
+            self.tree = cKDTree(position.T.astype(np.float64), leafsize=16, balanced_tree=False) if m else None
 
     @staticmethod
     def build(photon_map, k, max_radius, kernel="cone", only_indirect=False):
@@ -339,6 +348,10 @@ class IrradianceCache:
         with_radius: also return the estimate radius (q,) there (how far the map blurs; the median radius
         where the point has no bin of its own).
         """
+        with timing.timed("map_lookup"):
+            return self._lookup(points, normals, max_radius, with_radius)
+
+    def _lookup(self, points, normals, max_radius, with_radius):
         q = points.shape[1]
         out = np.zeros((3, q), np.float32)
         if len(self) == 0 or q == 0:
@@ -357,8 +370,9 @@ class IrradianceCache:
     def _nearest(self, points, normals, max_radius):
         q = points.shape[1]
         c = min(self.CANDIDATES, len(self))
-        dist, index = self.tree.query(np.asarray(points, np.float64).T, k=c, distance_upper_bound=max_radius,
-                                      workers=_query_workers())
+        points64, workers = np.asarray(points, np.float64).T, _query_workers()
+        with timing.timed("kdtree_query", workers):
+            dist, index = self.tree.query(points64, k=c, distance_upper_bound=max_radius, workers=workers)
         dist, index = dist.reshape(q, c), index.reshape(q, c)
         found = np.isfinite(dist)
         idx = np.where(found, index, 0)

@@ -1,0 +1,79 @@
+"""Where a render's time goes: seconds inside native calls (Embree, the kd-trees) and map reads, by phase.
+
+Embree and scipy's cKDTree run outside the interpreter with the GIL
+released; the rest of a render is our own numpy and Python. The calls that
+matter add the seconds they take to process-wide counters (`add`, or the
+`timed` context manager); a `Probe` taken at the start of a render reads how
+much each counter, and the process's CPU time, grew in each phase of it.
+
+Counters are thread-seconds: two threads inside Embree for one second count
+two. So per phase, with W worker threads:
+
+    native   = embree + kdtree_build + kdtree_query
+    own      = cpu - native              (our numpy and Python)
+    idle     = wall x W - cpu            (cores waiting: serial steps, the interpreter lock)
+
+On a loaded machine a timed call also counts the time its thread waited
+for a core, so native can exceed its true share there.
+
+Counters:
+    embree          Embree nearest-hit and occlusion queries
+    kdtree_build    cKDTree construction (photon maps, irradiance-cache bins)
+    kdtree_query    cKDTree k-nearest queries
+    map_estimate    photon-map density estimates (includes their kd-tree queries)
+    map_lookup      precomputed-irradiance lookups (includes their kd-tree fallback queries)
+"""
+
+import threading
+import time
+from contextlib import contextmanager
+
+_lock = threading.Lock()
+_seconds = {}
+
+
+def add(name, seconds):
+    """Add `seconds` to counter `name` (thread-safe)."""
+    with _lock:
+        _seconds[name] = _seconds.get(name, 0.0) + seconds
+
+
+@contextmanager
+def timed(name, threads=1):
+    """Add the time spent in the block, times the `threads` it keeps busy, to counter `name`."""
+    start = time.perf_counter()
+    try:
+        yield
+    finally:
+        add(name, threads * (time.perf_counter() - start))
+
+
+def snapshot():
+    """The counters' current values: {name: seconds}."""
+    with _lock:
+        return dict(_seconds)
+
+
+class Probe:
+    """Growth of the counters and of process CPU time between marks.
+
+    probe = Probe(); ...stage one...; probe.mark("photons"); ...stage two...; probe.mark("camera")
+    gives stats keys seconds_photons_cpu, seconds_photons_embree, ..., seconds_camera_cpu, ...
+    """
+
+    def __init__(self):
+        self._last = (time.process_time(), snapshot())
+
+    def mark(self, phase):
+        """End `phase`: {seconds_<phase>_cpu, seconds_<phase>_<counter>: seconds} since the last mark."""
+        cpu, counters = time.process_time(), snapshot()
+        cpu0, counters0 = self._last
+        self._last = (cpu, counters)
+        out = {f"seconds_{phase}_cpu": cpu - cpu0}
+        for name in COUNTERS:
+            out[f"seconds_{phase}_{name}"] = counters.get(name, 0.0) - counters0.get(name, 0.0)
+        return out
+
+
+COUNTERS = ("embree", "kdtree_build", "kdtree_query", "map_estimate", "map_lookup")
+NATIVE = ("embree", "kdtree_build", "kdtree_query")
