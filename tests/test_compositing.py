@@ -27,8 +27,11 @@ def recombined(passes):
 def render(bpy, tmp_path_factory):
     """Render the sample as saved; ({pass: (h, w, c)}, the EXR's Composite layer, the Render Result saved as an EXR)."""
     out = tmp_path_factory.mktemp("compositing")
-    bpy.ops.wm.open_mainfile(filepath=SAMPLE, load_ui=False)
-    scene = bpy.context.scene
+    if bpy.app.version >= (5, 0, 0):
+        bpy.ops.wm.open_mainfile(filepath=SAMPLE, load_ui=False)
+        scene = bpy.context.scene
+    else:  # the file is written by Blender 5.0, which older versions cannot read: build it from its script
+        scene = make_samples.compositing()
     tree = getattr(scene, "compositing_node_group", None) or getattr(scene, "node_tree", None)
     assert tree is not None and scene.render.use_compositing, "the sample has no compositor"
     # A multilayer EXR holds the view layer's passes and, beside them, the composite.
@@ -36,7 +39,8 @@ def render(bpy, tmp_path_factory):
     composite = film.passes_from_channels(film.read_exr(out / "passes.exr"), layer="Composite")["Combined"]
     # The Render Result as a plain float EXR: the image a single-layer output file gets.
     image = scene.render.image_settings
-    image.media_type = "IMAGE"
+    if hasattr(image, "media_type"):  # Blender 5.0
+        image.media_type = "IMAGE"
     image.file_format = "OPEN_EXR"
     image.color_mode = "RGBA"
     image.color_depth = "32"
