@@ -99,8 +99,9 @@ def add_camera(scene, location, rotation, lens=50.0, ortho_scale=None):
 
 
 def finish(scene, resolution):
-    """A black world and a square resolution."""
+    """A black world, a square resolution, and Photon Map as the scene's engine."""
     black_world(scene)
+    use_photon_map(scene)
     scene.render.resolution_x = resolution
     scene.render.resolution_y = resolution
     scene.render.resolution_percentage = 100
@@ -291,7 +292,6 @@ def compositing(resolution=128, light_power=40.0):
     """The glass and mirror spheres box, small, composited with the caustics boosted and the indirect light tinted."""
     scene = cornell_spheres(resolution, light_power)
     scene.name = "Compositing"
-    use_photon_map(scene)
     recombine_passes(scene, CAUSTICS_GAIN, INDIRECT_TINT)
     return scene
 

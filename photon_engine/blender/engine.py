@@ -17,17 +17,43 @@ def log(message):
     print(f"Photon Map: {message}", file=sys.stdout, flush=True)
 
 
+# Photon maps kept between the renders of this Blender session (created at
+# the first render, since the core loads numpy and Embree).
+_map_cache = None
+
+# What the last render of each view layer said (warnings or the error, what
+# was traced or reused, the timings), by (scene name, view layer name): the
+# Render Properties panel shows it.
+LAST_RENDER = {}
+
+
+def map_cache():
+    global _map_cache
+    if _map_cache is None:
+        from ..core.map_cache import MapCache
+        _map_cache = MapCache()
+    return _map_cache
+
+
 class PhotonMapEngine(bpy.types.RenderEngine):
     bl_idname = "PHOTON_MAP"
     bl_label = "Photon Map"
     bl_use_postprocess = True
+    # Material and light previews render with this engine (at preview settings);
+    # the viewport's Material Preview is EEVEE's, drawn from the same node trees.
+    bl_use_preview = True
+    bl_use_eevee_viewport = True
+    bl_use_shading_nodes_custom = False
 
     def render(self, depsgraph):
         render_frame(self, depsgraph)
 
     def update_render_passes(self, scene=None, renderlayer=None):
+        from .properties import enabled_passes
+        wanted = set(enabled_passes(renderlayer)) if renderlayer is not None else None
         for name, channels in film.PASSES:
-            self.register_pass(scene, renderlayer, name, len(channels), channels, _PASS_TYPES[channels])
+            if wanted is None or name in wanted:
+                self.register_pass(scene, renderlayer, name, len(channels), channels, _PASS_TYPES[channels])
 
 
 def render_frame(engine, depsgraph):
@@ -40,11 +66,17 @@ def render_frame(engine, depsgraph):
     # Blender needs a result begun and ended whatever happens below.
     result = engine.begin_result(0, 0, width, height, layer=depsgraph.view_layer.name)
     cancelled = False
+    record = {"warnings": [], "notes": [], "summary": "", "error": "", "stats": {}}
     try:
         started = time.perf_counter()
         engine.update_stats("", "Exporting scene")
         core_scene, warnings = export.scene_from_depsgraph(depsgraph)
-        settings = properties.to_settings(scene)
+        if engine.is_preview:
+            settings, cache, directory = properties.preview_settings(scene), None, None
+        else:
+            settings, cache = properties.to_settings(scene), map_cache()
+            directory, note = properties.map_directory(scene)
+            warnings = warnings + ([note] if note else [])
         stats = {"seconds_export": time.perf_counter() - started}
 
         def progress(fraction, message):
@@ -52,8 +84,9 @@ def render_frame(engine, depsgraph):
             engine.update_stats("", message)
             return not engine.test_break()
 
-        out = core.render(core_scene, settings, progress)
-        for message in warnings + out.warnings:
+        out = core.render(core_scene, settings, progress, map_cache=cache, map_directory=directory)
+        record.update(warnings=warnings + out.warnings, notes=out.log)
+        for message in record["warnings"]:
             engine.report({"WARNING"}, message)
         for line in out.log:
             log(line)
@@ -64,16 +97,22 @@ def render_frame(engine, depsgraph):
                    f"{stats['rays']:,} rays), {stats['seconds_export']:.2f} s export")
         engine.update_stats("", summary)
         log(summary)
+        record.update(summary=summary, stats=stats)
     except core.Cancelled:
         cancelled = True
+        record["summary"] = "cancelled"
         log("render cancelled")
     except (core.SceneError, core.SettingsError) as error:
-        engine.report({"ERROR"}, f"Photon Map cannot render: {error}")
+        record["error"] = f"Photon Map cannot render: {error}"
+        engine.report({"ERROR"}, record["error"])
     except Exception as error:  # an internal failure: the user gets a message, the console the details
         traceback.print_exc()
-        engine.report({"ERROR"}, f"Photon Map failed: {type(error).__name__}: {error} (details in the console)")
+        record["error"] = f"Photon Map failed: {type(error).__name__}: {error} (details in the console)"
+        engine.report({"ERROR"}, record["error"])
     finally:
         engine.end_result(result, cancel=cancelled)
+        if not engine.is_preview:
+            LAST_RENDER[(scene.name, depsgraph.view_layer.name)] = record
 
 
 def write_passes(result, passes):

@@ -1,12 +1,14 @@
-"""scene.photon_map: the render settings as a PropertyGroup, and to_settings() for the core.
+"""scene.photon_map and view_layer.photon_map: the settings as PropertyGroups; to_settings() for the core.
 
 Defaults come from the core's Settings dataclass, so there is one place that
-says what a fresh scene renders with.
+says what a fresh scene renders with. PRESETS are data: a name, a tooltip and
+the values it sets.
 """
 
 import bpy
-from bpy.props import FloatProperty, IntProperty, PointerProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
+from ..core import film
 from ..core.scene import Settings
 
 _D = Settings()
@@ -15,35 +17,108 @@ _D = Settings()
 class PhotonMapSettings(bpy.types.PropertyGroup):
     global_photons: IntProperty(
         name="Global Photons", default=_D.global_photons, min=0, soft_max=10_000_000,
-        description="Photons emitted from the lights for the global photon map (indirect light)")
+        description="Photons emitted from the lights for the global photon map, which gives indirect light "
+                    "(a count; the map stores 35 bytes per photon it keeps)")
     caustic_photons: IntProperty(
         name="Caustic Photons", default=_D.caustic_photons, min=0, soft_max=10_000_000,
-        description="Photons emitted towards specular surfaces for the caustic map "
-                    "(not traced when nothing in the scene can focus light)")
+        description="Photons emitted towards mirrors and glass for the caustic map (a count; not traced when "
+                    "nothing in the scene can focus light)")
     global_gather: IntProperty(
         name="Global Gather", default=_D.global_gather, min=1, soft_max=1000,
-        description="Nearest photons per radiance estimate in the global map")
+        description="Nearest photons per estimate of irradiance from the global map (a count: more is smoother "
+                    "and blurrier)")
     caustic_gather: IntProperty(
         name="Caustic Gather", default=_D.caustic_gather, min=1, soft_max=1000,
-        description="Nearest photons per radiance estimate in the caustic map")
+        description="Nearest photons per estimate from the caustic map (a count: more is smoother, fewer is "
+                    "sharper)")
     max_radius: FloatProperty(
         name="Max Radius", default=_D.max_radius, min=0.0, soft_max=10.0, subtype="DISTANCE", unit="LENGTH",
-        description="Largest photon search radius in scene units (metres); 0 chooses it from the scene's size")
+        description="Largest photon search radius, in scene units; 0 chooses a tenth of the scene's "
+                    "bounding sphere radius")
     final_gather_rays: IntProperty(
         name="Final Gather Rays", default=_D.final_gather_rays, min=0, soft_max=1024,
-        description="Rays per shading point gathering indirect light; 0 reads the global map directly")
+        description="Rays per camera sample gathering indirect light from other surfaces (a count); 0 reads "
+                    "the global map directly, fast but blotchy")
     samples: IntProperty(
         name="Samples", default=_D.samples, min=1, soft_max=4096,
-        description="Camera samples per pixel")
+        description="Camera samples per pixel (a count)")
     max_depth: IntProperty(
         name="Max Depth", default=_D.max_depth, min=1, soft_max=64,
-        description="Longest photon path, and longest chain of specular bounces from the camera (bounces)")
+        description="Longest photon path, and longest chain of mirror and glass bounces from the camera "
+                    "(bounces)")
     seed: IntProperty(
         name="Seed", default=_D.seed, min=0,
-        description="Random seed: the same seed gives the same image, whatever the number of threads")
+        description="Random seed (an integer): the same seed gives the same image, whatever the number of "
+                    "threads")
+    cache_maps: BoolProperty(
+        name="Save Photon Maps", default=False,
+        description="Save the photon maps to files in the cache directory and read them back while nothing "
+                    "they depend on changes (geometry, materials, lights, world, photon settings), so that "
+                    "frames rendered one by one, on one machine or many, trace photons once")
+    cache_directory: StringProperty(
+        name="Cache Directory", default="//photon_maps", subtype="DIR_PATH",
+        description="Where photon maps are saved (// is the .blend file's folder); one file per set of maps, "
+                    "named by a hash of what they depend on")
 
 
-SETTING_NAMES = tuple(PhotonMapSettings.__annotations__)
+# Names shared with the core's Settings (the rest are the Blender side's own).
+SETTING_NAMES = tuple(name for name in PhotonMapSettings.__annotations__ if hasattr(_D, name))
+
+# name -> (label, tooltip, values). Times and errors are measured in the README.
+PRESETS = {
+    "PREVIEW": ("Preview", "Quick look: few photons, one gather ray, 4 samples",
+                dict(global_photons=50_000, caustic_photons=25_000, global_gather=50, caustic_gather=40,
+                     final_gather_rays=1, samples=4)),
+    "PRODUCTION": ("Production", "The defaults: a clean image of a small scene in seconds",
+                   {name: getattr(_D, name) for name in ("global_photons", "caustic_photons", "global_gather",
+                                                        "caustic_gather", "final_gather_rays", "samples")}),
+    "HIGH": ("High", "Final frames: many photons, 16 gather rays, 64 samples",
+             dict(global_photons=1_000_000, caustic_photons=500_000, global_gather=200, caustic_gather=100,
+                  final_gather_rays=16, samples=64)),
+}
+
+
+class PHOTON_MAP_OT_apply_preset(bpy.types.Operator):
+    """Set the photon, gathering and sampling settings to a preset"""
+
+    bl_idname = "render.photon_map_preset"
+    bl_label = "Photon Map Preset"
+    bl_options = {"REGISTER", "UNDO"}
+
+    preset: EnumProperty(name="Preset", items=[(key, label, tip) for key, (label, tip, _) in PRESETS.items()])
+
+    def execute(self, context):
+        for name, value in PRESETS[self.preset][2].items():
+            setattr(context.scene.photon_map, name, value)
+        return {"FINISHED"}
+
+
+# The optional passes: Combined is always written.
+OPTIONAL_PASSES = tuple(name for name, _ in film.PASSES if name != "Combined")
+
+
+def pass_property(name):
+    return "use_pass_" + name.lower().replace(" ", "_")
+
+
+def _update_passes(self, context):
+    for view_layer in self.id_data.view_layers:
+        view_layer.update_render_passes()
+
+
+class PhotonMapViewLayerSettings(bpy.types.PropertyGroup):
+    __annotations__ = {
+        pass_property(name): BoolProperty(name=name, default=True, update=_update_passes,
+                                          description=f"Write the {name} pass of this view layer")
+        for name in OPTIONAL_PASSES
+    }
+
+
+def enabled_passes(view_layer):
+    """Names of the passes a view layer writes."""
+    settings = getattr(view_layer, "photon_map", None)
+    return ["Combined"] + [name for name in OPTIONAL_PASSES
+                           if settings is None or getattr(settings, pass_property(name))]
 
 
 def to_settings(scene):
@@ -53,11 +128,42 @@ def to_settings(scene):
     return Settings(filter_width=float(scene.render.filter_size), **values)
 
 
+# Material and light previews: a few photons and samples, whatever the scene's settings.
+PREVIEW_SETTINGS = dict(global_photons=20_000, caustic_photons=20_000, global_gather=40, caustic_gather=30,
+                        final_gather_rays=1, samples=4, max_depth=8)
+
+
+def preview_settings(scene):
+    from dataclasses import replace
+    return replace(to_settings(scene), **PREVIEW_SETTINGS)
+
+
+def map_directory(scene):
+    """(directory or None, warning or None): where this scene's photon maps are saved, if they are."""
+    pm = scene.photon_map
+    if not pm.cache_maps:
+        return None, None
+    path = pm.cache_directory.strip()
+    if not path:
+        return None, "Save Photon Maps is on but the cache directory is empty: the maps are kept in memory only"
+    if path.startswith("//") and not bpy.data.filepath:
+        return None, ("Save Photon Maps is on but the .blend file has not been saved, so // has no folder: "
+                      "the maps are kept in memory only")
+    return bpy.path.abspath(path), None
+
+
+CLASSES = (PhotonMapSettings, PhotonMapViewLayerSettings, PHOTON_MAP_OT_apply_preset)
+
+
 def register():
-    bpy.utils.register_class(PhotonMapSettings)
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
     bpy.types.Scene.photon_map = PointerProperty(type=PhotonMapSettings, name="Photon Map")
+    bpy.types.ViewLayer.photon_map = PointerProperty(type=PhotonMapViewLayerSettings, name="Photon Map")
 
 
 def unregister():
+    del bpy.types.ViewLayer.photon_map
     del bpy.types.Scene.photon_map
-    bpy.utils.unregister_class(PhotonMapSettings)
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)

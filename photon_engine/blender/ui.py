@@ -1,14 +1,24 @@
-"""Panels: the engine's own settings, and Blender's panels that apply to it."""
+"""Panels: the engine's own settings, and Blender's panels that apply to it.
+
+Render Properties get Photons (with Cache), Gathering, Sampling, Passes and
+Last Render panels, a presets menu in the Photons header, and Blender's own
+Format, Output, Color Management, Film and Simplify panels. Every panel that
+Blender marks as meaning the same for any engine ('BLENDER_RENDER' in its
+COMPAT_ENGINES) shows, plus the EEVEE panels for materials, the world and
+lights, which draw the node trees and light settings the engine reads.
+Cycles' and EEVEE's render settings stay hidden: they do nothing here.
+"""
 
 import bpy
 
-from .engine import PhotonMapEngine
+from . import properties
+from .engine import LAST_RENDER, PhotonMapEngine
 
 ENGINE = PhotonMapEngine.bl_idname
 
 
 class PhotonMapPanel:
-    """A Render Properties panel listing some of scene.photon_map's settings (`props`)."""
+    """A Properties panel listing some of scene.photon_map's settings (`props`)."""
 
     bl_space_type = "PROPERTIES"
     bl_region_type = "WINDOW"
@@ -23,18 +33,32 @@ class PhotonMapPanel:
     def draw(self, context):
         layout = self.layout
         layout.use_property_split = True
+        layout.use_property_decorate = False
         for name in self.props:
             layout.prop(context.scene.photon_map, name)
 
 
-class RENDER_PT_photon_map_sampling(PhotonMapPanel, bpy.types.Panel):
-    bl_label = "Sampling"
-    props = ("samples", "max_depth", "seed")
+class RENDER_MT_photon_map_presets(bpy.types.Menu):
+    bl_label = "Photon Map Presets"
+
+    def draw(self, context):
+        for key, (label, tip, _) in properties.PRESETS.items():
+            self.layout.operator(properties.PHOTON_MAP_OT_apply_preset.bl_idname, text=label).preset = key
 
 
 class RENDER_PT_photon_map_photons(PhotonMapPanel, bpy.types.Panel):
     bl_label = "Photons"
-    props = ("global_photons", "caustic_photons")
+    props = ("global_photons", "caustic_photons", "max_depth")
+
+    def draw_header_preset(self, context):
+        self.layout.menu(RENDER_MT_photon_map_presets.__name__, text="Presets", icon="PRESET")
+
+
+class RENDER_PT_photon_map_cache(PhotonMapPanel, bpy.types.Panel):
+    bl_label = "Cache"
+    bl_parent_id = "RENDER_PT_photon_map_photons"
+    bl_options = {"DEFAULT_CLOSED"}
+    props = ("cache_maps", "cache_directory")
 
 
 class RENDER_PT_photon_map_gathering(PhotonMapPanel, bpy.types.Panel):
@@ -42,31 +66,114 @@ class RENDER_PT_photon_map_gathering(PhotonMapPanel, bpy.types.Panel):
     props = ("global_gather", "caustic_gather", "max_radius", "final_gather_rays")
 
 
-CLASSES = (RENDER_PT_photon_map_sampling, RENDER_PT_photon_map_photons, RENDER_PT_photon_map_gathering)
-
-# Blender's own panels that mean the same with this engine.
-BLENDER_PANELS = ("RENDER_PT_format", "RENDER_PT_frame_range", "RENDER_PT_output", "RENDER_PT_color_management",
-                  "RENDER_PT_film", "DATA_PT_light", "DATA_PT_EEVEE_light", "DATA_PT_area", "DATA_PT_spot",
-                  "DATA_PT_camera", "DATA_PT_lens", "DATA_PT_camera_display", "MATERIAL_PT_preview",
-                  "EEVEE_MATERIAL_PT_surface", "WORLD_PT_context_world", "EEVEE_WORLD_PT_surface")
+class RENDER_PT_photon_map_sampling(PhotonMapPanel, bpy.types.Panel):
+    bl_label = "Sampling"
+    props = ("samples", "seed")
 
 
-def _blender_panels():
-    for name in BLENDER_PANELS:
+class PassesPanel(PhotonMapPanel):
+    bl_label = "Passes"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        settings = context.view_layer.photon_map
+        if self.bl_context == "render":
+            layout.label(text=f"View Layer: {context.view_layer.name}")
+        column = layout.column(heading="Include")
+        for name in properties.OPTIONAL_PASSES:
+            column.prop(settings, properties.pass_property(name))
+
+
+class RENDER_PT_photon_map_passes(PassesPanel, bpy.types.Panel):
+    bl_options = {"DEFAULT_CLOSED"}
+
+
+class VIEWLAYER_PT_photon_map_passes(PassesPanel, bpy.types.Panel):
+    bl_context = "view_layer"
+
+
+class RENDER_PT_photon_map_last_render(PhotonMapPanel, bpy.types.Panel):
+    bl_label = "Last Render"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = self.layout
+        record = LAST_RENDER.get((context.scene.name, context.view_layer.name))
+        if record is None:
+            layout.label(text="Not rendered yet in this session")
+            return
+        if record["error"]:
+            layout.label(text=record["error"], icon="ERROR")
+        if record["summary"]:
+            layout.label(text=record["summary"], icon="INFO")
+        for line in record["notes"]:
+            layout.label(text=line)
+        for line in record["warnings"]:
+            layout.label(text=line, icon="ERROR")
+
+
+class DATA_PT_photon_map_light(bpy.types.Panel):
+    """Light settings the engine reads beyond EEVEE's light panel."""
+
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "data"
+    bl_label = "Photon Map"
+    COMPAT_ENGINES = {ENGINE}
+
+    @classmethod
+    def poll(cls, context):
+        return context.light is not None and context.engine in cls.COMPAT_ENGINES
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        light = context.light
+        if light.type == "AREA":
+            layout.prop(light, "spread")
+        layout.prop(context.object, "visible_camera", text="Visible to Camera")
+
+
+CLASSES = (RENDER_MT_photon_map_presets, RENDER_PT_photon_map_photons, RENDER_PT_photon_map_cache,
+           RENDER_PT_photon_map_gathering, RENDER_PT_photon_map_sampling, RENDER_PT_photon_map_passes,
+           VIEWLAYER_PT_photon_map_passes, RENDER_PT_photon_map_last_render, DATA_PT_photon_map_light)
+
+# Settings each panel of ours shows: together, every setting on scene.photon_map.
+SETTINGS_PANELS = (RENDER_PT_photon_map_photons, RENDER_PT_photon_map_cache, RENDER_PT_photon_map_gathering,
+                   RENDER_PT_photon_map_sampling)
+
+# Panels for every engine that do not apply here: DATA_PT_light duplicates EEVEE's light panel, shown instead.
+EXCLUDED = {"DATA_PT_light"}
+
+# Engine-specific panels that show what this engine reads.
+EXTRA = ("EEVEE_MATERIAL_PT_context_material", "EEVEE_MATERIAL_PT_surface", "MATERIAL_PT_preview",
+         "EEVEE_WORLD_PT_surface", "DATA_PT_EEVEE_light", "DATA_PT_spot", "DATA_PT_preview")
+
+
+def blender_panels():
+    """Blender's own panels that show with this engine."""
+    # some panels share one COMPAT_ENGINES set (NODE_DATA_PT_light has DATA_PT_light's)
+    excluded = {id(getattr(getattr(bpy.types, name, None), "COMPAT_ENGINES", None)) for name in EXCLUDED}
+    for name in dir(bpy.types):
         panel = getattr(bpy.types, name, None)
-        if panel is not None and hasattr(panel, "COMPAT_ENGINES"):
+        engines = getattr(panel, "COMPAT_ENGINES", None)
+        if not isinstance(engines, set) or id(engines) in excluded:
+            continue
+        if "BLENDER_RENDER" in engines or name in EXTRA:
             yield panel
 
 
 def register():
     for cls in CLASSES:
         bpy.utils.register_class(cls)
-    for panel in _blender_panels():
+    for panel in blender_panels():
         panel.COMPAT_ENGINES.add(ENGINE)
 
 
 def unregister():
-    for panel in _blender_panels():
+    for panel in blender_panels():
         panel.COMPAT_ENGINES.discard(ENGINE)
     for cls in reversed(CLASSES):
         bpy.utils.unregister_class(cls)
