@@ -1,45 +1,77 @@
 """Command line: render a .blend with Photon Map through the bpy module, writing a multilayer EXR of every pass.
 
-    python -m photon_engine render scene.blend -o OUT [-f N] [--set photon_map.NAME=VALUE ...]
+    python -m photon_engine render scene.blend -o OUT [-f N | -a [-s START] [-e END]] [--set NAME=VALUE ...]
 
-writes OUT.exr (every pass, float32) and OUT.png (Combined, with the scene's
-colour management). It does what `blender -b scene.blend -E PHOTON_MAP -o OUT -f N`
-does where a Blender binary is installed. The .blend file is never modified.
+does what `blender -b scene.blend -E PHOTON_MAP -o OUT -f N` (or `-a`) does
+where a Blender binary is installed: OUT.exr (every pass, float32) and OUT.png
+(Combined through the scene's colour management) per frame. The .blend file
+is never modified. A progress bar goes to stderr; a failure exits non-zero
+with a one-line reason.
 """
 
 import argparse
 import os
+import re
+import signal
 import sys
+import time
+
+# Exit codes.
+OK, RENDER_FAILED, USAGE, CANCELLED = 0, 1, 2, 130
 
 
-def _parse(argv):
-    parser = argparse.ArgumentParser(prog="python -m photon_engine",
-                                     description="Render Blender scenes with the Photon Map engine.")
-    sub = parser.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("render", help="render one frame of a .blend into a multilayer EXR and a PNG")
+class Failure(Exception):
+    """A one-line reason to stop, and the exit code that goes with it."""
+
+    def __init__(self, reason, code=RENDER_FAILED):
+        super().__init__(reason)
+        self.code = code
+
+
+def _parser():
+    parser = argparse.ArgumentParser(
+        prog="python -m photon_engine",
+        description="Render Blender scenes with the Photon Map engine, without a Blender binary.",
+        epilog="Exit codes: 0 rendered, 1 the render failed, 2 bad arguments or input, 130 cancelled (Ctrl+C).")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="render")
+    r = sub.add_parser(
+        "render", help="render frames of a .blend into multilayer EXRs and PNGs",
+        description="Render a .blend with Photon Map: per frame, OUTPUT.exr (every pass, 32-bit float) and "
+                    "OUTPUT.png (Combined with the scene's view transform).",
+        epilog="Animation output: a run of # in OUTPUT is replaced by the frame number padded to its length "
+               "(out/shot_#### -> out/shot_0007.exr); without #, the frame number is appended as four digits. "
+               "Photon maps are traced once for all frames when only the camera moves.")
     r.add_argument("blend", help="the .blend file to render")
-    r.add_argument("-o", "--output", required=True,
-                   help="output path without extension: writes OUTPUT.exr and OUTPUT.png")
-    r.add_argument("-f", "--frame", type=int, default=None, help="frame to render (default: the scene's current)")
+    r.add_argument("-o", "--output", required=True, metavar="OUTPUT",
+                   help="output path without extension")
+    frames = r.add_mutually_exclusive_group()
+    frames.add_argument("-f", "--frame", type=int, default=None, help="render this frame (default: the file's current)")
+    frames.add_argument("-a", "--animation", action="store_true", help="render the scene's frame range")
+    r.add_argument("-s", "--frame-start", type=int, default=None, metavar="START",
+                   help="with -a: first frame (default: the scene's)")
+    r.add_argument("-e", "--frame-end", type=int, default=None, metavar="END",
+                   help="with -a: last frame (default: the scene's)")
     r.add_argument("--scene", default=None, help="scene name (default: the file's active scene)")
-    r.add_argument("--set", action="append", default=[], metavar="photon_map.NAME=VALUE",
-                   help="override a setting, e.g. --set photon_map.samples=64 or --set render.resolution_x=256")
-    return parser.parse_args(argv)
+    r.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a setting by its path from the scene, e.g. --set photon_map.samples=64 "
+                        "or --set render.resolution_x=256 (repeatable; out-of-range values are refused)")
+    r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    return parser
 
 
 def _assign(scene, assignment):
     """Apply 'path.to.attr=value' to the scene, converting value to the attribute's type."""
     if "=" not in assignment:
-        raise ValueError(f"--set {assignment!r}: expected NAME=VALUE")
+        raise Failure(f"--set {assignment!r}: expected NAME=VALUE", USAGE)
     path, text = assignment.split("=", 1)
     *owners, attr = path.strip().split(".")
     target = scene
     for name in owners:
         if not hasattr(target, name):
-            raise ValueError(f"--set {assignment!r}: the scene has no '{name}'")
+            raise Failure(f"--set {assignment!r}: the scene has no '{name}'", USAGE)
         target = getattr(target, name)
     if not hasattr(target, attr):
-        raise ValueError(f"--set {assignment!r}: '{'.'.join(owners) or 'scene'}' has no setting '{attr}'")
+        raise Failure(f"--set {assignment!r}: '{'.'.join(owners) or 'scene'}' has no setting '{attr}'", USAGE)
     current = getattr(target, attr)
     try:
         if isinstance(current, bool):
@@ -51,72 +83,153 @@ def _assign(scene, assignment):
         else:
             value = text
     except (TypeError, ValueError) as error:
-        raise ValueError(f"--set {assignment!r}: {error}") from None
+        raise Failure(f"--set {assignment!r}: {error}", USAGE) from None
     prop = target.bl_rna.properties.get(attr) if hasattr(target, "bl_rna") else None
     if prop is not None and prop.type in ("INT", "FLOAT") and not isinstance(value, bool):
         # Blender would clamp silently; a value out of range on the command line is a mistake
-        if value < prop.hard_min or value > prop.hard_max:
-            raise ValueError(f"--set {assignment!r}: {path} must be between {prop.hard_min} and {prop.hard_max}")
+        if not (prop.hard_min <= value <= prop.hard_max):
+            raise Failure(f"--set {assignment!r}: {path} must be between {prop.hard_min} and {prop.hard_max}",
+                          USAGE)
     try:
         setattr(target, attr, value)
     except (TypeError, ValueError, AttributeError) as error:
-        raise ValueError(f"--set {assignment!r}: {error}") from None
+        raise Failure(f"--set {assignment!r}: {error}", USAGE) from None
+
+
+def frame_path(output, frame, animation):
+    """The output path (without extension) of `frame`."""
+    hashes = re.search(r"#+", os.path.basename(output))
+    if hashes:
+        head = output[:len(output) - len(os.path.basename(output))]
+        name = os.path.basename(output)
+        return head + name[:hashes.start()] + f"{frame:0{len(hashes.group())}d}" + name[hashes.end():]
+    return f"{output}{frame:04d}" if animation else output
+
+
+class ProgressBar:
+    """A bar on stderr: redrawn in place on a terminal, a line per tenth elsewhere (logs of a farm)."""
+
+    WIDTH = 30
+
+    def __init__(self, stream=sys.stderr, enabled=True):
+        self.stream, self.enabled = stream, enabled
+        self.tty = hasattr(stream, "isatty") and stream.isatty()
+        self.label, self.last_tenth, self.last_draw = "", -1, 0.0
+
+    def start(self, label):
+        self.label, self.last_tenth = label, -1
+
+    def __call__(self, fraction, message):
+        if not self.enabled:
+            return
+        fraction = min(max(float(fraction), 0.0), 1.0)
+        filled = int(round(fraction * self.WIDTH))
+        line = f"{self.label} [{'#' * filled}{'.' * (self.WIDTH - filled)}] {100 * fraction:5.1f}% {message}"
+        if self.tty:
+            now = time.monotonic()
+            if now - self.last_draw >= 0.1 or fraction >= 1.0:
+                self.stream.write("\r" + line[:120].ljust(120))
+                self.stream.flush()
+                self.last_draw = now
+        elif int(fraction * 10) > self.last_tenth:
+            self.last_tenth = int(fraction * 10)
+            self.stream.write(line + "\n")
+            self.stream.flush()
+
+    def finish(self):
+        if self.enabled and self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
 
 
 def render(args):
     import bpy
 
     from . import register
+    from .blender import compat, engine
 
     blend = os.path.abspath(args.blend)
     if not os.path.isfile(blend):
-        raise SystemExit(f"error: no such .blend file: {blend}")
+        raise Failure(f"no such .blend file: {blend}", USAGE)
+    if (args.frame_start is not None or args.frame_end is not None) and not args.animation:
+        raise Failure("-s/--frame-start and -e/--frame-end go with -a/--animation", USAGE)
     register()
-    bpy.ops.wm.open_mainfile(filepath=blend, load_ui=False)
+    try:
+        bpy.ops.wm.open_mainfile(filepath=blend, load_ui=False)
+    except RuntimeError as error:
+        raise Failure(f"cannot open {blend}: {str(error).strip()}", USAGE) from None
     register()  # loading a file keeps the classes, but be safe after a factory reset
-    scene = bpy.data.scenes[args.scene] if args.scene else bpy.context.scene
     if args.scene and args.scene not in bpy.data.scenes:
-        raise SystemExit(f"error: the file has no scene named {args.scene!r}")
+        raise Failure(f"the file has no scene named {args.scene!r}", USAGE)
+    scene = bpy.data.scenes[args.scene] if args.scene else bpy.context.scene
     scene.render.engine = "PHOTON_MAP"
     for assignment in args.set:
-        try:
-            _assign(scene, assignment)
-        except ValueError as error:
-            raise SystemExit(f"error: {error}")
-    if args.frame is not None:
-        scene.frame_set(args.frame)
+        _assign(scene, assignment)
 
-    out = os.path.abspath(args.output)
-    if out.lower().endswith(".exr"):
-        out = out[:-4]
-    os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
+    if args.animation:
+        start = scene.frame_start if args.frame_start is None else args.frame_start
+        end = scene.frame_end if args.frame_end is None else args.frame_end
+        if end < start:
+            raise Failure(f"the frame range {start}..{end} is empty", USAGE)
+        frames = list(range(start, end + 1, max(1, scene.frame_step)))
+    else:
+        frames = [scene.frame_current if args.frame is None else args.frame]
+
+    output = os.path.abspath(args.output)
+    if output.lower().endswith(".exr"):
+        output = output[:-4]
     image = scene.render.image_settings
-    image.media_type = "MULTI_LAYER_IMAGE"
-    image.file_format = "OPEN_EXR_MULTILAYER"
-    image.color_depth = "32"
-    image.exr_codec = "ZIP"
-    scene.render.use_file_extension = False
-    scene.render.filepath = out + ".exr"
-    try:
-        bpy.ops.render.render(write_still=True, scene=scene.name)
-    except RuntimeError as error:
-        reason = str(error).strip().removeprefix("Error:").strip()
-        raise SystemExit(f"error: {reason}")
 
-    # Combined as a PNG, through the scene's view transform (what Blender shows).
-    image.media_type = "IMAGE"
-    image.file_format = "PNG"
-    image.color_mode = "RGBA"
-    image.color_depth = "8"
-    bpy.data.images["Render Result"].save_render(out + ".png", scene=scene)
-    print(f"Photon Map: wrote {out}.exr and {out}.png")
+    interrupted = []
+    bar = ProgressBar(enabled=not args.quiet)
+
+    def listener(fraction, message):
+        bar(fraction, message)
+        return not interrupted
+
+    previous_handler = signal.signal(signal.SIGINT, lambda signum, frame: interrupted.append(signum))
+    engine.progress_listeners.append(listener)
+    try:
+        for number, frame in enumerate(frames, 1):
+            out = frame_path(output, frame, args.animation)
+            os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
+            bar.start(f"frame {frame} ({number}/{len(frames)})")
+            scene.frame_set(frame)
+            try:
+                bpy.ops.render.render(scene=scene.name)
+            except RuntimeError as error:
+                bar.finish()
+                reason = str(error).strip().removeprefix("Error:").strip()
+                raise Failure(reason.splitlines()[0] if reason else "the render failed") from None
+            bar.finish()
+            if interrupted:
+                # nothing is written, so no earlier output is overwritten by a partial frame
+                raise Failure(f"cancelled at frame {frame}", CANCELLED)
+            result = bpy.data.images["Render Result"]
+            compat.set_file_format(image, "OPEN_EXR_MULTILAYER")
+            image.color_depth = "32"
+            image.exr_codec = "ZIP"
+            result.save_render(out + ".exr", scene=scene)
+            # Combined as a PNG, through the scene's view transform (what Blender shows).
+            compat.set_file_format(image, "PNG")
+            image.color_mode = "RGBA"
+            image.color_depth = "8"
+            result.save_render(out + ".png", scene=scene)
+            print(f"Photon Map: wrote {out}.exr and {out}.png", flush=True)
+    finally:
+        engine.progress_listeners.remove(listener)
+        signal.signal(signal.SIGINT, previous_handler)
 
 
 def main(argv=None):
-    args = _parse(sys.argv[1:] if argv is None else argv)
-    if args.command == "render":
-        render(args)
-    return 0
+    args = _parser().parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        if args.command == "render":
+            render(args)
+    except Failure as failure:
+        print(f"error: {failure}", file=sys.stderr, flush=True)
+        return failure.code
+    return OK
 
 
 if __name__ == "__main__":

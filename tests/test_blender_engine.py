@@ -19,8 +19,8 @@ PASS_NAMES = [name for name, _ in film.PASSES]
 def test_every_pass_is_an_output_of_the_render_layers_node(bpy, empty_blend):
     scene = empty_blend
     scene.render.engine = "PHOTON_MAP"
-    tree = bpy.data.node_groups.new("Compositing", "CompositorNodeTree")
-    scene.compositing_node_group = tree
+    from photon_engine.blender import compat
+    tree = compat.compositor_tree(scene)
     node = tree.nodes.new("CompositorNodeRLayers")
     outputs = {socket.name for socket in node.outputs if socket.enabled}
     # Blender names the Combined output "Image" (with its "Alpha")
@@ -48,13 +48,16 @@ def test_command_line_writes_every_pass_and_a_png(tmp_path):
 
 def test_command_line_fails_with_a_one_line_reason(tmp_path):
     missing = run_cli("render", str(tmp_path / "nope.blend"), "-o", str(tmp_path / "x"))
-    assert missing.returncode != 0 and "no such .blend file" in missing.stderr
+    assert missing.returncode == 2 and "no such .blend file" in missing.stderr
     bad_setting = run_cli("render", SAMPLE, "-o", str(tmp_path / "x"), "--set", "photon_map.nonsense=1")
-    assert bad_setting.returncode != 0 and "nonsense" in bad_setting.stderr
+    assert bad_setting.returncode == 2 and "nonsense" in bad_setting.stderr
     refused = run_cli("render", SAMPLE, "-o", str(tmp_path / "x"), "--set", "photon_map.samples=0",
                       "--set", "render.resolution_percentage=5")
-    assert refused.returncode != 0
+    assert refused.returncode == 2
     assert "samples" in refused.stderr
+    # one line, the reason
+    for result in (missing, bad_setting, refused):
+        assert len(result.stderr.strip().splitlines()) == 1 and result.stderr.startswith("error: ")
 
 
 def test_a_scene_without_a_camera_ends_with_a_clear_message(bpy, empty_blend, tmp_path):
@@ -62,9 +65,10 @@ def test_a_scene_without_a_camera_ends_with_a_clear_message(bpy, empty_blend, tm
     blend.add_light(bpy, empty_blend, "POINT")
     path = tmp_path / "nocam.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
-    result = run_cli("render", str(path), "-o", str(tmp_path / "x"))
-    assert result.returncode != 0
+    result = run_cli("render", str(path), "-o", str(tmp_path / "x"), "-q")
+    assert result.returncode == 1
     assert "camera" in result.stderr.lower()
+    assert result.stderr.strip().splitlines()[-1].startswith("error: ")
 
 
 def test_a_broken_mesh_renders_without_nan_and_the_warning_names_it(bpy, empty_blend, tmp_path):

@@ -26,6 +26,10 @@ _map_cache = None
 # Render Properties panel shows it.
 LAST_RENDER = {}
 
+# Callables (fraction, message) -> bool told of every render's progress; one
+# returning False cancels the render (the command line's bar and Ctrl+C).
+progress_listeners = []
+
 
 def map_cache():
     global _map_cache
@@ -65,7 +69,6 @@ def render_frame(engine, depsgraph):
     width, height = export.render_size(scene)
     # Blender needs a result begun and ended whatever happens below.
     result = engine.begin_result(0, 0, width, height, layer=depsgraph.view_layer.name)
-    cancelled = False
     record = {"warnings": [], "notes": [], "summary": "", "error": "", "stats": {}}
     try:
         started = time.perf_counter()
@@ -82,7 +85,8 @@ def render_frame(engine, depsgraph):
         def progress(fraction, message):
             engine.update_progress(fraction)
             engine.update_stats("", message)
-            return not engine.test_break()
+            go_on = [listener(fraction, message) for listener in progress_listeners]
+            return all(go_on) and not engine.test_break()
 
         out = core.render(core_scene, settings, progress, map_cache=cache, map_directory=directory)
         record.update(warnings=warnings + out.warnings, notes=out.log)
@@ -99,7 +103,6 @@ def render_frame(engine, depsgraph):
         log(summary)
         record.update(summary=summary, stats=stats)
     except core.Cancelled:
-        cancelled = True
         record["summary"] = "cancelled"
         log("render cancelled")
     except (core.SceneError, core.SettingsError) as error:
@@ -110,7 +113,10 @@ def render_frame(engine, depsgraph):
         record["error"] = f"Photon Map failed: {type(error).__name__}: {error} (details in the console)"
         engine.report({"ERROR"}, record["error"])
     finally:
-        engine.end_result(result, cancel=cancelled)
+        # Not cancel=True even when cancelled: Blender 5.0 crashes writing a
+        # discarded result as a multilayer EXR (write_still, animations).
+        # The result stays black where nothing was rendered.
+        engine.end_result(result, cancel=False)
         if not engine.is_preview:
             LAST_RENDER[(scene.name, depsgraph.view_layer.name)] = record
 

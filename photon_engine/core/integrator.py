@@ -104,7 +104,7 @@ def _photon_maps(scene, geometry, lights, settings, report, cache, directory, wa
     if found is not None:
         maps, map_stats, notes, source = found
         photon_report(1.0, f"Photon maps read from {source}")
-        notes = list(notes) + [f"photon maps reused from {source} (nothing they depend on changed)"]
+        notes = [f"photon maps reused from {source} (nothing they depend on changed): " + "; ".join(notes)]
         return maps, dict(map_stats, maps_source=source, maps_key=key), notes
     maps, map_stats, notes = trace_maps(scene, geometry, lights, settings, photon_report)
     if maps is None:

@@ -1,0 +1,54 @@
+"""What differs between the Blender versions the engine supports (4.2 LTS, 4.5 LTS, 5.0): one function per difference.
+
+Each function tests for the API it needs rather than for a version number,
+so that a point release that back-ports an API keeps working.
+"""
+
+import bpy
+
+VERSION = bpy.app.version
+
+
+def compositor_tree(scene, create=True):
+    """The scene's compositing node tree; with `create`, one is made (and switched on) when the scene has none.
+
+    Blender 5.0 composites with a node group that the scene points at
+    (scene.compositing_node_group, empty when new); before 5.0 the scene owns
+    its tree (scene.node_tree, made with Render Layers and Composite nodes
+    when scene.use_nodes is first switched on).
+    """
+    if hasattr(scene, "compositing_node_group"):
+        tree = scene.compositing_node_group
+        if tree is None and create:
+            tree = bpy.data.node_groups.new(f"{scene.name} Compositing", "CompositorNodeTree")
+            scene.compositing_node_group = tree
+        return tree
+    if create and not scene.use_nodes:
+        scene.use_nodes = True
+    return scene.node_tree
+
+
+def set_file_format(image_settings, file_format):
+    """image_settings.file_format = file_format ('OPEN_EXR_MULTILAYER', 'OPEN_EXR', 'PNG', ...).
+
+    Blender 5.0 first needs the media type, which is where a multilayer EXR is
+    told apart from a single-layer image; before 5.0 there is no media type.
+    """
+    if hasattr(image_settings, "media_type"):
+        image_settings.media_type = "MULTI_LAYER_IMAGE" if file_format == "OPEN_EXR_MULTILAYER" else "IMAGE"
+    image_settings.file_format = file_format
+
+
+def corner_normals(mesh, out):
+    """Fill `out`, a float32 array of len(mesh.loops) * 3, with the mesh's corner (split) normals.
+
+    Blender 4.1 and later compute them on demand as mesh.corner_normals
+    (smooth, flat and custom alike); before, calc_normals_split() stored them
+    in the loops.
+    """
+    if hasattr(mesh, "corner_normals"):
+        mesh.corner_normals.foreach_get("vector", out)
+    else:
+        mesh.calc_normals_split()
+        mesh.loops.foreach_get("normal", out)
+    return out

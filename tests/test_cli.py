@@ -1,0 +1,110 @@
+"""The command line: help, frames and animations, the progress bar, exit codes, Ctrl+C."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, run_cli
+from photon_engine.__main__ import frame_path
+from photon_engine.core import film
+
+pytestmark = pytest.mark.blender
+
+SAMPLE = os.path.join(ROOT, "sample_blends", "cornell_box.blend")
+SMALL = ("--set", "render.resolution_percentage=5", "--set", "photon_map.samples=1",
+         "--set", "photon_map.global_photons=5000")
+
+
+def test_help_names_every_option_and_the_exit_codes():
+    result = run_cli("render", "--help")
+    assert result.returncode == 0
+    for option in ("--output", "--frame", "--animation", "--frame-start", "--frame-end", "--set", "--scene",
+                   "--quiet"):
+        assert option in result.stdout, option
+    top = run_cli("--help")
+    assert top.returncode == 0 and "130" in top.stdout and "render" in top.stdout
+
+
+def test_frame_paths_follow_blenders_hash_convention():
+    assert frame_path("/o/shot_####", 7, True) == "/o/shot_0007"
+    assert frame_path("/o/shot_##_v2", 7, True) == "/o/shot_07_v2"
+    assert frame_path("/o/shot_", 12, True) == "/o/shot_0012"
+    assert frame_path("/o/still", 12, False) == "/o/still"
+    assert frame_path("/o#/still", 3, False) == "/o#/still"   # only the file name is numbered
+
+
+def test_an_animation_writes_every_frame_traces_photons_once_and_shows_progress(tmp_path):
+    result = run_cli("render", SAMPLE, "-o", str(tmp_path / "shot_###"), "-a", "-s", "2", "-e", "4", *SMALL)
+    assert result.returncode == 0, result.stderr
+    for frame in (2, 3, 4):
+        passes = film.passes_from_channels(film.read_exr(tmp_path / f"shot_{frame:03d}.exr"), layer="ViewLayer")
+        assert passes["Combined"].shape[:2] == (25, 25)   # 5% of 512, as Blender rounds it
+        assert (tmp_path / f"shot_{frame:03d}.png").stat().st_size > 100
+    assert not (tmp_path / "shot_001.exr").exists() and not (tmp_path / "shot_005.exr").exists()
+    assert result.stdout.count("Photon Map: global map: 5,000 photons emitted") == 1
+    assert result.stdout.count("photon maps reused from memory") == 2
+    # not a terminal: the bar is a line per tenth, ending at 100% for each frame
+    bars = [line for line in result.stderr.splitlines() if "[" in line and "%" in line]
+    assert sum("100.0%" in line for line in bars) == 3
+    assert all(line.startswith("frame ") for line in bars)
+    quiet = run_cli("render", SAMPLE, "-o", str(tmp_path / "q"), "-q", *SMALL)
+    assert quiet.returncode == 0 and "%" not in quiet.stderr
+
+
+def test_bad_frame_options_are_refused_before_any_work(tmp_path):
+    only_start = run_cli("render", SAMPLE, "-o", str(tmp_path / "x"), "-s", "3")
+    assert only_start.returncode == 2 and "--animation" in only_start.stderr
+    empty = run_cli("render", SAMPLE, "-o", str(tmp_path / "x"), "-a", "-s", "5", "-e", "4")
+    assert empty.returncode == 2 and "empty" in empty.stderr
+    both = run_cli("render", SAMPLE, "-o", str(tmp_path / "x"), "-a", "-f", "3")
+    assert both.returncode == 2
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.slow
+def test_ctrl_c_cancels_promptly_with_its_exit_code(tmp_path):
+    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    process = subprocess.Popen(
+        [sys.executable, "-m", "photon_engine", "render", SAMPLE, "-o", str(tmp_path / "long"),
+         "--set", "photon_map.global_photons=20000000", "--set", "render.resolution_percentage=10"],
+        cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        # wait until photons are being traced (20 M photons take far longer than the test allows)
+        for line in process.stderr:
+            if "Tracing global photons" in line:
+                break
+        sent = time.monotonic()
+        process.send_signal(signal.SIGINT)
+        rest = process.communicate(timeout=60)[1]
+        assert time.monotonic() - sent < 20
+        assert process.returncode == 130
+        assert "error: cancelled" in rest
+        assert not list(tmp_path.iterdir())   # no partial frame was written
+    finally:
+        if process.poll() is None:
+            process.kill()
+
+
+def test_a_cancelled_render_leaves_blender_usable(bpy, tmp_path):
+    import blend
+    from photon_engine.blender import engine
+    bpy.ops.wm.open_mainfile(filepath=SAMPLE)
+    scene = bpy.context.scene
+    blend.small_render(scene, 24, 24, samples=2)
+    engine.map_cache().clear()
+    seen = []
+    cancel = lambda fraction, message: seen.append(fraction) or fraction < 0.1
+    engine.progress_listeners.append(cancel)
+    try:
+        blend.render_passes(bpy, scene, tmp_path / "cancelled.exr")   # writes what it has: nothing, black
+    finally:
+        engine.progress_listeners.remove(cancel)
+    assert engine.LAST_RENDER[(scene.name, "ViewLayer")]["summary"] == "cancelled"
+    assert max(seen) < 0.3    # stopped during photon tracing
+    passes = blend.render_passes(bpy, scene, tmp_path / "after.exr")
+    assert np.all(np.isfinite(passes["Combined"])) and passes["Combined"].mean() > 0.01
