@@ -90,7 +90,7 @@ def render_frame(engine, depsgraph):
 
         out = core.render(core_scene, settings, progress, map_cache=cache, map_directory=directory)
         record.update(warnings=warnings + out.warnings, notes=out.log)
-        for message in record["warnings"]:
+        for message in record["warnings"] if not engine.is_preview else ():
             engine.report({"WARNING"}, message)
         for line in out.log:
             log(line)
