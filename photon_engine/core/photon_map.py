@@ -42,8 +42,22 @@ def _query_workers():
 
 # --- unit vectors in 32 bits ------------------------------------------------------
 
+# Vectors encoded per step: the float64 temporaries stay a few MiB, whatever the map's size.
+ENCODE_CHUNK = 1 << 16
+
+
 def encode_octahedral(v):
     """Unit vectors (3, n) -> (2, n) int16 (octahedral map; about 1e-4 rad of error)."""
+    n = np.shape(v)[1]
+    if n <= ENCODE_CHUNK:
+        return _encode_octahedral(v)
+    out = np.empty((2, n), np.int16)
+    for a in range(0, n, ENCODE_CHUNK):
+        out[:, a:a + ENCODE_CHUNK] = _encode_octahedral(v[:, a:a + ENCODE_CHUNK])
+    return out
+
+
+def _encode_octahedral(v):
     v = np.asarray(v, np.float64)
     s = np.abs(v).sum(axis=0)
     s = np.where(s > 0.0, s, 1.0)

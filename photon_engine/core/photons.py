@@ -111,12 +111,18 @@ def trace_map(kind, scene, geometry, lights, settings, count, targets=None, repo
 
     if not run_batches(batch, batches, done):
         return None, stats
-    ordered = [results[b] for b in range(batches)]
-    stored = [r[0] for r in ordered]
+    ordered = [results.pop(b) for b in range(batches)]
     stats.bounces = int(sum(r[1] for r in ordered))
-    stored = stored or [_NOTHING_STORED]
-    cat = lambda i: np.concatenate([s[i] for s in stored], axis=-1)
-    photon_map = PhotonMap(cat(0), cat(1), cat(2), cat(3), emitted=total, indirect=cat(4))
+    stored = [list(r[0]) for r in ordered] or [list(_NOTHING_STORED)]
+    del ordered
+    # joined one field at a time, each batch's copy of a field let go once it is joined: the peak is
+    # the batches' photons plus one field, not twice the batches' photons
+    fields = []
+    for i in range(5):
+        fields.append(np.concatenate([s[i] for s in stored], axis=-1))
+        for s in stored:
+            s[i] = None
+    photon_map = PhotonMap(*fields[:4], emitted=total, indirect=fields[4])
     stats.stored = len(photon_map)
     stats.seconds = time.perf_counter() - started
     return photon_map, stats
