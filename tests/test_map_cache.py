@@ -117,3 +117,18 @@ def test_a_directory_that_cannot_be_written_warns_and_the_render_goes_on(tmp_pat
     result = render(glass_scene(), SETTINGS, map_cache=MapCache(), map_directory=str(blocker / "maps"))
     assert any("could not be saved" in w for w in result.warnings)
     assert np.all(np.isfinite(result.passes["Combined"]))
+
+
+def test_the_memory_cache_keeps_the_newest_maps_within_its_budget():
+    scenes = [glass_scene(light_at=(0.0, 0.1 * i, 4.0)) for i in range(3)]
+    cache = MapCache(entries=2)
+    for scene in scenes:
+        render(scene, SETTINGS, map_cache=cache)
+    assert len(cache) == 2
+    assert render(scenes[0], SETTINGS, map_cache=cache).stats["maps_source"] == "traced"   # the oldest went
+    assert render(scenes[2], SETTINGS, map_cache=cache).stats["maps_source"] == "memory"
+    tight = MapCache(entries=5, budget=1)    # room for one set only: the newest stays
+    for scene in scenes[:2]:
+        render(scene, SETTINGS, map_cache=tight)
+    assert len(tight) == 1
+    assert render(scenes[1], SETTINGS, map_cache=tight).stats["maps_source"] == "memory"

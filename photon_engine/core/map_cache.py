@@ -63,11 +63,27 @@ def maps_key(scene, settings):
     return h.hexdigest()
 
 
-class MapCache:
-    """The maps of the last few renders, by key; with `directory`, also one file per key there."""
+def maps_nbytes(maps):
+    """Bytes the maps hold, their kd-trees included (a float64 copy of the positions and an index each)."""
+    total = 0
+    for m in (maps.global_map, maps.caustic_map):
+        if m is not None:
+            total += m.nbytes + 32 * len(m)
+    for c in (maps.irradiance, maps.indirect_irradiance):
+        if c is not None:
+            total += c.nbytes + 32 * len(c)
+    return total
 
-    def __init__(self, entries=2):
-        self.entries = entries
+
+class MapCache:
+    """The maps of the last few renders, by key; with `directory`, also one file per key there.
+
+    At most `entries` sets are kept, and older ones go once all of them hold
+    more than `budget` bytes (the newest always stays).
+    """
+
+    def __init__(self, entries=2, budget=1 << 30):
+        self.entries, self.budget = entries, budget
         self._maps = OrderedDict()   # key -> (maps, stats, notes)
 
     def get(self, key, directory=None):
@@ -97,8 +113,12 @@ class MapCache:
     def _remember(self, key, entry):
         self._maps[key] = entry
         self._maps.move_to_end(key)
-        while len(self._maps) > self.entries:
+        while len(self._maps) > self.entries or (
+                len(self._maps) > 1 and sum(maps_nbytes(e[0]) for e in self._maps.values()) > self.budget):
             self._maps.popitem(last=False)
+
+    def __len__(self):
+        return len(self._maps)
 
 
 def file_for(directory, key):
