@@ -192,3 +192,65 @@ def test_saving_maps_without_a_folder_warns_and_keeps_them_in_memory(bpy, empty_
     record = LAST_RENDER[(scene.name, scene.view_layers[0].name)]
     assert any("kept in memory only" in w for w in record["warnings"])
     assert not os.path.exists(os.path.join(os.path.dirname(SAMPLE), "photon_maps"))
+
+
+class PreviewEngine:
+    """Stands in for the RenderEngine Blender makes for a material preview: records what the render did."""
+
+    is_preview = True
+
+    def __init__(self, names):
+        self.reports, self.written = [], {}
+        written = self.written
+
+        class Rect:
+            def __init__(self, name):
+                self.name = name
+
+            def foreach_set(self, values):
+                written[self.name] = np.asarray(values)
+
+        passes = [types.SimpleNamespace(name=n, rect=Rect(n)) for n in names]
+        self.result = types.SimpleNamespace(layers=[types.SimpleNamespace(passes=passes)])
+
+    def begin_result(self, *args, **kwargs):
+        return self.result
+
+    def end_result(self, result, cancel=False):
+        self.ended = True
+
+    def report(self, kind, message):
+        self.reports.append((kind, message))
+
+    def update_stats(self, *args):
+        pass
+
+    def update_progress(self, fraction):
+        pass
+
+    def test_break(self):
+        return False
+
+
+def test_a_preview_render_uses_preview_settings_and_leaves_the_scenes_maps_alone(bpy, tmp_path, monkeypatch):
+    from photon_engine import core
+    from photon_engine.blender import engine, properties
+    bpy.ops.wm.open_mainfile(filepath=SAMPLE)
+    scene = bpy.context.scene
+    blend.small_render(scene, 16, 16, samples=64)
+    scene.photon_map.global_photons = 3_000_000
+    engine.map_cache().clear()
+    engine.LAST_RENDER.clear()
+    used = []
+    real = core.render
+    monkeypatch.setattr(core, "render", lambda s, settings, *a, **k: used.append((settings, k)) or real(
+        s, settings, *a, **k))
+    stand_in = PreviewEngine(["Combined", "Direct"])
+    engine.render_frame(stand_in, bpy.context.evaluated_depsgraph_get())
+    settings, options = used[0]
+    for name, value in properties.PREVIEW_SETTINGS.items():
+        assert getattr(settings, name) == value
+    assert options["map_cache"] is None and len(engine.map_cache()) == 0 and not engine.LAST_RENDER
+    assert not stand_in.reports and stand_in.ended
+    combined = stand_in.written["Combined"].reshape(16, 16, 4)
+    assert np.all(np.isfinite(combined)) and combined[..., :3].mean() > 0.01
