@@ -61,3 +61,45 @@ def floor_points(width=64, height=64, view=8.0):
     ys = view * height / width / 2.0 - (np.arange(height) + 0.5) * step
     x, y = np.meshgrid(xs, ys)
     return np.stack([x, y, np.zeros_like(x)], axis=-1)
+
+
+def box_mesh(size, location=(0.0, 0.0, 0.0), rotation_z=0.0):
+    """Vertices and outward-wound triangles of a box standing on z = location z (as the samples' box_object)."""
+    sx, sy, sz = (0.5 * s for s in size)
+    v = np.array([(x, y, z) for z in (0.0, 2 * sz) for y in (-sy, sy) for x in (-sx, sx)], float)
+    c, s = np.cos(rotation_z), np.sin(rotation_z)
+    v = v @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) + np.asarray(location, float)
+    quads = [(0, 2, 3, 1), (4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2), (1, 3, 7, 5)]
+    return v, np.array([t for a, b, c_, d in quads for t in ((a, b, c_), (a, c_, d))])
+
+
+def cornell_box(scale=1.0, offset=(0.0, 0.0, 0.0), width=32, height=32, light_power=40.0, boxes=True,
+                rebase=True):
+    """The Cornell box sample (sample_blends/make_samples.py) as a core scene, scaled by `scale` about the
+    floor's centre and moved by `offset`; the light's power is scaled by scale^2 so that radiance is unchanged."""
+    from photon_engine.core import AreaLight
+    from make_samples import GREEN, RED, WHITE
+    s, offset = float(scale), np.asarray(offset, float)
+    place = lambda p: np.asarray(p, float) * s + offset
+    b = SceneBuilder()
+    white, red, green = (b.material(n, diffuse=c) for n, c in (("White", WHITE), ("Red", RED), ("Green", GREEN)))
+    walls = {
+        "Floor": ([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)], white),
+        "Ceiling": ([(-1, -1, 2), (-1, 1, 2), (1, 1, 2), (1, -1, 2)], white),
+        "Back Wall": ([(-1, 1, 0), (1, 1, 0), (1, 1, 2), (-1, 1, 2)], white),
+        "Left Wall": ([(-1, -1, 0), (-1, 1, 0), (-1, 1, 2), (-1, -1, 2)], red),
+        "Right Wall": ([(1, -1, 0), (1, -1, 2), (1, 1, 2), (1, 1, 0)], green),
+    }
+    for name, (v, m) in walls.items():
+        b.add_mesh(name, place(v), [(0, 1, 2), (0, 2, 3)], material=m)
+    if boxes:
+        for name, size, loc, rot in (("Tall Box", (0.6, 0.6, 1.2), (-0.35, 0.3, 0.0), 18.0),
+                                     ("Short Box", (0.6, 0.6, 0.6), (0.4, -0.35, 0.0), -17.0)):
+            v, f = box_mesh(size, loc, np.radians(rot))
+            b.add_mesh(name, place(v), f, material=white)
+    light = AreaLight("Area Light", place((0.0, 0.0, 1.98)), np.array([0.25 * s, 0, 0]), np.array([0, 0.25 * s, 0]),
+                      np.array([0.0, 0.0, -1.0]), np.full(3, light_power * s * s))
+    # the sample's 50 mm lens on a 36 mm sensor, clip planes scaled with the scene
+    to_world = look_at(place((0.0, -4.0, 1.0)), place((0.0, 0.0, 1.0)))
+    proj = perspective(2.0 * np.arctan(18.0 / 50.0), width, height, near=0.01 * s, far=100.0 * s)
+    return b.build(camera=Camera(to_world, proj, width, height), lights=[light], rebase=rebase)

@@ -275,6 +275,7 @@ def validate(scene):
             raise SceneError("the camera's transform or lens is not finite")
 
     scene = _validate_geometry(scene, warnings)
+    scene = _rebase(scene)
     scene = replace(scene, materials=_validate_materials(scene.materials, warnings))
     scene = replace(scene, lights=tuple(_validate_lights(scene.lights, warnings)))
     world = np.asarray(scene.world, dtype=np.float64)
@@ -307,10 +308,17 @@ def _validate_geometry(scene, warnings):
         longest2 = np.max(np.stack([np.einsum("ij,ij->i", e, e) for e in (e1, e2, e3)]), axis=0)
         degenerate = ~non_finite & ~(area2 > DEGENERATE_AREA_RATIO * longest2)
     drop = non_finite | degenerate
+    mat = np.asarray(scene.material_index, dtype=np.int64)
+    duplicate = _duplicates(corners, mat, ~drop)
+    drop |= duplicate
 
     names = scene.object_names
     obj = np.asarray(scene.object_index)
-    for o in np.unique(obj[drop]):
+    for o in np.unique(obj[duplicate]):
+        n_dup = int(np.count_nonzero(duplicate & (obj == o)))
+        warnings.append(f"Object '{_name(names, o)}': skipped {n_dup} triangles that coincide with another "
+                        "of the same material (a duplicated face would emit or block twice)")
+    for o in np.unique(obj[non_finite | degenerate]):
         parts = []
         n_bad = int(np.count_nonzero(non_finite & (obj == o)))
         n_deg = int(np.count_nonzero(degenerate & (obj == o)))
@@ -340,11 +348,65 @@ def _validate_geometry(scene, warnings):
     # downstream (bounds, Embree) ever reads a non-finite coordinate.
     pos = pos.copy()
     pos[~np.all(np.isfinite(pos), axis=1)] = 0.0
-    mat = np.asarray(scene.material_index, dtype=np.int64)[keep]
+    mat = mat[keep]
     n_mat = len(scene.materials)
     mat = np.where((mat < 0) | (mat >= n_mat), 0, mat)
     return replace(scene, positions=pos, triangles=tri[keep].astype(np.int32), corner_normals=normals,
                    material_index=mat.astype(np.int32), object_index=obj[keep].astype(np.int32))
+
+
+def _duplicates(corners, material, candidate):
+    """(nt,) True for each candidate triangle whose corners (in any order) and material equal those of an
+    earlier candidate. corners (nt, 3, 3) float64.
+
+    Triangles are hashed by an order-independent sum of per-corner hashes of
+    the float32 coordinates' bits, so that this costs one sort; equal hashes
+    are then compared exactly.
+    """
+    nt = len(corners)
+    out = np.zeros(nt, bool)
+    at = np.flatnonzero(candidate)
+    if len(at) < 2:
+        return out
+    c = (corners[at].astype(np.float32) + np.float32(0.0))      # + 0 turns -0.0 into 0.0
+    bits = c.view(np.uint32).astype(np.uint64)                   # (k, 3 corners, 3 coordinates)
+    with np.errstate(over="ignore"):
+        h = (bits[..., 0] * np.uint64(0x9E3779B97F4A7C15)) ^ (bits[..., 1] * np.uint64(0xC2B2AE3D27D4EB4F)) \
+            ^ (bits[..., 2] * np.uint64(0x165667B19E3779F9))
+        h ^= h >> np.uint64(31)
+        h *= np.uint64(0xBF58476D1CE4E5B9)
+        h ^= h >> np.uint64(29)
+        key = h.sum(axis=1, dtype=np.uint64) + material[at].astype(np.uint64) * np.uint64(0x94D049BB133111EB)
+    order = np.argsort(key, kind="stable")
+    same = np.flatnonzero(key[order][1:] == key[order][:-1])
+    if len(same) == 0:
+        return out
+    # exact check: the corners sorted by their hash, and the material
+    by_corner = np.take_along_axis(c, np.argsort(h, axis=1)[:, :, None], axis=1).reshape(-1, 9)
+    a, b = order[same], order[same + 1]
+    equal = np.all(by_corner[a] == by_corner[b], axis=1) & (material[at][a] == material[at][b])
+    out[at[b[equal]]] = True
+    return out
+
+
+def _rebase(scene):
+    """The scene shifted so that its geometry's bounds are centred on the origin, when that gains precision.
+
+    float32 positions far from the origin have a coarse grid, and ray offsets
+    scale with the coordinates' magnitude (geometry.OFFSET_SCALE): a scene
+    built 1e5 units away without SceneBuilder's rebasing would get offsets
+    of about a unit. The shift is exact for the float32 vertices (their grid
+    is finer near the origin); lights and camera move in float64.
+    """
+    if len(scene.triangles) == 0:
+        return scene
+    lo, hi = scene.bounds()
+    center = 0.5 * (lo + hi)
+    if np.max(np.abs(center)) <= np.max(hi - lo):
+        return scene    # the origin is within the scene's own size: nothing to gain
+    positions = (scene.positions.astype(np.float64) - center).astype(np.float32)
+    return replace(scene, positions=positions, lights=tuple(shifted(light, center) for light in scene.lights),
+                   camera=shifted(scene.camera, center), origin=np.asarray(scene.origin, np.float64) + center)
 
 
 def _validate_materials(m, warnings):
