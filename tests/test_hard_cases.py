@@ -140,6 +140,22 @@ def test_duplicate_coincident_faces_are_skipped_with_a_warning():
         np.testing.assert_allclose(image, light_passes(single)[name], rtol=1e-5, atol=1e-7, err_msg=name)
 
 
+def test_an_emissive_panel_lights_the_floor_as_the_area_light_of_its_shape():
+    """An emitter that is geometry: its photons must not stop on itself, nor its shadow rays."""
+    panel = lambda: lamp_panel_scene()
+    b = SceneBuilder()
+    b.add_mesh("Floor", *quad(5.0), material=b.material("Floor", diffuse=(0.5,) * 3))
+    # radiance 5 over 1 m^2, one-sided: 5 pi W (the panel's upper side lights nothing here)
+    area = AreaLight("Area", np.array([0.0, 0.0, 2.0]), np.array([0.5, 0.0, 0.0]), np.array([0.0, 0.5, 0.0]),
+                     np.array([0.0, 0.0, -1.0]), np.full(3, 5.0 * np.pi))
+    reference = render(b.build(camera=top_view(height_above=1.5), lights=[area], rebase=False), FAST)
+    out = render(panel(), FAST)
+    assert_finite(out)
+    for name in ("Direct", "Photon Map"):
+        noise = seed_noise(panel, FAST, name)
+        assert_alike(out.passes[name], reference.passes[name], noise, what=name)
+
+
 def test_a_plane_seen_from_behind_looks_like_its_front():
     """Surfaces are two-sided: a floor wound the other way (its back towards camera and lamp) renders the same."""
     lamp = [PointLight("Lamp", np.array([1.0, 0.5, 3.0]), np.full(3, 100.0))]
@@ -193,3 +209,83 @@ def test_non_manifold_meshes_render():
                  FAST)
     assert_finite(out)
     assert out.passes["Direct"].mean() > 0.01 and out.passes["Caustics"].max() > 0.0
+
+
+# --- lights ----------------------------------------------------------------------------------
+
+def ceiling_light_scene(below=0.0):
+    """The Cornell box with its light flush with the ceiling, or `below` under it."""
+    scene = cornell_box()
+    light = scene.lights[0]
+    # the box is rebased by its centre (0, 0, 1): the ceiling is at z = 1
+    return replace(scene, lights=(replace(light, center=np.array([0.0, 0.0, 1.0 - below])),))
+
+
+def test_a_light_flush_with_the_ceiling_lights_as_one_just_below_it():
+    settings = replace(FAST, samples=8, global_photons=50_000, caustic_photons=0)
+    flush = render(ceiling_light_scene(0.0), settings)
+    assert_finite(flush)
+    below = render(ceiling_light_scene(1e-4), settings)
+    for name in ("Direct", "Indirect", "Photon Map"):
+        noise = seed_noise(lambda: ceiling_light_scene(1e-4), settings, name)
+        assert_alike(flush.passes[name], below.passes[name], noise, what=name)
+
+
+def test_a_point_light_on_the_floor_leaves_it_black():
+    """Light from a point in the floor's plane meets the floor edge-on: no irradiance anywhere on it (as
+    in Cycles); the photons sent into the floor from the light itself pass (they once piled up at the lamp,
+    an estimate of 1e22)."""
+    out = render(plane_scene([PointLight("On Floor", np.array([0.5, 0.0, 0.0]), np.full(3, 100.0))]), FAST)
+    assert_finite(out)
+    for name, image in light_passes(out).items():
+        assert np.all(image == 0.0), name
+    # a sphere light resting on the floor lights it
+    out = render(plane_scene([PointLight("Ball", np.array([0.5, 0.0, 0.3]), np.full(3, 100.0), radius=0.3,
+                                         soft_falloff=False)]), FAST)
+    assert_finite(out)
+    assert out.passes["Direct"].mean() > 0.01
+    assert out.passes["Photon Map"].mean() == pytest.approx(out.passes["Direct"].mean(), rel=0.1)
+
+
+def test_lights_of_zero_size_or_power_are_skipped_by_name():
+    good = PointLight("Good", np.array([0.0, 0.0, 3.0]), np.full(3, 50.0))
+    odd = [AreaLight("Flat Area", np.array([0.0, 0.0, 2.0]), np.zeros(3), np.array([0.0, 0.5, 0.0]),
+                     np.array([0.0, 0.0, -1.0]), np.full(3, 10.0)),
+           SpotLight("Shut Spot", np.array([0.0, 0.0, 2.0]), np.full(3, 10.0), np.array([0.0, 0.0, -1.0]), 0.0, 0.1),
+           PointLight("Dark", np.array([1.0, 0.0, 2.0]), np.zeros(3)),
+           SunLight("Dark Sun", np.array([0.0, 0.0, -1.0]), np.zeros(3))]
+    out = render(plane_scene([good] + odd, width=32, height=32), FAST)
+    alone = render(plane_scene([good], width=32, height=32), FAST)
+    assert_finite(out)
+    for light, words in zip(odd, ("zero size", "zero angle", "zero power", "zero power")):
+        assert any(f"'{light.name}'" in w and words in w for w in out.warnings), (light.name, out.warnings)
+    assert out.stats["lights"] == 1
+    for name, image in light_passes(out).items():
+        np.testing.assert_array_equal(image, light_passes(alone)[name], err_msg=name)
+    # a point light of zero radius is a point, not a zero-size emitter
+    point = render(plane_scene([replace(good, radius=0.0, soft_falloff=False)], width=32, height=32), FAST)
+    np.testing.assert_array_equal(point.passes["Direct"], alone.passes["Direct"])
+
+
+def test_a_sun_over_no_geometry_renders_black():
+    scene = empty_scene(camera=top_view(), lights=(SunLight("Sun", np.array([0.3, 0.0, -1.0]), np.full(3, 3.0)),))
+    out = render(scene, FAST)
+    assert_finite(out)
+    for name, image in light_passes(out).items():
+        assert np.all(image == 0.0), name
+    assert np.all(out.passes["Depth"] == film.DEPTH_OF_BACKGROUND)
+
+
+def test_an_empty_scene_renders_its_world_or_black():
+    dark = render(empty_scene(camera=top_view()), FAST)
+    assert_finite(dark)
+    assert any("no lights" in w for w in dark.warnings)
+    for name, image in dark.passes.items():
+        if name != "Depth" and not (name == "Combined"):
+            assert np.all(image == 0.0), name
+    world = np.array([0.2, 0.3, 0.4])
+    lit = render(empty_scene(camera=top_view(), world=world), FAST)
+    assert_finite(lit)
+    np.testing.assert_allclose(lit.passes["Emission"], np.broadcast_to(world, lit.passes["Emission"].shape), rtol=1e-6)
+    np.testing.assert_allclose(lit.passes["Combined"][..., :3], lit.passes["Emission"], rtol=1e-6)
+

@@ -127,6 +127,23 @@ class Geometry:
         parts = self._run(o, d, t, "OCCLUDED")
         return (parts[0] if len(parts) == 1 else np.concatenate(parts)) == 0
 
+    def shadowed(self, points, prim, directions, distance):
+        """True where something blocks the way from surface points (3, n) on triangles prim (n,) to the
+        light points `distance` (n,) away along unit `directions` (3, n) (FAR: towards infinity).
+
+        The ray starts just off the surface (offset_origins) and is aimed from
+        there at the light point itself: along the original direction it would
+        reach the light's plane early by the offset over the cosine there, and
+        find the emitter's own surface (or the wall a light is flush with)
+        in its way at grazing angles.
+        """
+        origins = self.offset_origins(points, prim, directions)
+        finite = distance < np.float32(0.5 * FAR)
+        to = points + directions * np.where(finite, distance, 0.0).astype(points.dtype) - origins
+        length = np.sqrt(dot(to, to))
+        aim = np.where(finite, to / np.where(length > 0.0, length, 1.0), directions)
+        return self.occluded(origins, aim, np.where(finite, length, distance))
+
     def _prepare(self, origins, directions, tmax):
         # embreex wants (n, 3) float32 rows
         o = np.ascontiguousarray(origins.T, dtype=np.float32)

@@ -422,8 +422,7 @@ def sample_direct(geometry, lights, surface, rng):
         if len(ok) == 0:
             continue
         w = gather(s.wi, ok)
-        origins = geometry.offset_origins(gather(surface.points, ok), surface.prim[ok], w)
-        free = ~geometry.occluded(origins, w, s.tmax[ok])
+        free = ~geometry.shadowed(gather(surface.points, ok), surface.prim[ok], w, s.tmax[ok])
         ws.append(w[:, free])
         ls.append(gather(li, ok[free]))
         ps.append(ok[free])

@@ -48,6 +48,14 @@ def _safe_inverse(x):
     return 1.0 / np.where(x > 0.0, x, np.inf)
 
 
+def _stop_short(distance, q, magnitude=None):
+    """Shadow-ray length (n,) to light points q (3, n) at `distance`, stopped short of them by more than
+    a surface offset there: a wall the light touches (a lamp set into the ceiling), or an emissive
+    surface itself, must not shadow it. magnitude (n,): coordinates' magnitude there, if larger than q's."""
+    m = sampling.abs_max(q) if magnitude is None else np.maximum(sampling.abs_max(q), magnitude)
+    return np.maximum(distance - np.float32(4.0 * OFFSET_SCALE) * m, 0.0)
+
+
 # --- photon emission: shared pieces -------------------------------------------------
 
 @dataclass
@@ -204,7 +212,7 @@ class _RoundEmitter:
         r = self.radius
         if r <= 0.0:
             inv = _safe_inverse(d)
-            return to_light * inv, d, self.intensity * (inv * inv)
+            return to_light * inv, _stop_short(d, self.position), self.intensity * (inv * inv)
         axis = to_light * _safe_inverse(d)
         u = uniform(rng, 2, p.shape[1])
         if self.soft:
@@ -216,7 +224,8 @@ class _RoundEmitter:
             dist = np.sqrt(dist2)
             wi = to_q * _safe_inverse(dist)
             cos_l = dot(wi, axis)
-            return wi, dist, self.radiance * (cos_l * np.float32(np.pi * r * r) * _safe_inverse(dist2))
+            return (wi, _stop_short(dist, p + to_q),
+                    self.radiance * (cos_l * np.float32(np.pi * r * r) * _safe_inverse(dist2)))
         # a sphere: uniform in the cone it subtends; li = L x solid angle, with
         # 1 - cos_max written as sin^2 / (1 + cos_max) to keep small spheres precise
         inside = d <= r
@@ -229,7 +238,9 @@ class _RoundEmitter:
         li = self.radiance * ((2.0 * np.pi) * sin2 / (1.0 + cos_max))
         # a point inside the sphere sees the light as a point at its centre
         li = np.where(inside, self.intensity * _safe_inverse(d2), li)
-        return np.where(inside, axis, wi), np.where(inside, d, np.maximum(dist, 0.0)), li
+        dist = np.where(inside, d, np.maximum(dist, 0.0))
+        wi = np.where(inside, axis, wi)
+        return wi, _stop_short(dist, p + wi * dist), li
 
     # photon emission (the direction profile is overridden by Spot)
 
@@ -475,7 +486,7 @@ class Area:
         wi = to_light * _safe_inverse(d)
         cos_l = -dot(wi, self.normal)
         g = self.spread_factor(cos_l) * (cos_l * np.float32(self.area)) * _safe_inverse(d2)
-        return LightSample(wi, d, self.radiance * g)
+        return LightSample(wi, _stop_short(d, p + to_light), self.radiance * g)
 
     def visible(self, origins, directions, tmax):
         denom = dot(directions, self.normal)
@@ -549,10 +560,8 @@ class EmissiveTriangles:
         wi = to_light * _safe_inverse(d)
         cos_l = np.abs(dot(wi, np.take(self.geometry.normals, prim, axis=1)))
         g = cos_l * self.inv_pdf[pick] * _safe_inverse(d2)
-        # Stop the shadow ray short of the emitter itself, by more than the
-        # offset a surface there would get.
-        margin = np.float32(4.0 * OFFSET_SCALE) * np.maximum(sampling.abs_max(q), self.geometry.magnitude[prim])
-        return LightSample(wi, np.maximum(d - margin, 0.0), np.take(self.radiance, pick, axis=1) * g)
+        return LightSample(wi, _stop_short(d, q, self.geometry.magnitude[prim]),
+                           np.take(self.radiance, pick, axis=1) * g)
 
 
 class World:

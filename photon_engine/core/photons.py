@@ -20,8 +20,9 @@ import numpy as np
 from . import materials, sampling
 from .lights import Targets, allocate
 from .parallel import run_batches
+from .geometry import OFFSET_SCALE, Hits
 from .photon_map import PhotonMap
-from .sampling import dot, gather
+from .sampling import abs_max, dot, gather
 
 # Photons emitted per batch. Measured on the Cornell box with two threads
 # (bench/photon_rate.py): 2^16 and 2^17 trace about 1.8 M bounces/s, 2^14
@@ -155,6 +156,8 @@ def trace(kind, scene, geometry, max_depth, o, d, power, rng):
             break
         hits = geometry.intersect(o, d)
         bounces += o.shape[1]
+        if depth == 0:
+            hits = _past_the_emitter(geometry, o, d, hits)
         keep = np.flatnonzero(hits.hit)
         if len(keep) == 0:
             break
@@ -188,6 +191,30 @@ def trace(kind, scene, geometry, max_depth, o, d, power, rng):
 
     parts = stored or [_NOTHING_STORED]
     return tuple(np.concatenate([s[i] for s in parts], axis=-1) for i in range(5)), bounces
+
+
+def _past_the_emitter(geometry, o, d, hits):
+    """Hits of emitted photons, with a hit within a surface offset of the emission point traced past.
+
+    Such a hit is the surface the light lies on: an area light flush with the
+    ceiling, a lamp on a wall, an emissive triangle itself. Stored there, the
+    photons would pile up at the light (an estimate without bound); the light
+    sampling of the camera pass likewise ignores them (lights._stop_short).
+    """
+    hit = np.flatnonzero(hits.hit)
+    if len(hit) == 0:
+        return hits
+    eps = np.float32(4.0 * OFFSET_SCALE) * np.maximum(abs_max(gather(o, hit)), np.take(geometry.magnitude,
+                                                                                      hits.prim[hit]))
+    close = hits.t[hit] <= eps
+    if not np.any(close):
+        return hits
+    again = hit[close]
+    step = 2.0 * eps[close]
+    second = geometry.intersect(gather(o, again) + gather(d, again) * step, gather(d, again))
+    prim, t, u, v = hits.prim.copy(), hits.t.copy(), hits.u.copy(), hits.v.copy()
+    prim[again], t[again], u[again], v[again] = second.prim, second.t + step, second.u, second.v
+    return Hits(prim, t, u, v)
 
 
 # (position, power, direction, normal, indirect) of no photon
