@@ -1,0 +1,408 @@
+"""Error against time, Photon Map against Cycles, on four scenes; and where Photon Map's time goes.
+
+    ./dev python bench/benchmark.py [--quick] [--size 128] [--scenes NAME ...]
+
+In one run on one machine, each scene is rendered by Cycles at a ladder of
+samples and by Photon Map at a ladder of (photons, gather rays, samples), all
+through Blender's render call, whose wall time is the one compared. Each
+image's Combined is compared with a converged reference: the closed-form
+value for the white furnace; for the other scenes Cycles at many samples,
+made once by bench/make_references.py and kept in bench/reference/ as small
+float EXRs. Writes
+
+    bench/results.md          per render: wall seconds, relative RMSE, relative RMSE of 4 x 4 block means,
+                              mean brightness / the reference's; per Photon Map render, where the time went
+    bench/error_vs_time.png   log-log error against time, one panel per scene, one curve per engine
+    bench/images.png          per scene: the reference, and each engine's image at the top of its ladder
+
+and prints, per scene, Cycles' error / ours at equal wall time (both curves
+interpolated in log-log at the same time, within the span both ladders
+cover). --quick runs three rungs of each ladder, to check the script.
+
+Scenes (128 x 128):
+    cornell_box      the diffuse Cornell box sample
+    cornell_spheres  the box with a mirror and a glass sphere (caustic under the glass)
+    metal_ring       the mirror ring under a low sun, the sun widened from 0.5 to 15 degrees: under the
+                     sample's 0.5-degree sun a floor point finds the caustic's light through the mirror
+                     with a probability of about 1e-5 per path, so no affordable Cycles render converges
+    furnace          a closed diffuse sphere (albedo 0.8, radius 1 m) with a 10 W point light at its
+                     centre, seen from inside: every pixel is rho P / (4 pi^2 R^2 (1 - rho)) exactly
+                     (direct light is uniform, and inside a sphere every surface element sees every other
+                     one alike, so each bounce multiplies the irradiance by rho)
+"""
+
+import argparse
+import math
+import os
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path[:0] = [ROOT, os.path.join(ROOT, "sample_blends"), os.path.join(ROOT, "tests")]
+
+SIZE = 128
+# Light bounces for both engines: Cycles' bounce limits and Photon Map's max_depth. In the furnace
+# 0.8^64 of the light is left out; with the sample's 16, 0.8^17 = 2%.
+BOUNCES = 64
+CYCLES_LADDER = (8, 16, 32, 64, 128, 256, 512)
+# (global photons, caustic photons, final gather rays, samples per pixel)
+OURS_LADDER = ((25_000, 25_000, 1, 4), (50_000, 50_000, 1, 8), (100_000, 100_000, 1, 16),
+               (200_000, 200_000, 1, 32), (400_000, 400_000, 1, 64), (800_000, 800_000, 1, 128),
+               (1_600_000, 1_600_000, 2, 128))
+QUICK = {"cycles": (8, 32, 128), "ours": (0, 2, 4)}
+
+RING_SUN_ANGLE = 15.0                          # degrees
+FURNACE = dict(albedo=0.8, power=10.0, radius=1.0)
+
+
+# --- scenes --------------------------------------------------------------------------
+
+def furnace_value(albedo, power, radius):
+    """Radiance of every wall point of the closed sphere (Blender's point light: intensity P / (4 pi))."""
+    return albedo * power / (4.0 * math.pi ** 2 * radius ** 2 * (1.0 - albedo))
+
+
+def build_furnace(resolution, albedo, power, radius):
+    import bpy
+    import make_samples
+    scene = make_samples.reset()
+    scene.name = "White Furnace"
+    wall = make_samples.diffuse_material("Wall", (albedo,) * 3)
+    # 20,480 flat facets: their centres lie 2e-4 R inside the sphere, far below the noise measured
+    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=5, radius=radius, location=(0.0, 0.0, 0.0))
+    sphere = bpy.context.active_object
+    sphere.name = "Sphere"
+    sphere.data.materials.append(wall)
+    light_data = bpy.data.lights.new("Lamp", "POINT")
+    light_data.energy = power
+    light_data.shadow_soft_size = 0.0     # a point: nothing for the camera to see
+    light = bpy.data.objects.new("Lamp", light_data)
+    scene.collection.objects.link(light)
+    make_samples.add_camera(scene, (0.0, -0.5 * radius, 0.1 * radius), (math.radians(80.0), 0.0, 0.0), lens=24.0)
+    return make_samples.finish(scene, resolution)
+
+
+def build(name, resolution):
+    """The bpy scene of benchmark scene `name`."""
+    import bpy
+    import make_samples
+    if name == "furnace":
+        return build_furnace(resolution, **FURNACE)
+    scene = make_samples.SAMPLES[name](resolution=resolution)
+    if name == "metal_ring":
+        bpy.data.lights["Sun"].angle = math.radians(RING_SUN_ANGLE)
+    return scene
+
+
+SCENES = {
+    "cornell_box": "diffuse Cornell box",
+    "cornell_spheres": "glass and mirror spheres",
+    "metal_ring": f"caustic ring ({RING_SUN_ANGLE:g} degree sun)",
+    "furnace": "white furnace (closed sphere, albedo 0.8)",
+}
+
+
+def reference_path(name, size, samples):
+    return os.path.join(HERE, "reference", f"{name}_{size}px_{samples}spp.exr")
+
+
+def find_reference(name, size):
+    """(image (h, w, 3), words saying what it is, its own relative RMSE or None) for scene `name`."""
+    if name == "furnace":
+        value = furnace_value(**FURNACE)
+        return np.full((size, size, 3), value, np.float32), f"closed form {value:.5f}", 0.0
+    import json
+    from photon_engine.core import film
+    folder = os.path.join(HERE, "reference")
+    index_path = os.path.join(folder, "references.json")
+    index = json.load(open(index_path)) if os.path.exists(index_path) else {}
+    entry = index.get(f"{name}_{size}px")
+    if entry is None or not os.path.exists(os.path.join(folder, entry["file"])):
+        raise SystemExit(f"error: no reference image for {name} at {size} x {size} in {folder}; "
+                         f"make it with: ./dev python bench/make_references.py --scenes {name} --size {size}")
+    image = film.passes_from_channels(film.read_exr(os.path.join(folder, entry["file"])))["Combined"][..., :3]
+    return image, f"Cycles {entry['samples']} samples", entry.get("relative_rmse")
+
+
+# --- rendering -------------------------------------------------------------------------
+
+class CoreStats:
+    """Stands in for photon_engine.core.render: keeps each render's stats, and has every render trace its own
+    photon maps (the engine would reuse maps kept from an earlier render with the same photon settings)."""
+
+    def __init__(self):
+        import photon_engine.core as core
+        self._render = core.render
+        core.render = self
+        self.last = None
+
+    def __call__(self, *args, **kwargs):
+        kwargs.pop("map_cache", None)
+        kwargs.pop("map_directory", None)
+        out = self._render(*args, **kwargs)
+        self.last = out.stats
+        return out
+
+
+def use_cycles(scene, samples):
+    import blend
+    blend.use_cycles(scene, samples, seed=1, bounces=BOUNCES)
+
+
+def use_ours(scene, global_photons, caustic_photons, gather, samples):
+    pm = scene.photon_map
+    pm.global_photons, pm.caustic_photons, pm.final_gather_rays, pm.samples = (global_photons, caustic_photons,
+                                                                                 gather, samples)
+    pm.max_depth = BOUNCES
+
+
+def render(bpy, scene, engine, path):
+    import blend
+    start = time.perf_counter()
+    passes = blend.render_passes(bpy, scene, path, engine)
+    return time.perf_counter() - start, passes["Combined"][..., :3]
+
+
+def errors(image, reference):
+    """(relative RMSE, relative RMSE of 4 x 4 block means, mean / reference mean)."""
+    import blend
+    mean = float(reference.mean())
+    down = blend.block_means(image, 4), blend.block_means(reference, 4)
+    if not np.all(np.isfinite(image)):
+        raise SystemExit("error: a rendered image has NaN or infinite pixels")
+    return (float(np.sqrt(np.mean((image - reference) ** 2))) / mean,
+            float(np.sqrt(np.mean((down[0] - down[1]) ** 2))) / mean,
+            float(image.mean()) / mean)
+
+
+def equal_time(cycles, ours):
+    """Cycles' error / ours at equal time, on log-log interpolations of both (time, error) curves.
+
+    Returns (ratio at the geometric middle of the times both ladders cover, that time, smallest and largest
+    ratio over that span), or None when the ladders' times do not overlap.
+    """
+    tc, ec = np.log([r[0] for r in cycles]), np.log([r[1] for r in cycles])
+    to, eo = np.log([r[0] for r in ours]), np.log([r[1] for r in ours])
+    lo, hi = max(tc.min(), to.min()), min(tc.max(), to.max())
+    if lo >= hi:
+        return None
+    oc, oo = np.argsort(tc), np.argsort(to)
+    t = np.linspace(lo, hi, 41)
+    ratio = np.exp(np.interp(t, tc[oc], ec[oc]) - np.interp(t, to[oo], eo[oo]))
+    return float(ratio[20]), float(np.exp(t[20])), float(ratio.min()), float(ratio.max())
+
+
+def ours_label(settings, has_caustics):
+    g, c, gather, spp = settings
+    photons = f"{g // 1000}k+{c // 1000}k" if has_caustics else f"{g // 1000}k"
+    return f"{photons} photons, {gather} gather, {spp} spp"
+
+
+def breakdown(stats, wall):
+    """Where a Photon Map render's time went, from the core's stats (see photon_engine/core/timing.py)."""
+    s = lambda key: float(stats.get(key, 0.0))
+    threads = int(stats.get("threads", 1))
+    core = s("seconds_total")
+    tracing = s("global_seconds") + s("caustic_seconds")
+    build_tree = s("seconds_photons_kdtree_build")
+    precompute = max(s("seconds_photons") - tracing - build_tree, 0.0)
+    phases = {"blender": max(wall - core, 0.0), "setup": max(core - s("seconds_photons") - s("seconds_camera"), 0.0),
+              "tracing": tracing, "kd_build": build_tree, "precompute": precompute, "camera": s("seconds_camera")}
+    cpu = s("seconds_photons_cpu") + s("seconds_camera_cpu")
+    embree = s("seconds_photons_embree") + s("seconds_camera_embree")
+    kdtree = sum(s(f"seconds_{p}_kdtree_{k}") for p in ("photons", "camera") for k in ("build", "query"))
+    capacity = max(core * threads, 1e-12)
+    camera_cpu = max(s("seconds_camera_cpu"), 1e-12)
+    camera_reads = s("seconds_camera_map_lookup") + s("seconds_camera_map_estimate")
+    shares = {"embree": embree / capacity, "kdtree": kdtree / capacity,
+              "own": max(cpu - embree - kdtree, 0.0) / capacity, "idle": max(capacity - cpu, 0.0) / capacity,
+              "camera_embree": s("seconds_camera_embree") / camera_cpu, "camera_reads": camera_reads / camera_cpu,
+              "camera_shading": max(camera_cpu - s("seconds_camera_embree") - camera_reads, 0.0) / camera_cpu}
+    return phases, shares, threads
+
+
+# --- the run ---------------------------------------------------------------------------
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--size", type=int, default=SIZE)
+    parser.add_argument("--scenes", nargs="+", default=list(SCENES), choices=list(SCENES))
+    parser.add_argument("--quick", action="store_true", help="three rungs of each ladder, to check the script")
+    parser.add_argument("--out", default=HERE, help="folder for results.md and error_vs_time.png")
+    args = parser.parse_args()
+    cycles_ladder = [s for s in CYCLES_LADDER if s in QUICK["cycles"]] if args.quick else list(CYCLES_LADDER)
+    ours_ladder = [OURS_LADDER[i] for i in QUICK["ours"]] if args.quick else list(OURS_LADDER)
+
+    import bpy
+    import photon_engine
+    photon_engine.register()
+    core_stats = CoreStats()
+    tmp = tempfile.mkdtemp()
+    references = {name: find_reference(name, args.size) for name in args.scenes}
+
+    # the first render of each engine in a process loads kernels and caches: not measured
+    scene = build(args.scenes[0], 32)
+    use_cycles(scene, 1)
+    render(bpy, scene, "CYCLES", os.path.join(tmp, "warm.exr"))
+    use_ours(scene, 10_000, 10_000, 1, 1)
+    render(bpy, scene, "PHOTON_MAP", os.path.join(tmp, "warm.exr"))
+
+    started = time.perf_counter()
+    results, timing, images = {}, {}, {}
+    for name in args.scenes:
+        reference, what, _ = references[name]
+        print(f"{name} at {args.size} x {args.size}, against {what}", flush=True)
+        scene = build(name, args.size)
+        rows = []
+        for spp in cycles_ladder:
+            use_cycles(scene, spp)
+            seconds, image = render(bpy, scene, "CYCLES", os.path.join(tmp, "cycles.exr"))
+            rows.append(("Cycles", f"{spp} spp", seconds) + errors(image, reference))
+            images[name] = {"reference": reference, "Cycles": (rows[-1][1], image)}
+            print(f"  Cycles {rows[-1][1]}: {seconds:6.2f} s, relative RMSE {rows[-1][3]:.4f}", flush=True)
+        timing[name] = []
+        for settings in ours_ladder:
+            use_ours(scene, *settings)
+            core_stats.last = None
+            seconds, image = render(bpy, scene, "PHOTON_MAP", os.path.join(tmp, "ours.exr"))
+            if core_stats.last is None:
+                raise SystemExit("error: the Photon Map render's stats were not seen (does the engine still call "
+                                 "photon_engine.core.render?)")
+            label = ours_label(settings, "caustic_stored" in core_stats.last)
+            rows.append(("Photon Map", label, seconds) + errors(image, reference))
+            timing[name].append((label, seconds, core_stats.last))
+            images[name]["Photon Map"] = (label, image)
+            print(f"  Photon Map {label}: {seconds:6.2f} s, relative RMSE {rows[-1][3]:.4f}", flush=True)
+        results[name] = rows
+    total = time.perf_counter() - started
+
+    summary = write_results(args, results, timing, references, total)
+    plot(results, os.path.join(args.out, "error_vs_time.png"), args.size)
+    contact_sheet(images, os.path.join(args.out, "images.png"))
+    print("\n".join(summary))
+    print(f"wrote results.md, error_vs_time.png and images.png in {os.path.relpath(args.out, ROOT)} "
+          f"({total:.0f} s of renders)")
+
+
+def write_results(args, results, timing, references, total):
+    import platform
+    from photon_engine.core import parallel
+    lines = [f"Made by `./dev python bench/benchmark.py{' --quick' if args.quick else ''}` "
+             f"({total:.0f} s of renders; {os.cpu_count()} cores, Photon Map on {parallel.WORKERS} threads, "
+             f"Python {platform.python_version()}).", "",
+             f"Each scene at {args.size} x {args.size}; Cycles with {BOUNCES} bounces, Photon Map with max_depth "
+             f"{BOUNCES}. Wall seconds are Blender's render call (export, render, passes, EXR) for both engines. "
+             "Errors are relative to the reference's mean; *4x4* compares means of 4 x 4 pixel blocks.", ""]
+    lines += ["| scene | reference | the reference's own relative RMSE |", "|---|---|---|"]
+    for name in results:
+        _, what, own = references[name]
+        lines.append(f"| {name} | {what} | {'unknown' if own is None else f'{own:.4f}'} |")
+    lines += ["", "## Error against time", "",
+              "| scene | engine | settings | wall s | rel. RMSE | rel. RMSE 4x4 | mean / reference |",
+              "|---|---|---|---|---|---|---|"]
+    summary = []
+    for name, rows in results.items():
+        for engine, label, seconds, rmse, rmse4, ratio in rows:
+            lines.append(f"| {name} | {engine} | {label} | {seconds:.2f} | {rmse:.4f} | {rmse4:.4f} | {ratio:.4f} |")
+        cycles = [(r[2], r[3]) for r in rows if r[0] == "Cycles"]
+        ours = [(r[2], r[3]) for r in rows if r[0] == "Photon Map"]
+        found = equal_time(cycles, ours)
+        if found is None:
+            summary.append(f"{name}: the two ladders' wall times do not overlap: no equal-time ratio")
+        else:
+            ratio, at, lo, hi = found
+            summary.append(f"{name}: equal-time ratio Cycles' RMSE / ours = {ratio:.2f} at {at:.2f} s "
+                           f"({lo:.2f} to {hi:.2f} over the {min(max(r[0] for r in cycles), max(r[0] for r in ours)):.1f}"
+                           f" s both ladders reach; mean squared error ratio {ratio ** 2:.2f})")
+    lines += ["", "Equal time (both curves interpolated in log-log at the same wall time):", ""]
+    lines += [f"- {line}" for line in summary]
+
+    lines += ["", "## Where Photon Map's time goes", "",
+              "Wall seconds of each phase: *Blender* = the render call outside the core (export, passes, EXR); "
+              "*setup* = validation, Embree BVH, lights; *tracing* = photon paths; *kd-tree* = building the maps' "
+              "kd-trees; *precompute* = the irradiance cache and caustic occupancy; *camera* = camera paths with "
+              "direct light, final gathering and map reads. Then the share of the cores' time in the core "
+              "(core wall x threads): inside Embree, inside scipy's kd-tree (build and queries), in our own numpy "
+              "and Python, and idle (serial steps, the interpreter lock). Last, the camera pass's CPU time split "
+              "into Embree, map reads (irradiance lookups and caustic estimates, with their kd-tree queries) and "
+              "shading (the rest). Measured with thread timers around each native call and the process's CPU "
+              "clock (photon_engine/core/timing.py); on a loaded machine the timers also count waiting for a core.",
+              "",
+              "| scene | settings | wall s | Blender | setup | tracing | kd-tree | precompute | camera "
+              "| Embree | kd-tree | own numpy/Python | idle | camera: Embree / map reads / shading |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    native_all, own_all = [], []
+    for name, entries in timing.items():
+        for label, wall, stats in entries:
+            phases, shares, threads = breakdown(stats, wall)
+            native_all.append(shares["embree"] + shares["kdtree"])
+            own_all.append(shares["own"])
+            lines.append(
+                f"| {name} | {label} | {wall:.2f} | " + " | ".join(f"{phases[k]:.2f}" for k in
+                                                                   ("blender", "setup", "tracing", "kd_build",
+                                                                    "precompute", "camera")) +
+                " | " + " | ".join(f"{100 * shares[k]:.0f}%" for k in ("embree", "kdtree", "own", "idle")) +
+                f" | {100 * shares['camera_embree']:.0f}% / {100 * shares['camera_reads']:.0f}% / "
+                f"{100 * shares['camera_shading']:.0f}% |")
+    if native_all:
+        line = (f"native code (Embree + kd-tree) {100 * np.median(native_all):.0f}% of the cores' time, our own numpy "
+                f"and Python {100 * np.median(own_all):.0f}% (medians over the Photon Map renders)")
+        lines += ["", f"Over all: {line}."]
+        summary.append(line)
+    with open(os.path.join(args.out, "results.md"), "w") as f:
+        f.write("# Benchmark: Photon Map against Cycles\n\n" + "\n".join(lines) + "\n")
+    return summary
+
+
+def plot(results, path, size):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    n = len(results)
+    cols = 2 if n > 1 else 1
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 4.0 * rows), squeeze=False)
+    styles = {"Cycles": ("o--", "tab:blue"), "Photon Map": ("s-", "tab:red")}
+    for ax, (name, data) in zip(axes.ravel(), results.items()):
+        for engine, (style, color) in styles.items():
+            pts = sorted((r[2], r[3]) for r in data if r[0] == engine)
+            ax.loglog([p[0] for p in pts], [p[1] for p in pts], style, color=color, label=engine)
+        ax.set_title(f"{SCENES[name]}, {size} x {size}", fontsize=10)
+        ax.set_xlabel("wall time [s]")
+        ax.set_ylabel("relative RMSE against the reference")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+    for ax in axes.ravel()[n:]:
+        ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+
+
+def contact_sheet(images, path):
+    """The reference and the top of each ladder per scene, all three scaled alike (mean of the reference
+    to 0.18, then the sRGB curve, clipped)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(len(images), 3, figsize=(7.5, 2.6 * len(images)), squeeze=False)
+    for row, (name, entry) in zip(axes, images.items()):
+        reference = entry["reference"]
+        scale = 0.18 / max(float(reference.mean()), 1e-12)
+        panels = [("reference", reference)] + [(f"{engine}, {entry[engine][0]}", entry[engine][1])
+                                               for engine in ("Cycles", "Photon Map")]
+        for ax, (title, image) in zip(row, panels):
+            x = np.clip(image * scale, 0.0, 1.0)
+            srgb = np.where(x <= 0.0031308, 12.92 * x, 1.055 * x ** (1 / 2.4) - 0.055)
+            ax.imshow(srgb, interpolation="nearest")
+            ax.set_title(f"{name}: {title}", fontsize=7)
+            ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+
+
+if __name__ == "__main__":
+    main()
