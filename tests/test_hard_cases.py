@@ -213,6 +213,44 @@ def test_non_manifold_meshes_render():
 
 # --- lights ----------------------------------------------------------------------------------
 
+def test_light_inside_a_closed_mesh_stays_inside():
+    """A lamp and an area light in a closed box floating over a floor: outside, every light pass is black.
+
+    (Photons once leaked at the box's edges, and the floor under the box read
+    the estimates of the box's own floor.)"""
+    b = SceneBuilder()
+    b.add_mesh("Floor", *quad(5.0))
+    b.add_mesh("Box", *box_mesh((1.0, 1.0, 1.0), (0.0, 0.0, 0.5), 0.3))
+    lights = [PointLight("Inside", np.array([0.0, 0.0, 1.0]), np.full(3, 100.0)),
+              AreaLight("Inside Panel", np.array([0.0, 0.0, 1.4]), np.array([0.2, 0.0, 0.0]), np.array([0.0, 0.2, 0.0]),
+                        np.array([0.0, 0.0, -1.0]), np.full(3, 50.0))]
+    out = render(b.build(camera=top_view(), lights=lights, rebase=False), replace(FAST, global_photons=50_000))
+    assert_finite(out)
+    assert out.stats["global_stored"] > 100_000   # the photons were traced, inside
+    for name, image in light_passes(out).items():
+        assert np.all(image == 0.0), name
+
+
+def test_photons_of_a_light_inside_a_box_are_stored_only_inside():
+    """A photon hitting the box's inside on an edge could round to the outside of the neighbouring face
+    and start its next ray there (seed 0 once stored one on the outside of the lid)."""
+    from photon_engine.core.geometry import Geometry
+    from photon_engine.core.lights import build_lights
+    from photon_engine.core.photons import GLOBAL, trace_map
+    b = SceneBuilder()
+    b.add_mesh("Floor", *quad(5.0))
+    b.add_mesh("Box", *box_mesh((1.0, 1.0, 1.0)))
+    scene = b.build(lights=[PointLight("Inside", np.array([0.0, 0.0, 0.5]), np.full(3, 100.0))], rebase=False)
+    geometry = Geometry(scene.positions, scene.triangles, scene.corner_normals)
+    lights = build_lights(scene, geometry)
+    for seed in range(4):
+        photon_map, stats = trace_map(GLOBAL, scene, geometry, lights, Settings(seed=seed), 20_000)
+        assert stats.stored > 90_000
+        # a photon's normal faces where it came from: inside, towards the box's centre
+        towards = (np.array([[0.0], [0.0], [0.5]]) - photon_map.position) * photon_map.normal.astype(np.float32)
+        assert np.count_nonzero(towards.sum(axis=0) <= 0.0) == 0, seed
+
+
 def ceiling_light_scene(below=0.0):
     """The Cornell box with its light flush with the ceiling, or `below` under it."""
     scene = cornell_box()
@@ -289,3 +327,18 @@ def test_an_empty_scene_renders_its_world_or_black():
     np.testing.assert_allclose(lit.passes["Emission"], np.broadcast_to(world, lit.passes["Emission"].shape), rtol=1e-6)
     np.testing.assert_allclose(lit.passes["Combined"][..., :3], lit.passes["Emission"], rtol=1e-6)
 
+
+def test_a_camera_inside_a_closed_box_lit_from_outside_sees_black():
+    """(A box standing on the lit floor would see the floor's light leak in at its foot, within an
+    estimate's radius of the wall: density estimation does not know walls. This box floats.)"""
+    b = SceneBuilder()
+    b.add_mesh("Floor", *quad(5.0))
+    b.add_mesh("Box", *box_mesh((2.0, 2.0, 2.0), (0.0, 0.0, 0.3), 0.2))
+    camera = Camera(look_at((0.0, -0.5, 1.3), (0.0, 0.8, 0.9)), perspective(np.radians(80), 32, 32), 32, 32)
+    out = render(b.build(camera=camera, lights=[PointLight("Lamp", np.array([2.0, -2.0, 3.0]), np.full(3, 300.0))],
+                         world=(0.0, 0.0, 0.0), rebase=False), FAST)
+    assert_finite(out)
+    assert out.stats["global_stored"] > 1000    # the outside is lit
+    for name, image in light_passes(out).items():
+        assert np.all(image == 0.0), name
+    assert np.all(out.passes["Albedo"] > 0.0)   # it sees the box's inside

@@ -89,6 +89,15 @@ class Geometry:
         # (corner, xyz, triangle): shading normals as batches gather them
         self.corner_normals = np.ascontiguousarray(np.transpose(corner_normals, (1, 2, 0)), dtype=np.float32)
         self.magnitude = np.abs(corners).reshape(-1, 9).max(axis=1, initial=0.0).astype(np.float32)  # (nt,)
+        # Barycentric margins (3, nt) that keep hit points OFFSET_SCALE x magnitude
+        # inside each edge (a barycentric coordinate is the distance to its edge
+        # over the triangle's height there): see hit_points.
+        with np.errstate(invalid="ignore", divide="ignore"):
+            edges = np.stack([np.linalg.norm(c[:, 2] - c[:, 1], axis=1), np.linalg.norm(c[:, 0] - c[:, 2], axis=1),
+                              np.linalg.norm(c[:, 1] - c[:, 0], axis=1)])            # opposite corners 0, 1, 2
+            margin = OFFSET_SCALE * self.magnitude.astype(np.float64) * edges / double_area
+        self.edge_margin = np.ascontiguousarray(np.nan_to_num(np.minimum(margin, 1.0 / 3.0), nan=1.0 / 3.0),
+                                                dtype=np.float32)
         self.seconds = 0.0    # thread-seconds spent inside Embree calls (for the render's stats)
         self.rays = 0         # rays traced (64-bit Python int)
         self._seconds_lock = threading.Lock()
@@ -187,7 +196,17 @@ class Geometry:
         Interpolating the corners keeps the error at the rounding of the
         corners, where o + t d would add the error of t times the ray length.
         """
-        return gather(self.v0, prim) + u * gather(self.e1, prim) + v * gather(self.e2, prim)
+        # Hits are kept a little inside the triangle's edges (edge_margin): a hit
+        # on a convex edge, rounded to the outside of the neighbouring face,
+        # would start its next ray beyond that face, which the ray would then
+        # meet from the wrong side (a photon leaking out of a closed box). Pulling
+        # the point along its own triangle never crosses a wall standing on it
+        # away from its edges, as a pull towards the centroid could.
+        m = gather(self.edge_margin, prim)
+        b1, b2 = np.maximum(u, m[1]), np.maximum(v, m[2])
+        b0 = np.maximum(1.0 - u - v, m[0])
+        scale = 1.0 / (b0 + b1 + b2)
+        return gather(self.v0, prim) + (b1 * scale) * gather(self.e1, prim) + (b2 * scale) * gather(self.e2, prim)
 
     def surface(self, prim, u, v, directions):
         """The Surface at hits on triangles prim (k,) with barycentrics u, v, met by rays along directions (3, k)."""

@@ -10,7 +10,8 @@ used (inside a batch, on the batch's own thread, since the cores are busy).
 The estimate of irradiance at x with normal n gathers the k nearest photons
 within the maximum radius, keeps those that lie on a surface facing the same
 way (normals within NORMAL_COS; a photon's normal is stored on the side it
-arrived from, so this also keeps only photons arriving from the front), and
+arrived from, so this also keeps only photons arriving from the front) and
+close to the tangent plane at x (PLANE_SHARE: a disk, not a sphere), and
 divides their kernel-weighted power by the kernel's exact integral over the
 disk:
 
@@ -30,6 +31,13 @@ from . import timing
 # about 25 degrees of the query's: photons of a wall meeting the floor at a
 # corner lie inside the gather sphere but not on the floor.
 NORMAL_COS = 0.9
+
+# ... and only photons within this share of the estimate's radius of the
+# query's tangent plane: the gather sphere squashed to a disk (Jensen), so that
+# a parallel surface close by (the floor under a box, a book on a table) lends
+# none of its photons. A sphere of radius R strays r^2 / 2R from the tangent
+# plane within the disk: below this share wherever r < R / 2.
+PLANE_SHARE = 0.25
 
 # The Gaussian kernel's sharpness (Jensen's beta).
 GAUSS_BETA = 1.953
@@ -208,9 +216,11 @@ class PhotonMap:
         use = found[:, :k]
         flat = np.where(use, index[:, :k], 0).ravel()
         agree = np.zeros((q, k), np.float32)
+        height = np.zeros((q, k), np.float32)
         for axis in range(3):
             agree += np.take(self.normal[axis], flat).reshape(q, k) * normals[axis][:, None]
-        keep = use & (agree > NORMAL_COS)
+            height += (np.take(self.position[axis], flat).reshape(q, k) - points[axis][:, None]) * normals[axis][:, None]
+        keep = use & (agree > NORMAL_COS) & (np.abs(height) <= (PLANE_SHARE * radius)[:, None])
         if only_indirect:
             keep &= np.take(self.indirect, flat).reshape(q, k) > 0
         w = kernel_weights((dist[:, :k] / radius[:, None]).astype(np.float32), kernel) * keep
@@ -275,8 +285,8 @@ class IrradianceCache:
     falls outside the bin's photons (a bin across the edge of a surface), the
     estimate is made at one of them, left out of its own estimate. A lookup reads
     its own bin by a sorted-key search; a query whose bin is empty (at the
-    edges of what photons reached) takes the nearest like-facing bin within
-    the search radius by kd-tree.
+    edges of what photons reached) takes the nearest like-facing bin whose
+    estimate's radius reaches it, by kd-tree.
     """
 
     # Bins are this share of the median estimate radius across: smaller bins
@@ -372,6 +382,7 @@ class IrradianceCache:
             # no map: nothing blurs, and nothing is near enough to need care
             return (out, np.zeros(q, np.float32)) if with_radius else out
         slot, found = self._slots(points, normals)
+        found &= self._on_plane(points, slot)
         for row in range(3):
             out[row] = np.where(found, np.take(self.irradiance[row], slot), 0.0)
         missing = np.flatnonzero(~found)
@@ -391,11 +402,23 @@ class IrradianceCache:
         found = np.isfinite(dist)
         idx = np.where(found, index, 0)
         agree = (self.normal[:, idx.ravel()].reshape(3, q, c) * np.asarray(normals, np.float32)[:, :, None]).sum(0)
-        ok = found & (agree > NORMAL_COS)
+        # a bin's estimate speaks for the disk it gathered from, no farther: beyond
+        # it, a bin across a wall (the floor inside a closed box, seen from the
+        # floor outside) would lend its light where no photon arrived
+        ok = found & (agree > NORMAL_COS) & (dist <= self.radius[idx])
+        ok &= self._on_plane(np.repeat(points, c, axis=1), idx.ravel()).reshape(q, c)
         first = np.argmax(ok, axis=1)
         has = ok[np.arange(q), first]
         chosen = idx[np.arange(q), first]
         return np.where(has, self.irradiance[:, chosen], 0.0).astype(np.float32)
+
+    def _on_plane(self, points, slot):
+        """(q,) True where points (3, q) lie on the plane of bins `slot` (q,), within PLANE_SHARE of their
+        radius (a bin of the floor does not speak for the bottom of a box above it, in the same cube)."""
+        height = np.zeros(points.shape[1], np.float32)
+        for axis in range(3):
+            height += (points[axis] - np.take(self.position[axis], slot)) * np.take(self.normal[axis], slot)
+        return np.abs(height) <= PLANE_SHARE * np.take(self.radius, slot)
 
     @property
     def median_radius(self):
@@ -404,6 +427,11 @@ class IrradianceCache:
 
 def _bin_keys(points, normals, cell, origin):
     """Keys (q,) int64 of the grid cell and normal bucket of each point."""
-    c = np.floor((np.asarray(points, np.float64) - origin[:, None]) / cell).astype(np.int64)
-    c = np.clip(c, 0, (1 << 19) - 1)
-    return ((c[0] << 38) | (c[1] << 19) | c[2]) * 6 + _normal_bucket(np.asarray(normals, np.float32))
+    c = np.floor((np.asarray(points, np.float64) - origin[:, None]) / cell)
+    # Points outside the grid get key -1, which no bin has: clipped into the
+    # grid they would read the bin at its edge (the floor under a lit box
+    # would read the box's own floor, above it).
+    outside = np.any((c < 0) | (c > (1 << 19) - 1), axis=0)
+    c = np.where(outside, 0, c).astype(np.int64)
+    keys = ((c[0] << 38) | (c[1] << 19) | c[2]) * 6 + _normal_bucket(np.asarray(normals, np.float32))
+    return np.where(outside, -1, keys)
