@@ -233,4 +233,8 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    code = main()
+    if "bpy" in sys.modules:
+        from .blender import compat
+        compat.exit_before_finalizing(code)
+    sys.exit(code)

@@ -6,10 +6,10 @@ from photon_engine.core import film
 
 def render_passes(bpy, scene, path, engine="PHOTON_MAP"):
     """Render `scene` with `engine` into a multilayer float EXR at `path`; {pass: (h, w, c)} of its view layer."""
+    from photon_engine.blender import compat
     scene.render.engine = engine
     image = scene.render.image_settings
-    image.media_type = "MULTI_LAYER_IMAGE"
-    image.file_format = "OPEN_EXR_MULTILAYER"
+    compat.set_file_format(image, "OPEN_EXR_MULTILAYER")
     image.color_depth = "32"
     scene.render.use_file_extension = False
     scene.render.filepath = str(path)

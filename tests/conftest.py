@@ -26,6 +26,47 @@ def empty_blend(bpy):
     return bpy.context.scene
 
 
+# Makes one sample with sample_blends/make_samples.py and saves it where told, in a Blender of its own.
+_MAKE_SAMPLE = """
+import sys
+sys.path[:0] = [sys.argv[1], sys.argv[2]]
+import make_samples
+make_samples.SAMPLES[sys.argv[3]]()
+make_samples.save(sys.argv[4])
+from photon_engine.blender import compat
+compat.exit_before_finalizing(0)
+"""
+
+
+def sample_path(name):
+    """Path of sample_blends/<name>.blend, or of the same scene in a file the installed Blender can read.
+
+    The stored samples are saved by Blender 5.0, whose file format Blender
+    before 4.5 cannot read; for those the sample script makes the scene
+    afresh, once per version of the script, in a subprocess (so that this
+    process's Blender state is left alone).
+    """
+    import hashlib
+    import tempfile
+    from importlib.metadata import version
+
+    stored = os.path.join(ROOT, "sample_blends", f"{name}.blend")
+    blender = tuple(int(part) for part in version("bpy").split(".")[:2])
+    if blender >= (4, 5):
+        return stored
+    script = os.path.join(ROOT, "sample_blends", "make_samples.py")
+    with open(script, "rb") as handle:
+        digest = hashlib.sha256(handle.read()).hexdigest()[:12]
+    path = os.path.join(tempfile.gettempdir(), f"photon_map_samples_{version('bpy')}_{digest}", f"{name}.blend")
+    if not os.path.exists(path):
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        partial = path + ".partial.blend"
+        subprocess.run([sys.executable, "-c", _MAKE_SAMPLE, ROOT, os.path.dirname(script), name, partial],
+                       check=True, capture_output=True, timeout=300)
+        os.replace(partial, path)
+    return path
+
+
 def run_cli(*args, env=None, timeout=600):
     """Run `python -m photon_engine ...` in a fresh interpreter; returns the CompletedProcess."""
     full_env = dict(os.environ)
@@ -33,3 +74,18 @@ def run_cli(*args, env=None, timeout=600):
     full_env.update(env or {})
     return subprocess.run([sys.executable, "-m", "photon_engine", *args], cwd=ROOT, env=full_env,
                           capture_output=True, text=True, timeout=timeout)
+
+
+_exit_status = []
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _exit_status.append(int(exitstatus))
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    """Blender 4.2 as a Python module crashes while Python shuts down: end with pytest's own status first."""
+    if "bpy" in sys.modules and _exit_status:
+        from photon_engine.blender import compat
+        compat.exit_before_finalizing(_exit_status[-1])

@@ -6,13 +6,13 @@ import os
 import numpy as np
 import pytest
 
-from conftest import ROOT, run_cli
+from conftest import ROOT, run_cli, sample_path
 from photon_engine.core import film
 import blend
 
 pytestmark = pytest.mark.blender
 
-SAMPLE = os.path.join(ROOT, "sample_blends", "cornell_box.blend")
+SAMPLE = sample_path("cornell_box")  # a file this Blender can read
 PASS_NAMES = [name for name, _ in film.PASSES]
 
 
@@ -256,10 +256,24 @@ def test_the_repository_root_is_an_extension_package_that_registers(bpy, empty_b
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module
     spec.loader.exec_module(module)
-    module.register()  # already registered through photon_engine: must be harmless
-    empty_blend.render.engine = "PHOTON_MAP"
-    assert empty_blend.render.engine == "PHOTON_MAP"
-    assert hasattr(empty_blend, "photon_map")
+    # The package loaded this way is a second copy of the engine: it registers alone, as it would in Blender,
+    # and the session's own copy comes back after it (two copies registered would replace each other's classes).
+    import photon_engine
+    photon_engine.unregister()
+    assert not hasattr(empty_blend, "photon_map")
+    try:
+        module.register()
+        module.register()  # twice is harmless
+        empty_blend.render.engine = "PHOTON_MAP"
+        assert empty_blend.render.engine == "PHOTON_MAP"
+        assert hasattr(empty_blend, "photon_map")
+        engines = [cls for cls in bpy.types.RenderEngine.__subclasses__()
+                   if getattr(cls, "bl_idname", "") == "PHOTON_MAP" and cls.is_registered]
+        assert [cls.__module__ for cls in engines] == ["photon_map_extension.photon_engine.blender.engine"]
+    finally:
+        module.unregister()
+        del sys.modules[spec.name]
+        photon_engine.register()
 
 
 def _material_rows(bpy, build):

@@ -6,13 +6,13 @@ import types
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from conftest import sample_path
 from photon_engine.core import film
 import blend
 
 pytestmark = pytest.mark.blender
 
-SAMPLE = os.path.join(ROOT, "sample_blends", "cornell_box.blend")
+SAMPLE = sample_path("cornell_box")  # a file this Blender can read
 
 
 class Recorder:

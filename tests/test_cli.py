@@ -9,13 +9,13 @@ import time
 import numpy as np
 import pytest
 
-from conftest import ROOT, run_cli
+from conftest import ROOT, run_cli, sample_path
 from photon_engine.__main__ import frame_path
 from photon_engine.core import film
 
 pytestmark = pytest.mark.blender
 
-SAMPLE = os.path.join(ROOT, "sample_blends", "cornell_box.blend")
+SAMPLE = sample_path("cornell_box")  # a file this Blender can read
 SMALL = ("--set", "render.resolution_percentage=5", "--set", "photon_map.samples=1",
          "--set", "photon_map.global_photons=5000")
 

@@ -2,7 +2,7 @@
 
 import bpy
 
-from . import engine, properties, ui
+from . import compat, engine, properties, ui
 
 
 def register():
@@ -11,6 +11,7 @@ def register():
     properties.register()
     bpy.utils.register_class(engine.PhotonMapEngine)
     ui.register()
+    compat.unregister_before_exit(unregister)
 
 
 def unregister():

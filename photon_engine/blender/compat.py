@@ -52,3 +52,44 @@ def corner_normals(mesh, out):
         mesh.calc_normals_split()
         mesh.loops.foreach_get("normal", out)
     return out
+
+
+_exit_hooked = []
+
+
+def unregister_before_exit(unregister):
+    """Have the bpy module run `unregister` when Python exits.
+
+    Blender as a Python module (no binary: bpy.app.binary_path is empty)
+    crashes at exit in 4.2 and hangs at exit in 4.5 while a RenderEngine
+    subclass is still registered; nothing disables add-ons there before
+    Blender's own exit handler runs. That handler was registered when bpy was
+    imported, before this one, so this one runs first. A Blender binary
+    disables its add-ons itself and needs nothing.
+    """
+    if bpy.app.binary_path or _exit_hooked:
+        return
+    import atexit
+    atexit.register(unregister)
+    _exit_hooked.append(unregister)
+
+
+def exit_before_finalizing(code):
+    """End the process now with exit `code` where Blender cannot be finalized; return elsewhere.
+
+    Blender 4.2 as a Python module crashes (SIGSEGV) while Python shuts
+    down once any property has a Python update callback (the engine's pass
+    switches have), whether or not it was unregistered; 4.5 and 5.0 do not.
+    There the process ends without Python's finalization, after flushing
+    what it printed: everything the engine writes is closed by then.
+    """
+    if bpy.app.binary_path or VERSION >= (4, 5, 0):
+        return
+    import os
+    import sys
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (AttributeError, OSError, ValueError):
+            pass
+    os._exit(code)

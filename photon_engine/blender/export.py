@@ -13,6 +13,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..core.scene import AreaLight, Camera, PointLight, SceneBuilder, SpotLight, SunLight
+from . import compat
 from .materials import material_row, world_radiance
 
 # Object types that have a surface (Blender converts them to meshes for rendering).
@@ -126,12 +127,7 @@ def _mesh_arrays(obj, cache, warnings):
         mesh.loop_triangles.foreach_get("loops", loops)
         material_index = np.empty(nt, np.int32)
         mesh.loop_triangles.foreach_get("material_index", material_index)
-        corner = np.empty(len(mesh.loops) * 3, np.float32)
-        if hasattr(mesh, "corner_normals"):           # Blender 4.1 and later
-            mesh.corner_normals.foreach_get("vector", corner)
-        else:
-            mesh.calc_normals_split()
-            mesh.loops.foreach_get("normal", corner)
+        corner = compat.corner_normals(mesh, np.empty(len(mesh.loops) * 3, np.float32))
         normals = corner.reshape(-1, 3)[loops].reshape(nt, 3, 3)
         own_materials = list(mesh.materials)
     finally:

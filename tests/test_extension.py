@@ -1,0 +1,163 @@
+"""The installable extension: the zip that ./dev extension builds installs into Blender, loads its bundled wheels and renders.
+
+Blender runs in a subprocess whose user directory (BLENDER_USER_RESOURCES) is
+a temporary one, so nothing touches the real user configuration, and whose
+Python path does not hold this repository: the engine it renders with is the
+installed bl_ext.user_default.photon_map.
+"""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, sample_path
+from photon_engine.core import film
+
+pytestmark = [pytest.mark.blender, pytest.mark.slow]
+
+sys.path.insert(0, os.path.join(ROOT, "tools"))
+import build_extension  # noqa: E402
+
+SAMPLE = sample_path("cornell_box")  # a file this Blender can read
+
+EXTENSION = "bl_ext.user_default.photon_map"
+
+# The first Blender session: install the zip from disk as a user would, enabled, and keep the preferences.
+INSTALL = r"""
+import json, sys
+import bpy
+
+bpy.ops.extensions.package_install_files(filepath=sys.argv[-1], repo="user_default", enable_on_install=True)
+module = "%(module)s"
+report = {"enabled": module in bpy.context.preferences.addons, "file": sys.modules[module].__file__,
+          "engine": [cls.__module__ for cls in bpy.types.RenderEngine.__subclasses__()
+                     if getattr(cls, "bl_idname", "") == "PHOTON_MAP"]}
+bpy.ops.wm.save_userpref()
+print("REPORT " + json.dumps(report), flush=True)
+sys.modules[module + ".photon_engine.blender.compat"].exit_before_finalizing(0)
+""" % {"module": EXTENSION}
+
+# The next session: Blender puts the extensions' wheels first on its path at start-up; render the sample.
+RENDER = r"""
+import json, sys
+import bpy
+
+blend, out = sys.argv[-2:]
+module = "%(module)s"
+report = {"enabled_at_start": module in bpy.context.preferences.addons}
+if not report["enabled_at_start"]:  # Blender as a Python module enables no add-ons from the preferences
+    bpy.ops.preferences.addon_enable(module=module)
+import embreex, OpenEXR, scipy
+report["wheels"] = {m.__name__: m.__file__ for m in (embreex, OpenEXR, scipy)}
+report["file"] = sys.modules[module].__file__
+compat = sys.modules[module + ".photon_engine.blender.compat"]
+
+bpy.ops.wm.open_mainfile(filepath=blend, load_ui=False)
+scene = bpy.context.scene
+scene.render.engine = "PHOTON_MAP"
+scene.render.resolution_x = scene.render.resolution_y = 48
+scene.render.resolution_percentage = 100
+settings = scene.photon_map
+settings.samples = 2
+settings.global_photons = 20000
+settings.caustic_photons = 5000
+settings.final_gather_rays = 2
+image = scene.render.image_settings
+compat.set_file_format(image, "OPEN_EXR_MULTILAYER")
+image.color_depth = "32"
+scene.render.use_file_extension = False
+scene.render.filepath = out
+bpy.ops.render.render(write_still=True)
+report["layer"] = scene.view_layers[0].name
+report["engine"] = [cls.__module__ for cls in bpy.types.RenderEngine.__subclasses__()
+                    if getattr(cls, "bl_idname", "") == "PHOTON_MAP"]
+print("REPORT " + json.dumps(report), flush=True)
+compat.exit_before_finalizing(0)  # Blender 4.2 as a module crashes while Python shuts down
+""" % {"module": EXTENSION}
+
+
+def run_blender(script, *args, user, cwd):
+    """Run a script in a fresh Blender (the bpy module) whose user directory is `user`; its REPORT as a dict."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # the repository stays off the path
+    env["BLENDER_USER_RESOURCES"] = str(user)
+    path = cwd / "script.py"
+    path.write_text(script)
+    result = subprocess.run([sys.executable, str(path), *map(str, args)], cwd=cwd, env=env, capture_output=True,
+                            text=True, timeout=600)
+    lines = [line for line in result.stdout.splitlines() if line.startswith("REPORT ")]
+    assert result.returncode == 0 and lines, result.stdout[-4000:] + result.stderr[-4000:]
+    return json.loads(lines[-1][len("REPORT "):])
+
+
+def _current_platform_or_skip():
+    platform = build_extension.this_platform()
+    if platform not in build_extension.PLATFORMS:
+        pytest.skip(f"the extension is built for {', '.join(build_extension.PLATFORMS)}, not {platform}")
+    return platform
+
+
+@pytest.fixture(scope="module")
+def extension_zip(tmp_path_factory):
+    """The extension for this platform, built by the README's command (wheels come from dist/wheels or PyPI)."""
+    platform = _current_platform_or_skip()
+    out = tmp_path_factory.mktemp("extension")
+    result = subprocess.run([sys.executable, os.path.join(ROOT, "tools", "build_extension.py"),
+                             "--platform", platform, "--output-dir", str(out)],
+                            cwd=ROOT, capture_output=True, text=True, timeout=900)
+    if result.returncode != 0:
+        # No silent pass: without the package index and without cached wheels the build cannot happen.
+        pytest.fail("building the extension failed:\n" + result.stdout + result.stderr, pytrace=False)
+    zips = sorted(out.glob("photon_map-*.zip"))
+    assert len(zips) == 1, result.stdout
+    return zips[0]
+
+
+def test_the_zip_holds_the_engine_and_this_platforms_wheels_and_nothing_for_development(extension_zip):
+    import zipfile
+    names = zipfile.ZipFile(extension_zip).namelist()
+    assert "__init__.py" in names and "blender_manifest.toml" in names
+    assert "photon_engine/blender/engine.py" in names and "photon_engine/core/integrator.py" in names
+    wheels = sorted(n.split("/")[1].split("-")[0] for n in names if n.startswith("wheels/"))
+    assert wheels == ["embreex", "openexr", "scipy"]
+    for prefix in ("tests/", "bench/", "docs/", "sample_blends/", "tools/", ".git", "dist/"):
+        assert not any(n.startswith(prefix) for n in names), prefix
+    assert not any("__pycache__" in n for n in names)
+
+
+def test_blenders_validator_accepts_the_zip(bpy, extension_zip):
+    tool = os.path.join(bpy.utils.system_resource("SCRIPTS"), "addons_core", "bl_pkg", "cli", "blender_ext.py")
+    result = subprocess.run([sys.executable, tool, "validate", str(extension_zip)], capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_the_installed_extension_renders_every_pass_with_its_own_wheels(extension_zip, tmp_path):
+    user = tmp_path / "user"
+    user.mkdir()
+    installed = run_blender(INSTALL, extension_zip, user=user, cwd=tmp_path)
+    assert installed["enabled"], installed
+    assert installed["file"].startswith(str(user)), installed
+    assert installed["engine"] and all(m.startswith(EXTENSION) for m in installed["engine"]), installed
+
+    out = tmp_path / "render.exr"
+    report = run_blender(RENDER, SAMPLE, out, user=user, cwd=tmp_path)
+    assert report["file"].startswith(str(user)), report
+    assert report["engine"] and all(m.startswith(EXTENSION) for m in report["engine"]), report
+    for name, path in report["wheels"].items():
+        assert path.startswith(str(user)), f"{name} was loaded from {path}, not from the extension's wheels"
+
+    passes = film.passes_from_channels(film.read_exr(out), layer=report["layer"])
+    for name, channels in film.PASSES:
+        assert name in passes, name
+        assert passes[name].shape == (48, 48, len(channels)), name
+        assert np.all(np.isfinite(passes[name])), name
+    total = np.zeros_like(passes["Direct"])
+    for name in film.LIGHT_TERMS:
+        total += passes[name]
+    np.testing.assert_array_equal(passes["Combined"][..., :3], total)
+    # the box is lit: direct light on most pixels, and light bounced from the walls
+    assert (passes["Direct"].sum(axis=2) > 0).mean() > 0.5
+    assert passes["Indirect"].mean() > 0.01 * passes["Direct"].mean()
