@@ -342,3 +342,212 @@ def test_a_camera_inside_a_closed_box_lit_from_outside_sees_black():
     for name, image in light_passes(out).items():
         assert np.all(image == 0.0), name
     assert np.all(out.passes["Albedo"] > 0.0)   # it sees the box's inside
+
+
+# --- materials ---------------------------------------------------------------------------------
+
+def test_reflectances_summing_past_one_are_scaled_down_and_render_as_scaled_by_hand():
+    def scene(diffuse, specular):
+        b = SceneBuilder()
+        m = b.material("Too Bright", diffuse=diffuse, specular=specular, roughness=0.3)
+        b.add_mesh("Floor", *quad(5.0), material=m)
+        b.add_mesh("Wall", np.array([(-5, 2, 0), (5, 2, 0), (5, 2, 4), (-5, 2, 4)], float), [(0, 1, 2), (0, 2, 3)],
+                   material=b.material("Wall", diffuse=(0.5, 0.5, 0.5)))
+        camera = Camera(look_at((0.0, -4.0, 3.0), (0.0, 1.0, 0.5)), perspective(np.radians(50), 32, 32), 32, 32)
+        return b.build(camera=camera, lights=[PointLight("Lamp", np.array([0.5, 0.0, 2.0]), np.full(3, 100.0))],
+                       rebase=False)
+    d, s = np.array([0.9, 0.6, 0.3]), np.array([0.5, 0.5, 0.5])
+    out = render(scene(d, s), FAST)
+    assert_finite(out)
+    assert any("'Too Bright'" in w and "exceeds 1" in w for w in out.warnings)
+    total = np.maximum(d + s, 1.0)
+    by_hand = render(scene(d / total, s / total), FAST)
+    assert not any("Too Bright" in w for w in by_hand.warnings)
+    for name, image in light_passes(out).items():
+        np.testing.assert_allclose(image, light_passes(by_hand)[name], rtol=1e-4, atol=1e-6, err_msg=name)
+
+
+def glass_ball_scene(ior=None, width=48, height=36):
+    """A floor under a lamp, and a glass ball of index `ior` between them (None: no ball)."""
+    b = SceneBuilder()
+    b.add_mesh("Floor", *quad(3.0), material=b.material("Floor", diffuse=(0.8, 0.8, 0.8)))
+    if ior is not None:
+        glass = b.material("Glass", diffuse=(0, 0, 0), transmission=(1, 1, 1), ior=ior, roughness=0.0)
+        b.add_mesh("Ball", *icosphere(0.5, center=(0.0, 0.0, 1.0), subdivisions=4), material=glass)
+    camera = Camera(look_at((0, -4, 3), (0, 0, 0.5)), perspective(np.radians(50), width, height), width, height)
+    return b.build(camera=camera, lights=[PointLight("Lamp", np.array([0.0, 0.0, 3.5]), np.full(3, 100.0))],
+                   rebase=False)
+
+
+def test_glass_of_index_one_is_invisible():
+    """Light through it reaches the floor as caustic photons instead of direct light; seen through it,
+    the floor is where it was."""
+    settings = replace(FAST, samples=16, caustic_photons=100_000, caustic_gather=100)
+    out = render(glass_ball_scene(1.0), settings)
+    assert_finite(out)
+    noise = seed_noise(lambda: glass_ball_scene(None), settings, "Combined", blocks=6)
+    reference = render(glass_ball_scene(None), settings).passes["Combined"]
+    # the caustic map blurs the ball's shadow edge over its estimate radius: twice the noise there
+    assert_alike(out.passes["Combined"], reference, 2.0 * noise, blocks=6, what="Combined")
+
+
+def test_diamond_glass_renders_and_passes_on_no_more_light_than_falls_on_it():
+    from photon_engine.core.geometry import Geometry
+    from photon_engine.core.lights import build_lights
+    from photon_engine.core.photons import CAUSTIC, specular_targets, trace_map
+    out = render(glass_ball_scene(2.4), replace(FAST, caustic_photons=50_000))
+    assert_finite(out)
+    assert out.passes["Caustics"].max() > 0.0 and out.passes["Specular"].max() > 0.0
+    scene, _ = validate(glass_ball_scene(2.4))
+    geometry = Geometry(scene.positions, scene.triangles, scene.corner_normals)
+    caustic_map, _ = trace_map(CAUSTIC, scene, geometry, build_lights(scene, geometry), FAST, 100_000,
+                               targets=specular_targets(scene, geometry))
+    # the lamp's intensity times the solid angle of the ball (radius 0.5, 2.5 away); at index 2.4 a
+    # sixth of it is reflected at the first surface alone (at normal incidence; more at the rim), and
+    # of what it reflects some reaches the floor too (measured: 0.67)
+    falls = 100.0 / (4 * np.pi) * 2 * np.pi * (1 - np.sqrt(1 - (0.5 / 2.5) ** 2))
+    passed = caustic_map.power[0].astype(np.float64).sum()
+    assert 0.5 * falls < passed < 0.9 * falls
+
+
+def glass_in_a_uniform_world(ior, inside=False):
+    """A glass cube (or, inside=True, a glass ball around the camera) under a uniform grey world."""
+    b = SceneBuilder()
+    glass = b.material("Glass", diffuse=(0, 0, 0), transmission=(1, 1, 1), ior=ior, roughness=0.0)
+    if inside:
+        b.add_mesh("Ball", *icosphere(1.0, subdivisions=4), material=glass)
+        camera = Camera(look_at((0.0, 0.0, 0.0), (0.0, 1.0, 0.2)), perspective(np.radians(90), 32, 32), 32, 32)
+    else:
+        b.add_mesh("Cube", *box_mesh((1.0, 1.0, 1.0), (0.0, 0.0, -0.5), 0.4), material=glass)
+        camera = Camera(look_at((0.7, -3.0, 1.2), (0.0, 0.0, 0.0)), perspective(np.radians(40), 32, 32), 32, 32)
+    return b.build(camera=camera, world=(0.5, 0.5, 0.5), rebase=False)
+
+
+@pytest.mark.parametrize("ior", [1.5, 2.4])
+def test_glass_in_a_uniform_world_vanishes_total_internal_reflection_included(ior):
+    """Lossless glass in a uniform world sends the world's radiance on, whichever way a path goes:
+    the cube's faces reflect totally at grazing angles inside (beyond 24.6 degrees at index 2.4)."""
+    out = render(glass_in_a_uniform_world(ior), replace(FAST, samples=16))
+    assert_finite(out)
+    combined = out.passes["Combined"][..., :3]
+    assert combined.max() <= 0.5 * (1 + 1e-5)          # nothing gains energy
+    # paths that stay inside past max_depth lose theirs: rays at the critical angle, rare
+    assert np.mean(np.abs(combined - 0.5) < 1e-4) > 0.99
+    assert combined.mean() == pytest.approx(0.5, rel=2e-3)
+    assert out.passes["Specular"].max() > 0.4           # the cube is there, seen through
+
+
+@pytest.mark.parametrize("ior", [1.5, 2.4])
+def test_a_glass_ball_seen_from_its_centre_shows_the_world(ior):
+    out = render(glass_in_a_uniform_world(ior, inside=True), FAST)
+    assert_finite(out)
+    np.testing.assert_allclose(out.passes["Combined"][..., :3], 0.5, rtol=1e-4)
+
+
+def test_photons_through_total_internal_reflection_keep_their_power():
+    """A lamp and a glass cube (index 2.4) in a closed diffuse sphere: every photon reaches the sphere
+    with its power, however often the cube reflects it inside."""
+    from photon_engine.core.geometry import Geometry
+    from photon_engine.core.lights import build_lights
+    from photon_engine.core.photons import GLOBAL, trace_map
+    b = SceneBuilder()
+    b.add_mesh("Sphere", *icosphere(3.0, subdivisions=3), material=b.material("Wall", diffuse=(0.5,) * 3))
+    glass = b.material("Glass", diffuse=(0, 0, 0), transmission=(1, 1, 1), ior=2.4, roughness=0.0)
+    b.add_mesh("Cube", *box_mesh((1.0, 1.0, 1.0), (0.3, 0.2, -0.4), 0.5), material=glass)
+    power = 100.0
+    scene = b.build(lights=[PointLight("Lamp", np.array([-1.2, 0.4, 0.9]), np.full(3, power))], rebase=False)
+    geometry = Geometry(scene.positions, scene.triangles, scene.corner_normals)
+    photon_map, stats = trace_map(GLOBAL, scene, geometry, build_lights(scene, geometry), Settings(max_depth=32),
+                                  50_000)
+    first = photon_map.indirect == 0       # stored before any diffuse bounce: at the sphere, first time
+    assert np.count_nonzero(first) == 50_000
+    assert photon_map.power[0, first].astype(np.float64).sum() == pytest.approx(power, rel=1e-5)
+
+
+# --- many photons, many rays, cancelling -----------------------------------------------------------
+
+def traced_peak(scene, settings):
+    """(RenderResult, peak bytes numpy and Python allocated during the render) (tracemalloc sees numpy)."""
+    import tracemalloc
+    tracemalloc.start()
+    try:
+        out = render(scene, settings)
+        return out, tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+@pytest.mark.slow
+def test_ten_million_photons_take_memory_for_the_stored_ones_only():
+    """1e7 photons from a lamp over a small patch (most fly off, so that this takes seconds): the peak
+    is the map and what is built over it (kd-tree, precomputed irradiance, a few times the map's 35
+    bytes a photon) plus the batches in flight, not a function of the photons emitted."""
+    b = SceneBuilder()
+    b.add_mesh("Patch", *quad(0.15), material=b.material("Patch", diffuse=(0.5,) * 3))
+    camera = Camera(look_at((0, 0, 5), (0, 0, 0), up=(0, 1, 0)), orthographic(0.4, 8, 8), 8, 8, orthographic=True)
+    scene = b.build(camera=camera, lights=[PointLight("Lamp", np.array([0, 0, 1.0]), np.full(3, 100.0))])
+    settings = Settings(samples=1, global_photons=10_000_000, caustic_photons=0, final_gather_rays=0, global_gather=20)
+    render(scene, replace(settings, global_photons=100_000))     # first-call allocations out of the way
+    out, peak = traced_peak(scene, settings)
+    assert_finite(out)
+    assert out.stats["global_emitted"] == 10_000_000
+    stored, map_bytes = out.stats["global_stored"], out.stats["global_bytes"]
+    assert 30_000 < stored < 200_000 and map_bytes <= 35 * stored
+    # measured: 24 MB, of which 20 MB is the working set of the batches in flight
+    batches = 64 * 2 ** 20
+    assert peak < 8 * map_bytes + batches, (peak, map_bytes)
+    # 10 bytes more per photon emitted would have been 100 MB
+    assert peak < 10 * 10_000_000
+
+
+def test_many_gather_rays_are_traced_in_bounded_memory():
+    scene = cornell_box(width=32, height=32)
+    settings = replace(FAST, samples=16, caustic_photons=0)
+    few, few_peak = traced_peak(scene, replace(settings, final_gather_rays=4))
+    many, many_peak = traced_peak(scene, replace(settings, final_gather_rays=64))
+    assert_finite(many)
+    # all 16,384 samples with 64 rays each at once took 240 MB (it grows with the rays); in chunks, 28 MB
+    assert many_peak < 2 * few_peak, (few_peak, many_peak)
+    assert many.passes["Indirect"].mean() == pytest.approx(few.passes["Indirect"].mean(), rel=0.02)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("phase", ["Tracing", "Rendering"])
+def test_a_render_cancelled_halfway_stops_promptly_and_the_next_one_is_whole(phase):
+    scene = cornell_box(width=128, height=128)
+    # 7 photon batches, 16 camera batches
+    settings = replace(FAST, samples=16, global_photons=400_000, caustic_photons=0, final_gather_rays=1)
+    reference = render(scene, settings)
+    asked = []
+
+    def progress(fraction, message):
+        if message.startswith(phase) and (phase == "Rendering" and fraction > 0.65 or
+                                          phase == "Tracing" and fraction > 0.15):
+            asked.append(time.perf_counter())   # halfway through the phase, the user presses Esc
+            return False
+        return True
+    with pytest.raises(Cancelled):
+        render(scene, settings, progress)
+    stopped = time.perf_counter()
+    assert len(asked) == 1 and stopped - asked[0] < 1.0, stopped - asked[0]
+    again = render(scene, settings)
+    assert_finite(again)
+    for name, image in again.passes.items():
+        np.testing.assert_array_equal(image, reference.passes[name], err_msg=name)
+
+
+# --- nonsense settings --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("field, value, words", [
+    ("global_photons", -1, "global_photons must be 0 or more"), ("caustic_photons", -100, "caustic_photons"),
+    ("samples", 0, "samples must be at least 1"), ("final_gather_rays", -4, "final_gather_rays"),
+    ("global_gather", 0, "global_gather"), ("global_gather", 10 ** 8, "global_gather = 100000000"),
+    ("caustic_gather", 20_000, "caustic_gather"), ("max_radius", float("inf"), "max_radius"),
+    ("samples", 2.5, "samples must be a whole number"), ("global_photons", 1e3 + 0.5, "global_photons"),
+    ("max_radius", 1e6, r"max_radius = 1e\+06 is larger than the whole scene"),
+])
+def test_nonsense_settings_are_refused_by_name_before_any_work(field, value, words):
+    calls = []
+    with pytest.raises(SettingsError, match=words):
+        render(cornell_box(), replace(FAST, **{field: value}), lambda fraction, message: calls.append(message))
+    assert calls == []   # nothing traced, nothing rendered

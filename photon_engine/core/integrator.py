@@ -61,6 +61,7 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None):
     probe = timing.Probe()
     settings = settings.validate()
     scene, warnings = validate(scene)
+    settings.check_against(scene)
     report = progress or (lambda fraction, message: True)
 
     t = time.perf_counter()
@@ -439,6 +440,11 @@ CLOSE_SHARE = 1.0
 # Specular surfaces a gather ray passes through before reading the map.
 GATHER_SPECULAR_DEPTH = 4
 
+# Gather rays traced at once. A whole batch at once took 240 MB at 64 rays per
+# point (measured on the Cornell box), so about 4 GB a batch at 1024; 2^16 is
+# a full batch at the default 4 rays (16,384 samples), as before.
+GATHER_CHUNK_RAYS = 1 << 16
+
 
 def final_gather(ctx, surface, rays_per_point, rng):
     """Indirect light (3, k): the mean of what `rays_per_point` cosine rays from each point find.
@@ -452,6 +458,11 @@ def final_gather(ctx, surface, rays_per_point, rng):
     geometry, maps = ctx.geometry, ctx.maps
     k = surface.points.shape[1]
     r = rays_per_point
+    per = max(1, GATHER_CHUNK_RAYS // r)
+    if k > per:
+        # in chunks of points: a batch's memory is bounded whatever the number of gather rays
+        return np.concatenate([final_gather(ctx, surface.take(np.arange(a, min(k, a + per))), r, rng)
+                               for a in range(0, k, per)], axis=1)
     owner = np.repeat(np.arange(k), r)
     u = sampling.uniform(rng, 2, k * r)
     d = sampling.to_world(sampling.cosine_hemisphere(u[0], u[1]), gather(surface.ns, owner))

@@ -119,8 +119,9 @@ def kernel_norm(kernel):
 class PhotonMap:
     """Stored photons of one map, structure-of-arrays."""
 
-    # Points per kd-tree query: bounds the (points x k) neighbour arrays to tens of MB.
+    # Points per kd-tree query, and neighbours (points x k): bound the (points x k) arrays to tens of MB.
     QUERY_CHUNK = 1 << 14
+    QUERY_NEIGHBOURS = 1 << 21
 
     def __init__(self, position, power, direction, normal, emitted, indirect=None):
         self.position = np.ascontiguousarray(position, np.float32)      # (3, n)
@@ -186,8 +187,9 @@ class PhotonMap:
                     if radius_out is not None:
                         radius_out[near] = radius
                 return out
-        for a in range(0, q, self.QUERY_CHUNK):
-            b = min(q, a + self.QUERY_CHUNK)
+        chunk = min(self.QUERY_CHUNK, max(1, self.QUERY_NEIGHBOURS // (k + 2)))
+        for a in range(0, q, chunk):
+            b = min(q, a + chunk)
             e, r = self._irradiance(points[:, a:b], np.asarray(normals[:, a:b], np.float32), k, max_radius, kernel,
                                     only_indirect, None if selves is None else selves[a:b])
             out[:, a:b] = e
@@ -320,7 +322,8 @@ class IrradianceCache:
         position = photon_map.position
         normal = photon_map.normal.astype(np.float32)
         # the typical estimate radius, from a sample of photons
-        probe = np.linspace(0, n - 1, min(n, IrradianceCache.RADIUS_PROBES)).astype(np.int64)
+        probes = min(n, IrradianceCache.RADIUS_PROBES, max(16, PhotonMap.QUERY_NEIGHBOURS // (k + 1)))
+        probe = np.linspace(0, n - 1, probes).astype(np.int64)
         dist, _ = photon_map.nearest(position[:, probe], k + 1, max_radius)
         typical = float(np.median(np.where(np.isfinite(dist[:, k]), dist[:, k], max_radius)))
         lo = position.min(axis=1).astype(np.float64)

@@ -196,7 +196,28 @@ class Settings:
         need(self.samples >= 1, f"samples must be at least 1 per pixel (got {self.samples})")
         need(self.max_depth >= 1, f"max_depth must be at least 1 (got {self.max_depth})")
         need(0.0 <= self.filter_width <= 16.0, f"filter_width must be between 0 and 16 pixels (got {self.filter_width})")
+        for name in ("global_photons", "caustic_photons", "global_gather", "caustic_gather", "final_gather_rays",
+                     "samples", "max_depth", "seed"):
+            value = getattr(self, name)
+            need(float(value) == int(value), f"{name} must be a whole number (got {value!r})")
+        for name in ("global_gather", "caustic_gather"):
+            need(getattr(self, name) <= MAX_GATHER, f"{name} = {getattr(self, name)} photons per estimate is more "
+                 f"than {MAX_GATHER:,}: estimates that wide blur the whole map and need memory in proportion")
         return self
+
+    def check_against(self, scene):
+        """Raise SettingsError for settings that make no sense for this (validated) scene."""
+        lo, hi = scene.bounds()
+        across = max(float(np.linalg.norm(hi - lo)), 1.0 if len(scene.triangles) == 0 else 0.0)
+        if self.max_radius > across:
+            raise SettingsError(f"max_radius = {self.max_radius:g} is larger than the whole scene ({across:.4g} across): "
+                                "an estimate that wide averages all the light of the scene; use 0 (chosen from the "
+                                "scene's size) or a smaller radius")
+        return self
+
+
+# The most photons an estimate may gather (global_gather, caustic_gather).
+MAX_GATHER = 10_000
 
 
 # --- the scene -------------------------------------------------------------------
