@@ -16,7 +16,10 @@ Asserted in other files, with all of the above:
 - a scene without a camera (test_bad_input.py, test_blender_engine.py);
 - the camera inside a closed diffuse sphere around a point light, against the
   closed form (test_photons.py::test_white_furnace_photon_map_pass_matches_the_closed_form;
-  the Blender version is below).
+  the Blender version is below);
+- a render cancelled in Blender leaves Blender usable
+  (test_cli.py::test_a_cancelled_render_leaves_blender_usable), and Ctrl-C on
+  the command line (test_cli.py::test_ctrl_c_cancels_promptly_with_its_exit_code).
 """
 
 import os
@@ -551,3 +554,65 @@ def test_nonsense_settings_are_refused_by_name_before_any_work(field, value, wor
     with pytest.raises(SettingsError, match=words):
         render(cornell_box(), replace(FAST, **{field: value}), lambda fraction, message: calls.append(message))
     assert calls == []   # nothing traced, nothing rendered
+
+
+# --- Blender input -------------------------------------------------------------------------------
+
+@pytest.mark.blender
+@pytest.mark.slow
+def test_a_camera_inside_a_blender_sphere_sees_the_closed_form_of_its_furnace(bpy, empty_blend, tmp_path):
+    """The camera and a point light at the centre of a closed diffuse sphere (its normals outwards, so the
+    camera sees its back faces): every bounce adds rho of the last, L = rho P / (4 pi^2 R^2 (1 - rho))."""
+    import blend
+    scene = empty_blend
+    rho, power, radius = 0.5, 100.0, 1.0
+    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=5, radius=radius, location=(0.0, 0.0, 0.0))
+    sphere = bpy.context.active_object
+    sphere.data.materials.append(blend.diffuse_material(bpy, "Wall", (rho, rho, rho)))
+    blend.add_light(bpy, scene, "POINT", location=(0.0, 0.0, 0.0), energy=power, shadow_soft_size=0.0)
+    blend.add_camera(bpy, scene, location=(0.0, 0.0, 0.0), rotation=(1.2, 0.0, 0.3), lens=20.0)
+    blend.small_render(scene, 24, 24, samples=8)
+    scene.photon_map.global_photons = 200_000
+    scene.photon_map.max_depth = 64
+    passes = blend.render_passes(bpy, scene, tmp_path / "inside.exr")
+    for name, image in passes.items():
+        assert np.all(np.isfinite(image)), name
+    expected = rho * power / (4 * np.pi ** 2 * radius ** 2 * (1 - rho))
+    assert passes["Combined"][..., 0].mean() == pytest.approx(expected, rel=0.03)
+    assert passes["Direct"][..., 0].mean() == pytest.approx(expected * (1 - rho), rel=0.03)
+
+
+@pytest.mark.blender
+@pytest.mark.slow
+def test_the_cornell_box_in_blender_moved_1e5_away_renders_as_at_home(bpy, tmp_path):
+    import blend
+    import make_samples
+
+    def passes_of(offset, seed=0):
+        scene = make_samples.cornell_box(resolution=32)
+        for obj in scene.objects:
+            obj.location = (obj.location[0] + offset, obj.location[1] + offset, obj.location[2] + offset)
+        scene.photon_map.samples = 4
+        scene.photon_map.global_photons = 20_000
+        scene.photon_map.final_gather_rays = 2
+        scene.photon_map.seed = seed
+        return blend.render_passes(bpy, scene, tmp_path / f"box_{offset}_{seed}.exr")
+    home, other_seed, far = passes_of(0.0), passes_of(0.0, seed=1), passes_of(1e5)
+    for name, image in far.items():
+        assert np.all(np.isfinite(image)), name
+    for name in ("Direct", "Indirect", "Combined"):
+        noise = float(np.sqrt(np.mean((block_means(home[name], 8) - block_means(other_seed[name], 8)) ** 2)))
+        assert_alike(far[name][..., :3], home[name][..., :3], noise, what=name)
+
+
+@pytest.mark.blender
+def test_the_command_line_refuses_nonsense_settings_by_name(tmp_path):
+    from conftest import ROOT, run_cli
+    sample = os.path.join(ROOT, "sample_blends", "cornell_box.blend")
+    small = ("--set", "render.resolution_percentage=5")
+    negative = run_cli("render", sample, "-o", str(tmp_path / "a"), "--set", "photon_map.global_photons=-5", *small)
+    assert negative.returncode != 0 and "global_photons" in negative.stderr
+    wide = run_cli("render", sample, "-o", str(tmp_path / "b"), "--set", "photon_map.max_radius=1e6", *small)
+    assert wide.returncode != 0 and "max_radius" in wide.stderr and "larger than the whole scene" in wide.stderr
+    assert "Tracing" not in wide.stdout + wide.stderr
+    assert not list(tmp_path.iterdir())

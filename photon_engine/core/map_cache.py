@@ -25,7 +25,7 @@ from .photon_map import IrradianceCache, Occupancy, PhotonMap
 from .photons import Maps
 
 # Bumped whenever what the maps hold, or how photons are traced, changes.
-FORMAT = 1
+FORMAT = 2
 
 # Settings the maps depend on (the camera-side settings are left out).
 PHOTON_SETTINGS = ("global_photons", "caustic_photons", "global_gather", "caustic_gather", "max_radius",
