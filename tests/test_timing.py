@@ -24,12 +24,28 @@ def test_a_probe_reports_what_each_counter_grew_by_in_each_phase():
     assert set(second) == {"seconds_two_cpu"} | {f"seconds_two_{name}" for name in timing.COUNTERS}
 
 
+def test_a_timed_call_on_one_thread_counts_its_cpu_time_not_its_waiting():
+    probe = timing.Probe()
+    with timing.timed("map_lookup"):
+        time.sleep(0.05)
+    waited = probe.mark("wait")["seconds_wait_map_lookup"]
+    with timing.timed("map_lookup"):
+        end = time.thread_time() + 0.05
+        while time.thread_time() < end:
+            pass
+    worked = probe.mark("work")["seconds_work_map_lookup"]
+    assert waited < 0.01
+    assert 0.05 <= worked < 0.5
+
+
 def test_render_stats_split_the_time_between_phases_and_native_calls():
     out = render(cornell_box(width=32, height=32), Settings(samples=4, global_photons=20_000, final_gather_rays=2))
     s = out.stats
-    # the phases' Embree seconds are the geometry's own count of the same calls, split at the phase boundary
-    assert s["seconds_photons_embree"] + s["seconds_camera_embree"] == pytest.approx(s["seconds_embree"], rel=1e-6)
+    # the phases' Embree CPU seconds: some in each phase, and no more than the geometry's own wall-clock count
+    # of the same calls
+    embree = s["seconds_photons_embree"] + s["seconds_camera_embree"]
     assert s["seconds_photons_embree"] > 0.0 and s["seconds_camera_embree"] > 0.0
+    assert embree <= s["seconds_embree"] * 1.01 + 1e-3
     # stage one builds the map's kd-tree and queries it for the precomputed irradiance; stage two reads it
     assert s["seconds_photons_kdtree_build"] > 0.0 and s["seconds_photons_kdtree_query"] > 0.0
     assert s["seconds_photons_map_estimate"] > 0.0 and s["seconds_camera_map_lookup"] > 0.0

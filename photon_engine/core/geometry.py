@@ -171,7 +171,7 @@ class Geometry:
 
         def one(i):
             a, b = bounds[i], bounds[i + 1]
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.thread_time()
             # embreex writes tfar in place, so each chunk passes its own slice.
             if query == "INTERSECT":
                 out = self._scene.run(o[a:b], d[a:b], dists=t[a:b], output=1)
@@ -180,7 +180,7 @@ class Geometry:
             seconds = time.perf_counter() - start
             with self._seconds_lock:
                 self.seconds += seconds
-            timing.add("embree", seconds)
+            timing.add("embree", time.thread_time() - cpu)
             return out
 
         results = map_chunks(one, count)

@@ -6,15 +6,18 @@ matter add the seconds they take to process-wide counters (`add`, or the
 `timed` context manager); a `Probe` taken at the start of a render reads how
 much each counter, and the process's CPU time, grew in each phase of it.
 
-Counters are thread-seconds: two threads inside Embree for one second count
-two. So per phase, with W worker threads:
+Counters are thread-seconds of CPU time (time.thread_time), not of wall
+time: a thread waiting for the interpreter lock after a native call returns,
+or for a core the machine gives to another process, adds nothing. Two
+threads inside Embree for one second count two. So per phase, with W worker
+threads:
 
     native   = embree + kdtree_build + kdtree_query
     own      = cpu - native              (our numpy and Python)
-    idle     = wall x W - cpu            (cores waiting: serial steps, the interpreter lock)
+    idle     = wall x W - cpu            (cores waiting: serial steps, the interpreter lock, other processes)
 
-On a loaded machine a timed call also counts the time its thread waited
-for a core, so native can exceed its true share there.
+A kd-tree query made outside the batches runs on scipy's own W threads; it
+counts its wall time x W.
 
 Counters:
     embree          Embree nearest-hit and occlusion queries
@@ -40,12 +43,20 @@ def add(name, seconds):
 
 @contextmanager
 def timed(name, threads=1):
-    """Add the time spent in the block, times the `threads` it keeps busy, to counter `name`."""
-    start = time.perf_counter()
+    """Add the time the block takes to counter `name`: the calling thread's CPU time, or with threads > 1
+    (a native call that runs on that many threads of its own while the caller waits) its wall time x threads."""
+    if threads > 1:
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            add(name, threads * (time.perf_counter() - start))
+        return
+    start = time.thread_time()
     try:
         yield
     finally:
-        add(name, threads * (time.perf_counter() - start))
+        add(name, time.thread_time() - start)
 
 
 def snapshot():
