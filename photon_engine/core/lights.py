@@ -394,6 +394,16 @@ class Sun:
         scale = 2.0 / (1.0 + self.cos_max) if half > 0.0 else 1.0
         self.li = column(np.asarray(record.irradiance, dtype=np.float64) * scale)
         self.scene_sphere = None  # (centre (3,), radius), set by build_lights
+        # A sun with an angle is a disk in the sky that mirrors and glass show (as in Cycles); the
+        # camera does not see it directly.
+        self.has_shape = half > 0.0
+        if self.has_shape:
+            self.radiance = column(np.asarray(record.irradiance, np.float64) / (np.pi * np.sin(half) ** 2))
+
+    def visible(self, origins, directions, tmax):
+        """Rays that leave the scene (nothing hit before FAR) within the sun's disk see its radiance."""
+        seen = (dot(directions, self.toward) >= np.float32(self.cos_max)) & (tmax >= np.float32(0.5 * FAR))
+        return seen, self.radiance
 
     def power(self):
         # the flux into the scene's bounding sphere: radiance x solid angle x pi R^2
