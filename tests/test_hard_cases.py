@@ -11,8 +11,9 @@ Asserted in other files, with all of the above:
 - NaN and infinite vertices, zero-area triangles, invalid shading normals
   (core: test_bad_input.py, here too the image of what is left; Blender:
   test_blender_engine.py::test_a_broken_mesh_renders_without_nan_and_the_warning_names_it);
-- a scene with no lights (test_bad_input.py, and in Blender
-  test_blender_engine.py::test_a_scene_without_lights_warns_and_still_renders_its_geometry);
+- a scene with no lights in Blender
+  (test_blender_engine.py::test_a_scene_without_lights_warns_and_still_renders_its_geometry; the core
+  case is below);
 - a scene without a camera (test_bad_input.py, test_blender_engine.py);
 - the camera inside a closed diffuse sphere around a point light, against the
   closed form (test_photons.py::test_white_furnace_photon_map_pass_matches_the_closed_form;
@@ -306,6 +307,17 @@ def test_lights_of_zero_size_or_power_are_skipped_by_name():
     # a point light of zero radius is a point, not a zero-size emitter
     point = render(plane_scene([replace(good, radius=0.0, soft_falloff=False)], width=32, height=32), FAST)
     np.testing.assert_array_equal(point.passes["Direct"], alone.passes["Direct"])
+
+
+def test_a_scene_with_no_lights_renders_its_geometry_passes_and_black_light():
+    out = render(cornell_box(), replace(FAST, global_photons=1000))
+    dark = render(replace(cornell_box(), lights=()), FAST)
+    assert_finite(dark)
+    assert any("no lights" in w for w in dark.warnings)
+    for name, image in light_passes(dark).items():
+        assert np.all(image == 0.0), name
+    for name in ("Depth", "Normal", "Albedo"):
+        np.testing.assert_array_equal(dark.passes[name], out.passes[name], err_msg=name)
 
 
 def test_a_sun_over_no_geometry_renders_black():
@@ -616,3 +628,32 @@ def test_the_command_line_refuses_nonsense_settings_by_name(tmp_path):
     assert wide.returncode != 0 and "max_radius" in wide.stderr and "larger than the whole scene" in wide.stderr
     assert "Tracing" not in wide.stdout + wide.stderr
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.blender
+def test_odd_blender_input_is_skipped_by_name_and_the_rest_renders(bpy, empty_blend, tmp_path, recwarn):
+    """Infinite vertices, an object scaled flat, an area light of size 0, a light of negative power."""
+    import blend
+    scene = empty_blend
+    blend.add_plane(bpy, scene, material=blend.diffuse_material(bpy, "Grey", (0.5, 0.5, 0.5)))
+    mesh = bpy.data.meshes.new("Infinite")
+    inf = float("inf")
+    mesh.from_pydata([(0, 0, 1), (1, 0, 1), (inf, 1, 1), (0, 1, 1)], [], [(0, 1, 2), (0, 2, 3), (0, 1, 3)])
+    scene.collection.objects.link(bpy.data.objects.new("Infinite Thing", mesh))
+    blend.add_plane(bpy, scene, name="Squashed", size=2.0, location=(2.0, 0.0, 1.0)).scale = (0.0, 1.0, 1.0)
+    blend.add_light(bpy, scene, "AREA", name="No Size", size=0.0, energy=100.0)
+    blend.add_light(bpy, scene, "POINT", name="Negative", energy=-100.0)
+    blend.add_light(bpy, scene, "POINT", name="Good", energy=500.0)
+    blend.add_camera(bpy, scene)
+    blend.small_render(scene, 32, 32, samples=2)
+    from photon_engine.blender import export
+    core_scene, warnings = export.scene_from_depsgraph(bpy.context.evaluated_depsgraph_get())
+    _, repaired = validate(core_scene)
+    for name, words in (("Infinite Thing", "infinite"), ("Squashed", "zero area"), ("No Size", "zero size"),
+                        ("Negative", "negative power")):
+        assert any(f"'{name}'" in w and words in w for w in warnings + repaired), (name, warnings + repaired)
+    passes = blend.render_passes(bpy, scene, tmp_path / "odd.exr")
+    for name, image in passes.items():
+        assert np.all(np.isfinite(image)), name
+    assert passes["Direct"].mean() > 0.05
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]   # no numpy noise on the console

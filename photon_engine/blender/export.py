@@ -54,9 +54,10 @@ def scene_from_depsgraph(depsgraph):
             material = np.array([builder.material(_material_key(m), **material_row(m, warnings))
                                  for m in slots], dtype=np.int64)
             local_material = np.clip(mesh.material_index, 0, len(slots) - 1)
-            world_pos = mesh.positions @ matrix[:3, :3].T + matrix[:3, 3]
-            world_normals = mesh.normals.reshape(-1, 3) @ _normal_matrix(matrix).T
-            with np.errstate(invalid="ignore", divide="ignore"):
+            # NaN and infinite vertices pass through (validate() drops their triangles, by name)
+            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+                world_pos = mesh.positions @ matrix[:3, :3].T + matrix[:3, 3]
+                world_normals = mesh.normals.reshape(-1, 3) @ _normal_matrix(matrix).T
                 world_normals /= np.linalg.norm(world_normals, axis=1, keepdims=True)
             name = obj.name if not inst.is_instance else f"{obj.name} (instance of {inst.parent.name})"
             builder.add_mesh(name, world_pos, mesh.triangles, world_normals.reshape(-1, 3, 3),
