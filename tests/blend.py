@@ -14,7 +14,7 @@ def render_passes(bpy, scene, path, engine="PHOTON_MAP"):
     scene.render.use_file_extension = False
     scene.render.filepath = str(path)
     bpy.ops.render.render(write_still=True, scene=scene.name)
-    return film.passes_from_channels(film.read_exr(path), layer=scene.view_layers[0].name)
+    return compat.standard_pass_names(film.passes_from_channels(film.read_exr(path), layer=scene.view_layers[0].name))
 
 
 def use_cycles(scene, samples, seed=0, bounces=0):

@@ -119,7 +119,13 @@ LIGHTS = {
 
 @pytest.mark.parametrize("case", list(LIGHTS))
 def test_each_light_has_the_brightness_cycles_gives_it(bpy, tmp_path, case):
+    from photon_engine.blender import compat
     kind, props = LIGHTS[case]
+    light_type = getattr(bpy.types, kind.title() + "Light")
+    missing = [name for name in props if name not in ("location", "rotation", "scale")
+               and not compat.has_property(light_type, name)]
+    if missing:
+        pytest.skip(f"Blender {bpy.app.version_string}'s {light_type.__name__} has no {', '.join(missing)}")
     scene = light_plane(bpy, kind, **dict(props))
     ours = two_renders(bpy, scene, tmp_path, "PHOTON_MAP", samples=32)
     theirs = two_renders(bpy, scene, tmp_path, "CYCLES", samples=64)

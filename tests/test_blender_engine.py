@@ -224,8 +224,11 @@ def test_lights_export_in_blender_units(bpy, empty_blend):
     scene = empty_blend
     blend.add_camera(bpy, scene)
     blend.add_plane(bpy, scene)
-    blend.add_light(bpy, scene, "POINT", name="Warm", energy=100.0, exposure=1.0, color=(1.0, 0.5, 0.25),
-                    shadow_soft_size=0.2)
+    from photon_engine.blender import compat
+    # 200 W, as 100 W at an exposure of 1 where lights have an exposure (Blender 4.2's do not)
+    brightness = (dict(energy=100.0, exposure=1.0) if compat.has_property(bpy.types.PointLight, "exposure")
+                  else dict(energy=200.0))
+    blend.add_light(bpy, scene, "POINT", name="Warm", color=(1.0, 0.5, 0.25), shadow_soft_size=0.2, **brightness)
     blend.add_light(bpy, scene, "SUN", name="Sun", energy=3.0, angle=math.radians(10), rotation=(0.3, 0.0, 0.0))
     blend.add_light(bpy, scene, "AREA", name="Panel", energy=50.0, shape="RECTANGLE", size=2.0, size_y=0.5)
     blend.add_light(bpy, scene, "SPOT", name="Spot", energy=10.0, spot_size=math.radians(40), spot_blend=0.3)

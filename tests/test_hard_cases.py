@@ -619,8 +619,8 @@ def test_the_cornell_box_in_blender_moved_1e5_away_renders_as_at_home(bpy, tmp_p
 
 @pytest.mark.blender
 def test_the_command_line_refuses_nonsense_settings_by_name(tmp_path):
-    from conftest import ROOT, run_cli
-    sample = os.path.join(ROOT, "sample_blends", "cornell_box.blend")
+    from conftest import run_cli, sample_path
+    sample = sample_path("cornell_box")  # a file this Blender can read
     small = ("--set", "render.resolution_percentage=5")
     negative = run_cli("render", sample, "-o", str(tmp_path / "a"), "--set", "photon_map.global_photons=-5", *small)
     assert negative.returncode != 0 and "global_photons" in negative.stderr

@@ -5,8 +5,8 @@
 Blender ships Python and numpy but not Embree, OpenEXR or scipy, so each zip
 bundles their wheels for its platform. Wheels are downloaded once into
 dist/wheels/<platform>/ (ignored by git; --offline uses only what is there).
-The repository root is the extension's source: this script copies it into
-dist/stage/, adds the wheels and writes their list and the platforms into the
+The repository root is the extension's source: this script copies it into a
+temporary stage, adds the wheels and writes their list and the platforms into the
 staged manifest (the committed manifest names neither, so the repository
 stays a valid extension without them), then runs Blender's own builder
 (`blender --command extension build` where a Blender binary is given or on
@@ -24,6 +24,7 @@ import re
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -104,11 +105,12 @@ def fetch_wheels(platform, cache, offline):
             result = subprocess.run(command, capture_output=True, text=True)
             path = cached_wheel(directory, name, version)
             if result.returncode != 0 or path is None:
-                detail = (result.stderr or result.stdout).strip().splitlines()
+                lines = (result.stderr + result.stdout).strip().splitlines()
+                said = list(dict.fromkeys(line.strip() for line in lines if line.startswith(("ERROR", "WARNING"))))
                 raise BuildError(f"could not download the wheel {name}=={version} for {platform} "
                                  f"({PLATFORMS[platform][0]}, Python {PYTHON_VERSION}); the build needs the package "
-                                 f"index, or the wheel already in {directory}. pip said: "
-                                 f"{detail[-1] if detail else 'nothing'}")
+                                 f"index, or the wheel already in {directory}. pip said:\n  "
+                                 + "\n  ".join(said[:3] or lines[-1:] or ["nothing"]))
         paths.append(path)
     return paths
 
@@ -141,7 +143,7 @@ def blender_ext_script():
 def builder_command(blender):
     """The command prefix that runs Blender's extension tool: [..., 'build' | 'validate' follows]."""
     if blender:
-        return [blender, "--background", "--factory-startup", "--command", "extension"]
+        return [blender, "--command", "extension"]
     return [sys.executable, blender_ext_script()]
 
 
@@ -158,11 +160,17 @@ def build(platforms, output_dir, cache, offline=False, blender=None):
     unknown = [p for p in platforms if p not in PLATFORMS]
     if unknown:
         raise BuildError(f"unknown platform {', '.join(unknown)}; choose from {', '.join(PLATFORMS)}")
-    stage = os.path.join(cache, "stage")
-    if os.path.isdir(stage):
-        shutil.rmtree(stage)
+    # A stage of its own for each build, so that builds at the same time do not meet.
+    stage = os.path.join(tempfile.mkdtemp(prefix="photon_map_stage_"), "photon_map")
+    try:
+        return _build_staged(stage, platforms, output_dir, cache, offline, blender)
+    finally:
+        shutil.rmtree(os.path.dirname(stage), ignore_errors=True)
+
+
+def _build_staged(stage, platforms, output_dir, cache, offline, blender):
     shutil.copytree(ROOT, stage, ignore=STAGE_IGNORE)
-    # The stage may sit inside the root (the default dist/): never copy it into itself.
+    # The cache may sit inside the root (the default dist/): never ship it.
     for name in os.listdir(stage):
         if os.path.realpath(os.path.join(ROOT, name)) == os.path.realpath(cache):
             shutil.rmtree(os.path.join(stage, name))
@@ -203,7 +211,7 @@ def main(argv=None):
     parser.add_argument("--this-platform", action="store_true", help="build for the platform this runs on only")
     parser.add_argument("--output-dir", default=os.path.join(ROOT, "dist"), help="where the zips go (default: dist/)")
     parser.add_argument("--cache", default=os.path.join(ROOT, "dist"),
-                        help="where downloaded wheels and the stage are kept (default: dist/)")
+                        help="where downloaded wheels are kept, under wheels/ (default: dist/)")
     parser.add_argument("--offline", action="store_true", help="use only wheels already downloaded")
     parser.add_argument("--blender", default=shutil.which("blender"),
                         help="a Blender binary to build with (default: blender on PATH, else the bpy module)")

@@ -93,3 +93,22 @@ def exit_before_finalizing(code):
         except (AttributeError, OSError, ValueError):
             pass
     os._exit(code)
+
+
+# Blender before 4.5 writes Cycles' light passes into a multilayer EXR under short names.
+_SHORT_PASS_NAMES = {
+    "DiffDir": "Diffuse Direct", "DiffInd": "Diffuse Indirect", "DiffCol": "Diffuse Color",
+    "GlossDir": "Glossy Direct", "GlossInd": "Glossy Indirect", "GlossCol": "Glossy Color",
+    "TransDir": "Transmission Direct", "TransInd": "Transmission Indirect", "TransCol": "Transmission Color",
+    "VolumeDir": "Volume Direct", "VolumeInd": "Volume Indirect", "Emit": "Emission", "Env": "Environment",
+}
+
+
+def standard_pass_names(passes):
+    """{pass name: image} read from an EXR, with the short names of older Blenders replaced by the long ones."""
+    return {_SHORT_PASS_NAMES.get(name, name): image for name, image in passes.items()}
+
+
+def has_property(struct, name):
+    """Whether a Blender type (bpy.types.PointLight, ...) has the property `name` in this version."""
+    return name in struct.bl_rna.properties
