@@ -74,9 +74,10 @@ def box_mesh(size, location=(0.0, 0.0, 0.0), rotation_z=0.0):
 
 
 def cornell_box(scale=1.0, offset=(0.0, 0.0, 0.0), width=32, height=32, light_power=40.0, boxes=True,
-                rebase=True):
+                rebase=True, spheres=False):
     """The Cornell box sample (sample_blends/make_samples.py) as a core scene, scaled by `scale` about the
-    floor's centre and moved by `offset`; the light's power is scaled by scale^2 so that radiance is unchanged."""
+    floor's centre and moved by `offset`; the light's power is scaled by scale^2 so that radiance is unchanged.
+    spheres=True: the glass-and-mirror box instead (its two spheres for the two boxes)."""
     from photon_engine.core import AreaLight
     from make_samples import GREEN, RED, WHITE
     s, offset = float(scale), np.asarray(offset, float)
@@ -92,6 +93,13 @@ def cornell_box(scale=1.0, offset=(0.0, 0.0, 0.0), width=32, height=32, light_po
     }
     for name, (v, m) in walls.items():
         b.add_mesh(name, place(v), [(0, 1, 2), (0, 2, 3)], material=m)
+    if spheres:
+        boxes = False
+        mirror = b.material("Mirror", diffuse=(0.0,) * 3, specular=(0.9,) * 3, roughness=0.0)
+        glass = b.material("Glass", diffuse=(0.0,) * 3, transmission=(1.0,) * 3, ior=1.5, roughness=0.0)
+        for name, center, m in (("Mirror Sphere", (-0.45, 0.35, 0.35), mirror), ("Glass Sphere", (0.45, -0.3, 0.35), glass)):
+            v, f = icosphere(0.35, center, subdivisions=3)
+            b.add_mesh(name, place(v), f, corner_normals=(place(v) - place(center))[f] / (0.35 * s), material=m)
     if boxes:
         for name, size, loc, rot in (("Tall Box", (0.6, 0.6, 1.2), (-0.35, 0.3, 0.0), 18.0),
                                      ("Short Box", (0.6, 0.6, 0.6), (0.4, -0.35, 0.0), -17.0)):

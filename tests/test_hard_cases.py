@@ -76,25 +76,29 @@ def seed_noise(make_scene, settings, name, blocks=8):
 
 # --- scale and place -------------------------------------------------------------------------
 
-@pytest.mark.parametrize("scale, offset, rebase", [
-    (1e-3, 0.0, True), (1e3, 0.0, True),
-    (1.0, 1e5, True),     # through SceneBuilder, which rebases near the origin (as the exporter does)
-    (1.0, 1e5, False),    # a core Scene made 1e5 away: validate() rebases it
+@pytest.mark.parametrize("scale, offset, rebase, spheres", [
+    (1e-3, 0.0, True, False), (1e3, 0.0, True, False),
+    (1.0, 1e5, True, False),     # through SceneBuilder, which rebases near the origin (as the exporter does)
+    (1.0, 1e5, False, False),    # a core Scene made 1e5 away: validate() rebases it
+    # the glass-and-mirror box: caustic photons are aimed at the spheres (whose aim once padded the
+    # spheres by an absolute 1e-6, so that the caustics changed with the scale)
+    (1e-3, 0.0, True, True), (1e3, 0.0, True, True), (1.0, 1e5, True, True),
 ])
-def test_the_cornell_box_renders_alike_at_any_scale_and_distance_from_the_origin(scale, offset, rebase):
-    settings = replace(FAST, caustic_photons=0)
-    unit = render(cornell_box(), settings)
-    out = render(cornell_box(scale, (offset,) * 3, rebase=rebase), settings)
+def test_the_cornell_box_renders_alike_at_any_scale_and_distance_from_the_origin(scale, offset, rebase, spheres):
+    settings = replace(FAST, caustic_photons=50_000 if spheres else 0)
+    unit = render(cornell_box(spheres=spheres), settings)
+    out = render(cornell_box(scale, (offset,) * 3, rebase=rebase, spheres=spheres), settings)
     assert_finite(out)
     assert out.warnings == []
-    names = ("Direct", "Indirect", "Photon Map", "Combined")
-    if offset == 0.0:
+    names = ("Direct", "Indirect", "Photon Map", "Combined") + (("Caustics", "Specular") if spheres else ())
+    if rebase:
         # the same random numbers meet the same geometry: equal but for float rounding
         for name in names:
             a, b = out.passes[name][..., :3], unit.passes[name][..., :3]
             assert np.abs(block_means(a, 8) - block_means(b, 8)).max() <= 1e-3 * b.mean(), name
     else:
-        # 1e5 away the vertices round to 1/128: photon paths part, the image agrees within noise
+        # made 1e5 away the vertices round to 1/128: photon paths part, the image agrees within noise
+        # (the spheres' facets would be bent by that rounding: their image changes, rightly)
         for name in names:
             noise = seed_noise(cornell_box, settings, name)
             assert_alike(out.passes[name][..., :3], unit.passes[name][..., :3], noise, what=name)

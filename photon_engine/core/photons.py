@@ -66,7 +66,9 @@ def specular_targets(scene, geometry):
         center = 0.5 * (lo + hi)
         radius = float(np.sqrt(((pts - center[:, None]) ** 2).sum(axis=0)).max())
         centers.append(center)
-        radii.append(radius * (1.0 + 1e-4) + 1e-6)
+        # padded for the rounding of the corners, relative to size and place (no absolute length: the
+        # aim must not change with the scene's scale)
+        radii.append(radius * (1.0 + 1e-4) + OFFSET_SCALE * float(np.abs(center).max()))
     return Targets(np.stack(centers, axis=1), np.array(radii))
 
 
