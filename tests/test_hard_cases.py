@@ -23,9 +23,6 @@ Asserted in other files, with all of the above:
   the command line (test_cli.py::test_ctrl_c_cancels_promptly_with_its_exit_code).
 """
 
-import os
-import subprocess
-import sys
 import time
 from dataclasses import replace
 
