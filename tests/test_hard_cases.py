@@ -296,11 +296,20 @@ def test_lights_of_zero_size_or_power_are_skipped_by_name():
                      np.array([0.0, 0.0, -1.0]), np.full(3, 10.0)),
            SpotLight("Shut Spot", np.array([0.0, 0.0, 2.0]), np.full(3, 10.0), np.array([0.0, 0.0, -1.0]), 0.0, 0.1),
            PointLight("Dark", np.array([1.0, 0.0, 2.0]), np.zeros(3)),
-           SunLight("Dark Sun", np.array([0.0, 0.0, -1.0]), np.zeros(3))]
+           SunLight("Dark Sun", np.array([0.0, 0.0, -1.0]), np.zeros(3)),
+           # objects scaled to nothing: no direction (a sun, a spot, an area light), a flat spot
+           # (these once made NaN lights, or failed the render with a singular matrix)
+           SunLight("Flat Sun", np.zeros(3), np.full(3, 3.0)),
+           SpotLight("Pointless Spot", np.array([0.0, 0.0, 2.0]), np.full(3, 10.0), np.zeros(3), 1.0, 0.1),
+           AreaLight("Facing Nowhere", np.array([0.0, 0.0, 2.0]), np.array([0.5, 0.0, 0.0]), np.array([0.0, 0.5, 0.0]),
+                     np.zeros(3), np.full(3, 10.0)),
+           SpotLight("Flat Spot", np.array([0.0, 0.0, 2.0]), np.full(3, 10.0), np.array([0.0, 0.0, -1.0]), 1.0, 0.1,
+                     local_from_world=np.diag([1.0, 0.0, 1.0]))]
     out = render(plane_scene([good] + odd, width=32, height=32), FAST)
     alone = render(plane_scene([good], width=32, height=32), FAST)
     assert_finite(out)
-    for light, words in zip(odd, ("zero size", "zero angle", "zero power", "zero power")):
+    for light, words in zip(odd, ("zero size", "zero angle", "zero power", "zero power", "zero vector", "zero vector",
+                                  "zero vector", "flat")):
         assert any(f"'{light.name}'" in w and words in w for w in out.warnings), (light.name, out.warnings)
     assert out.stats["lights"] == 1
     for name, image in light_passes(out).items():

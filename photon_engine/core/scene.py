@@ -489,6 +489,17 @@ def _validate_lights(lights, warnings):
         if isinstance(light, AreaLight) and not light.area > 0.0:
             warnings.append(f"Light '{light.name}': area light of zero size; skipped")
             continue
+        axis = {SunLight: "direction", SpotLight: "direction", AreaLight: "normal"}.get(type(light))
+        if axis and not np.linalg.norm(np.asarray(getattr(light, axis), dtype=np.float64)) > 0.0:
+            warnings.append(f"Light '{light.name}': its {axis} is the zero vector (an object scaled to nothing?); "
+                            "skipped")
+            continue
+        if isinstance(light, SpotLight) and light.local_from_world is not None:
+            m = np.asarray(light.local_from_world, dtype=np.float64)
+            if not (np.linalg.svd(m, compute_uv=False).min() > 1e-12 * np.abs(m).max()):
+                warnings.append(f"Light '{light.name}': the spot's transform is flat (scaled to nothing along "
+                                "an axis); skipped")
+                continue
         if isinstance(light, (PointLight, SpotLight)) and light.radius < 0.0:
             light = replace(light, radius=0.0)
         if isinstance(light, SpotLight) and not light.spot_size > 0.0:
