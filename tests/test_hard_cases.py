@@ -667,3 +667,17 @@ def test_odd_blender_input_is_skipped_by_name_and_the_rest_renders(bpy, empty_bl
         assert np.all(np.isfinite(image)), name
     assert passes["Direct"].mean() > 0.05
     assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]   # no numpy noise on the console
+
+
+@pytest.mark.parametrize("what, change", [
+    ("lens", lambda camera: replace(camera, projection=np.zeros((4, 4)))),
+    ("transform", lambda camera: replace(camera, to_world=np.diag([1.0, 0.0, 1.0, 1.0]))),
+])
+def test_a_camera_that_makes_no_image_is_refused_before_any_work(what, change):
+    """(A lens of zero size once failed the render with numpy's singular-matrix error.)"""
+    from photon_engine.core import SceneError
+    scene = plane_scene([PointLight("Lamp", np.array([1.0, 0.0, 3.0]), np.full(3, 50.0))], width=16, height=16)
+    calls = []
+    with pytest.raises(SceneError, match=f"camera's {what}"):
+        render(replace(scene, camera=change(scene.camera)), FAST, lambda fraction, message: calls.append(message))
+    assert calls == []

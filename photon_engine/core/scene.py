@@ -294,6 +294,11 @@ def validate(scene):
             raise SceneError(f"the render resolution {cam.width} x {cam.height} has no pixels")
         if not (np.all(np.isfinite(cam.to_world)) and np.all(np.isfinite(cam.projection))):
             raise SceneError("the camera's transform or lens is not finite")
+        for what, m in (("transform", np.asarray(cam.to_world, np.float64)[:3, :3]),
+                        ("lens (projection)", np.asarray(cam.projection, np.float64))):
+            if not np.linalg.svd(m, compute_uv=False).min() > 1e-12 * max(np.abs(m).max(), 1e-300):
+                raise SceneError(f"the camera's {what} is flat: it maps the scene to no image "
+                                 "(a camera scaled to nothing, or a lens of zero size)")
 
     scene = _validate_geometry(scene, warnings)
     scene = _rebase(scene)
