@@ -681,3 +681,13 @@ def test_a_camera_that_makes_no_image_is_refused_before_any_work(what, change):
     with pytest.raises(SceneError, match=f"camera's {what}"):
         render(replace(scene, camera=change(scene.camera)), FAST, lambda fraction, message: calls.append(message))
     assert calls == []
+
+
+def test_triangles_naming_no_material_take_the_first_with_a_warning():
+    scene = plane_scene([PointLight("Lamp", np.array([1.0, 0.0, 3.0]), np.full(3, 50.0))], width=16, height=16)
+    odd = replace(scene, material_index=np.array([0, 7], np.int32))
+    out = render(odd, FAST)
+    assert_finite(out)
+    assert any("'Floor'" in w and "1 triangles name no material" in w for w in out.warnings), out.warnings
+    for name, image in light_passes(out).items():
+        np.testing.assert_array_equal(image, light_passes(render(scene, FAST))[name], err_msg=name)

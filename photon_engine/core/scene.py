@@ -376,7 +376,12 @@ def _validate_geometry(scene, warnings):
     pos[~np.all(np.isfinite(pos), axis=1)] = 0.0
     mat = mat[keep]
     n_mat = len(scene.materials)
-    mat = np.where((mat < 0) | (mat >= n_mat), 0, mat)
+    no_material = (mat < 0) | (mat >= n_mat)
+    for o in np.unique(obj[keep][no_material]):
+        warnings.append(f"Object '{_name(names, o)}': {int(np.count_nonzero(no_material & (obj[keep] == o)))} "
+                        f"triangles name no material (the table has {n_mat}); they take material "
+                        f"'{scene.materials.names[0]}'")
+    mat = np.where(no_material, 0, mat)
     return replace(scene, positions=pos, triangles=tri[keep].astype(np.int32), corner_normals=normals,
                    material_index=mat.astype(np.int32), object_index=obj[keep].astype(np.int32))
 
