@@ -347,7 +347,8 @@ def test_an_empty_scene_renders_its_world_or_black():
         if name != "Depth" and not (name == "Combined"):
             assert np.all(image == 0.0), name
     world = np.array([0.2, 0.3, 0.4])
-    lit = render(empty_scene(camera=top_view(), world=world), FAST)
+    # (any search radius goes: there is nothing to gather on)
+    lit = render(empty_scene(camera=top_view(), world=world), replace(FAST, max_radius=5.0))
     assert_finite(lit)
     np.testing.assert_allclose(lit.passes["Emission"], np.broadcast_to(world, lit.passes["Emission"].shape), rtol=1e-6)
     np.testing.assert_allclose(lit.passes["Combined"][..., :3], lit.passes["Emission"], rtol=1e-6)

@@ -207,8 +207,10 @@ class Settings:
 
     def check_against(self, scene):
         """Raise SettingsError for settings that make no sense for this (validated) scene."""
+        if len(scene.triangles) == 0:
+            return self     # nothing to gather on
         lo, hi = scene.bounds()
-        across = max(float(np.linalg.norm(hi - lo)), 1.0 if len(scene.triangles) == 0 else 0.0)
+        across = float(np.linalg.norm(hi - lo))
         if self.max_radius > across:
             raise SettingsError(f"max_radius = {self.max_radius:g} is larger than the whole scene ({across:.4g} across): "
                                 "an estimate that wide averages all the light of the scene; use 0 (chosen from the "
