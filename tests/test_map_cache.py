@@ -39,13 +39,15 @@ def test_the_key_ignores_the_camera_and_camera_settings_but_nothing_the_maps_dep
     base = glass_scene()
     key = maps_key(base, SETTINGS)
     assert maps_key(glass_scene(eye=(3.0, -3.0, 2.0)), SETTINGS) == key
-    assert maps_key(base, replace(SETTINGS, samples=64, filter_width=2.0)) == key
+    assert maps_key(base, replace(SETTINGS, samples=64, filter_width=2.0, caustic_gather=5)) == key
     changed = [glass_scene(light_at=(0.5, 0.6, 4.0)), glass_scene(floor=(0.7, 0.7, 0.6)),
                replace(base, positions=base.positions * np.float32(1.001)),
-               replace(base, world=np.array([0.1, 0.1, 0.1]))]
+               replace(base, world=np.array([0.1, 0.1, 0.1])),
+               # the same triangles split into other objects aim caustic photons at other spheres
+               replace(base, object_index=np.arange(base.triangle_count, dtype=np.int32) % 2)]
     assert all(maps_key(scene, SETTINGS) != key for scene in changed)
     for name, value in [("global_photons", 20_001), ("caustic_photons", 1), ("global_gather", 50),
-                        ("caustic_gather", 10), ("max_radius", 0.5), ("max_depth", 3), ("seed", 7),
+                        ("max_radius", 0.5), ("max_depth", 3), ("seed", 7),
                         ("final_gather_rays", 0)]:
         assert maps_key(base, replace(SETTINGS, **{name: value})) != key, name
 
@@ -132,3 +134,25 @@ def test_the_memory_cache_keeps_the_newest_maps_within_its_budget():
         render(scene, SETTINGS, map_cache=tight)
     assert len(tight) == 1
     assert render(scenes[1], SETTINGS, map_cache=tight).stats["maps_source"] == "memory"
+
+
+def test_maps_in_memory_are_saved_once_saving_is_switched_on_and_files_load_ready(tmp_path):
+    cache = MapCache()
+    first = render(glass_scene(), SETTINGS, map_cache=cache)
+    again = render(glass_scene(), SETTINGS, map_cache=cache, map_directory=str(tmp_path))
+    assert again.stats["maps_source"] == "memory"
+    path = file_for(str(tmp_path), first.stats["maps_key"])
+    assert os.path.isfile(path)
+    assert os.stat(path).st_mode & 0o044 == 0o044       # other users (farm machines) can read it
+    maps, _, _, source = MapCache().get(first.stats["maps_key"], str(tmp_path))
+    assert source == "file"
+    # the kd-trees are built on load, not by each thread that first reads them
+    assert maps.global_map._tree is not None and maps.caustic_map._tree is not None
+
+
+def test_maps_without_final_gathering_survive_a_file(tmp_path):
+    settings = replace(SETTINGS, final_gather_rays=0)
+    first = render(glass_scene(), settings, map_cache=MapCache(), map_directory=str(tmp_path))
+    second = render(glass_scene(), settings, map_cache=MapCache(), map_directory=str(tmp_path))
+    assert second.stats["maps_source"] == "file"
+    assert images_equal(first, second)

@@ -24,12 +24,27 @@ import numpy as np
 from .photon_map import IrradianceCache, Occupancy, PhotonMap
 from .photons import Maps
 
-# Bumped whenever what the maps hold, or how photons are traced, changes.
+# Bumped whenever the file's layout changes.
 FORMAT = 2
 
-# Settings the maps depend on (the camera-side settings are left out).
-PHOTON_SETTINGS = ("global_photons", "caustic_photons", "global_gather", "caustic_gather", "max_radius",
-                   "max_depth", "seed")
+# Settings the maps depend on (the camera-side settings, caustic_gather among them, are left out).
+PHOTON_SETTINGS = ("global_photons", "caustic_photons", "global_gather", "max_radius", "max_depth", "seed")
+
+# The core modules whose code makes the maps: a change to any of them (a new
+# release, a fix) changes every key, so maps made by other code are never read.
+_MAKERS = ("scene", "geometry", "sampling", "lights", "materials", "photons", "photon_map", "map_cache")
+
+
+def _code_digest():
+    h = hashlib.blake2b(digest_size=16)
+    here = os.path.dirname(os.path.abspath(__file__))
+    for name in _MAKERS:
+        with open(os.path.join(here, f"{name}.py"), "rb") as source:
+            h.update(source.read())
+    return h.hexdigest()
+
+
+CODE = _code_digest()
 
 
 def maps_key(scene, settings):
@@ -40,13 +55,15 @@ def maps_key(scene, settings):
         if isinstance(value, np.ndarray):
             a = np.ascontiguousarray(value)
             h.update(f"{a.dtype.str}{a.shape}".encode())
-            h.update(a.tobytes())
+            h.update(memoryview(a).cast("B"))
         else:
             h.update(repr(value).encode())
         h.update(b"|")
 
     add(FORMAT)
-    for name in ("positions", "triangles", "corner_normals", "material_index"):
+    add(CODE)
+    # object_index: caustic photons are aimed at each specular object's bounding sphere
+    for name in ("positions", "triangles", "corner_normals", "material_index", "object_index"):
         add(getattr(scene, name))
     for f in fields(scene.materials):
         add(getattr(scene.materials, f.name))
@@ -90,6 +107,9 @@ class MapCache:
         """(maps, stats, notes, source) for `key`, source "memory" or "file"; None when nothing matches."""
         if key in self._maps:
             self._maps.move_to_end(key)
+            if directory and not os.path.exists(file_for(directory, key)):
+                # saving was switched on (or the folder changed) since these maps were traced
+                save(file_for(directory, key), key, *self._maps[key])
             return (*self._maps[key], "memory")
         if directory:
             found = load(file_for(directory, key), key)
@@ -172,6 +192,8 @@ def save(path, key, maps, stats, notes):
     try:
         with os.fdopen(fd, "wb") as out:
             np.savez(out, **arrays)
+        # mkstemp makes the file private; other machines of a farm, as other users, read it too
+        os.chmod(temporary, 0o644)
         os.replace(temporary, path)
     except BaseException:
         if os.path.exists(temporary):
@@ -211,4 +233,7 @@ def load(path, key):
         meta = json.loads(str(a["meta"]))
     except (KeyError, ValueError) as error:
         raise ValueError(f"photon map file {path} is incomplete ({error})") from error
+    for m in (maps.global_map, maps.caustic_map):
+        if m is not None:
+            m.tree   # built here, once, not by each batch thread that first needs it
     return maps, meta["stats"], meta["notes"]
