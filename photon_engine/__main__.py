@@ -165,6 +165,12 @@ def render(args):
     scene.render.engine = "PHOTON_MAP"
     for assignment in args.set:
         _assign(scene, assignment)
+    from .blender.properties import to_settings
+    from .core import SettingsError
+    try:
+        to_settings(scene).validate()
+    except SettingsError as error:
+        raise Failure(f"the scene's settings cannot be rendered: {error}", USAGE) from None
 
     if args.animation:
         start = scene.frame_start if args.frame_start is None else args.frame_start
@@ -180,14 +186,12 @@ def render(args):
         output = output[:-4]
     image = scene.render.image_settings
 
-    interrupted = []
     bar = ProgressBar(enabled=not args.quiet)
 
     def listener(fraction, message):
         bar(fraction, message)
-        return not interrupted
+        return not INTERRUPTED
 
-    previous_handler = signal.signal(signal.SIGINT, lambda signum, frame: interrupted.append(signum))
     engine.progress_listeners.append(listener)
     try:
         for number, frame in enumerate(frames, 1):
@@ -202,7 +206,7 @@ def render(args):
                 reason = str(error).strip().removeprefix("Error:").strip()
                 raise Failure(reason.splitlines()[0] if reason else "the render failed") from None
             bar.finish()
-            if interrupted:
+            if INTERRUPTED:
                 # nothing is written, so no earlier output is overwritten by a partial frame
                 raise Failure(f"cancelled at frame {frame}", CANCELLED)
             result = bpy.data.images["Render Result"]
@@ -218,17 +222,36 @@ def render(args):
             print(f"Photon Map: wrote {out}.exr and {out}.png", flush=True)
     finally:
         engine.progress_listeners.remove(listener)
-        signal.signal(signal.SIGINT, previous_handler)
+
+
+# Ctrl+C asks the render to stop at its next progress report; a second one
+# stops the process at once (export and the map's precomputation report no progress).
+INTERRUPTED = []
+
+
+def _interrupt(signum, frame):
+    INTERRUPTED.append(signum)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def main(argv=None):
     args = _parser().parse_args(sys.argv[1:] if argv is None else argv)
+    previous = signal.signal(signal.SIGINT, _interrupt)
     try:
         if args.command == "render":
             render(args)
     except Failure as failure:
         print(f"error: {failure}", file=sys.stderr, flush=True)
         return failure.code
+    except KeyboardInterrupt:
+        print("error: cancelled", file=sys.stderr, flush=True)
+        return CANCELLED
+    except (OSError, RuntimeError, ValueError) as error:   # a file that cannot be written, Blender refusing
+        print(f"error: {type(error).__name__}: {str(error).strip().splitlines()[0] if str(error).strip() else ''}",
+              file=sys.stderr, flush=True)
+        return RENDER_FAILED
+    finally:
+        signal.signal(signal.SIGINT, previous)
     return OK
 
 

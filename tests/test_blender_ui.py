@@ -58,6 +58,21 @@ def test_the_panels_draw_every_setting_of_scene_photon_map_and_nothing_else(bpy,
     assert passes == [properties.pass_property(name) for name, _ in film.PASSES if name != "Combined"]
 
 
+def test_the_film_panel_draws_the_render_settings_the_engine_reads(bpy, empty_blend):
+    from photon_engine.blender import ui
+    context = types.SimpleNamespace(scene=empty_blend, view_layer=empty_blend.view_layers[0], engine="PHOTON_MAP")
+    assert drawn_by(ui.RENDER_PT_photon_map_film, context) == ["filter_size", "film_transparent"]
+
+
+def test_opening_another_file_forgets_the_last_ones_maps(bpy, tmp_path):
+    from photon_engine.blender import engine
+    scene = animated_box(bpy, tmp_path)
+    assert maps_sources(bpy, scene, (1, 1)) == ["traced"]
+    assert len(engine.map_cache()) == 1 and engine.LAST_RENDER
+    bpy.ops.wm.open_mainfile(filepath=SAMPLE)
+    assert len(engine.map_cache()) == 0 and not engine.LAST_RENDER
+
+
 def test_blenders_own_panels_show_and_other_engines_settings_do_not(bpy):
     engine = "PHOTON_MAP"
     for name in ("RENDER_PT_format", "RENDER_PT_output", "RENDER_PT_color_management", "DATA_PT_EEVEE_light",
@@ -234,7 +249,7 @@ class PreviewEngine:
 
 def test_a_preview_render_uses_preview_settings_and_leaves_the_scenes_maps_alone(bpy, tmp_path, monkeypatch):
     from photon_engine import core
-    from photon_engine.blender import engine, properties
+    from photon_engine.blender import engine, export, properties
     bpy.ops.wm.open_mainfile(filepath=SAMPLE)
     scene = bpy.context.scene
     blend.small_render(scene, 16, 16, samples=64)
@@ -245,6 +260,10 @@ def test_a_preview_render_uses_preview_settings_and_leaves_the_scenes_maps_alone
     real = core.render
     monkeypatch.setattr(core, "render", lambda s, settings, *a, **k: used.append((settings, k)) or real(
         s, settings, *a, **k))
+    # a warning the export would report in a final render; a preview keeps quiet
+    real_export = export.scene_from_depsgraph
+    monkeypatch.setattr(export, "scene_from_depsgraph",
+                        lambda depsgraph: (real_export(depsgraph)[0], ["Texture: not supported, a constant is used"]))
     stand_in = PreviewEngine(["Combined", "Direct"])
     engine.render_frame(stand_in, bpy.context.evaluated_depsgraph_get())
     settings, options = used[0]

@@ -66,6 +66,14 @@ def test_bad_frame_options_are_refused_before_any_work(tmp_path):
     assert not list(tmp_path.iterdir())
 
 
+def test_an_output_that_cannot_be_written_fails_in_one_line(tmp_path):
+    (tmp_path / "file").write_text("in the way")
+    result = run_cli("render", SAMPLE, "-o", str(tmp_path / "file" / "out"), "-q", *SMALL)
+    assert result.returncode == 1
+    lines = result.stderr.strip().splitlines()
+    assert lines[-1].startswith("error: ") and "Traceback" not in result.stderr
+
+
 @pytest.mark.slow
 def test_ctrl_c_cancels_promptly_with_its_exit_code(tmp_path):
     env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))

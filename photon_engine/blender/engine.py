@@ -39,6 +39,14 @@ def map_cache():
     return _map_cache
 
 
+@bpy.app.handlers.persistent
+def forget_renders(*args):
+    """Another .blend was opened: the maps and reports of the last one are of no use."""
+    if _map_cache is not None:
+        _map_cache.clear()
+    LAST_RENDER.clear()
+
+
 class PhotonMapEngine(bpy.types.RenderEngine):
     bl_idname = "PHOTON_MAP"
     bl_label = "Photon Map"

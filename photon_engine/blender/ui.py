@@ -1,8 +1,9 @@
 """Panels: the engine's own settings, and Blender's panels that apply to it.
 
-Render Properties get Photons (with Cache), Gathering, Sampling, Passes and
-Last Render panels, a presets menu in the Photons header, and Blender's own
-Format, Output, Color Management, Film and Simplify panels. Every panel that
+Render Properties get Photons (with Cache), Gathering, Sampling, Film
+(Blender's filter size and transparency), Passes and Last Render panels, a
+presets menu in the Photons header, and Blender's own Format, Output, Color
+Management and Simplify panels. Every panel that
 Blender marks as meaning the same for any engine ('BLENDER_RENDER' in its
 COMPAT_ENGINES) shows, plus the EEVEE panels for materials, the world and
 lights, which draw the node trees and light settings the engine reads.
@@ -71,6 +72,20 @@ class RENDER_PT_photon_map_sampling(PhotonMapPanel, bpy.types.Panel):
     props = ("samples", "seed")
 
 
+class RENDER_PT_photon_map_film(PhotonMapPanel, bpy.types.Panel):
+    """Blender's film settings the engine reads (no panel for every engine draws them)."""
+
+    bl_label = "Film"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        layout.prop(context.scene.render, "filter_size", text="Filter Size")
+        layout.prop(context.scene.render, "film_transparent", text="Transparent")
+
+
 class PassesPanel(PhotonMapPanel):
     bl_label = "Passes"
 
@@ -133,11 +148,14 @@ class DATA_PT_photon_map_light(bpy.types.Panel):
         light = context.light
         if light.type == "AREA":
             layout.prop(light, "spread")
-        layout.prop(context.object, "visible_camera", text="Visible to Camera")
+        obj = context.object
+        if obj is not None and obj.data == light:   # not with the light data pinned to another object
+            layout.prop(obj, "visible_camera", text="Visible to Camera")
 
 
 CLASSES = (RENDER_MT_photon_map_presets, RENDER_PT_photon_map_photons, RENDER_PT_photon_map_cache,
-           RENDER_PT_photon_map_gathering, RENDER_PT_photon_map_sampling, RENDER_PT_photon_map_passes,
+           RENDER_PT_photon_map_gathering, RENDER_PT_photon_map_sampling, RENDER_PT_photon_map_film,
+           RENDER_PT_photon_map_passes,
            VIEWLAYER_PT_photon_map_passes, RENDER_PT_photon_map_last_render, DATA_PT_photon_map_light)
 
 # Settings each panel of ours shows: together, every setting on scene.photon_map.
