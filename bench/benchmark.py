@@ -1,6 +1,6 @@
 """Error against time, Photon Map against Cycles, on four scenes; and where Photon Map's time goes.
 
-    ./dev python bench/benchmark.py [--quick] [--size 128] [--scenes NAME ...]
+    ./dev python bench/benchmark.py [--quick] [--repeat 2] [--size 128] [--scenes NAME ...]
 
 In one run on one machine, each scene is rendered by Cycles at a ladder of
 samples and by Photon Map at a ladder of (photons, gather rays, samples), all
@@ -17,7 +17,9 @@ float EXRs. Writes
 
 and prints, per scene, Cycles' error / ours at equal wall time (both curves
 interpolated in log-log at the same time, within the span both ladders
-cover). --quick runs three rungs of each ladder, to check the script.
+cover). Each point is rendered --repeat times and the fastest counts (the
+same seed gives the same image). --quick runs three rungs of each ladder, to
+check the script. The full run takes about 12 minutes on 2 cores.
 
 Scenes (128 x 128):
     cornell_box      the diffuse Cornell box sample
@@ -168,15 +170,18 @@ def render(bpy, scene, engine, path):
 
 
 def errors(image, reference):
-    """(relative RMSE, relative RMSE of 4 x 4 block means, mean / reference mean)."""
+    """(relative RMSE, relative RMSE of 4 x 4 block means, mean / reference mean, relative RMSE without the
+    worst 1% of pixels: whether the error is everywhere or in a few pixels)."""
     import blend
     mean = float(reference.mean())
     down = blend.block_means(image, 4), blend.block_means(reference, 4)
     if not np.all(np.isfinite(image)):
         raise SystemExit("error: a rendered image has NaN or infinite pixels")
+    squared = ((image - reference) ** 2).mean(axis=-1).ravel()
+    best = np.sort(squared)[:int(0.99 * squared.size)]
     return (float(np.sqrt(np.mean((image - reference) ** 2))) / mean,
             float(np.sqrt(np.mean((down[0] - down[1]) ** 2))) / mean,
-            float(image.mean()) / mean)
+            float(image.mean()) / mean, float(np.sqrt(best.mean())) / mean)
 
 
 def equal_time(cycles, ours):
@@ -233,6 +238,8 @@ def main():
     parser.add_argument("--scenes", nargs="+", default=list(SCENES), choices=list(SCENES))
     parser.add_argument("--quick", action="store_true", help="three rungs of each ladder, to check the script")
     parser.add_argument("--out", default=HERE, help="folder for results.md and error_vs_time.png")
+    parser.add_argument("--repeat", type=int, default=2,
+                        help="renders of each point; the fastest counts (the same seed gives the same image)")
     args = parser.parse_args()
     cycles_ladder = [s for s in CYCLES_LADDER if s in QUICK["cycles"]] if args.quick else list(CYCLES_LADDER)
     ours_ladder = [OURS_LADDER[i] for i in QUICK["ours"]] if args.quick else list(OURS_LADDER)
@@ -260,18 +267,23 @@ def main():
         rows = []
         for spp in cycles_ladder:
             use_cycles(scene, spp)
-            seconds, image = render(bpy, scene, "CYCLES", os.path.join(tmp, "cycles.exr"))
+            seconds, image = min((render(bpy, scene, "CYCLES", os.path.join(tmp, "cycles.exr"))
+                                  for _ in range(args.repeat)), key=lambda r: r[0])
             rows.append(("Cycles", f"{spp} spp", seconds) + errors(image, reference))
             images[name] = {"reference": reference, "Cycles": (rows[-1][1], image)}
             print(f"  Cycles {rows[-1][1]}: {seconds:6.2f} s, relative RMSE {rows[-1][3]:.4f}", flush=True)
         timing[name] = []
         for settings in ours_ladder:
             use_ours(scene, *settings)
-            core_stats.last = None
-            seconds, image = render(bpy, scene, "PHOTON_MAP", os.path.join(tmp, "ours.exr"))
-            if core_stats.last is None:
-                raise SystemExit("error: the Photon Map render's stats were not seen (does the engine still call "
-                                 "photon_engine.core.render?)")
+            runs = []
+            for _ in range(args.repeat):
+                core_stats.last = None
+                runs.append(render(bpy, scene, "PHOTON_MAP", os.path.join(tmp, "ours.exr")) + (core_stats.last,))
+                if core_stats.last is None:
+                    raise SystemExit("error: the Photon Map render's stats were not seen (does the engine still "
+                                     "call photon_engine.core.render?)")
+            seconds, image, stats = min(runs, key=lambda r: r[0])
+            core_stats.last = stats
             label = ours_label(settings, "caustic_stored" in core_stats.last)
             rows.append(("Photon Map", label, seconds) + errors(image, reference))
             timing[name].append((label, seconds, core_stats.last))
@@ -291,23 +303,29 @@ def main():
 def write_results(args, results, timing, references, total):
     import platform
     from photon_engine.core import parallel
-    lines = [f"Made by `./dev python bench/benchmark.py{' --quick' if args.quick else ''}` "
-             f"({total:.0f} s of renders; {os.cpu_count()} cores, Photon Map on {parallel.WORKERS} threads, "
-             f"Python {platform.python_version()}).", "",
+    command = " ".join(["./dev python bench/benchmark.py"] + (["--quick"] if args.quick else []) +
+                       ([f"--repeat {args.repeat}"] if args.repeat != 2 else []))
+    lines = [f"Made by `{command}` ({total:.0f} s of renders; {os.cpu_count()} cores, Photon Map on "
+             f"{parallel.WORKERS} threads, Python {platform.python_version()}; each point rendered {args.repeat} "
+             "time(s), the fastest counted).", "",
              f"Each scene at {args.size} x {args.size}; Cycles with {BOUNCES} bounces, Photon Map with max_depth "
              f"{BOUNCES}. Wall seconds are Blender's render call (export, render, passes, EXR) for both engines. "
-             "Errors are relative to the reference's mean; *4x4* compares means of 4 x 4 pixel blocks.", ""]
+             "Errors are relative to the reference's mean; *4x4* compares means of 4 x 4 pixel blocks; *best 99%* "
+             "leaves out each image's 1% of pixels with the largest error (fireflies, or a highlight an engine "
+             "misses), to show whether the error is everywhere or in a few pixels.", ""]
     lines += ["| scene | reference | the reference's own relative RMSE |", "|---|---|---|"]
     for name in results:
         _, what, own = references[name]
         lines.append(f"| {name} | {what} | {'unknown' if own is None else f'{own:.4f}'} |")
     lines += ["", "## Error against time", "",
-              "| scene | engine | settings | wall s | rel. RMSE | rel. RMSE 4x4 | mean / reference |",
-              "|---|---|---|---|---|---|---|"]
+              "| scene | engine | settings | wall s | rel. RMSE | rel. RMSE 4x4 | mean / reference "
+              "| rel. RMSE, best 99% of pixels |",
+              "|---|---|---|---|---|---|---|---|"]
     summary = []
     for name, rows in results.items():
-        for engine, label, seconds, rmse, rmse4, ratio in rows:
-            lines.append(f"| {name} | {engine} | {label} | {seconds:.2f} | {rmse:.4f} | {rmse4:.4f} | {ratio:.4f} |")
+        for engine, label, seconds, rmse, rmse4, ratio, rmse99 in rows:
+            lines.append(f"| {name} | {engine} | {label} | {seconds:.2f} | {rmse:.4f} | {rmse4:.4f} | {ratio:.4f} "
+                         f"| {rmse99:.4f} |")
         cycles = [(r[2], r[3]) for r in rows if r[0] == "Cycles"]
         ours = [(r[2], r[3]) for r in rows if r[0] == "Photon Map"]
         found = equal_time(cycles, ours)
