@@ -218,17 +218,20 @@ def test_non_manifold_meshes_render():
 
 # --- lights ----------------------------------------------------------------------------------
 
-def test_light_inside_a_closed_mesh_stays_inside():
-    """A lamp and an area light in a closed box floating over a floor: outside, every light pass is black.
+@pytest.mark.parametrize("height", [0.0, 0.5])
+def test_light_inside_a_closed_mesh_stays_inside(height):
+    """A lamp and an area light in a closed box standing on a floor, or floating over it: outside, every
+    light pass is black.
 
-    (Photons once leaked at the box's edges, and the floor under the box read
-    the estimates of the box's own floor.)"""
+    (The floor under the floating box read the estimates of the box's own
+    floor; around the standing box, the floor outside read the bins of the
+    floor inside, across the wall.)"""
     b = SceneBuilder()
     b.add_mesh("Floor", *quad(5.0))
-    b.add_mesh("Box", *box_mesh((1.0, 1.0, 1.0), (0.0, 0.0, 0.5), 0.3))
-    lights = [PointLight("Inside", np.array([0.0, 0.0, 1.0]), np.full(3, 100.0)),
-              AreaLight("Inside Panel", np.array([0.0, 0.0, 1.4]), np.array([0.2, 0.0, 0.0]), np.array([0.0, 0.2, 0.0]),
-                        np.array([0.0, 0.0, -1.0]), np.full(3, 50.0))]
+    b.add_mesh("Box", *box_mesh((1.0, 1.0, 1.0), (0.0, 0.0, height), 0.3))
+    lights = [PointLight("Inside", np.array([0.0, 0.0, height + 0.5]), np.full(3, 100.0)),
+              AreaLight("Inside Panel", np.array([0.0, 0.0, height + 0.9]), np.array([0.2, 0.0, 0.0]),
+                        np.array([0.0, 0.2, 0.0]), np.array([0.0, 0.0, -1.0]), np.full(3, 50.0))]
     out = render(b.build(camera=top_view(), lights=lights, rebase=False), replace(FAST, global_photons=50_000))
     assert_finite(out)
     assert out.stats["global_stored"] > 100_000   # the photons were traced, inside
@@ -254,6 +257,21 @@ def test_photons_of_a_light_inside_a_box_are_stored_only_inside():
         # a photon's normal faces where it came from: inside, towards the box's centre
         towards = (np.array([[0.0], [0.0], [0.5]]) - photon_map.position) * photon_map.normal.astype(np.float32)
         assert np.count_nonzero(towards.sum(axis=0) <= 0.0) == 0, seed
+
+
+def test_a_closed_room_on_sunlit_ground_is_black_inside():
+    """A 4 m room standing on a sunlit ground: the ground's photons (an estimate's radius about 0.5 m)
+    once lit a band a metre wide along the inside of its walls."""
+    b = SceneBuilder()
+    b.add_mesh("Ground", *quad(20.0), material=b.material("Ground", diffuse=(0.5,) * 3))
+    b.add_mesh("Room", *box_mesh((4.0, 4.0, 3.0)), material=b.material("Wall", diffuse=(0.7,) * 3))
+    camera = Camera(look_at((0.0, -1.5, 1.5), (0.5, 2.0, 0.2)), perspective(np.radians(80), 32, 24), 32, 24)
+    out = render(b.build(camera=camera, lights=[SunLight("Sun", np.array([0.3, 0.5, -0.8]), np.full(3, 5.0))]),
+                 replace(FAST, global_photons=200_000))
+    assert_finite(out)
+    assert out.stats["global_stored"] > 100_000
+    for name, image in light_passes(out).items():
+        assert np.all(image == 0.0), name
 
 
 def ceiling_light_scene(below=0.0):
@@ -354,13 +372,15 @@ def test_an_empty_scene_renders_its_world_or_black():
     np.testing.assert_allclose(lit.passes["Combined"][..., :3], lit.passes["Emission"], rtol=1e-6)
 
 
-def test_a_camera_inside_a_closed_box_lit_from_outside_sees_black():
-    """(A box standing on the lit floor would see the floor's light leak in at its foot, within an
-    estimate's radius of the wall: density estimation does not know walls. This box floats.)"""
+@pytest.mark.parametrize("height", [0.0, 0.3])
+def test_a_camera_inside_a_closed_box_lit_from_outside_sees_black(height):
+    """A closed box standing on the lit floor, or floating over it. (The floor inside the standing box
+    read the bins of the lit floor outside, across the wall: light leaked in at its foot.)"""
     b = SceneBuilder()
     b.add_mesh("Floor", *quad(5.0))
-    b.add_mesh("Box", *box_mesh((2.0, 2.0, 2.0), (0.0, 0.0, 0.3), 0.2))
-    camera = Camera(look_at((0.0, -0.5, 1.3), (0.0, 0.8, 0.9)), perspective(np.radians(80), 32, 32), 32, 32)
+    b.add_mesh("Box", *box_mesh((2.0, 2.0, 2.0), (0.0, 0.0, height), 0.2))
+    camera = Camera(look_at((0.0, -0.5, 1.0 + height), (0.0, 0.8, 0.6 + height)), perspective(np.radians(80), 32, 32),
+                    32, 32)
     out = render(b.build(camera=camera, lights=[PointLight("Lamp", np.array([2.0, -2.0, 3.0]), np.full(3, 300.0))],
                          world=(0.0, 0.0, 0.0), rebase=False), FAST)
     assert_finite(out)

@@ -73,6 +73,9 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None):
     t = time.perf_counter()
     maps, map_stats, notes = _photon_maps(scene, geometry, lights, settings, report, map_cache, map_directory,
                                           warnings)
+    for cache in (maps.irradiance, maps.indirect_irradiance) if maps is not None else ():
+        if cache is not None:
+            cache.use_geometry(geometry)   # lookups never read a bin across a wall
     stats.update(map_stats, seconds_photons=time.perf_counter() - t)
     stats.update(probe.mark("photons"))   # with the BVH build and validation before it
 

@@ -161,7 +161,7 @@ class PhotonMap:
         return dist.reshape(-1, k), index.reshape(-1, k)
 
     def irradiance(self, points, normals, k, max_radius, kernel="cone", only_indirect=False, radius_out=None,
-                   selves=None, occupied=None):
+                   selves=None, occupied=None, occluder=None):
         """Irradiance estimates E (3, q) at points (3, q) on surfaces with unit normals (3, q).
 
         only_indirect: count only photons that had a diffuse bounce. radius_out,
@@ -171,7 +171,8 @@ class PhotonMap:
         which would bias the estimate by about (k + 2) / (k - 1) with the cone;
         without it, the other photons around a photon are as unbiased a sample
         as around any point). occupied: an Occupancy of this map; points outside
-        it have no photon within max_radius and are not searched.
+        it have no photon within max_radius and are not searched. occluder: a
+        Geometry; photons with a wall between them and the point are left out.
         """
         q = points.shape[1]
         out = np.zeros((3, q), np.float32)
@@ -183,7 +184,8 @@ class PhotonMap:
                 if len(near):
                     radius = None if radius_out is None else np.zeros(len(near), np.float32)
                     out[:, near] = self.irradiance(points[:, near], normals[:, near], k, max_radius, kernel,
-                                                   only_indirect, radius, None if selves is None else selves[near])
+                                                   only_indirect, radius, None if selves is None else selves[near],
+                                                   occluder=occluder)
                     if radius_out is not None:
                         radius_out[near] = radius
                 return out
@@ -191,17 +193,17 @@ class PhotonMap:
         for a in range(0, q, chunk):
             b = min(q, a + chunk)
             e, r = self._irradiance(points[:, a:b], np.asarray(normals[:, a:b], np.float32), k, max_radius, kernel,
-                                    only_indirect, None if selves is None else selves[a:b])
+                                    only_indirect, None if selves is None else selves[a:b], occluder)
             out[:, a:b] = e
             if radius_out is not None:
                 radius_out[a:b] = r
         return out
 
-    def _irradiance(self, points, normals, k, max_radius, kernel, only_indirect, selves):
+    def _irradiance(self, points, normals, k, max_radius, kernel, only_indirect, selves, occluder=None):
         with timing.timed("map_estimate"):
-            return self._estimate(points, normals, k, max_radius, kernel, only_indirect, selves)
+            return self._estimate(points, normals, k, max_radius, kernel, only_indirect, selves, occluder)
 
-    def _estimate(self, points, normals, k, max_radius, kernel, only_indirect, selves):
+    def _estimate(self, points, normals, k, max_radius, kernel, only_indirect, selves, occluder=None):
         q = points.shape[1]
         if selves is None:
             dist, index = self.nearest(points, k + 1, max_radius)
@@ -225,6 +227,12 @@ class PhotonMap:
         keep = use & (agree > NORMAL_COS) & (np.abs(height) <= (PLANE_SHARE * radius)[:, None])
         if only_indirect:
             keep &= np.take(self.indirect, flat).reshape(q, k) > 0
+        if occluder is not None and np.any(keep):
+            qi, ki = np.nonzero(keep)
+            photon = flat.reshape(q, k)[qi, ki]
+            keep[qi, ki] = visible(occluder, points[:, qi], normals[:, qi],
+                                   np.stack([np.take(self.position[axis], photon) for axis in range(3)]),
+                                   np.stack([np.take(self.normal[axis], photon) for axis in range(3)]).astype(np.float32))
         w = kernel_weights((dist[:, :k] / radius[:, None]).astype(np.float32), kernel) * keep
         total = np.stack([(np.take(self.power[c], flat).reshape(q, k) * w).sum(axis=1, dtype=np.float64)
                           for c in range(3)])
@@ -312,7 +320,7 @@ class IrradianceCache:
             self.tree = cKDTree(position.T.astype(np.float64), leafsize=16, balanced_tree=False) if m else None
 
     @staticmethod
-    def build(photon_map, k, max_radius, kernel="cone", only_indirect=False):
+    def build(photon_map, k, max_radius, kernel="cone", only_indirect=False, geometry=None):
         n = len(photon_map)
         empty = lambda: IrradianceCache(np.zeros((3, 0), np.float32), np.zeros((3, 0), np.float32),
                                         np.zeros((3, 0), np.float32), np.zeros(0, np.float32), 1.0, np.zeros(3),
@@ -353,7 +361,17 @@ class IrradianceCache:
         radius = np.zeros(len(unique), np.float32)
         e = photon_map.irradiance(point, n_bin.astype(np.float32), k, max_radius, kernel,
                                   only_indirect=only_indirect, radius_out=radius, selves=selves)
-        return IrradianceCache(point, n_bin.astype(np.float32), e, radius, cell, origin, unique)
+        cache = IrradianceCache(point, n_bin.astype(np.float32), e, radius, cell, origin, unique)
+        if geometry is not None:
+            # bins with geometry close by estimate again, without the photons across a wall
+            near = np.flatnonzero(cache.use_geometry(geometry).walled)
+            if len(near):
+                r = np.zeros(len(near), np.float32)
+                cache.irradiance[:, near] = photon_map.irradiance(
+                    point[:, near], cache.normal[:, near], k, max_radius, kernel, only_indirect=only_indirect,
+                    radius_out=r, selves=selves[near], occluder=geometry)
+                cache.radius[near] = r
+        return cache
 
     def __len__(self):
         return self.position.shape[1]
@@ -386,6 +404,7 @@ class IrradianceCache:
             return (out, np.zeros(q, np.float32)) if with_radius else out
         slot, found = self._slots(points, normals)
         found &= self._on_plane(points, slot)
+        found &= self._sees(points, normals, slot, found)
         for row in range(3):
             out[row] = np.where(found, np.take(self.irradiance[row], slot), 0.0)
         missing = np.flatnonzero(~found)
@@ -410,10 +429,73 @@ class IrradianceCache:
         # floor outside) would lend its light where no photon arrived
         ok = found & (agree > NORMAL_COS) & (dist <= self.radius[idx])
         ok &= self._on_plane(np.repeat(points, c, axis=1), idx.ravel()).reshape(q, c)
+        ok &= self._sees(np.repeat(points, c, axis=1), np.repeat(np.asarray(normals, np.float32), c, axis=1),
+                         idx.ravel(), ok.ravel()).reshape(q, c)
         first = np.argmax(ok, axis=1)
         has = ok[np.arange(q), first]
         chosen = idx[np.arange(q), first]
         return np.where(has, self.irradiance[:, chosen], 0.0).astype(np.float32)
+
+    # --- walls between a query and its bin ----------------------------------------------
+    # A bin near a wall that stands on its surface (a room's floor, continued
+    # outside as the ground) serves queries on both sides of the wall: within
+    # a cube, or within a bin's radius for the fallback. Given the scene's
+    # geometry (use_geometry), a lookup reads a bin only if nothing lies
+    # between the query and the bin's estimate point (visible()), and a bin's
+    # estimate leaves out the photons across a wall from it (build). Both are
+    # tested only for bins with geometry close by: WALL_RAYS rays from the bin,
+    # along its plane just above it, as far as WALL_REACH cells or its radius.
+    WALL_RAYS = 8
+    WALL_REACH = 2.0
+
+    occluder = None   # the Geometry, once use_geometry is called
+    walled = None     # (m,) bool: bins with geometry close by
+
+    def use_geometry(self, geometry):
+        """Make lookups test for walls between a query and its bin (see above); returns self."""
+        from .geometry import OFFSET_SCALE
+        from .sampling import orthonormal_basis
+        self.occluder = geometry
+        m = len(self)
+        if m == 0:
+            self.walled = np.zeros(0, bool)
+            return self
+        t, b = orthonormal_basis(self.normal)
+        angle = (2.0 * np.pi / self.WALL_RAYS) * np.arange(self.WALL_RAYS)
+        directions = (np.cos(angle)[None, :, None] * t[:, None, :] + np.sin(angle)[None, :, None] * b[:, None, :])
+        lift = np.maximum(np.float32(0.05 * self.cell), np.float32(4 * OFFSET_SCALE) * np.abs(self.position).max(axis=0))
+        origins = np.broadcast_to((self.position + self.normal * lift)[:, None, :], directions.shape)
+        reach = np.broadcast_to(np.maximum(self.radius, np.float32(self.WALL_REACH * self.cell)), directions.shape[1:])
+        o = origins.reshape(3, -1).astype(np.float32)
+        d = directions.reshape(3, -1).astype(np.float32)
+        hits = geometry.intersect(o, d, reach.ravel())
+        # A wall that merely ends the surface (a room's floor at its walls) hides nothing: only a wall
+        # the surface runs on under (it continues on the far side) needs the test. Just past the wall,
+        # a short ray down finds that continuation.
+        wall = np.flatnonzero(hits.hit)
+        under = np.zeros(hits.hit.shape, bool)
+        if len(wall):
+            normal = np.broadcast_to(self.normal[:, None, :], directions.shape).reshape(3, -1)[:, wall]
+            drop = np.broadcast_to(lift, (self.WALL_RAYS, m)).ravel()[wall]
+            past = o[:, wall] + d[:, wall] * (hits.t[wall] + 2.0 * drop)
+            under[wall] = geometry.occluded(past, -normal, 2.0 * drop)
+        self.walled = under.reshape(self.WALL_RAYS, m).any(axis=0)
+        return self
+
+    def _sees(self, points, normals, slot, candidate):
+        """(q,) False where a wall lies between points (3, q) and the estimate points of bins `slot` (q,);
+        tested for the candidates (q,) bool whose bins have geometry close by."""
+        out = np.ones(points.shape[1], bool)
+        if self.occluder is None:
+            return out
+        at = np.flatnonzero(candidate & np.take(self.walled, slot))
+        if len(at) == 0:
+            return out
+        s = slot[at]
+        out[at] = visible(self.occluder, points[:, at], normals[:, at],
+                          np.stack([np.take(self.position[axis], s) for axis in range(3)]),
+                          np.stack([np.take(self.normal[axis], s) for axis in range(3)]))
+        return out
 
     def _on_plane(self, points, slot):
         """(q,) True where points (3, q) lie on the plane of bins `slot` (q,), within PLANE_SHARE of their
@@ -426,6 +508,28 @@ class IrradianceCache:
     @property
     def median_radius(self):
         return float(np.median(self.radius)) if len(self.radius) else float("inf")
+
+
+# Lift of both ends of a visibility test off their surfaces, as a share of the distance between them.
+LIFT_SHARE = 0.3
+
+
+def visible(geometry, a, na, b, nb):
+    """(q,) True where nothing lies between surface points a and b (3, q) with normals na, nb (3, q).
+
+    Both ends are lifted off their surfaces by LIFT_SHARE of the way between
+    them, so that a gently curved surface (whose chord dips r^2 / 8R below it)
+    does not hide its own points, while a wall standing on the surface does.
+    """
+    from .geometry import OFFSET_SCALE
+    gap = b - a
+    lift = np.maximum(np.float32(LIFT_SHARE) * np.sqrt((gap * gap).sum(axis=0)),
+                      np.float32(4 * OFFSET_SCALE) * np.maximum(np.abs(a).max(axis=0), np.abs(b).max(axis=0)))
+    a, b = a + na * lift, b + nb * lift
+    ab = b - a
+    length = np.sqrt((ab * ab).sum(axis=0))
+    return ~geometry.occluded(a.astype(np.float32), (ab / np.where(length > 0.0, length, 1.0)).astype(np.float32),
+                              length.astype(np.float32))
 
 
 def _bin_keys(points, normals, cell, origin):

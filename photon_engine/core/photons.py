@@ -264,10 +264,11 @@ def trace_maps(scene, geometry, lights, settings, report=None):
             return None, stats, notes
         t = time.perf_counter()
         maps.global_map.tree  # built here, once, not by the first batch threads that need it
-        maps.irradiance = IrradianceCache.build(maps.global_map, settings.global_gather, maps.max_radius)
+        maps.irradiance = IrradianceCache.build(maps.global_map, settings.global_gather, maps.max_radius,
+                                                geometry=geometry)
         if settings.final_gather_rays == 0:
             maps.indirect_irradiance = IrradianceCache.build(maps.global_map, settings.global_gather,
-                                                             maps.max_radius, only_indirect=True)
+                                                             maps.max_radius, only_indirect=True, geometry=geometry)
         stats.update(_map_stats(GLOBAL, maps.global_map, s), seconds_irradiance=time.perf_counter() - t)
         notes.append(_describe(GLOBAL, maps.global_map, s))
     else:
