@@ -60,6 +60,9 @@ def test_a_camera_move_reuses_the_maps_and_renders_what_fresh_maps_give():
     second = render(moved, SETTINGS, map_cache=cache)
     assert second.stats["maps_source"] == "memory"
     assert images_equal(second, render(moved, SETTINGS))
+    # maps kept between renders do not hold on to a render's Embree scene
+    maps = cache.get(first.stats["maps_key"])[0]
+    assert maps.irradiance.occluder is None and maps.irradiance.walled is not None
     # camera-side settings do not touch the maps either
     assert render(moved, replace(SETTINGS, samples=3), map_cache=cache).stats["maps_source"] == "memory"
 
