@@ -342,11 +342,14 @@ class IrradianceCache:
         keys = _bin_keys(position, normal, cell, origin)
         order = np.argsort(keys, kind="stable")
         unique, first = np.unique(keys[order], return_index=True)
-        pos = position[:, order].astype(np.float64)
-        n_sum = np.add.reduceat(normal[:, order].astype(np.float64), first, axis=1)
+        # per-photon arrays stay float32 (minima and maxima are exact in it; the normals' sums are made in
+        # float64): float64 copies of every photon would be the largest arrays of the build
+        pos = position[:, order]
+        n_sum = np.add.reduceat(normal[:, order], first, axis=1, dtype=np.float64)
         n_bin = n_sum / np.maximum(np.sqrt((n_sum ** 2).sum(axis=0)), 1e-12)
-        lo_bin = np.minimum.reduceat(pos, first, axis=1)
-        hi_bin = np.maximum.reduceat(pos, first, axis=1)
+        lo_bin = np.minimum.reduceat(pos, first, axis=1).astype(np.float64)
+        hi_bin = np.maximum.reduceat(pos, first, axis=1).astype(np.float64)
+        del pos
         rep = order[first]                                           # a photon of each bin
         # the cube's centre, projected onto the plane through a photon of the bin
         cells = unique // 6
