@@ -232,6 +232,19 @@ def breakdown(stats, wall):
 
 # --- the run ---------------------------------------------------------------------------
 
+def source_version():
+    """The commit the engine's code is at, and whether photon_engine/ differs from it."""
+    import subprocess
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
+                                check=True).stdout.strip()
+        changed = subprocess.run(["git", "status", "--porcelain", "--", "photon_engine"], cwd=ROOT,
+                                 capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "code outside git"
+    return f"commit {commit}" + (" with uncommitted changes in photon_engine/" if changed else "")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", type=int, default=SIZE)
@@ -307,7 +320,7 @@ def write_results(args, results, timing, references, total):
                        ([f"--repeat {args.repeat}"] if args.repeat != 2 else []))
     lines = [f"Made by `{command}` ({total:.0f} s of renders; {os.cpu_count()} cores, Photon Map on "
              f"{parallel.WORKERS} threads, Python {platform.python_version()}; each point rendered {args.repeat} "
-             "time(s), the fastest counted).", "",
+             f"time(s), the fastest counted; {source_version()}).", "",
              f"Each scene at {args.size} x {args.size}; Cycles with {BOUNCES} bounces, Photon Map with max_depth "
              f"{BOUNCES}. Wall seconds are Blender's render call (export, render, passes, EXR) for both engines. "
              "Errors are relative to the reference's mean; *4x4* compares means of 4 x 4 pixel blocks; *best 99%* "

@@ -150,11 +150,14 @@ def main():
 
 
 def write(by_photons, by_pixels, quick):
+    sys.path.insert(0, HERE)
+    from benchmark import source_version
     threads = (by_photons or by_pixels)[0]["threads"]
     fixed = max(r["fixed"] for r in by_photons + by_pixels)
     lines = ["# Scaling: time and memory against photons and pixels", "",
              f"Made by `./dev python bench/scaling.py{' --quick' if quick else ''}` on {os.cpu_count()} cores "
-             f"({threads} render threads): the Cornell box sample in the core, each point in a fresh process. "
+             f"({threads} render threads; {source_version()}): the Cornell box sample in the core, each point in "
+             "a fresh process. "
              "*Peak memory* is the largest resident memory seen during the render (sampled every millisecond) "
              "less the resident memory before it, after a small first render in the same process (which sets up "
              f"thread pools and Embree's and the allocator's arenas: {fixed:.0f} MiB at most): it holds the photon "
