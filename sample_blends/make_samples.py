@@ -25,6 +25,20 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 WHITE = (0.73, 0.73, 0.73)
 RED = (0.63, 0.065, 0.05)
 GREEN = (0.14, 0.45, 0.091)
+COLORS = {"White": WHITE, "Red": RED, "Green": GREEN}
+
+# The Cornell box: its walls (corners in metres, wound to face the inside; colour), and its two boxes
+# (size, where the middle of the base stands, rotation about z in degrees). tests/scenes.py builds the
+# same box as a core scene from these.
+CORNELL_WALLS = {
+    "Floor": ([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)], "White"),
+    "Ceiling": ([(-1, -1, 2), (-1, 1, 2), (1, 1, 2), (1, -1, 2)], "White"),
+    "Back Wall": ([(-1, 1, 0), (1, 1, 0), (1, 1, 2), (-1, 1, 2)], "White"),
+    "Left Wall": ([(-1, -1, 0), (-1, 1, 0), (-1, 1, 2), (-1, -1, 2)], "Red"),
+    "Right Wall": ([(1, -1, 0), (1, -1, 2), (1, 1, 2), (1, 1, 0)], "Green"),
+}
+CORNELL_BOXES = {"Tall Box": ((0.6, 0.6, 1.2), (-0.35, 0.3, 0.0), 18.0),
+                 "Short Box": ((0.6, 0.6, 0.6), (0.4, -0.35, 0.0), -17.0)}
 
 
 def reset():
@@ -125,18 +139,11 @@ def cornell_box(resolution=512, light_power=40.0):
     """The Cornell box sample: a 2 m box open towards the camera, z up, floor at z = 0."""
     scene = reset()
     scene.name = "Cornell Box"
-    white, red, green = (diffuse_material(n, c) for n, c in (("White", WHITE), ("Red", RED), ("Green", GREEN)))
-    walls = {
-        "Floor": ([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)], white),
-        "Ceiling": ([(-1, -1, 2), (-1, 1, 2), (1, 1, 2), (1, -1, 2)], white),
-        "Back Wall": ([(-1, 1, 0), (1, 1, 0), (1, 1, 2), (-1, 1, 2)], white),
-        "Left Wall": ([(-1, -1, 0), (-1, 1, 0), (-1, 1, 2), (-1, -1, 2)], red),
-        "Right Wall": ([(1, -1, 0), (1, -1, 2), (1, 1, 2), (1, 1, 0)], green),
-    }
-    for name, (vertices, material) in walls.items():
-        mesh_object(name, vertices, [(0, 1, 2, 3)], material, scene)
-    box_object("Tall Box", (0.6, 0.6, 1.2), (-0.35, 0.3, 0.0), math.radians(18.0), white, scene)
-    box_object("Short Box", (0.6, 0.6, 0.6), (0.4, -0.35, 0.0), math.radians(-17.0), white, scene)
+    materials = {name: diffuse_material(name, color) for name, color in COLORS.items()}
+    for name, (vertices, color) in CORNELL_WALLS.items():
+        mesh_object(name, vertices, [(0, 1, 2, 3)], materials[color], scene)
+    for name, (size, location, degrees) in CORNELL_BOXES.items():
+        box_object(name, size, location, math.radians(degrees), materials["White"], scene)
 
     light_data = bpy.data.lights.new("Area Light", "AREA")
     light_data.shape = "SQUARE"

@@ -79,20 +79,14 @@ def cornell_box(scale=1.0, offset=(0.0, 0.0, 0.0), width=32, height=32, light_po
     floor's centre and moved by `offset`; the light's power is scaled by scale^2 so that radiance is unchanged.
     spheres=True: the glass-and-mirror box instead (its two spheres for the two boxes)."""
     from photon_engine.core import AreaLight
-    from make_samples import GREEN, RED, WHITE
+    from make_samples import COLORS, CORNELL_BOXES, CORNELL_WALLS
     s, offset = float(scale), np.asarray(offset, float)
     place = lambda p: np.asarray(p, float) * s + offset
     b = SceneBuilder()
-    white, red, green = (b.material(n, diffuse=c) for n, c in (("White", WHITE), ("Red", RED), ("Green", GREEN)))
-    walls = {
-        "Floor": ([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)], white),
-        "Ceiling": ([(-1, -1, 2), (-1, 1, 2), (1, 1, 2), (1, -1, 2)], white),
-        "Back Wall": ([(-1, 1, 0), (1, 1, 0), (1, 1, 2), (-1, 1, 2)], white),
-        "Left Wall": ([(-1, -1, 0), (-1, 1, 0), (-1, 1, 2), (-1, -1, 2)], red),
-        "Right Wall": ([(1, -1, 0), (1, -1, 2), (1, 1, 2), (1, 1, 0)], green),
-    }
-    for name, (v, m) in walls.items():
-        b.add_mesh(name, place(v), [(0, 1, 2), (0, 2, 3)], material=m)
+    materials = {name: b.material(name, diffuse=color) for name, color in COLORS.items()}
+    white = materials["White"]
+    for name, (v, color) in CORNELL_WALLS.items():
+        b.add_mesh(name, place(v), [(0, 1, 2), (0, 2, 3)], material=materials[color])
     if spheres:
         boxes = False
         mirror = b.material("Mirror", diffuse=(0.0,) * 3, specular=(0.9,) * 3, roughness=0.0)
@@ -101,8 +95,7 @@ def cornell_box(scale=1.0, offset=(0.0, 0.0, 0.0), width=32, height=32, light_po
             v, f = icosphere(0.35, center, subdivisions=3)
             b.add_mesh(name, place(v), f, corner_normals=(place(v) - place(center))[f] / (0.35 * s), material=m)
     if boxes:
-        for name, size, loc, rot in (("Tall Box", (0.6, 0.6, 1.2), (-0.35, 0.3, 0.0), 18.0),
-                                     ("Short Box", (0.6, 0.6, 0.6), (0.4, -0.35, 0.0), -17.0)):
+        for name, (size, loc, rot) in CORNELL_BOXES.items():
             v, f = box_mesh(size, loc, np.radians(rot))
             b.add_mesh(name, place(v), f, material=white)
     light = AreaLight("Area Light", place((0.0, 0.0, 1.98)), np.array([0.25 * s, 0, 0]), np.array([0, 0.25 * s, 0]),
