@@ -134,6 +134,15 @@ class PhotonMap:
         self.emitted = int(emitted)                                     # photons emitted for this map
         self._tree = None
 
+    @classmethod
+    def from_stored(cls, position, power, direction, normal, indirect, emitted):
+        """A map over arrays already in its own types (direction octahedral int16), taken without a copy."""
+        m = cls.__new__(cls)
+        m.position, m.power = np.ascontiguousarray(position, np.float32), np.ascontiguousarray(power, np.float32)
+        m.direction, m.normal = np.asarray(direction, np.int16), np.ascontiguousarray(normal, np.float16)
+        m.indirect, m.emitted, m._tree = np.asarray(indirect, np.uint8), int(emitted), None
+        return m
+
     def __len__(self):
         return self.position.shape[1]
 

@@ -21,7 +21,7 @@ from . import materials, sampling
 from .lights import Targets, allocate
 from .parallel import run_batches
 from .geometry import OFFSET_SCALE, Hits
-from .photon_map import PhotonMap
+from .photon_map import PhotonMap, encode_octahedral
 from .sampling import abs_max, dot, gather
 
 # Photons emitted per batch. Measured on the Cornell box with two threads
@@ -104,7 +104,8 @@ def trace_map(kind, scene, geometry, lights, settings, count, targets=None, repo
         o = np.concatenate([p.origins for p in parts], axis=1)
         d = np.concatenate([p.directions for p in parts], axis=1)
         power = np.concatenate([p.power for p in parts], axis=1)
-        return trace(kind, scene, geometry, settings.max_depth, o, d, power, rng)
+        photons, bounces = trace(kind, scene, geometry, settings.max_depth, o, d, power, rng)
+        return compact(*photons), bounces
 
     def done(b, result):
         results[b] = result
@@ -116,19 +117,41 @@ def trace_map(kind, scene, geometry, lights, settings, count, targets=None, repo
         return None, stats
     ordered = [results.pop(b) for b in range(batches)]
     stats.bounces = int(sum(r[1] for r in ordered))
-    stored = [list(r[0]) for r in ordered] or [list(_NOTHING_STORED)]
+    stored = [r[0] for r in ordered] or [compact(*_NOTHING_STORED)]
     del ordered
-    # joined one field at a time, each batch's copy of a field let go once it is joined: the peak is
-    # the batches' photons plus one field, not twice the batches' photons
-    fields = []
-    for i in range(5):
-        fields.append(np.concatenate([s[i] for s in stored], axis=-1))
-        for s in stored:
-            s[i] = None
-    photon_map = PhotonMap(*fields[:4], emitted=total, indirect=fields[4])
+    fields = join(stored)
+    photon_map = PhotonMap.from_stored(*fields, emitted=total)
     stats.stored = len(photon_map)
     stats.seconds = time.perf_counter() - started
     return photon_map, stats
+
+
+def compact(position, power, direction, normal, indirect):
+    """One batch's stored photons as the map keeps them (35 bytes a photon, not 49 in float32)."""
+    return [np.ascontiguousarray(position, np.float32), np.ascontiguousarray(power, np.float32),
+            encode_octahedral(direction), np.ascontiguousarray(normal, np.float16),
+            np.asarray(indirect, np.uint8)]
+
+
+def join(stored):
+    """The batches' compacted photons (lists of five fields, in batch order) joined into one array per field.
+
+    Joined one field at a time, each batch's piece of a field let go once it
+    is copied: the peak is the batches' photons plus one field (35 + 12 bytes
+    a photon), not the batches' photons and the whole map.
+    """
+    n = sum(s[0].shape[-1] for s in stored)
+    fields = []
+    for i in range(len(stored[0])):
+        out = np.empty(stored[0][i].shape[:-1] + (n,), stored[0][i].dtype)
+        at = 0
+        for s in stored:
+            m = s[i].shape[-1]
+            out[..., at:at + m] = s[i]
+            s[i] = None
+            at += m
+        fields.append(out)
+    return fields
 
 
 def _target_share(light, targets):
