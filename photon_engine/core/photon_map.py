@@ -156,7 +156,10 @@ class PhotonMap:
         if self._tree is None:
             from scipy.spatial import cKDTree
             with timing.timed("kdtree_build"):
-                self._tree = cKDTree(self.position.T.astype(np.float64), leafsize=16, balanced_tree=False)
+                # one C-ordered float64 copy, which the tree keeps (position.T.astype would make an F-ordered
+                # copy that cKDTree copies again)
+                self._tree = cKDTree(np.ascontiguousarray(self.position.T, dtype=np.float64), leafsize=16,
+                                     balanced_tree=False)
         return self._tree
 
     def nearest(self, points, k, max_radius):
