@@ -340,7 +340,6 @@ class IrradianceCache:
         if n == 0:
             return empty()
         position = photon_map.position
-        normal = photon_map.normal.astype(np.float32)
         # the typical estimate radius, from a sample of photons
         probes = min(n, IrradianceCache.RADIUS_PROBES, max(16, PhotonMap.QUERY_NEIGHBOURS // (k + 1)))
         probe = np.linspace(0, n - 1, probes).astype(np.int64)
@@ -351,18 +350,27 @@ class IrradianceCache:
         # 2^19 cells per axis at most, so that a key fits in 64 bits
         cell = max(IrradianceCache.CELL_SHARE * typical, extent / (1 << 18), 1e-9)
         origin = lo - cell
-        keys = _bin_keys(position, normal, cell, origin)
+        # Arrays over every photon are the largest of the build: the keys are made in chunks (their float64
+        # temporaries stay a few MiB), the bins found in the sorted keys (np.unique would sort them again,
+        # with copies), and the per-bin sums, minima and maxima taken one axis at a time from the map's own
+        # float32 and float16 arrays (the same sums: reduceat adds each bin's values in order, in float64).
+        keys = np.empty(n, np.int64)
+        for a in range(0, n, ENCODE_CHUNK):
+            keys[a:a + ENCODE_CHUNK] = _bin_keys(position[:, a:a + ENCODE_CHUNK],
+                                                 photon_map.normal[:, a:a + ENCODE_CHUNK].astype(np.float32),
+                                                 cell, origin)
         order = np.argsort(keys, kind="stable")
-        unique, first = np.unique(keys[order], return_index=True)
-        # per-photon arrays stay float32 (minima and maxima are exact in it; the normals' sums are made in
-        # float64): float64 copies of every photon would be the largest arrays of the build
-        pos = position[:, order]
-        n_sum = np.add.reduceat(normal[:, order], first, axis=1, dtype=np.float64)
+        keys = keys[order]
+        first = np.flatnonzero(np.concatenate([[True], keys[1:] != keys[:-1]]))
+        unique = keys[first]
+        del keys
+        n_sum = np.stack([np.add.reduceat(photon_map.normal[axis, order], first, dtype=np.float64)
+                          for axis in range(3)])
         n_bin = n_sum / np.maximum(np.sqrt((n_sum ** 2).sum(axis=0)), 1e-12)
-        lo_bin = np.minimum.reduceat(pos, first, axis=1).astype(np.float64)
-        hi_bin = np.maximum.reduceat(pos, first, axis=1).astype(np.float64)
-        del pos
+        lo_bin = np.stack([np.minimum.reduceat(position[axis, order], first) for axis in range(3)]).astype(np.float64)
+        hi_bin = np.stack([np.maximum.reduceat(position[axis, order], first) for axis in range(3)]).astype(np.float64)
         rep = order[first]                                           # a photon of each bin
+        del order
         # the cube's centre, projected onto the plane through a photon of the bin
         cells = unique // 6
         index3 = np.stack([cells >> 38, (cells >> 19) & ((1 << 19) - 1), cells & ((1 << 19) - 1)])
