@@ -474,21 +474,30 @@ class IrradianceCache:
     occluder = None   # the Geometry, once use_geometry is called
     walled = None     # (m,) bool: bins with geometry close by
 
+    # Bins tested for walls per step: their rays' arrays stay tens of MiB, whatever the number of bins.
+    WALL_CHUNK = 1 << 15
+
     def use_geometry(self, geometry):
         """Make lookups test for walls between a query and its bin (see above); returns self."""
-        from .geometry import OFFSET_SCALE
-        from .sampling import orthonormal_basis
         self.occluder = geometry
         m = len(self)
-        if m == 0:
-            self.walled = np.zeros(0, bool)
-            return self
-        t, b = orthonormal_basis(self.normal)
+        self.walled = np.zeros(m, bool)
+        for a in range(0, m, self.WALL_CHUNK):
+            b = min(m, a + self.WALL_CHUNK)
+            self.walled[a:b] = self._walled(geometry, self.position[:, a:b], self.normal[:, a:b], self.radius[a:b])
+        return self
+
+    def _walled(self, geometry, position, normal, radius):
+        """(m,) True for the bins at position, normal (3, m), radius (m,) that have a wall close by."""
+        from .geometry import OFFSET_SCALE
+        from .sampling import orthonormal_basis
+        m = position.shape[1]
+        t, b = orthonormal_basis(normal)
         angle = (2.0 * np.pi / self.WALL_RAYS) * np.arange(self.WALL_RAYS)
         directions = (np.cos(angle)[None, :, None] * t[:, None, :] + np.sin(angle)[None, :, None] * b[:, None, :])
-        lift = np.maximum(np.float32(0.05 * self.cell), np.float32(4 * OFFSET_SCALE) * np.abs(self.position).max(axis=0))
-        origins = np.broadcast_to((self.position + self.normal * lift)[:, None, :], directions.shape)
-        reach = np.broadcast_to(np.maximum(self.radius, np.float32(self.WALL_REACH * self.cell)), directions.shape[1:])
+        lift = np.maximum(np.float32(0.05 * self.cell), np.float32(4 * OFFSET_SCALE) * np.abs(position).max(axis=0))
+        origins = np.broadcast_to((position + normal * lift)[:, None, :], directions.shape)
+        reach = np.broadcast_to(np.maximum(radius, np.float32(self.WALL_REACH * self.cell)), directions.shape[1:])
         o = origins.reshape(3, -1).astype(np.float32)
         d = directions.reshape(3, -1).astype(np.float32)
         hits = geometry.intersect(o, d, reach.ravel())
@@ -498,12 +507,11 @@ class IrradianceCache:
         wall = np.flatnonzero(hits.hit)
         under = np.zeros(hits.hit.shape, bool)
         if len(wall):
-            normal = np.broadcast_to(self.normal[:, None, :], directions.shape).reshape(3, -1)[:, wall]
+            normal = np.broadcast_to(normal[:, None, :], directions.shape).reshape(3, -1)[:, wall]
             drop = np.broadcast_to(lift, (self.WALL_RAYS, m)).ravel()[wall]
             past = o[:, wall] + d[:, wall] * (hits.t[wall] + 2.0 * drop)
             under[wall] = geometry.occluded(past, -normal, 2.0 * drop)
-        self.walled = under.reshape(self.WALL_RAYS, m).any(axis=0)
-        return self
+        return under.reshape(self.WALL_RAYS, m).any(axis=0)
 
     def _sees(self, points, normals, slot, candidate):
         """(q,) False where a wall lies between points (3, q) and the estimate points of bins `slot` (q,);
