@@ -350,19 +350,26 @@ class IrradianceCache:
         # 2^19 cells per axis at most, so that a key fits in 64 bits
         cell = max(IrradianceCache.CELL_SHARE * typical, extent / (1 << 18), 1e-9)
         origin = lo - cell
-        # Arrays over every photon are the largest of the build: the keys are made in chunks (their float64
-        # temporaries stay a few MiB), the bins found in the sorted keys (np.unique would sort them again,
-        # with copies), and the per-bin sums, minima and maxima taken one axis at a time from the map's own
-        # float32 and float16 arrays (the same sums: reduceat adds each bin's values in order, in float64).
+        # Arrays over every photon are the largest of the build: the keys are made in chunks (their
+        # float64 temporaries stay a few MiB), the bins found in key order a chunk at a time (np.unique
+        # would sort the keys again, with copies), and the per-bin sums, minima and maxima taken one axis
+        # at a time from the map's own float32 and float16 arrays (the same sums: reduceat adds each
+        # bin's values in order, in float64).
         keys = np.empty(n, np.int64)
         for a in range(0, n, ENCODE_CHUNK):
             keys[a:a + ENCODE_CHUNK] = _bin_keys(position[:, a:a + ENCODE_CHUNK],
                                                  photon_map.normal[:, a:a + ENCODE_CHUNK].astype(np.float32),
                                                  cell, origin)
         order = np.argsort(keys, kind="stable")
-        keys = keys[order]
-        first = np.flatnonzero(np.concatenate([[True], keys[1:] != keys[:-1]]))
-        unique = keys[first]
+        # the first photon of each bin in key order, found a chunk at a time (no sorted copy of the keys)
+        starts = np.zeros(n, bool)
+        starts[0] = True
+        for a in range(0, n - 1, ENCODE_CHUNK):
+            sorted_keys = keys[order[a:a + ENCODE_CHUNK + 1]]
+            starts[a + 1:a + len(sorted_keys)] = sorted_keys[1:] != sorted_keys[:-1]
+        first = np.flatnonzero(starts)
+        del starts
+        unique = keys[order[first]]
         del keys
         n_sum = np.stack([np.add.reduceat(photon_map.normal[axis, order], first, dtype=np.float64)
                           for axis in range(3)])
