@@ -120,6 +120,7 @@ def trace_map(kind, scene, geometry, lights, settings, count, targets=None, repo
     stored = [r[0] for r in ordered] or [compact(*_NOTHING_STORED)]
     del ordered
     fields = join(stored)
+    release_freed_memory()
     photon_map = PhotonMap.from_stored(*fields, emitted=total)
     stats.stored = len(photon_map)
     stats.seconds = time.perf_counter() - started
@@ -152,6 +153,28 @@ def join(stored):
             at += m
         fields.append(out)
     return fields
+
+
+def release_freed_memory():
+    """Give the memory freed by the batch threads back to the system (glibc; elsewhere nothing is done).
+
+    glibc keeps what a thread frees in that thread's arena for its next
+    allocations; after tracing, the batches' freed photons and temporaries
+    (about as large again as the map) would stay resident through the
+    kd-tree and irradiance builds, which run on the calling thread.
+    """
+    global _malloc_trim
+    if _malloc_trim is None:
+        try:
+            import ctypes
+            _malloc_trim = ctypes.CDLL(None).malloc_trim
+        except (OSError, AttributeError):
+            _malloc_trim = False
+    if _malloc_trim:
+        _malloc_trim(0)
+
+
+_malloc_trim = None
 
 
 def _target_share(light, targets):
@@ -311,6 +334,7 @@ def trace_maps(scene, geometry, lights, settings, report=None):
         maps.caustic_cells = Occupancy(maps.caustic_map, maps.max_radius)
         stats.update(_map_stats(CAUSTIC, maps.caustic_map, s))
         notes.append(_describe(CAUSTIC, maps.caustic_map, s) + f", aimed at {targets.radii.size} specular object(s)")
+    release_freed_memory()   # the builds' temporaries, before the camera pass
     return maps, stats, notes
 
 
