@@ -540,9 +540,10 @@ def test_ten_million_photons_take_memory_for_the_stored_ones_only():
     assert out.stats["global_emitted"] == 10_000_000
     stored, map_bytes = out.stats["global_stored"], out.stats["global_bytes"]
     assert 400_000 < stored < 1_000_000 and map_bytes <= 35 * stored
-    # measured: 122 MiB peak for 641,000 photons stored (21 MiB of map); the batches in flight take 20 MB
+    # measured: 110 MiB peak for 641,000 photons stored (21 MiB of map), 197 MiB before the batches were
+    # compacted and the irradiance cache built in chunks; the batches in flight take 20 MB
     batches = 64 * 2 ** 20
-    assert peak < 8 * map_bytes + batches, (peak, map_bytes)
+    assert peak < 5 * map_bytes + batches, (peak, map_bytes)
     # (a leak of 10 bytes per photon emitted would add 100 MB)
 
 
