@@ -259,11 +259,13 @@ class Occupancy:
         if len(photon_map) == 0:
             self.origin, self.keys = np.zeros(3), np.zeros(0, np.int64)
             return
-        position = photon_map.position.astype(np.float64)
-        self.origin = position.min(axis=1) - 2.0 * self.cell
-        span = np.floor((position.max(axis=1) - self.origin) / self.cell).astype(np.int64) + 3
+        position = photon_map.position
+        self.origin = position.min(axis=1).astype(np.float64) - 2.0 * self.cell
+        span = np.floor((position.max(axis=1).astype(np.float64) - self.origin) / self.cell).astype(np.int64) + 3
         self.cell = max(self.cell, float(np.max(span)) * self.cell / (1 << 20))   # keys in 63 bits
-        cells = np.unique(self._cells(position), axis=1)
+        # the photons' cells a chunk at a time: float64 copies of every photon would be the largest arrays
+        cells = np.unique(np.concatenate([np.unique(self._cells(position[:, a:a + ENCODE_CHUNK]), axis=1)
+                                          for a in range(0, len(photon_map), ENCODE_CHUNK)], axis=1), axis=1)
         offsets = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="ij")).reshape(3, -1)
         grown = (cells[:, :, None] + offsets[:, None, :]).reshape(3, -1)
         self.keys = np.unique(self._key(grown))
