@@ -328,7 +328,7 @@ def _specular_bounce(ctx, on, prim, wo, surface, m, c, b, rng):
     specular = materials.Coefficients(np.zeros((3, len(on)), np.float32), gather(c.specular, on),
                                       gather(c.transmission, on))
     bounce = materials.scatter(ctx.scene.materials, m[on], specular, gather(wo, on), gather(surface.ns, on),
-                               surface.front[on], gather(b, on), rng)
+                               surface.front[on], gather(b, on), rng, ng=gather(surface.ng, on))
     keep = np.flatnonzero(bounce.lobe != materials.LOBE_NONE)
     if len(keep) == 0:
         return None
@@ -374,7 +374,9 @@ def surface_terms(ctx, surface, m, c, wo, map_sample, first, rng):
         terms.direct = kd * direct * inv_pi
         if np.any(glossy):
             alpha = np.square(np.take(scene.materials.roughness, m[need][point])).astype(np.float32)
-            f = materials.ggx_reflection(gather(wo, need[point]), wi, gather(part.ns, point), alpha)
+            w = gather(wo, need[point])
+            lobe_normal = materials.valid_reflection_normal(gather(part.ng, point), w, gather(part.ns, point))
+            f = materials.ggx_reflection(w, wi, lobe_normal, alpha)
             g = np.zeros((3, k), np.float32)
             _add(g, need[point], gather(c.specular, need[point]) * li * (f * glossy[need][point]))
             terms.glossy = g

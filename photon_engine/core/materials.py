@@ -65,6 +65,65 @@ def refract(wo, n, eta):
     return -wo / eta + (cos_i / eta - cos_t) * n, valid
 
 
+# --- shading normals ---------------------------------------------------------------
+
+def valid_reflection_normal(ng, wo, ns):
+    """The shading normal of a reflection lobe seen from wo (3, k): ns, raised towards ng where needed.
+
+    An interpolated normal can lean so far from the face (the corners of a
+    smooth wall meeting a rim lean 45 degrees) that wo's mirror image about it
+    points into the surface. Blender's renderer then turns the normal towards
+    ng in the plane of ng and ns, just far enough that the mirror direction
+    rises t = min(0.9 cos_g, 0.01) above the face (cos_g = wo . ng); so the
+    reflection lobes here do too, and a camera sees the same image. ng, ns
+    on wo's side.
+
+    In the plane spanned by ng and x (the unit part of ns along the face),
+    a normal at angle phi from ng mirrors wo to a direction whose height
+    above the face is a cos(2 phi - b), with a = |(wo . x, wo . ng)| and
+    b = atan2(wo . x, wo . ng); the first phi from ng reaching t is
+    (b + acos(t / a)) / 2.
+    """
+    cos_g = dot(wo, ng)
+    height = dot(2.0 * dot(wo, ns) * ns - wo, ng)
+    threshold = np.minimum(0.9 * cos_g, 0.01)
+    low = height < threshold
+    if not np.any(low):
+        return ns
+    at = np.flatnonzero(low)
+    g, w, n = gather(ng, at), gather(wo, at), gather(ns, at)
+    tangent = n - dot(n, g) * g
+    length = np.sqrt(dot(tangent, tangent))
+    x = np.where(length > 1e-7, tangent / np.maximum(length, 1e-30), 0.0)
+    wx, wz = dot(w, x), np.maximum(dot(w, g), 0.0)
+    a = np.sqrt(wx * wx + wz * wz)
+    phi = 0.5 * (np.arctan2(wx, wz) + np.arccos(np.clip(threshold[at] / np.maximum(a, 1e-30), -1.0, 1.0)))
+    raised = sampling.normalize(np.sin(phi) * x + np.cos(phi) * g)
+    out = np.array(ns, dtype=np.float32)
+    out[:, at] = np.where(length > 1e-7, raised, g)
+    return out
+
+
+def photon_reflection_weight(wo, wi, ng, ns):
+    """The factor (k,) a photon's power takes, beyond f cos / pdf, on a reflection about a shading normal.
+
+    The camera's reflection carries radiance about the shading normal ns; a
+    photon crossing the same patch carries power, which counts the patch's
+    true area across its path, so light arriving from wo and leaving along wi
+    keeps its radiance only if its power scales by
+    |wo . ns| |wi . ng| / (|wo . ng| |wi . ns|) (1 for a flat face; for a
+    mirror, whose cosines about ns are equal, |wi . ng| / |wo . ng|). A
+    reflection that no camera ray can have is 0: one leaving into the
+    surface, or one that valid_reflection_normal would have raised (wo lower
+    above the face than min(0.9 cos, 0.01) of wi's cos).
+    """
+    cos_og, cos_ig = dot(wo, ng), dot(wi, ng)
+    cos_os, cos_is = np.abs(dot(wo, ns)), np.abs(dot(wi, ns))
+    valid = (cos_ig > 0.0) & (cos_og > 0.0) & (cos_og >= np.minimum(0.9 * cos_ig, 0.01)) & (cos_is > 0.0)
+    factor = cos_os * cos_ig / np.where(valid, cos_og * cos_is, 1.0)
+    return np.where(valid, factor, 0.0).astype(np.float32)
+
+
 # --- GGX -----------------------------------------------------------------------------
 
 def ggx_lambda(cos_theta, alpha):
@@ -164,13 +223,18 @@ def roulette_probabilities(c, power):
     return np.stack([dot(c.diffuse, power), dot(c.specular, power), dot(c.transmission, power)]) * inv
 
 
-def scatter(materials, m, c, wo, ns, entering, power, rng):
+def scatter(materials, m, c, wo, ns, entering, power, rng, ng=None, photons=False):
     """Russian roulette over d / s / t and a direction from the chosen lobe.
 
     materials, m: the table and material per hit; c: Coefficients at the hits;
     wo (3, k); ns (3, k) shading normal on wo's side; entering (k,) True where
     the path enters the object (hits the front of its geometry); power (3, k)
     the photon powers (for camera paths, the path throughput).
+
+    ng (3, k), the geometric normal on wo's side, makes reflections respect the
+    face: a reflection never leaves into it; camera paths reflect about
+    valid_reflection_normal; photons (photons=True) reflect about ns and take
+    photon_reflection_weight, so that both see the same surface.
     """
     k = wo.shape[1]
     u = sampling.uniform(rng, 4, k)
@@ -197,7 +261,15 @@ def scatter(materials, m, c, wo, ns, entering, power, rng):
     # specular reflection: a mirror, or the microfacet normal of a GGX lobe
     sel = np.flatnonzero(lobe == LOBE_SPECULAR)
     if len(sel):
-        d, g = _reflect_lobe(wo[:, sel], ns[:, sel], alpha[sel], u[1, sel], u[2, sel])
+        w, n = wo[:, sel], ns[:, sel]
+        if ng is not None and not photons:
+            n = valid_reflection_normal(ng[:, sel], w, n)
+        d, g = _reflect_lobe(w, n, alpha[sel], u[1, sel], u[2, sel])
+        if ng is not None:
+            if photons:
+                g = g * photon_reflection_weight(w, d, ng[:, sel], n)
+            else:
+                g = np.where(dot(d, ng[:, sel]) > 0.0, g, 0.0)
         direction[:, sel] = d
         weight[:, sel] *= g
 

@@ -225,7 +225,7 @@ def trace(kind, scene, geometry, max_depth, o, d, power, rng):
         if depth == max_depth:
             break
 
-        bounce = materials.scatter(mats, m, c, wo, ns, entering, power, rng)
+        bounce = materials.scatter(mats, m, c, wo, ns, entering, power, rng, ng=surface.ng, photons=True)
         go_on = bounce.lobe != materials.LOBE_NONE
         if kind == CAUSTIC:
             # a caustic path ends at its first diffuse surface
