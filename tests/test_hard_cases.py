@@ -713,3 +713,20 @@ def test_triangles_naming_no_material_take_the_first_with_a_warning():
     assert any("'Floor'" in w and "1 triangles name no material" in w for w in out.warnings), out.warnings
     for name, image in light_passes(out).items():
         np.testing.assert_array_equal(image, light_passes(render(scene, FAST))[name], err_msg=name)
+
+
+def test_a_hit_on_a_sliver_triangle_stays_where_it_is():
+    """A 10 x 1e-4 sliver cannot keep a point away from all its edges: its hits are left in place."""
+    from photon_engine.core.geometry import Geometry
+    positions = np.array([(0.0, 0.0, 0.0), (10.0, 0.0, 0.0), (10.0, 1e-4, 0.0)], np.float32)
+    geometry = Geometry(positions, np.array([(0, 1, 2)], np.int32))
+    hits = geometry.intersect(np.array([[9.99], [0.5e-5], [1.0]], np.float32), np.array([[0.0], [0.0], [-1.0]],
+                                                                                        np.float32))
+    assert hits.prim[0] == 0
+    point = geometry.hit_points(hits.prim, hits.u, hits.v)
+    assert abs(point[0, 0] - 9.99) < 1e-3 and abs(point[1, 0] - 0.5e-5) < 1e-4
+
+
+def test_seeds_beyond_float_precision_are_whole_numbers():
+    from photon_engine.core import Settings
+    assert Settings(seed=2 ** 53 + 1).validate().seed == 2 ** 53 + 1

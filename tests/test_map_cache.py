@@ -119,9 +119,14 @@ def test_a_stale_or_broken_file_is_never_used(tmp_path):
 def test_a_directory_that_cannot_be_written_warns_and_the_render_goes_on(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a directory")
-    result = render(glass_scene(), SETTINGS, map_cache=MapCache(), map_directory=str(blocker / "maps"))
+    cache = MapCache()
+    result = render(glass_scene(), SETTINGS, map_cache=cache, map_directory=str(blocker / "maps"))
     assert any("could not be saved" in w for w in result.warnings)
     assert np.all(np.isfinite(result.passes["Combined"]))
+    # maps found in memory that cannot be saved either: the same warning, and no tracing again
+    again = render(glass_scene(), SETTINGS, map_cache=cache, map_directory=str(blocker / "maps"))
+    assert again.stats["maps_source"] == "memory"
+    assert any("could not be saved" in w for w in again.warnings)
 
 
 def test_the_memory_cache_keeps_the_newest_maps_within_its_budget():

@@ -96,8 +96,11 @@ class Geometry:
             edges = np.stack([np.linalg.norm(c[:, 2] - c[:, 1], axis=1), np.linalg.norm(c[:, 0] - c[:, 2], axis=1),
                               np.linalg.norm(c[:, 1] - c[:, 0], axis=1)])            # opposite corners 0, 1, 2
             margin = OFFSET_SCALE * self.magnitude.astype(np.float64) * edges / double_area
-        self.edge_margin = np.ascontiguousarray(np.nan_to_num(np.minimum(margin, 1.0 / 3.0), nan=1.0 / 3.0),
-                                                dtype=np.float32)
+        # A sliver too thin to hold a point that far from all its edges keeps its hits where they are:
+        # clamping both long edges' coordinates would slide the point along the sliver, far from the hit.
+        margin = np.nan_to_num(margin, nan=np.inf, posinf=np.inf)
+        margin = np.where(margin.sum(axis=0) < 0.5, margin, 0.0)
+        self.edge_margin = np.ascontiguousarray(margin, dtype=np.float32)
         self.seconds = 0.0    # thread-seconds spent inside Embree calls (for the render's stats)
         self.rays = 0         # rays traced (64-bit Python int)
         self._seconds_lock = threading.Lock()

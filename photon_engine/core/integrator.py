@@ -106,6 +106,16 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None):
 def _photon_maps(scene, geometry, lights, settings, report, cache, directory, warnings):
     """Stage 1: the maps from the cache when their key matches, else traced (and kept there)."""
     photon_report = lambda f, message: report(PHOTON_SHARE * f, message)
+
+    def saved(write):
+        """Notes on a write of the maps to `directory`; a folder that cannot be written is a warning."""
+        try:
+            path = write()
+        except OSError as error:
+            warnings.append(f"the photon maps could not be saved in {directory} ({error}); the render goes on")
+            return []
+        return [f"photon maps saved to {path}"] if path else []
+
     key = found = None
     if cache is not None:
         key = maps_key(scene, settings)
@@ -117,18 +127,14 @@ def _photon_maps(scene, geometry, lights, settings, report, cache, directory, wa
         maps, map_stats, notes, source = found
         photon_report(1.0, f"Photon maps read from {source}")
         notes = [f"photon maps reused from {source} (nothing they depend on changed): " + "; ".join(notes)]
+        if source == "memory" and directory:
+            notes += saved(lambda: cache.ensure_saved(key, directory))
         return maps, dict(map_stats, maps_source=source, maps_key=key), notes
     maps, map_stats, notes = trace_maps(scene, geometry, lights, settings, photon_report)
     if maps is None:
         raise Cancelled()
     if cache is not None:
-        try:
-            path = cache.put(key, maps, map_stats, notes, directory)
-        except OSError as error:
-            warnings.append(f"the photon maps could not be saved in {directory} ({error}); the render goes on")
-            path = None
-        if path:
-            notes = notes + [f"photon maps saved to {path}"]
+        notes = notes + saved(lambda: cache.put(key, maps, map_stats, notes, directory))
     return maps, dict(map_stats, maps_source="traced", maps_key=key), notes
 
 

@@ -107,9 +107,6 @@ class MapCache:
         """(maps, stats, notes, source) for `key`, source "memory" or "file"; None when nothing matches."""
         if key in self._maps:
             self._maps.move_to_end(key)
-            if directory and not os.path.exists(file_for(directory, key)):
-                # saving was switched on (or the folder changed) since these maps were traced
-                save(file_for(directory, key), key, *self._maps[key])
             return (*self._maps[key], "memory")
         if directory:
             found = load(file_for(directory, key), key)
@@ -126,6 +123,15 @@ class MapCache:
             save(path, key, maps, stats, notes)
             return path
         return None
+
+    def ensure_saved(self, key, directory):
+        """Write the maps kept for `key` to `directory` unless a file is there (saving was switched on, or the
+        folder changed, since they were traced). Returns the file written or None."""
+        path = file_for(directory, key)
+        if key not in self._maps or os.path.exists(path):
+            return None
+        save(path, key, *self._maps[key])
+        return path
 
     def clear(self):
         self._maps.clear()
@@ -154,12 +160,8 @@ def _photon_map_arrays(prefix, m):
 
 
 def _photon_map_from(prefix, a):
-    m = PhotonMap.__new__(PhotonMap)
-    m.position, m.power = a[f"{prefix}position"], a[f"{prefix}power"]
-    m.normal, m.direction = a[f"{prefix}normal"], a[f"{prefix}direction"]
-    m.indirect, m.emitted = a[f"{prefix}indirect"], int(a[f"{prefix}emitted"])
-    m._tree = None
-    return m
+    return PhotonMap.from_stored(a[f"{prefix}position"], a[f"{prefix}power"], a[f"{prefix}direction"],
+                                 a[f"{prefix}normal"], a[f"{prefix}indirect"], int(a[f"{prefix}emitted"]))
 
 
 def _irradiance_arrays(prefix, c):

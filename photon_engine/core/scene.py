@@ -199,7 +199,8 @@ class Settings:
         for name in ("global_photons", "caustic_photons", "global_gather", "caustic_gather", "final_gather_rays",
                      "samples", "max_depth", "seed"):
             value = getattr(self, name)
-            need(float(value) == int(value), f"{name} must be a whole number (got {value!r})")
+            whole = isinstance(value, (int, np.integer)) or float(value).is_integer()
+            need(whole, f"{name} must be a whole number (got {value!r})")
         for name in ("global_gather", "caustic_gather"):
             need(getattr(self, name) <= MAX_GATHER, f"{name} = {getattr(self, name)} photons per estimate is more "
                  f"than {MAX_GATHER:,}: estimates that wide blur the whole map and need memory in proportion")
