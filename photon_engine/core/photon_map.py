@@ -11,7 +11,8 @@ The estimate of irradiance at x with normal n gathers the k nearest photons
 within the maximum radius, keeps those that lie on a surface facing the same
 way (normals within NORMAL_COS; a photon's normal is stored on the side it
 arrived from, so this also keeps only photons arriving from the front) and
-close to the tangent plane at x (PLANE_SHARE: a disk, not a sphere), and
+close to the tangent plane at x (PLANE_SHARE: a disk, not a sphere; bent
+with the surface where it curves, see plane_tolerance), and
 divides their kernel-weighted power by the kernel's exact integral over the
 disk:
 
@@ -26,6 +27,7 @@ estimate (with r at the k-th photon, it is biased by k / (k - 1)).
 import numpy as np
 
 from . import timing
+from .sampling import gather
 
 # Photons count towards an estimate only on surfaces whose normal is within
 # about 25 degrees of the query's: photons of a wall meeting the floor at a
@@ -38,6 +40,24 @@ NORMAL_COS = 0.9
 # none of its photons. A sphere of radius R strays r^2 / 2R from the tangent
 # plane within the disk: below this share wherever r < R / 2.
 PLANE_SHARE = 0.25
+
+
+def plane_tolerance(radius, dist, height, cos):
+    """How far a point may stand off the tangent plane of a query with the given estimate radius and still lie
+    on its surface, at distance dist and height off the plane, its normal at cos to the query's (arrays
+    alike or broadcasting).
+
+    PLANE_SHARE of the radius, and on a curved surface what its turn between
+    them allows: an arc whose normals turn by theta over a run rho along the
+    plane rises rho tan(theta / 2) off its tangent, below rho sin(theta);
+    twice that, since a query's normal may be the mean of a bin's photons', not
+    the surface's at its point. A parallel surface close by (the floor under a
+    box) turns not at all and stays outside.
+    """
+    run = np.sqrt(np.maximum(dist * dist - height * height, 0.0))
+    turn = np.sqrt(np.maximum(1.0 - cos * cos, 0.0))
+    return PLANE_SHARE * radius + 2.0 * run * turn
+
 
 # The Gaussian kernel's sharpness (Jensen's beta).
 GAUSS_BETA = 1.953
@@ -236,15 +256,16 @@ class PhotonMap:
         for axis in range(3):
             agree += np.take(self.normal[axis], flat).reshape(q, k) * normals[axis][:, None]
             height += (np.take(self.position[axis], flat).reshape(q, k) - points[axis][:, None]) * normals[axis][:, None]
-        keep = use & (agree > NORMAL_COS) & (np.abs(height) <= (PLANE_SHARE * radius)[:, None])
+        # (photons missing from the k have distance inf: within the radius, as every photon kept)
+        off = plane_tolerance(radius[:, None], np.minimum(dist[:, :k], radius[:, None]), height, agree)
+        keep = use & (agree > NORMAL_COS) & (np.abs(height) <= off)
         if only_indirect:
             keep &= np.take(self.indirect, flat).reshape(q, k) > 0
         if occluder is not None and np.any(keep):
             qi, ki = np.nonzero(keep)
             photon = flat.reshape(q, k)[qi, ki]
-            keep[qi, ki] = visible(occluder, points[:, qi], normals[:, qi],
-                                   np.stack([np.take(self.position[axis], photon) for axis in range(3)]),
-                                   np.stack([np.take(self.normal[axis], photon) for axis in range(3)]).astype(np.float32))
+            keep[qi, ki] = visible(occluder, points[:, qi], normals[:, qi], gather(self.position, photon),
+                                   gather(self.normal, photon).astype(np.float32))
         w = kernel_weights((dist[:, :k] / radius[:, None]).astype(np.float32), kernel) * keep
         total = np.stack([(np.take(self.power[c], flat).reshape(q, k) * w).sum(axis=1, dtype=np.float64)
                           for c in range(3)])
@@ -300,17 +321,21 @@ class IrradianceCache:
 
     The map's photons are binned into a grid of cubes (about an estimate's
     radius across) and six normal directions. Each bin holds one estimate,
-    made at the cube's centre projected onto the plane of its photons: a
-    point fixed by the geometry, not by where the photons fell. (Estimates at
+    made at the cube's centre projected onto the plane of its photons (the
+    plane through the photon nearest to the centre, with their mean normal),
+    and, given the scene's geometry, moved along the normal onto the surface
+    (on a ball the plane passes under it): a point fixed by the geometry, not
+    by where the photons fell. (Estimates at
     points taken from the photons are biased: at their mean position about
     2% high on a white furnace, since it leans to where photons cluster; at
     one of them, itself left out, about 1/k low, since its bin then holds one
     photon fewer than a bin around a fixed point.) Where the projected centre
-    falls outside the bin's photons (a bin across the edge of a surface), the
-    estimate is made at one of them, left out of its own estimate. A lookup reads
-    its own bin by a sorted-key search; a query whose bin is empty (at the
-    edges of what photons reached) takes the nearest like-facing bin whose
-    estimate's radius reaches it, by kd-tree.
+    falls outside the bin's photons (a bin across the edge of a surface), or
+    no surface is near it, the estimate is made at that nearest photon, left
+    out of its own estimate. A lookup reads its own bin by a sorted-key
+    search; a query whose bin is empty (at the edges of what photons reached)
+    takes the nearest like-facing bin whose estimate's radius, or a cell,
+    reaches it, by kd-tree.
     """
 
     # Bins are this share of the median estimate radius across: smaller bins
@@ -331,10 +356,23 @@ class IrradianceCache:
         self.cell, self.origin, self.keys = cell, origin, keys   # keys (m,) sorted
         m = position.shape[1]
         with timing.timed("kdtree_build"):
-            self.tree = cKDTree(position.T.astype(np.float64), leafsize=16, balanced_tree=False) if m else None
+            # one C-ordered float64 copy, which the tree keeps
+            self.tree = (cKDTree(np.ascontiguousarray(position.T, dtype=np.float64), leafsize=16, balanced_tree=False)
+                         if m else None)
 
     @staticmethod
-    def build(photon_map, k, max_radius, kernel="cone", only_indirect=False, geometry=None):
+    def build(photon_map, k, max_radius, kernel="cone", only_indirect=False, geometry=None, same_bins=None):
+        """The cache over photon_map's photons: estimates of k photons within max_radius at each bin.
+
+        geometry: the scene's Geometry; bins' estimate points are then moved onto
+        the surface, and bins with a wall close by estimate without the photons
+        across it (see use_geometry). same_bins: a cache built over the same map
+        with the same k, max_radius and geometry; its bins and their wall tests
+        are taken as they are, and only the estimates are made again (the indirect
+        cache beside the full one).
+        """
+        if same_bins is not None and same_bins._selves is not None:
+            return same_bins._estimates(photon_map, k, max_radius, kernel, only_indirect, geometry)
         n = len(photon_map)
         empty = lambda: IrradianceCache(np.zeros((3, 0), np.float32), np.zeros((3, 0), np.float32),
                                         np.zeros((3, 0), np.float32), np.zeros(0, np.float32), 1.0, np.zeros(3),
@@ -378,25 +416,52 @@ class IrradianceCache:
         n_bin = n_sum / np.maximum(np.sqrt((n_sum ** 2).sum(axis=0)), 1e-12)
         lo_bin = np.stack([np.minimum.reduceat(position[axis, order], first) for axis in range(3)]).astype(np.float64)
         hi_bin = np.stack([np.maximum.reduceat(position[axis, order], first) for axis in range(3)]).astype(np.float64)
-        rep = order[first]                                           # a photon of each bin
-        del order
-        # the cube's centre, projected onto the plane through a photon of the bin
         cells = unique // 6
         index3 = np.stack([cells >> 38, (cells >> 19) & ((1 << 19) - 1), cells & ((1 << 19) - 1)])
         centre = origin[:, None] + (index3 + 0.5) * cell
+        # the cube's centre, projected onto the plane through the bin's photon nearest to it: on a curved
+        # surface the plane strays from the surface by the square of the way from that photon
+        rep = _nearest_in_bins(position, order, first, centre.astype(np.float32))
+        del order
         p0 = position[:, rep].astype(np.float64)
         point = centre - n_bin * ((centre - p0) * n_bin).sum(axis=0)
         margin = 0.25 * cell
         inside = np.all((point >= lo_bin - margin) & (point <= hi_bin + margin), axis=0)
+        n_bin = n_bin.astype(np.float32)
+        if geometry is not None:
+            # On a surface curved within a cell (a ball) the plane through one photon leaves the point
+            # below the surface (or above it), farther than the wall tests lift their rays: those would
+            # meet the surface itself from inside and call it a wall. The point is moved onto the
+            # surface along the bin's normal; where none is near, the estimate is made at the photon.
+            surface, on = _onto_surface(geometry, point.astype(np.float32), n_bin, np.float32(0.5 * cell))
+            inside &= on
+            point = np.where(inside, surface, point)
         point = np.where(inside, point, p0).astype(np.float32)
         selves = np.where(inside, -1, rep)
-        radius = np.zeros(len(unique), np.float32)
-        e = photon_map.irradiance(point, n_bin.astype(np.float32), k, max_radius, kernel,
-                                  only_indirect=only_indirect, radius_out=radius, selves=selves)
-        cache = IrradianceCache(point, n_bin.astype(np.float32), e, radius, cell, origin, unique)
+        m = len(unique)
+        cache = IrradianceCache(point, n_bin, np.zeros((3, m), np.float32), np.zeros(m, np.float32), cell, origin,
+                                unique)
+        cache._selves = selves
+        return cache._estimates(photon_map, k, max_radius, kernel, only_indirect, geometry, new=True)
+
+    _selves = None   # (m,) of a cache just built: the photon each bin's estimate left out, or -1
+
+    def _estimates(self, photon_map, k, max_radius, kernel, only_indirect, geometry, new=False):
+        """This cache's estimates made over photon_map (into this cache if new, else into a copy)."""
+        selves, cache = self._selves, self
+        if not new:
+            cache = IrradianceCache.__new__(IrradianceCache)
+            cache.__dict__.update(self.__dict__)
+            cache.irradiance, cache.radius = np.zeros_like(self.irradiance), np.zeros_like(self.radius)
+        point = cache.position
+        cache.irradiance[:] = photon_map.irradiance(point, cache.normal, k, max_radius, kernel,
+                                                    only_indirect=only_indirect, radius_out=cache.radius,
+                                                    selves=selves)
         if geometry is not None:
+            if cache.walled is None:
+                cache.use_geometry(geometry)
             # bins with geometry close by estimate again, without the photons across a wall
-            near = np.flatnonzero(cache.use_geometry(geometry).walled)
+            near = np.flatnonzero(cache.walled)
             if len(near):
                 r = np.zeros(len(near), np.float32)
                 cache.irradiance[:, near] = photon_map.irradiance(
@@ -435,7 +500,7 @@ class IrradianceCache:
             # no map: nothing blurs, and nothing is near enough to need care
             return (out, np.zeros(q, np.float32)) if with_radius else out
         slot, found = self._slots(points, normals)
-        found &= self._on_plane(points, slot)
+        found &= self._on_plane(points, normals, slot)
         found &= self._sees(points, normals, slot, found)
         for row in range(3):
             out[row] = np.where(found, np.take(self.irradiance[row], slot), 0.0)
@@ -456,11 +521,15 @@ class IrradianceCache:
         found = np.isfinite(dist)
         idx = np.where(found, index, 0)
         agree = (self.normal[:, idx.ravel()].reshape(3, q, c) * np.asarray(normals, np.float32)[:, :, None]).sum(0)
-        # a bin's estimate speaks for the disk it gathered from, no farther: beyond
-        # it, a bin across a wall (the floor inside a closed box, seen from the
-        # floor outside) would lend its light where no photon arrived
-        ok = found & (agree > NORMAL_COS) & (dist <= self.radius[idx])
-        ok &= self._on_plane(np.repeat(points, c, axis=1), idx.ravel()).reshape(q, c)
+        # a bin's estimate speaks for the disk it gathered from, or a cell around it
+        # as it does in its own cube (on a small ball a cell spans more than the
+        # disk, and a query whose cube has no photons of its side is a cell's part
+        # from its neighbours), no farther: beyond, a bin across a wall (the floor
+        # inside a closed box, seen from the floor outside) would lend its light
+        # where no photon arrived
+        ok = found & (agree > NORMAL_COS) & (dist <= np.maximum(self.radius[idx], np.float32(self.cell)))
+        ok &= self._on_plane(np.repeat(points, c, axis=1), np.repeat(np.asarray(normals, np.float32), c, axis=1),
+                             idx.ravel()).reshape(q, c)
         ok &= self._sees(np.repeat(points, c, axis=1), np.repeat(np.asarray(normals, np.float32), c, axis=1),
                          idx.ravel(), ok.ravel()).reshape(q, c)
         first = np.argmax(ok, axis=1)
@@ -532,18 +601,20 @@ class IrradianceCache:
         if len(at) == 0:
             return out
         s = slot[at]
-        out[at] = visible(self.occluder, points[:, at], normals[:, at],
-                          np.stack([np.take(self.position[axis], s) for axis in range(3)]),
-                          np.stack([np.take(self.normal[axis], s) for axis in range(3)]))
+        out[at] = visible(self.occluder, points[:, at], normals[:, at], gather(self.position, s),
+                          gather(self.normal, s))
         return out
 
-    def _on_plane(self, points, slot):
-        """(q,) True where points (3, q) lie on the plane of bins `slot` (q,), within PLANE_SHARE of their
-        radius (a bin of the floor does not speak for the bottom of a box above it, in the same cube)."""
-        height = np.zeros(points.shape[1], np.float32)
-        for axis in range(3):
-            height += (points[axis] - np.take(self.position[axis], slot)) * np.take(self.normal[axis], slot)
-        return np.abs(height) <= PLANE_SHARE * np.take(self.radius, slot)
+    def _on_plane(self, points, normals, slot):
+        """(q,) True where points (3, q) with normals (3, q) lie on the surface of bins `slot` (q,), within
+        plane_tolerance of their planes: a bin of the floor does not speak for the bottom of a box above it,
+        in the same cube, but a bin of a ball speaks for all of the ball in its cube."""
+        bin_position, bin_normal = gather(self.position, slot), gather(self.normal, slot)
+        gap = np.asarray(points, np.float32) - bin_position
+        height = (gap * bin_normal).sum(axis=0)
+        cos = np.clip((np.asarray(normals, np.float32) * bin_normal).sum(axis=0), -1.0, 1.0)
+        dist = np.sqrt((gap * gap).sum(axis=0))
+        return np.abs(height) <= plane_tolerance(np.take(self.radius, slot), dist, height, cos)
 
     @property
     def median_radius(self):
@@ -570,6 +641,52 @@ def visible(geometry, a, na, b, nb):
     length = np.sqrt((ab * ab).sum(axis=0))
     return ~geometry.occluded(a.astype(np.float32), (ab / np.where(length > 0.0, length, 1.0)).astype(np.float32),
                               length.astype(np.float32))
+
+
+def _nearest_in_bins(position, order, first, centre):
+    """(m,) the photon of each bin nearest to the bin's centre (3, m) float32: photons `order` (n,) sorted by
+    bin, bin b's from first[b]; a chunk at a time (arrays over every photon are the build's largest)."""
+    n, m = len(order), len(first)
+    best = np.full(m, np.inf, np.float32)
+    nearest = order[first].copy()
+    for sweep in range(2):      # the least distance of each bin, then a photon at that distance
+        for a in range(0, n, ENCODE_CHUNK):
+            photon = order[a:a + ENCODE_CHUNK]
+            bins = np.searchsorted(first, np.arange(a, a + len(photon)), side="right") - 1
+            d2 = np.zeros(len(photon), np.float32)
+            for axis in range(3):
+                d2 += (np.take(position[axis], photon) - np.take(centre[axis], bins)) ** 2
+            if sweep == 0:
+                starts = np.flatnonzero(np.r_[True, bins[1:] != bins[:-1]])
+                at = bins[starts]
+                best[at] = np.minimum(best[at], np.minimum.reduceat(d2, starts))
+            else:
+                hit = d2 == np.take(best, bins)
+                nearest[bins[hit]] = photon[hit]
+    return nearest
+
+
+def _onto_surface(geometry, points, normals, reach):
+    """points (3, m) moved along their normals (3, m) onto the nearest surface within reach that faces
+    about the same way (its normal within 60 degrees, either side), and (m,) whether one was found."""
+    from .geometry import OFFSET_SCALE
+    from .sampling import abs_max, dot
+    m = points.shape[1]
+    # the way down starts a float offset above the point, so that a point already on its surface finds it
+    eps = np.float32(4 * OFFSET_SCALE) * np.maximum(abs_max(points), np.float32(1e-30))
+    up = geometry.intersect(points, normals, np.full(m, reach, np.float32))
+    down = geometry.intersect(points + normals * eps, -normals, reach + eps)
+    out, best = points.copy(), np.full(m, np.inf, np.float32)
+    for hits, t in ((up, up.t), (down, down.t - eps)):
+        at = np.flatnonzero(hits.hit)
+        prim = hits.prim[at]
+        facing = np.abs(dot(gather(geometry.normals, prim), normals[:, at])) > 0.5
+        at, prim = at[facing], prim[facing]
+        closer = np.abs(t[at]) < best[at]
+        at, prim = at[closer], prim[closer]
+        best[at] = np.abs(t[at])
+        out[:, at] = geometry.hit_points(prim, hits.u[at], hits.v[at])
+    return out, np.isfinite(best)
 
 
 def _bin_keys(points, normals, cell, origin):

@@ -314,7 +314,8 @@ def trace_maps(scene, geometry, lights, settings, report=None):
                                                 geometry=geometry)
         if settings.final_gather_rays == 0:
             maps.indirect_irradiance = IrradianceCache.build(maps.global_map, settings.global_gather,
-                                                             maps.max_radius, only_indirect=True, geometry=geometry)
+                                                             maps.max_radius, only_indirect=True, geometry=geometry,
+                                                             same_bins=maps.irradiance)
         stats.update(_map_stats(GLOBAL, maps.global_map, s), seconds_irradiance=time.perf_counter() - t)
         notes.append(_describe(GLOBAL, maps.global_map, s))
     else:
