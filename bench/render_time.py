@@ -27,7 +27,7 @@ def main():
     import bpy
     import photon_engine
     from photon_engine import core
-    from photon_engine.blender import export, properties
+    from photon_engine.blender import engine, export, properties
 
     photon_engine.register()
     bpy.ops.wm.open_mainfile(filepath=os.path.join(ROOT, "sample_blends", "cornell_box.blend"))
@@ -39,6 +39,7 @@ def main():
 
     print(f"Cornell box, {args.size} x {args.size}, {args.samples} samples, {core.parallel.WORKERS} threads")
     for run in range(args.repeat):
+        engine.map_cache().clear()   # every run traces its photons (the engine would reuse the last run's)
         start = time.perf_counter()
         bpy.ops.render.render()
         wall = time.perf_counter() - start
