@@ -51,8 +51,12 @@ module = "%(module)s"
 report = {"enabled_at_start": module in bpy.context.preferences.addons}
 if not report["enabled_at_start"]:  # Blender as a Python module enables no add-ons from the preferences
     bpy.ops.preferences.addon_enable(module=module)
-import embreex, OpenEXR, scipy
+import warnings
+with warnings.catch_warnings(record=True) as caught:  # each wheel loads cleanly with this Blender's numpy
+    warnings.simplefilter("always")
+    import embreex, OpenEXR, scipy, scipy.spatial
 report["wheels"] = {m.__name__: m.__file__ for m in (embreex, OpenEXR, scipy)}
+report["import_warnings"] = [f"{w.category.__name__}: {w.message}" for w in caught]
 report["file"] = sys.modules[module].__file__
 compat = sys.modules[module + ".photon_engine.blender.compat"]
 
@@ -77,6 +81,26 @@ report["engine"] = [cls.__module__ for cls in bpy.types.RenderEngine.__subclasse
                     if getattr(cls, "bl_idname", "") == "PHOTON_MAP"]
 print("REPORT " + json.dumps(report), flush=True)
 compat.exit_before_finalizing(0)  # Blender 4.2 as a module crashes while Python shuts down
+""" % {"module": EXTENSION}
+
+
+# Install a zip that this Blender should refuse; what is left on disk and what Blender said.
+REFUSE = r"""
+import io, json, os, sys, contextlib
+import bpy
+
+said = io.StringIO()
+with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
+    try:
+        bpy.ops.extensions.package_install_files(filepath=sys.argv[-1], repo="user_default",
+                                                 enable_on_install=True)
+    except RuntimeError as error:
+        print(error)
+directory = bpy.utils.user_resource("EXTENSIONS", path="user_default")
+report = {"enabled": "%(module)s" in bpy.context.preferences.addons, "said": said.getvalue(),
+          "installed": sorted(n for n in os.listdir(directory) if not n.startswith(".")) if os.path.isdir(directory)
+          else []}
+print("REPORT " + json.dumps(report), flush=True)
 """ % {"module": EXTENSION}
 
 
@@ -116,13 +140,19 @@ def extension_zip(tmp_path_factory):
     return zips[0]
 
 
-def test_the_zip_holds_the_engine_and_this_platforms_wheels_and_nothing_for_development(extension_zip):
+def test_the_zip_holds_the_engine_and_this_platforms_wheels_for_each_python_and_nothing_for_development(
+        extension_zip):
     import zipfile
     names = zipfile.ZipFile(extension_zip).namelist()
     assert "__init__.py" in names and "blender_manifest.toml" in names
     assert "photon_engine/blender/engine.py" in names and "photon_engine/core/integrator.py" in names
-    wheels = sorted(n.split("/")[1].split("-")[0] for n in names if n.startswith("wheels/"))
-    assert wheels == ["embreex", "openexr", "scipy"]
+    wheels = sorted(tuple(n.split("/")[1].split("-")[i] for i in (0, 1, 2))
+                    for n in names if n.startswith("wheels/"))
+    expected = sorted((name.lower(), version, "cp" + python.replace(".", ""))
+                      for python in build_extension.pythons(build_extension.this_platform())
+                      for name, version in build_extension.WHEELS[python].items())
+    assert wheels == expected
+    assert {python for _, _, python in wheels} == {"cp311", "cp313"}   # Blender 4.2 to 5.0, and 5.1 to 5.3
     for prefix in ("tests/", "bench/", "docs/", "sample_blends/", "tools/", ".git", "dist/"):
         assert not any(n.startswith(prefix) for n in names), prefix
     assert not any("__pycache__" in n for n in names)
@@ -148,6 +178,7 @@ def test_the_installed_extension_renders_every_pass_with_its_own_wheels(extensio
     assert report["engine"] and all(m.startswith(EXTENSION) for m in report["engine"]), report
     for name, path in report["wheels"].items():
         assert path.startswith(str(user)), f"{name} was loaded from {path}, not from the extension's wheels"
+    assert report["import_warnings"] == [], report["import_warnings"]
 
     passes = film.passes_from_channels(film.read_exr(out), layer=report["layer"])
     for name, channels in film.PASSES:
@@ -161,3 +192,27 @@ def test_the_installed_extension_renders_every_pass_with_its_own_wheels(extensio
     # the box is lit: direct light on most pixels, and light bounced from the walls
     assert (passes["Direct"].sum(axis=2) > 0).mean() > 0.5
     assert passes["Indirect"].mean() > 0.01 * passes["Direct"].mean()
+
+
+def test_a_blender_outside_the_manifests_range_refuses_the_zip_and_installs_nothing(bpy, extension_zip, tmp_path):
+    """The manifest's blender_version_max is the first version refused: a zip whose maximum is this Blender
+    is turned away before anything is unpacked, and nothing is left enabled or on disk."""
+    import zipfile
+    here = "%d.%d.%d" % bpy.app.version
+    refused = tmp_path / "refused.zip"
+    with zipfile.ZipFile(extension_zip) as source, zipfile.ZipFile(refused, "w", zipfile.ZIP_DEFLATED) as target:
+        for info in source.infolist():
+            data = source.read(info.filename)
+            if info.filename == "blender_manifest.toml":
+                text = data.decode()
+                assert 'blender_version_max = "' in text
+                lines = [f'blender_version_max = "{here}"' if line.startswith("blender_version_max") else line
+                         for line in text.splitlines()]
+                data = ("\n".join(lines) + "\n").encode()
+            target.writestr(info, data)
+    user = tmp_path / "user"
+    user.mkdir()
+    report = run_blender(REFUSE, refused, user=user, cwd=tmp_path)
+    assert not report["enabled"], report
+    assert report["installed"] == [], report
+    assert here in report["said"] and "maximum" in report["said"], report

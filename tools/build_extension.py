@@ -3,8 +3,10 @@
     ./dev extension [--platform NAME ...] [--output-dir DIR] [--offline] [--blender PATH]
 
 Blender ships Python and numpy but not Embree, OpenEXR or scipy, so each zip
-bundles their wheels for its platform. Wheels are downloaded once into
-dist/wheels/<platform>/ (ignored by git; --offline uses only what is there).
+bundles their wheels for its platform, once for each Python the supported
+Blenders embed (3.11 and 3.13): Blender installs the wheels whose Python tag
+matches its own. Wheels are downloaded once into dist/wheels/<platform>/
+(ignored by git; --offline uses only what is there).
 The repository root is the extension's source: this script copies it into a
 temporary stage, adds the wheels and writes their list and the platforms into the
 staged manifest (the committed manifest names neither, so the repository
@@ -30,13 +32,22 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 MANIFEST = "blender_manifest.toml"
 
-# The wheels each zip bundles. They must load against the numpy of every
-# Blender the manifest allows: Blender 4.2 bundles numpy 1.24.3, 4.5 and 5.0
-# bundle 1.26.4. scipy 1.15 is the last series that supports numpy 1.24
-# (1.16 needs 1.25.2); embreex and OpenEXR are built against numpy 2's
+# The wheels each zip bundles, per Python version that a supported Blender
+# embeds. Each set must load against the numpy of every Blender with that
+# Python: Blender 4.2, 4.5 and 5.0 embed Python 3.11 and bundle numpy 1.24.3
+# (4.2) or 1.26.4; 5.1, 5.2 and 5.3 embed Python 3.13 and bundle numpy 2.x
+# (5.2.4 and 5.3.1: 2.5.5). scipy 1.15 is the last series that supports
+# numpy 1.24 (1.16 needs 1.25.2); under numpy 2.5 it warns at import, which
+# scipy 1.18 does not. embreex and OpenEXR are built against numpy 2's
 # headers, which load on numpy 1.x as well.
-WHEELS = {"embreex": "4.4.0.post1", "OpenEXR": "3.5.3", "scipy": "1.15.3"}
-PYTHON_VERSION = "3.11"  # Blender 4.2 through 5.0 all embed Python 3.11
+WHEELS = {
+    "3.11": {"embreex": "4.4.0.post1", "OpenEXR": "3.5.3", "scipy": "1.15.3"},
+    "3.13": {"embreex": "4.4.0.post1", "OpenEXR": "3.5.3", "scipy": "1.18.1"},
+}
+
+# The Pythons of the Blenders built for each platform, where not all of them: Blender 5.0 and
+# later have no build for Intel Macs, so the macos-x64 zip serves 4.2 and 4.5 (Python 3.11).
+PLATFORM_PYTHONS = {"macos-x64": ["3.11"]}
 
 # Blender's platform name -> the wheel platform tags asked of pip. pip takes a
 # macOS tag with every older macOS version, but a manylinux tag alone, so
@@ -77,41 +88,52 @@ def _normalized(name):
     return re.sub(r"[-_.]+", "_", name).lower()
 
 
-def cached_wheel(directory, name, version):
-    """The path of name==version's wheel in directory, or None."""
+def cached_wheel(directory, name, version, abi):
+    """The path of name==version's wheel built for the CPython ABI `abi` (cp311, cp313) in directory, or None."""
     for path in sorted(glob.glob(os.path.join(directory, "*.whl"))):
-        parts = os.path.basename(path).split("-")
-        if len(parts) >= 5 and _normalized(parts[0]) == _normalized(name) and parts[1] == version:
+        parts = os.path.basename(path)[:-len(".whl")].split("-")
+        if (len(parts) >= 5 and _normalized(parts[0]) == _normalized(name) and parts[1] == version
+                and abi in parts[-2].split(".")):
             return path
     return None
 
 
+def pythons(platform):
+    """The Python versions (X.Y) whose wheels the zip for `platform` bundles."""
+    return PLATFORM_PYTHONS.get(platform, list(WHEELS))
+
+
 def fetch_wheels(platform, cache, offline):
-    """Paths of the WHEELS for one Blender platform, downloading those not in cache/<platform>/."""
+    """Paths of the WHEELS of each Python that a Blender for `platform` embeds, downloading those not in
+    cache/<platform>/."""
     directory = os.path.join(cache, platform)
     os.makedirs(directory, exist_ok=True)
     paths = []
-    for name, version in WHEELS.items():
-        path = cached_wheel(directory, name, version)
-        if path is None:
-            if offline:
-                raise BuildError(f"{name}=={version} for {platform} is not in {directory} and --offline was given")
-            log(f"  downloading {name}=={version} for {platform}")
-            tags = [arg for tag in PLATFORMS[platform] for arg in ("--platform", tag)]
-            command = [sys.executable, "-m", "pip", "download", "--disable-pip-version-check", "--no-deps",
-                       "--only-binary=:all:", *tags, "--python-version", PYTHON_VERSION,
-                       "--implementation", "cp", "--abi", "cp" + PYTHON_VERSION.replace(".", ""),
-                       "-d", directory, f"{name}=={version}"]
-            result = subprocess.run(command, capture_output=True, text=True)
-            path = cached_wheel(directory, name, version)
-            if result.returncode != 0 or path is None:
-                lines = (result.stderr + result.stdout).strip().splitlines()
-                said = list(dict.fromkeys(line.strip() for line in lines if line.startswith(("ERROR", "WARNING"))))
-                raise BuildError(f"could not download the wheel {name}=={version} for {platform} "
-                                 f"({PLATFORMS[platform][0]}, Python {PYTHON_VERSION}); the build needs the package "
-                                 f"index, or the wheel already in {directory}. pip said:\n  "
-                                 + "\n  ".join(said[:3] or lines[-1:] or ["nothing"]))
-        paths.append(path)
+    for python in pythons(platform):
+        wheels = WHEELS[python]
+        abi = "cp" + python.replace(".", "")
+        for name, version in wheels.items():
+            path = cached_wheel(directory, name, version, abi)
+            if path is None:
+                if offline:
+                    raise BuildError(f"{name}=={version} for {platform} and Python {python} is not in {directory} "
+                                     "and --offline was given")
+                log(f"  downloading {name}=={version} for {platform}, Python {python}")
+                tags = [arg for tag in PLATFORMS[platform] for arg in ("--platform", tag)]
+                command = [sys.executable, "-m", "pip", "download", "--disable-pip-version-check", "--no-deps",
+                           "--only-binary=:all:", *tags, "--python-version", python,
+                           "--implementation", "cp", "--abi", abi, "-d", directory, f"{name}=={version}"]
+                result = subprocess.run(command, capture_output=True, text=True)
+                path = cached_wheel(directory, name, version, abi)
+                if result.returncode != 0 or path is None:
+                    lines = (result.stderr + result.stdout).strip().splitlines()
+                    said = list(dict.fromkeys(line.strip() for line in lines
+                                              if line.startswith(("ERROR", "WARNING"))))
+                    raise BuildError(f"could not download the wheel {name}=={version} for {platform} "
+                                     f"({PLATFORMS[platform][0]}, Python {python}); the build needs the package "
+                                     f"index, or the wheel already in {directory}. pip said:\n  "
+                                     + "\n  ".join(said[:3] or lines[-1:] or ["nothing"]))
+            paths.append(path)
     return paths
 
 
