@@ -20,6 +20,10 @@ import sys
 import bpy
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+from photon_engine.blender import compat  # noqa: E402  (the engine's Blender version differences)
 
 # Reflectances of the original Cornell box walls, rounded.
 WHITE = (0.73, 0.73, 0.73)
@@ -220,20 +224,18 @@ INDIRECT_TINT = (1.0, 0.85, 0.7)
 def compositor_output(scene):
     """An empty compositor node tree for `scene`, and the input socket that takes the composite.
 
-    Blender 5.0 keeps the compositor in a node group of its own
-    (scene.compositing_node_group) whose Group Output is the result; before
-    5.0 it is scene.node_tree (with use_nodes) ending in a Composite node.
+    From Blender 5.0 the compositor is a node group of its own (the
+    compositing_node_group, in 5.3 the active compositor effect's) whose
+    Group Output is the result; before 5.0 it is the scene's own tree ending
+    in a Composite node.
     """
-    if hasattr(scene, "compositing_node_group"):
-        tree = bpy.data.node_groups.new(f"{scene.name} Compositor", "CompositorNodeTree")
-        tree.interface.new_socket("Image", in_out="OUTPUT", socket_type="NodeSocketColor")
-        scene.compositing_node_group = tree
-        output = tree.nodes.new("NodeGroupOutput")
-    else:
-        scene.use_nodes = True
-        tree = scene.node_tree
-        tree.nodes.clear()
+    tree = compat.compositor_tree(scene)
+    tree.nodes.clear()
+    if tree.is_embedded_data:   # scene.node_tree, before 5.0
         output = tree.nodes.new("CompositorNodeComposite")
+    else:
+        tree.interface.new_socket("Image", in_out="OUTPUT", socket_type="NodeSocketColor")
+        output = tree.nodes.new("NodeGroupOutput")
     scene.render.use_compositing = True
     return tree, output.inputs["Image"]
 
@@ -287,9 +289,6 @@ def recombine_passes(scene, caustics_gain, indirect_tint):
 
 def use_photon_map(scene):
     """Make Photon Map the scene's engine (registering it first), so that Render Layers nodes show its passes."""
-    root = os.path.dirname(HERE)
-    if root not in sys.path:
-        sys.path.insert(0, root)
     import photon_engine
     photon_engine.register()
     scene.render.engine = "PHOTON_MAP"

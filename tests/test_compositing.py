@@ -8,6 +8,7 @@ import pytest
 import blend
 import make_samples
 from conftest import ROOT
+from photon_engine.blender import compat
 from photon_engine.core import film
 
 pytestmark = pytest.mark.blender
@@ -32,7 +33,7 @@ def render(bpy, tmp_path_factory):
         scene = bpy.context.scene
     else:  # the file is written by Blender 5.0, which older versions cannot read: build it from its script
         scene = make_samples.compositing()
-    tree = getattr(scene, "compositing_node_group", None) or getattr(scene, "node_tree", None)
+    tree = compat.compositor_tree(scene, create=False)
     assert tree is not None and scene.render.use_compositing, "the sample has no compositor"
     # A multilayer EXR holds the view layer's passes and, beside them, the composite.
     passes = blend.render_passes(bpy, scene, out / "passes.exr")

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 from scipy import stats
+from scipy.integrate import trapezoid
 
 from photon_engine.core import (AreaLight, Camera, PointLight, SceneBuilder, Settings, SpotLight, SunLight, render)
 from photon_engine.core import lights as L
@@ -69,7 +70,7 @@ def test_spot_emits_its_cone_power_with_blenders_falloff(blend):
     # the power is I times the integral of the attenuation over the sphere
     c = np.linspace(cos_half, 1, 200001)
     intensity = 40.0 / (4 * np.pi)
-    expected = intensity * 2 * np.pi * np.trapz(L.spot_attenuation(c, size, blend), c)
+    expected = intensity * 2 * np.pi * trapezoid(L.spot_attenuation(c, size, blend), c)
     np.testing.assert_allclose(light.power(), expected, rtol=1e-5)   # the integral is numerical
     np.testing.assert_allclose(total(ph), light.power(), rtol=1e-5)
     cos_axis = -ph.directions[2].astype(np.float64)
@@ -227,7 +228,7 @@ def test_octahedral_directions_round_trip():
 @pytest.mark.parametrize("kernel", ["box", "cone", "gaussian"])
 def test_each_kernel_is_normalised_exactly(kernel):
     s = np.linspace(0.0, 1.0, 400001)
-    integral = np.trapz(kernel_weights(s, kernel) * 2 * np.pi * s, s)
+    integral = trapezoid(kernel_weights(s, kernel) * 2 * np.pi * s, s)
     assert integral / np.pi == pytest.approx(kernel_norm(kernel), rel=1e-8)
 
 

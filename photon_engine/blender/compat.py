@@ -1,4 +1,4 @@
-"""What differs between the Blender versions the engine supports (4.2 LTS, 4.5 LTS, 5.0): one function per difference.
+"""What differs between the Blender versions the engine supports (4.2 LTS to 5.3): one function per difference.
 
 Each function tests for the API it needs rather than for a version number,
 so that a point release that back-ports an API keeps working.
@@ -12,11 +12,23 @@ VERSION = bpy.app.version
 def compositor_tree(scene, create=True):
     """The scene's compositing node tree; with `create`, one is made (and switched on) when the scene has none.
 
-    Blender 5.0 composites with a node group that the scene points at
-    (scene.compositing_node_group, empty when new); before 5.0 the scene owns
-    its tree (scene.node_tree, made with Render Layers and Composite nodes
-    when scene.use_nodes is first switched on).
+    Blender 5.3 composites with a stack of effects, each with a node group
+    (scene.compositor_effects; scene.compositing_node_group, the active
+    effect's group, is deprecated there and goes in 6.0); 5.0 to 5.2 with one
+    node group that the scene points at (scene.compositing_node_group, empty
+    when new); before 5.0 the scene owns its tree (scene.node_tree, made with
+    Render Layers and Composite nodes when scene.use_nodes is first switched
+    on).
     """
+    if hasattr(scene, "compositor_effects"):
+        effect = scene.compositor_effects.active
+        if effect is None:
+            if not create:
+                return None
+            effect = scene.compositor_effects.new(name="Compositing")
+        if effect.node_group is None and create:
+            effect.node_group = bpy.data.node_groups.new(f"{scene.name} Compositing", "CompositorNodeTree")
+        return effect.node_group
     if hasattr(scene, "compositing_node_group"):
         tree = scene.compositing_node_group
         if tree is None and create:

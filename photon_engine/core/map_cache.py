@@ -212,7 +212,8 @@ def load(path, key):
     if not os.path.exists(path):
         return None
     try:
-        with np.load(path, allow_pickle=False) as data:
+        # Opened here, so that the file is closed even when numpy fails to read it as an archive.
+        with open(path, "rb") as handle, np.load(handle, allow_pickle=False) as data:
             a = {name: data[name] for name in data.files}
     except Exception as error:
         raise ValueError(f"photon map file {path} cannot be read ({type(error).__name__}: {error})") from error
