@@ -40,10 +40,10 @@ def main():
     print(f"Cornell box, {args.photons:,} photons emitted, max depth {settings.max_depth}, "
           f"{parallel.WORKERS} threads")
     for run in range(args.repeat):
-        photon_map, s = trace_map(GLOBAL, core_scene, geometry, lights, settings, args.photons)
         start = time.perf_counter()
-        photon_map.tree
-        build = time.perf_counter() - start
+        photon_map, s = trace_map(GLOBAL, core_scene, geometry, lights, settings, args.photons)
+        # the map's kd-tree is built as the map is made, after the tracing that s.seconds times
+        build = time.perf_counter() - start - s.seconds
         print(f"run {run + 1}: tracing {s.seconds:.2f} s: {s.emitted / s.seconds / 1e6:.2f} M emitted/s, "
               f"{s.bounces / s.seconds / 1e6:.2f} M bounces/s, {s.stored / s.seconds / 1e6:.2f} M stored/s "
               f"({s.stored:,} stored); kd-tree {build:.2f} s; "

@@ -54,8 +54,8 @@ if not report["enabled_at_start"]:  # Blender as a Python module enables no add-
 import warnings
 with warnings.catch_warnings(record=True) as caught:  # each wheel loads cleanly with this Blender's numpy
     warnings.simplefilter("always")
-    import embreex, OpenEXR, scipy, scipy.spatial
-report["wheels"] = {m.__name__: m.__file__ for m in (embreex, OpenEXR, scipy)}
+    import embreex, OpenEXR, numba, llvmlite
+report["wheels"] = {m.__name__: m.__file__ for m in (embreex, OpenEXR, numba, llvmlite)}
 report["import_warnings"] = [f"{w.category.__name__}: {w.message}" for w in caught]
 report["file"] = sys.modules[module].__file__
 compat = sys.modules[module + ".photon_engine.blender.compat"]
@@ -76,6 +76,9 @@ image.color_depth = "32"
 scene.render.use_file_extension = False
 scene.render.filepath = out
 bpy.ops.render.render(write_still=True)
+import os
+report["kernel_cache"] = os.environ.get("PHOTON_MAP_CACHE_DIR", "")
+report["extension_dir"] = os.path.dirname(sys.modules[module].__file__)
 report["layer"] = scene.view_layers[0].name
 report["engine"] = [cls.__module__ for cls in bpy.types.RenderEngine.__subclasses__()
                     if getattr(cls, "bl_idname", "") == "PHOTON_MAP"]
@@ -114,7 +117,7 @@ def run_blender(script, *args, user, cwd):
                             text=True, timeout=600)
     lines = [line for line in result.stdout.splitlines() if line.startswith("REPORT ")]
     assert result.returncode == 0 and lines, result.stdout[-4000:] + result.stderr[-4000:]
-    return json.loads(lines[-1][len("REPORT "):])
+    return dict(json.loads(lines[-1][len("REPORT "):]), stdout=result.stdout)
 
 
 def _current_platform_or_skip():
@@ -150,7 +153,7 @@ def test_the_zip_holds_the_engine_and_this_platforms_wheels_for_each_python_and_
                     for n in names if n.startswith("wheels/"))
     expected = sorted((name.lower(), version, "cp" + python.replace(".", ""))
                       for python in build_extension.pythons(build_extension.this_platform())
-                      for name, version in build_extension.WHEELS[python].items())
+                      for name, version in build_extension.wheels_for(build_extension.this_platform(), python).items())
     assert wheels == expected
     assert {python for _, _, python in wheels} == {"cp311", "cp313"}   # Blender 4.2 to 5.0, and 5.1 to 5.3
     for prefix in ("tests/", "bench/", "docs/", "sample_blends/", "tools/", ".git", "dist/"):
@@ -192,6 +195,19 @@ def test_the_installed_extension_renders_every_pass_with_its_own_wheels(extensio
     # the box is lit: direct light on most pixels, and light bounced from the walls
     assert (passes["Direct"].sum(axis=2) > 0).mean() > 0.5
     assert passes["Indirect"].mean() > 0.01 * passes["Direct"].mean()
+
+    # The first render compiled the kernels, said so, and cached them in the extension's user folder,
+    # not inside the installed extension; the next Blender loads them from there.
+    cache = report["kernel_cache"]
+    assert cache.startswith(str(user)) and not cache.startswith(report["extension_dir"]), report
+    assert "Photon Map: render kernels compiled in" in report["stdout"], report["stdout"][-3000:]
+    cached = [name for _, _, files in os.walk(cache) for name in files if name.endswith(".nbi")]
+    assert cached, f"nothing cached in {cache}"
+    inside = [name for _, _, files in os.walk(report["extension_dir"]) for name in files
+              if name.endswith((".nbi", ".nbc"))]
+    assert inside == [], inside
+    again = run_blender(RENDER, SAMPLE, tmp_path / "again.exr", user=user, cwd=tmp_path)
+    assert "Photon Map: render kernels loaded from" in again["stdout"], again["stdout"][-3000:]
 
 
 def test_a_blender_outside_the_manifests_range_refuses_the_zip_and_installs_nothing(bpy, extension_zip, tmp_path):

@@ -154,8 +154,9 @@ def test_maps_in_memory_are_saved_once_saving_is_switched_on_and_files_load_read
     assert os.stat(path).st_mode & 0o044 == 0o044       # other users (farm machines) can read it
     maps, _, _, source = MapCache().get(first.stats["maps_key"], str(tmp_path))
     assert source == "file"
-    # the kd-trees are built on load, not by each thread that first reads them
-    assert maps.global_map._tree is not None and maps.caustic_map._tree is not None
+    # the maps come back with their kd-trees, over their own photons
+    for m in (maps.global_map, maps.caustic_map):
+        np.testing.assert_array_equal(m.tree.points, m.position)
 
 
 def test_maps_without_final_gathering_survive_a_file(tmp_path):

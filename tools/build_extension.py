@@ -2,7 +2,7 @@
 
     ./dev extension [--platform NAME ...] [--output-dir DIR] [--offline] [--blender PATH]
 
-Blender ships Python and numpy but not Embree, OpenEXR or scipy, so each zip
+Blender ships Python and numpy but not Embree, OpenEXR or numba, so each zip
 bundles their wheels for its platform, once for each Python the supported
 Blenders embed (3.11 and 3.13): Blender installs the wheels whose Python tag
 matches its own. Wheels are downloaded once into dist/wheels/<platform>/
@@ -36,18 +36,21 @@ MANIFEST = "blender_manifest.toml"
 # embeds. Each set must load against the numpy of every Blender with that
 # Python: Blender 4.2, 4.5 and 5.0 embed Python 3.11 and bundle numpy 1.24.3
 # (4.2) or 1.26.4; 5.1, 5.2 and 5.3 embed Python 3.13 and bundle numpy 2.x
-# (5.2.4 and 5.3.1: 2.5.5). scipy 1.15 is the last series that supports
-# numpy 1.24 (1.16 needs 1.25.2); under numpy 2.5 it warns at import, which
-# scipy 1.18 does not. embreex and OpenEXR are built against numpy 2's
-# headers, which load on numpy 1.x as well.
+# (5.2.4 and 5.3.1: 2.5.5). numba 0.68 (with its llvmlite) supports numpy
+# 1.22 to 2.5; embreex and OpenEXR are built against numpy 2's headers,
+# which load on numpy 1.x as well.
 WHEELS = {
-    "3.11": {"embreex": "4.4.0.post1", "OpenEXR": "3.5.3", "scipy": "1.15.3"},
-    "3.13": {"embreex": "4.4.0.post1", "OpenEXR": "3.5.3", "scipy": "1.18.1"},
+    "3.11": {"embreex": "4.4.0.post1", "OpenEXR": "3.5.3", "numba": "0.68.1", "llvmlite": "0.50.0"},
+    "3.13": {"embreex": "4.4.0.post1", "OpenEXR": "3.5.3", "numba": "0.68.1", "llvmlite": "0.50.0"},
 }
 
 # The Pythons of the Blenders built for each platform, where not all of them: Blender 5.0 and
 # later have no build for Intel Macs, so the macos-x64 zip serves 4.2 and 4.5 (Python 3.11).
 PLATFORM_PYTHONS = {"macos-x64": ["3.11"]}
+
+# Versions that differ on a platform: numba 0.62 is the last with Intel Mac wheels (numpy 1.22 to
+# 2.3, enough for Blender 4.2 and 4.5).
+PLATFORM_WHEELS = {"macos-x64": {"numba": "0.62.1", "llvmlite": "0.45.1"}}
 
 # Blender's platform name -> the wheel platform tags asked of pip. pip takes a
 # macOS tag with every older macOS version, but a manylinux tag alone, so
@@ -103,6 +106,12 @@ def pythons(platform):
     return PLATFORM_PYTHONS.get(platform, list(WHEELS))
 
 
+def wheels_for(platform, python):
+    """{name: version} of the wheels the zip for `platform` bundles for Python `python` (X.Y)."""
+    return {**WHEELS[python], **{name: version for name, version in PLATFORM_WHEELS.get(platform, {}).items()
+                                 if name in WHEELS[python]}}
+
+
 def fetch_wheels(platform, cache, offline):
     """Paths of the WHEELS of each Python that a Blender for `platform` embeds, downloading those not in
     cache/<platform>/."""
@@ -110,7 +119,7 @@ def fetch_wheels(platform, cache, offline):
     os.makedirs(directory, exist_ok=True)
     paths = []
     for python in pythons(platform):
-        wheels = WHEELS[python]
+        wheels = wheels_for(platform, python)
         abi = "cp" + python.replace(".", "")
         for name, version in wheels.items():
             path = cached_wheel(directory, name, version, abi)

@@ -96,8 +96,9 @@ def render_frame(engine, depsgraph):
             go_on = [listener(fraction, message) for listener in progress_listeners]
             return all(go_on) and not engine.test_break()
 
+        kernels = core.prepare_kernels(lambda message: (engine.update_stats("", message), log(message)))
         out = core.render(core_scene, settings, progress, map_cache=cache, map_directory=directory)
-        record.update(warnings=warnings + out.warnings, notes=out.log)
+        record.update(warnings=warnings + out.warnings, notes=([kernels] if kernels else []) + out.log)
         for message in record["warnings"] if not engine.is_preview else ():
             engine.report({"WARNING"}, message)
         for line in out.log:

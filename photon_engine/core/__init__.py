@@ -1,9 +1,26 @@
-"""The renderer itself: numpy and Embree, no Blender. `render(scene, settings)` returns every pass."""
+"""The renderer itself: compiled kernels and Embree, no Blender. `render(scene, settings)` returns every pass.
 
-from .integrator import Cancelled, RenderResult, render
-from .scene import (AreaLight, Camera, Materials, PointLight, Scene, SceneBuilder, SceneError, Settings, SettingsError,
-                    SpotLight, SunLight, default_material, empty_scene, validate)
+The names below load their modules when first used, so that importing a
+light module of the core (film, scene) loads neither numba nor Embree.
+"""
 
-__all__ = ["render", "RenderResult", "Cancelled", "Scene", "Settings", "Camera", "Materials", "PointLight",
-           "SpotLight", "SunLight", "AreaLight", "SceneBuilder", "SceneError", "SettingsError", "default_material",
-           "empty_scene", "validate"]
+import importlib
+
+_EXPORTS = {
+    "render": "integrator", "RenderResult": "integrator", "Cancelled": "integrator",
+    "prepare_kernels": "integrator",
+    **{name: "scene" for name in ("Scene", "Settings", "Camera", "Materials", "PointLight", "SpotLight", "SunLight",
+                                  "AreaLight", "SceneBuilder", "SceneError", "SettingsError", "default_material",
+                                  "empty_scene", "validate")},
+}
+
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value

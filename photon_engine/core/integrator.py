@@ -58,11 +58,12 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None):
     file whose key matches.
     """
     started = time.perf_counter()
-    probe = timing.Probe()
+    report = progress or (lambda fraction, message: True)
     settings = settings.validate()
     scene, warnings = validate(scene)
     settings.check_against(scene)
-    report = progress or (lambda fraction, message: True)
+    kernels = prepare_kernels(lambda message: report(0.0, message))
+    probe = timing.Probe()
 
     t = time.perf_counter()
     geometry = Geometry(scene.positions, scene.triangles, scene.corner_normals)
@@ -100,7 +101,14 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None):
                  threads=WORKERS, rays=geometry.rays, samples_per_pixel=settings.samples,
                  width=scene.camera.width, height=scene.camera.height)
     stats.update(probe.mark("camera"))
-    return RenderResult(passes=passes, stats=stats, warnings=warnings, log=notes)
+    return RenderResult(passes=passes, stats=stats, warnings=warnings, log=([kernels] if kernels else []) + notes)
+
+
+def prepare_kernels(report=None):
+    """Compile the render kernels, or load them from their cache, unless this process has: a sentence on
+    what was done and how long it took, or None. report(message) is told before and after a compile."""
+    from . import jit
+    return jit.warm_up(report)
 
 
 def _photon_maps(scene, geometry, lights, settings, report, cache, directory, warnings):

@@ -24,23 +24,23 @@ import numpy as np
 from .photon_map import IrradianceCache, Occupancy, PhotonMap
 from .photons import Maps
 
-# Bumped whenever the file's layout changes.
-FORMAT = 2
+# Bumped whenever the file's layout changes (3: photons in their kd-tree's order).
+FORMAT = 3
 
 # Settings the maps depend on (the camera-side settings, caustic_gather among them, are left out).
 PHOTON_SETTINGS = ("global_photons", "caustic_photons", "global_gather", "max_radius", "max_depth", "seed")
 
-# The core modules whose code makes the maps: a change to any of them (a new
-# release, a fix) changes every key, so maps made by other code are never read.
-_MAKERS = ("scene", "geometry", "sampling", "lights", "materials", "photons", "photon_map", "map_cache")
-
-
 def _code_digest():
+    """A digest of every module of the core: maps made by other code (a new release, a fix, a new module)
+    are never read. (Some of these modules do not make maps; a change to them costs one tracing, never a
+    stale map.)"""
     h = hashlib.blake2b(digest_size=16)
     here = os.path.dirname(os.path.abspath(__file__))
-    for name in _MAKERS:
-        with open(os.path.join(here, f"{name}.py"), "rb") as source:
-            h.update(source.read())
+    for name in sorted(os.listdir(here)):
+        if name.endswith(".py"):
+            h.update(name.encode())
+            with open(os.path.join(here, name), "rb") as source:
+                h.update(source.read())
     return h.hexdigest()
 
 
@@ -81,14 +81,11 @@ def maps_key(scene, settings):
 
 
 def maps_nbytes(maps):
-    """Bytes the maps hold, their kd-trees included (a float64 copy of the positions and an index each)."""
+    """Bytes the maps hold, their kd-trees included."""
     total = 0
-    for m in (maps.global_map, maps.caustic_map):
+    for m in (maps.global_map, maps.caustic_map, maps.irradiance, maps.indirect_irradiance):
         if m is not None:
-            total += m.nbytes + 32 * len(m)
-    for c in (maps.irradiance, maps.indirect_irradiance):
-        if c is not None:
-            total += c.nbytes + 32 * len(c)
+            total += m.nbytes + m.tree_nbytes
     return total
 
 
@@ -156,12 +153,13 @@ def file_for(directory, key):
 def _photon_map_arrays(prefix, m):
     return {f"{prefix}position": m.position, f"{prefix}power": m.power, f"{prefix}normal": m.normal,
             f"{prefix}direction": m.direction, f"{prefix}indirect": m.indirect,
-            f"{prefix}emitted": np.int64(m.emitted)}
+            f"{prefix}emitted": np.int64(m.emitted), f"{prefix}probes": m.probes}
 
 
 def _photon_map_from(prefix, a):
     return PhotonMap.from_stored(a[f"{prefix}position"], a[f"{prefix}power"], a[f"{prefix}direction"],
-                                 a[f"{prefix}normal"], a[f"{prefix}indirect"], int(a[f"{prefix}emitted"]))
+                                 a[f"{prefix}normal"], a[f"{prefix}indirect"], int(a[f"{prefix}emitted"]),
+                                 probes=a[f"{prefix}probes"])
 
 
 def _irradiance_arrays(prefix, c):
@@ -236,7 +234,4 @@ def load(path, key):
         meta = json.loads(str(a["meta"]))
     except (KeyError, ValueError) as error:
         raise ValueError(f"photon map file {path} is incomplete ({error})") from error
-    for m in (maps.global_map, maps.caustic_map):
-        if m is not None:
-            m.tree   # built here, once, not by each batch thread that first needs it
     return maps, meta["stats"], meta["notes"]

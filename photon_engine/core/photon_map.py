@@ -3,9 +3,12 @@
 A stored photon costs 35 bytes: position and power as float32 triples (24),
 the surface normal as three float16 (6), its travel direction as an
 octahedral unit vector in two int16 (4), and one byte saying whether its path
-had a diffuse bounce (an indirect photon) or not (direct or caustic light). The kd-tree is scipy's cKDTree over
-the positions; a query made outside the batch threads runs on every core
-used (inside a batch, on the batch's own thread, since the cores are busy).
+had a diffuse bounce (an indirect photon) or not (direct or caustic light). The kd-tree is our compiled one
+(kdtree.py); the map keeps its photons in the tree's order, so the tree adds
+only its split planes. A query made outside the batch threads runs on numba's
+threads, one per core; inside a batch, on the batch's own thread, since the
+cores are busy. The estimate is compiled with the query (estimate_kernel):
+the k nearest photons never leave the kernel.
 
 The estimate of irradiance at x with normal n gathers the k nearest photons
 within the maximum radius, keeps those that lie on a surface facing the same
@@ -24,9 +27,14 @@ uniform density the k photons strictly inside the disk then make an unbiased
 estimate (with r at the k-th photon, it is biased by k / (k - 1)).
 """
 
+import math
+
 import numpy as np
+from numba import prange
 
 from . import timing
+from .jit import kernel as compiled
+from .kdtree import KdTree, knn, new_stack
 from .sampling import gather
 
 # Photons count towards an estimate only on surfaces whose normal is within
@@ -110,6 +118,9 @@ def decode_octahedral(e):
 
 # --- kernels -----------------------------------------------------------------------
 
+KERNELS = ("box", "cone", "gaussian")
+
+
 def kernel_weights(s, kernel):
     """Weights of photons at relative distance s = d / r in [0, 1] (same dtype as s)."""
     if kernel == "box":
@@ -137,60 +148,83 @@ def kernel_norm(kernel):
 # --- the map -------------------------------------------------------------------------
 
 class PhotonMap:
-    """Stored photons of one map, structure-of-arrays."""
+    """Stored photons of one map, structure-of-arrays, in the order of their kd-tree (built as the map is made:
+    the photons' order is the tree's from the start, and any index into the map stays valid)."""
 
     # Points per kd-tree query, and neighbours (points x k): bound the (points x k) arrays to tens of MB.
     QUERY_CHUNK = 1 << 14
     QUERY_NEIGHBOURS = 1 << 21
 
     def __init__(self, position, power, direction, normal, emitted, indirect=None):
-        self.position = np.ascontiguousarray(position, np.float32)      # (3, n)
-        self.power = np.ascontiguousarray(power, np.float32)            # (3, n) W
-        self.normal = np.ascontiguousarray(normal, np.float16)          # (3, n) the surface's, on the photon's side
-        self.direction = encode_octahedral(direction)                   # (2, n) the way the photon travelled
-        n = self.position.shape[1]
-        # (n,) 1 where the photon's path had a diffuse bounce before this hit
-        self.indirect = np.zeros(n, np.uint8) if indirect is None else np.asarray(indirect, np.uint8)
-        self.emitted = int(emitted)                                     # photons emitted for this map
-        self._tree = None
+        n = np.shape(position)[1]
+        self._take(np.ascontiguousarray(position, np.float32),           # (3, n)
+                   np.ascontiguousarray(power, np.float32),              # (3, n) W
+                   encode_octahedral(direction),                         # (2, n) the way the photon travelled
+                   np.ascontiguousarray(normal, np.float16),             # (3, n) the surface's, on the photon's side
+                   # (n,) 1 where the photon's path had a diffuse bounce before this hit
+                   np.zeros(n, np.uint8) if indirect is None else np.asarray(indirect, np.uint8),
+                   emitted)
 
     @classmethod
-    def from_stored(cls, position, power, direction, normal, indirect, emitted):
-        """A map over arrays already in its own types (direction octahedral int16), taken without a copy."""
+    def from_stored(cls, position, power, direction, normal, indirect, emitted, probes=None):
+        """A map over arrays already in its own types (direction octahedral int16), reordered for its tree;
+        probes: the map's sample of its photons, as indices into these arrays (see _take)."""
         m = cls.__new__(cls)
-        m.position, m.power = np.ascontiguousarray(position, np.float32), np.ascontiguousarray(power, np.float32)
-        m.direction, m.normal = np.asarray(direction, np.int16), np.ascontiguousarray(normal, np.float16)
-        m.indirect, m.emitted, m._tree = np.asarray(indirect, np.uint8), int(emitted), None
+        m._take(np.ascontiguousarray(position, np.float32), np.ascontiguousarray(power, np.float32),
+                np.asarray(direction, np.int16), np.ascontiguousarray(normal, np.float16),
+                np.asarray(indirect, np.uint8), emitted, probes)
         return m
+
+    # Photons spread evenly over the order they were given in, kept as a sample of the map (see probes).
+    PROBES = 2000
+
+    def _take(self, position, power, direction, normal, indirect, emitted, probes=None):
+        """Build the kd-tree over `position` and keep every field in the tree's order."""
+        workers = _query_workers()
+        n = position.shape[1]
+        with timing.timed("kdtree_build", workers):
+            tree = KdTree(position, parallel=workers > 1)
+            order = tree.order
+            del position                              # the tree's reordered copy is the map's positions
+            self.position = tree.points
+            self.power = np.ascontiguousarray(power[:, order])
+            self.direction = np.ascontiguousarray(direction[:, order])
+            self.normal = np.ascontiguousarray(normal[:, order])
+            self.indirect = np.ascontiguousarray(indirect[order])
+            # A sample of the photons that the tree's order does not choose (the same photons traced again,
+            # rounded differently, in a mirrored scene, give the same sample): evenly spread over the order
+            # given, unless given (indices into that order).
+            if probes is None:
+                probes = np.linspace(0, n - 1, min(n, self.PROBES)).astype(np.int64)
+            where = np.empty(n, np.int64)
+            where[order] = np.arange(n)
+            tree.order = None                         # the identity now
+        self.probes = where[np.asarray(probes, np.int64)]   # (p,) indices into the map
+        self.emitted = int(emitted)                   # photons emitted for this map
+        self.tree = tree
 
     def __len__(self):
         return self.position.shape[1]
 
     @property
     def nbytes(self):
+        """Bytes of the photons (35 a photon)."""
         return (self.position.nbytes + self.power.nbytes + self.direction.nbytes + self.normal.nbytes
                 + self.indirect.nbytes)
 
     @property
-    def tree(self):
-        if self._tree is None:
-            from scipy.spatial import cKDTree
-            with timing.timed("kdtree_build"):
-                # one C-ordered float64 copy, which the tree keeps (position.T.astype would make an F-ordered
-                # copy that cKDTree copies again)
-                self._tree = cKDTree(np.ascontiguousarray(self.position.T, dtype=np.float64), leafsize=16,
-                                     balanced_tree=False)
-        return self._tree
+    def tree_nbytes(self):
+        """Bytes the kd-tree adds to the photons (its split planes; it shares the positions)."""
+        return self.tree.split.nbytes + self.tree.axes.nbytes
 
     def nearest(self, points, k, max_radius):
         """The k nearest photons of each point (3, q) within max_radius: (dist (q, k), index (q, k)).
 
-        Missing neighbours have distance inf and index len(self), as scipy returns them.
+        Missing neighbours have distance inf and index len(self).
         """
-        tree, points, workers = self.tree, np.asarray(points, np.float64).T, _query_workers()
+        tree, workers = self.tree, _query_workers()
         with timing.timed("kdtree_query", workers):
-            dist, index = tree.query(points, k=k, distance_upper_bound=max_radius, workers=workers)
-        return dist.reshape(-1, k), index.reshape(-1, k)
+            return tree.query(points, k, max_radius, parallel=workers > 1)
 
     def irradiance(self, points, normals, k, max_radius, kernel="cone", only_indirect=False, radius_out=None,
                    selves=None, occupied=None, occluder=None):
@@ -236,6 +270,8 @@ class PhotonMap:
             return self._estimate(points, normals, k, max_radius, kernel, only_indirect, selves, occluder)
 
     def _estimate(self, points, normals, k, max_radius, kernel, only_indirect, selves, occluder=None):
+        if occluder is None:
+            return self._estimate_compiled(points, normals, k, max_radius, kernel, only_indirect, selves)
         q = points.shape[1]
         if selves is None:
             dist, index = self.nearest(points, k + 1, max_radius)
@@ -261,7 +297,7 @@ class PhotonMap:
         keep = use & (agree > NORMAL_COS) & (np.abs(height) <= off)
         if only_indirect:
             keep &= np.take(self.indirect, flat).reshape(q, k) > 0
-        if occluder is not None and np.any(keep):
+        if np.any(keep):
             qi, ki = np.nonzero(keep)
             photon = flat.reshape(q, k)[qi, ki]
             keep[qi, ki] = visible(occluder, points[:, qi], normals[:, qi], gather(self.position, photon),
@@ -270,6 +306,125 @@ class PhotonMap:
         total = np.stack([(np.take(self.power[c], flat).reshape(q, k) * w).sum(axis=1, dtype=np.float64)
                           for c in range(3)])
         return (total / (np.pi * radius ** 2 * kernel_norm(kernel))).astype(np.float32), radius
+
+    def _estimate_compiled(self, points, normals, k, max_radius, kernel, only_indirect, selves):
+        """_estimate without an occluder, in one compiled kernel (estimate_kernel)."""
+        tree, workers = self.tree, _query_workers()
+        q = points.shape[1]
+        out = np.empty((3, q), np.float32)
+        radius = np.empty(q, np.float64)
+        skips = np.zeros(0, np.int64) if selves is None else np.ascontiguousarray(selves, np.int64)
+        args = (tree.points, tree.split, tree.axes, tree.leaf, self.normal.view(np.uint16), self.power,
+                self.indirect, np.ascontiguousarray(points, np.float32), np.ascontiguousarray(normals, np.float32),
+                k, float(max_radius), skips, KERNELS.index(kernel), kernel_norm(kernel), bool(only_indirect), out,
+                radius)
+        with timing.timed("kdtree_query", workers):
+            if workers > 1:
+                _estimate_parallel(*args, ESTIMATE_CHUNK)
+            else:
+                _estimate_serial(*args)
+        return out, radius
+
+
+# Queries per task of the parallel estimate: small enough to balance the threads, large enough that a task's
+# scratch arrays cost nothing.
+ESTIMATE_CHUNK = 256
+
+
+@compiled(inline="always")
+def _half(bits):
+    """The float32 value of an IEEE half-precision number given by its 16 bits."""
+    exponent = (bits >> 10) & 0x1F
+    fraction = np.float32(bits & 0x3FF)
+    if exponent == 0:
+        value = fraction * np.float32(2.0 ** -24)
+    elif exponent == 31:
+        value = np.float32(np.inf) if fraction == 0 else np.float32(np.nan)
+    else:
+        value = (np.float32(1.0) + fraction * np.float32(1.0 / 1024.0)) * np.float32(2.0) ** (exponent - 15)
+    return -value if bits & 0x8000 else value
+
+
+@compiled(inline="always")
+def _kernel_weight(s, kernel_id):
+    """kernel_weights for one photon at relative distance s (float32); kernel_id indexes KERNELS."""
+    if kernel_id == 0:
+        return np.float32(1.0)
+    if kernel_id == 1:
+        return max(np.float32(0.0), np.float32(1.0) - s)
+    edge = np.float32(math.exp(-0.5 * GAUSS_BETA))
+    return max(np.float32(0.0), np.float32(math.exp(np.float32(-0.5 * GAUSS_BETA) * s * s)) - edge)
+
+
+@compiled()
+def estimate_kernel(points, split, axes, leaf, normal_bits, power, indirect, queries, query_normals, k, max_radius,
+                    skips, kernel_id, norm, only_indirect, out, radius_out, a, b, dist, index, stack):
+    """PhotonMap._estimate (no occluder) for queries a..b: out (3, q) float32, radius_out (q,) float64.
+
+    points (3, n) float32 in tree order with split, axes, leaf (kdtree.KdTree);
+    normal_bits (3, n) the photons' float16 normals as uint16; power (3, n)
+    float32; indirect (n,) uint8; queries (3, q) float32 with unit normals
+    query_normals (3, q) float32; skips (q,) int64 (the query's own photon) or
+    empty; dist (k + 1,) float64, index (k + 1,) int64 and stack the scratch of
+    one query.
+    """
+    n = points.shape[1]
+    r2max = max_radius * max_radius
+    inv = 1.0 / (math.pi * norm)
+    for i in range(a, b):
+        qx, qy, qz = queries[0, i], queries[1, i], queries[2, i]
+        nx, ny, nz = query_normals[0, i], query_normals[1, i], query_normals[2, i]
+        skip = skips[i] if skips.shape[0] else -1
+        count = knn(points, split, axes, leaf, np.float64(qx), np.float64(qy), np.float64(qz), k + 1, r2max,
+                    skip, dist, index, stack)
+        radius = math.sqrt(dist[k]) if count == k + 1 else max_radius
+        radius = max(radius, 1e-12)
+        r32 = np.float32(radius)
+        total0 = 0.0
+        total1 = 0.0
+        total2 = 0.0
+        for j in range(min(count, k)):
+            p = index[j]
+            agree = (_half(normal_bits[0, p]) * nx + _half(normal_bits[1, p]) * ny) + _half(normal_bits[2, p]) * nz
+            height = ((points[0, p] - qx) * nx + (points[1, p] - qy) * ny) + (points[2, p] - qz) * nz
+            d = math.sqrt(dist[j])
+            along = np.float32(min(d, radius))
+            run = math.sqrt(max(along * along - height * height, np.float32(0.0)))
+            turn = math.sqrt(max(np.float32(1.0) - agree * agree, np.float32(0.0)))
+            off = np.float32(PLANE_SHARE) * r32 + np.float32(2.0) * np.float32(run) * np.float32(turn)
+            if not (agree > NORMAL_COS and abs(height) <= off):
+                continue
+            if only_indirect and indirect[p] == 0:
+                continue
+            w = _kernel_weight(np.float32(d / radius), kernel_id)
+            total0 += np.float64(power[0, p] * w)
+            total1 += np.float64(power[1, p] * w)
+            total2 += np.float64(power[2, p] * w)
+        scale = inv / (radius * radius)
+        out[0, i] = np.float32(total0 * scale)
+        out[1, i] = np.float32(total1 * scale)
+        out[2, i] = np.float32(total2 * scale)
+        radius_out[i] = radius
+    return n
+
+
+@compiled()
+def _estimate_serial(points, split, axes, leaf, normal_bits, power, indirect, queries, query_normals, k, max_radius,
+                     skips, kernel_id, norm, only_indirect, out, radius_out):
+    dist, index, stack = np.empty(k + 1, np.float64), np.empty(k + 1, np.int64), new_stack()
+    estimate_kernel(points, split, axes, leaf, normal_bits, power, indirect, queries, query_normals, k, max_radius,
+                    skips, kernel_id, norm, only_indirect, out, radius_out, 0, queries.shape[1], dist, index, stack)
+
+
+@compiled(parallel=True)
+def _estimate_parallel(points, split, axes, leaf, normal_bits, power, indirect, queries, query_normals, k,
+                       max_radius, skips, kernel_id, norm, only_indirect, out, radius_out, chunk):
+    q = queries.shape[1]
+    for c in prange((q + chunk - 1) // chunk):
+        dist, index, stack = np.empty(k + 1, np.float64), np.empty(k + 1, np.int64), new_stack()
+        estimate_kernel(points, split, axes, leaf, normal_bits, power, indirect, queries, query_normals, k,
+                        max_radius, skips, kernel_id, norm, only_indirect, out, radius_out, c * chunk,
+                        min(q, (c + 1) * chunk), dist, index, stack)
 
 
 class Occupancy:
@@ -342,23 +497,20 @@ class IrradianceCache:
     # follow the light more closely, larger ones cost fewer estimates and
     # leave fewer queries to the kd-tree fallback.
     CELL_SHARE = 1.0
-    # Photons sampled to find the median estimate radius before binning.
-    RADIUS_PROBES = 2000
     # The kd-tree fallback looks at this many nearest bins for a like-facing one.
     CANDIDATES = 4
 
     def __init__(self, position, normal, irradiance, radius, cell, origin, keys):
-        from scipy.spatial import cKDTree
         self.position = position        # (3, m) float32 bin positions
         self.normal = normal            # (3, m) float32
         self.irradiance = irradiance    # (3, m) float32
         self.radius = radius            # (m,) float32: each estimate's gather radius
         self.cell, self.origin, self.keys = cell, origin, keys   # keys (m,) sorted
         m = position.shape[1]
-        with timing.timed("kdtree_build"):
-            # one C-ordered float64 copy, which the tree keeps
-            self.tree = (cKDTree(np.ascontiguousarray(position.T, dtype=np.float64), leafsize=16, balanced_tree=False)
-                         if m else None)
+        workers = _query_workers()
+        with timing.timed("kdtree_build", workers):
+            # the bins stay in key order (lookups search the keys); the tree keeps its own reordered copy
+            self.tree = KdTree(position, parallel=workers > 1) if m else None
 
     @staticmethod
     def build(photon_map, k, max_radius, kernel="cone", only_indirect=False, geometry=None, same_bins=None):
@@ -380,10 +532,8 @@ class IrradianceCache:
         if n == 0:
             return empty()
         position = photon_map.position
-        # the typical estimate radius, from a sample of photons
-        probes = min(n, IrradianceCache.RADIUS_PROBES, max(16, PhotonMap.QUERY_NEIGHBOURS // (k + 1)))
-        probe = np.linspace(0, n - 1, probes).astype(np.int64)
-        dist, _ = photon_map.nearest(position[:, probe], k + 1, max_radius)
+        # the typical estimate radius, from the map's sample of its photons
+        dist, _ = photon_map.nearest(position[:, photon_map.probes], k + 1, max_radius)
         typical = float(np.median(np.where(np.isfinite(dist[:, k]), dist[:, k], max_radius)))
         lo = position.min(axis=1).astype(np.float64)
         extent = float(np.max(position.max(axis=1).astype(np.float64) - lo))
@@ -478,6 +628,11 @@ class IrradianceCache:
         return (self.position.nbytes + self.normal.nbytes + self.irradiance.nbytes + self.radius.nbytes
                 + self.keys.nbytes)
 
+    @property
+    def tree_nbytes(self):
+        """Bytes of the kd-tree over the bins (its own copy of their positions, their order, its planes)."""
+        return 0 if self.tree is None else self.tree.nbytes
+
     def _slots(self, points, normals):
         """The bin of each point, and whether it exists."""
         keys = _bin_keys(points, normals, self.cell, self.origin)
@@ -514,12 +669,11 @@ class IrradianceCache:
     def _nearest(self, points, normals, max_radius):
         q = points.shape[1]
         c = min(self.CANDIDATES, len(self))
-        points64, workers = np.asarray(points, np.float64).T, _query_workers()
+        workers = _query_workers()
         with timing.timed("kdtree_query", workers):
-            dist, index = self.tree.query(points64, k=c, distance_upper_bound=max_radius, workers=workers)
-        dist, index = dist.reshape(q, c), index.reshape(q, c)
+            dist, index = self.tree.query(points, c, max_radius, parallel=workers > 1)
         found = np.isfinite(dist)
-        idx = np.where(found, index, 0)
+        idx = np.where(found, self.tree.order[np.minimum(index, len(self) - 1)], 0)
         agree = (self.normal[:, idx.ravel()].reshape(3, q, c) * np.asarray(normals, np.float32)[:, :, None]).sum(0)
         # a bin's estimate speaks for the disk it gathered from, or a cell around it
         # as it does in its own cube (on a small ball a cell spans more than the
@@ -699,3 +853,17 @@ def _bin_keys(points, normals, cell, origin):
     c = np.where(outside, 0, c).astype(np.int64)
     keys = ((c[0] << 38) | (c[1] << 19) | c[2]) * 6 + _normal_bucket(np.asarray(normals, np.float32))
     return np.where(outside, -1, keys)
+
+
+def warm_up():
+    """Compile the estimate's kernels for the argument types a render passes."""
+    photons = PhotonMap(np.zeros((3, 4), np.float32), np.ones((3, 4), np.float32), np.tile([[0.0], [0.0], [-1.0]], 4),
+                        np.tile([[0.0], [0.0], [1.0]], 4), emitted=4)
+    points, normals = np.zeros((3, 1), np.float32), np.array([[0.0], [0.0], [1.0]], np.float32)
+    tree = photons.tree
+    for estimate in (_estimate_serial, _estimate_parallel):
+        for skips in (np.zeros(0, np.int64), np.zeros(1, np.int64)):
+            args = (tree.points, tree.split, tree.axes, tree.leaf, photons.normal.view(np.uint16), photons.power,
+                    photons.indirect, points, normals, 2, 1.0, skips, 1, 1.0 / 3.0, False,
+                    np.empty((3, 1), np.float32), np.empty(1, np.float64))
+            estimate(*args) if estimate is _estimate_serial else estimate(*args, ESTIMATE_CHUNK)

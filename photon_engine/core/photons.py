@@ -121,9 +121,9 @@ def trace_map(kind, scene, geometry, lights, settings, count, targets=None, repo
     del ordered
     fields = join(stored)
     release_freed_memory()
+    stats.seconds = time.perf_counter() - started    # the map's kd-tree, built next, is timed on its own
     photon_map = PhotonMap.from_stored(*fields, emitted=total)
     stats.stored = len(photon_map)
-    stats.seconds = time.perf_counter() - started
     return photon_map, stats
 
 
@@ -309,7 +309,6 @@ def trace_maps(scene, geometry, lights, settings, report=None):
         if maps.global_map is None:
             return None, stats, notes
         t = time.perf_counter()
-        maps.global_map.tree  # built here, once, not by the first batch threads that need it
         maps.irradiance = IrradianceCache.build(maps.global_map, settings.global_gather, maps.max_radius,
                                                 geometry=geometry)
         if settings.final_gather_rays == 0:
@@ -331,7 +330,6 @@ def trace_maps(scene, geometry, lights, settings, report=None):
                                         targets=targets, report=report)
         if maps.caustic_map is None:
             return None, stats, notes
-        maps.caustic_map.tree
         maps.caustic_cells = Occupancy(maps.caustic_map, maps.max_radius)
         stats.update(_map_stats(CAUSTIC, maps.caustic_map, s))
         notes.append(_describe(CAUSTIC, maps.caustic_map, s) + f", aimed at {targets.radii.size} specular object(s)")
