@@ -654,42 +654,43 @@ class IrradianceCache:
         if len(self) == 0 or q == 0:
             # no map: nothing blurs, and nothing is near enough to need care
             return (out, np.zeros(q, np.float32)) if with_radius else out
-        slot, found = self._slots(points, normals)
-        found &= self._on_plane(points, normals, slot)
-        found &= self._sees(points, normals, slot, found)
-        for row in range(3):
-            out[row] = np.where(found, np.take(self.irradiance[row], slot), 0.0)
-        missing = np.flatnonzero(~found)
-        if len(missing):
-            out[:, missing] = self._nearest(points[:, missing], normals[:, missing], max_radius)
-        if with_radius:
-            return out, np.where(found, np.take(self.radius, slot), np.float32(self.median_radius))
-        return out
-
-    def _nearest(self, points, normals, max_radius):
-        q = points.shape[1]
+        # The bins each query may read, best first (lookup_kernel): its own, then the nearest like-facing
+        # bins whose estimate's radius, or a cell, reaches it. A bin's estimate speaks for the disk it
+        # gathered from, or a cell around it as it does in its own cube (on a small ball a cell spans
+        # more than the disk, and a query whose cube has no photons of its side is a cell's part from its
+        # neighbours), no farther: beyond, a bin across a wall (the floor inside a closed box, seen from
+        # the floor outside) would lend its light where no photon arrived.
         c = min(self.CANDIDATES, len(self))
-        workers = _query_workers()
-        with timing.timed("kdtree_query", workers):
-            dist, index = self.tree.query(points, c, max_radius, parallel=workers > 1)
-        found = np.isfinite(dist)
-        idx = np.where(found, self.tree.order[np.minimum(index, len(self) - 1)], 0)
-        agree = (self.normal[:, idx.ravel()].reshape(3, q, c) * np.asarray(normals, np.float32)[:, :, None]).sum(0)
-        # a bin's estimate speaks for the disk it gathered from, or a cell around it
-        # as it does in its own cube (on a small ball a cell spans more than the
-        # disk, and a query whose cube has no photons of its side is a cell's part
-        # from its neighbours), no farther: beyond, a bin across a wall (the floor
-        # inside a closed box, seen from the floor outside) would lend its light
-        # where no photon arrived
-        ok = found & (agree > NORMAL_COS) & (dist <= np.maximum(self.radius[idx], np.float32(self.cell)))
-        ok &= self._on_plane(np.repeat(points, c, axis=1), np.repeat(np.asarray(normals, np.float32), c, axis=1),
-                             idx.ravel()).reshape(q, c)
-        ok &= self._sees(np.repeat(points, c, axis=1), np.repeat(np.asarray(normals, np.float32), c, axis=1),
-                         idx.ravel(), ok.ravel()).reshape(q, c)
-        first = np.argmax(ok, axis=1)
-        has = ok[np.arange(q), first]
-        chosen = idx[np.arange(q), first]
-        return np.where(has, self.irradiance[:, chosen], 0.0).astype(np.float32)
+        candidates = np.empty((q, c + 1), np.int64)
+        walls = self.occluder is not None
+        tree, workers = self.tree, _query_workers()
+        args = (self.keys, self.position, self.normal, self.radius, float(self.cell),
+                np.asarray(self.origin, np.float64), self.walled if walls else np.zeros(0, bool), tree.points,
+                tree.split, tree.axes, tree.leaf, tree.order, np.ascontiguousarray(points, np.float32),
+                np.ascontiguousarray(normals, np.float32), float(max_radius), candidates)
+        if workers > 1:
+            _lookup_parallel(*args, ESTIMATE_CHUNK)
+        else:
+            _lookup_serial(*args)
+        # The first candidate with no wall between it and the query (tested only for bins with a wall near).
+        chosen = np.full(q, -1, np.int64)
+        pending = np.arange(q)
+        for column in range(c + 1):
+            bins = candidates[pending, column]
+            ok = bins >= 0
+            if walls:
+                ok &= self._sees(points[:, pending], normals[:, pending], bins, ok)
+            chosen[pending[ok]] = bins[ok]
+            pending = pending[~ok]
+            if len(pending) == 0:
+                break
+        found = chosen >= 0
+        for row in range(3):
+            out[row] = np.where(found, np.take(self.irradiance[row], chosen), 0.0)
+        if with_radius:
+            own = found & (chosen == candidates[:, 0])
+            return out, np.where(own, np.take(self.radius, chosen), np.float32(self.median_radius))
+        return out
 
     # --- walls between a query and its bin ----------------------------------------------
     # A bin near a wall that stands on its surface (a room's floor, continued
@@ -775,6 +776,87 @@ class IrradianceCache:
         return float(np.median(self.radius)) if len(self.radius) else float("inf")
 
 
+@compiled(inline="always")
+def _on_plane_of(position, normal, radius, b, px, py, pz, nx, ny, nz):
+    """IrradianceCache._on_plane for one point (px, py, pz) with normal (nx, ny, nz) and bin b."""
+    gx, gy, gz = px - position[0, b], py - position[1, b], pz - position[2, b]
+    height = (gx * normal[0, b] + gy * normal[1, b]) + gz * normal[2, b]
+    cos = min(max((nx * normal[0, b] + ny * normal[1, b]) + nz * normal[2, b], np.float32(-1.0)), np.float32(1.0))
+    dist = np.float32(math.sqrt((gx * gx + gy * gy) + gz * gz))
+    run = np.float32(math.sqrt(max(dist * dist - height * height, np.float32(0.0))))
+    turn = np.float32(math.sqrt(max(np.float32(1.0) - cos * cos, np.float32(0.0))))
+    return abs(height) <= np.float32(PLANE_SHARE) * radius[b] + np.float32(2.0) * run * turn
+
+
+@compiled()
+def lookup_kernel(keys, position, normal, radius, cell, origin, walled, tree_points, split, axes, leaf, order,
+                  queries, query_normals, max_radius, candidates, a, b, dist, index, stack):
+    """The bins that IrradianceCache.lookup may read for queries a..b, best first, into candidates (q, c + 1):
+    the query's own bin when it exists and the query lies on its plane, then those of the c nearest bins
+    (kd-tree over the bins: tree_points, split, axes, leaf, order) that face like the query, reach it and
+    have it on their plane; -1 where there are fewer. The nearest are searched only when the own bin is
+    missing or has a wall near (walled (m,) bool, or empty when walls are not tested)."""
+    m = keys.shape[0]
+    c = candidates.shape[1] - 1
+    top = np.float64((1 << 19) - 1)
+    cell32 = np.float32(cell)
+    for i in range(a, b):
+        px, py, pz = queries[0, i], queries[1, i], queries[2, i]
+        nx, ny, nz = query_normals[0, i], query_normals[1, i], query_normals[2, i]
+        for j in range(c + 1):
+            candidates[i, j] = -1
+        # the own bin: its grid cell and normal bucket (_bin_keys)
+        cx = np.floor((np.float64(px) - origin[0]) / cell)
+        cy = np.floor((np.float64(py) - origin[1]) / cell)
+        cz = np.floor((np.float64(pz) - origin[2]) / cell)
+        need_more = True
+        if min(cx, cy, cz) >= 0.0 and max(cx, cy, cz) <= top:    # outside the grid: no bin (see _bin_keys)
+            ax, ay, az = abs(nx), abs(ny), abs(nz)
+            use_x = ax >= ay and ax >= az
+            use_y = not use_x and ay >= az
+            component = nx if use_x else (ny if use_y else nz)
+            bucket = 2 * (int(use_y) + 2 * int(not use_x and not use_y)) + int(component < 0.0)
+            key = ((np.int64(cx) << 38) | (np.int64(cy) << 19) | np.int64(cz)) * 6 + bucket
+            slot = min(np.searchsorted(keys, key), m - 1)
+            if keys[slot] == key and _on_plane_of(position, normal, radius, slot, px, py, pz, nx, ny, nz):
+                candidates[i, 0] = slot
+                need_more = walled.shape[0] > 0 and walled[slot]
+        if not need_more:
+            continue
+        count = knn(tree_points, split, axes, leaf, np.float64(px), np.float64(py), np.float64(pz), c,
+                    max_radius * max_radius, -1, dist, index, stack)
+        filled = 1
+        for j in range(count):
+            bin_ = order[index[j]]
+            agree = (normal[0, bin_] * nx + normal[1, bin_] * ny) + normal[2, bin_] * nz
+            if not (agree > NORMAL_COS and math.sqrt(dist[j]) <= max(radius[bin_], cell32)):
+                continue
+            if _on_plane_of(position, normal, radius, bin_, px, py, pz, nx, ny, nz):
+                candidates[i, filled] = bin_
+                filled += 1
+
+
+@compiled()
+def _lookup_serial(keys, position, normal, radius, cell, origin, walled, tree_points, split, axes, leaf, order,
+                   queries, query_normals, max_radius, candidates):
+    c = candidates.shape[1] - 1
+    dist, index, stack = np.empty(c, np.float64), np.empty(c, np.int64), new_stack()
+    lookup_kernel(keys, position, normal, radius, cell, origin, walled, tree_points, split, axes, leaf, order,
+                  queries, query_normals, max_radius, candidates, 0, queries.shape[1], dist, index, stack)
+
+
+@compiled(parallel=True)
+def _lookup_parallel(keys, position, normal, radius, cell, origin, walled, tree_points, split, axes, leaf, order,
+                     queries, query_normals, max_radius, candidates, chunk):
+    q = queries.shape[1]
+    c = candidates.shape[1] - 1
+    for t in prange((q + chunk - 1) // chunk):
+        dist, index, stack = np.empty(c, np.float64), np.empty(c, np.int64), new_stack()
+        lookup_kernel(keys, position, normal, radius, cell, origin, walled, tree_points, split, axes, leaf, order,
+                      queries, query_normals, max_radius, candidates, t * chunk, min(q, (t + 1) * chunk), dist,
+                      index, stack)
+
+
 # Lift of both ends of a visibility test off their surfaces, as a share of the distance between them.
 LIFT_SHARE = 0.3
 
@@ -856,7 +938,7 @@ def _bin_keys(points, normals, cell, origin):
 
 
 def warm_up():
-    """Compile the estimate's kernels for the argument types a render passes."""
+    """Compile the estimate's and the lookup's kernels for the argument types a render passes."""
     photons = PhotonMap(np.zeros((3, 4), np.float32), np.ones((3, 4), np.float32), np.tile([[0.0], [0.0], [-1.0]], 4),
                         np.tile([[0.0], [0.0], [1.0]], 4), emitted=4)
     points, normals = np.zeros((3, 1), np.float32), np.array([[0.0], [0.0], [1.0]], np.float32)
@@ -867,3 +949,9 @@ def warm_up():
                     photons.indirect, points, normals, 2, 1.0, skips, 1, 1.0 / 3.0, False,
                     np.empty((3, 1), np.float32), np.empty(1, np.float64))
             estimate(*args) if estimate is _estimate_serial else estimate(*args, ESTIMATE_CHUNK)
+    bins = KdTree(np.zeros((3, 1), np.float32), parallel=False)
+    for lookup in (_lookup_serial, _lookup_parallel):
+        args = (np.zeros(1, np.int64), np.zeros((3, 1), np.float32), normals, np.ones(1, np.float32), 1.0, np.zeros(3),
+                np.zeros(1, bool), bins.points, bins.split, bins.axes, bins.leaf, bins.order, points, normals, 1.0,
+                np.empty((1, 2), np.int64))
+        lookup(*args) if lookup is _lookup_serial else lookup(*args, ESTIMATE_CHUNK)

@@ -1,0 +1,78 @@
+"""The compiled kernels: every one compiled once, for the types a render passes, and cached where a folder allows."""
+
+import importlib
+import os
+import subprocess
+import sys
+from dataclasses import replace
+
+import numba
+import numpy as np
+
+from conftest import ROOT
+from photon_engine.core import Settings, jit, render
+from scenes import cornell_box
+
+
+def dispatchers():
+    """{module.name: dispatcher} of every kernel of the core that has been compiled."""
+    found = {}
+    for name in jit.KERNEL_MODULES:
+        module = importlib.import_module(f"photon_engine.core.{name}")
+        for attribute, value in vars(module).items():
+            if isinstance(value, numba.core.registry.CPUDispatcher) and value.signatures:
+                found[f"{name}.{attribute}"] = value
+    return found
+
+
+def test_a_render_runs_on_the_kernels_warm_up_compiled_and_no_others():
+    jit.warm_up()
+    before = {name: list(d.signatures) for name, d in dispatchers().items()}
+    assert {"photon_map._estimate_serial", "photon_map._lookup_serial", "kdtree._build_parallel"} <= set(before)
+    settings = Settings(global_photons=20_000, caustic_photons=20_000, samples=2, final_gather_rays=2)
+    for s in (settings, replace(settings, final_gather_rays=0)):      # every map read: estimates, lookups, walls
+        out = render(cornell_box(spheres=True, width=24, height=24), s)
+        assert out.passes["Caustics"].sum() > 0.0 and out.passes["Indirect"].sum() > 0.0
+    after = {name: list(d.signatures) for name, d in dispatchers().items()}
+    # a kernel compiled again for other argument types would cost seconds in the middle of a render
+    assert after == before
+
+
+# Prints where kernels are cached, then renders a little: in a process of its own, with the folders given.
+_CHILD = """
+import numpy as np
+from photon_engine.core import Settings, jit, render
+from scenes import cornell_box
+print(jit.cache_directory())
+print(jit.warm_up())
+out = render(cornell_box(width=8, height=8), Settings(global_photons=2000, samples=1, final_gather_rays=1))
+print(bool(np.all(np.isfinite(out.passes["Combined"]))) and out.passes["Direct"].sum() > 0)
+"""
+
+
+def run_child(env):
+    full = {k: v for k, v in os.environ.items() if k not in (jit.CACHE_ENV, "XDG_CACHE_HOME")}
+    full.update(env, PYTHONPATH=os.pathsep.join([ROOT, os.path.join(ROOT, "tests"), os.path.join(ROOT, "sample_blends")]))
+    result = subprocess.run([sys.executable, "-c", _CHILD], env=full, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    return result.stdout.strip().splitlines()[-3:]
+
+
+def test_kernels_are_cached_in_the_folder_named_and_load_from_it_the_next_time(tmp_path):
+    folder = tmp_path / "kernels"
+    where, said, rendered = run_child({jit.CACHE_ENV: str(folder)})
+    assert where == str(folder) and rendered == "True"
+    assert said.startswith("render kernels compiled in") and str(folder) in said
+    assert any(name.endswith(".nbi") for _, _, files in os.walk(folder) for name in files)
+    where, said, rendered = run_child({jit.CACHE_ENV: str(folder)})
+    assert said.startswith("render kernels loaded from") and rendered == "True"
+
+
+def test_without_a_writable_folder_the_kernels_are_compiled_and_the_render_still_works(tmp_path):
+    blocker = tmp_path / "a file"
+    blocker.write_text("not a folder")
+    # neither the folder named nor the per-user cache folder can be made (both lie under a file)
+    where, said, rendered = run_child({jit.CACHE_ENV: str(blocker / "kernels"), "XDG_CACHE_HOME": str(blocker),
+                                       "HOME": str(blocker)})
+    assert where == "None" and rendered == "True"
+    assert said.startswith("render kernels compiled in") and "no writable folder" in said
