@@ -357,7 +357,7 @@ def write_results(args, results, timing, references, total):
               "*setup* = validation, Embree BVH, lights; *tracing* = photon paths; *kd-tree* = building the maps' "
               "kd-trees; *precompute* = the irradiance cache and caustic occupancy; *camera* = camera paths with "
               "direct light, final gathering and map reads. Then the share of the cores' time in the core "
-              "(core wall x threads): inside Embree, inside scipy's kd-tree (build and queries), in our own numpy "
+              "(core wall x threads): inside Embree, inside the compiled kd-trees (builds, and queries with the estimates and lookups made in them), in our own numpy "
               "and Python, and idle (serial steps, the interpreter lock). Last, the camera pass's CPU time split "
               "into Embree, map reads (irradiance lookups and caustic estimates, with their kd-tree queries) and "
               "shading (the rest). Measured with thread timers around each native call and the process's CPU "

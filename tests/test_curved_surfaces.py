@@ -16,7 +16,7 @@ from photon_engine.core import Camera, PointLight, SceneBuilder, Settings, rende
 from photon_engine.core.camera import look_at, orthographic
 from photon_engine.core.geometry import Geometry
 from photon_engine.core.lights import build_lights
-from photon_engine.core.photon_map import IrradianceCache
+from photon_engine.core.irradiance import IrradianceCache
 from photon_engine.core.photons import GLOBAL, trace_map
 from scenes import icosphere, quad
 

@@ -6,7 +6,8 @@ import pytest
 from photon_engine.core import Settings
 from photon_engine.core.geometry import Geometry
 from photon_engine.core.lights import build_lights
-from photon_engine.core.photon_map import NORMAL_COS, IrradianceCache
+from photon_engine.core.irradiance import IrradianceCache
+from photon_engine.core.photon_map import NORMAL_COS
 from photon_engine.core.photons import GLOBAL, trace_map
 from scenes import cornell_box
 

@@ -7,7 +7,6 @@ import sys
 from dataclasses import replace
 
 import numba
-import numpy as np
 
 from conftest import ROOT
 from photon_engine.core import Settings, jit, render
@@ -28,7 +27,7 @@ def dispatchers():
 def test_a_render_runs_on_the_kernels_warm_up_compiled_and_no_others():
     jit.warm_up()
     before = {name: list(d.signatures) for name, d in dispatchers().items()}
-    assert {"photon_map._estimate_serial", "photon_map._lookup_serial", "kdtree._build_parallel"} <= set(before)
+    assert {"photon_map._estimate_serial", "irradiance._lookup_serial", "kdtree._build_parallel"} <= set(before)
     settings = Settings(global_photons=20_000, caustic_photons=20_000, samples=2, final_gather_rays=2)
     for s in (settings, replace(settings, final_gather_rays=0)):      # every map read: estimates, lookups, walls
         out = render(cornell_box(spheres=True, width=24, height=24), s)

@@ -10,8 +10,8 @@ from photon_engine.core import lights as L
 from photon_engine.core import materials, sampling
 from photon_engine.core.camera import look_at, perspective
 from photon_engine.core.geometry import Geometry
-from photon_engine.core.photon_map import (IrradianceCache, PhotonMap, decode_octahedral, encode_octahedral,
-                                           kernel_norm, kernel_weights)
+from photon_engine.core.irradiance import IrradianceCache
+from photon_engine.core.photon_map import PhotonMap, decode_octahedral, encode_octahedral, kernel_norm, kernel_weights
 from scenes import icosphere, quad
 
 N = 200_000

@@ -26,6 +26,10 @@ MIN_CHUNK = 4096
 # far below any feature size a scene can represent in float32.
 OFFSET_SCALE = 2.0 ** -17
 
+# A test of whether two surface points see each other lifts both ends off their surfaces by this share
+# of the distance between them (Geometry.visible).
+LIFT_SHARE = 0.3
+
 # Rays that must reach infinity (sun, world) stop at this distance; Embree
 # treats it as unbounded and it stays finite in float32.
 FAR = 1e30
@@ -155,6 +159,23 @@ class Geometry:
         length = np.sqrt(dot(to, to))
         aim = np.where(finite, to / np.where(length > 0.0, length, 1.0), directions)
         return self.occluded(origins, aim, np.where(finite, length, distance))
+
+    def visible(self, a, na, b, nb):
+        """(q,) True where nothing lies between surface points a and b (3, q) with normals na, nb (3, q).
+
+        Both ends are lifted off their surfaces by LIFT_SHARE of the way
+        between them, so that a gently curved surface (whose chord dips
+        r^2 / 8R below it) does not hide its own points, while a wall standing
+        on the surface does.
+        """
+        gap = b - a
+        lift = np.maximum(np.float32(LIFT_SHARE) * np.sqrt((gap * gap).sum(axis=0)),
+                          np.float32(4 * OFFSET_SCALE) * np.maximum(np.abs(a).max(axis=0), np.abs(b).max(axis=0)))
+        a, b = a + na * lift, b + nb * lift
+        ab = b - a
+        length = np.sqrt((ab * ab).sum(axis=0))
+        return ~self.occluded(a.astype(np.float32), (ab / np.where(length > 0.0, length, 1.0)).astype(np.float32),
+                              length.astype(np.float32))
 
     def _prepare(self, origins, directions, tmax):
         # embreex wants (n, 3) float32 rows

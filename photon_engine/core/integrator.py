@@ -74,24 +74,14 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None):
     t = time.perf_counter()
     maps, map_stats, notes = _photon_maps(scene, geometry, lights, settings, report, map_cache, map_directory,
                                           warnings)
-    # lookups never read a bin across a wall; which bins have a wall near stays with the maps
-    irradiance = [c for c in (maps.irradiance, maps.indirect_irradiance) if c is not None]
-    for cache in irradiance:
-        if cache.walled is None:      # read from a file
-            cache.use_geometry(geometry)
-        else:
-            cache.occluder = geometry
     stats.update(map_stats, seconds_photons=time.perf_counter() - t)
     stats.update(probe.mark("photons"))   # with the BVH build and validation before it
 
-    # --- Stage 2: camera rays, reading the maps --------------------------------------
+    # --- Stage 2: camera rays, reading the maps (never a bin across a wall of this scene) -----
     t = time.perf_counter()
-    try:
+    with maps.tested_against(geometry):
         passes, nonfinite = _camera_pass(scene, settings, geometry, lights, maps,
                                          lambda f, message: report(PHOTON_SHARE + (1.0 - PHOTON_SHARE) * f, message))
-    finally:
-        for cache in irradiance:
-            cache.occluder = None     # maps kept for later renders do not hold on to this Embree scene
     stats["seconds_camera"] = time.perf_counter() - t
     if nonfinite:
         warnings.append(f"{nonfinite} camera samples had NaN or infinite values and were set to zero")

@@ -21,7 +21,8 @@ from dataclasses import fields
 
 import numpy as np
 
-from .photon_map import IrradianceCache, Occupancy, PhotonMap
+from .irradiance import IrradianceCache
+from .photon_map import Occupancy, PhotonMap
 from .photons import Maps
 
 # Bumped whenever the file's layout changes (3: photons in their kd-tree's order).
@@ -150,42 +151,20 @@ def file_for(directory, key):
 
 # --- files -------------------------------------------------------------------------
 
-def _photon_map_arrays(prefix, m):
-    return {f"{prefix}position": m.position, f"{prefix}power": m.power, f"{prefix}normal": m.normal,
-            f"{prefix}direction": m.direction, f"{prefix}indirect": m.indirect,
-            f"{prefix}emitted": np.int64(m.emitted), f"{prefix}probes": m.probes}
-
-
-def _photon_map_from(prefix, a):
-    return PhotonMap.from_stored(a[f"{prefix}position"], a[f"{prefix}power"], a[f"{prefix}direction"],
-                                 a[f"{prefix}normal"], a[f"{prefix}indirect"], int(a[f"{prefix}emitted"]),
-                                 probes=a[f"{prefix}probes"])
-
-
-def _irradiance_arrays(prefix, c):
-    return {f"{prefix}position": c.position, f"{prefix}normal": c.normal, f"{prefix}irradiance": c.irradiance,
-            f"{prefix}radius": c.radius, f"{prefix}cell": np.float64(c.cell), f"{prefix}origin": c.origin,
-            f"{prefix}keys": c.keys}
-
-
-def _irradiance_from(prefix, a):
-    return IrradianceCache(a[f"{prefix}position"], a[f"{prefix}normal"], a[f"{prefix}irradiance"],
-                           a[f"{prefix}radius"], float(a[f"{prefix}cell"]), a[f"{prefix}origin"], a[f"{prefix}keys"])
+# Each stored object of a set of maps, by the prefix of its arrays in a file, and its type.
+_PARTS = (("global_", "global_map", PhotonMap), ("caustic_", "caustic_map", PhotonMap),
+          ("irradiance_", "irradiance", IrradianceCache), ("indirect_", "indirect_irradiance", IrradianceCache),
+          ("cells_", "caustic_cells", Occupancy))
 
 
 def save(path, key, maps, stats, notes):
     """Write `maps` and the key they were made for to `path`, atomically."""
     arrays = {"key": np.array(key), "format": np.int64(FORMAT), "max_radius": np.float64(maps.max_radius),
               "meta": np.array(json.dumps({"stats": stats, "notes": notes}))}
-    for prefix, m in (("global_", maps.global_map), ("caustic_", maps.caustic_map)):
-        if m is not None:
-            arrays.update(_photon_map_arrays(prefix, m))
-    for prefix, c in (("irradiance_", maps.irradiance), ("indirect_", maps.indirect_irradiance)):
-        if c is not None:
-            arrays.update(_irradiance_arrays(prefix, c))
-    if maps.caustic_cells is not None:
-        arrays.update(cells_cell=np.float64(maps.caustic_cells.cell), cells_origin=maps.caustic_cells.origin,
-                      cells_keys=maps.caustic_cells.keys)
+    for prefix, name, _ in _PARTS:
+        part = getattr(maps, name)
+        if part is not None:
+            arrays.update({prefix + field: value for field, value in part.to_arrays().items()})
     directory = os.path.dirname(os.path.abspath(path))
     os.makedirs(directory, exist_ok=True)
     fd, temporary = tempfile.mkstemp(prefix=".photon_maps_", suffix=".npz", dir=directory)
@@ -219,18 +198,10 @@ def load(path, key):
         return None
     try:
         maps = Maps(max_radius=float(a["max_radius"]))
-        if "global_position" in a:
-            maps.global_map = _photon_map_from("global_", a)
-        if "caustic_position" in a:
-            maps.caustic_map = _photon_map_from("caustic_", a)
-        if "irradiance_position" in a:
-            maps.irradiance = _irradiance_from("irradiance_", a)
-        if "indirect_position" in a:
-            maps.indirect_irradiance = _irradiance_from("indirect_", a)
-        if "cells_keys" in a:
-            cells = Occupancy.__new__(Occupancy)
-            cells.cell, cells.origin, cells.keys = float(a["cells_cell"]), a["cells_origin"], a["cells_keys"]
-            maps.caustic_cells = cells
+        for prefix, name, kind in _PARTS:
+            fields = {field[len(prefix):]: value for field, value in a.items() if field.startswith(prefix)}
+            if fields:
+                setattr(maps, name, kind.from_arrays(fields))
         meta = json.loads(str(a["meta"]))
     except (KeyError, ValueError) as error:
         raise ValueError(f"photon map file {path} is incomplete ({error})") from error

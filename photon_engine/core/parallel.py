@@ -39,6 +39,12 @@ def inside_batch():
     return getattr(_local, "in_batch", False)
 
 
+def kernel_threads():
+    """Threads a compiled kernel called here may use: 1 on a batch thread (the cores are busy with batches),
+    else every worker (numba's own threads, while this thread waits)."""
+    return 1 if inside_batch() else WORKERS
+
+
 def map_chunks(fn, count):
     """[fn(i) for i in range(count)] on the chunk pool (or inline inside a batch)."""
     if count == 1 or inside_batch() or WORKERS == 1:

@@ -13,6 +13,7 @@ d / s / t decides what happens next.
 """
 
 import time
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -280,6 +281,16 @@ class Maps:
     caustic_cells: object = None        # Occupancy of the caustic map
     max_radius: float = 0.0
 
+    @contextmanager
+    def tested_against(self, geometry):
+        """Within the block, the precomputed irradiance tests for walls of `geometry` (see
+        IrradianceCache.tested_against); maps kept for later renders then let go of it."""
+        with ExitStack() as stack:
+            for cache in (self.irradiance, self.indirect_irradiance):
+                if cache is not None:
+                    stack.enter_context(cache.tested_against(geometry))
+            yield self
+
 
 # With max_radius = 0 the search radius is this share of the scene's bounding
 # sphere: large enough that k photons are found wherever light arrives at
@@ -293,7 +304,8 @@ def trace_maps(scene, geometry, lights, settings, report=None):
     notes say in words what was traced and what was skipped and why.
     """
     from .lights import scene_sphere
-    from .photon_map import IrradianceCache, Occupancy
+    from .irradiance import IrradianceCache
+    from .photon_map import Occupancy
 
     maps = Maps()
     _, radius = scene_sphere(scene)

@@ -1,7 +1,8 @@
-"""Where a render's time goes: seconds inside native calls (Embree, the kd-trees) and map reads, by phase.
+"""Where a render's time goes: seconds inside native calls (Embree, the compiled kernels) and map reads, by phase.
 
-Embree and scipy's cKDTree run outside the interpreter with the GIL
-released; the rest of a render is our own numpy and Python. The calls that
+Embree and the compiled kernels (kd-trees, photon estimates, irradiance
+lookups) run outside the interpreter with the GIL released; the rest of a
+render is our own numpy and Python. The calls that
 matter add the seconds they take to process-wide counters (`add`, or the
 `timed` context manager); a `Probe` taken at the start of a render reads how
 much each counter, and the process's CPU time, grew in each phase of it.
@@ -16,13 +17,13 @@ threads:
     own      = cpu - native              (our numpy and Python)
     idle     = wall x W - cpu            (cores waiting: serial steps, the interpreter lock, other processes)
 
-A kd-tree query made outside the batches runs on scipy's own W threads; it
-counts its wall time x W.
+A kernel called outside the batches runs on numba's own W threads; it counts
+its wall time x W.
 
 Counters:
     embree          Embree nearest-hit and occlusion queries
-    kdtree_build    cKDTree construction (photon maps, irradiance-cache bins)
-    kdtree_query    cKDTree k-nearest queries
+    kdtree_build    kd-tree builds (photon maps, irradiance-cache bins)
+    kdtree_query    compiled kd-tree queries, with the estimates and the irradiance lookups made in them
     map_estimate    photon-map density estimates (includes their kd-tree queries)
     map_lookup      precomputed-irradiance lookups (includes their kd-tree fallback queries)
 """

@@ -1,0 +1,517 @@
+"""Precomputed irradiance over the global map (after Christensen 1999): its bins, their estimates, lookups, walls.
+
+See IrradianceCache. A lookup is compiled (lookup_kernel); the tests for
+walls between a query and its bin are Embree's (Geometry.visible), made only
+for the bins that have a wall near.
+"""
+
+import math
+from contextlib import contextmanager
+
+import numpy as np
+from numba import prange
+
+from . import timing
+from .jit import kernel as compiled
+from .kdtree import KdTree, knn, new_stack
+from .parallel import kernel_threads
+from .photon_map import ENCODE_CHUNK, ESTIMATE_CHUNK, NORMAL_COS, PLANE_SHARE, plane_tolerance
+from .sampling import gather
+
+
+def _normal_bucket(normals):
+    """0..5: the axis and sign of each normal's largest component (3, q) -> (q,)."""
+    ax, ay, az = np.abs(normals[0]), np.abs(normals[1]), np.abs(normals[2])
+    use_x = (ax >= ay) & (ax >= az)
+    use_y = ~use_x & (ay >= az)
+    component = np.where(use_x, normals[0], np.where(use_y, normals[1], normals[2]))
+    return (2 * (use_y + 2 * (~use_x & ~use_y)) + (component < 0.0)).astype(np.int64)
+
+
+class IrradianceCache:
+    """Irradiance precomputed over the global map's surfaces (after Christensen 1999), for fast lookups.
+
+    The map's photons are binned into a grid of cubes (about an estimate's
+    radius across) and six normal directions. Each bin holds one estimate,
+    made at the cube's centre projected onto the plane of its photons (the
+    plane through the photon nearest to the centre, with their mean normal),
+    and, given the scene's geometry, moved along the normal onto the surface
+    (on a ball the plane passes under it): a point fixed by the geometry, not
+    by where the photons fell. (Estimates at
+    points taken from the photons are biased: at their mean position about
+    2% high on a white furnace, since it leans to where photons cluster; at
+    one of them, itself left out, about 1/k low, since its bin then holds one
+    photon fewer than a bin around a fixed point.) Where the projected centre
+    falls outside the bin's photons (a bin across the edge of a surface), or
+    no surface is near it, the estimate is made at that nearest photon, left
+    out of its own estimate. A lookup reads its own bin by a sorted-key
+    search; a query whose bin is empty (at the edges of what photons reached)
+    takes the nearest like-facing bin whose estimate's radius, or a cell,
+    reaches it, by kd-tree.
+    """
+
+    # Bins are this share of the median estimate radius across: smaller bins
+    # follow the light more closely, larger ones cost fewer estimates and
+    # leave fewer queries to the kd-tree fallback.
+    CELL_SHARE = 1.0
+    # The kd-tree fallback looks at this many nearest bins for a like-facing one.
+    CANDIDATES = 4
+
+    def __init__(self, position, normal, irradiance, radius, cell, origin, keys):
+        self.position = position        # (3, m) float32 bin positions
+        self.normal = normal            # (3, m) float32
+        self.irradiance = irradiance    # (3, m) float32
+        self.radius = radius            # (m,) float32: each estimate's gather radius
+        self.cell, self.origin, self.keys = cell, origin, keys   # keys (m,) sorted
+        m = position.shape[1]
+        workers = kernel_threads()
+        with timing.timed("kdtree_build", workers):
+            # the bins stay in key order (lookups search the keys); the tree keeps its own reordered copy
+            self.tree = KdTree(position, parallel=workers > 1) if m else None
+
+    @staticmethod
+    def build(photon_map, k, max_radius, kernel="cone", only_indirect=False, geometry=None, same_bins=None):
+        """The cache over photon_map's photons: estimates of k photons within max_radius at each bin.
+
+        geometry: the scene's Geometry; bins' estimate points are then moved onto
+        the surface, and bins with a wall close by estimate without the photons
+        across it (see use_geometry). same_bins: a cache built over the same map
+        with the same k, max_radius and geometry; its bins and their wall tests
+        are taken as they are, and only the estimates are made again (the indirect
+        cache beside the full one).
+        """
+        if same_bins is not None and same_bins._selves is not None:
+            return same_bins._estimates(photon_map, k, max_radius, kernel, only_indirect, geometry)
+        n = len(photon_map)
+        empty = lambda: IrradianceCache(np.zeros((3, 0), np.float32), np.zeros((3, 0), np.float32),
+                                        np.zeros((3, 0), np.float32), np.zeros(0, np.float32), 1.0, np.zeros(3),
+                                        np.zeros(0, np.int64))
+        if n == 0:
+            return empty()
+        position = photon_map.position
+        # the typical estimate radius, from the map's sample of its photons
+        dist, _ = photon_map.nearest(position[:, photon_map.probes], k + 1, max_radius)
+        typical = float(np.median(np.where(np.isfinite(dist[:, k]), dist[:, k], max_radius)))
+        lo = position.min(axis=1).astype(np.float64)
+        extent = float(np.max(position.max(axis=1).astype(np.float64) - lo))
+        # 2^19 cells per axis at most, so that a key fits in 64 bits
+        cell = max(IrradianceCache.CELL_SHARE * typical, extent / (1 << 18), 1e-9)
+        origin = lo - cell
+        # Arrays over every photon are the largest of the build: the keys are made in chunks (their
+        # float64 temporaries stay a few MiB), the bins found in key order a chunk at a time (np.unique
+        # would sort the keys again, with copies), and the per-bin sums, minima and maxima taken one axis
+        # at a time from the map's own float32 and float16 arrays (the same sums: reduceat adds each
+        # bin's values in order, in float64).
+        keys = np.empty(n, np.int64)
+        for a in range(0, n, ENCODE_CHUNK):
+            keys[a:a + ENCODE_CHUNK] = _bin_keys(position[:, a:a + ENCODE_CHUNK],
+                                                 photon_map.normal[:, a:a + ENCODE_CHUNK].astype(np.float32),
+                                                 cell, origin)
+        order = np.argsort(keys, kind="stable")
+        # the first photon of each bin in key order, found a chunk at a time (no sorted copy of the keys)
+        starts = np.zeros(n, bool)
+        starts[0] = True
+        for a in range(0, n - 1, ENCODE_CHUNK):
+            sorted_keys = keys[order[a:a + ENCODE_CHUNK + 1]]
+            starts[a + 1:a + len(sorted_keys)] = sorted_keys[1:] != sorted_keys[:-1]
+        first = np.flatnonzero(starts)
+        del starts
+        unique = keys[order[first]]
+        del keys
+        n_sum = np.stack([np.add.reduceat(photon_map.normal[axis, order], first, dtype=np.float64)
+                          for axis in range(3)])
+        n_bin = n_sum / np.maximum(np.sqrt((n_sum ** 2).sum(axis=0)), 1e-12)
+        lo_bin = np.stack([np.minimum.reduceat(position[axis, order], first) for axis in range(3)]).astype(np.float64)
+        hi_bin = np.stack([np.maximum.reduceat(position[axis, order], first) for axis in range(3)]).astype(np.float64)
+        cells = unique // 6
+        index3 = np.stack([cells >> 38, (cells >> 19) & ((1 << 19) - 1), cells & ((1 << 19) - 1)])
+        centre = origin[:, None] + (index3 + 0.5) * cell
+        # the cube's centre, projected onto the plane through the bin's photon nearest to it: on a curved
+        # surface the plane strays from the surface by the square of the way from that photon
+        rep = _nearest_in_bins(position, order, first, centre.astype(np.float32))
+        del order
+        p0 = position[:, rep].astype(np.float64)
+        point = centre - n_bin * ((centre - p0) * n_bin).sum(axis=0)
+        margin = 0.25 * cell
+        inside = np.all((point >= lo_bin - margin) & (point <= hi_bin + margin), axis=0)
+        n_bin = n_bin.astype(np.float32)
+        if geometry is not None:
+            # On a surface curved within a cell (a ball) the plane through one photon leaves the point
+            # below the surface (or above it), farther than the wall tests lift their rays: those would
+            # meet the surface itself from inside and call it a wall. The point is moved onto the
+            # surface along the bin's normal; where none is near, the estimate is made at the photon.
+            surface, on = _onto_surface(geometry, point.astype(np.float32), n_bin, np.float32(0.5 * cell))
+            inside &= on
+            point = np.where(inside, surface, point)
+        point = np.where(inside, point, p0).astype(np.float32)
+        selves = np.where(inside, -1, rep)
+        m = len(unique)
+        cache = IrradianceCache(point, n_bin, np.zeros((3, m), np.float32), np.zeros(m, np.float32), cell, origin,
+                                unique)
+        cache._selves = selves
+        return cache._estimates(photon_map, k, max_radius, kernel, only_indirect, geometry, new=True)
+
+    _selves = None   # (m,) of a cache just built: the photon each bin's estimate left out, or -1
+
+    def _estimates(self, photon_map, k, max_radius, kernel, only_indirect, geometry, new=False):
+        """This cache's estimates made over photon_map (into this cache if new, else into a copy)."""
+        selves, cache = self._selves, self
+        if not new:
+            cache = IrradianceCache.__new__(IrradianceCache)
+            cache.__dict__.update(self.__dict__)
+            cache.irradiance, cache.radius = np.zeros_like(self.irradiance), np.zeros_like(self.radius)
+        point = cache.position
+        cache.irradiance[:] = photon_map.irradiance(point, cache.normal, k, max_radius, kernel,
+                                                    only_indirect=only_indirect, radius_out=cache.radius,
+                                                    selves=selves)
+        if geometry is not None:
+            if cache.walled is None:
+                cache.use_geometry(geometry)
+            # bins with geometry close by estimate again, without the photons across a wall
+            near = np.flatnonzero(cache.walled)
+            if len(near):
+                r = np.zeros(len(near), np.float32)
+                cache.irradiance[:, near] = photon_map.irradiance(
+                    point[:, near], cache.normal[:, near], k, max_radius, kernel, only_indirect=only_indirect,
+                    radius_out=r, selves=selves[near], occluder=geometry)
+                cache.radius[near] = r
+        return cache
+
+    # --- storage -----------------------------------------------------------------------------
+
+    _STORED = ("position", "normal", "irradiance", "radius", "cell", "origin", "keys")
+
+    def to_arrays(self):
+        """The cache as named arrays (for a file): its bins, and which have a wall near when that is known."""
+        arrays = {name: np.asarray(getattr(self, name)) for name in self._STORED}
+        if self.walled is not None:
+            arrays["walled"] = self.walled
+        return arrays
+
+    @classmethod
+    def from_arrays(cls, arrays):
+        """The cache that to_arrays wrote (KeyError when an array is missing)."""
+        cache = cls(*(arrays[name] for name in cls._STORED[:4]), float(arrays["cell"]), arrays["origin"],
+                    arrays["keys"])
+        if "walled" in arrays:
+            cache.walled = np.asarray(arrays["walled"], bool)
+        return cache
+
+    def __len__(self):
+        return self.position.shape[1]
+
+    @property
+    def nbytes(self):
+        return (self.position.nbytes + self.normal.nbytes + self.irradiance.nbytes + self.radius.nbytes
+                + self.keys.nbytes)
+
+    @property
+    def tree_nbytes(self):
+        """Bytes of the kd-tree over the bins (its own copy of their positions, their order, its planes)."""
+        return 0 if self.tree is None else self.tree.nbytes
+
+    def _slots(self, points, normals):
+        """The bin of each point, and whether it exists."""
+        keys = _bin_keys(points, normals, self.cell, self.origin)
+        slot = np.minimum(np.searchsorted(self.keys, keys), len(self.keys) - 1)
+        return slot, self.keys[slot] == keys
+
+    def lookup(self, points, normals, max_radius, with_radius=False):
+        """Irradiance (3, q) near points (3, q) on like-facing surfaces; 0 where no bin is within max_radius.
+
+        with_radius: also return the estimate radius (q,) there (how far the map blurs; the median radius
+        where the point has no bin of its own).
+        """
+        with timing.timed("map_lookup"):
+            return self._lookup(points, normals, max_radius, with_radius)
+
+    def _lookup(self, points, normals, max_radius, with_radius):
+        q = points.shape[1]
+        out = np.zeros((3, q), np.float32)
+        if len(self) == 0 or q == 0:
+            # no map: nothing blurs, and nothing is near enough to need care
+            return (out, np.zeros(q, np.float32)) if with_radius else out
+        # The bins each query may read, best first (lookup_kernel): its own, then the nearest like-facing
+        # bins whose estimate's radius, or a cell, reaches it. A bin's estimate speaks for the disk it
+        # gathered from, or a cell around it as it does in its own cube (on a small ball a cell spans
+        # more than the disk, and a query whose cube has no photons of its side is a cell's part from its
+        # neighbours), no farther: beyond, a bin across a wall (the floor inside a closed box, seen from
+        # the floor outside) would lend its light where no photon arrived.
+        c = min(self.CANDIDATES, len(self))
+        candidates = np.empty((q, c + 1), np.int64)
+        walls = self.occluder is not None
+        tree, workers = self.tree, kernel_threads()
+        args = (self.keys, self.position, self.normal, self.radius, float(self.cell),
+                np.asarray(self.origin, np.float64), self.walled if walls else np.zeros(0, bool), tree.points,
+                tree.split, tree.axes, tree.leaf, tree.order, np.ascontiguousarray(points, np.float32),
+                np.ascontiguousarray(normals, np.float32), float(max_radius), candidates)
+        with timing.timed("kdtree_query", workers):
+            if workers > 1:
+                _lookup_parallel(*args, ESTIMATE_CHUNK)
+            else:
+                _lookup_serial(*args)
+        # The first candidate with no wall between it and the query (tested only for bins with a wall near).
+        chosen = np.full(q, -1, np.int64)
+        pending = np.arange(q)
+        for column in range(c + 1):
+            bins = candidates[pending, column]
+            ok = bins >= 0
+            if walls:
+                ok &= self._sees(points[:, pending], normals[:, pending], bins, ok)
+            chosen[pending[ok]] = bins[ok]
+            pending = pending[~ok]
+            if len(pending) == 0:
+                break
+        found = chosen >= 0
+        for row in range(3):
+            out[row] = np.where(found, np.take(self.irradiance[row], chosen), 0.0)
+        if with_radius:
+            own = found & (chosen == candidates[:, 0])
+            return out, np.where(own, np.take(self.radius, chosen), np.float32(self.median_radius))
+        return out
+
+    # --- walls between a query and its bin ----------------------------------------------
+    # A bin near a wall that stands on its surface (a room's floor, continued
+    # outside as the ground) serves queries on both sides of the wall: within
+    # a cube, or within a bin's radius for the fallback. Given the scene's
+    # geometry (use_geometry), a lookup reads a bin only if nothing lies
+    # between the query and the bin's estimate point (visible()), and a bin's
+    # estimate leaves out the photons across a wall from it (build). Both are
+    # tested only for bins with geometry close by: WALL_RAYS rays from the bin,
+    # along its plane just above it, as far as WALL_REACH cells or its radius.
+    WALL_RAYS = 8
+    WALL_REACH = 2.0
+
+    occluder = None   # the Geometry, once use_geometry is called
+    walled = None     # (m,) bool: bins with geometry close by
+
+    # Bins tested for walls per step: their rays' arrays stay tens of MiB, whatever the number of bins.
+    WALL_CHUNK = 1 << 15
+
+    @contextmanager
+    def tested_against(self, geometry):
+        """Within the block, lookups test for walls of `geometry` between a query and its bin (finding which
+        bins have a wall near, if not known yet); after it, the cache holds on to no Embree scene."""
+        if self.walled is None:
+            self.use_geometry(geometry)
+        else:
+            self.occluder = geometry
+        try:
+            yield self
+        finally:
+            self.occluder = None
+
+    def use_geometry(self, geometry):
+        """Make lookups test for walls between a query and its bin (see above); returns self."""
+        self.occluder = geometry
+        m = len(self)
+        self.walled = np.zeros(m, bool)
+        for a in range(0, m, self.WALL_CHUNK):
+            b = min(m, a + self.WALL_CHUNK)
+            self.walled[a:b] = self._walled(geometry, self.position[:, a:b], self.normal[:, a:b], self.radius[a:b])
+        return self
+
+    def _walled(self, geometry, position, normal, radius):
+        """(m,) True for the bins at position, normal (3, m), radius (m,) that have a wall close by."""
+        from .geometry import OFFSET_SCALE
+        from .sampling import orthonormal_basis
+        m = position.shape[1]
+        t, b = orthonormal_basis(normal)
+        angle = (2.0 * np.pi / self.WALL_RAYS) * np.arange(self.WALL_RAYS)
+        directions = (np.cos(angle)[None, :, None] * t[:, None, :] + np.sin(angle)[None, :, None] * b[:, None, :])
+        lift = np.maximum(np.float32(0.05 * self.cell), np.float32(4 * OFFSET_SCALE) * np.abs(position).max(axis=0))
+        origins = np.broadcast_to((position + normal * lift)[:, None, :], directions.shape)
+        reach = np.broadcast_to(np.maximum(radius, np.float32(self.WALL_REACH * self.cell)), directions.shape[1:])
+        o = origins.reshape(3, -1).astype(np.float32)
+        d = directions.reshape(3, -1).astype(np.float32)
+        hits = geometry.intersect(o, d, reach.ravel())
+        # A wall that merely ends the surface (a room's floor at its walls) hides nothing: only a wall
+        # the surface runs on under (it continues on the far side) needs the test. Just past the wall,
+        # a short ray down finds that continuation.
+        wall = np.flatnonzero(hits.hit)
+        under = np.zeros(hits.hit.shape, bool)
+        if len(wall):
+            normal = np.broadcast_to(normal[:, None, :], directions.shape).reshape(3, -1)[:, wall]
+            drop = np.broadcast_to(lift, (self.WALL_RAYS, m)).ravel()[wall]
+            past = o[:, wall] + d[:, wall] * (hits.t[wall] + 2.0 * drop)
+            under[wall] = geometry.occluded(past, -normal, 2.0 * drop)
+        return under.reshape(self.WALL_RAYS, m).any(axis=0)
+
+    def _sees(self, points, normals, slot, candidate):
+        """(q,) False where a wall lies between points (3, q) and the estimate points of bins `slot` (q,);
+        tested for the candidates (q,) bool whose bins have geometry close by."""
+        out = np.ones(points.shape[1], bool)
+        if self.occluder is None:
+            return out
+        at = np.flatnonzero(candidate & np.take(self.walled, slot))
+        if len(at) == 0:
+            return out
+        s = slot[at]
+        out[at] = self.occluder.visible(points[:, at], normals[:, at], gather(self.position, s),
+                                        gather(self.normal, s))
+        return out
+
+    def _on_plane(self, points, normals, slot):
+        """(q,) True where points (3, q) with normals (3, q) lie on the surface of bins `slot` (q,), within
+        plane_tolerance of their planes: a bin of the floor does not speak for the bottom of a box above it,
+        in the same cube, but a bin of a ball speaks for all of the ball in its cube."""
+        bin_position, bin_normal = gather(self.position, slot), gather(self.normal, slot)
+        gap = np.asarray(points, np.float32) - bin_position
+        height = (gap * bin_normal).sum(axis=0)
+        cos = np.clip((np.asarray(normals, np.float32) * bin_normal).sum(axis=0), -1.0, 1.0)
+        dist = np.sqrt((gap * gap).sum(axis=0))
+        return np.abs(height) <= plane_tolerance(np.take(self.radius, slot), dist, height, cos)
+
+    @property
+    def median_radius(self):
+        return float(np.median(self.radius)) if len(self.radius) else float("inf")
+
+
+@compiled(inline="always")
+def _on_plane_of(position, normal, radius, b, px, py, pz, nx, ny, nz):
+    """IrradianceCache._on_plane for one point (px, py, pz) with normal (nx, ny, nz) and bin b."""
+    gx, gy, gz = px - position[0, b], py - position[1, b], pz - position[2, b]
+    height = (gx * normal[0, b] + gy * normal[1, b]) + gz * normal[2, b]
+    cos = min(max((nx * normal[0, b] + ny * normal[1, b]) + nz * normal[2, b], np.float32(-1.0)), np.float32(1.0))
+    dist = np.float32(math.sqrt((gx * gx + gy * gy) + gz * gz))
+    run = np.float32(math.sqrt(max(dist * dist - height * height, np.float32(0.0))))
+    turn = np.float32(math.sqrt(max(np.float32(1.0) - cos * cos, np.float32(0.0))))
+    return abs(height) <= np.float32(PLANE_SHARE) * radius[b] + np.float32(2.0) * run * turn
+
+
+@compiled()
+def lookup_kernel(keys, position, normal, radius, cell, origin, walled, tree_points, split, axes, leaf, order,
+                  queries, query_normals, max_radius, candidates, a, b, dist, index, stack):
+    """The bins that IrradianceCache.lookup may read for queries a..b, best first, into candidates (q, c + 1):
+    the query's own bin when it exists and the query lies on its plane, then those of the c nearest bins
+    (kd-tree over the bins: tree_points, split, axes, leaf, order) that face like the query, reach it and
+    have it on their plane; -1 where there are fewer. The nearest are searched only when the own bin is
+    missing or has a wall near (walled (m,) bool, or empty when walls are not tested)."""
+    m = keys.shape[0]
+    c = candidates.shape[1] - 1
+    top = np.float64((1 << 19) - 1)
+    cell32 = np.float32(cell)
+    for i in range(a, b):
+        px, py, pz = queries[0, i], queries[1, i], queries[2, i]
+        nx, ny, nz = query_normals[0, i], query_normals[1, i], query_normals[2, i]
+        for j in range(c + 1):
+            candidates[i, j] = -1
+        # the own bin: its grid cell and normal bucket (_bin_keys)
+        cx = np.floor((np.float64(px) - origin[0]) / cell)
+        cy = np.floor((np.float64(py) - origin[1]) / cell)
+        cz = np.floor((np.float64(pz) - origin[2]) / cell)
+        need_more = True
+        if min(cx, cy, cz) >= 0.0 and max(cx, cy, cz) <= top:    # outside the grid: no bin (see _bin_keys)
+            ax, ay, az = abs(nx), abs(ny), abs(nz)
+            use_x = ax >= ay and ax >= az
+            use_y = not use_x and ay >= az
+            component = nx if use_x else (ny if use_y else nz)
+            bucket = 2 * (int(use_y) + 2 * int(not use_x and not use_y)) + int(component < 0.0)
+            key = ((np.int64(cx) << 38) | (np.int64(cy) << 19) | np.int64(cz)) * 6 + bucket
+            slot = min(np.searchsorted(keys, key), m - 1)
+            if keys[slot] == key and _on_plane_of(position, normal, radius, slot, px, py, pz, nx, ny, nz):
+                candidates[i, 0] = slot
+                need_more = walled.shape[0] > 0 and walled[slot]
+        if not need_more:
+            continue
+        count = knn(tree_points, split, axes, leaf, np.float64(px), np.float64(py), np.float64(pz), c,
+                    max_radius * max_radius, -1, dist, index, stack)
+        filled = 1
+        for j in range(count):
+            bin_ = order[index[j]]
+            agree = (normal[0, bin_] * nx + normal[1, bin_] * ny) + normal[2, bin_] * nz
+            if not (agree > NORMAL_COS and math.sqrt(dist[j]) <= max(radius[bin_], cell32)):
+                continue
+            if _on_plane_of(position, normal, radius, bin_, px, py, pz, nx, ny, nz):
+                candidates[i, filled] = bin_
+                filled += 1
+
+
+@compiled()
+def _lookup_serial(keys, position, normal, radius, cell, origin, walled, tree_points, split, axes, leaf, order,
+                   queries, query_normals, max_radius, candidates):
+    c = candidates.shape[1] - 1
+    dist, index, stack = np.empty(c, np.float64), np.empty(c, np.int64), new_stack()
+    lookup_kernel(keys, position, normal, radius, cell, origin, walled, tree_points, split, axes, leaf, order,
+                  queries, query_normals, max_radius, candidates, 0, queries.shape[1], dist, index, stack)
+
+
+@compiled(parallel=True)
+def _lookup_parallel(keys, position, normal, radius, cell, origin, walled, tree_points, split, axes, leaf, order,
+                     queries, query_normals, max_radius, candidates, chunk):
+    q = queries.shape[1]
+    c = candidates.shape[1] - 1
+    for t in prange((q + chunk - 1) // chunk):
+        dist, index, stack = np.empty(c, np.float64), np.empty(c, np.int64), new_stack()
+        lookup_kernel(keys, position, normal, radius, cell, origin, walled, tree_points, split, axes, leaf, order,
+                      queries, query_normals, max_radius, candidates, t * chunk, min(q, (t + 1) * chunk), dist,
+                      index, stack)
+
+
+def _nearest_in_bins(position, order, first, centre):
+    """(m,) the photon of each bin nearest to the bin's centre (3, m) float32: photons `order` (n,) sorted by
+    bin, bin b's from first[b]; a chunk at a time (arrays over every photon are the build's largest)."""
+    n, m = len(order), len(first)
+    best = np.full(m, np.inf, np.float32)
+    nearest = order[first].copy()
+    for sweep in range(2):      # the least distance of each bin, then a photon at that distance
+        for a in range(0, n, ENCODE_CHUNK):
+            photon = order[a:a + ENCODE_CHUNK]
+            bins = np.searchsorted(first, np.arange(a, a + len(photon)), side="right") - 1
+            d2 = np.zeros(len(photon), np.float32)
+            for axis in range(3):
+                d2 += (np.take(position[axis], photon) - np.take(centre[axis], bins)) ** 2
+            if sweep == 0:
+                starts = np.flatnonzero(np.r_[True, bins[1:] != bins[:-1]])
+                at = bins[starts]
+                best[at] = np.minimum(best[at], np.minimum.reduceat(d2, starts))
+            else:
+                hit = d2 == np.take(best, bins)
+                nearest[bins[hit]] = photon[hit]
+    return nearest
+
+
+def _onto_surface(geometry, points, normals, reach):
+    """points (3, m) moved along their normals (3, m) onto the nearest surface within reach that faces
+    about the same way (its normal within 60 degrees, either side), and (m,) whether one was found."""
+    from .geometry import OFFSET_SCALE
+    from .sampling import abs_max, dot
+    m = points.shape[1]
+    # the way down starts a float offset above the point, so that a point already on its surface finds it
+    eps = np.float32(4 * OFFSET_SCALE) * np.maximum(abs_max(points), np.float32(1e-30))
+    up = geometry.intersect(points, normals, np.full(m, reach, np.float32))
+    down = geometry.intersect(points + normals * eps, -normals, reach + eps)
+    out, best = points.copy(), np.full(m, np.inf, np.float32)
+    for hits, t in ((up, up.t), (down, down.t - eps)):
+        at = np.flatnonzero(hits.hit)
+        prim = hits.prim[at]
+        facing = np.abs(dot(gather(geometry.normals, prim), normals[:, at])) > 0.5
+        at, prim = at[facing], prim[facing]
+        closer = np.abs(t[at]) < best[at]
+        at, prim = at[closer], prim[closer]
+        best[at] = np.abs(t[at])
+        out[:, at] = geometry.hit_points(prim, hits.u[at], hits.v[at])
+    return out, np.isfinite(best)
+
+
+def _bin_keys(points, normals, cell, origin):
+    """Keys (q,) int64 of the grid cell and normal bucket of each point."""
+    c = np.floor((np.asarray(points, np.float64) - origin[:, None]) / cell)
+    # Points outside the grid get key -1, which no bin has: clipped into the
+    # grid they would read the bin at its edge (the floor under a lit box
+    # would read the box's own floor, above it).
+    outside = np.any((c < 0) | (c > (1 << 19) - 1), axis=0)
+    c = np.where(outside, 0, c).astype(np.int64)
+    keys = ((c[0] << 38) | (c[1] << 19) | c[2]) * 6 + _normal_bucket(np.asarray(normals, np.float32))
+    return np.where(outside, -1, keys)
+
+
+def warm_up():
+    """Compile the lookup's kernels for the argument types a render passes."""
+    points, normals = np.zeros((3, 1), np.float32), np.array([[0.0], [0.0], [1.0]], np.float32)
+    bins = KdTree(np.zeros((3, 1), np.float32), parallel=False)
+    for lookup in (_lookup_serial, _lookup_parallel):
+        args = (np.zeros(1, np.int64), np.zeros((3, 1), np.float32), normals, np.ones(1, np.float32), 1.0, np.zeros(3),
+                np.zeros(1, bool), bins.points, bins.split, bins.axes, bins.leaf, bins.order, points, normals, 1.0,
+                np.empty((1, 2), np.int64))
+        lookup(*args) if lookup is _lookup_serial else lookup(*args, ESTIMATE_CHUNK)
