@@ -75,3 +75,35 @@ def test_without_a_writable_folder_the_kernels_are_compiled_and_the_render_still
                                        "HOME": str(blocker)})
     assert where == "None" and rendered == "True"
     assert said.startswith("render kernels compiled in") and "no writable folder" in said
+
+
+def test_one_parallel_kernel_at_a_time_and_none_from_a_batch_thread(monkeypatch):
+    import threading
+
+    from photon_engine.core import parallel
+    monkeypatch.setattr(parallel, "WORKERS", 2)
+    seen, inside, go_on = [], threading.Event(), threading.Event()
+
+    def first():
+        with parallel.kernel_call("kdtree_query") as threads:
+            seen.append(("first", threads))
+            inside.set()
+            go_on.wait(10)
+
+    thread = threading.Thread(target=first)
+    thread.start()
+    inside.wait(10)
+    with parallel.kernel_call("kdtree_query") as threads:      # while the first holds the parallel slot
+        seen.append(("second", threads))
+    go_on.set()
+    thread.join()
+    with parallel.kernel_call("kdtree_query") as threads:      # free again
+        seen.append(("after", threads))
+    batch = []
+    parallel.run_batches(lambda b: batch.append(_threads_in_a_call(parallel)), 2)
+    assert seen == [("first", 2), ("second", 1), ("after", 2)] and batch == [1, 1]
+
+
+def _threads_in_a_call(parallel):
+    with parallel.kernel_call("kdtree_query") as threads:
+        return threads

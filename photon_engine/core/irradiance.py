@@ -14,7 +14,7 @@ from numba import prange
 from . import timing
 from .jit import kernel as compiled
 from .kdtree import KdTree, knn, new_stack
-from .parallel import kernel_threads
+from .parallel import kernel_call
 from .photon_map import ENCODE_CHUNK, ESTIMATE_CHUNK, NORMAL_COS, PLANE_SHARE, plane_tolerance
 from .sampling import gather
 
@@ -64,10 +64,9 @@ class IrradianceCache:
         self.radius = radius            # (m,) float32: each estimate's gather radius
         self.cell, self.origin, self.keys = cell, origin, keys   # keys (m,) sorted
         m = position.shape[1]
-        workers = kernel_threads()
-        with timing.timed("kdtree_build", workers):
+        with kernel_call("kdtree_build") as threads:
             # the bins stay in key order (lookups search the keys); the tree keeps its own reordered copy
-            self.tree = KdTree(position, parallel=workers > 1) if m else None
+            self.tree = KdTree(position, parallel=threads > 1) if m else None
 
     @staticmethod
     def build(photon_map, k, max_radius, kernel="cone", only_indirect=False, geometry=None, same_bins=None):
@@ -238,30 +237,29 @@ class IrradianceCache:
         # neighbours), no farther: beyond, a bin across a wall (the floor inside a closed box, seen from
         # the floor outside) would lend its light where no photon arrived.
         c = min(self.CANDIDATES, len(self))
-        candidates = np.empty((q, c + 1), np.int64)
-        walls = self.occluder is not None
-        tree, workers = self.tree, kernel_threads()
-        args = (self.keys, self.position, self.normal, self.radius, float(self.cell),
-                np.asarray(self.origin, np.float64), self.walled if walls else np.zeros(0, bool), tree.points,
-                tree.split, tree.axes, tree.leaf, tree.order, np.ascontiguousarray(points, np.float32),
-                np.ascontiguousarray(normals, np.float32), float(max_radius), candidates)
-        with timing.timed("kdtree_query", workers):
-            if workers > 1:
-                _lookup_parallel(*args, ESTIMATE_CHUNK)
-            else:
-                _lookup_serial(*args)
-        # The first candidate with no wall between it and the query (tested only for bins with a wall near).
-        chosen = np.full(q, -1, np.int64)
-        pending = np.arange(q)
-        for column in range(c + 1):
+        points = np.ascontiguousarray(points, np.float32)
+        normals = np.ascontiguousarray(normals, np.float32)
+        candidates = self._candidates(points, normals, max_radius, c, own=True)
+        chosen = candidates[:, 0].copy()
+        if self.occluder is not None:
+            # Walls (tested only for bins with a wall near): a query whose own bin is behind one takes
+            # the nearest bins instead, the first of them that it sees.
+            at = np.flatnonzero(chosen >= 0)
+            hidden = at[~self._sees(points[:, at], normals[:, at], chosen[at], np.ones(len(at), bool))]
+            if len(hidden):
+                chosen[hidden] = -1
+                candidates[hidden] = self._candidates(points[:, hidden], normals[:, hidden], max_radius, c,
+                                                      own=False)
+        pending = np.flatnonzero(chosen < 0)
+        for column in range(1, c + 1):
+            if len(pending) == 0:
+                break
             bins = candidates[pending, column]
             ok = bins >= 0
-            if walls:
+            if self.occluder is not None:
                 ok &= self._sees(points[:, pending], normals[:, pending], bins, ok)
             chosen[pending[ok]] = bins[ok]
             pending = pending[~ok]
-            if len(pending) == 0:
-                break
         found = chosen >= 0
         for row in range(3):
             out[row] = np.where(found, np.take(self.irradiance[row], chosen), 0.0)
@@ -269,6 +267,21 @@ class IrradianceCache:
             own = found & (chosen == candidates[:, 0])
             return out, np.where(own, np.take(self.radius, chosen), np.float32(self.median_radius))
         return out
+
+    def _candidates(self, points, normals, max_radius, c, own):
+        """(q, c + 1) bins each query may read, best first (lookup_kernel): with `own`, its own bin, and the
+        nearest where that is missing; else the nearest alone (column 0 is -1)."""
+        candidates = np.empty((points.shape[1], c + 1), np.int64)
+        tree = self.tree
+        args = (self.keys, self.position, self.normal, self.radius, float(self.cell),
+                np.asarray(self.origin, np.float64), own, tree.points, tree.split, tree.axes, tree.leaf, tree.order,
+                points, normals, float(max_radius), candidates)
+        with kernel_call("kdtree_query") as threads:
+            if threads > 1:
+                _lookup_parallel(*args, ESTIMATE_CHUNK)
+            else:
+                _lookup_serial(*args)
+        return candidates
 
     # --- walls between a query and its bin ----------------------------------------------
     # A bin near a wall that stands on its surface (a room's floor, continued
@@ -380,13 +393,13 @@ def _on_plane_of(position, normal, radius, b, px, py, pz, nx, ny, nz):
 
 
 @compiled()
-def lookup_kernel(keys, position, normal, radius, cell, origin, walled, tree_points, split, axes, leaf, order,
+def lookup_kernel(keys, position, normal, radius, cell, origin, own, tree_points, split, axes, leaf, order,
                   queries, query_normals, max_radius, candidates, a, b, dist, index, stack):
     """The bins that IrradianceCache.lookup may read for queries a..b, best first, into candidates (q, c + 1):
-    the query's own bin when it exists and the query lies on its plane, then those of the c nearest bins
-    (kd-tree over the bins: tree_points, split, axes, leaf, order) that face like the query, reach it and
-    have it on their plane; -1 where there are fewer. The nearest are searched only when the own bin is
-    missing or has a wall near (walled (m,) bool, or empty when walls are not tested)."""
+    with `own`, the query's own bin when it exists and the query lies on its plane, else -1; then, where
+    there is no own bin or not `own`, those of the c nearest bins (kd-tree over the bins: tree_points,
+    split, axes, leaf, order) that face like the query, reach it and have it on their plane; -1 where
+    there are fewer."""
     m = keys.shape[0]
     c = candidates.shape[1] - 1
     top = np.float64((1 << 19) - 1)
@@ -400,8 +413,7 @@ def lookup_kernel(keys, position, normal, radius, cell, origin, walled, tree_poi
         cx = np.floor((np.float64(px) - origin[0]) / cell)
         cy = np.floor((np.float64(py) - origin[1]) / cell)
         cz = np.floor((np.float64(pz) - origin[2]) / cell)
-        need_more = True
-        if min(cx, cy, cz) >= 0.0 and max(cx, cy, cz) <= top:    # outside the grid: no bin (see _bin_keys)
+        if own and min(cx, cy, cz) >= 0.0 and max(cx, cy, cz) <= top:    # outside the grid: no bin (see _bin_keys)
             ax, ay, az = abs(nx), abs(ny), abs(nz)
             use_x = ax >= ay and ax >= az
             use_y = not use_x and ay >= az
@@ -411,9 +423,7 @@ def lookup_kernel(keys, position, normal, radius, cell, origin, walled, tree_poi
             slot = min(np.searchsorted(keys, key), m - 1)
             if keys[slot] == key and _on_plane_of(position, normal, radius, slot, px, py, pz, nx, ny, nz):
                 candidates[i, 0] = slot
-                need_more = walled.shape[0] > 0 and walled[slot]
-        if not need_more:
-            continue
+                continue
         count = knn(tree_points, split, axes, leaf, np.float64(px), np.float64(py), np.float64(pz), c,
                     max_radius * max_radius, -1, dist, index, stack)
         filled = 1
@@ -428,22 +438,22 @@ def lookup_kernel(keys, position, normal, radius, cell, origin, walled, tree_poi
 
 
 @compiled()
-def _lookup_serial(keys, position, normal, radius, cell, origin, walled, tree_points, split, axes, leaf, order,
+def _lookup_serial(keys, position, normal, radius, cell, origin, own, tree_points, split, axes, leaf, order,
                    queries, query_normals, max_radius, candidates):
     c = candidates.shape[1] - 1
     dist, index, stack = np.empty(c, np.float64), np.empty(c, np.int64), new_stack()
-    lookup_kernel(keys, position, normal, radius, cell, origin, walled, tree_points, split, axes, leaf, order,
+    lookup_kernel(keys, position, normal, radius, cell, origin, own, tree_points, split, axes, leaf, order,
                   queries, query_normals, max_radius, candidates, 0, queries.shape[1], dist, index, stack)
 
 
 @compiled(parallel=True)
-def _lookup_parallel(keys, position, normal, radius, cell, origin, walled, tree_points, split, axes, leaf, order,
+def _lookup_parallel(keys, position, normal, radius, cell, origin, own, tree_points, split, axes, leaf, order,
                      queries, query_normals, max_radius, candidates, chunk):
     q = queries.shape[1]
     c = candidates.shape[1] - 1
     for t in prange((q + chunk - 1) // chunk):
         dist, index, stack = np.empty(c, np.float64), np.empty(c, np.int64), new_stack()
-        lookup_kernel(keys, position, normal, radius, cell, origin, walled, tree_points, split, axes, leaf, order,
+        lookup_kernel(keys, position, normal, radius, cell, origin, own, tree_points, split, axes, leaf, order,
                       queries, query_normals, max_radius, candidates, t * chunk, min(q, (t + 1) * chunk), dist,
                       index, stack)
 
@@ -512,6 +522,6 @@ def warm_up():
     bins = KdTree(np.zeros((3, 1), np.float32), parallel=False)
     for lookup in (_lookup_serial, _lookup_parallel):
         args = (np.zeros(1, np.int64), np.zeros((3, 1), np.float32), normals, np.ones(1, np.float32), 1.0, np.zeros(3),
-                np.zeros(1, bool), bins.points, bins.split, bins.axes, bins.leaf, bins.order, points, normals, 1.0,
+                True, bins.points, bins.split, bins.axes, bins.leaf, bins.order, points, normals, 1.0,
                 np.empty((1, 2), np.int64))
         lookup(*args) if lookup is _lookup_serial else lookup(*args, ESTIMATE_CHUNK)

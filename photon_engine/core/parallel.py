@@ -10,6 +10,7 @@ called from anywhere else, a large query is cut into chunks for the pool.
 import os
 import threading
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+from contextlib import contextmanager
 
 def _workers():
     """Threads to use: PHOTON_MAP_THREADS if set (tests pin it to check determinism), else the cores."""
@@ -39,10 +40,26 @@ def inside_batch():
     return getattr(_local, "in_batch", False)
 
 
-def kernel_threads():
-    """Threads a compiled kernel called here may use: 1 on a batch thread (the cores are busy with batches),
-    else every worker (numba's own threads, while this thread waits)."""
-    return 1 if inside_batch() else WORKERS
+# One parallel kernel at a time in the process: numba's threads serve one launch at a time (its simplest
+# threading layer aborts the process on two), and two renders at once (a preview beside a render) would
+# only share the same cores.
+_parallel_kernel = threading.Lock()
+
+
+@contextmanager
+def kernel_call(counter):
+    """A block that runs a compiled kernel: yields the threads it may use and adds its time to the timing
+    counter `counter`. Every worker (numba's own threads, while this thread waits) when the caller is not a
+    batch thread (the cores are busy with batches there) and no other parallel kernel is running; else 1."""
+    from . import timing
+    held = WORKERS > 1 and not inside_batch() and _parallel_kernel.acquire(blocking=False)
+    threads = WORKERS if held else 1
+    try:
+        with timing.timed(counter, threads):
+            yield threads
+    finally:
+        if held:
+            _parallel_kernel.release()
 
 
 def map_chunks(fn, count):

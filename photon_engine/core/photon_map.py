@@ -35,7 +35,7 @@ from numba import prange
 from . import timing
 from .jit import kernel as compiled
 from .kdtree import KdTree, knn, new_stack
-from .parallel import kernel_threads
+from .parallel import kernel_call
 from .sampling import gather
 
 # Photons count towards an estimate only on surfaces whose normal is within
@@ -176,10 +176,9 @@ class PhotonMap:
 
     def _take(self, position, power, direction, normal, indirect, emitted, probes=None):
         """Build the kd-tree over `position` and keep every field in the tree's order."""
-        workers = kernel_threads()
         n = position.shape[1]
-        with timing.timed("kdtree_build", workers):
-            tree = KdTree(position, parallel=workers > 1)
+        with kernel_call("kdtree_build") as threads:
+            tree = KdTree(position, parallel=threads > 1)
             order = tree.order
             del position                              # the tree's reordered copy is the map's positions
             self.position = tree.points
@@ -231,9 +230,8 @@ class PhotonMap:
 
         Missing neighbours have distance inf and index len(self).
         """
-        tree, workers = self.tree, kernel_threads()
-        with timing.timed("kdtree_query", workers):
-            return tree.query(points, k, max_radius, parallel=workers > 1)
+        with kernel_call("kdtree_query") as threads:
+            return self.tree.query(points, k, max_radius, parallel=threads > 1)
 
     def irradiance(self, points, normals, k, max_radius, kernel="cone", only_indirect=False, radius_out=None,
                    selves=None, occupied=None, occluder=None):
@@ -318,7 +316,7 @@ class PhotonMap:
 
     def _estimate_compiled(self, points, normals, k, max_radius, kernel, only_indirect, selves):
         """_estimate without an occluder, in one compiled kernel (estimate_kernel)."""
-        tree, workers = self.tree, kernel_threads()
+        tree = self.tree
         q = points.shape[1]
         out = np.empty((3, q), np.float32)
         radius = np.empty(q, np.float64)
@@ -327,8 +325,8 @@ class PhotonMap:
                 self.indirect, np.ascontiguousarray(points, np.float32), np.ascontiguousarray(normals, np.float32),
                 k, float(max_radius), skips, KERNELS.index(kernel), kernel_norm(kernel), bool(only_indirect), out,
                 radius)
-        with timing.timed("kdtree_query", workers):
-            if workers > 1:
+        with kernel_call("kdtree_query") as threads:
+            if threads > 1:
                 _estimate_parallel(*args, ESTIMATE_CHUNK)
             else:
                 _estimate_serial(*args)
