@@ -213,7 +213,8 @@ def breakdown(stats, wall):
     threads = int(stats.get("threads", 1))
     core = s("seconds_total")
     tracing = s("global_seconds") + s("caustic_seconds")
-    build_tree = s("seconds_photons_kdtree_build")
+    # the builds run on every thread: their counter is thread-seconds, their wall time that over the threads
+    build_tree = s("seconds_photons_kdtree_build") / max(int(stats.get("threads", 1)), 1)
     precompute = max(s("seconds_photons") - tracing - build_tree, 0.0)
     phases = {"blender": max(wall - core, 0.0), "setup": max(core - s("seconds_photons") - s("seconds_camera"), 0.0),
               "tracing": tracing, "kd_build": build_tree, "precompute": precompute, "camera": s("seconds_camera")}

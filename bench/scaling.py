@@ -104,7 +104,9 @@ def measure(scene_path, size, photons, samples, gather):
     s = out.stats
     images = sum(image.nbytes for image in out.passes.values())
     return {"size": size, "pixels": size * size, "photons": photons, "samples": samples, "gather": gather,
-            "wall": wall, "tracing": s.get("global_seconds", 0.0), "kd_build": s.get("seconds_photons_kdtree_build", 0.0),
+            "wall": wall, "tracing": s.get("global_seconds", 0.0),
+            # the builds run on every thread: their counter is thread-seconds
+            "kd_build": s.get("seconds_photons_kdtree_build", 0.0) / s["threads"],
             "photon_stage": s.get("seconds_photons", 0.0), "camera": s.get("seconds_camera", 0.0),
             "stored": int(s.get("global_stored", 0)), "map_mib": s.get("global_bytes", 0) / 2 ** 20,
             "passes_mib": images / 2 ** 20, "rss_before": before, "peak": peak, "fixed": fixed, "rays": s["rays"], "threads": s["threads"],
