@@ -155,7 +155,9 @@ def test_the_zip_holds_the_engine_and_this_platforms_wheels_for_each_python_and_
                       for python in build_extension.pythons(build_extension.this_platform())
                       for name, version in build_extension.wheels_for(build_extension.this_platform(), python).items())
     assert wheels == expected
-    assert {python for _, _, python in wheels} == {"cp311", "cp313"}   # Blender 4.2 to 5.0, and 5.1 to 5.3
+    # Blender 4.2 to 5.0 and 5.1 to 5.3 (the Intel Mac zip: 4.2 and 4.5 alone)
+    expected_pythons = {"cp311"} if build_extension.this_platform() == "macos-x64" else {"cp311", "cp313"}
+    assert {python for _, _, python in wheels} == expected_pythons
     for prefix in ("tests/", "bench/", "docs/", "sample_blends/", "tools/", ".git", "dist/"):
         assert not any(n.startswith(prefix) for n in names), prefix
     assert not any("__pycache__" in n for n in names)

@@ -60,8 +60,12 @@ def test_the_compiled_lookup_reads_the_bins_the_rules_choose(box_cache):
     np.testing.assert_array_equal(got, expected)
     np.testing.assert_array_equal(radius, np.where(own, cache.radius[cache._slots(points, normals)[0]],
                                                    np.float32(cache.median_radius)))
-    # the cases are all there: own bins, fallbacks to a neighbour, and points that read nothing
+    # the cases are all there: own bins, fallbacks to a neighbour, and points that read nothing; and own bins
+    # on whose plane a point lies but behind a wall from it (the lookup then searches the nearest again)
     assert 0.2 < own.mean() < 1.0 and np.any(~own & (got.sum(axis=0) > 0)) and np.any(got.sum(axis=0) == 0)
+    slot, exists = cache._slots(points, normals)
+    on_plane = exists & cache._on_plane(points, normals, slot)
+    assert np.any(on_plane & ~cache._sees(points, normals, slot, on_plane))
 
 
 def test_without_the_wall_tests_the_same_rules_hold(box_cache):

@@ -1,40 +1,53 @@
 """The compiled kernels: every one compiled once, for the types a render passes, and cached where a folder allows."""
 
-import importlib
 import os
 import subprocess
 import sys
-from dataclasses import replace
-
-import numba
 
 from conftest import ROOT
+from photon_engine.core import jit
+
+
+# Warms the kernels up, then renders every kind of map read (estimates, lookups, walls, the indirect cache):
+# the signatures each kernel has before and after, in a process of its own (so that no other test's calls
+# count).
+_SIGNATURES = """
+import importlib, json
+from dataclasses import replace
+import numba
 from photon_engine.core import Settings, jit, render
 from scenes import cornell_box
 
 
-def dispatchers():
-    """{module.name: dispatcher} of every kernel of the core that has been compiled."""
+def signatures():
     found = {}
     for name in jit.KERNEL_MODULES:
         module = importlib.import_module(f"photon_engine.core.{name}")
         for attribute, value in vars(module).items():
             if isinstance(value, numba.core.registry.CPUDispatcher) and value.signatures:
-                found[f"{name}.{attribute}"] = value
+                found[f"{name}.{attribute}"] = [str(s) for s in value.signatures]
     return found
 
 
+jit.warm_up()
+before = signatures()
+settings = Settings(global_photons=20_000, caustic_photons=20_000, samples=2, final_gather_rays=2)
+lit = []
+for s in (settings, replace(settings, final_gather_rays=0)):
+    out = render(cornell_box(spheres=True, width=24, height=24), s)
+    lit.append(bool(out.passes["Caustics"].sum() > 0.0 and out.passes["Indirect"].sum() > 0.0))
+print(json.dumps({"before": before, "after": signatures(), "lit": lit}))
+"""
+
+
 def test_a_render_runs_on_the_kernels_warm_up_compiled_and_no_others():
-    jit.warm_up()
-    before = {name: list(d.signatures) for name, d in dispatchers().items()}
-    assert {"photon_map._estimate_serial", "irradiance._lookup_serial", "kdtree._build_parallel"} <= set(before)
-    settings = Settings(global_photons=20_000, caustic_photons=20_000, samples=2, final_gather_rays=2)
-    for s in (settings, replace(settings, final_gather_rays=0)):      # every map read: estimates, lookups, walls
-        out = render(cornell_box(spheres=True, width=24, height=24), s)
-        assert out.passes["Caustics"].sum() > 0.0 and out.passes["Indirect"].sum() > 0.0
-    after = {name: list(d.signatures) for name, d in dispatchers().items()}
+    import json
+    result = json.loads(run_child({}, _SIGNATURES)[-1])
+    assert result["lit"] == [True, True]
+    assert {"photon_map._estimate_serial", "irradiance._lookup_serial", "kdtree._build_parallel"} <= set(
+        result["before"])
     # a kernel compiled again for other argument types would cost seconds in the middle of a render
-    assert after == before
+    assert result["after"] == result["before"]
 
 
 # Prints where kernels are cached, then renders a little: in a process of its own, with the folders given.
@@ -49,10 +62,12 @@ print(bool(np.all(np.isfinite(out.passes["Combined"]))) and out.passes["Direct"]
 """
 
 
-def run_child(env):
+def run_child(env, script=None):
+    """The last lines a script (_CHILD by default) prints, run in a fresh interpreter with `env` added."""
     full = {k: v for k, v in os.environ.items() if k not in (jit.CACHE_ENV, "XDG_CACHE_HOME")}
     full.update(env, PYTHONPATH=os.pathsep.join([ROOT, os.path.join(ROOT, "tests"), os.path.join(ROOT, "sample_blends")]))
-    result = subprocess.run([sys.executable, "-c", _CHILD], env=full, capture_output=True, text=True, timeout=600)
+    result = subprocess.run([sys.executable, "-c", script or _CHILD], env=full, capture_output=True, text=True,
+                            timeout=600)
     assert result.returncode == 0, result.stderr[-3000:]
     return result.stdout.strip().splitlines()[-3:]
 
@@ -60,7 +75,7 @@ def run_child(env):
 def test_kernels_are_cached_in_the_folder_named_and_load_from_it_the_next_time(tmp_path):
     folder = tmp_path / "kernels"
     where, said, rendered = run_child({jit.CACHE_ENV: str(folder)})
-    assert where == str(folder) and rendered == "True"
+    assert where.startswith(str(folder)) and rendered == "True"   # a folder of its own for these sources
     assert said.startswith("render kernels compiled in") and str(folder) in said
     assert any(name.endswith(".nbi") for _, _, files in os.walk(folder) for name in files)
     where, said, rendered = run_child({jit.CACHE_ENV: str(folder)})

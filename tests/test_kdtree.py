@@ -74,6 +74,15 @@ def test_small_trees_and_more_neighbours_than_points(n):
     assert np.all(index[:, n:] == n)
 
 
+def test_no_neighbours_wanted_or_no_place_to_search_from():
+    tree = KdTree(surface_points(100, seed=9))
+    dist, index = tree.query(np.zeros((3, 4)), 0, 1.0)
+    assert dist.shape == (4, 0) and index.shape == (4, 0)
+    queries = np.array([[np.nan, 0.5], [0.5, np.inf], [0.5, 0.5]])
+    dist, index = tree.query(queries, 3, np.inf)
+    assert np.all(np.isinf(dist)) and np.all(index == 100)
+
+
 def test_all_points_in_one_place():
     points = np.full((3, 1000), 0.5, np.float32)
     dist, index = KdTree(points).query(np.full((3, 2), 0.5), 10, 1.0)

@@ -20,6 +20,7 @@ is defined.
 import os
 import sys
 import tempfile
+import threading
 import time
 
 CACHE_ENV = "PHOTON_MAP_CACHE_DIR"
@@ -60,11 +61,18 @@ _chosen = []
 
 
 def cache_directory():
-    """The folder kernels are cached in, or None (chosen at the first call, before numba caches anything)."""
+    """The folder kernels are cached in, or None (chosen at the first call, before numba caches anything).
+
+    Within the folder chosen, a folder of its own for each version of the
+    kernels' sources (and of numba and Python): numba tells a stale cache
+    entry by its own source file alone, and a kernel here compiles in
+    functions and constants of the other kernel modules.
+    """
     if not _chosen:
         import numba
         directory = _choose_cache_directory()
         if directory is not None:
+            directory = os.path.join(directory, _sources_digest())
             numba.config.CACHE_DIR = directory
         _chosen.append(directory)
     return _chosen[0]
@@ -72,19 +80,19 @@ def cache_directory():
 
 def kernel(parallel=False, **options):
     """numba.njit with the core's settings: cached where a folder allows, no fast-math, and the GIL released
-    (a serial kernel runs on the batch threads side by side; a parallel one uses numba's own threads)."""
+    (a serial kernel runs on the batch threads side by side; a parallel one uses numba's own threads while
+    the caller waits, which leaves the interpreter to Blender's other threads)."""
     import numba
     options.setdefault("cache", cache_directory() is not None)
     options.setdefault("fastmath", False)
+    options.setdefault("nogil", True)
     if parallel:
         options["parallel"] = True
-    else:
-        options.setdefault("nogil", True)
     return numba.njit(**options)
 
 
 def set_threads(count):
-    """Threads numba's parallel kernels use (at most the cores numba found)."""
+    """Threads numba's parallel kernels launched from this thread use (at most the cores numba found)."""
     import numba
     numba.set_num_threads(max(1, min(int(count), numba.config.NUMBA_NUM_THREADS)))
 
@@ -94,19 +102,35 @@ def set_threads(count):
 KERNEL_MODULES = ("kdtree", "photon_map", "irradiance")
 
 _warm = []
+_warming = threading.Lock()      # two renders starting at once warm up once
 
 
-def _stamp_path():
-    """A file whose presence says this set of kernel sources was compiled into the cache with this numba."""
+def _sources_digest():
+    """A digest of the kernel modules' sources, numba's version, Python's and where the sources are (numba
+    keys its cache entries by the source file's path: another copy of the engine compiles anew)."""
     import hashlib
 
     import numba
-    digest = hashlib.sha256(f"{numba.__version__} {sys.version}".encode())
     here = os.path.dirname(os.path.abspath(__file__))
+    digest = hashlib.sha256(f"{numba.__version__} {sys.version} {here}".encode())
     for name in KERNEL_MODULES:
         with open(os.path.join(here, f"{name}.py"), "rb") as source:
             digest.update(source.read())
-    return os.path.join(cache_directory(), f"compiled-{digest.hexdigest()[:16]}")
+    return digest.hexdigest()[:16]
+
+
+def _compiled(modules):
+    """Whether any kernel of these modules was compiled in this process rather than loaded from the cache."""
+    import numba
+    for module in modules:
+        for value in vars(module).values():
+            if isinstance(value, numba.core.registry.CPUDispatcher) and value.signatures:
+                try:
+                    if sum(value.stats.cache_misses.values()):
+                        return True
+                except AttributeError:      # no cache: compiled
+                    return True
+    return False
 
 
 def warm_up(report=None):
@@ -116,30 +140,40 @@ def warm_up(report=None):
     after installing) and after it. Returns a sentence saying what was done
     and how long it took, or None when this process had done it already.
     """
-    if _warm:
-        return None
+    with _warming:
+        if _warm:
+            return None
+        return _warm_up(report)
+
+
+def _warm_up(report):
     import importlib
+
+    from .parallel import exclusive_kernels
     directory = cache_directory()
-    stamp = _stamp_path() if directory else None
+    stamp = os.path.join(directory, "compiled") if directory else None
     cached = stamp is not None and os.path.exists(stamp)
     if report is not None and not cached:
         report("Compiling the render kernels (once after installing; later renders load them)")
     started = time.perf_counter()
-    for name in KERNEL_MODULES:
-        importlib.import_module(f"{__package__}.{name}").warm_up()
+    modules = [importlib.import_module(f"{__package__}.{name}") for name in KERNEL_MODULES]
+    with exclusive_kernels():        # the warm-ups launch parallel kernels too
+        for module in modules:
+            module.warm_up()
     seconds = time.perf_counter() - started
     _warm.append(True)
-    if cached:
+    if stamp is None:
+        message = f"render kernels compiled in {seconds:.1f} s (no writable folder to cache them in)"
+    elif not _compiled(modules):
         message = f"render kernels loaded from {directory} in {seconds:.2f} s"
-    elif stamp is not None:
+    else:
         message = f"render kernels compiled in {seconds:.1f} s and cached in {directory}"
+    if stamp is not None and not cached:
         try:
             with open(stamp, "w"):
                 pass
         except OSError:
             pass
-    else:
-        message = f"render kernels compiled in {seconds:.1f} s (no writable folder to cache them in)"
     if report is not None:
         report(message)
     return message

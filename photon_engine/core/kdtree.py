@@ -198,6 +198,8 @@ def knn(points, split, axes, leaf, qx, qy, qz, k, r2max, skip, dist, index, stac
     """
     nodes, bounds = stack
     count = 0
+    if k <= 0 or not (math.isfinite(qx) and math.isfinite(qy) and math.isfinite(qz)):
+        return 0                               # nothing wanted, or no place to search from
     nodes[0, 0] = 0
     nodes[0, 1] = 0
     nodes[0, 2] = points.shape[1]
@@ -309,7 +311,7 @@ class KdTree:
         dist = np.empty((q, k), np.float64)
         index = np.empty((q, k), np.int64)
         skips = np.zeros(0, np.int64) if skips is None else np.ascontiguousarray(skips, np.int64)
-        r2 = float(max_radius) ** 2 if np.isfinite(max_radius) else np.inf
+        r2 = float(max_radius) ** 2
         if parallel:
             _query_parallel(self.points, self.split, self.axes, self.leaf, queries, k, r2, skips, dist, index, 256)
         else:

@@ -51,15 +51,24 @@ def kernel_call(counter):
     """A block that runs a compiled kernel: yields the threads it may use and adds its time to the timing
     counter `counter`. Every worker (numba's own threads, while this thread waits) when the caller is not a
     batch thread (the cores are busy with batches there) and no other parallel kernel is running; else 1."""
-    from . import timing
+    from . import jit, timing
     held = WORKERS > 1 and not inside_batch() and _parallel_kernel.acquire(blocking=False)
     threads = WORKERS if held else 1
     try:
+        if held:
+            jit.set_threads(threads)
         with timing.timed(counter, threads):
             yield threads
     finally:
         if held:
             _parallel_kernel.release()
+
+
+@contextmanager
+def exclusive_kernels():
+    """A block that launches parallel kernels itself (warm-up): it waits for the parallel slot."""
+    with _parallel_kernel:
+        yield
 
 
 def map_chunks(fn, count):

@@ -179,21 +179,20 @@ class PhotonMap:
         n = position.shape[1]
         with kernel_call("kdtree_build") as threads:
             tree = KdTree(position, parallel=threads > 1)
-            order = tree.order
-            del position                              # the tree's reordered copy is the map's positions
-            self.position = tree.points
-            self.power = np.ascontiguousarray(power[:, order])
-            self.direction = np.ascontiguousarray(direction[:, order])
-            self.normal = np.ascontiguousarray(normal[:, order])
-            self.indirect = np.ascontiguousarray(indirect[order])
-            # A sample of the photons that the tree's order does not choose (the same photons traced again,
-            # rounded differently, in a mirrored scene, give the same sample): evenly spread over the order
-            # given, unless given (indices into that order).
-            if probes is None:
-                probes = np.linspace(0, n - 1, min(n, self.PROBES)).astype(np.int64)
-            where = np.empty(n, np.int64)
-            where[order] = np.arange(n)
-            tree.order = None                         # the identity now
+        order = tree.order
+        self.position = tree.points                   # the tree's reordered copy is the map's positions
+        self.power = np.ascontiguousarray(power[:, order])
+        self.direction = np.ascontiguousarray(direction[:, order])
+        self.normal = np.ascontiguousarray(normal[:, order])
+        self.indirect = np.ascontiguousarray(indirect[order])
+        # A sample of the photons that the tree's order does not choose (the same photons traced again,
+        # rounded differently, in a mirrored scene, give the same sample): evenly spread over the order
+        # given, unless given (indices into that order).
+        if probes is None:
+            probes = np.linspace(0, n - 1, min(n, self.PROBES)).astype(np.int64)
+        where = np.empty(n, np.int64)
+        where[order] = np.arange(n)
+        tree.order = None                             # the identity now
         self.probes = where[np.asarray(probes, np.int64)]   # (p,) indices into the map
         self.emitted = int(emitted)                   # photons emitted for this map
         self.tree = tree
@@ -375,7 +374,6 @@ def estimate_kernel(points, split, axes, leaf, normal_bits, power, indirect, que
     empty; dist (k + 1,) float64, index (k + 1,) int64 and stack the scratch of
     one query.
     """
-    n = points.shape[1]
     r2max = max_radius * max_radius
     inv = 1.0 / (math.pi * norm)
     for i in range(a, b):
@@ -386,7 +384,6 @@ def estimate_kernel(points, split, axes, leaf, normal_bits, power, indirect, que
                     skip, dist, index, stack)
         radius = math.sqrt(dist[k]) if count == k + 1 else max_radius
         radius = max(radius, 1e-12)
-        r32 = np.float32(radius)
         total0 = 0.0
         total1 = 0.0
         total2 = 0.0
@@ -395,11 +392,13 @@ def estimate_kernel(points, split, axes, leaf, normal_bits, power, indirect, que
             agree = (_half(normal_bits[0, p]) * nx + _half(normal_bits[1, p]) * ny) + _half(normal_bits[2, p]) * nz
             height = ((points[0, p] - qx) * nx + (points[1, p] - qy) * ny) + (points[2, p] - qz) * nz
             d = math.sqrt(dist[j])
-            along = np.float32(min(d, radius))
-            run = math.sqrt(max(along * along - height * height, np.float32(0.0)))
-            turn = math.sqrt(max(np.float32(1.0) - agree * agree, np.float32(0.0)))
-            off = np.float32(PLANE_SHARE) * r32 + np.float32(2.0) * np.float32(run) * np.float32(turn)
-            if not (agree > NORMAL_COS and abs(height) <= off):
+            # plane_tolerance in float64, as numpy made it from the float64 distances
+            along = min(d, radius)
+            h = np.float64(height)
+            run = math.sqrt(max(along * along - h * h, 0.0))
+            turn = math.sqrt(max(1.0 - np.float64(agree) * np.float64(agree), 0.0))
+            off = PLANE_SHARE * radius + 2.0 * run * turn
+            if not (agree > NORMAL_COS and abs(h) <= off):
                 continue
             if only_indirect and indirect[p] == 0:
                 continue
@@ -412,7 +411,6 @@ def estimate_kernel(points, split, axes, leaf, normal_bits, power, indirect, que
         out[1, i] = np.float32(total1 * scale)
         out[2, i] = np.float32(total2 * scale)
         radius_out[i] = radius
-    return n
 
 
 @compiled()
