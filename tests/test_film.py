@@ -1,8 +1,6 @@
 """Passes: Combined is the exact sum of the light terms, the pixel filter, EXR files, determinism."""
 
 import os
-import subprocess
-import sys
 
 import numpy as np
 
@@ -73,30 +71,26 @@ def test_exr_files_keep_every_pass_exactly(tmp_path):
         np.testing.assert_array_equal(back[name], image)
 
 
-RENDER_SNIPPET = """
-import sys, numpy as np
-sys.path.insert(0, {root!r}); sys.path.insert(0, {tests!r})
-from test_photons import glass_ball_scene
-from photon_engine.core import render, Settings
-# 64 x 48 pixels x 32 samples: six camera batches; photons in several batches; a caustic map
-p = render(glass_ball_scene(), Settings(samples=32, seed={seed}, global_photons=150_000,
-                                        caustic_photons=150_000)).passes
-assert p["Caustics"].max() > 0
-np.save(sys.argv[1], np.concatenate([p[k].reshape(-1) for k in sorted(p)]))
-"""
+def _render_with(threads, seed):
+    """Every pass of a glass ball's render, flat: 64 x 48 pixels x 32 samples (six camera batches), photons in
+    several batches, a caustic map; on `threads` threads."""
+    from test_photons import glass_ball_scene
+    from photon_engine.core import Settings, parallel, render
+    before = parallel.set_threads(threads)
+    try:
+        p = render(glass_ball_scene(), Settings(samples=32, seed=seed, global_photons=150_000,
+                                                caustic_photons=150_000)).passes
+    finally:
+        parallel.set_threads(before)
+    assert p["Caustics"].max() > 0
+    return np.concatenate([p[k].reshape(-1) for k in sorted(p)])
 
 
-def _render_in_subprocess(tmp_path, threads, seed):
-    out = tmp_path / f"t{threads}_s{seed}.npy"
-    code = RENDER_SNIPPET.format(root=ROOT, tests=os.path.join(ROOT, "tests"), seed=seed)
-    env = dict(os.environ, PHOTON_MAP_THREADS=str(threads))
-    subprocess.run([sys.executable, "-c", code, str(out)], check=True, env=env, timeout=300)
-    return np.load(out)
-
-
-def test_the_same_seed_gives_the_same_image_whatever_the_thread_count(tmp_path):
-    one = _render_in_subprocess(tmp_path, 1, seed=7)
-    two = _render_in_subprocess(tmp_path, 2, seed=7)
-    other_seed = _render_in_subprocess(tmp_path, 2, seed=8)
+def test_the_same_seed_gives_the_same_image_whatever_the_thread_count():
+    one = _render_with(1, seed=7)
+    two = _render_with(2, seed=7)
+    three = _render_with(3, seed=7)
+    other_seed = _render_with(2, seed=8)
     np.testing.assert_array_equal(one, two)
+    np.testing.assert_array_equal(one, three)
     assert not np.array_equal(one, other_seed)

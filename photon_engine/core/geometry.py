@@ -12,7 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import timing
-from .parallel import WORKERS, map_chunks
+from . import parallel
+from .parallel import map_chunks
 from .sampling import abs_max, dot, gather
 
 # Smallest chunk handed to a thread: below this the pool's overhead (~20 us a
@@ -190,7 +191,7 @@ class Geometry:
 
     def _run(self, o, d, t, query):
         n = len(o)
-        count = max(1, min(4 * WORKERS, -(-n // MIN_CHUNK)))
+        count = max(1, min(4 * parallel.WORKERS, -(-n // MIN_CHUNK)))
         bounds = np.linspace(0, n, count + 1).astype(np.int64)
 
         def one(i):

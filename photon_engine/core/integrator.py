@@ -16,7 +16,8 @@ from .camera import RayGenerator
 from .geometry import FAR, Geometry
 from .lights import build_lights
 from . import materials
-from .parallel import WORKERS, run_batches
+from . import parallel
+from .parallel import run_batches
 from .map_cache import maps_key
 from .photons import trace_maps
 from .sampling import gather, scatter
@@ -88,7 +89,7 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None):
 
     film.combine(passes)
     stats.update(seconds_total=time.perf_counter() - started, seconds_embree=geometry.seconds,
-                 threads=WORKERS, rays=geometry.rays, samples_per_pixel=settings.samples,
+                 threads=parallel.WORKERS, rays=geometry.rays, samples_per_pixel=settings.samples,
                  width=scene.camera.width, height=scene.camera.height)
     stats.update(probe.mark("camera"))
     return RenderResult(passes=passes, stats=stats, warnings=warnings, log=([kernels] if kernels else []) + notes)

@@ -13,7 +13,7 @@ from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from contextlib import contextmanager
 
 def _workers():
-    """Threads to use: PHOTON_MAP_THREADS if set (tests pin it to check determinism), else the cores."""
+    """Threads to use: PHOTON_MAP_THREADS if set, else the cores."""
     text = os.environ.get("PHOTON_MAP_THREADS", "")
     try:
         return max(1, int(text)) if text else max(1, os.cpu_count() or 1)
@@ -26,6 +26,19 @@ WORKERS = _workers()
 _local = threading.local()
 _pools = {}
 _pools_lock = threading.Lock()
+
+
+def set_threads(count):
+    """Use `count` threads from now on (batches, Embree chunks and parallel kernels); returns the count before.
+    The image does not depend on it: every batch draws from its own random stream."""
+    global WORKERS
+    before, WORKERS = WORKERS, max(1, int(count))
+    with _pools_lock:
+        pools = list(_pools.values())
+        _pools.clear()
+    for pool in pools:
+        pool.shutdown(wait=True)
+    return before
 
 
 def _pool(kind):
