@@ -44,7 +44,8 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-sys.path[:0] = [ROOT, os.path.join(ROOT, "sample_blends"), os.path.join(ROOT, "tests")]
+sys.path[:0] = [ROOT, os.path.join(ROOT, "sample_blends"), os.path.join(ROOT, "tests"),
+               os.path.join(ROOT, "tests", "blender")]
 
 SIZE = 128
 # Light bounces for both engines: Cycles' bounce limits and Photon Map's max_depth. In the furnace
@@ -172,9 +173,9 @@ def render(bpy, scene, engine, path):
 def errors(image, reference):
     """(relative RMSE, relative RMSE of 4 x 4 block means, mean / reference mean, relative RMSE without the
     worst 1% of pixels: whether the error is everywhere or in a few pixels)."""
-    import blend
+    from scenes import block_means
     mean = float(reference.mean())
-    down = blend.block_means(image, 4), blend.block_means(reference, 4)
+    down = block_means(image, 4), block_means(reference, 4)
     if not np.all(np.isfinite(image)):
         raise SystemExit("error: a rendered image has NaN or infinite pixels")
     squared = ((image - reference) ** 2).mean(axis=-1).ravel()

@@ -16,7 +16,8 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-sys.path[:0] = [ROOT, os.path.join(ROOT, "sample_blends"), os.path.join(ROOT, "tests")]
+sys.path[:0] = [ROOT, os.path.join(ROOT, "sample_blends"), os.path.join(ROOT, "tests"),
+               os.path.join(ROOT, "tests", "blender")]
 
 PANELS = ("Combined", "Direct", "Indirect", "Caustics", "Specular", "Emission", "Photon Map")
 

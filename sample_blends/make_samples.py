@@ -21,28 +21,11 @@ import bpy
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-if ROOT not in sys.path:
-    sys.path.insert(0, ROOT)
+for _path in (ROOT, HERE):
+    if _path not in sys.path:
+        sys.path.insert(0, _path)
 from photon_engine.blender import compat  # noqa: E402  (the engine's Blender version differences)
-
-# Reflectances of the original Cornell box walls, rounded.
-WHITE = (0.73, 0.73, 0.73)
-RED = (0.63, 0.065, 0.05)
-GREEN = (0.14, 0.45, 0.091)
-COLORS = {"White": WHITE, "Red": RED, "Green": GREEN}
-
-# The Cornell box: its walls (corners in metres, wound to face the inside; colour), and its two boxes
-# (size, where the middle of the base stands, rotation about z in degrees). tests/scenes.py builds the
-# same box as a core scene from these.
-CORNELL_WALLS = {
-    "Floor": ([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)], "White"),
-    "Ceiling": ([(-1, -1, 2), (-1, 1, 2), (1, 1, 2), (1, -1, 2)], "White"),
-    "Back Wall": ([(-1, 1, 0), (1, 1, 0), (1, 1, 2), (-1, 1, 2)], "White"),
-    "Left Wall": ([(-1, -1, 0), (-1, 1, 0), (-1, 1, 2), (-1, -1, 2)], "Red"),
-    "Right Wall": ([(1, -1, 0), (1, -1, 2), (1, 1, 2), (1, 1, 0)], "Green"),
-}
-CORNELL_BOXES = {"Tall Box": ((0.6, 0.6, 1.2), (-0.35, 0.3, 0.0), 18.0),
-                 "Short Box": ((0.6, 0.6, 0.6), (0.4, -0.35, 0.0), -17.0)}
+from scene_data import CORNELL_BOXES, CORNELL_WALLS, COLORS  # noqa: E402  (what the core's tests share)
 
 
 def reset():

@@ -79,7 +79,7 @@ def cornell_box(scale=1.0, offset=(0.0, 0.0, 0.0), width=32, height=32, light_po
     floor's centre and moved by `offset`; the light's power is scaled by scale^2 so that radiance is unchanged.
     spheres=True: the glass-and-mirror box instead (its two spheres for the two boxes)."""
     from photon_engine.core import AreaLight
-    from make_samples import COLORS, CORNELL_BOXES, CORNELL_WALLS
+    from scene_data import COLORS, CORNELL_BOXES, CORNELL_WALLS
     s, offset = float(scale), np.asarray(offset, float)
     place = lambda p: np.asarray(p, float) * s + offset
     b = SceneBuilder()
@@ -104,3 +104,19 @@ def cornell_box(scale=1.0, offset=(0.0, 0.0, 0.0), width=32, height=32, light_po
     to_world = look_at(place((0.0, -4.0, 1.0)), place((0.0, 0.0, 1.0)))
     proj = perspective(2.0 * np.arctan(18.0 / 50.0), width, height, near=0.01 * s, far=100.0 * s)
     return b.build(camera=Camera(to_world, proj, width, height), lights=[light], rebase=rebase)
+
+
+def block_means(image, size):
+    """Means over size x size blocks of an (h, w, c) image: (h / size, w / size, c)."""
+    h, w = image.shape[:2]
+    return image[:h - h % size, :w - w % size].reshape(h // size, size, w // size, size, -1).mean(axis=(1, 3))
+
+
+def assert_alike(image, reference, noise, blocks=8, factor=5.0, what=""):
+    """Block means of image and reference agree within `factor` x `noise` (the RMS block difference
+    of two renders of the reference with different seeds), and their means within that over the
+    square root of the number of blocks."""
+    a, b = block_means(image, blocks), block_means(reference, blocks)
+    worst = np.abs(a - b).max()
+    assert worst <= factor * noise + 1e-7, f"{what}: largest block difference {worst:.4g}, noise {noise:.4g}"
+    assert abs(image.mean() - reference.mean()) <= factor * noise / np.sqrt(a[..., 0].size) + 1e-7, what

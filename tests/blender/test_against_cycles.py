@@ -13,6 +13,7 @@ import pytest
 
 import blend
 import make_samples
+from scenes import block_means
 
 pytestmark = [pytest.mark.blender, pytest.mark.slow]
 
@@ -45,8 +46,8 @@ def block_statistics(a, b, size):
     a block's mean is the pixel variance / pixels, and the pixel variance is
     estimated from the two renders' differences over the block.
     """
-    mean = blend.block_means(0.5 * (a + b), size)
-    half_diff_sq = blend.block_means(((a - b) / 2.0) ** 2, size)  # E[((a - b) / 2)^2] = var(pixel) / 2
+    mean = block_means(0.5 * (a + b), size)
+    half_diff_sq = block_means(((a - b) / 2.0) ** 2, size)  # E[((a - b) / 2)^2] = var(pixel) / 2
     var_of_mean = half_diff_sq * (size * size) / (size * size - 1) / (size * size)
     return mean, var_of_mean
 
@@ -140,7 +141,7 @@ def test_each_light_has_the_brightness_cycles_gives_it(bpy, tmp_path, case):
 # --- the full image ------------------------------------------------------------------
 
 def downsample(image, factor=4):
-    return blend.block_means(image, factor)
+    return block_means(image, factor)
 
 
 def relative_rmse(a, b):

@@ -83,9 +83,3 @@ def small_render(scene, width, height, samples=16):
     scene.render.resolution_y = height
     scene.render.resolution_percentage = 100
     scene.photon_map.samples = samples
-
-
-def block_means(image, size):
-    """Means over size x size blocks of an (h, w, c) image: (h / size, w / size, c)."""
-    h, w = image.shape[:2]
-    return image[:h - h % size, :w - w % size].reshape(h // size, size, w // size, size, -1).mean(axis=(1, 3))

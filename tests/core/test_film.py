@@ -1,6 +1,5 @@
 """Passes: Combined is the exact sum of the light terms, the pixel filter, EXR files, determinism."""
 
-import os
 
 import numpy as np
 
@@ -8,7 +7,6 @@ from photon_engine.core import PointLight, SceneBuilder, Settings, render
 from photon_engine.core import film
 from scenes import plane_scene, quad
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def emissive_scene():
