@@ -15,7 +15,7 @@ from . import timing
 from .jit import kernel as compiled
 from .kdtree import KdTree, knn, new_stack
 from .parallel import kernel_call
-from .photon_map import ENCODE_CHUNK, ESTIMATE_CHUNK, NORMAL_COS, PLANE_SHARE, plane_tolerance
+from .photon_map import ENCODE_CHUNK, ESTIMATE_CHUNK, NORMAL_COS, PLANE_SHARE
 from .sampling import gather
 
 
@@ -209,12 +209,6 @@ class IrradianceCache:
         """Bytes of the kd-tree over the bins (its own copy of their positions, their order, its planes)."""
         return 0 if self.tree is None else self.tree.nbytes
 
-    def _slots(self, points, normals):
-        """The bin of each point, and whether it exists."""
-        keys = _bin_keys(points, normals, self.cell, self.origin)
-        slot = np.minimum(np.searchsorted(self.keys, keys), len(self.keys) - 1)
-        return slot, self.keys[slot] == keys
-
     def lookup(self, points, normals, max_radius, with_radius=False):
         """Irradiance (3, q) near points (3, q) on like-facing surfaces; 0 where no bin is within max_radius.
 
@@ -364,17 +358,6 @@ class IrradianceCache:
                                         gather(self.normal, s))
         return out
 
-    def _on_plane(self, points, normals, slot):
-        """(q,) True where points (3, q) with normals (3, q) lie on the surface of bins `slot` (q,), within
-        plane_tolerance of their planes: a bin of the floor does not speak for the bottom of a box above it,
-        in the same cube, but a bin of a ball speaks for all of the ball in its cube."""
-        bin_position, bin_normal = gather(self.position, slot), gather(self.normal, slot)
-        gap = np.asarray(points, np.float32) - bin_position
-        height = (gap * bin_normal).sum(axis=0)
-        cos = np.clip((np.asarray(normals, np.float32) * bin_normal).sum(axis=0), -1.0, 1.0)
-        dist = np.sqrt((gap * gap).sum(axis=0))
-        return np.abs(height) <= plane_tolerance(np.take(self.radius, slot), dist, height, cos)
-
     @property
     def median_radius(self):
         return float(np.median(self.radius)) if len(self.radius) else float("inf")
@@ -382,7 +365,9 @@ class IrradianceCache:
 
 @compiled(inline="always")
 def _on_plane_of(position, normal, radius, b, px, py, pz, nx, ny, nz):
-    """IrradianceCache._on_plane for one point (px, py, pz) with normal (nx, ny, nz) and bin b."""
+    """Whether the point (px, py, pz) with normal (nx, ny, nz) lies on the surface of bin b, within
+    plane_tolerance of its plane: a bin of the floor does not speak for the bottom of a box above it, in the
+    same cube, but a bin of a ball speaks for all of the ball in its cube."""
     gx, gy, gz = px - position[0, b], py - position[1, b], pz - position[2, b]
     height = (gx * normal[0, b] + gy * normal[1, b]) + gz * normal[2, b]
     cos = min(max((nx * normal[0, b] + ny * normal[1, b]) + nz * normal[2, b], np.float32(-1.0)), np.float32(1.0))

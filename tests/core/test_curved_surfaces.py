@@ -19,6 +19,7 @@ from photon_engine.core.lights import build_lights
 from photon_engine.core.irradiance import IrradianceCache
 from photon_engine.core.photons import GLOBAL, trace_map
 from scenes import icosphere, quad
+from test_irradiance_lookup import own_bins
 
 POWER = 100.0          # W, the point light's
 ABOVE = 0.5            # the light's height over the top of the ball
@@ -77,7 +78,7 @@ def test_the_irradiance_cache_gives_a_balls_lit_side_its_light(radius, floor, to
     for got in (looked, looked_plain):
         assert np.all(got[cap] > 0.2 * e[cap]), f"{np.sum(got[cap] <= 0.2 * e[cap])} of {cap.sum()} points dark"
     # no wall stands near the ball's top: no bin there is taken to have one, and the wall tests change nothing
-    slot, found = walled._slots(points[:, cap], normals[:, cap])
+    slot, found = own_bins(walled, points[:, cap], normals[:, cap])
     wall = walled.walled[slot[found]]
     assert not np.any(wall), f"{np.sum(wall)} of the bins of {found.sum()} points walled"
     assert looked[cap].mean() == pytest.approx(looked_plain[cap].mean(), rel=0.03)

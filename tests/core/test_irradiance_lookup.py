@@ -6,18 +6,35 @@ import pytest
 from photon_engine.core import Settings
 from photon_engine.core.geometry import Geometry
 from photon_engine.core.lights import build_lights
-from photon_engine.core.irradiance import IrradianceCache
-from photon_engine.core.photon_map import NORMAL_COS
+from photon_engine.core.irradiance import IrradianceCache, _bin_keys
+from photon_engine.core.photon_map import NORMAL_COS, plane_tolerance
 from photon_engine.core.photons import GLOBAL, trace_map
 from scenes import cornell_box
+
+
+def own_bins(cache, points, normals):
+    """The bin of each point (q,), and whether it exists (q,)."""
+    keys = _bin_keys(points, normals, cache.cell, cache.origin)
+    slot = np.minimum(np.searchsorted(cache.keys, keys), len(cache.keys) - 1)
+    return slot, cache.keys[slot] == keys
+
+
+def on_plane(cache, points, normals, slot):
+    """(q,) Whether points (3, q) with normals (3, q) lie within plane_tolerance of the planes of bins slot."""
+    bin_position, bin_normal = cache.position[:, slot], cache.normal[:, slot]
+    gap = np.asarray(points, np.float32) - bin_position
+    height = (gap * bin_normal).sum(axis=0)
+    cos = np.clip((np.asarray(normals, np.float32) * bin_normal).sum(axis=0), -1.0, 1.0)
+    dist = np.sqrt((gap * gap).sum(axis=0))
+    return np.abs(height) <= plane_tolerance(cache.radius[slot], dist, height, cos)
 
 
 def lookup_by_brute_force(cache, points, normals, max_radius):
     """IrradianceCache.lookup: the query's own bin when the query is on its plane and no wall stands between
     them, else the first of the CANDIDATES nearest bins (found here among all of them) that faces like the
     query, reaches it (its radius or a cell), has it on its plane and sees it; (irradiance (3, q), own (q,))."""
-    slot, found = cache._slots(points, normals)
-    found &= cache._on_plane(points, normals, slot)
+    slot, found = own_bins(cache, points, normals)
+    found &= on_plane(cache, points, normals, slot)
     found &= cache._sees(points, normals, slot, found)
     out = np.where(found, cache.irradiance[:, slot], 0.0).astype(np.float32)
     gap = cache.position[:, None, :].astype(np.float64) - points[:, :, None].astype(np.float64)
@@ -28,7 +45,7 @@ def lookup_by_brute_force(cache, points, normals, max_radius):
         p, n = points[:, [i] * len(nearest)], normals[:, [i] * len(nearest)]
         agree = (cache.normal[:, nearest] * n).sum(axis=0)
         ok = (agree > NORMAL_COS) & (distance[i, nearest] <= np.maximum(cache.radius[nearest], np.float32(cache.cell)))
-        ok &= cache._on_plane(p, n, nearest)
+        ok &= on_plane(cache, p, n, nearest)
         ok &= cache._sees(p, n, nearest, ok)
         if np.any(ok):
             out[:, i] = cache.irradiance[:, nearest[np.argmax(ok)]]
@@ -58,14 +75,14 @@ def test_the_compiled_lookup_reads_the_bins_the_rules_choose(box_cache):
     got, radius = cache.lookup(points, normals, 0.35, with_radius=True)
     expected, own = lookup_by_brute_force(cache, points, normals, 0.35)
     np.testing.assert_array_equal(got, expected)
-    np.testing.assert_array_equal(radius, np.where(own, cache.radius[cache._slots(points, normals)[0]],
+    np.testing.assert_array_equal(radius, np.where(own, cache.radius[own_bins(cache, points, normals)[0]],
                                                    np.float32(cache.median_radius)))
     # the cases are all there: own bins, fallbacks to a neighbour, and points that read nothing; and own bins
     # on whose plane a point lies but behind a wall from it (the lookup then searches the nearest again)
     assert 0.2 < own.mean() < 1.0 and np.any(~own & (got.sum(axis=0) > 0)) and np.any(got.sum(axis=0) == 0)
-    slot, exists = cache._slots(points, normals)
-    on_plane = exists & cache._on_plane(points, normals, slot)
-    assert np.any(on_plane & ~cache._sees(points, normals, slot, on_plane))
+    slot, exists = own_bins(cache, points, normals)
+    planar = exists & on_plane(cache, points, normals, slot)
+    assert np.any(planar & ~cache._sees(points, normals, slot, planar))
 
 
 def test_without_the_wall_tests_the_same_rules_hold(box_cache):
