@@ -147,7 +147,7 @@ class PhotonMap:
     """Stored photons of one map, structure-of-arrays, in the order of their kd-tree (built as the map is made:
     the photons' order is the tree's from the start, and any index into the map stays valid)."""
 
-    # Points per kd-tree query, and neighbours (points x k): bound the (points x k) arrays to tens of MB.
+    # Points per estimate with walls, and neighbours (points x k): bound its (points x k) arrays to tens of MB.
     QUERY_CHUNK = 1 << 14
     QUERY_NEIGHBOURS = 1 << 21
 
@@ -261,7 +261,8 @@ class PhotonMap:
                     if radius_out is not None:
                         radius_out[near] = radius
                 return out
-        chunk = min(self.QUERY_CHUNK, max(1, self.QUERY_NEIGHBOURS // (k + 2)))
+        # the compiled estimate keeps no (points x k) arrays: in chunks only when walls are tested in numpy
+        chunk = q if occluder is None else min(self.QUERY_CHUNK, max(1, self.QUERY_NEIGHBOURS // (k + 2)))
         for a in range(0, q, chunk):
             b = min(q, a + chunk)
             e, r = self._irradiance(points[:, a:b], np.asarray(normals[:, a:b], np.float32), k, max_radius, kernel,
@@ -320,10 +321,10 @@ class PhotonMap:
         out = np.empty((3, q), np.float32)
         radius = np.empty(q, np.float64)
         skips = np.zeros(0, np.int64) if selves is None else np.ascontiguousarray(selves, np.int64)
+        norm = kernel_norm(kernel)          # a kernel of another name is refused here, by name
         args = (tree.points, tree.split, tree.axes, tree.leaf, self.normal.view(np.uint16), self.power,
                 self.indirect, np.ascontiguousarray(points, np.float32), np.ascontiguousarray(normals, np.float32),
-                k, float(max_radius), skips, KERNELS.index(kernel), kernel_norm(kernel), bool(only_indirect), out,
-                radius)
+                k, float(max_radius), skips, KERNELS.index(kernel), norm, bool(only_indirect), out, radius)
         with kernel_call("kdtree_query") as threads:
             if threads > 1:
                 _estimate_parallel(*args, ESTIMATE_CHUNK)
