@@ -37,6 +37,8 @@ def main():
     settings = properties.to_settings(bpy.context.scene)
     geometry = Geometry(core_scene.positions, core_scene.triangles, core_scene.corner_normals)
     lights = build_lights(core_scene, geometry)
+    from photon_engine.core import prepare_kernels
+    print(prepare_kernels() or "render kernels ready")
     print(f"Cornell box, {args.photons:,} photons emitted, max depth {settings.max_depth}, "
           f"{parallel.WORKERS} threads")
     for run in range(args.repeat):

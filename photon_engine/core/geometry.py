@@ -117,6 +117,12 @@ class Geometry:
             # cost is not charged to the first batch of rays.
             self._scene.run(np.zeros((1, 3), np.float32), np.array([[0, 0, 1]], np.float32), query="OCCLUDED")
 
+    @property
+    def tables(self):
+        """The per-triangle arrays compiled kernels read (core/shading.py): v0, e1, e2, normals, corner_normals,
+        edge_margin, magnitude."""
+        return (self.v0, self.e1, self.e2, self.normals, self.corner_normals, self.edge_margin, self.magnitude)
+
     # --- queries -----------------------------------------------------------------
 
     def intersect(self, origins, directions, tmax=None):
@@ -125,7 +131,15 @@ class Geometry:
         if n == 0 or self._scene is None:
             return Hits(np.full(n, -1, np.int32), np.full(n, np.inf, np.float32),
                         np.zeros(n, np.float32), np.zeros(n, np.float32))
-        o, d, t = self._prepare(origins, directions, tmax)
+        return self.intersect_rows(*self._prepare(origins, directions, tmax))
+
+    def intersect_rows(self, o, d, t):
+        """Nearest hits of rays given as Embree takes them: origins, directions (n, 3) float32 C-contiguous
+        (directions unit) and tmax (n,) float32, which is overwritten."""
+        n = len(o)
+        if n == 0 or self._scene is None:
+            return Hits(np.full(n, -1, np.int32), np.full(n, np.inf, np.float32),
+                        np.zeros(n, np.float32), np.zeros(n, np.float32))
         parts = self._run(o, d, t, "INTERSECT")
         if len(parts) == 1:
             p = parts[0]

@@ -11,9 +11,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import film, sampling, timing
+from . import film, sampling, shading, timing
 from .camera import RayGenerator
-from .geometry import FAR, Geometry
+from .geometry import FAR, Geometry, Surface
 from .lights import build_lights
 from . import materials
 from . import parallel
@@ -150,6 +150,11 @@ class Context:
     # Photon-map terms (Caustics, Photon Map) are evaluated on this many of a
     # pixel's samples, each weighted by spp / that many.
     map_samples: int = 1
+    tables: tuple = None      # the material table as the compiled kernels read it (shading.material_tables)
+
+    def __post_init__(self):
+        if self.tables is None:
+            self.tables = shading.material_tables(self.scene.materials)
 
     @property
     def shaped_lights(self):
@@ -314,12 +319,18 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
 
 def _at_hits(ctx, hits, idx, d):
     """(prim, wo, Surface, material, Coefficients) at the hits idx of rays with directions d."""
+    k = len(idx)
     prim = hits.prim[idx]
+    columns = [np.empty((3, k), np.float32) for _ in range(6)]
+    front, m = np.empty(k, bool), np.empty(k, np.int32)
+    with timing.timed("shading"):
+        shading.surfaces(ctx.geometry.tables, ctx.tables, ctx.scene.material_index, hits.prim, hits.u, hits.v,
+                         np.ascontiguousarray(d, np.float32), np.ascontiguousarray(idx, np.int64), *columns[:3],
+                         front, m, *columns[3:])
+    points, ng, ns, diffuse, specular, transmission = columns
     wo = -gather(d, idx)
-    surface = ctx.geometry.surface(prim, hits.u[idx], hits.v[idx], -wo)
-    m = np.take(ctx.scene.material_index, prim)
-    c = materials.coefficients(ctx.scene.materials, m, np.maximum(sampling.dot(wo, surface.ns), 0.0))
-    return prim, wo, surface, m, c
+    surface = Surface(prim=prim, points=points, ng=ng, ns=ns, front=front)
+    return prim, wo, surface, m, materials.Coefficients(diffuse, specular, transmission)
 
 
 def _specular_bounce(ctx, on, prim, wo, surface, m, c, b, rng):
@@ -330,18 +341,18 @@ def _specular_bounce(ctx, on, prim, wo, surface, m, c, b, rng):
     """
     if len(on) == 0 or not np.any(c.specular[:, on].max(axis=0) + c.transmission[:, on].max(axis=0) > 0.0):
         return None
-    specular = materials.Coefficients(np.zeros((3, len(on)), np.float32), gather(c.specular, on),
-                                      gather(c.transmission, on))
-    bounce = materials.scatter(ctx.scene.materials, m[on], specular, gather(wo, on), gather(surface.ns, on),
-                               surface.front[on], gather(b, on), rng, ng=gather(surface.ng, on))
-    keep = np.flatnonzero(bounce.lobe != materials.LOBE_NONE)
-    if len(keep) == 0:
+    k = len(on)
+    u = sampling.uniform(rng, 4, k)
+    go, lobe = np.empty(k, np.int64), np.empty(k, np.int8)
+    o, d, beta = (np.empty((3, k), np.float32) for _ in range(3))
+    with timing.timed("shading"):
+        count = shading.specular_scatter(ctx.geometry.tables, ctx.tables, np.ascontiguousarray(on, np.int64),
+                                         prim, m, c.specular, c.transmission, np.ascontiguousarray(wo),
+                                         surface.ns, surface.ng, surface.front, surface.points,
+                                         np.ascontiguousarray(b, np.float32), u, go, lobe, o, d, beta)
+    if count == 0:
         return None
-    go = on[keep]
-    d = gather(bounce.direction, keep)
-    beta = gather(gather(b, on) * bounce.weight, keep)
-    o = ctx.geometry.offset_origins(gather(surface.points, go), prim[go], d)
-    return go, bounce.lobe[keep], o, d, beta
+    return go[:count], lobe[:count], o[:, :count], d[:, :count], beta[:, :count]
 
 
 @dataclass
@@ -481,37 +492,40 @@ def final_gather(ctx, surface, rays_per_point, rng):
         # in chunks of points: a batch's memory is bounded whatever the number of gather rays
         return np.concatenate([final_gather(ctx, surface.take(np.arange(a, min(k, a + per))), r, rng)
                                for a in range(0, k, per)], axis=1)
-    owner = np.repeat(np.arange(k), r)
-    u = sampling.uniform(rng, 2, k * r)
-    d = sampling.to_world(sampling.cosine_hemisphere(u[0], u[1]), gather(surface.ns, owner))
-    o = geometry.offset_origins(gather(surface.points, owner), np.repeat(surface.prim, r), d)
-    beta = np.ones((3, k * r), np.float32)
-    found = np.zeros((3, k * r), np.float32)
-    path = np.arange(k * r)
-    inv_pi = np.float32(1.0 / np.pi)
+    g, n = geometry.tables, k * r
+    f32 = np.float32
+    o, d = np.empty((n, 3), f32), np.empty((n, 3), f32)
+    u = sampling.uniform(rng, 2, n)
+    with timing.timed("shading"):
+        shading.gather_rays(g, surface.prim, np.ascontiguousarray(surface.points, f32),
+                            np.ascontiguousarray(surface.ns, f32), r, u, o, d)
+    beta, path = np.ones((n, 3), f32), np.arange(n, dtype=np.int64)
+    next_o, next_d, next_beta, next_path = np.empty_like(o), np.empty_like(d), np.empty_like(beta), np.empty_like(path)
+    found = np.zeros((3, n), f32)
     for depth in range(GATHER_SPECULAR_DEPTH + 1):
-        hits = geometry.intersect(o, d)
-        idx = np.flatnonzero(hits.hit)
-        if len(idx) == 0:
+        if n == 0:
             break
-        prim, wo, s2, m, c = _at_hits(ctx, hits, idx, d)
-        b = gather(beta, idx)
-        diffuse = np.flatnonzero(c.diffuse.max(axis=0) > 0.0)
-        if len(diffuse):
-            p2, n2 = gather(s2.points, diffuse), gather(s2.ns, diffuse)
-            e, blur = maps.irradiance.lookup(p2, n2, maps.max_radius, with_radius=True)
-            close = hits.t[idx[diffuse]] < CLOSE_SHARE * blur
-            if np.any(close):
-                e[:, close] = _close_irradiance(ctx, s2.take(diffuse[close]), rng)
-            _add_unique(found, path[idx[diffuse]], gather(b, diffuse) * gather(c.diffuse, diffuse) * e * inv_pi)
-        if depth == GATHER_SPECULAR_DEPTH:
-            break
-        on = np.flatnonzero(c.specular.max(axis=0) + c.transmission.max(axis=0) > 0.0)
-        step = _specular_bounce(ctx, on, prim, wo, s2, m, c, b, rng) if len(on) else None
-        if step is None:
-            break
-        go, _, o, d, beta = step
-        path = path[idx[go]]
+        hits = geometry.intersect_rows(o[:n], d[:n], np.full(n, FAR, f32))
+        u = sampling.uniform(rng, 4, n)
+        q_points, q_ng, q_ns, q_weight = (np.empty((3, n), f32) for _ in range(4))
+        q_prim, q_path, q_t = np.empty(n, np.int32), np.empty(n, np.int64), np.empty(n, f32)
+        with timing.timed("shading"):
+            n, count = shading.gather_bounce(g, ctx.tables, ctx.scene.material_index, hits.prim, hits.t, hits.u,
+                                             hits.v, d[:n], beta[:n], path[:n], u, depth == GATHER_SPECULAR_DEPTH,
+                                             next_o, next_d, next_beta, next_path, q_points, q_ng, q_ns, q_prim,
+                                             q_weight, q_path, q_t)
+        if count:
+            points, ns = q_points[:, :count], q_ns[:, :count]
+            e, blur = maps.irradiance.lookup(points, ns, maps.max_radius, with_radius=True)
+            close = np.flatnonzero(q_t[:count] < CLOSE_SHARE * blur)
+            if len(close):
+                near = Surface(prim=q_prim[close], points=gather(points, close), ng=gather(q_ng, close),
+                               ns=gather(ns, close), front=np.ones(len(close), bool))
+                e[:, close] = _close_irradiance(ctx, near, rng)
+            with timing.timed("shading"):
+                shading.add_columns(found, q_path[:count], e, np.ascontiguousarray(q_weight[:, :count]))
+        o, next_o, d, next_d = next_o, o, next_d, d
+        beta, next_beta, path, next_path = next_beta, beta, next_path, path
     return found.reshape(3, k, r).mean(axis=2)
 
 

@@ -269,7 +269,8 @@ class IrradianceCache:
         tree = self.tree
         args = (self.keys, self.position, self.normal, self.radius, float(self.cell),
                 np.asarray(self.origin, np.float64), own, tree.points, tree.split, tree.axes, tree.leaf, tree.order,
-                points, normals, float(max_radius), candidates)
+                np.ascontiguousarray(points, np.float32), np.ascontiguousarray(normals, np.float32),
+                float(max_radius), candidates)
         with kernel_call("kdtree_query") as threads:
             if threads > 1:
                 _lookup_parallel(*args, ESTIMATE_CHUNK)

@@ -21,7 +21,7 @@ import numpy as np
 from . import materials, sampling
 from .lights import Targets, allocate
 from .parallel import run_batches
-from .geometry import OFFSET_SCALE, Hits
+from .geometry import FAR, OFFSET_SCALE, Hits
 from .photon_map import PhotonMap, encode_octahedral
 from .sampling import abs_max, dot, gather
 
@@ -190,53 +190,51 @@ def _target_share(light, targets):
 
 
 def trace(kind, scene, geometry, max_depth, o, d, power, rng):
-    """Trace one batch of photons.
+    """Trace one batch of photons from origins o, directions d and powers (3, n).
 
-    Returns ((position, power, direction, normal, indirect) of the stored photons, bounces traced).
+    Python calls Embree once a bounce; everything at the hits (the surface, the material there, storing,
+    roulette, the next ray) is the compiled shading.photon_bounce. Returns ((position, power, direction,
+    normal, indirect) of the stored photons, bounces traced).
     """
-    mats = scene.materials
+    from . import shading, timing
+    g = geometry.tables
+    mt = shading.material_tables(scene.materials)
+    index = scene.material_index
+    caustic = kind == CAUSTIC
+    n = o.shape[1]
+    # rows (n, 3) as Embree takes them; each bounce writes the photons going on into the other pair
+    rays_o = np.ascontiguousarray(o.T, np.float32)
+    rays_d = np.ascontiguousarray(d.T, np.float32)
+    power = np.ascontiguousarray(power.T, np.float32)
+    next_o, next_d, next_power = np.empty_like(rays_o), np.empty_like(rays_d), np.empty_like(power)
     # Caustic paths end at their first diffuse bounce, so every caustic photon
     # still flying has had only specular bounces.
-    bounced = np.zeros(o.shape[1], bool)        # some bounce so far was diffuse
+    bounced, next_bounced = np.zeros(n, bool), np.zeros(n, bool)
     stored = []
     bounces = 0
     for depth in range(max_depth + 1):          # the hit after emission, then max_depth bounces
-        if o.shape[1] == 0:
+        if n == 0:
             break
-        hits = geometry.intersect(o, d)
-        bounces += o.shape[1]
         if depth == 0:
-            hits = _past_the_emitter(geometry, o, d, hits)
-        keep = np.flatnonzero(hits.hit)
-        if len(keep) == 0:
-            break
-        d, power, bounced = gather(d, keep), gather(power, keep), bounced[keep]
-        prim = hits.prim[keep]
-        surface = geometry.surface(prim, hits.u[keep], hits.v[keep], d)
-        p, ns, entering = surface.points, surface.ns, surface.front
-        m = np.take(scene.material_index, prim)
-        wo = -d
-        c = materials.coefficients(mats, m, np.maximum(dot(wo, ns), 0.0))
-        diffuse_here = c.diffuse.max(axis=0) > 0.0
-
-        store = diffuse_here if kind == GLOBAL else diffuse_here & (depth > 0)
-        if np.any(store):
-            at = np.flatnonzero(store)
-            stored.append((gather(p, at), gather(power, at), gather(d, at), gather(ns, at), bounced[at]))
-        if depth == max_depth:
-            break
-
-        bounce = materials.scatter(mats, m, c, wo, ns, entering, power, rng, ng=surface.ng, photons=True)
-        go_on = bounce.lobe != materials.LOBE_NONE
-        if kind == CAUSTIC:
-            # a caustic path ends at its first diffuse surface
-            go_on &= bounce.lobe != materials.LOBE_DIFFUSE
-        bounced |= bounce.lobe == materials.LOBE_DIFFUSE
-        alive = np.flatnonzero(go_on)
-        d = gather(bounce.direction, alive)
-        power = gather(power * bounce.weight, alive)
-        bounced = bounced[alive]
-        o = geometry.offset_origins(gather(p, alive), prim[alive], d)
+            hits = _past_the_emitter(geometry, rays_o.T, rays_d.T, geometry.intersect_rows(
+                rays_o, rays_d, np.full(n, FAR, np.float32)))
+        else:
+            hits = geometry.intersect_rows(rays_o[:n], rays_d[:n], np.full(n, FAR, np.float32))
+        bounces += n
+        u = sampling.uniform(rng, 4, n)
+        kept = [np.empty((3, n), np.float32) for _ in range(4)] + [np.empty(n, bool)]
+        with timing.timed("shading"):
+            alive, count = shading.photon_bounce(
+                g, mt, index, hits.prim, hits.u, hits.v, rays_d[:n], power[:n], bounced[:n], u,
+                not caustic or depth > 0, caustic, depth == max_depth, next_o, next_d, next_power, next_bounced,
+                *kept)
+        if count:
+            stored.append(tuple(field[..., :count] for field in kept))
+        rays_o, next_o = next_o, rays_o
+        rays_d, next_d = next_d, rays_d
+        power, next_power = next_power, power
+        bounced, next_bounced = next_bounced, bounced
+        n = alive
 
     parts = stored or [_NOTHING_STORED]
     return tuple(np.concatenate([s[i] for s in parts], axis=-1) for i in range(5)), bounces

@@ -1,7 +1,7 @@
 """Where a render's time goes: seconds inside native calls (Embree, the compiled kernels) and map reads, by phase.
 
 Embree and the compiled kernels (kd-trees, photon estimates, irradiance
-lookups) run outside the interpreter with the GIL released; the rest of a
+lookups, the work at hits) run outside the interpreter with the GIL released; the rest of a
 render is our own numpy and Python. The calls that
 matter add the seconds they take to process-wide counters (`add`, or the
 `timed` context manager); a `Probe` taken at the start of a render reads how
@@ -13,7 +13,7 @@ or for a core the machine gives to another process, adds nothing. Two
 threads inside Embree for one second count two. So per phase, with W worker
 threads:
 
-    native   = embree + kdtree_build + kdtree_query
+    native   = embree + kdtree_build + kdtree_query + shading
     own      = cpu - native              (our numpy and Python)
     idle     = wall x W - cpu            (cores waiting: serial steps, the interpreter lock, other processes)
 
@@ -26,6 +26,7 @@ Counters:
     kdtree_query    compiled kd-tree queries, with the estimates and the irradiance lookups made in them
     map_estimate    photon-map density estimates (includes their kd-tree queries)
     map_lookup      precomputed-irradiance lookups (includes their kd-tree fallback queries)
+    shading         the compiled work at hits (core/shading.py): surfaces, materials, roulette, next rays
 """
 
 import threading

@@ -37,14 +37,14 @@ def lookup_by_brute_force(cache, points, normals, max_radius):
     found &= on_plane(cache, points, normals, slot)
     found &= cache._sees(points, normals, slot, found)
     out = np.where(found, cache.irradiance[:, slot], 0.0).astype(np.float32)
-    gap = cache.position[:, None, :].astype(np.float64) - points[:, :, None].astype(np.float64)
-    distance = np.sqrt((gap * gap).sum(axis=0))                          # (q, m)
+    bins = cache.position.astype(np.float64)
     for i in np.flatnonzero(~found):
-        nearest = np.argsort(distance[i], kind="stable")[:cache.CANDIDATES]
-        nearest = nearest[distance[i, nearest] < max_radius]
+        distance = np.sqrt(((bins - points[:, i:i + 1].astype(np.float64)) ** 2).sum(axis=0))    # (m,)
+        nearest = np.argsort(distance, kind="stable")[:cache.CANDIDATES]
+        nearest = nearest[distance[nearest] < max_radius]
         p, n = points[:, [i] * len(nearest)], normals[:, [i] * len(nearest)]
         agree = (cache.normal[:, nearest] * n).sum(axis=0)
-        ok = (agree > NORMAL_COS) & (distance[i, nearest] <= np.maximum(cache.radius[nearest], np.float32(cache.cell)))
+        ok = (agree > NORMAL_COS) & (distance[nearest] <= np.maximum(cache.radius[nearest], np.float32(cache.cell)))
         ok &= on_plane(cache, p, n, nearest)
         ok &= cache._sees(p, n, nearest, ok)
         if np.any(ok):
@@ -62,7 +62,7 @@ def box_cache():
     assert cache.occluder is geometry and np.any(cache.walled)     # the boxes stand on the floor: walls
     # points on the surfaces (the photons' own places, jittered along them), their faces' normals
     rng = np.random.default_rng(0)
-    at = rng.integers(0, len(photons), 3000)
+    at = rng.integers(0, len(photons), 12_000)     # about one in a thousand lies behind a wall from its bin
     normals = photons.normal[:, at].astype(np.float32)
     normals /= np.linalg.norm(normals, axis=0)
     jitter = rng.normal(0.0, 0.02, (3, len(at))).astype(np.float32)

@@ -1,0 +1,525 @@
+"""Compiled surface work that photon paths and camera paths share: the shading frame at a hit, the
+material's d / s / t seen from the incoming direction, Russian roulette with a direction from the chosen
+lobe, and the offset of the next ray's origin.
+
+The per-hit functions take and return scalars; the batch kernels below loop over a batch's hits with
+them. They follow geometry.py (hit points kept inside the edges, two-sided normals, offsets scaled by
+the coordinates' magnitude) and materials.py (the d / s / t model, Fresnel, GGX lobes, the reflection
+normal of leaning shading normals), which state each rule and keep numpy forms of them for the
+directions the rest of the core still draws in numpy.
+
+Tables are passed as tuples (Geometry.tables, material_tables): per triangle v0, e1, e2, normals
+(3, nt), corner_normals (3, 3, nt), edge_margin (3, nt), magnitude (nt,); per material diffuse,
+specular, transmission (3, m) and roughness, ior, coat, coat_ior (m,). Random numbers come in from the
+caller's stream (four per hit), so a batch's result depends on its seed alone.
+"""
+
+import math
+
+import numpy as np
+
+from .geometry import OFFSET_SCALE
+from .jit import kernel
+from .materials import LOBE_DIFFUSE, LOBE_NONE, LOBE_SPECULAR, LOBE_TRANSMISSION, SMOOTH_ROUGHNESS
+
+SMOOTH_ALPHA = SMOOTH_ROUGHNESS ** 2
+INV_PI = 1.0 / math.pi
+
+
+def material_tables(materials):
+    """The material table's arrays in the order the kernels take them."""
+    return (materials.diffuse_t, materials.specular_t, materials.transmission_t,
+            np.ascontiguousarray(materials.roughness, np.float32), np.ascontiguousarray(materials.ior, np.float32),
+            np.ascontiguousarray(materials.coat, np.float32), np.ascontiguousarray(materials.coat_ior, np.float32))
+
+
+# --- vectors ---------------------------------------------------------------------------
+
+@kernel(inline="always")
+def _dot(ax, ay, az, bx, by, bz):
+    return ax * bx + ay * by + az * bz
+
+
+@kernel(inline="always")
+def _unit(x, y, z):
+    length = math.sqrt(x * x + y * y + z * z)
+    if length > 0.0:
+        return x / length, y / length, z / length
+    return 0.0, 0.0, 0.0
+
+
+@kernel(inline="always")
+def basis(nx, ny, nz):
+    """Tangents (t, b) with (t, b, n) right-handed for a unit n (Duff et al. 2017), as sampling.orthonormal_basis."""
+    sign = 1.0 if nz >= 0.0 else -1.0
+    a = -1.0 / (sign + nz)
+    b = nx * ny * a
+    return (1.0 + sign * nx * nx * a, sign * b, -sign * nx), (b, sign + ny * ny * a, -ny)
+
+
+@kernel(inline="always")
+def to_world(lx, ly, lz, nx, ny, nz):
+    """A direction given in the frame around unit n (z along n) in world space."""
+    t, b = basis(nx, ny, nz)
+    return (lx * t[0] + ly * b[0] + lz * nx, lx * t[1] + ly * b[1] + lz * ny, lx * t[2] + ly * b[2] + lz * nz)
+
+
+@kernel(inline="always")
+def cosine_direction(u1, u2, nx, ny, nz):
+    """A cosine-distributed direction around unit n (pdf cos / pi), by the polar map of sampling.cosine_hemisphere."""
+    r = math.sqrt(u1)
+    phi = 2.0 * math.pi * u2
+    x, y = r * math.cos(phi), r * math.sin(phi)
+    return to_world(x, y, math.sqrt(max(0.0, 1.0 - x * x - y * y)), nx, ny, nz)
+
+
+# --- the surface at a hit ------------------------------------------------------------------
+
+@kernel(inline="always")
+def surface_at(g, prim, u, v, dx, dy, dz):
+    """The hit point, geometric and shading normals on the side the ray (along d) came from, and whether it
+    met the triangle's front: (px, py, pz, gx, gy, gz, sx, sy, sz, front), as Geometry.surface."""
+    v0, e1, e2, normals, corner_normals, margin = g[0], g[1], g[2], g[3], g[4], g[5]
+    b1 = max(u, margin[1, prim])
+    b2 = max(v, margin[2, prim])
+    b0 = max(1.0 - u - v, margin[0, prim])
+    scale = 1.0 / (b0 + b1 + b2)
+    b1 *= scale
+    b2 *= scale
+    px = v0[0, prim] + b1 * e1[0, prim] + b2 * e2[0, prim]
+    py = v0[1, prim] + b1 * e1[1, prim] + b2 * e2[1, prim]
+    pz = v0[2, prim] + b1 * e1[2, prim] + b2 * e2[2, prim]
+    gx, gy, gz = normals[0, prim], normals[1, prim], normals[2, prim]
+    front = _dot(gx, gy, gz, dx, dy, dz) < 0.0
+    if not front:
+        gx, gy, gz = -gx, -gy, -gz
+    w = 1.0 - u - v
+    sx = w * corner_normals[0, 0, prim] + u * corner_normals[1, 0, prim] + v * corner_normals[2, 0, prim]
+    sy = w * corner_normals[0, 1, prim] + u * corner_normals[1, 1, prim] + v * corner_normals[2, 1, prim]
+    sz = w * corner_normals[0, 2, prim] + u * corner_normals[1, 2, prim] + v * corner_normals[2, 2, prim]
+    length = math.sqrt(sx * sx + sy * sy + sz * sz)
+    if length > 1e-6:
+        s = (-1.0 if _dot(sx, sy, sz, gx, gy, gz) < 0.0 else 1.0) / length
+        sx, sy, sz = sx * s, sy * s, sz * s
+    else:
+        sx, sy, sz = gx, gy, gz
+    return px, py, pz, gx, gy, gz, sx, sy, sz, front
+
+
+@kernel(inline="always")
+def offset_origin(g, prim, px, py, pz, tx, ty, tz):
+    """A ray origin just off triangle prim at p, on the side of direction t (Geometry.offset_origins)."""
+    normals, magnitude = g[3], g[6]
+    nx, ny, nz = normals[0, prim], normals[1, prim], normals[2, prim]
+    m = max(magnitude[prim], max(abs(px), max(abs(py), abs(pz))))
+    step = (OFFSET_SCALE if _dot(nx, ny, nz, tx, ty, tz) >= 0.0 else -OFFSET_SCALE) * m
+    return px + nx * step, py + ny * step, pz + nz * step
+
+
+# --- materials ----------------------------------------------------------------------------
+
+@kernel(inline="always")
+def fresnel(cos_i, eta):
+    """Unpolarised dielectric Fresnel reflectance (materials.fresnel_dielectric); 1 beyond the critical angle."""
+    cos_i = min(max(cos_i, 0.0), 1.0)
+    sin2_t = (1.0 - cos_i * cos_i) / (eta * eta)
+    if sin2_t >= 1.0:
+        return 1.0
+    cos_t = math.sqrt(max(0.0, 1.0 - sin2_t))
+    rs = (cos_i - eta * cos_t) / max(cos_i + eta * cos_t, 1e-30)
+    rp = (eta * cos_i - cos_t) / max(eta * cos_i + cos_t, 1e-30)
+    return 0.5 * (rs * rs + rp * rp)
+
+
+@kernel(inline="always")
+def coefficients_at(mt, m, cos_o):
+    """d, s, t (three 3-tuples) of material m seen at cos(theta_o) (materials.coefficients: a coat's Fresnel
+    share moves from the diffuse base to the specular part)."""
+    diffuse, specular, transmission, coat, coat_ior = mt[0], mt[1], mt[2], mt[5], mt[6]
+    d = (diffuse[0, m], diffuse[1, m], diffuse[2, m])
+    s = (specular[0, m], specular[1, m], specular[2, m])
+    t = (transmission[0, m], transmission[1, m], transmission[2, m])
+    c = coat[m]
+    if c > 0.0:
+        f = fresnel(max(cos_o, 0.0), coat_ior[m])
+        d = (d[0] * (1.0 - f), d[1] * (1.0 - f), d[2] * (1.0 - f))
+        s = (s[0] + c * f, s[1] + c * f, s[2] + c * f)
+    return d, s, t
+
+
+@kernel(inline="always")
+def _g1(cos_theta, alpha):
+    """Smith's masking for GGX (materials.ggx_g1)."""
+    cos2 = min(max(cos_theta * cos_theta, 1e-12), 1.0)
+    tan2 = (1.0 - cos2) / cos2
+    return 1.0 / (1.0 + 0.5 * (math.sqrt(1.0 + alpha * alpha * tan2) - 1.0))
+
+
+@kernel(inline="always")
+def _visible_normal(wx, wy, wz, alpha, u1, u2):
+    """A GGX microfacet normal in the local frame, drawn from the normals wo sees (Heitz 2018)."""
+    vx, vy, vz = _unit(alpha * wx, alpha * wy, wz)
+    lensq = vx * vx + vy * vy
+    if lensq > 0.0:
+        inv = 1.0 / math.sqrt(lensq)
+        t1x, t1y, t1z = -vy * inv, vx * inv, 0.0
+    else:
+        t1x, t1y, t1z = 1.0, 0.0, 0.0
+    t2x, t2y, t2z = vy * t1z - vz * t1y, vz * t1x - vx * t1z, vx * t1y - vy * t1x
+    r = math.sqrt(u1)
+    phi = 2.0 * math.pi * u2
+    p1, p2 = r * math.cos(phi), r * math.sin(phi)
+    s = 0.5 * (1.0 + vz)
+    p2 = (1.0 - s) * math.sqrt(max(0.0, 1.0 - p1 * p1)) + s * p2
+    p3 = math.sqrt(max(0.0, 1.0 - p1 * p1 - p2 * p2))
+    nx = p1 * t1x + p2 * t2x + p3 * vx
+    ny = p1 * t1y + p2 * t2y + p3 * vy
+    nz = p1 * t1z + p2 * t2z + p3 * vz
+    return _unit(alpha * nx, alpha * ny, max(nz, 1e-7))
+
+
+@kernel(inline="always")
+def _microfacet(wox, woy, woz, nx, ny, nz, alpha, u1, u2):
+    """A visible GGX microfacet normal around n for wo, in world space."""
+    t, b = basis(nx, ny, nz)
+    lx, ly, lz = _visible_normal(_dot(wox, woy, woz, t[0], t[1], t[2]), _dot(wox, woy, woz, b[0], b[1], b[2]),
+                                 _dot(wox, woy, woz, nx, ny, nz), alpha, u1, u2)
+    return (lx * t[0] + ly * b[0] + lz * nx, lx * t[1] + ly * b[1] + lz * ny, lx * t[2] + ly * b[2] + lz * nz)
+
+
+@kernel(inline="always")
+def _reflect(wox, woy, woz, nx, ny, nz):
+    c = 2.0 * _dot(wox, woy, woz, nx, ny, nz)
+    return c * nx - wox, c * ny - woy, c * nz - woz
+
+
+@kernel(inline="always")
+def reflection_normal(gx, gy, gz, wox, woy, woz, nx, ny, nz):
+    """The shading normal a camera path reflects about: n, raised towards g just far enough that the mirror
+    of wo rises min(0.9 cos_g, 0.01) above the face (materials.valid_reflection_normal states the rule)."""
+    cos_g = _dot(wox, woy, woz, gx, gy, gz)
+    rx, ry, rz = _reflect(wox, woy, woz, nx, ny, nz)
+    threshold = min(0.9 * cos_g, 0.01)
+    if _dot(rx, ry, rz, gx, gy, gz) >= threshold:
+        return nx, ny, nz
+    c = _dot(nx, ny, nz, gx, gy, gz)
+    tx, ty, tz = nx - c * gx, ny - c * gy, nz - c * gz
+    length = math.sqrt(tx * tx + ty * ty + tz * tz)
+    if length <= 1e-7:
+        return gx, gy, gz
+    tx, ty, tz = tx / length, ty / length, tz / length
+    wx = _dot(wox, woy, woz, tx, ty, tz)
+    wz = max(cos_g, 0.0)
+    a = math.sqrt(wx * wx + wz * wz)
+    phi = 0.5 * (math.atan2(wx, wz) + math.acos(min(max(threshold / max(a, 1e-30), -1.0), 1.0)))
+    sp, cp = math.sin(phi), math.cos(phi)
+    return _unit(sp * tx + cp * gx, sp * ty + cp * gy, sp * tz + cp * gz)
+
+
+@kernel(inline="always")
+def _photon_reflection_weight(wox, woy, woz, wix, wiy, wiz, gx, gy, gz, nx, ny, nz):
+    """The factor a photon's power takes on a reflection about a shading normal (materials.photon_reflection_weight)."""
+    cos_og = _dot(wox, woy, woz, gx, gy, gz)
+    cos_ig = _dot(wix, wiy, wiz, gx, gy, gz)
+    cos_os = abs(_dot(wox, woy, woz, nx, ny, nz))
+    cos_is = abs(_dot(wix, wiy, wiz, nx, ny, nz))
+    if cos_ig > 0.0 and cos_og > 0.0 and cos_og >= min(0.9 * cos_ig, 0.01) and cos_is > 0.0:
+        return cos_os * cos_ig / (cos_og * cos_is)
+    return 0.0
+
+
+@kernel(inline="always")
+def ggx_reflection(wox, woy, woz, wix, wiy, wiz, nx, ny, nz, alpha):
+    """f cos(theta_i) of a GGX reflection lobe of unit reflectance (materials.ggx_reflection)."""
+    cos_o = _dot(wox, woy, woz, nx, ny, nz)
+    cos_i = _dot(wix, wiy, wiz, nx, ny, nz)
+    if cos_o <= 0.0 or cos_i <= 0.0:
+        return 0.0
+    hx, hy, hz = _unit(wox + wix, woy + wiy, woz + wiz)
+    cos_m = _dot(hx, hy, hz, nx, ny, nz)
+    if cos_m <= 0.0:
+        return 0.0
+    a2 = alpha * alpha
+    denom = cos_m * cos_m * (a2 - 1.0) + 1.0
+    d = a2 / (math.pi * denom * denom)
+    return d * _g1(cos_o, alpha) * _g1(cos_i, alpha) / (4.0 * max(cos_o, 1e-7))
+
+
+@kernel(inline="always")
+def scatter_at(mt, m, d, s, t, wo, ns, ng, entering, power, u0, u1, u2, u3, photons):
+    """Russian roulette over d / s / t weighted by the power's colour, and a direction from the chosen lobe
+    (materials.scatter). wo, ns, ng are 3-tuples on wo's side; power the photon's power (or a camera path's
+    throughput). Returns (lobe, (dx, dy, dz), (w0, w1, w2)): the weight multiplies the power; LOBE_NONE
+    ends the path. Photons reflect about ns and take the photon reflection weight; camera paths reflect
+    about reflection_normal and never into the face."""
+    total = power[0] + power[1] + power[2]
+    inv = 1.0 / total if total > 0.0 else 0.0
+    pd = (d[0] * power[0] + d[1] * power[1] + d[2] * power[2]) * inv
+    ps = (s[0] * power[0] + s[1] * power[1] + s[2] * power[2]) * inv
+    pt = (t[0] * power[0] + t[1] * power[1] + t[2] * power[2]) * inv
+    wox, woy, woz = wo
+    nx, ny, nz = ns
+    gx, gy, gz = ng
+    nothing = (LOBE_NONE, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    if u0 < pd:
+        dx, dy, dz = cosine_direction(u1, u2, nx, ny, nz)
+        w = (d[0] / pd, d[1] / pd, d[2] / pd)
+        return LOBE_DIFFUSE, (dx, dy, dz), w
+    alpha = mt[3][m] * mt[3][m]
+    if u0 < pd + ps:
+        if not photons:
+            nx, ny, nz = reflection_normal(gx, gy, gz, wox, woy, woz, nx, ny, nz)
+        if alpha < SMOOTH_ALPHA:
+            dx, dy, dz = _reflect(wox, woy, woz, nx, ny, nz)
+            gain = 1.0
+        else:
+            mx, my, mz = _microfacet(wox, woy, woz, nx, ny, nz, alpha, u1, u2)
+            dx, dy, dz = _reflect(wox, woy, woz, mx, my, mz)
+            cos_i = _dot(dx, dy, dz, nx, ny, nz)
+            gain = _g1(cos_i, alpha) if cos_i > 0.0 else 0.0
+        if photons:
+            gain *= _photon_reflection_weight(wox, woy, woz, dx, dy, dz, gx, gy, gz, nx, ny, nz)
+        elif _dot(dx, dy, dz, gx, gy, gz) <= 0.0:
+            gain = 0.0
+        w = (s[0] / ps * gain, s[1] / ps * gain, s[2] / ps * gain)
+    elif u0 < pd + ps + pt:
+        ior = mt[4][m]
+        eta = ior if entering else 1.0 / ior
+        smooth = alpha < SMOOTH_ALPHA
+        if smooth:
+            mx, my, mz = nx, ny, nz
+        else:
+            mx, my, mz = _microfacet(wox, woy, woz, nx, ny, nz, alpha, u1, u2)
+        cos_om = max(_dot(wox, woy, woz, mx, my, mz), 0.0)
+        through = u3 >= fresnel(cos_om, eta)
+        if through:
+            sin2_t = (1.0 - cos_om * cos_om) / (eta * eta)
+            through = sin2_t < 1.0
+        if through:
+            cos_t = math.sqrt(max(0.0, 1.0 - sin2_t))
+            c = cos_om / eta - cos_t
+            dx, dy, dz = _unit(-wox / eta + c * mx, -woy / eta + c * my, -woz / eta + c * mz)
+        else:
+            dx, dy, dz = _reflect(wox, woy, woz, mx, my, mz)
+        cos_i = _dot(dx, dy, dz, nx, ny, nz)
+        ok = cos_i < 0.0 if through else cos_i > 0.0
+        gain = 0.0
+        if ok:
+            gain = 1.0 if smooth else _g1(abs(cos_i), alpha)
+        w = (t[0] / pt * gain, t[1] / pt * gain, t[2] / pt * gain)
+    else:
+        return nothing
+    if not (math.isfinite(w[0]) and math.isfinite(w[1]) and math.isfinite(w[2])):
+        return nothing
+    if max(w[0], max(w[1], w[2])) <= 0.0:
+        return nothing
+    lobe = LOBE_SPECULAR if u0 < pd + ps else LOBE_TRANSMISSION
+    return lobe, (dx, dy, dz), w
+
+
+# --- batch kernels ------------------------------------------------------------------------
+
+@kernel()
+def photon_bounce(g, mt, material_index, hit_prim, hit_u, hit_v, d, power, bounced, u, store, caustic, last,
+                  next_o, next_d, next_power, next_bounced, kept_position, kept_power, kept_direction,
+                  kept_normal, kept_bounced):
+    """One bounce of a batch of photons (rows of d, power: (n, 3)) whose rays found hit_prim (-1: none).
+
+    A hit on a surface with a diffuse part stores the photon when `store` (its position, power, direction
+    of travel, shading normal and whether some bounce was diffuse, into the kept_* columns); unless this
+    is the `last` bounce, roulette then picks a lobe (u: four numbers per photon, (4, n)) and the photons
+    that go on are written, in order, to the next_* rows, their origins just off the surface. A caustic
+    path (`caustic`) ends at its first diffuse surface. Returns (photons going on, photons stored).
+    """
+    alive = 0
+    kept = 0
+    for i in range(hit_prim.shape[0]):
+        prim = hit_prim[i]
+        if prim < 0:
+            continue
+        dx, dy, dz = d[i, 0], d[i, 1], d[i, 2]
+        px, py, pz, gx, gy, gz, sx, sy, sz, front = surface_at(g, prim, hit_u[i], hit_v[i], dx, dy, dz)
+        m = material_index[prim]
+        cd, cs, ct = coefficients_at(mt, m, -_dot(dx, dy, dz, sx, sy, sz))
+        p = (power[i, 0], power[i, 1], power[i, 2])
+        if store and max(cd[0], max(cd[1], cd[2])) > 0.0:
+            kept_position[0, kept], kept_position[1, kept], kept_position[2, kept] = px, py, pz
+            kept_power[0, kept], kept_power[1, kept], kept_power[2, kept] = p[0], p[1], p[2]
+            kept_direction[0, kept], kept_direction[1, kept], kept_direction[2, kept] = dx, dy, dz
+            kept_normal[0, kept], kept_normal[1, kept], kept_normal[2, kept] = sx, sy, sz
+            kept_bounced[kept] = bounced[i]
+            kept += 1
+        if last:
+            continue
+        lobe, w, weight = scatter_at(mt, m, cd, cs, ct, (-dx, -dy, -dz), (sx, sy, sz), (gx, gy, gz), front, p,
+                                     u[0, i], u[1, i], u[2, i], u[3, i], True)
+        if lobe == LOBE_NONE or (caustic and lobe == LOBE_DIFFUSE):
+            continue
+        ox, oy, oz = offset_origin(g, prim, px, py, pz, w[0], w[1], w[2])
+        next_o[alive, 0], next_o[alive, 1], next_o[alive, 2] = ox, oy, oz
+        next_d[alive, 0], next_d[alive, 1], next_d[alive, 2] = w[0], w[1], w[2]
+        next_power[alive, 0] = p[0] * weight[0]
+        next_power[alive, 1] = p[1] * weight[1]
+        next_power[alive, 2] = p[2] * weight[2]
+        next_bounced[alive] = bounced[i] or lobe == LOBE_DIFFUSE
+        alive += 1
+    return alive, kept
+
+
+@kernel()
+def surfaces(g, mt, material_index, hit_prim, hit_u, hit_v, d, idx, points, ng, ns, front, material, diffuse,
+             specular, transmission):
+    """The Surface and the d / s / t at the hits idx of rays with directions d (3, n), into the (3, k) and (k,)
+    outputs (the camera pass's shading at hits: Geometry.surface and materials.coefficients in one loop)."""
+    for j in range(idx.shape[0]):
+        i = idx[j]
+        prim = hit_prim[i]
+        dx, dy, dz = d[0, i], d[1, i], d[2, i]
+        px, py, pz, gx, gy, gz, sx, sy, sz, f = surface_at(g, prim, hit_u[i], hit_v[i], dx, dy, dz)
+        m = material_index[prim]
+        cd, cs, ct = coefficients_at(mt, m, -_dot(dx, dy, dz, sx, sy, sz))
+        points[0, j], points[1, j], points[2, j] = px, py, pz
+        ng[0, j], ng[1, j], ng[2, j] = gx, gy, gz
+        ns[0, j], ns[1, j], ns[2, j] = sx, sy, sz
+        front[j] = f
+        material[j] = m
+        for c in range(3):
+            diffuse[c, j] = cd[c]
+            specular[c, j] = cs[c]
+            transmission[c, j] = ct[c]
+
+
+@kernel()
+def specular_scatter(g, mt, on, prim, material, specular, transmission, wo, ns, ng, front, points, beta, u,
+                     go, lobes, origins, directions, weights):
+    """Roulette over the specular part (s, t) of the hits `on` of a camera path, and their new rays.
+
+    The paths that go on are written in order: go (their hit), their lobe, ray origin and direction (3, j)
+    and throughput (3, j) = beta x the lobe's weight. Returns how many go on.
+    """
+    count = 0
+    zero = (0.0, 0.0, 0.0)
+    for j in range(on.shape[0]):
+        h = on[j]
+        b = (beta[0, h], beta[1, h], beta[2, h])
+        lobe, w, weight = scatter_at(mt, material[h], zero, (specular[0, h], specular[1, h], specular[2, h]),
+                                     (transmission[0, h], transmission[1, h], transmission[2, h]),
+                                     (wo[0, h], wo[1, h], wo[2, h]), (ns[0, h], ns[1, h], ns[2, h]),
+                                     (ng[0, h], ng[1, h], ng[2, h]), front[h], b, u[0, j], u[1, j], u[2, j],
+                                     u[3, j], False)
+        if lobe == LOBE_NONE:
+            continue
+        ox, oy, oz = offset_origin(g, prim[h], points[0, h], points[1, h], points[2, h], w[0], w[1], w[2])
+        go[count] = h
+        lobes[count] = lobe
+        origins[0, count], origins[1, count], origins[2, count] = ox, oy, oz
+        directions[0, count], directions[1, count], directions[2, count] = w[0], w[1], w[2]
+        for c in range(3):
+            weights[c, count] = b[c] * weight[c]
+        count += 1
+    return count
+
+
+@kernel()
+def gather_rays(g, prim, points, ns, per_point, u, origins, directions):
+    """per_point cosine-distributed rays from each of k surface points (3, k) into origins, directions
+    (k x per_point, 3) rows (a point's rays one after another); u (2, k x per_point)."""
+    for i in range(points.shape[1]):
+        for j in range(per_point):
+            r = i * per_point + j
+            dx, dy, dz = cosine_direction(u[0, r], u[1, r], ns[0, i], ns[1, i], ns[2, i])
+            ox, oy, oz = offset_origin(g, prim[i], points[0, i], points[1, i], points[2, i], dx, dy, dz)
+            origins[r, 0], origins[r, 1], origins[r, 2] = ox, oy, oz
+            directions[r, 0], directions[r, 1], directions[r, 2] = dx, dy, dz
+
+
+@kernel()
+def gather_bounce(g, mt, material_index, hit_prim, hit_t, hit_u, hit_v, d, beta, path, u, last, next_o, next_d,
+                  next_beta, next_path, q_points, q_ng, q_ns, q_prim, q_weight, q_path, q_t):
+    """One bounce of final-gather rays (rows of d, beta: (n, 3); path: the gather ray each belongs to).
+
+    At a hit on a surface with a diffuse part, a query for the precomputed irradiance is written (point,
+    normals, triangle, weight = beta x albedo / pi, path, hit distance) to the q_* columns; unless `last`,
+    roulette over the specular part then sends the ray on, as a camera path goes on (the next_* rows, in
+    order). Returns (rays going on, queries).
+    """
+    alive = 0
+    queries = 0
+    zero = (0.0, 0.0, 0.0)
+    for i in range(hit_prim.shape[0]):
+        prim = hit_prim[i]
+        if prim < 0:
+            continue
+        dx, dy, dz = d[i, 0], d[i, 1], d[i, 2]
+        px, py, pz, gx, gy, gz, sx, sy, sz, front = surface_at(g, prim, hit_u[i], hit_v[i], dx, dy, dz)
+        m = material_index[prim]
+        cd, cs, ct = coefficients_at(mt, m, -_dot(dx, dy, dz, sx, sy, sz))
+        b = (beta[i, 0], beta[i, 1], beta[i, 2])
+        if max(cd[0], max(cd[1], cd[2])) > 0.0:
+            q_points[0, queries], q_points[1, queries], q_points[2, queries] = px, py, pz
+            q_ng[0, queries], q_ng[1, queries], q_ng[2, queries] = gx, gy, gz
+            q_ns[0, queries], q_ns[1, queries], q_ns[2, queries] = sx, sy, sz
+            for c in range(3):
+                q_weight[c, queries] = b[c] * cd[c] * INV_PI
+            q_prim[queries] = prim
+            q_path[queries] = path[i]
+            q_t[queries] = hit_t[i]
+            queries += 1
+        if last or max(cs[0], max(cs[1], cs[2])) + max(ct[0], max(ct[1], ct[2])) <= 0.0:
+            continue
+        lobe, w, weight = scatter_at(mt, m, zero, cs, ct, (-dx, -dy, -dz), (sx, sy, sz), (gx, gy, gz), front, b,
+                                     u[0, i], u[1, i], u[2, i], u[3, i], False)
+        if lobe == LOBE_NONE:
+            continue
+        ox, oy, oz = offset_origin(g, prim, px, py, pz, w[0], w[1], w[2])
+        next_o[alive, 0], next_o[alive, 1], next_o[alive, 2] = ox, oy, oz
+        next_d[alive, 0], next_d[alive, 1], next_d[alive, 2] = w[0], w[1], w[2]
+        for c in range(3):
+            next_beta[alive, c] = b[c] * weight[c]
+        next_path[alive] = path[i]
+        alive += 1
+    return alive, queries
+
+
+@kernel()
+def add_columns(target, columns, values, scale):
+    """target[:, columns[j]] += values[:, j] x scale[:, j] (columns may repeat)."""
+    for j in range(columns.shape[0]):
+        c = columns[j]
+        for row in range(target.shape[0]):
+            target[row, c] += values[row, j] * scale[row, j]
+
+
+def warm_up():
+    """Compile the kernels for the argument types a render passes (one triangle, one material)."""
+    from .scene import Materials
+    tri = np.zeros((3, 1), np.float32)
+    g = (tri, np.array([[1.0], [0.0], [0.0]], np.float32), np.array([[0.0], [1.0], [0.0]], np.float32),
+         np.array([[0.0], [0.0], [1.0]], np.float32), np.zeros((3, 3, 1), np.float32), tri.copy(),
+         np.ones(1, np.float32))
+    mt = material_tables(Materials.build([{}]))
+    index = np.zeros(1, np.int32)
+    prim, uv = np.zeros(1, np.int32), np.full(1, 0.25, np.float32)
+    rows = np.array([[0.0, 0.0, -1.0]], np.float32)
+    u = np.full((4, 1), 0.5, np.float32)
+    columns = lambda: np.zeros((3, 1), np.float32)
+    for flag in (False, True):
+        photon_bounce(g, mt, index, prim, uv, uv, rows, np.ones((1, 3), np.float32), np.zeros(1, bool), u, flag,
+                      flag, flag, np.empty((1, 3), np.float32), np.empty((1, 3), np.float32),
+                      np.empty((1, 3), np.float32), np.empty(1, bool), columns(), columns(), columns(), columns(),
+                      np.empty(1, bool))
+    idx = np.zeros(1, np.int64)
+    s = [columns() for _ in range(3)]
+    front, material = np.ones(1, bool), np.zeros(1, np.int32)
+    surfaces(g, mt, index, prim, uv, uv, rows.T.copy(), idx, *s, front, material, columns(), columns(), columns())
+    specular_scatter(g, mt, idx, prim, material, columns(), columns(), columns(), s[2], s[1], front, s[0],
+                     np.ones((3, 1), np.float32), u, np.empty(1, np.int64), np.empty(1, np.int8), columns(),
+                     columns(), columns())
+    gather_rays(g, prim, s[0], s[2], 2, np.full((2, 2), 0.5, np.float32), np.empty((2, 3), np.float32),
+                np.empty((2, 3), np.float32))
+    for flag in (False, True):
+        gather_bounce(g, mt, index, prim, uv, uv, uv, rows, np.ones((1, 3), np.float32), idx, u, flag,
+                      np.empty((1, 3), np.float32), np.empty((1, 3), np.float32), np.empty((1, 3), np.float32),
+                      np.empty(1, np.int64), columns(), columns(), columns(), np.empty(1, np.int32), columns(),
+                      np.empty(1, np.int64), np.empty(1, np.float32))
+    add_columns(columns(), idx, columns(), columns())

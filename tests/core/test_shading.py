@@ -1,0 +1,115 @@
+"""The compiled work at hits (core/shading.py) against the numpy statements of the same rules
+(Geometry.surface, materials.coefficients, materials.scatter), fed the same hits and random numbers."""
+
+import numpy as np
+import pytest
+
+from photon_engine.core import materials, shading
+from photon_engine.core.geometry import Geometry
+from photon_engine.core.jit import kernel
+from photon_engine.core.scene import Materials
+from scenes import icosphere
+
+
+class Fixed:
+    """A stand-in random generator that hands out given numbers (materials.scatter draws four per hit)."""
+
+    def __init__(self, numbers):
+        self.numbers = numbers
+
+    def random(self, shape, dtype):
+        assert shape == self.numbers.shape
+        return self.numbers.astype(dtype)
+
+
+@kernel()
+def _scatter(mt, m, d, s, t, wo, ns, ng, front, power, u, photons, lobe, direction, weight):
+    """shading.scatter_at over columns, for the comparison."""
+    for i in range(m.shape[0]):
+        col = lambda a: (a[0, i], a[1, i], a[2, i])
+        lobe[i], w, g = shading.scatter_at(mt, m[i], col(d), col(s), col(t), col(wo), col(ns), col(ng), front[i],
+                                           col(power), u[0, i], u[1, i], u[2, i], u[3, i], photons)
+        for c in range(3):
+            direction[c, i] = w[c]
+            weight[c, i] = g[c]
+
+
+@pytest.fixture(scope="module")
+def hits():
+    """A sphere with leaning shading normals, random materials on its faces, and random rays' hits on it
+    (from outside and from inside, so both sides and both directions of the interface are met)."""
+    rng = np.random.default_rng(7)
+    positions, triangles = icosphere(1.0, subdivisions=2)
+    corner_normals = positions[triangles] + rng.normal(0.0, 0.3, (len(triangles), 3, 3))
+    corner_normals /= np.linalg.norm(corner_normals, axis=2, keepdims=True)
+    geometry = Geometry(positions, triangles, corner_normals)
+    rows = []
+    for i in range(12):
+        d, s, t = rng.dirichlet([1.0, 1.0, 1.0, 0.3], size=3).T[:3] * rng.uniform(0.5, 1.0)
+        rows.append(dict(name=f"m{i}", diffuse=d, specular=s, transmission=t, ior=rng.uniform(1.1, 2.0),
+                         roughness=[0.0, 0.0005, 0.05, 0.3, 0.8][i % 5], coat=[0.0, 0.7][i % 2] * (i % 3 > 0),
+                         coat_ior=1.5))
+    table = Materials.build(rows)
+    material_index = rng.integers(0, len(rows), len(triangles)).astype(np.int32)
+    n = 6000
+    outside = rng.uniform(0, 1, n) < 0.5
+    start = rng.normal(size=(3, n))
+    start *= np.where(outside, 3.0, 0.5) / np.linalg.norm(start, axis=0)
+    aim = rng.normal(size=(3, n)) * 0.4
+    d = aim - start
+    d /= np.linalg.norm(d, axis=0)
+    h = geometry.intersect(start.astype(np.float32), d.astype(np.float32))
+    assert h.hit.mean() > 0.9
+    return geometry, table, material_index, h, d.astype(np.float32)
+
+
+def test_the_surface_and_the_material_at_hits_are_those_of_the_numpy_rules(hits):
+    geometry, table, material_index, h, d = hits
+    idx = np.flatnonzero(h.hit)
+    k = len(idx)
+    out = [np.empty((3, k), np.float32) for _ in range(6)]
+    front, m = np.empty(k, bool), np.empty(k, np.int32)
+    shading.surfaces(geometry.tables, shading.material_tables(table), material_index, h.prim, h.u, h.v, d, idx,
+                     *out[:3], front, m, *out[3:])
+    surface = geometry.surface(h.prim[idx], h.u[idx], h.v[idx], d[:, idx])
+    expected_m = material_index[h.prim[idx]]
+    c = materials.coefficients(table, expected_m, np.maximum((-d[:, idx] * surface.ns).sum(axis=0), 0.0))
+    np.testing.assert_array_equal(m, expected_m)
+    np.testing.assert_array_equal(front, surface.front)
+    assert 0.2 < front.mean() < 0.8                        # both sides were met
+    for got, want in zip(out, (surface.points, surface.ng, surface.ns, c.diffuse, c.specular, c.transmission)):
+        np.testing.assert_allclose(got, want, rtol=1e-5, atol=2e-6)
+    origins = geometry.offset_origins(surface.points, h.prim[idx], -surface.ng)
+    got = np.array([shading.offset_origin(geometry.tables, h.prim[i], *surface.points[:, j], *-surface.ng[:, j])
+                    for j, i in enumerate(idx[:200])]).T
+    np.testing.assert_allclose(got, origins[:, :200], rtol=1e-6, atol=1e-7)
+
+
+@pytest.mark.parametrize("photons", [False, True])
+def test_roulette_and_the_lobes_draw_what_the_numpy_rules_draw_from_the_same_numbers(hits, photons):
+    geometry, table, material_index, h, d = hits
+    idx = np.flatnonzero(h.hit)
+    k = len(idx)
+    surface = geometry.surface(h.prim[idx], h.u[idx], h.v[idx], d[:, idx])
+    m = material_index[h.prim[idx]]
+    wo = np.ascontiguousarray(-d[:, idx])
+    c = materials.coefficients(table, m, np.maximum((wo * surface.ns).sum(axis=0), 0.0))
+    rng = np.random.default_rng(3)
+    power = rng.uniform(0.1, 1.0, (3, k)).astype(np.float32)
+    u = rng.random((4, k), dtype=np.float32)
+    want = materials.scatter(table, m, c, wo, surface.ns, surface.front, power, Fixed(u), ng=surface.ng,
+                             photons=photons)
+    lobe, direction, weight = np.empty(k, np.int64), np.empty((3, k), np.float32), np.empty((3, k), np.float32)
+    _scatter(shading.material_tables(table), m, c.diffuse, c.specular, c.transmission, wo, surface.ns, surface.ng,
+             surface.front, power, u, photons, lobe, direction, weight)
+    # every lobe, and paths ended by roulette and by a direction into the surface, are among the cases
+    assert all(np.any(want.lobe == lobe_) for lobe_ in range(4))
+    same = lobe == want.lobe
+    assert same.mean() > 0.999          # a different lobe only where float32 rounding moves a threshold
+    go = same & (lobe != materials.LOBE_NONE)
+    # numpy works in float32, the kernel in float64: a grazing GGX sample magnifies the difference, in a few
+    # columns of 10,000
+    for got, reference in ((direction, want.direction), (weight, want.weight)):
+        close = np.isclose(got[:, go], reference[:, go], rtol=1e-4, atol=1e-5).all(axis=0)
+        assert close.mean() > 0.999
+        np.testing.assert_allclose(got[:, go], reference[:, go], rtol=1e-2, atol=1e-3)
