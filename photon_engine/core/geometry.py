@@ -154,7 +154,13 @@ class Geometry:
         n = origins.shape[1]
         if n == 0 or self._scene is None:
             return np.zeros(n, bool)
-        o, d, t = self._prepare(origins, directions, tmax)
+        return self.occluded_rows(*self._prepare(origins, directions, tmax))
+
+    def occluded_rows(self, o, d, t):
+        """occluded() of rays given as Embree takes them (see intersect_rows)."""
+        n = len(o)
+        if n == 0 or self._scene is None:
+            return np.zeros(n, bool)
         parts = self._run(o, d, t, "OCCLUDED")
         return (parts[0] if len(parts) == 1 else np.concatenate(parts)) == 0
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import film, sampling, shading, timing
+from . import direct, film, sampling, shading, timing
 from .camera import RayGenerator
 from .geometry import FAR, Geometry, Surface
 from .lights import build_lights
@@ -151,15 +151,18 @@ class Context:
     # pixel's samples, each weighted by spp / that many.
     map_samples: int = 1
     tables: tuple = None      # the material table as the compiled kernels read it (shading.material_tables)
+    light_table: object = None  # the lights as the compiled kernels read them (direct.LightTable)
 
     def __post_init__(self):
         if self.tables is None:
             self.tables = shading.material_tables(self.scene.materials)
+        if self.light_table is None:
+            self.light_table = direct.LightTable.build(self.lights)
 
     @property
     def shaped_lights(self):
         """Lights a ray can meet: area lights and round lights with a radius."""
-        return [light for light in self.lights if getattr(light, "has_shape", False)]
+        return [light for light in self.lights if light.has_shape]
 
 
 def _camera_pass(scene, settings, geometry, lights, maps, report):
@@ -383,11 +386,11 @@ def surface_terms(ctx, surface, m, c, wo, map_sample, first, rng):
     # I1 and glossy direct light: one light sample per light, shared by both lobes
     if ctx.lights:
         part = surface.take(need)
-        wi, li, point = sample_direct(ctx.geometry, ctx.lights, part, rng)
+        wi, li, point = direct.sample_direct(ctx.geometry, ctx.light_table, part, rng)
         cos = sampling.dot(gather(part.ns, point), wi)
-        direct = np.zeros((3, k), np.float32)
-        _add(direct, need[point], li * np.maximum(cos, 0.0))
-        terms.direct = kd * direct * inv_pi
+        arriving = np.zeros((3, k), np.float32)
+        _add(arriving, need[point], li * np.maximum(cos, 0.0))
+        terms.direct = kd * arriving * inv_pi
         if np.any(glossy):
             alpha = np.square(np.take(scene.materials.roughness, m[need][point])).astype(np.float32)
             w = gather(wo, need[point])
@@ -432,33 +435,6 @@ def _reflected(k, kd, at, irradiance):
     out = np.zeros((3, k), np.float32)
     scatter(out, at, gather(kd, at) * irradiance * np.float32(1.0 / np.pi))
     return out
-
-
-def sample_direct(geometry, lights, surface, rng):
-    """One light sample per light at each point, with shadow rays.
-
-    Returns (wi (3, j), li (3, j), point (j,)): the unoccluded samples that
-    arrive on the side the surface is seen from (by both normals: the
-    geometric test stops light leaking through thin walls), their radiance /
-    pdf, and the index of their point.
-    """
-    k = surface.points.shape[1]
-    ws, ls, ps = [], [], []
-    for light in lights:
-        s = light.sample_li(surface.points, surface.ns, rng)
-        li = np.broadcast_to(s.li, (3, k))
-        ok = np.flatnonzero((sampling.dot(surface.ns, s.wi) > 0.0) & (sampling.dot(surface.ng, s.wi) > 0.0)
-                            & (li.max(axis=0) > 0.0))
-        if len(ok) == 0:
-            continue
-        w = gather(s.wi, ok)
-        free = ~geometry.shadowed(gather(surface.points, ok), surface.prim[ok], w, s.tmax[ok])
-        ws.append(w[:, free])
-        ls.append(gather(li, ok[free]))
-        ps.append(ok[free])
-    if not ws:
-        return np.zeros((3, 0), np.float32), np.zeros((3, 0), np.float32), np.zeros(0, np.int64)
-    return np.concatenate(ws, axis=1), np.concatenate(ls, axis=1), np.concatenate(ps)
 
 
 # A gather ray that meets a surface closer than this share of the map's
@@ -540,7 +516,7 @@ def _close_irradiance(ctx, surface, rng):
     k = surface.points.shape[1]
     e = np.zeros((3, k), np.float32)
     if ctx.lights:
-        wi, li, point = sample_direct(geometry, ctx.lights, surface, rng)
+        wi, li, point = direct.sample_direct(geometry, ctx.light_table, surface, rng)
         _add(e, point, li * np.maximum(sampling.dot(gather(surface.ns, point), wi), 0.0))
     if maps.caustic_map is not None and len(maps.caustic_map):
         e += maps.caustic_map.irradiance(surface.points, surface.ns, ctx.settings.caustic_gather, maps.max_radius,

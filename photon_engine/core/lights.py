@@ -187,7 +187,56 @@ def _spot_cosines(u, cos_half, smooth):
     return np.where(in_band, cos_half + smooth * x, cos_half + smooth + (v - band))
 
 
-class _RoundEmitter:
+class Light:
+    """What every light at render time offers the two stages; the types below fill it in.
+
+    power()                     emitted power (3,) [W]
+    emit(n, rng)                n photons whose powers sum to it (Photons)
+    emit_toward(n, rng, targets) n photons aimed at the target spheres, weighted by 1 / pdf
+    sample_li(points, normals, rng)  one direction towards the light per point (LightSample)
+    visible(origins, directions, tmax)  where rays see the light before tmax: (mask (n,), radiance)
+    preprocess(scene_sphere)    told the scene's bounding sphere (centre (3,), radius) before any of these
+    emission_center()           (3, 1) where a small light's photons leave from, or None (area, at infinity)
+
+    has_shape: a ray can meet the light (visible() is then defined); camera_visible: the camera sees it.
+    """
+
+    name = "light"
+    has_shape = False
+    camera_visible = False
+
+    def preprocess(self, scene_sphere):
+        """Nothing to do by default: only lights at infinity need the scene's size."""
+
+    def emission_center(self):
+        return None
+
+    def power(self):
+        raise NotImplementedError
+
+    def emit(self, n, rng):
+        raise NotImplementedError
+
+    def emit_toward(self, n, rng, targets):
+        raise NotImplementedError
+
+    def sample_li(self, points, normals, rng):
+        raise NotImplementedError
+
+    def visible(self, origins, directions, tmax):
+        raise NotImplementedError(f"{type(self).__name__} cannot be met by a ray (has_shape is False)")
+
+
+class _AtInfinity(Light):
+    """A light beyond the scene (sun, world): its photons cover the scene's bounding sphere."""
+
+    scene_sphere = None     # (centre (3,), radius), given by preprocess
+
+    def preprocess(self, scene_sphere):
+        self.scene_sphere = scene_sphere
+
+
+class _RoundEmitter(Light):
     """Shared by point and spot lights: intensity I from a point, a sphere, or a disk.
 
     With a radius r and soft falloff (Blender's default) the light is a disk of
@@ -203,6 +252,9 @@ class _RoundEmitter:
         self.has_shape = self.radius > 0.0   # a true point can never be hit by a ray
         self.camera_visible = bool(camera_visible) and self.has_shape
         self.radiance = self.intensity / np.float32(np.pi * self.radius ** 2) if self.has_shape else None
+
+    def emission_center(self):
+        return self.position
 
     def _sample(self, p, rng):
         """(wi, tmax, li before any cone) for points p."""
@@ -379,8 +431,7 @@ class Spot(_RoundEmitter):
         return _photons(origins, directions, self.intensity.astype(np.float64) * (cone / (n * pdf)))
 
 
-class Sun:
-    camera_visible = False
+class Sun(_AtInfinity):
 
     def __init__(self, record: SunLight):
         self.name = record.name
@@ -393,7 +444,6 @@ class Sun:
         # uniform-cone estimate L * solid angle = E * 2 / (1 + cos(half)).
         scale = 2.0 / (1.0 + self.cos_max) if half > 0.0 else 1.0
         self.li = column(np.asarray(record.irradiance, dtype=np.float64) * scale)
-        self.scene_sphere = None  # (centre (3,), radius), set by build_lights
         # A sun with an angle is a disk in the sky that mirrors and glass show (as in Cycles); the
         # camera does not see it directly.
         self.has_shape = half > 0.0
@@ -439,7 +489,7 @@ class Sun:
         return LightSample(wi, np.full(n, FAR, np.float32), np.broadcast_to(self.li, (3, n)))
 
 
-class Area:
+class Area(Light):
     def __init__(self, record: AreaLight):
         self.name = record.name
         self.center = column(record.center)
@@ -511,7 +561,7 @@ class Area:
         return seen, self.radiance * self.spread_factor(-denom)
 
 
-class EmissiveTriangles:
+class EmissiveTriangles(Light):
     """Every emissive triangle as one light, a triangle chosen in proportion to area x radiance."""
 
     name = "emissive meshes"
@@ -574,7 +624,7 @@ class EmissiveTriangles:
                            np.take(self.radiance, pick, axis=1) * g)
 
 
-class World:
+class World(_AtInfinity):
     """Constant background radiance, sampled cosine-weighted around the shading normal."""
 
     name = "world"
@@ -582,7 +632,6 @@ class World:
 
     def __init__(self, radiance):
         self.radiance = column(radiance)
-        self.scene_sphere = None  # (centre (3,), radius), set by build_lights
 
     def power(self):
         # the flux into the scene's bounding sphere from every direction: L x 4 pi x pi R^2
@@ -627,6 +676,5 @@ def build_lights(scene, geometry):
         lights.append(World(scene.world))
     sphere = scene_sphere(scene)
     for light in lights:
-        if hasattr(light, "scene_sphere"):
-            light.scene_sphere = sphere
+        light.preprocess(sphere)
     return lights

@@ -180,7 +180,7 @@ _malloc_trim = None
 
 def _target_share(light, targets):
     """Rough share of a light's photons that can reach the targets (for splitting the caustic count)."""
-    position = getattr(light, "position", None)
+    position = light.emission_center()
     if position is None:
         return 1.0
     to = targets.centers - position.astype(np.float64)

@@ -490,13 +490,18 @@ def add_columns(target, columns, values, scale):
             target[row, c] += values[row, j] * scale[row, j]
 
 
+def warm_up_tables():
+    """Geometry.tables of one triangle, for warm-ups."""
+    tri = np.zeros((3, 1), np.float32)
+    return (tri, np.array([[1.0], [0.0], [0.0]], np.float32), np.array([[0.0], [1.0], [0.0]], np.float32),
+            np.array([[0.0], [0.0], [1.0]], np.float32), np.zeros((3, 3, 1), np.float32), tri.copy(),
+            np.ones(1, np.float32))
+
+
 def warm_up():
     """Compile the kernels for the argument types a render passes (one triangle, one material)."""
     from .scene import Materials
-    tri = np.zeros((3, 1), np.float32)
-    g = (tri, np.array([[1.0], [0.0], [0.0]], np.float32), np.array([[0.0], [1.0], [0.0]], np.float32),
-         np.array([[0.0], [0.0], [1.0]], np.float32), np.zeros((3, 3, 1), np.float32), tri.copy(),
-         np.ones(1, np.float32))
+    g = warm_up_tables()
     mt = material_tables(Materials.build([{}]))
     index = np.zeros(1, np.int32)
     prim, uv = np.zeros(1, np.int32), np.full(1, 0.25, np.float32)

@@ -84,7 +84,7 @@ def test_sun_sends_its_strength_into_the_scene_from_within_its_angle():
     angle = np.radians(10)
     light = L.Sun(SunLight("Sun", np.array([0.0, 0.6, -0.8]), np.full(3, 3.0), angle))
     center, radius = np.array([0.0, 0.0, 1.0]), 4.0
-    light.scene_sphere = (center, radius)
+    light.preprocess((center, radius))
     ph = light.emit(N, sampling.rng(0, 0, 3))
     # radiance E / (pi sin^2 a) over the cone's solid angle, through the sphere's cross-section
     half = angle / 2
@@ -133,7 +133,7 @@ def test_emissive_triangles_and_the_world_emit_their_power():
     assert 0.48 < np.mean(ph.directions[2] > 0) < 0.52                       # both sides
 
     world = L.World(np.array([0.5, 0.5, 0.5]))
-    world.scene_sphere = (np.zeros(3), 3.0)
+    world.preprocess((np.zeros(3), 3.0))
     ph = world.emit(N, sampling.rng(0, 0, 6))
     np.testing.assert_allclose(total(ph), 0.5 * 4 * np.pi ** 2 * 9.0, rtol=1e-5)
     assert chi2_uniform(ph.directions[2].astype(np.float64), -1, 1) > 1e-3
@@ -164,7 +164,7 @@ def test_photons_aimed_at_a_target_carry_the_power_the_light_sends_through_it(ma
     }
     light = lights[make]()
     if hasattr(light, "scene_sphere"):
-        light.scene_sphere = (np.zeros(3), 3.0)
+        light.preprocess((np.zeros(3), 3.0))
     targets = L.Targets(center[:, None], np.array([radius]))
     aimed = light.emit_toward(N, sampling.rng(1, 0, 0), targets)
     assert np.all(np.isfinite(aimed.power)) and aimed.power.min() >= 0

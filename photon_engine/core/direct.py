@@ -1,0 +1,323 @@
+"""Direct light, compiled: one sample of every light at each shading point, and its shadow ray.
+
+The lights are packed once per render into a table (LightTable.build): a kind and a row of constants per
+light, and the emissive triangles' pick table. `samples` draws one direction towards each light per point
+by the same rules lights.py states for each type (`sample_li`: a point, a facing disk or a sphere for
+round lights with their spot cone, the sun's cone, a point on an area light with its spread, an emissive
+triangle picked by power, the world cosine-weighted) and writes the shadow rays of the samples that arrive
+on the side the surface is seen from; Embree then tests them, and `sample_direct` returns what arrives.
+"""
+
+import math
+
+import numpy as np
+
+from . import timing
+from .geometry import FAR, OFFSET_SCALE
+from .jit import kernel
+from .lights import Area, EmissiveTriangles, Point, Spot, Sun, World
+from .shading import _dot, basis, cosine_direction, offset_origin, to_world
+
+POINT, SPOT, SUN, AREA, EMISSIVE, WORLD = range(6)
+
+# row layout: round lights (point, spot)
+R_POSITION, R_INTENSITY, R_RADIUS, R_SOFT, R_RADIANCE, R_FRAME, R_COS_HALF, R_SMOOTH = 0, 3, 6, 7, 8, 11, 20, 21
+# sun
+S_TOWARD, S_COS_MAX, S_LI = 0, 3, 4
+# area
+A_CENTER, A_HALF_U, A_HALF_V, A_NORMAL, A_ELLIPSE, A_AREA, A_RADIANCE, A_TAN_HALF, A_SPREAD_NORM = (
+    0, 3, 6, 9, 12, 13, 14, 17, 18)
+# world
+W_RADIANCE = 0
+ROW = 24
+
+STOP_SHORT = 4.0 * OFFSET_SCALE
+
+
+class LightTable:
+    """The render's lights as the kernels read them: kinds (L,) int64, rows (L, ROW) float64, and the
+    emissive triangles' table (cdf, prims, inv_pdf, radiance; empty without them)."""
+
+    def __init__(self, kinds, rows, emissive):
+        self.kinds, self.rows, self.emissive = kinds, rows, emissive
+
+    def __len__(self):
+        return len(self.kinds)
+
+    @staticmethod
+    def build(lights):
+        kinds = np.zeros(len(lights), np.int64)
+        rows = np.zeros((len(lights), ROW), np.float64)
+        emissive = (np.zeros(1), np.zeros(1, np.int64), np.zeros(1, np.float32), np.zeros((3, 1), np.float32))
+        for i, light in enumerate(lights):
+            row = rows[i]
+            if isinstance(light, (Point, Spot)):
+                kinds[i] = SPOT if isinstance(light, Spot) else POINT
+                row[R_POSITION:R_POSITION + 3] = light.position[:, 0]
+                row[R_INTENSITY:R_INTENSITY + 3] = light.intensity[:, 0]
+                row[R_RADIUS] = light.radius
+                row[R_SOFT] = light.soft
+                if light.radiance is not None:
+                    row[R_RADIANCE:R_RADIANCE + 3] = light.radiance[:, 0]
+                if isinstance(light, Spot):
+                    row[R_FRAME:R_FRAME + 9] = light.local_from_world.reshape(9)
+                    cos_half = math.cos(0.5 * light.spot_size)
+                    row[R_COS_HALF] = cos_half
+                    row[R_SMOOTH] = (1.0 - cos_half) * light.spot_blend
+            elif isinstance(light, Sun):
+                kinds[i] = SUN
+                row[S_TOWARD:S_TOWARD + 3] = light.toward[:, 0]
+                row[S_COS_MAX] = light.cos_max
+                row[S_LI:S_LI + 3] = light.li[:, 0]
+            elif isinstance(light, Area):
+                kinds[i] = AREA
+                row[A_CENTER:A_CENTER + 3] = light.center[:, 0]
+                row[A_HALF_U:A_HALF_U + 3] = light.half_u[:, 0]
+                row[A_HALF_V:A_HALF_V + 3] = light.half_v[:, 0]
+                row[A_NORMAL:A_NORMAL + 3] = light.normal[:, 0]
+                row[A_ELLIPSE] = light.shape == "ELLIPSE"
+                row[A_AREA] = light.area
+                row[A_RADIANCE:A_RADIANCE + 3] = light.radiance[:, 0]
+                row[A_TAN_HALF] = -1.0 if light.tan_half is None else light.tan_half
+                row[A_SPREAD_NORM] = getattr(light, "spread_norm", 0.0)
+            elif isinstance(light, EmissiveTriangles):
+                kinds[i] = EMISSIVE
+                emissive = (np.ascontiguousarray(light.cdf, np.float64), np.ascontiguousarray(light.prims, np.int64),
+                            np.ascontiguousarray(light.inv_pdf, np.float32),
+                            np.ascontiguousarray(light.radiance, np.float32))
+            elif isinstance(light, World):
+                kinds[i] = WORLD
+                row[W_RADIANCE:W_RADIANCE + 3] = light.radiance[:, 0]
+            else:
+                raise TypeError(f"no compiled sampling for lights of type {type(light).__name__}")
+        return LightTable(kinds, rows, emissive)
+
+
+# --- one sample of one light --------------------------------------------------------------
+
+@kernel(inline="always")
+def _stop_short(distance, qx, qy, qz, magnitude):
+    """A shadow ray's length to a light point q, stopped short of it by more than a surface offset there."""
+    m = max(magnitude, max(abs(qx), max(abs(qy), abs(qz))))
+    return max(distance - STOP_SHORT * m, 0.0)
+
+
+@kernel(inline="always")
+def _uniform_cone(u1, u2, cos_max):
+    z = 1.0 - u1 * (1.0 - cos_max)
+    r = math.sqrt(max(0.0, 1.0 - z * z))
+    phi = 2.0 * math.pi * u2
+    return r * math.cos(phi), r * math.sin(phi), z
+
+
+@kernel(inline="always")
+def _spot_attenuation(cos_angle, cos_half, smooth):
+    if smooth <= 0.0:
+        return 1.0 if cos_angle > cos_half else 0.0
+    x = min(max((cos_angle - cos_half) / smooth, 0.0), 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+@kernel(inline="always")
+def _round(row, px, py, pz, u0, u1):
+    """A point or spot light's sample at p (before its cone): (wi, tmax, li scale on the row's radiance or
+    intensity, which of the two: 0 intensity, 1 radiance)."""
+    tx, ty, tz = row[R_POSITION] - px, row[R_POSITION + 1] - py, row[R_POSITION + 2] - pz
+    d = math.sqrt(tx * tx + ty * ty + tz * tz)
+    r = row[R_RADIUS]
+    inv = 1.0 / d if d > 0.0 else 0.0
+    if r <= 0.0:
+        return (tx * inv, ty * inv, tz * inv), _stop_short(d, row[R_POSITION], row[R_POSITION + 1],
+                                                           row[R_POSITION + 2], 0.0), inv * inv, 0
+    ax, ay, az = tx * inv, ty * inv, tz * inv
+    if row[R_SOFT] != 0.0:
+        # a uniform point on the disk facing p: li = L cos_l A / dist^2
+        rr = r * math.sqrt(u0)
+        phi = 2.0 * math.pi * u1
+        x, y = rr * math.cos(phi), rr * math.sin(phi)
+        t, b = basis(ax, ay, az)
+        qx, qy, qz = tx + x * t[0] + y * b[0], ty + x * t[1] + y * b[1], tz + x * t[2] + y * b[2]
+        dist2 = qx * qx + qy * qy + qz * qz
+        dist = math.sqrt(dist2)
+        inv_q = 1.0 / dist if dist > 0.0 else 0.0
+        wx, wy, wz = qx * inv_q, qy * inv_q, qz * inv_q
+        cos_l = _dot(wx, wy, wz, ax, ay, az)
+        scale = cos_l * math.pi * r * r * (1.0 / dist2 if dist2 > 0.0 else 0.0)
+        return (wx, wy, wz), _stop_short(dist, px + qx, py + qy, pz + qz, 0.0), scale, 1
+    # a sphere: uniform in the cone it subtends; li = L x solid angle
+    if d <= r:
+        # inside the sphere: the light is a point at its centre
+        return (ax, ay, az), _stop_short(d, px + ax * d, py + ay * d, pz + az * d, 0.0), inv * inv, 0
+    sin2 = r * r / (d * d)
+    cos_max = math.sqrt(max(0.0, 1.0 - sin2))
+    lx, ly, lz = _uniform_cone(u0, u1, cos_max)
+    wx, wy, wz = to_world(lx, ly, lz, ax, ay, az)
+    dist = max(d * lz - math.sqrt(max(0.0, r * r - d * d * (1.0 - lz * lz))), 0.0)
+    return ((wx, wy, wz), _stop_short(dist, px + wx * dist, py + wy * dist, pz + wz * dist, 0.0),
+            2.0 * math.pi * sin2 / (1.0 + cos_max), 1)
+
+
+@kernel(inline="always")
+def _spread(row, cos_l):
+    """An area light's radiance factor at angle acos(cos_l) from its normal (Area.spread_factor)."""
+    if cos_l <= 0.0:
+        return 0.0
+    tan_half = row[A_TAN_HALF]
+    if tan_half < 0.0:
+        return 1.0
+    tan_t = math.sqrt(max(0.0, 1.0 - cos_l * cos_l)) / cos_l
+    return max(0.0, tan_half - tan_t) * row[A_SPREAD_NORM]
+
+
+@kernel(inline="always")
+def sample_light(kind, row, emissive, g, px, py, pz, nx, ny, nz, u0, u1, u2):
+    """One direction from p (shading normal n) towards a light: (wi, tmax, li) with li = radiance / pdf."""
+    if kind == POINT or kind == SPOT:
+        wi, tmax, scale, of_radiance = _round(row, px, py, pz, u0, u1)
+        at = R_RADIANCE if of_radiance == 1 else R_INTENSITY
+        if kind == SPOT:
+            # the cone, judged from the light's centre in its local frame
+            vx, vy, vz = px - row[R_POSITION], py - row[R_POSITION + 1], pz - row[R_POSITION + 2]
+            lz = row[R_FRAME + 6] * vx + row[R_FRAME + 7] * vy + row[R_FRAME + 8] * vz
+            lx = row[R_FRAME] * vx + row[R_FRAME + 1] * vy + row[R_FRAME + 2] * vz
+            ly = row[R_FRAME + 3] * vx + row[R_FRAME + 4] * vy + row[R_FRAME + 5] * vz
+            length = math.sqrt(lx * lx + ly * ly + lz * lz)
+            cos_angle = -lz / length if length > 0.0 else 0.0
+            scale *= _spot_attenuation(cos_angle, row[R_COS_HALF], row[R_SMOOTH])
+        return wi, tmax, (row[at] * scale, row[at + 1] * scale, row[at + 2] * scale)
+    if kind == SUN:
+        tx, ty, tz = row[S_TOWARD], row[S_TOWARD + 1], row[S_TOWARD + 2]
+        if row[S_COS_MAX] < 1.0:
+            lx, ly, lz = _uniform_cone(u0, u1, row[S_COS_MAX])
+            tx, ty, tz = to_world(lx, ly, lz, tx, ty, tz)
+        return (tx, ty, tz), FAR, (row[S_LI], row[S_LI + 1], row[S_LI + 2])
+    if kind == AREA:
+        if row[A_ELLIPSE] != 0.0:
+            rr = math.sqrt(u0)
+            phi = 2.0 * math.pi * u1
+            x, y = rr * math.cos(phi), rr * math.sin(phi)
+        else:
+            x, y = 2.0 * u0 - 1.0, 2.0 * u1 - 1.0
+        qx = row[A_CENTER] + x * row[A_HALF_U] + y * row[A_HALF_V]
+        qy = row[A_CENTER + 1] + x * row[A_HALF_U + 1] + y * row[A_HALF_V + 1]
+        qz = row[A_CENTER + 2] + x * row[A_HALF_U + 2] + y * row[A_HALF_V + 2]
+        tx, ty, tz = qx - px, qy - py, qz - pz
+        d2 = tx * tx + ty * ty + tz * tz
+        d = math.sqrt(d2)
+        inv = 1.0 / d if d > 0.0 else 0.0
+        wx, wy, wz = tx * inv, ty * inv, tz * inv
+        cos_l = -_dot(wx, wy, wz, row[A_NORMAL], row[A_NORMAL + 1], row[A_NORMAL + 2])
+        scale = _spread(row, cos_l) * cos_l * row[A_AREA] * inv * inv
+        return ((wx, wy, wz), _stop_short(d, qx, qy, qz, 0.0),
+                (row[A_RADIANCE] * scale, row[A_RADIANCE + 1] * scale, row[A_RADIANCE + 2] * scale))
+    if kind == EMISSIVE:
+        cdf, prims, inv_pdf, radiance = emissive
+        total = cdf[cdf.shape[0] - 1]
+        pick = min(np.searchsorted(cdf, u0 * total, side="right"), cdf.shape[0] - 1)
+        prim = prims[pick]
+        s = math.sqrt(u1)
+        b1, b2 = 1.0 - s, u2 * s
+        v0, e1, e2, normals, margin, magnitude = g[0], g[1], g[2], g[3], g[5], g[6]
+        # the point kept inside the triangle's edges, as Geometry.hit_points keeps it
+        c1, c2 = max(b1, margin[1, prim]), max(b2, margin[2, prim])
+        c0 = max(1.0 - b1 - b2, margin[0, prim])
+        k = 1.0 / (c0 + c1 + c2)
+        c1 *= k
+        c2 *= k
+        qx = v0[0, prim] + c1 * e1[0, prim] + c2 * e2[0, prim]
+        qy = v0[1, prim] + c1 * e1[1, prim] + c2 * e2[1, prim]
+        qz = v0[2, prim] + c1 * e1[2, prim] + c2 * e2[2, prim]
+        tx, ty, tz = qx - px, qy - py, qz - pz
+        d2 = tx * tx + ty * ty + tz * tz
+        d = math.sqrt(d2)
+        inv = 1.0 / d if d > 0.0 else 0.0
+        wx, wy, wz = tx * inv, ty * inv, tz * inv
+        cos_l = abs(_dot(wx, wy, wz, normals[0, prim], normals[1, prim], normals[2, prim]))
+        scale = cos_l * inv_pdf[pick] * inv * inv
+        return ((wx, wy, wz), _stop_short(d, qx, qy, qz, magnitude[prim]),
+                (radiance[0, pick] * scale, radiance[1, pick] * scale, radiance[2, pick] * scale))
+    # the world: cosine-weighted around the shading normal; li = L pi / cos
+    wx, wy, wz = cosine_direction(u0, u1, nx, ny, nz)
+    cos = _dot(wx, wy, wz, nx, ny, nz)
+    scale = math.pi / cos if cos > 1e-7 else 0.0
+    return (wx, wy, wz), FAR, (row[W_RADIANCE] * scale, row[W_RADIANCE + 1] * scale, row[W_RADIANCE + 2] * scale)
+
+
+# --- batches -------------------------------------------------------------------------------
+
+@kernel()
+def samples(kinds, rows, emissive, g, prim, points, ng, ns, u, wi, li, point, origins, directions, tmax):
+    """One sample of every light at each point (3, k), u (3, lights, k): the samples that arrive on the side
+    the surface is seen from (by both normals: no light through thin walls) and carry light are written
+    in order, with their shadow rays (rows (j, 3), lengths (j,)) aimed from just off the surface at the
+    light point itself. Returns how many were written."""
+    count = 0
+    for light in range(kinds.shape[0]):
+        kind = kinds[light]
+        row = rows[light]
+        for i in range(points.shape[1]):
+            px, py, pz = points[0, i], points[1, i], points[2, i]
+            nx, ny, nz = ns[0, i], ns[1, i], ns[2, i]
+            w, distance, l = sample_light(kind, row, emissive, g, px, py, pz, nx, ny, nz, u[0, light, i],
+                                          u[1, light, i], u[2, light, i])
+            if not (_dot(nx, ny, nz, w[0], w[1], w[2]) > 0.0 and _dot(ng[0, i], ng[1, i], ng[2, i], w[0], w[1], w[2])
+                    > 0.0 and max(l[0], max(l[1], l[2])) > 0.0):
+                continue
+            ox, oy, oz = offset_origin(g, prim[i], px, py, pz, w[0], w[1], w[2])
+            if distance < 0.5 * FAR:
+                # aimed from the offset origin at the light point itself
+                ax = px + w[0] * distance - ox
+                ay = py + w[1] * distance - oy
+                az = pz + w[2] * distance - oz
+                length = math.sqrt(ax * ax + ay * ay + az * az)
+                if length > 0.0:
+                    ax, ay, az = ax / length, ay / length, az / length
+                else:
+                    ax, ay, az = w[0], w[1], w[2]
+            else:
+                ax, ay, az, length = w[0], w[1], w[2], distance
+            for c in range(3):
+                wi[c, count] = w[c]
+                li[c, count] = l[c]
+            point[count] = i
+            origins[count, 0], origins[count, 1], origins[count, 2] = ox, oy, oz
+            directions[count, 0], directions[count, 1], directions[count, 2] = ax, ay, az
+            tmax[count] = min(length, FAR)
+            count += 1
+    return count
+
+
+def sample_direct(geometry, table, surface, rng):
+    """One light sample per light at each point of `surface`, with shadow rays.
+
+    Returns (wi (3, j), li (3, j), point (j,)): the unoccluded samples that arrive on the side the surface
+    is seen from, their radiance / pdf, and the index of their point.
+    """
+    k, lights = surface.points.shape[1], len(table)
+    if k == 0 or lights == 0:
+        return np.zeros((3, 0), np.float32), np.zeros((3, 0), np.float32), np.zeros(0, np.int64)
+    n = k * lights
+    u = rng.random((3, lights, k), dtype=np.float32)
+    wi, li = np.empty((3, n), np.float32), np.empty((3, n), np.float32)
+    point = np.empty(n, np.int64)
+    origins, directions, tmax = np.empty((n, 3), np.float32), np.empty((n, 3), np.float32), np.empty(n, np.float32)
+    with timing.timed("shading"):
+        count = samples(table.kinds, table.rows, table.emissive, geometry.tables, surface.prim,
+                        np.ascontiguousarray(surface.points, np.float32), np.ascontiguousarray(surface.ng, np.float32),
+                        np.ascontiguousarray(surface.ns, np.float32), u, wi, li, point, origins, directions, tmax)
+    free = np.flatnonzero(~geometry.occluded_rows(origins[:count], directions[:count], tmax[:count]))
+    return wi[:, free], li[:, free], point[free]
+
+
+def warm_up():
+    """Compile the kernels for the argument types a render passes."""
+    from .shading import warm_up_tables
+    g = warm_up_tables()
+    table = LightTable(np.arange(6, dtype=np.int64), np.zeros((6, ROW)), LightTable.build([]).emissive)
+    table.rows[:, R_RADIUS] = 0.1
+    column = lambda: np.zeros((3, 1), np.float32)
+    up = np.array([[0.0], [0.0], [1.0]], np.float32)
+    samples(table.kinds, table.rows, table.emissive, g, np.zeros(1, np.int32), column(), up, up,
+            np.full((3, 6, 1), 0.5, np.float32), np.empty((3, 6), np.float32), np.empty((3, 6), np.float32),
+            np.empty(6, np.int64), np.empty((6, 3), np.float32), np.empty((6, 3), np.float32),
+            np.empty(6, np.float32))
