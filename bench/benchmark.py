@@ -222,13 +222,17 @@ def breakdown(stats, wall):
     cpu = s("seconds_photons_cpu") + s("seconds_camera_cpu")
     embree = s("seconds_photons_embree") + s("seconds_camera_embree")
     kdtree = sum(s(f"seconds_{p}_kdtree_{k}") for p in ("photons", "camera") for k in ("build", "query"))
+    shading = s("seconds_photons_shading") + s("seconds_camera_shading")
     capacity = max(core * threads, 1e-12)
     camera_cpu = max(s("seconds_camera_cpu"), 1e-12)
     camera_reads = s("seconds_camera_map_lookup") + s("seconds_camera_map_estimate")
-    shares = {"embree": embree / capacity, "kdtree": kdtree / capacity,
-              "own": max(cpu - embree - kdtree, 0.0) / capacity, "idle": max(capacity - cpu, 0.0) / capacity,
+    shares = {"embree": embree / capacity, "kdtree": kdtree / capacity, "shading": shading / capacity,
+              "own": max(cpu - embree - kdtree - shading, 0.0) / capacity,
+              "idle": max(capacity - cpu, 0.0) / capacity,
               "camera_embree": s("seconds_camera_embree") / camera_cpu, "camera_reads": camera_reads / camera_cpu,
-              "camera_shading": max(camera_cpu - s("seconds_camera_embree") - camera_reads, 0.0) / camera_cpu}
+              "camera_compiled": s("seconds_camera_shading") / camera_cpu,
+              "camera_own": max(camera_cpu - s("seconds_camera_embree") - camera_reads - s("seconds_camera_shading"),
+                                0.0) / camera_cpu}
     return phases, shares, threads
 
 
@@ -359,30 +363,34 @@ def write_results(args, results, timing, references, total):
               "*setup* = validation, Embree BVH, lights; *tracing* = photon paths; *kd-tree* = building the maps' "
               "kd-trees; *precompute* = the irradiance cache and caustic occupancy; *camera* = camera paths with "
               "direct light, final gathering and map reads. Then the share of the cores' time in the core "
-              "(core wall x threads): inside Embree, inside the compiled kd-trees (builds, and queries with the estimates and lookups made in them), in our own numpy "
+              "(core wall x threads): inside Embree, inside the compiled kd-trees (builds, and queries with the "
+              "estimates and lookups made in them), inside the compiled shading kernels (surfaces, materials, "
+              "roulette, light samples, next rays: photon_engine/core/shading.py and direct.py), in our own numpy "
               "and Python, and idle (serial steps, the interpreter lock). Last, the camera pass's CPU time split "
-              "into Embree, map reads (irradiance lookups and caustic estimates, with their kd-tree queries) and "
-              "shading (the rest). Measured with thread timers around each native call and the process's CPU "
+              "into Embree, map reads (irradiance lookups and caustic estimates, with their kd-tree queries), "
+              "compiled shading and our own numpy and Python (the rest). Measured with thread timers around each native call and the process's CPU "
               "clock (photon_engine/core/timing.py); on a loaded machine the timers also count waiting for a core.",
               "",
               "| scene | settings | wall s | Blender | setup | tracing | kd-tree | precompute | camera "
-              "| Embree | kd-tree | own numpy/Python | idle | camera: Embree / map reads / shading |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+              "| Embree | kd-tree | compiled shading | own numpy/Python | idle "
+              "| camera: Embree / map reads / compiled shading / own |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     native_all, own_all = [], []
     for name, entries in timing.items():
         for label, wall, stats in entries:
             phases, shares, threads = breakdown(stats, wall)
-            native_all.append(shares["embree"] + shares["kdtree"])
+            native_all.append(shares["embree"] + shares["kdtree"] + shares["shading"])
             own_all.append(shares["own"])
             lines.append(
                 f"| {name} | {label} | {wall:.2f} | " + " | ".join(f"{phases[k]:.2f}" for k in
                                                                    ("blender", "setup", "tracing", "kd_build",
                                                                     "precompute", "camera")) +
-                " | " + " | ".join(f"{100 * shares[k]:.0f}%" for k in ("embree", "kdtree", "own", "idle")) +
-                f" | {100 * shares['camera_embree']:.0f}% / {100 * shares['camera_reads']:.0f}% / "
-                f"{100 * shares['camera_shading']:.0f}% |")
+                " | " + " | ".join(f"{100 * shares[k]:.0f}%" for k in ("embree", "kdtree", "shading", "own", "idle"))
+                + f" | {100 * shares['camera_embree']:.0f}% / {100 * shares['camera_reads']:.0f}% / "
+                f"{100 * shares['camera_compiled']:.0f}% / {100 * shares['camera_own']:.0f}% |")
     if native_all:
-        line = (f"native code (Embree + kd-tree) {100 * np.median(native_all):.0f}% of the cores' time, our own numpy "
+        line = (f"native code (Embree, kd-trees, compiled shading) {100 * np.median(native_all):.0f}% of the cores' "
+                f"time, our own numpy "
                 f"and Python {100 * np.median(own_all):.0f}% (medians over the Photon Map renders)")
         lines += ["", f"Over all: {line}."]
         summary.append(line)

@@ -13,10 +13,11 @@ import math
 import numpy as np
 
 from . import timing
+from .sampling import gather
 from .geometry import FAR, OFFSET_SCALE
 from .jit import kernel
 from .lights import Area, EmissiveTriangles, Point, Spot, Sun, World
-from .shading import _dot, basis, cosine_direction, offset_origin, to_world
+from .shading import INV_PI, _dot, basis, cosine_direction, ggx_reflection, offset_origin, reflection_normal, to_world
 
 POINT, SPOT, SUN, AREA, EMISSIVE, WORLD = range(6)
 
@@ -287,6 +288,27 @@ def samples(kinds, rows, emissive, g, prim, points, ng, ns, u, wi, li, point, or
     return count
 
 
+@kernel()
+def reflect_samples(need, point, wi, li, diffuse, specular, alpha, glossy, wo, ns, ng, out_diffuse, out_glossy):
+    """The light samples (wi, li (3, j); point (j,) into need, the hits (k,) that were sampled) reflected
+    towards wo by the diffuse part (d / pi x li x cos, into out_diffuse (3, k)) and, at hits marked glossy,
+    by the rough specular lobe about the camera's reflection normal (s x li x GGX f cos, into out_glossy);
+    alpha (k,) the lobe's GGX alpha."""
+    for j in range(point.shape[0]):
+        h = need[point[j]]
+        w = (wi[0, j], wi[1, j], wi[2, j])
+        nx, ny, nz = ns[0, h], ns[1, h], ns[2, h]
+        cos = max(_dot(nx, ny, nz, w[0], w[1], w[2]), 0.0) * INV_PI
+        for c in range(3):
+            out_diffuse[c, h] += diffuse[c, h] * li[c, j] * cos
+        if glossy[h]:
+            ox, oy, oz = wo[0, h], wo[1, h], wo[2, h]
+            mx, my, mz = reflection_normal(ng[0, h], ng[1, h], ng[2, h], ox, oy, oz, nx, ny, nz)
+            f = ggx_reflection(ox, oy, oz, w[0], w[1], w[2], mx, my, mz, alpha[h])
+            for c in range(3):
+                out_glossy[c, h] += specular[c, h] * li[c, j] * f
+
+
 def sample_direct(geometry, table, surface, rng):
     """One light sample per light at each point of `surface`, with shadow rays.
 
@@ -306,7 +328,7 @@ def sample_direct(geometry, table, surface, rng):
                         np.ascontiguousarray(surface.points, np.float32), np.ascontiguousarray(surface.ng, np.float32),
                         np.ascontiguousarray(surface.ns, np.float32), u, wi, li, point, origins, directions, tmax)
     free = np.flatnonzero(~geometry.occluded_rows(origins[:count], directions[:count], tmax[:count]))
-    return wi[:, free], li[:, free], point[free]
+    return gather(wi, free), gather(li, free), point[free]
 
 
 def warm_up():
@@ -321,3 +343,6 @@ def warm_up():
             np.full((3, 6, 1), 0.5, np.float32), np.empty((3, 6), np.float32), np.empty((3, 6), np.float32),
             np.empty(6, np.int64), np.empty((6, 3), np.float32), np.empty((6, 3), np.float32),
             np.empty(6, np.float32))
+    one = np.zeros(1, np.int64)
+    reflect_samples(one, one, up, up, column(), column(), np.full(1, 0.5, np.float32), np.ones(1, bool), up, up, up,
+                    column(), column())

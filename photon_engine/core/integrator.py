@@ -381,23 +381,17 @@ def surface_terms(ctx, surface, m, c, wo, map_sample, first, rng):
     need = np.flatnonzero(diffuse | glossy)
     if len(need) == 0:
         return terms
-    inv_pi = np.float32(1.0 / np.pi)
 
     # I1 and glossy direct light: one light sample per light, shared by both lobes
     if ctx.lights:
-        part = surface.take(need)
-        wi, li, point = direct.sample_direct(ctx.geometry, ctx.light_table, part, rng)
-        cos = sampling.dot(gather(part.ns, point), wi)
-        arriving = np.zeros((3, k), np.float32)
-        _add(arriving, need[point], li * np.maximum(cos, 0.0))
-        terms.direct = kd * arriving * inv_pi
+        wi, li, point = direct.sample_direct(ctx.geometry, ctx.light_table, surface.take(need), rng)
+        terms.direct = np.zeros((3, k), np.float32)
+        g = np.zeros((3, k), np.float32)
+        alpha = np.square(np.take(scene.materials.roughness, m)).astype(np.float32)
+        with timing.timed("shading"):
+            direct.reflect_samples(need, point, wi, li, kd, c.specular, alpha, glossy, np.ascontiguousarray(wo),
+                                   surface.ns, surface.ng, terms.direct, g)
         if np.any(glossy):
-            alpha = np.square(np.take(scene.materials.roughness, m[need][point])).astype(np.float32)
-            w = gather(wo, need[point])
-            lobe_normal = materials.valid_reflection_normal(gather(part.ng, point), w, gather(part.ns, point))
-            f = materials.ggx_reflection(w, wi, lobe_normal, alpha)
-            g = np.zeros((3, k), np.float32)
-            _add(g, need[point], gather(c.specular, need[point]) * li * (f * glossy[need][point]))
             terms.glossy = g
 
     at = np.flatnonzero(diffuse)

@@ -79,12 +79,16 @@ def cache_directory():
 
 
 def kernel(parallel=False, **options):
-    """numba.njit with the core's settings: cached where a folder allows, no fast-math, and the GIL released
+    """numba.njit with the core's settings: cached where a folder allows, no fast-math, numpy's rules for
+    division by zero, and the GIL released
     (a serial kernel runs on the batch threads side by side; a parallel one uses numba's own threads while
     the caller waits, which leaves the interpreter to Blender's other threads)."""
     import numba
     options.setdefault("cache", cache_directory() is not None)
     options.setdefault("fastmath", False)
+    # a division by zero gives inf or NaN as in numpy (which the passes' checks catch), not an exception
+    # raised from code that runs without the interpreter
+    options.setdefault("error_model", "numpy")
     options.setdefault("nogil", True)
     if parallel:
         options["parallel"] = True
@@ -113,7 +117,7 @@ def _sources_digest():
     import numba
     here = os.path.dirname(os.path.abspath(__file__))
     digest = hashlib.sha256(f"{numba.__version__} {sys.version} {here}".encode())
-    for name in KERNEL_MODULES:
+    for name in KERNEL_MODULES + ("jit",):      # with this module, whose options every kernel compiles with
         with open(os.path.join(here, f"{name}.py"), "rb") as source:
             digest.update(source.read())
     return digest.hexdigest()[:16]

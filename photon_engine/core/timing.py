@@ -88,5 +88,5 @@ class Probe:
         return out
 
 
-COUNTERS = ("embree", "kdtree_build", "kdtree_query", "map_estimate", "map_lookup")
-NATIVE = ("embree", "kdtree_build", "kdtree_query")
+COUNTERS = ("embree", "kdtree_build", "kdtree_query", "map_estimate", "map_lookup", "shading")
+NATIVE = ("embree", "kdtree_build", "kdtree_query", "shading")
