@@ -1,4 +1,4 @@
-"""Error against time, Photon Map against Cycles, on four scenes; and where Photon Map's time goes.
+"""Error against time, Photon Map against Cycles, on five scenes; and where Photon Map's time goes.
 
     ./dev python bench/benchmark.py [--quick] [--repeat 2] [--size 128] [--scenes NAME ...]
 
@@ -27,6 +27,8 @@ Scenes (128 x 128):
     metal_ring       the mirror ring under a low sun, the sun widened from 0.5 to 15 degrees: under the
                      sample's 0.5-degree sun a floor point finds the caustic's light through the mirror
                      with a probability of about 1e-5 per path, so no affordable Cycles render converges
+    metal_ring_sharp the same ring under a 3-degree sun, the sharpest whose Cycles reference converges in
+                     minutes here (a path finds the caustic's light 25 times less often than at 15 degrees)
     furnace          a closed diffuse sphere (albedo 0.8, radius 1 m) with a 10 W point light at its
                      centre, seen from inside: every pixel is rho P / (4 pi^2 R^2 (1 - rho)) exactly
                      (direct light is uniform, and inside a sphere every surface element sees every other
@@ -59,6 +61,7 @@ OURS_LADDER = ((25_000, 25_000, 1, 4), (50_000, 50_000, 1, 8), (100_000, 100_000
 QUICK = {"cycles": (8, 32, 128), "ours": (0, 2, 4)}
 
 RING_SUN_ANGLE = 15.0                          # degrees
+SHARP_SUN_ANGLE = 3.0                          # degrees: the sharp sun a user would set
 FURNACE = dict(albedo=0.8, power=10.0, radius=1.0)
 
 
@@ -95,9 +98,12 @@ def build(name, resolution):
     import make_samples
     if name == "furnace":
         return build_furnace(resolution, **FURNACE)
-    scene = make_samples.SAMPLES[name](resolution=resolution)
+    sample = "metal_ring" if name == "metal_ring_sharp" else name
+    scene = make_samples.SAMPLES[sample](resolution=resolution)
     if name == "metal_ring":
         bpy.data.lights["Sun"].angle = math.radians(RING_SUN_ANGLE)
+    elif name == "metal_ring_sharp":
+        bpy.data.lights["Sun"].angle = math.radians(SHARP_SUN_ANGLE)
     return scene
 
 
@@ -105,6 +111,7 @@ SCENES = {
     "cornell_box": "diffuse Cornell box",
     "cornell_spheres": "glass and mirror spheres",
     "metal_ring": f"caustic ring ({RING_SUN_ANGLE:g} degree sun)",
+    "metal_ring_sharp": f"caustic ring ({SHARP_SUN_ANGLE:g} degree sun)",
     "furnace": "white furnace (closed sphere, albedo 0.8)",
 }
 

@@ -25,8 +25,9 @@ sys.path.insert(0, HERE)
 import benchmark  # noqa: E402  (sets up the import paths)
 
 # Samples per reference. The caustic ring's light reaches the floor through the mirror
-# with a small probability per path, so it needs the most.
-SAMPLES = {"cornell_box": 4096, "cornell_spheres": 8192, "metal_ring": 16384}
+# with a small probability per path, so it needs the most; under the sharp sun, 25 times smaller in
+# solid angle, most of all.
+SAMPLES = {"cornell_box": 4096, "cornell_spheres": 8192, "metal_ring": 16384, "metal_ring_sharp": 65536}
 SEEDS = (1001, 2002)
 
 

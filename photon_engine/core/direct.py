@@ -24,7 +24,7 @@ POINT, SPOT, SUN, AREA, EMISSIVE, WORLD = range(6)
 # row layout: round lights (point, spot)
 R_POSITION, R_INTENSITY, R_RADIUS, R_SOFT, R_RADIANCE, R_FRAME, R_COS_HALF, R_SMOOTH = 0, 3, 6, 7, 8, 11, 20, 21
 # sun
-S_TOWARD, S_COS_MAX, S_LI = 0, 3, 4
+S_TOWARD, S_COS_MAX, S_LI, S_RADIANCE = 0, 3, 4, 7
 # area
 A_CENTER, A_HALF_U, A_HALF_V, A_NORMAL, A_ELLIPSE, A_AREA, A_RADIANCE, A_TAN_HALF, A_SPREAD_NORM = (
     0, 3, 6, 9, 12, 13, 14, 17, 18)
@@ -37,10 +37,13 @@ STOP_SHORT = 4.0 * OFFSET_SCALE
 
 class LightTable:
     """The render's lights as the kernels read them: kinds (L,) int64, rows (L, ROW) float64, and the
-    emissive triangles' table (cdf, prims, inv_pdf, radiance; empty without them)."""
+    emissive triangles' table (cdf, prims, inv_pdf, radiance; empty without them); shaped and
+    camera_visible (L,) bool: Light.has_shape and Light.camera_visible."""
 
-    def __init__(self, kinds, rows, emissive):
+    def __init__(self, kinds, rows, emissive, shaped=None, camera_visible=None):
         self.kinds, self.rows, self.emissive = kinds, rows, emissive
+        self.shaped = np.zeros(len(kinds), bool) if shaped is None else shaped
+        self.camera_visible = np.zeros(len(kinds), bool) if camera_visible is None else camera_visible
 
     def __len__(self):
         return len(self.kinds)
@@ -70,6 +73,8 @@ class LightTable:
                 row[S_TOWARD:S_TOWARD + 3] = light.toward[:, 0]
                 row[S_COS_MAX] = light.cos_max
                 row[S_LI:S_LI + 3] = light.li[:, 0]
+                if light.has_shape:
+                    row[S_RADIANCE:S_RADIANCE + 3] = light.radiance[:, 0]
             elif isinstance(light, Area):
                 kinds[i] = AREA
                 row[A_CENTER:A_CENTER + 3] = light.center[:, 0]
@@ -91,7 +96,8 @@ class LightTable:
                 row[W_RADIANCE:W_RADIANCE + 3] = light.radiance[:, 0]
             else:
                 raise TypeError(f"no compiled sampling for lights of type {type(light).__name__}")
-        return LightTable(kinds, rows, emissive)
+        return LightTable(kinds, rows, emissive, np.array([light.has_shape for light in lights], bool),
+                          np.array([light.camera_visible for light in lights], bool))
 
 
 # --- one sample of one light --------------------------------------------------------------
@@ -244,6 +250,80 @@ def sample_light(kind, row, emissive, g, px, py, pz, nx, ny, nz, u0, u1, u2):
     return (wx, wy, wz), FAR, (row[W_RADIANCE] * scale, row[W_RADIANCE + 1] * scale, row[W_RADIANCE + 2] * scale)
 
 
+@kernel(inline="always")
+def light_seen(kind, row, ox, oy, oz, dx, dy, dz, tmax):
+    """The radiance a ray from o along unit d sees of a light with a shape before tmax, or None-like zeros
+    (Light.visible: the round light's facing disk or sphere with its spot cone at o, the sun's disk for a
+    ray that leaves the scene, the area light's emitting side with its spread)."""
+    if kind == POINT or kind == SPOT:
+        cx, cy, cz = row[R_POSITION] - ox, row[R_POSITION + 1] - oy, row[R_POSITION + 2] - oz
+        along = _dot(cx, cy, cz, dx, dy, dz)
+        oc2 = cx * cx + cy * cy + cz * cz
+        miss2 = oc2 - along * along
+        r = row[R_RADIUS]
+        if row[R_SOFT] != 0.0:
+            t = oc2 / along if along > 0.0 else math.inf      # the disk facing the ray's origin
+        else:
+            t = along - math.sqrt(max(r * r - miss2, 0.0))
+        if not (miss2 <= r * r and along > 0.0 and t < tmax):
+            return 0.0, 0.0, 0.0
+        scale = 1.0
+        if kind == SPOT:
+            vx, vy, vz = -cx, -cy, -cz
+            lx = row[R_FRAME] * vx + row[R_FRAME + 1] * vy + row[R_FRAME + 2] * vz
+            ly = row[R_FRAME + 3] * vx + row[R_FRAME + 4] * vy + row[R_FRAME + 5] * vz
+            lz = row[R_FRAME + 6] * vx + row[R_FRAME + 7] * vy + row[R_FRAME + 8] * vz
+            length = math.sqrt(lx * lx + ly * ly + lz * lz)
+            scale = _spot_attenuation(-lz / length if length > 0.0 else 0.0, row[R_COS_HALF], row[R_SMOOTH])
+        return row[R_RADIANCE] * scale, row[R_RADIANCE + 1] * scale, row[R_RADIANCE + 2] * scale
+    if kind == SUN:
+        if _dot(dx, dy, dz, row[S_TOWARD], row[S_TOWARD + 1], row[S_TOWARD + 2]) >= row[S_COS_MAX] and \
+                tmax >= 0.5 * FAR:
+            return row[S_RADIANCE], row[S_RADIANCE + 1], row[S_RADIANCE + 2]
+        return 0.0, 0.0, 0.0
+    if kind == AREA:
+        nx, ny, nz = row[A_NORMAL], row[A_NORMAL + 1], row[A_NORMAL + 2]
+        denom = _dot(dx, dy, dz, nx, ny, nz)
+        if not denom < 0.0:             # only the emitting side is seen
+            return 0.0, 0.0, 0.0
+        t = _dot(ox - row[A_CENTER], oy - row[A_CENTER + 1], oz - row[A_CENTER + 2], nx, ny, nz) / -denom
+        if not (t > 0.0 and t < tmax):
+            return 0.0, 0.0, 0.0
+        qx, qy, qz = ox + t * dx - row[A_CENTER], oy + t * dy - row[A_CENTER + 1], oz + t * dz - row[A_CENTER + 2]
+        ux, uy, uz = row[A_HALF_U], row[A_HALF_U + 1], row[A_HALF_U + 2]
+        vx, vy, vz = row[A_HALF_V], row[A_HALF_V + 1], row[A_HALF_V + 2]
+        x = _dot(qx, qy, qz, ux, uy, uz) / (ux * ux + uy * uy + uz * uz)
+        y = _dot(qx, qy, qz, vx, vy, vz) / (vx * vx + vy * vy + vz * vz)
+        inside = x * x + y * y <= 1.0 if row[A_ELLIPSE] != 0.0 else abs(x) <= 1.0 and abs(y) <= 1.0
+        if not inside:
+            return 0.0, 0.0, 0.0
+        scale = _spread(row, -denom)
+        return row[A_RADIANCE] * scale, row[A_RADIANCE + 1] * scale, row[A_RADIANCE + 2] * scale
+    return 0.0, 0.0, 0.0
+
+
+@kernel()
+def add_seen(kinds, rows, use, origins, directions, tmax, sees, beta, sample, target):
+    """Light the rays (3, n) see of the lights marked `use` before tmax (n,), where `sees` (n,) (the path got
+    there by a delta bounce or from the camera), times the throughput beta (3, n), added to
+    target[:, sample]."""
+    for light in range(kinds.shape[0]):
+        if not use[light]:
+            continue
+        kind = kinds[light]
+        row = rows[light]
+        for i in range(origins.shape[1]):
+            if not sees[i]:
+                continue
+            r = light_seen(kind, row, origins[0, i], origins[1, i], origins[2, i], directions[0, i],
+                           directions[1, i], directions[2, i], tmax[i])
+            if r[0] == 0.0 and r[1] == 0.0 and r[2] == 0.0:
+                continue
+            j = sample[i]
+            for c in range(3):
+                target[c, j] += r[c] * beta[c, i]
+
+
 # --- batches -------------------------------------------------------------------------------
 
 @kernel()
@@ -344,5 +424,7 @@ def warm_up():
             np.empty(6, np.int64), np.empty((6, 3), np.float32), np.empty((6, 3), np.float32),
             np.empty(6, np.float32))
     one = np.zeros(1, np.int64)
+    add_seen(table.kinds, table.rows, np.ones(6, bool), column(), up, np.ones(1, np.float32), np.ones(1, bool),
+             column(), one, column())
     reflect_samples(one, one, up, up, column(), column(), np.full(1, 0.5, np.float32), np.ones(1, bool), up, up, up,
                     column(), column())

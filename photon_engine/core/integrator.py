@@ -159,10 +159,6 @@ class Context:
         if self.light_table is None:
             self.light_table = direct.LightTable.build(self.lights)
 
-    @property
-    def shaped_lights(self):
-        """Lights a ray can meet: area lights and round lights with a radius."""
-        return [light for light in self.lights if light.has_shape]
 
 
 def _camera_pass(scene, settings, geometry, lights, maps, report):
@@ -262,17 +258,14 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
 
         # --- light seen along the ray: shaped lights, the world where nothing is hit
         seen_target = out["Emission"] if first else out["Specular"]
-        t_first = None
-        for light in ctx.shaped_lights:
-            if first and not light.camera_visible:
-                continue
-            if t_first is None:
-                t_first = np.where(hit, hits.t, tmax)
-            mask, radiance = light.visible(o, d, t_first)
-            mask &= sees_emission
-            if np.any(mask):
-                at = np.flatnonzero(mask)
-                _add_unique(seen_target, sample[at], gather(np.broadcast_to(radiance, d.shape), at) * gather(beta, at))
+        use = ctx.light_table.shaped & (ctx.light_table.camera_visible | (not first))
+        if np.any(use):
+            with timing.timed("shading"):
+                direct.add_seen(ctx.light_table.kinds, ctx.light_table.rows, use, np.ascontiguousarray(o, np.float32),
+                                np.ascontiguousarray(d, np.float32),
+                                np.ascontiguousarray(np.where(hit, hits.t, tmax), np.float32), sees_emission,
+                                np.ascontiguousarray(beta, np.float32), np.ascontiguousarray(sample, np.int64),
+                                seen_target)
         if world and not (first and scene.film_transparent):
             at = np.flatnonzero(~hit & sees_emission)
             _add_unique(seen_target, sample[at], sampling.column(scene.world) * gather(beta, at))

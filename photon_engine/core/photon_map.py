@@ -181,10 +181,11 @@ class PhotonMap:
             tree = KdTree(position, parallel=threads > 1)
         order = tree.order
         self.position = tree.points                   # the tree's reordered copy is the map's positions
-        self.power = np.ascontiguousarray(power[:, order])
-        self.direction = np.ascontiguousarray(direction[:, order])
-        self.normal = np.ascontiguousarray(normal[:, order])
-        self.indirect = np.ascontiguousarray(indirect[order])
+        # row by row (sampling.gather): an index over the second axis copies column by column
+        self.power = gather(power, order)
+        self.direction = gather(direction, order)
+        self.normal = gather(normal, order)
+        self.indirect = np.take(indirect, order)
         # A sample of the photons that the tree's order does not choose (the same photons traced again,
         # rounded differently, in a mirrored scene, give the same sample): evenly spread over the order
         # given, unless given (indices into that order).

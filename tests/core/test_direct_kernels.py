@@ -102,3 +102,33 @@ def test_every_light_type_of_a_scene_has_a_compiled_form():
                                                      direct.EMISSIVE, direct.WORLD]
     with pytest.raises(TypeError, match="no compiled sampling"):
         direct.LightTable.build([object()])
+
+
+@pytest.mark.parametrize("name", ["point disk", "point sphere", "spot", "sun", "area", "disk"])
+def test_the_light_a_ray_sees_is_what_the_numpy_rule_sees(name):
+    geometry, ball = _geometry()
+    light = _light(name, geometry, ball)
+    assert light.has_shape
+    rng = np.random.default_rng(9)
+    n = 20000
+    # rays from around the light towards it (half of them), and anywhere
+    origins = rng.uniform(-3.0, 3.0, (3, n)) + np.array([[0.0], [0.0], [1.0]])
+    aim = (light.center if hasattr(light, "center") else light.position if hasattr(light, "position")
+           else np.zeros((3, 1)))
+    towards = aim + rng.normal(0.0, 0.3, (3, n)) - origins
+    directions = np.where(rng.uniform(0, 1, n) < 0.5, towards, rng.normal(size=(3, n)))
+    if name == "sun":
+        directions = np.where(rng.uniform(0, 1, n) < 0.5, light.toward + rng.normal(0.0, 0.1, (3, n)), directions)
+    directions /= np.linalg.norm(directions, axis=0)
+    origins, directions = origins.astype(np.float32), directions.astype(np.float32)
+    tmax = np.where(rng.uniform(0, 1, n) < 0.8, np.float32(FAR), rng.uniform(0.5, 4.0, n)).astype(np.float32)
+    mask, radiance = light.visible(origins, directions, tmax)
+    want = np.where(mask, np.broadcast_to(radiance, (3, n)), 0.0)
+    assert 0.02 < mask.mean() < 0.98
+    table = direct.LightTable.build([light])
+    beta = rng.uniform(0.2, 1.0, (3, n)).astype(np.float32)
+    sees = rng.uniform(0, 1, n) < 0.9
+    got = np.zeros((3, n), np.float32)
+    direct.add_seen(table.kinds, table.rows, np.ones(1, bool), origins, directions, tmax, sees, beta,
+                    np.arange(n, dtype=np.int64), got)
+    np.testing.assert_allclose(got, want * beta * sees, rtol=1e-4, atol=1e-6)
