@@ -437,6 +437,8 @@ GATHER_SPECULAR_DEPTH = 4
 # a full batch at the default 4 rays (16,384 samples), as before.
 GATHER_CHUNK_RAYS = 1 << 16
 
+NO_NUMBERS = np.zeros((4, 0), np.float32)
+
 
 def final_gather(ctx, surface, rays_per_point, rng):
     """Indirect light (3, k): the mean of what `rays_per_point` cosine rays from each point find.
@@ -465,11 +467,13 @@ def final_gather(ctx, surface, rays_per_point, rng):
     beta, path = np.ones((n, 3), f32), np.arange(n, dtype=np.int64)
     next_o, next_d, next_beta, next_path = np.empty_like(o), np.empty_like(d), np.empty_like(beta), np.empty_like(path)
     found = np.zeros((3, n), f32)
+    specular = bool(np.any(ctx.scene.materials.has_specular))
     for depth in range(GATHER_SPECULAR_DEPTH + 1):
         if n == 0:
             break
         hits = geometry.intersect_rows(o[:n], d[:n], np.full(n, FAR, f32))
-        u = sampling.uniform(rng, 4, n)
+        # roulette's numbers, where a ray may go on through a specular surface
+        u = sampling.uniform(rng, 4, n) if specular and depth < GATHER_SPECULAR_DEPTH else NO_NUMBERS
         q_points, q_ng, q_ns, q_weight = (np.empty((3, n), f32) for _ in range(4))
         q_prim, q_path, q_t = np.empty(n, np.int32), np.empty(n, np.int64), np.empty(n, f32)
         with timing.timed("shading"):

@@ -110,16 +110,19 @@ _warming = threading.Lock()      # two renders starting at once warm up once
 
 
 def _sources_digest():
-    """A digest of the kernel modules' sources, numba's version, Python's and where the sources are (numba
-    keys its cache entries by the source file's path: another copy of the engine compiles anew)."""
+    """A digest of the core's sources, numba's version, Python's and where the sources are (numba keys its
+    cache entries by the kernel's own source file alone, while kernels compile in functions and constants
+    of other modules, such as geometry's offsets and materials' lobes; and another copy of the engine
+    compiles anew)."""
     import hashlib
 
     import numba
     here = os.path.dirname(os.path.abspath(__file__))
     digest = hashlib.sha256(f"{numba.__version__} {sys.version} {here}".encode())
-    for name in KERNEL_MODULES + ("jit",):      # with this module, whose options every kernel compiles with
-        with open(os.path.join(here, f"{name}.py"), "rb") as source:
-            digest.update(source.read())
+    for name in sorted(os.listdir(here)):
+        if name.endswith(".py"):
+            with open(os.path.join(here, name), "rb") as source:
+                digest.update(name.encode() + source.read())
     return digest.hexdigest()[:16]
 
 
