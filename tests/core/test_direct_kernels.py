@@ -67,16 +67,19 @@ def test_a_compiled_light_sample_is_the_numpy_one_for_the_same_numbers(name):
     points = np.stack([rng.uniform(-3, 3, k), rng.uniform(-3, 3, k), np.zeros(k)]).astype(np.float32)
     prim = np.where(points[0] > points[1], 0, 1).astype(np.int32)     # the quad's diagonal
     up = np.tile(np.array([[0.0], [0.0], [1.0]], np.float32), k)
+    # shading normals leaning up to 35 degrees from the face's
+    ns = up + np.concatenate([rng.uniform(-0.7, 0.7, (2, k)), np.zeros((1, k))]).astype(np.float32)
+    ns /= np.linalg.norm(ns, axis=0)
     u = rng.random((3, 1, k), dtype=np.float32)
-    want = light.sample_li(points, up, Fixed(u[:, 0]))
+    want = light.sample_li(points, ns, Fixed(u[:, 0]))
     li_want = np.broadcast_to(want.li, (3, k))
-    arrives = (want.wi[2] > 0.0) & (li_want.max(axis=0) > 0.0)
+    arrives = (want.wi[2] > 0.0) & ((ns * want.wi).sum(axis=0) > 0.0) & (li_want.max(axis=0) > 0.0)
     assert 0.05 < arrives.mean()
 
     table = direct.LightTable.build([light])
     wi, li, point = np.empty((3, k), np.float32), np.empty((3, k), np.float32), np.empty(k, np.int64)
     origins, directions, tmax = np.empty((k, 3), np.float32), np.empty((k, 3), np.float32), np.empty(k, np.float32)
-    count = direct.samples(table.kinds, table.rows, table.emissive, geometry.tables, prim, points, up, up, u, wi, li,
+    count = direct.samples(table.kinds, table.rows, table.emissive, geometry.tables, prim, points, up, ns, u, wi, li,
                            point, origins, directions, tmax)
     same = np.isin(point[:count], np.flatnonzero(arrives))
     assert same.mean() > 0.999 and abs(count - arrives.sum()) <= max(2, 0.001 * k)   # a threshold's rounding
@@ -92,6 +95,32 @@ def test_a_compiled_light_sample_is_the_numpy_one_for_the_same_numbers(name):
         assert 0.001 < blocked.mean() < 0.999       # the ball shadows part of the floor, or itself
     finite = want.tmax[at] < 0.5 * FAR
     assert np.all((tmax[:count][same] < 0.5 * FAR) == finite)
+
+
+def test_several_lights_are_sampled_one_after_another_each_with_its_own_numbers():
+    geometry, ball = _geometry()
+    lights = [_light(name, geometry, ball) for name in ("area", "world", "spot")]
+    rng = np.random.default_rng(2)
+    k = 500
+    points = np.stack([rng.uniform(-3, 3, k), rng.uniform(-3, 3, k), np.zeros(k)]).astype(np.float32)
+    prim = np.where(points[0] > points[1], 0, 1).astype(np.int32)
+    up = np.tile(np.array([[0.0], [0.0], [1.0]], np.float32), k)
+    u = rng.random((3, len(lights), k), dtype=np.float32)
+
+    def run(table, numbers):
+        n = k * len(table)
+        out = [np.empty((3, n), np.float32), np.empty((3, n), np.float32), np.empty(n, np.int64),
+               np.empty((n, 3), np.float32), np.empty((n, 3), np.float32), np.empty(n, np.float32)]
+        count = direct.samples(table.kinds, table.rows, table.emissive, geometry.tables, prim, points, up, up,
+                               np.ascontiguousarray(numbers), *out)
+        return [a[..., :count] if a.ndim == 2 and a.shape[0] == 3 else a[:count] for a in out]
+
+    together = run(direct.LightTable.build(lights), u)
+    alone = [run(direct.LightTable.build([light]), u[:, j:j + 1]) for j, light in enumerate(lights)]
+    assert all(len(a[2]) > 0 for a in alone)
+    for field in range(6):
+        np.testing.assert_array_equal(together[field], np.concatenate([a[field] for a in alone],
+                                                                      axis=-1 if field < 2 else 0))
 
 
 def test_every_light_type_of_a_scene_has_a_compiled_form():

@@ -102,8 +102,10 @@ def test_roulette_and_the_lobes_draw_what_the_numpy_rules_draw_from_the_same_num
     lobe, direction, weight = np.empty(k, np.int64), np.empty((3, k), np.float32), np.empty((3, k), np.float32)
     _scatter(shading.material_tables(table), m, c.diffuse, c.specular, c.transmission, wo, surface.ns, surface.ng,
              surface.front, power, u, photons, lobe, direction, weight)
-    # every lobe, and paths ended by roulette and by a direction into the surface, are among the cases
+    # every lobe is among the cases, and paths ended by roulette and by a direction into the surface
     assert all(np.any(want.lobe == lobe_) for lobe_ in range(4))
+    chosen = u[0] < materials.roulette_probabilities(c, power).sum(axis=0)
+    assert np.any(~chosen & (lobe == materials.LOBE_NONE)) and np.any(chosen & (lobe == materials.LOBE_NONE))
     same = lobe == want.lobe
     assert same.mean() > 0.999          # a different lobe only where float32 rounding moves a threshold
     go = same & (lobe != materials.LOBE_NONE)
@@ -113,3 +115,65 @@ def test_roulette_and_the_lobes_draw_what_the_numpy_rules_draw_from_the_same_num
         close = np.isclose(got[:, go], reference[:, go], rtol=1e-4, atol=1e-5).all(axis=0)
         assert close.mean() > 0.999
         np.testing.assert_allclose(got[:, go], reference[:, go], rtol=1e-2, atol=1e-3)
+
+
+def numpy_bounce(geometry, table, material_index, h, d, power, bounced, u, store, caustic):
+    """One photon bounce by the numpy rules (the photon tracer's before it was compiled): (stored photons'
+    position, power, direction, normal, bounced; next rays' origins, directions, powers, bounced)."""
+    keep = np.flatnonzero(h.hit)
+    d, power, bounced, prim = d[:, keep], power[:, keep], bounced[keep], h.prim[keep]
+    surface = geometry.surface(prim, h.u[keep], h.v[keep], d)
+    m = material_index[prim]
+    wo = -d
+    c = materials.coefficients(table, m, np.maximum((wo * surface.ns).sum(axis=0), 0.0))
+    at = np.flatnonzero(c.diffuse.max(axis=0) > 0.0) if store else np.zeros(0, np.int64)
+    stored = (surface.points[:, at], power[:, at], d[:, at], surface.ns[:, at], bounced[at])
+    bounce = materials.scatter(table, m, c, wo, surface.ns, surface.front, power, Fixed(u[:, keep]),
+                               ng=surface.ng, photons=True)
+    go = bounce.lobe != materials.LOBE_NONE
+    if caustic:
+        go &= bounce.lobe != materials.LOBE_DIFFUSE
+    alive = np.flatnonzero(go)
+    directions = bounce.direction[:, alive]
+    origins = geometry.offset_origins(surface.points[:, alive], prim[alive], directions)
+    return stored, (origins, directions, (power * bounce.weight)[:, alive],
+                    (bounced | (bounce.lobe == materials.LOBE_DIFFUSE))[alive])
+
+
+@pytest.mark.parametrize("caustic", [False, True])
+def test_a_compiled_photon_bounce_stores_and_sends_on_what_the_numpy_rules_do(hits, caustic):
+    geometry, table, material_index, h, d = hits
+    n = d.shape[1]
+    rng = np.random.default_rng(11)
+    power = rng.uniform(0.1, 1.0, (3, n)).astype(np.float32)
+    bounced = rng.uniform(0, 1, n) < 0.5
+    u = rng.random((4, n), dtype=np.float32)
+    store = True
+    want_stored, want_next = numpy_bounce(geometry, table, material_index, h, d, power, bounced, u, store, caustic)
+    rows = lambda: np.empty((n, 3), np.float32)
+    columns = lambda: np.empty((3, n), np.float32)
+    next_o, next_d, next_power, next_bounced = rows(), rows(), rows(), np.empty(n, bool)
+    kept = [columns() for _ in range(4)] + [np.empty(n, bool)]
+    alive, count = shading.photon_bounce(geometry.tables, shading.material_tables(table), material_index, h.prim,
+                                         h.u, h.v, np.ascontiguousarray(d.T), np.ascontiguousarray(power.T),
+                                         bounced, u, store, caustic, False, next_o, next_d, next_power,
+                                         next_bounced, *kept)
+    assert count == want_stored[0].shape[1] > 0
+    for got, want in zip(kept[:4], want_stored[:4]):
+        np.testing.assert_allclose(got[:, :count], want, rtol=1e-5, atol=2e-6)
+    np.testing.assert_array_equal(kept[4][:count], want_stored[4])
+    assert alive == want_next[0].shape[1] > 0
+    if caustic:
+        assert alive < 0.5 * len(np.flatnonzero(h.hit))        # the diffuse lobes end caustic paths
+    got_next = (next_o[:alive].T, next_d[:alive].T, next_power[:alive].T)
+    for got, want in zip(got_next, want_next[:3]):
+        close = np.isclose(got, want, rtol=1e-4, atol=1e-5).all(axis=0)
+        assert close.mean() > 0.999                 # numpy in float32: a grazing GGX sample, see above
+        np.testing.assert_allclose(got, want, rtol=1e-2, atol=1e-3)
+    np.testing.assert_array_equal(next_bounced[:alive], want_next[3])
+    # the last bounce stores and sends nothing on
+    alive, count_last = shading.photon_bounce(geometry.tables, shading.material_tables(table), material_index,
+                                              h.prim, h.u, h.v, np.ascontiguousarray(d.T),
+                                              np.ascontiguousarray(power.T), bounced, u, store, caustic, True,
+                                              next_o, next_d, next_power, next_bounced, *kept)
+    assert alive == 0 and count_last == count
