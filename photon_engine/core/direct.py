@@ -17,7 +17,8 @@ from .sampling import gather
 from .geometry import FAR, OFFSET_SCALE
 from .jit import kernel
 from .lights import Area, EmissiveTriangles, Point, Spot, Sun, World
-from .shading import INV_PI, _dot, basis, cosine_direction, ggx_reflection, offset_origin, reflection_normal, to_world
+from .shading import (INV_PI, _dot, basis, cosine_direction, ggx_reflection, hit_point, offset_origin,
+                      reflection_normal, to_world)
 
 POINT, SPOT, SUN, AREA, EMISSIVE, WORLD = range(6)
 
@@ -224,16 +225,8 @@ def sample_light(kind, row, emissive, g, px, py, pz, nx, ny, nz, u0, u1, u2):
         prim = prims[pick]
         s = math.sqrt(u1)
         b1, b2 = 1.0 - s, u2 * s
-        v0, e1, e2, normals, margin, magnitude = g[0], g[1], g[2], g[3], g[5], g[6]
-        # the point kept inside the triangle's edges, as Geometry.hit_points keeps it
-        c1, c2 = max(b1, margin[1, prim]), max(b2, margin[2, prim])
-        c0 = max(1.0 - b1 - b2, margin[0, prim])
-        k = 1.0 / (c0 + c1 + c2)
-        c1 *= k
-        c2 *= k
-        qx = v0[0, prim] + c1 * e1[0, prim] + c2 * e2[0, prim]
-        qy = v0[1, prim] + c1 * e1[1, prim] + c2 * e2[1, prim]
-        qz = v0[2, prim] + c1 * e1[2, prim] + c2 * e2[2, prim]
+        normals, magnitude = g[3], g[6]
+        qx, qy, qz = hit_point(g, prim, b1, b2)
         tx, ty, tz = qx - px, qy - py, qz - pz
         d2 = tx * tx + ty * ty + tz * tz
         d = math.sqrt(d2)

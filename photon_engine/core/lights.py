@@ -12,6 +12,9 @@ Units follow Blender and Cycles, so that a scene is as bright in both:
 - emissive triangles: the material's radiance, on both sides;
 - world: constant background radiance from every direction.
 
+Renders sample lights and test what rays see of them through the compiled forms of `sample_li` and
+`visible` (core/direct.py, tested against these); photon emission runs here.
+
 `sample_li(points, normals, rng)` draws one direction towards the light per
 point (points, normals (3, n) float32) and returns a LightSample: the unit
 direction `wi`, the free distance a shadow ray must travel (`tmax`), and

@@ -1,5 +1,8 @@
 """Surface scattering, batched: the article's d / s / t model, Fresnel, GGX lobes, Russian roulette.
 
+These numpy functions state the rules; renders run their compiled forms (core/shading.py), which the
+tests hold to these, fed the same hits and random numbers.
+
 A material is the article's triple of reflectances per RGB channel:
 - d, diffuse: Lambertian reflection (under an optional dielectric coat);
 - s, specular: mirror reflection, or a GGX lobe when rough (metals, Glossy);

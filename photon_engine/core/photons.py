@@ -18,12 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import materials, sampling
+from . import sampling
 from .lights import Targets, allocate
 from .parallel import run_batches
 from .geometry import FAR, OFFSET_SCALE, Hits
 from .photon_map import PhotonMap, encode_octahedral
-from .sampling import abs_max, dot, gather
+from .sampling import abs_max, gather
 
 # Photons emitted per batch. Measured on the Cornell box with two threads
 # (bench/photon_rate.py): 2^16 and 2^17 trace about 1.8 M bounces/s, 2^14

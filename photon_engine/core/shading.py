@@ -76,19 +76,26 @@ def cosine_direction(u1, u2, nx, ny, nz):
 # --- the surface at a hit ------------------------------------------------------------------
 
 @kernel(inline="always")
-def surface_at(g, prim, u, v, dx, dy, dz):
-    """The hit point, geometric and shading normals on the side the ray (along d) came from, and whether it
-    met the triangle's front: (px, py, pz, gx, gy, gz, sx, sy, sz, front), as Geometry.surface."""
-    v0, e1, e2, normals, corner_normals, margin = g[0], g[1], g[2], g[3], g[4], g[5]
+def hit_point(g, prim, u, v):
+    """The point of triangle prim at barycentrics u, v (weights of corners 1 and 2), kept inside the
+    triangle's edges by its margins (Geometry.hit_points)."""
+    v0, e1, e2, margin = g[0], g[1], g[2], g[5]
     b1 = max(u, margin[1, prim])
     b2 = max(v, margin[2, prim])
     b0 = max(1.0 - u - v, margin[0, prim])
     scale = 1.0 / (b0 + b1 + b2)
     b1 *= scale
     b2 *= scale
-    px = v0[0, prim] + b1 * e1[0, prim] + b2 * e2[0, prim]
-    py = v0[1, prim] + b1 * e1[1, prim] + b2 * e2[1, prim]
-    pz = v0[2, prim] + b1 * e1[2, prim] + b2 * e2[2, prim]
+    return (v0[0, prim] + b1 * e1[0, prim] + b2 * e2[0, prim], v0[1, prim] + b1 * e1[1, prim] + b2 * e2[1, prim],
+            v0[2, prim] + b1 * e1[2, prim] + b2 * e2[2, prim])
+
+
+@kernel(inline="always")
+def surface_at(g, prim, u, v, dx, dy, dz):
+    """The hit point, geometric and shading normals on the side the ray (along d) came from, and whether it
+    met the triangle's front: (px, py, pz, gx, gy, gz, sx, sy, sz, front), as Geometry.surface."""
+    normals, corner_normals = g[3], g[4]
+    px, py, pz = hit_point(g, prim, u, v)
     gx, gy, gz = normals[0, prim], normals[1, prim], normals[2, prim]
     front = _dot(gx, gy, gz, dx, dy, dz) < 0.0
     if not front:

@@ -7,7 +7,7 @@ import pytest
 from photon_engine.core import AreaLight, PointLight, SpotLight, SunLight
 from photon_engine.core import direct
 from photon_engine.core.geometry import FAR, Geometry
-from photon_engine.core.lights import EmissiveTriangles, World, build_lights, _RUNTIME
+from photon_engine.core.lights import EmissiveTriangles, World, _RUNTIME
 from scenes import icosphere, quad
 
 
