@@ -324,6 +324,16 @@ def scatter_at(mt, m, d, s, t, wo, ns, ng, entering, power, u0, u1, u2, u3, phot
     return lobe, (dx, dy, dz), w
 
 
+@kernel(inline="always")
+def material_hit(g, mt, material_index, prim, u, v, dx, dy, dz):
+    """surface_at a ray's hit on triangle prim, with the triangle's material and its d, s, t seen from the
+    ray: (px, py, pz, gx, gy, gz, sx, sy, sz, front, material, d, s, t)."""
+    px, py, pz, gx, gy, gz, sx, sy, sz, front = surface_at(g, prim, u, v, dx, dy, dz)
+    m = material_index[prim]
+    cd, cs, ct = coefficients_at(mt, m, -_dot(dx, dy, dz, sx, sy, sz))
+    return px, py, pz, gx, gy, gz, sx, sy, sz, front, m, cd, cs, ct
+
+
 # --- batch kernels ------------------------------------------------------------------------
 
 @kernel()
@@ -345,9 +355,8 @@ def photon_bounce(g, mt, material_index, hit_prim, hit_u, hit_v, d, power, bounc
         if prim < 0:
             continue
         dx, dy, dz = d[i, 0], d[i, 1], d[i, 2]
-        px, py, pz, gx, gy, gz, sx, sy, sz, front = surface_at(g, prim, hit_u[i], hit_v[i], dx, dy, dz)
-        m = material_index[prim]
-        cd, cs, ct = coefficients_at(mt, m, -_dot(dx, dy, dz, sx, sy, sz))
+        px, py, pz, gx, gy, gz, sx, sy, sz, front, m, cd, cs, ct = material_hit(g, mt, material_index, prim,
+                                                                               hit_u[i], hit_v[i], dx, dy, dz)
         p = (power[i, 0], power[i, 1], power[i, 2])
         if store and max(cd[0], max(cd[1], cd[2])) > 0.0:
             kept_position[0, kept], kept_position[1, kept], kept_position[2, kept] = px, py, pz
@@ -381,10 +390,8 @@ def surfaces(g, mt, material_index, hit_prim, hit_u, hit_v, d, idx, points, ng, 
     for j in range(idx.shape[0]):
         i = idx[j]
         prim = hit_prim[i]
-        dx, dy, dz = d[0, i], d[1, i], d[2, i]
-        px, py, pz, gx, gy, gz, sx, sy, sz, f = surface_at(g, prim, hit_u[i], hit_v[i], dx, dy, dz)
-        m = material_index[prim]
-        cd, cs, ct = coefficients_at(mt, m, -_dot(dx, dy, dz, sx, sy, sz))
+        px, py, pz, gx, gy, gz, sx, sy, sz, f, m, cd, cs, ct = material_hit(g, mt, material_index, prim, hit_u[i],
+                                                                            hit_v[i], d[0, i], d[1, i], d[2, i])
         points[0, j], points[1, j], points[2, j] = px, py, pz
         ng[0, j], ng[1, j], ng[2, j] = gx, gy, gz
         ns[0, j], ns[1, j], ns[2, j] = sx, sy, sz
@@ -458,9 +465,8 @@ def gather_bounce(g, mt, material_index, hit_prim, hit_t, hit_u, hit_v, d, beta,
         if prim < 0:
             continue
         dx, dy, dz = d[i, 0], d[i, 1], d[i, 2]
-        px, py, pz, gx, gy, gz, sx, sy, sz, front = surface_at(g, prim, hit_u[i], hit_v[i], dx, dy, dz)
-        m = material_index[prim]
-        cd, cs, ct = coefficients_at(mt, m, -_dot(dx, dy, dz, sx, sy, sz))
+        px, py, pz, gx, gy, gz, sx, sy, sz, front, m, cd, cs, ct = material_hit(g, mt, material_index, prim,
+                                                                               hit_u[i], hit_v[i], dx, dy, dz)
         b = (beta[i, 0], beta[i, 1], beta[i, 2])
         if max(cd[0], max(cd[1], cd[2])) > 0.0:
             q_points[0, queries], q_points[1, queries], q_points[2, queries] = px, py, pz
