@@ -318,6 +318,7 @@ def main():
         results[name] = rows
     total = time.perf_counter() - started
 
+    os.makedirs(args.out, exist_ok=True)
     summary = write_results(args, results, timing, references, total)
     plot(results, os.path.join(args.out, "error_vs_time.png"), args.size)
     contact_sheet(images, os.path.join(args.out, "images.png"))

@@ -382,8 +382,9 @@ def reflect_samples(need, point, wi, li, diffuse, specular, alpha, glossy, wo, n
                 out_glossy[c, h] += specular[c, h] * li[c, j] * f
 
 
-def sample_direct(geometry, table, surface, rng):
-    """One light sample per light at each point of `surface`, with shadow rays.
+def sample_direct(geometry, table, surface, rng, u=None):
+    """One light sample per light at each point of `surface`, with shadow rays (u (3, lights, k): the
+    numbers to use, else drawn from rng).
 
     Returns (wi (3, j), li (3, j), point (j,)): the unoccluded samples that arrive on the side the surface
     is seen from, their radiance / pdf, and the index of their point.
@@ -392,7 +393,9 @@ def sample_direct(geometry, table, surface, rng):
     if k == 0 or lights == 0:
         return np.zeros((3, 0), np.float32), np.zeros((3, 0), np.float32), np.zeros(0, np.int64)
     n = k * lights
-    u = rng.random((3, lights, k), dtype=np.float32)
+    if u is None:
+        u = rng.random((3, lights, k), dtype=np.float32)
+    u = np.ascontiguousarray(u, np.float32)
     wi, li = np.empty((3, n), np.float32), np.empty((3, n), np.float32)
     point = np.empty(n, np.int64)
     origins, directions, tmax = np.empty((n, 3), np.float32), np.empty((n, 3), np.float32), np.empty(n, np.float32)

@@ -1,8 +1,10 @@
 """Camera rays to passes: the light terms I1..I4 and emission, each into its own pass.
 
-The image is rendered in batches of whole pixels in raster order; each batch
-draws its random numbers from its own stream (sampling.rng), so the image
-depends on the seed alone, not on threads or timing. Per batch, arrays of
+The image is rendered in batches of whole pixels in raster order. The numbers a
+pixel's samples share a use of (the filter's offset, light samples, gather
+rays, specular bounces) are stratified across the pixel (qmc.PixelSampler);
+the rest come from the batch's own stream (sampling.rng). Both depend on the
+seed alone, not on threads or timing. Per batch, arrays of
 samples flow through: camera rays -> nearest hits -> shading -> per-pixel means.
 """
 
@@ -11,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import direct, film, sampling, shading, timing
+from . import direct, film, qmc, sampling, shading, timing
 from .camera import RayGenerator
 from .geometry import FAR, Geometry, Surface
 from .lights import build_lights
@@ -176,9 +178,9 @@ def _camera_pass(scene, settings, geometry, lights, maps, report):
 
     def batch(b):
         p0, p1 = b * per_batch, min(pixels, (b + 1) * per_batch)
-        rng = sampling.rng(settings.seed, sampling.STREAM_CAMERA, b)
+        rng = qmc.PixelSampler(settings.seed, p0, spp, sampling.rng(settings.seed, sampling.STREAM_CAMERA, b))
         pixel = np.repeat(np.arange(p0, p1, dtype=np.int64), spp)
-        u = sampling.uniform(rng, 2, len(pixel))
+        u = rng.pairs(USE_FILTER, np.arange(len(pixel)), 2)
         x = (pixel % width).astype(np.float32) + (0.5 + film.filter_offsets(u[0], settings.filter_width))
         y = (pixel // width).astype(np.float32) + (0.5 + film.filter_offsets(u[1], settings.filter_width))
         map_sample = (np.arange(len(pixel)) % spp) < ctx.map_samples
@@ -285,7 +287,7 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
             scatter(out["Albedo"], at, np.minimum(c.diffuse + c.specular + c.transmission, 1.0))
 
         # --- the four terms at the diffuse part, and glossy direct light
-        terms = surface_terms(ctx, surface, m, c, wo, map_sample[at], first, rng)
+        terms = surface_terms(ctx, surface, m, c, wo, map_sample[at], first, rng, at, depth)
         targets = ("Direct", "Caustics", "Indirect") if first else ("Specular",) * 3
         caustics = None if terms.caustics is None else terms.caustics * map_weight
         for name, value in zip(targets, (terms.direct, caustics, terms.indirect)):
@@ -300,7 +302,9 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
         if depth == settings.max_depth:
             break
         on = np.arange(len(idx))
-        step = _specular_bounce(ctx, on, prim, wo, surface, m, c, b, rng)
+        # the lobe's direction from one pair of stratified numbers, the roulette and Fresnel's choice from another
+        step = _specular_bounce(ctx, on, prim, wo, surface, m, c, b,
+                                lambda: rng.pairs(_use(depth, USE_SPECULAR), at, 4)[[2, 0, 1, 3]])
         if step is None:
             break
         go, lobe, o, d, beta = step
@@ -329,8 +333,9 @@ def _at_hits(ctx, hits, idx, d):
     return prim, wo, surface, m, materials.Coefficients(diffuse, specular, transmission)
 
 
-def _specular_bounce(ctx, on, prim, wo, surface, m, c, b, rng):
-    """Russian roulette and a new direction from the specular part (s, t) of the hits `on`.
+def _specular_bounce(ctx, on, prim, wo, surface, m, c, b, u):
+    """Russian roulette and a new direction from the specular part (s, t) of the hits `on`, with the
+    numbers u() (4, len(on)) (as shading.scatter_at takes them).
 
     Returns (go, lobe, origins, directions, throughput) of the paths that go
     on (go indexes the hits), or None when none does.
@@ -338,7 +343,7 @@ def _specular_bounce(ctx, on, prim, wo, surface, m, c, b, rng):
     if len(on) == 0 or not np.any(c.specular[:, on].max(axis=0) + c.transmission[:, on].max(axis=0) > 0.0):
         return None
     k = len(on)
-    u = sampling.uniform(rng, 4, k)
+    u = u()
     go, lobe = np.empty(k, np.int64), np.empty(k, np.int8)
     o, d, beta = (np.empty((3, k), np.float32) for _ in range(3))
     with timing.timed("shading"):
@@ -362,8 +367,11 @@ class Terms:
     photon_view: np.ndarray = None  # the global map read directly (for map samples only)
 
 
-def surface_terms(ctx, surface, m, c, wo, map_sample, first, rng):
-    """The light terms at surface points with coefficients c, seen from wo (first: seen by the camera)."""
+def surface_terms(ctx, surface, m, c, wo, map_sample, first, rng, columns, depth):
+    """The light terms at surface points with coefficients c, seen from wo (first: seen by the camera).
+
+    rng is the batch's PixelSampler; columns (k,) are the points' camera samples in the batch, and depth
+    the path's bounces so far (which of the sampler's uses they draw)."""
     scene, maps, settings = ctx.scene, ctx.maps, ctx.settings
     k = surface.points.shape[1]
     terms = Terms()
@@ -377,7 +385,9 @@ def surface_terms(ctx, surface, m, c, wo, map_sample, first, rng):
 
     # I1 and glossy direct light: one light sample per light, shared by both lobes
     if ctx.lights:
-        wi, li, point = direct.sample_direct(ctx.geometry, ctx.light_table, surface.take(need), rng)
+        u = np.stack([_light_numbers(rng, kind, _use(depth, USE_LIGHTS + 2 * light), columns[need])
+                      for light, kind in enumerate(ctx.light_table.kinds)], axis=1)
+        wi, li, point = direct.sample_direct(ctx.geometry, ctx.light_table, surface.take(need), rng, u)
         terms.direct = np.zeros((3, k), np.float32)
         g = np.zeros((3, k), np.float32)
         alpha = np.square(np.take(scene.materials.roughness, m)).astype(np.float32)
@@ -405,8 +415,9 @@ def surface_terms(ctx, surface, m, c, wo, map_sample, first, rng):
     if maps.irradiance is not None:
         indirect = np.zeros((3, k), np.float32)
         if settings.final_gather_rays > 0:
-            scatter(indirect, at, gather(kd, at) * final_gather(ctx, surface.take(at),
-                                                                        settings.final_gather_rays, rng))
+            r = settings.final_gather_rays
+            u = rng.pairs(_use(depth, USE_GATHER), columns[at], 2, per=r)
+            scatter(indirect, at, gather(kd, at) * final_gather(ctx, surface.take(at), r, rng, u))
         else:
             indirect = _reflected(k, kd, at, maps.indirect_irradiance.lookup(points, normals, maps.max_radius))
         terms.indirect = indirect
@@ -439,8 +450,25 @@ GATHER_CHUNK_RAYS = 1 << 16
 
 NO_NUMBERS = np.zeros((4, 0), np.float32)
 
+# The camera sampler's uses of numbers (qmc.PixelSampler.pairs): the pixel filter's offset, then at each
+# depth of a camera path the specular bounce, the gather rays and each light's sample.
+USE_FILTER = 0
+USE_SPECULAR, USE_GATHER, USE_LIGHTS = 1, 3, 5
 
-def final_gather(ctx, surface, rays_per_point, rng):
+
+def _use(depth, use):
+    return ((depth + 1) << 24) | use
+
+
+def _light_numbers(rng, kind, use, columns):
+    """(3, k) numbers for one light's samples (direct.sample_light): the point on its shape from one
+    stratified pair; for emissive triangles the pair places the point in the triangle, and the third number
+    picks the triangle."""
+    u = rng.pairs(use, columns, 3)
+    return u[[2, 0, 1]] if kind == direct.EMISSIVE else u
+
+
+def final_gather(ctx, surface, rays_per_point, rng, u=None):
     """Indirect light (3, k): the mean of what `rays_per_point` cosine rays from each point find.
 
     What a ray finds at a diffuse surface is that surface's reflected light as
@@ -455,12 +483,14 @@ def final_gather(ctx, surface, rays_per_point, rng):
     per = max(1, GATHER_CHUNK_RAYS // r)
     if k > per:
         # in chunks of points: a batch's memory is bounded whatever the number of gather rays
-        return np.concatenate([final_gather(ctx, surface.take(np.arange(a, min(k, a + per))), r, rng)
+        return np.concatenate([final_gather(ctx, surface.take(np.arange(a, min(k, a + per))), r, rng,
+                                            None if u is None else u[:, a * r:min(k, a + per) * r])
                                for a in range(0, k, per)], axis=1)
     g, n = geometry.tables, k * r
     f32 = np.float32
     o, d = np.empty((n, 3), f32), np.empty((n, 3), f32)
-    u = sampling.uniform(rng, 2, n)
+    if u is None:
+        u = sampling.uniform(rng, 2, n)
     with timing.timed("shading"):
         shading.gather_rays(g, surface.prim, np.ascontiguousarray(surface.points, f32),
                             np.ascontiguousarray(surface.ns, f32), r, u, o, d)

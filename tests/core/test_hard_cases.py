@@ -420,7 +420,8 @@ def test_glass_of_index_one_is_invisible():
     settings = replace(FAST, samples=16, caustic_photons=100_000, caustic_gather=100)
     out = render(glass_ball_scene(1.0), settings)
     assert_finite(out)
-    noise = seed_noise(lambda: glass_ball_scene(None), settings, "Combined", blocks=6)
+    # the noise is the caustic map's (the floor without the ball, lit directly, has next to none)
+    noise = seed_noise(lambda: glass_ball_scene(1.0), settings, "Combined", blocks=6)
     reference = render(glass_ball_scene(None), settings).passes["Combined"]
     # the caustic map blurs the ball's shadow edge over its estimate radius: twice the noise there
     assert_alike(out.passes["Combined"], reference, 2.0 * noise, blocks=6, what="Combined")

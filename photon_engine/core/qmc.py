@@ -1,0 +1,151 @@
+"""Stratified numbers for the camera's samples: Owen-scrambled Sobol points, two dimensions at a time.
+
+A pixel's samples integrate nearly the same functions (the light over the
+same area light, the indirect light over nearly the same hemisphere), so
+numbers spread evenly over [0, 1)^2 across a pixel's samples leave much less
+noise than independent ones: each 2D use of numbers (the pixel filter's
+offset, an area light's point, a gather ray's direction) takes the first two
+dimensions of the Sobol sequence, which are a (0, 2)-sequence: every
+power-of-two run of its points has one point in each of as many equal
+rectangles of any shape.
+
+The points are randomised as Burley (2020, "Practical Hash-based Owen
+Scrambling") describes: for each pixel and each use, the sample index is
+shuffled and each coordinate Owen-scrambled (a nested uniform scramble by
+hashing, after Laine and Karras), with seeds hashed from the render's seed,
+the pixel and the use. Each number stays uniform on [0, 1) and the uses are
+independent of one another, so every estimate stays unbiased; only the
+pixel's own samples are stratified against each other. Everything depends
+on the seed, the pixel and the sample's index alone, not on batches or
+threads.
+"""
+
+import numpy as np
+
+from .jit import kernel
+
+MASK = np.uint64(0xFFFFFFFF)
+K_00FF00FF = np.uint64(0x00FF00FF)
+K_0F0F0F0F = np.uint64(0x0F0F0F0F)
+K_33333333 = np.uint64(0x33333333)
+K_55555555 = np.uint64(0x55555555)
+K_6C50B47C = np.uint64(0x6C50B47C)
+K_7FEB352D = np.uint64(0x7FEB352D)
+K_846CA68B = np.uint64(0x846CA68B)
+K_8D22F6E6 = np.uint64(0x8D22F6E6)
+K_9E3779B9 = np.uint64(0x9E3779B9)
+K_B82F1E52 = np.uint64(0xB82F1E52)
+K_C7AFE638 = np.uint64(0xC7AFE638)
+
+
+@kernel(inline="always")
+def _mix(x):
+    """A 32-bit integer hash (a multiply-xorshift finaliser) of x < 2^32."""
+    x ^= x >> 16
+    x = (x * K_7FEB352D) & MASK
+    x ^= x >> 15
+    x = (x * K_846CA68B) & MASK
+    x ^= x >> 16
+    return x
+
+
+@kernel(inline="always")
+def _combine(seed, value):
+    """A hash of a seed and a further value (both < 2^32)."""
+    return _mix((seed ^ ((value + K_9E3779B9 + ((seed << 6) & MASK) + (seed >> 2)) & MASK)) & MASK)
+
+
+@kernel(inline="always")
+def _reverse(x):
+    """The 32 bits of x in reverse order."""
+    x = ((x >> 1) & K_55555555) | ((x & K_55555555) << 1)
+    x = ((x >> 2) & K_33333333) | ((x & K_33333333) << 2)
+    x = ((x >> 4) & K_0F0F0F0F) | ((x & K_0F0F0F0F) << 4)
+    x = ((x >> 8) & K_00FF00FF) | ((x & K_00FF00FF) << 8)
+    return ((x >> 16) | (x << 16)) & MASK
+
+
+@kernel(inline="always")
+def _owen(x, seed):
+    """A nested uniform scramble of the bits of x: each bit flipped by a hash of the bits above it (with
+    Laine and Karras' permutation on the reversed bits, with Burley's constants)."""
+    x = _reverse(x)
+    x = (x + seed) & MASK
+    x ^= (x * K_6C50B47C) & MASK
+    x ^= (x * K_B82F1E52) & MASK
+    x ^= (x * K_C7AFE638) & MASK
+    x ^= (x * K_8D22F6E6) & MASK
+    return _reverse(x)
+
+
+@kernel(inline="always")
+def _sobol_pair(i):
+    """The first two coordinates of Sobol point i, as 32-bit fractions: the base-2 radical inverse, and the
+    dimension whose generator matrix is Pascal's triangle mod 2."""
+    x, y = np.uint64(0), np.uint64(0)
+    v = np.uint64(1 << 31)
+    w = np.uint64(1 << 31)
+    while i:
+        if i & 1:
+            x ^= v
+            y ^= w
+        i >>= 1
+        v >>= 1
+        w ^= w >> 1
+    return x, y
+
+
+TO_UNIT = np.float32(1.0 / (1 << 24))
+
+
+@kernel()
+def fill(seed, pixels, indices, use, out):
+    """out (2 * pairs, n) float32: for each column j, pairs of stratified numbers for the sample indices[j]
+    of pixel pixels[j], the pair r being use + r (one use of numbers, and the pairs after it)."""
+    pairs = out.shape[0] // 2
+    s = _mix(np.uint64(seed) & MASK)
+    for j in range(out.shape[1]):
+        pixel_seed = _combine(s, np.uint64(pixels[j]) & MASK)
+        for r in range(pairs):
+            h = _combine(pixel_seed, np.uint64(use + r) & MASK)
+            shuffled = _owen(np.uint64(indices[j]) & MASK, h)
+            x, y = _sobol_pair(shuffled)
+            x = _owen(x, _combine(h, np.uint64(1)))
+            y = _owen(y, _combine(h, np.uint64(2)))
+            out[2 * r, j] = np.float32(x >> 8) * TO_UNIT
+            out[2 * r + 1, j] = np.float32(y >> 8) * TO_UNIT
+
+
+class PixelSampler:
+    """The numbers of one batch of camera samples, stored pixel by pixel (spp samples from pixel p0 on).
+
+    pairs(use, columns, count, per) gives stratified numbers for the batch's samples `columns`; random
+    draws what no pixel's samples share (it is the batch's own generator, so a sampler stands in for one
+    wherever numbers are drawn as rng.random).
+    """
+
+    def __init__(self, seed, p0, spp, rng):
+        self.seed, self.p0, self.spp, self.rng = int(seed) & 0xFFFFFFFF, int(p0), int(spp), rng
+
+    def random(self, shape, dtype=np.float64):
+        return self.rng.random(shape, dtype=dtype)
+
+    def pairs(self, use, columns, count, per=1):
+        """(count, len(columns) * per) float32 numbers of the uses use, use + 1, ... (two dimensions each),
+        for the batch's samples `columns`; with per > 1, `per` points of the pixel's sequence for each
+        sample (column j's k-th at j * per + k), so that all of a pixel's are stratified together."""
+        columns = np.asarray(columns, np.int64)
+        if per > 1:
+            index = (columns % self.spp)[:, None] * per + np.arange(per)
+            pixels = np.repeat(self.p0 + columns // self.spp, per)
+            index = index.ravel()
+        else:
+            index, pixels = columns % self.spp, self.p0 + columns // self.spp
+        out = np.empty((2 * ((count + 1) // 2), len(index)), np.float32)
+        fill(self.seed, np.ascontiguousarray(pixels, np.int64), np.ascontiguousarray(index, np.int64), int(use), out)
+        return out[:count]
+
+
+def warm_up():
+    """Compile the kernel for the argument types a render passes."""
+    fill(1, np.zeros(1, np.int64), np.zeros(1, np.int64), 0, np.empty((2, 1), np.float32))
