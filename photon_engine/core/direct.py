@@ -295,69 +295,109 @@ def light_seen(kind, row, ox, oy, oz, dx, dy, dz, tmax):
     return 0.0, 0.0, 0.0
 
 
+@kernel(inline="always")
+def _seen_of(kind, row, origins, directions, tmax, sees, beta, sample, target):
+    """add_seen's loop over the rays for one light, of a kind the caller passes as a constant."""
+    for i in range(origins.shape[1]):
+        if not sees[i]:
+            continue
+        r = light_seen(kind, row, origins[0, i], origins[1, i], origins[2, i], directions[0, i],
+                       directions[1, i], directions[2, i], tmax[i])
+        if r[0] == 0.0 and r[1] == 0.0 and r[2] == 0.0:
+            continue
+        j = sample[i]
+        for c in range(3):
+            target[c, j] += r[c] * beta[c, i]
+
+
 @kernel()
 def add_seen(kinds, rows, use, origins, directions, tmax, sees, beta, sample, target):
     """Light the rays (3, n) see of the lights marked `use` before tmax (n,), where `sees` (n,) (the path got
     there by a delta bounce or from the camera), times the throughput beta (3, n), added to
-    target[:, sample]."""
+    target[:, sample]. (The loop over the rays is written out per kind of light, as in samples.)"""
     for light in range(kinds.shape[0]):
         if not use[light]:
             continue
-        kind = kinds[light]
-        row = rows[light]
-        for i in range(origins.shape[1]):
-            if not sees[i]:
-                continue
-            r = light_seen(kind, row, origins[0, i], origins[1, i], origins[2, i], directions[0, i],
-                           directions[1, i], directions[2, i], tmax[i])
-            if r[0] == 0.0 and r[1] == 0.0 and r[2] == 0.0:
-                continue
-            j = sample[i]
-            for c in range(3):
-                target[c, j] += r[c] * beta[c, i]
+        kind, row = kinds[light], rows[light]
+        if kind == POINT:
+            _seen_of(POINT, row, origins, directions, tmax, sees, beta, sample, target)
+        elif kind == SPOT:
+            _seen_of(SPOT, row, origins, directions, tmax, sees, beta, sample, target)
+        elif kind == SUN:
+            _seen_of(SUN, row, origins, directions, tmax, sees, beta, sample, target)
+        elif kind == AREA:
+            _seen_of(AREA, row, origins, directions, tmax, sees, beta, sample, target)
 
 
 # --- batches -------------------------------------------------------------------------------
+
+@kernel(inline="always")
+def _light_samples(kind, light, row, emissive, g, prim, points, ng, ns, u, wi, li, point, origins, directions, tmax,
+                   count):
+    """samples' loop over the points for one light, of a kind the caller passes as a constant."""
+    for i in range(points.shape[1]):
+        px, py, pz = points[0, i], points[1, i], points[2, i]
+        nx, ny, nz = ns[0, i], ns[1, i], ns[2, i]
+        w, distance, l = sample_light(kind, row, emissive, g, px, py, pz, nx, ny, nz, u[0, light, i],
+                                      u[1, light, i], u[2, light, i])
+        if not (_dot(nx, ny, nz, w[0], w[1], w[2]) > 0.0 and _dot(ng[0, i], ng[1, i], ng[2, i], w[0], w[1], w[2])
+                > 0.0 and max(l[0], max(l[1], l[2])) > 0.0):
+            continue
+        ox, oy, oz = offset_origin(g, prim[i], px, py, pz, w[0], w[1], w[2])
+        if distance < 0.5 * FAR:
+            # aimed from the offset origin at the light point itself
+            ax = px + w[0] * distance - ox
+            ay = py + w[1] * distance - oy
+            az = pz + w[2] * distance - oz
+            length = math.sqrt(ax * ax + ay * ay + az * az)
+            if length > 0.0:
+                ax, ay, az = ax / length, ay / length, az / length
+            else:
+                ax, ay, az = w[0], w[1], w[2]
+        else:
+            ax, ay, az, length = w[0], w[1], w[2], distance
+        for c in range(3):
+            wi[c, count] = w[c]
+            li[c, count] = l[c]
+        point[count] = i
+        origins[count, 0], origins[count, 1], origins[count, 2] = ox, oy, oz
+        directions[count, 0], directions[count, 1], directions[count, 2] = ax, ay, az
+        tmax[count] = min(length, FAR)
+        count += 1
+    return count
+
 
 @kernel()
 def samples(kinds, rows, emissive, g, prim, points, ng, ns, u, wi, li, point, origins, directions, tmax):
     """One sample of every light at each point (3, k), u (3, lights, k): the samples that arrive on the side
     the surface is seen from (by both normals: no light through thin walls) and carry light are written
     in order, with their shadow rays (rows (j, 3), lengths (j,)) aimed from just off the surface at the
-    light point itself. Returns how many were written."""
+    light point itself. Returns how many were written.
+
+    The loop over the points is written out for each kind of light with the kind a constant, so that the
+    compiler drops the other kinds' branches from it (measured on an area light: 9 ns a sample, against
+    140 ns with the kind read in the loop)."""
     count = 0
     for light in range(kinds.shape[0]):
-        kind = kinds[light]
-        row = rows[light]
-        for i in range(points.shape[1]):
-            px, py, pz = points[0, i], points[1, i], points[2, i]
-            nx, ny, nz = ns[0, i], ns[1, i], ns[2, i]
-            w, distance, l = sample_light(kind, row, emissive, g, px, py, pz, nx, ny, nz, u[0, light, i],
-                                          u[1, light, i], u[2, light, i])
-            if not (_dot(nx, ny, nz, w[0], w[1], w[2]) > 0.0 and _dot(ng[0, i], ng[1, i], ng[2, i], w[0], w[1], w[2])
-                    > 0.0 and max(l[0], max(l[1], l[2])) > 0.0):
-                continue
-            ox, oy, oz = offset_origin(g, prim[i], px, py, pz, w[0], w[1], w[2])
-            if distance < 0.5 * FAR:
-                # aimed from the offset origin at the light point itself
-                ax = px + w[0] * distance - ox
-                ay = py + w[1] * distance - oy
-                az = pz + w[2] * distance - oz
-                length = math.sqrt(ax * ax + ay * ay + az * az)
-                if length > 0.0:
-                    ax, ay, az = ax / length, ay / length, az / length
-                else:
-                    ax, ay, az = w[0], w[1], w[2]
-            else:
-                ax, ay, az, length = w[0], w[1], w[2], distance
-            for c in range(3):
-                wi[c, count] = w[c]
-                li[c, count] = l[c]
-            point[count] = i
-            origins[count, 0], origins[count, 1], origins[count, 2] = ox, oy, oz
-            directions[count, 0], directions[count, 1], directions[count, 2] = ax, ay, az
-            tmax[count] = min(length, FAR)
-            count += 1
+        kind, row = kinds[light], rows[light]
+        if kind == POINT:
+            count = _light_samples(POINT, light, row, emissive, g, prim, points, ng, ns, u, wi, li, point,
+                                   origins, directions, tmax, count)
+        elif kind == SPOT:
+            count = _light_samples(SPOT, light, row, emissive, g, prim, points, ng, ns, u, wi, li, point,
+                                   origins, directions, tmax, count)
+        elif kind == SUN:
+            count = _light_samples(SUN, light, row, emissive, g, prim, points, ng, ns, u, wi, li, point,
+                                   origins, directions, tmax, count)
+        elif kind == AREA:
+            count = _light_samples(AREA, light, row, emissive, g, prim, points, ng, ns, u, wi, li, point,
+                                   origins, directions, tmax, count)
+        elif kind == EMISSIVE:
+            count = _light_samples(EMISSIVE, light, row, emissive, g, prim, points, ng, ns, u, wi, li, point,
+                                   origins, directions, tmax, count)
+        else:
+            count = _light_samples(WORLD, light, row, emissive, g, prim, points, ng, ns, u, wi, li, point,
+                                   origins, directions, tmax, count)
     return count
 
 

@@ -154,8 +154,11 @@ class Context:
     map_samples: int = 1
     tables: tuple = None      # the material table as the compiled kernels read it (shading.material_tables)
     light_table: object = None  # the lights as the compiled kernels read them (direct.LightTable)
+    specular: bool = None     # whether any material has a specular part (else no path goes on from a hit)
 
     def __post_init__(self):
+        if self.specular is None:
+            self.specular = bool(np.any(self.scene.materials.has_specular))
         if self.tables is None:
             self.tables = shading.material_tables(self.scene.materials)
         if self.light_table is None:
@@ -222,7 +225,10 @@ def _add(target, columns, values):
 
 
 def _add_unique(target, columns, values):
-    """target[:, columns] += values for distinct columns."""
+    """target[:, columns] += values for distinct columns (None: every column, in order)."""
+    if columns is None:
+        target += values
+        return
     for row in range(target.shape[0]):
         target[row, columns] += values[row]
 
@@ -290,13 +296,15 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
         terms = surface_terms(ctx, surface, m, c, wo, map_sample[at], first, rng, at, depth)
         targets = ("Direct", "Caustics", "Indirect") if first else ("Specular",) * 3
         caustics = None if terms.caustics is None else terms.caustics * map_weight
+        # every camera ray met a surface (at is then 0..n-1): added whole
+        into = None if first and len(at) == n else at
         for name, value in zip(targets, (terms.direct, caustics, terms.indirect)):
             if value is not None:
-                _add_unique(out[name], at, b * value)
+                _add_unique(out[name], into, b * value)
         if terms.glossy is not None:
-            _add_unique(out["Specular"], at, b * terms.glossy)
+            _add_unique(out["Specular"], into, b * terms.glossy)
         if first and terms.photon_view is not None:
-            _add_unique(out["Photon Map"], at, terms.photon_view * map_weight)
+            _add_unique(out["Photon Map"], into, terms.photon_view * map_weight)
 
         # --- on through the specular part
         if depth == settings.max_depth:
@@ -340,7 +348,7 @@ def _specular_bounce(ctx, on, prim, wo, surface, m, c, b, u):
     Returns (go, lobe, origins, directions, throughput) of the paths that go
     on (go indexes the hits), or None when none does.
     """
-    if len(on) == 0 or not np.any(c.specular[:, on].max(axis=0) + c.transmission[:, on].max(axis=0) > 0.0):
+    if len(on) == 0 or not ctx.specular:
         return None
     k = len(on)
     u = u()
@@ -387,7 +395,7 @@ def surface_terms(ctx, surface, m, c, wo, map_sample, first, rng, columns, depth
     if ctx.lights:
         u = np.stack([_light_numbers(rng, kind, _use(depth, USE_LIGHTS + 2 * light), columns[need])
                       for light, kind in enumerate(ctx.light_table.kinds)], axis=1)
-        wi, li, point = direct.sample_direct(ctx.geometry, ctx.light_table, surface.take(need), rng, u)
+        wi, li, point = direct.sample_direct(ctx.geometry, ctx.light_table, _subset(surface, need), rng, u)
         terms.direct = np.zeros((3, k), np.float32)
         g = np.zeros((3, k), np.float32)
         alpha = np.square(np.take(scene.materials.roughness, m)).astype(np.float32)
@@ -400,7 +408,6 @@ def surface_terms(ctx, surface, m, c, wo, map_sample, first, rng, columns, depth
     at = np.flatnonzero(diffuse)
     if len(at) == 0:
         return terms
-    points, normals = gather(surface.points, at), gather(surface.ns, at)
 
     # I3: the caustic map, where it has photons
     if maps.caustic_map is not None and len(maps.caustic_map):
@@ -417,15 +424,26 @@ def surface_terms(ctx, surface, m, c, wo, map_sample, first, rng, columns, depth
         if settings.final_gather_rays > 0:
             r = settings.final_gather_rays
             u = rng.pairs(_use(depth, USE_GATHER), columns[at], 2, per=r)
-            scatter(indirect, at, gather(kd, at) * final_gather(ctx, surface.take(at), r, rng, u))
+            found = final_gather(ctx, _subset(surface, at), r, rng, u)
+            if len(at) == k:
+                indirect = kd * found
+            else:
+                scatter(indirect, at, gather(kd, at) * found)
         else:
-            indirect = _reflected(k, kd, at, maps.indirect_irradiance.lookup(points, normals, maps.max_radius))
+            indirect = _reflected(k, kd, at, maps.indirect_irradiance.lookup(
+                gather(surface.points, at), gather(surface.ns, at), maps.max_radius))
         terms.indirect = indirect
         look = at[map_sample[at]] if first else at[:0]
         if len(look):
             e = maps.irradiance.lookup(gather(surface.points, look), gather(surface.ns, look), maps.max_radius)
             terms.photon_view = _reflected(k, kd, look, e)
     return terms
+
+
+def _subset(surface, index):
+    """surface.take(index) for the sorted distinct indices of a flatnonzero; the surface itself when they
+    are all of it (most hits, in most scenes: no copy)."""
+    return surface if len(index) == surface.points.shape[1] else surface.take(index)
 
 
 def _reflected(k, kd, at, irradiance):
@@ -497,7 +515,7 @@ def final_gather(ctx, surface, rays_per_point, rng, u=None):
     beta, path = np.ones((n, 3), f32), np.arange(n, dtype=np.int64)
     next_o, next_d, next_beta, next_path = np.empty_like(o), np.empty_like(d), np.empty_like(beta), np.empty_like(path)
     found = np.zeros((3, n), f32)
-    specular = bool(np.any(ctx.scene.materials.has_specular))
+    specular = ctx.specular
     for depth in range(GATHER_SPECULAR_DEPTH + 1):
         if n == 0:
             break

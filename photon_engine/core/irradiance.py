@@ -63,6 +63,7 @@ class IrradianceCache:
         self.irradiance = irradiance    # (3, m) float32
         self.radius = radius            # (m,) float32: each estimate's gather radius
         self.cell, self.origin, self.keys = cell, origin, keys   # keys (m,) sorted
+        self._find_median_radius()
         m = position.shape[1]
         with kernel_call("kdtree_build") as threads:
             # the bins stay in key order (lookups search the keys); the tree keeps its own reordered copy
@@ -174,6 +175,7 @@ class IrradianceCache:
                     point[:, near], cache.normal[:, near], k, max_radius, kernel, only_indirect=only_indirect,
                     radius_out=r, selves=selves[near], occluder=geometry)
                 cache.radius[near] = r
+        cache._find_median_radius()
         return cache
 
     # --- storage -----------------------------------------------------------------------------
@@ -239,7 +241,7 @@ class IrradianceCache:
             # Walls (tested only for bins with a wall near): a query whose own bin is behind one takes
             # the nearest bins instead, the first of them that it sees.
             at = np.flatnonzero(chosen >= 0)
-            hidden = at[~self._sees(points[:, at], normals[:, at], chosen[at], np.ones(len(at), bool))]
+            hidden = at[~self._sees(points, normals, chosen[at], np.ones(len(at), bool), rows=at)]
             if len(hidden):
                 chosen[hidden] = -1
                 candidates[hidden] = self._candidates(points[:, hidden], normals[:, hidden], max_radius, c,
@@ -251,7 +253,7 @@ class IrradianceCache:
             bins = candidates[pending, column]
             ok = bins >= 0
             if self.occluder is not None:
-                ok &= self._sees(points[:, pending], normals[:, pending], bins, ok)
+                ok &= self._sees(points, normals, bins, ok, rows=pending)
             chosen[pending[ok]] = bins[ok]
             pending = pending[~ok]
         found = chosen >= 0
@@ -345,23 +347,25 @@ class IrradianceCache:
             under[wall] = geometry.occluded(past, -normal, 2.0 * drop)
         return under.reshape(self.WALL_RAYS, m).any(axis=0)
 
-    def _sees(self, points, normals, slot, candidate):
+    def _sees(self, points, normals, slot, candidate, rows=None):
         """(q,) False where a wall lies between points (3, q) and the estimate points of bins `slot` (q,);
-        tested for the candidates (q,) bool whose bins have geometry close by."""
-        out = np.ones(points.shape[1], bool)
+        tested for the candidates (q,) bool whose bins have geometry close by. rows (q,): the queries are
+        those columns of points and normals (which are then not copied whole)."""
+        out = np.ones(len(slot), bool)
         if self.occluder is None:
             return out
         at = np.flatnonzero(candidate & np.take(self.walled, slot))
         if len(at) == 0:
             return out
         s = slot[at]
-        out[at] = self.occluder.visible(points[:, at], normals[:, at], gather(self.position, s),
+        columns = at if rows is None else rows[at]
+        out[at] = self.occluder.visible(gather(points, columns), gather(normals, columns), gather(self.position, s),
                                         gather(self.normal, s))
         return out
 
-    @property
-    def median_radius(self):
-        return float(np.median(self.radius)) if len(self.radius) else float("inf")
+    def _find_median_radius(self):
+        # kept, not found at each lookup: every lookup with_radius reads it
+        self.median_radius = float(np.median(self.radius)) if len(self.radius) else float("inf")
 
 
 @compiled(inline="always")

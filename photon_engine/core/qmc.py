@@ -99,21 +99,36 @@ TO_UNIT = np.float32(1.0 / (1 << 24))
 
 
 @kernel()
-def fill(seed, pixels, indices, use, out):
-    """out (2 * pairs, n) float32: for each column j, pairs of stratified numbers for the sample indices[j]
-    of pixel pixels[j], the pair r being use + r (one use of numbers, and the pairs after it)."""
+def fill(seed, p0, spp, per, columns, use, bits, out):
+    """out (2 * pairs, len(columns) * per) float32: pairs of stratified numbers for the batch's samples
+    `columns` (spp samples of each pixel from pixel p0 on, stored pixel by pixel), `per` of them for each
+    (column j's k-th at j * per + k, the point (sample index x per + k) of the pixel's sequence), the pair
+    r being use + r (one use of numbers, and the pairs after it). Every index is below 2^bits.
+
+    The shuffled index keeps its low `bits` bits: the first 2^m indices (m <= bits) shuffle to an aligned
+    block of 2^m Sobol points whichever the high bits, and Sobol points are linear in the index's bits,
+    so the high bits only XOR a constant into the point, which the Owen scramble after it absorbs (a
+    nested uniform scramble of x XOR c is one of x). The Sobol loop then runs over `bits` bits, not 32."""
     pairs = out.shape[0] // 2
     s = _mix(np.uint64(seed) & MASK)
-    for j in range(out.shape[1]):
-        pixel_seed = _combine(s, np.uint64(pixels[j]) & MASK)
-        for r in range(pairs):
-            h = _combine(pixel_seed, np.uint64(use + r) & MASK)
-            shuffled = _owen(np.uint64(indices[j]) & MASK, h)
-            x, y = _sobol_pair(shuffled)
-            x = _owen(x, _combine(h, np.uint64(1)))
-            y = _owen(y, _combine(h, np.uint64(2)))
-            out[2 * r, j] = np.float32(x >> 8) * TO_UNIT
-            out[2 * r + 1, j] = np.float32(y >> 8) * TO_UNIT
+    low = (np.uint64(1) << np.uint64(bits)) - np.uint64(1)
+    last, pixel_seed = -1, np.uint64(0)
+    for j in range(columns.shape[0]):
+        pixel = p0 + columns[j] // spp
+        if pixel != last:
+            last = pixel
+            pixel_seed = _combine(s, np.uint64(pixel) & MASK)
+        for k in range(per):
+            index = (columns[j] % spp) * per + k
+            at = j * per + k
+            for r in range(pairs):
+                h = _combine(pixel_seed, np.uint64(use + r) & MASK)
+                shuffled = _owen(np.uint64(index) & MASK, h) & low
+                x, y = _sobol_pair(shuffled)
+                x = _owen(x, _combine(h, np.uint64(1)))
+                y = _owen(y, _combine(h, np.uint64(2)))
+                out[2 * r, at] = np.float32(x >> 8) * TO_UNIT
+                out[2 * r + 1, at] = np.float32(y >> 8) * TO_UNIT
 
 
 class PixelSampler:
@@ -134,18 +149,13 @@ class PixelSampler:
         """(count, len(columns) * per) float32 numbers of the uses use, use + 1, ... (two dimensions each),
         for the batch's samples `columns`; with per > 1, `per` points of the pixel's sequence for each
         sample (column j's k-th at j * per + k), so that all of a pixel's are stratified together."""
-        columns = np.asarray(columns, np.int64)
-        if per > 1:
-            index = (columns % self.spp)[:, None] * per + np.arange(per)
-            pixels = np.repeat(self.p0 + columns // self.spp, per)
-            index = index.ravel()
-        else:
-            index, pixels = columns % self.spp, self.p0 + columns // self.spp
-        out = np.empty((2 * ((count + 1) // 2), len(index)), np.float32)
-        fill(self.seed, np.ascontiguousarray(pixels, np.int64), np.ascontiguousarray(index, np.int64), int(use), out)
+        columns = np.ascontiguousarray(columns, np.int64)
+        out = np.empty((2 * ((count + 1) // 2), len(columns) * per), np.float32)
+        bits = max(1, int(self.spp * per - 1).bit_length())
+        fill(self.seed, self.p0, self.spp, int(per), columns, int(use), bits, out)
         return out[:count]
 
 
 def warm_up():
     """Compile the kernel for the argument types a render passes."""
-    fill(1, np.zeros(1, np.int64), np.zeros(1, np.int64), 0, np.empty((2, 1), np.float32))
+    PixelSampler(1, 0, 1, None).pairs(0, np.zeros(1, np.int64), 2)

@@ -8,9 +8,10 @@ from photon_engine.core import qmc
 
 
 def numbers(seed, pixels, indices, use, pairs=1):
-    out = np.empty((2 * pairs, len(indices)), np.float32)
-    qmc.fill(seed, np.asarray(pixels, np.int64), np.asarray(indices, np.int64), use, out)
-    return out
+    """The numbers of sample indices[j] of pixel pixels[j] (through a sampler whose spp exceeds them)."""
+    spp = 1 << max(1, int(np.max(indices)).bit_length())
+    columns = np.asarray(pixels, np.int64) * spp + np.asarray(indices, np.int64)
+    return qmc.PixelSampler(seed, 0, spp, None).pairs(use, columns, 2 * pairs)
 
 
 @pytest.mark.parametrize("m", [4, 6, 8])
