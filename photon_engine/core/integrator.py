@@ -154,11 +154,14 @@ class Context:
     map_samples: int = 1
     tables: tuple = None      # the material table as the compiled kernels read it (shading.material_tables)
     light_table: object = None  # the lights as the compiled kernels read them (direct.LightTable)
-    specular: bool = None     # whether any material has a specular part (else no path goes on from a hit)
+    has_specular: np.ndarray = None   # per material: has it a specular part (scene.Materials.has_specular)
+    specular: bool = None     # whether any material has (else no path goes on from a hit)
 
     def __post_init__(self):
+        if self.has_specular is None:
+            self.has_specular = self.scene.materials.has_specular
         if self.specular is None:
-            self.specular = bool(np.any(self.scene.materials.has_specular))
+            self.specular = bool(np.any(self.has_specular))
         if self.tables is None:
             self.tables = shading.material_tables(self.scene.materials)
         if self.light_table is None:
@@ -309,10 +312,10 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
         # --- on through the specular part
         if depth == settings.max_depth:
             break
-        on = np.arange(len(idx))
+        on = np.flatnonzero(np.take(ctx.has_specular, m)) if ctx.specular else idx[:0]
         # the lobe's direction from one pair of stratified numbers, the roulette and Fresnel's choice from another
         step = _specular_bounce(ctx, on, prim, wo, surface, m, c, b,
-                                lambda: rng.pairs(_use(depth, USE_SPECULAR), at, 4)[[2, 0, 1, 3]])
+                                lambda: rng.pairs(_use(depth, USE_SPECULAR), at[on], 4)[[2, 0, 1, 3]])
         if step is None:
             break
         go, lobe, o, d, beta = step
@@ -482,8 +485,10 @@ def _light_numbers(rng, kind, use, columns):
     """(3, k) numbers for one light's samples (direct.sample_light): the point on its shape from one
     stratified pair; for emissive triangles the pair places the point in the triangle, and the third number
     picks the triangle."""
-    u = rng.pairs(use, columns, 3)
-    return u[[2, 0, 1]] if kind == direct.EMISSIVE else u
+    if kind != direct.EMISSIVE:
+        # the third number is the emissive triangles' pick alone
+        return np.concatenate([rng.pairs(use, columns, 2), np.zeros((1, len(columns)), np.float32)])
+    return rng.pairs(use, columns, 3)[[2, 0, 1]]
 
 
 def final_gather(ctx, surface, rays_per_point, rng, u=None):

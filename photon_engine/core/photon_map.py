@@ -181,20 +181,33 @@ class PhotonMap:
             tree = KdTree(position, parallel=threads > 1)
         order = tree.order
         self.position = tree.points                   # the tree's reordered copy is the map's positions
-        # row by row (sampling.gather): an index over the second axis copies column by column
-        self.power = gather(power, order)
-        self.direction = gather(direction, order)
-        self.normal = gather(normal, order)
-        self.indirect = np.take(indirect, order)
+        # The other fields are put in the tree's order as one record per photon: the order is random in
+        # memory, and a gather row by row misses the cache once per photon in each of the nine rows
+        # (measured: 0.37 s of a 1.2M-photon map's 0.53 s); a record's 24 bytes are one miss.
+        record = np.empty(n, np.dtype([("power", np.float32, 3), ("direction", np.int16, 2),
+                                       ("normal", np.float16, 3), ("indirect", np.uint8), ("pad", np.uint8)]))
+        record["power"], record["direction"], record["normal"] = power.T, direction.T, normal.T
+        record["indirect"] = indirect
+        record = np.take(record, order)
+        self.power = np.ascontiguousarray(record["power"].T)
+        self.direction = np.ascontiguousarray(record["direction"].T)
+        self.normal = np.ascontiguousarray(record["normal"].T)
+        self.indirect = np.ascontiguousarray(record["indirect"])
+        del record
         # A sample of the photons that the tree's order does not choose (the same photons traced again,
         # rounded differently, in a mirrored scene, give the same sample): evenly spread over the order
-        # given, unless given (indices into that order).
+        # given, unless given (indices into that order). Their places in the tree's order are found from
+        # a mask over the photons, not a whole inverse of the order (a scatter over every photon).
         if probes is None:
             probes = np.linspace(0, n - 1, min(n, self.PROBES)).astype(np.int64)
-        where = np.empty(n, np.int64)
-        where[order] = np.arange(n)
+        probes = np.asarray(probes, np.int64)
+        marked = np.zeros(n, bool)
+        marked[probes] = True
+        places = np.flatnonzero(np.take(marked, order))          # where the probes went, in the tree's order
+        given = order[places]                                   # ... and where they came from
+        by_given = np.argsort(given)
         tree.order = None                             # the identity now
-        self.probes = where[np.asarray(probes, np.int64)]   # (p,) indices into the map
+        self.probes = places[by_given][np.searchsorted(given[by_given], probes)]   # (p,) indices into the map
         self.emitted = int(emitted)                   # photons emitted for this map
         self.tree = tree
 
