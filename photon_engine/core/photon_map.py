@@ -181,19 +181,12 @@ class PhotonMap:
             tree = KdTree(position, parallel=threads > 1)
         order = tree.order
         self.position = tree.points                   # the tree's reordered copy is the map's positions
-        # The other fields are put in the tree's order as one record per photon: the order is random in
-        # memory, and a gather row by row misses the cache once per photon in each of the nine rows
-        # (measured: 0.37 s of a 1.2M-photon map's 0.53 s); a record's 24 bytes are one miss.
-        record = np.empty(n, np.dtype([("power", np.float32, 3), ("direction", np.int16, 2),
-                                       ("normal", np.float16, 3), ("indirect", np.uint8), ("pad", np.uint8)]))
-        record["power"], record["direction"], record["normal"] = power.T, direction.T, normal.T
-        record["indirect"] = indirect
-        record = np.take(record, order)
-        self.power = np.ascontiguousarray(record["power"].T)
-        self.direction = np.ascontiguousarray(record["direction"].T)
-        self.normal = np.ascontiguousarray(record["normal"].T)
-        self.indirect = np.ascontiguousarray(record["indirect"])
-        del record
+        # row by row (sampling.gather): an index over the second axis copies column by column (and a record
+        # per photon, gathered whole, measured six times slower than the rows)
+        self.power = gather(power, order)
+        self.direction = gather(direction, order)
+        self.normal = gather(normal, order)
+        self.indirect = np.take(indirect, order)
         # A sample of the photons that the tree's order does not choose (the same photons traced again,
         # rounded differently, in a mirrored scene, give the same sample): evenly spread over the order
         # given, unless given (indices into that order). Their places in the tree's order are found from
