@@ -345,13 +345,13 @@ def _at_hits(ctx, hits, idx, d):
 
 
 def _specular_bounce(ctx, on, prim, wo, surface, m, c, b, u):
-    """Russian roulette and a new direction from the specular part (s, t) of the hits `on`, with the
-    numbers u() (4, len(on)) (as shading.scatter_at takes them).
+    """Russian roulette and a new direction from the specular part (s, t) of the hits `on` (those whose
+    material has one), with the numbers u() (4, len(on)) (as shading.scatter_at takes them).
 
     Returns (go, lobe, origins, directions, throughput) of the paths that go
     on (go indexes the hits), or None when none does.
     """
-    if len(on) == 0 or not ctx.specular:
+    if len(on) == 0:
         return None
     k = len(on)
     u = u()
