@@ -313,9 +313,11 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
         if depth == settings.max_depth:
             break
         on = np.flatnonzero(np.take(ctx.has_specular, m)) if ctx.specular else idx[:0]
+        if len(on) == 0:
+            break
         # the lobe's direction from one pair of stratified numbers, the roulette and Fresnel's choice from another
         step = _specular_bounce(ctx, on, prim, wo, surface, m, c, b,
-                                lambda: rng.pairs(_use(depth, USE_SPECULAR), at[on], 4)[[2, 0, 1, 3]])
+                                rng.pairs(_use(depth, USE_SPECULAR), at[on], 4)[[2, 0, 1, 3]])
         if step is None:
             break
         go, lobe, o, d, beta = step
@@ -346,15 +348,12 @@ def _at_hits(ctx, hits, idx, d):
 
 def _specular_bounce(ctx, on, prim, wo, surface, m, c, b, u):
     """Russian roulette and a new direction from the specular part (s, t) of the hits `on` (those whose
-    material has one), with the numbers u() (4, len(on)) (as shading.scatter_at takes them).
+    material has one, at least one), with the numbers u (4, len(on)) (as shading.scatter_at takes them).
 
     Returns (go, lobe, origins, directions, throughput) of the paths that go
     on (go indexes the hits), or None when none does.
     """
-    if len(on) == 0:
-        return None
     k = len(on)
-    u = u()
     go, lobe = np.empty(k, np.int64), np.empty(k, np.int8)
     o, d, beta = (np.empty((3, k), np.float32) for _ in range(3))
     with timing.timed("shading"):

@@ -112,21 +112,26 @@ def fill(seed, p0, spp, per, columns, use, bits, out):
     pairs = out.shape[0] // 2
     s = _mix(np.uint64(seed) & MASK)
     low = (np.uint64(1) << np.uint64(bits)) - np.uint64(1)
-    last, pixel_seed = -1, np.uint64(0)
+    # per pair: the index's shuffle and the two coordinates' scrambles, hashed once per pixel (a batch holds
+    # a pixel's samples one after another)
+    seeds = np.empty((pairs, 3), np.uint64)
+    last = -1
     for j in range(columns.shape[0]):
         pixel = p0 + columns[j] // spp
         if pixel != last:
             last = pixel
             pixel_seed = _combine(s, np.uint64(pixel) & MASK)
+            for r in range(pairs):
+                h = _combine(pixel_seed, np.uint64(use + r) & MASK)
+                seeds[r, 0], seeds[r, 1], seeds[r, 2] = h, _combine(h, np.uint64(1)), _combine(h, np.uint64(2))
         for k in range(per):
             index = (columns[j] % spp) * per + k
             at = j * per + k
             for r in range(pairs):
-                h = _combine(pixel_seed, np.uint64(use + r) & MASK)
-                shuffled = _owen(np.uint64(index) & MASK, h) & low
+                shuffled = _owen(np.uint64(index) & MASK, seeds[r, 0]) & low
                 x, y = _sobol_pair(shuffled)
-                x = _owen(x, _combine(h, np.uint64(1)))
-                y = _owen(y, _combine(h, np.uint64(2)))
+                x = _owen(x, seeds[r, 1])
+                y = _owen(y, seeds[r, 2])
                 out[2 * r, at] = np.float32(x >> 8) * TO_UNIT
                 out[2 * r + 1, at] = np.float32(y >> 8) * TO_UNIT
 
