@@ -6,6 +6,8 @@ cornell_spheres.blend  the same box with a mirror sphere and a glass sphere: the
                        glass focuses the light into a caustic on the floor.
 metal_ring.blend       a mirror-metal ring on a floor under a low sun: the cardioid
                        caustic of a coffee cup.
+depth_of_field.blend   the Cornell box through a wide-open six-bladed lens focused
+                       on the short box: what is behind it blurs.
 compositing.blend      the glass and mirror spheres box, small, whose compositor
                        recombines the passes: caustics boosted, indirect light tinted.
 
@@ -277,6 +279,20 @@ def use_photon_map(scene):
     scene.render.engine = "PHOTON_MAP"
 
 
+def depth_of_field(resolution=512, light_power=40.0, fstop=0.2, blades=6):
+    """The Cornell box through a wide-open six-bladed lens focused on the short box: the tall box behind
+    it, the back wall and the light blur by the aperture (a 50 mm lens at f/0.2 opens 125 mm wide)."""
+    scene = cornell_box(resolution, light_power)
+    scene.name = "Depth of Field"
+    dof = scene.camera.data.dof
+    dof.use_dof = True
+    dof.focus_object = bpy.data.objects["Short Box"]
+    dof.aperture_fstop = fstop
+    dof.aperture_blades = blades
+    dof.aperture_rotation = math.radians(15.0)
+    return scene
+
+
 def compositing(resolution=128, light_power=40.0):
     """The glass and mirror spheres box, small, composited with the caustics boosted and the indirect light tinted."""
     scene = cornell_spheres(resolution, light_power)
@@ -286,7 +302,7 @@ def compositing(resolution=128, light_power=40.0):
 
 
 SAMPLES = {"cornell_box": cornell_box, "cornell_spheres": cornell_spheres, "metal_ring": metal_ring,
-           "compositing": compositing}
+           "depth_of_field": depth_of_field, "compositing": compositing}
 
 
 def save(path):

@@ -206,4 +206,35 @@ def camera_record(scene, depsgraph, warnings):
                                         scale_y=r.pixel_aspect_y)
     to_world = _matrix(cam.matrix_world.normalized())
     ortho = cam.type == "CAMERA" and cam.data.type == "ORTHO"
-    return Camera(to_world=to_world, projection=_matrix(projection), width=width, height=height, orthographic=ortho)
+    record = Camera(to_world=to_world, projection=_matrix(projection), width=width, height=height,
+                    orthographic=ortho)
+    if cam.type == "CAMERA" and cam.data.dof.use_dof:
+        record = replace(record, **lens_record(cam, to_world, ortho, warnings))
+    return record
+
+
+def lens_record(cam, to_world, ortho, warnings):
+    """The depth of field fields of the core Camera for a Blender camera object whose DOF is on: the
+    aperture's radius as Cycles takes it from the f-stop (the focal length in millimetres as metres over
+    2 f-stop; an orthographic camera's 1 / (2 f-stop)), and the focus distance, or the focus object's (or
+    its bone's) distance along the view axis."""
+    dof = cam.data.dof
+    fstop = max(float(dof.aperture_fstop), 1e-5)
+    aperture = 1.0 / (2.0 * fstop) if ortho else float(cam.data.lens) * 1e-3 / (2.0 * fstop)
+    distance = float(dof.focus_distance)
+    target = dof.focus_object
+    if target is not None:
+        point = np.array(target.matrix_world.translation, dtype=np.float64)
+        bone_name = getattr(dof, "focus_subtarget", "")
+        if bone_name and target.pose is not None:
+            bone = target.pose.bones.get(bone_name)
+            if bone is None:
+                warnings.append(f"Camera '{cam.name}': the focus bone '{bone_name}' is not in '{target.name}'; "
+                                "focusing on the object")
+            else:
+                point = _matrix(target.matrix_world) @ np.append(np.array(bone.head, dtype=np.float64), 1.0)
+                point = point[:3]
+        view = to_world[:3, 2] / max(np.linalg.norm(to_world[:3, 2]), 1e-300)
+        distance = abs(float(np.dot(view, to_world[:3, 3] - point)))
+    return dict(aperture=aperture, focus_distance=distance, blades=int(dof.aperture_blades),
+                blade_rotation=float(dof.aperture_rotation), aperture_ratio=float(dof.aperture_ratio))

@@ -5,6 +5,13 @@ lens, sensor fit, shift and the perspective or orthographic model, so one
 inversion serves both: a raster point unprojected at the near and far clip
 planes gives the ray's start (rays start at the clip start, as in Cycles)
 and its direction.
+
+Depth of field is a thin lens, as Cycles models Blender's camera: the
+pinhole ray's point on the plane in focus (focus_distance along the view
+axis) stays where it is, and the ray starts instead from a point of the
+aperture (a disk, or a regular polygon of the blades' count, in the
+camera's x / y plane), so that what is off that plane blurs by the
+aperture's shape.
 """
 
 from dataclasses import dataclass
@@ -34,8 +41,24 @@ class RayGenerator:
         forward = -np.asarray(camera.to_world, np.float64)[:3, 2]
         self.forward = forward / np.linalg.norm(forward)
 
-    def rays(self, x, y):
-        """Rays through raster positions x in [0, width), y in [0, height) (y down), arrays (n,).
+        to_world = np.asarray(camera.to_world, np.float64)
+        self.right = to_world[:3, 0] / np.linalg.norm(to_world[:3, 0])
+        self.up = to_world[:3, 1] / np.linalg.norm(to_world[:3, 1])
+        self.aperture = float(getattr(camera, "aperture", 0.0))
+        self.focus_distance = float(getattr(camera, "focus_distance", 0.0))
+        self.blades = int(getattr(camera, "blades", 0))
+        self.blade_rotation = float(getattr(camera, "blade_rotation", 0.0))
+        self.aperture_ratio = float(getattr(camera, "aperture_ratio", 1.0))
+        self.orthographic = bool(camera.orthographic)
+
+    @property
+    def has_lens(self):
+        """Whether rays start across an aperture (depth of field), and so take two numbers each."""
+        return self.aperture > 0.0
+
+    def rays(self, x, y, lens=None):
+        """Rays through raster positions x in [0, width), y in [0, height) (y down), arrays (n,); with depth
+        of field, from the points of the aperture that the uniform numbers lens (2, n) give.
 
         Computed in the dtype of x (float32 for rendering: the scene is rebased
         near the origin, so a camera's rays keep their precision).
@@ -46,12 +69,63 @@ class RayGenerator:
         near = near[:3] / near[3]
         span = far[:3] / far[3] - near
         length = np.sqrt(sampling.dot(span, span))
-        return CameraRays(near, span / length, length)
+        d = span / length
+        if not self.has_lens or lens is None:
+            return CameraRays(near, d, length)
+        return self._through_lens(near, d, length, lens)
+
+    def _through_lens(self, near, d, length, lens):
+        """The pinhole rays (near, d, length) made to start across the aperture and meet on the plane in focus."""
+        dtype = near.dtype
+        forward = sampling.column(self.forward, dtype)
+        position = sampling.column(self.position, dtype)
+        clip = sampling.dot(near - position, forward)     # the near clip plane's distance along the view axis
+        along = sampling.dot(d, forward)                  # the pinhole ray's cosine to the axis (1: orthographic)
+        # the lens's centre for this ray, in the plane through the camera across the view axis: the camera
+        # itself (perspective; every pinhole ray passes it), or the ray's own foot there (orthographic)
+        centre = near - forward * clip if self.orthographic else np.broadcast_to(position, near.shape)
+        focus = centre + d * (np.asarray(self.focus_distance, dtype) / along)
+        bx, by = aperture_points(lens[0], lens[1], self.blades, self.blade_rotation)
+        size = np.asarray(self.aperture, dtype)
+        ratio = np.asarray(self.aperture_ratio, dtype)
+        origin = (centre + sampling.column(self.right, dtype) * (bx.astype(dtype) * (size / ratio))
+                  + sampling.column(self.up, dtype) * (by.astype(dtype) * size))
+        to_focus = focus - origin
+        d_lens = to_focus / np.sqrt(sampling.dot(to_focus, to_focus))
+        cosine = np.maximum(sampling.dot(d_lens, forward), np.asarray(1e-6, dtype))
+        # from the near clip plane to the far one, as the pinhole ray went
+        return CameraRays(origin + d_lens * (clip / cosine), d_lens, length * (along / cosine))
 
     def depth(self, points):
         """Distance of points (3, n) from the camera along its viewing axis (Blender's Depth pass)."""
         return sampling.dot(points - sampling.column(self.position, points.dtype),
                             sampling.column(self.forward, points.dtype))
+
+
+def aperture_points(u, v, blades, rotation):
+    """Points (x, y) of the unit aperture for uniform numbers u, v (n,): uniform on the unit disk
+    (blades 0, by the concentric map), or on the regular polygon of `blades` corners on the unit circle
+    with its first corner turned rotation + pi / blades from the x axis (Blender's blades and rotation)."""
+    if blades < 3:
+        a, b = 2.0 * u - 1.0, 2.0 * v - 1.0
+        wide = np.abs(a) > np.abs(b)
+        r = np.where(wide, a, b)
+        safe_a = np.where(a == 0.0, 1.0, a)
+        safe_b = np.where(b == 0.0, 1.0, b)
+        phi = np.where(wide, (np.pi / 4.0) * (b / safe_a), (np.pi / 2.0) - (np.pi / 4.0) * (a / safe_b))
+        return r * np.cos(phi), r * np.sin(phi)
+    # one of the polygon's triangles (the centre and two neighbouring corners), then a point uniform in it:
+    # s of the way out towards the far edge (s = sqrt of a uniform number), at v along that edge
+    t = u * blades
+    corner = np.minimum(np.floor(t), blades - 1)
+    s = np.sqrt(t - corner)
+    half = np.pi / blades
+    # the triangle with its corners at angles -half and +half, turned to its place
+    px = s * np.cos(half)
+    py = (2.0 * v - 1.0) * s * np.sin(half)
+    angle = rotation + corner * (2.0 * half)
+    c, sn = np.cos(angle), np.sin(angle)
+    return c * px - sn * py, sn * px + c * py
 
 
 # --- building cameras without Blender (tests, benchmarks) ------------------------

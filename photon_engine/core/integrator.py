@@ -190,7 +190,8 @@ def _camera_pass(scene, settings, geometry, lights, maps, report):
         x = (pixel % width).astype(np.float32) + (0.5 + film.filter_offsets(u[0], settings.filter_width))
         y = (pixel // width).astype(np.float32) + (0.5 + film.filter_offsets(u[1], settings.filter_width))
         map_sample = (np.arange(len(pixel)) % spp) < ctx.map_samples
-        samples = shade_camera_rays(ctx, generator.rays(x, y), map_sample, rng)
+        lens = rng.pairs(USE_LENS, np.arange(len(pixel)), 2) if generator.has_lens else None
+        samples = shade_camera_rays(ctx, generator.rays(x, y, lens), map_sample, rng)
         means, bad_samples = {}, np.zeros(len(pixel), bool)
         for name, values in samples.items():
             if not np.isfinite(values.sum()):
@@ -470,9 +471,10 @@ GATHER_CHUNK_RAYS = 1 << 16
 
 NO_NUMBERS = np.zeros((4, 0), np.float32)
 
-# The camera sampler's uses of numbers (qmc.PixelSampler.pairs): the pixel filter's offset, then at each
-# depth of a camera path the specular bounce, the gather rays and each light's sample.
-USE_FILTER = 0
+# The camera sampler's uses of numbers (qmc.PixelSampler.pairs): the pixel filter's offset and the point
+# on the lens, then at each depth of a camera path the specular bounce, the gather rays and each light's
+# sample.
+USE_FILTER, USE_LENS = 0, 1
 USE_SPECULAR, USE_GATHER, USE_LIGHTS = 1, 3, 5
 
 

@@ -9,6 +9,8 @@ drops what cannot, and says what it did in warnings that name the object.
 from dataclasses import dataclass, field, fields, replace
 from functools import cached_property
 
+import math
+
 import numpy as np
 
 
@@ -159,6 +161,15 @@ class Camera:
     width: int
     height: int
     orthographic: bool = False
+    # Depth of field, as Blender's camera gives it to Cycles: a thin lens of radius `aperture` in scene units
+    # (0: a pinhole) focused on the plane `focus_distance` along the view axis; the opening is round
+    # (blades 0) or a regular polygon of `blades` corners turned by `blade_rotation` radians, and
+    # `aperture_ratio` times as high as it is wide (an anamorphic lens's oval bokeh).
+    aperture: float = 0.0
+    focus_distance: float = 0.0
+    blades: int = 0
+    blade_rotation: float = 0.0
+    aperture_ratio: float = 1.0
 
 
 # --- settings --------------------------------------------------------------------
@@ -302,6 +313,7 @@ def validate(scene):
             if not np.linalg.svd(m, compute_uv=False).min() > 1e-12 * max(np.abs(m).max(), 1e-300):
                 raise SceneError(f"the camera's {what} is flat: it maps the scene to no image "
                                  "(a camera scaled to nothing, or a lens of zero size)")
+        scene = replace(scene, camera=_validate_lens(cam, warnings))
 
     scene = _validate_geometry(scene, warnings)
     scene = _rebase(scene)
@@ -596,6 +608,28 @@ class SceneBuilder:
             origin=origin,
             film_transparent=bool(film_transparent),
         )
+
+
+def _validate_lens(cam, warnings):
+    """The camera with a depth of field it can render: without one (a pinhole) when the aperture or the
+    focus distance makes no sense, with the polygon and ratio made usable otherwise."""
+    values = (cam.aperture, cam.focus_distance, cam.blade_rotation, cam.aperture_ratio)
+    if cam.aperture == 0.0:
+        return cam
+    if not all(math.isfinite(v) for v in values) or cam.aperture < 0.0:
+        warnings.append(f"Camera: depth of field with aperture {cam.aperture:g}, focus distance "
+                        f"{cam.focus_distance:g}, ratio {cam.aperture_ratio:g} is not finite; rendering without it")
+        return replace(cam, aperture=0.0)
+    if cam.focus_distance <= 0.0:
+        warnings.append(f"Camera: depth of field focused at distance {cam.focus_distance:g}, which is not in "
+                        "front of the camera; rendering without depth of field (set a Focus Distance or a "
+                        "Focus Object)")
+        return replace(cam, aperture=0.0)
+    if cam.aperture_ratio <= 0.0:
+        warnings.append(f"Camera: aperture ratio {cam.aperture_ratio:g} is not positive; using 1")
+        cam = replace(cam, aperture_ratio=1.0)
+    # as in Blender, fewer than three blades is a round opening
+    return replace(cam, blades=int(cam.blades) if cam.blades >= 3 else 0)
 
 
 def shifted(record, origin):
