@@ -163,7 +163,7 @@ class Context:
         if self.specular is None:
             self.specular = bool(np.any(self.has_specular))
         if self.tables is None:
-            self.tables = shading.material_tables(self.scene.materials)
+            self.tables = shading.scene_material_tables(self.scene)
         if self.light_table is None:
             self.light_table = direct.LightTable.build(self.lights)
 

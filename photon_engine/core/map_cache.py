@@ -68,6 +68,11 @@ def maps_key(scene, settings):
         add(getattr(scene, name))
     for f in fields(scene.materials):
         add(getattr(scene.materials, f.name))
+    # textures colour the photons that bounce off them
+    if scene.materials.textured:
+        add(scene.uv)
+        add(scene.textures.info)
+        add(scene.textures.texels)
     for light in scene.lights:
         add(type(light).__name__)
         for f in fields(light):

@@ -198,7 +198,7 @@ def trace(kind, scene, geometry, max_depth, o, d, power, rng):
     """
     from . import shading, timing
     g = geometry.tables
-    mt = shading.material_tables(scene.materials)
+    mt = shading.scene_material_tables(scene)
     index = scene.material_index
     caustic = kind == CAUSTIC
     n = o.shape[1]

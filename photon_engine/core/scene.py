@@ -6,12 +6,13 @@ emission and background as radiance. `validate()` repairs what can be repaired,
 drops what cannot, and says what it did in warnings that name the object.
 """
 
+import math
 from dataclasses import dataclass, field, fields, replace
 from functools import cached_property
 
-import math
-
 import numpy as np
+
+from .textures import Textures
 
 
 class SceneError(ValueError):
@@ -44,6 +45,21 @@ class Materials:
     roughness: np.ndarray     # (m,) float32
     coat: np.ndarray          # (m,) float32, 0..1
     coat_ior: np.ndarray      # (m,) float32
+    # A colour texture: the image (into Scene.textures; -1 none) whose colour multiplies the parts that
+    # texture_use names (bits TEXTURE_DIFFUSE, TEXTURE_SPECULAR, TEXTURE_TRANSMISSION), at the texture
+    # coordinates uv_map (6,) makes of the triangles' UVs: (a u + b v + c, d u + e v + f).
+    texture: np.ndarray = None      # (m,) int32
+    texture_use: np.ndarray = None  # (m,) int32
+    uv_map: np.ndarray = None       # (m, 6) float32
+
+    def __post_init__(self):
+        m = len(self.names)
+        if self.texture is None:
+            object.__setattr__(self, "texture", np.full(m, -1, np.int32))
+        if self.texture_use is None:
+            object.__setattr__(self, "texture_use", np.zeros(m, np.int32))
+        if self.uv_map is None:
+            object.__setattr__(self, "uv_map", np.tile(np.array(IDENTITY_UV_MAP, np.float32), (m, 1)))
 
     @staticmethod
     def build(rows):
@@ -56,7 +72,14 @@ class Materials:
             diffuse=f3("diffuse"), specular=f3("specular"), transmission=f3("transmission"),
             emission=f3("emission"), ior=f1("ior"), roughness=f1("roughness"), coat=f1("coat"),
             coat_ior=f1("coat_ior"),
+            texture=np.array([r.get("texture", -1) for r in rows], np.int32).reshape(len(rows)),
+            texture_use=np.array([r.get("texture_use", 0) for r in rows], np.int32).reshape(len(rows)),
+            uv_map=np.array([r.get("uv_map", IDENTITY_UV_MAP) for r in rows], np.float32).reshape(len(rows), 6),
         )
+
+    @property
+    def textured(self):
+        return bool(np.any(self.texture >= 0))
 
     @cached_property
     def has_specular(self):
@@ -82,6 +105,11 @@ class Materials:
     @cached_property
     def emission_t(self):
         return np.ascontiguousarray(self.emission.T)
+
+
+# Material.texture_use bits: which of d, s, t the material's texture colours.
+TEXTURE_DIFFUSE, TEXTURE_SPECULAR, TEXTURE_TRANSMISSION = 1, 2, 4
+IDENTITY_UV_MAP = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0)
 
 
 def default_material(name="Default"):
@@ -252,6 +280,12 @@ class Scene:
     world: np.ndarray = field(default_factory=lambda: np.zeros(3))  # (3,) background radiance
     origin: np.ndarray = field(default_factory=lambda: np.zeros(3))  # world position of local (0, 0, 0)
     film_transparent: bool = False
+    textures: Textures = field(default_factory=Textures)
+    uv: np.ndarray = None        # (nt, 3, 2) float32 texture coordinates at each corner; None: all zero
+
+    def __post_init__(self):
+        if self.uv is None:
+            object.__setattr__(self, "uv", np.zeros((len(self.triangles), 3, 2), np.float32))
 
     @property
     def triangle_count(self):
@@ -317,7 +351,8 @@ def validate(scene):
 
     scene = _validate_geometry(scene, warnings)
     scene = _rebase(scene)
-    scene = replace(scene, materials=_validate_materials(scene.materials, warnings))
+    scene = replace(scene, textures=_validate_textures(scene.textures, warnings))
+    scene = replace(scene, materials=_validate_materials(scene.materials, warnings, len(scene.textures)))
     scene = replace(scene, lights=tuple(_validate_lights(scene.lights, warnings)))
     world = np.asarray(scene.world, dtype=np.float64)
     if not np.all(np.isfinite(world)) or np.any(world < 0.0):
@@ -397,8 +432,14 @@ def _validate_geometry(scene, warnings):
                         f"triangles name no material (the table has {n_mat}); they take material "
                         f"'{scene.materials.names[0]}'")
     mat = np.where(no_material, 0, mat)
+    uv = np.asarray(scene.uv, np.float32)[keep]
+    if not np.all(np.isfinite(uv)):
+        for o in np.unique(obj[keep][~np.all(np.isfinite(uv), axis=(1, 2))]):
+            warnings.append(f"Object '{_name(names, o)}': texture coordinates that are not finite are set to 0")
+        uv = np.where(np.isfinite(uv), uv, np.float32(0.0))
     return replace(scene, positions=pos, triangles=tri[keep].astype(np.int32), corner_normals=normals,
-                   material_index=mat.astype(np.int32), object_index=obj[keep].astype(np.int32))
+                   material_index=mat.astype(np.int32), object_index=obj[keep].astype(np.int32),
+                   uv=np.ascontiguousarray(uv, np.float32))
 
 
 def _duplicates(corners, material, candidate):
@@ -455,7 +496,27 @@ def _rebase(scene):
                    camera=shifted(scene.camera, center), origin=np.asarray(scene.origin, np.float64) + center)
 
 
-def _validate_materials(m, warnings):
+def _validate_textures(textures, warnings):
+    """Textures with every texel a colour in [0, 1]: they scale reflectances, which must stay within 1."""
+    texels = textures.texels
+    if len(textures) == 0 or (np.all(np.isfinite(texels)) and texels.min() >= 0.0 and texels.max() <= 1.0):
+        return textures
+    texels = texels.copy()
+    for image, (offset, w, h, _, _) in enumerate(textures.info):
+        part = texels[offset:offset + w * h]
+        bad = ~np.isfinite(part)
+        if np.any(bad):
+            warnings.append(f"Image '{textures.names[image]}': {int(np.count_nonzero(np.any(bad, axis=1)))} texels "
+                            "are not numbers; they are black")
+            part[bad] = 0.0
+        if part.min() < 0.0 or part.max() > 1.0:
+            warnings.append(f"Image '{textures.names[image]}': colours outside [0, 1] (from {part.min():.3g} to "
+                            f"{part.max():.3g}) colour a surface's reflectance; clamped to [0, 1]")
+            np.clip(part, 0.0, 1.0, out=part)
+    return replace(textures, texels=texels)
+
+
+def _validate_materials(m, warnings, texture_count=0):
     diffuse, specular, transmission = (np.array(a, dtype=np.float64) for a in (m.diffuse, m.specular, m.transmission))
     emission = np.array(m.emission, dtype=np.float64)
     ior = np.array(m.ior, dtype=np.float64)
@@ -491,10 +552,21 @@ def _validate_materials(m, warnings):
             rough[i] = np.clip(np.nan_to_num(rough[i], nan=0.5), 0.0, 1.0)
         if notes:
             warnings.append(f"Material '{name}': " + "; ".join(notes))
+    texture = np.array(m.texture, np.int32)
+    lost = (texture >= texture_count) | (texture < -1)
+    for i in np.flatnonzero(lost):
+        warnings.append(f"Material '{m.names[i]}': its texture {int(texture[i])} is not among the scene's "
+                        f"{texture_count} images; rendering it untextured")
+    texture[lost] = -1
+    uv_map = np.array(m.uv_map, np.float32)
+    bad_map = ~np.all(np.isfinite(uv_map), axis=1)
+    for i in np.flatnonzero(bad_map & (texture >= 0)):
+        warnings.append(f"Material '{m.names[i]}': its texture mapping is not finite; using the UVs as they are")
+    uv_map[bad_map] = IDENTITY_UV_MAP
     f32 = lambda a: a.astype(np.float32)
     return replace(m, diffuse=f32(diffuse), specular=f32(specular), transmission=f32(transmission),
                    emission=f32(emission), ior=f32(ior), roughness=f32(rough), coat=f32(coat),
-                   coat_ior=f32(coat_ior))
+                   coat_ior=f32(coat_ior), texture=texture, uv_map=uv_map)
 
 
 def _validate_lights(lights, warnings):
@@ -552,6 +624,16 @@ class SceneBuilder:
         self._materials = []
         self._material_keys = {}
         self._objects = []
+        self._images = []
+        self._image_keys = {}
+
+    def texture(self, key, pixels, interpolation="LINEAR", extension="REPEAT", name=None):
+        """Index of the image texture known as `key` (pixels (h, w, 3 or 4), linear, rows from the bottom),
+        adding it the first time: an image that several materials use is held once."""
+        if key not in self._image_keys:
+            self._image_keys[key] = len(self._images)
+            self._images.append((str(name if name is not None else key), pixels, interpolation, extension))
+        return self._image_keys[key]
 
     def material(self, key, **row):
         """Index of the material known as `key`, adding it (with `row` fields) the first time."""
@@ -560,9 +642,10 @@ class SceneBuilder:
             self._materials.append(dict(default_material(str(key)), **row))
         return self._material_keys[key]
 
-    def add_mesh(self, name, positions, triangles, corner_normals=None, material=None):
+    def add_mesh(self, name, positions, triangles, corner_normals=None, material=None, uv=None):
         """positions (nv, 3) world space; triangles (nt, 3); corner_normals (nt, 3, 3) or None for flat;
-        material an index (from material()) or (nt,) indices, None for the default material."""
+        material an index (from material()) or (nt,) indices, None for the default material; uv (nt, 3, 2)
+        texture coordinates at the corners, or None (zero)."""
         positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
         triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
         if material is None:
@@ -570,9 +653,10 @@ class SceneBuilder:
         material = np.broadcast_to(np.asarray(material, dtype=np.int64), (len(triangles),))
         if corner_normals is None:
             corner_normals = _flat_normals(positions, triangles)
+        uv = np.zeros((len(triangles), 3, 2)) if uv is None else np.asarray(uv, np.float64).reshape(-1, 3, 2)
         self._objects.append(str(name))
         self._meshes.append((positions, triangles, np.asarray(corner_normals, dtype=np.float64).reshape(-1, 3, 3),
-                             material, len(self._objects) - 1))
+                             material, len(self._objects) - 1, uv))
         return self
 
     def build(self, camera=None, lights=(), world=(0.0, 0.0, 0.0), film_transparent=False, rebase=True):
@@ -583,14 +667,15 @@ class SceneBuilder:
             pos = pos[np.all(np.isfinite(pos), axis=1)]
             if len(pos):
                 origin = 0.5 * (pos.min(axis=0) + pos.max(axis=0))
-        positions, triangles, normals, materials, objects = [], [], [], [], []
+        positions, triangles, normals, materials, objects, uvs = [], [], [], [], [], []
         base = 0
-        for pos, tri, cn, mat, obj in self._meshes:
+        for pos, tri, cn, mat, obj, uv in self._meshes:
             positions.append(pos - origin)
             triangles.append(tri + base)
             normals.append(cn)
             materials.append(mat)
             objects.append(np.full(len(tri), obj))
+            uvs.append(uv)
             base += len(pos)
         cat = lambda parts, shape, dtype: (np.concatenate(parts) if parts else np.zeros(shape)).astype(dtype)
         rows = self._materials or [default_material()]
@@ -607,6 +692,8 @@ class SceneBuilder:
             world=np.asarray(world, dtype=np.float64),
             origin=origin,
             film_transparent=bool(film_transparent),
+            textures=Textures.build(self._images),
+            uv=cat(uvs, (0, 3, 2), np.float32),
         )
 
 

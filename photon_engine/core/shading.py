@@ -10,7 +10,8 @@ directions the rest of the core still draws in numpy.
 
 Tables are passed as tuples (Geometry.tables, material_tables): per triangle v0, e1, e2, normals
 (3, nt), corner_normals (3, 3, nt), edge_margin (3, nt), magnitude (nt,); per material diffuse,
-specular, transmission (3, m) and roughness, ior, coat, coat_ior (m,). Random numbers come in from the
+specular, transmission (3, m), roughness, ior, coat, coat_ior (m,), texture, texture_use (m,) and
+uv_map (6, m), then the textures' info and texels and the triangles' uv (nt, 3, 2). Random numbers come in from the
 caller's stream (four per hit), so a batch's result depends on its seed alone.
 """
 
@@ -21,16 +22,32 @@ import numpy as np
 from .geometry import OFFSET_SCALE
 from .jit import kernel
 from .materials import LOBE_DIFFUSE, LOBE_NONE, LOBE_SPECULAR, LOBE_TRANSMISSION, SMOOTH_ROUGHNESS
+from .scene import TEXTURE_DIFFUSE, TEXTURE_SPECULAR, TEXTURE_TRANSMISSION
+from .texels import sample
+from .textures import Textures
 
 SMOOTH_ALPHA = SMOOTH_ROUGHNESS ** 2
 INV_PI = 1.0 / math.pi
 
 
-def material_tables(materials):
-    """The material table's arrays in the order the kernels take them."""
+def material_tables(materials, textures=None, uv=None):
+    """The material table's arrays in the order the kernels take them, with the textures (textures.Textures)
+    and the triangles' texture coordinates uv (nt, 3, 2) that textured materials read."""
+    if textures is None:
+        textures = Textures()
+    if uv is None or not materials.textured:
+        uv = np.zeros((1, 3, 2), np.float32)
     return (materials.diffuse_t, materials.specular_t, materials.transmission_t,
             np.ascontiguousarray(materials.roughness, np.float32), np.ascontiguousarray(materials.ior, np.float32),
-            np.ascontiguousarray(materials.coat, np.float32), np.ascontiguousarray(materials.coat_ior, np.float32))
+            np.ascontiguousarray(materials.coat, np.float32), np.ascontiguousarray(materials.coat_ior, np.float32),
+            np.ascontiguousarray(materials.texture, np.int32), np.ascontiguousarray(materials.texture_use, np.int32),
+            np.ascontiguousarray(materials.uv_map.T, np.float32), textures.info, textures.texels,
+            np.ascontiguousarray(uv, np.float32))
+
+
+def scene_material_tables(scene):
+    """material_tables of a scene's materials, textures and texture coordinates."""
+    return material_tables(scene.materials, scene.textures, scene.uv)
 
 
 # --- vectors ---------------------------------------------------------------------------
@@ -331,7 +348,31 @@ def material_hit(g, mt, material_index, prim, u, v, dx, dy, dz):
     px, py, pz, gx, gy, gz, sx, sy, sz, front = surface_at(g, prim, u, v, dx, dy, dz)
     m = material_index[prim]
     cd, cs, ct = coefficients_at(mt, m, -_dot(dx, dy, dz, sx, sy, sz))
+    image = mt[7][m]
+    if image >= 0:
+        r, gr, b = texture_at(mt, m, image, prim, u, v)
+        use = mt[8][m]
+        if use & TEXTURE_DIFFUSE:
+            cd = (cd[0] * r, cd[1] * gr, cd[2] * b)
+        if use & TEXTURE_SPECULAR:
+            cs = (cs[0] * r, cs[1] * gr, cs[2] * b)
+        if use & TEXTURE_TRANSMISSION:
+            ct = (ct[0] * r, ct[1] * gr, ct[2] * b)
     return px, py, pz, gx, gy, gz, sx, sy, sz, front, m, cd, cs, ct
+
+
+@kernel(inline="always")
+def texture_at(mt, m, image, prim, u, v):
+    """The colour of material m's texture `image` at barycentrics u, v of triangle prim: the corners' UVs
+    interpolated, through the material's mapping, looked up in the image."""
+    uv_map, info, texels, uv = mt[9], mt[10], mt[11], mt[12]
+    w = 1.0 - u - v
+    a = w * uv[prim, 0, 0] + u * uv[prim, 1, 0] + v * uv[prim, 2, 0]
+    b = w * uv[prim, 0, 1] + u * uv[prim, 1, 1] + v * uv[prim, 2, 1]
+    s = uv_map[0, m] * a + uv_map[1, m] * b + uv_map[2, m]
+    t = uv_map[3, m] * a + uv_map[4, m] * b + uv_map[5, m]
+    r, g, bl = sample(info, texels, image, np.float64(s), np.float64(t))
+    return np.float32(r), np.float32(g), np.float32(bl)
 
 
 # --- batch kernels ------------------------------------------------------------------------

@@ -1,0 +1,126 @@
+"""Image textures: the lookup against the texels it should read, and textured surfaces in renders."""
+
+import numpy as np
+import pytest
+
+from photon_engine.core import Camera, SceneBuilder, Settings, SunLight, render, validate
+from photon_engine.core.camera import look_at, orthographic
+from photon_engine.core.texels import lookup
+from photon_engine.core.textures import Textures
+from scenes import quad
+
+
+def image(w=4, h=3, seed=0):
+    return np.random.default_rng(seed).random((h, w, 3)).astype(np.float32)
+
+
+def one(pixels, interpolation, extension):
+    return Textures.build([("test", pixels, interpolation, extension)])
+
+
+def test_closest_reads_the_texel_a_point_falls_in_with_rows_from_the_bottom():
+    pixels = image()
+    tex = one(pixels, "CLOSEST", "REPEAT")
+    j, i = np.meshgrid(np.arange(3), np.arange(4), indexing="ij")
+    s, t = ((i + 0.3) / 4).ravel(), ((j + 0.8) / 3).ravel()
+    assert np.allclose(lookup(tex, 0, s, t).T, pixels[j.ravel(), i.ravel()])
+
+
+def test_linear_is_bilinear_between_texel_centres():
+    pixels = image()
+    tex = one(pixels, "LINEAR", "EXTEND")
+    # a third of the way from texel (1, 1)'s centre to (2, 1)'s, a quarter of the way up to (1, 2)'s
+    s, t = (1.5 + 1 / 3) / 4, (1.5 + 0.25) / 3
+    expected = ((1 - 1 / 3) * 0.75 * pixels[1, 1] + (1 / 3) * 0.75 * pixels[1, 2] + (1 - 1 / 3) * 0.25 * pixels[2, 1]
+                + (1 / 3) * 0.25 * pixels[2, 2])
+    assert np.allclose(lookup(tex, 0, [s], [t])[:, 0], expected)
+
+
+def test_cubic_is_the_b_spline_which_reproduces_a_linear_ramp_and_stays_within_the_texels():
+    ramp = np.repeat(np.linspace(0.1, 0.9, 16)[None, :, None], 8, axis=0).repeat(3, axis=2)
+    tex = one(ramp, "CUBIC", "EXTEND")
+    s = (np.linspace(3.0, 12.0, 50) + 0.5) / 16          # away from the clamped edges
+    got = lookup(tex, 0, s, np.full(50, 0.5))[0]
+    assert np.allclose(got, np.interp(s * 16 - 0.5, np.arange(16), ramp[0, :, 0]), atol=1e-6)
+    noisy = one(image(9, 9, 3), "CUBIC", "REPEAT")
+    values = lookup(noisy, 0, np.random.default_rng(1).random(2000), np.random.default_rng(2).random(2000))
+    assert values.min() >= 0.0 and values.max() <= 1.0
+
+
+@pytest.mark.parametrize("extension", ["REPEAT", "EXTEND", "CLIP", "MIRROR"])
+def test_coordinates_outside_the_image_follow_the_extension(extension):
+    pixels = image()
+    tex = one(pixels, "CLOSEST", extension)
+    s = np.array([1.1, -0.1, 2.6, -1.3])
+    t = np.full(4, 0.5)
+    got = lookup(tex, 0, s, t).T
+    column = {"REPEAT": [0, 3, 2, 2], "EXTEND": [3, 0, 3, 0], "MIRROR": [3, 0, 2, 2]}
+    if extension == "CLIP":
+        assert np.all(got == 0.0)
+    else:
+        assert np.allclose(got, pixels[1, column[extension]])
+    assert np.all(lookup(tex, 0, [np.nan], [0.5]) == 0.0)
+
+
+def test_many_images_share_one_table():
+    a, b = image(2, 2, 1), image(5, 3, 2)
+    tex = Textures.build([("a", a, "CLOSEST", "REPEAT"), ("b", b, "CLOSEST", "REPEAT")])
+    assert np.allclose(lookup(tex, [0, 1], [0.6, 0.9], [0.1, 0.5]).T, [a[0, 1], b[1, 4]])
+    assert tex.texels.nbytes == (4 + 15) * 3 * 4
+
+
+def checker_floor(interpolation="CLOSEST", albedo_scale=1.0, pixels=None):
+    """A floor [-2, 2]^2 whose UVs map [0, 1]^2 onto it, textured by `pixels`, under a sun from straight above."""
+    b = SceneBuilder()
+    pixels = np.array([[[0.9, 0.2, 0.1], [0.1, 0.8, 0.3]], [[0.2, 0.3, 0.7], [0.6, 0.6, 0.6]]], np.float32) \
+        if pixels is None else pixels
+    texture = b.texture("checker", pixels, interpolation, "REPEAT")
+    m = b.material("floor", diffuse=(albedo_scale,) * 3, texture=texture, texture_use=1)
+    v, f = quad(2.0)
+    uv = ((v[f][..., :2] + 2.0) / 4.0)          # (nt, 3, 2): x, y in [-2, 2] -> [0, 1]
+    b.add_mesh("Floor", v, f, material=m, uv=uv)
+    to_world = look_at((0.0, 0.0, 10.0), (0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0))
+    camera = Camera(to_world, orthographic(4.0, 32, 32), 32, 32, orthographic=True)
+    sun = SunLight("Sun", np.array([0.0, 0.0, -1.0]), np.array([3.0, 3.0, 3.0]), 0.0)
+    return b.build(camera=camera, lights=[sun], rebase=False), pixels
+
+
+def test_a_textured_floor_under_a_sun_shows_each_texel_times_the_irradiance_over_pi():
+    scene, pixels = checker_floor(albedo_scale=0.5)
+    settings = Settings(global_photons=20_000, caustic_photons=0, final_gather_rays=0, samples=4, filter_width=0.0)
+    direct = render(scene, settings).passes["Direct"]
+    # image row 0 is the top (y = +2, the texture's upper row); each quarter of the image is one texel
+    top_left, bottom_right = direct[4, 4], direct[27, 27]
+    assert np.allclose(top_left, 0.5 * pixels[1, 0] * 3.0 / np.pi, rtol=1e-4)
+    assert np.allclose(bottom_right, 0.5 * pixels[0, 1] * 3.0 / np.pi, rtol=1e-4)
+
+
+def between_floor_and_ceiling(textured):
+    """A red-textured floor (the material itself white) under a white ceiling 1 m above, a lamp between,
+    a camera looking up at the ceiling: the ceiling's indirect light is the floor's reflected light."""
+    from photon_engine.core import PointLight
+    from photon_engine.core.camera import perspective
+    b = SceneBuilder()
+    red = np.tile(np.array([0.8, 0.1, 0.1], np.float32), (2, 2, 1))
+    texture = b.texture("red", red, "LINEAR", "REPEAT") if textured else -1
+    floor = b.material("floor", diffuse=(1.0,) * 3, texture=texture, texture_use=1)
+    v, f = quad(3.0)
+    b.add_mesh("Floor", v, f, material=floor, uv=np.full((len(f), 3, 2), 0.5))
+    v, f = quad(3.0, z=1.0)
+    b.add_mesh("Ceiling", v, f[:, ::-1], material=b.material("ceiling", diffuse=(0.5,) * 3))
+    camera = Camera(look_at((0.0, 0.0, 0.3), (0.0, 0.0, 1.0), up=(0.0, 1.0, 0.0)),
+                    perspective(np.radians(60.0), 16, 16), 16, 16)
+    lamp = PointLight("Lamp", np.array([0.0, 0.0, 0.5]), np.array([50.0, 50.0, 50.0]), 0.0)
+    return b.build(camera=camera, lights=[lamp], rebase=False)
+
+
+@pytest.mark.parametrize("gather", [0, 2])
+def test_light_off_a_textured_floor_takes_its_colour_to_the_ceiling(gather):
+    """The photons and the gather rays see the texture: the ceiling's indirect light is the red of the
+    floor's texture (its green over its red near 0.1 / 0.8), where the untextured white floor gives grey."""
+    settings = Settings(global_photons=40_000, caustic_photons=0, final_gather_rays=gather, samples=4)
+    for textured, low, high in ((True, 0.05, 0.25), (False, 0.95, 1.05)):
+        indirect = render(between_floor_and_ceiling(textured), settings).passes["Indirect"]
+        red, green = indirect[..., 0].mean(), indirect[..., 1].mean()
+        assert red > 0.0
+        assert low < green / red < high, (textured, green / red)
