@@ -34,6 +34,8 @@ def scene_from_depsgraph(depsgraph):
     builder = SceneBuilder()
     lights = []
     meshes = {}
+    materials = {}      # material key -> (index in the builder, the UV map its texture reads or None)
+    images = {}         # images read once however many materials use them
     for inst in depsgraph.object_instances:
         obj = inst.object
         # A render's depsgraph has already left out objects hidden from rendering;
@@ -51,9 +53,10 @@ def scene_from_depsgraph(depsgraph):
             matrix = _matrix(inst.matrix_world)
             # slots are the object's (a slot may link its material to the object, not the mesh)
             slots = [s.material for s in obj.material_slots] or list(mesh.materials) or [None]
-            material = np.array([builder.material(_material_key(m), **material_row(m, warnings))
-                                 for m in slots], dtype=np.int64)
+            entries = [_material(builder, m, materials, images, warnings) for m in slots]
+            material = np.array([index for index, _ in entries], dtype=np.int64)
             local_material = np.clip(mesh.material_index, 0, len(slots) - 1)
+            uv = _triangle_uvs(obj.name, mesh, [layer for _, layer in entries], local_material, warnings)
             # NaN and infinite vertices pass through (validate() drops their triangles, by name)
             with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
                 world_pos = mesh.positions @ matrix[:3, :3].T + matrix[:3, 3]
@@ -61,12 +64,59 @@ def scene_from_depsgraph(depsgraph):
                 world_normals /= np.linalg.norm(world_normals, axis=1, keepdims=True)
             name = obj.name if not inst.is_instance else f"{obj.name} (instance of {inst.parent.name})"
             builder.add_mesh(name, world_pos, mesh.triangles, world_normals.reshape(-1, 3, 3),
-                             material[local_material])
+                             material[local_material], uv=uv)
 
     camera = camera_record(scene, depsgraph, warnings)
     world = world_radiance(scene.world, warnings)
     built = builder.build(camera=camera, lights=lights, world=world, film_transparent=scene.render.film_transparent)
     return built, warnings
+
+
+# --- materials and textures ------------------------------------------------------
+
+def _material(builder, material, known, images, warnings):
+    """(the builder's index of a Blender material, the UV map name its texture reads or None), reading each
+    material once and registering its texture's image with the builder."""
+    key = _material_key(material)
+    if key in known:
+        return known[key]
+    row = material_row(material, warnings, images)
+    texture = row.pop("texture", None)
+    layer = None
+    if texture is not None:
+        row["texture"] = builder.texture(texture.key, texture.pixels, texture.interpolation, texture.extension,
+                                         name=texture.name, encoding=texture.encoding)
+        row["uv_map"] = texture.uv_map
+        layer = texture.uv_layer
+    known[key] = (builder.material(key, **row), layer)
+    return known[key]
+
+
+def _triangle_uvs(object_name, mesh, layers, local_material, warnings):
+    """(nt, 3, 2) texture coordinates of a mesh's triangles, each from the UV map its material's texture
+    reads (layers: per slot a name, "" for the active render map, None for no texture); None when no
+    material has a texture."""
+    if all(layer is None for layer in layers):
+        return None
+    uv = np.zeros((len(mesh.triangles), 3, 2), np.float32)
+    for slot, layer in enumerate(layers):
+        if layer is None:
+            continue
+        name = layer or mesh.uv_active_render
+        corners = mesh.uv_layers.get(name)
+        if corners is None:
+            if mesh.uv_layers:
+                fallback = mesh.uv_active_render or next(iter(mesh.uv_layers))
+                warnings.append(f"Object '{object_name}': there is no UV map '{name}'; its texture reads "
+                                f"'{fallback}'")
+                corners = mesh.uv_layers[fallback]
+            else:
+                warnings.append(f"Object '{object_name}': a texture reads UVs, but the mesh has no UV map; "
+                                "it shows the texture's corner texel")
+                continue
+        at = local_material == slot
+        uv[at] = corners[at]
+    return uv
 
 
 # --- meshes ----------------------------------------------------------------------
@@ -101,6 +151,8 @@ class MeshArrays(NamedTuple):
     normals: np.ndarray         # (nt, 3, 3) float32 corner normals (smooth, flat and custom alike)
     materials: list             # the mesh's own materials (used when the object has no slots)
     material_index: np.ndarray  # (nt,) int32 slot of each triangle
+    uv_layers: dict             # UV map name -> (nt, 3, 2) float32 texture coordinates at the corners
+    uv_active_render: str       # the UV map a texture reads by default ("" when the mesh has none)
 
 
 def _mesh_arrays(obj, cache, warnings):
@@ -131,10 +183,19 @@ def _mesh_arrays(obj, cache, warnings):
         corner = compat.corner_normals(mesh, np.empty(len(mesh.loops) * 3, np.float32))
         normals = corner.reshape(-1, 3)[loops].reshape(nt, 3, 3)
         own_materials = list(mesh.materials)
+        uv_layers, active = {}, ""
+        for layer in mesh.uv_layers:
+            flat = np.empty(len(mesh.loops) * 2, np.float32)
+            layer.data.foreach_get("uv", flat)
+            uv_layers[layer.name] = flat.reshape(-1, 2)[loops].reshape(nt, 3, 2)
+            if layer.active_render:
+                active = layer.name
+        if uv_layers and not active:
+            active = next(iter(uv_layers))
     finally:
         obj.to_mesh_clear()
     entry = MeshArrays(positions.reshape(nv, 3).astype(np.float64), triangles.reshape(nt, 3), normals,
-                       own_materials, material_index) if nt else None
+                       own_materials, material_index, uv_layers, active) if nt else None
     cache[key] = entry
     return entry
 

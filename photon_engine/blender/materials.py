@@ -10,12 +10,35 @@ Surface, as the article's d / s / t (core/materials.py):
   coat whose Fresnel reflectance is the IOR's scaled by 2 x Specular IOR Level;
   Emission Color x Strength;
 - Emission: Color x Strength;  Mix and Add Shader: the weighted sum of both.
-Only constant inputs are read: a linked input (a texture, a math node) falls
-back to the socket's own value, and anything not modelled is named in a
-warning with the material.
+A shader's colour (Color, Base Color) may come from an Image Texture node,
+through a Mapping node from a UV Map or Texture Coordinate's UV output (or
+the mesh's active render UV map): the row then holds the texture, which
+multiplies the parts that colour drives. Any other linked input falls back to
+the socket's own value, and anything not modelled is named in a warning with
+the material.
 """
 
+import math
+from typing import NamedTuple
+
 import numpy as np
+
+from ..core.scene import IDENTITY_UV_MAP, TEXTURE_DIFFUSE, TEXTURE_SPECULAR, TEXTURE_TRANSMISSION
+from ..core.textures import missing_image
+
+
+class TextureRef(NamedTuple):
+    """An image texture a material's colour reads: the image's key (one per image and way of reading it),
+    its linear pixels (h, w, 3), how it is looked up, and where its coordinates come from."""
+
+    key: tuple
+    name: str
+    pixels: np.ndarray       # (h, w, 3): linear float32, or the stored bytes (uint8)
+    encoding: str            # textures.ENCODINGS
+    interpolation: str
+    extension: str
+    uv_layer: str            # the UV map's name; "" for the mesh's active render UV map
+    uv_map: tuple            # (a, b, c, d, e, f): (s, t) = (a u + b v + c, d u + e v + f)
 
 
 def _value(node, name, material_name, warnings, default=None):
@@ -35,6 +58,180 @@ def _value(node, name, material_name, warnings, default=None):
 
 def _rgb(value):
     return tuple(float(c) for c in value[:3])
+
+
+# Blender's interpolations as the core has them (Smart is cubic where it magnifies, as Cycles renders it).
+_INTERPOLATION = {"Closest": "CLOSEST", "Linear": "LINEAR", "Cubic": "CUBIC", "Smart": "CUBIC"}
+# Colour spaces whose stored values are linear already (anything else not sRGB is read as sRGB, with a warning).
+_LINEAR_SPACES = {"Non-Color", "Linear Rec.709", "Linear", "Raw", "Linear CIE-XYZ E", "Linear CIE-XYZ D65",
+                  "Linear Rec.2020", "Linear FilmLight E-Gamut", "Linear DCI-P3 D65", "ACEScg", "ACES2065-1"}
+
+
+def srgb_to_linear(x):
+    """The sRGB transfer function's inverse."""
+    return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+def image_pixels(image, owner, warnings, cache=None):
+    """(pixels (h, w, 3), encoding) of a Blender image, rows from the bottom, in the precision it is stored
+    in: an 8-bit image as its bytes (uint8; "SRGB_BYTES", or "LINEAR_BYTES" for Non-Color and linear
+    spaces), a float image as linear float32 ("LINEAR"). The missing image's magenta, with a warning
+    naming `owner` and the image, when there are no pixels to read."""
+    key = (image.name_full, image.colorspace_settings.name) if image is not None else None
+    if cache is not None and key in cache:
+        return cache[key]
+    pixels, encoding = None, "LINEAR"
+    if image is not None:
+        if image.source in ("SEQUENCE", "MOVIE", "TILED"):
+            warnings.append(f"{owner}: image '{image.name}' is a {image.source.lower()} image; Photon Map reads "
+                            "its first frame or tile only")
+        w, h = (int(n) for n in image.size)
+        try:
+            count = len(image.pixels)
+        except RuntimeError:
+            count = 0
+        channels = int(image.channels)
+        if w > 0 and h > 0 and channels >= 1 and count == w * h * channels:
+            flat = np.empty(count, np.float32)
+            image.pixels.foreach_get(flat)
+            pixels = flat.reshape(h, w, channels)
+            # a grey image (one channel, or grey and alpha) is the same grey in R, G and B
+            pixels = pixels[..., :3] if channels >= 3 else np.repeat(pixels[..., :1], 3, axis=2)
+            space = image.colorspace_settings.name
+            # float images hold linear values already; an 8-bit one is kept as its bytes, as stored
+            if not image.is_float:
+                pixels = np.round(np.clip(pixels, 0.0, 1.0) * 255.0).astype(np.uint8)
+                encoding = "LINEAR_BYTES" if space in _LINEAR_SPACES else "SRGB_BYTES"
+                if space != "sRGB" and space not in _LINEAR_SPACES:
+                    warnings.append(f"{owner}: image '{image.name}' is in colour space '{space}', which Photon "
+                                    "Map reads as sRGB")
+    if pixels is None:
+        name = image.name if image is not None else "(none)"
+        warnings.append(f"{owner}: image '{name}' has no pixels to read (a missing or unreadable file, or no "
+                        "image); it shows as magenta")
+        pixels = missing_image()
+    result = (np.ascontiguousarray(pixels), encoding)
+    if cache is not None:
+        cache[key] = result
+    return result
+
+
+def linear_mean(pixels, encoding):
+    """The mean linear colour (3,) of pixels as image_pixels gives them."""
+    values = pixels.reshape(-1, 3).astype(np.float64)
+    if encoding != "LINEAR":
+        values = values / 255.0
+    if encoding == "SRGB_BYTES":
+        values = srgb_to_linear(values)
+    return values.mean(axis=0)
+
+
+def _mapping(node, material_name, warnings):
+    """The 2D affine map (6,) of a Mapping node of type Point or Texture, from its constant inputs."""
+    def constant(name, default):
+        socket = node.inputs.get(name)
+        if socket is None:
+            return default
+        if socket.is_linked:
+            warnings.append(f"Material '{material_name}': the Mapping node's {name} is linked, which Photon Map "
+                            "does not evaluate; using its own value")
+        return tuple(float(c) for c in socket.default_value)
+    location, rotation, scale = (constant("Location", (0.0,) * 3), constant("Rotation", (0.0,) * 3),
+                                 constant("Scale", (1.0,) * 3))
+    if abs(rotation[0]) > 1e-6 or abs(rotation[1]) > 1e-6:
+        warnings.append(f"Material '{material_name}': the Mapping node turns about X or Y, out of the UV plane; "
+                        "Photon Map keeps its Z rotation only")
+    c, sn = math.cos(rotation[2]), math.sin(rotation[2])
+    kind = getattr(node, "vector_type", "POINT")
+    if kind in ("POINT", "VECTOR"):
+        # out = R (S in) + L (no location for a vector)
+        lx, ly = (location[0], location[1]) if kind == "POINT" else (0.0, 0.0)
+        return (c * scale[0], -sn * scale[1], lx, sn * scale[0], c * scale[1], ly)
+    if kind == "TEXTURE":
+        # the inverse of Point: out = S^-1 R^-1 (in - L)
+        sx = 1.0 / scale[0] if scale[0] != 0.0 else 0.0
+        sy = 1.0 / scale[1] if scale[1] != 0.0 else 0.0
+        a, b, d, e = c * sx, sn * sx, -sn * sy, c * sy
+        return (a, b, -(a * location[0] + b * location[1]), d, e, -(d * location[0] + e * location[1]))
+    warnings.append(f"Material '{material_name}': a Mapping node of type {kind} is read as Point")
+    return (c * scale[0], -sn * scale[1], location[0], sn * scale[0], c * scale[1], location[1])
+
+
+def _compose(outer, inner):
+    """The affine map outer(inner(x)) of two (6,) maps."""
+    a, b, c, d, e, f = outer
+    p, q, r, s, t, u = inner
+    return (a * p + b * s, a * q + b * t, a * r + b * u + c, d * p + e * s, d * q + e * t, d * r + e * u + f)
+
+
+def _source(socket):
+    """(node, output socket) that feeds `socket` through any reroutes; (None, None) when unlinked."""
+    if socket is None or not socket.is_linked:
+        return None, None
+    link = socket.links[0]
+    while link.from_node.type == "REROUTE":
+        if not link.from_node.inputs[0].is_linked:
+            return None, None
+        link = link.from_node.inputs[0].links[0]
+    return link.from_node, link.from_socket
+
+
+def _coordinates(socket, material_name, warnings):
+    """(UV map name, affine map) of what feeds an Image Texture's Vector input ("" for the active render
+    UV map)."""
+    uv_map = IDENTITY_UV_MAP
+    node, output = _source(socket)
+    while node is not None and node.type == "MAPPING":
+        uv_map = _compose(uv_map, _mapping(node, material_name, warnings))
+        node, output = _source(node.inputs.get("Vector"))
+    if node is None:
+        return "", uv_map
+    if node.type == "UVMAP":
+        return node.uv_map, uv_map
+    if node.type == "TEX_COORD":
+        if output.name != "UV":
+            warnings.append(f"Material '{material_name}': texture coordinates from {output.name} are not "
+                            "supported; using the UV map")
+        return "", uv_map
+    warnings.append(f"Material '{material_name}': texture coordinates from a {node.bl_label} node are not "
+                    "evaluated; using the UV map")
+    return "", uv_map
+
+
+def texture_of(socket, material_name, warnings, cache=None):
+    """The TextureRef of the Image Texture node linked to colour input `socket`, or None (with a warning
+    when something else drives it)."""
+    node = _linked_node(socket)
+    if node is None:
+        return None
+    if node.type != "TEX_IMAGE":
+        warnings.append(f"Material '{material_name}': the input '{socket.name}' is driven by a {node.bl_label} "
+                        "node, which Photon Map does not evaluate; using the socket's own value")
+        return None
+    image = node.image
+    owner = f"Material '{material_name}'"
+    pixels, encoding = image_pixels(image, owner, warnings, cache)
+    projection = getattr(node, "projection", "FLAT")
+    if projection != "FLAT":
+        warnings.append(f"{owner}: the image texture's {projection.title()} projection is read as Flat")
+    interpolation = _INTERPOLATION.get(node.interpolation, "LINEAR")
+    extension = node.extension if node.extension in ("REPEAT", "EXTEND", "CLIP", "MIRROR") else "REPEAT"
+    uv_layer, uv_map = _coordinates(node.inputs.get("Vector"), material_name, warnings)
+    name = image.name if image is not None else "(none)"
+    key = (image.name_full if image is not None else None, image.colorspace_settings.name if image else "",
+           interpolation, extension)
+    return TextureRef(key, name, pixels, encoding, interpolation, extension, uv_layer, tuple(uv_map))
+
+
+def _color(node, name, material_name, warnings, cache):
+    """(constant RGB, TextureRef or None) of colour input `name`: white under a texture, which then
+    gives the colour."""
+    socket = node.inputs.get(name)
+    if socket is not None and socket.is_linked:
+        texture = texture_of(socket, material_name, warnings, cache)
+        if texture is not None:
+            return (1.0, 1.0, 1.0), texture
+    return _rgb(_value(node, name, material_name, warnings)), None
 
 
 def _output_node(tree, output_type):
@@ -62,8 +259,10 @@ _PRINCIPLED_IGNORED = {"Subsurface Weight": 0.0, "Coat Weight": 0.0, "Sheen Weig
 _ZERO = (0.0, 0.0, 0.0)
 
 
-def material_row(material, warnings):
-    """Core material fields (see core.scene.Materials) for a Blender material; None -> default grey."""
+def material_row(material, warnings, cache=None):
+    """Core material fields (see core.scene.Materials) for a Blender material; None -> default grey. A
+    texture is in the row as a TextureRef (key "texture"), with the parts it colours (key "texture_use");
+    cache keeps images already read, by name."""
     if material is None:
         return dict(name="Default")
     name = material.name
@@ -75,29 +274,48 @@ def material_row(material, warnings):
     if surface is None:
         # No shader nodes: the viewport colour is the best meaning of the material.
         return dict(name=name, diffuse=_rgb(material.diffuse_color))
-    row = shader_row(surface, name, warnings)
+    row = shader_row(surface, name, warnings, {} if cache is None else cache)
     row["name"] = name
+    if row.get("texture") is None:
+        row.pop("texture", None)
+        row.pop("texture_use", None)
     return row
 
 
 def _blank():
     return dict(diffuse=_ZERO, specular=_ZERO, transmission=_ZERO, emission=_ZERO, ior=1.5, roughness=0.0,
-                coat=0.0, coat_ior=1.5)
+                coat=0.0, coat_ior=1.5, texture=None, texture_use=0)
 
 
 def _scale(c, k):
     return tuple(k * x for x in c)
 
 
-def shader_row(node, material_name, warnings):
+_PARTS = (("diffuse", TEXTURE_DIFFUSE), ("specular", TEXTURE_SPECULAR), ("transmission", TEXTURE_TRANSMISSION))
+
+
+def _textured(row, texture, use):
+    """The row coloured by `texture` in the parts (bits) `use` that are not black."""
+    if texture is None:
+        return row
+    use = sum(bit for key, bit in _PARTS if use & bit and any(row[key]))
+    if use:
+        row.update(texture=texture, texture_use=use)
+    return row
+
+
+def shader_row(node, material_name, warnings, cache=None):
     """The d / s / t fields of the shader tree whose output is `node`."""
     value = lambda input_name, default=None: _value(node, input_name, material_name, warnings, default)
+    color = lambda input_name: _color(node, input_name, material_name, warnings, cache)
     row = _blank()
     kind = node.type
     if kind == "BSDF_DIFFUSE":
-        row["diffuse"] = _rgb(value("Color"))
+        rgb, texture = color("Color")
+        row["diffuse"] = rgb
+        row = _textured(row, texture, TEXTURE_DIFFUSE)
     elif kind == "BSDF_PRINCIPLED":
-        base = _rgb(value("Base Color"))
+        base, texture = color("Base Color")
         metallic = float(min(max(value("Metallic", 0.0), 0.0), 1.0))
         glass = float(min(max(value("Transmission Weight", 0.0), 0.0), 1.0))
         ior = float(value("IOR", 1.5))
@@ -106,6 +324,7 @@ def shader_row(node, material_name, warnings):
         row.update(diffuse=_scale(base, dielectric), specular=_scale(base, metallic),
                    transmission=_scale(base, (1.0 - metallic) * glass), ior=ior,
                    roughness=float(value("Roughness", 0.5)))
+        row = _textured(row, texture, TEXTURE_DIFFUSE | TEXTURE_SPECULAR | TEXTURE_TRANSMISSION)
         # The dielectric layer over the diffuse base: F0 of the IOR, scaled by
         # 2 x Specular IOR Level (0.5 is the IOR's own), as the IOR that has it.
         f0 = min(((ior - 1.0) / (ior + 1.0)) ** 2 * 2.0 * level, 0.999)
@@ -119,20 +338,21 @@ def shader_row(node, material_name, warnings):
         if ignored:
             warnings.append(f"Material '{material_name}': Principled BSDF {', '.join(ignored)} "
                             "are not modelled by Photon Map and are ignored")
-    elif kind in ("BSDF_GLOSSY", "BSDF_ANISOTROPIC"):
-        row.update(specular=_rgb(value("Color")), roughness=float(value("Roughness", 0.0)))
-    elif kind == "BSDF_METALLIC":
-        row.update(specular=_rgb(value("Base Color")), roughness=float(value("Roughness", 0.0)))
-    elif kind == "BSDF_GLASS":
-        row.update(transmission=_rgb(value("Color")), ior=float(value("IOR", 1.5)),
-                   roughness=float(value("Roughness", 0.0)))
-    elif kind == "BSDF_REFRACTION":
-        row.update(transmission=_rgb(value("Color")), ior=float(value("IOR", 1.5)),
-                   roughness=float(value("Roughness", 0.0)))
-        warnings.append(f"Material '{material_name}': Refraction BSDF is rendered as glass (it also reflects)")
+    elif kind in ("BSDF_GLOSSY", "BSDF_ANISOTROPIC", "BSDF_METALLIC"):
+        rgb, texture = color("Base Color" if kind == "BSDF_METALLIC" else "Color")
+        row.update(specular=rgb, roughness=float(value("Roughness", 0.0)))
+        row = _textured(row, texture, TEXTURE_SPECULAR)
+    elif kind in ("BSDF_GLASS", "BSDF_REFRACTION"):
+        rgb, texture = color("Color")
+        row.update(transmission=rgb, ior=float(value("IOR", 1.5)), roughness=float(value("Roughness", 0.0)))
+        row = _textured(row, texture, TEXTURE_TRANSMISSION)
+        if kind == "BSDF_REFRACTION":
+            warnings.append(f"Material '{material_name}': Refraction BSDF is rendered as glass (it also reflects)")
     elif kind == "BSDF_TRANSPARENT":
         # straight through: an interface of IOR 1 never reflects or bends
-        row.update(transmission=_rgb(value("Color")), ior=1.0)
+        rgb, texture = color("Color")
+        row.update(transmission=rgb, ior=1.0)
+        row = _textured(row, texture, TEXTURE_TRANSMISSION)
     elif kind == "EMISSION":
         row["emission"] = _scale(_rgb(value("Color")), float(value("Strength", 1.0)))
     elif kind in ("MIX_SHADER", "ADD_SHADER"):
@@ -142,20 +362,62 @@ def shader_row(node, material_name, warnings):
             weights = (1.0 - fac, fac)
         else:
             weights = (1.0, 1.0)
-        parts = [(w, shader_row(_linked_node(sock), material_name, warnings) if sock.is_linked else _blank())
+        parts = [(w, shader_row(_linked_node(sock), material_name, warnings, cache) if sock.is_linked else _blank())
                  for w, sock in zip(weights, inputs)]
+        parts = _one_texture(parts, material_name, warnings)
         for key in ("diffuse", "specular", "transmission", "emission"):
             row[key] = tuple(sum(w * part[key][i] for w, part in parts) for i in range(3))
         row["coat"] = sum(w * part["coat"] for w, part in parts)
         # one roughness and IOR per material: the heavier specular part's
         main = max(parts, key=lambda wp: wp[0] * (sum(wp[1]["specular"]) + sum(wp[1]["transmission"]) + wp[1]["coat"]))
         row.update(ior=main[1]["ior"], roughness=main[1]["roughness"], coat_ior=main[1]["coat_ior"])
+        textured = [part for w, part in parts if w > 0.0 and part["texture"] is not None]
+        if textured:
+            use = 0
+            for part in textured:
+                use |= part["texture_use"]
+            row = _textured(row, textured[0]["texture"], use)
     else:
-        color = node.inputs.get("Color") or node.inputs.get("Base Color")
-        row["diffuse"] = _rgb(color.default_value) if color is not None else (0.8, 0.8, 0.8)
+        color_socket = node.inputs.get("Color") or node.inputs.get("Base Color")
+        row["diffuse"] = _rgb(color_socket.default_value) if color_socket is not None else (0.8, 0.8, 0.8)
         warnings.append(f"Material '{material_name}': the {node.bl_label} shader is not supported; "
                         "rendering it as a diffuse surface of its colour")
     return row
+
+
+def _one_texture(parts, material_name, warnings):
+    """The weighted parts of a Mix or Add Shader, as one material with one texture can hold them: when two
+    textures would colour it, or a texture colours a part of d / s / t that an uncoloured shader adds to,
+    every texture is replaced by its mean colour (with a warning)."""
+    weighted = [part for w, part in parts if w > 0.0]
+    textured = [part for part in weighted if part["texture"] is not None]
+    if not textured:
+        return parts
+    keep = textured[0]["texture"].key
+    used = 0
+    for part in textured:
+        used |= part["texture_use"]
+    clash = any(part["texture"].key != keep for part in textured) or any(
+        part["texture"] is None and any(any(part[key]) for key, bit in _PARTS if used & bit) for part in weighted)
+    if not clash:
+        return parts
+    names = sorted({part["texture"].name for part in textured})
+    warnings.append(f"Material '{material_name}': a Mix or Add Shader joins what image(s) {', '.join(names)} "
+                    "colour with what they do not; Photon Map gives those parts the images' mean colour")
+    return [(w, _mean_coloured(part)) for w, part in parts]
+
+
+def _mean_coloured(part):
+    """A shader part with its texture (if any) replaced by the texture's mean colour."""
+    texture = part["texture"]
+    if texture is None:
+        return part
+    mean = linear_mean(texture.pixels, texture.encoding)
+    out = dict(part, texture=None, texture_use=0)
+    for key, bit in _PARTS:
+        if part["texture_use"] & bit:
+            out[key] = tuple(float(c) * float(m) for c, m in zip(part[key], mean))
+    return out
 
 
 def world_radiance(world, warnings):

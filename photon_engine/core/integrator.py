@@ -71,7 +71,13 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None):
     t = time.perf_counter()
     geometry = Geometry(scene.positions, scene.triangles, scene.corner_normals)
     lights = build_lights(scene, geometry)
-    stats = {"triangles": scene.triangle_count, "lights": len(lights), "seconds_bvh": time.perf_counter() - t}
+    stats = {"triangles": scene.triangle_count, "lights": len(lights), "seconds_bvh": time.perf_counter() - t,
+             "images": len(scene.textures), "texture_bytes": scene.textures.nbytes if len(scene.textures) else 0}
+    notes_textures = []
+    if len(scene.textures):
+        names = ", ".join(scene.textures.names[:4]) + (", ..." if len(scene.textures) > 4 else "")
+        notes_textures.append(f"textures: {len(scene.textures)} image(s) held in "
+                              f"{stats['texture_bytes'] / 2 ** 20:.2f} MiB ({names})")
 
     # --- Stage 1: photon tracing into the maps ---------------------------------------
     t = time.perf_counter()
@@ -94,7 +100,8 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None):
                  threads=parallel.WORKERS, rays=geometry.rays, samples_per_pixel=settings.samples,
                  width=scene.camera.width, height=scene.camera.height)
     stats.update(probe.mark("camera"))
-    return RenderResult(passes=passes, stats=stats, warnings=warnings, log=([kernels] if kernels else []) + notes)
+    return RenderResult(passes=passes, stats=stats, warnings=warnings,
+                        log=([kernels] if kernels else []) + notes_textures + notes)
 
 
 def prepare_kernels(report=None):

@@ -73,6 +73,7 @@ def maps_key(scene, settings):
         add(scene.uv)
         add(scene.textures.info)
         add(scene.textures.texels)
+        add(scene.textures.bytes)
     for light in scene.lights:
         add(type(light).__name__)
         for f in fields(light):

@@ -502,7 +502,9 @@ def _validate_textures(textures, warnings):
     if len(textures) == 0 or (np.all(np.isfinite(texels)) and texels.min() >= 0.0 and texels.max() <= 1.0):
         return textures
     texels = texels.copy()
-    for image, (offset, w, h, _, _) in enumerate(textures.info):
+    for image, (offset, w, h, _, _, encoding) in enumerate(textures.info):
+        if encoding != 0:
+            continue                        # bytes: within [0, 1] by what they are
         part = texels[offset:offset + w * h]
         bad = ~np.isfinite(part)
         if np.any(bad):
@@ -627,12 +629,14 @@ class SceneBuilder:
         self._images = []
         self._image_keys = {}
 
-    def texture(self, key, pixels, interpolation="LINEAR", extension="REPEAT", name=None):
-        """Index of the image texture known as `key` (pixels (h, w, 3 or 4), linear, rows from the bottom),
-        adding it the first time: an image that several materials use is held once."""
+    def texture(self, key, pixels, interpolation="LINEAR", extension="REPEAT", name=None, encoding="LINEAR"):
+        """Index of the image texture known as `key` (pixels (h, w, 3 or 4), rows from the bottom, as
+        textures.Textures.build takes them), adding it the first time: an image that several materials use
+        is held once."""
         if key not in self._image_keys:
             self._image_keys[key] = len(self._images)
-            self._images.append((str(name if name is not None else key), pixels, interpolation, extension))
+            self._images.append((str(name if name is not None else key), pixels, interpolation, extension,
+                                 encoding))
         return self._image_keys[key]
 
     def material(self, key, **row):

@@ -11,7 +11,7 @@ directions the rest of the core still draws in numpy.
 Tables are passed as tuples (Geometry.tables, material_tables): per triangle v0, e1, e2, normals
 (3, nt), corner_normals (3, 3, nt), edge_margin (3, nt), magnitude (nt,); per material diffuse,
 specular, transmission (3, m), roughness, ior, coat, coat_ior (m,), texture, texture_use (m,) and
-uv_map (6, m), then the textures' info and texels and the triangles' uv (nt, 3, 2). Random numbers come in from the
+uv_map (6, m), then the textures' info, float and byte texels and the triangles' uv (nt, 3, 2). Random numbers come in from the
 caller's stream (four per hit), so a batch's result depends on its seed alone.
 """
 
@@ -41,7 +41,7 @@ def material_tables(materials, textures=None, uv=None):
             np.ascontiguousarray(materials.roughness, np.float32), np.ascontiguousarray(materials.ior, np.float32),
             np.ascontiguousarray(materials.coat, np.float32), np.ascontiguousarray(materials.coat_ior, np.float32),
             np.ascontiguousarray(materials.texture, np.int32), np.ascontiguousarray(materials.texture_use, np.int32),
-            np.ascontiguousarray(materials.uv_map.T, np.float32), textures.info, textures.texels,
+            np.ascontiguousarray(materials.uv_map.T, np.float32), textures.info, textures.texels, textures.bytes,
             np.ascontiguousarray(uv, np.float32))
 
 
@@ -365,13 +365,13 @@ def material_hit(g, mt, material_index, prim, u, v, dx, dy, dz):
 def texture_at(mt, m, image, prim, u, v):
     """The colour of material m's texture `image` at barycentrics u, v of triangle prim: the corners' UVs
     interpolated, through the material's mapping, looked up in the image."""
-    uv_map, info, texels, uv = mt[9], mt[10], mt[11], mt[12]
+    uv_map, info, texels, bytes_, uv = mt[9], mt[10], mt[11], mt[12], mt[13]
     w = 1.0 - u - v
     a = w * uv[prim, 0, 0] + u * uv[prim, 1, 0] + v * uv[prim, 2, 0]
     b = w * uv[prim, 0, 1] + u * uv[prim, 1, 1] + v * uv[prim, 2, 1]
     s = uv_map[0, m] * a + uv_map[1, m] * b + uv_map[2, m]
     t = uv_map[3, m] * a + uv_map[4, m] * b + uv_map[5, m]
-    r, g, bl = sample(info, texels, image, np.float64(s), np.float64(t))
+    r, g, bl = sample(info, texels, bytes_, image, np.float64(s), np.float64(t))
     return np.float32(r), np.float32(g), np.float32(bl)
 
 

@@ -26,6 +26,9 @@ import numpy as np
 
 INTERPOLATIONS = ("CLOSEST", "LINEAR", "CUBIC")
 EXTENSIONS = ("REPEAT", "EXTEND", "CLIP", "MIRROR")
+# How an image's texels are held: linear float32; 8-bit sRGB (looked up as stored, then made linear, as
+# Cycles reads 8-bit sRGB images); 8-bit linear (Non-Color data).
+ENCODINGS = ("LINEAR", "SRGB_BYTES", "LINEAR_BYTES")
 
 # What a texture that cannot be read shows, as Blender's renderers show a missing image.
 MISSING = (1.0, 0.0, 1.0)
@@ -33,11 +36,13 @@ MISSING = (1.0, 0.0, 1.0)
 
 @dataclass(frozen=True)
 class Textures:
-    """The images of a scene: texels (n, 3) float32 of all images one after another, info (k, 5) int64 of
-    (offset into texels, width, height, interpolation, extension), and each image's name."""
+    """The images of a scene, each in the precision it is stored in: float texels (n, 3) float32 and byte
+    texels (n', 3) uint8 of all images one after another, info (k, 6) int64 of (offset into its table,
+    width, height, interpolation, extension, encoding), and each image's name."""
 
     texels: np.ndarray = field(default_factory=lambda: np.zeros((1, 3), np.float32))
-    info: np.ndarray = field(default_factory=lambda: np.zeros((0, 5), np.int64))
+    bytes: np.ndarray = field(default_factory=lambda: np.zeros((1, 3), np.uint8))
+    info: np.ndarray = field(default_factory=lambda: np.zeros((0, 6), np.int64))
     names: tuple = ()
 
     def __len__(self):
@@ -45,25 +50,47 @@ class Textures:
 
     @property
     def nbytes(self):
-        return int(self.texels.nbytes + self.info.nbytes)
+        return int(self.texels.nbytes + self.bytes.nbytes + self.info.nbytes)
+
+    def pixels(self, image):
+        """Image `image`'s texels (h, w, 3) as stored (floats, or bytes / 255)."""
+        offset, w, h, _, _, encoding = (int(x) for x in self.info[image])
+        table = self.texels if encoding == 0 else self.bytes
+        values = table[offset:offset + w * h].reshape(h, w, 3)
+        return values if encoding == 0 else values.astype(np.float32) / np.float32(255.0)
 
     @staticmethod
     def build(images):
-        """From (name, pixels (h, w, 3 or 4), interpolation, extension) tuples; the pixels' alpha is dropped."""
-        texels, info, names, offset = [], [], [], 0
-        for name, pixels, interpolation, extension in images:
-            pixels = np.asarray(pixels, np.float32)
+        """From (name, pixels (h, w, 3 or 4), interpolation, extension[, encoding]) tuples: float pixels for
+        LINEAR, values 0..255 (or 0..1, rounded to bytes) for the byte encodings; alpha is dropped."""
+        floats, bytes_, info, names = [], [], [], []
+        offsets = [0, 0]
+        for entry in images:
+            name, pixels, interpolation, extension = entry[:4]
+            encoding = entry[4] if len(entry) > 4 else "LINEAR"
+            pixels = np.asarray(pixels)
             if pixels.ndim != 3 or pixels.shape[2] < 3 or pixels.size == 0:
-                pixels = missing_image()            # nothing to show: the missing image's magenta
+                pixels, encoding = missing_image(), "LINEAR"   # nothing to show: the missing image's magenta
             h, w = pixels.shape[:2]
-            texels.append(pixels[..., :3].reshape(h * w, 3))
-            info.append((offset, w, h, INTERPOLATIONS.index(interpolation), EXTENSIONS.index(extension)))
+            rgb = pixels[..., :3].reshape(h * w, 3)
+            kind = ENCODINGS.index(encoding)
+            if kind == 0:
+                floats.append(np.asarray(rgb, np.float32))
+            else:
+                if rgb.dtype != np.uint8:
+                    rgb = np.round(np.clip(np.nan_to_num(np.asarray(rgb, np.float64)), 0.0, 1.0) * 255.0)
+                bytes_.append(np.asarray(rgb, np.uint8))
+            table = 0 if kind == 0 else 1
+            info.append((offsets[table], w, h, INTERPOLATIONS.index(interpolation), EXTENSIONS.index(extension),
+                         kind))
             names.append(str(name))
-            offset += h * w
-        if not texels:
+            offsets[table] += h * w
+        if not info:
             return Textures()
-        return Textures(np.ascontiguousarray(np.concatenate(texels), np.float32),
-                        np.array(info, np.int64).reshape(-1, 5), tuple(names))
+        empty = Textures()
+        return Textures(np.ascontiguousarray(np.concatenate(floats), np.float32) if floats else empty.texels,
+                        np.ascontiguousarray(np.concatenate(bytes_), np.uint8) if bytes_ else empty.bytes,
+                        np.array(info, np.int64).reshape(-1, 6), tuple(names))
 
 
 def missing_image():

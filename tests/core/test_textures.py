@@ -36,6 +36,17 @@ def test_linear_is_bilinear_between_texel_centres():
     assert np.allclose(lookup(tex, 0, [s], [t])[:, 0], expected)
 
 
+def test_srgb_bytes_are_interpolated_as_stored_then_made_linear():
+    """As Cycles reads 8-bit sRGB images: halfway between bytes 0 and 255 is sRGB 0.5, linear 0.214."""
+    pixels = np.array([[[0, 0, 0], [255, 255, 255]]], np.uint8)
+    tex = Textures.build([("bytes", pixels, "LINEAR", "EXTEND", "SRGB_BYTES"),
+                          ("data", pixels, "LINEAR", "EXTEND", "LINEAR_BYTES")])
+    assert tex.texels.size == 3 and tex.bytes.nbytes == 12       # held as bytes, once
+    middle = lookup(tex, [0, 1], [0.5, 0.5], [0.5, 0.5])
+    assert middle[:, 0] == pytest.approx(((0.5 + 0.055) / 1.055) ** 2.4)
+    assert middle[:, 1] == pytest.approx(0.5)
+
+
 def test_cubic_is_the_b_spline_which_reproduces_a_linear_ramp_and_stays_within_the_texels():
     ramp = np.repeat(np.linspace(0.1, 0.9, 16)[None, :, None], 8, axis=0).repeat(3, axis=2)
     tex = one(ramp, "CUBIC", "EXTEND")
@@ -88,7 +99,10 @@ def checker_floor(interpolation="CLOSEST", albedo_scale=1.0, pixels=None):
 def test_a_textured_floor_under_a_sun_shows_each_texel_times_the_irradiance_over_pi():
     scene, pixels = checker_floor(albedo_scale=0.5)
     settings = Settings(global_photons=20_000, caustic_photons=0, final_gather_rays=0, samples=4, filter_width=0.0)
-    direct = render(scene, settings).passes["Direct"]
+    out = render(scene, settings)
+    direct = out.passes["Direct"]
+    # the log says how much memory the textures hold
+    assert any(line.startswith("textures: 1 image(s) held in 0.00 MiB (checker)") for line in out.log), out.log
     # image row 0 is the top (y = +2, the texture's upper row); each quarter of the image is one texel
     top_left, bottom_right = direct[4, 4], direct[27, 27]
     assert np.allclose(top_left, 0.5 * pixels[1, 0] * 3.0 / np.pi, rtol=1e-4)
