@@ -129,13 +129,7 @@ def linear_mean(pixels, encoding):
 def _mapping(node, material_name, warnings):
     """The 2D affine map (6,) of a Mapping node of type Point or Texture, from its constant inputs."""
     def constant(name, default):
-        socket = node.inputs.get(name)
-        if socket is None:
-            return default
-        if socket.is_linked:
-            warnings.append(f"Material '{material_name}': the Mapping node's {name} is linked, which Photon Map "
-                            "does not evaluate; using its own value")
-        return tuple(float(c) for c in socket.default_value)
+        return tuple(float(c) for c in _value(node, name, material_name, warnings, default))
     location, rotation, scale = (constant("Location", (0.0,) * 3), constant("Rotation", (0.0,) * 3),
                                  constant("Scale", (1.0,) * 3))
     if abs(rotation[0]) > 1e-6 or abs(rotation[1]) > 1e-6:

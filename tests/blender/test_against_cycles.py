@@ -148,10 +148,10 @@ def relative_rmse(a, b):
     return float(np.sqrt(np.mean((a - b) ** 2)) / np.mean(b))
 
 
-def test_cornell_box_combined_matches_cycles(bpy, tmp_path):
-    scene = make_samples.cornell_box(resolution=128)
+def combined_blocks(bpy, scene, tmp_path, cycles_samples=512, our_samples=16):
+    """4 x 4 block means of Combined, by (engine, seed), of two renders with each engine."""
     combined = {}
-    for engine, samples in (("CYCLES", 512), ("PHOTON_MAP", 16)):
+    for engine, samples in (("CYCLES", cycles_samples), ("PHOTON_MAP", our_samples)):
         for seed in (1, 2):
             if engine == "CYCLES":
                 blend.use_cycles(scene, samples, seed=seed, bounces=64)
@@ -160,6 +160,12 @@ def test_cornell_box_combined_matches_cycles(bpy, tmp_path):
                 scene.photon_map.seed = seed
             passes = blend.render_passes(bpy, scene, tmp_path / f"{engine}_{seed}.exr", engine)
             combined[engine, seed] = downsample(passes["Combined"][..., :3])
+    return combined
+
+
+def test_cornell_box_combined_matches_cycles(bpy, tmp_path):
+    scene = make_samples.cornell_box(resolution=128)
+    combined = combined_blocks(bpy, scene, tmp_path)
     cycles = 0.5 * (combined["CYCLES", 1] + combined["CYCLES", 2])
     ours = combined["PHOTON_MAP", 1]
     assert ours.mean() == pytest.approx(cycles.mean(), rel=0.02)

@@ -5,8 +5,7 @@ import pytest
 
 import blend
 import make_samples
-from scenes import block_means
-from test_against_cycles import compare, relative_rmse, two_renders
+from test_against_cycles import combined_blocks, compare, relative_rmse, two_renders
 
 pytestmark = [pytest.mark.blender]
 
@@ -141,16 +140,8 @@ def test_the_textured_box_has_the_direct_light_and_brightness_cycles_gives_it(bp
     assert np.mean(ours) == pytest.approx(np.mean(theirs), rel=0.02)
     assert np.abs(z[lit]).max() < 4.5
     assert np.mean(z[lit] ** 2) < 2.0
-    combined = {}
-    for engine, samples in (("CYCLES", 512), ("PHOTON_MAP", 16)):
-        for seed in (1, 2):
-            if engine == "CYCLES":
-                blend.use_cycles(scene, samples, seed=seed, bounces=64)
-            else:
-                scene.photon_map.samples, scene.photon_map.seed = samples, seed
-                scene.photon_map.global_photons, scene.photon_map.final_gather_rays = 200_000, 4
-            passes = blend.render_passes(bpy, scene, tmp_path / f"{engine}_{seed}.exr", engine)
-            combined[engine, seed] = block_means(passes["Combined"][..., :3], 4)
+    scene.photon_map.global_photons, scene.photon_map.final_gather_rays = 200_000, 4
+    combined = combined_blocks(bpy, scene, tmp_path)
     cycles = 0.5 * (combined["CYCLES", 1] + combined["CYCLES", 2])
     ours = combined["PHOTON_MAP", 1]
     assert ours.mean() == pytest.approx(cycles.mean(), rel=0.02)
