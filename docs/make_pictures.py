@@ -31,7 +31,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", type=int, default=256)
     parser.add_argument("--samples", type=int, default=64)
-    parser.add_argument("--scenes", nargs="+", default=["cornell_box", "cornell_spheres", "metal_ring", "depth_of_field"])
+    parser.add_argument("--scenes", nargs="+",
+                        default=["cornell_box", "cornell_spheres", "metal_ring", "depth_of_field", "textured_box"])
     args = parser.parse_args()
 
     import bpy

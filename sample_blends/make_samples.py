@@ -8,6 +8,9 @@ metal_ring.blend       a mirror-metal ring on a floor under a low sun: the cardi
                        caustic of a coffee cup.
 depth_of_field.blend   the Cornell box through a wide-open six-bladed lens focused
                        on the short box: what is behind it blurs.
+textured_box.blend     the box with a checker floor (an 8-bit sRGB image) and a striped
+                       back wall (a float image, scaled by a Mapping node, from a second
+                       UV map), both packed in the file.
 compositing.blend      the glass and mirror spheres box, small, whose compositor
                        recombines the passes: caustics boosted, indirect light tinted.
 
@@ -20,6 +23,7 @@ import os
 import sys
 
 import bpy
+import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -293,6 +297,81 @@ def depth_of_field(resolution=512, light_power=40.0, fstop=0.2, blades=6):
     return scene
 
 
+def checker_image(name="Checker", n=8, colors=((0.9, 0.75, 0.2), (0.15, 0.3, 0.8))):
+    """An n x n checker as an 8-bit sRGB image (its values encoded, as a PNG's are)."""
+    image = bpy.data.images.new(name, n, n)
+    i, j = np.meshgrid(np.arange(n), np.arange(n))
+    pick = ((i + j) % 2)[..., None]
+    rgb = np.where(pick == 0, np.array(colors[0]), np.array(colors[1]))
+    rgba = np.concatenate([rgb, np.ones((n, n, 1))], axis=2).astype(np.float32)
+    image.pixels.foreach_set(rgba.ravel())
+    image.update()
+    image.pack()        # saved inside the .blend
+    return image
+
+
+def stripes_image(name="Stripes", w=6, h=2):
+    """Vertical stripes of three colours as a float (linear) image."""
+    image = bpy.data.images.new(name, w, h, float_buffer=True)
+    colors = np.array([(0.8, 0.1, 0.1), (0.1, 0.7, 0.2), (0.9, 0.9, 0.9)])
+    rgb = colors[np.arange(w) % 3][None, :, :].repeat(h, axis=0)
+    image.pixels.foreach_set(np.concatenate([rgb, np.ones((h, w, 1))], axis=2).astype(np.float32).ravel())
+    image.update()
+    image.pack()
+    return image
+
+
+def textured_material(name, image, shader="ShaderNodeBsdfDiffuse", socket="Color", interpolation="Linear",
+             uv_map=None, scale=None):
+    material = node_material(name, shader)
+    tree = material.node_tree
+    bsdf = next(n for n in tree.nodes if n.bl_idname == shader)
+    tex = tree.nodes.new("ShaderNodeTexImage")
+    tex.image = image
+    tex.interpolation = interpolation
+    tree.links.new(tex.outputs["Color"], bsdf.inputs[socket])
+    vector = tex.inputs["Vector"]
+    if scale is not None:
+        mapping = tree.nodes.new("ShaderNodeMapping")
+        mapping.inputs["Scale"].default_value = scale
+        tree.links.new(mapping.outputs["Vector"], vector)
+        vector = mapping.inputs["Vector"]
+    if uv_map is not None:
+        node = tree.nodes.new("ShaderNodeUVMap")
+        node.uv_map = uv_map
+        tree.links.new(node.outputs["UV"], vector)
+    return material
+
+
+def unit_square_uvs(obj, name="UVMap"):
+    mesh = obj.data
+    layer = mesh.uv_layers.new(name=name)
+    corners = {0: (0.0, 0.0), 1: (1.0, 0.0), 2: (1.0, 1.0), 3: (0.0, 1.0)}
+    uv = np.array([corners[i % 4] for i in range(len(mesh.loops))], np.float32)
+    layer.data.foreach_set("uv", uv.ravel())
+    return layer
+
+
+def textured_box(resolution=512, floor_shader=("ShaderNodeBsdfDiffuse", "Color")):
+    """The Cornell box with a checker floor (sRGB bytes, linear interpolation) and a back wall of stripes
+    (float, closest, scaled 2 x 1 by a Mapping node, from the second of two UV maps, by name)."""
+    scene = cornell_box(resolution=resolution)
+    scene.name = "Textured Box"
+    floor, back = bpy.data.objects["Floor"], bpy.data.objects["Back Wall"]
+    unit_square_uvs(floor)
+    unit_square_uvs(back, "First")
+    layer = unit_square_uvs(back, "Walls")
+    # the second map mirrored, so that reading the wrong one shows
+    uv = np.empty(len(back.data.loops) * 2, np.float32)
+    layer.data.foreach_get("uv", uv)
+    uv[0::2] = 1.0 - uv[0::2]
+    layer.data.foreach_set("uv", uv)
+    floor.data.materials[0] = textured_material("Checker Floor", checker_image(), *floor_shader)
+    back.data.materials[0] = textured_material("Striped Wall", stripes_image(), interpolation="Closest",
+                                               uv_map="Walls", scale=(2.0, 1.0, 1.0))
+    return scene
+
+
 def compositing(resolution=128, light_power=40.0):
     """The glass and mirror spheres box, small, composited with the caustics boosted and the indirect light tinted."""
     scene = cornell_spheres(resolution, light_power)
@@ -302,7 +381,7 @@ def compositing(resolution=128, light_power=40.0):
 
 
 SAMPLES = {"cornell_box": cornell_box, "cornell_spheres": cornell_spheres, "metal_ring": metal_ring,
-           "depth_of_field": depth_of_field, "compositing": compositing}
+           "depth_of_field": depth_of_field, "textured_box": textured_box, "compositing": compositing}
 
 
 def save(path):

@@ -10,82 +10,10 @@ from test_against_cycles import combined_blocks, compare, relative_rmse, two_ren
 pytestmark = [pytest.mark.blender]
 
 
-def checker_image(bpy, name="Checker", n=8, colors=((0.9, 0.75, 0.2), (0.15, 0.3, 0.8))):
-    """An n x n checker as an 8-bit sRGB image (its values encoded, as a PNG's are)."""
-    image = bpy.data.images.new(name, n, n)
-    i, j = np.meshgrid(np.arange(n), np.arange(n))
-    pick = ((i + j) % 2)[..., None]
-    rgb = np.where(pick == 0, np.array(colors[0]), np.array(colors[1]))
-    rgba = np.concatenate([rgb, np.ones((n, n, 1))], axis=2).astype(np.float32)
-    image.pixels.foreach_set(rgba.ravel())
-    image.update()
-    return image
-
-
-def stripes_image(bpy, name="Stripes", w=6, h=2):
-    """Vertical stripes of three colours as a float (linear) image."""
-    image = bpy.data.images.new(name, w, h, float_buffer=True)
-    colors = np.array([(0.8, 0.1, 0.1), (0.1, 0.7, 0.2), (0.9, 0.9, 0.9)])
-    rgb = colors[np.arange(w) % 3][None, :, :].repeat(h, axis=0)
-    image.pixels.foreach_set(np.concatenate([rgb, np.ones((h, w, 1))], axis=2).astype(np.float32).ravel())
-    image.update()
-    return image
-
-
-def textured(bpy, name, image, shader="ShaderNodeBsdfDiffuse", socket="Color", interpolation="Linear",
-             uv_map=None, scale=None):
-    material = make_samples.node_material(name, shader)
-    tree = material.node_tree
-    bsdf = next(n for n in tree.nodes if n.bl_idname == shader)
-    tex = tree.nodes.new("ShaderNodeTexImage")
-    tex.image = image
-    tex.interpolation = interpolation
-    tree.links.new(tex.outputs["Color"], bsdf.inputs[socket])
-    vector = tex.inputs["Vector"]
-    if scale is not None:
-        mapping = tree.nodes.new("ShaderNodeMapping")
-        mapping.inputs["Scale"].default_value = scale
-        tree.links.new(mapping.outputs["Vector"], vector)
-        vector = mapping.inputs["Vector"]
-    if uv_map is not None:
-        node = tree.nodes.new("ShaderNodeUVMap")
-        node.uv_map = uv_map
-        tree.links.new(node.outputs["UV"], vector)
-    return material
-
-
-def unit_square_uvs(obj, name="UVMap"):
-    mesh = obj.data
-    layer = mesh.uv_layers.new(name=name)
-    corners = {0: (0.0, 0.0), 1: (1.0, 0.0), 2: (1.0, 1.0), 3: (0.0, 1.0)}
-    uv = np.array([corners[i % 4] for i in range(len(mesh.loops))], np.float32)
-    layer.data.foreach_set("uv", uv.ravel())
-    return layer
-
-
-def textured_box(bpy, resolution=128, floor_shader=("ShaderNodeBsdfDiffuse", "Color")):
-    """The Cornell box with a checker floor (sRGB bytes, linear interpolation) and a back wall of stripes
-    (float, closest, scaled 2 x 1 by a Mapping node, from the second of two UV maps, by name)."""
-    scene = make_samples.cornell_box(resolution=resolution)
-    floor, back = bpy.data.objects["Floor"], bpy.data.objects["Back Wall"]
-    unit_square_uvs(floor)
-    unit_square_uvs(back, "First")
-    layer = unit_square_uvs(back, "Walls")
-    # the second map mirrored, so that reading the wrong one shows
-    uv = np.empty(len(back.data.loops) * 2, np.float32)
-    layer.data.foreach_get("uv", uv)
-    uv[0::2] = 1.0 - uv[0::2]
-    layer.data.foreach_set("uv", uv)
-    floor.data.materials[0] = textured(bpy, "Checker Floor", checker_image(bpy), *floor_shader)
-    back.data.materials[0] = textured(bpy, "Striped Wall", stripes_image(bpy), interpolation="Closest",
-                                      uv_map="Walls", scale=(2.0, 1.0, 1.0))
-    return scene
-
-
 def test_a_texture_is_read_from_its_node_with_its_image_mapping_and_uv_map(bpy):
     from photon_engine.blender.export import scene_from_depsgraph
     from photon_engine.core import validate
-    textured_box(bpy, resolution=16, floor_shader=("ShaderNodeBsdfPrincipled", "Base Color"))
+    make_samples.textured_box(resolution=16, floor_shader=("ShaderNodeBsdfPrincipled", "Base Color"))
     built, warnings = scene_from_depsgraph(bpy.context.evaluated_depsgraph_get())
     scene, more = validate(built)
     assert not [w for w in warnings + more if "Checker" in w or "Striped" in w], warnings + more
@@ -111,11 +39,11 @@ def test_a_texture_is_read_from_its_node_with_its_image_mapping_and_uv_map(bpy):
 def test_a_missing_image_shows_magenta_with_a_warning_naming_it(bpy, tmp_path):
     scene = make_samples.cornell_box(resolution=24)
     floor = bpy.data.objects["Floor"]
-    unit_square_uvs(floor)
+    make_samples.unit_square_uvs(floor)
     lost = bpy.data.images.new("Lost", 4, 4)
     lost.source = "FILE"
     lost.filepath = str(tmp_path / "not_there.png")
-    floor.data.materials[0] = textured(bpy, "Lost Floor", lost)
+    floor.data.materials[0] = make_samples.textured_material("Lost Floor", lost)
     from photon_engine.blender.export import scene_from_depsgraph
     built, warnings = scene_from_depsgraph(bpy.context.evaluated_depsgraph_get())
     assert any("Lost Floor" in w and "'Lost'" in w and "magenta" in w for w in warnings), warnings
@@ -132,7 +60,7 @@ def test_a_missing_image_shows_magenta_with_a_warning_naming_it(bpy, tmp_path):
 def test_the_textured_box_has_the_direct_light_and_brightness_cycles_gives_it(bpy, tmp_path):
     """Per 8 x 8 block of direct light the engines differ by their noise alone, checker and stripes
     included; the whole image's brightness (the photons off the textures included) agrees within 2%."""
-    scene = textured_box(bpy)
+    scene = make_samples.textured_box(resolution=128)
     ours = two_renders(bpy, scene, tmp_path, "PHOTON_MAP", samples=64)
     theirs = two_renders(bpy, scene, tmp_path, "CYCLES", samples=128)
     m1, m2, z = compare(ours, theirs)
