@@ -322,14 +322,17 @@ def stripes_image(name="Stripes", w=6, h=2):
 
 
 def textured_material(name, image, shader="ShaderNodeBsdfDiffuse", socket="Color", interpolation="Linear",
-             uv_map=None, scale=None):
+                      uv_map=None, scale=None):
+    """A material of one shader whose input `socket` (None: none yet) an Image Texture of `image` drives,
+    through a Mapping node of `scale` and a UV Map node of `uv_map` when given."""
     material = node_material(name, shader)
     tree = material.node_tree
     bsdf = next(n for n in tree.nodes if n.bl_idname == shader)
     tex = tree.nodes.new("ShaderNodeTexImage")
     tex.image = image
     tex.interpolation = interpolation
-    tree.links.new(tex.outputs["Color"], bsdf.inputs[socket])
+    if socket is not None:
+        tree.links.new(tex.outputs["Color"], bsdf.inputs[socket])
     vector = tex.inputs["Vector"]
     if scale is not None:
         mapping = tree.nodes.new("ShaderNodeMapping")
@@ -344,6 +347,7 @@ def textured_material(name, image, shader="ShaderNodeBsdfDiffuse", socket="Color
 
 
 def unit_square_uvs(obj, name="UVMap"):
+    """A UV map `name` that puts each quad of the mesh on the unit square (its corners in order)."""
     mesh = obj.data
     layer = mesh.uv_layers.new(name=name)
     corners = {0: (0.0, 0.0), 1: (1.0, 0.0), 2: (1.0, 1.0), 3: (0.0, 1.0)}

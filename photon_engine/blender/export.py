@@ -81,13 +81,15 @@ def _material(builder, material, known, images, warnings):
     if key in known:
         return known[key]
     row = material_row(material, warnings, images)
-    texture = row.pop("texture", None)
     layer = None
-    if texture is not None:
-        row["texture"] = builder.texture(texture.key, texture.pixels, texture.interpolation, texture.extension,
+    # the normal map first: the colour texture's UV map, when both have one, is the one both read
+    for field, map_field in (("normal_texture", "normal_uv_map"), ("texture", "uv_map")):
+        texture = row.pop(field, None)
+        if texture is not None:
+            row[field] = builder.texture(texture.key, texture.pixels, texture.interpolation, texture.extension,
                                          name=texture.name, encoding=texture.encoding)
-        row["uv_map"] = texture.uv_map
-        layer = texture.uv_layer
+            row[map_field] = texture.uv_map
+            layer = texture.uv_layer
     known[key] = (builder.material(key, **row), layer)
     return known[key]
 

@@ -273,12 +273,39 @@ def material_row(material, warnings, cache=None):
     if row.get("texture") is None:
         row.pop("texture", None)
         row.pop("texture_use", None)
+    if row.get("normal_texture") is None:
+        row.pop("normal_texture", None)
+        row.pop("normal_strength", None)
     return row
 
 
 def _blank():
     return dict(diffuse=_ZERO, specular=_ZERO, transmission=_ZERO, emission=_ZERO, ior=1.5, roughness=0.0,
-                coat=0.0, coat_ior=1.5, texture=None, texture_use=0)
+                coat=0.0, coat_ior=1.5, texture=None, texture_use=0, normal_texture=None, normal_strength=1.0)
+
+
+def _normal_map(node, material_name, warnings, cache):
+    """(TextureRef, strength) of the tangent-space Normal Map node with an Image Texture that drives the
+    shader's Normal input, or (None, 1) (with a warning for what else drives it)."""
+    source, _ = _source(node.inputs.get("Normal"))
+    if source is None:
+        return None, 1.0
+    if source.type != "NORMAL_MAP":
+        warnings.append(f"Material '{material_name}': the shading normal from a {source.bl_label} node is not "
+                        "evaluated; using the surface's own normal")
+        return None, 1.0
+    if source.space != "TANGENT":
+        warnings.append(f"Material '{material_name}': a normal map in {source.space.title()} space is not "
+                        "supported (only Tangent Space); using the surface's own normal")
+        return None, 1.0
+    texture = texture_of(source.inputs.get("Color"), material_name, warnings, cache)
+    if texture is None:
+        return None, 1.0
+    if source.uv_map and texture.uv_layer and source.uv_map != texture.uv_layer:
+        warnings.append(f"Material '{material_name}': the normal map's tangents follow UV map '{source.uv_map}' "
+                        f"and its image reads '{texture.uv_layer}'; Photon Map uses '{texture.uv_layer}' for both")
+    strength = float(_value(source, "Strength", material_name, warnings, 1.0))
+    return texture, strength
 
 
 def _scale(c, k):
@@ -371,11 +398,22 @@ def shader_row(node, material_name, warnings, cache=None):
             for part in textured:
                 use |= part["texture_use"]
             row = _textured(row, textured[0]["texture"], use)
+        normals = [(w, part) for w, part in parts if w > 0.0 and part["normal_texture"] is not None]
+        if normals:
+            # one shading normal per material: the heavier part's map
+            w, part = max(normals, key=lambda wp: wp[0])
+            if len({p["normal_texture"].key for _, p in normals}) > 1:
+                warnings.append(f"Material '{material_name}': a Mix or Add Shader joins shaders with different "
+                                f"normal maps; Photon Map uses '{part['normal_texture'].name}' for both")
+            row.update(normal_texture=part["normal_texture"], normal_strength=part["normal_strength"])
     else:
         color_socket = node.inputs.get("Color") or node.inputs.get("Base Color")
         row["diffuse"] = _rgb(color_socket.default_value) if color_socket is not None else (0.8, 0.8, 0.8)
         warnings.append(f"Material '{material_name}': the {node.bl_label} shader is not supported; "
                         "rendering it as a diffuse surface of its colour")
+    if kind not in ("MIX_SHADER", "ADD_SHADER") and node.inputs.get("Normal") is not None:
+        texture, strength = _normal_map(node, material_name, warnings, cache)
+        row.update(normal_texture=texture, normal_strength=strength)
     return row
 
 

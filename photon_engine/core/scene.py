@@ -51,15 +51,22 @@ class Materials:
     texture: np.ndarray = None      # (m,) int32
     texture_use: np.ndarray = None  # (m,) int32
     uv_map: np.ndarray = None       # (m, 6) float32
+    # A tangent-space normal map: the image (-1 none) whose colour c gives the shading normal
+    # (2 c - 1 along the UVs' tangent, bitangent and the interpolated normal), blended in by its strength,
+    # at the texture coordinates normal_uv_map makes of the triangles' UVs.
+    normal_texture: np.ndarray = None   # (m,) int32
+    normal_strength: np.ndarray = None  # (m,) float32
+    normal_uv_map: np.ndarray = None    # (m, 6) float32
 
     def __post_init__(self):
         m = len(self.names)
-        if self.texture is None:
-            object.__setattr__(self, "texture", np.full(m, -1, np.int32))
-        if self.texture_use is None:
-            object.__setattr__(self, "texture_use", np.zeros(m, np.int32))
-        if self.uv_map is None:
-            object.__setattr__(self, "uv_map", np.tile(np.array(IDENTITY_UV_MAP, np.float32), (m, 1)))
+        identity = np.tile(np.array(IDENTITY_UV_MAP, np.float32), (m, 1))
+        defaults = dict(texture=np.full(m, -1, np.int32), texture_use=np.zeros(m, np.int32), uv_map=identity,
+                        normal_texture=np.full(m, -1, np.int32), normal_strength=np.ones(m, np.float32),
+                        normal_uv_map=identity.copy())
+        for name, value in defaults.items():
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, value)
 
     @staticmethod
     def build(rows):
@@ -75,11 +82,16 @@ class Materials:
             texture=np.array([r.get("texture", -1) for r in rows], np.int32).reshape(len(rows)),
             texture_use=np.array([r.get("texture_use", 0) for r in rows], np.int32).reshape(len(rows)),
             uv_map=np.array([r.get("uv_map", IDENTITY_UV_MAP) for r in rows], np.float32).reshape(len(rows), 6),
+            normal_texture=np.array([r.get("normal_texture", -1) for r in rows], np.int32).reshape(len(rows)),
+            normal_strength=np.array([r.get("normal_strength", 1.0) for r in rows], np.float32).reshape(len(rows)),
+            normal_uv_map=np.array([r.get("normal_uv_map", IDENTITY_UV_MAP) for r in rows],
+                                   np.float32).reshape(len(rows), 6),
         )
 
     @property
     def textured(self):
-        return bool(np.any(self.texture >= 0))
+        """Whether any material reads a texture (and so the triangles' texture coordinates)."""
+        return bool(np.any(self.texture >= 0) or np.any(self.normal_texture >= 0))
 
     @cached_property
     def has_specular(self):
@@ -554,21 +566,32 @@ def _validate_materials(m, warnings, texture_count=0):
             rough[i] = np.clip(np.nan_to_num(rough[i], nan=0.5), 0.0, 1.0)
         if notes:
             warnings.append(f"Material '{name}': " + "; ".join(notes))
-    texture = np.array(m.texture, np.int32)
-    lost = (texture >= texture_count) | (texture < -1)
-    for i in np.flatnonzero(lost):
-        warnings.append(f"Material '{m.names[i]}': its texture {int(texture[i])} is not among the scene's "
-                        f"{texture_count} images; rendering it untextured")
-    texture[lost] = -1
-    uv_map = np.array(m.uv_map, np.float32)
-    bad_map = ~np.all(np.isfinite(uv_map), axis=1)
-    for i in np.flatnonzero(bad_map & (texture >= 0)):
-        warnings.append(f"Material '{m.names[i]}': its texture mapping is not finite; using the UVs as they are")
-    uv_map[bad_map] = IDENTITY_UV_MAP
+    textures = {}
+    for kind, index_name, map_name in (("texture", "texture", "uv_map"),
+                                       ("normal map", "normal_texture", "normal_uv_map")):
+        texture = np.array(getattr(m, index_name), np.int32)
+        lost = (texture >= texture_count) | (texture < -1)
+        for i in np.flatnonzero(lost):
+            warnings.append(f"Material '{m.names[i]}': its {kind} {int(texture[i])} is not among the scene's "
+                            f"{texture_count} images; rendering it without")
+        texture[lost] = -1
+        uv_map = np.array(getattr(m, map_name), np.float32)
+        bad_map = ~np.all(np.isfinite(uv_map), axis=1)
+        for i in np.flatnonzero(bad_map & (texture >= 0)):
+            warnings.append(f"Material '{m.names[i]}': its {kind}'s mapping is not finite; using the UVs as "
+                            "they are")
+        uv_map[bad_map] = IDENTITY_UV_MAP
+        textures[index_name], textures[map_name] = texture, uv_map
+    strength = np.array(m.normal_strength, np.float32)
+    bad_strength = ~np.isfinite(strength) | (strength < 0.0)
+    for i in np.flatnonzero(bad_strength & (textures["normal_texture"] >= 0)):
+        warnings.append(f"Material '{m.names[i]}': normal map strength {strength[i]} is not a non-negative "
+                        "number; using 1")
+    strength[bad_strength] = 1.0
     f32 = lambda a: a.astype(np.float32)
     return replace(m, diffuse=f32(diffuse), specular=f32(specular), transmission=f32(transmission),
                    emission=f32(emission), ior=f32(ior), roughness=f32(rough), coat=f32(coat),
-                   coat_ior=f32(coat_ior), texture=texture, uv_map=uv_map)
+                   coat_ior=f32(coat_ior), normal_strength=strength, **textures)
 
 
 def _validate_lights(lights, warnings):

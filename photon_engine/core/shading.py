@@ -11,7 +11,8 @@ directions the rest of the core still draws in numpy.
 Tables are passed as tuples (Geometry.tables, material_tables): per triangle v0, e1, e2, normals
 (3, nt), corner_normals (3, 3, nt), edge_margin (3, nt), magnitude (nt,); per material diffuse,
 specular, transmission (3, m), roughness, ior, coat, coat_ior (m,), texture, texture_use (m,) and
-uv_map (6, m), then the textures' info, float and byte texels and the triangles' uv (nt, 3, 2). Random numbers come in from the
+uv_map (6, m), then the textures' info, float and byte texels and the triangles' uv (nt, 3, 2), and
+per material normal_texture, normal_strength (m,) and normal_uv_map (6, m). Random numbers come in from the
 caller's stream (four per hit), so a batch's result depends on its seed alone.
 """
 
@@ -27,6 +28,8 @@ from .texels import sample
 from .textures import Textures
 
 SMOOTH_ALPHA = SMOOTH_ROUGHNESS ** 2
+# How far above the face (the cosine to the geometric normal) a normal map's normal is kept at least.
+NORMAL_MAP_LIFT = 0.01
 INV_PI = 1.0 / math.pi
 
 
@@ -42,7 +45,9 @@ def material_tables(materials, textures=None, uv=None):
             np.ascontiguousarray(materials.coat, np.float32), np.ascontiguousarray(materials.coat_ior, np.float32),
             np.ascontiguousarray(materials.texture, np.int32), np.ascontiguousarray(materials.texture_use, np.int32),
             np.ascontiguousarray(materials.uv_map.T, np.float32), textures.info, textures.texels, textures.bytes,
-            np.ascontiguousarray(uv, np.float32))
+            np.ascontiguousarray(uv, np.float32), np.ascontiguousarray(materials.normal_texture, np.int32),
+            np.ascontiguousarray(materials.normal_strength, np.float32),
+            np.ascontiguousarray(materials.normal_uv_map.T, np.float32))
 
 
 def scene_material_tables(scene):
@@ -347,6 +352,8 @@ def material_hit(g, mt, material_index, prim, u, v, dx, dy, dz):
     ray: (px, py, pz, gx, gy, gz, sx, sy, sz, front, material, d, s, t)."""
     px, py, pz, gx, gy, gz, sx, sy, sz, front = surface_at(g, prim, u, v, dx, dy, dz)
     m = material_index[prim]
+    if mt[14][m] >= 0:
+        sx, sy, sz = normal_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front)
     cd, cs, ct = coefficients_at(mt, m, -_dot(dx, dy, dz, sx, sy, sz))
     image = mt[7][m]
     if image >= 0:
@@ -362,17 +369,69 @@ def material_hit(g, mt, material_index, prim, u, v, dx, dy, dz):
 
 
 @kernel(inline="always")
-def texture_at(mt, m, image, prim, u, v):
-    """The colour of material m's texture `image` at barycentrics u, v of triangle prim: the corners' UVs
-    interpolated, through the material's mapping, looked up in the image."""
-    uv_map, info, texels, bytes_, uv = mt[9], mt[10], mt[11], mt[12], mt[13]
+def normal_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front):
+    """The shading normal (on the side of g, the side the ray came from) that material m's tangent-space
+    normal map gives at barycentrics u, v of triangle prim: the texel c as 2 c - 1 along the tangent and
+    bitangent that follow the UVs' u and v across the triangle and the interpolated normal, blended with it
+    by the map's strength, and kept at least a little above the face."""
+    e1, e2, uv = g[1], g[2], mt[13]
+    # the normal as the face's front sees it: the map's z points out of the front
+    flip = 1.0 if front else -1.0
+    nx, ny, nz = sx * flip, sy * flip, sz * flip
+    du1, dv1 = uv[prim, 1, 0] - uv[prim, 0, 0], uv[prim, 1, 1] - uv[prim, 0, 1]
+    du2, dv2 = uv[prim, 2, 0] - uv[prim, 0, 0], uv[prim, 2, 1] - uv[prim, 0, 1]
+    det = du1 * dv2 - du2 * dv1
+    if det == 0.0 or not math.isfinite(det):
+        return sx, sy, sz                  # UVs that do not span the triangle give no tangent frame
+    inv = 1.0 / det
+    tx = (e1[0, prim] * dv2 - e2[0, prim] * dv1) * inv
+    ty = (e1[1, prim] * dv2 - e2[1, prim] * dv1) * inv
+    tz = (e1[2, prim] * dv2 - e2[2, prim] * dv1) * inv
+    bx = (e2[0, prim] * du1 - e1[0, prim] * du2) * inv
+    by = (e2[1, prim] * du1 - e1[1, prim] * du2) * inv
+    bz = (e2[2, prim] * du1 - e1[2, prim] * du2) * inv
+    # the tangent made perpendicular to the normal, the bitangent across both with the UVs' handedness
+    c = _dot(tx, ty, tz, nx, ny, nz)
+    tx, ty, tz = _unit(tx - c * nx, ty - c * ny, tz - c * nz)
+    cx, cy, cz = ny * tz - nz * ty, nz * tx - nx * tz, nx * ty - ny * tx
+    sign = 1.0 if _dot(cx, cy, cz, bx, by, bz) >= 0.0 else -1.0
+    cx, cy, cz = cx * sign, cy * sign, cz * sign
+    r, gr, b = texture_sample(mt, m, mt[14][m], mt[16], prim, u, v)
+    mx, my, mz = 2.0 * r - 1.0, 2.0 * gr - 1.0, 2.0 * b - 1.0
+    ox, oy, oz = _unit(mx * tx + my * cx + mz * nx, mx * ty + my * cy + mz * ny, mx * tz + my * cz + mz * nz)
+    strength = mt[15][m]
+    if strength != 1.0:
+        ox, oy, oz = _unit(nx + strength * (ox - nx), ny + strength * (oy - ny), nz + strength * (oz - nz))
+    ox, oy, oz = ox * flip, oy * flip, oz * flip
+    if ox == 0.0 and oy == 0.0 and oz == 0.0:
+        return sx, sy, sz
+    # above the face on the ray's side (g), as a bent normal must stay for light to reach it
+    lift = _dot(ox, oy, oz, gx, gy, gz)
+    if lift < NORMAL_MAP_LIFT:
+        ox, oy, oz = _unit(ox + (NORMAL_MAP_LIFT - lift) * gx, oy + (NORMAL_MAP_LIFT - lift) * gy,
+                           oz + (NORMAL_MAP_LIFT - lift) * gz)
+    return np.float32(ox), np.float32(oy), np.float32(oz)
+
+
+@kernel(inline="always")
+def texture_sample(mt, m, image, uv_map, prim, u, v):
+    """The colour of texture `image` at barycentrics u, v of triangle prim, through material m's column of
+    uv_map (6, m)."""
+    info, texels, bytes_, uv = mt[10], mt[11], mt[12], mt[13]
     w = 1.0 - u - v
     a = w * uv[prim, 0, 0] + u * uv[prim, 1, 0] + v * uv[prim, 2, 0]
     b = w * uv[prim, 0, 1] + u * uv[prim, 1, 1] + v * uv[prim, 2, 1]
     s = uv_map[0, m] * a + uv_map[1, m] * b + uv_map[2, m]
     t = uv_map[3, m] * a + uv_map[4, m] * b + uv_map[5, m]
-    r, g, bl = sample(info, texels, bytes_, image, np.float64(s), np.float64(t))
-    return np.float32(r), np.float32(g), np.float32(bl)
+    return sample(info, texels, bytes_, image, np.float64(s), np.float64(t))
+
+
+@kernel(inline="always")
+def texture_at(mt, m, image, prim, u, v):
+    """The colour of material m's texture `image` at barycentrics u, v of triangle prim: the corners' UVs
+    interpolated, through the material's mapping, looked up in the image."""
+    r, g, b = texture_sample(mt, m, image, mt[9], prim, u, v)
+    return np.float32(r), np.float32(g), np.float32(b)
 
 
 # --- batch kernels ------------------------------------------------------------------------

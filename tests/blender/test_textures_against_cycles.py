@@ -5,6 +5,7 @@ import pytest
 
 import blend
 import make_samples
+from scenes import block_means
 from test_against_cycles import combined_blocks, compare, relative_rmse, two_renders
 
 pytestmark = [pytest.mark.blender]
@@ -79,3 +80,49 @@ def test_the_textured_box_has_the_direct_light_and_brightness_cycles_gives_it(bp
     noise_cycles = relative_rmse(combined["CYCLES", 1], combined["CYCLES", 2]) / np.sqrt(2)
     expected = np.sqrt(noise_ours ** 2 + noise_cycles ** 2 / 2)
     assert relative_rmse(ours, cycles) < np.sqrt(expected ** 2 + 0.03 ** 2)
+
+
+def normal_mapped_plane(bpy, size=48):
+    """A white plane, seen from above, whose Normal Map (tangent space, an 8-bit Non-Color image of four
+    stripes tilted 39 degrees towards +u, -u, +v and -v, at strength 0.8) faces it four ways to a sun 20
+    degrees off the zenith."""
+    import math
+    scene = make_samples.reset()
+    tilts = np.array([(0.8, 0.0, 1.0), (-0.8, 0.0, 1.0), (0.0, 0.8, 1.0), (0.0, -0.8, 1.0)])
+    colours = (tilts / np.linalg.norm(tilts, axis=1, keepdims=True) + 1.0) / 2.0
+    image = bpy.data.images.new("Normals", 4, 1)
+    image.colorspace_settings.name = "Non-Color"
+    image.pixels.foreach_set(np.concatenate([colours, np.ones((4, 1))], axis=1).astype(np.float32).ravel())
+    image.update()
+    material = make_samples.textured_material("Bumpy", image, interpolation="Closest", socket=None)
+    tree = material.node_tree
+    bsdf = next(n for n in tree.nodes if n.type == "BSDF_DIFFUSE")
+    bsdf.inputs["Color"].default_value = (0.8, 0.8, 0.8, 1.0)
+    normal_map = tree.nodes.new("ShaderNodeNormalMap")
+    normal_map.inputs["Strength"].default_value = 0.8
+    tex = next(n for n in tree.nodes if n.type == "TEX_IMAGE")
+    tree.links.new(tex.outputs["Color"], normal_map.inputs["Color"])
+    tree.links.new(normal_map.outputs["Normal"], bsdf.inputs["Normal"])
+    plane = make_samples.mesh_object("Plane", [(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)], [(0, 1, 2, 3)],
+                                     material, scene)
+    make_samples.unit_square_uvs(plane)
+    sun = blend.add_light(bpy, scene, "SUN", energy=3.0, rotation=(math.radians(20.0), 0.0, math.radians(30.0)))
+    sun.data.angle = 0.0
+    make_samples.add_camera(scene, (0.0, 0.0, 5.0), (0.0, 0.0, 0.0), ortho_scale=2.0)
+    return make_samples.finish(scene, size)
+
+
+@pytest.mark.slow
+def test_a_normal_map_shades_the_plane_as_cycles_shades_it(bpy, tmp_path):
+    """A sun without an angle on a plane: the direct light has no noise, so the engines are compared
+    block by block. Cycles also dims diffuse light on a normal-mapped surface by a shadowing term for
+    bumps (Conty Estevez et al. 2019), which Photon Map leaves out: under this high sun it is 0.3%."""
+    scene = normal_mapped_plane(bpy)
+    ours = two_renders(bpy, scene, tmp_path, "PHOTON_MAP", samples=16)
+    theirs = two_renders(bpy, scene, tmp_path, "CYCLES", samples=32)
+    a, b = block_means(ours[0], 4).mean(-1), block_means(theirs[0], 4).mean(-1)
+    assert a.mean() == pytest.approx(b.mean(), rel=0.005)
+    assert np.max(np.abs(a / b - 1.0)) < 0.01, np.max(np.abs(a / b - 1.0))
+    # the four stripes differ: the map does something the comparison sees
+    stripes = [b[:, i * 3:(i + 1) * 3].mean() for i in range(4)]
+    assert max(stripes) > 1.3 * min(stripes), stripes

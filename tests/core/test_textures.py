@@ -138,3 +138,42 @@ def test_light_off_a_textured_floor_takes_its_colour_to_the_ceiling(gather):
         red, green = indirect[..., 0].mean(), indirect[..., 1].mean()
         assert red > 0.0
         assert low < green / red < high, (textured, green / red)
+
+
+def normal_mapped_floor(normal, strength=1.0, flip_v=False):
+    """checker_floor's floor, white, with a normal map of one texel: the tangent-space normal `normal`."""
+    b = SceneBuilder()
+    colour = (np.asarray(normal, np.float64) / np.linalg.norm(normal) + 1.0) / 2.0
+    bump = b.texture("normal", colour.reshape(1, 1, 3).astype(np.float32), "CLOSEST", "REPEAT")
+    m = b.material("floor", diffuse=(0.5,) * 3, normal_texture=bump, normal_strength=strength)
+    v, f = quad(2.0)
+    uv = ((v[f][..., :2] + 2.0) / 4.0)
+    if flip_v:
+        uv[..., 1] = 1.0 - uv[..., 1]        # v runs along -y: the bitangent turns with it
+    b.add_mesh("Floor", v, f, material=m, uv=uv)
+    to_world = look_at((0.0, 0.0, 10.0), (0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0))
+    camera = Camera(to_world, orthographic(4.0, 16, 16), 16, 16, orthographic=True)
+    return b, camera
+
+
+@pytest.mark.parametrize("normal, strength, flip_v", [((0.3, 0.0, 1.0), 1.0, False), ((0.0, -0.5, 1.0), 1.0, False),
+                                                       ((0.0, -0.5, 1.0), 1.0, True), ((0.6, 0.4, 1.0), 0.5, False)])
+def test_a_normal_map_tilts_the_shading_normal_along_the_uvs_tangent_frame(normal, strength, flip_v):
+    """A sun 40 degrees off the zenith towards +x and +y lights the floor as the map's normal (x along the
+    UVs' u, +x here; y along v) faces it: Direct = rho E max(0, n . l) / pi."""
+    b, camera = normal_mapped_floor(normal, strength, flip_v)
+    to_sun = np.array([np.sin(np.radians(40.0)) * np.sqrt(0.5)] * 2 + [np.cos(np.radians(40.0))])
+    sun = SunLight("Sun", -to_sun, np.array([2.0, 2.0, 2.0]), 0.0)
+    scene = b.build(camera=camera, lights=[sun], rebase=False)
+    settings = Settings(global_photons=5000, caustic_photons=0, final_gather_rays=0, samples=1, filter_width=0.0)
+    direct = render(scene, settings).passes["Direct"][..., 0]
+    n = np.asarray(normal, np.float64) / np.linalg.norm(normal)
+    if flip_v:
+        n[1] = -n[1]                           # the bitangent points along -y
+    n = (1.0 - strength) * np.array([0.0, 0.0, 1.0]) + strength * n
+    n /= np.linalg.norm(n)
+    # E is the irradiance of a surface facing the sun: 2 W/m^2 over the floor's cosine's share
+    expected = 0.5 * 2.0 * max(0.0, float(n @ to_sun)) / np.pi
+    assert np.allclose(direct, expected, rtol=2e-3), (direct.mean(), expected)
+    # and not what the flat floor gives
+    assert abs(expected - 0.5 * 2.0 * to_sun[2] / np.pi) > 0.01
