@@ -83,28 +83,40 @@ def _material(builder, material, known, images, warnings):
     row = material_row(material, warnings, images)
     layer = None
     # the normal map first: the colour texture's UV map, when both have one, is the one both read
-    for field, map_field in (("normal_texture", "normal_uv_map"), ("texture", "uv_map")):
+    for field, map_field in (("roughness_texture", "roughness_uv_map"), ("normal_texture", "normal_uv_map"),
+                             ("texture", "uv_map")):
         texture = row.pop(field, None)
         if texture is not None:
             row[field] = builder.texture(texture.key, texture.pixels, texture.interpolation, texture.extension,
                                          name=texture.name, encoding=texture.encoding)
             row[map_field] = texture.uv_map
-            layer = texture.uv_layer
+            layer = (texture.coordinates, texture.uv_layer)
     known[key] = (builder.material(key, **row), layer)
     return known[key]
 
 
 def _triangle_uvs(object_name, mesh, layers, local_material, warnings):
-    """(nt, 3, 2) texture coordinates of a mesh's triangles, each from the UV map its material's texture
-    reads (layers: per slot a name, "" for the active render map, None for no texture); None when no
-    material has a texture."""
+    """(nt, 3, 2) texture coordinates of a mesh's triangles, each as its material's texture reads them
+    (layers: per slot (what the coordinates are, UV map name ("" for the active render map)), or None for
+    no texture); None when no material has a texture. Generated coordinates are the object's x, y across
+    its texture space (0 to 1), Object coordinates its x, y as they are."""
     if all(layer is None for layer in layers):
         return None
     uv = np.zeros((len(mesh.triangles), 3, 2), np.float32)
     for slot, layer in enumerate(layers):
         if layer is None:
             continue
-        name = layer or mesh.uv_active_render
+        at = local_material == slot
+        coordinates, name = layer
+        if coordinates != "UV":
+            corners = mesh.positions[mesh.triangles[at]][..., :2]
+            if coordinates == "GENERATED":
+                low = mesh.texspace_location[:2] - mesh.texspace_size[:2]
+                span = 2.0 * np.where(mesh.texspace_size[:2] != 0.0, mesh.texspace_size[:2], 1.0)
+                corners = (corners - low) / span
+            uv[at] = corners
+            continue
+        name = name or mesh.uv_active_render
         corners = mesh.uv_layers.get(name)
         if corners is None:
             if mesh.uv_layers:
@@ -116,7 +128,6 @@ def _triangle_uvs(object_name, mesh, layers, local_material, warnings):
                 warnings.append(f"Object '{object_name}': a texture reads UVs, but the mesh has no UV map; "
                                 "it shows the texture's corner texel")
                 continue
-        at = local_material == slot
         uv[at] = corners[at]
     return uv
 
@@ -155,6 +166,8 @@ class MeshArrays(NamedTuple):
     material_index: np.ndarray  # (nt,) int32 slot of each triangle
     uv_layers: dict             # UV map name -> (nt, 3, 2) float32 texture coordinates at the corners
     uv_active_render: str       # the UV map a texture reads by default ("" when the mesh has none)
+    texspace_location: np.ndarray  # (3,) the centre of the mesh's texture space (Generated coordinates)
+    texspace_size: np.ndarray      # (3,) its half size along each axis
 
 
 def _mesh_arrays(obj, cache, warnings):
@@ -194,12 +207,23 @@ def _mesh_arrays(obj, cache, warnings):
                 active = layer.name
         if uv_layers and not active:
             active = next(iter(uv_layers))
+        space = _texture_space(obj, mesh)
     finally:
         obj.to_mesh_clear()
     entry = MeshArrays(positions.reshape(nv, 3).astype(np.float64), triangles.reshape(nt, 3), normals,
-                       own_materials, material_index, uv_layers, active) if nt else None
+                       own_materials, material_index, uv_layers, active, *space) if nt else None
     cache[key] = entry
     return entry
+
+
+def _texture_space(obj, mesh):
+    """(centre, half size) (3,) of the texture space that Generated coordinates span: the original mesh's
+    (its automatic one is its bounding box before modifiers), else the evaluated mesh's."""
+    for data in (getattr(obj.original, "data", None), mesh):
+        if data is not None and hasattr(data, "texspace_location"):
+            return (np.array(data.texspace_location, dtype=np.float64),
+                    np.array(data.texspace_size, dtype=np.float64))
+    return np.zeros(3), np.ones(3)
 
 
 # --- lights ------------------------------------------------------------------------

@@ -39,6 +39,7 @@ class TextureRef(NamedTuple):
     extension: str
     uv_layer: str            # the UV map's name; "" for the mesh's active render UV map
     uv_map: tuple            # (a, b, c, d, e, f): (s, t) = (a u + b v + c, d u + e v + f)
+    coordinates: str = "UV"  # or GENERATED, OBJECT: (u, v) are the object's x, y (across its texture space)
 
 
 def _value(node, name, material_name, warnings, default=None):
@@ -171,25 +172,31 @@ def _source(socket):
 
 
 def _coordinates(socket, material_name, warnings):
-    """(UV map name, affine map) of what feeds an Image Texture's Vector input ("" for the active render
-    UV map)."""
+    """(what the coordinates are, UV map name, affine map) of what feeds an Image Texture's Vector input:
+    "UV" with the map's name ("" for the mesh's active render UV map), or "GENERATED" or "OBJECT" (the
+    object's own coordinates, across its texture space or as they are)."""
     uv_map = IDENTITY_UV_MAP
     node, output = _source(socket)
     while node is not None and node.type == "MAPPING":
         uv_map = _compose(uv_map, _mapping(node, material_name, warnings))
         node, output = _source(node.inputs.get("Vector"))
     if node is None:
-        return "", uv_map
+        return "UV", "", uv_map
     if node.type == "UVMAP":
-        return node.uv_map, uv_map
+        return "UV", node.uv_map, uv_map
     if node.type == "TEX_COORD":
+        if output.name in ("Generated", "Object"):
+            if output.name == "Object" and getattr(node, "object", None) is not None:
+                warnings.append(f"Material '{material_name}': Object coordinates of another object "
+                                f"('{node.object.name}') are read as the surface's own object's")
+            return output.name.upper(), "", uv_map
         if output.name != "UV":
             warnings.append(f"Material '{material_name}': texture coordinates from {output.name} are not "
                             "supported; using the UV map")
-        return "", uv_map
+        return "UV", "", uv_map
     warnings.append(f"Material '{material_name}': texture coordinates from a {node.bl_label} node are not "
                     "evaluated; using the UV map")
-    return "", uv_map
+    return "UV", "", uv_map
 
 
 def texture_of(socket, material_name, warnings, cache=None):
@@ -210,11 +217,11 @@ def texture_of(socket, material_name, warnings, cache=None):
         warnings.append(f"{owner}: the image texture's {projection.title()} projection is read as Flat")
     interpolation = _INTERPOLATION.get(node.interpolation, "LINEAR")
     extension = node.extension if node.extension in ("REPEAT", "EXTEND", "CLIP", "MIRROR") else "REPEAT"
-    uv_layer, uv_map = _coordinates(node.inputs.get("Vector"), material_name, warnings)
+    coordinates, uv_layer, uv_map = _coordinates(node.inputs.get("Vector"), material_name, warnings)
     name = image.name if image is not None else "(none)"
     key = (image.name_full if image is not None else None, image.colorspace_settings.name if image else "",
            interpolation, extension)
-    return TextureRef(key, name, pixels, encoding, interpolation, extension, uv_layer, tuple(uv_map))
+    return TextureRef(key, name, pixels, encoding, interpolation, extension, uv_layer, tuple(uv_map), coordinates)
 
 
 def _color(node, name, material_name, warnings, cache):
@@ -226,6 +233,17 @@ def _color(node, name, material_name, warnings, cache):
         if texture is not None:
             return (1.0, 1.0, 1.0), texture
     return _rgb(_value(node, name, material_name, warnings)), None
+
+
+def _number(node, name, material_name, warnings, cache, default):
+    """(constant value, TextureRef or None) of number input `name`: an Image Texture that drives it gives
+    the value (its luminance, as Blender turns a colour into a number)."""
+    socket = node.inputs.get(name)
+    if socket is not None and socket.is_linked:
+        source, _ = _source(socket)
+        if source is not None and source.type == "TEX_IMAGE":
+            return float(socket.default_value), texture_of(socket, material_name, warnings, cache)
+    return float(_value(node, name, material_name, warnings, default)), None
 
 
 def _output_node(tree, output_type):
@@ -276,12 +294,15 @@ def material_row(material, warnings, cache=None):
     if row.get("normal_texture") is None:
         row.pop("normal_texture", None)
         row.pop("normal_strength", None)
+    if row.get("roughness_texture") is None:
+        row.pop("roughness_texture", None)
     return row
 
 
 def _blank():
     return dict(diffuse=_ZERO, specular=_ZERO, transmission=_ZERO, emission=_ZERO, ior=1.5, roughness=0.0,
-                coat=0.0, coat_ior=1.5, texture=None, texture_use=0, normal_texture=None, normal_strength=1.0)
+                coat=0.0, coat_ior=1.5, texture=None, texture_use=0, normal_texture=None, normal_strength=1.0,
+                roughness_texture=None)
 
 
 def _normal_map(node, material_name, warnings, cache):
@@ -329,6 +350,7 @@ def shader_row(node, material_name, warnings, cache=None):
     """The d / s / t fields of the shader tree whose output is `node`."""
     value = lambda input_name, default=None: _value(node, input_name, material_name, warnings, default)
     color = lambda input_name: _color(node, input_name, material_name, warnings, cache)
+    number = lambda input_name, default: _number(node, input_name, material_name, warnings, cache, default)
     row = _blank()
     kind = node.type
     if kind == "BSDF_DIFFUSE":
@@ -342,9 +364,10 @@ def shader_row(node, material_name, warnings, cache=None):
         ior = float(value("IOR", 1.5))
         level = float(max(value("Specular IOR Level", 0.5), 0.0))
         dielectric = (1.0 - metallic) * (1.0 - glass)
+        rough, rough_texture = number("Roughness", 0.5)
         row.update(diffuse=_scale(base, dielectric), specular=_scale(base, metallic),
-                   transmission=_scale(base, (1.0 - metallic) * glass), ior=ior,
-                   roughness=float(value("Roughness", 0.5)))
+                   transmission=_scale(base, (1.0 - metallic) * glass), ior=ior, roughness=rough,
+                   roughness_texture=rough_texture)
         row = _textured(row, texture, TEXTURE_DIFFUSE | TEXTURE_SPECULAR | TEXTURE_TRANSMISSION)
         # The dielectric layer over the diffuse base: F0 of the IOR, scaled by
         # 2 x Specular IOR Level (0.5 is the IOR's own), as the IOR that has it.
@@ -361,11 +384,13 @@ def shader_row(node, material_name, warnings, cache=None):
                             "are not modelled by Photon Map and are ignored")
     elif kind in ("BSDF_GLOSSY", "BSDF_ANISOTROPIC", "BSDF_METALLIC"):
         rgb, texture = color("Base Color" if kind == "BSDF_METALLIC" else "Color")
-        row.update(specular=rgb, roughness=float(value("Roughness", 0.0)))
+        rough, rough_texture = number("Roughness", 0.0)
+        row.update(specular=rgb, roughness=rough, roughness_texture=rough_texture)
         row = _textured(row, texture, TEXTURE_SPECULAR)
     elif kind in ("BSDF_GLASS", "BSDF_REFRACTION"):
         rgb, texture = color("Color")
-        row.update(transmission=rgb, ior=float(value("IOR", 1.5)), roughness=float(value("Roughness", 0.0)))
+        rough, rough_texture = number("Roughness", 0.0)
+        row.update(transmission=rgb, ior=float(value("IOR", 1.5)), roughness=rough, roughness_texture=rough_texture)
         row = _textured(row, texture, TEXTURE_TRANSMISSION)
         if kind == "BSDF_REFRACTION":
             warnings.append(f"Material '{material_name}': Refraction BSDF is rendered as glass (it also reflects)")
@@ -391,7 +416,8 @@ def shader_row(node, material_name, warnings, cache=None):
         row["coat"] = sum(w * part["coat"] for w, part in parts)
         # one roughness and IOR per material: the heavier specular part's
         main = max(parts, key=lambda wp: wp[0] * (sum(wp[1]["specular"]) + sum(wp[1]["transmission"]) + wp[1]["coat"]))
-        row.update(ior=main[1]["ior"], roughness=main[1]["roughness"], coat_ior=main[1]["coat_ior"])
+        row.update(ior=main[1]["ior"], roughness=main[1]["roughness"], coat_ior=main[1]["coat_ior"],
+                   roughness_texture=main[1]["roughness_texture"])
         textured = [part for w, part in parts if w > 0.0 and part["texture"] is not None]
         if textured:
             use = 0

@@ -292,7 +292,7 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
         idx = np.flatnonzero(hit)
         if len(idx) == 0:
             break
-        prim, wo, surface, m, c = _at_hits(ctx, hits, idx, d)
+        prim, wo, surface, m, c, roughness = _at_hits(ctx, hits, idx, d)
         b = gather(beta, idx)
         at = sample[idx]
         if scene.emissive_triangles_any:
@@ -304,7 +304,7 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
             scatter(out["Albedo"], at, np.minimum(c.diffuse + c.specular + c.transmission, 1.0))
 
         # --- the four terms at the diffuse part, and glossy direct light
-        terms = surface_terms(ctx, surface, m, c, wo, map_sample[at], first, rng, at, depth)
+        terms = surface_terms(ctx, surface, m, c, roughness, wo, map_sample[at], first, rng, at, depth)
         targets = ("Direct", "Caustics", "Indirect") if first else ("Specular",) * 3
         caustics = None if terms.caustics is None else terms.caustics * map_weight
         # every camera ray met a surface (at is then 0..n-1): added whole
@@ -324,12 +324,12 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
         if len(on) == 0:
             break
         # the lobe's direction from one pair of stratified numbers, the roulette and Fresnel's choice from another
-        step = _specular_bounce(ctx, on, prim, wo, surface, m, c, b,
+        step = _specular_bounce(ctx, on, prim, wo, surface, m, roughness, c, b,
                                 rng.pairs(_use(depth, USE_SPECULAR), at[on], 4)[[2, 0, 1, 3]])
         if step is None:
             break
         go, lobe, o, d, beta = step
-        smooth = np.take(mats.roughness, m[go]) < materials.SMOOTH_ROUGHNESS
+        smooth = roughness[go] < materials.SMOOTH_ROUGHNESS
         # light reached through a delta bounce, or through glass (never light-sampled), counts when seen
         sees_emission = smooth | (lobe == materials.LOBE_TRANSMISSION)
         tmax = np.full(len(go), FAR, np.float32)
@@ -339,22 +339,22 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
 
 
 def _at_hits(ctx, hits, idx, d):
-    """(prim, wo, Surface, material, Coefficients) at the hits idx of rays with directions d."""
+    """(prim, wo, Surface, material, Coefficients, roughness) at the hits idx of rays with directions d."""
     k = len(idx)
     prim = hits.prim[idx]
     columns = [np.empty((3, k), np.float32) for _ in range(6)]
-    front, m = np.empty(k, bool), np.empty(k, np.int32)
+    front, m, roughness = np.empty(k, bool), np.empty(k, np.int32), np.empty(k, np.float32)
     with timing.timed("shading"):
         shading.surfaces(ctx.geometry.tables, ctx.tables, ctx.scene.material_index, hits.prim, hits.u, hits.v,
                          np.ascontiguousarray(d, np.float32), np.ascontiguousarray(idx, np.int64), *columns[:3],
-                         front, m, *columns[3:])
+                         front, m, *columns[3:], roughness)
     points, ng, ns, diffuse, specular, transmission = columns
     wo = -gather(d, idx)
     surface = Surface(prim=prim, points=points, ng=ng, ns=ns, front=front)
-    return prim, wo, surface, m, materials.Coefficients(diffuse, specular, transmission)
+    return prim, wo, surface, m, materials.Coefficients(diffuse, specular, transmission), roughness
 
 
-def _specular_bounce(ctx, on, prim, wo, surface, m, c, b, u):
+def _specular_bounce(ctx, on, prim, wo, surface, m, roughness, c, b, u):
     """Russian roulette and a new direction from the specular part (s, t) of the hits `on` (those whose
     material has one, at least one), with the numbers u (4, len(on)) (as shading.scatter_at takes them).
 
@@ -366,7 +366,7 @@ def _specular_bounce(ctx, on, prim, wo, surface, m, c, b, u):
     o, d, beta = (np.empty((3, k), np.float32) for _ in range(3))
     with timing.timed("shading"):
         count = shading.specular_scatter(ctx.geometry.tables, ctx.tables, np.ascontiguousarray(on, np.int64),
-                                         prim, m, c.specular, c.transmission, np.ascontiguousarray(wo),
+                                         prim, m, roughness, c.specular, c.transmission, np.ascontiguousarray(wo),
                                          surface.ns, surface.ng, surface.front, surface.points,
                                          np.ascontiguousarray(b, np.float32), u, go, lobe, o, d, beta)
     if count == 0:
@@ -385,8 +385,9 @@ class Terms:
     photon_view: np.ndarray = None  # the global map read directly (for map samples only)
 
 
-def surface_terms(ctx, surface, m, c, wo, map_sample, first, rng, columns, depth):
-    """The light terms at surface points with coefficients c, seen from wo (first: seen by the camera).
+def surface_terms(ctx, surface, m, c, roughness, wo, map_sample, first, rng, columns, depth):
+    """The light terms at surface points with coefficients c and specular roughness (k,), seen from wo
+    (first: seen by the camera).
 
     rng is the batch's PixelSampler; columns (k,) are the points' camera samples in the batch, and depth
     the path's bounces so far (which of the sampler's uses they draw)."""
@@ -395,7 +396,7 @@ def surface_terms(ctx, surface, m, c, wo, map_sample, first, rng, columns, depth
     terms = Terms()
     kd = c.diffuse
     diffuse = kd.max(axis=0) > 0.0
-    rough = np.take(scene.materials.roughness, m) >= materials.SMOOTH_ROUGHNESS
+    rough = roughness >= materials.SMOOTH_ROUGHNESS
     glossy = rough & (c.specular.max(axis=0) > 0.0)
     need = np.flatnonzero(diffuse | glossy)
     if len(need) == 0:
@@ -408,7 +409,7 @@ def surface_terms(ctx, surface, m, c, wo, map_sample, first, rng, columns, depth
         wi, li, point = direct.sample_direct(ctx.geometry, ctx.light_table, _subset(surface, need), rng, u)
         terms.direct = np.zeros((3, k), np.float32)
         g = np.zeros((3, k), np.float32)
-        alpha = np.square(np.take(scene.materials.roughness, m)).astype(np.float32)
+        alpha = np.square(roughness).astype(np.float32)
         with timing.timed("shading"):
             direct.reflect_samples(need, point, wi, li, kd, c.specular, alpha, glossy, np.ascontiguousarray(wo),
                                    surface.ns, surface.ng, terms.direct, g)
@@ -578,7 +579,7 @@ def _close_irradiance(ctx, surface, rng):
     hits = geometry.intersect(geometry.offset_origins(surface.points, surface.prim, d), d)
     idx = np.flatnonzero(hits.hit)
     if len(idx):
-        _, _, s3, _, c = _at_hits(ctx, hits, idx, d)
+        _, _, s3, _, c, _ = _at_hits(ctx, hits, idx, d)
         # E = pi x L found by a cosine ray; L = albedo / pi x E there
         _add_unique(e, idx, c.diffuse * maps.irradiance.lookup(s3.points, s3.ns, maps.max_radius))
     return e

@@ -57,13 +57,17 @@ class Materials:
     normal_texture: np.ndarray = None   # (m,) int32
     normal_strength: np.ndarray = None  # (m,) float32
     normal_uv_map: np.ndarray = None    # (m, 6) float32
+    # A roughness texture: the image (-1 none) whose luminance is the specular lobes' roughness.
+    roughness_texture: np.ndarray = None  # (m,) int32
+    roughness_uv_map: np.ndarray = None   # (m, 6) float32
 
     def __post_init__(self):
         m = len(self.names)
         identity = np.tile(np.array(IDENTITY_UV_MAP, np.float32), (m, 1))
         defaults = dict(texture=np.full(m, -1, np.int32), texture_use=np.zeros(m, np.int32), uv_map=identity,
                         normal_texture=np.full(m, -1, np.int32), normal_strength=np.ones(m, np.float32),
-                        normal_uv_map=identity.copy())
+                        normal_uv_map=identity.copy(), roughness_texture=np.full(m, -1, np.int32),
+                        roughness_uv_map=identity.copy())
         for name, value in defaults.items():
             if getattr(self, name) is None:
                 object.__setattr__(self, name, value)
@@ -86,12 +90,17 @@ class Materials:
             normal_strength=np.array([r.get("normal_strength", 1.0) for r in rows], np.float32).reshape(len(rows)),
             normal_uv_map=np.array([r.get("normal_uv_map", IDENTITY_UV_MAP) for r in rows],
                                    np.float32).reshape(len(rows), 6),
+            roughness_texture=np.array([r.get("roughness_texture", -1) for r in rows],
+                                       np.int32).reshape(len(rows)),
+            roughness_uv_map=np.array([r.get("roughness_uv_map", IDENTITY_UV_MAP) for r in rows],
+                                      np.float32).reshape(len(rows), 6),
         )
 
     @property
     def textured(self):
         """Whether any material reads a texture (and so the triangles' texture coordinates)."""
-        return bool(np.any(self.texture >= 0) or np.any(self.normal_texture >= 0))
+        return bool(np.any(self.texture >= 0) or np.any(self.normal_texture >= 0)
+                    or np.any(self.roughness_texture >= 0))
 
     @cached_property
     def has_specular(self):
@@ -568,7 +577,8 @@ def _validate_materials(m, warnings, texture_count=0):
             warnings.append(f"Material '{name}': " + "; ".join(notes))
     textures = {}
     for kind, index_name, map_name in (("texture", "texture", "uv_map"),
-                                       ("normal map", "normal_texture", "normal_uv_map")):
+                                       ("normal map", "normal_texture", "normal_uv_map"),
+                                       ("roughness texture", "roughness_texture", "roughness_uv_map")):
         texture = np.array(getattr(m, index_name), np.int32)
         lost = (texture >= texture_count) | (texture < -1)
         for i in np.flatnonzero(lost):

@@ -12,7 +12,8 @@ Tables are passed as tuples (Geometry.tables, material_tables): per triangle v0,
 (3, nt), corner_normals (3, 3, nt), edge_margin (3, nt), magnitude (nt,); per material diffuse,
 specular, transmission (3, m), roughness, ior, coat, coat_ior (m,), texture, texture_use (m,) and
 uv_map (6, m), then the textures' info, float and byte texels and the triangles' uv (nt, 3, 2), and
-per material normal_texture, normal_strength (m,) and normal_uv_map (6, m). Random numbers come in from the
+per material normal_texture, normal_strength (m,) and normal_uv_map (6, m), roughness_texture (m,) and
+roughness_uv_map (6, m). Random numbers come in from the
 caller's stream (four per hit), so a batch's result depends on its seed alone.
 """
 
@@ -47,7 +48,9 @@ def material_tables(materials, textures=None, uv=None):
             np.ascontiguousarray(materials.uv_map.T, np.float32), textures.info, textures.texels, textures.bytes,
             np.ascontiguousarray(uv, np.float32), np.ascontiguousarray(materials.normal_texture, np.int32),
             np.ascontiguousarray(materials.normal_strength, np.float32),
-            np.ascontiguousarray(materials.normal_uv_map.T, np.float32))
+            np.ascontiguousarray(materials.normal_uv_map.T, np.float32),
+            np.ascontiguousarray(materials.roughness_texture, np.int32),
+            np.ascontiguousarray(materials.roughness_uv_map.T, np.float32))
 
 
 def scene_material_tables(scene):
@@ -275,7 +278,7 @@ def ggx_reflection(wox, woy, woz, wix, wiy, wiz, nx, ny, nz, alpha):
 
 
 @kernel(inline="always")
-def scatter_at(mt, m, d, s, t, wo, ns, ng, entering, power, u0, u1, u2, u3, photons):
+def scatter_at(mt, m, roughness, d, s, t, wo, ns, ng, entering, power, u0, u1, u2, u3, photons):
     """Russian roulette over d / s / t weighted by the power's colour, and a direction from the chosen lobe
     (materials.scatter). wo, ns, ng are 3-tuples on wo's side; power the photon's power (or a camera path's
     throughput). Returns (lobe, (dx, dy, dz), (w0, w1, w2)): the weight multiplies the power; LOBE_NONE
@@ -294,7 +297,7 @@ def scatter_at(mt, m, d, s, t, wo, ns, ng, entering, power, u0, u1, u2, u3, phot
         dx, dy, dz = cosine_direction(u1, u2, nx, ny, nz)
         w = (d[0] / pd, d[1] / pd, d[2] / pd)
         return LOBE_DIFFUSE, (dx, dy, dz), w
-    alpha = mt[3][m] * mt[3][m]
+    alpha = roughness * roughness
     if u0 < pd + ps:
         if not photons:
             nx, ny, nz = reflection_normal(gx, gy, gz, wox, woy, woz, nx, ny, nz)
@@ -348,8 +351,9 @@ def scatter_at(mt, m, d, s, t, wo, ns, ng, entering, power, u0, u1, u2, u3, phot
 
 @kernel(inline="always")
 def material_hit(g, mt, material_index, prim, u, v, dx, dy, dz):
-    """surface_at a ray's hit on triangle prim, with the triangle's material and its d, s, t seen from the
-    ray: (px, py, pz, gx, gy, gz, sx, sy, sz, front, material, d, s, t)."""
+    """surface_at a ray's hit on triangle prim, with the triangle's material, its d, s, t seen from the
+    ray and its specular roughness there: (px, py, pz, gx, gy, gz, sx, sy, sz, front, material, d, s, t,
+    roughness)."""
     px, py, pz, gx, gy, gz, sx, sy, sz, front = surface_at(g, prim, u, v, dx, dy, dz)
     m = material_index[prim]
     if mt[14][m] >= 0:
@@ -365,7 +369,12 @@ def material_hit(g, mt, material_index, prim, u, v, dx, dy, dz):
             cs = (cs[0] * r, cs[1] * gr, cs[2] * b)
         if use & TEXTURE_TRANSMISSION:
             ct = (ct[0] * r, ct[1] * gr, ct[2] * b)
-    return px, py, pz, gx, gy, gz, sx, sy, sz, front, m, cd, cs, ct
+    rough = mt[3][m]
+    if mt[17][m] >= 0:
+        r, gr, b = texture_sample(mt, m, mt[17][m], mt[18], prim, u, v)
+        # a colour read as a number, as Blender converts it: its luminance
+        rough = np.float32(min(max(0.2126 * r + 0.7152 * gr + 0.0722 * b, 0.0), 1.0))
+    return px, py, pz, gx, gy, gz, sx, sy, sz, front, m, cd, cs, ct, rough
 
 
 @kernel(inline="always")
@@ -455,7 +464,7 @@ def photon_bounce(g, mt, material_index, hit_prim, hit_u, hit_v, d, power, bounc
         if prim < 0:
             continue
         dx, dy, dz = d[i, 0], d[i, 1], d[i, 2]
-        px, py, pz, gx, gy, gz, sx, sy, sz, front, m, cd, cs, ct = material_hit(g, mt, material_index, prim,
+        px, py, pz, gx, gy, gz, sx, sy, sz, front, m, cd, cs, ct, rough = material_hit(g, mt, material_index, prim,
                                                                                hit_u[i], hit_v[i], dx, dy, dz)
         p = (power[i, 0], power[i, 1], power[i, 2])
         if store and max(cd[0], max(cd[1], cd[2])) > 0.0:
@@ -467,7 +476,8 @@ def photon_bounce(g, mt, material_index, hit_prim, hit_u, hit_v, d, power, bounc
             kept += 1
         if last:
             continue
-        lobe, w, weight = scatter_at(mt, m, cd, cs, ct, (-dx, -dy, -dz), (sx, sy, sz), (gx, gy, gz), front, p,
+        lobe, w, weight = scatter_at(mt, m, rough, cd, cs, ct, (-dx, -dy, -dz), (sx, sy, sz), (gx, gy, gz),
+                                     front, p,
                                      u[0, i], u[1, i], u[2, i], u[3, i], True)
         if lobe == LOBE_NONE or (caustic and lobe == LOBE_DIFFUSE):
             continue
@@ -484,19 +494,22 @@ def photon_bounce(g, mt, material_index, hit_prim, hit_u, hit_v, d, power, bounc
 
 @kernel()
 def surfaces(g, mt, material_index, hit_prim, hit_u, hit_v, d, idx, points, ng, ns, front, material, diffuse,
-             specular, transmission):
-    """The Surface and the d / s / t at the hits idx of rays with directions d (3, n), into the (3, k) and (k,)
-    outputs (the camera pass's shading at hits: Geometry.surface and materials.coefficients in one loop)."""
+             specular, transmission, roughness):
+    """The Surface, the d / s / t and the roughness at the hits idx of rays with directions d (3, n), into the
+    (3, k) and (k,) outputs (the camera pass's shading at hits: Geometry.surface and materials.coefficients
+    in one loop)."""
     for j in range(idx.shape[0]):
         i = idx[j]
         prim = hit_prim[i]
-        px, py, pz, gx, gy, gz, sx, sy, sz, f, m, cd, cs, ct = material_hit(g, mt, material_index, prim, hit_u[i],
+        px, py, pz, gx, gy, gz, sx, sy, sz, f, m, cd, cs, ct, rough = material_hit(g, mt, material_index, prim,
+                                                                                   hit_u[i],
                                                                             hit_v[i], d[0, i], d[1, i], d[2, i])
         points[0, j], points[1, j], points[2, j] = px, py, pz
         ng[0, j], ng[1, j], ng[2, j] = gx, gy, gz
         ns[0, j], ns[1, j], ns[2, j] = sx, sy, sz
         front[j] = f
         material[j] = m
+        roughness[j] = rough
         for c in range(3):
             diffuse[c, j] = cd[c]
             specular[c, j] = cs[c]
@@ -504,8 +517,8 @@ def surfaces(g, mt, material_index, hit_prim, hit_u, hit_v, d, idx, points, ng, 
 
 
 @kernel()
-def specular_scatter(g, mt, on, prim, material, specular, transmission, wo, ns, ng, front, points, beta, u,
-                     go, lobes, origins, directions, weights):
+def specular_scatter(g, mt, on, prim, material, roughness, specular, transmission, wo, ns, ng, front, points,
+                     beta, u, go, lobes, origins, directions, weights):
     """Roulette over the specular part (s, t) of the hits `on` of a camera path, and their new rays.
 
     The paths that go on are written in order: go (their hit), their lobe, ray origin and direction (3, j)
@@ -516,7 +529,8 @@ def specular_scatter(g, mt, on, prim, material, specular, transmission, wo, ns, 
     for j in range(on.shape[0]):
         h = on[j]
         b = (beta[0, h], beta[1, h], beta[2, h])
-        lobe, w, weight = scatter_at(mt, material[h], zero, (specular[0, h], specular[1, h], specular[2, h]),
+        lobe, w, weight = scatter_at(mt, material[h], roughness[h], zero,
+                                     (specular[0, h], specular[1, h], specular[2, h]),
                                      (transmission[0, h], transmission[1, h], transmission[2, h]),
                                      (wo[0, h], wo[1, h], wo[2, h]), (ns[0, h], ns[1, h], ns[2, h]),
                                      (ng[0, h], ng[1, h], ng[2, h]), front[h], b, u[0, j], u[1, j], u[2, j],
@@ -565,7 +579,7 @@ def gather_bounce(g, mt, material_index, hit_prim, hit_t, hit_u, hit_v, d, beta,
         if prim < 0:
             continue
         dx, dy, dz = d[i, 0], d[i, 1], d[i, 2]
-        px, py, pz, gx, gy, gz, sx, sy, sz, front, m, cd, cs, ct = material_hit(g, mt, material_index, prim,
+        px, py, pz, gx, gy, gz, sx, sy, sz, front, m, cd, cs, ct, rough = material_hit(g, mt, material_index, prim,
                                                                                hit_u[i], hit_v[i], dx, dy, dz)
         b = (beta[i, 0], beta[i, 1], beta[i, 2])
         if max(cd[0], max(cd[1], cd[2])) > 0.0:
@@ -580,7 +594,8 @@ def gather_bounce(g, mt, material_index, hit_prim, hit_t, hit_u, hit_v, d, beta,
             queries += 1
         if last or max(cs[0], max(cs[1], cs[2])) + max(ct[0], max(ct[1], ct[2])) <= 0.0:
             continue
-        lobe, w, weight = scatter_at(mt, m, zero, cs, ct, (-dx, -dy, -dz), (sx, sy, sz), (gx, gy, gz), front, b,
+        lobe, w, weight = scatter_at(mt, m, rough, zero, cs, ct, (-dx, -dy, -dz), (sx, sy, sz), (gx, gy, gz),
+                                     front, b,
                                      u[0, i], u[1, i], u[2, i], u[3, i], False)
         if lobe == LOBE_NONE:
             continue
@@ -629,8 +644,10 @@ def warm_up():
     idx = np.zeros(1, np.int64)
     s = [columns() for _ in range(3)]
     front, material = np.ones(1, bool), np.zeros(1, np.int32)
-    surfaces(g, mt, index, prim, uv, uv, rows.T.copy(), idx, *s, front, material, columns(), columns(), columns())
-    specular_scatter(g, mt, idx, prim, material, columns(), columns(), columns(), s[2], s[1], front, s[0],
+    rough = np.zeros(1, np.float32)
+    surfaces(g, mt, index, prim, uv, uv, rows.T.copy(), idx, *s, front, material, columns(), columns(), columns(),
+             rough)
+    specular_scatter(g, mt, idx, prim, material, rough, columns(), columns(), columns(), s[2], s[1], front, s[0],
                      np.ones((3, 1), np.float32), u, np.empty(1, np.int64), np.empty(1, np.int8), columns(),
                      columns(), columns())
     gather_rays(g, prim, s[0], s[2], 2, np.full((2, 2), 0.5, np.float32), np.empty((2, 3), np.float32),

@@ -37,6 +37,33 @@ def test_a_texture_is_read_from_its_node_with_its_image_mapping_and_uv_map(bpy):
     assert scene.materials.diffuse[floor] == pytest.approx((1.0, 1.0, 1.0), abs=1e-6)
 
 
+def coordinates_from(material, output):
+    """Feed the material's image texture (through its Mapping node, if any) from Texture Coordinate's
+    `output` instead of its UV map."""
+    tree = material.node_tree
+    coordinates = tree.nodes.new("ShaderNodeTexCoord")
+    target = next((n for n in tree.nodes if n.type == "MAPPING"), None) or \
+        next(n for n in tree.nodes if n.type == "TEX_IMAGE")
+    for link in list(target.inputs["Vector"].links):
+        tree.links.remove(link)
+    tree.links.new(coordinates.outputs[output], target.inputs["Vector"])
+
+
+@pytest.mark.slow
+def test_generated_and_object_coordinates_place_the_textures_as_cycles_places_them(bpy, tmp_path):
+    """The textured box with its floor's checker at Object coordinates (x, y from -1 to 1: the checker
+    twice over) and the wall's stripes at Generated ones (across the wall's bounding box)."""
+    scene = make_samples.textured_box(resolution=96)
+    coordinates_from(bpy.data.materials["Checker Floor"], "Object")
+    coordinates_from(bpy.data.materials["Striped Wall"], "Generated")
+    ours = two_renders(bpy, scene, tmp_path, "PHOTON_MAP", samples=64)
+    theirs = two_renders(bpy, scene, tmp_path, "CYCLES", samples=128)
+    m1, m2, z = compare(ours, theirs)
+    lit = (m1.mean(-1) > 1e-3) | (m2.mean(-1) > 1e-3)
+    assert np.mean(ours) == pytest.approx(np.mean(theirs), rel=0.02)
+    assert np.abs(z[lit]).max() < 4.5 and np.mean(z[lit] ** 2) < 2.0, (np.abs(z[lit]).max(), np.mean(z[lit] ** 2))
+
+
 def test_a_missing_image_shows_magenta_with_a_warning_naming_it(bpy, tmp_path):
     scene = make_samples.cornell_box(resolution=24)
     floor = bpy.data.objects["Floor"]
@@ -126,3 +153,18 @@ def test_a_normal_map_shades_the_plane_as_cycles_shades_it(bpy, tmp_path):
     # the four stripes differ: the map does something the comparison sees
     stripes = [b[:, i * 3:(i + 1) * 3].mean() for i in range(4)]
     assert max(stripes) > 1.3 * min(stripes), stripes
+
+
+def test_a_roughness_texture_is_read_as_the_image_behind_the_roughness_input(bpy):
+    from photon_engine.blender.export import scene_from_depsgraph
+    scene = make_samples.textured_box(resolution=16)
+    floor = bpy.data.objects["Floor"]
+    material = make_samples.textured_material("Rough Floor", make_samples.stripes_image("Rough"),
+                                              "ShaderNodeBsdfPrincipled", socket="Roughness")
+    floor.data.materials[0] = material
+    built, warnings = scene_from_depsgraph(bpy.context.evaluated_depsgraph_get())
+    assert not [w for w in warnings if "Rough Floor" in w], warnings
+    m = list(built.materials.names).index("Rough Floor")
+    image = built.materials.roughness_texture[m]
+    assert image >= 0 and built.materials.texture[m] == -1
+    assert built.textures.names[image] == "Rough"

@@ -27,8 +27,8 @@ def _scatter(mt, m, d, s, t, wo, ns, ng, front, power, u, photons, lobe, directi
     """shading.scatter_at over columns, for the comparison."""
     for i in range(m.shape[0]):
         col = lambda a: (a[0, i], a[1, i], a[2, i])
-        lobe[i], w, g = shading.scatter_at(mt, m[i], col(d), col(s), col(t), col(wo), col(ns), col(ng), front[i],
-                                           col(power), u[0, i], u[1, i], u[2, i], u[3, i], photons)
+        lobe[i], w, g = shading.scatter_at(mt, m[i], mt[3][m[i]], col(d), col(s), col(t), col(wo), col(ns), col(ng),
+                                           front[i], col(power), u[0, i], u[1, i], u[2, i], u[3, i], photons)
         for c in range(3):
             direction[c, i] = w[c]
             weight[c, i] = g[c]
@@ -69,8 +69,10 @@ def test_the_surface_and_the_material_at_hits_are_those_of_the_numpy_rules(hits)
     k = len(idx)
     out = [np.empty((3, k), np.float32) for _ in range(6)]
     front, m = np.empty(k, bool), np.empty(k, np.int32)
+    rough = np.empty(k, np.float32)
     shading.surfaces(geometry.tables, shading.material_tables(table), material_index, h.prim, h.u, h.v, d, idx,
-                     *out[:3], front, m, *out[3:])
+                     *out[:3], front, m, *out[3:], rough)
+    np.testing.assert_array_equal(rough, table.roughness[material_index[h.prim[idx]]])
     surface = geometry.surface(h.prim[idx], h.u[idx], h.v[idx], d[:, idx])
     expected_m = material_index[h.prim[idx]]
     c = materials.coefficients(table, expected_m, np.maximum((-d[:, idx] * surface.ns).sum(axis=0), 0.0))

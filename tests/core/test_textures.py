@@ -177,3 +177,38 @@ def test_a_normal_map_tilts_the_shading_normal_along_the_uvs_tangent_frame(norma
     assert np.allclose(direct, expected, rtol=2e-3), (direct.mean(), expected)
     # and not what the flat floor gives
     assert abs(expected - 0.5 * 2.0 * to_sun[2] / np.pi) > 0.01
+
+
+def glossy_halves(textured):
+    """A glossy floor whose left half has roughness 0.2 and right half 0.8: from a roughness texture of two
+    texels (textured), or from two materials; a sun and a camera that sees its glossy highlight."""
+    from photon_engine.core.camera import perspective
+    b = SceneBuilder()
+    left, right = (np.array([(-2, -2, 0), (0, -2, 0), (0, 2, 0), (-2, 2, 0)], float),
+                   np.array([(0, -2, 0), (2, -2, 0), (2, 2, 0), (0, 2, 0)], float))
+    faces = np.array([(0, 1, 2), (0, 2, 3)])
+    glossy = dict(diffuse=(0.1,) * 3, specular=(0.7,) * 3)
+    if textured:
+        image = np.array([[[0.2] * 3, [0.8] * 3]], np.float32)
+        rough = b.texture("roughness", image, "CLOSEST", "EXTEND")
+        m = b.material("floor", roughness=0.5, roughness_texture=rough, **glossy)
+        materials = (m, m)
+    else:
+        materials = (b.material("left", roughness=0.2, **glossy), b.material("right", roughness=0.8, **glossy))
+    for name, v, m in (("Left", left, materials[0]), ("Right", right, materials[1])):
+        b.add_mesh(name, v, faces, material=m, uv=np.stack([(v[faces][..., 0] + 2.0) / 4.0,
+                                                            np.full((2, 3), 0.5)], axis=-1))
+    camera = Camera(look_at((0.0, -5.0, 2.5), (0.0, 0.0, 0.0)), perspective(np.radians(50.0), 32, 24), 32, 24)
+    sun = SunLight("Sun", np.array([0.0, -0.8, -0.6]) / 1.0, np.array([3.0, 3.0, 3.0]), 0.05)
+    return b.build(camera=camera, lights=[sun], rebase=False)
+
+
+def test_a_roughness_texture_gives_each_texel_the_roughness_a_material_of_its_own_would():
+    settings = Settings(global_photons=20_000, caustic_photons=20_000, final_gather_rays=1, samples=8)
+    textured = render(glossy_halves(True), settings).passes
+    split = render(glossy_halves(False), settings).passes
+    for name in ("Combined", "Specular", "Direct"):
+        assert np.allclose(textured[name], split[name], rtol=1e-4, atol=1e-6), name
+    # and the two halves differ: the texture does something
+    glossy = textured["Combined"][..., 0]
+    assert abs(glossy[:, :16].max() - glossy[:, 16:].max()) > 0.1 * glossy.max()
