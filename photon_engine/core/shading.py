@@ -377,7 +377,7 @@ def material_hit(g, mt, material_index, prim, u, v, dx, dy, dz):
     return px, py, pz, gx, gy, gz, sx, sy, sz, front, m, cd, cs, ct, rough
 
 
-@kernel(inline="always")
+@kernel()
 def normal_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front):
     """The shading normal (on the side of g, the side the ray came from) that material m's tangent-space
     normal map gives at barycentrics u, v of triangle prim: the texel c as 2 c - 1 along the tangent and
@@ -422,7 +422,7 @@ def normal_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front):
     return np.float32(ox), np.float32(oy), np.float32(oz)
 
 
-@kernel(inline="always")
+@kernel()
 def texture_sample(mt, m, image, uv_map, prim, u, v):
     """The colour of texture `image` at barycentrics u, v of triangle prim, through material m's column of
     uv_map (6, m)."""
@@ -435,7 +435,7 @@ def texture_sample(mt, m, image, uv_map, prim, u, v):
     return sample(info, texels, bytes_, image, np.float64(s), np.float64(t))
 
 
-@kernel(inline="always")
+@kernel()
 def texture_at(mt, m, image, prim, u, v):
     """The colour of material m's texture `image` at barycentrics u, v of triangle prim: the corners' UVs
     interpolated, through the material's mapping, looked up in the image."""

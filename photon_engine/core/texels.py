@@ -55,7 +55,9 @@ def _spline(t):
             ((-0.5 * t + 0.5) * t + 0.5) * t + 1.0 / 6.0, (1.0 / 6.0) * t * t * t)
 
 
-@kernel(inline="always")
+# Not inlined: the camera, photon and gather kernels each call it from several places, and inlining it
+# into all of them tripled the kernels' compile time (72 s to 236 s on this machine).
+@kernel()
 def sample(info, texels, bytes_, image, s, t):
     """The linear colour (r, g, b) of image `image` at texture coordinates (s, t); black for non-finite ones.
     Interpolated as the texels are stored (8-bit sRGB before it is made linear, as Cycles does)."""
