@@ -33,22 +33,20 @@ class RayGenerator:
         self.camera = camera
         self.width = camera.width
         self.height = camera.height
-        m = np.asarray(camera.to_world, np.float64) @ np.linalg.inv(np.asarray(camera.projection, np.float64))
+        to_world = np.asarray(camera.to_world, np.float64)
+        m = to_world @ np.linalg.inv(np.asarray(camera.projection, np.float64))
         # Clip -> world is linear in (x, y, 1) once z is fixed at -1 (near) or +1 (far).
         self.near_map = np.stack([m[:, 0], m[:, 1], m[:, 3] - m[:, 2]], axis=1)   # (4, 3)
         self.far_map = np.stack([m[:, 0], m[:, 1], m[:, 3] + m[:, 2]], axis=1)
-        self.position = np.asarray(camera.to_world, np.float64)[:3, 3]
-        forward = -np.asarray(camera.to_world, np.float64)[:3, 2]
-        self.forward = forward / np.linalg.norm(forward)
-
-        to_world = np.asarray(camera.to_world, np.float64)
-        self.right = to_world[:3, 0] / np.linalg.norm(to_world[:3, 0])
-        self.up = to_world[:3, 1] / np.linalg.norm(to_world[:3, 1])
-        self.aperture = float(getattr(camera, "aperture", 0.0))
-        self.focus_distance = float(getattr(camera, "focus_distance", 0.0))
-        self.blades = int(getattr(camera, "blades", 0))
-        self.blade_rotation = float(getattr(camera, "blade_rotation", 0.0))
-        self.aperture_ratio = float(getattr(camera, "aperture_ratio", 1.0))
+        self.position = to_world[:3, 3]
+        # the camera's axes: it looks along its -Z, with X to the right of the image and Y up
+        self.forward, self.right, self.up = (axis / np.linalg.norm(axis)
+                                             for axis in (-to_world[:3, 2], to_world[:3, 0], to_world[:3, 1]))
+        self.aperture = float(camera.aperture)
+        self.focus_distance = float(camera.focus_distance)
+        self.blades = int(camera.blades)
+        self.blade_rotation = float(camera.blade_rotation)
+        self.aperture_ratio = float(camera.aperture_ratio)
         self.orthographic = bool(camera.orthographic)
 
     @property
