@@ -163,9 +163,9 @@ def combined_blocks(bpy, scene, tmp_path, cycles_samples=512, our_samples=16):
     return combined
 
 
-def test_cornell_box_combined_matches_cycles(bpy, tmp_path):
-    scene = make_samples.cornell_box(resolution=128)
-    combined = combined_blocks(bpy, scene, tmp_path)
+def assert_combined_matches(combined):
+    """combined_blocks' images agree with Cycles': the mean within 2%, and the blocks within both engines'
+    noise and the photon map's blur."""
     cycles = 0.5 * (combined["CYCLES", 1] + combined["CYCLES", 2])
     ours = combined["PHOTON_MAP", 1]
     assert ours.mean() == pytest.approx(cycles.mean(), rel=0.02)
@@ -179,6 +179,11 @@ def test_cornell_box_combined_matches_cycles(bpy, tmp_path):
     expected_noise = np.sqrt(noise_ours ** 2 + noise_cycles ** 2 / 2)
     error = relative_rmse(ours, cycles)
     assert error < np.sqrt(expected_noise ** 2 + 0.03 ** 2), (error, noise_ours, noise_cycles)
+
+
+def test_cornell_box_combined_matches_cycles(bpy, tmp_path):
+    scene = make_samples.cornell_box(resolution=128)
+    assert_combined_matches(combined_blocks(bpy, scene, tmp_path))
 
 
 def test_glass_and_mirror_spheres_terms_match_cycles_passes(bpy, tmp_path):

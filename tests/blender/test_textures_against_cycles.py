@@ -6,7 +6,7 @@ import pytest
 import blend
 import make_samples
 from scenes import block_means
-from test_against_cycles import combined_blocks, compare, relative_rmse, two_renders
+from test_against_cycles import assert_combined_matches, combined_blocks, compare, two_renders
 
 pytestmark = [pytest.mark.blender]
 
@@ -97,16 +97,9 @@ def test_the_textured_box_has_the_direct_light_and_brightness_cycles_gives_it(bp
     assert np.abs(z[lit]).max() < 4.5
     assert np.mean(z[lit] ** 2) < 2.0
     scene.photon_map.global_photons, scene.photon_map.final_gather_rays = 200_000, 4
-    combined = combined_blocks(bpy, scene, tmp_path)
-    cycles = 0.5 * (combined["CYCLES", 1] + combined["CYCLES", 2])
-    ours = combined["PHOTON_MAP", 1]
-    assert ours.mean() == pytest.approx(cycles.mean(), rel=0.02)
-    # per 4 x 4 block, within both engines' noise and the photon map's 3% blur, as for the plain box
+    # per 4 x 4 block, within both engines' noise and the photon map's blur, as for the plain box
     # (measured: 0.024 against noise of 0.021 and 0.009)
-    noise_ours = relative_rmse(combined["PHOTON_MAP", 1], combined["PHOTON_MAP", 2]) / np.sqrt(2)
-    noise_cycles = relative_rmse(combined["CYCLES", 1], combined["CYCLES", 2]) / np.sqrt(2)
-    expected = np.sqrt(noise_ours ** 2 + noise_cycles ** 2 / 2)
-    assert relative_rmse(ours, cycles) < np.sqrt(expected ** 2 + 0.03 ** 2)
+    assert_combined_matches(combined_blocks(bpy, scene, tmp_path))
 
 
 def normal_mapped_plane(bpy, size=48):
