@@ -255,13 +255,8 @@ def _output_node(tree, output_type):
 
 
 def _linked_node(socket):
-    if socket is None or not socket.is_linked:
-        return None
-    link = socket.links[0]
-    node = link.from_node
-    while node.type == "REROUTE" and node.inputs[0].is_linked:
-        node = node.inputs[0].links[0].from_node
-    return node
+    """The node that feeds `socket` through any reroutes; None when nothing does."""
+    return _source(socket)[0]
 
 
 # Principled inputs whose effect Photon Map does not model, with their neutral values.
