@@ -12,9 +12,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..core.scene import AreaLight, Camera, PointLight, SceneBuilder, SpotLight, SunLight
+from ..core.scene import AreaLight, Camera, Environment, PointLight, SceneBuilder, SpotLight, SunLight
 from . import compat
-from .materials import material_row, world_radiance
+from .materials import material_row, world_light
 
 # Object types that have a surface (Blender converts them to meshes for rendering).
 SURFACE_TYPES = {"MESH", "CURVE", "SURFACE", "META", "FONT"}
@@ -67,8 +67,14 @@ def scene_from_depsgraph(depsgraph):
                              material[local_material], uv=uv)
 
     camera = camera_record(scene, depsgraph, warnings)
-    world = world_radiance(scene.world, warnings)
-    built = builder.build(camera=camera, lights=lights, world=world, film_transparent=scene.render.film_transparent)
+    world, image = world_light(scene.world, warnings, images)
+    environment = None
+    if image is not None:
+        index = builder.texture(image.key, image.pixels, image.interpolation, "REPEAT", name=image.name,
+                                encoding=image.encoding)
+        environment = Environment(index, image.strength, image.frame)
+    built = builder.build(camera=camera, lights=lights, world=world, film_transparent=scene.render.film_transparent,
+                          environment=environment)
     return built, warnings
 
 

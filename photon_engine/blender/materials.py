@@ -24,7 +24,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..core.scene import IDENTITY_UV_MAP, TEXTURE_DIFFUSE, TEXTURE_SPECULAR, TEXTURE_TRANSMISSION
-from ..core.textures import missing_image
+from ..core.textures import missing_image, srgb_to_linear
 
 
 class TextureRef(NamedTuple):
@@ -66,11 +66,6 @@ _INTERPOLATION = {"Closest": "CLOSEST", "Linear": "LINEAR", "Cubic": "CUBIC", "S
 # Colour spaces whose stored values are linear already (anything else not sRGB is read as sRGB, with a warning).
 _LINEAR_SPACES = {"Non-Color", "Linear Rec.709", "Linear", "Raw", "Linear CIE-XYZ E", "Linear CIE-XYZ D65",
                   "Linear Rec.2020", "Linear FilmLight E-Gamut", "Linear DCI-P3 D65", "ACEScg", "ACES2065-1"}
-
-
-def srgb_to_linear(x):
-    """The sRGB transfer function's inverse."""
-    return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4).astype(np.float32)
 
 
 def image_pixels(image, owner, warnings, cache=None):
@@ -473,23 +468,105 @@ def _mean_coloured(part):
     return out
 
 
-def world_radiance(world, warnings):
-    """Constant background radiance (3,) of a Blender world; black for no world."""
+class WorldImage(NamedTuple):
+    """The world's Environment Texture: its image (pixels as image_pixels gives them), its lookup, the
+    Background's strength and the directions' map (world -> image, 3 x 3)."""
+
+    key: tuple
+    name: str
+    pixels: np.ndarray
+    encoding: str
+    interpolation: str
+    strength: np.ndarray
+    frame: np.ndarray
+
+
+def world_light(world, warnings, cache=None):
+    """(constant background radiance (3,), WorldImage or None) of a Blender world; black for no world."""
     if world is None:
-        return np.zeros(3)
+        return np.zeros(3), None
     tree = world.node_tree
-    if tree is None:
-        return np.array(world.color[:3], dtype=np.float64)
+    if tree is None or not getattr(world, "use_nodes", True):
+        return np.array(world.color[:3], dtype=np.float64), None
+    owner = f"World '{world.name}'"
     output = _output_node(tree, "OUTPUT_WORLD")
     node = _linked_node(output.inputs.get("Surface")) if output is not None else None
     if node is None:
-        return np.zeros(3)
+        return np.zeros(3), None
     if node.type != "BACKGROUND":
-        warnings.append(f"World '{world.name}': the {node.bl_label} node is not supported; the world is black")
-        return np.zeros(3)
+        warnings.append(f"{owner}: the {node.bl_label} node is not supported; the world is black")
+        return np.zeros(3), None
     color = node.inputs["Color"]
-    strength = node.inputs["Strength"]
-    if color.is_linked or strength.is_linked:
-        warnings.append(f"World '{world.name}': only a constant background colour is supported; "
-                        "the linked texture is replaced by the Background node's own colour")
-    return np.array(color.default_value[:3], dtype=np.float64) * float(strength.default_value)
+    strength_socket = node.inputs["Strength"]
+    if strength_socket.is_linked:
+        warnings.append(f"{owner}: the Background's Strength is linked to other nodes, which Photon Map does not "
+                        "evaluate; using the socket's own value")
+    strength = float(strength_socket.default_value)
+    constant = np.array(color.default_value[:3], dtype=np.float64) * strength
+    source = _linked_node(color)
+    if source is None:
+        return constant, None
+    if source.type != "TEX_ENVIRONMENT":
+        warnings.append(f"{owner}: the Background's Color comes from a {source.bl_label} node, which Photon Map "
+                        "does not evaluate (it reads an Environment Texture); the world has the Background's own "
+                        "colour")
+        return constant, None
+    if getattr(source, "projection", "EQUIRECTANGULAR") != "EQUIRECTANGULAR":
+        warnings.append(f"{owner}: the Environment Texture's {source.projection.replace('_', ' ').title()} "
+                        "projection is read as Equirectangular")
+    image = source.image
+    pixels, encoding = image_pixels(image, owner, warnings, cache)
+    interpolation = _INTERPOLATION.get(getattr(source, "interpolation", "Linear"), "LINEAR")
+    frame = _world_frame(source.inputs.get("Vector"), owner, warnings)
+    name = image.name if image is not None else "(none)"
+    key = ("world", image.name_full if image is not None else None,
+           image.colorspace_settings.name if image is not None else None, interpolation)
+    return np.zeros(3), WorldImage(key, name, pixels, encoding, interpolation, np.full(3, strength), frame)
+
+
+def _world_frame(socket, owner, warnings):
+    """The linear map (3, 3) that takes a world direction to the one the Environment Texture looks up:
+    identity unless a Mapping node (fed by the Texture Coordinate's Generated or Object output, or by
+    nothing) turns the directions."""
+    node, _ = _source(socket)
+    if node is None:
+        return np.eye(3)
+    if node.type != "MAPPING":
+        if node.type != "TEX_COORD":
+            warnings.append(f"{owner}: the Environment Texture's Vector comes from a {node.bl_label} node, which "
+                            "Photon Map does not evaluate; it looks up the directions themselves")
+        return np.eye(3)
+    inner, _ = _source(node.inputs.get("Vector"))
+    if inner is not None and inner.type not in ("TEX_COORD",):
+        warnings.append(f"{owner}: the Mapping node's Vector comes from a {inner.bl_label} node, which Photon Map "
+                        "does not evaluate; it maps the directions themselves")
+    def constant(name, default):
+        socket = node.inputs.get(name)
+        if socket is None:
+            return np.array(default, np.float64)
+        if socket.is_linked:
+            warnings.append(f"{owner}: the Mapping node's {name} is linked to other nodes; using its own value")
+        return np.array(tuple(socket.default_value), np.float64)
+    kind = getattr(node, "vector_type", "POINT")
+    location, scale = constant("Location", (0.0,) * 3), constant("Scale", (1.0,) * 3)
+    rotation = euler_xyz(constant("Rotation", (0.0,) * 3))
+    if kind == "POINT" and np.any(np.abs(location) > 0.0):
+        warnings.append(f"{owner}: the Mapping node's Location moves directions, which has no meaning for a "
+                        "world; it is left out")
+    if kind == "TEXTURE":
+        inverse = np.divide(1.0, scale, out=np.zeros(3), where=scale != 0.0)
+        return inverse[:, None] * rotation.T
+    if kind == "NORMAL":
+        inverse = np.divide(1.0, scale, out=np.zeros(3), where=scale != 0.0)
+        return rotation * inverse[None, :]
+    return rotation * scale[None, :]
+
+
+def euler_xyz(angles):
+    """The rotation matrix (3, 3) of Blender's XYZ Euler angles: about X first, then Y, then Z."""
+    x, y, z = (float(a) for a in angles)
+    cx, sx, cy, sy, cz, sz = math.cos(x), math.sin(x), math.cos(y), math.sin(y), math.cos(z), math.sin(z)
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cx, -sx], [0.0, sx, cx]])
+    ry = np.array([[cy, 0.0, sy], [0.0, 1.0, 0.0], [-sy, 0.0, cy]])
+    rz = np.array([[cz, -sz, 0.0], [sz, cz, 0.0], [0.0, 0.0, 1.0]])
+    return rz @ ry @ rx

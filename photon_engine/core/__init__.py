@@ -10,7 +10,7 @@ _EXPORTS = {
     "render": "integrator", "RenderResult": "integrator", "Cancelled": "integrator",
     "prepare_kernels": "integrator",
     **{name: "scene" for name in ("Scene", "Settings", "Camera", "Materials", "PointLight", "SpotLight", "SunLight",
-                                  "AreaLight", "SceneBuilder", "SceneError", "SettingsError", "default_material",
+                                  "AreaLight", "Environment", "SceneBuilder", "SceneError", "SettingsError", "default_material",
                                   "empty_scene", "validate")},
 }
 

@@ -4,7 +4,8 @@ The lights are packed once per render into a table (LightTable.build): a kind an
 light, and the emissive triangles' pick table. `samples` draws one direction towards each light per point
 by the same rules lights.py states for each type (`sample_li`: a point, a facing disk or a sphere for
 round lights with their spot cone, the sun's cone, a point on an area light with its spread, an emissive
-triangle picked by power, the world cosine-weighted) and writes the shadow rays of the samples that arrive
+triangle picked by power, the world cosine-weighted, or with an image half by its table and half by the
+cosine, weighted by the two densities together) and writes the shadow rays of the samples that arrive
 on the side the surface is seen from; Embree then tests them, and `sample_direct` returns what arrives.
 """
 
@@ -15,6 +16,8 @@ import numpy as np
 from . import timing
 from .sampling import gather
 from .geometry import FAR, OFFSET_SCALE
+from . import environment
+from .environment import W_MAP, W_RADIANCE
 from .jit import kernel
 from .lights import Area, EmissiveTriangles, Point, Spot, Sun, World
 from .shading import (INV_PI, _dot, basis, cosine_direction, ggx_reflection, hit_point, offset_origin,
@@ -29,8 +32,7 @@ S_TOWARD, S_COS_MAX, S_LI, S_RADIANCE = 0, 3, 4, 7
 # area
 A_CENTER, A_HALF_U, A_HALF_V, A_NORMAL, A_ELLIPSE, A_AREA, A_RADIANCE, A_TAN_HALF, A_SPREAD_NORM = (
     0, 3, 6, 9, 12, 13, 14, 17, 18)
-# world
-W_RADIANCE = 0
+# the world: environment.W_*
 ROW = 24
 
 STOP_SHORT = 4.0 * OFFSET_SCALE
@@ -38,11 +40,13 @@ STOP_SHORT = 4.0 * OFFSET_SCALE
 
 class LightTable:
     """The render's lights as the kernels read them: kinds (L,) int64, rows (L, ROW) float64, and the
-    emissive triangles' table (cdf, prims, inv_pdf, radiance; empty without them); shaped and
-    camera_visible (L,) bool: Light.has_shape and Light.camera_visible."""
+    emissive triangles' table (cdf, prims, inv_pdf, radiance; empty without them), the world's image
+    tables (environment.no_tables() without one); shaped and camera_visible (L,) bool: Light.has_shape and
+    Light.camera_visible."""
 
-    def __init__(self, kinds, rows, emissive, shaped=None, camera_visible=None):
+    def __init__(self, kinds, rows, emissive, shaped=None, camera_visible=None, environment_tables=None):
         self.kinds, self.rows, self.emissive = kinds, rows, emissive
+        self.environment = environment.no_tables() if environment_tables is None else environment_tables
         self.shaped = np.zeros(len(kinds), bool) if shaped is None else shaped
         self.camera_visible = np.zeros(len(kinds), bool) if camera_visible is None else camera_visible
 
@@ -54,6 +58,7 @@ class LightTable:
         kinds = np.zeros(len(lights), np.int64)
         rows = np.zeros((len(lights), ROW), np.float64)
         emissive = (np.zeros(1), np.zeros(1, np.int64), np.zeros(1, np.float32), np.zeros((3, 1), np.float32))
+        tables = None
         for i, light in enumerate(lights):
             row = rows[i]
             if isinstance(light, (Point, Spot)):
@@ -94,11 +99,13 @@ class LightTable:
                             np.ascontiguousarray(light.radiance, np.float32))
             elif isinstance(light, World):
                 kinds[i] = WORLD
-                row[W_RADIANCE:W_RADIANCE + 3] = light.radiance[:, 0]
+                row[:] = light.row
+                if light.tables is not None:
+                    tables = light.tables
             else:
                 raise TypeError(f"no compiled sampling for lights of type {type(light).__name__}")
         return LightTable(kinds, rows, emissive, np.array([light.has_shape for light in lights], bool),
-                          np.array([light.camera_visible for light in lights], bool))
+                          np.array([light.camera_visible for light in lights], bool), tables)
 
 
 # --- one sample of one light --------------------------------------------------------------
@@ -178,7 +185,7 @@ def _spread(row, cos_l):
 
 
 @kernel(inline="always")
-def sample_light(kind, row, emissive, g, px, py, pz, nx, ny, nz, u0, u1, u2):
+def sample_light(kind, row, emissive, env, g, px, py, pz, nx, ny, nz, u0, u1, u2):
     """One direction from p (shading normal n) towards a light: (wi, tmax, li) with li = radiance / pdf."""
     if kind == POINT or kind == SPOT:
         wi, tmax, scale, of_radiance = _round(row, px, py, pz, u0, u1)
@@ -236,11 +243,26 @@ def sample_light(kind, row, emissive, g, px, py, pz, nx, ny, nz, u0, u1, u2):
         scale = cos_l * inv_pdf[pick] * inv * inv
         return ((wx, wy, wz), _stop_short(d, qx, qy, qz, magnitude[prim]),
                 (radiance[0, pick] * scale, radiance[1, pick] * scale, radiance[2, pick] * scale))
-    # the world: cosine-weighted around the shading normal; li = L pi / cos
-    wx, wy, wz = cosine_direction(u0, u1, nx, ny, nz)
-    cos = _dot(wx, wy, wz, nx, ny, nz)
-    scale = math.pi / cos if cos > 1e-7 else 0.0
-    return (wx, wy, wz), FAR, (row[W_RADIANCE] * scale, row[W_RADIANCE + 1] * scale, row[W_RADIANCE + 2] * scale)
+    if row[W_MAP] == 0.0:
+        # the constant world: cosine-weighted around the shading normal; li = L pi / cos
+        wx, wy, wz = cosine_direction(u0, u1, nx, ny, nz)
+        cos = _dot(wx, wy, wz, nx, ny, nz)
+        scale = math.pi / cos if cos > 1e-7 else 0.0
+        return (wx, wy, wz), FAR, (row[W_RADIANCE] * scale, row[W_RADIANCE + 1] * scale,
+                                   row[W_RADIANCE + 2] * scale)
+    # the world's image: u0 picks the image's table or the cosine, (u1, u2) the direction; li = L / the
+    # density of the two strategies together, so that either finds what the other misses
+    if u0 < 0.5:
+        wx, wy, wz = cosine_direction(u1, u2, nx, ny, nz)
+        p_map = environment.density(row, env, wx, wy, wz)
+    else:
+        w, p_map = environment.draw(row, env, u1, u2)
+        wx, wy, wz = w[0], w[1], w[2]
+    pdf = 0.5 * (max(_dot(wx, wy, wz, nx, ny, nz), 0.0) * INV_PI + p_map)
+    if not pdf > 0.0:
+        return (wx, wy, wz), FAR, (0.0, 0.0, 0.0)
+    r, gr, b = environment.radiance(row, env, wx, wy, wz)
+    return (wx, wy, wz), FAR, (r / pdf, gr / pdf, b / pdf)
 
 
 @kernel(inline="always")
@@ -332,13 +354,13 @@ def add_seen(kinds, rows, use, origins, directions, tmax, sees, beta, sample, ta
 # --- batches -------------------------------------------------------------------------------
 
 @kernel(inline="always")
-def _light_samples(kind, light, row, emissive, g, prim, points, ng, ns, u, wi, li, point, origins, directions, tmax,
+def _light_samples(kind, light, row, emissive, env, g, prim, points, ng, ns, u, wi, li, point, origins, directions, tmax,
                    count):
     """samples' loop over the points for one light, of a kind the caller passes as a constant."""
     for i in range(points.shape[1]):
         px, py, pz = points[0, i], points[1, i], points[2, i]
         nx, ny, nz = ns[0, i], ns[1, i], ns[2, i]
-        w, distance, l = sample_light(kind, row, emissive, g, px, py, pz, nx, ny, nz, u[0, light, i],
+        w, distance, l = sample_light(kind, row, emissive, env, g, px, py, pz, nx, ny, nz, u[0, light, i],
                                       u[1, light, i], u[2, light, i])
         if not (_dot(nx, ny, nz, w[0], w[1], w[2]) > 0.0 and _dot(ng[0, i], ng[1, i], ng[2, i], w[0], w[1], w[2])
                 > 0.0 and max(l[0], max(l[1], l[2])) > 0.0):
@@ -368,7 +390,7 @@ def _light_samples(kind, light, row, emissive, g, prim, points, ng, ns, u, wi, l
 
 
 @kernel()
-def samples(kinds, rows, emissive, g, prim, points, ng, ns, u, wi, li, point, origins, directions, tmax):
+def samples(kinds, rows, emissive, env, g, prim, points, ng, ns, u, wi, li, point, origins, directions, tmax):
     """One sample of every light at each point (3, k), u (3, lights, k): the samples that arrive on the side
     the surface is seen from (by both normals: no light through thin walls) and carry light are written
     in order, with their shadow rays (rows (j, 3), lengths (j,)) aimed from just off the surface at the
@@ -381,22 +403,22 @@ def samples(kinds, rows, emissive, g, prim, points, ng, ns, u, wi, li, point, or
     for light in range(kinds.shape[0]):
         kind, row = kinds[light], rows[light]
         if kind == POINT:
-            count = _light_samples(POINT, light, row, emissive, g, prim, points, ng, ns, u, wi, li, point,
+            count = _light_samples(POINT, light, row, emissive, env, g, prim, points, ng, ns, u, wi, li, point,
                                    origins, directions, tmax, count)
         elif kind == SPOT:
-            count = _light_samples(SPOT, light, row, emissive, g, prim, points, ng, ns, u, wi, li, point,
+            count = _light_samples(SPOT, light, row, emissive, env, g, prim, points, ng, ns, u, wi, li, point,
                                    origins, directions, tmax, count)
         elif kind == SUN:
-            count = _light_samples(SUN, light, row, emissive, g, prim, points, ng, ns, u, wi, li, point,
+            count = _light_samples(SUN, light, row, emissive, env, g, prim, points, ng, ns, u, wi, li, point,
                                    origins, directions, tmax, count)
         elif kind == AREA:
-            count = _light_samples(AREA, light, row, emissive, g, prim, points, ng, ns, u, wi, li, point,
+            count = _light_samples(AREA, light, row, emissive, env, g, prim, points, ng, ns, u, wi, li, point,
                                    origins, directions, tmax, count)
         elif kind == EMISSIVE:
-            count = _light_samples(EMISSIVE, light, row, emissive, g, prim, points, ng, ns, u, wi, li, point,
+            count = _light_samples(EMISSIVE, light, row, emissive, env, g, prim, points, ng, ns, u, wi, li, point,
                                    origins, directions, tmax, count)
         else:
-            count = _light_samples(WORLD, light, row, emissive, g, prim, points, ng, ns, u, wi, li, point,
+            count = _light_samples(WORLD, light, row, emissive, env, g, prim, points, ng, ns, u, wi, li, point,
                                    origins, directions, tmax, count)
     return count
 
@@ -440,7 +462,7 @@ def sample_direct(geometry, table, surface, rng, u=None):
     point = np.empty(n, np.int64)
     origins, directions, tmax = np.empty((n, 3), np.float32), np.empty((n, 3), np.float32), np.empty(n, np.float32)
     with timing.timed("shading"):
-        count = samples(table.kinds, table.rows, table.emissive, geometry.tables, surface.prim,
+        count = samples(table.kinds, table.rows, table.emissive, table.environment, geometry.tables, surface.prim,
                         np.ascontiguousarray(surface.points, np.float32), np.ascontiguousarray(surface.ng, np.float32),
                         np.ascontiguousarray(surface.ns, np.float32), u, wi, li, point, origins, directions, tmax)
     free = np.flatnonzero(~geometry.occluded_rows(origins[:count], directions[:count], tmax[:count]))
@@ -455,7 +477,7 @@ def warm_up():
     table.rows[:, R_RADIUS] = 0.1
     column = lambda: np.zeros((3, 1), np.float32)
     up = np.array([[0.0], [0.0], [1.0]], np.float32)
-    samples(table.kinds, table.rows, table.emissive, g, np.zeros(1, np.int32), column(), up, up,
+    samples(table.kinds, table.rows, table.emissive, table.environment, g, np.zeros(1, np.int32), column(), up, up,
             np.full((3, 6, 1), 0.5, np.float32), np.empty((3, 6), np.float32), np.empty((3, 6), np.float32),
             np.empty(6, np.int64), np.empty((6, 3), np.float32), np.empty((6, 3), np.float32),
             np.empty(6, np.float32))

@@ -13,10 +13,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import direct, film, qmc, sampling, shading, timing
+from . import direct, environment, film, qmc, sampling, shading, timing
 from .camera import RayGenerator
 from .geometry import FAR, Geometry, Surface
-from .lights import build_lights
+from .lights import World, build_lights
 from . import materials
 from . import parallel
 from .parallel import run_batches
@@ -174,6 +174,11 @@ class Context:
         if self.light_table is None:
             self.light_table = direct.LightTable.build(self.lights)
 
+    @property
+    def world(self):
+        """The world's light (lights.World), or None for a black world."""
+        return next((light for light in self.lights if isinstance(light, World)), None)
+
 
 
 def _camera_pass(scene, settings, geometry, lights, maps, report):
@@ -266,7 +271,7 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
     o, d, tmax = rays.origins, rays.directions, rays.tmax
     beta = np.ones((3, n), np.float32)       # path throughput
     sees_emission = np.ones(n, bool)         # the last bounce was a delta: light seen directly counts
-    world = np.any(scene.world > 0.0)
+    world = ctx.world
     for depth in range(settings.max_depth + 1):
         first = depth == 0
         hits = geometry.intersect(o, d, tmax)
@@ -287,7 +292,7 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
                                 seen_target)
         if world and not (first and scene.film_transparent):
             at = np.flatnonzero(~hit & sees_emission)
-            _add_unique(seen_target, sample[at], sampling.column(scene.world) * gather(beta, at))
+            _add_unique(seen_target, sample[at], world.radiance_from(gather(d, at)) * gather(beta, at))
 
         idx = np.flatnonzero(hit)
         if len(idx) == 0:
@@ -404,7 +409,8 @@ def surface_terms(ctx, surface, m, c, roughness, wo, map_sample, first, rng, col
 
     # I1 and glossy direct light: one light sample per light, shared by both lobes
     if ctx.lights:
-        u = np.stack([_light_numbers(rng, kind, _use(depth, USE_LIGHTS + 2 * light), columns[need])
+        u = np.stack([_light_numbers(rng, kind, _use(depth, USE_LIGHTS + 2 * light), columns[need],
+                                     ctx.light_table.rows[light, environment.W_MAP] != 0.0)
                       for light, kind in enumerate(ctx.light_table.kinds)], axis=1)
         wi, li, point = direct.sample_direct(ctx.geometry, ctx.light_table, _subset(surface, need), rng, u)
         terms.direct = np.zeros((3, k), np.float32)
@@ -490,12 +496,13 @@ def _use(depth, use):
     return ((depth + 1) << 24) | use
 
 
-def _light_numbers(rng, kind, use, columns):
+def _light_numbers(rng, kind, use, columns, mapped=False):
     """(3, k) numbers for one light's samples (direct.sample_light): the point on its shape from one
     stratified pair; for emissive triangles the pair places the point in the triangle, and the third number
-    picks the triangle."""
-    if kind != direct.EMISSIVE:
-        # the third number is the emissive triangles' pick alone
+    picks the triangle; for a world with an image (mapped) the pair gives the direction, and the third
+    number picks the image's table or the cosine."""
+    if kind != direct.EMISSIVE and not (kind == direct.WORLD and mapped):
+        # the third number is the emissive triangles' pick, or the world's choice of its image or the cosine
         return np.concatenate([rng.pairs(use, columns, 2), np.zeros((1, len(columns)), np.float32)])
     return rng.pairs(use, columns, 3)[[2, 0, 1]]
 

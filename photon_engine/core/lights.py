@@ -10,7 +10,8 @@ Units follow Blender and Cycles, so that a scene is as bright in both:
 - sun: the irradiance [W/m^2] of a surface facing it, spread evenly over the
   sun's disk when it has an angle (radiance E / (pi sin^2(angle / 2)));
 - emissive triangles: the material's radiance, on both sides;
-- world: constant background radiance from every direction.
+- world: a constant background radiance from every direction, or an equirectangular image times its
+  strength (environment.py).
 
 Renders sample lights and test what rays see of them through the compiled forms of `sample_li` and
 `visible` (core/direct.py, tested against these); photon emission runs here.
@@ -34,7 +35,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import sampling
+from . import environment, sampling
+from .environment import W_COLUMNS, W_FRAME, W_IMAGE, W_MAP, W_RADIANCE, W_ROWS, W_STRENGTH
 from .geometry import FAR, OFFSET_SCALE
 from .sampling import column, dot, gather, uniform
 from .scene import AreaLight, PointLight, SpotLight, SunLight
@@ -628,34 +630,74 @@ class EmissiveTriangles(Light):
 
 
 class World(_AtInfinity):
-    """Constant background radiance, sampled cosine-weighted around the shading normal."""
+    """The world's light: a constant background radiance, sampled cosine-weighted around the shading
+    normal, or an equirectangular image (scene.Environment), sampled half by its table and half by the
+    cosine (environment.py, direct.sample_light)."""
 
     name = "world"
     camera_visible = False  # the camera sees the world where its rays miss everything
 
-    def __init__(self, radiance):
+    def __init__(self, radiance, env=None, textures=None):
         self.radiance = column(radiance)
+        self.row = np.zeros(24)
+        self.row[W_RADIANCE:W_RADIANCE + 3] = self.radiance[:, 0]
+        self.tables = None
+        if env is None:
+            self.flux_density = self.radiance[:, 0].astype(np.float64) * 4.0 * np.pi
+            return
+        pixels = textures.linear_pixels(env.image)
+        strength = np.asarray(env.strength, np.float64)
+        interpolated = textures.info[env.image, 3] != 0          # not CLOSEST
+        marginal, conditional = environment.importance(pixels, strength, interpolated)
+        rows, columns = conditional.shape[0], conditional.shape[1] - 1
+        self.row[W_MAP], self.row[W_IMAGE] = 1.0, env.image
+        self.row[W_STRENGTH:W_STRENGTH + 3] = strength
+        self.row[W_FRAME:W_FRAME + 9] = np.asarray(env.frame, np.float64).reshape(9)
+        self.row[W_COLUMNS], self.row[W_ROWS] = columns, rows
+        self.tables = (np.ascontiguousarray(textures.info, np.int64), np.ascontiguousarray(textures.texels),
+                       np.ascontiguousarray(textures.bytes), marginal, conditional)
+        # the radiance integrated over all directions
+        self.flux_density = environment.integral(pixels, strength)
+
+    def radiance_from(self, directions):
+        """(3, n) float64: the radiance arriving from directions (3, n)."""
+        directions = np.ascontiguousarray(directions, np.float64)
+        if self.tables is None:
+            return np.broadcast_to(self.radiance.astype(np.float64), directions.shape).copy()
+        out = np.empty_like(directions)
+        environment.radiance_of(self.row, self.tables, directions, out)
+        return out
 
     def power(self):
-        # the flux into the scene's bounding sphere from every direction: L x 4 pi x pi R^2
+        # the flux into the scene's bounding sphere from every direction: (integral of L over directions) pi R^2
         _, radius = self.scene_sphere
-        return self.radiance[:, 0].astype(np.float64) * 4.0 * np.pi ** 2 * radius ** 2
+        return self.flux_density * np.pi * radius ** 2
 
     def emit(self, n, rng):
         return self.emit_toward(n, rng, _whole(self.scene_sphere))
 
     def emit_toward(self, n, rng, targets):
-        directions = sampling.uniform_sphere(rng.random(n), rng.random(n))
-        origins, pdf = sample_beams(directions, targets, self.scene_sphere, rng)
-        return _photons(origins, directions, self.radiance.astype(np.float64) * (4.0 * np.pi / (n * pdf)))
+        if self.tables is None:
+            directions = sampling.uniform_sphere(rng.random(n), rng.random(n))
+            origins, pdf = sample_beams(directions, targets, self.scene_sphere, rng)
+            return _photons(origins, directions, self.radiance.astype(np.float64) * (4.0 * np.pi / (n * pdf)))
+        # towards the bright parts of the image: a direction to the world by the table, the photon travels
+        # the other way, weighted by L / (pdf of the direction x pdf across the beam)
+        toward, p_direction = np.empty((3, n)), np.empty(n)
+        environment.draw_many(self.row, self.tables, rng.random((2, n)), toward, p_direction)
+        origins, p_beam = sample_beams(-toward, targets, self.scene_sphere, rng)
+        weight = np.where(p_direction > 0.0, 1.0 / (n * np.maximum(p_direction, 1e-300) * p_beam), 0.0)
+        return _photons(origins, -toward, self.radiance_from(toward) * weight)
 
     def sample_li(self, p, normals, rng):
         n = p.shape[1]
         u = uniform(rng, 2, n)
-        local = sampling.cosine_hemisphere(u[0], u[1])
-        # li = L / pdf = L pi / cos; the cos cancels against the receiver's
-        scale = np.where(local[2] > 1e-7, np.float32(np.pi) * _safe_inverse(local[2]), 0.0).astype(np.float32)
-        return LightSample(sampling.to_world(local, normals), np.full(n, FAR, np.float32), self.radiance * scale)
+        if self.tables is None:
+            local = sampling.cosine_hemisphere(u[0], u[1])
+            # li = L / pdf = L pi / cos; the cos cancels against the receiver's
+            scale = np.where(local[2] > 1e-7, np.float32(np.pi) * _safe_inverse(local[2]), 0.0).astype(np.float32)
+            return LightSample(sampling.to_world(local, normals), np.full(n, FAR, np.float32), self.radiance * scale)
+        raise NotImplementedError("the world's image is sampled by the compiled direct.sample_light alone")
 
 
 _RUNTIME = {PointLight: Point, SpotLight: Spot, SunLight: Sun, AreaLight: Area}
@@ -675,7 +717,9 @@ def build_lights(scene, geometry):
     prims = scene.emissive_triangles()
     if len(prims):
         lights.append(EmissiveTriangles(geometry, prims, scene.materials.emission[scene.material_index[prims]]))
-    if np.any(np.asarray(scene.world) > 0.0):
+    if scene.environment is not None:
+        lights.append(World(scene.world, scene.environment, scene.textures))
+    elif np.any(np.asarray(scene.world) > 0.0):
         lights.append(World(scene.world))
     sphere = scene_sphere(scene)
     for light in lights:

@@ -69,7 +69,7 @@ def maps_key(scene, settings):
     for f in fields(scene.materials):
         add(getattr(scene.materials, f.name))
     # textures colour the photons that bounce off them
-    if scene.materials.textured:
+    if scene.materials.textured or scene.environment is not None:
         add(scene.uv)
         add(scene.textures.info)
         add(scene.textures.texels)
@@ -80,6 +80,9 @@ def maps_key(scene, settings):
             value = getattr(light, f.name)
             add(np.asarray(value) if value is not None and not isinstance(value, str) else value)
     add(np.asarray(scene.world, np.float64))
+    if scene.environment is not None:
+        for f in fields(scene.environment):
+            add(np.asarray(getattr(scene.environment, f.name), np.float64))
     for name in PHOTON_SETTINGS:
         add(getattr(settings, name))
     # the direct-read indirect estimate exists only when final gathering is off

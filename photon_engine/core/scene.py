@@ -199,6 +199,17 @@ class AreaLight:
 LIGHT_TYPES = (PointLight, SpotLight, SunLight, AreaLight)
 
 
+@dataclass(frozen=True)
+class Environment:
+    """The world's image: the radiance arriving from direction d is strength x the equirectangular image
+    (Scene.textures[image]) at frame @ d, with Cycles' layout: the image's centre column looks along the
+    frame's +X, its left edge along -X through +Y... (u = (pi - atan2(y, x)) / 2 pi), its top row up +Z."""
+
+    image: int                  # into Scene.textures
+    strength: np.ndarray        # (3,) the Background node's colour factor times its Strength
+    frame: np.ndarray = field(default_factory=lambda: np.eye(3))   # (3, 3) world -> image directions, orthogonal
+
+
 # --- camera ----------------------------------------------------------------------
 
 @dataclass(frozen=True)
@@ -303,6 +314,7 @@ class Scene:
     film_transparent: bool = False
     textures: Textures = field(default_factory=Textures)
     uv: np.ndarray = None        # (nt, 3, 2) float32 texture coordinates at each corner; None: all zero
+    environment: Environment = None   # the world's image; None: the constant `world` radiance
 
     def __post_init__(self):
         if self.uv is None:
@@ -330,7 +342,8 @@ class Scene:
         return np.flatnonzero(emits[self.material_index])
 
     def has_light(self):
-        return bool(self.lights) or len(self.emissive_triangles()) > 0 or bool(np.any(self.world > 0.0))
+        return (bool(self.lights) or len(self.emissive_triangles()) > 0 or bool(np.any(self.world > 0.0))
+                or self.environment is not None)
 
 
 def empty_scene(**kwargs):
@@ -372,14 +385,15 @@ def validate(scene):
 
     scene = _validate_geometry(scene, warnings)
     scene = _rebase(scene)
-    scene = replace(scene, textures=_validate_textures(scene.textures, warnings))
+    radiant = () if scene.environment is None else (int(scene.environment.image),)
+    scene = replace(scene, textures=_validate_textures(scene.textures, warnings, radiant))
     scene = replace(scene, materials=_validate_materials(scene.materials, warnings, len(scene.textures)))
     scene = replace(scene, lights=tuple(_validate_lights(scene.lights, warnings)))
     world = np.asarray(scene.world, dtype=np.float64)
     if not np.all(np.isfinite(world)) or np.any(world < 0.0):
         warnings.append(f"World: background colour {world.tolist()} is not a finite non-negative colour; using black")
         world = np.zeros(3)
-    scene = replace(scene, world=world)
+    scene = replace(scene, world=world, environment=_validate_environment(scene, warnings))
     if not scene.has_light():
         warnings.append("the scene has no lights (no light objects, no emissive materials, black world): "
                         "the light passes are black")
@@ -517,8 +531,43 @@ def _rebase(scene):
                    camera=shifted(scene.camera, center), origin=np.asarray(scene.origin, np.float64) + center)
 
 
-def _validate_textures(textures, warnings):
-    """Textures with every texel a colour in [0, 1]: they scale reflectances, which must stay within 1."""
+def _validate_environment(scene, warnings):
+    """The world's image as it can be rendered: None (the constant colour) where it cannot."""
+    env = scene.environment
+    if env is None:
+        return None
+    image = int(env.image)
+    if not 0 <= image < len(scene.textures):
+        warnings.append(f"World: its image {image} is not among the scene's {len(scene.textures)} images; "
+                        "using the constant background colour")
+        return None
+    name = scene.textures.names[image]
+    strength = np.asarray(env.strength, np.float64).reshape(-1)
+    strength = np.broadcast_to(strength, (3,)) if strength.size in (1, 3) else np.full(3, np.nan)
+    if not np.all(np.isfinite(strength)) or np.any(strength < 0.0):
+        warnings.append(f"World: the strength {strength.tolist()} of image '{name}' is not a finite non-negative "
+                        "colour; the world is black")
+        return None
+    frame = np.asarray(env.frame, np.float64)
+    if frame.shape != (3, 3) or not np.all(np.isfinite(frame)) or abs(np.linalg.det(frame)) < 1e-12:
+        warnings.append(f"World: the mapping of image '{name}' is not an invertible rotation; using none")
+        frame = np.eye(3)
+    # the rotation nearest the mapping (a mirror stays a mirror): directions keep their solid angle
+    u, _, vt = np.linalg.svd(frame)
+    orthogonal = u @ vt
+    if not np.allclose(frame, orthogonal, atol=1e-6 * max(1.0, np.abs(frame).max())):
+        scale = np.linalg.svd(frame, compute_uv=False)
+        if not np.allclose(scale, scale[0], rtol=1e-6):
+            warnings.append(f"World: the mapping of image '{name}' scales directions unevenly; only its rotation "
+                            "is used")
+    if not np.any(strength > 0.0):
+        return None
+    return replace(env, image=image, strength=strength.copy(), frame=orthogonal)
+
+
+def _validate_textures(textures, warnings, radiant=()):
+    """Textures with every texel a colour in [0, 1]: they scale reflectances, which must stay within 1.
+    The images in `radiant` give radiance (the world's): finite and non-negative, with no upper bound."""
     texels = textures.texels
     if len(textures) == 0 or (np.all(np.isfinite(texels)) and texels.min() >= 0.0 and texels.max() <= 1.0):
         return textures
@@ -530,8 +579,14 @@ def _validate_textures(textures, warnings):
         bad = ~np.isfinite(part)
         if np.any(bad):
             warnings.append(f"Image '{textures.names[image]}': {int(np.count_nonzero(np.any(bad, axis=1)))} texels "
-                            "are not numbers; they are black")
+                            "are not finite numbers; they are black")
             part[bad] = 0.0
+        if image in radiant:
+            if part.min() < 0.0:
+                warnings.append(f"Image '{textures.names[image]}': negative radiance (down to {part.min():.3g}) "
+                                "is black")
+                np.maximum(part, 0.0, out=part)
+            continue
         if part.min() < 0.0 or part.max() > 1.0:
             warnings.append(f"Image '{textures.names[image]}': colours outside [0, 1] (from {part.min():.3g} to "
                             f"{part.max():.3g}) colour a surface's reflectance; clamped to [0, 1]")
@@ -696,7 +751,9 @@ class SceneBuilder:
                              material, len(self._objects) - 1, uv))
         return self
 
-    def build(self, camera=None, lights=(), world=(0.0, 0.0, 0.0), film_transparent=False, rebase=True):
+    def build(self, camera=None, lights=(), world=(0.0, 0.0, 0.0), film_transparent=False, rebase=True,
+              environment=None):
+        """The scene; environment an Environment whose image is one of texture()'s indices, or None."""
         all_pos = [m[0] for m in self._meshes]
         origin = np.zeros(3)
         if rebase and all_pos:
@@ -731,6 +788,7 @@ class SceneBuilder:
             film_transparent=bool(film_transparent),
             textures=Textures.build(self._images),
             uv=cat(uvs, (0, 3, 2), np.float32),
+            environment=environment,
         )
 
 

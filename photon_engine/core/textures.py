@@ -52,6 +52,11 @@ class Textures:
     def nbytes(self):
         return int(self.texels.nbytes + self.bytes.nbytes + self.info.nbytes)
 
+    def linear_pixels(self, image):
+        """Image `image`'s texels (h, w, 3) as linear colours (8-bit sRGB decoded texel by texel)."""
+        values = self.pixels(image)
+        return srgb_to_linear(values) if self.info[image, 5] == 1 else values
+
     def pixels(self, image):
         """Image `image`'s texels (h, w, 3) as stored (floats, or bytes / 255)."""
         offset, w, h, _, _, encoding = (int(x) for x in self.info[image])
@@ -91,6 +96,12 @@ class Textures:
         return Textures(np.ascontiguousarray(np.concatenate(floats), np.float32) if floats else empty.texels,
                         np.ascontiguousarray(np.concatenate(bytes_), np.uint8) if bytes_ else empty.bytes,
                         np.array(info, np.int64).reshape(-1, 6), tuple(names))
+
+
+def srgb_to_linear(x):
+    """The sRGB transfer function's inverse, for numpy (the texel lookup has its compiled form)."""
+    x = np.asarray(x)
+    return np.where(x <= 0.04045, x / 12.92, ((np.maximum(x, 0.0) + 0.055) / 1.055) ** 2.4).astype(np.float32)
 
 
 def missing_image():
