@@ -32,7 +32,8 @@ def main():
     parser.add_argument("--size", type=int, default=256)
     parser.add_argument("--samples", type=int, default=64)
     parser.add_argument("--scenes", nargs="+",
-                        default=["cornell_box", "cornell_spheres", "metal_ring", "depth_of_field", "textured_box"])
+                        default=["cornell_box", "cornell_spheres", "metal_ring", "depth_of_field", "textured_box",
+                                 "glass_in_hdri"])
     args = parser.parse_args()
 
     import bpy

@@ -11,6 +11,9 @@ depth_of_field.blend   the Cornell box through a wide-open six-bladed lens focus
 textured_box.blend     the box with a checker floor (an 8-bit sRGB image) and a striped
                        back wall (a float image, scaled by a Mapping node, from a second
                        UV map), both packed in the file.
+glass_in_hdri.blend    a glass ball and a red box on a white floor lit by an HDRI alone (a
+                       float image packed in the file, turned by a Mapping node): its sun
+                       focuses into a caustic under the ball, its sky fills the shadows.
 compositing.blend      the glass and mirror spheres box, small, whose compositor
                        recombines the passes: caustics boosted, indirect light tinted.
 
@@ -376,6 +379,71 @@ def textured_box(resolution=512, floor_shader=("ShaderNodeBsdfDiffuse", "Color")
     return scene
 
 
+def sky_image(name="Sky", width=256, height=128, sun_elevation=40.0, sun_azimuth=0.0, sun_radiance=120.0,
+              sun_pixels=6):
+    """An equirectangular HDRI as a float image: a sky graded from a pale horizon to blue overhead, a
+    brownish ground, and a sun of sun_pixels x sun_pixels of radiance sun_radiance, at sun_elevation
+    degrees, sun_azimuth degrees from the image's centre (which looks along +X)."""
+    v = (np.arange(height) + 0.5) / height
+    elevation = (v - 0.5) * 180.0
+    up = np.clip(elevation / 90.0, 0.0, 1.0)[:, None]
+    sky = (1.0 - up) * np.array([0.9, 0.95, 1.0]) + up * np.array([0.25, 0.45, 0.9])
+    ground = np.array([0.25, 0.2, 0.15])
+    rows = np.where((elevation > 0.0)[:, None], 0.8 * sky, ground)
+    rgb = np.repeat(rows[:, None, :], width, axis=1)
+    j = int(round((sun_elevation + 90.0) / 180.0 * height - sun_pixels / 2))
+    i = int(round((0.5 - sun_azimuth / 360.0) * width - sun_pixels / 2))
+    rgb[j:j + sun_pixels, i:i + sun_pixels] = sun_radiance
+    image = bpy.data.images.new(name, width, height, float_buffer=True)
+    rgba = np.concatenate([rgb, np.ones((height, width, 1))], axis=2).astype(np.float32)
+    image.pixels.foreach_set(rgba.ravel())
+    image.update()
+    image.pack()
+    return image
+
+
+def hdri_world(scene, image, strength=1.0, rotation_z=0.0):
+    """A world whose Background shows `image` through an Environment Texture, turned about Z by a
+    Mapping node from the Texture Coordinate's Generated output."""
+    world = bpy.data.worlds.new("HDRI")
+    if world.node_tree is None:
+        world.use_nodes = True
+    tree = world.node_tree
+    tree.nodes.clear()
+    out = tree.nodes.new("ShaderNodeOutputWorld")
+    background = tree.nodes.new("ShaderNodeBackground")
+    background.inputs["Strength"].default_value = strength
+    env = tree.nodes.new("ShaderNodeTexEnvironment")
+    env.image = image
+    mapping = tree.nodes.new("ShaderNodeMapping")
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, rotation_z)
+    coordinates = tree.nodes.new("ShaderNodeTexCoord")
+    tree.links.new(coordinates.outputs["Generated"], mapping.inputs["Vector"])
+    tree.links.new(mapping.outputs["Vector"], env.inputs["Vector"])
+    tree.links.new(env.outputs["Color"], background.inputs["Color"])
+    tree.links.new(background.outputs["Background"], out.inputs["Surface"])
+    scene.world = world
+    return world
+
+
+def glass_in_hdri(resolution=512, strength=1.0):
+    """A glass ball and a red box on a white floor under an HDRI's sun and sky; no other light."""
+    scene = reset()
+    scene.name = "Glass in HDRI"
+    floor = diffuse_material("Floor", (0.8, 0.8, 0.8))
+    mesh_object("Floor", [(-6, -6, 0), (6, -6, 0), (6, 6, 0), (-6, 6, 0)], [(0, 1, 2, 3)], floor, scene)
+    sphere_object("Glass Ball", 0.5, (0.3, 0.0, 0.5), glass_material("Glass", 1.5), scene)
+    box_object("Red Box", (0.6, 0.6, 0.6), (-1.0, 0.6, 0.0), math.radians(25.0),
+               diffuse_material("Red", (0.7, 0.1, 0.08)), scene)
+    add_camera(scene, (0.0, -4.5, 1.9), (math.radians(72.0), 0.0, 0.0), lens=40.0)
+    finish(scene, resolution)
+    # the sun 40 degrees up and 50 degrees round from the image's centre, turned on by the Mapping node to
+    # stand behind the ball (110 degrees round from +X: towards +Y, a little to the left), so that the
+    # caustic falls in front of it
+    hdri_world(scene, sky_image(sun_azimuth=50.0), strength, rotation_z=math.radians(-60.0))
+    return scene
+
+
 def compositing(resolution=128, light_power=40.0):
     """The glass and mirror spheres box, small, composited with the caustics boosted and the indirect light tinted."""
     scene = cornell_spheres(resolution, light_power)
@@ -385,7 +453,8 @@ def compositing(resolution=128, light_power=40.0):
 
 
 SAMPLES = {"cornell_box": cornell_box, "cornell_spheres": cornell_spheres, "metal_ring": metal_ring,
-           "depth_of_field": depth_of_field, "textured_box": textured_box, "compositing": compositing}
+           "depth_of_field": depth_of_field, "textured_box": textured_box, "glass_in_hdri": glass_in_hdri,
+           "compositing": compositing}
 
 
 def save(path):

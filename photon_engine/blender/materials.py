@@ -23,6 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import compat
 from ..core.scene import IDENTITY_UV_MAP, TEXTURE_DIFFUSE, TEXTURE_SPECULAR, TEXTURE_TRANSMISSION
 from ..core.textures import missing_image, srgb_to_linear
 
@@ -486,7 +487,8 @@ def world_light(world, warnings, cache=None):
     if world is None:
         return np.zeros(3), None
     tree = world.node_tree
-    if tree is None or not getattr(world, "use_nodes", True):
+    # (before Blender 5.0 a world could hold nodes and not use them; 5.0 always uses them)
+    if tree is None or (compat.VERSION < (5, 0) and not world.use_nodes):
         return np.array(world.color[:3], dtype=np.float64), None
     owner = f"World '{world.name}'"
     output = _output_node(tree, "OUTPUT_WORLD")

@@ -250,13 +250,14 @@ def sample_light(kind, row, emissive, env, g, px, py, pz, nx, ny, nz, u0, u1, u2
         scale = math.pi / cos if cos > 1e-7 else 0.0
         return (wx, wy, wz), FAR, (row[W_RADIANCE] * scale, row[W_RADIANCE + 1] * scale,
                                    row[W_RADIANCE + 2] * scale)
-    # the world's image: u0 picks the image's table or the cosine, (u1, u2) the direction; li = L / the
-    # density of the two strategies together, so that either finds what the other misses
+    # the world's image: half the pixel's stratified pairs go to the image's table, half to the cosine (u0
+    # split in two, so that both halves stay stratified); li = L / the density of the two together, so
+    # that either finds what the other misses
     if u0 < 0.5:
-        wx, wy, wz = cosine_direction(u1, u2, nx, ny, nz)
+        wx, wy, wz = cosine_direction(2.0 * u0, u1, nx, ny, nz)
         p_map = environment.density(row, env, wx, wy, wz)
     else:
-        w, p_map = environment.draw(row, env, u1, u2)
+        w, p_map = environment.draw(row, env, 2.0 * u0 - 1.0, u1)
         wx, wy, wz = w[0], w[1], w[2]
     pdf = 0.5 * (max(_dot(wx, wy, wz, nx, ny, nz), 0.0) * INV_PI + p_map)
     if not pdf > 0.0:

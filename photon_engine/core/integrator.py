@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import direct, environment, film, qmc, sampling, shading, timing
+from . import direct, film, qmc, sampling, shading, timing
 from .camera import RayGenerator
 from .geometry import FAR, Geometry, Surface
 from .lights import World, build_lights
@@ -409,8 +409,7 @@ def surface_terms(ctx, surface, m, c, roughness, wo, map_sample, first, rng, col
 
     # I1 and glossy direct light: one light sample per light, shared by both lobes
     if ctx.lights:
-        u = np.stack([_light_numbers(rng, kind, _use(depth, USE_LIGHTS + 2 * light), columns[need],
-                                     ctx.light_table.rows[light, environment.W_MAP] != 0.0)
+        u = np.stack([_light_numbers(rng, kind, _use(depth, USE_LIGHTS + 2 * light), columns[need])
                       for light, kind in enumerate(ctx.light_table.kinds)], axis=1)
         wi, li, point = direct.sample_direct(ctx.geometry, ctx.light_table, _subset(surface, need), rng, u)
         terms.direct = np.zeros((3, k), np.float32)
@@ -496,13 +495,12 @@ def _use(depth, use):
     return ((depth + 1) << 24) | use
 
 
-def _light_numbers(rng, kind, use, columns, mapped=False):
+def _light_numbers(rng, kind, use, columns):
     """(3, k) numbers for one light's samples (direct.sample_light): the point on its shape from one
     stratified pair; for emissive triangles the pair places the point in the triangle, and the third number
-    picks the triangle; for a world with an image (mapped) the pair gives the direction, and the third
-    number picks the image's table or the cosine."""
-    if kind != direct.EMISSIVE and not (kind == direct.WORLD and mapped):
-        # the third number is the emissive triangles' pick, or the world's choice of its image or the cosine
+    picks the triangle."""
+    if kind != direct.EMISSIVE:
+        # the third number is the emissive triangles' pick alone
         return np.concatenate([rng.pairs(use, columns, 2), np.zeros((1, len(columns)), np.float32)])
     return rng.pairs(use, columns, 3)[[2, 0, 1]]
 
