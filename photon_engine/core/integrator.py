@@ -417,7 +417,8 @@ def surface_terms(ctx, surface, m, c, roughness, wo, map_sample, first, rng, col
         alpha = np.square(roughness).astype(np.float32)
         with timing.timed("shading"):
             direct.reflect_samples(need, point, wi, li, kd, c.specular, alpha, glossy, np.ascontiguousarray(wo),
-                                   surface.ns, surface.ng, terms.direct, g)
+                                   surface.ns, surface.ng, np.ascontiguousarray(m, np.int64), ctx.tables[5],
+                                   ctx.tables[6], ctx.tables[19], terms.direct, g)
         if np.any(glossy):
             terms.glossy = g
 

@@ -9,15 +9,22 @@ A material is the article's triple of reflectances per RGB channel:
 - t, transmission: a dielectric interface (Glass): Fresnel splits it into
   reflection and refraction, which the colour t tints.
 A coat (Principled's dielectric specular layer) lies over the whole diffuse
-base of a material whose `coat` weight is above zero; it reflects a Fresnel
-share F of the light, the rest reaching the base: at a hit d_eff = d (1 - F)
-and s_eff = s + coat F. Since d <= coat for such materials (the exporter makes
-d = coat x base colour), the coefficients never sum above one.
+base of a material whose `coat` weight is above zero; a rough one (the
+material's roughness) reflects the share E of the light arriving from wo
+(its albedo), the rest reaching the base: at a hit d_eff = d (1 - E) and
+s_eff = s + coat F, where F = E / A is the Fresnel reflectance averaged over
+the GGX lobe that wo sees (A the lobe's albedo without Fresnel, which the
+sampled lobe brings itself), as in coat_table. Both are the smooth Fresnel
+F(cos_o) for a smooth coat and much less than it at grazing angles for a
+rough one; light samples weigh the coat's lobe by the Fresnel of each
+microfacet. d_eff is kept within 1 - s_eff - t, so the coefficients never
+sum above one.
 
 Directions are (3, n); `wo` points away from the surface towards where the
 light or ray came from; normals are on the side of wo.
 """
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -179,6 +186,65 @@ def sample_ggx_visible_normal(wo_local, alpha, u1, u2):
     return sampling.normalize(np.stack([alpha * nh[0], alpha * nh[1], np.maximum(nh[2], 1e-7)]))
 
 
+# --- the coat ------------------------------------------------------------------------
+
+# The coat table's nodes: cos(theta_o) and alpha, each from 0 to 1 in equal steps.
+COAT_COSINES = 32
+COAT_ALPHAS = 32
+
+
+@functools.lru_cache(maxsize=64)
+def coat_table(ior):
+    """(2, COAT_COSINES, COAT_ALPHAS) float32: a rough dielectric layer of index `ior` seen at cos(theta_o)
+    = i / (COAT_COSINES - 1) with GGX alpha = j / (COAT_ALPHAS - 1): [0] its albedo E, the integral of
+    F(wo . h) D G / (4 cos_o) over the light's directions; [1] the Fresnel share F = E / A that s_eff and
+    d_eff take, A the same lobe's albedo without Fresnel (the lobe the renderer samples reflects A, so a
+    coat reflects coat x F x A = coat x E). Integrated over 48 x 48 stratified visible normals per node."""
+    k = 48
+    grid = (np.arange(k) + 0.5) / k
+    u1, u2 = (x.ravel() for x in np.meshgrid(grid, grid, indexing="ij"))
+    cos_o = np.maximum(np.linspace(0.0, 1.0, COAT_COSINES), 1e-3)
+    table = np.empty((2, COAT_COSINES, COAT_ALPHAS), np.float64)
+    for j, alpha in enumerate(np.linspace(0.0, 1.0, COAT_ALPHAS)):
+        smooth = fresnel_dielectric(cos_o, np.float64(ior)).astype(np.float64)
+        if alpha < SMOOTH_ROUGHNESS ** 2:
+            table[0, :, j] = table[1, :, j] = smooth
+            continue
+        wo = np.repeat(np.stack([np.sqrt(1.0 - cos_o ** 2), np.zeros_like(cos_o), cos_o]), k * k, axis=1)
+        a = np.full(wo.shape[1], alpha)
+        h = sample_ggx_visible_normal(wo, a, np.tile(u1, COAT_COSINES), np.tile(u2, COAT_COSINES))
+        cos_oh = np.maximum(dot(wo, h), 0.0)
+        cos_i = (2.0 * cos_oh * h - wo)[2]
+        g = np.where(cos_i > 0.0, ggx_g1(cos_i, a), 0.0)
+        f = fresnel_dielectric(cos_oh, np.float64(ior)).astype(np.float64)
+        albedo = (f * g).reshape(COAT_COSINES, -1).mean(axis=1)
+        lobe = g.reshape(COAT_COSINES, -1).mean(axis=1)
+        table[0, :, j] = albedo
+        table[1, :, j] = np.where(lobe > 0.0, albedo / np.maximum(lobe, 1e-30), smooth)
+    return table.astype(np.float32)
+
+
+def coat_tables(materials):
+    """(m, 2, COAT_COSINES, COAT_ALPHAS) float32: coat_table of each material's coat_ior (zeros without a coat)."""
+    out = np.zeros((max(len(materials.coat), 1), 2, COAT_COSINES, COAT_ALPHAS), np.float32)
+    for i in np.flatnonzero(np.asarray(materials.coat) > 0.0):
+        out[i] = coat_table(float(materials.coat_ior[i]))
+    return out
+
+
+def coat_lookup(tables, m, cos_o, alpha, which=1):
+    """Entry `which` of coat_tables (0: E, 1: F) for materials m (k,) at cos_o, alpha (k,), bilinear."""
+    x = np.clip(np.asarray(cos_o, np.float64), 0.0, 1.0) * (COAT_COSINES - 1)
+    y = np.clip(np.asarray(alpha, np.float64), 0.0, 1.0) * (COAT_ALPHAS - 1)
+    i = np.minimum(np.floor(x).astype(np.int64), COAT_COSINES - 2)
+    j = np.minimum(np.floor(y).astype(np.int64), COAT_ALPHAS - 2)
+    fx, fy = x - i, y - j
+    t = tables[m, which]
+    k = np.arange(len(i))
+    return ((1 - fx) * (1 - fy) * t[k, i, j] + fx * (1 - fy) * t[k, i + 1, j] + (1 - fx) * fy * t[k, i, j + 1]
+            + fx * fy * t[k, i + 1, j + 1])
+
+
 # --- coefficients at hits ----------------------------------------------------------------
 
 @dataclass
@@ -190,16 +256,20 @@ class Coefficients:
     transmission: np.ndarray
 
 
-def coefficients(materials, m, cos_o):
-    """d_eff, s_eff, t_eff for material indices m (k,) seen at cos(theta_o) = cos_o (k,)."""
+def coefficients(materials, m, cos_o, roughness=None):
+    """d_eff, s_eff, t_eff for material indices m (k,) seen at cos(theta_o) = cos_o (k,), with the specular
+    roughness (k,) at the hits (None: the materials' own)."""
     d = gather(materials.diffuse_t, m)
     s = gather(materials.specular_t, m)
     t = gather(materials.transmission_t, m)
     coat = np.take(materials.coat, m)
     if np.any(coat > 0.0):
-        f = np.where(coat > 0.0, fresnel_dielectric(cos_o, np.take(materials.coat_ior, m)), 0.0)
-        d = d * (1.0 - f)
+        rough = np.take(materials.roughness, m) if roughness is None else np.asarray(roughness)
+        tables, alpha = coat_tables(materials), rough.astype(np.float64) ** 2
+        e = np.where(coat > 0.0, coat_lookup(tables, m, cos_o, alpha, 0), 0.0).astype(np.float32)
+        f = np.where(coat > 0.0, coat_lookup(tables, m, cos_o, alpha, 1), 0.0).astype(np.float32)
         s = s + coat * f
+        d = np.where(coat > 0.0, np.minimum(d * (1.0 - e), np.maximum(1.0 - s - t, 0.0)), d)
     return Coefficients(d, s, t)
 
 

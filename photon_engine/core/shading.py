@@ -13,7 +13,7 @@ Tables are passed as tuples (Geometry.tables, material_tables): per triangle v0,
 specular, transmission (3, m), roughness, ior, coat, coat_ior (m,), texture, texture_use (m,) and
 uv_map (6, m), then the textures' info, float and byte texels and the triangles' uv (nt, 3, 2), and
 per material normal_texture, normal_strength (m,) and normal_uv_map (6, m), roughness_texture (m,) and
-roughness_uv_map (6, m). Random numbers come in from the
+roughness_uv_map (6, m), and the coats' tables (m, 2, cosines, alphas: materials.coat_tables). Random numbers come in from the
 caller's stream (four per hit), so a batch's result depends on its seed alone.
 """
 
@@ -23,7 +23,9 @@ import numpy as np
 
 from .geometry import OFFSET_SCALE
 from .jit import kernel
-from .materials import LOBE_DIFFUSE, LOBE_NONE, LOBE_SPECULAR, LOBE_TRANSMISSION, SMOOTH_ROUGHNESS
+from . import materials as materials_module
+from .materials import (COAT_ALPHAS, COAT_COSINES, LOBE_DIFFUSE, LOBE_NONE, LOBE_SPECULAR, LOBE_TRANSMISSION,
+                        SMOOTH_ROUGHNESS)
 from .scene import TEXTURE_DIFFUSE, TEXTURE_SPECULAR, TEXTURE_TRANSMISSION
 from .texels import sample
 from .textures import Textures
@@ -50,7 +52,8 @@ def material_tables(materials, textures=None, uv=None):
             np.ascontiguousarray(materials.normal_strength, np.float32),
             np.ascontiguousarray(materials.normal_uv_map.T, np.float32),
             np.ascontiguousarray(materials.roughness_texture, np.int32),
-            np.ascontiguousarray(materials.roughness_uv_map.T, np.float32))
+            np.ascontiguousarray(materials.roughness_uv_map.T, np.float32),
+            materials_module.coat_tables(materials))
 
 
 def scene_material_tables(scene):
@@ -164,18 +167,43 @@ def fresnel(cos_i, eta):
 
 
 @kernel(inline="always")
-def coefficients_at(mt, m, cos_o):
-    """d, s, t (three 3-tuples) of material m seen at cos(theta_o) (materials.coefficients: a coat's Fresnel
-    share moves from the diffuse base to the specular part)."""
-    diffuse, specular, transmission, coat, coat_ior = mt[0], mt[1], mt[2], mt[5], mt[6]
+def coat_share(tables, m, cos_o, alpha, which):
+    """Entry `which` of material m's coat table (materials.coat_table: 0 the albedo E, 1 the Fresnel share F)
+    at cos(theta_o) and GGX alpha, bilinear."""
+    x = min(max(cos_o, 0.0), 1.0) * (COAT_COSINES - 1)
+    y = min(max(alpha, 0.0), 1.0) * (COAT_ALPHAS - 1)
+    i = min(int(x), COAT_COSINES - 2)
+    j = min(int(y), COAT_ALPHAS - 2)
+    fx, fy = x - i, y - j
+    return ((1.0 - fx) * (1.0 - fy) * tables[m, which, i, j] + fx * (1.0 - fy) * tables[m, which, i + 1, j]
+            + (1.0 - fx) * fy * tables[m, which, i, j + 1] + fx * fy * tables[m, which, i + 1, j + 1])
+
+
+@kernel(inline="always")
+def coated(mt, m, cos_o, rough, d, s, t):
+    """d, s of material m under its coat, seen at cos(theta_o) with specular roughness `rough`
+    (materials.coefficients: the base keeps 1 - E of the light, the coat's lobe takes the Fresnel share F,
+    and d + s + t stays within 1)."""
+    c = mt[5][m]
+    if c > 0.0:
+        alpha = rough * rough
+        e = coat_share(mt[19], m, cos_o, alpha, 0)
+        f = coat_share(mt[19], m, cos_o, alpha, 1)
+        s = (s[0] + c * f, s[1] + c * f, s[2] + c * f)
+        d = (min(d[0] * (1.0 - e), max(1.0 - s[0] - t[0], 0.0)), min(d[1] * (1.0 - e), max(1.0 - s[1] - t[1], 0.0)),
+             min(d[2] * (1.0 - e), max(1.0 - s[2] - t[2], 0.0)))
+    return d, s
+
+
+@kernel(inline="always")
+def coefficients_at(mt, m, cos_o, rough):
+    """d, s, t (three 3-tuples) of material m seen at cos(theta_o) with specular roughness `rough`
+    (materials.coefficients)."""
+    diffuse, specular, transmission = mt[0], mt[1], mt[2]
     d = (diffuse[0, m], diffuse[1, m], diffuse[2, m])
     s = (specular[0, m], specular[1, m], specular[2, m])
     t = (transmission[0, m], transmission[1, m], transmission[2, m])
-    c = coat[m]
-    if c > 0.0:
-        f = fresnel(max(cos_o, 0.0), coat_ior[m])
-        d = (d[0] * (1.0 - f), d[1] * (1.0 - f), d[2] * (1.0 - f))
-        s = (s[0] + c * f, s[1] + c * f, s[2] + c * f)
+    d, s = coated(mt, m, cos_o, rough, d, s, t)
     return d, s, t
 
 
@@ -358,7 +386,15 @@ def material_hit(g, mt, material_index, prim, u, v, dx, dy, dz):
     m = material_index[prim]
     if mt[14][m] >= 0:
         sx, sy, sz = normal_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front)
-    cd, cs, ct = coefficients_at(mt, m, -_dot(dx, dy, dz, sx, sy, sz))
+    rough = mt[3][m]
+    if mt[17][m] >= 0:
+        r, gr, b = texture_sample(mt, m, mt[17][m], mt[18], prim, u, v)
+        # a colour read as a number, as Blender converts it: its luminance
+        rough = np.float32(min(max(0.2126 * r + 0.7152 * gr + 0.0722 * b, 0.0), 1.0))
+    diffuse, specular, transmission = mt[0], mt[1], mt[2]
+    cd = (diffuse[0, m], diffuse[1, m], diffuse[2, m])
+    cs = (specular[0, m], specular[1, m], specular[2, m])
+    ct = (transmission[0, m], transmission[1, m], transmission[2, m])
     image = mt[7][m]
     if image >= 0:
         r, gr, b = texture_at(mt, m, image, prim, u, v)
@@ -369,11 +405,8 @@ def material_hit(g, mt, material_index, prim, u, v, dx, dy, dz):
             cs = (cs[0] * r, cs[1] * gr, cs[2] * b)
         if use & TEXTURE_TRANSMISSION:
             ct = (ct[0] * r, ct[1] * gr, ct[2] * b)
-    rough = mt[3][m]
-    if mt[17][m] >= 0:
-        r, gr, b = texture_sample(mt, m, mt[17][m], mt[18], prim, u, v)
-        # a colour read as a number, as Blender converts it: its luminance
-        rough = np.float32(min(max(0.2126 * r + 0.7152 * gr + 0.0722 * b, 0.0), 1.0))
+    # the coat over what the texture coloured: a dielectric's reflection takes no base colour
+    cd, cs = coated(mt, m, -_dot(dx, dy, dz, sx, sy, sz), rough, cd, cs, ct)
     return px, py, pz, gx, gy, gz, sx, sy, sz, front, m, cd, cs, ct, rough
 
 

@@ -63,21 +63,25 @@ def compare(ours, theirs, size=BLOCK):
     return m1, m2, z
 
 
+def assert_direct_matches(bpy, scene, tmp_path, our_samples=64, cycles_samples=128):
+    """Our Direct pass against Cycles' Diffuse Direct x Color: the means within 2%, and per block the
+    difference is noise (|z| beyond 4.5 has odds of 7e-6 per block, and the spread of z is that of noise,
+    not of a bias that grows with brightness). Returns (ours, theirs, z of the lit blocks)."""
+    ours = two_renders(bpy, scene, tmp_path, "PHOTON_MAP", samples=our_samples)
+    theirs = two_renders(bpy, scene, tmp_path, "CYCLES", samples=cycles_samples)
+    m1, m2, z = compare(ours, theirs)
+    assert np.mean(ours) == pytest.approx(np.mean(theirs), rel=0.02)
+    lit = (m1.mean(-1) > 1e-3) | (m2.mean(-1) > 1e-3)
+    assert lit.sum() >= 32                  # enough blocks to judge by
+    worst = np.abs(z[lit]).max()
+    assert worst < 4.5 and np.mean(z[lit] ** 2) < 2.0, (worst, np.mean(z[lit] ** 2))
+    return ours, theirs, lit
+
+
 def test_cornell_box_direct_light_matches_cycles(bpy, tmp_path):
     scene = make_samples.cornell_box(resolution=128)
-    ours = two_renders(bpy, scene, tmp_path, "PHOTON_MAP", samples=64)
-    theirs = two_renders(bpy, scene, tmp_path, "CYCLES", samples=128)
-    m1, m2, z = compare(ours, theirs)
-    mean_ours = np.mean(ours[0] + ours[1]) / 2
-    mean_cycles = np.mean(theirs[0] + theirs[1]) / 2
-    assert mean_ours == pytest.approx(mean_cycles, rel=0.02)
-    # Per 8x8 block, the difference is noise: |z| beyond 4.5 has odds of 7e-6 per block.
-    lit = (m1.mean(-1) > 1e-3) | (m2.mean(-1) > 1e-3)
+    _, _, lit = assert_direct_matches(bpy, scene, tmp_path)
     assert lit.sum() > 100
-    worst = np.abs(z[lit]).max()
-    assert worst < 4.5, f"block z-scores up to {worst:.1f}"
-    # and the spread of z is that of noise, not of a bias that grows with brightness
-    assert np.mean(z[lit] ** 2) < 2.0
 
 
 def light_plane(bpy, kind, **props):

@@ -118,16 +118,10 @@ def test_the_bokeh_of_a_ball_out_of_focus_is_the_bladed_oval_cycles_renders(bpy,
 def test_the_box_through_a_wide_lens_has_the_direct_light_cycles_gives_it(bpy, tmp_path):
     """The depth_of_field sample (the box focused on the short box at f/0.2): per 8 x 8 block of the
     direct light, the two engines differ by their noise alone, blurred walls and edges included."""
-    from test_against_cycles import two_renders
+    from test_against_cycles import assert_direct_matches, two_renders
     scene = make_samples.depth_of_field(resolution=128)
-    ours = two_renders(bpy, scene, tmp_path, "PHOTON_MAP", samples=64)
-    theirs = two_renders(bpy, scene, tmp_path, "CYCLES", samples=128)
-    m1, m2, z = compare(ours, theirs)
-    assert np.mean(ours) == pytest.approx(np.mean(theirs), rel=0.02)
-    lit = (m1.mean(-1) > 1e-3) | (m2.mean(-1) > 1e-3)
+    _, theirs, lit = assert_direct_matches(bpy, scene, tmp_path)
     assert lit.sum() > 100
-    assert np.abs(z[lit]).max() < 4.5
-    assert np.mean(z[lit] ** 2) < 2.0
     # against the same box through a pinhole, the blur shows: the comparison can fail
     scene.camera.data.dof.use_dof = False
     pinhole = two_renders(bpy, scene, tmp_path, "PHOTON_MAP", samples=64)

@@ -6,7 +6,7 @@ import pytest
 import blend
 import make_samples
 from scenes import block_means
-from test_against_cycles import assert_combined_matches, combined_blocks, compare, two_renders
+from test_against_cycles import assert_combined_matches, assert_direct_matches, combined_blocks, two_renders
 
 pytestmark = [pytest.mark.blender]
 
@@ -56,12 +56,7 @@ def test_generated_and_object_coordinates_place_the_textures_as_cycles_places_th
     scene = make_samples.textured_box(resolution=96)
     coordinates_from(bpy.data.materials["Checker Floor"], "Object")
     coordinates_from(bpy.data.materials["Striped Wall"], "Generated")
-    ours = two_renders(bpy, scene, tmp_path, "PHOTON_MAP", samples=64)
-    theirs = two_renders(bpy, scene, tmp_path, "CYCLES", samples=128)
-    m1, m2, z = compare(ours, theirs)
-    lit = (m1.mean(-1) > 1e-3) | (m2.mean(-1) > 1e-3)
-    assert np.mean(ours) == pytest.approx(np.mean(theirs), rel=0.02)
-    assert np.abs(z[lit]).max() < 4.5 and np.mean(z[lit] ** 2) < 2.0, (np.abs(z[lit]).max(), np.mean(z[lit] ** 2))
+    assert_direct_matches(bpy, scene, tmp_path)
 
 
 def test_a_missing_image_shows_magenta_with_a_warning_naming_it(bpy, tmp_path):
@@ -89,13 +84,7 @@ def test_the_textured_box_has_the_direct_light_and_brightness_cycles_gives_it(bp
     """Per 8 x 8 block of direct light the engines differ by their noise alone, checker and stripes
     included; the whole image's brightness (the photons off the textures included) agrees within 2%."""
     scene = make_samples.textured_box(resolution=128)
-    ours = two_renders(bpy, scene, tmp_path, "PHOTON_MAP", samples=64)
-    theirs = two_renders(bpy, scene, tmp_path, "CYCLES", samples=128)
-    m1, m2, z = compare(ours, theirs)
-    lit = (m1.mean(-1) > 1e-3) | (m2.mean(-1) > 1e-3)
-    assert np.mean(ours) == pytest.approx(np.mean(theirs), rel=0.02)
-    assert np.abs(z[lit]).max() < 4.5
-    assert np.mean(z[lit] ** 2) < 2.0
+    assert_direct_matches(bpy, scene, tmp_path)
     scene.photon_map.global_photons, scene.photon_map.final_gather_rays = 200_000, 4
     # per 4 x 4 block, within both engines' noise and the photon map's blur, as for the plain box
     # (measured: 0.024 against noise of 0.021 and 0.009)

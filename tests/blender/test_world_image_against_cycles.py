@@ -8,7 +8,7 @@ import pytest
 
 import blend
 import make_samples
-from test_against_cycles import assert_combined_matches, combined_blocks, compare, two_renders
+from test_against_cycles import assert_combined_matches, assert_direct_matches, combined_blocks
 
 pytestmark = [pytest.mark.blender]
 
@@ -59,13 +59,7 @@ def test_other_world_nodes_are_named_and_the_background_colour_is_kept(bpy):
 def test_direct_light_from_the_world_image_matches_cycles(bpy, tmp_path):
     """The floor, the box and the ball's shadow under the HDRI's sun and sky: the image's orientation, its
     sampling and its strength, pixel block by block against Cycles' Diffuse Direct x Color."""
-    scene = make_samples.glass_in_hdri(resolution=64)
-    ours = two_renders(bpy, scene, tmp_path, "PHOTON_MAP", samples=64)
-    theirs = two_renders(bpy, scene, tmp_path, "CYCLES", samples=128)
-    m1, m2, z = compare(ours, theirs)
-    lit = (m1.mean(-1) > 1e-3) | (m2.mean(-1) > 1e-3)
-    assert np.mean(ours) == pytest.approx(np.mean(theirs), rel=0.02)
-    assert np.abs(z[lit]).max() < 4.5 and np.mean(z[lit] ** 2) < 2.0, (np.abs(z[lit]).max(), np.mean(z[lit] ** 2))
+    assert_direct_matches(bpy, make_samples.glass_in_hdri(resolution=64), tmp_path)
 
 
 def test_glass_in_hdri_combined_matches_cycles(bpy, tmp_path):

@@ -1,0 +1,57 @@
+"""The Principled BSDF's dielectric layer over its diffuse base, against Cycles: a rough coat reflects far
+less than the smooth Fresnel of the view direction at grazing angles, and what it reflects depends on each
+microfacet's angle to the light."""
+
+import math
+
+import numpy as np
+import pytest
+
+import blend
+import make_samples
+
+pytestmark = [pytest.mark.blender]
+
+
+def grazing_floor(bpy, roughness, sun_tilt):
+    """A large white Principled floor seen from 1 m up, 10 degrees below the horizon at the view's centre,
+    under a sharp sun tilted sun_tilt degrees about X (45: behind the camera, -60: ahead of it)."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    material = make_samples.node_material("Coated White", "ShaderNodeBsdfPrincipled")
+    bsdf = next(n for n in material.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
+    bsdf.inputs["Base Color"].default_value = (0.8, 0.8, 0.8, 1.0)
+    bsdf.inputs["Roughness"].default_value = roughness
+    blend.add_plane(bpy, scene, size=60.0, material=material)
+    blend.add_camera(bpy, scene, location=(0.0, -3.0, 1.0), rotation=(math.radians(80.0), 0.0, 0.0), lens=24.0)
+    blend.add_light(bpy, scene, "SUN", location=(0.0, 0.0, 5.0), rotation=(math.radians(sun_tilt), 0.0, 0.0),
+                    energy=3.0, angle=0.0)
+    make_samples.black_world(scene)
+    blend.small_render(scene, 48, 48)
+    layer = scene.view_layers[0]
+    layer.use_pass_glossy_direct = layer.use_pass_glossy_color = True
+    return scene
+
+
+@pytest.mark.parametrize("roughness, sun_tilt", [(0.5, 45.0), (0.8, 45.0), (0.3, -70.0), (0.6, -60.0)])
+def test_a_rough_coat_over_a_diffuse_base_reflects_as_in_cycles_at_every_angle(bpy, tmp_path, roughness,
+                                                                                 sun_tilt):
+    """Per band of rows from the horizon down (views 2 to 25 degrees above the floor): the diffuse base's
+    direct light within 2.5%, the coat's within 8% (Cycles' Multiscatter GGX returns the energy a single
+    scattering lobe loses at high roughness; ours does not), their sum within 2.5%."""
+    scene = grazing_floor(bpy, roughness, sun_tilt)
+    blend.use_cycles(scene, 64, seed=1, bounces=0)
+    theirs = blend.render_passes(bpy, scene, tmp_path / "cycles.exr", "CYCLES")
+    scene.photon_map.samples = 16
+    scene.photon_map.global_photons, scene.photon_map.final_gather_rays = 20_000, 1
+    ours = blend.render_passes(bpy, scene, tmp_path / "ours.exr")
+    diffuse = (theirs["Diffuse Direct"] * theirs["Diffuse Color"])[..., :3]
+    glossy = (theirs["Glossy Direct"] * theirs["Glossy Color"])[..., :3]
+    floor = theirs["Diffuse Color"][..., 0].mean(axis=1) > 0.5        # rows that see the floor only
+    assert floor.sum() >= 20
+    for rows in np.array_split(np.flatnonzero(floor), 4):
+        band = lambda image: float(image[rows].mean())
+        assert band(ours["Direct"][..., :3]) == pytest.approx(band(diffuse), rel=0.025)
+        assert band(ours["Specular"][..., :3]) == pytest.approx(band(glossy), rel=0.08)
+        assert band(ours["Direct"][..., :3] + ours["Specular"][..., :3]) == pytest.approx(
+            band(diffuse + glossy), rel=0.025)
