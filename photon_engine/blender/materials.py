@@ -23,7 +23,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import compat
+from . import color_nodes, compat
+from .color_nodes import source as _source
 from ..core.scene import IDENTITY_UV_MAP, TEXTURE_DIFFUSE, TEXTURE_SPECULAR, TEXTURE_TRANSMISSION
 from ..core.textures import missing_image, srgb_to_linear
 
@@ -113,14 +114,19 @@ def image_pixels(image, owner, warnings, cache=None):
     return result
 
 
-def linear_mean(pixels, encoding):
-    """The mean linear colour (3,) of pixels as image_pixels gives them."""
-    values = pixels.reshape(-1, 3).astype(np.float64)
+def linear_pixels(pixels, encoding):
+    """Linear colours (h, w, 3) float64 of pixels as image_pixels gives them."""
+    values = np.asarray(pixels, np.float64)
     if encoding != "LINEAR":
         values = values / 255.0
     if encoding == "SRGB_BYTES":
-        values = srgb_to_linear(values)
-    return values.mean(axis=0)
+        values = srgb_to_linear(values).astype(np.float64)
+    return values
+
+
+def linear_mean(pixels, encoding):
+    """The mean linear colour (3,) of pixels as image_pixels gives them."""
+    return linear_pixels(pixels, encoding).reshape(-1, 3).mean(axis=0)
 
 
 def _mapping(node, material_name, warnings):
@@ -155,18 +161,6 @@ def _compose(outer, inner):
     return (a * p + b * s, a * q + b * t, a * r + b * u + c, d * p + e * s, d * q + e * t, d * r + e * u + f)
 
 
-def _source(socket):
-    """(node, output socket) that feeds `socket` through any reroutes; (None, None) when unlinked."""
-    if socket is None or not socket.is_linked:
-        return None, None
-    link = socket.links[0]
-    while link.from_node.type == "REROUTE":
-        if not link.from_node.inputs[0].is_linked:
-            return None, None
-        link = link.from_node.inputs[0].links[0]
-    return link.from_node, link.from_socket
-
-
 def _coordinates(socket, material_name, warnings):
     """(what the coordinates are, UV map name, affine map) of what feeds an Image Texture's Vector input:
     "UV" with the map's name ("" for the mesh's active render UV map), or "GENERATED" or "OBJECT" (the
@@ -196,15 +190,35 @@ def _coordinates(socket, material_name, warnings):
 
 
 def texture_of(socket, material_name, warnings, cache=None):
-    """The TextureRef of the Image Texture node linked to colour input `socket`, or None (with a warning
-    when something else drives it)."""
+    """The TextureRef of the Image Texture node linked to input `socket`, directly or through colour nodes
+    (color_nodes: the chain evaluated per texel into an image of its own), or None (with a warning when
+    something else drives it)."""
     node = _linked_node(socket)
     if node is None:
         return None
-    if node.type != "TEX_IMAGE":
+    if node.type == "TEX_IMAGE":
+        return _image_texture(node, material_name, warnings, cache)
+    if node.type not in color_nodes.SUPPORTED:
         warnings.append(f"Material '{material_name}': the input '{socket.name}' is driven by a {node.bl_label} "
                         "node, which Photon Map does not evaluate; using the socket's own value")
         return None
+    try:
+        image = color_nodes.image_node(socket)
+        base = _image_texture(image, material_name, warnings, cache)
+        pixels = color_nodes.evaluate(socket, image, linear_pixels(base.pixels, base.encoding))
+    except color_nodes.Unsupported as error:
+        warnings.append(f"Material '{material_name}': the input '{socket.name}' is driven through {error}, "
+                        "which Photon Map does not evaluate; using the socket's own value")
+        return None
+    pixels = color_nodes.as_color(pixels)
+    if pixels.ndim != 3:          # a chain that ends in constants alone
+        pixels = np.broadcast_to(pixels, (1, 1, 3))
+    key = ("nodes", base.key, material_name, socket.node.name, socket.identifier)
+    return base._replace(key=key, pixels=np.ascontiguousarray(pixels, np.float32), encoding="LINEAR")
+
+
+def _image_texture(node, material_name, warnings, cache):
+    """The TextureRef of an Image Texture node."""
     image = node.image
     owner = f"Material '{material_name}'"
     pixels, encoding = image_pixels(image, owner, warnings, cache)
@@ -225,9 +239,10 @@ def _color(node, name, material_name, warnings, cache):
     gives the colour."""
     socket = node.inputs.get(name)
     if socket is not None and socket.is_linked:
-        texture = texture_of(socket, material_name, warnings, cache)
+        texture = texture_of(socket, material_name, warnings, cache)    # (which names what it cannot read)
         if texture is not None:
             return (1.0, 1.0, 1.0), texture
+        return _rgb(socket.default_value), None
     return _rgb(_value(node, name, material_name, warnings)), None
 
 
@@ -237,7 +252,8 @@ def _number(node, name, material_name, warnings, cache, default):
     socket = node.inputs.get(name)
     if socket is not None and socket.is_linked:
         source, _ = _source(socket)
-        if source is not None and source.type == "TEX_IMAGE":
+        if source is not None and (source.type == "TEX_IMAGE" or source.type in color_nodes.SUPPORTED):
+            # (texture_of names what it cannot read)
             return float(socket.default_value), texture_of(socket, material_name, warnings, cache)
     return float(_value(node, name, material_name, warnings, default)), None
 
