@@ -301,6 +301,7 @@ def material_row(material, warnings, cache=None):
     if row.get("normal_texture") is None:
         row.pop("normal_texture", None)
         row.pop("normal_strength", None)
+        row.pop("bump_distance", None)
     if row.get("roughness_texture") is None:
         row.pop("roughness_texture", None)
     return row
@@ -309,31 +310,62 @@ def material_row(material, warnings, cache=None):
 def _blank():
     return dict(diffuse=_ZERO, specular=_ZERO, transmission=_ZERO, emission=_ZERO, ior=1.5, roughness=0.0,
                 coat=0.0, coat_ior=1.5, texture=None, texture_use=0, normal_texture=None, normal_strength=1.0,
+                bump_distance=0.0,
                 roughness_texture=None)
 
 
 def _normal_map(node, material_name, warnings, cache):
-    """(TextureRef, strength) of the tangent-space Normal Map node with an Image Texture that drives the
-    shader's Normal input, or (None, 1) (with a warning for what else drives it)."""
+    """(TextureRef, strength, bump distance) of what bends the shader's Normal input: a tangent-space Normal
+    Map node with an Image Texture (distance 0), or a Bump node whose Height an Image Texture gives
+    (through colour nodes or not; the distance negative when inverted); or (None, 1, 0), with a warning for
+    what else drives it."""
+    nothing = None, 1.0, 0.0
     source, _ = _source(node.inputs.get("Normal"))
     if source is None:
-        return None, 1.0
+        return nothing
+    if source.type == "BUMP":
+        return _bump(source, material_name, warnings, cache)
     if source.type != "NORMAL_MAP":
         warnings.append(f"Material '{material_name}': the shading normal from a {source.bl_label} node is not "
                         "evaluated; using the surface's own normal")
-        return None, 1.0
+        return nothing
     if source.space != "TANGENT":
         warnings.append(f"Material '{material_name}': a normal map in {source.space.title()} space is not "
                         "supported (only Tangent Space); using the surface's own normal")
-        return None, 1.0
+        return nothing
     texture = texture_of(source.inputs.get("Color"), material_name, warnings, cache)
     if texture is None:
-        return None, 1.0
+        return nothing
     if source.uv_map and texture.uv_layer and source.uv_map != texture.uv_layer:
         warnings.append(f"Material '{material_name}': the normal map's tangents follow UV map '{source.uv_map}' "
                         f"and its image reads '{texture.uv_layer}'; Photon Map uses '{texture.uv_layer}' for both")
     strength = float(_value(source, "Strength", material_name, warnings, 1.0))
-    return texture, strength
+    return texture, strength, 0.0
+
+
+def _bump(node, material_name, warnings, cache):
+    """_normal_map's reading of a Bump node."""
+    nothing = None, 1.0, 0.0
+    if node.inputs.get("Normal") is not None and node.inputs["Normal"].is_linked:
+        warnings.append(f"Material '{material_name}': the Bump node's own Normal input is not evaluated; it "
+                        "bumps the surface's normal")
+    height = node.inputs.get("Height")
+    if height is None or not height.is_linked:
+        return nothing                                  # a constant height bends nothing
+    texture = texture_of(height, material_name, warnings, cache)
+    if texture is None:
+        return nothing
+    if texture.coordinates != "UV":
+        warnings.append(f"Material '{material_name}': a bump map at {texture.coordinates.title()} coordinates "
+                        "is not supported (only UV maps); using the surface's own normal")
+        return nothing
+    strength = float(min(max(_value(node, "Strength", material_name, warnings, 1.0), 0.0), 1.0))
+    distance = float(_value(node, "Distance", material_name, warnings, 1.0))
+    if getattr(node, "invert", False):
+        distance = -distance
+    if distance == 0.0 or strength == 0.0:
+        return nothing
+    return texture, strength, distance
 
 
 def _scale(c, k):
@@ -438,15 +470,16 @@ def shader_row(node, material_name, warnings, cache=None):
             if len({p["normal_texture"].key for _, p in normals}) > 1:
                 warnings.append(f"Material '{material_name}': a Mix or Add Shader joins shaders with different "
                                 f"normal maps; Photon Map uses '{part['normal_texture'].name}' for both")
-            row.update(normal_texture=part["normal_texture"], normal_strength=part["normal_strength"])
+            row.update(normal_texture=part["normal_texture"], normal_strength=part["normal_strength"],
+                       bump_distance=part["bump_distance"])
     else:
         color_socket = node.inputs.get("Color") or node.inputs.get("Base Color")
         row["diffuse"] = _rgb(color_socket.default_value) if color_socket is not None else (0.8, 0.8, 0.8)
         warnings.append(f"Material '{material_name}': the {node.bl_label} shader is not supported; "
                         "rendering it as a diffuse surface of its colour")
     if kind not in ("MIX_SHADER", "ADD_SHADER") and node.inputs.get("Normal") is not None:
-        texture, strength = _normal_map(node, material_name, warnings, cache)
-        row.update(normal_texture=texture, normal_strength=strength)
+        texture, strength, distance = _normal_map(node, material_name, warnings, cache)
+        row.update(normal_texture=texture, normal_strength=strength, bump_distance=distance)
     return row
 
 

@@ -57,6 +57,10 @@ class Materials:
     normal_texture: np.ndarray = None   # (m,) int32
     normal_strength: np.ndarray = None  # (m,) float32
     normal_uv_map: np.ndarray = None    # (m, 6) float32
+    # Where bump_distance is not 0, the normal texture is a height map instead, bumped as Blender's Bump node
+    # does: the normal tilts against the height's surface gradient times this distance (scene units; the
+    # Bump node's Distance, negative when inverted), blended in by normal_strength.
+    bump_distance: np.ndarray = None    # (m,) float32
     # A roughness texture: the image (-1 none) whose luminance is the specular lobes' roughness.
     roughness_texture: np.ndarray = None  # (m,) int32
     roughness_uv_map: np.ndarray = None   # (m, 6) float32
@@ -67,7 +71,7 @@ class Materials:
         defaults = dict(texture=np.full(m, -1, np.int32), texture_use=np.zeros(m, np.int32), uv_map=identity,
                         normal_texture=np.full(m, -1, np.int32), normal_strength=np.ones(m, np.float32),
                         normal_uv_map=identity.copy(), roughness_texture=np.full(m, -1, np.int32),
-                        roughness_uv_map=identity.copy())
+                        roughness_uv_map=identity.copy(), bump_distance=np.zeros(m, np.float32))
         for name, value in defaults.items():
             if getattr(self, name) is None:
                 object.__setattr__(self, name, value)
@@ -90,6 +94,7 @@ class Materials:
             normal_strength=np.array([r.get("normal_strength", 1.0) for r in rows], np.float32).reshape(len(rows)),
             normal_uv_map=np.array([r.get("normal_uv_map", IDENTITY_UV_MAP) for r in rows],
                                    np.float32).reshape(len(rows), 6),
+            bump_distance=np.array([r.get("bump_distance", 0.0) for r in rows], np.float32).reshape(len(rows)),
             roughness_texture=np.array([r.get("roughness_texture", -1) for r in rows],
                                        np.int32).reshape(len(rows)),
             roughness_uv_map=np.array([r.get("roughness_uv_map", IDENTITY_UV_MAP) for r in rows],
@@ -653,10 +658,16 @@ def _validate_materials(m, warnings, texture_count=0):
         warnings.append(f"Material '{m.names[i]}': normal map strength {strength[i]} is not a non-negative "
                         "number; using 1")
     strength[bad_strength] = 1.0
+    bump = np.array(m.bump_distance, np.float32)
+    for i in np.flatnonzero(~np.isfinite(bump)):
+        warnings.append(f"Material '{m.names[i]}': bump distance {bump[i]} is not a number; the bump map is "
+                        "left out")
+        textures["normal_texture"][i] = -1
+    bump[~np.isfinite(bump)] = 0.0
     f32 = lambda a: a.astype(np.float32)
     return replace(m, diffuse=f32(diffuse), specular=f32(specular), transmission=f32(transmission),
                    emission=f32(emission), ior=f32(ior), roughness=f32(rough), coat=f32(coat),
-                   coat_ior=f32(coat_ior), normal_strength=strength, **textures)
+                   coat_ior=f32(coat_ior), normal_strength=strength, bump_distance=bump, **textures)
 
 
 def _validate_lights(lights, warnings):

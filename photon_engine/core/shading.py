@@ -13,7 +13,8 @@ Tables are passed as tuples (Geometry.tables, material_tables): per triangle v0,
 specular, transmission (3, m), roughness, ior, coat, coat_ior (m,), texture, texture_use (m,) and
 uv_map (6, m), then the textures' info, float and byte texels and the triangles' uv (nt, 3, 2), and
 per material normal_texture, normal_strength (m,) and normal_uv_map (6, m), roughness_texture (m,) and
-roughness_uv_map (6, m), and the coats' tables (m, 2, cosines, alphas: materials.coat_tables). Random numbers come in from the
+roughness_uv_map (6, m), the coats' tables (m, 2, cosines, alphas: materials.coat_tables) and
+bump_distance (m,). Random numbers come in from the
 caller's stream (four per hit), so a batch's result depends on its seed alone.
 """
 
@@ -53,7 +54,7 @@ def material_tables(materials, textures=None, uv=None):
             np.ascontiguousarray(materials.normal_uv_map.T, np.float32),
             np.ascontiguousarray(materials.roughness_texture, np.int32),
             np.ascontiguousarray(materials.roughness_uv_map.T, np.float32),
-            materials_module.coat_tables(materials))
+            materials_module.coat_tables(materials), np.ascontiguousarray(materials.bump_distance, np.float32))
 
 
 def scene_material_tables(scene):
@@ -385,7 +386,10 @@ def material_hit(g, mt, material_index, prim, u, v, dx, dy, dz):
     px, py, pz, gx, gy, gz, sx, sy, sz, front = surface_at(g, prim, u, v, dx, dy, dz)
     m = material_index[prim]
     if mt[14][m] >= 0:
-        sx, sy, sz = normal_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front)
+        if mt[20][m] != 0.0:
+            sx, sy, sz = bump_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz)
+        else:
+            sx, sy, sz = normal_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front)
     rough = mt[3][m]
     if mt[17][m] >= 0:
         r, gr, b = texture_sample(mt, m, mt[17][m], mt[18], prim, u, v)
@@ -448,6 +452,69 @@ def normal_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front):
     if ox == 0.0 and oy == 0.0 and oz == 0.0:
         return sx, sy, sz
     # above the face on the ray's side (g), as a bent normal must stay for light to reach it
+    return _lifted(ox, oy, oz, gx, gy, gz)
+
+
+@kernel()
+def bump_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz):
+    """The shading normal that material m's bump map gives at barycentrics u, v of triangle prim, as
+    Blender's Bump node makes it: the height h (the texture's luminance at its coordinates) has the surface
+    gradient grad h, from the texture's derivative along s and t (central differences half a texel
+    apart) and the gradients of s and t across the triangle, and the normal tilts to n - distance grad h,
+    blended in by the strength, kept a little above the face (on g's side, the side the ray came from)."""
+    e1, e2, uv, uv_map = g[1], g[2], mt[13], mt[16]
+    info, texels, bytes_ = mt[10], mt[11], mt[12]
+    image = mt[14][m]
+    # the texture coordinates at the corners, then their gradients on the triangle: grad s . e1 = ds1, ...
+    s0 = uv_map[0, m] * uv[prim, 0, 0] + uv_map[1, m] * uv[prim, 0, 1] + uv_map[2, m]
+    t0 = uv_map[3, m] * uv[prim, 0, 0] + uv_map[4, m] * uv[prim, 0, 1] + uv_map[5, m]
+    s1 = uv_map[0, m] * uv[prim, 1, 0] + uv_map[1, m] * uv[prim, 1, 1] + uv_map[2, m]
+    t1 = uv_map[3, m] * uv[prim, 1, 0] + uv_map[4, m] * uv[prim, 1, 1] + uv_map[5, m]
+    s2 = uv_map[0, m] * uv[prim, 2, 0] + uv_map[1, m] * uv[prim, 2, 1] + uv_map[2, m]
+    t2 = uv_map[3, m] * uv[prim, 2, 0] + uv_map[4, m] * uv[prim, 2, 1] + uv_map[5, m]
+    ax, ay, az = e1[0, prim], e1[1, prim], e1[2, prim]
+    bx, by, bz = e2[0, prim], e2[1, prim], e2[2, prim]
+    aa, ab, bb = _dot(ax, ay, az, ax, ay, az), _dot(ax, ay, az, bx, by, bz), _dot(bx, by, bz, bx, by, bz)
+    det = aa * bb - ab * ab
+    if not det > 0.0:
+        return sx, sy, sz
+    ds1, ds2, dt1, dt2 = s1 - s0, s2 - s0, t1 - t0, t2 - t0
+    ps, qs = (bb * ds1 - ab * ds2) / det, (aa * ds2 - ab * ds1) / det
+    pt, qt = (bb * dt1 - ab * dt2) / det, (aa * dt2 - ab * dt1) / det
+    w = 1.0 - u - v
+    s = np.float64(w * s0 + u * s1 + v * s2)
+    t = np.float64(w * t0 + u * t1 + v * t2)
+    hs = 0.5 / max(info[image, 1], 1)
+    ht = 0.5 / max(info[image, 2], 1)
+    r, gr, b = sample(info, texels, bytes_, image, s + hs, t)
+    right = 0.2126 * r + 0.7152 * gr + 0.0722 * b
+    r, gr, b = sample(info, texels, bytes_, image, s - hs, t)
+    left = 0.2126 * r + 0.7152 * gr + 0.0722 * b
+    r, gr, b = sample(info, texels, bytes_, image, s, t + ht)
+    up = 0.2126 * r + 0.7152 * gr + 0.0722 * b
+    r, gr, b = sample(info, texels, bytes_, image, s, t - ht)
+    down = 0.2126 * r + 0.7152 * gr + 0.0722 * b
+    dh_ds = (right - left) / (2.0 * hs)
+    dh_dt = (up - down) / (2.0 * ht)
+    # grad h = dh/ds grad s + dh/dt grad t, grad s = ps e1 + qs e2 (and t alike)
+    cs, ct = dh_ds * ps + dh_dt * pt, dh_ds * qs + dh_dt * qt
+    hx, hy, hz = cs * ax + ct * bx, cs * ay + ct * by, cs * az + ct * bz
+    # along the surface: the gradient's part across the shading normal
+    along = _dot(hx, hy, hz, sx, sy, sz)
+    hx, hy, hz = hx - along * sx, hy - along * sy, hz - along * sz
+    distance = mt[20][m]
+    ox, oy, oz = _unit(sx - distance * hx, sy - distance * hy, sz - distance * hz)
+    strength = mt[15][m]
+    if strength != 1.0:
+        ox, oy, oz = _unit(sx + strength * (ox - sx), sy + strength * (oy - sy), sz + strength * (oz - sz))
+    if ox == 0.0 and oy == 0.0 and oz == 0.0:
+        return sx, sy, sz
+    return _lifted(ox, oy, oz, gx, gy, gz)
+
+
+@kernel(inline="always")
+def _lifted(ox, oy, oz, gx, gy, gz):
+    """A bent normal kept above the face on g's side, as it must stay for light to reach it."""
     lift = _dot(ox, oy, oz, gx, gy, gz)
     if lift < NORMAL_MAP_LIFT:
         ox, oy, oz = _unit(ox + (NORMAL_MAP_LIFT - lift) * gx, oy + (NORMAL_MAP_LIFT - lift) * gy,

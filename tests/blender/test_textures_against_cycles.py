@@ -1,5 +1,7 @@
 """Image textures as Blender gives them: read from the node tree, and the textured box Cycles renders."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -150,3 +152,55 @@ def test_a_roughness_texture_is_read_as_the_image_behind_the_roughness_input(bpy
     image = built.materials.roughness_texture[m]
     assert image >= 0 and built.materials.texture[m] == -1
     assert built.textures.names[image] == "Rough"
+
+
+def bumped_plane(bpy, distance, invert=False, strength=1.0):
+    """A white plane whose Bump node reads a sine of four waves across u (a float image, Linear) through a
+    Color Ramp that flattens its troughs, under a sharp sun 55 degrees up from -x, seen from above."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    image = bpy.data.images.new("Waves", 256, 4, float_buffer=True)
+    s = (np.arange(256) + 0.5) / 256
+    wave = np.repeat((0.5 + 0.5 * np.sin(2.0 * np.pi * 4.0 * s))[None, :], 4, axis=0)
+    rgba = np.stack([wave, wave, wave, np.ones_like(wave)], axis=-1).astype(np.float32)
+    image.pixels.foreach_set(rgba.ravel())
+    image.pack()
+    material = make_samples.textured_material("Bumped", image, socket=None)
+    tree = material.node_tree
+    tex = next(n for n in tree.nodes if n.type == "TEX_IMAGE")
+    bsdf = next(n for n in tree.nodes if n.type == "BSDF_DIFFUSE")
+    bsdf.inputs["Color"].default_value = (0.8, 0.8, 0.8, 1.0)
+    ramp = tree.nodes.new("ShaderNodeValToRGB")
+    ramp.color_ramp.elements[0].position = 0.2
+    tree.links.new(tex.outputs["Color"], ramp.inputs["Fac"])
+    bump = tree.nodes.new("ShaderNodeBump")
+    bump.inputs["Distance"].default_value = distance
+    bump.inputs["Strength"].default_value = strength
+    bump.invert = invert
+    tree.links.new(ramp.outputs["Color"], bump.inputs["Height"])
+    tree.links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
+    plane = blend.add_plane(bpy, scene, size=2.0, material=material)
+    make_samples.unit_square_uvs(plane)
+    blend.add_camera(bpy, scene, location=(0.0, 0.0, 5.0), ortho_scale=2.0)
+    blend.add_light(bpy, scene, "SUN", energy=2.0, rotation=(0.0, -math.radians(35.0), 0.0))
+    make_samples.black_world(scene)
+    blend.small_render(scene, 64, 64)
+    return scene
+
+
+@pytest.mark.parametrize("distance, invert, strength", [(0.03, False, 1.0), (0.05, True, 0.6)])
+def test_a_bump_node_bends_the_light_as_cycles_does(bpy, tmp_path, distance, invert, strength):
+    """Per 4 x 4 block of the direct light, within 0.6% of Cycles' on average and 1.5% for 95% of the
+    blocks (Cycles differentiates the height over a pixel's footprint, Photon Map over half a texel, which
+    parts at the ramp's kinks and the image's edges; Cycles also dims the diffuse light on bent normals a
+    little by its bump-shadowing term, which Photon Map leaves out), where the flat plane is over 10% off."""
+    from photon_engine.blender.export import scene_from_depsgraph
+    scene = bumped_plane(bpy, distance, invert, strength)
+    _, warnings = scene_from_depsgraph(bpy.context.evaluated_depsgraph_get())
+    assert not warnings, warnings
+    ours, theirs = (two_renders(bpy, scene, tmp_path, engine, samples=8)[0] for engine in ("PHOTON_MAP", "CYCLES"))
+    a, b = block_means(ours, 4).mean(-1), block_means(theirs, 4).mean(-1)
+    off = np.abs(a / b - 1.0)
+    assert off.mean() < 0.006 and np.percentile(off, 95) < 0.015 and off.max() < 0.04, (off.mean(), off.max())
+    flat = np.cos(np.radians(35.0)) * 0.8 * 2.0 / np.pi
+    assert np.abs(b / flat - 1.0).max() > 0.1

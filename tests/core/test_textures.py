@@ -179,6 +179,39 @@ def test_a_normal_map_tilts_the_shading_normal_along_the_uvs_tangent_frame(norma
     assert abs(expected - 0.5 * 2.0 * to_sun[2] / np.pi) > 0.01
 
 
+@pytest.mark.parametrize("distance, strength, flip_v", [(0.8, 1.0, False), (-0.5, 1.0, False), (0.8, 1.0, True),
+                                                        (1.5, 0.4, False)])
+def test_a_bump_map_tilts_the_normal_against_the_heights_gradient(distance, strength, flip_v):
+    """A height ramp rising 0.5 across the floor's 4 m along u (+x) and 0.25 along v (+y, or -y when v is
+    flipped): grad h = (0.125, +-0.0625, 0) per metre, the normal n = z - distance grad h (blended with z
+    by the strength); a sun 40 degrees off the zenith gives Direct = rho E max(0, n . l) / pi exactly."""
+    b = SceneBuilder()
+    s, t = np.meshgrid((np.arange(64) + 0.5) / 64, (np.arange(32) + 0.5) / 32)
+    height = np.repeat((0.5 * s + 0.25 * t)[..., None], 3, axis=2).astype(np.float32)
+    ramp = b.texture("height", height, "LINEAR", "EXTEND")
+    m = b.material("floor", diffuse=(0.5,) * 3, normal_texture=ramp, normal_strength=strength,
+                   bump_distance=distance)
+    v, f = quad(2.0)
+    uv = (v[f][..., :2] + 2.0) / 4.0
+    if flip_v:
+        uv[..., 1] = 1.0 - uv[..., 1]
+    b.add_mesh("Floor", v, f, material=m, uv=uv)
+    camera = Camera(look_at((0.0, 0.0, 10.0), (0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0)), orthographic(3.0, 12, 12),
+                    12, 12, orthographic=True)
+    to_sun = np.array([np.sin(np.radians(40.0)) * np.sqrt(0.5)] * 2 + [np.cos(np.radians(40.0))])
+    scene = b.build(camera=camera, lights=[SunLight("Sun", -to_sun, np.array([2.0, 2.0, 2.0]), 0.0)], rebase=False)
+    settings = Settings(global_photons=5000, caustic_photons=0, final_gather_rays=0, samples=1, filter_width=0.0)
+    direct = render(scene, settings).passes["Direct"][..., 0]
+    grad = np.array([0.5 / 4.0, (-0.25 if flip_v else 0.25) / 4.0, 0.0])
+    n = np.array([0.0, 0.0, 1.0]) - distance * grad
+    n /= np.linalg.norm(n)
+    n = (1.0 - strength) * np.array([0.0, 0.0, 1.0]) + strength * n
+    n /= np.linalg.norm(n)
+    expected = 0.5 * 2.0 * max(0.0, float(n @ to_sun)) / np.pi
+    assert np.allclose(direct, expected, rtol=2e-3), (direct.mean(), expected)
+    assert abs(expected - 0.5 * 2.0 * to_sun[2] / np.pi) > 0.005
+
+
 def glossy_halves(textured):
     """A glossy floor whose left half has roughness 0.2 and right half 0.8: from a roughness texture of two
     texels (textured), or from two materials; a sun and a camera that sees its glossy highlight."""
