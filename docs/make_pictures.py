@@ -33,7 +33,7 @@ def main():
     parser.add_argument("--samples", type=int, default=64)
     parser.add_argument("--scenes", nargs="+",
                         default=["cornell_box", "cornell_spheres", "metal_ring", "depth_of_field", "textured_box",
-                                 "glass_in_hdri"])
+                                 "glass_in_hdri", "glass_under_sky"])
     args = parser.parse_args()
 
     import bpy

@@ -14,6 +14,8 @@ textured_box.blend     the box with a checker floor (an 8-bit sRGB image) and a 
 glass_in_hdri.blend    a glass ball and a red box on a white floor lit by an HDRI alone (a
                        float image packed in the file, turned by a Mapping node): its sun
                        focuses into a caustic under the ball, its sky fills the shadows.
+glass_under_sky.blend  the same objects under Blender's Sky Texture: the sky rendered into an
+                       image by Cycles at export, its sun disc a sun light of its own.
 compositing.blend      the glass and mirror spheres box, small, whose compositor
                        recombines the passes: caustics boosted, indirect light tinted.
 
@@ -402,10 +404,10 @@ def sky_image(name="Sky", width=256, height=128, sun_elevation=40.0, sun_azimuth
     return image
 
 
-def hdri_world(scene, image, strength=1.0, rotation_z=0.0):
-    """A world whose Background shows `image` through an Environment Texture, turned about Z by a
-    Mapping node from the Texture Coordinate's Generated output."""
-    world = bpy.data.worlds.new("HDRI")
+def background_world(scene, name, strength):
+    """(world, its node tree, its Background node): a new world of `scene` whose output a Background of
+    `strength` feeds, its Color for the caller to link."""
+    world = bpy.data.worlds.new(name)
     if world.node_tree is None:
         world.use_nodes = True
     tree = world.node_tree
@@ -413,6 +415,15 @@ def hdri_world(scene, image, strength=1.0, rotation_z=0.0):
     out = tree.nodes.new("ShaderNodeOutputWorld")
     background = tree.nodes.new("ShaderNodeBackground")
     background.inputs["Strength"].default_value = strength
+    tree.links.new(background.outputs["Background"], out.inputs["Surface"])
+    scene.world = world
+    return world, tree, background
+
+
+def hdri_world(scene, image, strength=1.0, rotation_z=0.0):
+    """A world whose Background shows `image` through an Environment Texture, turned about Z by a
+    Mapping node from the Texture Coordinate's Generated output."""
+    world, tree, background = background_world(scene, "HDRI", strength)
     env = tree.nodes.new("ShaderNodeTexEnvironment")
     env.image = image
     mapping = tree.nodes.new("ShaderNodeMapping")
@@ -421,8 +432,6 @@ def hdri_world(scene, image, strength=1.0, rotation_z=0.0):
     tree.links.new(coordinates.outputs["Generated"], mapping.inputs["Vector"])
     tree.links.new(mapping.outputs["Vector"], env.inputs["Vector"])
     tree.links.new(env.outputs["Color"], background.inputs["Color"])
-    tree.links.new(background.outputs["Background"], out.inputs["Surface"])
-    scene.world = world
     return world
 
 
@@ -444,6 +453,24 @@ def glass_in_hdri(resolution=512, strength=1.0):
     return scene
 
 
+def sky_world(scene, strength=0.2, sun_elevation=35.0, sun_rotation=-70.0):
+    """A world of Blender's default Sky Texture (its sun disc included), the sun sun_elevation degrees up."""
+    world, tree, background = background_world(scene, "Sky", strength)
+    sky = tree.nodes.new("ShaderNodeTexSky")
+    sky.sun_elevation = math.radians(sun_elevation)
+    sky.sun_rotation = math.radians(sun_rotation)
+    tree.links.new(sky.outputs["Color"], background.inputs["Color"])
+    return world
+
+
+def glass_under_sky(resolution=512, strength=0.2):
+    """The glass_in_hdri objects under Blender's Sky Texture instead of the HDRI."""
+    scene = glass_in_hdri(resolution)
+    scene.name = "Glass under Sky"
+    sky_world(scene, strength)
+    return scene
+
+
 def compositing(resolution=128, light_power=40.0):
     """The glass and mirror spheres box, small, composited with the caustics boosted and the indirect light tinted."""
     scene = cornell_spheres(resolution, light_power)
@@ -454,7 +481,7 @@ def compositing(resolution=128, light_power=40.0):
 
 SAMPLES = {"cornell_box": cornell_box, "cornell_spheres": cornell_spheres, "metal_ring": metal_ring,
            "depth_of_field": depth_of_field, "textured_box": textured_box, "glass_in_hdri": glass_in_hdri,
-           "compositing": compositing}
+           "glass_under_sky": glass_under_sky, "compositing": compositing}
 
 
 def save(path):

@@ -67,12 +67,16 @@ def scene_from_depsgraph(depsgraph):
                              material[local_material], uv=uv)
 
     camera = camera_record(scene, depsgraph, warnings)
-    world, image = world_light(scene.world, warnings, images)
+    world, image = world_light(scene.world, warnings, images, scene.photon_map.world_resolution)
     environment = None
     if image is not None:
         index = builder.texture(image.key, image.pixels, image.interpolation, "REPEAT", name=image.name,
                                 encoding=image.encoding)
         environment = Environment(index, image.strength, image.frame)
+        if image.sun is not None:
+            toward, size, irradiance = image.sun
+            lights.append(SunLight(f"{scene.world.name} (sun disc)", -np.asarray(toward, np.float64),
+                                   np.asarray(irradiance, np.float64), float(size)))
     built = builder.build(camera=camera, lights=lights, world=world, film_transparent=scene.render.film_transparent,
                           environment=environment)
     return built, warnings
@@ -87,7 +91,29 @@ def _material(builder, material, known, images, warnings):
     if key in known:
         return known[key]
     row = material_row(material, warnings, images)
-    layer = None
+    mix = row.pop("mix", None)
+    layer = _register_textures(builder, row, None)
+    if mix is not None:
+        weight, second = mix
+        second_layer = _register_textures(builder, second, layer)
+        layer = layer or second_layer
+        row["mix_texture"] = builder.texture(weight.key, weight.pixels, weight.interpolation, weight.extension,
+                                             name=weight.name, encoding=weight.encoding)
+        row["mix_uv_map"] = weight.uv_map
+        if layer is not None and (weight.coordinates, weight.uv_layer) != layer:
+            warnings.append(f"Material '{material.name}': the texture that blends its shaders reads other "
+                            "coordinates than its other textures; Photon Map gives it theirs")
+        layer = layer or (weight.coordinates, weight.uv_layer)
+        second["name"] = f"{row.get('name', key)} (blended)"
+        row["mix_with"] = builder.material((key, "blended"), **second)
+    known[key] = (builder.material(key, **row), layer)
+    return known[key]
+
+
+def _register_textures(builder, row, layer):
+    """Register a material row's textures with the builder (their indices replace them in the row); the
+    (coordinates, UV map) they read, the normal map's first, or `layer` when they read none."""
+    found = None
     # the normal map first: the colour texture's UV map, when both have one, is the one both read
     for field, map_field in (("roughness_texture", "roughness_uv_map"), ("normal_texture", "normal_uv_map"),
                              ("texture", "uv_map")):
@@ -96,9 +122,8 @@ def _material(builder, material, known, images, warnings):
             row[field] = builder.texture(texture.key, texture.pixels, texture.interpolation, texture.extension,
                                          name=texture.name, encoding=texture.encoding)
             row[map_field] = texture.uv_map
-            layer = (texture.coordinates, texture.uv_layer)
-    known[key] = (builder.material(key, **row), layer)
-    return known[key]
+            found = (texture.coordinates, texture.uv_layer)
+    return found or layer
 
 
 def _triangle_uvs(object_name, mesh, layers, local_material, warnings):

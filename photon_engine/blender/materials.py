@@ -293,8 +293,14 @@ def material_row(material, warnings, cache=None):
     if surface is None:
         # No shader nodes: the viewport colour is the best meaning of the material.
         return dict(name=name, diffuse=_rgb(material.diffuse_color))
-    row = shader_row(surface, name, warnings, {} if cache is None else cache)
+    row = _tidy(shader_row(surface, name, warnings, {} if cache is None else cache))
     row["name"] = name
+    return row
+
+
+def _tidy(row):
+    """A shader row without its empty texture fields (the core's defaults stand for them); a blend's second
+    row tidied too."""
     if row.get("texture") is None:
         row.pop("texture", None)
         row.pop("texture_use", None)
@@ -304,6 +310,11 @@ def material_row(material, warnings, cache=None):
         row.pop("bump_distance", None)
     if row.get("roughness_texture") is None:
         row.pop("roughness_texture", None)
+    mix = row.pop("mix", None)
+    if mix is not None and mix[0] is not None:
+        second = _tidy(dict(mix[1]))
+        second.pop("mix", None)
+        row["mix"] = (mix[0], second)
     return row
 
 
@@ -398,22 +409,40 @@ def shader_row(node, material_name, warnings, cache=None):
         row = _textured(row, texture, TEXTURE_DIFFUSE)
     elif kind == "BSDF_PRINCIPLED":
         base, texture = color("Base Color")
-        metallic = float(min(max(value("Metallic", 0.0), 0.0), 1.0))
-        glass = float(min(max(value("Transmission Weight", 0.0), 0.0), 1.0))
+        metallic, metallic_texture = number("Metallic", 0.0)
+        glass, glass_texture = number("Transmission Weight", 0.0)
         ior = float(value("IOR", 1.5))
         level = float(max(value("Specular IOR Level", 0.5), 0.0))
-        dielectric = (1.0 - metallic) * (1.0 - glass)
         rough, rough_texture = number("Roughness", 0.5)
-        row.update(diffuse=_scale(base, dielectric), specular=_scale(base, metallic),
-                   transmission=_scale(base, (1.0 - metallic) * glass), ior=ior, roughness=rough,
-                   roughness_texture=rough_texture)
-        row = _textured(row, texture, TEXTURE_DIFFUSE | TEXTURE_SPECULAR | TEXTURE_TRANSMISSION)
-        # The dielectric layer over the diffuse base: F0 of the IOR, scaled by
-        # 2 x Specular IOR Level (0.5 is the IOR's own), as the IOR that has it.
-        f0 = min(((ior - 1.0) / (ior + 1.0)) ** 2 * 2.0 * level, 0.999)
-        if f0 > 0.0 and dielectric > 0.0:
-            root = f0 ** 0.5
-            row.update(coat=dielectric, coat_ior=(1.0 + root) / (1.0 - root))
+
+        def principled(metallic, glass):
+            metallic, glass = float(min(max(metallic, 0.0), 1.0)), float(min(max(glass, 0.0), 1.0))
+            part = _blank()
+            dielectric = (1.0 - metallic) * (1.0 - glass)
+            part.update(diffuse=_scale(base, dielectric), specular=_scale(base, metallic),
+                        transmission=_scale(base, (1.0 - metallic) * glass), ior=ior, roughness=rough,
+                        roughness_texture=rough_texture)
+            part = _textured(part, texture, TEXTURE_DIFFUSE | TEXTURE_SPECULAR | TEXTURE_TRANSMISSION)
+            # The dielectric layer over the diffuse base: F0 of the IOR, scaled by
+            # 2 x Specular IOR Level (0.5 is the IOR's own), as the IOR that has it.
+            f0 = min(((ior - 1.0) / (ior + 1.0)) ** 2 * 2.0 * level, 0.999)
+            if f0 > 0.0 and dielectric > 0.0:
+                root = f0 ** 0.5
+                part.update(coat=dielectric, coat_ior=(1.0 + root) / (1.0 - root))
+            return part
+
+        if metallic_texture is not None:
+            # metallic is linear in d, s, t and the coat: the texture blends the all-dielectric and the
+            # all-metal rows
+            if glass_texture is not None:
+                warnings.append(f"Material '{material_name}': Principled BSDF's Metallic and Transmission Weight "
+                                "both come from textures; Photon Map reads Metallic's, and Transmission Weight "
+                                "takes its own value")
+            row = dict(principled(0.0, glass), mix=(metallic_texture, principled(1.0, glass)))
+        elif glass_texture is not None:
+            row = dict(principled(metallic, 0.0), mix=(glass_texture, principled(metallic, 1.0)))
+        else:
+            row = principled(metallic, glass)
         strength = float(value("Emission Strength", 0.0))
         row["emission"] = _scale(_rgb(value("Emission Color")), strength)
         ignored = [k for k, neutral in _PRINCIPLED_IGNORED.items()
@@ -440,10 +469,25 @@ def shader_row(node, material_name, warnings, cache=None):
         row = _textured(row, texture, TEXTURE_TRANSMISSION)
     elif kind == "EMISSION":
         row["emission"] = _scale(_rgb(value("Color")), float(value("Strength", 1.0)))
+    elif kind == "MIX_SHADER" and (weight := _mix_weight(node, material_name, warnings, cache)) is not None:
+        # a factor from a texture: the two shaders' rows, blended hit by hit
+        first, second = ([shader_row(_linked_node(sock), material_name, warnings, cache) if sock.is_linked
+                          else _blank() for sock in node.inputs if sock.type == "SHADER"] + [_blank(), _blank()])[:2]
+        for part, which in ((first, "first"), (second, "second")):
+            if part.pop("mix", None) is not None:
+                warnings.append(f"Material '{material_name}': the {which} shader of Mix Shader '{node.name}' is "
+                                "itself blended by a texture; Photon Map blends one level only and gives it "
+                                "its own first part")
+        if any(second["emission"]) and second["emission"] != first["emission"]:
+            warnings.append(f"Material '{material_name}': Mix Shader '{node.name}' blends emission by a "
+                            "texture; Photon Map gives the surface its first shader's emission")
+        if not any(first["transmission"]) and any(second["transmission"]):
+            first["ior"] = second["ior"]      # one IOR for the blend: the glass's
+        row = dict(first, mix=(weight, second))
     elif kind in ("MIX_SHADER", "ADD_SHADER"):
         inputs = [sock for sock in node.inputs if sock.type == "SHADER"]
         if kind == "MIX_SHADER":
-            fac = float(min(max(value("Factor", 0.5) if node.inputs.get("Factor") else value("Fac", 0.5), 0.0), 1.0))
+            fac = float(min(max(value(_mix_factor_name(node), 0.5), 0.0), 1.0))
             weights = (1.0 - fac, fac)
         else:
             weights = (1.0, 1.0)
@@ -481,6 +525,19 @@ def shader_row(node, material_name, warnings, cache=None):
         texture, strength, distance = _normal_map(node, material_name, warnings, cache)
         row.update(normal_texture=texture, normal_strength=strength, bump_distance=distance)
     return row
+
+
+def _mix_factor_name(node):
+    return "Factor" if node.inputs.get("Factor") is not None else "Fac"
+
+
+def _mix_weight(node, material_name, warnings, cache):
+    """The TextureRef of a Mix Shader's factor when an Image Texture gives it (through colour nodes or not),
+    else None."""
+    source, _ = _source(node.inputs.get(_mix_factor_name(node)))
+    if source is not None and (source.type == "TEX_IMAGE" or source.type in color_nodes.SUPPORTED):
+        return texture_of(node.inputs.get(_mix_factor_name(node)), material_name, warnings, cache)
+    return None
 
 
 def _one_texture(parts, material_name, warnings):
@@ -529,10 +586,13 @@ class WorldImage(NamedTuple):
     interpolation: str
     strength: np.ndarray
     frame: np.ndarray
+    sun: tuple = None        # a baked Sky Texture's sun disc: (direction towards it, angular diameter, irradiance)
 
 
-def world_light(world, warnings, cache=None):
-    """(constant background radiance (3,), WorldImage or None) of a Blender world; black for no world."""
+def world_light(world, warnings, cache=None, bake_width=1024):
+    """(constant background radiance (3,), WorldImage or None) of a Blender world; black for no world. A
+    world Photon Map does not read node by node (a Sky Texture, other nodes on the Background's Color or
+    Strength, other shaders) is rendered by Cycles into a bake_width x bake_width / 2 image (world_bake)."""
     if world is None:
         return np.zeros(3), None
     tree = world.node_tree
@@ -545,23 +605,21 @@ def world_light(world, warnings, cache=None):
     if node is None:
         return np.zeros(3), None
     if node.type != "BACKGROUND":
-        warnings.append(f"{owner}: the {node.bl_label} node is not supported; the world is black")
-        return np.zeros(3), None
+        return _baked_world(world, f"its {node.bl_label} node ('{node.name}')", np.zeros(3), warnings, bake_width)
     color = node.inputs["Color"]
     strength_socket = node.inputs["Strength"]
-    if strength_socket.is_linked:
-        warnings.append(f"{owner}: the Background's Strength is linked to other nodes, which Photon Map does not "
-                        "evaluate; using the socket's own value")
     strength = float(strength_socket.default_value)
     constant = np.array(color.default_value[:3], dtype=np.float64) * strength
     source = _linked_node(color)
+    if strength_socket.is_linked:
+        what = _linked_node(strength_socket)
+        return _baked_world(world, f"the {what.bl_label} node ('{what.name}') on its Background's Strength",
+                            constant, warnings, bake_width)
     if source is None:
         return constant, None
-    if source.type != "TEX_ENVIRONMENT":
-        warnings.append(f"{owner}: the Background's Color comes from a {source.bl_label} node, which Photon Map "
-                        "does not evaluate (it reads an Environment Texture); the world has the Background's own "
-                        "colour")
-        return constant, None
+    if source.type != "TEX_ENVIRONMENT" or not _plain_environment(source):
+        return _baked_world(world, f"the {source.bl_label} node ('{source.name}') on its Background's Color",
+                            constant, warnings, bake_width, source if source.type == "TEX_SKY" else None)
     if getattr(source, "projection", "EQUIRECTANGULAR") != "EQUIRECTANGULAR":
         warnings.append(f"{owner}: the Environment Texture's {source.projection.replace('_', ' ').title()} "
                         "projection is read as Equirectangular")
@@ -573,6 +631,41 @@ def world_light(world, warnings, cache=None):
     key = ("world", image.name_full if image is not None else None,
            image.colorspace_settings.name if image is not None else None, interpolation)
     return np.zeros(3), WorldImage(key, name, pixels, encoding, interpolation, np.full(3, strength), frame)
+
+
+def _plain_environment(node):
+    """Whether an Environment Texture's directions are the rays' own, or a Mapping node's of them."""
+    inner, _ = _source(node.inputs.get("Vector"))
+    if inner is not None and inner.type == "MAPPING":
+        inner, _ = _source(inner.inputs.get("Vector"))
+    return inner is None or inner.type == "TEX_COORD"
+
+
+def _baked_world(world, what, fallback, warnings, width, sky=None):
+    """The world rendered by Cycles into an image (world_bake), with a warning that names `what` Photon Map
+    does not read; the fallback constant, with a warning, when Cycles cannot render it. A Sky Texture's
+    (`sky`) sun disc is measured apart and left out of the image: the WorldImage's `sun` gives it."""
+    from . import world_bake
+    owner = f"World '{world.name}'"
+
+    def bake():
+        sun = world_bake.sun_of_sky(world, sky) if sky is not None else None
+        if sun is not None:
+            return world_bake.without_disc(sky, lambda: world_bake.bake_world(world, width)), sun
+        return world_bake.bake_world(world, width), None
+
+    try:
+        pixels, sun = world_bake.remembered(world, int(width), bake)
+    except (RuntimeError, ValueError) as error:
+        warnings.append(f"{owner}: Photon Map does not read {what}, and Cycles could not render the world into "
+                        f"an image for it ({error}); the world has the Background's own colour")
+        return fallback, None
+    height = pixels.shape[0]
+    warnings.append(f"{owner}: Photon Map does not read {what} node by node; Cycles rendered the world into a "
+                    f"{pixels.shape[1]} x {height} image for it (World Resolution)")
+    key = ("world bake", world.name_full, int(width))
+    return np.zeros(3), WorldImage(key, f"{world.name} (baked)", pixels, "LINEAR", "LINEAR", np.ones(3),
+                                   np.eye(3), sun)
 
 
 def _world_frame(socket, owner, warnings):

@@ -50,6 +50,11 @@ class PhotonMapSettings(bpy.types.PropertyGroup):
         name="Seed", default=_D.seed, min=0,
         description="Random seed (an integer): the same seed gives the same image, whatever the number of "
                     "threads")
+    world_resolution: IntProperty(
+        name="World Resolution", default=1024, min=64, soft_max=4096, max=16384,
+        description="Width in pixels of the equirectangular image into which Cycles renders a world that "
+                    "Photon Map does not read node by node (a Sky Texture, a procedural background); its "
+                    "height is half of it")
     cache_maps: BoolProperty(
         name="Save Photon Maps", default=False,
         description="Save the photon maps to files in the cache directory and read them back while nothing "

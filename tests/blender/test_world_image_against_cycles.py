@@ -43,17 +43,45 @@ def test_a_world_image_that_is_missing_shows_magenta_and_is_named(bpy, tmp_path)
     assert np.allclose(built.textures.pixels(built.environment.image), (1.0, 0.0, 1.0))
 
 
-def test_other_world_nodes_are_named_and_the_background_colour_is_kept(bpy):
+def test_a_world_of_other_nodes_is_rendered_by_cycles_into_an_image_and_named(bpy):
+    """A Background coloured by a Noise Texture: Cycles renders the world into an equirectangular image of
+    World Resolution's width, which holds the Background's light (its brightest pixel is no brighter than
+    the noise's 1 x the strength), and a warning names the node."""
     from photon_engine.blender.export import scene_from_depsgraph
-    make_samples.glass_in_hdri(resolution=16)
+    scene = make_samples.glass_in_hdri(resolution=16)
+    scene.photon_map.world_resolution = 128
     tree = bpy.data.worlds["HDRI"].node_tree
     background = next(n for n in tree.nodes if n.type == "BACKGROUND")
-    background.inputs["Color"].default_value = (0.2, 0.3, 0.4, 1.0)
+    background.inputs["Strength"].default_value = 2.0
     noise = tree.nodes.new("ShaderNodeTexNoise")
     tree.links.new(noise.outputs["Color"], background.inputs["Color"])
     built, warnings = scene_from_depsgraph(bpy.context.evaluated_depsgraph_get())
-    assert any("World 'HDRI'" in w and "Noise Texture" in w for w in warnings), warnings
-    assert built.environment is None and np.allclose(built.world, (0.2, 0.3, 0.4))
+    assert any("World 'HDRI'" in w and "Noise Texture" in w and "128 x 64" in w for w in warnings), warnings
+    pixels = built.textures.pixels(built.environment.image)
+    assert pixels.shape == (64, 128, 3) and 0.1 < pixels.mean() and pixels.max() <= 2.0 + 1e-3
+    assert pixels.std() > 0.05                          # the noise, not a constant
+
+
+def test_a_sky_texture_lights_the_scene_as_in_cycles_its_sun_disc_a_sun_of_its_own(bpy, tmp_path):
+    """Blender's default Sky Texture, sun 35 degrees up: the sky rendered into an image without its disc,
+    the disc measured into a sun light (35 degrees up, of the disc's size); the direct light per 8 x 8
+    block within 1% of the mean of Cycles' (the disc left in a 512-pixel image instead is 6% off)."""
+    from photon_engine.blender.export import scene_from_depsgraph
+    from test_against_cycles import two_renders, compare
+    scene = make_samples.glass_under_sky(resolution=64)
+    scene.photon_map.world_resolution = 512
+    built, warnings = scene_from_depsgraph(bpy.context.evaluated_depsgraph_get())
+    assert len(built.lights) == 1 and any("Sky Texture" in w for w in warnings), warnings
+    sun = built.lights[0]
+    assert -sun.direction[2] == pytest.approx(math.sin(math.radians(35.0)), abs=2e-3)
+    assert sun.angle == pytest.approx(bpy.data.worlds["Sky"].node_tree.nodes["Sky Texture"].sun_size)
+    ours = two_renders(bpy, scene, tmp_path, "PHOTON_MAP", samples=64)
+    theirs = two_renders(bpy, scene, tmp_path, "CYCLES", samples=128)
+    m1, m2, _ = compare(ours, theirs)
+    lit = (m1.mean(-1) > 1e-3) | (m2.mean(-1) > 1e-3)
+    assert np.mean(ours) == pytest.approx(np.mean(theirs), rel=0.01)
+    off = np.abs(m1.mean(-1) - m2.mean(-1))[lit] / m2.mean(-1)[lit].mean()
+    assert off.max() < 0.01, off.max()
 
 
 def test_direct_light_from_the_world_image_matches_cycles(bpy, tmp_path):
