@@ -91,21 +91,7 @@ def _material(builder, material, known, images, warnings):
     if key in known:
         return known[key]
     row = material_row(material, warnings, images)
-    mix = row.pop("mix", None)
     layer = _register_textures(builder, row, None)
-    if mix is not None:
-        weight, second = mix
-        second_layer = _register_textures(builder, second, layer)
-        layer = layer or second_layer
-        row["mix_texture"] = builder.texture(weight.key, weight.pixels, weight.interpolation, weight.extension,
-                                             name=weight.name, encoding=weight.encoding)
-        row["mix_uv_map"] = weight.uv_map
-        if layer is not None and (weight.coordinates, weight.uv_layer) != layer:
-            warnings.append(f"Material '{material.name}': the texture that blends its shaders reads other "
-                            "coordinates than its other textures; Photon Map gives it theirs")
-        layer = layer or (weight.coordinates, weight.uv_layer)
-        second["name"] = f"{row.get('name', key)} (blended)"
-        row["mix_with"] = builder.material((key, "blended"), **second)
     known[key] = (builder.material(key, **row), layer)
     return known[key]
 

@@ -193,10 +193,15 @@ def texture_of(socket, material_name, warnings, cache=None):
     """The TextureRef of the Image Texture node linked to input `socket`, directly or through colour nodes
     (color_nodes: the chain evaluated per texel into an image of its own), or None (with a warning when
     something else drives it)."""
-    node = _linked_node(socket)
+    node, output = _source(socket)
     if node is None:
         return None
     if node.type == "TEX_IMAGE":
+        if output.name != "Color":
+            warnings.append(f"Material '{material_name}': the input '{socket.name}' reads the Image Texture's "
+                            f"{output.name} output, which Photon Map does not evaluate; using the socket's own "
+                            "value")
+            return None
         return _image_texture(node, material_name, warnings, cache)
     if node.type not in color_nodes.SUPPORTED:
         warnings.append(f"Material '{material_name}': the input '{socket.name}' is driven by a {node.bl_label} "
@@ -293,14 +298,8 @@ def material_row(material, warnings, cache=None):
     if surface is None:
         # No shader nodes: the viewport colour is the best meaning of the material.
         return dict(name=name, diffuse=_rgb(material.diffuse_color))
-    row = _tidy(shader_row(surface, name, warnings, {} if cache is None else cache))
+    row = shader_row(surface, name, warnings, {} if cache is None else cache)
     row["name"] = name
-    return row
-
-
-def _tidy(row):
-    """A shader row without its empty texture fields (the core's defaults stand for them); a blend's second
-    row tidied too."""
     if row.get("texture") is None:
         row.pop("texture", None)
         row.pop("texture_use", None)
@@ -310,11 +309,6 @@ def _tidy(row):
         row.pop("bump_distance", None)
     if row.get("roughness_texture") is None:
         row.pop("roughness_texture", None)
-    mix = row.pop("mix", None)
-    if mix is not None and mix[0] is not None:
-        second = _tidy(dict(mix[1]))
-        second.pop("mix", None)
-        row["mix"] = (mix[0], second)
     return row
 
 
@@ -409,40 +403,22 @@ def shader_row(node, material_name, warnings, cache=None):
         row = _textured(row, texture, TEXTURE_DIFFUSE)
     elif kind == "BSDF_PRINCIPLED":
         base, texture = color("Base Color")
-        metallic, metallic_texture = number("Metallic", 0.0)
-        glass, glass_texture = number("Transmission Weight", 0.0)
+        metallic = float(min(max(value("Metallic", 0.0), 0.0), 1.0))
+        glass = float(min(max(value("Transmission Weight", 0.0), 0.0), 1.0))
         ior = float(value("IOR", 1.5))
         level = float(max(value("Specular IOR Level", 0.5), 0.0))
+        dielectric = (1.0 - metallic) * (1.0 - glass)
         rough, rough_texture = number("Roughness", 0.5)
-
-        def principled(metallic, glass):
-            metallic, glass = float(min(max(metallic, 0.0), 1.0)), float(min(max(glass, 0.0), 1.0))
-            part = _blank()
-            dielectric = (1.0 - metallic) * (1.0 - glass)
-            part.update(diffuse=_scale(base, dielectric), specular=_scale(base, metallic),
-                        transmission=_scale(base, (1.0 - metallic) * glass), ior=ior, roughness=rough,
-                        roughness_texture=rough_texture)
-            part = _textured(part, texture, TEXTURE_DIFFUSE | TEXTURE_SPECULAR | TEXTURE_TRANSMISSION)
-            # The dielectric layer over the diffuse base: F0 of the IOR, scaled by
-            # 2 x Specular IOR Level (0.5 is the IOR's own), as the IOR that has it.
-            f0 = min(((ior - 1.0) / (ior + 1.0)) ** 2 * 2.0 * level, 0.999)
-            if f0 > 0.0 and dielectric > 0.0:
-                root = f0 ** 0.5
-                part.update(coat=dielectric, coat_ior=(1.0 + root) / (1.0 - root))
-            return part
-
-        if metallic_texture is not None:
-            # metallic is linear in d, s, t and the coat: the texture blends the all-dielectric and the
-            # all-metal rows
-            if glass_texture is not None:
-                warnings.append(f"Material '{material_name}': Principled BSDF's Metallic and Transmission Weight "
-                                "both come from textures; Photon Map reads Metallic's, and Transmission Weight "
-                                "takes its own value")
-            row = dict(principled(0.0, glass), mix=(metallic_texture, principled(1.0, glass)))
-        elif glass_texture is not None:
-            row = dict(principled(metallic, 0.0), mix=(glass_texture, principled(metallic, 1.0)))
-        else:
-            row = principled(metallic, glass)
+        row.update(diffuse=_scale(base, dielectric), specular=_scale(base, metallic),
+                   transmission=_scale(base, (1.0 - metallic) * glass), ior=ior, roughness=rough,
+                   roughness_texture=rough_texture)
+        row = _textured(row, texture, TEXTURE_DIFFUSE | TEXTURE_SPECULAR | TEXTURE_TRANSMISSION)
+        # The dielectric layer over the diffuse base: F0 of the IOR, scaled by
+        # 2 x Specular IOR Level (0.5 is the IOR's own), as the IOR that has it.
+        f0 = min(((ior - 1.0) / (ior + 1.0)) ** 2 * 2.0 * level, 0.999)
+        if f0 > 0.0 and dielectric > 0.0:
+            root = f0 ** 0.5
+            row.update(coat=dielectric, coat_ior=(1.0 + root) / (1.0 - root))
         strength = float(value("Emission Strength", 0.0))
         row["emission"] = _scale(_rgb(value("Emission Color")), strength)
         ignored = [k for k, neutral in _PRINCIPLED_IGNORED.items()
@@ -469,25 +445,10 @@ def shader_row(node, material_name, warnings, cache=None):
         row = _textured(row, texture, TEXTURE_TRANSMISSION)
     elif kind == "EMISSION":
         row["emission"] = _scale(_rgb(value("Color")), float(value("Strength", 1.0)))
-    elif kind == "MIX_SHADER" and (weight := _mix_weight(node, material_name, warnings, cache)) is not None:
-        # a factor from a texture: the two shaders' rows, blended hit by hit
-        first, second = ([shader_row(_linked_node(sock), material_name, warnings, cache) if sock.is_linked
-                          else _blank() for sock in node.inputs if sock.type == "SHADER"] + [_blank(), _blank()])[:2]
-        for part, which in ((first, "first"), (second, "second")):
-            if part.pop("mix", None) is not None:
-                warnings.append(f"Material '{material_name}': the {which} shader of Mix Shader '{node.name}' is "
-                                "itself blended by a texture; Photon Map blends one level only and gives it "
-                                "its own first part")
-        if any(second["emission"]) and second["emission"] != first["emission"]:
-            warnings.append(f"Material '{material_name}': Mix Shader '{node.name}' blends emission by a "
-                            "texture; Photon Map gives the surface its first shader's emission")
-        if not any(first["transmission"]) and any(second["transmission"]):
-            first["ior"] = second["ior"]      # one IOR for the blend: the glass's
-        row = dict(first, mix=(weight, second))
     elif kind in ("MIX_SHADER", "ADD_SHADER"):
         inputs = [sock for sock in node.inputs if sock.type == "SHADER"]
         if kind == "MIX_SHADER":
-            fac = float(min(max(value(_mix_factor_name(node), 0.5), 0.0), 1.0))
+            fac = float(min(max(value("Factor", 0.5) if node.inputs.get("Factor") else value("Fac", 0.5), 0.0), 1.0))
             weights = (1.0 - fac, fac)
         else:
             weights = (1.0, 1.0)
@@ -525,19 +486,6 @@ def shader_row(node, material_name, warnings, cache=None):
         texture, strength, distance = _normal_map(node, material_name, warnings, cache)
         row.update(normal_texture=texture, normal_strength=strength, bump_distance=distance)
     return row
-
-
-def _mix_factor_name(node):
-    return "Factor" if node.inputs.get("Factor") is not None else "Fac"
-
-
-def _mix_weight(node, material_name, warnings, cache):
-    """The TextureRef of a Mix Shader's factor when an Image Texture gives it (through colour nodes or not),
-    else None."""
-    source, _ = _source(node.inputs.get(_mix_factor_name(node)))
-    if source is not None and (source.type == "TEX_IMAGE" or source.type in color_nodes.SUPPORTED):
-        return texture_of(node.inputs.get(_mix_factor_name(node)), material_name, warnings, cache)
-    return None
 
 
 def _one_texture(parts, material_name, warnings):
@@ -649,14 +597,18 @@ def _baked_world(world, what, fallback, warnings, width, sky=None):
     owner = f"World '{world.name}'"
 
     def bake():
-        sun = world_bake.sun_of_sky(world, sky) if sky is not None else None
+        try:
+            sun = world_bake.sun_of_sky(world, sky) if sky is not None else None
+        except RuntimeError as error:
+            warnings.append(f"{owner}: {error}; the disc stays in the world's image, less precisely")
+            sun = None
         if sun is not None:
             return world_bake.without_disc(sky, lambda: world_bake.bake_world(world, width)), sun
         return world_bake.bake_world(world, width), None
 
     try:
         pixels, sun = world_bake.remembered(world, int(width), bake)
-    except (RuntimeError, ValueError) as error:
+    except Exception as error:          # (Cycles disabled, or a render that cannot start: the render goes on)
         warnings.append(f"{owner}: Photon Map does not read {what}, and Cycles could not render the world into "
                         f"an image for it ({error}); the world has the Background's own colour")
         return fallback, None

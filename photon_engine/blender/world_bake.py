@@ -57,11 +57,36 @@ def signature(world):
         for socket in node.inputs:
             value = getattr(socket, "default_value", None)
             parts.append((socket.identifier, tuple(value) if hasattr(value, "__len__") else value))
+        ramp = getattr(node, "color_ramp", None)
+        if ramp is not None:
+            parts.append((ramp.interpolation, ramp.color_mode,
+                          tuple((e.position, tuple(e.color)) for e in ramp.elements)))
+        mapping = getattr(node, "mapping", None)      # curves
+        if mapping is not None and hasattr(mapping, "curves"):
+            parts.append(tuple(tuple((p.location[0], p.location[1]) for p in c.points) for c in mapping.curves))
+        group = getattr(node, "node_tree", None)
+        if group is not None:
+            parts.append((group.name_full, _tree_signature(group)))
+    for link in tree.links:
+        parts.append((link.from_node.name, link.from_socket.identifier, link.to_node.name, link.to_socket.identifier,
+                      getattr(link, "is_muted", False)))
+    for node in tree.nodes:
+        image = getattr(node, "image", None)
+        if image is not None:
+            parts.append((image.name_full, image.filepath, tuple(image.size), image.is_dirty))
+    return hash(tuple(parts))
+
+
+def _tree_signature(tree):
+    """A node group's nodes, values and links, as signature() reads a world's."""
+    parts = []
+    for node in sorted(tree.nodes, key=lambda n: n.name):
+        parts.append((node.name, node.bl_idname, node.mute))
+        for socket in node.inputs:
+            value = getattr(socket, "default_value", None)
+            parts.append((socket.identifier, tuple(value) if hasattr(value, "__len__") else value))
     for link in tree.links:
         parts.append((link.from_node.name, link.from_socket.identifier, link.to_node.name, link.to_socket.identifier))
-    image = next((n.image for n in tree.nodes if getattr(n, "image", None) is not None), None)
-    if image is not None:
-        parts.append((image.name_full, image.filepath, tuple(image.size)))
     return hash(tuple(parts))
 
 
@@ -94,13 +119,21 @@ def sun_of_sky(world, sky, samples=16):
     difference = (with_disc - without).sum(axis=-1)
     if not difference.max() > 0.0:
         return None
-    j, i = np.unravel_index(np.argmax(difference), difference.shape)
-    toward = _equirectangular_direction((i + 0.5) / 256, (j + 0.5) / 128)
-    fov = max(3.0 * size, math.radians(0.5))
-    n = 64
+    # the widened disc's brightness-weighted centre, then a view of 8 degrees (or four discs) around it,
+    # wide enough to hold the true disc wherever the widening moved the centre
+    rows, columns = np.indices(difference.shape)
+    weight = np.maximum(difference, 0.0)
+    directions = _equirectangular_direction((columns + 0.5) / 256, (rows + 0.5) / 128)
+    toward = np.einsum("khw,hw->k", directions, weight)
+    toward /= np.linalg.norm(toward)
+    fov = max(4.0 * size, math.radians(8.0))
+    n = 128
     disc = _render(world, n, n, samples, toward, fov) - without_disc(
         sky, lambda: _render(world, n, n, samples, toward, fov))
     disc = np.maximum(disc, 0.0)
+    edge = np.concatenate([disc[0], disc[-1], disc[:, 0], disc[:, -1]]).sum()
+    if edge > 1e-3 * disc.sum():
+        raise RuntimeError("the Sky Texture's sun disc lies outside the view that measures it")
     # each pixel's solid angle through a pinhole: its area / (1 + x^2 + y^2)^(3/2) on the plane at distance 1
     half = math.tan(0.5 * fov)
     step = 2.0 * half / n
@@ -128,9 +161,9 @@ def without_disc(sky, render):
 
 
 def _equirectangular_direction(u, v):
-    """The world direction of point (u, v) of an equirectangular image in environment.py's layout."""
-    phi, theta = math.pi - 2.0 * math.pi * u, math.pi * (1.0 - v)
-    return np.array([math.sin(theta) * math.cos(phi), math.sin(theta) * math.sin(phi), math.cos(theta)])
+    """The world directions (3, ...) of points (u, v) of an equirectangular image in environment.py's layout."""
+    phi, theta = np.pi - 2.0 * np.pi * np.asarray(u, np.float64), np.pi * (1.0 - np.asarray(v, np.float64))
+    return np.array([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
 
 
 def _view_frame(forward):

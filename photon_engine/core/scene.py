@@ -64,14 +64,6 @@ class Materials:
     # A roughness texture: the image (-1 none) whose luminance is the specular lobes' roughness.
     roughness_texture: np.ndarray = None  # (m,) int32
     roughness_uv_map: np.ndarray = None   # (m, 6) float32
-    # A blend of two rows by a texture: where mix_with is a row's index, the material's d, s, t, coat and
-    # roughness at a hit are (1 - w) of its own and w of that row's (each with its own textures), w the
-    # luminance of image mix_texture at the coordinates mix_uv_map makes (Principled's Metallic or
-    # Transmission from a texture, a Mix Shader whose factor a texture gives). The row's own shading
-    # normal, IOR and emission hold for both.
-    mix_with: np.ndarray = None      # (m,) int32, -1 none
-    mix_texture: np.ndarray = None   # (m,) int32
-    mix_uv_map: np.ndarray = None    # (m, 6) float32
 
     def __post_init__(self):
         m = len(self.names)
@@ -79,9 +71,7 @@ class Materials:
         defaults = dict(texture=np.full(m, -1, np.int32), texture_use=np.zeros(m, np.int32), uv_map=identity,
                         normal_texture=np.full(m, -1, np.int32), normal_strength=np.ones(m, np.float32),
                         normal_uv_map=identity.copy(), roughness_texture=np.full(m, -1, np.int32),
-                        roughness_uv_map=identity.copy(), bump_distance=np.zeros(m, np.float32),
-                        mix_with=np.full(m, -1, np.int32), mix_texture=np.full(m, -1, np.int32),
-                        mix_uv_map=identity.copy())
+                        roughness_uv_map=identity.copy(), bump_distance=np.zeros(m, np.float32))
         for name, value in defaults.items():
             if getattr(self, name) is None:
                 object.__setattr__(self, name, value)
@@ -105,9 +95,6 @@ class Materials:
             normal_uv_map=np.array([r.get("normal_uv_map", IDENTITY_UV_MAP) for r in rows],
                                    np.float32).reshape(len(rows), 6),
             bump_distance=np.array([r.get("bump_distance", 0.0) for r in rows], np.float32).reshape(len(rows)),
-            mix_with=np.array([r.get("mix_with", -1) for r in rows], np.int32).reshape(len(rows)),
-            mix_texture=np.array([r.get("mix_texture", -1) for r in rows], np.int32).reshape(len(rows)),
-            mix_uv_map=np.array([r.get("mix_uv_map", IDENTITY_UV_MAP) for r in rows], np.float32).reshape(len(rows), 6),
             roughness_texture=np.array([r.get("roughness_texture", -1) for r in rows],
                                        np.int32).reshape(len(rows)),
             roughness_uv_map=np.array([r.get("roughness_uv_map", IDENTITY_UV_MAP) for r in rows],
@@ -118,15 +105,12 @@ class Materials:
     def textured(self):
         """Whether any material reads a texture (and so the triangles' texture coordinates)."""
         return bool(np.any(self.texture >= 0) or np.any(self.normal_texture >= 0)
-                    or np.any(self.roughness_texture >= 0) or np.any(self.mix_texture >= 0))
+                    or np.any(self.roughness_texture >= 0))
 
     @cached_property
     def has_specular(self):
         """Per material: can it reflect or refract specularly (focus light into caustics)?"""
-        own = np.any(self.specular > 0.0, axis=1) | np.any(self.transmission > 0.0, axis=1) | (self.coat > 0.0)
-        mixed = self.mix_with >= 0
-        own[mixed] |= own[self.mix_with[mixed]]
-        return own
+        return np.any(self.specular > 0.0, axis=1) | np.any(self.transmission > 0.0, axis=1) | (self.coat > 0.0)
 
     def __len__(self):
         return len(self.names)
@@ -654,8 +638,7 @@ def _validate_materials(m, warnings, texture_count=0):
     textures = {}
     for kind, index_name, map_name in (("texture", "texture", "uv_map"),
                                        ("normal map", "normal_texture", "normal_uv_map"),
-                                       ("roughness texture", "roughness_texture", "roughness_uv_map"),
-                                       ("blend texture", "mix_texture", "mix_uv_map")):
+                                       ("roughness texture", "roughness_texture", "roughness_uv_map")):
         texture = np.array(getattr(m, index_name), np.int32)
         lost = (texture >= texture_count) | (texture < -1)
         for i in np.flatnonzero(lost):
@@ -681,19 +664,10 @@ def _validate_materials(m, warnings, texture_count=0):
                         "left out")
         textures["normal_texture"][i] = -1
     bump[~np.isfinite(bump)] = 0.0
-    mix_with = np.array(m.mix_with, np.int32)
-    own = np.arange(len(mix_with))
-    wild = (mix_with >= len(mix_with)) | (mix_with < -1) | (mix_with == own)
-    wild |= (mix_with >= 0) & (np.where(mix_with >= 0, mix_with[np.clip(mix_with, 0, None)], -1) >= 0)
-    for i in np.flatnonzero(wild):
-        warnings.append(f"Material '{m.names[i]}': it blends with row {int(mix_with[i])}, which is not a material "
-                        "of its own; rendering it without the blend")
-    mix_with[wild | (textures["mix_texture"] < 0)] = -1
     f32 = lambda a: a.astype(np.float32)
     return replace(m, diffuse=f32(diffuse), specular=f32(specular), transmission=f32(transmission),
                    emission=f32(emission), ior=f32(ior), roughness=f32(rough), coat=f32(coat),
-                   coat_ior=f32(coat_ior), normal_strength=strength, bump_distance=bump, mix_with=mix_with,
-                   **textures)
+                   coat_ior=f32(coat_ior), normal_strength=strength, bump_distance=bump, **textures)
 
 
 def _validate_lights(lights, warnings):

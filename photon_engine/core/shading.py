@@ -13,8 +13,8 @@ Tables are passed as tuples (Geometry.tables, material_tables): per triangle v0,
 specular, transmission (3, m), roughness, ior, coat, coat_ior (m,), texture, texture_use (m,) and
 uv_map (6, m), then the textures' info, float and byte texels and the triangles' uv (nt, 3, 2), and
 per material normal_texture, normal_strength (m,) and normal_uv_map (6, m), roughness_texture (m,) and
-roughness_uv_map (6, m), the coats' tables (m, 2, cosines, alphas: materials.coat_tables),
-bump_distance (m,), and the blends' mix_with, mix_texture (m,) and mix_uv_map (6, m). Random numbers come in from the
+roughness_uv_map (6, m), the coats' tables (m, 2, cosines, alphas: materials.coat_tables) and
+bump_distance (m,). Random numbers come in from the
 caller's stream (four per hit), so a batch's result depends on its seed alone.
 """
 
@@ -54,9 +54,7 @@ def material_tables(materials, textures=None, uv=None):
             np.ascontiguousarray(materials.normal_uv_map.T, np.float32),
             np.ascontiguousarray(materials.roughness_texture, np.int32),
             np.ascontiguousarray(materials.roughness_uv_map.T, np.float32),
-            materials_module.coat_tables(materials), np.ascontiguousarray(materials.bump_distance, np.float32),
-            np.ascontiguousarray(materials.mix_with, np.int32), np.ascontiguousarray(materials.mix_texture, np.int32),
-            np.ascontiguousarray(materials.mix_uv_map.T, np.float32))
+            materials_module.coat_tables(materials), np.ascontiguousarray(materials.bump_distance, np.float32))
 
 
 def scene_material_tables(scene):
@@ -387,44 +385,15 @@ def material_hit(g, mt, material_index, prim, u, v, dx, dy, dz):
     roughness)."""
     px, py, pz, gx, gy, gz, sx, sy, sz, front = surface_at(g, prim, u, v, dx, dy, dz)
     m = material_index[prim]
+    # one branch, one call out of line: a branch within it (bump or normal map) made every hit's shading
+    # twice as slow here, textured or not (numba's reference counting of the table's arrays, it seems)
     if mt[14][m] >= 0:
-        if mt[20][m] != 0.0:
-            sx, sy, sz = bump_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz)
-        else:
-            sx, sy, sz = normal_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front)
-    cos_o = -_dot(dx, dy, dz, sx, sy, sz)
-    rough = _roughness_at(mt, m, prim, u, v)
-    cd, cs, ct = _row_at(mt, m, prim, u, v, cos_o, rough)
-    other = mt[21][m]
-    if other >= 0:
-        # a blend of two rows by a texture's luminance
-        r, gr, b = texture_sample(mt, m, mt[22][m], mt[23], prim, u, v)
-        w = min(max(0.2126 * r + 0.7152 * gr + 0.0722 * b, 0.0), 1.0)
-        rough2 = _roughness_at(mt, other, prim, u, v)
-        cd2, cs2, ct2 = _row_at(mt, other, prim, u, v, cos_o, rough2)
-        cd = ((1.0 - w) * cd[0] + w * cd2[0], (1.0 - w) * cd[1] + w * cd2[1], (1.0 - w) * cd[2] + w * cd2[2])
-        cs = ((1.0 - w) * cs[0] + w * cs2[0], (1.0 - w) * cs[1] + w * cs2[1], (1.0 - w) * cs[2] + w * cs2[2])
-        ct = ((1.0 - w) * ct[0] + w * ct2[0], (1.0 - w) * ct[1] + w * ct2[1], (1.0 - w) * ct[2] + w * ct2[2])
-        rough = np.float32((1.0 - w) * rough + w * rough2)
-    return px, py, pz, gx, gy, gz, sx, sy, sz, front, m, cd, cs, ct, rough
-
-
-@kernel(inline="always")
-def _roughness_at(mt, m, prim, u, v):
-    """Material m's specular roughness at barycentrics u, v of triangle prim (its roughness texture's
-    luminance, as Blender turns a colour into a number, or its constant)."""
+        sx, sy, sz = normal_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front)
+    rough = mt[3][m]
     if mt[17][m] >= 0:
         r, gr, b = texture_sample(mt, m, mt[17][m], mt[18], prim, u, v)
-        return np.float32(min(max(0.2126 * r + 0.7152 * gr + 0.0722 * b, 0.0), 1.0))
-    return mt[3][m]
-
-
-# Not inlined: material_hit calls it twice for a blend, and material_hit is inlined into every kernel.
-@kernel()
-def _row_at(mt, m, prim, u, v, cos_o, rough):
-    """Material row m's d, s, t at barycentrics u, v of triangle prim seen at cos(theta_o): its colours, its
-    texture's colour on the parts the texture names, and its coat over what the texture coloured (a
-    dielectric's reflection takes no base colour)."""
+        # a colour read as a number, as Blender converts it: its luminance
+        rough = np.float32(min(max(0.2126 * r + 0.7152 * gr + 0.0722 * b, 0.0), 1.0))
     diffuse, specular, transmission = mt[0], mt[1], mt[2]
     cd = (diffuse[0, m], diffuse[1, m], diffuse[2, m])
     cs = (specular[0, m], specular[1, m], specular[2, m])
@@ -439,8 +408,9 @@ def _row_at(mt, m, prim, u, v, cos_o, rough):
             cs = (cs[0] * r, cs[1] * gr, cs[2] * b)
         if use & TEXTURE_TRANSMISSION:
             ct = (ct[0] * r, ct[1] * gr, ct[2] * b)
-    cd, cs = coated(mt, m, cos_o, rough, cd, cs, ct)
-    return cd, cs, ct
+    # the coat over what the texture coloured: a dielectric's reflection takes no base colour
+    cd, cs = coated(mt, m, -_dot(dx, dy, dz, sx, sy, sz), rough, cd, cs, ct)
+    return px, py, pz, gx, gy, gz, sx, sy, sz, front, m, cd, cs, ct, rough
 
 
 @kernel()
@@ -449,6 +419,8 @@ def normal_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front):
     normal map gives at barycentrics u, v of triangle prim: the texel c as 2 c - 1 along the tangent and
     bitangent that follow the UVs' u and v across the triangle and the interpolated normal, blended with it
     by the map's strength, and kept at least a little above the face."""
+    if mt[20][m] != 0.0:
+        return bump_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz)     # a height map instead
     e1, e2, uv = g[1], g[2], mt[13]
     # the normal as the face's front sees it: the map's z points out of the front
     flip = 1.0 if front else -1.0
