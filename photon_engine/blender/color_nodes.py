@@ -48,7 +48,7 @@ def source(socket):
 
 def _used_inputs(node):
     """The inputs of `node` that its evaluation reads (the Mix node has one set per data type)."""
-    if node.type == "MIX":
+    if node.type == "MIX" and node.data_type in ("RGBA", "FLOAT"):
         kind = "Color" if node.data_type == "RGBA" else "Float"
         names = {"Factor_Float", f"A_{kind}", f"B_{kind}"}
         return [s for s in node.inputs if s.identifier in names]
@@ -119,6 +119,8 @@ def _node_output(node, output, image, pixels):
     kind = node.type
     v = _inputs(node, image, pixels)
     if kind == "MIX":
+        if node.data_type not in ("RGBA", "FLOAT"):
+            raise Unsupported(f"a Mix node on {node.data_type.lower()}s ('{node.name}')")
         factor = as_number(v["Factor_Float"])
         if getattr(node, "clamp_factor", True):
             factor = np.clip(factor, 0.0, 1.0)
