@@ -191,8 +191,8 @@ def bumped_plane(bpy, distance, invert=False, strength=1.0):
 @pytest.mark.parametrize("distance, invert, strength", [(0.03, False, 1.0), (0.05, True, 0.6)])
 def test_a_bump_node_bends_the_light_as_cycles_does(bpy, tmp_path, distance, invert, strength):
     """Per 4 x 4 block of the direct light, within 0.6% of Cycles' on average and 1.5% for 95% of the
-    blocks (Cycles differentiates the height over a pixel's footprint, Photon Map over half a texel, which
-    parts at the ramp's kinks and the image's edges; Cycles also dims the diffuse light on bent normals a
+    blocks (Cycles differentiates the height over a fraction of a pixel's footprint, its Filter Width,
+    Photon Map over half a texel, which parts at the ramp's kinks and the image's edges; Cycles also dims the diffuse light on bent normals a
     little by its bump-shadowing term, which Photon Map leaves out), where the flat plane is over 10% off."""
     from photon_engine.blender.export import scene_from_depsgraph
     scene = bumped_plane(bpy, distance, invert, strength)
@@ -201,6 +201,12 @@ def test_a_bump_node_bends_the_light_as_cycles_does(bpy, tmp_path, distance, inv
     ours, theirs = (two_renders(bpy, scene, tmp_path, engine, samples=8)[0] for engine in ("PHOTON_MAP", "CYCLES"))
     a, b = block_means(ours, 4).mean(-1), block_means(theirs, 4).mean(-1)
     off = np.abs(a / b - 1.0)
-    assert off.mean() < 0.006 and np.percentile(off, 95) < 0.015 and off.max() < 0.04, (off.mean(), off.max())
+    bump = next(n for n in bpy.data.materials["Bumped"].node_tree.nodes if n.type == "BUMP")
+    if bump.inputs.get("Filter Width") is not None:
+        assert off.mean() < 0.006 and np.percentile(off, 95) < 0.015 and off.max() < 0.04, (off.mean(), off.max())
+    else:
+        # Blenders before the Filter Width input difference the height a pixel's footprint ahead (3 cm here,
+        # against a half-texel's 4 mm): 1.4 to 1.5% apart on average in 4.2
+        assert off.mean() < 0.025 and np.percentile(off, 95) < 0.045 and off.max() < 0.08, (off.mean(), off.max())
     flat = np.cos(np.radians(35.0)) * 0.8 * 2.0 / np.pi
     assert np.abs(b / flat - 1.0).max() > 0.1
