@@ -119,21 +119,30 @@ def sun_of_sky(world, sky, samples=16):
     difference = (with_disc - without).sum(axis=-1)
     if not difference.max() > 0.0:
         return None
-    # the widened disc's brightness-weighted centre, then a view of 8 degrees (or four discs) around it,
-    # wide enough to hold the true disc wherever the widening moved the centre
+    # the widened disc's brightness-weighted centre
     rows, columns = np.indices(difference.shape)
     weight = np.maximum(difference, 0.0)
     directions = _equirectangular_direction((columns + 0.5) / 256, (rows + 0.5) / 128)
     toward = np.einsum("khw,hw->k", directions, weight)
     toward /= np.linalg.norm(toward)
-    fov = max(4.0 * size, math.radians(8.0))
-    n = 128
+    # an 8-degree view finds the true disc's centre, a view of three discs around that centre measures it
+    found = _disc_in_view(world, sky, toward, max(4.0 * size, math.radians(8.0)), 128, samples)
+    if found is None:
+        raise RuntimeError("the Sky Texture's sun disc lies outside the view that measures it")
+    close = _disc_in_view(world, sky, found[0], 3.0 * size, 64, samples)
+    centre, irradiance = close if close is not None else found
+    return centre, size, irradiance
+
+
+def _disc_in_view(world, sky, toward, fov, n, samples):
+    """(the disc's centre, its irradiance (3,)) from n x n renders of a view along `toward` with and without
+    the disc; None when the disc reaches the view's edge (or shows nowhere)."""
     disc = _render(world, n, n, samples, toward, fov) - without_disc(
         sky, lambda: _render(world, n, n, samples, toward, fov))
     disc = np.maximum(disc, 0.0)
     edge = np.concatenate([disc[0], disc[-1], disc[:, 0], disc[:, -1]]).sum()
-    if edge > 1e-3 * disc.sum():
-        raise RuntimeError("the Sky Texture's sun disc lies outside the view that measures it")
+    if not disc.sum() > 0.0 or edge > 1e-3 * disc.sum():
+        return None
     # each pixel's solid angle through a pinhole: its area / (1 + x^2 + y^2)^(3/2) on the plane at distance 1
     half = math.tan(0.5 * fov)
     step = 2.0 * half / n
@@ -141,15 +150,13 @@ def sun_of_sky(world, sky, samples=16):
     xx, yy = np.meshgrid(x, x)
     solid = step * step / (1.0 + xx * xx + yy * yy) ** 1.5
     irradiance = np.einsum("hwc,hw->c", disc, solid)
-    # the disc's centre: the brightness-weighted mean of the pixels' directions in the view's frame
+    # the disc's centre: the brightness-weighted mean of the pixels' directions
     weight = disc.sum(axis=-1) * solid
-    if not weight.sum() > 0.0:
-        return None
     right, up, forward = _view_frame(toward)
     rays = forward[None, None, :] + xx[..., None] * right + yy[..., None] * up
     rays /= np.linalg.norm(rays, axis=-1, keepdims=True)
     centre = np.einsum("hwk,hw->k", rays, weight)
-    return centre / np.linalg.norm(centre), size, irradiance
+    return centre / np.linalg.norm(centre), irradiance
 
 
 def without_disc(sky, render):
