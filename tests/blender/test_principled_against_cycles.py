@@ -36,7 +36,7 @@ def grazing_floor(bpy, roughness, sun_tilt):
 @pytest.mark.parametrize("roughness, sun_tilt", [(0.5, 45.0), (0.8, 45.0), (0.3, -70.0), (0.6, -60.0)])
 def test_a_rough_coat_over_a_diffuse_base_reflects_as_in_cycles_at_every_angle(bpy, tmp_path, roughness,
                                                                                  sun_tilt):
-    """Per band of rows from the horizon down (views 2 to 25 degrees above the floor): the diffuse base's
+    """Per band of rows from the horizon down (views about 1 to 47 degrees above the floor): the diffuse base's
     direct light within 2.5%, the coat's within 8% (Cycles' Multiscatter GGX returns the energy a single
     scattering lobe loses at high roughness; ours does not), their sum within 2.5%."""
     scene = grazing_floor(bpy, roughness, sun_tilt)
