@@ -197,18 +197,6 @@ def coated(mt, m, cos_o, rough, d, s, t):
 
 
 @kernel(inline="always")
-def coefficients_at(mt, m, cos_o, rough):
-    """d, s, t (three 3-tuples) of material m seen at cos(theta_o) with specular roughness `rough`
-    (materials.coefficients)."""
-    diffuse, specular, transmission = mt[0], mt[1], mt[2]
-    d = (diffuse[0, m], diffuse[1, m], diffuse[2, m])
-    s = (specular[0, m], specular[1, m], specular[2, m])
-    t = (transmission[0, m], transmission[1, m], transmission[2, m])
-    d, s = coated(mt, m, cos_o, rough, d, s, t)
-    return d, s, t
-
-
-@kernel(inline="always")
 def _g1(cos_theta, alpha):
     """Smith's masking for GGX (materials.ggx_g1)."""
     cos2 = min(max(cos_theta * cos_theta, 1e-12), 1.0)
