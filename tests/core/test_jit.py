@@ -4,6 +4,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from conftest import ROOT
 from photon_engine.core import jit
 
@@ -62,19 +64,51 @@ print(bool(np.all(np.isfinite(out.passes["Combined"]))) and out.passes["Direct"]
 """
 
 
-def run_child(env, script=None):
-    """The last lines a script (_CHILD by default) prints, run in a fresh interpreter with `env` added."""
+def start_child(env, script=None):
+    """A fresh interpreter running a script (_CHILD by default) with `env` added, started."""
     full = {k: v for k, v in os.environ.items() if k not in (jit.CACHE_ENV, "XDG_CACHE_HOME")}
     full.update(env, PYTHONPATH=os.pathsep.join([ROOT, os.path.join(ROOT, "tests"), os.path.join(ROOT, "sample_blends")]))
-    result = subprocess.run([sys.executable, "-c", script or _CHILD], env=full, capture_output=True, text=True,
-                            timeout=600)
-    assert result.returncode == 0, result.stderr[-3000:]
-    return result.stdout.strip().splitlines()[-3:]
+    return subprocess.Popen([sys.executable, "-c", script or _CHILD], env=full, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
 
 
-def test_kernels_are_cached_in_the_folder_named_and_load_from_it_the_next_time(tmp_path):
-    folder = tmp_path / "kernels"
-    where, said, rendered = run_child({jit.CACHE_ENV: str(folder)})
+def finish_child(child):
+    """The last lines a started child prints, once it has ended well."""
+    try:
+        out, err = child.communicate(timeout=900)
+    except subprocess.TimeoutExpired:
+        child.kill()
+        raise
+    assert child.returncode == 0, err[-3000:]
+    return out.strip().splitlines()[-3:]
+
+
+def run_child(env, script=None):
+    """The last lines a script (_CHILD by default) prints, run in a fresh interpreter with `env` added."""
+    return finish_child(start_child(env, script))
+
+
+@pytest.fixture(scope="module")
+def compiling(tmp_path_factory):
+    """The two children that compile every kernel from nothing, started together (each takes minutes on
+    one core): one caching into a folder it names, one with no writable folder at all."""
+    folder = tmp_path_factory.mktemp("cache") / "kernels"
+    blocker = tmp_path_factory.mktemp("blocked") / "a file"
+    blocker.write_text("not a folder")
+    # neither the folder named nor the per-user cache folder can be made (both lie under a file)
+    children = {"cached": (folder, start_child({jit.CACHE_ENV: str(folder)})),
+                "blocked": (blocker, start_child({jit.CACHE_ENV: str(blocker / "kernels"),
+                                                  "XDG_CACHE_HOME": str(blocker), "HOME": str(blocker)}))}
+    yield children
+    for _, child in children.values():
+        if child.poll() is None:
+            child.kill()
+            child.communicate()
+
+
+def test_kernels_are_cached_in_the_folder_named_and_load_from_it_the_next_time(compiling):
+    folder, child = compiling["cached"]
+    where, said, rendered = finish_child(child)
     assert where.startswith(str(folder)) and rendered == "True"   # a folder of its own for these sources
     assert said.startswith("render kernels compiled in") and str(folder) in said
     assert any(name.endswith(".nbi") for _, _, files in os.walk(folder) for name in files)
@@ -82,12 +116,9 @@ def test_kernels_are_cached_in_the_folder_named_and_load_from_it_the_next_time(t
     assert said.startswith("render kernels loaded from") and rendered == "True"
 
 
-def test_without_a_writable_folder_the_kernels_are_compiled_and_the_render_still_works(tmp_path):
-    blocker = tmp_path / "a file"
-    blocker.write_text("not a folder")
-    # neither the folder named nor the per-user cache folder can be made (both lie under a file)
-    where, said, rendered = run_child({jit.CACHE_ENV: str(blocker / "kernels"), "XDG_CACHE_HOME": str(blocker),
-                                       "HOME": str(blocker)})
+def test_without_a_writable_folder_the_kernels_are_compiled_and_the_render_still_works(compiling):
+    _, child = compiling["blocked"]
+    where, said, rendered = finish_child(child)
     assert where == "None" and rendered == "True"
     assert said.startswith("render kernels compiled in") and "no writable folder" in said
 
