@@ -81,7 +81,8 @@ def render_frame(engine, depsgraph):
     try:
         started = time.perf_counter()
         engine.update_stats("", "Exporting scene")
-        core_scene, warnings = export.scene_from_depsgraph(depsgraph)
+        # (a material preview bakes nothing: it runs in a thread of its own, on data of its own)
+        core_scene, warnings = export.scene_from_depsgraph(depsgraph, bake=not engine.is_preview)
         if engine.is_preview:
             settings, cache, directory = properties.preview_settings(scene), None, None
         else:

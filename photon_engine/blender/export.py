@@ -12,9 +12,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..core.scene import AreaLight, Camera, Environment, PointLight, SceneBuilder, SpotLight, SunLight
+from ..core.scene import (IDENTITY_UV_MAP, AreaLight, Camera, Environment, PointLight, SceneBuilder, SpotLight,
+                          SunLight)
 from . import compat
-from .materials import material_row, world_light
+from .materials import Reading, material_row, world_light
 
 # Object types that have a surface (Blender converts them to meshes for rendering).
 SURFACE_TYPES = {"MESH", "CURVE", "SURFACE", "META", "FONT"}
@@ -27,15 +28,20 @@ def render_size(scene):
     return max(1, int(r.resolution_x * scale)), max(1, int(r.resolution_y * scale))
 
 
-def scene_from_depsgraph(depsgraph):
-    """(core Scene, warnings) for what the depsgraph renders."""
+def scene_from_depsgraph(depsgraph, bake=True):
+    """(core Scene, warnings) for what the depsgraph renders; bake: whether inputs that need Cycles to bake
+    them are baked (at the scene's Bake Resolution)."""
+    images = Reading()  # images read once however many materials use them
+    # Inputs that need Cycles to bake them are baked first, from the original objects and materials, before
+    # anything evaluated is read: a bake changes a material's nodes for a moment, and Blender evaluates
+    # them again.
+    images.baked = _bake_inputs(depsgraph) if bake else {}
     scene = depsgraph.scene
     warnings = []
     builder = SceneBuilder()
     lights = []
     meshes = {}
     materials = {}      # material key -> (index in the builder, the UV map its texture reads or None)
-    images = {}         # images read once however many materials use them
     for inst in depsgraph.object_instances:
         obj = inst.object
         # A render's depsgraph has already left out objects hidden from rendering;
@@ -53,7 +59,7 @@ def scene_from_depsgraph(depsgraph):
             matrix = _matrix(inst.matrix_world)
             # slots are the object's (a slot may link its material to the object, not the mesh)
             slots = [s.material for s in obj.material_slots] or list(mesh.materials) or [None]
-            entries = [_material(builder, m, materials, images, warnings) for m in slots]
+            entries = [_material(builder, m, materials, images, warnings, obj) for m in slots]
             material = np.array([index for index, _ in entries], dtype=np.int64)
             local_material = np.clip(mesh.material_index, 0, len(slots) - 1)
             uv = _triangle_uvs(obj.name, mesh, [layer for _, layer in entries], local_material, warnings)
@@ -76,22 +82,94 @@ def scene_from_depsgraph(depsgraph):
         if image.sun is not None:
             toward, size, irradiance = image.sun
             lights.append(SunLight(f"{scene.world.name} (sun disc)", -np.asarray(toward, np.float64),
-                                   np.asarray(irradiance, np.float64), float(size)))
+                                   np.asarray(irradiance, np.float64), float(size), camera_visible=True))
     built = builder.build(camera=camera, lights=lights, world=world, film_transparent=scene.render.film_transparent,
                           environment=environment)
-    return built, warnings
+    # a material read once per object says the same things for each: once is enough
+    return built, list(dict.fromkeys(warnings))
 
 
 # --- materials and textures ------------------------------------------------------
 
-def _material(builder, material, known, images, warnings):
+def _bake_inputs(depsgraph):
+    """{(material name, node name, input identifier, object name): (pixels, UV map name) or the BakeError}
+    for every input of the materials of the depsgraph's surface objects that Photon Map does not read node
+    by node, baked by Cycles on each object (material_bake) at the scene's Bake Resolution; {} when it is
+    0. The materials are read from their originals, without their images' pixels."""
+    scene = depsgraph.scene.original
+    width = int(getattr(scene.photon_map, "bake_resolution", 0))
+    if width <= 0:
+        return {}
+    from . import material_bake
+    # the originals first: nothing evaluated is held while the bakes run
+    pairs = []
+    for obj in depsgraph.objects:
+        if obj.type in SURFACE_TYPES and not obj.original.hide_render:
+            for slot in obj.material_slots:
+                if slot.material is not None and (obj.original, slot.material.original) not in pairs:
+                    pairs.append((obj.original, slot.material.original))
+    wanted = {}
+    for _, material in pairs:
+        if material.name_full not in wanted:
+            probe = Reading(probing=True)
+            material_row(material, [], probe)
+            wanted[material.name_full] = list(probe.unread)
+    baked = {}
+    for obj, material in pairs:
+        for shown_name, node_name, identifier in wanted[material.name_full]:
+            node = material.node_tree.nodes.get(node_name)
+            socket = next((s for s in node.inputs if s.identifier == identifier), None) if node else None
+            try:
+                if socket is None:
+                    raise material_bake.BakeError("the input is not in the material's own nodes")
+                result = material_bake.bake_input(obj, material, socket, width, scene.frame_current)
+            except material_bake.BakeError as error:
+                result = error
+            baked[shown_name, node_name, identifier, obj.name_full] = result
+    if baked and depsgraph.mode != "RENDER":
+        # the bakes evaluated this (the view layer's) depsgraph with their nodes: the materials as they are
+        # again (a render's depsgraph is one of its own, which the bakes leave alone)
+        depsgraph.update()
+    return baked
+
+
+def _material(builder, material, known, images, warnings, obj=None):
     """(the builder's index of a Blender material, the UV map name its texture reads or None), reading each
-    material once and registering its texture's image with the builder."""
+    material once and registering its texture's image with the builder; a material with inputs baked on
+    each object (images.baked: _bake_inputs) once per object `obj`, with that object's bakes."""
     key = _material_key(material)
-    if key in known:
+    object_name = obj.original.name_full if obj is not None else None
+    own = (key, object_name)
+    if own in known:
+        return known[own]
+    if material is not None and obj is not None and any(k[0] == material.name and k[3] == object_name
+                                                        for k in images.baked):
+        images.bake_key = object_name
+        key = own
+    elif key in known:
         return known[key]
-    row = material_row(material, warnings, images)
+    try:
+        row = material_row(material, warnings, images)
+    finally:
+        images.bake_key = None
+    mix = row.pop("mix", None)
     layer = _register_textures(builder, row, None)
+    if mix is not None:
+        weight, second = mix
+        second_layer = _register_textures(builder, second, layer)
+        layer = layer or second_layer
+        row["mix_texture"] = builder.texture(weight.key, weight.pixels, weight.interpolation, weight.extension,
+                                             name=weight.name, encoding=weight.encoding)
+        row["mix_uv_map"] = weight.uv_map
+        if layer is not None and (weight.coordinates, weight.uv_layer) != layer:
+            warnings.append(f"Material '{material.name}': the texture that blends its shaders reads other "
+                            "coordinates than its other textures; Photon Map gives it theirs")
+        layer = layer or (weight.coordinates, weight.uv_layer)
+        # lights are made of the first row's emission: the second shows the same
+        second.update(name=f"{row.get('name', key)} (blended)", emission=row.get("emission", (0.0, 0.0, 0.0)),
+                      emission_texture=row.get("emission_texture", -1),
+                      emission_uv_map=row.get("emission_uv_map", IDENTITY_UV_MAP))
+        row["mix_with"] = builder.material((key, "blended"), **second)
     known[key] = (builder.material(key, **row), layer)
     return known[key]
 
@@ -101,8 +179,9 @@ def _register_textures(builder, row, layer):
     (coordinates, UV map) they read, the normal map's first, or `layer` when they read none."""
     found = None
     # the normal map first: the colour texture's UV map, when both have one, is the one both read
-    for field, map_field in (("roughness_texture", "roughness_uv_map"), ("normal_texture", "normal_uv_map"),
-                             ("texture", "uv_map")):
+    for field, map_field in (("emission_texture", "emission_uv_map"), ("alpha_texture", "alpha_uv_map"),
+                             ("roughness_texture", "roughness_uv_map"),
+                             ("normal_texture", "normal_uv_map"), ("texture", "uv_map")):
         texture = row.pop(field, None)
         if texture is not None:
             row[field] = builder.texture(texture.key, texture.pixels, texture.interpolation, texture.extension,

@@ -76,6 +76,8 @@ def image_pixels(image, owner, warnings, cache=None):
     spaces), a float image as linear float32 ("LINEAR"). The missing image's magenta, with a warning
     naming `owner` and the image, when there are no pixels to read."""
     key = (image.name_full, image.colorspace_settings.name) if image is not None else None
+    if getattr(cache, "probing", False):
+        return np.zeros((1, 1, 3), np.float32), "LINEAR"
     if cache is not None and key in cache:
         return cache[key]
     pixels, encoding = None, "LINEAR"
@@ -197,6 +199,8 @@ def texture_of(socket, material_name, warnings, cache=None):
     if node is None:
         return None
     if node.type == "TEX_IMAGE":
+        if output.name == "Alpha":
+            return _alpha_texture(node, material_name, warnings, cache)
         if output.name != "Color":
             warnings.append(f"Material '{material_name}': the input '{socket.name}' reads the Image Texture's "
                             f"{output.name} output, which Photon Map does not evaluate; using the socket's own "
@@ -204,22 +208,86 @@ def texture_of(socket, material_name, warnings, cache=None):
             return None
         return _image_texture(node, material_name, warnings, cache)
     if node.type not in color_nodes.SUPPORTED:
-        warnings.append(f"Material '{material_name}': the input '{socket.name}' is driven by a {node.bl_label} "
-                        "node, which Photon Map does not evaluate; using the socket's own value")
-        return None
+        return _baked(socket, material_name, warnings, cache, f"a {node.bl_label} node ('{node.name}')")
     try:
         image = color_nodes.image_node(socket)
         base = _image_texture(image, material_name, warnings, cache)
         pixels = color_nodes.evaluate(socket, image, linear_pixels(base.pixels, base.encoding))
     except color_nodes.Unsupported as error:
-        warnings.append(f"Material '{material_name}': the input '{socket.name}' is driven through {error}, "
-                        "which Photon Map does not evaluate; using the socket's own value")
-        return None
+        return _baked(socket, material_name, warnings, cache, str(error))
     pixels = color_nodes.as_color(pixels)
     if pixels.ndim != 3:          # a chain that ends in constants alone
         pixels = np.broadcast_to(pixels, (1, 1, 3))
     key = ("nodes", base.key, material_name, socket.node.name, socket.identifier)
     return base._replace(key=key, pixels=np.ascontiguousarray(pixels, np.float32), encoding="LINEAR")
+
+
+# Nodes whose output depends on the view, the light's path or the shading point's surroundings: a bake
+# into the surface's texture cannot hold them.
+_VIEW_DEPENDENT = {"FRESNEL", "LAYER_WEIGHT", "LIGHT_PATH", "NEW_GEOMETRY", "CAMERA", "AMBIENT_OCCLUSION",
+                   "BEVEL", "WIREFRAME", "TEX_COORD_REFLECTION"}
+
+
+def _view_dependent(socket):
+    """The label of a node upstream of `socket` whose value depends on the view (or the Texture Coordinate
+    node's Camera, Window or Reflection output); None when there is none."""
+    seen, todo = set(), [socket]
+    while todo:
+        for link in todo.pop().links:
+            node = link.from_node
+            if node.type == "TEX_COORD" and link.from_socket.name in ("Camera", "Window", "Reflection"):
+                return f"Texture Coordinate's {link.from_socket.name} output"
+            if node.type in _VIEW_DEPENDENT:
+                return f"a {node.bl_label} node ('{node.name}')"
+            if node.name not in seen:
+                seen.add(node.name)
+                todo.extend(sock for sock in node.inputs if sock.is_linked)
+    return None
+
+
+class Reading(dict):
+    """The cache of images read (a dict by image) while materials are read, and the bakes of inputs that
+    Photon Map does not read node by node: `baked` maps (material name, node name, input identifier,
+    object name) to (pixels, UV map name) or the BakeError that stopped it, and bake_key names the object
+    whose material is being read (None: no bakes); `unread` collects the inputs that found no way in, as
+    (material name, node name, input identifier); a probing reading reads no image's pixels."""
+
+    def __init__(self, probing=False):
+        super().__init__()
+        self.baked = {}
+        self.bake_key = None
+        self.unread = []
+        self.probing = probing     # a reading that only looks for inputs to bake: no image's pixels read
+
+
+def _baked(socket, material_name, warnings, cache, what):
+    """The TextureRef of input `socket` (driven through `what`) baked by Cycles when the reading allows it,
+    else None, with a warning either way."""
+    owner = f"Material '{material_name}'"
+    seeing = _view_dependent(socket)
+    if seeing is not None:
+        warnings.append(f"{owner}: the input '{socket.name}' is driven by {what}, through {seeing}, which "
+                        "depends on the view and is neither evaluated nor baked; using the socket's own value")
+        return None
+    if isinstance(cache, Reading):
+        cache.unread.append((material_name, socket.node.name, socket.identifier))
+        found = cache.baked.get((material_name, socket.node.name, socket.identifier, cache.bake_key))
+        if found is not None:
+            if isinstance(found, Exception):
+                warnings.append(f"{owner}: the input '{socket.name}' is driven by {what}, which Photon Map does "
+                                f"not evaluate, and Cycles could not bake it ({found}); using the socket's own "
+                                "value")
+                return None
+            pixels, uv_layer = found
+            warnings.append(f"{owner}: the input '{socket.name}' is driven by {what}, which Photon Map does not "
+                            f"evaluate node by node; Cycles baked it into a {pixels.shape[1]} x {pixels.shape[0]} "
+                            f"image on object '{cache.bake_key}''s active UV map '{uv_layer}' (Bake Resolution)")
+            key = ("baked", material_name, socket.node.name, socket.identifier, cache.bake_key, pixels.shape)
+            return TextureRef(key, f"{material_name} ({socket.name}, baked)", pixels, "LINEAR", "LINEAR", "EXTEND",
+                              uv_layer, IDENTITY_UV_MAP)
+    warnings.append(f"{owner}: the input '{socket.name}' is driven by {what}, which Photon Map does not evaluate; "
+                    "using the socket's own value")
+    return None
 
 
 def _image_texture(node, material_name, warnings, cache):
@@ -255,11 +323,9 @@ def _number(node, name, material_name, warnings, cache, default):
     """(constant value, TextureRef or None) of number input `name`: an Image Texture that drives it gives
     the value (its luminance, as Blender turns a colour into a number)."""
     socket = node.inputs.get(name)
-    if socket is not None and socket.is_linked:
-        source, _ = _source(socket)
-        if source is not None and (source.type == "TEX_IMAGE" or source.type in color_nodes.SUPPORTED):
-            # (texture_of names what it cannot read)
-            return float(socket.default_value), texture_of(socket, material_name, warnings, cache)
+    if socket is not None and socket.is_linked and _source(socket)[0] is not None:
+        # (texture_of names what it cannot read)
+        return float(socket.default_value), texture_of(socket, material_name, warnings, cache)
     return float(_value(node, name, material_name, warnings, default)), None
 
 
@@ -298,8 +364,14 @@ def material_row(material, warnings, cache=None):
     if surface is None:
         # No shader nodes: the viewport colour is the best meaning of the material.
         return dict(name=name, diffuse=_rgb(material.diffuse_color))
-    row = shader_row(surface, name, warnings, {} if cache is None else cache)
+    row = _tidy(shader_row(surface, name, warnings, {} if cache is None else cache))
     row["name"] = name
+    return row
+
+
+def _tidy(row):
+    """A shader row without its empty texture fields (the core's defaults stand for them), and a blend's
+    second row (key "mix": (TextureRef of the weight, row)) tidied too."""
     if row.get("texture") is None:
         row.pop("texture", None)
         row.pop("texture_use", None)
@@ -309,14 +381,22 @@ def material_row(material, warnings, cache=None):
         row.pop("bump_distance", None)
     if row.get("roughness_texture") is None:
         row.pop("roughness_texture", None)
+    if row.get("alpha_texture") is None:
+        row.pop("alpha_texture", None)
+    if row.get("emission_texture") is None:
+        row.pop("emission_texture", None)
+    mix = row.pop("mix", None)
+    if mix is not None and mix[0] is not None:
+        second = _tidy(dict(mix[1]))
+        second.pop("mix", None)
+        row["mix"] = (mix[0], second)
     return row
 
 
 def _blank():
     return dict(diffuse=_ZERO, specular=_ZERO, transmission=_ZERO, emission=_ZERO, ior=1.5, roughness=0.0,
                 coat=0.0, coat_ior=1.5, texture=None, texture_use=0, normal_texture=None, normal_strength=1.0,
-                bump_distance=0.0,
-                roughness_texture=None)
+                bump_distance=0.0, roughness_texture=None, alpha=1.0, alpha_texture=None, emission_texture=None)
 
 
 def _normal_map(node, material_name, warnings, cache):
@@ -403,24 +483,45 @@ def shader_row(node, material_name, warnings, cache=None):
         row = _textured(row, texture, TEXTURE_DIFFUSE)
     elif kind == "BSDF_PRINCIPLED":
         base, texture = color("Base Color")
-        metallic = float(min(max(value("Metallic", 0.0), 0.0), 1.0))
-        glass = float(min(max(value("Transmission Weight", 0.0), 0.0), 1.0))
+        metallic, metallic_texture = number("Metallic", 0.0)
+        glass, glass_texture = number("Transmission Weight", 0.0)
         ior = float(value("IOR", 1.5))
         level = float(max(value("Specular IOR Level", 0.5), 0.0))
-        dielectric = (1.0 - metallic) * (1.0 - glass)
         rough, rough_texture = number("Roughness", 0.5)
-        row.update(diffuse=_scale(base, dielectric), specular=_scale(base, metallic),
-                   transmission=_scale(base, (1.0 - metallic) * glass), ior=ior, roughness=rough,
-                   roughness_texture=rough_texture)
-        row = _textured(row, texture, TEXTURE_DIFFUSE | TEXTURE_SPECULAR | TEXTURE_TRANSMISSION)
-        # The dielectric layer over the diffuse base: F0 of the IOR, scaled by
-        # 2 x Specular IOR Level (0.5 is the IOR's own), as the IOR that has it.
-        f0 = min(((ior - 1.0) / (ior + 1.0)) ** 2 * 2.0 * level, 0.999)
-        if f0 > 0.0 and dielectric > 0.0:
-            root = f0 ** 0.5
-            row.update(coat=dielectric, coat_ior=(1.0 + root) / (1.0 - root))
+
+        def principled(metallic, glass):
+            metallic, glass = float(min(max(metallic, 0.0), 1.0)), float(min(max(glass, 0.0), 1.0))
+            part = _blank()
+            dielectric = (1.0 - metallic) * (1.0 - glass)
+            part.update(diffuse=_scale(base, dielectric), specular=_scale(base, metallic),
+                        transmission=_scale(base, (1.0 - metallic) * glass), ior=ior, roughness=rough,
+                        roughness_texture=rough_texture)
+            part = _textured(part, texture, TEXTURE_DIFFUSE | TEXTURE_SPECULAR | TEXTURE_TRANSMISSION)
+            # The dielectric layer over the diffuse base: F0 of the IOR, scaled by
+            # 2 x Specular IOR Level (0.5 is the IOR's own), as the IOR that has it.
+            f0 = min(((ior - 1.0) / (ior + 1.0)) ** 2 * 2.0 * level, 0.999)
+            if f0 > 0.0 and dielectric > 0.0:
+                root = f0 ** 0.5
+                part.update(coat=dielectric, coat_ior=(1.0 + root) / (1.0 - root))
+            return part
+
+        # The surface is linear in Metallic and in Transmission Weight: a texture on one picks, hit by hit,
+        # between the rows at 0 and at 1 with its value as the probability.
+        if metallic_texture is not None:
+            if glass_texture is not None:
+                warnings.append(f"Material '{material_name}': Principled BSDF's Metallic and Transmission Weight "
+                                "both come from textures; Photon Map reads Metallic's, and Transmission Weight "
+                                "takes its own value")
+            row = dict(principled(0.0, glass), mix=(metallic_texture, principled(1.0, glass)))
+        elif glass_texture is not None:
+            row = dict(principled(metallic, 0.0), mix=(glass_texture, principled(metallic, 1.0)))
+        else:
+            row = principled(metallic, glass)
         strength = float(value("Emission Strength", 0.0))
-        row["emission"] = _scale(_rgb(value("Emission Color")), strength)
+        glow, glow_texture = color("Emission Color")
+        row["emission"] = _scale(glow, strength)
+        row["emission_texture"] = glow_texture if strength > 0.0 else None
+        row["alpha"], row["alpha_texture"] = _alpha(node, material_name, warnings, cache)
         ignored = [k for k, neutral in _PRINCIPLED_IGNORED.items()
                    if node.inputs.get(k) is not None and float(node.inputs[k].default_value) != neutral]
         if ignored:
@@ -444,20 +545,63 @@ def shader_row(node, material_name, warnings, cache=None):
         row.update(transmission=rgb, ior=1.0)
         row = _textured(row, texture, TEXTURE_TRANSMISSION)
     elif kind == "EMISSION":
-        row["emission"] = _scale(_rgb(value("Color")), float(value("Strength", 1.0)))
+        glow, glow_texture = color("Color")
+        row["emission"] = _scale(glow, float(value("Strength", 1.0)))
+        row["emission_texture"] = glow_texture if any(row["emission"]) else None
+    elif kind == "MIX_SHADER" and (cut := _transparent_side(node)) is not None:
+        # a Mix Shader of a clear Transparent BSDF and a shader: alpha, the other shader's share
+        other = node.inputs[cut[1]]
+        row = shader_row(_linked_node(other), material_name, warnings, cache) if other.is_linked else _blank()
+        weight = _mix_weight(node, material_name, warnings, cache)
+        fac = _mix_factor(node, material_name, warnings)
+        share, texture = (fac if cut[1] > cut[0] else 1.0 - fac), None
+        if weight is not None:
+            share, texture = 1.0, (weight if cut[1] > cut[0] else _inverted(weight))
+        if row["alpha_texture"] is not None and texture is not None:
+            warnings.append(f"Material '{material_name}': Mix Shader '{node.name}' cuts holes by a texture in a "
+                            "shader that has an alpha texture of its own; Photon Map reads the Mix Shader's")
+        row["alpha"] = row["alpha"] * share
+        row["alpha_texture"] = texture if texture is not None else row["alpha_texture"]
+    elif kind == "MIX_SHADER" and (weight := _mix_weight(node, material_name, warnings, cache)) is not None:
+        # a factor from a texture: each hit takes one shader's row or the other's, the factor its probability
+        first, second = ([shader_row(_linked_node(sock), material_name, warnings, cache) if sock.is_linked
+                          else _blank() for sock in node.inputs if sock.type == "SHADER"] + [_blank(), _blank()])[:2]
+        for part, which in ((first, "first"), (second, "second")):
+            if part.pop("mix", None) is not None:
+                warnings.append(f"Material '{material_name}': the {which} shader of Mix Shader '{node.name}' is "
+                                "itself blended by a texture; Photon Map blends one level only and gives it "
+                                "its own first part")
+        if second["emission"] != first["emission"]:
+            warnings.append(f"Material '{material_name}': Mix Shader '{node.name}' blends emission by a "
+                            "texture; Photon Map gives the surface its first shader's emission")
+        row = dict(first, mix=(weight, second))
     elif kind in ("MIX_SHADER", "ADD_SHADER"):
         inputs = [sock for sock in node.inputs if sock.type == "SHADER"]
         if kind == "MIX_SHADER":
-            fac = float(min(max(value("Factor", 0.5) if node.inputs.get("Factor") else value("Fac", 0.5), 0.0), 1.0))
+            fac = _mix_factor(node, material_name, warnings)
             weights = (1.0 - fac, fac)
         else:
             weights = (1.0, 1.0)
         parts = [(w, shader_row(_linked_node(sock), material_name, warnings, cache) if sock.is_linked else _blank())
                  for w, sock in zip(weights, inputs)]
+        parts = [(w, _flattened(part, node, material_name, warnings)) for w, part in parts]
         parts = _one_texture(parts, material_name, warnings)
         for key in ("diffuse", "specular", "transmission", "emission"):
             row[key] = tuple(sum(w * part[key][i] for w, part in parts) for i in range(3))
         row["coat"] = sum(w * part["coat"] for w, part in parts)
+        glowing = [part for w, part in parts if w > 0.0 and any(part["emission"])]
+        row["emission_texture"] = glowing[0]["emission_texture"] if glowing else None
+        if len(glowing) > 1 and any(part["emission_texture"] is not None for part in glowing):
+            warnings.append(f"Material '{material_name}': a Mix or Add Shader joins two emissions, one of them "
+                            "textured; Photon Map gives their sum the first one's texture")
+        # one alpha: each part's share of what is there, and the first alpha texture
+        total = sum(w for w, part in parts)
+        row["alpha"] = sum(w * part["alpha"] for w, part in parts) / total if total > 0.0 else 1.0
+        cutting = [part["alpha_texture"] for w, part in parts if w > 0.0 and part["alpha_texture"] is not None]
+        row["alpha_texture"] = cutting[0] if cutting else None
+        if len(cutting) > 1:
+            warnings.append(f"Material '{material_name}': a Mix or Add Shader joins shaders with alpha textures "
+                            f"of their own; Photon Map reads '{cutting[0].name}'")
         # one roughness and IOR per material: the heavier specular part's
         main = max(parts, key=lambda wp: wp[0] * (sum(wp[1]["specular"]) + sum(wp[1]["transmission"]) + wp[1]["coat"]))
         row.update(ior=main[1]["ior"], roughness=main[1]["roughness"], coat_ior=main[1]["coat_ior"],
@@ -485,7 +629,120 @@ def shader_row(node, material_name, warnings, cache=None):
     if kind not in ("MIX_SHADER", "ADD_SHADER") and node.inputs.get("Normal") is not None:
         texture, strength, distance = _normal_map(node, material_name, warnings, cache)
         row.update(normal_texture=texture, normal_strength=strength, bump_distance=distance)
+        if "mix" in row:
+            row["mix"][1].update(normal_texture=texture, normal_strength=strength, bump_distance=distance)
     return row
+
+
+def _alpha(node, material_name, warnings, cache):
+    """(constant alpha, TextureRef or None) of a shader's Alpha input: an Image Texture's Alpha output gives
+    the image's alpha channel, anything texture_of reads gives its luminance."""
+    socket = node.inputs.get("Alpha")
+    if socket is None:
+        return 1.0, None
+    if socket.is_linked:
+        value, texture = _number(node, "Alpha", material_name, warnings, cache, 1.0)
+        if texture is not None:
+            return 1.0, texture
+        return float(min(max(value, 0.0), 1.0)), None
+    return float(min(max(_value(node, "Alpha", material_name, warnings, 1.0), 0.0), 1.0)), None
+
+
+def _alpha_texture(node, material_name, warnings, cache):
+    """The TextureRef of an Image Texture node's Alpha output: its image's alpha channel (one white texel for
+    an image without alpha, which is opaque)."""
+    texture = _image_texture(node, material_name, warnings, cache)
+    alpha = None if getattr(cache, "probing", False) else image_alpha(node.image)
+    if alpha is None:
+        alpha = np.ones((1, 1, 3), np.float32), "LINEAR"
+    return texture._replace(key=("alpha",) + tuple(texture.key), pixels=alpha[0], encoding=alpha[1])
+
+
+def image_alpha(image):
+    """(alpha channel (h, w, 3), encoding) of a Blender image, rows from the bottom, in the precision it is
+    stored in (an 8-bit image's as bytes, "LINEAR_BYTES"; a float image's as float32, "LINEAR"); None when
+    it has none (fewer than four channels, or its alpha is set to be ignored)."""
+    if image is None or int(image.channels) < 4 or getattr(image, "alpha_mode", "STRAIGHT") == "NONE":
+        return None
+    w, h = (int(n) for n in image.size)
+    try:
+        count = len(image.pixels)
+    except RuntimeError:
+        return None
+    if w <= 0 or h <= 0 or count != w * h * 4:
+        return None
+    flat = np.empty(count, np.float32)
+    image.pixels.foreach_get(flat)
+    alpha = np.repeat(np.clip(flat.reshape(h, w, 4)[..., 3:], 0.0, 1.0), 3, axis=2)
+    if not image.is_float:
+        return np.ascontiguousarray(np.round(alpha * 255.0).astype(np.uint8)), "LINEAR_BYTES"
+    return np.ascontiguousarray(alpha), "LINEAR"
+
+
+def _transparent_side(node):
+    """(index of the Transparent BSDF input, index of the other shader input) of a Mix Shader one of whose
+    two shaders is a Transparent BSDF of white (a hole, as alpha makes it) and the other not; else None."""
+    inputs = [i for i, sock in enumerate(node.inputs) if sock.type == "SHADER"]
+    if len(inputs) != 2:
+        return None
+    clear = []
+    for i in inputs:
+        source = _linked_node(node.inputs[i])
+        color = source.inputs.get("Color") if source is not None and source.type == "BSDF_TRANSPARENT" else None
+        clear.append(color is not None and not color.is_linked and min(color.default_value[:3]) >= 0.999)
+    if clear[0] == clear[1]:
+        return None
+    return (inputs[0], inputs[1]) if clear[0] else (inputs[1], inputs[0])
+
+
+def _inverted(texture):
+    """A TextureRef whose luminance is 1 minus the given one's (its linear pixels, 1 - c)."""
+    pixels = 1.0 - linear_pixels(texture.pixels, texture.encoding)
+    return texture._replace(key=("inverted",) + tuple(texture.key), pixels=np.ascontiguousarray(pixels, np.float32),
+                            encoding="LINEAR")
+
+
+def _flattened(part, node, material_name, warnings):
+    """A part of a Mix or Add Shader of a constant factor, without a blend of its own (a texture on a
+    Principled's Metallic, a Mix Shader by a texture): its two rows joined by the blend texture's mean, with
+    a warning (one material holds one blend, and a constant mix has none)."""
+    mix = part.pop("mix", None)
+    if mix is None:
+        return part
+    weight, second = mix
+    w = float(np.clip(linear_mean(weight.pixels, weight.encoding) @ np.array([0.2126, 0.7152, 0.0722]), 0.0, 1.0))
+    warnings.append(f"Material '{material_name}': a {node.bl_label} ('{node.name}') joins a shader blended by "
+                    f"texture '{weight.name}'; Photon Map blends it by the texture's mean ({w:.2f})")
+    out = dict(part)
+    for key in ("diffuse", "specular", "transmission", "emission"):
+        out[key] = tuple((1.0 - w) * a + w * b for a, b in zip(part[key], second[key]))
+    out["coat"] = (1.0 - w) * part["coat"] + w * second["coat"]
+    return out
+
+
+def _mix_factor_name(node):
+    return "Factor" if node.inputs.get("Factor") is not None else "Fac"
+
+
+def _mix_weight(node, material_name, warnings, cache):
+    """The TextureRef of a Mix Shader's factor when nodes drive it (an Image Texture, through colour nodes
+    or not, or anything Cycles bakes), else None; texture_of names what it cannot read. A factor by the
+    view (Fresnel, Layer Weight) is left to _mix_factor."""
+    socket = node.inputs.get(_mix_factor_name(node))
+    if _source(socket)[0] is None or _view_dependent(socket) is not None:
+        return None
+    return texture_of(socket, material_name, warnings, cache)
+
+
+def _mix_factor(node, material_name, warnings):
+    """A Mix Shader's constant factor in [0, 1]: the socket's own value, with a warning when the view drives
+    it (what else drives it, _mix_weight has tried and named)."""
+    socket = node.inputs.get(_mix_factor_name(node))
+    if socket.is_linked and _source(socket)[0] is not None and _view_dependent(socket) is None:
+        value = socket.default_value
+    else:
+        value = _value(node, _mix_factor_name(node), material_name, warnings, 0.5)
+    return float(min(max(value, 0.0), 1.0))
 
 
 def _one_texture(parts, material_name, warnings):

@@ -55,6 +55,11 @@ class PhotonMapSettings(bpy.types.PropertyGroup):
         description="Width in pixels of the equirectangular image into which Cycles renders a world that "
                     "Photon Map does not read node by node (a Sky Texture, a procedural background); its "
                     "height is half of it")
+    bake_resolution: IntProperty(
+        name="Bake Resolution", default=512, min=0, soft_max=2048, max=8192,
+        description="Width and height in pixels of the image into which Cycles bakes an input a material "
+                    "drives by nodes Photon Map does not read (a procedural texture), on each object's active "
+                    "UV map; 0 renders such inputs with the socket's own value")
     cache_maps: BoolProperty(
         name="Save Photon Maps", default=False,
         description="Save the photon maps to files in the cache directory and read them back while nothing "

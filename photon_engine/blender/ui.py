@@ -69,7 +69,7 @@ class RENDER_PT_photon_map_gathering(PhotonMapPanel, bpy.types.Panel):
 
 class RENDER_PT_photon_map_sampling(PhotonMapPanel, bpy.types.Panel):
     bl_label = "Sampling"
-    props = ("samples", "seed", "world_resolution")
+    props = ("samples", "seed", "world_resolution", "bake_resolution")
 
 
 class RENDER_PT_photon_map_film(PhotonMapPanel, bpy.types.Panel):

@@ -67,7 +67,8 @@ def signature(world):
         group = getattr(node, "node_tree", None)
         if group is not None:
             parts.append((group.name_full, _tree_signature(group)))
-    for link in tree.links:
+    # (sorted: a link taken out and put back moves to the end of the list)
+    for link in sorted(tree.links, key=lambda l: (l.to_node.name, l.to_socket.identifier, l.from_node.name)):
         parts.append((link.from_node.name, link.from_socket.identifier, link.to_node.name, link.to_socket.identifier,
                       getattr(link, "is_muted", False)))
     for node in tree.nodes:

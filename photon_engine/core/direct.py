@@ -19,6 +19,7 @@ from .geometry import FAR, OFFSET_SCALE
 from . import environment
 from .environment import W_MAP, W_RADIANCE
 from .jit import kernel
+from .texels import sample as texel_colour
 from .lights import Area, EmissiveTriangles, Point, Spot, Sun, World
 from .shading import (INV_PI, _dot, basis, coat_share, cosine_direction, fresnel, ggx_reflection, hit_point,
                       offset_origin, reflection_normal, to_world)
@@ -57,8 +58,10 @@ class LightTable:
     def build(lights):
         kinds = np.zeros(len(lights), np.int64)
         rows = np.zeros((len(lights), ROW), np.float64)
-        emissive = (np.zeros(1), np.zeros(1, np.int64), np.zeros(1, np.float32), np.zeros((3, 1), np.float32))
+        emissive = (np.zeros(1), np.zeros(1, np.int64), np.zeros(1, np.float32), np.zeros((3, 1), np.float32),
+                    np.full(1, -1, np.int64), np.zeros((1, 3, 2)))
         tables = None
+        textures = None
         for i, light in enumerate(lights):
             row = rows[i]
             if isinstance(light, (Point, Spot)):
@@ -96,7 +99,11 @@ class LightTable:
                 kinds[i] = EMISSIVE
                 emissive = (np.ascontiguousarray(light.cdf, np.float64), np.ascontiguousarray(light.prims, np.int64),
                             np.ascontiguousarray(light.inv_pdf, np.float32),
-                            np.ascontiguousarray(light.radiance, np.float32))
+                            np.ascontiguousarray(light.radiance, np.float32),
+                            np.ascontiguousarray(light.images, np.int64),
+                            np.ascontiguousarray(light.corners, np.float64))
+                if light.textured:
+                    textures = light.textures
             elif isinstance(light, World):
                 kinds[i] = WORLD
                 row[:] = light.row
@@ -104,6 +111,11 @@ class LightTable:
                     tables = light.tables
             else:
                 raise TypeError(f"no compiled sampling for lights of type {type(light).__name__}")
+        if tables is None and textures is not None:
+            # emission textures are read from the world's tables: the scene's images, without a world image
+            empty = environment.no_tables()
+            tables = (np.ascontiguousarray(textures.info, np.int64), np.ascontiguousarray(textures.texels),
+                      np.ascontiguousarray(textures.bytes), empty[3], empty[4])
         return LightTable(kinds, rows, emissive, np.array([light.has_shape for light in lights], bool),
                           np.array([light.camera_visible for light in lights], bool), tables)
 
@@ -226,7 +238,7 @@ def sample_light(kind, row, emissive, env, g, px, py, pz, nx, ny, nz, u0, u1, u2
         return ((wx, wy, wz), _stop_short(d, qx, qy, qz, 0.0),
                 (row[A_RADIANCE] * scale, row[A_RADIANCE + 1] * scale, row[A_RADIANCE + 2] * scale))
     if kind == EMISSIVE:
-        cdf, prims, inv_pdf, radiance = emissive
+        cdf, prims, inv_pdf, radiance, images, corners = emissive
         total = cdf[cdf.shape[0] - 1]
         pick = min(np.searchsorted(cdf, u0 * total, side="right"), cdf.shape[0] - 1)
         prim = prims[pick]
@@ -241,8 +253,16 @@ def sample_light(kind, row, emissive, env, g, px, py, pz, nx, ny, nz, u0, u1, u2
         wx, wy, wz = tx * inv, ty * inv, tz * inv
         cos_l = abs(_dot(wx, wy, wz, normals[0, prim], normals[1, prim], normals[2, prim]))
         scale = cos_l * inv_pdf[pick] * inv * inv
-        return ((wx, wy, wz), _stop_short(d, qx, qy, qz, magnitude[prim]),
-                (radiance[0, pick] * scale, radiance[1, pick] * scale, radiance[2, pick] * scale))
+        r, gr, b = radiance[0, pick] * scale, radiance[1, pick] * scale, radiance[2, pick] * scale
+        image = images[pick]
+        if image >= 0:
+            # the emission texture at the point (its tables are the world's: env)
+            w0 = 1.0 - b1 - b2
+            ts = w0 * corners[pick, 0, 0] + b1 * corners[pick, 1, 0] + b2 * corners[pick, 2, 0]
+            tt = w0 * corners[pick, 0, 1] + b1 * corners[pick, 1, 1] + b2 * corners[pick, 2, 1]
+            fr, fg, fb = texel_colour(env[0], env[1], env[2], image, ts, tt)
+            r, gr, b = r * fr, gr * fg, b * fb
+        return (wx, wy, wz), _stop_short(d, qx, qy, qz, magnitude[prim]), (r, gr, b)
     if row[W_MAP] == 0.0:
         # the constant world: cosine-weighted around the shading normal; li = L pi / cos
         wx, wy, wz = cosine_direction(u0, u1, nx, ny, nz)

@@ -26,6 +26,8 @@ MIN_CHUNK = 4096
 # well above the rounding of the hit point and of Embree's own arithmetic, and
 # far below any feature size a scene can represent in float32.
 OFFSET_SCALE = 2.0 ** -17
+# The most holes (alpha) a ray passes through before it stops at the next surface.
+MAX_HOLES = 64
 
 # A test of whether two surface points see each other lifts both ends off their surfaces by this share
 # of the distance between them (Geometry.visible).
@@ -110,6 +112,8 @@ class Geometry:
         self.rays = 0         # rays traced (64-bit Python int)
         self._seconds_lock = threading.Lock()
         self._scene = None
+        self._cut = None       # (nt,) bool: triangles rays may pass through (cut_out)
+        self._passes = None
         if self.triangle_count:
             self._scene = rtcore_scene.EmbreeScene()
             TriangleMesh(self._scene, positions, triangles)
@@ -133,9 +137,23 @@ class Geometry:
                         np.zeros(n, np.float32), np.zeros(n, np.float32))
         return self.intersect_rows(*self._prepare(origins, directions, tmax))
 
+    def cut_out(self, cut, passes):
+        """Let rays through holes: at a hit on a triangle that cut (nt,) marks, passes(prim, u, v) (the hits'
+        triangles and barycentrics, (k,)) says whether the ray goes straight on (True) or stops there. Every
+        query then sees through the holes: nearest hits are the first hit that stops a ray, and a shadow
+        ray is blocked only by one."""
+        cut = np.asarray(cut, bool)
+        self._cut, self._passes = (cut, passes) if cut.any() else (None, None)
+
     def intersect_rows(self, o, d, t):
         """Nearest hits of rays given as Embree takes them: origins, directions (n, 3) float32 C-contiguous
         (directions unit) and tmax (n,) float32, which is overwritten."""
+        if self._cut is None:
+            return self._nearest(o, d, t)
+        tmax = t.copy()
+        return self._through_holes(o, d, tmax, self._nearest(o, d, t))
+
+    def _nearest(self, o, d, t):
         n = len(o)
         if n == 0 or self._scene is None:
             return Hits(np.full(n, -1, np.int32), np.full(n, np.inf, np.float32),
@@ -161,8 +179,42 @@ class Geometry:
         n = len(o)
         if n == 0 or self._scene is None:
             return np.zeros(n, bool)
+        tmax = t.copy() if self._cut is not None else t
         parts = self._run(o, d, t, "OCCLUDED")
-        return (parts[0] if len(parts) == 1 else np.concatenate(parts)) == 0
+        blocked = (parts[0] if len(parts) == 1 else np.concatenate(parts)) == 0
+        if self._cut is not None:
+            # something is in the way: is it all holes?
+            again = np.flatnonzero(blocked)
+            if len(again):
+                blocked[again] = self.intersect_rows(o[again], d[again], tmax[again]).prim >= 0
+        return blocked
+
+    def _through_holes(self, o, d, tmax, hits):
+        """The hits of rays (rows o, d, their tmax) that pass through the holes cut_out makes, from their first
+        hits; after MAX_HOLES holes a ray stops at the next surface it meets."""
+        prim, t, u, v = hits.prim.copy(), hits.t.copy(), hits.u.copy(), hits.v.copy()
+        on = np.flatnonzero(prim >= 0)
+        on = on[self._cut[prim[on]]]
+        for _ in range(MAX_HOLES):
+            if len(on) == 0:
+                break
+            on = on[self._passes(prim[on], u[on], v[on])]
+            if len(on) == 0:
+                break
+            # on from just past the hole, by an offset that the coordinates' magnitude scales
+            point = o[on] + d[on] * t[on, None]
+            scale = np.maximum(self.magnitude[prim[on]], np.abs(point).max(axis=1))
+            start = t[on] + np.float32(4 * OFFSET_SCALE) * scale
+            left = tmax[on] - start
+            gone = left <= 0.0
+            prim[on[gone]] = -1
+            on, start, left = on[~gone], start[~gone], left[~gone]
+            origin = np.ascontiguousarray(o[on] + d[on] * start[:, None], np.float32)
+            h = self._nearest(origin, np.ascontiguousarray(d[on]), np.ascontiguousarray(left, np.float32))
+            prim[on], t[on], u[on], v[on] = h.prim, start + h.t, h.u, h.v
+            on = on[h.prim >= 0]
+            on = on[self._cut[prim[on]]]
+        return Hits(prim=prim, t=t.astype(np.float32), u=u, v=v)
 
     def shadowed(self, points, prim, directions, distance):
         """True where something blocks the way from surface points (3, n) on triangles prim (n,) to the

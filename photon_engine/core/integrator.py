@@ -70,6 +70,7 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None):
 
     t = time.perf_counter()
     geometry = Geometry(scene.positions, scene.triangles, scene.corner_normals)
+    cut_out(geometry, scene)
     lights = build_lights(scene, geometry)
     stats = {"triangles": scene.triangle_count, "lights": len(lights), "seconds_bvh": time.perf_counter() - t,
              "images": len(scene.textures), "texture_bytes": scene.textures.nbytes if len(scene.textures) else 0}
@@ -102,6 +103,23 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None):
     stats.update(probe.mark("camera"))
     return RenderResult(passes=passes, stats=stats, warnings=warnings,
                         log=([kernels] if kernels else []) + notes_textures + notes)
+
+
+def cut_out(geometry, scene):
+    """Let every ray through the holes that the scene's materials' alpha makes (Geometry.cut_out)."""
+    cut = scene.materials.cut_out
+    if not np.any(cut):
+        return
+    tables = shading.scene_material_tables(scene)
+
+    def passes(prim, u, v):
+        through = np.empty(len(prim), bool)
+        with timing.timed("shading"):
+            shading.passes_through(tables, scene.material_index, np.ascontiguousarray(prim, np.int32),
+                                   np.ascontiguousarray(u, np.float32), np.ascontiguousarray(v, np.float32), through)
+        return through
+
+    geometry.cut_out(cut[scene.material_index], passes)
 
 
 def prepare_kernels(report=None):
@@ -163,8 +181,11 @@ class Context:
     light_table: object = None  # the lights as the compiled kernels read them (direct.LightTable)
     has_specular: np.ndarray = None   # per material: has it a specular part (scene.Materials.has_specular)
     specular: bool = None     # whether any material has (else no path goes on from a hit)
+    emission_textured: bool = None    # whether any material's emission has a texture
 
     def __post_init__(self):
+        if self.emission_textured is None:
+            self.emission_textured = bool(np.any(self.scene.materials.emission_texture >= 0))
         if self.has_specular is None:
             self.has_specular = self.scene.materials.has_specular
         if self.specular is None:
@@ -287,7 +308,8 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
             with timing.timed("shading"):
                 direct.add_seen(ctx.light_table.kinds, ctx.light_table.rows, use, np.ascontiguousarray(o, np.float32),
                                 np.ascontiguousarray(d, np.float32),
-                                np.ascontiguousarray(np.where(hit, hits.t, tmax), np.float32), sees_emission,
+                                # a ray that meets nothing leaves the scene (and may see a sun's disc)
+                                np.ascontiguousarray(np.where(hit, hits.t, FAR), np.float32), sees_emission,
                                 np.ascontiguousarray(beta, np.float32), np.ascontiguousarray(sample, np.int64),
                                 seen_target)
         if world and not (first and scene.film_transparent):
@@ -302,6 +324,13 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
         at = sample[idx]
         if scene.emissive_triangles_any:
             e = gather(mats.emission_t, m) * sees_emission[idx]
+            if ctx.emission_textured:
+                factor = np.empty((3, len(idx)), np.float32)
+                with timing.timed("shading"):
+                    shading.emission_factors(ctx.tables, np.ascontiguousarray(m, np.int32), prim,
+                                             np.ascontiguousarray(hits.u[idx]), np.ascontiguousarray(hits.v[idx]),
+                                             factor)
+                e = e * factor
             _add_unique(seen_target, at, b * e)
         if first:
             out["Depth"][0, at] = ctx.generator.depth(surface.points)
@@ -417,8 +446,10 @@ def surface_terms(ctx, surface, m, c, roughness, wo, map_sample, first, rng, col
         alpha = np.square(roughness).astype(np.float32)
         with timing.timed("shading"):
             direct.reflect_samples(need, point, wi, li, kd, c.specular, alpha, glossy, np.ascontiguousarray(wo),
-                                   surface.ns, surface.ng, np.ascontiguousarray(m, np.int64), ctx.tables[5],
-                                   ctx.tables[6], ctx.tables[19], terms.direct, g)
+                                   surface.ns, surface.ng, np.ascontiguousarray(m, np.int64),
+                                   ctx.tables[shading.MT_FLOATS][shading.F_COAT],
+                                   ctx.tables[shading.MT_FLOATS][shading.F_COAT_IOR], ctx.tables[shading.MT_COATS],
+                                   terms.direct, g)
         if np.any(glossy):
             terms.glossy = g
 

@@ -64,6 +64,25 @@ class Materials:
     # A roughness texture: the image (-1 none) whose luminance is the specular lobes' roughness.
     roughness_texture: np.ndarray = None  # (m,) int32
     roughness_uv_map: np.ndarray = None   # (m, 6) float32
+    # A blend of two rows by a texture: where mix_with is a row's index, a hit takes that row in place of
+    # its own (its colours, textures, coat, roughness, IOR, shading normal and emission) with probability
+    # w, the luminance of image mix_texture at the coordinates mix_uv_map makes, so that in expectation the
+    # surface is (1 - w) of one and w of the other (Principled's Metallic or Transmission from a texture, a
+    # Mix Shader whose factor a texture gives). Lights are built from the first row's emission.
+    mix_with: np.ndarray = None      # (m,) int32, -1 none
+    mix_texture: np.ndarray = None   # (m,) int32
+    mix_uv_map: np.ndarray = None    # (m, 6) float32
+    # Alpha: the share of the surface that is there at all (Principled's Alpha). A hit is opaque with
+    # probability alpha (times image alpha_texture's luminance at the coordinates alpha_uv_map makes, when
+    # there is one) and rays of every kind go straight on through it otherwise; the choice is a hash of the
+    # hit, so that camera rays, shadow rays and photons see the same holes.
+    alpha: np.ndarray = None           # (m,) float32, 0..1
+    alpha_texture: np.ndarray = None   # (m,) int32, -1 none
+    alpha_uv_map: np.ndarray = None    # (m, 6) float32
+    # An emission texture: the image (-1 none) whose colour multiplies `emission` (a radiance: not clamped),
+    # at the coordinates emission_uv_map makes, for the camera and for the light the surface sends.
+    emission_texture: np.ndarray = None   # (m,) int32
+    emission_uv_map: np.ndarray = None    # (m, 6) float32
 
     def __post_init__(self):
         m = len(self.names)
@@ -71,7 +90,11 @@ class Materials:
         defaults = dict(texture=np.full(m, -1, np.int32), texture_use=np.zeros(m, np.int32), uv_map=identity,
                         normal_texture=np.full(m, -1, np.int32), normal_strength=np.ones(m, np.float32),
                         normal_uv_map=identity.copy(), roughness_texture=np.full(m, -1, np.int32),
-                        roughness_uv_map=identity.copy(), bump_distance=np.zeros(m, np.float32))
+                        roughness_uv_map=identity.copy(), bump_distance=np.zeros(m, np.float32),
+                        mix_with=np.full(m, -1, np.int32), mix_texture=np.full(m, -1, np.int32),
+                        mix_uv_map=identity.copy(), alpha=np.ones(m, np.float32),
+                        alpha_texture=np.full(m, -1, np.int32), alpha_uv_map=identity.copy(),
+                        emission_texture=np.full(m, -1, np.int32), emission_uv_map=identity.copy())
         for name, value in defaults.items():
             if getattr(self, name) is None:
                 object.__setattr__(self, name, value)
@@ -95,6 +118,16 @@ class Materials:
             normal_uv_map=np.array([r.get("normal_uv_map", IDENTITY_UV_MAP) for r in rows],
                                    np.float32).reshape(len(rows), 6),
             bump_distance=np.array([r.get("bump_distance", 0.0) for r in rows], np.float32).reshape(len(rows)),
+            mix_with=np.array([r.get("mix_with", -1) for r in rows], np.int32).reshape(len(rows)),
+            mix_texture=np.array([r.get("mix_texture", -1) for r in rows], np.int32).reshape(len(rows)),
+            mix_uv_map=np.array([r.get("mix_uv_map", IDENTITY_UV_MAP) for r in rows], np.float32).reshape(len(rows), 6),
+            alpha=np.array([r.get("alpha", 1.0) for r in rows], np.float32).reshape(len(rows)),
+            alpha_texture=np.array([r.get("alpha_texture", -1) for r in rows], np.int32).reshape(len(rows)),
+            alpha_uv_map=np.array([r.get("alpha_uv_map", IDENTITY_UV_MAP) for r in rows],
+                                  np.float32).reshape(len(rows), 6),
+            emission_texture=np.array([r.get("emission_texture", -1) for r in rows], np.int32).reshape(len(rows)),
+            emission_uv_map=np.array([r.get("emission_uv_map", IDENTITY_UV_MAP) for r in rows],
+                                     np.float32).reshape(len(rows), 6),
             roughness_texture=np.array([r.get("roughness_texture", -1) for r in rows],
                                        np.int32).reshape(len(rows)),
             roughness_uv_map=np.array([r.get("roughness_uv_map", IDENTITY_UV_MAP) for r in rows],
@@ -105,12 +138,21 @@ class Materials:
     def textured(self):
         """Whether any material reads a texture (and so the triangles' texture coordinates)."""
         return bool(np.any(self.texture >= 0) or np.any(self.normal_texture >= 0)
-                    or np.any(self.roughness_texture >= 0))
+                    or np.any(self.roughness_texture >= 0) or np.any(self.mix_texture >= 0)
+                    or np.any(self.alpha_texture >= 0) or np.any(self.emission_texture >= 0))
+
+    @cached_property
+    def cut_out(self):
+        """Per material: can rays pass through it (an alpha below 1, or an alpha texture)?"""
+        return (self.alpha < 1.0) | (self.alpha_texture >= 0)
 
     @cached_property
     def has_specular(self):
         """Per material: can it reflect or refract specularly (focus light into caustics)?"""
-        return np.any(self.specular > 0.0, axis=1) | np.any(self.transmission > 0.0, axis=1) | (self.coat > 0.0)
+        own = np.any(self.specular > 0.0, axis=1) | np.any(self.transmission > 0.0, axis=1) | (self.coat > 0.0)
+        mixed = self.mix_with >= 0
+        own[mixed] |= own[self.mix_with[mixed]]
+        return own
 
     def __len__(self):
         return len(self.names)
@@ -181,6 +223,7 @@ class SunLight:
     direction: np.ndarray   # (3,) unit, the way the light travels (the object's -Z)
     irradiance: np.ndarray  # (3,) W/m^2 on a surface facing the sun
     angle: float = 0.0      # angular diameter [rad]
+    camera_visible: bool = False  # its disc seen by camera rays too (a Sky Texture's sun), not only in mirrors
 
 
 @dataclass(frozen=True)
@@ -390,7 +433,15 @@ def validate(scene):
 
     scene = _validate_geometry(scene, warnings)
     scene = _rebase(scene)
-    radiant = () if scene.environment is None else (int(scene.environment.image),)
+    # images of radiance (the world's, emission textures') are not clamped to [0, 1], unless a material
+    # also reads one as a reflectance
+    mats = scene.materials
+    reflecting = set(np.concatenate([np.asarray(a).ravel() for a in (mats.texture, mats.normal_texture,
+                                                                    mats.roughness_texture, mats.mix_texture,
+                                                                    mats.alpha_texture)]).tolist())
+    radiant = set(int(i) for i in np.asarray(mats.emission_texture) if i >= 0) - reflecting
+    if scene.environment is not None:
+        radiant.add(int(scene.environment.image))
     scene = replace(scene, textures=_validate_textures(scene.textures, warnings, radiant))
     scene = replace(scene, materials=_validate_materials(scene.materials, warnings, len(scene.textures)))
     scene = replace(scene, lights=tuple(_validate_lights(scene.lights, warnings)))
@@ -638,7 +689,10 @@ def _validate_materials(m, warnings, texture_count=0):
     textures = {}
     for kind, index_name, map_name in (("texture", "texture", "uv_map"),
                                        ("normal map", "normal_texture", "normal_uv_map"),
-                                       ("roughness texture", "roughness_texture", "roughness_uv_map")):
+                                       ("roughness texture", "roughness_texture", "roughness_uv_map"),
+                                       ("blend texture", "mix_texture", "mix_uv_map"),
+                                       ("alpha texture", "alpha_texture", "alpha_uv_map"),
+                                       ("emission texture", "emission_texture", "emission_uv_map")):
         texture = np.array(getattr(m, index_name), np.int32)
         lost = (texture >= texture_count) | (texture < -1)
         for i in np.flatnonzero(lost):
@@ -664,10 +718,25 @@ def _validate_materials(m, warnings, texture_count=0):
                         "left out")
         textures["normal_texture"][i] = -1
     bump[~np.isfinite(bump)] = 0.0
+    mix_with = np.array(m.mix_with, np.int32)
+    own = np.arange(len(mix_with))
+    wild = (mix_with >= len(mix_with)) | (mix_with < -1) | (mix_with == own)
+    wild |= (mix_with >= 0) & (np.where(mix_with >= 0, mix_with[np.clip(mix_with, 0, None)], -1) >= 0)
+    for i in np.flatnonzero(wild):
+        warnings.append(f"Material '{m.names[i]}': it blends with row {int(mix_with[i])}, which is not a material "
+                        "of its own; rendering it without the blend")
+    mix_with[wild | (textures["mix_texture"] < 0)] = -1
+    alpha = np.array(m.alpha, np.float64)
+    for i in np.flatnonzero(~(np.isfinite(alpha) & (alpha >= 0.0) & (alpha <= 1.0))):
+        warnings.append(f"Material '{m.names[i]}': alpha {alpha[i]} is outside [0, 1] or not a number; "
+                        + ("using 1" if np.isnan(alpha[i]) else "clamped"))
+    alpha = np.clip(np.nan_to_num(alpha, nan=1.0, posinf=1.0, neginf=0.0), 0.0, 1.0)
     f32 = lambda a: a.astype(np.float32)
     return replace(m, diffuse=f32(diffuse), specular=f32(specular), transmission=f32(transmission),
                    emission=f32(emission), ior=f32(ior), roughness=f32(rough), coat=f32(coat),
-                   coat_ior=f32(coat_ior), normal_strength=strength, bump_distance=bump, **textures)
+                   coat_ior=f32(coat_ior), normal_strength=strength, bump_distance=bump, mix_with=mix_with,
+                   alpha=f32(alpha),
+                   **textures)
 
 
 def _validate_lights(lights, warnings):

@@ -9,13 +9,14 @@ normal of leaning shading normals), which state each rule and keep numpy forms o
 directions the rest of the core still draws in numpy.
 
 Tables are passed as tuples (Geometry.tables, material_tables): per triangle v0, e1, e2, normals
-(3, nt), corner_normals (3, 3, nt), edge_margin (3, nt), magnitude (nt,); per material diffuse,
-specular, transmission (3, m), roughness, ior, coat, coat_ior (m,), texture, texture_use (m,) and
-uv_map (6, m), then the textures' info, float and byte texels and the triangles' uv (nt, 3, 2), and
-per material normal_texture, normal_strength (m,) and normal_uv_map (6, m), roughness_texture (m,) and
-roughness_uv_map (6, m), the coats' tables (m, 2, cosines, alphas: materials.coat_tables) and
-bump_distance (m,). Random numbers come in from the
-caller's stream (four per hit), so a batch's result depends on its seed alone.
+(3, nt), corner_normals (3, 3, nt), edge_margin (3, nt), magnitude (nt,); the materials' colours
+(3: d, s, t; 3, m), their integers (I_*, m) and numbers (F_*, m), their texture coordinate maps (UV_*:
+the colour texture's, the normal map's, ...; 6, m), then the textures' info, float and byte texels, the
+triangles' uv (nt, 3, 2) and the coats' tables (m, 2, cosines, alphas: materials.coat_tables). A few
+arrays rather than one per field: every array the tuple holds costs the batch kernels' loops time,
+textured or not (the Cornell box's shading took 0.80 s on one thread with 21 arrays, 0.89 s with 28,
+0.50 s with these 9). Random numbers come in from the caller's stream (four per hit), so a batch's
+result depends on its seed alone; a blend's choice of row and alpha's of a hole are hashes of the hit.
 """
 
 import math
@@ -32,29 +33,40 @@ from .texels import sample
 from .textures import Textures
 
 SMOOTH_ALPHA = SMOOTH_ROUGHNESS ** 2
+# The material table's entries (material_tables) ...
+MT_COLOURS, MT_INTS, MT_FLOATS, MT_MAPS, MT_INFO, MT_TEXELS, MT_BYTES, MT_UV, MT_COATS = range(9)
+# ... the rows of its integers per material ...
+(I_TEXTURE, I_TEXTURE_USE, I_NORMAL_TEXTURE, I_ROUGHNESS_TEXTURE, I_MIX_WITH, I_MIX_TEXTURE, I_ALPHA_TEXTURE,
+ I_READS_TEXTURES, I_EMISSION_TEXTURE) = range(9)
+# ... of its numbers ...
+F_ROUGHNESS, F_IOR, F_COAT, F_COAT_IOR, F_NORMAL_STRENGTH, F_BUMP_DISTANCE, F_ALPHA = range(7)
+# ... and its texture coordinate maps.
+UV_COLOUR, UV_NORMAL, UV_ROUGHNESS, UV_MIX, UV_ALPHA, UV_EMISSION = range(6)
 # How far above the face (the cosine to the geometric normal) a normal map's normal is kept at least.
 NORMAL_MAP_LIFT = 0.01
 INV_PI = 1.0 / math.pi
 
 
 def material_tables(materials, textures=None, uv=None):
-    """The material table's arrays in the order the kernels take them, with the textures (textures.Textures)
-    and the triangles' texture coordinates uv (nt, 3, 2) that textured materials read."""
+    """The material table as the kernels take it (see the module's docstring), with the textures
+    (textures.Textures) and the triangles' texture coordinates uv (nt, 3, 2) that textured materials read."""
     if textures is None:
         textures = Textures()
     if uv is None or not materials.textured:
         uv = np.zeros((1, 3, 2), np.float32)
-    return (materials.diffuse_t, materials.specular_t, materials.transmission_t,
-            np.ascontiguousarray(materials.roughness, np.float32), np.ascontiguousarray(materials.ior, np.float32),
-            np.ascontiguousarray(materials.coat, np.float32), np.ascontiguousarray(materials.coat_ior, np.float32),
-            np.ascontiguousarray(materials.texture, np.int32), np.ascontiguousarray(materials.texture_use, np.int32),
-            np.ascontiguousarray(materials.uv_map.T, np.float32), textures.info, textures.texels, textures.bytes,
-            np.ascontiguousarray(uv, np.float32), np.ascontiguousarray(materials.normal_texture, np.int32),
-            np.ascontiguousarray(materials.normal_strength, np.float32),
-            np.ascontiguousarray(materials.normal_uv_map.T, np.float32),
-            np.ascontiguousarray(materials.roughness_texture, np.int32),
-            np.ascontiguousarray(materials.roughness_uv_map.T, np.float32),
-            materials_module.coat_tables(materials), np.ascontiguousarray(materials.bump_distance, np.float32))
+    colours = np.stack([materials.diffuse_t, materials.specular_t, materials.transmission_t])
+    reads = ((materials.texture >= 0) | (materials.normal_texture >= 0) | (materials.roughness_texture >= 0)
+             | (materials.mix_texture >= 0))
+    ints = np.stack([materials.texture, materials.texture_use, materials.normal_texture,
+                     materials.roughness_texture, materials.mix_with, materials.mix_texture,
+                     materials.alpha_texture, reads, materials.emission_texture]).astype(np.int32)
+    floats = np.stack([materials.roughness, materials.ior, materials.coat, materials.coat_ior,
+                       materials.normal_strength, materials.bump_distance, materials.alpha]).astype(np.float32)
+    maps = np.stack([materials.uv_map.T, materials.normal_uv_map.T, materials.roughness_uv_map.T,
+                     materials.mix_uv_map.T, materials.alpha_uv_map.T, materials.emission_uv_map.T]).astype(np.float32)
+    return (np.ascontiguousarray(colours, np.float32), np.ascontiguousarray(ints), np.ascontiguousarray(floats),
+            np.ascontiguousarray(maps), textures.info, textures.texels, textures.bytes,
+            np.ascontiguousarray(uv, np.float32), materials_module.coat_tables(materials))
 
 
 def scene_material_tables(scene):
@@ -185,11 +197,11 @@ def coated(mt, m, cos_o, rough, d, s, t):
     """d, s of material m under its coat, seen at cos(theta_o) with specular roughness `rough`
     (materials.coefficients: the base keeps 1 - E of the light, the coat's lobe takes the Fresnel share F,
     and d + s + t stays within 1)."""
-    c = mt[5][m]
+    c = mt[MT_FLOATS][F_COAT, m]
     if c > 0.0:
         alpha = rough * rough
-        e = coat_share(mt[19], m, cos_o, alpha, 0)
-        f = coat_share(mt[19], m, cos_o, alpha, 1)
+        e = coat_share(mt[MT_COATS], m, cos_o, alpha, 0)
+        f = coat_share(mt[MT_COATS], m, cos_o, alpha, 1)
         s = (s[0] + c * f, s[1] + c * f, s[2] + c * f)
         d = (min(d[0] * (1.0 - e), max(1.0 - s[0] - t[0], 0.0)), min(d[1] * (1.0 - e), max(1.0 - s[1] - t[1], 0.0)),
              min(d[2] * (1.0 - e), max(1.0 - s[2] - t[2], 0.0)))
@@ -332,7 +344,7 @@ def scatter_at(mt, m, roughness, d, s, t, wo, ns, ng, entering, power, u0, u1, u
             gain = 0.0
         w = (s[0] / ps * gain, s[1] / ps * gain, s[2] / ps * gain)
     elif u0 < pd + ps + pt:
-        ior = mt[4][m]
+        ior = mt[MT_FLOATS][F_IOR, m]
         eta = ior if entering else 1.0 / ior
         smooth = alpha < SMOOTH_ALPHA
         if smooth:
@@ -368,37 +380,108 @@ def scatter_at(mt, m, roughness, d, s, t, wo, ns, ng, entering, power, u0, u1, u
 
 @kernel(inline="always")
 def material_hit(g, mt, material_index, prim, u, v, dx, dy, dz):
-    """surface_at a ray's hit on triangle prim, with the triangle's material, its d, s, t seen from the
-    ray and its specular roughness there: (px, py, pz, gx, gy, gz, sx, sy, sz, front, material, d, s, t,
-    roughness)."""
+    """surface_at a ray's hit on triangle prim, with the material that shades it (the triangle's, or its
+    blend's other row), its d, s, t seen from the ray and its specular roughness there: (px, py, pz, gx,
+    gy, gz, sx, sy, sz, front, material, d, s, t, roughness)."""
     px, py, pz, gx, gy, gz, sx, sy, sz, front = surface_at(g, prim, u, v, dx, dy, dz)
     m = material_index[prim]
-    # one branch, one call out of line: a branch within it (bump or normal map) made every hit's shading
-    # twice as slow here, textured or not (numba's reference counting of the table's arrays, it seems)
-    if mt[14][m] >= 0:
+    # All texture work is one call out of line behind one branch: more branches or calls here (this
+    # function is inlined into every batch kernel) made every hit's shading about twice as slow, textured
+    # or not.
+    if mt[MT_INTS][I_READS_TEXTURES, m]:
+        m, sx, sy, sz, cd, cs, ct, rough = textured_hit(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front)
+    else:
+        colours = mt[MT_COLOURS]
+        cd = (colours[0, 0, m], colours[0, 1, m], colours[0, 2, m])
+        cs = (colours[1, 0, m], colours[1, 1, m], colours[1, 2, m])
+        ct = (colours[2, 0, m], colours[2, 1, m], colours[2, 2, m])
+        rough = mt[MT_FLOATS][F_ROUGHNESS, m]
+    # the coat over what the texture coloured: a dielectric's reflection takes no base colour
+    cd, cs = coated(mt, m, -_dot(dx, dy, dz, sx, sy, sz), rough, cd, cs, ct)
+    return px, py, pz, gx, gy, gz, sx, sy, sz, front, m, cd, cs, ct, rough
+
+
+@kernel(inline="always")
+def hit_hash(prim, u, v, salt):
+    """A number in [0, 1) that a hit's triangle and barycentrics give, uniform and uncorrelated from hit
+    to hit (a 64-bit mix of their bits) and between salts, which picks a blend's row or a hole of alpha:
+    no stream's numbers are spent on it, and every ray that meets the point makes the same choice."""
+    x = ((np.uint64(prim) * _GOLDEN) ^ (np.uint64(int(u * 16777216.0)) << np.uint64(24))
+         ^ np.uint64(int(v * 16777216.0)) ^ salt)
+    x = (x ^ (x >> np.uint64(30))) * _MIX1
+    x = (x ^ (x >> np.uint64(27))) * _MIX2
+    x = x ^ (x >> np.uint64(31))
+    return np.float64(x >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
+_MIX2 = np.uint64(0x94D049BB133111EB)
+_BLEND = np.uint64(0x5851F42D4C957F2D)
+_ALPHA = np.uint64(0x14057B7EF767814F)
+
+
+@kernel()
+def emission_factors(mt, material, prim, u, v, out):
+    """out (3, k) = the colour of each hit's material's emission texture (1 without one) at barycentrics
+    u, v of triangles prim (k,): what multiplies the material's emission there."""
+    for i in range(prim.shape[0]):
+        m = material[i]
+        image = mt[MT_INTS][I_EMISSION_TEXTURE, m]
+        if image >= 0:
+            r, gr, b = texture_sample(mt, m, image, UV_EMISSION, prim[i], u[i], v[i])
+            out[0, i], out[1, i], out[2, i] = r, gr, b
+        else:
+            out[0, i], out[1, i], out[2, i] = 1.0, 1.0, 1.0
+
+
+@kernel()
+def passes_through(mt, material_index, prim, u, v, through):
+    """through[i] = whether a ray that met triangle prim[i] at barycentrics u[i], v[i] goes straight on:
+    the material's alpha (times its alpha texture's luminance there) is the chance the point is opaque."""
+    for i in range(prim.shape[0]):
+        m = material_index[prim[i]]
+        alpha = mt[MT_FLOATS][F_ALPHA, m]
+        image = mt[MT_INTS][I_ALPHA_TEXTURE, m]
+        if image >= 0 and alpha > 0.0:
+            r, gr, b = texture_sample(mt, m, image, UV_ALPHA, prim[i], u[i], v[i])
+            alpha *= min(max(0.2126 * r + 0.7152 * gr + 0.0722 * b, 0.0), 1.0)
+        through[i] = hit_hash(prim[i], u[i], v[i], _ALPHA) >= alpha
+
+
+@kernel()
+def textured_hit(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front):
+    """material_hit's reading of textures at barycentrics u, v of triangle prim on material m: the row a
+    blend picks (its other row with probability the blend texture's luminance), its shading normal (normal
+    or bump map), roughness (a texture's luminance) and d, s, t (coloured by its texture where the row
+    says), before the coat: (material, sx, sy, sz, d, s, t, roughness)."""
+    other = mt[MT_INTS][I_MIX_WITH, m]
+    if other >= 0:
+        r, gr, b = texture_sample(mt, m, mt[MT_INTS][I_MIX_TEXTURE, m], UV_MIX, prim, u, v)
+        if hit_hash(prim, u, v, _BLEND) < 0.2126 * r + 0.7152 * gr + 0.0722 * b:
+            m = other
+    if mt[MT_INTS][I_NORMAL_TEXTURE, m] >= 0:
         sx, sy, sz = normal_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front)
-    rough = mt[3][m]
-    if mt[17][m] >= 0:
-        r, gr, b = texture_sample(mt, m, mt[17][m], mt[18], prim, u, v)
+    rough = mt[MT_FLOATS][F_ROUGHNESS, m]
+    if mt[MT_INTS][I_ROUGHNESS_TEXTURE, m] >= 0:
+        r, gr, b = texture_sample(mt, m, mt[MT_INTS][I_ROUGHNESS_TEXTURE, m], UV_ROUGHNESS, prim, u, v)
         # a colour read as a number, as Blender converts it: its luminance
         rough = np.float32(min(max(0.2126 * r + 0.7152 * gr + 0.0722 * b, 0.0), 1.0))
-    diffuse, specular, transmission = mt[0], mt[1], mt[2]
-    cd = (diffuse[0, m], diffuse[1, m], diffuse[2, m])
-    cs = (specular[0, m], specular[1, m], specular[2, m])
-    ct = (transmission[0, m], transmission[1, m], transmission[2, m])
-    image = mt[7][m]
+    colours = mt[MT_COLOURS]
+    cd = (colours[0, 0, m], colours[0, 1, m], colours[0, 2, m])
+    cs = (colours[1, 0, m], colours[1, 1, m], colours[1, 2, m])
+    ct = (colours[2, 0, m], colours[2, 1, m], colours[2, 2, m])
+    image = mt[MT_INTS][I_TEXTURE, m]
     if image >= 0:
         r, gr, b = texture_at(mt, m, image, prim, u, v)
-        use = mt[8][m]
+        use = mt[MT_INTS][I_TEXTURE_USE, m]
         if use & TEXTURE_DIFFUSE:
             cd = (cd[0] * r, cd[1] * gr, cd[2] * b)
         if use & TEXTURE_SPECULAR:
             cs = (cs[0] * r, cs[1] * gr, cs[2] * b)
         if use & TEXTURE_TRANSMISSION:
             ct = (ct[0] * r, ct[1] * gr, ct[2] * b)
-    # the coat over what the texture coloured: a dielectric's reflection takes no base colour
-    cd, cs = coated(mt, m, -_dot(dx, dy, dz, sx, sy, sz), rough, cd, cs, ct)
-    return px, py, pz, gx, gy, gz, sx, sy, sz, front, m, cd, cs, ct, rough
+    return m, sx, sy, sz, cd, cs, ct, rough
 
 
 @kernel()
@@ -407,9 +490,9 @@ def normal_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front):
     normal map gives at barycentrics u, v of triangle prim: the texel c as 2 c - 1 along the tangent and
     bitangent that follow the UVs' u and v across the triangle and the interpolated normal, blended with it
     by the map's strength, and kept at least a little above the face."""
-    if mt[20][m] != 0.0:
+    if mt[MT_FLOATS][F_BUMP_DISTANCE, m] != 0.0:
         return bump_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz)     # a height map instead
-    e1, e2, uv = g[1], g[2], mt[13]
+    e1, e2, uv = g[1], g[2], mt[MT_UV]
     # the normal as the face's front sees it: the map's z points out of the front
     flip = 1.0 if front else -1.0
     nx, ny, nz = sx * flip, sy * flip, sz * flip
@@ -431,10 +514,10 @@ def normal_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front):
     cx, cy, cz = ny * tz - nz * ty, nz * tx - nx * tz, nx * ty - ny * tx
     sign = 1.0 if _dot(cx, cy, cz, bx, by, bz) >= 0.0 else -1.0
     cx, cy, cz = cx * sign, cy * sign, cz * sign
-    r, gr, b = texture_sample(mt, m, mt[14][m], mt[16], prim, u, v)
+    r, gr, b = texture_sample(mt, m, mt[MT_INTS][I_NORMAL_TEXTURE, m], UV_NORMAL, prim, u, v)
     mx, my, mz = 2.0 * r - 1.0, 2.0 * gr - 1.0, 2.0 * b - 1.0
     ox, oy, oz = _unit(mx * tx + my * cx + mz * nx, mx * ty + my * cy + mz * ny, mx * tz + my * cz + mz * nz)
-    strength = mt[15][m]
+    strength = mt[MT_FLOATS][F_NORMAL_STRENGTH, m]
     if strength != 1.0:
         ox, oy, oz = _unit(nx + strength * (ox - nx), ny + strength * (oy - ny), nz + strength * (oz - nz))
     ox, oy, oz = ox * flip, oy * flip, oz * flip
@@ -451,9 +534,9 @@ def bump_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz):
     gradient grad h, from the texture's derivative along s and t (central differences half a texel
     apart) and the gradients of s and t across the triangle, and the normal tilts to n - distance grad h,
     blended in by the strength, kept a little above the face (on g's side, the side the ray came from)."""
-    e1, e2, uv, uv_map = g[1], g[2], mt[13], mt[16]
-    info, texels, bytes_ = mt[10], mt[11], mt[12]
-    image = mt[14][m]
+    e1, e2, uv, uv_map = g[1], g[2], mt[MT_UV], mt[MT_MAPS][UV_NORMAL]
+    info, texels, bytes_ = mt[MT_INFO], mt[MT_TEXELS], mt[MT_BYTES]
+    image = mt[MT_INTS][I_NORMAL_TEXTURE, m]
     # the texture coordinates at the corners, then their gradients on the triangle: grad s . e1 = ds1, ...
     s0 = uv_map[0, m] * uv[prim, 0, 0] + uv_map[1, m] * uv[prim, 0, 1] + uv_map[2, m]
     t0 = uv_map[3, m] * uv[prim, 0, 0] + uv_map[4, m] * uv[prim, 0, 1] + uv_map[5, m]
@@ -491,9 +574,9 @@ def bump_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz):
     # along the surface: the gradient's part across the shading normal
     along = _dot(hx, hy, hz, sx, sy, sz)
     hx, hy, hz = hx - along * sx, hy - along * sy, hz - along * sz
-    distance = mt[20][m]
+    distance = mt[MT_FLOATS][F_BUMP_DISTANCE, m]
     ox, oy, oz = _unit(sx - distance * hx, sy - distance * hy, sz - distance * hz)
-    strength = mt[15][m]
+    strength = mt[MT_FLOATS][F_NORMAL_STRENGTH, m]
     if strength != 1.0:
         ox, oy, oz = _unit(sx + strength * (ox - sx), sy + strength * (oy - sy), sz + strength * (oz - sz))
     if ox == 0.0 and oy == 0.0 and oz == 0.0:
@@ -512,10 +595,11 @@ def _lifted(ox, oy, oz, gx, gy, gz):
 
 
 @kernel()
-def texture_sample(mt, m, image, uv_map, prim, u, v):
-    """The colour of texture `image` at barycentrics u, v of triangle prim, through material m's column of
-    uv_map (6, m)."""
-    info, texels, bytes_, uv = mt[10], mt[11], mt[12], mt[13]
+def texture_sample(mt, m, image, which, prim, u, v):
+    """The colour of texture `image` at barycentrics u, v of triangle prim, through material m's texture
+    coordinate map `which` (UV_*)."""
+    info, texels, bytes_, uv = mt[MT_INFO], mt[MT_TEXELS], mt[MT_BYTES], mt[MT_UV]
+    uv_map = mt[MT_MAPS][which]
     w = 1.0 - u - v
     a = w * uv[prim, 0, 0] + u * uv[prim, 1, 0] + v * uv[prim, 2, 0]
     b = w * uv[prim, 0, 1] + u * uv[prim, 1, 1] + v * uv[prim, 2, 1]
@@ -528,7 +612,7 @@ def texture_sample(mt, m, image, uv_map, prim, u, v):
 def texture_at(mt, m, image, prim, u, v):
     """The colour of material m's texture `image` at barycentrics u, v of triangle prim: the corners' UVs
     interpolated, through the material's mapping, looked up in the image."""
-    r, g, b = texture_sample(mt, m, image, mt[9], prim, u, v)
+    r, g, b = texture_sample(mt, m, image, UV_COLOUR, prim, u, v)
     return np.float32(r), np.float32(g), np.float32(b)
 
 
@@ -747,3 +831,5 @@ def warm_up():
                       np.empty(1, np.int64), columns(), columns(), columns(), np.empty(1, np.int32), columns(),
                       np.empty(1, np.int64), np.empty(1, np.float32))
     add_columns(columns(), idx, columns(), columns())
+    passes_through(mt, index, prim, uv, uv, np.empty(1, bool))
+    emission_factors(mt, index, prim, uv, uv, columns())

@@ -120,7 +120,7 @@ def test_a_colour_chain_gives_each_texel_the_colour_cycles_gives_it(bpy, tmp_pat
     np.testing.assert_allclose(ours[rows, cols], theirs[rows, cols], atol=2e-3)
 
 
-def test_a_node_the_chain_cannot_evaluate_is_named_and_the_socket_value_used(bpy):
+def test_a_node_the_chain_cannot_evaluate_is_named_and_baked_or_the_socket_value_used(bpy):
     from photon_engine.blender.export import scene_from_depsgraph
 
     def with_noise(tree, color):
@@ -131,7 +131,14 @@ def test_a_node_the_chain_cannot_evaluate_is_named_and_the_socket_value_used(bpy
         tree.links.new(noise.outputs["Color"], mix.inputs[7])
         return mix.outputs[2]
 
-    textured_plane(bpy, with_noise)
+    scene = textured_plane(bpy, with_noise)
+    # with baking off, the socket's value, named
+    scene.photon_map.bake_resolution = 0
     built, warnings = scene_from_depsgraph(bpy.context.evaluated_depsgraph_get())
-    assert any("'Chained'" in w and "Noise Texture" in w for w in warnings), warnings
+    assert any("'Chained'" in w and "Noise Texture" in w and "socket's own value" in w for w in warnings), warnings
     assert len(built.textures) == 0
+    # with it on, Cycles bakes the whole chain (image and noise) into one image of its own
+    scene.photon_map.bake_resolution = 64
+    built, warnings = scene_from_depsgraph(bpy.context.evaluated_depsgraph_get())
+    assert any("'Chained'" in w and "Noise Texture" in w and "baked it into a 64 x 64" in w for w in warnings)
+    assert len(built.textures) == 1 and tuple(built.textures.info[0][1:3]) == (64, 64)

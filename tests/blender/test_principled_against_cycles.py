@@ -9,6 +9,7 @@ import pytest
 
 import blend
 import make_samples
+from scenes import block_means
 
 pytestmark = [pytest.mark.blender]
 
@@ -55,3 +56,78 @@ def test_a_rough_coat_over_a_diffuse_base_reflects_as_in_cycles_at_every_angle(b
         assert band(ours["Specular"][..., :3]) == pytest.approx(band(glossy), rel=0.08)
         assert band(ours["Direct"][..., :3] + ours["Specular"][..., :3]) == pytest.approx(
             band(diffuse + glossy), rel=0.025)
+
+
+def checker_plane(bpy, build):
+    """A 2 m plane (UVs across it) of the material `build` makes from a 4 x 4 checker of 0 and 1 (float,
+    Closest), seen from 45 degrees under a sharp sun from behind the camera."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    image = bpy.data.images.new("Mask", 4, 4, float_buffer=True)
+    i, j = np.meshgrid(np.arange(4), np.arange(4))
+    mask = ((i + j) % 2).astype(np.float32)
+    image.pixels.foreach_set(np.stack([mask, mask, mask, np.ones_like(mask)], axis=-1).ravel())
+    image.pack()
+    plane = blend.add_plane(bpy, scene, size=2.0, material=build(image))
+    make_samples.unit_square_uvs(plane)
+    blend.add_camera(bpy, scene, location=(0.0, -2.4, 2.4), rotation=(math.radians(45.0), 0.0, 0.0), lens=60.0)
+    blend.add_light(bpy, scene, "SUN", location=(0.0, 0.0, 5.0), rotation=(math.radians(30.0), 0.0, 0.0),
+                    energy=3.0, angle=0.0)
+    make_samples.black_world(scene)
+    blend.small_render(scene, 64, 64)
+    layer = scene.view_layers[0]
+    layer.use_pass_glossy_direct = layer.use_pass_glossy_color = True
+    return scene
+
+
+def metallic_checker(image):
+    material = make_samples.textured_material("Metal Checker", image, "ShaderNodeBsdfPrincipled", "Metallic",
+                                              interpolation="Closest")
+    bsdf = next(n for n in material.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
+    bsdf.inputs["Base Color"].default_value = (0.9, 0.7, 0.3, 1.0)
+    bsdf.inputs["Roughness"].default_value = 0.4
+    return material
+
+
+def mixed_checker(image):
+    material = make_samples.textured_material("Mixed Checker", image, "ShaderNodeMixShader", None,
+                                              interpolation="Closest")
+    tree = material.node_tree
+    mix = next(n for n in tree.nodes if n.type == "MIX_SHADER")
+    tex = next(n for n in tree.nodes if n.type == "TEX_IMAGE")
+    tree.links.new(tex.outputs["Color"], mix.inputs[0])
+    red = tree.nodes.new("ShaderNodeBsdfDiffuse")
+    red.inputs["Color"].default_value = (0.7, 0.1, 0.1, 1.0)
+    shiny = tree.nodes.new("ShaderNodeBsdfGlossy")
+    shiny.inputs["Roughness"].default_value = 0.3
+    tree.links.new(red.outputs[0], mix.inputs[1])
+    tree.links.new(shiny.outputs[0], mix.inputs[2])
+    return material
+
+
+@pytest.mark.parametrize("build", [metallic_checker, mixed_checker], ids=["metallic", "mix shader"])
+def test_a_texture_that_blends_two_kinds_of_surface_gives_each_texel_its_own_as_cycles_does(bpy, tmp_path, build):
+    """Principled's Metallic from a checker, and a Mix Shader of a red diffuse and a rough mirror whose factor
+    the checker gives: per 8 x 8 block the diffuse and the glossy direct light as Cycles gives them."""
+    from photon_engine.blender.export import scene_from_depsgraph
+    scene = checker_plane(bpy, build)
+    built, warnings = scene_from_depsgraph(bpy.context.evaluated_depsgraph_get())
+    assert not warnings, warnings
+    assert np.sum(built.materials.mix_with >= 0) == 1
+    blend.use_cycles(scene, 64, seed=1, bounces=0)
+    theirs = blend.render_passes(bpy, scene, tmp_path / "cycles.exr", "CYCLES")
+    scene.photon_map.samples = 32
+    scene.photon_map.global_photons, scene.photon_map.final_gather_rays = 20_000, 1
+    ours = blend.render_passes(bpy, scene, tmp_path / "ours.exr")
+    diffuse = block_means((theirs["Diffuse Direct"] * theirs["Diffuse Color"])[..., :3], 8).mean(-1)
+    glossy = block_means((theirs["Glossy Direct"] * theirs["Glossy Color"])[..., :3], 8).mean(-1)
+    our_diffuse = block_means(ours["Direct"][..., :3], 8).mean(-1)
+    our_glossy = block_means(ours["Specular"][..., :3], 8).mean(-1)
+    total = diffuse + glossy
+    seen = total > 0.05 * total.max()
+    assert seen.sum() >= 16
+    # the checker shows: some blocks are mostly diffuse, some mostly glossy
+    assert (diffuse[seen] / total[seen]).min() < 0.5 < (diffuse[seen] / total[seen]).max()
+    scale = total[seen].mean()
+    assert np.abs(our_diffuse - diffuse)[seen].max() < 0.03 * scale
+    assert np.abs(our_glossy - glossy)[seen].max() < 0.06 * scale

@@ -58,6 +58,30 @@ def test_sun_with_an_angle_keeps_its_irradiance_on_a_facing_surface():
     assert image[..., 0].mean() == pytest.approx(ALBEDO / np.pi * strength, rel=0.01)
 
 
+@pytest.mark.parametrize("seen", [False, True])
+def test_a_sun_disc_is_seen_by_the_camera_only_when_its_record_says(seen):
+    """A camera looking up at a sun of 4 degrees (a Sky Texture's disc, camera_visible) sees its radiance
+    E / (pi sin^2(half)) in the Emission pass where its rays meet the disc, and the disc's area in pixels
+    is its solid angle; a Blender sun lamp (not camera_visible) shows nothing."""
+    from photon_engine.core import Camera, SceneBuilder
+    from photon_engine.core.camera import look_at, perspective
+    angle, strength = np.radians(4.0), 3.0
+    sun = SunLight("Sun", np.array([0.0, 0.0, -1.0]), np.full(3, strength), angle=angle, camera_visible=seen)
+    fov = np.radians(10.0)
+    camera = Camera(look_at((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), up=(0.0, 1.0, 0.0)), perspective(fov, 64, 64), 64, 64)
+    scene = SceneBuilder().build(camera=camera, lights=[sun], rebase=False)
+    emission = render(scene, Settings(samples=16, global_photons=1000, caustic_photons=0)).passes["Emission"][..., 0]
+    if not seen:
+        assert emission.max() == 0.0
+        return
+    radiance = strength / (np.pi * np.sin(angle / 2) ** 2)
+    assert emission.max() == pytest.approx(radiance, rel=1e-4)
+    # the disc's share of the pixels (each about (2 tan(fov / 2) / 64)^2 sr here)
+    pixel = (2.0 * np.tan(fov / 2) / 64) ** 2
+    solid = 2.0 * np.pi * (1.0 - np.cos(angle / 2))
+    assert emission.sum() / radiance * pixel == pytest.approx(solid, rel=0.02)
+
+
 def test_spot_inside_its_cone_is_a_point_light_and_dark_outside():
     power = 400.0
     pos = np.array([0.0, 0.0, 3.0])

@@ -27,7 +27,8 @@ def _scatter(mt, m, d, s, t, wo, ns, ng, front, power, u, photons, lobe, directi
     """shading.scatter_at over columns, for the comparison."""
     for i in range(m.shape[0]):
         col = lambda a: (a[0, i], a[1, i], a[2, i])
-        lobe[i], w, g = shading.scatter_at(mt, m[i], mt[3][m[i]], col(d), col(s), col(t), col(wo), col(ns), col(ng),
+        rough = mt[shading.MT_FLOATS][shading.F_ROUGHNESS, m[i]]
+        lobe[i], w, g = shading.scatter_at(mt, m[i], rough, col(d), col(s), col(t), col(wo), col(ns), col(ng),
                                            front[i], col(power), u[0, i], u[1, i], u[2, i], u[3, i], photons)
         for c in range(3):
             direction[c, i] = w[c]

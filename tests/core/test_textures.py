@@ -212,14 +212,73 @@ def test_a_bump_map_tilts_the_normal_against_the_heights_gradient(distance, stre
     assert abs(expected - 0.5 * 2.0 * to_sun[2] / np.pi) > 0.005
 
 
-def glossy_halves(textured):
-    """A glossy floor whose left half has roughness 0.2 and right half 0.8: from a roughness texture of two
-    texels (textured), or from two materials; a sun and a camera that sees its glossy highlight."""
+def two_halves(b, materials):
+    """The builder's scene of a 4 m floor whose left and right halves have materials (left, right), its u
+    across the floor; a sun, and a camera that sees a glossy highlight on it."""
     from photon_engine.core.camera import perspective
-    b = SceneBuilder()
     left, right = (np.array([(-2, -2, 0), (0, -2, 0), (0, 2, 0), (-2, 2, 0)], float),
                    np.array([(0, -2, 0), (2, -2, 0), (2, 2, 0), (0, 2, 0)], float))
     faces = np.array([(0, 1, 2), (0, 2, 3)])
+    for name, v, m in (("Left", left, materials[0]), ("Right", right, materials[1])):
+        b.add_mesh(name, v, faces, material=m, uv=np.stack([(v[faces][..., 0] + 2.0) / 4.0,
+                                                            np.full((2, 3), 0.5)], axis=-1))
+    camera = Camera(look_at((0.0, -5.0, 2.5), (0.0, 0.0, 0.0)), perspective(np.radians(50.0), 32, 24), 32, 24)
+    sun = SunLight("Sun", np.array([0.0, -0.8, -0.6]) / 1.0, np.array([3.0, 3.0, 3.0]), 0.05)
+    return b.build(camera=camera, lights=[sun], rebase=False)
+
+
+def blended_halves(textured):
+    """A floor whose left half is a red diffuse and right half a rough white mirror over a little diffuse:
+    from a blend texture of two texels (0 and 1) between two rows, or from two materials; a sun, and a
+    camera that sees the mirror's highlight."""
+    b = SceneBuilder()
+    red = dict(diffuse=(0.7, 0.1, 0.1))
+    mirror = dict(diffuse=(0.1,) * 3, specular=(0.8,) * 3, roughness=0.3)
+    if textured:
+        mask = b.texture("mask", np.array([[[0.0] * 3, [1.0] * 3]], np.float32), "CLOSEST", "EXTEND")
+        other = b.material("mirror", **mirror)
+        m = b.material("floor", mix_with=other, mix_texture=mask, **red)
+        materials = (m, m)
+    else:
+        materials = (b.material("left", **red), b.material("right", **mirror))
+    return two_halves(b, materials)
+
+
+def test_a_blend_texture_gives_each_texel_the_row_it_picks_as_two_materials_would():
+    settings = Settings(global_photons=20_000, caustic_photons=20_000, final_gather_rays=2, samples=8)
+    blended, separate = (render(blended_halves(t), settings).passes for t in (True, False))
+    for name in ("Direct", "Specular", "Caustics", "Indirect"):
+        np.testing.assert_allclose(blended[name], separate[name], atol=1e-5, err_msg=name)
+    assert blended["Specular"].max() > 0.05 and blended["Direct"][..., 0].max() > 0.05
+
+
+def test_a_blend_of_weight_w_is_in_expectation_w_of_one_row_and_1_w_of_the_other():
+    """A floor whose blend texture is 0.25 everywhere between a diffuse of 0.8 and one of 0.2 under a sun
+    straight above: the Direct pass's mean is (0.75 x 0.8 + 0.25 x 0.2) E / pi within 1% (40 000 hits), and
+    its pixels take one row or the other (no pixel is the mean of both)."""
+    b = SceneBuilder()
+    weight = b.texture("quarter", np.full((1, 1, 3), 0.25, np.float32), "CLOSEST", "EXTEND")
+    dark = b.material("dark", diffuse=(0.2,) * 3)
+    m = b.material("floor", diffuse=(0.8,) * 3, mix_with=dark, mix_texture=weight)
+    v, f = quad(2.0)
+    b.add_mesh("Floor", v, f, material=m, uv=(v[f][..., :2] + 2.0) / 4.0)
+    camera = Camera(look_at((0.0, 0.0, 10.0), (0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0)), orthographic(3.0, 200, 200),
+                    200, 200, orthographic=True)
+    scene = b.build(camera=camera, lights=[SunLight("Sun", np.array([0.0, 0.0, -1.0]), np.array([2.0] * 3), 0.0)],
+                    rebase=False)
+    settings = Settings(global_photons=2000, caustic_photons=0, final_gather_rays=0, samples=1, filter_width=0.0)
+    direct = render(scene, settings).passes["Direct"][..., 0]
+    expected = (0.75 * 0.8 + 0.25 * 0.2) * 2.0 / np.pi
+    assert direct.mean() == pytest.approx(expected, rel=0.01)
+    bright, dim = np.isclose(direct, 0.8 * 2.0 / np.pi, rtol=1e-4), np.isclose(direct, 0.2 * 2.0 / np.pi, rtol=1e-4)
+    assert np.all(bright | dim)
+    assert np.mean(dim) == pytest.approx(0.25, abs=0.01)
+
+
+def glossy_halves(textured):
+    """A glossy floor whose left half has roughness 0.2 and right half 0.8: from a roughness texture of two
+    texels (textured), or from two materials; a sun and a camera that sees its glossy highlight."""
+    b = SceneBuilder()
     glossy = dict(diffuse=(0.1,) * 3, specular=(0.7,) * 3)
     if textured:
         image = np.array([[[0.2] * 3, [0.8] * 3]], np.float32)
@@ -228,12 +287,7 @@ def glossy_halves(textured):
         materials = (m, m)
     else:
         materials = (b.material("left", roughness=0.2, **glossy), b.material("right", roughness=0.8, **glossy))
-    for name, v, m in (("Left", left, materials[0]), ("Right", right, materials[1])):
-        b.add_mesh(name, v, faces, material=m, uv=np.stack([(v[faces][..., 0] + 2.0) / 4.0,
-                                                            np.full((2, 3), 0.5)], axis=-1))
-    camera = Camera(look_at((0.0, -5.0, 2.5), (0.0, 0.0, 0.0)), perspective(np.radians(50.0), 32, 24), 32, 24)
-    sun = SunLight("Sun", np.array([0.0, -0.8, -0.6]) / 1.0, np.array([3.0, 3.0, 3.0]), 0.05)
-    return b.build(camera=camera, lights=[sun], rebase=False)
+    return two_halves(b, materials)
 
 
 def test_a_roughness_texture_gives_each_texel_the_roughness_a_material_of_its_own_would():
