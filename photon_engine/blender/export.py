@@ -115,8 +115,12 @@ def _bake_inputs(depsgraph):
             material_row(material, [], probe)
             wanted[material.name_full] = list(probe.unread)
     baked = {}
+    refused = material_bake.refusal()
     for obj, material in pairs:
         for shown_name, node_name, identifier in wanted[material.name_full]:
+            if refused is not None:
+                baked[shown_name, node_name, identifier, obj.name_full] = refused
+                continue
             node = material.node_tree.nodes.get(node_name)
             socket = next((s for s in node.inputs if s.identifier == identifier), None) if node else None
             try:

@@ -20,6 +20,7 @@ from .world_bake import signature
 
 _BAKED = {}
 _KEEP = 16
+_KEEP_BYTES = 256 * 2 ** 20     # and no more than this many bytes of them
 # Texels the bake extends each UV island by, so that lookups between texels at an island's edge do not
 # reach the image's empty background.
 MARGIN = 4
@@ -28,6 +29,15 @@ SAMPLES = 4
 
 class BakeError(RuntimeError):
     """Why an input could not be baked (a sentence)."""
+
+
+def refusal():
+    """A BakeError saying why no input can be baked in this process, or None when bakes can run. In Blender's
+    window a render runs in a thread of its own while the interface goes on drawing the scene: a bake there
+    (which adds a scene, images and nodes for a moment) is not safe."""
+    if bpy.app.background:
+        return None
+    return BakeError("Cycles bakes these only in a background render, from the command line")
 
 
 def bake_input(obj, material, socket, width, frame=None):
@@ -43,9 +53,11 @@ def bake_input(obj, material, socket, width, frame=None):
     key = (signature(material), obj.name_full, _mesh_digest(obj.data, layers.active), socket.node.name,
            socket.identifier, width, frame)
     if key not in _BAKED:
-        if len(_BAKED) >= _KEEP:
+        pixels = _bake(obj, material, socket, width, frame)
+        while _BAKED and (len(_BAKED) >= _KEEP or sum(p.nbytes for p in _BAKED.values()) + pixels.nbytes
+                          > _KEEP_BYTES):
             _BAKED.pop(next(iter(_BAKED)))
-        _BAKED[key] = _bake(obj, material, socket, width, frame)
+        _BAKED[key] = pixels
     return _BAKED[key], layers.active.name
 
 

@@ -396,7 +396,8 @@ def _tidy(row):
 def _blank():
     return dict(diffuse=_ZERO, specular=_ZERO, transmission=_ZERO, emission=_ZERO, ior=1.5, roughness=0.0,
                 coat=0.0, coat_ior=1.5, texture=None, texture_use=0, normal_texture=None, normal_strength=1.0,
-                bump_distance=0.0, roughness_texture=None, alpha=1.0, alpha_texture=None, emission_texture=None)
+                bump_distance=0.0, roughness_texture=None, alpha=1.0, alpha_texture=None, emission_texture=None,
+                multiscatter=False)
 
 
 def _normal_map(node, material_name, warnings, cache):
@@ -492,6 +493,7 @@ def shader_row(node, material_name, warnings, cache=None):
         def principled(metallic, glass):
             metallic, glass = float(min(max(metallic, 0.0), 1.0)), float(min(max(glass, 0.0), 1.0))
             part = _blank()
+            part["multiscatter"] = _multiscatter(node)
             dielectric = (1.0 - metallic) * (1.0 - glass)
             part.update(diffuse=_scale(base, dielectric), specular=_scale(base, metallic),
                         transmission=_scale(base, (1.0 - metallic) * glass), ior=ior, roughness=rough,
@@ -530,7 +532,7 @@ def shader_row(node, material_name, warnings, cache=None):
     elif kind in ("BSDF_GLOSSY", "BSDF_ANISOTROPIC", "BSDF_METALLIC"):
         rgb, texture = color("Base Color" if kind == "BSDF_METALLIC" else "Color")
         rough, rough_texture = number("Roughness", 0.0)
-        row.update(specular=rgb, roughness=rough, roughness_texture=rough_texture)
+        row.update(specular=rgb, roughness=rough, roughness_texture=rough_texture, multiscatter=_multiscatter(node))
         row = _textured(row, texture, TEXTURE_SPECULAR)
     elif kind in ("BSDF_GLASS", "BSDF_REFRACTION"):
         rgb, texture = color("Color")
@@ -605,7 +607,7 @@ def shader_row(node, material_name, warnings, cache=None):
         # one roughness and IOR per material: the heavier specular part's
         main = max(parts, key=lambda wp: wp[0] * (sum(wp[1]["specular"]) + sum(wp[1]["transmission"]) + wp[1]["coat"]))
         row.update(ior=main[1]["ior"], roughness=main[1]["roughness"], coat_ior=main[1]["coat_ior"],
-                   roughness_texture=main[1]["roughness_texture"])
+                   roughness_texture=main[1]["roughness_texture"], multiscatter=main[1]["multiscatter"])
         textured = [part for w, part in parts if w > 0.0 and part["texture"] is not None]
         if textured:
             use = 0
@@ -718,6 +720,12 @@ def _flattened(part, node, material_name, warnings):
         out[key] = tuple((1.0 - w) * a + w * b for a, b in zip(part[key], second[key]))
     out["coat"] = (1.0 - w) * part["coat"] + w * second["coat"]
     return out
+
+
+def _multiscatter(node):
+    """Whether a shader's specular lobe is Blender's Multiscatter GGX (its default), which returns the light
+    a single-scattering lobe loses; GGX (and Beckmann, Ashikhmin-Shirley, read as GGX) does not."""
+    return getattr(node, "distribution", "MULTI_GGX") == "MULTI_GGX"
 
 
 def _mix_factor_name(node):

@@ -22,7 +22,7 @@ from .jit import kernel
 from .texels import sample as texel_colour
 from .lights import Area, EmissiveTriangles, Point, Spot, Sun, World
 from .shading import (INV_PI, _dot, basis, coat_share, cosine_direction, fresnel, ggx_reflection, hit_point,
-                      offset_origin, reflection_normal, to_world)
+                      multiscatter_share, offset_origin, reflection_normal, to_world)
 
 POINT, SPOT, SUN, AREA, EMISSIVE, WORLD = range(6)
 
@@ -446,13 +446,15 @@ def samples(kinds, rows, emissive, env, g, prim, points, ng, ns, u, wi, li, poin
 
 @kernel()
 def reflect_samples(need, point, wi, li, diffuse, specular, alpha, glossy, wo, ns, ng, material, coat, coat_ior,
-                    coat_tables, out_diffuse, out_glossy):
+                    coat_tables, multiscatter, out_diffuse, out_glossy):
     """The light samples (wi, li (3, j); point (j,) into need, the hits (k,) that were sampled) reflected
     towards wo by the diffuse part (d / pi x li x cos, into out_diffuse (3, k)) and, at hits marked glossy,
     by the rough specular lobe about the camera's reflection normal (s x li x GGX f cos, into out_glossy);
     alpha (k,) the lobe's GGX alpha. At a coated material (material (k,) into coat, coat_ior (m,) and the
     coat tables) the coat's share of s (shading.coated) is weighed by the Fresnel of each sample's
-    microfacet instead: a rough dielectric reflects little at grazing half-vectors."""
+    microfacet instead: a rough dielectric reflects little at grazing half-vectors. Where multiscatter (m,)
+    is set, the rest of s (a metal's, a glossy lobe's) returns the light its single scattering loses
+    (materials.multiscatter_gain)."""
     for j in range(point.shape[0]):
         h = need[point[j]]
         w = (wi[0, j], wi[1, j], wi[2, j])
@@ -465,6 +467,8 @@ def reflect_samples(need, point, wi, li, diffuse, specular, alpha, glossy, wo, n
             mx, my, mz = reflection_normal(ng[0, h], ng[1, h], ng[2, h], ox, oy, oz, nx, ny, nz)
             f = ggx_reflection(ox, oy, oz, w[0], w[1], w[2], mx, my, mz, alpha[h])
             m = material[h]
+            k = multiscatter_share(coat_tables, m, _dot(ox, oy, oz, nx, ny, nz), alpha[h]) \
+                if multiscatter[m] != 0.0 else 0.0
             weight = coat[m]
             if weight > 0.0:
                 share = weight * coat_share(coat_tables, m, _dot(ox, oy, oz, nx, ny, nz), alpha[h], 1)
@@ -473,10 +477,11 @@ def reflect_samples(need, point, wi, li, diffuse, specular, alpha, glossy, wo, n
                 cos_h = _dot(ox, oy, oz, hx, hy, hz) / length if length > 0.0 else 1.0
                 own = weight * fresnel(cos_h, coat_ior[m])
                 for c in range(3):
-                    out_glossy[c, h] += (max(specular[c, h] - share, 0.0) + own) * li[c, j] * f
+                    rest = max(specular[c, h] - share, 0.0)
+                    out_glossy[c, h] += (rest / (1.0 - rest * k) + own) * li[c, j] * f
             else:
                 for c in range(3):
-                    out_glossy[c, h] += specular[c, h] * li[c, j] * f
+                    out_glossy[c, h] += specular[c, h] / (1.0 - specular[c, h] * k) * li[c, j] * f
 
 
 def sample_direct(geometry, table, surface, rng, u=None):
@@ -522,4 +527,5 @@ def warm_up():
     from .materials import COAT_ALPHAS, COAT_COSINES
     reflect_samples(one, one, up, up, column(), column(), np.full(1, 0.5, np.float32), np.ones(1, bool), up, up, up,
                     one, np.ones(1, np.float32), np.full(1, 1.5, np.float32),
-                    np.zeros((1, 2, COAT_COSINES, COAT_ALPHAS), np.float32), column(), column())
+                    np.zeros((1, 3, COAT_COSINES, COAT_ALPHAS), np.float32), np.ones(1, np.float32), column(),
+                    column())

@@ -449,7 +449,7 @@ def surface_terms(ctx, surface, m, c, roughness, wo, map_sample, first, rng, col
                                    surface.ns, surface.ng, np.ascontiguousarray(m, np.int64),
                                    ctx.tables[shading.MT_FLOATS][shading.F_COAT],
                                    ctx.tables[shading.MT_FLOATS][shading.F_COAT_IOR], ctx.tables[shading.MT_COATS],
-                                   terms.direct, g)
+                                   ctx.tables[shading.MT_FLOATS][shading.F_MULTISCATTER], terms.direct, g)
         if np.any(glossy):
             terms.glossy = g
 

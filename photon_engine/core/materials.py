@@ -147,6 +147,12 @@ def ggx_g1(cos_theta, alpha):
     return 1.0 / (1.0 + ggx_lambda(cos_theta, alpha))
 
 
+def ggx_g2(cos_o, cos_i, alpha):
+    """Smith's height-correlated masking and shadowing for GGX, 1 / (1 + Lambda(o) + Lambda(i)), as Cycles
+    has it (the separable G1(o) G1(i) is darker where both are grazing or the light is behind the view)."""
+    return 1.0 / (1.0 + ggx_lambda(cos_o, alpha) + ggx_lambda(cos_i, alpha))
+
+
 def ggx_d(cos_m, alpha):
     """The GGX normal distribution D(m) for cos(theta_m) = cos_m (per unit solid angle, projected area 1)."""
     a2 = alpha * alpha
@@ -158,13 +164,13 @@ def ggx_d(cos_m, alpha):
 def ggx_reflection(wo, wi, n, alpha):
     """f cos(theta_i) (k,) of a GGX reflection lobe of unit reflectance, for light from wi seen from wo.
 
-    With Smith's separable masking, f = D(h) G1(wo) G1(wi) / (4 cos_o cos_i);
-    this is the lobe that _reflect_lobe samples, whose weight f cos / pdf is G1(wi).
+    With Smith's height-correlated masking, f = D(h) G2(wo, wi) / (4 cos_o cos_i); this is the lobe that
+    _reflect_lobe samples, whose weight f cos / pdf (visible normals) is G2 / G1(wo).
     """
     cos_o = dot(wo, n)
     cos_i = dot(wi, n)
     h = sampling.normalize(wo + wi)
-    value = ggx_d(dot(h, n), alpha) * ggx_g1(cos_o, alpha) * ggx_g1(cos_i, alpha) / (4.0 * np.maximum(cos_o, 1e-7))
+    value = ggx_d(dot(h, n), alpha) * ggx_g2(cos_o, cos_i, alpha) / (4.0 * np.maximum(cos_o, 1e-7))
     return np.where((cos_o > 0.0) & (cos_i > 0.0), value, 0.0).astype(np.float32)
 
 
@@ -215,7 +221,7 @@ def coat_table(ior):
         h = sample_ggx_visible_normal(wo, a, np.tile(u1, COAT_COSINES), np.tile(u2, COAT_COSINES))
         cos_oh = np.maximum(dot(wo, h), 0.0)
         cos_i = (2.0 * cos_oh * h - wo)[2]
-        g = np.where(cos_i > 0.0, ggx_g1(cos_i, a), 0.0)
+        g = np.where(cos_i > 0.0, ggx_g2(wo[2], cos_i, a) / ggx_g1(wo[2], a), 0.0)
         f = fresnel_dielectric(cos_oh, np.float64(ior)).astype(np.float64)
         albedo = (f * g).reshape(COAT_COSINES, -1).mean(axis=1)
         lobe = g.reshape(COAT_COSINES, -1).mean(axis=1)
@@ -224,16 +230,51 @@ def coat_table(ior):
     return table.astype(np.float32)
 
 
+@functools.lru_cache(maxsize=1)
+def ggx_albedo():
+    """(COAT_COSINES, COAT_ALPHAS) float32: the directional albedo E(cos(theta_o), alpha) of a GGX lobe of
+    unit reflectance (F = 1): the share of the light that leaves after one scattering off the microfacets,
+    the rest being what a single-scattering lobe loses (1 for a mirror). Integrated as coat_table is."""
+    k = 48
+    grid = (np.arange(k) + 0.5) / k
+    u1, u2 = (x.ravel() for x in np.meshgrid(grid, grid, indexing="ij"))
+    cos_o = np.maximum(np.linspace(0.0, 1.0, COAT_COSINES), 1e-3)
+    table = np.ones((COAT_COSINES, COAT_ALPHAS), np.float64)
+    for j, alpha in enumerate(np.linspace(0.0, 1.0, COAT_ALPHAS)):
+        if alpha < SMOOTH_ROUGHNESS ** 2:
+            continue
+        wo = np.repeat(np.stack([np.sqrt(1.0 - cos_o ** 2), np.zeros_like(cos_o), cos_o]), k * k, axis=1)
+        a = np.full(wo.shape[1], alpha)
+        h = sample_ggx_visible_normal(wo, a, np.tile(u1, COAT_COSINES), np.tile(u2, COAT_COSINES))
+        cos_i = (2.0 * np.maximum(dot(wo, h), 0.0) * h - wo)[2]
+        g = np.where(cos_i > 0.0, ggx_g2(wo[2], cos_i, a) / ggx_g1(wo[2], a), 0.0)
+        table[:, j] = g.reshape(COAT_COSINES, -1).mean(axis=1)
+    return table.astype(np.float32)
+
+
 def coat_tables(materials):
-    """(m, 2, COAT_COSINES, COAT_ALPHAS) float32: coat_table of each material's coat_ior (zeros without a coat)."""
-    out = np.zeros((max(len(materials.coat), 1), 2, COAT_COSINES, COAT_ALPHAS), np.float32)
+    """(m, 3, COAT_COSINES, COAT_ALPHAS) float32: coat_table of each material's coat_ior (zeros without a
+    coat) in [0] and [1], and ggx_albedo in [2] (the same for every material)."""
+    out = np.zeros((max(len(materials.coat), 1), 3, COAT_COSINES, COAT_ALPHAS), np.float32)
     for i in np.flatnonzero(np.asarray(materials.coat) > 0.0):
-        out[i] = coat_table(float(materials.coat_ior[i]))
+        out[i, :2] = coat_table(float(materials.coat_ior[i]))
+    out[:, 2] = ggx_albedo()
     return out
 
 
+def multiscatter_gain(specular, albedo):
+    """The factor (3, k) on a rough specular lobe's light that returns what its single scattering loses:
+    light that scatters again among the microfacets is taken to leave with the same chance E = ggx_albedo
+    (k,) each time, tinted by the lobe's colour s (3, k) at every scattering, which sums to
+    1 / (1 - s (1 - E)): a white lobe then reflects all the light. Cycles' Multiscatter GGX, which walks
+    the microfacets, agrees within a few per cent (tests/blender/test_principled_against_cycles.py)."""
+    loss = np.clip(1.0 - np.asarray(albedo, np.float64), 0.0, 0.999)
+    return 1.0 / (1.0 - np.asarray(specular, np.float64) * loss)
+
+
 def coat_lookup(tables, m, cos_o, alpha, which=1):
-    """Entry `which` of coat_tables (0: E, 1: F) for materials m (k,) at cos_o, alpha (k,), bilinear."""
+    """Entry `which` of coat_tables (0: E, 1: F, 2: ggx_albedo) for materials m (k,) at cos_o, alpha (k,),
+    bilinear."""
     x = np.clip(np.asarray(cos_o, np.float64), 0.0, 1.0) * (COAT_COSINES - 1)
     y = np.clip(np.asarray(alpha, np.float64), 0.0, 1.0) * (COAT_ALPHAS - 1)
     i = np.minimum(np.floor(x).astype(np.int64), COAT_COSINES - 2)
@@ -331,10 +372,17 @@ def scatter(materials, m, c, wo, ns, entering, power, rng, ng=None, photons=Fals
         local = sampling.cosine_hemisphere(u[1, sel], u[2, sel])
         direction[:, sel] = sampling.to_world(local, ns[:, sel])
 
-    # specular reflection: a mirror, or the microfacet normal of a GGX lobe
+    # specular reflection: a mirror, or the microfacet normal of a GGX lobe (with the light its single
+    # scattering loses returned, where the material asks)
     sel = np.flatnonzero(lobe == LOBE_SPECULAR)
     if len(sel):
         w, n = wo[:, sel], ns[:, sel]
+        gain = np.ones((3, len(sel)))
+        ms = (np.take(materials.multiscatter, m[sel]) > 0.0) & (alpha[sel] >= SMOOTH_ROUGHNESS ** 2)
+        if np.any(ms):
+            tables = coat_tables(materials)
+            e = coat_lookup(tables, m[sel], dot(w, n), alpha[sel], which=2)
+            gain = np.where(ms, multiscatter_gain(c.specular[:, sel], e), 1.0)
         if ng is not None and not photons:
             n = valid_reflection_normal(ng[:, sel], w, n)
         d, g = _reflect_lobe(w, n, alpha[sel], u[1, sel], u[2, sel])
@@ -344,7 +392,7 @@ def scatter(materials, m, c, wo, ns, entering, power, rng, ng=None, photons=Fals
             else:
                 g = np.where(dot(d, ng[:, sel]) > 0.0, g, 0.0)
         direction[:, sel] = d
-        weight[:, sel] *= g
+        weight[:, sel] *= g * gain
 
     # transmission: a dielectric interface, Fresnel choosing reflection or refraction
     sel = np.flatnonzero(lobe == LOBE_TRANSMISSION)
@@ -378,7 +426,8 @@ def _reflect_lobe(wo, ns, alpha, u1, u2):
     m = m_l[0] * t + m_l[1] * b + m_l[2] * ns
     wi = reflect(wo, m)
     cos_i = dot(wi, ns)
-    g = np.where(cos_i > 0.0, ggx_g1(cos_i, a), 0.0)
+    cos_o = dot(wo, ns)
+    g = np.where(cos_i > 0.0, ggx_g2(cos_o, cos_i, a) / ggx_g1(cos_o, a), 0.0)
     return np.where(smooth, mirror, wi), np.where(smooth, 1.0, g).astype(np.float32)
 
 
@@ -401,5 +450,6 @@ def _dielectric_lobe(wo, ns, alpha, eta, u1, u2, u3):
     cos_i = dot(wi, ns)
     # a reflected direction must leave above the surface, a refracted one below
     ok = np.where(through, cos_i < 0.0, cos_i > 0.0)
-    g = np.where(smooth, 1.0, ggx_g1(np.abs(cos_i), a))
+    cos_o = np.abs(dot(wo, ns))
+    g = np.where(smooth, 1.0, ggx_g2(cos_o, np.abs(cos_i), a) / ggx_g1(cos_o, a))
     return wi, np.where(ok, g, 0.0).astype(np.float32)

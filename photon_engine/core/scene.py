@@ -83,6 +83,9 @@ class Materials:
     # at the coordinates emission_uv_map makes, for the camera and for the light the surface sends.
     emission_texture: np.ndarray = None   # (m,) int32
     emission_uv_map: np.ndarray = None    # (m, 6) float32
+    # 1 where the rough specular lobe returns the light its single scattering loses (Blender's Multiscatter
+    # GGX, materials.multiscatter_gain); 0 for plain GGX, the core's own model.
+    multiscatter: np.ndarray = None       # (m,) float32
 
     def __post_init__(self):
         m = len(self.names)
@@ -94,7 +97,8 @@ class Materials:
                         mix_with=np.full(m, -1, np.int32), mix_texture=np.full(m, -1, np.int32),
                         mix_uv_map=identity.copy(), alpha=np.ones(m, np.float32),
                         alpha_texture=np.full(m, -1, np.int32), alpha_uv_map=identity.copy(),
-                        emission_texture=np.full(m, -1, np.int32), emission_uv_map=identity.copy())
+                        emission_texture=np.full(m, -1, np.int32), emission_uv_map=identity.copy(),
+                        multiscatter=np.zeros(m, np.float32))
         for name, value in defaults.items():
             if getattr(self, name) is None:
                 object.__setattr__(self, name, value)
@@ -128,6 +132,8 @@ class Materials:
             emission_texture=np.array([r.get("emission_texture", -1) for r in rows], np.int32).reshape(len(rows)),
             emission_uv_map=np.array([r.get("emission_uv_map", IDENTITY_UV_MAP) for r in rows],
                                      np.float32).reshape(len(rows), 6),
+            multiscatter=np.array([float(bool(r.get("multiscatter", False))) for r in rows],
+                                  np.float32).reshape(len(rows)),
             roughness_texture=np.array([r.get("roughness_texture", -1) for r in rows],
                                        np.int32).reshape(len(rows)),
             roughness_uv_map=np.array([r.get("roughness_uv_map", IDENTITY_UV_MAP) for r in rows],

@@ -12,7 +12,7 @@ Tables are passed as tuples (Geometry.tables, material_tables): per triangle v0,
 (3, nt), corner_normals (3, 3, nt), edge_margin (3, nt), magnitude (nt,); the materials' colours
 (3: d, s, t; 3, m), their integers (I_*, m) and numbers (F_*, m), their texture coordinate maps (UV_*:
 the colour texture's, the normal map's, ...; 6, m), then the textures' info, float and byte texels, the
-triangles' uv (nt, 3, 2) and the coats' tables (m, 2, cosines, alphas: materials.coat_tables). A few
+triangles' uv (nt, 3, 2) and the coats' tables (m, 3, cosines, alphas: materials.coat_tables). A few
 arrays rather than one per field: every array the tuple holds costs the batch kernels' loops time,
 textured or not (the Cornell box's shading took 0.80 s on one thread with 21 arrays, 0.89 s with 28,
 0.50 s with these 9). Random numbers come in from the caller's stream (four per hit), so a batch's
@@ -39,7 +39,7 @@ MT_COLOURS, MT_INTS, MT_FLOATS, MT_MAPS, MT_INFO, MT_TEXELS, MT_BYTES, MT_UV, MT
 (I_TEXTURE, I_TEXTURE_USE, I_NORMAL_TEXTURE, I_ROUGHNESS_TEXTURE, I_MIX_WITH, I_MIX_TEXTURE, I_ALPHA_TEXTURE,
  I_READS_TEXTURES, I_EMISSION_TEXTURE) = range(9)
 # ... of its numbers ...
-F_ROUGHNESS, F_IOR, F_COAT, F_COAT_IOR, F_NORMAL_STRENGTH, F_BUMP_DISTANCE, F_ALPHA = range(7)
+F_ROUGHNESS, F_IOR, F_COAT, F_COAT_IOR, F_NORMAL_STRENGTH, F_BUMP_DISTANCE, F_ALPHA, F_MULTISCATTER = range(8)
 # ... and its texture coordinate maps.
 UV_COLOUR, UV_NORMAL, UV_ROUGHNESS, UV_MIX, UV_ALPHA, UV_EMISSION = range(6)
 # How far above the face (the cosine to the geometric normal) a normal map's normal is kept at least.
@@ -61,7 +61,8 @@ def material_tables(materials, textures=None, uv=None):
                      materials.roughness_texture, materials.mix_with, materials.mix_texture,
                      materials.alpha_texture, reads, materials.emission_texture]).astype(np.int32)
     floats = np.stack([materials.roughness, materials.ior, materials.coat, materials.coat_ior,
-                       materials.normal_strength, materials.bump_distance, materials.alpha]).astype(np.float32)
+                       materials.normal_strength, materials.bump_distance, materials.alpha,
+                       materials.multiscatter]).astype(np.float32)
     maps = np.stack([materials.uv_map.T, materials.normal_uv_map.T, materials.roughness_uv_map.T,
                      materials.mix_uv_map.T, materials.alpha_uv_map.T, materials.emission_uv_map.T]).astype(np.float32)
     return (np.ascontiguousarray(colours, np.float32), np.ascontiguousarray(ints), np.ascontiguousarray(floats),
@@ -193,6 +194,14 @@ def coat_share(tables, m, cos_o, alpha, which):
 
 
 @kernel(inline="always")
+def multiscatter_share(tables, m, cos_o, alpha):
+    """1 - E of a GGX lobe of unit reflectance at cos(theta_o) and alpha (E: the coat tables' entry 2,
+    materials.ggx_albedo), what its single scattering loses: a lobe of colour s reflects 1 / (1 - s (1 - E))
+    times its single scattering (materials.multiscatter_gain)."""
+    return min(max(1.0 - coat_share(tables, m, cos_o, alpha, 2), 0.0), 0.999)
+
+
+@kernel(inline="always")
 def coated(mt, m, cos_o, rough, d, s, t):
     """d, s of material m under its coat, seen at cos(theta_o) with specular roughness `rough`
     (materials.coefficients: the base keeps 1 - E of the light, the coat's lobe takes the Fresnel share F,
@@ -214,6 +223,13 @@ def _g1(cos_theta, alpha):
     cos2 = min(max(cos_theta * cos_theta, 1e-12), 1.0)
     tan2 = (1.0 - cos2) / cos2
     return 1.0 / (1.0 + 0.5 * (math.sqrt(1.0 + alpha * alpha * tan2) - 1.0))
+
+
+@kernel(inline="always")
+def _g2(cos_o, cos_i, alpha):
+    """Smith's height-correlated masking and shadowing for GGX, 1 / (1 + Lambda_o + Lambda_i)
+    (materials.ggx_g2), as Cycles has it."""
+    return 1.0 / (1.0 / _g1(cos_o, alpha) + 1.0 / _g1(cos_i, alpha) - 1.0)
 
 
 @kernel(inline="always")
@@ -303,7 +319,7 @@ def ggx_reflection(wox, woy, woz, wix, wiy, wiz, nx, ny, nz, alpha):
     a2 = alpha * alpha
     denom = cos_m * cos_m * (a2 - 1.0) + 1.0
     d = a2 / (math.pi * denom * denom)
-    return d * _g1(cos_o, alpha) * _g1(cos_i, alpha) / (4.0 * max(cos_o, 1e-7))
+    return d * _g2(cos_o, cos_i, alpha) / (4.0 * max(cos_o, 1e-7))
 
 
 @kernel(inline="always")
@@ -321,6 +337,7 @@ def scatter_at(mt, m, roughness, d, s, t, wo, ns, ng, entering, power, u0, u1, u
     wox, woy, woz = wo
     nx, ny, nz = ns
     gx, gy, gz = ng
+    cos_o = _dot(wox, woy, woz, nx, ny, nz)
     nothing = (LOBE_NONE, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     if u0 < pd:
         dx, dy, dz = cosine_direction(u1, u2, nx, ny, nz)
@@ -337,12 +354,18 @@ def scatter_at(mt, m, roughness, d, s, t, wo, ns, ng, entering, power, u0, u1, u
             mx, my, mz = _microfacet(wox, woy, woz, nx, ny, nz, alpha, u1, u2)
             dx, dy, dz = _reflect(wox, woy, woz, mx, my, mz)
             cos_i = _dot(dx, dy, dz, nx, ny, nz)
-            gain = _g1(cos_i, alpha) if cos_i > 0.0 else 0.0
+            # f cos / pdf of visible normals: G2 / G1(o)
+            cos_on = _dot(wox, woy, woz, nx, ny, nz)
+            gain = _g2(cos_on, cos_i, alpha) / _g1(cos_on, alpha) if cos_i > 0.0 else 0.0
         if photons:
             gain *= _photon_reflection_weight(wox, woy, woz, dx, dy, dz, gx, gy, gz, nx, ny, nz)
         elif _dot(dx, dy, dz, gx, gy, gz) <= 0.0:
             gain = 0.0
         w = (s[0] / ps * gain, s[1] / ps * gain, s[2] / ps * gain)
+        if alpha >= SMOOTH_ALPHA and mt[MT_FLOATS][F_MULTISCATTER, m] != 0.0:
+            # the light the lobe's single scattering loses, returned (materials.multiscatter_gain)
+            k = multiscatter_share(mt[MT_COATS], m, cos_o, alpha)
+            w = (w[0] / (1.0 - s[0] * k), w[1] / (1.0 - s[1] * k), w[2] / (1.0 - s[2] * k))
     elif u0 < pd + ps + pt:
         ior = mt[MT_FLOATS][F_IOR, m]
         eta = ior if entering else 1.0 / ior
@@ -366,7 +389,11 @@ def scatter_at(mt, m, roughness, d, s, t, wo, ns, ng, entering, power, u0, u1, u
         ok = cos_i < 0.0 if through else cos_i > 0.0
         gain = 0.0
         if ok:
-            gain = 1.0 if smooth else _g1(abs(cos_i), alpha)
+            if smooth:
+                gain = 1.0
+            else:
+                cos_on = abs(_dot(wox, woy, woz, nx, ny, nz))
+                gain = _g2(cos_on, abs(cos_i), alpha) / _g1(cos_on, alpha)
         w = (t[0] / pt * gain, t[1] / pt * gain, t[2] / pt * gain)
     else:
         return nothing

@@ -262,8 +262,10 @@ def test_a_preview_render_uses_preview_settings_and_leaves_the_scenes_maps_alone
         s, settings, *a, **k))
     # a warning the export would report in a final render; a preview keeps quiet
     real_export = export.scene_from_depsgraph
+    bakes = []
     monkeypatch.setattr(export, "scene_from_depsgraph",
-                        lambda depsgraph: (real_export(depsgraph)[0], ["Texture: not supported, a constant is used"]))
+                        lambda depsgraph, bake=True: bakes.append(bake) or (
+                            real_export(depsgraph, bake)[0], ["Texture: not supported, a constant is used"]))
     stand_in = PreviewEngine(["Combined", "Direct"])
     engine.render_frame(stand_in, bpy.context.evaluated_depsgraph_get())
     settings, options = used[0]
@@ -271,5 +273,6 @@ def test_a_preview_render_uses_preview_settings_and_leaves_the_scenes_maps_alone
         assert getattr(settings, name) == value
     assert options["map_cache"] is None and len(engine.map_cache()) == 0 and not engine.LAST_RENDER
     assert not stand_in.reports and stand_in.ended
+    assert bakes == [False]          # a preview bakes nothing
     combined = stand_in.written["Combined"].reshape(16, 16, 4)
     assert np.all(np.isfinite(combined)) and combined[..., :3].mean() > 0.01

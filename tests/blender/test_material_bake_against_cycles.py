@@ -67,3 +67,15 @@ def test_a_procedural_base_color_is_baked_per_object_and_lights_as_in_cycles(bpy
     scene.photon_map.bake_resolution = 0
     built, warnings = scene_from_depsgraph(bpy.context.evaluated_depsgraph_get())
     assert len(built.textures) == 0 and any("using the socket's own value" in w for w in warnings)
+
+
+def test_where_bakes_cannot_run_the_inputs_are_named_with_the_reason(bpy, monkeypatch):
+    """In Blender's window (no bake from the render's thread): each input named, with why, and the socket's
+    own value."""
+    from photon_engine.blender import material_bake
+    from photon_engine.blender.export import scene_from_depsgraph
+    noisy_floor(bpy)
+    monkeypatch.setattr(material_bake, "refusal", lambda: material_bake.BakeError("no bakes here"))
+    built, warnings = scene_from_depsgraph(bpy.context.evaluated_depsgraph_get())
+    assert len(built.textures) == 0
+    assert [w for w in warnings if "could not bake it (no bakes here)" in w], warnings

@@ -38,8 +38,8 @@ def grazing_floor(bpy, roughness, sun_tilt):
 def test_a_rough_coat_over_a_diffuse_base_reflects_as_in_cycles_at_every_angle(bpy, tmp_path, roughness,
                                                                                  sun_tilt):
     """Per band of rows from the horizon down (views about 1 to 47 degrees above the floor): the diffuse base's
-    direct light within 2.5%, the coat's within 8% (Cycles' Multiscatter GGX returns the energy a single
-    scattering lobe loses at high roughness; ours does not), their sum within 2.5%."""
+    direct light within 2.5%, the coat's within 6% (Cycles' rough dielectric returns a little of what its
+    single scattering loses at high roughness; ours does not: 4% at 0.8), their sum within 2.5%."""
     scene = grazing_floor(bpy, roughness, sun_tilt)
     blend.use_cycles(scene, 64, seed=1, bounces=0)
     theirs = blend.render_passes(bpy, scene, tmp_path / "cycles.exr", "CYCLES")
@@ -53,7 +53,7 @@ def test_a_rough_coat_over_a_diffuse_base_reflects_as_in_cycles_at_every_angle(b
     for rows in np.array_split(np.flatnonzero(floor), 4):
         band = lambda image: float(image[rows].mean())
         assert band(ours["Direct"][..., :3]) == pytest.approx(band(diffuse), rel=0.025)
-        assert band(ours["Specular"][..., :3]) == pytest.approx(band(glossy), rel=0.08)
+        assert band(ours["Specular"][..., :3]) == pytest.approx(band(glossy), rel=0.06)
         assert band(ours["Direct"][..., :3] + ours["Specular"][..., :3]) == pytest.approx(
             band(diffuse + glossy), rel=0.025)
 
@@ -131,3 +131,36 @@ def test_a_texture_that_blends_two_kinds_of_surface_gives_each_texel_its_own_as_
     scale = total[seen].mean()
     assert np.abs(our_diffuse - diffuse)[seen].max() < 0.03 * scale
     assert np.abs(our_glossy - glossy)[seen].max() < 0.06 * scale
+
+
+@pytest.mark.parametrize("shader, distribution, roughness, sun_tilt", [
+    ("ShaderNodeBsdfGlossy", "MULTI_GGX", 0.8, 45.0), ("ShaderNodeBsdfGlossy", "MULTI_GGX", 0.6, -60.0),
+    ("ShaderNodeBsdfGlossy", "GGX", 0.8, 45.0), ("ShaderNodeBsdfPrincipled", "MULTI_GGX", 0.8, -60.0)])
+def test_a_rough_metal_returns_the_light_single_scattering_loses_as_cycles_multiscatter_ggx_does(
+        bpy, tmp_path, shader, distribution, roughness, sun_tilt):
+    """A white-gold metal floor (Glossy BSDF, or Principled at Metallic 1), seen as the coat above is: per
+    band of rows, its glossy direct light within 3% of Cycles' for Multiscatter GGX (about 5 to 10% more
+    than a single-scattering lobe reflects at these roughnesses) and for plain GGX."""
+    scene = grazing_floor(bpy, roughness, sun_tilt)
+    material = make_samples.node_material("Metal", shader)
+    node = next(n for n in material.node_tree.nodes if n.type != "OUTPUT_MATERIAL")
+    colour = (0.95, 0.85, 0.6, 1.0)
+    if shader == "ShaderNodeBsdfPrincipled":
+        node.inputs["Base Color"].default_value = colour
+        node.inputs["Metallic"].default_value = 1.0
+    else:
+        node.inputs["Color"].default_value = colour
+    node.inputs["Roughness"].default_value = roughness
+    node.distribution = distribution
+    bpy.data.objects["Floor"].data.materials[0] = material
+    blend.use_cycles(scene, 64, seed=1, bounces=0)
+    theirs = blend.render_passes(bpy, scene, tmp_path / "cycles.exr", "CYCLES")
+    scene.photon_map.samples = 16
+    scene.photon_map.global_photons, scene.photon_map.final_gather_rays = 20_000, 1
+    ours = blend.render_passes(bpy, scene, tmp_path / "ours.exr")
+    glossy = (theirs["Glossy Direct"] * theirs["Glossy Color"])[..., :3]
+    floor = theirs["Glossy Color"][..., 0].mean(axis=1) > 0.5
+    assert floor.sum() >= 20
+    for rows in np.array_split(np.flatnonzero(floor), 4):
+        band = lambda image: float(image[rows].mean())
+        assert band(ours["Specular"][..., :3]) == pytest.approx(band(glossy), rel=0.03), (rows, distribution)

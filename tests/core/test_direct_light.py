@@ -149,3 +149,35 @@ def test_point_light_with_radius_far_away_is_a_point_and_soft_falloff_is_a_facin
     assert sphere[centre][0] == pytest.approx(ALBEDO / np.pi * intensity * cos / d2, rel=0.02)
     # and for a disk of radius r facing the point it is I / (d^2 + r^2).
     assert disk[centre][0] == pytest.approx(ALBEDO / np.pi * intensity * cos / (d2 + radius ** 2), rel=0.02)
+
+
+@pytest.mark.parametrize("roughness", [0.5, 0.9])
+def test_a_white_rough_metal_under_a_white_sky_reflects_all_of_it_with_multiscatter(roughness):
+    """A white GGX metal under a uniform sky of radiance 1, seen 20 and 70 degrees off its normal: with the
+    light its single scattering loses returned (multiscatter), it reflects 1 within 2%; without, its
+    directional albedo E alone, which is lower the rougher and the more grazing (measured against the
+    table's integral, itself checked against a brute-force sum)."""
+    from photon_engine.core import Camera, SceneBuilder
+    from photon_engine.core.camera import look_at, orthographic
+    from photon_engine.core.materials import coat_lookup, coat_tables, ggx_albedo
+    from scenes import quad
+    seen = {}
+    for multiscatter in (True, False):
+        for tilt in (20.0, 70.0):
+            b = SceneBuilder()
+            m = b.material("metal", diffuse=(0.0, 0.0, 0.0), specular=(1.0, 1.0, 1.0), roughness=roughness,
+                           multiscatter=multiscatter)
+            v, f = quad(50.0)
+            b.add_mesh("Floor", v, f, material=m)
+            t = np.radians(tilt)
+            eye = 10.0 * np.array([0.0, -np.sin(t), np.cos(t)])
+            camera = Camera(look_at(tuple(eye), (0.0, 0.0, 0.0), up=(0.0, 0.0, 1.0)), orthographic(1.0, 16, 16),
+                            16, 16, orthographic=True)
+            scene = b.build(camera=camera, world=(1.0, 1.0, 1.0), rebase=False)
+            out = render(scene, Settings(samples=256, global_photons=2000, caustic_photons=0, final_gather_rays=0))
+            seen[multiscatter, tilt] = float(out.passes["Direct"][..., 0].mean() + out.passes["Specular"][..., 0].mean())
+    for tilt in (20.0, 70.0):
+        assert seen[True, tilt] == pytest.approx(1.0, rel=0.02), (tilt, seen)
+        e = float(ggx_albedo()[int(round(np.cos(np.radians(tilt)) * 31)), int(round(roughness ** 2 * 31))])
+        assert seen[False, tilt] == pytest.approx(e, rel=0.03), (tilt, seen, e)
+    assert seen[False, 70.0] < 0.97
