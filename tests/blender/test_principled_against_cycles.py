@@ -34,6 +34,15 @@ def grazing_floor(bpy, roughness, sun_tilt):
     return scene
 
 
+def both_renders(bpy, scene, tmp_path):
+    """(Cycles' passes at 64 samples with no bounces, ours at 16 with cheap photon terms)."""
+    blend.use_cycles(scene, 64, seed=1, bounces=0)
+    theirs = blend.render_passes(bpy, scene, tmp_path / "cycles.exr", "CYCLES")
+    scene.photon_map.samples = 16
+    scene.photon_map.global_photons, scene.photon_map.final_gather_rays = 20_000, 1
+    return theirs, blend.render_passes(bpy, scene, tmp_path / "ours.exr")
+
+
 @pytest.mark.parametrize("roughness, sun_tilt", [(0.5, 45.0), (0.8, 45.0), (0.3, -70.0), (0.6, -60.0)])
 def test_a_rough_coat_over_a_diffuse_base_reflects_as_in_cycles_at_every_angle(bpy, tmp_path, roughness,
                                                                                  sun_tilt):
@@ -41,11 +50,7 @@ def test_a_rough_coat_over_a_diffuse_base_reflects_as_in_cycles_at_every_angle(b
     direct light within 2.5%, the coat's within 6% (Cycles' rough dielectric returns a little of what its
     single scattering loses at high roughness; ours does not: 4% at 0.8), their sum within 2.5%."""
     scene = grazing_floor(bpy, roughness, sun_tilt)
-    blend.use_cycles(scene, 64, seed=1, bounces=0)
-    theirs = blend.render_passes(bpy, scene, tmp_path / "cycles.exr", "CYCLES")
-    scene.photon_map.samples = 16
-    scene.photon_map.global_photons, scene.photon_map.final_gather_rays = 20_000, 1
-    ours = blend.render_passes(bpy, scene, tmp_path / "ours.exr")
+    theirs, ours = both_renders(bpy, scene, tmp_path)
     diffuse = (theirs["Diffuse Direct"] * theirs["Diffuse Color"])[..., :3]
     glossy = (theirs["Glossy Direct"] * theirs["Glossy Color"])[..., :3]
     floor = theirs["Diffuse Color"][..., 0].mean(axis=1) > 0.5        # rows that see the floor only
@@ -153,11 +158,7 @@ def test_a_rough_metal_returns_the_light_single_scattering_loses_as_cycles_multi
     node.inputs["Roughness"].default_value = roughness
     node.distribution = distribution
     bpy.data.objects["Floor"].data.materials[0] = material
-    blend.use_cycles(scene, 64, seed=1, bounces=0)
-    theirs = blend.render_passes(bpy, scene, tmp_path / "cycles.exr", "CYCLES")
-    scene.photon_map.samples = 16
-    scene.photon_map.global_photons, scene.photon_map.final_gather_rays = 20_000, 1
-    ours = blend.render_passes(bpy, scene, tmp_path / "ours.exr")
+    theirs, ours = both_renders(bpy, scene, tmp_path)
     glossy = (theirs["Glossy Direct"] * theirs["Glossy Color"])[..., :3]
     floor = theirs["Glossy Color"][..., 0].mean(axis=1) > 0.5
     assert floor.sum() >= 20
