@@ -3,7 +3,6 @@ object's UV map, against Cycles rendering the nodes themselves."""
 
 import math
 
-import numpy as np
 import pytest
 
 import blend

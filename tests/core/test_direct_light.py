@@ -159,7 +159,7 @@ def test_a_white_rough_metal_under_a_white_sky_reflects_all_of_it_with_multiscat
     table's integral, itself checked against a brute-force sum)."""
     from photon_engine.core import Camera, SceneBuilder
     from photon_engine.core.camera import look_at, orthographic
-    from photon_engine.core.materials import coat_lookup, coat_tables, ggx_albedo
+    from photon_engine.core.materials import ggx_albedo, ggx_reflection
     from scenes import quad
     seen = {}
     for multiscatter in (True, False):
@@ -176,8 +176,18 @@ def test_a_white_rough_metal_under_a_white_sky_reflects_all_of_it_with_multiscat
             scene = b.build(camera=camera, world=(1.0, 1.0, 1.0), rebase=False)
             out = render(scene, Settings(samples=256, global_photons=2000, caustic_photons=0, final_gather_rays=0))
             seen[multiscatter, tilt] = float(out.passes["Direct"][..., 0].mean() + out.passes["Specular"][..., 0].mean())
+    rng = np.random.default_rng(1)
     for tilt in (20.0, 70.0):
         assert seen[True, tilt] == pytest.approx(1.0, rel=0.02), (tilt, seen)
-        e = float(ggx_albedo()[int(round(np.cos(np.radians(tilt)) * 31)), int(round(roughness ** 2 * 31))])
+        cos = np.cos(np.radians(tilt))
+        e = float(ggx_albedo()[int(round(cos * 31)), int(round(roughness ** 2 * 31))])
+        # the table's node against a brute-force sum of the lobe over cosine-distributed directions
+        n = 400_000
+        u1, u2 = rng.random(n), rng.random(n)
+        wi = np.stack([np.sqrt(u1) * np.cos(2 * np.pi * u2), np.sqrt(u1) * np.sin(2 * np.pi * u2), np.sqrt(1 - u1)])
+        wo = np.repeat([[np.sqrt(1 - cos * cos)], [0.0], [cos]], n, axis=1)
+        up = np.repeat([[0.0], [0.0], [1.0]], n, axis=1)
+        brute = float(np.mean(ggx_reflection(wo, wi, up, np.full(n, roughness ** 2)) * np.pi / wi[2]))
+        assert e == pytest.approx(brute, rel=0.02), (tilt, e, brute)
         assert seen[False, tilt] == pytest.approx(e, rel=0.03), (tilt, seen, e)
     assert seen[False, 70.0] < 0.97
