@@ -85,18 +85,10 @@ def image_pixels(image, owner, warnings, cache=None):
         if image.source in ("SEQUENCE", "MOVIE", "TILED"):
             warnings.append(f"{owner}: image '{image.name}' is a {image.source.lower()} image; Photon Map reads "
                             "its first frame or tile only")
-        w, h = (int(n) for n in image.size)
-        try:
-            count = len(image.pixels)
-        except RuntimeError:
-            count = 0
-        channels = int(image.channels)
-        if w > 0 and h > 0 and channels >= 1 and count == w * h * channels:
-            flat = np.empty(count, np.float32)
-            image.pixels.foreach_get(flat)
-            pixels = flat.reshape(h, w, channels)
+        stored = _stored_pixels(image)
+        if stored is not None:
             # a grey image (one channel, or grey and alpha) is the same grey in R, G and B
-            pixels = pixels[..., :3] if channels >= 3 else np.repeat(pixels[..., :1], 3, axis=2)
+            pixels = stored[..., :3] if stored.shape[2] >= 3 else np.repeat(stored[..., :1], 3, axis=2)
             space = image.colorspace_settings.name
             # float images hold linear values already; an 8-bit one is kept as its bytes, as stored
             if not image.is_float:
@@ -114,6 +106,22 @@ def image_pixels(image, owner, warnings, cache=None):
     if cache is not None:
         cache[key] = result
     return result
+
+
+def _stored_pixels(image):
+    """A Blender image's pixels (h, w, channels) float32 as Blender holds them, rows from the bottom; None
+    when it has none to read (no file, no size, a buffer of another size)."""
+    w, h = (int(n) for n in image.size)
+    try:
+        count = len(image.pixels)
+    except RuntimeError:
+        return None
+    channels = int(image.channels)
+    if w <= 0 or h <= 0 or channels < 1 or count != w * h * channels:
+        return None
+    flat = np.empty(count, np.float32)
+    image.pixels.foreach_get(flat)
+    return flat.reshape(h, w, channels)
 
 
 def linear_pixels(pixels, encoding):
@@ -249,8 +257,8 @@ class Reading(dict):
     """The cache of images read (a dict by image) while materials are read, and the bakes of inputs that
     Photon Map does not read node by node: `baked` maps (material name, node name, input identifier,
     object name) to (pixels, UV map name) or the BakeError that stopped it, and bake_key names the object
-    whose material is being read (None: no bakes); `unread` collects the inputs that found no way in, as
-    (material name, node name, input identifier); a probing reading reads no image's pixels."""
+    whose material is being read (None: no bakes). A probing reading reads no image's pixels and collects
+    in `unread` the inputs that found no way in, as (material name, node name, input identifier)."""
 
     def __init__(self, probing=False):
         super().__init__()
@@ -270,7 +278,8 @@ def _baked(socket, material_name, warnings, cache, what):
                         "depends on the view and is neither evaluated nor baked; using the socket's own value")
         return None
     if isinstance(cache, Reading):
-        cache.unread.append((material_name, socket.node.name, socket.identifier))
+        if cache.probing:
+            cache.unread.append((material_name, socket.node.name, socket.identifier))
         found = cache.baked.get((material_name, socket.node.name, socket.identifier, cache.bake_key))
         if found is not None:
             if isinstance(found, Exception):
@@ -666,16 +675,10 @@ def image_alpha(image):
     it has none (fewer than four channels, or its alpha is set to be ignored)."""
     if image is None or int(image.channels) < 4 or getattr(image, "alpha_mode", "STRAIGHT") == "NONE":
         return None
-    w, h = (int(n) for n in image.size)
-    try:
-        count = len(image.pixels)
-    except RuntimeError:
+    stored = _stored_pixels(image)
+    if stored is None:
         return None
-    if w <= 0 or h <= 0 or count != w * h * 4:
-        return None
-    flat = np.empty(count, np.float32)
-    image.pixels.foreach_get(flat)
-    alpha = np.repeat(np.clip(flat.reshape(h, w, 4)[..., 3:], 0.0, 1.0), 3, axis=2)
+    alpha = np.repeat(np.clip(stored[..., 3:], 0.0, 1.0), 3, axis=2)
     if not image.is_float:
         return np.ascontiguousarray(np.round(alpha * 255.0).astype(np.uint8)), "LINEAR_BYTES"
     return np.ascontiguousarray(alpha), "LINEAR"
@@ -712,7 +715,7 @@ def _flattened(part, node, material_name, warnings):
     if mix is None:
         return part
     weight, second = mix
-    w = float(np.clip(linear_mean(weight.pixels, weight.encoding) @ np.array([0.2126, 0.7152, 0.0722]), 0.0, 1.0))
+    w = float(np.clip(linear_mean(weight.pixels, weight.encoding) @ color_nodes.LUMINANCE, 0.0, 1.0))
     warnings.append(f"Material '{material_name}': a {node.bl_label} ('{node.name}') joins a shader blended by "
                     f"texture '{weight.name}'; Photon Map blends it by the texture's mean ({w:.2f})")
     out = dict(part)

@@ -783,7 +783,7 @@ def build_lights(scene, geometry):
         there = mats.alpha.astype(np.float64)
         for m in np.flatnonzero(mats.alpha_texture >= 0):
             mean = scene.textures.linear_pixels(int(mats.alpha_texture[m])).reshape(-1, 3).mean(axis=0)
-            there[m] *= float(np.clip(mean @ np.array([0.2126, 0.7152, 0.0722]), 0.0, 1.0))
+            there[m] *= float(np.clip(mean @ environment.LUMINANCE, 0.0, 1.0))
         radiance = mats.emission[material] * there[material, None]
         glowing = np.flatnonzero(radiance.max(axis=1) > 0.0)
         if len(glowing):
