@@ -50,15 +50,19 @@ sys.path[:0] = [ROOT, os.path.join(ROOT, "sample_blends"), os.path.join(ROOT, "t
                os.path.join(ROOT, "tests", "blender")]
 
 SIZE = 128
-# Light bounces for both engines: Cycles' bounce limits and Photon Map's max_depth. In the furnace
-# 0.8^64 of the light is left out; with the sample's 16, 0.8^17 = 2%.
+# Light bounces for both engines: Cycles' bounce limits and Photon Map's max_depth (the camera's mirror and
+# glass chain; photon paths end by roulette).
 BOUNCES = 64
-CYCLES_LADDER = (8, 16, 32, 64, 128, 256, 512)
-# (global photons, caustic photons, final gather rays, samples per pixel)
-OURS_LADDER = ((25_000, 25_000, 1, 4), (50_000, 50_000, 1, 8), (100_000, 100_000, 1, 16),
-               (200_000, 200_000, 1, 32), (400_000, 400_000, 1, 64), (800_000, 800_000, 1, 128),
-               (1_600_000, 1_600_000, 2, 128))
-QUICK = {"cycles": (8, 32, 128), "ours": (0, 2, 4)}
+# Each ladder climbs, doubling, until a rung takes at least this long (wall seconds).
+LADDER_SECONDS = 60.0
+CYCLES_FIRST = 8                    # samples of Cycles' first rung
+# Photon Map: (global photons, caustic photons, final gather rays, samples per pixel, passes). Two single
+# passes for the times below a second, then progressive renders of PASS's settings in 1, 2, 4, ... passes.
+OURS_SINGLE = ((25_000, 25_000, 1, 4, 1), (50_000, 50_000, 1, 8, 1))
+PASS = (100_000, 100_000, 1, 16)
+# The times at which the two engines' errors are compared (within what both ladders cover).
+COMPARED_SECONDS = (2.0, 4.0, 8.0, 16.0, 32.0, 60.0)
+QUICK_SECONDS = 1.5                 # --quick: ladders up to this
 
 RING_SUN_ANGLE = 15.0                          # degrees
 SHARP_SUN_ANGLE = 3.0                          # degrees: the sharp sun a user would set
@@ -163,11 +167,22 @@ def use_cycles(scene, samples):
     blend.use_cycles(scene, samples, seed=1, bounces=BOUNCES)
 
 
-def use_ours(scene, global_photons, caustic_photons, gather, samples):
+def use_ours(scene, global_photons, caustic_photons, gather, samples, passes):
     pm = scene.photon_map
     pm.global_photons, pm.caustic_photons, pm.final_gather_rays, pm.samples = (global_photons, caustic_photons,
                                                                                  gather, samples)
+    pm.passes, pm.time_limit = passes, 0.0
     pm.max_depth = BOUNCES
+
+
+def fastest(run, repeat):
+    """The fastest of `repeat` runs of run() -> (seconds, ...); a run of 10 s or more is made once."""
+    best = run()
+    for _ in range(repeat - 1):
+        if best[0] >= 10.0:
+            break
+        best = min(best, run(), key=lambda r: r[0])
+    return best
 
 
 def render(bpy, scene, engine, path):
@@ -192,27 +207,61 @@ def errors(image, reference):
             float(image.mean()) / mean, float(np.sqrt(best.mean())) / mean)
 
 
-def equal_time(cycles, ours):
-    """Cycles' error / ours at equal time, on log-log interpolations of both (time, error) curves.
+def true_error(rmse, reference_rmse):
+    """The error against the exact image: the measured relative RMSE with the reference's own noise taken out
+    (the two are independent, so their mean squares add); None where what is left is below the reference's
+    own error, too little to tell from its noise."""
+    own = reference_rmse or 0.0
+    left = rmse * rmse - own * own
+    return math.sqrt(left) if left > own * own else None
 
-    Returns (ratio at the geometric middle of the times both ladders cover, that time, smallest and largest
-    ratio over that span), or None when the ladders' times do not overlap.
-    """
-    tc, ec = np.log([r[0] for r in cycles]), np.log([r[1] for r in cycles])
-    to, eo = np.log([r[0] for r in ours]), np.log([r[1] for r in ours])
-    lo, hi = max(tc.min(), to.min()), min(tc.max(), to.max())
-    if lo >= hi:
+
+def curve(rows):
+    """log time, log error of one engine's rungs (those with a true error), sorted by time."""
+    points = sorted((r[0], r[1]) for r in rows if r[1] is not None)
+    return np.log([p[0] for p in points]), np.log([p[1] for p in points])
+
+
+def error_at(rows, seconds):
+    """An engine's error at `seconds`, interpolated in log-log between its rungs; None outside them."""
+    t, e = curve(rows)
+    x = math.log(seconds)
+    if len(t) < 2 or x < t[0] or x > t[-1]:
         return None
-    oc, oo = np.argsort(tc), np.argsort(to)
-    t = np.linspace(lo, hi, 41)
-    ratio = np.exp(np.interp(t, tc[oc], ec[oc]) - np.interp(t, to[oo], eo[oo]))
-    return float(ratio[20]), float(np.exp(t[20])), float(ratio.min()), float(ratio.max())
+    return float(np.exp(np.interp(x, t, e)))
+
+
+def equal_time(cycles, ours, at=COMPARED_SECONDS):
+    """Cycles' mean squared error / ours at each of the times `at` both ladders cover (None elsewhere), and
+    the smallest such ratio over all times from the first to the last of them both cover."""
+    ratios = {}
+    for seconds in at:
+        a, b = error_at(cycles, seconds), error_at(ours, seconds)
+        ratios[seconds] = None if a is None or b is None else (a / b) ** 2
+    covered = [s for s, r in ratios.items() if r is not None]
+    worst = None
+    if covered:
+        grid = np.exp(np.linspace(math.log(min(covered)), math.log(max(covered)), 60))
+        worst = min((error_at(cycles, t) / error_at(ours, t)) ** 2 for t in grid)
+    return ratios, worst
+
+
+def four_times(rows):
+    """The largest error(4 t) / error(t) over the ladder's span (an unbiased method's is 0.5), and at
+    which t."""
+    t, _ = curve(rows)
+    if len(t) < 2 or t[-1] - t[0] < math.log(4.0):
+        return None
+    grid = np.exp(np.linspace(t[0], t[-1] - math.log(4.0), 30))
+    worst = max(grid, key=lambda x: error_at(rows, 4 * x) / error_at(rows, x))
+    return error_at(rows, 4 * worst) / error_at(rows, worst), float(worst)
 
 
 def ours_label(settings, has_caustics):
-    g, c, gather, spp = settings
+    g, c, gather, spp, passes = settings
     photons = f"{g // 1000}k+{c // 1000}k" if has_caustics else f"{g // 1000}k"
-    return f"{photons} photons, {gather} gather, {spp} spp"
+    each = f"{photons} photons, {gather} gather, {spp} spp"
+    return each if passes == 1 else f"{passes} passes of {each}"
 
 
 def breakdown(stats, wall):
@@ -265,10 +314,12 @@ def main():
     parser.add_argument("--quick", action="store_true", help="three rungs of each ladder, to check the script")
     parser.add_argument("--out", default=HERE, help="folder for results.md and error_vs_time.png")
     parser.add_argument("--repeat", type=int, default=2,
-                        help="renders of each point; the fastest counts (the same seed gives the same image)")
+                        help="renders of each point under 10 s; the fastest counts (the same seed gives the same "
+                             "image)")
+    parser.add_argument("--seconds", type=float, default=LADDER_SECONDS,
+                        help="each ladder climbs until a rung takes this long")
     args = parser.parse_args()
-    cycles_ladder = [s for s in CYCLES_LADDER if s in QUICK["cycles"]] if args.quick else list(CYCLES_LADDER)
-    ours_ladder = [OURS_LADDER[i] for i in QUICK["ours"]] if args.quick else list(OURS_LADDER)
+    top = args.seconds = QUICK_SECONDS if args.quick else args.seconds
 
     import bpy
     import photon_engine
@@ -281,7 +332,7 @@ def main():
     scene = build(args.scenes[0], 32)
     use_cycles(scene, 1)
     render(bpy, scene, "CYCLES", os.path.join(tmp, "warm.exr"))
-    use_ours(scene, 10_000, 10_000, 1, 1)
+    use_ours(scene, 10_000, 10_000, 1, 1, 1)
     render(bpy, scene, "PHOTON_MAP", os.path.join(tmp, "warm.exr"))
 
     started = time.perf_counter()
@@ -291,36 +342,47 @@ def main():
         print(f"{name} at {args.size} x {args.size}, against {what}", flush=True)
         scene = build(name, args.size)
         rows = []
-        for spp in cycles_ladder:
+        spp = CYCLES_FIRST
+        while True:
             use_cycles(scene, spp)
-            seconds, image = min((render(bpy, scene, "CYCLES", os.path.join(tmp, "cycles.exr"))
-                                  for _ in range(args.repeat)), key=lambda r: r[0])
+            seconds, image = fastest(lambda: render(bpy, scene, "CYCLES", os.path.join(tmp, "cycles.exr")),
+                                     args.repeat)
             rows.append(("Cycles", f"{spp} spp", seconds) + errors(image, reference))
             images[name] = {"reference": reference, "Cycles": (rows[-1][1], image)}
             print(f"  Cycles {rows[-1][1]}: {seconds:6.2f} s, relative RMSE {rows[-1][3]:.4f}", flush=True)
+            if seconds >= top:
+                break
+            spp *= 2
         timing[name] = []
-        for settings in ours_ladder:
+        ladder = list(OURS_SINGLE) + [PASS + (1,)]
+        while ladder:
+            settings = ladder.pop(0)
             use_ours(scene, *settings)
-            runs = []
-            for _ in range(args.repeat):
+
+            def run():
                 core_stats.last = None
-                runs.append(render(bpy, scene, "PHOTON_MAP", os.path.join(tmp, "ours.exr")) + (core_stats.last,))
+                out = render(bpy, scene, "PHOTON_MAP", os.path.join(tmp, "ours.exr")) + (core_stats.last,)
                 if core_stats.last is None:
                     raise SystemExit("error: the Photon Map render's stats were not seen (does the engine still "
                                      "call photon_engine.core.render?)")
-            seconds, image, stats = min(runs, key=lambda r: r[0])
+                return out
+
+            seconds, image, stats = fastest(run, args.repeat)
             core_stats.last = stats
             label = ours_label(settings, "caustic_stored" in core_stats.last)
             rows.append(("Photon Map", label, seconds) + errors(image, reference))
             timing[name].append((label, seconds, core_stats.last))
             images[name]["Photon Map"] = (label, image)
             print(f"  Photon Map {label}: {seconds:6.2f} s, relative RMSE {rows[-1][3]:.4f}", flush=True)
+            if settings[:4] == PASS and seconds < top:
+                ladder.append(PASS + (2 * settings[4],))
         results[name] = rows
     total = time.perf_counter() - started
 
     os.makedirs(args.out, exist_ok=True)
     summary = write_results(args, results, timing, references, total)
-    plot(results, os.path.join(args.out, "error_vs_time.png"), args.size)
+    plot(results, os.path.join(args.out, "error_vs_time.png"), args.size,
+         {name: references[name][2] for name in results})
     contact_sheet(images, os.path.join(args.out, "images.png"))
     print("\n".join(summary))
     print(f"wrote results.md, error_vs_time.png and images.png in {os.path.relpath(args.out, ROOT)} "
@@ -333,10 +395,12 @@ def write_results(args, results, timing, references, total):
     command = " ".join(["./dev python bench/benchmark.py"] + (["--quick"] if args.quick else []) +
                        ([f"--repeat {args.repeat}"] if args.repeat != 2 else []))
     lines = [f"Made by `{command}` ({total:.0f} s of renders; {os.cpu_count()} cores, Photon Map on "
-             f"{parallel.WORKERS} threads, Python {platform.python_version()}; each point rendered {args.repeat} "
-             f"time(s), the fastest counted; {source_version()}).", "",
+             f"{parallel.WORKERS} threads, Python {platform.python_version()}; each point under 10 s rendered "
+             f"{args.repeat} time(s), the fastest counted; each ladder up to a rung of {args.seconds:g} s; "
+             f"{source_version()}).", "",
              f"Each scene at {args.size} x {args.size}; Cycles with {BOUNCES} bounces, Photon Map with max_depth "
-             f"{BOUNCES}. Wall seconds are Blender's render call (export, render, passes, EXR) for both engines. "
+             f"{BOUNCES} (its photon paths end by roulette). Photon Map's ladder is two single passes, then "
+             f"progressive renders of 1, 2, 4, ... passes of the same settings. Wall seconds are Blender's render call (export, render, passes, EXR) for both engines. "
              "Errors are relative to the reference's mean; *4x4* compares means of 4 x 4 pixel blocks; *best 99%* "
              "leaves out each image's 1% of pixels with the largest error (fireflies, or a highlight an engine "
              "misses), to show whether the error is everywhere or in a few pixels.", ""]
@@ -345,26 +409,39 @@ def write_results(args, results, timing, references, total):
         _, what, own = references[name]
         lines.append(f"| {name} | {what} | {'unknown' if own is None else f'{own:.4f}'} |")
     lines += ["", "## Error against time", "",
-              "| scene | engine | settings | wall s | rel. RMSE | rel. RMSE 4x4 | mean / reference "
+              "*true rel. RMSE* takes the reference's own noise out of the measured error (their mean squares "
+              "add); it is left blank where the measured error is within a factor sqrt(2) of the reference's own, "
+              "too close to its noise to tell.", "",
+              "| scene | engine | settings | wall s | rel. RMSE | true rel. RMSE | rel. RMSE 4x4 | mean / reference "
               "| rel. RMSE, best 99% of pixels |",
-              "|---|---|---|---|---|---|---|---|"]
-    summary = []
+              "|---|---|---|---|---|---|---|---|---|"]
+    summary, table = [], []
     for name, rows in results.items():
+        own = references[name][2]
         for engine, label, seconds, rmse, rmse4, ratio, rmse99 in rows:
-            lines.append(f"| {name} | {engine} | {label} | {seconds:.2f} | {rmse:.4f} | {rmse4:.4f} | {ratio:.4f} "
-                         f"| {rmse99:.4f} |")
-        cycles = [(r[2], r[3]) for r in rows if r[0] == "Cycles"]
-        ours = [(r[2], r[3]) for r in rows if r[0] == "Photon Map"]
-        found = equal_time(cycles, ours)
-        if found is None:
-            summary.append(f"{name}: the two ladders' wall times do not overlap: no equal-time ratio")
-        else:
-            ratio, at, lo, hi = found
-            summary.append(f"{name}: equal-time ratio Cycles' RMSE / ours = {ratio:.2f} at {at:.2f} s "
-                           f"({lo:.2f} to {hi:.2f} over the {min(max(r[0] for r in cycles), max(r[0] for r in ours)):.1f}"
-                           f" s both ladders reach; mean squared error ratio {ratio ** 2:.2f})")
-    lines += ["", "Equal time (both curves interpolated in log-log at the same wall time):", ""]
-    lines += [f"- {line}" for line in summary]
+            true = true_error(rmse, own)
+            lines.append(f"| {name} | {engine} | {label} | {seconds:.2f} | {rmse:.4f} | "
+                         f"{'' if true is None else f'{true:.4f}'} | {rmse4:.4f} | {ratio:.4f} | {rmse99:.4f} |")
+        cycles = [(r[2], true_error(r[3], own)) for r in rows if r[0] == "Cycles"]
+        ours = [(r[2], true_error(r[3], own)) for r in rows if r[0] == "Photon Map"]
+        ratios, worst = equal_time(cycles, ours)
+        cells = " | ".join("" if ratios[t] is None else f"{ratios[t]:.2f}" for t in COMPARED_SECONDS)
+        steps = [four_times(cycles), four_times(ours)]
+        step_cells = " | ".join("" if x is None else f"{x[0]:.2f} (at {x[1]:.1f} s)" for x in steps)
+        table.append(f"| {name} | {cells} | {'' if worst is None else f'{worst:.2f}'} | {step_cells} |")
+        covered = [f"{t:g} s: {ratios[t]:.2f}" for t in COMPARED_SECONDS if ratios[t] is not None]
+        summary.append(f"{name}: Cycles' mean squared error / ours at equal time " +
+                       (", ".join(covered) + f" (smallest over that span {worst:.2f})" if covered else
+                        "not measured (the ladders' true errors do not overlap)") +
+                       (f"; error at 4x the time: ours x{steps[1][0]:.2f}" if steps[1] else ""))
+    lines += ["", "Equal time: Cycles' mean squared error / ours (the true errors, both curves interpolated in "
+              "log-log at the same wall time; blank where a ladder does not reach); then the smallest such ratio "
+              "over every time between the first and last compared, and each engine's largest error(4 t) / "
+              "error(t) over its ladder (0.5 for an unbiased method whose error is its noise).", "",
+              "| scene | " + " | ".join(f"{t:g} s" for t in COMPARED_SECONDS) + " | smallest | Cycles: error at 4x "
+              "the time | Photon Map: error at 4x the time |",
+              "|---|" + "---|" * len(COMPARED_SECONDS) + "---|---|---|"] + table
+    lines += ["", "In words:", ""] + [f"- {line}" for line in summary]
 
     lines += ["", "## Where Photon Map's time goes", "",
               "Wall seconds of each phase: *Blender* = the render call outside the core (export, passes, EXR); "
@@ -407,7 +484,7 @@ def write_results(args, results, timing, references, total):
     return summary
 
 
-def plot(results, path, size):
+def plot(results, path, size, own):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -419,6 +496,11 @@ def plot(results, path, size):
     for ax, (name, data) in zip(axes.ravel(), results.items()):
         for engine, (style, color) in styles.items():
             pts = sorted((r[2], r[3]) for r in data if r[0] == engine)
+            true = sorted((r[2], true_error(r[3], own[name])) for r in data if r[0] == engine)
+            true = [p for p in true if p[1] is not None]
+            if true:
+                ax.loglog([p[0] for p in true], [p[1] for p in true], style, color=color, alpha=0.4,
+                          label=f"{engine}, reference noise taken out")
             ax.loglog([p[0] for p in pts], [p[1] for p in pts], style, color=color, label=engine)
         ax.set_title(f"{SCENES[name]}, {size} x {size}", fontsize=10)
         ax.set_xlabel("wall time [s]")

@@ -206,7 +206,8 @@ def render(args):
                 reason = str(error).strip().removeprefix("Error:").strip()
                 raise Failure(reason.splitlines()[0] if reason else "the render failed") from None
             bar.finish()
-            if INTERRUPTED:
+            kept = _passes_kept(scene)
+            if INTERRUPTED and not kept:
                 # nothing is written, so no earlier output is overwritten by a partial frame
                 raise Failure(f"cancelled at frame {frame}", CANCELLED)
             result = bpy.data.images["Render Result"]
@@ -220,8 +221,23 @@ def render(args):
             image.color_depth = "8"
             result.save_render(out + ".png", scene=scene)
             print(f"Photon Map: wrote {out}.exr and {out}.png", flush=True)
+            if INTERRUPTED:
+                # a progressive render cancelled after its first pass: the passes done are the frame
+                raise Failure(f"cancelled at frame {frame}, which was written with the {kept} pass(es) done",
+                              CANCELLED)
     finally:
         engine.progress_listeners.remove(listener)
+
+
+def _passes_kept(scene):
+    """The passes a cancelled progressive render of `scene` kept in every view layer it rendered (0: none,
+    or the render was not cancelled after a pass)."""
+    from .blender import engine
+    stats = [engine.LAST_RENDER.get((scene.name, layer.name), {}).get("stats", {})
+             for layer in scene.view_layers if layer.use]
+    if not stats or not all(s.get("cancelled") for s in stats):
+        return 0
+    return min(s.get("passes", 0) for s in stats)
 
 
 # Ctrl+C asks the render to stop at its next progress report; a second one

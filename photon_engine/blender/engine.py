@@ -57,8 +57,29 @@ class PhotonMapEngine(bpy.types.RenderEngine):
     bl_use_eevee_viewport = True
     bl_use_shading_nodes_custom = False
 
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.session = None      # the Rendered viewport's (viewport.update)
+        self.error = None
+
+    def __del__(self):
+        from . import viewport
+        try:
+            viewport.close(self)
+        except ReferenceError:   # Blender has freed the engine's data already
+            pass
+
     def render(self, depsgraph):
         render_frame(self, depsgraph)
+
+    # The Rendered viewport: progressive passes of the view (viewport.py).
+    def view_update(self, context, depsgraph):
+        from . import viewport
+        viewport.update(self, depsgraph)
+
+    def view_draw(self, context, depsgraph):
+        from . import viewport
+        viewport.draw(self, context, depsgraph)
 
     def update_render_passes(self, scene=None, renderlayer=None):
         from .properties import enabled_passes
@@ -97,8 +118,16 @@ def render_frame(engine, depsgraph):
             go_on = [listener(fraction, message) for listener in progress_listeners]
             return all(go_on) and not engine.test_break()
 
+        def on_pass(passes, done, seconds):
+            """A progressive render's image so far, shown in the render window"""
+            write_passes(result, passes)
+            engine.update_result(result)
+            log(f"pass {done} done, {seconds:.1f} s")
+            return not engine.test_break()
+
         kernels = core.prepare_kernels(lambda message: (engine.update_stats("", message), log(message)))
-        out = core.render(core_scene, settings, progress, map_cache=cache, map_directory=directory)
+        out = core.render(core_scene, settings, progress, map_cache=cache, map_directory=directory,
+                          on_pass=on_pass)
         record.update(warnings=warnings + out.warnings, notes=([kernels] if kernels else []) + out.log)
         for message in record["warnings"] if not engine.is_preview else ():
             engine.report({"WARNING"}, message)
@@ -106,7 +135,9 @@ def render_frame(engine, depsgraph):
             log(line)
         write_passes(result, out.passes)
         stats.update(out.stats)
-        summary = (f"{stats['width']} x {stats['height']}, {stats['samples_per_pixel']} samples: "
+        passes = (f"{stats['passes']} passes, " if stats["passes"] > 1 else "") + \
+            ("cancelled, kept " if stats["cancelled"] else "")
+        summary = (f"{stats['width']} x {stats['height']}, {passes}{stats['samples_per_pixel']} samples: "
                    f"{stats['seconds_total']:.2f} s render ({stats['seconds_embree']:.2f} s in Embree, "
                    f"{stats['rays']:,} rays), {stats['seconds_export']:.2f} s export")
         engine.update_stats("", summary)

@@ -39,13 +39,22 @@ class PhotonMapSettings(bpy.types.PropertyGroup):
         name="Final Gather Rays", default=_D.final_gather_rays, min=0, soft_max=1024,
         description="Rays per camera sample gathering indirect light from other surfaces (a count); 0 reads "
                     "the global map directly, fast but blotchy")
+    passes: IntProperty(
+        name="Passes", default=_D.passes, min=0, soft_max=256, max=4096,
+        description="Photon passes (a count): each traces fresh photons, reads them with a smaller gathering "
+                    "radius and adds Samples per pixel, so that the image converges as passes grow; 1 is the "
+                    "classic method, 0 renders until the time limit")
+    time_limit: FloatProperty(
+        name="Time Limit", default=_D.time_limit, min=0.0, soft_max=3600.0, subtype="TIME_ABSOLUTE", unit="TIME_ABSOLUTE",
+        description="Longest time a render takes (seconds): no pass starts that would end after it; 0 sets "
+                    "no limit")
     samples: IntProperty(
         name="Samples", default=_D.samples, min=1, soft_max=4096,
-        description="Camera samples per pixel (a count)")
+        description="Camera samples per pixel in each pass (a count)")
     max_depth: IntProperty(
         name="Max Depth", default=_D.max_depth, min=1, soft_max=64,
-        description="Longest photon path, and longest chain of mirror and glass bounces from the camera "
-                    "(bounces)")
+        description="Longest chain of mirror and glass bounces from the camera (bounces); photon paths end "
+                    "by Russian roulette")
     seed: IntProperty(
         name="Seed", default=_D.seed, min=0,
         description="Random seed (an integer): the same seed gives the same image, whatever the number of "
@@ -78,13 +87,15 @@ SETTING_NAMES = tuple(name for name in PhotonMapSettings.__annotations__ if hasa
 PRESETS = {
     "PREVIEW": ("Preview", "Quick look: few photons, one gather ray, 4 samples",
                 dict(global_photons=50_000, caustic_photons=25_000, global_gather=50, caustic_gather=40,
-                     final_gather_rays=1, samples=4)),
+                     final_gather_rays=1, samples=4, passes=1, time_limit=0.0)),
     "PRODUCTION": ("Production", "The defaults: a clean image of a small scene in seconds",
                    {name: getattr(_D, name) for name in ("global_photons", "caustic_photons", "global_gather",
-                                                        "caustic_gather", "final_gather_rays", "samples")}),
-    "HIGH": ("High", "Final frames: many photons, 16 gather rays, 64 samples",
-             dict(global_photons=1_000_000, caustic_photons=500_000, global_gather=200, caustic_gather=100,
-                  final_gather_rays=16, samples=64)),
+                                                        "caustic_gather", "final_gather_rays", "samples",
+                                                        "passes", "time_limit")}),
+    "HIGH": ("High", "Final frames: the defaults' photons and samples in 16 progressive passes",
+             dict({name: getattr(_D, name) for name in ("global_photons", "caustic_photons", "global_gather",
+                                                         "caustic_gather", "final_gather_rays", "samples")},
+                  passes=16, time_limit=0.0)),
 }
 
 
@@ -140,7 +151,7 @@ def to_settings(scene):
 
 # Material and light previews: a few photons and samples, whatever the scene's settings.
 PREVIEW_SETTINGS = dict(global_photons=20_000, caustic_photons=20_000, global_gather=40, caustic_gather=30,
-                        final_gather_rays=1, samples=4, max_depth=8)
+                        final_gather_rays=1, samples=4, max_depth=8, passes=1, time_limit=0.0)
 
 
 def preview_settings(scene):

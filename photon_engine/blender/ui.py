@@ -49,7 +49,7 @@ class RENDER_MT_photon_map_presets(bpy.types.Menu):
 
 class RENDER_PT_photon_map_photons(PhotonMapPanel, bpy.types.Panel):
     bl_label = "Photons"
-    props = ("global_photons", "caustic_photons", "max_depth")
+    props = ("global_photons", "caustic_photons")
 
     def draw_header_preset(self, context):
         self.layout.menu(RENDER_MT_photon_map_presets.__name__, text="Presets", icon="PRESET")
@@ -69,7 +69,7 @@ class RENDER_PT_photon_map_gathering(PhotonMapPanel, bpy.types.Panel):
 
 class RENDER_PT_photon_map_sampling(PhotonMapPanel, bpy.types.Panel):
     bl_label = "Sampling"
-    props = ("samples", "seed", "world_resolution", "bake_resolution")
+    props = ("passes", "time_limit", "samples", "max_depth", "seed", "world_resolution", "bake_resolution")
 
 
 class RENDER_PT_photon_map_film(PhotonMapPanel, bpy.types.Panel):

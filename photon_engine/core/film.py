@@ -44,6 +44,35 @@ def combine(passes):
     return passes
 
 
+class Sum:
+    """The passes of a progressive render's passes added up; mean() is the image they make together.
+
+    Every pass is a mean over its pixels' samples, all passes take as many, so the image is their plain
+    mean (in float64), with Combined made again from it; Depth is the first pass's (it is not a light
+    quantity: an average would put edges at depths between the surfaces)."""
+
+    def __init__(self):
+        self.count, self._sums, self._first = 0, None, None
+
+    def add(self, passes):
+        self.count += 1
+        if self._first is None:
+            self._first = passes
+            return
+        if self._sums is None:
+            self._sums = {name: image.astype(np.float64) for name, image in self._first.items() if name != "Depth"}
+        for name, total in self._sums.items():
+            total += passes[name]
+
+    def mean(self):
+        """The mean of the passes so far (passes as new_passes makes them), or None before the first."""
+        if self._sums is None:
+            return None if self._first is None else combine({name: image.copy() for name, image in self._first.items()})
+        out = {name: (total * (1.0 / self.count)).astype(np.float32) for name, total in self._sums.items()}
+        out["Depth"] = self._first["Depth"].copy()
+        return combine(out)
+
+
 def pixel_means(values, spp):
     """Per-pixel means (k, c) float64 of samples (c, k * spp) stored pixel by pixel (summed in float64)."""
     c = values.shape[0]

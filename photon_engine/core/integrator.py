@@ -21,7 +21,8 @@ from . import materials
 from . import parallel
 from .parallel import run_batches
 from .map_cache import maps_key
-from .photons import trace_maps
+from .photons import search_radius, trace_maps
+from . import progressive
 from .sampling import gather, scatter
 from .scene import validate
 
@@ -52,17 +53,24 @@ class RenderResult:
     log: list = field(default_factory=list)      # what was traced and what was skipped, in words
 
 
-def render(scene, settings, progress=None, map_cache=None, map_directory=None):
+def render(scene, settings, progress=None, map_cache=None, map_directory=None, on_pass=None):
     """Render every pass of `scene`. progress(fraction, message) may return False to cancel.
 
     map_cache (a map_cache.MapCache) keeps the photon maps between renders:
     when nothing they depend on changed, they are read from it, not traced
     again. map_directory: also save them there, one file per key, and read a
     file whose key matches.
+
+    With settings.passes other than 1 the render is progressive
+    (core/progressive.py): after each pass, on_pass(passes, done, seconds) is
+    given the mean of the passes so far (Combined made), and may return False
+    to stop there. A cancel after the first pass ends the render with the
+    passes done (stats["cancelled"] says so); a cancel in the first raises
+    Cancelled.
     """
     started = time.perf_counter()
     report = progress or (lambda fraction, message: True)
-    settings = settings.validate()
+    settings = progressive.check(settings.validate())
     scene, warnings = validate(scene)
     settings.check_against(scene)
     kernels = prepare_kernels(lambda message: report(0.0, message))
@@ -80,29 +88,85 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None):
         notes_textures.append(f"textures: {len(scene.textures)} image(s) held in "
                               f"{stats['texture_bytes'] / 2 ** 20:.2f} MiB ({names})")
 
-    # --- Stage 1: photon tracing into the maps ---------------------------------------
-    t = time.perf_counter()
-    maps, map_stats, notes = _photon_maps(scene, geometry, lights, settings, report, map_cache, map_directory,
-                                          warnings)
-    stats.update(map_stats, seconds_photons=time.perf_counter() - t)
-    stats.update(probe.mark("photons"))   # with the BVH build and validation before it
+    plan = progressive.Plan(settings, started)
+    if map_cache is not None:
+        map_cache.begin_render()
+    if plan.warning:
+        warnings.append(plan.warning)
+    radius = search_radius(scene, settings)
+    total = film.Sum()
+    notes, sources, cancelled, nonfinite = [], [], False, 0
+    while plan.more():
+        pass_started = time.perf_counter()
+        s = progressive.pass_settings(settings, plan.done, radius)
+        status = plan.status() + ": " if plan.passes > 1 else ""
 
-    # --- Stage 2: camera rays, reading the maps (never a bin across a wall of this scene) -----
-    t = time.perf_counter()
-    with maps.tested_against(geometry):
-        passes, nonfinite = _camera_pass(scene, settings, geometry, lights, maps,
-                                         lambda f, message: report(PHOTON_SHARE + (1.0 - PHOTON_SHARE) * f, message))
-    stats["seconds_camera"] = time.perf_counter() - t
+        def pass_report(start, share):
+            """progress for one stage of the pass, which takes `share` of it from `start` on"""
+            return lambda f, message: report(plan.fraction(start + share * f), status + message)
+
+        try:
+            # --- Stage 1: photon tracing into the maps -------------------------------------------
+            t = time.perf_counter()
+            maps, map_stats, pass_notes = _photon_maps(scene, geometry, lights, s, pass_report(0.0, PHOTON_SHARE),
+                                                       map_cache, map_directory, warnings)
+            _add_stats(stats, map_stats, seconds_photons=time.perf_counter() - t)
+            _add_stats(stats, probe.mark("photons"))   # with the BVH build and validation before it
+
+            # --- Stage 2: camera rays, reading the maps (never a bin across a wall of this scene) ---
+            t = time.perf_counter()
+            with maps.tested_against(geometry):
+                passes, bad = _camera_pass(scene, s, geometry, lights, maps,
+                                           pass_report(PHOTON_SHARE, 1.0 - PHOTON_SHARE),
+                                           plan.passes * settings.samples)
+            _add_stats(stats, {"seconds_camera": time.perf_counter() - t})
+            _add_stats(stats, probe.mark("camera"))
+        except Cancelled:
+            if plan.done == 0:
+                raise
+            cancelled = True
+            break
+        nonfinite += bad
+        sources.append(map_stats.get("maps_source"))
+        if plan.done == 0:
+            notes = pass_notes
+            stats["maps_key"] = map_stats.get("maps_key")
+        total.add(passes)
+        plan.finished(time.perf_counter() - pass_started)
+        if on_pass is not None and plan.more():
+            if on_pass(total.mean(), plan.done, plan.elapsed()) is False:
+                cancelled = True
+                break
+
     if nonfinite:
         warnings.append(f"{nonfinite} camera samples had NaN or infinite values and were set to zero")
-
-    film.combine(passes)
+    passes = total.mean()
+    stats["maps_source"] = sources[0] if len(set(sources)) == 1 else "+".join(sorted(set(sources)))
+    if plan.passes > 1 or cancelled:
+        notes = notes + [progressive_note(settings, plan, radius, cancelled)]
     stats.update(seconds_total=time.perf_counter() - started, seconds_embree=geometry.seconds,
-                 threads=parallel.WORKERS, rays=geometry.rays, samples_per_pixel=settings.samples,
-                 width=scene.camera.width, height=scene.camera.height)
-    stats.update(probe.mark("camera"))
+                 threads=parallel.WORKERS, rays=geometry.rays, samples_per_pixel=settings.samples * plan.done,
+                 passes=plan.done, cancelled=cancelled, width=scene.camera.width, height=scene.camera.height)
     return RenderResult(passes=passes, stats=stats, warnings=warnings,
                         log=([kernels] if kernels else []) + notes_textures + notes)
+
+
+def progressive_note(settings, plan, radius, cancelled):
+    """What the passes were, in words."""
+    last = progressive.pass_settings(settings, plan.done - 1, radius)
+    ended = ("cancelled" if cancelled else "the time limit" if plan.done < plan.passes else "the pass count")
+    return (f"progressive: {plan.done} pass(es) in {plan.elapsed():.2f} s (ended by {ended}), "
+            f"{settings.samples * plan.done} samples per pixel; the last pass gathered {last.global_gather} "
+            f"global and {last.caustic_gather} caustic photons per estimate within {last.max_radius:.4g}")
+
+
+def _add_stats(stats, new, **more):
+    """Add a pass's figures to the render's: numbers summed, anything else kept from the first pass."""
+    for key, value in list(new.items()) + list(more.items()):
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and key in stats:
+            stats[key] += value
+        elif key not in stats:
+            stats[key] = value
 
 
 def cut_out(geometry, scene):
@@ -131,7 +195,6 @@ def prepare_kernels(report=None):
 
 def _photon_maps(scene, geometry, lights, settings, report, cache, directory, warnings):
     """Stage 1: the maps from the cache when their key matches, else traced (and kept there)."""
-    photon_report = lambda f, message: report(PHOTON_SHARE * f, message)
 
     def saved(write):
         """Notes on a write of the maps to `directory`; a folder that cannot be written is a warning."""
@@ -151,12 +214,12 @@ def _photon_maps(scene, geometry, lights, settings, report, cache, directory, wa
             warnings.append(f"{error}; tracing the photon maps again")
     if found is not None:
         maps, map_stats, notes, source = found
-        photon_report(1.0, f"Photon maps read from {source}")
+        report(1.0, f"Photon maps read from {source}")
         notes = [f"photon maps reused from {source} (nothing they depend on changed): " + "; ".join(notes)]
         if source == "memory" and directory:
             notes += saved(lambda: cache.ensure_saved(key, directory))
         return maps, dict(map_stats, maps_source=source, maps_key=key), notes
-    maps, map_stats, notes = trace_maps(scene, geometry, lights, settings, photon_report)
+    maps, map_stats, notes = trace_maps(scene, geometry, lights, settings, report)
     if maps is None:
         raise Cancelled()
     if cache is not None:
@@ -202,7 +265,10 @@ class Context:
 
 
 
-def _camera_pass(scene, settings, geometry, lights, maps, report):
+def _camera_pass(scene, settings, geometry, lights, maps, report, total_samples=None):
+    """The camera's samples of one pass into new passes: (passes, samples with non-finite values).
+    total_samples: how many samples per pixel the whole render takes (this pass's are the pixel sequence's
+    settings.pass_index x samples on)."""
     cam = scene.camera
     width, height, spp = cam.width, cam.height, settings.samples
     generator = RayGenerator(cam)
@@ -217,7 +283,9 @@ def _camera_pass(scene, settings, geometry, lights, maps, report):
 
     def batch(b):
         p0, p1 = b * per_batch, min(pixels, (b + 1) * per_batch)
-        rng = qmc.PixelSampler(settings.seed, p0, spp, sampling.rng(settings.seed, sampling.STREAM_CAMERA, b))
+        rng = qmc.PixelSampler(settings.seed, p0, spp,
+                               sampling.rng(settings.seed, sampling.STREAM_CAMERA, b, settings.pass_index),
+                               first=settings.pass_index * spp, total=total_samples)
         pixel = np.repeat(np.arange(p0, p1, dtype=np.int64), spp)
         u = rng.pairs(USE_FILTER, np.arange(len(pixel)), 2)
         x = (pixel % width).astype(np.float32) + (0.5 + film.filter_offsets(u[0], settings.filter_width))

@@ -70,7 +70,8 @@ class IrradianceCache:
             self.tree = KdTree(position, parallel=threads > 1) if m else None
 
     @staticmethod
-    def build(photon_map, k, max_radius, kernel="cone", only_indirect=False, geometry=None, same_bins=None):
+    def build(photon_map, k, max_radius, kernel="cone", only_indirect=False, geometry=None, same_bins=None,
+              shift=None):
         """The cache over photon_map's photons: estimates of k photons within max_radius at each bin.
 
         geometry: the scene's Geometry; bins' estimate points are then moved onto
@@ -78,7 +79,9 @@ class IrradianceCache:
         across it (see use_geometry). same_bins: a cache built over the same map
         with the same k, max_radius and geometry; its bins and their wall tests
         are taken as they are, and only the estimates are made again (the indirect
-        cache beside the full one).
+        cache beside the full one). shift (3,) in [0, 1): the grid moved by that
+        share of a cell along each axis (a progressive render's passes each move
+        it at random, so that the cells' edges average out over the passes).
         """
         if same_bins is not None and same_bins._selves is not None:
             return same_bins._estimates(photon_map, k, max_radius, kernel, only_indirect, geometry)
@@ -96,7 +99,7 @@ class IrradianceCache:
         extent = float(np.max(position.max(axis=1).astype(np.float64) - lo))
         # 2^19 cells per axis at most, so that a key fits in 64 bits
         cell = max(IrradianceCache.CELL_SHARE * typical, extent / (1 << 18), 1e-9)
-        origin = lo - cell
+        origin = lo - cell * (1.0 + (np.zeros(3) if shift is None else np.asarray(shift, np.float64)))
         # Arrays over every photon are the largest of the build: the keys are made in chunks (their
         # float64 temporaries stay a few MiB), the bins found in key order a chunk at a time (np.unique
         # would sort the keys again, with copies), and the per-bin sums, minima and maxima taken one axis

@@ -29,7 +29,7 @@ from .photons import Maps
 FORMAT = 3
 
 # Settings the maps depend on (the camera-side settings, caustic_gather among them, are left out).
-PHOTON_SETTINGS = ("global_photons", "caustic_photons", "global_gather", "max_radius", "max_depth", "seed")
+PHOTON_SETTINGS = ("global_photons", "caustic_photons", "global_gather", "max_radius", "seed", "pass_index")
 
 def _code_digest():
     """A digest of every module of the core: maps made by other code (a new release, a fix, a new module)
@@ -100,20 +100,31 @@ def maps_nbytes(maps):
 
 
 class MapCache:
-    """The maps of the last few renders, by key; with `directory`, also one file per key there.
+    """The maps of the last few renders, by key (a progressive render's passes each have their own);
+    with `directory`, also one file per key there.
 
     At most `entries` sets are kept, and older ones go once all of them hold
-    more than `budget` bytes (the newest always stays).
+    more than `budget` bytes. The maps of the render under way (since
+    begin_render) go last: when they alone are over the budget, a new set is
+    not kept (its first set always is). So an animation whose frames each make
+    more passes than fit keeps the first passes for every frame, rather than
+    each frame's passes pushing out the ones the next frame reads first.
     """
 
-    def __init__(self, entries=2, budget=1 << 30):
+    def __init__(self, entries=256, budget=1 << 30):
         self.entries, self.budget = entries, budget
         self._maps = OrderedDict()   # key -> (maps, stats, notes)
+        self._current = set()        # the keys the render under way has read or kept
+
+    def begin_render(self):
+        """A new render starts: the last one's maps may go before its own."""
+        self._current = set()
 
     def get(self, key, directory=None):
         """(maps, stats, notes, source) for `key`, source "memory" or "file"; None when nothing matches."""
         if key in self._maps:
             self._maps.move_to_end(key)
+            self._current.add(key)
             return (*self._maps[key], "memory")
         if directory:
             found = load(file_for(directory, key), key)
@@ -142,13 +153,24 @@ class MapCache:
 
     def clear(self):
         self._maps.clear()
+        self._current = set()
 
     def _remember(self, key, entry):
         self._maps[key] = entry
         self._maps.move_to_end(key)
-        while len(self._maps) > self.entries or (
-                len(self._maps) > 1 and sum(maps_nbytes(e[0]) for e in self._maps.values()) > self.budget):
-            self._maps.popitem(last=False)
+        first = not self._current
+        self._current.add(key)
+        held = sum(maps_nbytes(e[0]) for e in self._maps.values())
+        while len(self._maps) > 1 and (len(self._maps) > self.entries or held > self.budget):
+            old = next((k for k in self._maps if k not in self._current), None)
+            if old is None:
+                if first:
+                    break
+                old = key        # this render's own maps fill the cache: this set is not kept
+                self._current.discard(key)
+            held -= maps_nbytes(self._maps.pop(old)[0])
+            if old == key:
+                break
 
     def __len__(self):
         return len(self._maps)

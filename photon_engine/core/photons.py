@@ -34,6 +34,14 @@ BATCH_PHOTONS = 1 << 16
 GLOBAL = "global"
 CAUSTIC = "caustic"
 
+# Photon paths end by Russian roulette (at each hit a photon goes on with the probability of the
+# surface's albedo, its power unchanged: unbiased), not at a depth: a depth cap takes light from bright
+# interiors (at albedo 0.8 a cap of 16 bounces cut 0.8^17 = 2.3% of a closed room's light). This cap
+# only guards against paths that would never end (a room of albedo 1, light caught between perfect
+# mirrors): at albedo 0.99 a path is 100 bounces long on average, and 0.99^1024 = 3e-5 of the light
+# goes on past it.
+MAX_PHOTON_BOUNCES = 1024
+
 # Specular objects beyond this count are aimed at as one bounding sphere:
 # the emission pdf sums over every target, per photon.
 MAX_TARGETS = 32
@@ -91,7 +99,7 @@ def trace_map(kind, scene, geometry, lights, settings, count, targets=None, repo
     results = {}
 
     def batch(b):
-        rng = sampling.rng(settings.seed, stream, b)
+        rng = sampling.rng(settings.seed, stream, b, settings.pass_index)
         lo, hi = b * BATCH_PHOTONS, min(total, (b + 1) * BATCH_PHOTONS)
         parts = []
         for light, n, start in zip(lights, counts, starts[:-1]):
@@ -105,7 +113,7 @@ def trace_map(kind, scene, geometry, lights, settings, count, targets=None, repo
         o = np.concatenate([p.origins for p in parts], axis=1)
         d = np.concatenate([p.directions for p in parts], axis=1)
         power = np.concatenate([p.power for p in parts], axis=1)
-        photons, bounces = trace(kind, scene, geometry, settings.max_depth, o, d, power, rng)
+        photons, bounces = trace(kind, scene, geometry, MAX_PHOTON_BOUNCES, o, d, power, rng)
         return compact(*photons), bounces
 
     def done(b, result):
@@ -296,18 +304,24 @@ class Maps:
 AUTO_RADIUS_SHARE = 0.1
 
 
+def search_radius(scene, settings):
+    """The largest photon search radius: settings.max_radius, or with 0 a share of the scene's size."""
+    from .lights import scene_sphere
+    if settings.max_radius > 0.0:
+        return float(settings.max_radius)
+    _, radius = scene_sphere(scene)
+    return AUTO_RADIUS_SHARE * radius
+
+
 def trace_maps(scene, geometry, lights, settings, report=None):
     """Stage 1: the global and caustic maps, as the scene needs them. Returns (Maps, stats, notes).
 
     notes say in words what was traced and what was skipped and why.
     """
-    from .lights import scene_sphere
     from .irradiance import IrradianceCache
     from .photon_map import Occupancy
 
-    maps = Maps()
-    _, radius = scene_sphere(scene)
-    maps.max_radius = float(settings.max_radius) if settings.max_radius > 0.0 else AUTO_RADIUS_SHARE * radius
+    maps = Maps(max_radius=search_radius(scene, settings))
     stats, notes = {}, []
     if not lights:
         notes.append("no photons traced: the scene has no lights")
@@ -319,8 +333,11 @@ def trace_maps(scene, geometry, lights, settings, report=None):
         if maps.global_map is None:
             return None, stats, notes
         t = time.perf_counter()
+        # the first pass's grid is where a render of one pass has it; later passes' lie at random
+        shift = (sampling.rng(settings.seed, sampling.STREAM_GRID, 0, settings.pass_index).random(3)
+                 if settings.pass_index else None)
         maps.irradiance = IrradianceCache.build(maps.global_map, settings.global_gather, maps.max_radius,
-                                                geometry=geometry)
+                                                geometry=geometry, shift=shift)
         if settings.final_gather_rays == 0:
             maps.indirect_irradiance = IrradianceCache.build(maps.global_map, settings.global_gather,
                                                              maps.max_radius, only_indirect=True, geometry=geometry,

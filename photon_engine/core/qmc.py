@@ -99,10 +99,11 @@ TO_UNIT = np.float32(1.0 / (1 << 24))
 
 
 @kernel()
-def fill(seed, p0, spp, per, columns, use, bits, out):
+def fill(seed, p0, spp, first, per, columns, use, bits, out):
     """out (2 * pairs, len(columns) * per) float32: pairs of stratified numbers for the batch's samples
-    `columns` (spp samples of each pixel from pixel p0 on, stored pixel by pixel), `per` of them for each
-    (column j's k-th at j * per + k, the point (sample index x per + k) of the pixel's sequence), the pair
+    `columns` (spp samples of each pixel from pixel p0 on, stored pixel by pixel, the pixel's samples
+    first, first + 1, ... of its sequence), `per` of them for each (column j's k-th at j * per + k, the
+    point (sample index x per + k) of the pixel's sequence), the pair
     r being use + r (one use of numbers, and the pairs after it). Every index is below 2^bits.
 
     The shuffled index keeps its low `bits` bits: the first 2^m indices (m <= bits) shuffle to an aligned
@@ -125,7 +126,7 @@ def fill(seed, p0, spp, per, columns, use, bits, out):
                 h = _combine(pixel_seed, np.uint64(use + r) & MASK)
                 seeds[r, 0], seeds[r, 1], seeds[r, 2] = h, _combine(h, np.uint64(1)), _combine(h, np.uint64(2))
         for k in range(per):
-            index = (columns[j] % spp) * per + k
+            index = (first + columns[j] % spp) * per + k
             at = j * per + k
             for r in range(pairs):
                 shuffled = _owen(np.uint64(index) & MASK, seeds[r, 0]) & low
@@ -144,8 +145,12 @@ class PixelSampler:
     wherever numbers are drawn as rng.random).
     """
 
-    def __init__(self, seed, p0, spp, rng):
+    def __init__(self, seed, p0, spp, rng, first=0, total=None):
         self.seed, self.p0, self.spp, self.rng = int(seed) & 0xFFFFFFFF, int(p0), int(spp), rng
+        # the samples are first.. of each pixel's sequence, of `total` the render takes (a progressive
+        # render's passes continue one sequence, so that all of a pixel's samples are stratified together)
+        self.first = int(first)
+        self.total = int(total) if total is not None else self.first + self.spp
 
     def random(self, shape, dtype=np.float64):
         return self.rng.random(shape, dtype=dtype)
@@ -156,8 +161,8 @@ class PixelSampler:
         sample (column j's k-th at j * per + k), so that all of a pixel's are stratified together."""
         columns = np.ascontiguousarray(columns, np.int64)
         out = np.empty((2 * ((count + 1) // 2), len(columns) * per), np.float32)
-        bits = max(1, int(self.spp * per - 1).bit_length())
-        fill(self.seed, self.p0, self.spp, int(per), columns, int(use), bits, out)
+        bits = max(1, int(self.total * per - 1).bit_length())
+        fill(self.seed, self.p0, self.spp, self.first, int(per), columns, int(use), bits, out)
         return out[:count]
 
 

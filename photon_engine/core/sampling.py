@@ -14,11 +14,14 @@ import numpy as np
 STREAM_CAMERA = 0
 STREAM_PHOTONS = 1
 STREAM_CAUSTIC = 2
+STREAM_GRID = 3      # where a progressive pass's irradiance grid lies
 
 
-def rng(seed, stream, index):
-    """The generator for batch `index` of `stream`: independent of threads and batch order."""
-    sequence = np.random.SeedSequence(entropy=int(seed) & 0xFFFFFFFFFFFFFFFF, spawn_key=(int(stream), int(index)))
+def rng(seed, stream, index, pass_index=0):
+    """The generator for batch `index` of `stream` in pass `pass_index` of a progressive render: independent
+    of threads and batch order (the first pass's are those of a render of one pass)."""
+    key = (int(stream), int(index)) + ((int(pass_index),) if pass_index else ())
+    sequence = np.random.SeedSequence(entropy=int(seed) & 0xFFFFFFFFFFFFFFFF, spawn_key=key)
     return np.random.Generator(np.random.PCG64(sequence))
 
 

@@ -302,6 +302,14 @@ class Settings:
     max_depth: int = 16
     seed: int = 0
     filter_width: float = 1.5   # pixel filter width [px] (Blender's Film > Filter Size)
+    # Progressive rendering (core/progressive.py): photon passes, each a fresh set of photons read with a
+    # smaller gathering radius and another `samples` per pixel; 0 = as many as time_limit allows. A render
+    # ends at whichever of passes and time_limit [s] (0 = none) comes first.
+    passes: int = 1
+    time_limit: float = 0.0
+    # Which pass these settings are for (0-based; the progressive loop sets it): it picks the pass's own
+    # random numbers and the point of each pixel's sample sequence its samples start at.
+    pass_index: int = 0
 
     def validate(self):
         """Raise SettingsError naming the first nonsense value; return self when all make sense."""
@@ -321,8 +329,11 @@ class Settings:
         need(self.samples >= 1, f"samples must be at least 1 per pixel (got {self.samples})")
         need(self.max_depth >= 1, f"max_depth must be at least 1 (got {self.max_depth})")
         need(0.0 <= self.filter_width <= 16.0, f"filter_width must be between 0 and 16 pixels (got {self.filter_width})")
+        need(self.passes >= 0, f"passes must be 0 (until the time limit) or more (got {self.passes})")
+        need(self.time_limit >= 0.0, f"time_limit must be 0 (none) or a positive number of seconds (got {self.time_limit})")
+        need(self.pass_index >= 0, f"pass_index must be 0 or more (got {self.pass_index})")
         for name in ("global_photons", "caustic_photons", "global_gather", "caustic_gather", "final_gather_rays",
-                     "samples", "max_depth", "seed"):
+                     "samples", "max_depth", "seed", "passes", "pass_index"):
             value = getattr(self, name)
             whole = isinstance(value, (int, np.integer)) or float(value).is_integer()
             need(whole, f"{name} must be a whole number (got {value!r})")

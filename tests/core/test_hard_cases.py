@@ -78,10 +78,14 @@ def test_the_cornell_box_renders_alike_at_any_scale_and_distance_from_the_origin
     assert out.warnings == []
     names = ("Direct", "Indirect", "Photon Map", "Combined") + (("Caustics", "Specular") if spheres else ())
     if rebase:
-        # the same random numbers meet the same geometry: equal but for float rounding
+        # the same random numbers meet the same geometry: equal but for float rounding (which parts a
+        # photon's path now and then where it meets an edge: photon paths end by roulette alone, and the
+        # few long ones part most, so the passes the photons light are held to 0.5% of the mean, the direct
+        # light to 0.1%)
         for name in names:
             a, b = out.passes[name][..., :3], unit.passes[name][..., :3]
-            assert np.abs(block_means(a, 8) - block_means(b, 8)).max() <= 1e-3 * b.mean(), name
+            share = 1e-3 if name == "Direct" else 5e-3
+            assert np.abs(block_means(a, 8) - block_means(b, 8)).max() <= share * b.mean(), name
     else:
         # made 1e5 away the vertices round to 1/128: photon paths part, the image agrees within noise
         # (the spheres' facets would be bent by that rounding: their image changes, rightly)

@@ -47,9 +47,12 @@ def test_the_key_ignores_the_camera_and_camera_settings_but_nothing_the_maps_dep
                replace(base, object_index=np.arange(base.triangle_count, dtype=np.int32) % 2)]
     assert all(maps_key(scene, SETTINGS) != key for scene in changed)
     for name, value in [("global_photons", 20_001), ("caustic_photons", 1), ("global_gather", 50),
-                        ("max_radius", 0.5), ("max_depth", 3), ("seed", 7),
+                        ("max_radius", 0.5), ("seed", 7), ("pass_index", 1),
                         ("final_gather_rays", 0)]:
         assert maps_key(base, replace(SETTINGS, **{name: value})) != key, name
+    # photon paths end by roulette: the camera's bounce limit and the pass count are the camera's
+    for name, value in [("max_depth", 3), ("passes", 8), ("time_limit", 5.0)]:
+        assert maps_key(base, replace(SETTINGS, **{name: value})) == key, name
 
 
 def test_a_camera_move_reuses_the_maps_and_renders_what_fresh_maps_give():
