@@ -36,10 +36,14 @@ CAUSTIC = "caustic"
 
 # Photon paths end by Russian roulette (at each hit a photon goes on with the probability of the
 # surface's albedo, its power unchanged: unbiased), not at a depth: a depth cap takes light from bright
-# interiors (at albedo 0.8 a cap of 16 bounces cut 0.8^17 = 2.3% of a closed room's light). This cap
-# only guards against paths that would never end (a room of albedo 1, light caught between perfect
-# mirrors): at albedo 0.99 a path is 100 bounces long on average, and 0.99^1024 = 3e-5 of the light
-# goes on past it.
+# interiors (at albedo 0.8 a cap of 16 bounces cut 0.8^17 = 2.3% of a closed room's light). Clear glass
+# and perfect mirrors have albedo 1, and a photon caught in them (a faceted glass ball can hold one by
+# total internal reflection) would go on at the cost of a ray cast per bounce for the whole batch: from
+# LONG_PATH bounces on, a photon also goes on only with probability LONG_PATH_SURVIVAL, its power divided
+# by it (roulette again, still unbiased; at albedo 0.8, 0.8^64 = 6e-7 of the photons get that far).
+# MAX_PHOTON_BOUNCES then only guards against a path that would not end (0.9^960 of them reach it).
+LONG_PATH = 64
+LONG_PATH_SURVIVAL = 0.9
 MAX_PHOTON_BOUNCES = 1024
 
 # Specular objects beyond this count are aimed at as one bounding sphere:
@@ -227,6 +231,10 @@ def trace(kind, scene, geometry, max_depth, o, d, power, rng):
             hits = _past_the_emitter(geometry, rays_o.T, rays_d.T, geometry.intersect_rows(
                 rays_o, rays_d, np.full(n, FAR, np.float32)))
         else:
+            if depth >= LONG_PATH:
+                n = _roulette_of_long_paths(rng, n, rays_o, rays_d, power, bounced)
+                if n == 0:
+                    break
             hits = geometry.intersect_rows(rays_o[:n], rays_d[:n], np.full(n, FAR, np.float32))
         bounces += n
         u = sampling.uniform(rng, 4, n)
@@ -246,6 +254,16 @@ def trace(kind, scene, geometry, max_depth, o, d, power, rng):
 
     parts = stored or [_NOTHING_STORED]
     return tuple(np.concatenate([s[i] for s in parts], axis=-1) for i in range(5)), bounces
+
+
+def _roulette_of_long_paths(rng, n, o, d, power, bounced):
+    """Keep each of the n photons in the first rows of the arrays with probability LONG_PATH_SURVIVAL,
+    dividing the power of those kept by it; they are moved to the first rows. Returns how many."""
+    keep = np.flatnonzero(rng.random(n) < LONG_PATH_SURVIVAL)
+    k = len(keep)
+    o[:k], d[:k], bounced[:k] = o[keep], d[keep], bounced[keep]
+    power[:k] = power[keep] * np.float32(1.0 / LONG_PATH_SURVIVAL)
+    return k
 
 
 def _past_the_emitter(geometry, o, d, hits):

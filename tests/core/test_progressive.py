@@ -85,6 +85,24 @@ def test_the_white_furnace_at_the_default_settings():
     assert four.passes["Combined"][..., 0].mean() == pytest.approx(total, rel=0.005)
 
 
+@pytest.mark.slow
+def test_the_roulette_of_long_photon_paths_keeps_their_light(monkeypatch):
+    """From photons.LONG_PATH bounces on photons also go on with probability LONG_PATH_SURVIVAL, their power
+    divided by it: unbiased. Set to 2 bounces, in a furnace of albedo 0.9 (paths of 10 bounces on average),
+    nearly every photon meets it."""
+    from photon_engine.core import photons
+    rho, power = 0.9, 100.0
+    total = rho * power / (4 * np.pi ** 2 * (1 - rho))
+    monkeypatch.setattr(photons, "LONG_PATH", 2)
+    out = render(furnace(rho, power), Settings(passes=4, global_photons=100_000, final_gather_rays=1, samples=4))
+    # the maps' irradiance, read directly, within 2%: the weighted photons make each pass noisier (over
+    # four seeds the means were 0.994 to 1.011 of the closed form, 1.003 on average); without the division
+    # by the survival the light of the second bounce on (81% of it) would be short by 10% and more
+    assert out.passes["Photon Map"][..., 0].mean() == pytest.approx(total, rel=0.02)
+    # the paths were cut short: 4 x 100,000 photons of 1 + 0.9 + 0.9 x 0.81 + ... bounces, not 10 each
+    assert out.stats["global_bounces"] < 4 * 100_000 * 6
+
+
 def test_each_pass_is_shown_and_a_cancel_keeps_the_passes_done():
     scene, _ = lamp_over_floor()
     settings = Settings(passes=5, global_photons=20_000, **MAP_ONLY)
