@@ -59,7 +59,11 @@ CYCLES_FIRST = 8                    # samples of Cycles' first rung
 # Photon Map: (global photons, caustic photons, final gather rays, samples per pixel, passes). Two single
 # passes for the times below a second, then progressive renders of PASS's settings in 1, 2, 4, ... passes.
 OURS_SINGLE = ((25_000, 25_000, 1, 4, 1), (50_000, 50_000, 1, 8, 1))
-PASS = (100_000, 100_000, 1, 16)
+# (Chosen on the glass and mirror box, ladders to 16 s: per pass 50k + 50k photons and 32 samples gave
+# Cycles/ours mean squared error 3.9 to 6.4; 100k + 100k with 32 samples 3.6 to 4.7, with 64 samples 3.0 to
+# 4.3, with 16 samples 2.4 to 3.0; 200k + 200k with 16 samples 1.8 to 2.1; 50k + 50k with 4 samples 1.3 to
+# 1.7. Its error is mostly in the few pixels of the light's reflections, which take camera samples.)
+PASS = (50_000, 50_000, 1, 32)
 # The times at which the two engines' errors are compared (within what both ladders cover).
 COMPARED_SECONDS = (2.0, 4.0, 8.0, 16.0, 32.0, 60.0)
 QUICK_SECONDS = 1.5                 # --quick: ladders up to this
@@ -226,7 +230,7 @@ def error_at(rows, seconds):
     """An engine's error at `seconds`, interpolated in log-log between its rungs; None outside them."""
     t, e = curve(rows)
     x = math.log(seconds)
-    if len(t) < 2 or x < t[0] or x > t[-1]:
+    if len(t) < 2 or x < t[0] - 1e-9 or x > t[-1] + 1e-9:
         return None
     return float(np.exp(np.interp(x, t, e)))
 
@@ -318,8 +322,15 @@ def main():
                              "image)")
     parser.add_argument("--seconds", type=float, default=LADDER_SECONDS,
                         help="each ladder climbs until a rung takes this long")
+    parser.add_argument("--pass", dest="each_pass", default=",".join(str(v) for v in PASS),
+                        help="the settings of each progressive pass: global photons, caustic photons, "
+                             "gather rays, samples")
     args = parser.parse_args()
     top = args.seconds = QUICK_SECONDS if args.quick else args.seconds
+    each = tuple(int(v) for v in args.each_pass.split(","))
+    if len(each) != 4:
+        raise SystemExit(f"error: --pass takes four numbers (global photons, caustic photons, gather rays, "
+                         f"samples), not {args.each_pass!r}")
 
     import bpy
     import photon_engine
@@ -354,7 +365,7 @@ def main():
                 break
             spp *= 2
         timing[name] = []
-        ladder = list(OURS_SINGLE) + [PASS + (1,)]
+        ladder = list(OURS_SINGLE) + [each + (1,)]
         while ladder:
             settings = ladder.pop(0)
             use_ours(scene, *settings)
@@ -374,8 +385,8 @@ def main():
             timing[name].append((label, seconds, core_stats.last))
             images[name]["Photon Map"] = (label, image)
             print(f"  Photon Map {label}: {seconds:6.2f} s, relative RMSE {rows[-1][3]:.4f}", flush=True)
-            if settings[:4] == PASS and seconds < top:
-                ladder.append(PASS + (2 * settings[4],))
+            if settings[:4] == each and seconds < top:
+                ladder.append(each + (2 * settings[4],))
         results[name] = rows
     total = time.perf_counter() - started
 
@@ -393,7 +404,9 @@ def write_results(args, results, timing, references, total):
     import platform
     from photon_engine.core import parallel
     command = " ".join(["./dev python bench/benchmark.py"] + (["--quick"] if args.quick else []) +
-                       ([f"--repeat {args.repeat}"] if args.repeat != 2 else []))
+                       ([f"--repeat {args.repeat}"] if args.repeat != 2 else []) +
+                       ([f"--seconds {args.seconds:g}"] if args.seconds != LADDER_SECONDS and not args.quick else []) +
+                       ([f"--pass {args.each_pass}"] if args.each_pass != ",".join(str(v) for v in PASS) else []))
     lines = [f"Made by `{command}` ({total:.0f} s of renders; {os.cpu_count()} cores, Photon Map on "
              f"{parallel.WORKERS} threads, Python {platform.python_version()}; each point under 10 s rendered "
              f"{args.repeat} time(s), the fastest counted; each ladder up to a rung of {args.seconds:g} s; "

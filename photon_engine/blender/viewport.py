@@ -64,7 +64,17 @@ def update(engine, depsgraph):
         engine.error = f"Photon Map cannot render the view: {error}"
         engine.session = None
         return
-    engine.session = ViewSession(scene, settings, on_image=engine.tag_redraw)
+    engine.session = ViewSession(scene, settings, on_image=engine.tag_redraw, alive=lambda: _alive(engine))
+
+
+def _alive(engine):
+    """Whether Blender still has the engine (a freed one's data raises ReferenceError), so that a session
+    whose viewport closed ends its thread and lets go of its scene and maps."""
+    try:
+        engine.is_animation
+    except ReferenceError:
+        return False
+    return True
 
 
 def close(engine):

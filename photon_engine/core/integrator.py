@@ -20,7 +20,7 @@ from .lights import World, build_lights
 from . import materials
 from . import parallel
 from .parallel import run_batches
-from .map_cache import maps_key
+from .map_cache import maps_key, scene_key
 from .photons import search_radius, trace_maps
 from . import progressive
 from .sampling import gather, scatter
@@ -62,9 +62,10 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None, o
     file whose key matches.
 
     With settings.passes other than 1 the render is progressive
-    (core/progressive.py): after each pass, on_pass(passes, done, seconds) is
-    given the mean of the passes so far (Combined made), and may return False
-    to stop there. A cancel after the first pass ends the render with the
+    (core/progressive.py): after each pass that another follows,
+    on_pass(passes, done, seconds) is given the mean of the passes so far
+    (Combined made), and may return False to stop there (the result is then
+    those passes). A cancel after the first pass ends the render with the
     passes done (stats["cancelled"] says so); a cancel in the first raises
     Cancelled.
     """
@@ -94,6 +95,8 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None, o
     if plan.warning:
         warnings.append(plan.warning)
     radius = search_radius(scene, settings)
+    # what the maps depend on in the scene, hashed once for all the passes' keys
+    scene_digest = scene_key(scene) if map_cache is not None else None
     total = film.Sum()
     notes, sources, cancelled, nonfinite = [], [], False, 0
     while plan.more():
@@ -109,9 +112,9 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None, o
             # --- Stage 1: photon tracing into the maps -------------------------------------------
             t = time.perf_counter()
             maps, map_stats, pass_notes = _photon_maps(scene, geometry, lights, s, pass_report(0.0, PHOTON_SHARE),
-                                                       map_cache, map_directory, warnings)
-            _add_stats(stats, map_stats, seconds_photons=time.perf_counter() - t)
-            _add_stats(stats, probe.mark("photons"))   # with the BVH build and validation before it
+                                                       map_cache, map_directory, warnings, scene_digest)
+            pass_stats = dict(map_stats, seconds_photons=time.perf_counter() - t)
+            pass_stats.update(probe.mark("photons"))   # with the BVH build and validation before it
 
             # --- Stage 2: camera rays, reading the maps (never a bin across a wall of this scene) ---
             t = time.perf_counter()
@@ -119,18 +122,19 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None, o
                 passes, bad = _camera_pass(scene, s, geometry, lights, maps,
                                            pass_report(PHOTON_SHARE, 1.0 - PHOTON_SHARE),
                                            plan.passes * settings.samples)
-            _add_stats(stats, {"seconds_camera": time.perf_counter() - t})
-            _add_stats(stats, probe.mark("camera"))
+            pass_stats["seconds_camera"] = time.perf_counter() - t
+            pass_stats.update(probe.mark("camera"))
         except Cancelled:
             if plan.done == 0:
                 raise
             cancelled = True
             break
+        # only a pass that is in the image counts in the figures
+        _add_stats(stats, pass_stats)
         nonfinite += bad
         sources.append(map_stats.get("maps_source"))
         if plan.done == 0:
             notes = pass_notes
-            stats["maps_key"] = map_stats.get("maps_key")
         total.add(passes)
         plan.finished(time.perf_counter() - pass_started)
         if on_pass is not None and plan.more():
@@ -146,7 +150,8 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None, o
         notes = notes + [progressive_note(settings, plan, radius, cancelled)]
     stats.update(seconds_total=time.perf_counter() - started, seconds_embree=geometry.seconds,
                  threads=parallel.WORKERS, rays=geometry.rays, samples_per_pixel=settings.samples * plan.done,
-                 passes=plan.done, cancelled=cancelled, width=scene.camera.width, height=scene.camera.height)
+                 passes=plan.done, seconds_passes=list(plan.pass_seconds), cancelled=cancelled,
+                 width=scene.camera.width, height=scene.camera.height)
     return RenderResult(passes=passes, stats=stats, warnings=warnings,
                         log=([kernels] if kernels else []) + notes_textures + notes)
 
@@ -160,13 +165,16 @@ def progressive_note(settings, plan, radius, cancelled):
             f"global and {last.caustic_gather} caustic photons per estimate within {last.max_radius:.4g}")
 
 
-def _add_stats(stats, new, **more):
-    """Add a pass's figures to the render's: numbers summed, anything else kept from the first pass."""
-    for key, value in list(new.items()) + list(more.items()):
-        if isinstance(value, (int, float)) and not isinstance(value, bool) and key in stats:
-            stats[key] += value
-        elif key not in stats:
+def _add_stats(stats, new):
+    """Add a pass's figures to the render's: counts and seconds summed, the maps' bytes the largest pass's
+    (one pass's maps are held at a time), anything else kept from the first pass."""
+    for key, value in new.items():
+        if key not in stats:
             stats[key] = value
+        elif key.endswith("_bytes"):
+            stats[key] = max(stats[key], value)
+        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+            stats[key] += value
 
 
 def cut_out(geometry, scene):
@@ -193,7 +201,7 @@ def prepare_kernels(report=None):
     return jit.warm_up(report)
 
 
-def _photon_maps(scene, geometry, lights, settings, report, cache, directory, warnings):
+def _photon_maps(scene, geometry, lights, settings, report, cache, directory, warnings, scene_digest=None):
     """Stage 1: the maps from the cache when their key matches, else traced (and kept there)."""
 
     def saved(write):
@@ -207,7 +215,7 @@ def _photon_maps(scene, geometry, lights, settings, report, cache, directory, wa
 
     key = found = None
     if cache is not None:
-        key = maps_key(scene, settings)
+        key = maps_key(scene, settings, scene_digest)
         try:
             found = cache.get(key, directory)
         except ValueError as error:
@@ -223,7 +231,7 @@ def _photon_maps(scene, geometry, lights, settings, report, cache, directory, wa
     if maps is None:
         raise Cancelled()
     if cache is not None:
-        notes = notes + saved(lambda: cache.put(key, maps, map_stats, notes, directory))
+        notes = notes + saved(lambda: cache.put(key, maps, map_stats, notes, directory, settings.pass_index))
     return maps, dict(map_stats, maps_source="traced", maps_key=key), notes
 
 

@@ -48,8 +48,20 @@ def _code_digest():
 CODE = _code_digest()
 
 
-def maps_key(scene, settings):
-    """A hex digest of everything the photon maps of `scene` (validated) depend on."""
+def maps_key(scene, settings, scene_digest=None):
+    """A hex digest of everything the photon maps of `scene` (validated) depend on. scene_digest: the
+    scene's scene_key, when made already (a progressive render's passes share it)."""
+    h = hashlib.blake2b(digest_size=20)
+    h.update((scene_digest or scene_key(scene)).encode())
+    for name in PHOTON_SETTINGS:
+        h.update(f"|{getattr(settings, name)!r}".encode())
+    # the direct-read indirect estimate exists only when final gathering is off
+    h.update(f"|{settings.final_gather_rays == 0}".encode())
+    return h.hexdigest()
+
+
+def scene_key(scene):
+    """A hex digest of everything in `scene` (validated) that its photon maps depend on."""
     h = hashlib.blake2b(digest_size=20)
 
     def add(value):
@@ -83,10 +95,6 @@ def maps_key(scene, settings):
     if scene.environment is not None:
         for f in fields(scene.environment):
             add(np.asarray(getattr(scene.environment, f.name), np.float64))
-    for name in PHOTON_SETTINGS:
-        add(getattr(settings, name))
-    # the direct-read indirect estimate exists only when final gathering is off
-    add(settings.final_gather_rays == 0)
     return h.hexdigest()
 
 
@@ -103,10 +111,12 @@ class MapCache:
     """The maps of the last few renders, by key (a progressive render's passes each have their own);
     with `directory`, also one file per key there.
 
-    At most `entries` sets are kept, and older ones go once all of them hold
-    more than `budget` bytes. The maps of the render under way (since
-    begin_render) go last: when they alone are over the budget, a new set is
-    not kept (its first set always is). So an animation whose frames each make
+    At most `entries` sets are kept, and others go once all of them hold
+    more than `budget` bytes: first those of earlier renders, the later
+    passes of a progressive render before its first ones and otherwise the
+    least recently used first, and the maps of the render under way (since
+    begin_render) last: when they alone are over the budget, a new set is not
+    kept (its first set always is). So an animation whose frames each make
     more passes than fit keeps the first passes for every frame, rather than
     each frame's passes pushing out the ones the next frame reads first.
     """
@@ -115,6 +125,7 @@ class MapCache:
         self.entries, self.budget = entries, budget
         self._maps = OrderedDict()   # key -> (maps, stats, notes)
         self._current = set()        # the keys the render under way has read or kept
+        self._pass = {}              # key -> the progressive pass its maps are for
 
     def begin_render(self):
         """A new render starts: the last one's maps may go before its own."""
@@ -133,8 +144,10 @@ class MapCache:
                 return (*found, "file")
         return None
 
-    def put(self, key, maps, stats, notes, directory=None):
-        """Keep the maps for `key`; with `directory`, also write them there. Returns the file written or None."""
+    def put(self, key, maps, stats, notes, directory=None, pass_index=0):
+        """Keep the maps for `key` (of pass `pass_index` of a progressive render); with `directory`, also write
+        them there. Returns the file written or None."""
+        self._pass[key] = int(pass_index)
         self._remember(key, (maps, stats, notes))
         if directory:
             path = file_for(directory, key)
@@ -154,6 +167,7 @@ class MapCache:
     def clear(self):
         self._maps.clear()
         self._current = set()
+        self._pass.clear()
 
     def _remember(self, key, entry):
         self._maps[key] = entry
@@ -162,13 +176,16 @@ class MapCache:
         self._current.add(key)
         held = sum(maps_nbytes(e[0]) for e in self._maps.values())
         while len(self._maps) > 1 and (len(self._maps) > self.entries or held > self.budget):
-            old = next((k for k in self._maps if k not in self._current), None)
+            # other renders' maps go first: their later passes first, then the least recently used
+            others = [k for k in self._maps if k not in self._current]
+            old = max(others, key=lambda k: self._pass.get(k, 0), default=None)
             if old is None:
                 if first:
                     break
                 old = key        # this render's own maps fill the cache: this set is not kept
                 self._current.discard(key)
             held -= maps_nbytes(self._maps.pop(old)[0])
+            self._pass.pop(old, None)
             if old == key:
                 break
 

@@ -82,9 +82,13 @@ class Plan:
             self.warning = ("passes is 0 (until the time limit) but there is no time limit: rendering one "
                             "pass; set time_limit, or a number of passes")
             passes = 1
+        elif passes == 1 and self.limit > 0.0:
+            self.warning = (f"time_limit = {self.limit:g} s does nothing with one pass (the first pass always "
+                            "renders whole); set passes to 0 (until the time limit) or more than 1")
         self.passes = passes if passes > 0 else MAX_PASSES
         self.done = 0
         self.pass_seconds = []
+        self._shown = 0.0
 
     def elapsed(self):
         return time.perf_counter() - self.started
@@ -103,15 +107,14 @@ class Plan:
         self.pass_seconds.append(seconds)
 
     def fraction(self, within):
-        """Progress of the whole render, given the share `within` of the current pass done."""
-        if self.limit > 0.0 and (self.passes >= MAX_PASSES or self.limit < self._expected()):
-            return min(1.0, self.elapsed() / self.limit)
-        return min(1.0, (self.done + within) / self.passes)
-
-    def _expected(self):
-        if not self.pass_seconds:
-            return float("inf")
-        return sum(self.pass_seconds) / len(self.pass_seconds) * self.passes
+        """Progress of the whole render, given the share `within` of the current pass done: the larger of
+        the passes' share and the time limit's (the render ends at whichever comes first), never less than
+        it said before."""
+        share = (self.done + within) / self.passes if self.passes < MAX_PASSES else 0.0
+        if self.limit > 0.0:
+            share = max(share, self.elapsed() / self.limit)
+        self._shown = max(self._shown, min(1.0, share))
+        return self._shown
 
     def status(self):
         """"Pass 3 / 8" (or "Pass 3" when the time limit decides), with the time so far."""
@@ -119,9 +122,18 @@ class Plan:
         return f"{count}, {self.elapsed():.1f} s"
 
 
+# Each pixel's sample sequence holds at most this many points (passes x samples x gather rays).
+MAX_SEQUENCE = 1 << 32
+
+
 def check(settings):
     """Raise SettingsError for progressive settings that cannot render."""
     if settings.passes > MAX_PASSES:
         raise SettingsError(f"passes = {settings.passes} is more than {MAX_PASSES:,}: give a time limit, or "
                             f"more samples per pass")
+    points = (settings.passes or MAX_PASSES) * settings.samples * max(1, settings.final_gather_rays)
+    if points > MAX_SEQUENCE:
+        raise SettingsError(f"{settings.passes or MAX_PASSES:,} passes of {settings.samples:,} samples with "
+                            f"{settings.final_gather_rays:,} gather rays each are more than a pixel's sample "
+                            f"sequence holds ({MAX_SEQUENCE:,} points): use fewer passes, samples or gather rays")
     return settings

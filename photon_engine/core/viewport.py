@@ -18,11 +18,11 @@ from .map_cache import MapCache
 from .progressive import MAX_PASSES
 
 
-def view_settings(settings):
+def view_settings(settings, passes=MAX_PASSES):
     """The settings of the view's passes: the render's, with each pass small (one sample per pixel, at most
     50,000 photons a map and one gather ray), so that the first image comes within about a second, and as
-    many passes as the view stays."""
-    return replace(settings, passes=MAX_PASSES, time_limit=0.0, samples=1,
+    many passes as the view stays (at most `passes`)."""
+    return replace(settings, passes=passes, time_limit=0.0, samples=1,
                    global_photons=min(settings.global_photons, 50_000),
                    caustic_photons=min(settings.caustic_photons, 50_000),
                    final_gather_rays=min(settings.final_gather_rays, 1))
@@ -31,12 +31,15 @@ def view_settings(settings):
 class ViewSession:
     """Progressive renders of views of one scene, one at a time, in a thread.
 
-    on_image() is called (from the thread) whenever a new image is ready.
+    on_image() is called (from the thread) whenever a new image is ready. alive() (from the thread, about
+    once a second while it waits) says whether whoever shows the images is still there; when it returns
+    False or raises, the session closes itself, as it does when on_image raises.
     """
 
-    def __init__(self, scene, settings, on_image=None):
-        self.scene, self.settings = scene, view_settings(settings)
+    def __init__(self, scene, settings, on_image=None, alive=None, passes=MAX_PASSES):
+        self.scene, self.settings = scene, view_settings(settings, passes)
         self.on_image = on_image or (lambda: None)
+        self.alive = alive or (lambda: True)
         self.cache = MapCache()
         self._lock = threading.Condition()
         self._wanted = None          # (generation, camera) asked for
@@ -70,6 +73,12 @@ class ViewSession:
         if wait:
             self._thread.join()
 
+    def _still_shown(self):
+        try:
+            return bool(self.alive())
+        except Exception:
+            return False
+
     def _stale(self, generation):
         return self._closed or generation != self._generation
 
@@ -79,10 +88,13 @@ class ViewSession:
         while True:
             with self._lock:
                 while not self._closed and (self._wanted is None or self._wanted[0] == done):
-                    self._lock.wait()
+                    self._lock.wait(1.0)
+                    if not self._closed and not self._still_shown():
+                        self._closed = True
                 if self._closed:
                     return
                 generation, camera = self._wanted
+                self.error = None
             done = generation
             started = time.perf_counter()
 
@@ -91,7 +103,11 @@ class ViewSession:
                     if self._stale(generation):
                         return False
                     self._image = (generation, passes, count, time.perf_counter() - started)
-                self.on_image()
+                try:
+                    self.on_image()
+                except Exception:        # whoever showed the images is gone
+                    self.close()
+                    return False
                 return True
 
             try:
@@ -102,7 +118,10 @@ class ViewSession:
                 continue
             except Exception as error:   # shown by the engine; the thread waits for the next view
                 self.error = f"{type(error).__name__}: {error}"
-                self.on_image()
+                try:
+                    self.on_image()
+                except Exception:
+                    self.close()
                 continue
             keep(out.passes, out.stats["passes"], out.stats["seconds_total"])
 

@@ -97,7 +97,7 @@ def test_presets_set_valid_values_and_preview_renders_faster(bpy, empty_blend):
         for name, value in values.items():
             assert getattr(scene.photon_map, name) == value, (key, name)
             assert rna[name].hard_min <= value <= rna[name].hard_max
-    cost = lambda v: v["samples"] * (1 + v["final_gather_rays"])
+    cost = lambda v: v["samples"] * (1 + v["final_gather_rays"]) * v["passes"]
     assert cost(properties.PRESETS["PREVIEW"][2]) < cost(properties.PRESETS["PRODUCTION"][2]) < cost(
         properties.PRESETS["HIGH"][2])
 

@@ -1,6 +1,7 @@
 """The command line: help, frames and animations, the progress bar, exit codes, Ctrl+C."""
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -116,3 +117,51 @@ def test_a_cancelled_render_leaves_blender_usable(bpy, tmp_path):
     assert max(seen) < 0.3    # stopped during photon tracing
     passes = blend.render_passes(bpy, scene, tmp_path / "after.exr")
     assert np.all(np.isfinite(passes["Combined"])) and passes["Combined"].mean() > 0.01
+
+
+@pytest.mark.slow
+def test_ctrl_c_after_a_pass_writes_the_passes_done(tmp_path):
+    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    process = subprocess.Popen(
+        [sys.executable, "-m", "photon_engine", "render", SAMPLE, "-o", str(tmp_path / "kept"), *SMALL,
+         "--set", "photon_map.passes=0", "--set", "photon_map.time_limit=600"],
+        cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for line in process.stdout:
+            if "pass 2 done" in line:
+                break
+        process.send_signal(signal.SIGINT)
+        out, err = process.communicate(timeout=120)
+        assert process.returncode == 130, err
+        found = re.search(r"error: cancelled at frame 1, which was written with the (\d+) pass\(es\) done", err)
+        assert found and int(found.group(1)) >= 2, err
+        passes = film.passes_from_channels(film.read_exr(tmp_path / "kept.exr"), layer="ViewLayer")
+        assert np.all(np.isfinite(passes["Combined"])) and passes["Combined"][..., :3].mean() > 0.01
+        assert (tmp_path / "kept.png").stat().st_size > 100
+    finally:
+        if process.poll() is None:
+            process.kill()
+
+
+def test_a_progressive_render_in_blender_keeps_its_passes_when_cancelled(bpy, tmp_path):
+    import blend
+    from photon_engine.blender import engine
+    bpy.ops.wm.open_mainfile(filepath=SAMPLE)
+    scene = bpy.context.scene
+    blend.small_render(scene, 24, 24, samples=2)
+    scene.photon_map.passes = 4
+    full = blend.render_passes(bpy, scene, tmp_path / "full.exr")
+    record = engine.LAST_RENDER[(scene.name, "ViewLayer")]
+    assert record["stats"]["passes"] == 4 and "4 passes" in record["summary"]
+    cancel = lambda fraction, message: not message.startswith("Pass 3")
+    engine.progress_listeners.append(cancel)
+    try:
+        kept = blend.render_passes(bpy, scene, tmp_path / "kept.exr")
+    finally:
+        engine.progress_listeners.remove(cancel)
+    record = engine.LAST_RENDER[(scene.name, "ViewLayer")]
+    assert record["stats"]["passes"] == 2 and record["stats"]["cancelled"]
+    assert "cancelled, kept" in record["summary"]
+    # two passes of the same render: as bright as four, within their noise
+    assert kept["Combined"][..., :3].mean() == pytest.approx(full["Combined"][..., :3].mean(), rel=0.1)
+    assert not np.array_equal(kept["Combined"], full["Combined"])

@@ -19,6 +19,7 @@ class Engine:
 
     def __init__(self):
         self.redraws, self.stats, self.bound = 0, [], 0
+        self.is_animation = False
 
     def tag_redraw(self):
         self.redraws += 1

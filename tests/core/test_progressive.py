@@ -117,7 +117,7 @@ def test_each_pass_is_shown_and_a_cancel_keeps_the_passes_done():
     assert out.stats["cancelled"] and out.stats["passes"] == 2
     for name in ("Combined", "Photon Map", "Depth"):
         assert np.array_equal(out.passes[name], shown[1][1][name]), name
-    # two passes make another image than one, and the first pass shown is a render's first pass
+    # two passes make another image than one
     assert not np.array_equal(shown[0][1]["Photon Map"], shown[1][1]["Photon Map"])
     assert any("cancelled" in line for line in out.log)
 
@@ -139,14 +139,15 @@ def test_each_pass_is_shown_and_a_cancel_keeps_the_passes_done():
 def test_a_time_limit_ends_the_render_at_the_pass_that_would_overrun_it():
     scene, _ = lamp_over_floor()
     settings = Settings(passes=0, time_limit=1.5, global_photons=20_000, **MAP_ONLY)
-    started = time.perf_counter()
     out = render(scene, settings)
-    seconds = time.perf_counter() - started
     passes = out.stats["passes"]
     assert passes >= 2 and not out.stats["cancelled"]
-    per_pass = out.stats["seconds_total"] / passes
-    # no pass starts that would end past the limit, as long as passes take alike
-    assert seconds <= 1.5 + 2.0 * per_pass
+    # a pass starts only when the longest so far would end within the limit: the render overruns it by at
+    # most its longest pass (and what follows the last pass)
+    longest = max(out.stats["seconds_passes"])
+    assert len(out.stats["seconds_passes"]) == passes
+    assert out.stats["seconds_total"] <= 1.5 + longest + 0.5
+    assert out.stats["seconds_total"] + longest > 1.5     # and no pass that fitted was left out
     assert any("time limit" in line for line in out.log)
     # whichever comes first: a pass count below what the limit allows ends the render
     assert render(scene, replace(settings, passes=2, time_limit=60.0)).stats["passes"] == 2
@@ -196,41 +197,48 @@ def test_a_view_session_renders_progressively_and_keeps_its_photon_passes_when_t
     scene, _ = lamp_over_floor()
     settings = Settings(global_photons=20_000, **MAP_ONLY)
     ready = threading.Event()
-    session = ViewSession(scene, settings, on_image=ready.set)
+    session = ViewSession(scene, settings, on_image=ready.set, passes=3)
+    puts = []
+    put = session.cache.put
+    session.cache.put = lambda *args, **kwargs: puts.append(args[0]) or put(*args, **kwargs)
+
+    def wait_for(passes):
+        deadline = time.perf_counter() + 120.0
+        while time.perf_counter() < deadline:
+            ready.wait(1.0)
+            ready.clear()
+            shown = session.image()
+            assert session.error is None, session.error
+            if shown is not None and shown[1] >= passes:
+                return shown
+        raise AssertionError(f"no image of {passes} passes")
+
     try:
         session.show(scene.camera)
-
-        def wait_for(passes):
-            deadline = time.perf_counter() + 120.0
-            while time.perf_counter() < deadline:
-                ready.wait(1.0)
-                ready.clear()
-                shown = session.image()
-                if shown is not None and shown[1] >= passes:
-                    return shown
-            raise AssertionError(f"no image of {passes} passes")
-
         passes, count, _ = wait_for(3)
-        # each image is the mean of the view's passes so far, as a render of them gives it
-        expected = {}
+        # the image of three passes is a render's of three
+        assert count == 3 and len(puts) == 3
+        three = render(scene, view_settings(settings, 3))
+        assert np.array_equal(passes["Combined"], three.passes["Combined"])
 
-        def keep(images, done, seconds):
-            expected[done] = images
-            return done < count
-
-        render(scene, view_settings(settings), on_pass=keep)
-        assert np.array_equal(passes["Combined"], expected[count]["Combined"])
-
-        # the view moves: the camera's passes start again, and the photon passes traced are read, not traced
-        traced = len(session.cache)
+        # the view moves: the camera's passes start again, and the three photon passes are read, not traced
         moved = Camera(look_at((0.3, 0.0, 10.0), (0.3, 0.0, 0.0), up=(0.0, 1.0, 0.0)),
                        orthographic(VIEW, SIZE, SIZE), SIZE, SIZE, orthographic=True)
         session.show(moved)
-        assert session.image() is None or not np.array_equal(session.image()[0]["Combined"], passes["Combined"])
-        again, _, _ = wait_for(1)
-        first = render(replace(scene, camera=moved), view_settings(settings), on_pass=lambda *a: False)
-        assert np.array_equal(again["Combined"], first.passes["Combined"])
-        assert len(session.cache) >= traced
-        assert session.error is None
+        again, count, _ = wait_for(3)
+        assert len(puts) == 3
+        fresh = render(replace(scene, camera=moved), view_settings(settings, 3))
+        assert np.array_equal(again["Combined"], fresh.passes["Combined"])
+        assert not np.array_equal(again["Combined"], passes["Combined"])
     finally:
         session.close(wait=True)
+
+
+def test_a_view_session_ends_when_its_viewport_is_gone():
+    from photon_engine.core.viewport import ViewSession
+    scene, _ = lamp_over_floor()
+    shown = [True]
+    session = ViewSession(scene, Settings(global_photons=10_000, **MAP_ONLY), alive=lambda: shown[0])
+    shown[0] = False
+    session._thread.join(10.0)
+    assert not session._thread.is_alive()
