@@ -43,9 +43,9 @@ def test_the_shrinking_radius_follows_knaus_and_zwicker():
     # r_i^2 ~ i^(alpha - 1) for large i: the ratio between passes 1000 and 4000
     assert progressive.shrink(4000) / progressive.shrink(1000) == pytest.approx(4.0 ** (a - 1), rel=0.01)
     s = progressive.pass_settings(Settings(global_gather=100, caustic_gather=60), 3, 0.4)
-    ratio = progressive.shrink(3)
-    assert (s.global_gather, s.caustic_gather) == (round(100 * ratio), round(60 * ratio))
-    assert s.max_radius == pytest.approx(0.4 * np.sqrt(ratio)) and s.pass_index == 3
+    ratio, ratio_global = progressive.shrink(3), progressive.shrink(3, progressive.ALPHA_GLOBAL)
+    assert (s.global_gather, s.caustic_gather) == (round(100 * ratio_global), round(60 * ratio))
+    assert s.max_radius == pytest.approx(0.4 * np.sqrt(max(ratio, ratio_global))) and s.pass_index == 3
     assert progressive.pass_settings(Settings(), 0, 0.4) == Settings()
 
 
