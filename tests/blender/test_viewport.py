@@ -126,6 +126,8 @@ def test_only_edits_of_what_is_rendered_restart_the_view():
 def test_the_image_is_drawn_over_the_region_right_way_up(bpy):
     import gpu
     from photon_engine.blender import viewport
+    if not hasattr(gpu, "init"):
+        pytest.skip("this Blender's bpy module cannot make a GPU context in the background (no gpu.init)")
     try:
         gpu.init()
     except SystemError as error:
