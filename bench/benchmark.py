@@ -59,7 +59,8 @@ CYCLES_FIRST = 8                    # samples of Cycles' first rung
 # Photon Map: (global photons, caustic photons, final gather rays, samples per pixel, passes). Two single
 # passes for the times below a second, then progressive renders of PASS's settings in 1, 2, 4, ... passes.
 OURS_SINGLE = ((25_000, 25_000, 1, 4, 1), (50_000, 50_000, 1, 8, 1))
-# (Chosen on the glass and mirror box, ladders to 16 s: per pass 50k + 50k photons and 32 samples gave
+# (Chosen on the glass and mirror box, ladders to 16 s, both maps' radii then shrinking with alpha 2/3:
+# per pass 50k + 50k photons and 32 samples gave
 # Cycles/ours mean squared error 3.9 to 6.4; 100k + 100k with 32 samples 3.6 to 4.7, with 64 samples 3.0 to
 # 4.3, with 16 samples 2.4 to 3.0; 200k + 200k with 16 samples 1.8 to 2.1; 50k + 50k with 4 samples 1.3 to
 # 1.7. Its error is mostly in the few pixels of the light's reflections, which take camera samples.)

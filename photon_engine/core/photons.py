@@ -37,8 +37,8 @@ CAUSTIC = "caustic"
 # Photon paths end by Russian roulette (at each hit a photon goes on with the probability of the
 # surface's albedo, its power unchanged: unbiased), not at a depth: a depth cap takes light from bright
 # interiors (at albedo 0.8 a cap of 16 bounces cut 0.8^17 = 2.3% of a closed room's light). Clear glass
-# and perfect mirrors have albedo 1, and a photon caught in them (a faceted glass ball can hold one by
-# total internal reflection) would go on at the cost of a ray cast per bounce for the whole batch: from
+# and perfect mirrors have albedo 1, and a photon caught among them would go on at the cost of a ray cast
+# per bounce for the whole batch (in the glass and mirror box one photon of a batch ran to 1,024): from
 # LONG_PATH bounces on, a photon also goes on only with probability LONG_PATH_SURVIVAL, its power divided
 # by it (roulette again, still unbiased; at albedo 0.8, 0.8^64 = 6e-7 of the photons get that far).
 # MAX_PHOTON_BOUNCES then only guards against a path that would not end (0.9^960 of them reach it).

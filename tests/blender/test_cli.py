@@ -75,28 +75,41 @@ def test_an_output_that_cannot_be_written_fails_in_one_line(tmp_path):
     assert lines[-1].startswith("error: ") and "Traceback" not in result.stderr
 
 
-@pytest.mark.slow
-def test_ctrl_c_cancels_promptly_with_its_exit_code(tmp_path):
+def interrupted_render(out, settings, stream, waited_for, timeout):
+    """Run the command line's render of SAMPLE into `out` with --set `settings`, send it Ctrl+C once
+    `stream` ("stdout" or "stderr") shows the text `waited_for`; returns (process, seconds from the signal to
+    its end, its stdout, its stderr)."""
     env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    process = subprocess.Popen(
-        [sys.executable, "-m", "photon_engine", "render", SAMPLE, "-o", str(tmp_path / "long"),
-         "--set", "photon_map.global_photons=20000000", "--set", "render.resolution_percentage=10"],
-        cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    command = [sys.executable, "-m", "photon_engine", "render", SAMPLE, "-o", str(out)]
+    if stream == "stdout":
+        command.append("-q")     # the progress bar, unread on stderr meanwhile, could fill its pipe
+    for setting in settings:
+        command += ["--set", setting]
+    process = subprocess.Popen(command, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True)
     try:
-        # wait until photons are being traced (20 M photons take far longer than the test allows)
-        for line in process.stderr:
-            if "Tracing global photons" in line:
+        for line in getattr(process, stream):
+            if waited_for in line:
                 break
         sent = time.monotonic()
         process.send_signal(signal.SIGINT)
-        rest = process.communicate(timeout=60)[1]
-        assert time.monotonic() - sent < 20
-        assert process.returncode == 130
-        assert "error: cancelled" in rest
-        assert not list(tmp_path.iterdir())   # no partial frame was written
+        rest = process.communicate(timeout=timeout)
+        return process, time.monotonic() - sent, rest[0], rest[1]
     finally:
         if process.poll() is None:
             process.kill()
+
+
+@pytest.mark.slow
+def test_ctrl_c_cancels_promptly_with_its_exit_code(tmp_path):
+    # sent once photons are being traced (20 M photons take far longer than the test allows)
+    process, seconds, _, rest = interrupted_render(
+        tmp_path / "long", ("photon_map.global_photons=20000000", "render.resolution_percentage=10"), "stderr",
+        "Tracing global photons", 60)
+    assert seconds < 20
+    assert process.returncode == 130
+    assert "error: cancelled" in rest
+    assert not list(tmp_path.iterdir())   # no partial frame was written
 
 
 def test_a_cancelled_render_leaves_blender_usable(bpy, tmp_path):
@@ -121,26 +134,15 @@ def test_a_cancelled_render_leaves_blender_usable(bpy, tmp_path):
 
 @pytest.mark.slow
 def test_ctrl_c_after_a_pass_writes_the_passes_done(tmp_path):
-    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    process = subprocess.Popen(
-        [sys.executable, "-m", "photon_engine", "render", SAMPLE, "-o", str(tmp_path / "kept"), *SMALL,
-         "--set", "photon_map.passes=0", "--set", "photon_map.time_limit=600"],
-        cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        for line in process.stdout:
-            if "pass 2 done" in line:
-                break
-        process.send_signal(signal.SIGINT)
-        out, err = process.communicate(timeout=120)
-        assert process.returncode == 130, err
-        found = re.search(r"error: cancelled at frame 1, which was written with the (\d+) pass\(es\) done", err)
-        assert found and int(found.group(1)) >= 2, err
-        passes = film.passes_from_channels(film.read_exr(tmp_path / "kept.exr"), layer="ViewLayer")
-        assert np.all(np.isfinite(passes["Combined"])) and passes["Combined"][..., :3].mean() > 0.01
-        assert (tmp_path / "kept.png").stat().st_size > 100
-    finally:
-        if process.poll() is None:
-            process.kill()
+    settings = [setting for setting in SMALL if setting != "--set"] + ["photon_map.passes=0",
+                                                                       "photon_map.time_limit=600"]
+    process, _, _, err = interrupted_render(tmp_path / "kept", settings, "stdout", "pass 2 done", 120)
+    assert process.returncode == 130, err
+    found = re.search(r"error: cancelled at frame 1, which was written with the (\d+) pass\(es\) done", err)
+    assert found and int(found.group(1)) >= 2, err
+    passes = film.passes_from_channels(film.read_exr(tmp_path / "kept.exr"), layer="ViewLayer")
+    assert np.all(np.isfinite(passes["Combined"])) and passes["Combined"][..., :3].mean() > 0.01
+    assert (tmp_path / "kept.png").stat().st_size > 100
 
 
 def test_a_progressive_render_in_blender_keeps_its_passes_when_cancelled(bpy, tmp_path):
