@@ -81,8 +81,8 @@ def pass_settings(settings, pass_index, radius):
 
 class Plan:
     """How many passes a render makes: `passes` of them, or as many as `time_limit` seconds allow,
-    whichever ends first. A pass starts only when the passes so far leave time for one more of the same
-    length (the first always runs)."""
+    whichever ends first. A pass starts only when one as long as the longest so far would end within
+    the limit (the first always runs)."""
 
     def __init__(self, settings, started=None):
         self.started = time.perf_counter() if started is None else started
