@@ -14,6 +14,8 @@ import threading
 import time
 from dataclasses import replace
 
+import numpy as np
+
 from .map_cache import MapCache
 from .progressive import MAX_PASSES
 
@@ -127,6 +129,5 @@ class ViewSession:
 
 
 def _same_camera(a, b):
-    import numpy as np
     return (a.width, a.height, a.orthographic) == (b.width, b.height, b.orthographic) and \
         np.array_equal(a.to_world, b.to_world) and np.array_equal(a.projection, b.projection)

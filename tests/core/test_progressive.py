@@ -59,7 +59,8 @@ def test_passes_converge_where_more_photons_in_one_pass_do_not():
     # the same 800,000 photons in 16 passes: less than half the error (one map's blur under the lamp and
     # the cells of its precomputed irradiance are what is left of one pass's)
     assert errors[1] < 0.5 * errors[0], errors
-    # 4x the passes: the error falls about as N^(-1/3) (alpha = 2/3), at most 0.7x
+    # 4x the passes: at most 0.7x the error (measured 0.69x: the global map's alpha of 1/2 trades this smooth
+    # peak's convergence for that at surfaces' edges; at 2/3 it was 0.51x)
     assert errors[2] < 0.7 * errors[1], errors
     # under the lamp, where one pass's estimates are blurred low, the mean of 64 is within 1.5%
     centre = (floor_points(SIZE, SIZE, VIEW)[..., :2] ** 2).sum(axis=-1) < 0.25 ** 2
