@@ -15,7 +15,7 @@ from . import timing
 from .jit import kernel as compiled
 from .kdtree import KdTree, knn, new_stack
 from .parallel import kernel_call
-from .photon_map import ENCODE_CHUNK, ESTIMATE_CHUNK, NORMAL_COS, PLANE_SHARE
+from .photon_map import ENCODE_CHUNK, ESTIMATE_CHUNK, NORMAL_COS, PLANE_SHARE, kernel_weights, plane_tolerance
 from .sampling import gather
 
 
@@ -44,7 +44,9 @@ class IrradianceCache:
     photon fewer than a bin around a fixed point.) Where the projected centre
     falls outside the bin's photons (a bin across the edge of a surface), or
     no surface is near it, the estimate is made at that nearest photon, left
-    out of its own estimate. A lookup reads its own bin by a sorted-key
+    out of its own estimate. Given the geometry, each estimate is divided by
+    the share of its disk that lies on its own surface (disk_share): a bin at
+    a wall or at a surface's edge reads the light there, not less. A lookup reads its own bin by a sorted-key
     search; a query whose bin is empty (at the edges of what photons reached)
     takes the nearest like-facing bin whose estimate's radius, or a cell,
     reaches it, by kd-tree.
@@ -178,6 +180,8 @@ class IrradianceCache:
                     point[:, near], cache.normal[:, near], k, max_radius, kernel, only_indirect=only_indirect,
                     radius_out=r, selves=selves[near], occluder=geometry)
                 cache.radius[near] = r
+            # and every bin's estimate speaks for its own surface only, where its disk reaches past it
+            cache.irradiance /= disk_share(geometry, point, cache.normal, cache.radius, kernel)
         cache._find_median_radius()
         return cache
 
@@ -495,6 +499,107 @@ def _onto_surface(geometry, points, normals, reach):
         best[at] = np.abs(t[at])
         out[:, at] = geometry.hit_points(prim, hits.u[at], hits.v[at])
     return out, np.isfinite(best)
+
+
+# disk_share: the directions it looks along from an estimate's point, the halvings that find where a surface
+# ends between the point and the disk's rim, and the least share an estimate is divided by (a sliver of a
+# disk holds few photons, and an error in its area would weigh more than the bias it mends).
+SHARE_DIRECTIONS = 16
+SHARE_STEPS = 4
+SHARE_FLOOR = 0.1
+# Estimates whose share is found per step: their rays' arrays stay tens of MiB, whatever the number of bins.
+SHARE_CHUNK = 1 << 13
+
+
+def disk_share(geometry, points, normals, radius, kernel):
+    """(m,) float32: the kernel-weighted share of each estimate's disk that lies on its own surface.
+
+    An estimate at points (3, m) with unit normals (3, m) gathers the photons
+    within radius (m,) on the surface it lies on, and divides their power by
+    the area of the whole disk. Where the disk reaches past the surface's end
+    (the floor at a wall, the top of a box at its edge), the photons cover
+    only part of it, and the estimate reads low by that part: a bias first
+    order in the radius, which shrinking the radius removes only slowly.
+    Dividing by this share instead mends it. (For photons of even density on
+    each surface the estimate with the (k+1)-th photon's radius is then
+    unbiased whatever the photons of the walls around: given that radius, the
+    k photons inside fall on each surface in proportion to its expected count,
+    and the expected count of all of them within it is Gamma(k + 1)
+    distributed, so the estimate's mean is the density of its own surface.)
+
+    Along each of SHARE_DIRECTIONS directions in the tangent plane the
+    surface is taken to run from the point to the first of: a wall (a ray
+    just above the plane meets a surface that is not this one bent; the inside
+    of a ball is), its end (rays down onto the plane no longer find a surface
+    facing the same way within plane_tolerance, the test photons pass; the
+    end is found by halving, to 1 / 2^SHARE_STEPS of the way), or the rim.
+    The share is the kernel's weight over those runs, as a part of its weight
+    over the disk; holes inside the disk are not seen.
+    """
+    m = points.shape[1]
+    share = np.ones(m, np.float32)
+    # each disk's directions turned by its own share of their spacing (a golden-ratio sequence): the
+    # directions' error in the area, the same sign for every disk at a wall, averages out over the disks
+    turn = (np.arange(m) * ((math.sqrt(5.0) - 1.0) / 2.0)) % 1.0
+    for a in range(0, m, SHARE_CHUNK):
+        b = min(m, a + SHARE_CHUNK)
+        share[a:b] = _disk_share(geometry, points[:, a:b], normals[:, a:b], radius[a:b], kernel, turn[a:b])
+    return share
+
+
+def _disk_share(geometry, points, normals, radius, kernel, turn):
+    from .geometry import OFFSET_SCALE
+    from .sampling import abs_max, dot, orthonormal_basis
+    m = points.shape[1]
+    f32 = np.float32
+    points = np.asarray(points, f32)
+    normals = np.asarray(normals, f32)
+    r = np.asarray(radius, f32)
+    t, b = orthonormal_basis(normals)
+    angle = (2.0 * np.pi / SHARE_DIRECTIONS) * (np.arange(SHARE_DIRECTIONS)[:, None] + turn[None, :])
+    # (3, directions x m): direction j of bin i at column j * m + i
+    d = (np.cos(angle)[None] * t[:, None, :] + np.sin(angle)[None] * b[:, None, :]).reshape(3, -1).astype(f32)
+    column = np.tile(np.arange(m), SHARE_DIRECTIONS)
+    eps = f32(4 * OFFSET_SCALE) * np.maximum(abs_max(points), f32(1e-30))
+    lift = np.maximum(f32(0.02) * r, eps)
+    rr = r[column]
+    o = (points + normals * lift)[:, column]
+    hits = geometry.intersect(o, d, rr)
+    reach = rr.copy()
+    at = np.flatnonzero(hits.hit)
+    # (a hit at the start is a wall the point stands on, met by every ray: past it the floor runs on, unseen)
+    wall = ((np.abs(dot(gather(geometry.normals, hits.prim[at]), normals[:, column[at]])) <= NORMAL_COS)
+            & (hits.t[at] > eps[column[at]]))
+    reach[at[wall]] = hits.t[at[wall]]
+
+    def on_surface(rows, dist):
+        """Whether a surface of the bin's lies under the point dist (k,) along directions `rows` (k,)."""
+        c = column[rows]
+        n = normals[:, c]
+        high = f32(0.5) * r[c] + lift[c]
+        start = points[:, c] + d[:, rows] * dist + n * high
+        down = geometry.intersect(start, -n, 2.0 * high)
+        found = down.hit
+        cos = np.zeros(len(rows), f32)
+        cos[found] = np.abs(dot(gather(geometry.normals, down.prim[found]), n[:, found]))
+        height = high - np.where(found, down.t, 0.0)
+        return found & (cos > NORMAL_COS) & (np.abs(height) <= plane_tolerance(r[c], dist, height, cos))
+
+    # the rim (just short of a wall, whose foot the ray down would meet)
+    run = reach.copy()
+    ends = np.flatnonzero(~on_surface(np.arange(len(reach)), f32(0.98) * reach))
+    lo, hi = np.zeros(len(ends), f32), reach[ends]
+    for _ in range(SHARE_STEPS):
+        mid = f32(0.5) * (lo + hi)
+        there = on_surface(ends, mid)
+        lo, hi = np.where(there, mid, lo), np.where(there, hi, mid)
+    run[ends] = f32(0.5) * (lo + hi)
+    # the kernel's radial weight integral(0..s) w(x) x dx, by the midpoint rule on a fine table
+    x = (np.arange(256) + 0.5) / 256.0
+    table = np.concatenate([[0.0], np.cumsum(kernel_weights(x, kernel) * x) / 256.0])
+    weight = np.interp(np.clip(run / rr, 0.0, 1.0), np.linspace(0.0, 1.0, 257), table)
+    share = weight.reshape(SHARE_DIRECTIONS, m).mean(axis=0) / table[-1]
+    return np.maximum(share, SHARE_FLOOR).astype(f32)
 
 
 def _bin_keys(points, normals, cell, origin):
