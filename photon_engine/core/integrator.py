@@ -99,6 +99,7 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None, o
     scene_digest = scene_key(scene) if map_cache is not None else None
     total = film.Sum()
     notes, sources, cancelled, nonfinite = [], [], False, 0
+    previous = None     # the last pass's maps: their photons place this pass's irradiance bins
     while plan.more():
         pass_started = time.perf_counter()
         s = progressive.pass_settings(settings, plan.done, radius)
@@ -112,7 +113,8 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None, o
             # --- Stage 1: photon tracing into the maps -------------------------------------------
             t = time.perf_counter()
             maps, map_stats, pass_notes = _photon_maps(scene, geometry, lights, s, pass_report(0.0, PHOTON_SHARE),
-                                                       map_cache, map_directory, warnings, scene_digest)
+                                                       map_cache, map_directory, warnings, scene_digest,
+                                                       None if previous is None else previous.global_map)
             pass_stats = dict(map_stats, seconds_photons=time.perf_counter() - t)
             pass_stats.update(probe.mark("photons"))   # with the BVH build and validation before it
 
@@ -136,6 +138,7 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None, o
         if plan.done == 0:
             notes = pass_notes
         total.add(passes)
+        previous = maps
         plan.finished(time.perf_counter() - pass_started)
         if on_pass is not None and plan.more():
             if on_pass(total.mean(), plan.done, plan.elapsed()) is False:
@@ -201,8 +204,11 @@ def prepare_kernels(report=None):
     return jit.warm_up(report)
 
 
-def _photon_maps(scene, geometry, lights, settings, report, cache, directory, warnings, scene_digest=None):
-    """Stage 1: the maps from the cache when their key matches, else traced (and kept there)."""
+def _photon_maps(scene, geometry, lights, settings, report, cache, directory, warnings, scene_digest=None,
+                 bins_from=None):
+    """Stage 1: the maps from the cache when their key matches, else traced (and kept there). bins_from: the
+    previous pass's global map (see photons.trace_maps); a pass's maps are still fixed by its key, since the
+    previous pass's are."""
 
     def saved(write):
         """Notes on a write of the maps to `directory`; a folder that cannot be written is a warning."""
@@ -227,7 +233,7 @@ def _photon_maps(scene, geometry, lights, settings, report, cache, directory, wa
         if source == "memory" and directory:
             notes += saved(lambda: cache.ensure_saved(key, directory))
         return maps, dict(map_stats, maps_source=source, maps_key=key), notes
-    maps, map_stats, notes = trace_maps(scene, geometry, lights, settings, report)
+    maps, map_stats, notes = trace_maps(scene, geometry, lights, settings, report, bins_from)
     if maps is None:
         raise Cancelled()
     if cache is not None:

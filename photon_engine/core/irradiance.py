@@ -73,7 +73,7 @@ class IrradianceCache:
 
     @staticmethod
     def build(photon_map, k, max_radius, kernel="cone", only_indirect=False, geometry=None, same_bins=None,
-              shift=None):
+              shift=None, bins_from=None):
         """The cache over photon_map's photons: estimates of k photons within max_radius at each bin.
 
         geometry: the scene's Geometry; bins' estimate points are then moved onto
@@ -84,18 +84,29 @@ class IrradianceCache:
         cache beside the full one). shift (3,) in [0, 1): the grid moved by that
         share of a cell along each axis (a progressive render's passes each move
         it at random, so that the cells' edges average out over the passes).
+        bins_from: another map of the same scene and settings, independent of
+        this one (the previous pass's): the bins and their estimate points are
+        found from its photons, the estimates made over this map's.
+
+        (Bins found from the photons they estimate over are biased where an
+        estimate holds few photons: a bin exists because photons fell in its
+        cube, and its point is kept only when its photons lie around it; over
+        a uniformly lit ball the lookups read 0.3% high at k = 20, 2% at 10,
+        6% at 5; with the bins of another map within 0.2% at 10 and 20. A
+        progressive render's estimates reach such k after some tens of passes.)
         """
         if same_bins is not None and same_bins._selves is not None:
             return same_bins._estimates(photon_map, k, max_radius, kernel, only_indirect, geometry)
-        n = len(photon_map)
+        source = photon_map if bins_from is None or len(bins_from) == 0 else bins_from
+        n = len(source)
         empty = lambda: IrradianceCache(np.zeros((3, 0), np.float32), np.zeros((3, 0), np.float32),
                                         np.zeros((3, 0), np.float32), np.zeros(0, np.float32), 1.0, np.zeros(3),
                                         np.zeros(0, np.int64))
         if n == 0:
             return empty()
-        position = photon_map.position
+        position = source.position
         # the typical estimate radius, from the map's sample of its photons
-        dist, _ = photon_map.nearest(position[:, photon_map.probes], k + 1, max_radius)
+        dist, _ = source.nearest(position[:, source.probes], k + 1, max_radius)
         typical = float(np.median(np.where(np.isfinite(dist[:, k]), dist[:, k], max_radius)))
         lo = position.min(axis=1).astype(np.float64)
         extent = float(np.max(position.max(axis=1).astype(np.float64) - lo))
@@ -110,7 +121,7 @@ class IrradianceCache:
         keys = np.empty(n, np.int64)
         for a in range(0, n, ENCODE_CHUNK):
             keys[a:a + ENCODE_CHUNK] = _bin_keys(position[:, a:a + ENCODE_CHUNK],
-                                                 photon_map.normal[:, a:a + ENCODE_CHUNK].astype(np.float32),
+                                                 source.normal[:, a:a + ENCODE_CHUNK].astype(np.float32),
                                                  cell, origin)
         order = np.argsort(keys, kind="stable")
         # the first photon of each bin in key order, found a chunk at a time (no sorted copy of the keys)
@@ -123,7 +134,7 @@ class IrradianceCache:
         del starts
         unique = keys[order[first]]
         del keys
-        n_sum = np.stack([np.add.reduceat(photon_map.normal[axis, order], first, dtype=np.float64)
+        n_sum = np.stack([np.add.reduceat(source.normal[axis, order], first, dtype=np.float64)
                           for axis in range(3)])
         n_bin = n_sum / np.maximum(np.sqrt((n_sum ** 2).sum(axis=0)), 1e-12)
         lo_bin = np.stack([np.minimum.reduceat(position[axis, order], first) for axis in range(3)]).astype(np.float64)
@@ -149,7 +160,8 @@ class IrradianceCache:
             inside &= on
             point = np.where(inside, surface, point)
         point = np.where(inside, point, p0).astype(np.float32)
-        selves = np.where(inside, -1, rep)
+        # (an estimate at a photon of another map leaves none of this one's out)
+        selves = np.where(inside | (source is not photon_map), -1, rep)
         m = len(unique)
         cache = IrradianceCache(point, n_bin, np.zeros((3, m), np.float32), np.zeros(m, np.float32), cell, origin,
                                 unique)

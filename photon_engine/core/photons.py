@@ -331,10 +331,11 @@ def search_radius(scene, settings):
     return AUTO_RADIUS_SHARE * radius
 
 
-def trace_maps(scene, geometry, lights, settings, report=None):
+def trace_maps(scene, geometry, lights, settings, report=None, bins_from=None):
     """Stage 1: the global and caustic maps, as the scene needs them. Returns (Maps, stats, notes).
 
-    notes say in words what was traced and what was skipped and why.
+    notes say in words what was traced and what was skipped and why. bins_from: the previous pass's global
+    map, whose photons place the bins of this pass's precomputed irradiance (IrradianceCache.build).
     """
     from .irradiance import IrradianceCache
     from .photon_map import Occupancy
@@ -355,7 +356,7 @@ def trace_maps(scene, geometry, lights, settings, report=None):
         shift = (sampling.rng(settings.seed, sampling.STREAM_GRID, 0, settings.pass_index).random(3)
                  if settings.pass_index else None)
         maps.irradiance = IrradianceCache.build(maps.global_map, settings.global_gather, maps.max_radius,
-                                                geometry=geometry, shift=shift)
+                                                geometry=geometry, shift=shift, bins_from=bins_from)
         if settings.final_gather_rays == 0:
             maps.indirect_irradiance = IrradianceCache.build(maps.global_map, settings.global_gather,
                                                              maps.max_radius, only_indirect=True, geometry=geometry,

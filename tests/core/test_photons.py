@@ -293,6 +293,33 @@ def test_precomputed_irradiance_is_unbiased_and_only_for_like_facing_surfaces():
     assert np.median(radius) == pytest.approx(np.sqrt(50 / (np.pi * density)), rel=0.1)
 
 
+def photons_inside_a_ball(n, seed, geometry):
+    """n photons of flux density 1 spread uniformly over the inside of a ball's facets, from its centre."""
+    rng = np.random.default_rng(seed)
+    d = rng.normal(size=(3, n))
+    d /= np.linalg.norm(d, axis=0)
+    hits = geometry.intersect(np.zeros((3, n), np.float32), d.astype(np.float32))
+    position = geometry.hit_points(hits.prim, hits.u, hits.v).astype(np.float64)
+    return PhotonMap(position, np.full((3, n), 4 * np.pi / n), d, -d, n), position, -d
+
+
+def test_precomputed_irradiance_of_few_photons_is_unbiased_with_the_bins_of_another_map():
+    # estimates of k = 10 photons, as a progressive render's after some tens of passes
+    v, f = icosphere(1.0, subdivisions=5)
+    geometry = Geometry(v, f[:, ::-1])
+    photons, _, _ = photons_inside_a_ball(200_000, 7, geometry)
+    previous, _, _ = photons_inside_a_ball(200_000, 8, geometry)
+    _, points, normals = photons_inside_a_ball(100_000, 9, geometry)
+    points, normals = points.astype(np.float32), normals.astype(np.float32)
+    k = 10
+    fair = IrradianceCache.build(photons, k, 0.5, geometry=geometry, bins_from=previous).lookup(points, normals, 0.5)
+    # about 70,000 bins of 32% noise each: the mean's noise is about 0.12%
+    assert fair[0].mean() == pytest.approx(1.0, abs=0.006)
+    # bins placed by the photons they estimate over read high (measured 1.9%)
+    own = IrradianceCache.build(photons, k, 0.5, geometry=geometry).lookup(points, normals, 0.5)
+    assert own[0].mean() > 1.01
+
+
 # --- whole scenes ------------------------------------------------------------------------
 
 def furnace(rho, power=100.0, radius=1.0):

@@ -86,6 +86,19 @@ def test_the_white_furnace_at_the_default_settings():
     assert four.passes["Combined"][..., 0].mean() == pytest.approx(total, rel=0.005)
 
 
+def test_passes_of_few_photons_per_estimate_read_the_furnace_unbiased():
+    """Estimates of 10 photons and fewer (the radius shrinking from there): each pass after the first
+    places its irradiance bins by the photons of the pass before (IrradianceCache.build's bins_from). Bins
+    placed by the photons they estimate over read this furnace about 2% high at k = 10, and more below."""
+    rho, power = 0.8, 100.0
+    total = rho * power / (4 * np.pi ** 2 * (1 - rho))
+    out = render(furnace(rho, power), Settings(passes=8, global_photons=100_000, global_gather=10, samples=1,
+                                               final_gather_rays=0))
+    # measured 0.994 of the closed form (k falls to 4 by the last pass, where fewer bins leave some
+    # lookups to their neighbours); with each pass's bins placed by its own photons, 1.059
+    assert out.passes["Photon Map"][..., 0].mean() == pytest.approx(total, rel=0.015)
+
+
 @pytest.mark.slow
 def test_the_roulette_of_long_photon_paths_keeps_their_light(monkeypatch):
     """From photons.LONG_PATH bounces on photons also go on with probability LONG_PATH_SURVIVAL, their power
