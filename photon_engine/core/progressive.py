@@ -16,11 +16,14 @@ whose variance to 1 / r_i^2; the image is the mean of the passes. The mean's
 bias falls as N^(alpha - 1) over N passes and its variance as N^(-alpha),
 so every photon-map term (the caustics, the irradiance that final gathering
 reads, the Photon Map pass) converges to the exact value as passes grow.
-Where the bias is proportional to r^2 (a smooth peak), alpha = 2/3 balances
-the two (the mean squared error then falls as N^(-2/3) where the maps' error
-dominates, and as N^(-1) where the camera's noise does); the caustic map
-takes it. The global map's bias is mostly at surfaces' edges, proportional
-to r: it takes alpha = 1/2 (ALPHA_GLOBAL).
+Where the bias is proportional to r^2 (a smooth peak blurred), alpha = 2/3
+balances the two: the mean squared error then falls as N^(-2/3) where the
+maps' error dominates, and as N^(-1) where the camera's noise does. Both maps
+take it. (A bias first order in r, as a disk reaching past a surface's edge
+would give, would want 1/2; the precomputed irradiance divides its estimates
+by the part of their disk on their surface, irradiance.disk_share, and
+places each pass's bins by the previous pass's photons, so that neither
+edges nor the few photons of late passes' estimates bias it.)
 
 Our estimates take the k nearest photons, with the maximum radius as a cap;
 with a pass's photon count fixed, a k-nearest estimate's radius squared is
@@ -42,16 +45,11 @@ from dataclasses import replace
 
 from .scene import SettingsError
 
-# Knaus and Zwicker's alpha: the share of the radius squared each pass keeps, in the limit; for the caustic
-# map their 2/3, which balances a bias proportional to r^2 (a smooth peak blurred) against the variance.
+# Knaus and Zwicker's alpha: the share of the radius squared each pass keeps, in the limit. Their 2/3 balances a
+# bias proportional to r^2 against the variance. Measured on the Cornell box (50k photons and 32 samples a pass,
+# against Cycles at 32,768 samples): relative RMSE 0.0161 after 16 passes and 0.0089 after 64, against 0.0168 and
+# 0.0099 at 1/2.
 ALPHA = 2.0 / 3.0
-# For the global map 1/2: its bias is mostly at the edges of surfaces (a disk that reaches past a wall's edge
-# finds photons on part of it only), where it is proportional to r, not r^2, so the mean's bias falls as
-# N^(-(1 - alpha) / 2) and alpha = 1/2 balances it against the variance's N^(-alpha). Measured on the
-# Cornell box (50k photons and 32 samples a pass, ladders to 35 s): 0.4 left 0.0173 relative RMSE at 64
-# passes against 2/3's 0.0213 and 0.9's 0.0268, while 2/3 did best in the white furnace, which has no edges
-# (its error at 4x the time 0.64x, against 0.71x at 0.4).
-ALPHA_GLOBAL = 0.5
 
 # A render until a time limit makes at most this many passes (each pixel's sample sequence is laid out
 # for that many passes' samples).
@@ -68,15 +66,14 @@ def shrink(pass_index, alpha=ALPHA):
 
 def pass_settings(settings, pass_index, radius):
     """The settings pass `pass_index` renders with: the first pass's with its photon estimates narrowed
-    (the k of each map's estimates by its alpha, and the largest radius, from `radius`, the first pass's,
-    by the slower of the two, which both maps share), and its own random numbers."""
+    (the k of each map's estimates, and the largest radius, from `radius`, the first pass's), and its own
+    random numbers."""
     if pass_index == 0:
         return settings
     ratio = shrink(pass_index)
-    ratio_global = shrink(pass_index, ALPHA_GLOBAL)
-    return replace(settings, global_gather=max(1, round(settings.global_gather * ratio_global)),
+    return replace(settings, global_gather=max(1, round(settings.global_gather * ratio)),
                    caustic_gather=max(1, round(settings.caustic_gather * ratio)),
-                   max_radius=radius * math.sqrt(max(ratio, ratio_global)), pass_index=pass_index)
+                   max_radius=radius * math.sqrt(ratio), pass_index=pass_index)
 
 
 class Plan:

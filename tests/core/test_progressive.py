@@ -43,9 +43,9 @@ def test_the_shrinking_radius_follows_knaus_and_zwicker():
     # r_i^2 ~ i^(alpha - 1) for large i: the ratio between passes 1000 and 4000
     assert progressive.shrink(4000) / progressive.shrink(1000) == pytest.approx(4.0 ** (a - 1), rel=0.01)
     s = progressive.pass_settings(Settings(global_gather=100, caustic_gather=60), 3, 0.4)
-    ratio, ratio_global = progressive.shrink(3), progressive.shrink(3, progressive.ALPHA_GLOBAL)
-    assert (s.global_gather, s.caustic_gather) == (round(100 * ratio_global), round(60 * ratio))
-    assert s.max_radius == pytest.approx(0.4 * np.sqrt(max(ratio, ratio_global))) and s.pass_index == 3
+    ratio = progressive.shrink(3)
+    assert (s.global_gather, s.caustic_gather) == (round(100 * ratio), round(60 * ratio))
+    assert s.max_radius == pytest.approx(0.4 * np.sqrt(ratio)) and s.pass_index == 3
     assert progressive.pass_settings(Settings(), 0, 0.4) == Settings()
 
 
@@ -59,9 +59,9 @@ def test_passes_converge_where_more_photons_in_one_pass_do_not():
     # the same 800,000 photons in 16 passes: less than half the error (one map's blur under the lamp and
     # the cells of its precomputed irradiance are what is left of one pass's)
     assert errors[1] < 0.5 * errors[0], errors
-    # 4x the passes: at most 0.7x the error (measured 0.69x: the global map's alpha of 1/2 trades this smooth
-    # peak's convergence for that at surfaces' edges; at 2/3 it was 0.51x)
-    assert errors[2] < 0.7 * errors[1], errors
+    # 4x the passes: at most 0.65x the error (measured 0.59x; 4^(-1/3) = 0.63 is the rate of a bias in r^2
+    # balanced against the variance, which this peak, still blurred at 16 passes, outruns)
+    assert errors[2] < 0.65 * errors[1], errors
     # under the lamp, where one pass's estimates are blurred low, the mean of 64 is within 1.5%
     centre = (floor_points(SIZE, SIZE, VIEW)[..., :2] ** 2).sum(axis=-1) < 0.25 ** 2
     assert many.passes["Photon Map"][..., 0][centre].mean() == pytest.approx(exact[centre].mean(), rel=0.015)
@@ -94,8 +94,8 @@ def test_passes_of_few_photons_per_estimate_read_the_furnace_unbiased():
     total = rho * power / (4 * np.pi ** 2 * (1 - rho))
     out = render(furnace(rho, power), Settings(passes=8, global_photons=100_000, global_gather=10, samples=1,
                                                final_gather_rays=0))
-    # measured 0.994 of the closed form (k falls to 4 by the last pass, where fewer bins leave some
-    # lookups to their neighbours); with each pass's bins placed by its own photons, 1.059
+    # measured 1.0004 of the closed form (k falls to 5 by the last pass); with each pass's bins placed by its
+    # own photons, 1.041
     assert out.passes["Photon Map"][..., 0].mean() == pytest.approx(total, rel=0.015)
 
 
