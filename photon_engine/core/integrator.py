@@ -99,7 +99,7 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None, o
     scene_digest = scene_key(scene) if map_cache is not None else None
     total = film.Sum()
     notes, sources, cancelled, nonfinite = [], [], False, 0
-    previous = None     # the last pass's maps: their photons place this pass's irradiance bins
+    previous = None     # the last pass's global map: its photons place this pass's irradiance bins
     while plan.more():
         pass_started = time.perf_counter()
         s = progressive.pass_settings(settings, plan.done, radius)
@@ -113,8 +113,8 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None, o
             # --- Stage 1: photon tracing into the maps -------------------------------------------
             t = time.perf_counter()
             maps, map_stats, pass_notes = _photon_maps(scene, geometry, lights, s, pass_report(0.0, PHOTON_SHARE),
-                                                       map_cache, map_directory, warnings, scene_digest,
-                                                       None if previous is None else previous.global_map)
+                                                       map_cache, map_directory, warnings, scene_digest, previous)
+            previous = maps.global_map      # (the pass before's is let go)
             pass_stats = dict(map_stats, seconds_photons=time.perf_counter() - t)
             pass_stats.update(probe.mark("photons"))   # with the BVH build and validation before it
 
@@ -138,7 +138,6 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None, o
         if plan.done == 0:
             notes = pass_notes
         total.add(passes)
-        previous = maps
         plan.finished(time.perf_counter() - pass_started)
         if on_pass is not None and plan.more():
             if on_pass(total.mean(), plan.done, plan.elapsed()) is False:

@@ -102,7 +102,7 @@ class IrradianceCache:
         empty = lambda: IrradianceCache(np.zeros((3, 0), np.float32), np.zeros((3, 0), np.float32),
                                         np.zeros((3, 0), np.float32), np.zeros(0, np.float32), 1.0, np.zeros(3),
                                         np.zeros(0, np.int64))
-        if n == 0:
+        if n == 0 or len(photon_map) == 0:
             return empty()
         position = source.position
         # the typical estimate radius, from the map's sample of its photons
@@ -169,6 +169,7 @@ class IrradianceCache:
         return cache._estimates(photon_map, k, max_radius, kernel, only_indirect, geometry, new=True)
 
     _selves = None   # (m,) of a cache just built: the photon each bin's estimate left out, or -1
+    _share = None    # (radius (m,), disk_share (m,)) of its estimates, for another cache over the same bins
 
     def _estimates(self, photon_map, k, max_radius, kernel, only_indirect, geometry, new=False):
         """This cache's estimates made over photon_map (into this cache if new, else into a copy)."""
@@ -192,8 +193,11 @@ class IrradianceCache:
                     point[:, near], cache.normal[:, near], k, max_radius, kernel, only_indirect=only_indirect,
                     radius_out=r, selves=selves[near], occluder=geometry)
                 cache.radius[near] = r
-            # and every bin's estimate speaks for its own surface only, where its disk reaches past it
-            cache.irradiance /= disk_share(geometry, point, cache.normal, cache.radius, kernel)
+            # and every bin's estimate speaks for its own surface only, where its disk reaches past it (the
+            # indirect cache over the same bins and map has the same radii: the share is found once)
+            if cache._share is None or not np.array_equal(cache._share[0], cache.radius):
+                cache._share = (cache.radius.copy(), disk_share(geometry, point, cache.normal, cache.radius, kernel))
+            cache.irradiance /= cache._share[1]
         cache._find_median_radius()
         return cache
 
@@ -519,6 +523,8 @@ def _onto_surface(geometry, points, normals, reach):
 SHARE_DIRECTIONS = 16
 SHARE_STEPS = 4
 SHARE_FLOOR = 0.1
+# Surfaces a ray down onto a disk's plane looks past (each above the plane's tolerance) for the disk's own.
+DOWN_HITS = 3
 # Estimates whose share is found per step: their rays' arrays stay tens of MiB, whatever the number of bins.
 SHARE_CHUNK = 1 << 13
 
@@ -546,7 +552,9 @@ def disk_share(geometry, points, normals, radius, kernel):
     facing the same way within plane_tolerance, the test photons pass; the
     end is found by halving, to 1 / 2^SHARE_STEPS of the way), or the rim.
     The share is the kernel's weight over those runs, as a part of its weight
-    over the disk; holes inside the disk are not seen.
+    over the disk. A run is taken to end once: a hole inside the disk (an
+    alpha cut-out, a gap) that a ray down or a halving step lands in shortens
+    it to there, and one between those points is not seen.
     """
     m = points.shape[1]
     share = np.ones(m, np.float32)
@@ -575,7 +583,9 @@ def _disk_share(geometry, points, normals, radius, kernel, turn):
     eps = f32(4 * OFFSET_SCALE) * np.maximum(abs_max(points), f32(1e-30))
     lift = np.maximum(f32(0.02) * r, eps)
     rr = r[column]
-    o = (points + normals * lift)[:, column]
+    # the wall rays run just above the height up to which the estimate takes photons as its surface's (a rug
+    # on the floor, lower than that, is floor to it, and no wall)
+    o = (points + normals * (f32(PLANE_SHARE) * r + lift))[:, column]
     hits = geometry.intersect(o, d, rr)
     reach = rr.copy()
     at = np.flatnonzero(hits.hit)
@@ -585,17 +595,33 @@ def _disk_share(geometry, points, normals, radius, kernel, turn):
     reach[at[wall]] = hits.t[at[wall]]
 
     def on_surface(rows, dist):
-        """Whether a surface of the bin's lies under the point dist (k,) along directions `rows` (k,)."""
+        """Whether a surface of the bin's lies under the point dist (k,) along directions `rows` (k,): the
+        first surface a ray down meets within plane_tolerance of the plane, facing the same way, past up to
+        DOWN_HITS - 1 others above it (a shelf, a ball resting on the floor)."""
         c = column[rows]
         n = normals[:, c]
         high = f32(0.5) * r[c] + lift[c]
         start = points[:, c] + d[:, rows] * dist + n * high
-        down = geometry.intersect(start, -n, 2.0 * high)
-        found = down.hit
-        cos = np.zeros(len(rows), f32)
-        cos[found] = np.abs(dot(gather(geometry.normals, down.prim[found]), n[:, found]))
-        height = high - np.where(found, down.t, 0.0)
-        return found & (cos > NORMAL_COS) & (np.abs(height) <= plane_tolerance(r[c], dist, height, cos))
+        gone = np.zeros(len(rows), f32)          # how far down each ray has come
+        out = np.zeros(len(rows), bool)
+        pending = np.arange(len(rows))
+        for _ in range(DOWN_HITS):
+            down = geometry.intersect(start[:, pending] - n[:, pending] * gone[pending], -n[:, pending],
+                                      2.0 * high[pending] - gone[pending])
+            hit = down.hit
+            at = pending[hit]
+            cos = np.abs(dot(gather(geometry.normals, down.prim[hit]), n[:, at]))
+            height = high[at] - (gone[at] + down.t[hit])
+            ok = (cos > NORMAL_COS) & (np.abs(height) <= plane_tolerance(r[c[at]], dist[at], height, cos))
+            out[at[ok]] = True
+            # on past a surface above the plane's tolerance; one at or below it ends the search
+            above = ~ok & (height > 0.0)
+            gone[at[above]] += down.t[hit][above] + lift[c[at[above]]]
+            pending = at[above]
+            pending = pending[gone[pending] < 2.0 * high[pending]]
+            if len(pending) == 0:
+                break
+        return out
 
     # the rim (just short of a wall, whose foot the ray down would meet)
     run = reach.copy()
@@ -609,9 +635,10 @@ def _disk_share(geometry, points, normals, radius, kernel, turn):
     # the kernel's radial weight integral(0..s) w(x) x dx, by the midpoint rule on a fine table
     x = (np.arange(256) + 0.5) / 256.0
     table = np.concatenate([[0.0], np.cumsum(kernel_weights(x, kernel) * x) / 256.0])
-    weight = np.interp(np.clip(run / rr, 0.0, 1.0), np.linspace(0.0, 1.0, 257), table)
+    weight = np.interp(np.clip(run / np.maximum(rr, f32(1e-30)), 0.0, 1.0), np.linspace(0.0, 1.0, 257), table)
     share = weight.reshape(SHARE_DIRECTIONS, m).mean(axis=0) / table[-1]
-    return np.maximum(share, SHARE_FLOOR).astype(f32)
+    # (no radius: the estimate found nothing, and nothing needs mending)
+    return np.where(r > 0.0, np.maximum(share, SHARE_FLOOR), 1.0).astype(f32)
 
 
 def _bin_keys(points, normals, cell, origin):

@@ -22,8 +22,8 @@ maps' error dominates, and as N^(-1) where the camera's noise does. Both maps
 take it. (A bias first order in r, as a disk reaching past a surface's edge
 would give, would want 1/2; the precomputed irradiance divides its estimates
 by the part of their disk on their surface, irradiance.disk_share, and
-places each pass's bins by the previous pass's photons, so that neither
-edges nor the few photons of late passes' estimates bias it.)
+places each pass's bins after the first by the previous pass's photons, which
+takes away most of the bias of estimates of few photons in late passes.)
 
 Our estimates take the k nearest photons, with the maximum radius as a cap;
 with a pass's photon count fixed, a k-nearest estimate's radius squared is

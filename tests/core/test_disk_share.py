@@ -7,7 +7,7 @@ import pytest
 from photon_engine.core.geometry import Geometry
 from photon_engine.core.irradiance import IrradianceCache, disk_share
 from photon_engine.core.photon_map import PhotonMap, kernel_weights
-from scenes import icosphere
+from scenes import box_mesh, icosphere
 
 UP = np.array([0.0, 0.0, 1.0])
 
@@ -82,6 +82,29 @@ def test_a_disk_in_a_corner_keeps_the_quarter_within_both_walls(kernel):
         got = share_at(geometry, np.tile([[1.0 - gx * r], [1.0 - gy * r], [0.0]], (1, 64)), r, kernel)
         assert np.all(np.abs(got - want) < 0.06)
         assert got.mean() == pytest.approx(want, abs=0.005)
+
+
+@pytest.mark.parametrize("bottom, top", [(0.0, 0.1), (0.35, 0.4)])
+def test_a_low_step_or_a_shelf_over_the_floor_takes_none_of_its_disk(bottom, top):
+    # a rug a tenth of the radius high, whose top the estimate takes as floor (within PLANE_SHARE of its
+    # plane); or a slab hanging 0.35 to 0.4 radii over the floor, under which the floor runs on
+    r = 0.1
+    slab = box_mesh((3.0, 6.0, (top - bottom) * r), (1.9, 0.0, bottom * r))
+    geometry = mesh(rectangle(-3.0, 3.0, -3.0, 3.0), slab)
+    points = np.stack([np.full(64, 0.4 - 0.3 * r), np.linspace(-1.0, 1.0, 64), np.zeros(64)])
+    assert share_at(geometry, points, r, "cone").min() > 0.99
+
+
+def test_no_estimate_radius_leaves_the_estimate_alone():
+    geometry = mesh(rectangle(-3.0, 0.4, -3.0, 3.0))
+    assert share_at(geometry, [0.4, 0.0, 0.0], 0.0, "cone")[0] == 1.0
+    # this pass's map is empty but the pass before's is not: no bins, and no NaN from them
+    photons, room = floor_in_a_room(1.0, seed=1, n_floor=1000)
+    nothing = PhotonMap(np.zeros((3, 0)), np.zeros((3, 0)), np.zeros((3, 0)), np.zeros((3, 0)), 0)
+    cache = IrradianceCache.build(nothing, 10, 0.5, geometry=room, bins_from=photons)
+    assert len(cache) == 0
+    assert np.all(cache.lookup(np.zeros((3, 4), np.float32), np.tile(UP.astype(np.float32)[:, None], (1, 4)),
+                               0.5) == 0.0)
 
 
 def test_a_disk_on_a_ball_or_inside_one_is_all_on_its_surface():
