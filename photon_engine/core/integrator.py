@@ -506,7 +506,7 @@ def surface_terms(ctx, surface, m, c, roughness, wo, map_sample, first, rng, col
 
     rng is the batch's PixelSampler; columns (k,) are the points' camera samples in the batch, and depth
     the path's bounces so far (which of the sampler's uses they draw)."""
-    scene, maps, settings = ctx.scene, ctx.maps, ctx.settings
+    maps, settings = ctx.maps, ctx.settings
     k = surface.points.shape[1]
     terms = Terms()
     kd = c.diffuse
