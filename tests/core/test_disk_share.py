@@ -151,7 +151,7 @@ def test_the_precomputed_irradiance_along_a_floors_walls_and_edges_reads_the_pho
     rng = np.random.default_rng(6)
     q = 40_000
     points = np.stack([rng.uniform(-1, 1, q), rng.uniform(0.99, 1.0, q), np.zeros(q)])
-    points = np.concatenate([points, points[[1, 0, 2]], -points], axis=1).astype(np.float32)
+    points = np.concatenate([points, points[[1, 0, 2]], -points, -points[[1, 0, 2]]], axis=1).astype(np.float32)
     normals = np.tile(UP.astype(np.float32)[:, None], (1, points.shape[1]))
     cache = IrradianceCache.build(photons, k=k, max_radius=0.5, geometry=geometry)
     assert np.median(cache.radius) == pytest.approx(np.sqrt(k / (np.pi * 600_000 / 4)), rel=0.15)
