@@ -648,14 +648,16 @@ def texture_at(mt, m, image, prim, u, v):
 @kernel()
 def photon_bounce(g, mt, material_index, hit_prim, hit_u, hit_v, d, power, bounced, u, store, caustic, last,
                   next_o, next_d, next_power, next_bounced, kept_position, kept_power, kept_direction,
-                  kept_normal, kept_bounced):
+                  kept_normal, kept_bounced, ids, next_ids, kept_ids):
     """One bounce of a batch of photons (rows of d, power: (n, 3)) whose rays found hit_prim (-1: none).
 
     A hit on a surface with a diffuse part stores the photon when `store` (its position, power, direction
     of travel, shading normal and whether some bounce was diffuse, into the kept_* columns); unless this
     is the `last` bounce, roulette then picks a lobe (u: four numbers per photon, (4, n)) and the photons
     that go on are written, in order, to the next_* rows, their origins just off the surface. A caustic
-    path (`caustic`) ends at its first diffuse surface. Returns (photons going on, photons stored).
+    path (`caustic`) ends at its first diffuse surface. Each photon's id (ids (n,) int32: what it came from,
+    such as its cell of the emission guide) goes with it into next_ids and kept_ids. Returns (photons going
+    on, photons stored).
     """
     alive = 0
     kept = 0
@@ -673,6 +675,7 @@ def photon_bounce(g, mt, material_index, hit_prim, hit_u, hit_v, d, power, bounc
             kept_direction[0, kept], kept_direction[1, kept], kept_direction[2, kept] = dx, dy, dz
             kept_normal[0, kept], kept_normal[1, kept], kept_normal[2, kept] = sx, sy, sz
             kept_bounced[kept] = bounced[i]
+            kept_ids[kept] = ids[i]
             kept += 1
         if last:
             continue
@@ -688,6 +691,7 @@ def photon_bounce(g, mt, material_index, hit_prim, hit_u, hit_v, d, power, bounc
         next_power[alive, 1] = p[1] * weight[1]
         next_power[alive, 2] = p[2] * weight[2]
         next_bounced[alive] = bounced[i] or lobe == LOBE_DIFFUSE
+        next_ids[alive] = ids[i]
         alive += 1
     return alive, kept
 
@@ -840,7 +844,7 @@ def warm_up():
         photon_bounce(g, mt, index, prim, uv, uv, rows, np.ones((1, 3), np.float32), np.zeros(1, bool), u, flag,
                       flag, flag, np.empty((1, 3), np.float32), np.empty((1, 3), np.float32),
                       np.empty((1, 3), np.float32), np.empty(1, bool), columns(), columns(), columns(), columns(),
-                      np.empty(1, bool))
+                      np.empty(1, bool), np.zeros(1, np.int32), np.empty(1, np.int32), np.empty(1, np.int32))
     idx = np.zeros(1, np.int64)
     s = [columns() for _ in range(3)]
     front, material = np.ones(1, bool), np.zeros(1, np.int32)

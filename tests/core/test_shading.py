@@ -122,7 +122,8 @@ def test_roulette_and_the_lobes_draw_what_the_numpy_rules_draw_from_the_same_num
 
 def numpy_bounce(geometry, table, material_index, h, d, power, bounced, u, store, caustic):
     """One photon bounce by the numpy rules (the photon tracer's before it was compiled): (stored photons'
-    position, power, direction, normal, bounced; next rays' origins, directions, powers, bounced)."""
+    position, power, direction, normal, bounced, index; next rays' origins, directions, powers, bounced,
+    index), where index is the photon's column in the batch."""
     keep = np.flatnonzero(h.hit)
     d, power, bounced, prim = d[:, keep], power[:, keep], bounced[keep], h.prim[keep]
     surface = geometry.surface(prim, h.u[keep], h.v[keep], d)
@@ -139,8 +140,8 @@ def numpy_bounce(geometry, table, material_index, h, d, power, bounced, u, store
     alive = np.flatnonzero(go)
     directions = bounce.direction[:, alive]
     origins = geometry.offset_origins(surface.points[:, alive], prim[alive], directions)
-    return stored, (origins, directions, (power * bounce.weight)[:, alive],
-                    (bounced | (bounce.lobe == materials.LOBE_DIFFUSE))[alive])
+    return stored + (keep[at],), (origins, directions, (power * bounce.weight)[:, alive],
+                                  (bounced | (bounce.lobe == materials.LOBE_DIFFUSE))[alive], keep[alive])
 
 
 @pytest.mark.parametrize("caustic", [False, True])
@@ -156,15 +157,18 @@ def test_a_compiled_photon_bounce_stores_and_sends_on_what_the_numpy_rules_do(hi
     rows = lambda: np.empty((n, 3), np.float32)
     columns = lambda: np.empty((3, n), np.float32)
     next_o, next_d, next_power, next_bounced = rows(), rows(), rows(), np.empty(n, bool)
+    ids = np.arange(n, dtype=np.int32)
     kept = [columns() for _ in range(4)] + [np.empty(n, bool)]
+    kept_ids, next_ids = np.empty(n, np.int32), np.empty(n, np.int32)
     alive, count = shading.photon_bounce(geometry.tables, shading.material_tables(table), material_index, h.prim,
                                          h.u, h.v, np.ascontiguousarray(d.T), np.ascontiguousarray(power.T),
                                          bounced, u, store, caustic, False, next_o, next_d, next_power,
-                                         next_bounced, *kept)
+                                         next_bounced, *kept, ids, next_ids, kept_ids)
     assert count == want_stored[0].shape[1] > 0
     for got, want in zip(kept[:4], want_stored[:4]):
         np.testing.assert_allclose(got[:, :count], want, rtol=1e-5, atol=2e-6)
     np.testing.assert_array_equal(kept[4][:count], want_stored[4])
+    np.testing.assert_array_equal(kept_ids[:count], want_stored[5])     # each photon's id goes with it
     assert alive == want_next[0].shape[1] > 0
     if caustic:
         assert alive < 0.5 * len(np.flatnonzero(h.hit))        # the diffuse lobes end caustic paths
@@ -174,9 +178,11 @@ def test_a_compiled_photon_bounce_stores_and_sends_on_what_the_numpy_rules_do(hi
         assert close.mean() > 0.999                 # numpy in float32: a grazing GGX sample, see above
         np.testing.assert_allclose(got, want, rtol=1e-2, atol=1e-3)
     np.testing.assert_array_equal(next_bounced[:alive], want_next[3])
+    np.testing.assert_array_equal(next_ids[:alive], want_next[4])
     # the last bounce stores and sends nothing on
     alive, count_last = shading.photon_bounce(geometry.tables, shading.material_tables(table), material_index,
                                               h.prim, h.u, h.v, np.ascontiguousarray(d.T),
                                               np.ascontiguousarray(power.T), bounced, u, store, caustic, True,
-                                              next_o, next_d, next_power, next_bounced, *kept)
+                                              next_o, next_d, next_power, next_bounced, *kept, ids, next_ids,
+                                              kept_ids)
     assert alive == 0 and count_last == count
