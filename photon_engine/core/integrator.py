@@ -9,11 +9,11 @@ samples flow through: camera rays -> nearest hits -> shading -> per-pixel means.
 """
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import direct, film, qmc, sampling, shading, timing
+from . import aiming, direct, film, importance, qmc, sampling, shading, timing
 from .camera import RayGenerator
 from .geometry import FAR, Geometry, Surface
 from .lights import World, build_lights
@@ -89,6 +89,25 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None, o
         notes_textures.append(f"textures: {len(scene.textures)} image(s) held in "
                               f"{stats['texture_bytes'] / 2 ** 20:.2f} MiB ({names})")
 
+    # Photons where they are seen: the camera paths' marks, made once for every pass (and every frame of
+    # the views the scene holds); the lights' aims, learned from pilot photons at the first tracing.
+    focus_of, focus_digest, made = None, None, []
+    if settings.importance and lights and (settings.global_photons > 0 or settings.caustic_photons > 0):
+        t = time.perf_counter()
+        marks = importance.build(scene, geometry, settings, views=_views(scene))
+        settings = replace(settings, max_radius=marks.radius)
+        focus_digest = marks.digest()
+        stats["seconds_importance"] = time.perf_counter() - t
+        notes_textures.append(marks.describe())
+
+        def make_focus():
+            if not made:
+                t = time.perf_counter()
+                made.append(aiming.focus(scene, geometry, lights, settings, marks))
+                stats["seconds_aiming"] = time.perf_counter() - t
+            return made[0]
+        focus_of = make_focus
+
     plan = progressive.Plan(settings, started)
     if map_cache is not None:
         map_cache.begin_render()
@@ -113,7 +132,8 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None, o
             # --- Stage 1: photon tracing into the maps -------------------------------------------
             t = time.perf_counter()
             maps, map_stats, pass_notes = _photon_maps(scene, geometry, lights, s, pass_report(0.0, PHOTON_SHARE),
-                                                       map_cache, map_directory, warnings, scene_digest, previous)
+                                                       map_cache, map_directory, warnings, scene_digest, previous,
+                                                       focus_of, focus_digest)
             previous = maps.global_map      # (the pass before's is let go)
             pass_stats = dict(map_stats, seconds_photons=time.perf_counter() - t)
             pass_stats.update(probe.mark("photons"))   # with the BVH build and validation before it
@@ -148,6 +168,8 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None, o
         warnings.append(f"{nonfinite} camera samples had NaN or infinite values and were set to zero")
     passes = total.mean()
     stats["maps_source"] = sources[0] if len(set(sources)) == 1 else "+".join(sorted(set(sources)))
+    if made:
+        notes = [made[0].describe()] + notes
     if plan.passes > 1 or cancelled:
         notes = notes + [progressive_note(settings, plan, radius, cancelled)]
     stats.update(seconds_total=time.perf_counter() - started, seconds_embree=geometry.seconds,
@@ -156,6 +178,16 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None, o
                  width=scene.camera.width, height=scene.camera.height)
     return RenderResult(passes=passes, stats=stats, warnings=warnings,
                         log=([kernels] if kernels else []) + notes_textures + notes)
+
+
+def _views(scene):
+    """The cameras photons are placed for: every frame's (scene.views, in their order, so that each frame of
+    an animation has the same), with the scene's camera among them."""
+    views = tuple(scene.views)
+    same = lambda a, b: np.array_equal(a.to_world, b.to_world) and np.array_equal(a.projection, b.projection)
+    if not any(same(scene.camera, v) for v in views):
+        views = views + (scene.camera,)
+    return views
 
 
 def progressive_note(settings, plan, radius, cancelled):
@@ -204,10 +236,11 @@ def prepare_kernels(report=None):
 
 
 def _photon_maps(scene, geometry, lights, settings, report, cache, directory, warnings, scene_digest=None,
-                 bins_from=None):
+                 bins_from=None, focus_of=None, focus_digest=None):
     """Stage 1: the maps from the cache when their key matches, else traced (and kept there). bins_from: the
     previous pass's global map (see photons.trace_maps); a pass's maps are still fixed by its key, since the
-    previous pass's are."""
+    previous pass's are. focus_of() gives the render's aiming.Focus, made only when photons are traced;
+    focus_digest is its importance's digest."""
 
     def saved(write):
         """Notes on a write of the maps to `directory`; a folder that cannot be written is a warning."""
@@ -220,7 +253,7 @@ def _photon_maps(scene, geometry, lights, settings, report, cache, directory, wa
 
     key = found = None
     if cache is not None:
-        key = maps_key(scene, settings, scene_digest)
+        key = maps_key(scene, settings, scene_digest, focus_digest)
         try:
             found = cache.get(key, directory)
         except ValueError as error:
@@ -232,7 +265,8 @@ def _photon_maps(scene, geometry, lights, settings, report, cache, directory, wa
         if source == "memory" and directory:
             notes += saved(lambda: cache.ensure_saved(key, directory))
         return maps, dict(map_stats, maps_source=source, maps_key=key), notes
-    maps, map_stats, notes = trace_maps(scene, geometry, lights, settings, report, bins_from)
+    maps, map_stats, notes = trace_maps(scene, geometry, lights, settings, report, bins_from,
+                                        focus_of() if focus_of is not None else None)
     if maps is None:
         raise Cancelled()
     if cache is not None:

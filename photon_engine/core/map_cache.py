@@ -1,10 +1,12 @@
 """Photon maps kept between renders: in memory, and optionally in a file.
 
-The maps depend on the scene's geometry, materials, lights and world and on
-the photon settings, never on the camera. `maps_key` hashes exactly those, so
-a render whose key matches an earlier one reads that render's maps instead of
-tracing photons again (an animation where only the camera moves, a re-render
-after orbiting), and any change to what the maps depend on gives a new key.
+The maps depend on the scene's geometry, materials, lights and world, on
+the photon settings, and on the cameras only through the importance (where
+photons are stored and aimed: core/importance.py). `maps_key` hashes exactly
+those, so a render whose key matches an earlier one reads that render's maps
+instead of tracing photons again (the frames of an animation where only the
+camera moves, whose importance covers every frame; any re-render with the
+importance off), and any change to what the maps depend on gives a new key.
 
 A file holds one set of maps and the key it was made for; it is read only
 when that key equals the wanted one, so a stale file is never used. Files are
@@ -48,11 +50,14 @@ def _code_digest():
 CODE = _code_digest()
 
 
-def maps_key(scene, settings, scene_digest=None):
+def maps_key(scene, settings, scene_digest=None, focus_digest=None):
     """A hex digest of everything the photon maps of `scene` (validated) depend on. scene_digest: the
-    scene's scene_key, when made already (a progressive render's passes share it)."""
+    scene's scene_key, when made already (a progressive render's passes share it); focus_digest: the
+    importance's (Importance.digest), when photons are stored where they are seen: the maps then depend on
+    the cameras through it alone, so an animation whose importance covers all its frames keeps one key."""
     h = hashlib.blake2b(digest_size=20)
     h.update((scene_digest or scene_key(scene)).encode())
+    h.update(f"|focus {focus_digest}".encode())
     for name in PHOTON_SETTINGS:
         h.update(f"|{getattr(settings, name)!r}".encode())
     # the direct-read indirect estimate exists only when final gathering is off

@@ -56,6 +56,8 @@ class TraceStats:
     emitted: int = 0      # photons emitted (64-bit: Python int)
     bounces: int = 0      # surface interactions traced (rays cast)
     stored: int = 0
+    landed: int = 0       # photons that landed where they could be stored (a surface with a diffuse part)
+    seen: int = 0         # of the stored, those stored where the importance says the map is read
     seconds: float = 0.0
 
 
@@ -85,13 +87,16 @@ def specular_targets(scene, geometry):
     return Targets(np.stack(centers, axis=1), np.array(radii))
 
 
-def trace_map(kind, scene, geometry, lights, settings, count, targets=None, report=None):
+def trace_map(kind, scene, geometry, lights, settings, count, targets=None, report=None, focus=None):
     """Trace `count` photons into a map of `kind` (GLOBAL or CAUSTIC). Returns (PhotonMap, TraceStats).
 
+    focus (aiming.Focus): store photons only where they are seen, and aim the global map's photons there.
     report(fraction, message) may return False to stop; then None is returned.
     """
     started = time.perf_counter()
     weights = [float(np.mean(light.power())) for light in lights]
+    if focus is not None and kind == GLOBAL:
+        weights = focus.weights
     if kind == CAUSTIC:
         weights = [w * _target_share(light, targets) for w, light in zip(weights, lights)]
     counts = allocate(count, weights)
@@ -100,25 +105,32 @@ def trace_map(kind, scene, geometry, lights, settings, count, targets=None, repo
     batches = -(-total // BATCH_PHOTONS)
     stream = sampling.STREAM_PHOTONS if kind == GLOBAL else sampling.STREAM_CAUSTIC
     stats = TraceStats(emitted=total)
+    where = focus.storing(kind == CAUSTIC) if focus is not None else None
     results = {}
 
     def batch(b):
         rng = sampling.rng(settings.seed, stream, b, settings.pass_index)
         lo, hi = b * BATCH_PHOTONS, min(total, (b + 1) * BATCH_PHOTONS)
         parts = []
-        for light, n, start in zip(lights, counts, starts[:-1]):
+        for index, (light, n, start) in enumerate(zip(lights, counts, starts[:-1])):
             a, z = max(lo, start), min(hi, start + n)
             if z <= a:
                 continue
             k = int(z - a)
-            photons = light.emit_toward(k, rng, targets) if kind == CAUSTIC else light.emit(k, rng)
+            aim = focus.aims[index] if focus is not None and kind == GLOBAL else None
+            if kind == CAUSTIC:
+                photons = light.emit_toward(k, rng, targets)
+            elif aim is not None and aim.learned is not None:
+                photons = aim.emit(k, rng, aim.learned)
+            else:
+                photons = light.emit(k, rng)
             photons.power *= np.float32(k / n)  # emit() shares the light's power among k; the light has n
             parts.append(photons)
         o = np.concatenate([p.origins for p in parts], axis=1)
         d = np.concatenate([p.directions for p in parts], axis=1)
         power = np.concatenate([p.power for p in parts], axis=1)
-        photons, bounces = trace(kind, scene, geometry, MAX_PHOTON_BOUNCES, o, d, power, rng)
-        return compact(*photons), bounces
+        photons, bounces, tally = trace(kind, scene, geometry, MAX_PHOTON_BOUNCES, o, d, power, rng, where=where)
+        return compact(*photons), bounces, tally
 
     def done(b, result):
         results[b] = result
@@ -130,6 +142,8 @@ def trace_map(kind, scene, geometry, lights, settings, count, targets=None, repo
         return None, stats
     ordered = [results.pop(b) for b in range(batches)]
     stats.bounces = int(sum(r[1] for r in ordered))
+    stats.landed = int(sum(r[2][0] for r in ordered))
+    stats.seen = int(sum(r[2][1] for r in ordered))
     stored = [r[0] for r in ordered] or [compact(*_NOTHING_STORED)]
     del ordered
     fields = join(stored)
@@ -201,12 +215,16 @@ def _target_share(light, targets):
     return float(np.minimum(1.0, (0.5 * sin2 / (1.0 + np.sqrt(1.0 - sin2))).sum()) + 1e-3)
 
 
-def trace(kind, scene, geometry, max_depth, o, d, power, rng):
+def trace(kind, scene, geometry, max_depth, o, d, power, rng, where=None, ids=None):
     """Trace one batch of photons from origins o, directions d and powers (3, n).
 
     Python calls Embree once a bounce; everything at the hits (the surface, the material there, storing,
-    roulette, the next ray) is the compiled shading.photon_bounce. Returns ((position, power, direction,
-    normal, indirect) of the stored photons, bounces traced).
+    roulette, the next ray) is the compiled shading.photon_bounce. where(points, normals, rng) -> (k,)
+    float32, when given, is the factor by which each photon that lands is stored: 1 where it is seen (the
+    maps are read there), 0 not at all (it bounces on all the same), else its power is multiplied by it.
+    ids (n,) int32: each photon's id, returned with the stored ones. Returns ((position, power, direction,
+    normal, indirect[, id]) of the stored photons (id only when ids are given), bounces traced, (photons
+    that landed where they could be stored, of those the ones stored where seen)).
     """
     from . import shading, timing
     g = geometry.tables
@@ -222,8 +240,11 @@ def trace(kind, scene, geometry, max_depth, o, d, power, rng):
     # Caustic paths end at their first diffuse bounce, so every caustic photon
     # still flying has had only specular bounces.
     bounced, next_bounced = np.zeros(n, bool), np.zeros(n, bool)
+    fields = 5 if ids is None else 6
+    ids = np.zeros(n, np.int32) if ids is None else np.ascontiguousarray(ids, np.int32)
+    next_ids = np.empty_like(ids)
     stored = []
-    bounces = 0
+    bounces = landed = seen = 0
     for depth in range(max_depth + 1):          # the hit after emission, then max_depth bounces
         if n == 0:
             break
@@ -232,36 +253,47 @@ def trace(kind, scene, geometry, max_depth, o, d, power, rng):
                 rays_o, rays_d, np.full(n, FAR, np.float32)))
         else:
             if depth >= LONG_PATH:
-                n = _roulette_of_long_paths(rng, n, rays_o, rays_d, power, bounced)
+                n = _roulette_of_long_paths(rng, n, rays_o, rays_d, power, bounced, ids)
                 if n == 0:
                     break
             hits = geometry.intersect_rows(rays_o[:n], rays_d[:n], np.full(n, FAR, np.float32))
         bounces += n
         u = sampling.uniform(rng, 4, n)
-        kept = [np.empty((3, n), np.float32) for _ in range(4)] + [np.empty(n, bool)]
+        kept = [np.empty((3, n), np.float32) for _ in range(4)] + [np.empty(n, bool), np.empty(n, np.int32)]
         with timing.timed("shading"):
             alive, count = shading.photon_bounce(
                 g, mt, index, hits.prim, hits.u, hits.v, rays_d[:n], power[:n], bounced[:n], u,
                 not caustic or depth > 0, caustic, depth == max_depth, next_o, next_d, next_power, next_bounced,
-                *kept)
+                *kept[:5], ids[:n], next_ids, kept[5])
+        landed += count
+        if count and where is not None:
+            factor = where(kept[0][:, :count], kept[3][:, :count], rng)
+            at = np.flatnonzero(factor > 0.0)
+            seen += int(np.count_nonzero(factor == 1.0))
+            kept, count = [field[..., at] for field in kept], len(at)
+            kept[1] *= factor[at]
+        elif where is None:
+            seen += count
         if count:
-            stored.append(tuple(field[..., :count] for field in kept))
+            stored.append(tuple(field[..., :count] for field in kept[:fields]))
         rays_o, next_o = next_o, rays_o
         rays_d, next_d = next_d, rays_d
         power, next_power = next_power, power
         bounced, next_bounced = next_bounced, bounced
+        ids, next_ids = next_ids, ids
         n = alive
 
-    parts = stored or [_NOTHING_STORED]
-    return tuple(np.concatenate([s[i] for s in parts], axis=-1) for i in range(5)), bounces
+    parts = stored or [_NOTHING_STORED + (np.zeros(0, np.int32),)]
+    return (tuple(np.concatenate([s[i] for s in parts], axis=-1) for i in range(fields)), bounces,
+            (landed, seen))
 
 
-def _roulette_of_long_paths(rng, n, o, d, power, bounced):
+def _roulette_of_long_paths(rng, n, o, d, power, bounced, ids):
     """Keep each of the n photons in the first rows of the arrays with probability LONG_PATH_SURVIVAL,
     dividing the power of those kept by it; they are moved to the first rows. Returns how many."""
     keep = np.flatnonzero(rng.random(n) < LONG_PATH_SURVIVAL)
     k = len(keep)
-    o[:k], d[:k], bounced[:k] = o[keep], d[keep], bounced[keep]
+    o[:k], d[:k], bounced[:k], ids[:k] = o[keep], d[keep], bounced[keep], ids[keep]
     power[:k] = power[keep] * np.float32(1.0 / LONG_PATH_SURVIVAL)
     return k
 
@@ -331,11 +363,12 @@ def search_radius(scene, settings):
     return AUTO_RADIUS_SHARE * radius
 
 
-def trace_maps(scene, geometry, lights, settings, report=None, bins_from=None):
+def trace_maps(scene, geometry, lights, settings, report=None, bins_from=None, focus=None):
     """Stage 1: the global and caustic maps, as the scene needs them. Returns (Maps, stats, notes).
 
     notes say in words what was traced and what was skipped and why. bins_from: the previous pass's global
     map, whose photons place the bins of this pass's precomputed irradiance (IrradianceCache.build).
+    focus (aiming.Focus): photons stored only where they are seen, the global map's aimed there.
     """
     from .irradiance import IrradianceCache
     from .photon_map import Occupancy
@@ -348,7 +381,7 @@ def trace_maps(scene, geometry, lights, settings, report=None, bins_from=None):
 
     if settings.global_photons > 0:
         maps.global_map, s = trace_map(GLOBAL, scene, geometry, lights, settings, settings.global_photons,
-                                       report=report)
+                                       report=report, focus=focus)
         if maps.global_map is None:
             return None, stats, notes
         t = time.perf_counter()
@@ -373,7 +406,7 @@ def trace_maps(scene, geometry, lights, settings, report=None, bins_from=None):
         notes.append("caustic map skipped: caustic_photons is 0")
     else:
         maps.caustic_map, s = trace_map(CAUSTIC, scene, geometry, lights, settings, settings.caustic_photons,
-                                        targets=targets, report=report)
+                                        targets=targets, report=report, focus=focus)
         if maps.caustic_map is None:
             return None, stats, notes
         maps.caustic_cells = Occupancy(maps.caustic_map, maps.max_radius)
@@ -384,12 +417,15 @@ def trace_maps(scene, geometry, lights, settings, report=None, bins_from=None):
 
 
 def _map_stats(kind, photon_map, s):
-    return {f"{kind}_emitted": s.emitted, f"{kind}_stored": s.stored, f"{kind}_bounces": s.bounces,
-            f"{kind}_seconds": s.seconds, f"{kind}_bytes": photon_map.nbytes}
+    return {f"{kind}_emitted": s.emitted, f"{kind}_landed": s.landed, f"{kind}_stored": s.stored,
+            f"{kind}_stored_seen": s.seen, f"{kind}_bounces": s.bounces, f"{kind}_seconds": s.seconds,
+            f"{kind}_bytes": photon_map.nbytes}
 
 
 def _describe(kind, photon_map, s):
     rate = s.bounces / s.seconds / 1e6 if s.seconds > 0 else 0.0
-    return (f"{kind} map: {s.emitted:,} photons emitted, {s.stored:,} stored "
+    where = (f" ({s.seen:,} where seen, of {s.landed:,} that landed)" if s.landed != s.seen
+             else "")
+    return (f"{kind} map: {s.emitted:,} photons emitted, {s.stored:,} stored{where} "
             f"({photon_map.nbytes / 2 ** 20:.1f} MiB), {s.bounces:,} bounces in {s.seconds:.2f} s "
             f"({rate:.2f} M bounces/s)")

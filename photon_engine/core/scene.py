@@ -307,6 +307,10 @@ class Settings:
     # ends at whichever of passes and time_limit [s] (0 = none) comes first.
     passes: int = 1
     time_limit: float = 0.0
+    # Photons where they are seen (core/importance.py, core/aiming.py): the camera's paths mark what the maps
+    # are read at, the lights aim their photons there, and photons landing elsewhere are mostly not stored.
+    # Off: photons cover the whole scene, as the viewport wants (its view changes all the time).
+    importance: bool = True
     # Which pass these settings are for (0-based; the progressive loop sets it): it picks the pass's own
     # random numbers and the point of each pixel's sample sequence its samples start at.
     pass_index: int = 0
@@ -380,6 +384,9 @@ class Scene:
     textures: Textures = field(default_factory=Textures)
     uv: np.ndarray = None        # (nt, 3, 2) float32 texture coordinates at each corner; None: all zero
     environment: Environment = None   # the world's image; None: the constant `world` radiance
+    # The cameras of all the frames rendered with these photon maps (an animation's, in frame order, this
+    # frame's among them): photons are placed where any of them, and `camera`, sees (Settings.importance).
+    views: tuple = ()
 
     def __post_init__(self):
         if self.uv is None:
@@ -447,6 +454,7 @@ def validate(scene):
                 raise SceneError(f"the camera's {what} is flat: it maps the scene to no image "
                                  "(a camera scaled to nothing, or a lens of zero size)")
         scene = replace(scene, camera=_validate_lens(cam, warnings))
+    scene = replace(scene, views=_validate_views(scene.views, warnings))
 
     scene = _validate_geometry(scene, warnings)
     scene = _rebase(scene)
@@ -601,7 +609,8 @@ def _rebase(scene):
         return scene    # the origin is within the scene's own size: nothing to gain
     positions = (scene.positions.astype(np.float64) - center).astype(np.float32)
     return replace(scene, positions=positions, lights=tuple(shifted(light, center) for light in scene.lights),
-                   camera=shifted(scene.camera, center), origin=np.asarray(scene.origin, np.float64) + center)
+                   camera=shifted(scene.camera, center), views=tuple(shifted(v, center) for v in scene.views),
+                   origin=np.asarray(scene.origin, np.float64) + center)
 
 
 def _validate_environment(scene, warnings):
@@ -849,8 +858,9 @@ class SceneBuilder:
         return self
 
     def build(self, camera=None, lights=(), world=(0.0, 0.0, 0.0), film_transparent=False, rebase=True,
-              environment=None):
-        """The scene; environment an Environment whose image is one of texture()'s indices, or None."""
+              environment=None, views=()):
+        """The scene; environment an Environment whose image is one of texture()'s indices, or None; views
+        the cameras of all the frames rendered with the same maps (Scene.views)."""
         all_pos = [m[0] for m in self._meshes]
         origin = np.zeros(3)
         if rebase and all_pos:
@@ -880,6 +890,7 @@ class SceneBuilder:
             materials=Materials.build(rows),
             lights=tuple(shifted(light, origin) for light in lights),
             camera=shifted(camera, origin) if camera is not None else None,
+            views=tuple(shifted(v, origin) for v in views),
             world=np.asarray(world, dtype=np.float64),
             origin=origin,
             film_transparent=bool(film_transparent),
@@ -887,6 +898,23 @@ class SceneBuilder:
             uv=cat(uvs, (0, 3, 2), np.float32),
             environment=environment,
         )
+
+
+def _validate_views(views, warnings):
+    """The other frames' cameras that can see anything; those that cannot are left out, with a warning."""
+    good = []
+    for i, view in enumerate(views or ()):
+        ok = (isinstance(view, Camera) and view.width >= 1 and view.height >= 1
+              and np.all(np.isfinite(view.to_world)) and np.all(np.isfinite(view.projection)))
+        if ok:
+            for m in (np.asarray(view.to_world, np.float64)[:3, :3], np.asarray(view.projection, np.float64)):
+                ok = ok and np.linalg.svd(m, compute_uv=False).min() > 1e-12 * max(np.abs(m).max(), 1e-300)
+        if ok:
+            good.append(_validate_lens(view, []))
+        else:
+            warnings.append(f"the camera of frame view {i} is not finite or is flat; the photons are placed for the "
+                            "other frames' cameras")
+    return tuple(good)
 
 
 def _validate_lens(cam, warnings):

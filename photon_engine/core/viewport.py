@@ -23,8 +23,9 @@ from .progressive import MAX_PASSES
 def view_settings(settings, passes=MAX_PASSES):
     """The settings of the view's passes: the render's, with each pass small (one sample per pixel, at most
     50,000 photons a map and one gather ray), so that the first image comes within about a second, and as
-    many passes as the view stays (at most `passes`)."""
-    return replace(settings, passes=passes, time_limit=0.0, samples=1,
+    many passes as the view stays (at most `passes`). Photons cover the whole scene (no importance): they
+    then do not depend on the view, and a view that moves traces none again."""
+    return replace(settings, passes=passes, time_limit=0.0, samples=1, importance=False,
                    global_photons=min(settings.global_photons, 50_000),
                    caustic_photons=min(settings.caustic_photons, 50_000),
                    final_gather_rays=min(settings.final_gather_rays, 1))

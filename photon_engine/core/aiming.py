@@ -1,0 +1,432 @@
+"""Lights aim their global photons where they matter (importance.py), learned from a few pilot photons.
+
+Before the first photon pass, each light emits PILOT_PHOTONS photons as it
+would without aiming. Each pilot photon's emission cell goes with it (its id
+through shading.photon_bounce), and the power of every pilot photon stored
+where the importance says the map is read is added to its cell. That sum is
+an estimate of the flux each cell sends to what is seen, whatever the cells'
+emission probabilities were. Blurred over the neighbouring cells, it is what
+the light then emits by:
+
+- a sun or the world (lights at infinity) by cells of beam position and
+  direction: a photon's direction falls in one of a few direction bins (one:
+  the sun's cone), and its path crosses the plane through the scene's centre
+  square to the bin's middle direction in one of GRID x GRID cells. A window
+  is such a cell, and the photons travel in through it;
+- a point or spot light by cells of direction (equal areas on the sphere).
+
+Each photon is drawn from the mixture of the light's own emission (a share
+DEFENSIVE of them) and the learned cells, and carries its radiance x cos /
+(count x the mixture's density): unbiased, with every direction and position
+the light sends photons along still drawn with some probability. Lights whose
+photons the pilot never saw stored anywhere seen emit as before.
+
+The photon count is shared among the lights by the flux the pilot found them
+to send to what is seen (at least SHARE_FLOOR of their share by power), not by
+their whole power: a street lamp behind a building gets few photons. Any
+fixed split is unbiased; this one puts the photons where they are read.
+Area lights and emissive surfaces are not aimed (they lie where they are
+seen, as a rule).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import environment, sampling
+from .lights import Photons, Point, Spot, Sun, World
+
+PILOT_PHOTONS = 1 << 16
+DEFENSIVE = 0.1
+GRID = 64                      # a sun's beam: cells across
+WORLD_GRID = 16                # the world's beams: cells across each direction bin's plane
+WORLD_BANDS, WORLD_SLICES = 6, 12   # the world's direction bins: bands of equal height in z, slices of phi
+POINT_BANDS, POINT_SLICES = 32, 64  # a point or spot light's direction cells
+BLUR = 1                       # cells the learned flux is spread over on each side (a box)
+SHARE_FLOOR = 0.02             # the least share of its photons by power a light keeps
+
+
+def _luminance(power):
+    return power @ np.array([0.2126, 0.7152, 0.0722], np.float64)
+
+
+def _blur(grid):
+    """A box blur of BLUR cells on each side over the last two axes of grid (..., a, b), zero outside."""
+    out = grid.copy()
+    for axis in (-1, -2):
+        acc = out.copy()
+        for s in range(1, BLUR + 1):
+            lead = [slice(None)] * out.ndim
+            lag = [slice(None)] * out.ndim
+            lead[axis], lag[axis] = slice(s, None), slice(None, -s)
+            acc[tuple(lead)] += out[tuple(lag)]
+            acc[tuple(lag)] += out[tuple(lead)]
+        out = acc
+    return out
+
+
+def _bands(directions, bands, slices):
+    """(n,) cell of each unit direction (3, n) in `bands` bands of equal height in z x `slices` of phi."""
+    z = np.clip(directions[2], -1.0, 1.0)
+    i = np.minimum(((1.0 - z) * 0.5 * bands).astype(np.int64), bands - 1)
+    phi = np.mod(np.arctan2(directions[1], directions[0]), 2.0 * np.pi)
+    j = np.minimum((phi * slices / (2.0 * np.pi)).astype(np.int64), slices - 1)
+    return i * slices + j
+
+
+def _in_band(cell, u, bands, slices):
+    """Uniform unit directions (3, n) within band cells `cell` (n,) from numbers u (2, n)."""
+    i, j = cell // slices, cell % slices
+    z = 1.0 - 2.0 * (i + u[0]) / bands
+    phi = 2.0 * np.pi * (j + u[1]) / slices
+    r = np.sqrt(np.maximum(0.0, 1.0 - z * z))
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z])
+
+
+def _middles(bands, slices):
+    """(3, bands x slices) unit middle directions of the band cells."""
+    cell = np.arange(bands * slices)
+    return _in_band(cell, np.full((2, len(cell)), 0.5), bands, slices)
+
+
+@dataclass
+class Learned:
+    """Cell probabilities (cells,) (they sum to 1), or None where the pilot found nothing."""
+
+    p: np.ndarray
+
+
+def _learn(acc):
+    """The learned cell probabilities from the pilot's flux per cell (..., a, b), or None if it is all 0."""
+    blurred = _blur(acc)
+    total = blurred.sum()
+    if not total > 0.0:
+        return None
+    return Learned((blurred / total).ravel())
+
+
+def _pick(p, u):
+    cdf = np.cumsum(p)
+    return np.minimum(np.searchsorted(cdf, u * cdf[-1], side="right"), len(p) - 1)
+
+
+class SkyAim:
+    """A sun's or the world's photons by direction bin and cell of the plane across the bin's middle."""
+
+    def __init__(self, light):
+        self.light = light
+        center, radius = light.scene_sphere
+        self.center = np.asarray(center, np.float64)
+        self.radius = float(radius)
+        if isinstance(light, Sun):
+            axis = -light.toward.astype(np.float64)
+            self.bands = None
+            self.axes = axis / np.linalg.norm(axis)
+            self.grid = GRID
+            self.solid = np.array([2.0 * np.pi * (1.0 - light.cos_max)]) if light.cos_max < 1.0 else np.ones(1)
+            cos_min = np.array([light.cos_max])
+        else:
+            self.bands = (WORLD_BANDS, WORLD_SLICES)
+            self.axes = _middles(*self.bands)
+            self.grid = WORLD_GRID
+            k = self.axes.shape[1]
+            self.solid = np.full(k, 4.0 * np.pi / k)
+            # the widest angle between a bin's middle and its directions, from points along its edges
+            edge = np.linspace(0.0, 1.0, 9)
+            u = np.concatenate([np.stack([edge, np.zeros(9)]), np.stack([edge, np.ones(9)]),
+                                np.stack([np.zeros(9), edge]), np.stack([np.ones(9), edge])], axis=1)
+            cos_min = np.array([(_in_band(np.full(u.shape[1], c), u, *self.bands) * self.axes[:, c:c + 1]).sum(axis=0).min()
+                                for c in range(k)])
+        self.axes = self.axes.reshape(3, -1)
+        self.t, self.b = sampling.orthonormal_basis(self.axes)
+        # half the side of each bin's square: the scene sphere's shadow along any direction of the bin
+        self.half = self.radius / cos_min * (1.0 + 1e-6)
+        self.learned = None
+
+    @staticmethod
+    def suits(light):
+        """Whether a light can be aimed this way: the world, or a sun whose cone is narrower than 120 degrees."""
+        return isinstance(light, World) or (isinstance(light, Sun) and light.cos_max >= 0.5)
+
+    @property
+    def cells(self):
+        return self.axes.shape[1] * self.grid * self.grid
+
+    def _bin(self, d):
+        return np.zeros(d.shape[1], np.int64) if self.bands is None else _bands(d, *self.bands)
+
+    def _cell(self, k, x):
+        """(cell (n,), inside (n,)) of points x (3, n) on bin k's planes."""
+        rel = x - self.center[:, None]
+        s = (rel * self.t[:, k, None]).sum(axis=0) / (2.0 * self.half[k]) + 0.5
+        r = (rel * self.b[:, k, None]).sum(axis=0) / (2.0 * self.half[k]) + 0.5
+        inside = (s >= 0.0) & (s < 1.0) & (r >= 0.0) & (r < 1.0)
+        i = np.clip((s * self.grid).astype(np.int64), 0, self.grid - 1)
+        j = np.clip((r * self.grid).astype(np.int64), 0, self.grid - 1)
+        return (k * self.grid + i) * self.grid + j, inside
+
+    def _own_directions(self, n, rng):
+        """Directions of travel (3, n) as the light draws them and L / pdf (3, n) per photon."""
+        light = self.light
+        if isinstance(light, Sun):
+            return light._directions(n, rng), np.broadcast_to(light.li.astype(np.float64), (3, n))
+        if light.tables is None:
+            d = sampling.uniform_sphere(rng.random(n), rng.random(n))
+            return d, np.broadcast_to(light.radiance.astype(np.float64) * 4.0 * np.pi, (3, n))
+        toward, p = np.empty((3, n)), np.empty(n)
+        environment.draw_many(light.row, light.tables, rng.random((2, n)), toward, p)
+        weight = np.where(p > 0.0, 1.0 / np.maximum(p, 1e-300), 0.0)
+        return -toward, light.radiance_from(toward) * weight
+
+    def _own_density(self, d):
+        """The light's own density per steradian of directions of travel d (3, n)."""
+        light = self.light
+        if isinstance(light, Sun):
+            return np.full(d.shape[1], 1.0 / self.solid[0])
+        if light.tables is None:
+            return np.full(d.shape[1], 1.0 / (4.0 * np.pi))
+        out = np.empty(d.shape[1])
+        environment.density_of(light.row, light.tables, np.ascontiguousarray(-d), out)
+        return out
+
+    def emit(self, n, rng, learned=None, ids=False):
+        """n photons, from the learned cells (Learned) in the mixture, or as the light emits without one;
+        with ids, also each photon's cell (n,) int32."""
+        eps = 1.0 if learned is None else DEFENSIVE
+        own = rng.random(n) < eps
+        d = np.empty((3, n))
+        x = np.empty((3, n))
+        # the light's own photons: a direction, then a point on the disk the scene casts across it
+        a = np.flatnonzero(own)
+        da, _ = self._own_directions(len(a), rng)
+        d[:, a] = da
+        if len(a):
+            xy = sampling.uniform_disk(rng.random(len(a)), rng.random(len(a))) * self.radius
+            t, b = sampling.orthonormal_basis(da)
+            x[:, a] = self.center[:, None] + xy[0] * t + xy[1] * b
+        # the learned photons: a cell, a direction in its bin, a point in it
+        c = np.flatnonzero(~own)
+        if len(c):
+            cell = _pick(learned.p, rng.random(len(c)))
+            k, rest = cell // (self.grid * self.grid), cell % (self.grid * self.grid)
+            i, j = rest // self.grid, rest % self.grid
+            if self.bands is None:
+                d[:, c] = self._own_directions(len(c), rng)[0]
+            else:
+                d[:, c] = _in_band(k, rng.random((2, len(c))), *self.bands)
+            s = (i + rng.random(len(c))) / self.grid - 0.5
+            r = (j + rng.random(len(c))) / self.grid - 0.5
+            x[:, c] = self.center[:, None] + 2.0 * self.half[k] * (s * self.t[:, k] + r * self.b[:, k])
+        # every photon's point on its bin's plane through the centre, along its direction
+        k = self._bin(d)
+        axis = self.axes[:, k]
+        cos = (d * axis).sum(axis=0)
+        rel = x - self.center[:, None]
+        x_plane = x - ((rel * axis).sum(axis=0) / cos) * d
+        cell, inside = self._cell_each(k, x_plane)
+        # the mixture's density per steradian and unit area of the bin's plane
+        rel = x_plane - self.center[:, None]
+        across = rel - (rel * d).sum(axis=0) * d
+        in_disk = (across * across).sum(axis=0) <= self.radius ** 2 * (1.0 + 1e-9)
+        density = eps * self._own_density(d) * np.where(in_disk, cos / (np.pi * self.radius ** 2), 0.0)
+        if learned is not None:
+            area = (2.0 * self.half[k] / self.grid) ** 2
+            density = density + (1.0 - eps) * np.where(inside, learned.p[cell], 0.0) / (self.solid[k] * area)
+        radiance = self._radiance(d)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            power = np.where(density > 0.0, radiance * cos / (n * density), 0.0)
+        back = (rel * d).sum(axis=0) + 1.01 * self.radius
+        photons = Photons(np.array(x_plane - back * d, np.float32), np.array(d, np.float32),
+                          np.array(power, np.float32))
+        return (photons, cell.astype(np.int32)) if ids else photons
+
+    def _cell_each(self, k, x):
+        cell = np.empty(x.shape[1], np.int64)
+        inside = np.empty(x.shape[1], bool)
+        for b in np.unique(k):
+            at = np.flatnonzero(k == b)
+            cell[at], inside[at] = self._cell(b, x[:, at])
+        return cell, inside
+
+    def _radiance(self, d):
+        light = self.light
+        if isinstance(light, Sun):
+            return np.broadcast_to(light.li.astype(np.float64) / self.solid[0], d.shape)
+        return light.radiance_from(-d)
+
+    def acc_shape(self):
+        return (self.axes.shape[1], self.grid, self.grid)
+
+
+class PointAim:
+    """A point or spot light's photons by cells of direction."""
+
+    def __init__(self, light):
+        self.light = light
+        self.bands = (POINT_BANDS, POINT_SLICES)
+        self.learned = None
+
+    @staticmethod
+    def suits(light):
+        """A point light, or a spot whose frame is a rotation (a spot scaled unevenly has a stretched cone)."""
+        if isinstance(light, Spot):
+            m = light.local_from_world.astype(np.float64)
+            return bool(np.allclose(m @ m.T, np.eye(3), atol=1e-4))
+        return isinstance(light, Point)
+
+    @property
+    def cells(self):
+        return self.bands[0] * self.bands[1]
+
+    def acc_shape(self):
+        return self.bands
+
+    def _solid(self):
+        """The solid angle a spot's cone weighs (Spot.power / its intensity)."""
+        cos_half = np.cos(0.5 * self.light.spot_size)
+        return 2.0 * np.pi * (1.0 - cos_half - 0.5 * (1.0 - cos_half) * self.light.spot_blend)
+
+    def _profile(self, d):
+        """The light's intensity factor (n,) along directions d (3, n): the spot's cone, else 1."""
+        light = self.light
+        if isinstance(light, Spot):
+            return light.cone(np.array(d, np.float32) + light.position).astype(np.float64)
+        return np.ones(d.shape[1])
+
+    def _own(self, n, rng):
+        """Directions (3, n) as the light emits them and their density per steradian."""
+        light = self.light
+        if isinstance(light, Spot):
+            d = light.emit(n, rng).directions.astype(np.float64)
+            return d, self._profile(d) / self._solid()
+        return sampling.uniform_sphere(rng.random(n), rng.random(n)), np.full(n, 1.0 / (4.0 * np.pi))
+
+    def emit(self, n, rng, learned=None, ids=False):
+        light = self.light
+        eps = 1.0 if learned is None else DEFENSIVE
+        own = rng.random(n) < eps
+        d = np.empty((3, n))
+        a = np.flatnonzero(own)
+        d[:, a] = self._own(len(a), rng)[0]
+        c = np.flatnonzero(~own)
+        if len(c):
+            d[:, c] = _in_band(_pick(learned.p, rng.random(len(c))), rng.random((2, len(c))), *self.bands)
+        cell = _bands(d, *self.bands)
+        profile = self._profile(d)
+        if isinstance(light, Spot):
+            own_density = profile / self._solid()
+        else:
+            own_density = np.full(n, 1.0 / (4.0 * np.pi))
+        density = eps * own_density
+        if learned is not None:
+            density = density + (1.0 - eps) * learned.p[cell] * (self.cells / (4.0 * np.pi))
+        intensity = light.intensity.astype(np.float64)
+        origins = np.broadcast_to(light.position.astype(np.float64), (3, n))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            weight = np.where(density > 0.0, profile / (n * density), 0.0)
+        if isinstance(light, Point) and light.radius > 0.0:
+            # from the light's surface (radiance I / (pi r^2), cosine directions): a point drawn uniformly on
+            # the half of the sphere facing the photon's way (density 1 / (2 pi r^2)) carries 2 cos times
+            # what one from the centre would, since that half's projected area is pi r^2
+            normal = sampling.uniform_sphere(rng.random(n), rng.random(n))
+            normal = np.where((normal * d).sum(axis=0) < 0.0, -normal, normal)
+            origins = light.position.astype(np.float64) + light.radius * normal
+            weight = weight * 2.0 * (normal * d).sum(axis=0)
+        photons = Photons(np.array(origins, np.float32), np.array(d, np.float32),
+                          np.array(intensity * weight, np.float32))
+        return (photons, cell.astype(np.int32)) if ids else photons
+
+
+def aim_for(light):
+    if SkyAim.suits(light):
+        return SkyAim(light)
+    if PointAim.suits(light):
+        return PointAim(light)
+    return None
+
+
+# A photon landing where the importance has no mark is stored with this probability, its power divided by
+# it: a place the camera paths missed still reads right in expectation, at a small cost in photons.
+STORE_ELSEWHERE = 1.0 / 16.0
+
+
+@dataclass
+class Focus:
+    """What the photon passes take from the importance: where to store (`importance`), how each light aims
+    (`aims`, per light: SkyAim, PointAim or None), how the global map's photons are shared among the lights
+    (`weights`), and what the pilot found (`seen_flux` per light, `pilot_photons`)."""
+
+    importance: object
+    aims: list
+    weights: list
+    seen_flux: list
+    pilot_photons: int = 0
+
+    def storing(self, caustic=False):
+        """store(points, normals, rng) -> (k,) factor for the photons landing there: 1 where the maps are
+        read, 1 / STORE_ELSEWHERE for those kept elsewhere by roulette, 0 for the rest."""
+        importance = self.importance
+
+        def store(points, normals, rng):
+            seen = importance.test(points, normals, caustic)
+            kept = ~seen & (rng.random(len(seen)) < STORE_ELSEWHERE)
+            return np.where(seen, 1.0, np.where(kept, 1.0 / STORE_ELSEWHERE, 0.0)).astype(np.float32)
+        return store
+
+    def describe(self):
+        aimed = sum(1 for a in self.aims if a is not None and a.learned is not None)
+        return (f"aiming: {self.pilot_photons:,} pilot photons; {aimed} of {len(self.aims)} light(s) aim at what "
+                "is seen")
+
+
+def _credit(importance, points, flux):
+    """(n,) what each pilot photon stored at points (3, n) with luminous power flux (n,) earns its emission
+    cell: a share of the photons its grid cell should have.
+
+    Estimates of k photons err least over the image, for a given number of photons, where the photons'
+    density goes as (R E^2)^(1/3), R the density of reads (the camera paths' landings) and E the
+    irradiance: an estimate's bias goes as E times its area (k / density) squared, and is met R times.
+    A cell's photons, as the pilot's stored power there gives E, are that share; each of the pilot's
+    photons in it earns an equal part of it.
+    """
+    cells = importance.cells_of(points)
+    inside = cells >= 0
+    out = np.zeros(len(flux))
+    if not np.any(inside):
+        return out
+    key, index, count = np.unique(cells[inside], return_inverse=True, return_counts=True)
+    power = np.bincount(index, weights=flux[inside])
+    reads = importance.reads.ravel()[key].astype(np.float64) if importance.reads is not None else np.ones(len(key))
+    want = np.cbrt(reads * power * power)
+    out[inside] = (want / count)[index]
+    return out
+
+
+def focus(scene, geometry, lights, settings, importance):
+    """The Focus of a render: the pilot photons of every light, traced once, teach the aims and the split."""
+    from .photons import GLOBAL, MAX_PHOTON_BOUNCES, trace
+    aims, seen_flux, pilot = [], [], 0
+    where = lambda points, normals, rng: importance.test(points, normals).astype(np.float32)
+    for index, light in enumerate(lights):
+        rng = sampling.rng(settings.seed, sampling.STREAM_PILOT, index)
+        aim = aim_for(light)
+        if aim is not None:
+            photons, cells = aim.emit(PILOT_PHOTONS, rng, ids=True)
+        else:
+            photons, cells = light.emit(PILOT_PHOTONS, rng), np.zeros(PILOT_PHOTONS, np.int32)
+        pilot += PILOT_PHOTONS
+        stored, _, _ = trace(GLOBAL, scene, geometry, MAX_PHOTON_BOUNCES, photons.origins, photons.directions,
+                             photons.power, rng, where=where, ids=cells)
+        flux = _luminance(stored[1].T.astype(np.float64))
+        seen_flux.append(float(flux.sum()))
+        if aim is not None:
+            acc = np.bincount(stored[5], weights=_credit(importance, stored[0], flux), minlength=aim.cells)
+            aim.learned = _learn(acc[:aim.cells].reshape(aim.acc_shape()))
+        aims.append(aim)
+    power = np.array([float(np.mean(light.power())) for light in lights])
+    seen = np.array(seen_flux)
+    if seen.sum() > 0.0 and power.sum() > 0.0:
+        weights = seen + SHARE_FLOOR * power * (seen.sum() / power.sum())
+    else:
+        weights = power
+    return Focus(importance, aims, list(weights), seen_flux, pilot)
