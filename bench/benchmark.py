@@ -122,6 +122,7 @@ SCENES = {
     "metal_ring": f"caustic ring ({RING_SUN_ANGLE:g} degree sun)",
     "metal_ring_sharp": f"caustic ring ({SHARP_SUN_ANGLE:g} degree sun)",
     "furnace": "white furnace (closed sphere, albedo 0.8)",
+    "window_room": "room lit through a window (sun and sky)",
 }
 
 

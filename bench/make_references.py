@@ -27,7 +27,8 @@ import benchmark  # noqa: E402  (sets up the import paths)
 # Samples per reference. The caustic ring's light reaches the floor through the mirror
 # with a small probability per path, so it needs the most; under the sharp sun, 25 times smaller in
 # solid angle, most of all.
-SAMPLES = {"cornell_box": 32768, "cornell_spheres": 16384, "metal_ring": 16384, "metal_ring_sharp": 65536}
+SAMPLES = {"cornell_box": 32768, "cornell_spheres": 16384, "metal_ring": 16384, "metal_ring_sharp": 65536,
+           "window_room": 32768}
 SEEDS = (1001, 2002)
 
 

@@ -18,6 +18,8 @@ glass_under_sky.blend  the same objects under Blender's Sky Texture: the sky ren
                        image by Cycles at export, its sun disc a sun light of its own.
 compositing.blend      the glass and mirror spheres box, small, whose compositor
                        recombines the passes: caustics boosted, indirect light tinted.
+window_room.blend      a closed room on a wide ground, lit through one window by a low
+                       sun and a blue sky: the light comes from far outside what is seen.
 
 The scene functions are also used by the tests, which build the same scenes
 in memory.
@@ -37,6 +39,8 @@ for _path in (ROOT, HERE):
         sys.path.insert(0, _path)
 from photon_engine.blender import compat  # noqa: E402  (the engine's Blender version differences)
 from scene_data import CORNELL_BOXES, CORNELL_WALLS, COLORS  # noqa: E402  (what the core's tests share)
+from scene_data import (ROOM_BLOCKS, ROOM_CAMERA, ROOM_COLORS, ROOM_GROUND, ROOM_SKY,  # noqa: E402
+                        ROOM_SUN)
 
 
 def reset():
@@ -479,9 +483,35 @@ def compositing(resolution=128, light_power=40.0):
     return scene
 
 
+def window_room(resolution=512):
+    """A room of thick walls lit through one window by a low sun and the sky (scene_data.ROOM_*)."""
+    from mathutils import Vector
+    scene = reset()
+    scene.name = "Window Room"
+    materials = {name: diffuse_material(name, color) for name, color in ROOM_COLORS.items()}
+    for name, (size, location, rotation, material) in ROOM_BLOCKS.items():
+        box_object(name, size, location, math.radians(rotation), materials[material], scene)
+    half, z, material = 0.5 * ROOM_GROUND[0], ROOM_GROUND[1], ROOM_GROUND[2]
+    mesh_object("Ground", [(-half, -half, z), (half, -half, z), (half, half, z), (-half, half, z)],
+                [(0, 1, 2, 3)], materials[material], scene)
+    sun_data = bpy.data.lights.new("Sun", "SUN")
+    sun_data.energy = ROOM_SUN["strength"]
+    sun_data.angle = math.radians(ROOM_SUN["angle"])
+    sun = bpy.data.objects.new("Sun", sun_data)
+    sun.rotation_euler = (math.radians(90.0 - ROOM_SUN["elevation"]), 0.0, math.radians(ROOM_SUN["azimuth"]))
+    scene.collection.objects.link(sun)
+    eye, target = Vector(ROOM_CAMERA["eye"]), Vector(ROOM_CAMERA["target"])
+    rotation = (target - eye).to_track_quat("-Z", "Y").to_euler()
+    add_camera(scene, eye, rotation, lens=ROOM_CAMERA["lens"])
+    finish(scene, resolution)
+    _, tree, background = background_world(scene, "Sky", ROOM_SKY[1])
+    background.inputs["Color"].default_value = (*ROOM_SKY[0], 1.0)
+    return scene
+
+
 SAMPLES = {"cornell_box": cornell_box, "cornell_spheres": cornell_spheres, "metal_ring": metal_ring,
            "depth_of_field": depth_of_field, "textured_box": textured_box, "glass_in_hdri": glass_in_hdri,
-           "glass_under_sky": glass_under_sky, "compositing": compositing}
+           "glass_under_sky": glass_under_sky, "compositing": compositing, "window_room": window_room}
 
 
 def save(path):

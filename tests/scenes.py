@@ -106,6 +106,28 @@ def cornell_box(scale=1.0, offset=(0.0, 0.0, 0.0), width=32, height=32, light_po
     return b.build(camera=Camera(to_world, proj, width, height), lights=[light], rebase=rebase)
 
 
+def window_room(width=48, height=48):
+    """The window room sample (sample_blends/scene_data.ROOM_*) as a core scene: a closed room of thick walls
+    on a wide ground, lit through one window by a low sun and a constant sky."""
+    from photon_engine.core import SunLight
+    from scene_data import (ROOM_BLOCKS, ROOM_CAMERA, ROOM_COLORS, ROOM_GROUND, ROOM_SKY, ROOM_SUN,
+                            sun_direction)
+    b = SceneBuilder()
+    materials = {name: b.material(name, diffuse=color) for name, color in ROOM_COLORS.items()}
+    for name, (size, location, rotation, material) in ROOM_BLOCKS.items():
+        v, f = box_mesh(size, location, np.radians(rotation))
+        b.add_mesh(name, v, f, material=materials[material])
+    v, f = quad(0.5 * ROOM_GROUND[0], ROOM_GROUND[1])
+    b.add_mesh("Ground", v, f, material=materials[ROOM_GROUND[2]])
+    sun = SunLight("Sun", np.array(sun_direction(ROOM_SUN["elevation"], ROOM_SUN["azimuth"])),
+                   np.full(3, ROOM_SUN["strength"]), np.radians(ROOM_SUN["angle"]))
+    # Blender's lens on a 36 mm sensor (sensor fit: the wider side)
+    to_world = look_at(ROOM_CAMERA["eye"], ROOM_CAMERA["target"])
+    proj = perspective(2.0 * np.arctan(18.0 / ROOM_CAMERA["lens"]), width, height)
+    return b.build(camera=Camera(to_world, proj, width, height), lights=[sun],
+                   world=np.asarray(ROOM_SKY[0]) * ROOM_SKY[1])
+
+
 def block_means(image, size):
     """Means over size x size blocks of an (h, w, c) image: (h / size, w / size, c)."""
     h, w = image.shape[:2]
