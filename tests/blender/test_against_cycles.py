@@ -215,3 +215,16 @@ def test_glass_and_mirror_spheres_terms_match_cycles_passes(bpy, tmp_path):
         assert theirs.mean() > 1e-3, name
         np.testing.assert_allclose(ours.mean(axis=(0, 1)), theirs.mean(axis=(0, 1)), rtol=0.05, err_msg=name)
     assert o["Caustics"].mean() > 0.01 * o["Combined"][..., :3].mean()   # the caustic map did contribute
+
+
+def test_window_room_combined_matches_cycles(bpy, tmp_path):
+    """A room lit through a window by a low sun and the sky, on a ground 30 m wide: the photons are aimed
+    through the window and kept where the camera and its final gather look, and the image is Cycles'."""
+    from photon_engine.blender import engine
+    scene = make_samples.window_room(resolution=96)
+    combined = combined_blocks(bpy, scene, tmp_path, cycles_samples=512)
+    assert_combined_matches(combined)
+    notes = engine.LAST_RENDER[(scene.name, scene.view_layers[0].name)]["notes"]
+    assert any(line.startswith("importance:") for line in notes)
+    stats = engine.LAST_RENDER[(scene.name, scene.view_layers[0].name)]["stats"]
+    assert stats["global_stored_seen"] >= 0.9 * stats["global_stored"]

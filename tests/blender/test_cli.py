@@ -57,6 +57,47 @@ def test_an_animation_writes_every_frame_traces_photons_once_and_shows_progress(
     assert quiet.returncode == 0 and "%" not in quiet.stderr
 
 
+def _moving_camera_file(bpy, path):
+    """The Cornell box sample, small, its camera moving from frame 1 to frame 3; saved at path."""
+    import make_samples
+    scene = make_samples.cornell_box(resolution=32)
+    camera = scene.camera
+    scene.frame_start, scene.frame_end = 1, 3
+    camera.keyframe_insert("location", frame=1)
+    camera.location.x += 0.6
+    camera.keyframe_insert("location", frame=3)
+    scene.photon_map.global_photons, scene.photon_map.caustic_photons = 5000, 0
+    scene.photon_map.samples = 1
+    make_samples.save(str(path))
+    return scene
+
+
+def test_a_moving_cameras_frames_share_photons_placed_for_all_of_them(bpy, tmp_path):
+    _moving_camera_file(bpy, tmp_path / "moving.blend")
+    result = run_cli("render", str(tmp_path / "moving.blend"), "-o", str(tmp_path / "f_#"), "-a")
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.count("Photon Map: global map: 5,000 photons emitted") == 1
+    assert result.stdout.count("photon maps reused from memory") == 2
+    assert result.stdout.count("camera paths from 3 view(s)") == 3
+    # Photons Where Seen off: the maps follow no camera, and are traced once too
+    off = run_cli("render", str(tmp_path / "moving.blend"), "-o", str(tmp_path / "g_#"), "-a",
+                  "--set", "photon_map.importance=False")
+    assert off.returncode == 0, off.stderr
+    assert off.stdout.count("Photon Map: global map: 5,000 photons emitted") == 1 and "camera paths" not in off.stdout
+
+
+def test_an_animation_blender_renders_in_the_background_places_photons_for_every_frame(bpy, tmp_path):
+    from photon_engine.blender import engine
+    scene = _moving_camera_file(bpy, tmp_path / "moving.blend")
+    scene.render.filepath = str(tmp_path / "anim_")
+    bpy.ops.render.render(animation=True, scene=scene.name)
+    record = engine.LAST_RENDER[(scene.name, scene.view_layers[0].name)]
+    seen = [line for line in record["notes"] if line.startswith("importance:")]
+    assert seen and "from 3 view(s)" in seen[0], record["notes"]
+    # the last frame read the first frame's maps
+    assert record["stats"]["maps_source"] == "memory", record["notes"]
+
+
 def test_bad_frame_options_are_refused_before_any_work(tmp_path):
     only_start = run_cli("render", SAMPLE, "-o", str(tmp_path / "x"), "-s", "3")
     assert only_start.returncode == 2 and "--animation" in only_start.stderr

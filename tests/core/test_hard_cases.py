@@ -36,6 +36,9 @@ from photon_engine.core.camera import look_at, orthographic, perspective
 from scenes import assert_alike, block_means, box_mesh, cornell_box, icosphere, plane_scene, quad
 
 FAST = Settings(samples=4, global_photons=20_000, caustic_photons=20_000, final_gather_rays=2)
+# Where two scenes differ only in rounding (a mesh wound the other way): without aiming, whose learned
+# distribution would shift every photon when one pilot photon lands a rounding apart.
+PLAIN = replace(FAST, importance=False)
 
 
 def assert_finite(out):
@@ -159,7 +162,7 @@ def test_a_plane_seen_from_behind_looks_like_its_front():
     lamp = [PointLight("Lamp", np.array([1.0, 0.5, 3.0]), np.full(3, 100.0))]
     front = plane_scene(lamp, width=32, height=32)
     back = replace(front, triangles=front.triangles[:, ::-1].copy(), corner_normals=-front.corner_normals)
-    a, b = render(front, FAST), render(back, FAST)
+    a, b = render(front, PLAIN), render(back, PLAIN)
     assert_finite(b)
     for name, image in light_passes(b).items():
         # the same photons, rounded differently in the other vertex order
@@ -184,7 +187,7 @@ def test_a_closed_box_with_flipped_normals_renders_as_with_outward_ones(flip):
         camera = Camera(look_at((2.5, -3.0, 2.5), (0.0, 0.0, 0.4)), perspective(np.radians(50), 32, 32), 32, 32)
         return b.build(camera=camera, lights=[PointLight("Lamp", np.array([1.0, -1.0, 3.0]), np.full(3, 100.0))],
                        rebase=False)
-    out, reference = render(scene(True), FAST), render(scene(False), FAST)
+    out, reference = render(scene(True), PLAIN), render(scene(False), PLAIN)
     assert_finite(out)
     for name, image in light_passes(out).items():
         np.testing.assert_allclose(block_means(image, 8), block_means(light_passes(reference)[name], 8),
@@ -252,17 +255,19 @@ def test_photons_of_a_light_inside_a_box_are_stored_only_inside():
         assert np.count_nonzero(towards.sum(axis=0) <= 0.0) == 0, seed
 
 
-def test_a_closed_room_on_sunlit_ground_is_black_inside():
+@pytest.mark.parametrize("where_seen", [False, True])
+def test_a_closed_room_on_sunlit_ground_is_black_inside(where_seen):
     """A 4 m room standing on a sunlit ground: the ground's photons (an estimate's radius about 0.5 m)
-    once lit a band a metre wide along the inside of its walls."""
+    once lit a band a metre wide along the inside of its walls. (With the importance, photons on the
+    ground are kept only now and then, at sixteen times their power: none may light the room either.)"""
     b = SceneBuilder()
     b.add_mesh("Ground", *quad(20.0), material=b.material("Ground", diffuse=(0.5,) * 3))
     b.add_mesh("Room", *box_mesh((4.0, 4.0, 3.0)), material=b.material("Wall", diffuse=(0.7,) * 3))
     camera = Camera(look_at((0.0, -1.5, 1.5), (0.5, 2.0, 0.2)), perspective(np.radians(80), 32, 24), 32, 24)
     out = render(b.build(camera=camera, lights=[SunLight("Sun", np.array([0.3, 0.5, -0.8]), np.full(3, 5.0))]),
-                 replace(FAST, global_photons=200_000))
+                 replace(FAST, global_photons=200_000, importance=where_seen))
     assert_finite(out)
-    assert out.stats["global_stored"] > 100_000
+    assert out.stats["global_stored"] > (5_000 if where_seen else 100_000)
     for name, image in light_passes(out).items():
         assert np.all(image == 0.0), name
 
@@ -365,19 +370,21 @@ def test_an_empty_scene_renders_its_world_or_black():
     np.testing.assert_allclose(lit.passes["Combined"][..., :3], lit.passes["Emission"], rtol=1e-6)
 
 
+@pytest.mark.parametrize("where_seen", [False, True])
 @pytest.mark.parametrize("height", [0.0, 0.3])
-def test_a_camera_inside_a_closed_box_lit_from_outside_sees_black(height):
+def test_a_camera_inside_a_closed_box_lit_from_outside_sees_black(height, where_seen):
     """A closed box standing on the lit floor, or floating over it. (The floor inside the standing box
-    read the bins of the lit floor outside, across the wall: light leaked in at its foot.)"""
+    read the bins of the lit floor outside, across the wall: light leaked in at its foot.) With the
+    importance, the photons outside are kept now and then, at sixteen times their power."""
     b = SceneBuilder()
     b.add_mesh("Floor", *quad(5.0))
     b.add_mesh("Box", *box_mesh((2.0, 2.0, 2.0), (0.0, 0.0, height), 0.2))
     camera = Camera(look_at((0.0, -0.5, 1.0 + height), (0.0, 0.8, 0.6 + height)), perspective(np.radians(80), 32, 32),
                     32, 32)
     out = render(b.build(camera=camera, lights=[PointLight("Lamp", np.array([2.0, -2.0, 3.0]), np.full(3, 300.0))],
-                         world=(0.0, 0.0, 0.0), rebase=False), FAST)
+                         world=(0.0, 0.0, 0.0), rebase=False), replace(FAST, importance=where_seen))
     assert_finite(out)
-    assert out.stats["global_stored"] > 1000    # the outside is lit
+    assert out.stats["global_stored"] > (100 if where_seen else 1000)    # the outside is lit
     for name, image in light_passes(out).items():
         assert np.all(image == 0.0), name
     assert np.all(out.passes["Albedo"] > 0.0)   # it sees the box's inside
@@ -527,7 +534,9 @@ def test_ten_million_photons_take_memory_for_the_stored_ones_only():
     b.add_mesh("Patch", *quad(0.5), material=b.material("Patch", diffuse=(0.5,) * 3))
     camera = Camera(look_at((0, 0, 5), (0, 0, 0), up=(0, 1, 0)), orthographic(1.2, 8, 8), 8, 8, orthographic=True)
     scene = b.build(camera=camera, lights=[PointLight("Lamp", np.array([0, 0, 1.0]), np.full(3, 100.0))])
-    settings = Settings(samples=1, global_photons=10_000_000, caustic_photons=0, final_gather_rays=0, global_gather=20)
+    # (without the importance: the lamp would aim its photons at the patch, and keep them all)
+    settings = Settings(samples=1, global_photons=10_000_000, caustic_photons=0, final_gather_rays=0, global_gather=20,
+                        importance=False)
     render(scene, replace(settings, global_photons=100_000))     # first-call allocations out of the way
     out, peak = traced_peak(scene, settings)
     assert_finite(out)

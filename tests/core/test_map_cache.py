@@ -12,7 +12,9 @@ from photon_engine.core.camera import look_at, perspective
 from photon_engine.core.map_cache import MapCache, file_for, maps_key
 from scenes import icosphere, quad
 
-SETTINGS = Settings(global_photons=20_000, caustic_photons=20_000, samples=2, final_gather_rays=2)
+# Without the importance, the maps do not depend on the camera (with it they do, through it alone:
+# tests/core/test_importance.py).
+SETTINGS = Settings(global_photons=20_000, caustic_photons=20_000, samples=2, final_gather_rays=2, importance=False)
 
 
 def camera(eye, size=24):

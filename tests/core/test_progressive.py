@@ -52,9 +52,12 @@ def test_the_shrinking_radius_follows_knaus_and_zwicker():
 @pytest.mark.slow
 def test_passes_converge_where_more_photons_in_one_pass_do_not():
     scene, exact = lamp_over_floor()
-    one = render(scene, Settings(passes=1, global_photons=800_000, **MAP_ONLY))
-    sixteen = render(scene, Settings(passes=16, global_photons=50_000, **MAP_ONLY))
-    many = render(scene, Settings(passes=64, global_photons=50_000, **MAP_ONLY))
+    # the schedule's own rate, with photons over the whole floor (aimed at what is seen, the three read
+    # 0.138, 0.041 and 0.027: 16 passes gain more, 64 no more)
+    plain = dict(MAP_ONLY, importance=False)
+    one = render(scene, Settings(passes=1, global_photons=800_000, **plain))
+    sixteen = render(scene, Settings(passes=16, global_photons=50_000, **plain))
+    many = render(scene, Settings(passes=64, global_photons=50_000, **plain))
     errors = [relative_rmse(out.passes["Photon Map"][..., 0], exact) for out in (one, sixteen, many)]
     # the same 800,000 photons in 16 passes: less than half the error (one map's blur under the lamp and
     # the cells of its precomputed irradiance are what is left of one pass's)
@@ -183,7 +186,8 @@ def test_photon_passes_are_kept_across_renders_that_move_only_the_camera():
     from photon_engine.core import Camera
     from photon_engine.core.camera import look_at, orthographic
     scene, _ = lamp_over_floor()
-    settings = Settings(passes=3, global_photons=20_000, **MAP_ONLY)
+    # (without the importance: with it, the photons follow the camera, as the maps' key does)
+    settings = Settings(passes=3, global_photons=20_000, importance=False, **MAP_ONLY)
     cache = MapCache()
     first = render(scene, settings, map_cache=cache)
     assert first.stats["maps_source"] == "traced" and len(cache) == 3
