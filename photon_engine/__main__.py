@@ -146,7 +146,7 @@ def render(args):
     import bpy
 
     from . import register
-    from .blender import compat, engine
+    from .blender import compat, engine, export
 
     blend = os.path.abspath(args.blend)
     if not os.path.isfile(blend):
@@ -193,6 +193,9 @@ def render(args):
         return not INTERRUPTED
 
     engine.progress_listeners.append(listener)
+    if len(frames) > 1 and scene.photon_map.importance:
+        # photons are placed for every frame's camera, so that the frames share one set of maps
+        engine.animation_views[scene.name] = export.animation_views(scene, frames)
     try:
         for number, frame in enumerate(frames, 1):
             out = frame_path(output, frame, args.animation)
@@ -227,6 +230,7 @@ def render(args):
                               CANCELLED)
     finally:
         engine.progress_listeners.remove(listener)
+        engine.animation_views.pop(scene.name, None)
 
 
 def _passes_kept(scene):

@@ -30,6 +30,14 @@ LAST_RENDER = {}
 # returning False cancels the render (the command line's bar and Ctrl+C).
 progress_listeners = []
 
+# The cameras of every frame of an animation being rendered, by scene name: {frame: core Camera}. Photons
+# are stored where any of them sees (Photons Where Seen), so that the frames share one set of photon maps.
+# The command line fills animation_views before its frames (and empties it after); an animation Blender
+# renders in the background (blender -b file.blend -a) fills _job_views at its first frame, emptied when
+# the next render job starts.
+animation_views = {}
+_job_views = {}
+
 
 def map_cache():
     global _map_cache
@@ -103,7 +111,9 @@ def render_frame(engine, depsgraph):
         started = time.perf_counter()
         engine.update_stats("", "Exporting scene")
         # (a material preview bakes nothing: it runs in a thread of its own, on data of its own)
-        core_scene, warnings = export.scene_from_depsgraph(depsgraph, bake=not engine.is_preview)
+        views, view_notes = _views_of_frames(engine, scene)
+        core_scene, warnings = export.scene_from_depsgraph(depsgraph, bake=not engine.is_preview, views=views)
+        warnings = warnings + view_notes
         if engine.is_preview:
             settings, cache, directory = properties.preview_settings(scene), None, None
         else:
@@ -160,6 +170,34 @@ def render_frame(engine, depsgraph):
         engine.end_result(result, cancel=False)
         if not engine.is_preview:
             LAST_RENDER[(scene.name, depsgraph.view_layer.name)] = record
+
+
+def _views_of_frames(engine, scene):
+    """(the cameras of the animation's other frames, notes): none for a still or a preview, or with
+    Photons Where Seen off."""
+    if engine.is_preview or not scene.photon_map.importance:
+        return (), []
+    views = animation_views.get(scene.name) or _job_views.get(scene.name)
+    if views is None and engine.is_animation:
+        if not bpy.app.background:
+            # frames can be evaluated only on the main thread, and Blender renders an animation in a job
+            return (), ["Photons Where Seen: an animation rendered from the interface places each frame's "
+                        "photons for that frame's camera, so a moving camera traces them again each frame; "
+                        "render it from the command line (python -m photon_engine render -a, or blender -b "
+                        "-a) to trace them once for all frames"]
+        frames = range(scene.frame_start, scene.frame_end + 1, max(1, scene.frame_step))
+        from . import export
+        views = _job_views[scene.name] = export.animation_views(scene, frames)
+    if not views:
+        return (), []
+    # every frame's camera, in frame order whichever frame this is (the maps' key depends on them)
+    return tuple(camera for frame, camera in sorted(views.items())), []
+
+
+@bpy.app.handlers.persistent
+def forget_animation(*args):
+    """A render job starts: the frames' cameras of an earlier animation are of no further use."""
+    _job_views.clear()
 
 
 def write_passes(result, passes):

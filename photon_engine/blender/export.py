@@ -28,9 +28,10 @@ def render_size(scene):
     return max(1, int(r.resolution_x * scale)), max(1, int(r.resolution_y * scale))
 
 
-def scene_from_depsgraph(depsgraph, bake=True):
+def scene_from_depsgraph(depsgraph, bake=True, views=()):
     """(core Scene, warnings) for what the depsgraph renders; bake: whether inputs that need Cycles to bake
-    them are baked (at the scene's Bake Resolution)."""
+    them are baked (at the scene's Bake Resolution); views: the cameras of all the frames rendered with the
+    same photon maps (animation_views), in world space."""
     images = Reading()  # images read once however many materials use them
     # Inputs that need Cycles to bake them are baked first, from the original objects and materials, before
     # anything evaluated is read: a bake changes a material's nodes for a moment, and Blender evaluates
@@ -84,7 +85,7 @@ def scene_from_depsgraph(depsgraph, bake=True):
             lights.append(SunLight(f"{scene.world.name} (sun disc)", -np.asarray(toward, np.float64),
                                    np.asarray(irradiance, np.float64), float(size), camera_visible=True))
     built = builder.build(camera=camera, lights=lights, world=world, film_transparent=scene.render.film_transparent,
-                          environment=environment)
+                          environment=environment, views=tuple(views))
     # a material read once per object says the same things for each: once is enough
     return built, list(dict.fromkeys(warnings))
 
@@ -378,6 +379,24 @@ def light_record(obj, matrix, warnings):
 
 
 # --- camera ------------------------------------------------------------------------
+
+def animation_views(scene, frames):
+    """{frame: core Camera} of the scene's camera at each of `frames`, each frame evaluated in turn
+    (scene.frame_set, so on Blender's main thread only); the scene is left at the frame it was at. A frame
+    without a camera is left out."""
+    import bpy
+    current, subframe = scene.frame_current, scene.frame_subframe
+    views = {}
+    try:
+        for frame in frames:
+            scene.frame_set(int(frame))
+            record = camera_record(scene, bpy.context.evaluated_depsgraph_get(), [])
+            if record is not None:
+                views[int(frame)] = record
+    finally:
+        scene.frame_set(current, subframe=subframe)
+    return views
+
 
 def camera_record(scene, depsgraph, warnings):
     if scene.camera is None:

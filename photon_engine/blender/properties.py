@@ -31,10 +31,15 @@ class PhotonMapSettings(bpy.types.PropertyGroup):
         name="Caustic Gather", default=_D.caustic_gather, min=1, soft_max=1000,
         description="Nearest photons per estimate from the caustic map (a count: more is smoother, fewer is "
                     "sharper)")
+    importance: BoolProperty(
+        name="Photons Where Seen", default=_D.importance,
+        description="Find first, by paths from the camera, the surfaces it sees and those its final gather "
+                    "reaches: lights aim their photons there, and photons that land elsewhere are mostly not "
+                    "kept. Animations place them for every frame's camera. Off: photons cover the whole scene")
     max_radius: FloatProperty(
         name="Max Radius", default=_D.max_radius, min=0.0, soft_max=10.0, subtype="DISTANCE", unit="LENGTH",
-        description="Largest photon search radius, in scene units; 0 chooses a tenth of the scene's "
-                    "bounding sphere radius")
+        description="Largest photon search radius, in scene units; 0 chooses a tenth of the radius of what "
+                    "the camera sees (with Photons Where Seen; else of the whole scene)")
     final_gather_rays: IntProperty(
         name="Final Gather Rays", default=_D.final_gather_rays, min=0, soft_max=1024,
         description="Rays per camera sample gathering indirect light from other surfaces (a count); 0 reads "

@@ -49,7 +49,7 @@ class RENDER_MT_photon_map_presets(bpy.types.Menu):
 
 class RENDER_PT_photon_map_photons(PhotonMapPanel, bpy.types.Panel):
     bl_label = "Photons"
-    props = ("global_photons", "caustic_photons")
+    props = ("global_photons", "caustic_photons", "importance")
 
     def draw_header_preset(self, context):
         self.layout.menu(RENDER_MT_photon_map_presets.__name__, text="Presets", icon="PRESET")
