@@ -5,6 +5,10 @@
 Each panel is linear radiance through the same exposure (the scene's Combined
 99.5th percentile maps to white) and the sRGB curve, so that the passes can be
 compared with each other and they add up to Combined.
+
+The window room is rendered at the default settings instead (a user's first
+render), and a second sheet, docs/window_room_where_seen.png, sets its
+Combined and Photon Map passes with Photons Where Seen off beside them on.
 """
 
 import argparse
@@ -33,7 +37,7 @@ def main():
     parser.add_argument("--samples", type=int, default=64)
     parser.add_argument("--scenes", nargs="+",
                         default=["cornell_box", "cornell_spheres", "metal_ring", "depth_of_field", "textured_box",
-                                 "glass_in_hdri", "glass_under_sky"])
+                                 "glass_in_hdri", "glass_under_sky", "window_room"])
     args = parser.parse_args()
 
     import bpy
@@ -49,23 +53,37 @@ def main():
     for name in args.scenes:
         scene = make_samples.SAMPLES[name](resolution=args.size)
         pm = scene.photon_map
-        pm.samples = args.samples
-        pm.global_photons, pm.caustic_photons, pm.final_gather_rays = 400_000, 400_000, 2
+        defaults = name == "window_room"
+        if not defaults:
+            pm.samples = args.samples
+            pm.global_photons, pm.caustic_photons, pm.final_gather_rays = 400_000, 400_000, 2
         passes = blend.render_passes(bpy, scene, os.path.join(tmp, f"{name}.exr"))
         white = float(np.percentile(passes["Combined"][..., :3], 99.5)) or 1.0
-        fig, axes = plt.subplots(1, len(PANELS), figsize=(2.4 * len(PANELS), 2.7))
-        for ax, panel in zip(axes, PANELS):
-            ax.imshow(srgb(passes[panel][..., :3] / white))
-            ax.set_title(panel, fontsize=10)
-            ax.axis("off")
-        fig.suptitle(f"{name}: {args.size} x {args.size}, {args.samples} samples, 400k + 400k photons, "
-                     "2 gather rays", fontsize=9)
-        fig.tight_layout()
-        path = os.path.join(HERE, f"{name}.png")
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
-        print("wrote", os.path.relpath(path, ROOT))
+        what = ("the default settings (16 samples, 200k photons, 4 gather rays, one pass)" if defaults else
+                f"{args.samples} samples, 400k + 400k photons, 2 gather rays")
+        sheet(plt, [(panel, passes[panel]) for panel in PANELS], white, f"{name}: {args.size} x {args.size}, {what}",
+              os.path.join(HERE, f"{name}.png"))
+        if defaults:
+            pm.importance = False
+            off = blend.render_passes(bpy, scene, os.path.join(tmp, f"{name}_off.exr"))
+            panels = [(f"{panel}, Photons Where Seen {state}", images[panel])
+                      for panel in ("Combined", "Photon Map") for images, state in ((off, "off"), (passes, "on"))]
+            sheet(plt, panels, white, f"{name}: the default settings, Photons Where Seen off and on",
+                  os.path.join(HERE, f"{name}_where_seen.png"))
 
+
+def sheet(plt, panels, white, title, path):
+    """A row of (title, image) panels through one exposure (white), written to path."""
+    fig, axes = plt.subplots(1, len(panels), figsize=(2.4 * len(panels), 2.7))
+    for ax, (label, image) in zip(axes, panels):
+        ax.imshow(srgb(image[..., :3] / white))
+        ax.set_title(label, fontsize=10 if len(label) < 12 else 7)
+        ax.axis("off")
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    print("wrote", os.path.relpath(path, ROOT))
 
 if __name__ == "__main__":
     main()
