@@ -32,8 +32,6 @@ def register():
     ui.register()
     if engine.forget_renders not in bpy.app.handlers.load_post:
         bpy.app.handlers.load_post.append(engine.forget_renders)
-    if engine.forget_animation not in bpy.app.handlers.render_init:
-        bpy.app.handlers.render_init.append(engine.forget_animation)
     compat.unregister_before_exit(unregister)
 
 
@@ -42,8 +40,6 @@ def unregister():
         return
     if engine.forget_renders in bpy.app.handlers.load_post:
         bpy.app.handlers.load_post.remove(engine.forget_renders)
-    if engine.forget_animation in bpy.app.handlers.render_init:
-        bpy.app.handlers.render_init.remove(engine.forget_animation)
     ui.unregister()
     bpy.utils.unregister_class(engine.PhotonMapEngine)
     properties.unregister()

@@ -33,8 +33,9 @@ progress_listeners = []
 # The cameras of every frame of an animation being rendered, by scene name: {frame: core Camera}. Photons
 # are stored where any of them sees (Photons Where Seen), so that the frames share one set of photon maps.
 # The command line fills animation_views before its frames (and empties it after); an animation Blender
-# renders in the background (blender -b file.blend -a) fills _job_views at its first frame, emptied when
-# the next render job starts.
+# renders in the background (blender -b file.blend -a, or -f N: a farm's task, whose maps then match the
+# other tasks') fills _job_views at its first frame, by scene and frame range, kept until another file is
+# opened.
 animation_views = {}
 _job_views = {}
 
@@ -53,6 +54,7 @@ def forget_renders(*args):
     if _map_cache is not None:
         _map_cache.clear()
     LAST_RENDER.clear()
+    _job_views.clear()
 
 
 class PhotonMapEngine(bpy.types.RenderEngine):
@@ -177,7 +179,8 @@ def _views_of_frames(engine, scene):
     Photons Where Seen off."""
     if engine.is_preview or not scene.photon_map.importance:
         return (), []
-    views = animation_views.get(scene.name) or _job_views.get(scene.name)
+    key = (scene.name, scene.frame_start, scene.frame_end, max(1, scene.frame_step))
+    views = animation_views.get(scene.name) or _job_views.get(key)
     if views is None and engine.is_animation:
         if not bpy.app.background:
             # frames can be evaluated only on the main thread, and Blender renders an animation in a job
@@ -187,17 +190,11 @@ def _views_of_frames(engine, scene):
                         "-a) to trace them once for all frames"]
         frames = range(scene.frame_start, scene.frame_end + 1, max(1, scene.frame_step))
         from . import export
-        views = _job_views[scene.name] = export.animation_views(scene, frames)
+        views = _job_views[key] = export.animation_views(scene, frames)
     if not views:
         return (), []
     # every frame's camera, in frame order whichever frame this is (the maps' key depends on them)
     return tuple(camera for frame, camera in sorted(views.items())), []
-
-
-@bpy.app.handlers.persistent
-def forget_animation(*args):
-    """A render job starts: the frames' cameras of an earlier animation are of no further use."""
-    _job_views.clear()
 
 
 def write_passes(result, passes):

@@ -384,13 +384,15 @@ def animation_views(scene, frames):
     """{frame: core Camera} of the scene's camera at each of `frames`, each frame evaluated in turn
     (scene.frame_set, so on Blender's main thread only); the scene is left at the frame it was at. A frame
     without a camera is left out."""
-    import bpy
     current, subframe = scene.frame_current, scene.frame_subframe
+    # the scene's own view layer's depsgraph (the context's may be another scene's)
+    depsgraph = scene.view_layers[0].depsgraph
     views = {}
     try:
         for frame in frames:
             scene.frame_set(int(frame))
-            record = camera_record(scene, bpy.context.evaluated_depsgraph_get(), [])
+            depsgraph.update()
+            record = camera_record(scene, depsgraph, [])
             if record is not None:
                 views[int(frame)] = record
     finally:

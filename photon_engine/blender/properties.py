@@ -156,7 +156,7 @@ def to_settings(scene):
 
 # Material and light previews: a few photons and samples, whatever the scene's settings.
 PREVIEW_SETTINGS = dict(global_photons=20_000, caustic_photons=20_000, global_gather=40, caustic_gather=30,
-                        final_gather_rays=1, samples=4, max_depth=8, passes=1, time_limit=0.0)
+                        final_gather_rays=1, samples=4, max_depth=8, passes=1, time_limit=0.0, importance=False)
 
 
 def preview_settings(scene):

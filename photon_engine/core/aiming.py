@@ -1,7 +1,7 @@
 """Lights aim their global photons where they matter (importance.py), learned from a few pilot photons.
 
 Before the first photon pass, each light emits PILOT_PHOTONS photons as it
-would without aiming. Each pilot photon's emission cell goes with it (its id
+would without aiming (fewer each when there are more than PILOT_LIGHTS). Each pilot photon's emission cell goes with it (its id
 through shading.photon_bounce), and the power of every pilot photon stored
 where the importance says the map is read is added to its cell. That sum is
 an estimate of the flux each cell sends to what is seen, whatever the cells'
@@ -36,7 +36,9 @@ import numpy as np
 from . import environment, sampling
 from .lights import Photons, Point, Spot, Sun, World
 
-PILOT_PHOTONS = 1 << 16
+PILOT_PHOTONS = 1 << 16        # per light, for up to PILOT_LIGHTS lights; beyond, shared among them
+PILOT_LIGHTS = 4
+MIN_PILOT_PHOTONS = 1 << 12
 DEFENSIVE = 0.1
 GRID = 64                      # a sun's beam: cells across
 WORLD_GRID = 16                # the world's beams: cells across each direction bin's plane
@@ -406,15 +408,21 @@ def focus(scene, geometry, lights, settings, importance):
     """The Focus of a render: the pilot photons of every light, traced once, teach the aims and the split."""
     from .photons import GLOBAL, MAX_PHOTON_BOUNCES, trace
     aims, seen_flux, pilot = [], [], 0
+    power = np.array([float(np.mean(light.power())) for light in lights])
+    if settings.global_photons <= 0:
+        # only the caustic map: stored where seen, aimed as always at what can focus light
+        return Focus(importance, [None] * len(lights), list(power), [0.0] * len(lights), 0)
     where = lambda points, normals, rng: importance.test(points, normals).astype(np.float32)
+    count = max(MIN_PILOT_PHOTONS, PILOT_PHOTONS * min(1.0, PILOT_LIGHTS / max(len(lights), 1)))
+    count = int(count)
     for index, light in enumerate(lights):
         rng = sampling.rng(settings.seed, sampling.STREAM_PILOT, index)
         aim = aim_for(light)
         if aim is not None:
-            photons, cells = aim.emit(PILOT_PHOTONS, rng, ids=True)
+            photons, cells = aim.emit(count, rng, ids=True)
         else:
-            photons, cells = light.emit(PILOT_PHOTONS, rng), np.zeros(PILOT_PHOTONS, np.int32)
-        pilot += PILOT_PHOTONS
+            photons, cells = light.emit(count, rng), np.zeros(count, np.int32)
+        pilot += count
         stored, _, _ = trace(GLOBAL, scene, geometry, MAX_PHOTON_BOUNCES, photons.origins, photons.directions,
                              photons.power, rng, where=where, ids=cells)
         flux = _luminance(stored[1].T.astype(np.float64))
@@ -423,7 +431,6 @@ def focus(scene, geometry, lights, settings, importance):
             acc = np.bincount(stored[5], weights=_credit(importance, stored[0], flux), minlength=aim.cells)
             aim.learned = _learn(acc[:aim.cells].reshape(aim.acc_shape()))
         aims.append(aim)
-    power = np.array([float(np.mean(light.power())) for light in lights])
     seen = np.array(seen_flux)
     if seen.sum() > 0.0 and power.sum() > 0.0:
         weights = seen + SHARE_FLOOR * power * (seen.sum() / power.sum())

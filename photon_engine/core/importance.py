@@ -46,8 +46,9 @@ IMPORTON_BATCH = 1 << 15
 # The automatic search radius is a share of the size of the box holding the seen points between these
 # percentiles along each axis (and of the scene's, whichever is smaller).
 SEEN_PERCENTILE = 2.5
-# Cells along the scene's longest side at most (the grid is 8 bits a cell: 160^3 cells are 4 MB).
-MAX_CELLS = 160
+# Cells along the scene's longest side at most (64 bits a cell in each of the two grids: 128^3 cells are
+# 17 MB each).
+MAX_CELLS = 128
 # Cells a mark widens to on each side (cells are at least a search radius across: see above); a gather
 # ray's landing by one more for every FAR_STEP cells it went, MAX_EXTRA more at most.
 REACH = 2
@@ -103,7 +104,9 @@ class Importance:
 
     def digest(self):
         h = hashlib.blake2b(digest_size=16)
-        for a in (self.lo, np.array([self.cell]), self.seen, self.reached):
+        # everything the photons depend on: where they are stored, and what the aims learn from
+        reads = self.reads if self.reads is not None else np.zeros(0, np.float32)
+        for a in (self.lo, np.array([self.cell, self.radius]), self.seen, self.reached, reads):
             h.update(np.ascontiguousarray(a).tobytes())
         return h.hexdigest()
 
@@ -303,7 +306,7 @@ def _joined(parts):
 def _raster(rng, n, width, height):
     """n raster positions spread evenly over the image: one in each cell of a jittered grid of about n cells
     of the image's shape, the rest at random."""
-    gx = max(1, int(np.sqrt(n * width / height)))
+    gx = min(n, max(1, int(np.sqrt(n * width / height))))
     gy = max(1, n // gx)
     i = np.arange(gx * gy)
     u = rng.random((2, n))
@@ -338,8 +341,8 @@ def _walk(geometry, tables, material_index, o, d, tmax, max_depth, rng, gather):
         with timing.timed("shading"):
             alive, count = shading.photon_bounce(
                 g, tables, material_index, hits.prim, hits.u, hits.v, d[:n], power[:n], bounced[:n], u, True,
-                not gather, depth == max_depth, next_o, next_d, next_power, next_bounced, *kept[:5], ids[:n],
-                next_ids, kept[5])
+                not gather, depth == max_depth and not gather, next_o, next_d, next_power, next_bounced,
+                *kept[:5], ids[:n], next_ids, kept[5])
         points.append(kept[0][:, :count])
         normals.append(kept[3][:, :count])
         starts.append(kept[5][:count].copy())

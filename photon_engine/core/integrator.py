@@ -182,12 +182,9 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None, o
 
 def _views(scene):
     """The cameras photons are placed for: every frame's (scene.views, in their order, so that each frame of
-    an animation has the same), with the scene's camera among them."""
-    views = tuple(scene.views)
-    same = lambda a, b: np.array_equal(a.to_world, b.to_world) and np.array_equal(a.projection, b.projection)
-    if not any(same(scene.camera, v) for v in views):
-        views = views + (scene.camera,)
-    return views
+    an animation has the same: this frame's camera is among them, if perhaps a rounding apart), or the
+    scene's camera alone."""
+    return tuple(scene.views) or (scene.camera,)
 
 
 def progressive_note(settings, plan, radius, cancelled):
