@@ -1,12 +1,13 @@
 """Lights aim their global photons where they matter (importance.py), learned from a few pilot photons.
 
 Before the first photon pass, each light emits PILOT_PHOTONS photons as it
-would without aiming (fewer each when there are more than PILOT_LIGHTS). Each pilot photon's emission cell goes with it (its id
-through shading.photon_bounce), and the power of every pilot photon stored
-where the importance says the map is read is added to its cell. That sum is
-an estimate of the flux each cell sends to what is seen, whatever the cells'
-emission probabilities were. Blurred over the neighbouring cells, it is what
-the light then emits by:
+would without aiming (fewer each when there are more than PILOT_LIGHTS).
+Each pilot photon's emission cell goes with it (its id through
+shading.photon_bounce), and every pilot photon stored where the importance
+says the map is read earns its cell a share of the photons the grid cell it
+landed in should hold (_credit: as (R E^2)^(1/3), R the camera paths' reads
+there, E the irradiance the pilot finds). Blurred over the neighbouring
+cells, those earnings are what the light then emits by:
 
 - a sun or the world (lights at infinity) by cells of beam position and
   direction: a photon's direction falls in one of a few direction bins (one:
