@@ -174,11 +174,6 @@ def _reaching():
 _REACHING = _reaching()
 
 
-def normal_bits(normals):
-    """(n,) uint64: the bits of the normal bins that may hold a normal within READ_ANGLE of each normal."""
-    return _REACHING[normal_bin(normals)]
-
-
 def grid_for(scene, radius):
     """(lo, cell, shape) of the importance grid over `scene` for the largest search radius `radius`."""
     lo, hi = scene.bounds()
