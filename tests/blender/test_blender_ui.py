@@ -264,8 +264,8 @@ def test_a_preview_render_uses_preview_settings_and_leaves_the_scenes_maps_alone
     real_export = export.scene_from_depsgraph
     bakes = []
     monkeypatch.setattr(export, "scene_from_depsgraph",
-                        lambda depsgraph, bake=True: bakes.append(bake) or (
-                            real_export(depsgraph, bake)[0], ["Texture: not supported, a constant is used"]))
+                        lambda depsgraph, bake=True, **options: bakes.append(bake) or (
+                            real_export(depsgraph, bake, **options)[0], ["Texture: not supported, a constant is used"]))
     stand_in = PreviewEngine(["Combined", "Direct"])
     engine.render_frame(stand_in, bpy.context.evaluated_depsgraph_get())
     settings, options = used[0]
