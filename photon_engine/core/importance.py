@@ -37,7 +37,7 @@ from . import sampling, shading, timing
 from .camera import RayGenerator
 from .geometry import FAR
 
-# Camera paths over all views. In the window room sample, 2^17 of them (0.3 s) mark the landings of all but
+# Camera paths over all views. In the window room sample, 2^17 of them (0.18 s) mark the landings of all but
 # 0.006% of the final gather's rays of an independent run of 2^19, and all of its seen points
 # (tests/core/test_importance.py); photons that land where no mark is are still stored now and then
 # (aiming.STORE_ELSEWHERE), so that such a miss costs noise, not light.
@@ -80,15 +80,12 @@ class Importance:
         """(n,) bool: whether photons at points (3, n) with normals (3, n) lie where the maps are read (the
         caustic map's `seen`, else `reached`)."""
         bits = self.seen if caustic else self.reached
-        n = points.shape[1]
-        if n == 0:
+        if points.shape[1] == 0:
             return np.zeros(0, bool)
-        ijk = np.floor((np.asarray(points, np.float64) - self.lo[:, None]) / self.cell).astype(np.int64)
-        shape = np.array(self.shape)[:, None]
-        inside = np.all((ijk >= 0) & (ijk < shape), axis=0)
-        ijk = np.where(inside, ijk, 0)
-        flat = np.ravel_multi_index(tuple(ijk), self.shape)
-        return inside & ((bits.ravel()[flat] >> normal_bin(normals).astype(np.uint64)) & np.uint64(1)).astype(bool)
+        flat = self.cells_of(points)
+        inside = flat >= 0
+        marks = bits.ravel()[np.maximum(flat, 0)]
+        return inside & ((marks >> normal_bin(normals).astype(np.uint64)) & np.uint64(1)).astype(bool)
 
     def cells_of(self, points):
         """(n,) int64: the flat grid cell of each point (3, n), -1 outside the grid."""
