@@ -49,7 +49,8 @@ class IrradianceCache:
     a wall or at a surface's edge reads the light there, not less. A lookup reads its own bin by a sorted-key
     search; a query whose bin is empty (at the edges of what photons reached)
     takes the nearest like-facing bin whose estimate's radius, or a cell,
-    reaches it, by kd-tree.
+    reaches it, by kd-tree. With bins placed by another map (build's
+    bins_from), a query no bin serves is estimated where it is, over the map.
     """
 
     # Bins are this share of the median estimate radius across: smaller bins
@@ -86,7 +87,8 @@ class IrradianceCache:
         it at random, so that the cells' edges average out over the passes).
         bins_from: another map of the same scene and settings, independent of
         this one (the previous pass's): the bins and their estimate points are
-        found from its photons, the estimates made over this map's.
+        found from its photons, the estimates made over this map's; cubes where
+        it has no photon take bins placed by this map's photons there.
 
         (Bins found from the photons they estimate over are biased where an
         estimate holds few photons: a bin exists because photons fell in its
@@ -97,78 +99,39 @@ class IrradianceCache:
         """
         if same_bins is not None and same_bins._selves is not None:
             return same_bins._estimates(photon_map, k, max_radius, kernel, only_indirect, geometry)
-        source = photon_map if bins_from is None or len(bins_from) == 0 else bins_from
-        n = len(source)
+        other = bins_from is not None and len(bins_from) > 0
+        source = bins_from if other else photon_map
         empty = lambda: IrradianceCache(np.zeros((3, 0), np.float32), np.zeros((3, 0), np.float32),
                                         np.zeros((3, 0), np.float32), np.zeros(0, np.float32), 1.0, np.zeros(3),
                                         np.zeros(0, np.int64))
-        if n == 0 or len(photon_map) == 0:
+        if len(photon_map) == 0:
             return empty()
-        position = source.position
         # the typical estimate radius, from the map's sample of its photons
-        dist, _ = source.nearest(position[:, source.probes], k + 1, max_radius)
+        dist, _ = source.nearest(source.position[:, source.probes], k + 1, max_radius)
         typical = float(np.median(np.where(np.isfinite(dist[:, k]), dist[:, k], max_radius)))
-        lo = position.min(axis=1).astype(np.float64)
-        extent = float(np.max(position.max(axis=1).astype(np.float64) - lo))
+        maps = (source, photon_map) if other else (photon_map,)
+        lo = np.min([m.position.min(axis=1) for m in maps], axis=0).astype(np.float64)
+        hi = np.max([m.position.max(axis=1) for m in maps], axis=0).astype(np.float64)
+        extent = float(np.max(hi - lo))
         # 2^19 cells per axis at most, so that a key fits in 64 bits
         cell = max(IrradianceCache.CELL_SHARE * typical, extent / (1 << 18), 1e-9)
         origin = lo - cell * (1.0 + (np.zeros(3) if shift is None else np.asarray(shift, np.float64)))
-        # Arrays over every photon are the largest of the build: the keys are made in chunks (their
-        # float64 temporaries stay a few MiB), the bins found in key order a chunk at a time (np.unique
-        # would sort the keys again, with copies), and the per-bin sums, minima and maxima taken one axis
-        # at a time from the map's own float32 and float16 arrays (the same sums: reduceat adds each
-        # bin's values in order, in float64).
-        keys = np.empty(n, np.int64)
-        for a in range(0, n, ENCODE_CHUNK):
-            keys[a:a + ENCODE_CHUNK] = _bin_keys(position[:, a:a + ENCODE_CHUNK],
-                                                 source.normal[:, a:a + ENCODE_CHUNK].astype(np.float32),
-                                                 cell, origin)
-        order = np.argsort(keys, kind="stable")
-        # the first photon of each bin in key order, found a chunk at a time (no sorted copy of the keys)
-        starts = np.zeros(n, bool)
-        starts[0] = True
-        for a in range(0, n - 1, ENCODE_CHUNK):
-            sorted_keys = keys[order[a:a + ENCODE_CHUNK + 1]]
-            starts[a + 1:a + len(sorted_keys)] = sorted_keys[1:] != sorted_keys[:-1]
-        first = np.flatnonzero(starts)
-        del starts
-        unique = keys[order[first]]
-        del keys
-        n_sum = np.stack([np.add.reduceat(source.normal[axis, order], first, dtype=np.float64)
-                          for axis in range(3)])
-        n_bin = n_sum / np.maximum(np.sqrt((n_sum ** 2).sum(axis=0)), 1e-12)
-        lo_bin = np.stack([np.minimum.reduceat(position[axis, order], first) for axis in range(3)]).astype(np.float64)
-        hi_bin = np.stack([np.maximum.reduceat(position[axis, order], first) for axis in range(3)]).astype(np.float64)
-        cells = unique // 6
-        index3 = np.stack([cells >> 38, (cells >> 19) & ((1 << 19) - 1), cells & ((1 << 19) - 1)])
-        centre = origin[:, None] + (index3 + 0.5) * cell
-        # the cube's centre, projected onto the plane through the bin's photon nearest to it: on a curved
-        # surface the plane strays from the surface by the square of the way from that photon
-        rep = _nearest_in_bins(position, order, first, centre.astype(np.float32))
-        del order
-        p0 = position[:, rep].astype(np.float64)
-        point = centre - n_bin * ((centre - p0) * n_bin).sum(axis=0)
-        margin = 0.25 * cell
-        inside = np.all((point >= lo_bin - margin) & (point <= hi_bin + margin), axis=0)
-        n_bin = n_bin.astype(np.float32)
-        if geometry is not None:
-            # On a surface curved within a cell (a ball) the plane through one photon leaves the point
-            # below the surface (or above it), farther than the wall tests lift their rays: those would
-            # meet the surface itself from inside and call it a wall. The point is moved onto the
-            # surface along the bin's normal; where none is near, the estimate is made at the photon.
-            surface, on = _onto_surface(geometry, point.astype(np.float32), n_bin, np.float32(0.5 * cell))
-            inside &= on
-            point = np.where(inside, surface, point)
-        point = np.where(inside, point, p0).astype(np.float32)
-        # (an estimate at a photon of another map leaves none of this one's out)
-        selves = np.where(inside | (source is not photon_map), -1, rep)
-        m = len(unique)
+        keys, point, n_bin, selves = _find_bins(source.position, source.normal, cell, origin, geometry)
+        if other:
+            selves[:] = -1     # (an estimate at a photon of another map leaves none of this one's out)
+        m = len(keys)
         cache = IrradianceCache(point, n_bin, np.zeros((3, m), np.float32), np.zeros(m, np.float32), cell, origin,
-                                unique)
+                                keys)
         cache._selves = selves
+        cache._binned_elsewhere = other
         return cache._estimates(photon_map, k, max_radius, kernel, only_indirect, geometry, new=True)
 
     _selves = None   # (m,) of a cache just built: the photon each bin's estimate left out, or -1
+    # With the bins of another map (bins_from): the map this cache estimates over, and the k, kernel and
+    # only_indirect of its estimates, for the queries no bin serves (see lookup); else None.
+    photons = None
+    direct = None
+    _binned_elsewhere = False
     _share = None    # (radius (m,), disk_share (m,)) of its estimates, for another cache over the same bins
 
     def _estimates(self, photon_map, k, max_radius, kernel, only_indirect, geometry, new=False):
@@ -198,6 +161,8 @@ class IrradianceCache:
             if cache._share is None or not np.array_equal(cache._share[0], cache.radius):
                 cache._share = (cache.radius.copy(), disk_share(geometry, point, cache.normal, cache.radius, kernel))
             cache.irradiance /= cache._share[1]
+        if self._binned_elsewhere:
+            cache.photons, cache.direct = photon_map, (int(k), str(kernel), bool(only_indirect))
         cache._find_median_radius()
         return cache
 
@@ -210,6 +175,9 @@ class IrradianceCache:
         arrays = {name: np.asarray(getattr(self, name)) for name in self._STORED}
         if self.walled is not None:
             arrays["walled"] = self.walled
+        if self.direct is not None:
+            arrays.update(direct_k=np.int64(self.direct[0]), direct_kernel=np.array(self.direct[1]),
+                          direct_indirect=np.bool_(self.direct[2]))
         return arrays
 
     @classmethod
@@ -219,7 +187,16 @@ class IrradianceCache:
                     arrays["keys"])
         if "walled" in arrays:
             cache.walled = np.asarray(arrays["walled"], bool)
+        if "direct_k" in arrays:
+            # (the map to estimate over is the file's global map: see attach)
+            cache.direct = (int(arrays["direct_k"]), str(arrays["direct_kernel"]), bool(arrays["direct_indirect"]))
         return cache
+
+    def attach(self, photon_map):
+        """Give a cache read from a file the map its estimates were made over (for the queries no bin serves)."""
+        if self.direct is not None:
+            self.photons = photon_map
+        return self
 
     def __len__(self):
         return self.position.shape[1]
@@ -235,20 +212,34 @@ class IrradianceCache:
         return 0 if self.tree is None else self.tree.nbytes
 
     def lookup(self, points, normals, max_radius, with_radius=False):
-        """Irradiance (3, q) near points (3, q) on like-facing surfaces; 0 where no bin is within max_radius.
+        """Irradiance (3, q) near points (3, q) on like-facing surfaces; 0 where no bin is within max_radius
+        (with the bins of another map, an estimate made there over this cache's map instead).
 
         with_radius: also return the estimate radius (q,) there (how far the map blurs; the median radius
         where the point has no bin of its own).
         """
         with timing.timed("map_lookup"):
-            return self._lookup(points, normals, max_radius, with_radius)
+            out, radius, found = self._lookup(points, normals, max_radius)
+            missed = np.flatnonzero(~found)
+            if self.photons is not None and len(missed):
+                # Bins placed by another map (a progressive render's previous pass) serve no query where that
+                # map had no photon near; such a query, read as 0, would leave a sparsely lit surface (a
+                # room's walls, lit by what a patch of sun throws back) low by the chance of it, the more so
+                # as the passes' estimates shrink. Which queries those are depends on the other map alone:
+                # an estimate made at each of them over this map keeps the lookup's expectation the light's.
+                k, kernel, only_indirect = self.direct
+                out[:, missed] = self.photons.irradiance(gather(points, missed), gather(normals, missed), k,
+                                                         max_radius, kernel, only_indirect=only_indirect,
+                                                         occluder=self.occluder)
+            return (out, radius) if with_radius else out
 
-    def _lookup(self, points, normals, max_radius, with_radius):
+    def _lookup(self, points, normals, max_radius):
+        """(irradiance (3, q), radius (q,), found (q,)) of lookup, from the bins alone."""
         q = points.shape[1]
         out = np.zeros((3, q), np.float32)
         if len(self) == 0 or q == 0:
             # no map: nothing blurs, and nothing is near enough to need care
-            return (out, np.zeros(q, np.float32)) if with_radius else out
+            return out, np.zeros(q, np.float32), np.zeros(q, bool)
         # The bins each query may read, best first (lookup_kernel): its own, then the nearest like-facing
         # bins whose estimate's radius, or a cell, reaches it. A bin's estimate speaks for the disk it
         # gathered from, or a cell around it as it does in its own cube (on a small ball a cell spans
@@ -282,10 +273,8 @@ class IrradianceCache:
         found = chosen >= 0
         for row in range(3):
             out[row] = np.where(found, np.take(self.irradiance[row], chosen), 0.0)
-        if with_radius:
-            own = found & (chosen == candidates[:, 0])
-            return out, np.where(own, np.take(self.radius, chosen), np.float32(self.median_radius))
-        return out
+        own = found & (chosen == candidates[:, 0])
+        return out, np.where(own, np.take(self.radius, chosen), np.float32(self.median_radius)), found
 
     def _candidates(self, points, normals, max_radius, c, own):
         """(q, c + 1) bins each query may read, best first (lookup_kernel): with `own`, its own bin, and the
@@ -389,6 +378,59 @@ class IrradianceCache:
     def _find_median_radius(self):
         # kept, not found at each lookup: every lookup with_radius reads it
         self.median_radius = float(np.median(self.radius)) if len(self.radius) else float("inf")
+
+
+def _find_bins(position, normals, cell, origin, geometry):
+    """The bins of photons at position (3, n) with normals (3, n) (float32 or float16) in the grid of `cell`
+    from `origin`: (keys (m,) sorted, estimate points (3, m) float32, normals (3, m) float32, selves (m,): the
+    photon an estimate at a photon leaves out, by its index here, or -1). See IrradianceCache.build."""
+    n = position.shape[1]
+    # Arrays over every photon are the largest of the build: the keys are made in chunks (their float64
+    # temporaries stay a few MiB), the bins found in key order a chunk at a time (np.unique would sort the
+    # keys again, with copies), and the per-bin sums, minima and maxima taken one axis at a time from the
+    # map's own float32 and float16 arrays (the same sums: reduceat adds each bin's values in order, in
+    # float64).
+    keys = np.empty(n, np.int64)
+    for a in range(0, n, ENCODE_CHUNK):
+        keys[a:a + ENCODE_CHUNK] = _bin_keys(position[:, a:a + ENCODE_CHUNK],
+                                             normals[:, a:a + ENCODE_CHUNK].astype(np.float32), cell, origin)
+    order = np.argsort(keys, kind="stable")
+    # the first photon of each bin in key order, found a chunk at a time (no sorted copy of the keys)
+    starts = np.zeros(n, bool)
+    starts[0] = True
+    for a in range(0, n - 1, ENCODE_CHUNK):
+        sorted_keys = keys[order[a:a + ENCODE_CHUNK + 1]]
+        starts[a + 1:a + len(sorted_keys)] = sorted_keys[1:] != sorted_keys[:-1]
+    first = np.flatnonzero(starts)
+    del starts
+    unique = keys[order[first]]
+    del keys
+    n_sum = np.stack([np.add.reduceat(normals[axis, order], first, dtype=np.float64) for axis in range(3)])
+    n_bin = n_sum / np.maximum(np.sqrt((n_sum ** 2).sum(axis=0)), 1e-12)
+    lo_bin = np.stack([np.minimum.reduceat(position[axis, order], first) for axis in range(3)]).astype(np.float64)
+    hi_bin = np.stack([np.maximum.reduceat(position[axis, order], first) for axis in range(3)]).astype(np.float64)
+    cells = unique // 6
+    index3 = np.stack([cells >> 38, (cells >> 19) & ((1 << 19) - 1), cells & ((1 << 19) - 1)])
+    centre = origin[:, None] + (index3 + 0.5) * cell
+    # the cube's centre, projected onto the plane through the bin's photon nearest to it: on a curved
+    # surface the plane strays from the surface by the square of the way from that photon
+    rep = _nearest_in_bins(position, order, first, centre.astype(np.float32))
+    del order
+    p0 = position[:, rep].astype(np.float64)
+    point = centre - n_bin * ((centre - p0) * n_bin).sum(axis=0)
+    margin = 0.25 * cell
+    inside = np.all((point >= lo_bin - margin) & (point <= hi_bin + margin), axis=0)
+    n_bin = n_bin.astype(np.float32)
+    if geometry is not None:
+        # On a surface curved within a cell (a ball) the plane through one photon leaves the point
+        # below the surface (or above it), farther than the wall tests lift their rays: those would
+        # meet the surface itself from inside and call it a wall. The point is moved onto the
+        # surface along the bin's normal; where none is near, the estimate is made at the photon.
+        surface, on = _onto_surface(geometry, point.astype(np.float32), n_bin, np.float32(0.5 * cell))
+        inside &= on
+        point = np.where(inside, surface, point)
+    point = np.where(inside, point, p0).astype(np.float32)
+    return unique, point, n_bin, np.where(inside, -1, rep)
 
 
 @compiled(inline="always")

@@ -27,8 +27,9 @@ from .irradiance import IrradianceCache
 from .photon_map import Occupancy, PhotonMap
 from .photons import Maps
 
-# Bumped whenever the file's layout changes (3: photons in their kd-tree's order).
-FORMAT = 3
+# Bumped whenever the file's layout changes (3: photons in their kd-tree's order; 4: the precomputed
+# irradiance's estimates at queries no bin serves).
+FORMAT = 4
 
 # Settings the maps depend on (the camera-side settings, caustic_gather among them, are left out).
 PHOTON_SETTINGS = ("global_photons", "caustic_photons", "global_gather", "max_radius", "seed", "pass_index")
@@ -255,6 +256,9 @@ def load(path, key):
             fields = {field[len(prefix):]: value for field, value in a.items() if field.startswith(prefix)}
             if fields:
                 setattr(maps, name, kind.from_arrays(fields))
+        for cache in (maps.irradiance, maps.indirect_irradiance):
+            if cache is not None:
+                cache.attach(maps.global_map)
         meta = json.loads(str(a["meta"]))
     except (KeyError, ValueError) as error:
         raise ValueError(f"photon map file {path} is incomplete ({error})") from error

@@ -170,3 +170,24 @@ def test_maps_without_final_gathering_survive_a_file(tmp_path):
     second = render(glass_scene(), settings, map_cache=MapCache(), map_directory=str(tmp_path))
     assert second.stats["maps_source"] == "file"
     assert images_equal(first, second)
+
+
+def test_a_later_pass_precomputed_irradiance_survives_a_file(tmp_path):
+    # a later pass's bins are placed by the pass before's photons, and queries none of them serves are
+    # estimated over the pass's own map, which the file's cache must find again
+    from photon_engine.core.irradiance import IrradianceCache
+    from photon_engine.core.map_cache import load, save
+    from photon_engine.core.photons import Maps
+    from test_photons import uniform_map
+    photons, previous = uniform_map(density=3.0, seed=1), uniform_map(density=3.0, seed=2, n=150)
+    cache = IrradianceCache.build(photons, 20, 0.3, bins_from=previous)
+    rng = np.random.default_rng(4)
+    points = np.stack([rng.uniform(-1, 1, 2000), rng.uniform(-1, 1, 2000), np.zeros(2000)]).astype(np.float32)
+    up = np.tile(np.array([[0.0], [0.0], [1.0]], np.float32), (1, 2000))
+    before = cache.lookup(points, up, 0.3)
+    # (the few photons of the pass before leave some queries to the estimates where they are)
+    assert (~cache._lookup(points, up, 0.3)[2]).sum() > 50
+    path = str(tmp_path / "maps.npz")
+    save(path, "key", Maps(global_map=photons, irradiance=cache, max_radius=0.3), {}, [])
+    maps, _, _ = load(path, "key")
+    np.testing.assert_array_equal(maps.irradiance.lookup(points, up, 0.3), before)

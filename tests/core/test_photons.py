@@ -232,10 +232,9 @@ def test_each_kernel_is_normalised_exactly(kernel):
     assert integral / np.pi == pytest.approx(kernel_norm(kernel), rel=1e-8)
 
 
-def uniform_map(density, seed=0, size=2.0):
-    """Photons of flux density `density` [W/m^2] spread uniformly over a square floor, arriving from above."""
+def uniform_map(density, seed=0, size=2.0, n=400_000):
+    """n photons of flux density `density` [W/m^2] spread uniformly over a square floor, arriving from above."""
     rng = np.random.default_rng(seed)
-    n = 400_000
     pos = np.stack([rng.uniform(-size, size, n), rng.uniform(-size, size, n), np.zeros(n)])
     power = np.full((3, n), density * (2 * size) ** 2 / n)
     down = np.tile([[0.0], [0.0], [-1.0]], (1, n))
@@ -318,6 +317,24 @@ def test_precomputed_irradiance_of_few_photons_is_unbiased_with_the_bins_of_anot
     # bins placed by the photons they estimate over read high (measured 1.9%)
     own = IrradianceCache.build(photons, k, 0.5, geometry=geometry).lookup(points, normals, 0.5)
     assert own[0].mean() > 1.01
+
+
+def test_precomputed_irradiance_of_sparse_photons_is_unbiased_with_the_bins_of_another_map():
+    # About one photon per estimate's disk (1,000 over the ball's 12.6 m^2, within 0.07 m): the other map
+    # often has no photon near a query, and its bins then serve none. Such queries are estimated over this
+    # map where they are; read as 0 they left the mean at 0.71.
+    v, f = icosphere(1.0, subdivisions=5)
+    geometry = Geometry(v, f[:, ::-1])
+    _, points, normals = photons_inside_a_ball(20_000, 99, geometry)
+    points, normals = points.astype(np.float32), normals.astype(np.float32)
+    means = []
+    for pair in range(20):
+        photons, _, _ = photons_inside_a_ball(1000, 2 * pair, geometry)
+        previous, _, _ = photons_inside_a_ball(1000, 2 * pair + 1, geometry)
+        cache = IrradianceCache.build(photons, 100, 0.07, geometry=geometry, bins_from=previous)
+        means.append(cache.lookup(points, normals, 0.07)[0].mean())
+    # 20 independent pairs of maps: the mean's noise is about 0.3% (measured 1.008)
+    assert np.mean(means) == pytest.approx(1.0, abs=0.02)
 
 
 # --- whole scenes ------------------------------------------------------------------------
