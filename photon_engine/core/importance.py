@@ -29,6 +29,7 @@ an animation), and depends on the seed alone.
 """
 
 import hashlib
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,12 +37,17 @@ import numpy as np
 from . import sampling, shading, timing
 from .camera import RayGenerator
 from .geometry import FAR
+from .jit import kernel as compiled
 
 # Camera paths over all views. In the window room sample, 2^17 of them (0.18 s) mark the landings of all but
 # 0.006% of the final gather's rays of an independent run of 2^19, and all of its seen points
 # (tests/core/test_importance.py); photons that land where no mark is are still stored now and then
 # (aiming.STORE_ELSEWHERE), so that such a miss costs noise, not light.
 IMPORTONS = 1 << 17
+# A small image pays for fewer: PATHS_PER_PIXEL per pixel of its views, MIN_IMPORTONS at least (2^15 of them
+# still mark all but 0.02% of the window room's gather landings).
+PATHS_PER_PIXEL = 2
+MIN_IMPORTONS = 1 << 15
 IMPORTON_BATCH = 1 << 15
 # The automatic search radius is a share of the size of the box holding the seen points between these
 # percentiles along each axis (and of the scene's, whichever is smaller).
@@ -80,12 +86,12 @@ class Importance:
         """(n,) bool: whether photons at points (3, n) with normals (3, n) lie where the maps are read (the
         caustic map's `seen`, else `reached`)."""
         bits = self.seen if caustic else self.reached
-        if points.shape[1] == 0:
-            return np.zeros(0, bool)
-        flat = self.cells_of(points)
-        inside = flat >= 0
-        marks = bits.ravel()[np.maximum(flat, 0)]
-        return inside & ((marks >> normal_bin(normals).astype(np.uint64)) & np.uint64(1)).astype(bool)
+        out = np.empty(points.shape[1], bool)
+        nx, ny, nz = self.shape
+        # (a photon pass asks once per bounce: compiled, with no temporaries over the photons)
+        _test_kernel(np.ascontiguousarray(points, np.float32), np.ascontiguousarray(normals, np.float32),
+                     np.asarray(self.lo, np.float64), float(self.cell), nx, ny, nz, bits.ravel(), out)
+        return out
 
     def cells_of(self, points):
         """(n,) int64: the flat grid cell of each point (3, n), -1 outside the grid."""
@@ -115,15 +121,55 @@ class Importance:
 
 def normal_bin(normals):
     """(n,) int64: the octahedral bin (0 .. SIDE^2 - 1) of each normal (3, n)."""
-    n = np.asarray(normals, np.float64)
-    n = n / np.maximum(np.abs(n).sum(axis=0), 1e-300)
-    x, y = n[0], n[1]
-    lower = n[2] < 0.0
-    x, y = (np.where(lower, (1.0 - np.abs(n[1])) * np.where(n[0] < 0.0, -1.0, 1.0), x),
-            np.where(lower, (1.0 - np.abs(n[0])) * np.where(n[1] < 0.0, -1.0, 1.0), y))
-    i = np.clip(((x + 1.0) * 0.5 * SIDE).astype(np.int64), 0, SIDE - 1)
-    j = np.clip(((y + 1.0) * 0.5 * SIDE).astype(np.int64), 0, SIDE - 1)
+    normals = np.ascontiguousarray(normals, np.float64)
+    out = np.empty(normals.shape[1], np.int64)
+    _normal_bins(normals, out)
+    return out
+
+
+@compiled(inline="always")
+def _bin_of(x, y, z):
+    """The octahedral bin of the normal (x, y, z) (float64; 0 for one that is not finite)."""
+    s = abs(x) + abs(y) + abs(z)
+    if not math.isfinite(s):
+        return 0
+    s = max(s, 1e-300)
+    x, y, z = x / s, y / s, z / s
+    if z < 0.0:
+        # the lower half folded out over the upper one's corners
+        x, y = (1.0 - abs(y)) * (-1.0 if x < 0.0 else 1.0), (1.0 - abs(x)) * (-1.0 if y < 0.0 else 1.0)
+    i = min(max(int((x + 1.0) * 0.5 * SIDE), 0), SIDE - 1)
+    j = min(max(int((y + 1.0) * 0.5 * SIDE), 0), SIDE - 1)
     return i * SIDE + j
+
+
+@compiled()
+def _normal_bins(normals, out):
+    for k in range(normals.shape[1]):
+        out[k] = _bin_of(normals[0, k], normals[1, k], normals[2, k])
+
+
+@compiled()
+def _test_kernel(points, normals, lo, cell, nx, ny, nz, bits, out):
+    """out (n,) = Importance.test of points, normals (3, n) float32 in the grid from lo (3,) of cells `cell`
+    across, (nx, ny, nz) of them, its bits flat (nx x ny x nz,) uint64."""
+    for k in range(points.shape[1]):
+        i = math.floor((np.float64(points[0, k]) - lo[0]) / cell)
+        j = math.floor((np.float64(points[1, k]) - lo[1]) / cell)
+        m = math.floor((np.float64(points[2, k]) - lo[2]) / cell)
+        # (a point that is not finite compares false, and lies outside)
+        if not (0.0 <= i < nx and 0.0 <= j < ny and 0.0 <= m < nz):
+            out[k] = False
+            continue
+        b = _bin_of(np.float64(normals[0, k]), np.float64(normals[1, k]), np.float64(normals[2, k]))
+        out[k] = ((bits[(int(i) * ny + int(j)) * nz + int(m)] >> np.uint64(b)) & np.uint64(1)) != 0
+
+
+def warm_up():
+    """Compile the kernels for the argument types a render passes."""
+    normal_bin(np.array([[0.0], [0.0], [1.0]], np.float32))
+    _test_kernel(np.zeros((3, 1), np.float32), np.array([[0.0], [0.0], [1.0]], np.float32), np.zeros(3), 1.0, 1, 1,
+                 1, np.zeros(1, np.uint64), np.empty(1, bool))
 
 
 def _bins():
@@ -188,39 +234,51 @@ def mark(points, normals, lo, cell, shape):
     bits = np.zeros(size, np.uint64)
     if points.shape[1] == 0:
         return bits.reshape(shape)
-    ijk = np.clip(np.floor((np.asarray(points, np.float64) - lo[:, None]) / cell).astype(np.int64), 0,
-                  np.array(shape)[:, None] - 1)
-    flat = np.ravel_multi_index(tuple(ijk), shape)
     # each cell's distinct normal bins once, then their bits
-    key = np.unique(flat * (SIDE * SIDE) + normal_bin(normals))
+    key = np.unique(_clipped_cells(points, lo, cell, shape) * (SIDE * SIDE) + normal_bin(normals))
     np.bitwise_or.at(bits, key // (SIDE * SIDE), _REACHING[key % (SIDE * SIDE)])
     return bits.reshape(shape)
 
 
+def _clipped_cells(points, lo, cell, shape):
+    """(n,) the flat cell of each point (3, n), those outside the grid taken into its nearest cell (the
+    camera paths' points lie within the scene's bounds, which the grid holds)."""
+    ijk = np.clip(np.floor((np.asarray(points, np.float64) - lo[:, None]) / cell).astype(np.int64), 0,
+                  np.array(shape)[:, None] - 1)
+    return np.ravel_multi_index(tuple(ijk), shape)
+
+
 def widen(bits, reach=REACH):
     """bits (nx, ny, nz) with every cell's bits also set in the cells up to `reach` away along each axis."""
-    out = bits.copy()
-    for axis in range(3):
+    return spread(bits, reach, range(3), np.bitwise_or)
+
+
+def spread(grid, reach, axes, combine):
+    """grid with each cell's value combined (np.bitwise_or, np.add) into the cells up to `reach` away along
+    each of `axes` in turn (nothing comes from outside the grid): a box of 2 reach + 1 cells a side."""
+    out = grid.copy()
+    for axis in axes:
         acc = out.copy()
-        n = out.shape[axis]
-        for s in range(1, min(reach, n - 1) + 1):
-            lead = [slice(None)] * 3
-            lag = [slice(None)] * 3
+        for s in range(1, min(reach, out.shape[axis] - 1) + 1):
+            lead = [slice(None)] * out.ndim
+            lag = [slice(None)] * out.ndim
             lead[axis], lag[axis] = slice(s, None), slice(None, -s)
-            acc[tuple(lead)] |= out[tuple(lag)]
-            acc[tuple(lag)] |= out[tuple(lead)]
+            for to, source in ((tuple(lead), tuple(lag)), (tuple(lag), tuple(lead))):
+                view = acc[to]
+                combine(view, out[source], out=view)
         out = acc
     return out
 
 
-def build(scene, geometry, settings, views=None, paths=IMPORTONS):
+def build(scene, geometry, settings, views=None, paths=None):
     """The Importance of `scene` seen from `views` (scene Cameras; default the scene's camera), from `paths`
-    camera paths shared among them. Its `radius` is the largest search radius: settings.max_radius, or with
-    0 a share (photons.AUTO_RADIUS_SHARE) of the size of what the camera sees, at most that share of the
-    scene's."""
+    camera paths shared among them (default: path_count's). Its `radius` is the largest search radius:
+    settings.max_radius, or with 0 a share (photons.AUTO_RADIUS_SHARE) of the size of what the camera sees,
+    at most that share of the scene's."""
     from .integrator import GATHER_SPECULAR_DEPTH
     from .photons import AUTO_RADIUS_SHARE, search_radius
     views = list(views) if views else [scene.camera]
+    paths = path_count(views) if paths is None else int(paths)
     tables = shading.scene_material_tables(scene)
     per_view = max(1, -(-paths // len(views)))
     seen_points, reached_points = [], []
@@ -265,28 +323,24 @@ def build(scene, geometry, settings, views=None, paths=IMPORTONS):
                       paths=per_view * len(views), views=len(views))
 
 
+def path_count(views):
+    """The camera paths an importance over `views` traces: PATHS_PER_PIXEL per pixel of them all, between
+    MIN_IMPORTONS and IMPORTONS."""
+    pixels = sum(int(view.width) * int(view.height) for view in views)
+    return int(min(IMPORTONS, max(MIN_IMPORTONS, PATHS_PER_PIXEL * pixels)))
+
+
 def _counts(points, lo, cell, shape):
     """(shape) float32: how many of points (3, n) lie in each cell."""
     size = int(np.prod(shape))
     if points.shape[1] == 0:
         return np.zeros(shape, np.float32)
-    ijk = np.clip(np.floor((np.asarray(points, np.float64) - lo[:, None]) / cell).astype(np.int64), 0,
-                  np.array(shape)[:, None] - 1)
-    return np.bincount(np.ravel_multi_index(tuple(ijk), shape), minlength=size).astype(np.float32).reshape(shape)
+    return np.bincount(_clipped_cells(points, lo, cell, shape), minlength=size).astype(np.float32).reshape(shape)
 
 
 def _box_mean(grid):
     """The mean over each cell's 3 x 3 x 3 neighbourhood (zero outside the grid)."""
-    out = grid.astype(np.float32)
-    for axis in range(3):
-        acc = out.copy()
-        lead = [slice(None)] * 3
-        lag = [slice(None)] * 3
-        lead[axis], lag[axis] = slice(1, None), slice(None, -1)
-        acc[tuple(lead)] += out[tuple(lag)]
-        acc[tuple(lag)] += out[tuple(lead)]
-        out = acc
-    return out / np.float32(27.0)
+    return spread(grid.astype(np.float32), 1, range(3), np.add) / np.float32(27.0)
 
 
 def _joined(parts):

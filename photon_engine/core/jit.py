@@ -103,7 +103,8 @@ def set_threads(count):
 
 # The modules that define kernels, each with a warm_up() that calls every kernel once on small inputs of the
 # types a render passes (numba compiles one machine-code version per set of argument types).
-KERNEL_MODULES = ("kdtree", "photon_map", "irradiance", "texels", "environment", "shading", "direct", "qmc")
+KERNEL_MODULES = ("kdtree", "photon_map", "irradiance", "importance", "texels", "environment", "shading", "direct",
+                  "qmc")
 
 _warm = []
 _warming = threading.Lock()      # two renders starting at once warm up once

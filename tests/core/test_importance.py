@@ -94,16 +94,22 @@ def test_four_fifths_of_the_window_rooms_photons_are_stored_on_surfaces_seen_or_
 def test_the_back_of_a_wall_is_not_seen_for_its_front_nor_is_the_roof(room):
     scene, geometry, _ = room
     marks = importance.build(scene, geometry, Settings())
-    # the inside of the back wall (x = -2, facing +x), under the window's sun patch, and its outside (x = -2.2)
-    inside = np.array([[-2.0], [-1.0], [1.0]], np.float32), np.array([[1.0], [0.0], [0.0]], np.float32)
-    outside = np.array([[-2.2], [-1.0], [1.0]], np.float32), np.array([[-1.0], [0.0], [0.0]], np.float32)
-    roof = np.array([[0.0], [0.0], [2.9]], np.float32), np.array([[0.0], [0.0], [1.0]], np.float32)
-    floor = np.array([[-0.8], [-1.0], [0.0]], np.float32), np.array([[0.0], [0.0], [1.0]], np.float32)
+
+    def at(point, normal):
+        # a point of the room's own coordinates, in the scene's (rebased: shifted by -origin)
+        return (np.array(point, np.float64)[:, None] - scene.origin[:, None]).astype(np.float32), \
+            np.array(normal, np.float32)[:, None]
+    # the inside of the back wall (x = -2, facing +x), under the window's sun patch, and its outside (x = -2.2;
+    # away from the sofa, whose back, facing the same way, stands 5 cm from the wall)
+    inside = at((-2.0, -1.0, 1.0), (1.0, 0.0, 0.0))
+    outside = at((-2.2, 1.0, 1.5), (-1.0, 0.0, 0.0))
+    roof = at((0.0, 0.0, 2.9), (0.0, 0.0, 1.0))
+    floor = at((-0.8, -1.0, 0.0), (0.0, 0.0, 1.0))
     assert marks.test(*inside, caustic=True)[0] and marks.test(*floor, caustic=True)[0]
     assert not marks.test(*outside)[0]
     assert not marks.test(*roof)[0]
     # the ground outside the window is not seen from the room, but the final gather reaches it
-    ground = np.array([[4.0], [0.5], [-0.2]], np.float32), np.array([[0.0], [0.0], [1.0]], np.float32)
+    ground = at((4.0, 0.5, -0.2), (0.0, 0.0, 1.0))
     assert marks.test(*ground)[0] and not marks.test(*ground, caustic=True)[0]
 
 
@@ -180,3 +186,29 @@ def test_the_pilot_shares_the_photons_by_the_light_each_light_sends_to_what_is_s
     assert focus.seen_flux[-1] == 0.0
     assert weights[-1] < 0.05
     assert focus.aims[0].learned is not None and focus.aims[-1].learned is None
+
+
+def test_a_single_light_that_cannot_aim_traces_no_pilot_and_one_seen_everywhere_is_not_aimed():
+    from photon_engine.core import PointLight, SceneBuilder, SunLight
+    from scenes import icosphere
+    # the Cornell box's one area light: nothing to learn, nothing to split
+    scene, geometry, lights = _prepared(cornell_box(width=16, height=16))
+    marks = importance.build(scene, geometry, Settings())
+    assert aiming.focus(scene, geometry, lights, Settings(), marks).pilot_photons == 0
+    # a point light inside a closed ball seen from within: every photon lands where it is read, and the
+    # pilot stops at its first part without aiming the light
+    b = SceneBuilder()
+    v, f = icosphere(1.0, subdivisions=3)
+    b.add_mesh("Ball", v, f[:, ::-1], material=b.material("white", diffuse=(0.8,) * 3))
+    inside = Camera(look_at((0.0, -0.5, 0.0), (0.0, 1.0, 0.0)), cornell_box(width=16, height=16).camera.projection,
+                    16, 16)
+    lamp = PointLight("Lamp", np.zeros(3), np.full(3, 10.0))
+    sun = SunLight("Sun", np.array([0.0, 0.0, -1.0]), np.full(3, 1.0), 0.01)
+    for with_sun in (False, True):
+        scene, geometry, lights = _prepared(b.build(camera=inside, lights=[lamp, sun] if with_sun else [lamp]))
+        marks = importance.build(scene, geometry, Settings())
+        focus = aiming.focus(scene, geometry, lights, Settings(), marks)
+        assert focus.aims[0] is None
+        first = aiming.PILOT_PHOTONS // aiming.PILOT_FIRST
+        # (the sun outside the ball lands nowhere seen: its pilot runs whole, and it stays unaimed, unlearned)
+        assert focus.pilot_photons == (first + aiming.PILOT_PHOTONS if with_sun else first)
