@@ -1,7 +1,10 @@
 """Lights aim their global photons where they matter (importance.py), learned from a few pilot photons.
 
 Before the first photon pass, each light emits PILOT_PHOTONS photons as it
-would without aiming (fewer each when there are more than PILOT_LIGHTS).
+would without aiming (fewer each when there are more than PILOT_LIGHTS; a
+quarter of them when those already land nearly all where they are seen,
+and then the light is not aimed; none when the scene has one light and it
+cannot aim).
 Each pilot photon's emission cell goes with it (its id through
 shading.photon_bounce), and every pilot photon stored where the importance
 says the map is read earns its cell a share of the photons the grid cell it
@@ -35,11 +38,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import environment, sampling
+from .importance import spread
 from .lights import Photons, Point, Spot, Sun, World
 
 PILOT_PHOTONS = 1 << 16        # per light, for up to PILOT_LIGHTS lights; beyond, shared among them
 PILOT_LIGHTS = 4
 MIN_PILOT_PHOTONS = 1 << 12
+# The pilot of a light traces this share of its photons first; when at least SEEN_ENOUGH of those that land
+# land where they are seen, the light is not aimed and its pilot stops there.
+PILOT_FIRST = 4
+SEEN_ENOUGH = 0.9
 DEFENSIVE = 0.1
 GRID = 64                      # a sun's beam: cells across
 WORLD_GRID = 16                # the world's beams: cells across each direction bin's plane
@@ -55,17 +63,7 @@ def _luminance(power):
 
 def _blur(grid):
     """A box blur of BLUR cells on each side over the last two axes of grid (..., a, b), zero outside."""
-    out = grid.copy()
-    for axis in (-1, -2):
-        acc = out.copy()
-        for s in range(1, BLUR + 1):
-            lead = [slice(None)] * out.ndim
-            lag = [slice(None)] * out.ndim
-            lead[axis], lag[axis] = slice(s, None), slice(None, -s)
-            acc[tuple(lead)] += out[tuple(lag)]
-            acc[tuple(lag)] += out[tuple(lead)]
-        out = acc
-    return out
+    return spread(grid, BLUR, (-1, -2), np.add)
 
 
 def _bands(directions, bands, slices):
@@ -159,10 +157,11 @@ class SkyAim:
         return np.zeros(d.shape[1], np.int64) if self.bands is None else _bands(d, *self.bands)
 
     def _cell(self, k, x):
-        """(cell (n,), inside (n,)) of points x (3, n) on bin k's planes."""
+        """(cell (n,), inside (n,)) of points x (3, n) on the planes of their bins k (n,)."""
         rel = x - self.center[:, None]
-        s = (rel * self.t[:, k, None]).sum(axis=0) / (2.0 * self.half[k]) + 0.5
-        r = (rel * self.b[:, k, None]).sum(axis=0) / (2.0 * self.half[k]) + 0.5
+        side = 2.0 * self.half[k]
+        s = (rel * self.t[:, k]).sum(axis=0) / side + 0.5
+        r = (rel * self.b[:, k]).sum(axis=0) / side + 0.5
         inside = (s >= 0.0) & (s < 1.0) & (r >= 0.0) & (r < 1.0)
         i = np.clip((s * self.grid).astype(np.int64), 0, self.grid - 1)
         j = np.clip((r * self.grid).astype(np.int64), 0, self.grid - 1)
@@ -226,7 +225,7 @@ class SkyAim:
         cos = (d * axis).sum(axis=0)
         rel = x - self.center[:, None]
         x_plane = x - ((rel * axis).sum(axis=0) / cos) * d
-        cell, inside = self._cell_each(k, x_plane)
+        cell, inside = self._cell(k, x_plane)
         # the mixture's density per steradian and unit area of the bin's plane
         rel = x_plane - self.center[:, None]
         across = rel - (rel * d).sum(axis=0) * d
@@ -242,14 +241,6 @@ class SkyAim:
         photons = Photons(np.array(x_plane - back * d, np.float32), np.array(d, np.float32),
                           np.array(power, np.float32))
         return (photons, cell.astype(np.int32)) if ids else photons
-
-    def _cell_each(self, k, x):
-        cell = np.empty(x.shape[1], np.int64)
-        inside = np.empty(x.shape[1], bool)
-        for b in np.unique(k):
-            at = np.flatnonzero(k == b)
-            cell[at], inside[at] = self._cell(b, x[:, at])
-        return cell, inside
 
     def _radiance(self, d):
         light = self.light
@@ -413,23 +404,39 @@ def focus(scene, geometry, lights, settings, importance):
     if settings.global_photons <= 0:
         # only the caustic map: stored where seen, aimed as always at what can focus light
         return Focus(importance, [None] * len(lights), list(power), [0.0] * len(lights), 0)
-    where = lambda points, normals, rng: importance.test(points, normals).astype(np.float32)
+    if len(lights) == 1 and aim_for(lights[0]) is None:
+        # one light that cannot aim: nothing to learn, and no split to make
+        return Focus(importance, [None], list(power), [0.0], 0)
     count = max(MIN_PILOT_PHOTONS, PILOT_PHOTONS * min(1.0, PILOT_LIGHTS / max(len(lights), 1)))
     count = int(count)
+    first = max(1, count // PILOT_FIRST)
+    where = lambda points, normals, rng: importance.test(points, normals).astype(np.float32)
     for index, light in enumerate(lights):
         rng = sampling.rng(settings.seed, sampling.STREAM_PILOT, index)
         aim = aim_for(light)
+        parts, traced = [], 0
+        for n in (first, count - first):
+            if aim is not None:
+                photons, cells = aim.emit(n, rng, ids=True)
+            else:
+                photons, cells = light.emit(n, rng), np.zeros(n, np.int32)
+            photons.power *= np.float32(n / count)   # (each part holds its share of the light's power)
+            stored, _, (landed, seen) = trace(GLOBAL, scene, geometry, MAX_PHOTON_BOUNCES, photons.origins,
+                                              photons.directions, photons.power, rng, where=where, ids=cells)
+            traced += n
+            parts.append((stored[0], _luminance(stored[1].T.astype(np.float64)), stored[5]))
+            # A light that cannot aim needs only its seen flux, for the split; one whose photons land where
+            # seen nearly all (a lamp in a closed room) would gain little from aiming, and is not aimed.
+            if aim is None or seen >= SEEN_ENOUGH * landed:
+                aim = None
+                break
+        pilot += traced
+        points = np.concatenate([p[0] for p in parts], axis=1)
+        flux = np.concatenate([p[1] for p in parts])
+        cells = np.concatenate([p[2] for p in parts])
+        seen_flux.append(float(flux.sum()) * count / traced)
         if aim is not None:
-            photons, cells = aim.emit(count, rng, ids=True)
-        else:
-            photons, cells = light.emit(count, rng), np.zeros(count, np.int32)
-        pilot += count
-        stored, _, _ = trace(GLOBAL, scene, geometry, MAX_PHOTON_BOUNCES, photons.origins, photons.directions,
-                             photons.power, rng, where=where, ids=cells)
-        flux = _luminance(stored[1].T.astype(np.float64))
-        seen_flux.append(float(flux.sum()))
-        if aim is not None:
-            acc = np.bincount(stored[5], weights=_credit(importance, stored[0], flux), minlength=aim.cells)
+            acc = np.bincount(cells, weights=_credit(importance, points, flux), minlength=aim.cells)
             aim.learned = _learn(acc[:aim.cells].reshape(aim.acc_shape()))
         aims.append(aim)
     seen = np.array(seen_flux)
