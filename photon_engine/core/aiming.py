@@ -340,8 +340,11 @@ def aim_for(light):
 
 
 # A photon landing where the importance has no mark is stored with this probability, its power divided by
-# it: a place the camera paths missed still reads right in expectation, at a small cost in photons.
-STORE_ELSEWHERE = 1.0 / 16.0
+# it: a place the camera paths missed still reads right in expectation, at a small cost in photons. (The
+# render's gather rays land where the camera paths' did not now and then, on a sunlit ground seen through
+# a window among others, and there the kept photons' larger power is noise: in the window room's
+# benchmark ladder at 16 passes 1/16 gave a relative RMSE of 0.063, 1/4 0.052, keeping all 0.049.)
+STORE_ELSEWHERE = 1.0 / 4.0
 
 
 @dataclass

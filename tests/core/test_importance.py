@@ -82,10 +82,10 @@ def test_four_fifths_of_the_window_rooms_photons_are_stored_on_surfaces_seen_or_
         shares[on] = _share_on_seen_surfaces(maps.global_map, seen_points, seen_normals, marks.cell, marks.lo,
                                              marks.shape)
         if on:
-            assert stats["global_stored_seen"] >= 0.9 * stats["global_stored"]
+            assert stats["global_stored_seen"] >= 0.8 * stats["global_stored"]
             assert stats["global_emitted"] == 60_000
             assert "where seen" in notes[0]
-    # measured: 0.93 with the importance, 0.22 without (the sun's photons then land on the roof, the walls'
+    # measured: 0.90 with the importance, 0.22 without (the sun's photons then land on the roof, the walls'
     # outsides and the ground far from the window)
     assert shares[True] >= 0.8
     assert shares[False] < 0.4
