@@ -87,8 +87,8 @@ class IrradianceCache:
         it at random, so that the cells' edges average out over the passes).
         bins_from: another map of the same scene and settings, independent of
         this one (the previous pass's): the bins and their estimate points are
-        found from its photons, the estimates made over this map's; cubes where
-        it has no photon take bins placed by this map's photons there.
+        found from its photons, the estimates made over this map's (and a
+        lookup that no bin serves is estimated at the query over this map).
 
         (Bins found from the photons they estimate over are biased where an
         estimate holds few photons: a bin exists because photons fell in its
