@@ -8,7 +8,9 @@ had a diffuse bounce (an indirect photon) or not (direct or caustic light). The 
 only its split planes. A query made outside the batch threads runs on numba's
 threads, one per core; inside a batch, on the batch's own thread, since the
 cores are busy. The estimate is compiled with the query (estimate_kernel):
-the k nearest photons never leave the kernel.
+the k nearest photons never leave the kernel. With walls tested (an
+occluder), the kernel also names the photons it counted, and those that a ray
+from the point finds behind a wall are taken out of its sum.
 
 The estimate of irradiance at x with normal n gathers the k nearest photons
 within the maximum radius, keeps those that lie on a surface facing the same
@@ -286,43 +288,25 @@ class PhotonMap:
     def _estimate(self, points, normals, k, max_radius, kernel, only_indirect, selves, occluder=None):
         if occluder is None:
             return self._estimate_compiled(points, normals, k, max_radius, kernel, only_indirect, selves)
+        # the compiled estimate names the photons it counts; those behind a wall from the point are let go
         q = points.shape[1]
-        if selves is None:
-            dist, index = self.nearest(points, k + 1, max_radius)
-        else:
-            dist, index = self.nearest(points, k + 2, max_radius)
-            # drop the query's own photon (normally the first neighbour), else the last
-            own = index == np.asarray(selves)[:, None]
-            drop = np.where(own.any(axis=1), np.argmax(own, axis=1), k + 1)
-            keep = np.arange(k + 2)[None, :] != drop[:, None]
-            dist = dist[keep].reshape(q, k + 1)
-            index = index[keep].reshape(q, k + 1)
-        found = index < len(self)
-        radius = np.maximum(np.where(found[:, k], dist[:, k], max_radius), 1e-12)
-        use = found[:, :k]
-        flat = np.where(use, index[:, :k], 0).ravel()
-        agree = np.zeros((q, k), np.float32)
-        height = np.zeros((q, k), np.float32)
-        for axis in range(3):
-            agree += np.take(self.normal[axis], flat).reshape(q, k) * normals[axis][:, None]
-            height += (np.take(self.position[axis], flat).reshape(q, k) - points[axis][:, None]) * normals[axis][:, None]
-        # (photons missing from the k have distance inf: within the radius, as every photon kept)
-        off = plane_tolerance(radius[:, None], np.minimum(dist[:, :k], radius[:, None]), height, agree)
-        keep = use & (agree > NORMAL_COS) & (np.abs(height) <= off)
-        if only_indirect:
-            keep &= np.take(self.indirect, flat).reshape(q, k) > 0
-        if np.any(keep):
-            qi, ki = np.nonzero(keep)
-            photon = flat.reshape(q, k)[qi, ki]
-            keep[qi, ki] = occluder.visible(points[:, qi], normals[:, qi], gather(self.position, photon),
-                                            gather(self.normal, photon).astype(np.float32))
-        w = kernel_weights((dist[:, :k] / radius[:, None]).astype(np.float32), kernel) * keep
-        total = np.stack([(np.take(self.power[c], flat).reshape(q, k) * w).sum(axis=1, dtype=np.float64)
-                          for c in range(3)])
-        return (total / (np.pi * radius ** 2 * kernel_norm(kernel))).astype(np.float32), radius
+        kept, weight = np.empty((q, k), np.int64), np.empty((q, k), np.float32)
+        out, radius = self._estimate_compiled(points, normals, k, max_radius, kernel, only_indirect, selves,
+                                              pairs=(kept, weight))
+        qi, ki = np.nonzero(kept >= 0)
+        if len(qi):
+            photon = kept[qi, ki]
+            seen = occluder.visible(gather(points, qi), gather(np.asarray(normals, np.float32), qi),
+                                    gather(self.position, photon), gather(self.normal, photon).astype(np.float32))
+            w = np.where(seen, weight[qi, ki], np.float32(0.0))
+            scale = 1.0 / (np.pi * radius ** 2 * kernel_norm(kernel))
+            for c in range(3):
+                out[c] = np.bincount(qi, weights=np.take(self.power[c], photon) * w, minlength=q) * scale
+        return out, radius
 
-    def _estimate_compiled(self, points, normals, k, max_radius, kernel, only_indirect, selves):
-        """_estimate without an occluder, in one compiled kernel (estimate_kernel)."""
+    def _estimate_compiled(self, points, normals, k, max_radius, kernel, only_indirect, selves, pairs=None):
+        """_estimate without an occluder, in one compiled kernel (estimate_kernel); pairs: (kept, weight)
+        (q, k) arrays it fills with the photons it counted and their kernel weights."""
         tree = self.tree
         q = points.shape[1]
         out = np.empty((3, q), np.float32)
@@ -331,13 +315,19 @@ class PhotonMap:
         norm = kernel_norm(kernel)          # a kernel of another name is refused here, by name
         args = (tree.points, tree.split, tree.axes, tree.leaf, self.normal.view(np.uint16), self.power,
                 self.indirect, np.ascontiguousarray(points, np.float32), np.ascontiguousarray(normals, np.float32),
-                k, float(max_radius), skips, KERNELS.index(kernel), norm, bool(only_indirect), out, radius)
+                k, float(max_radius), skips, KERNELS.index(kernel), norm, bool(only_indirect), out, radius,
+                *(pairs or _no_pairs()))
         with kernel_call("kdtree_query") as threads:
             if threads > 1:
                 _estimate_parallel(*args, ESTIMATE_CHUNK)
             else:
                 _estimate_serial(*args)
         return out, radius
+
+
+def _no_pairs():
+    """The estimate kernels' kept and kept_weight when only the estimate is wanted."""
+    return np.empty((0, 0), np.int64), np.empty((0, 0), np.float32)
 
 
 # Queries per task of the parallel estimate: small enough to balance the threads, large enough that a task's
@@ -372,8 +362,11 @@ def _kernel_weight(s, kernel_id):
 
 @compiled()
 def estimate_kernel(points, split, axes, leaf, normal_bits, power, indirect, queries, query_normals, k, max_radius,
-                    skips, kernel_id, norm, only_indirect, out, radius_out, a, b, dist, index, stack):
-    """PhotonMap._estimate (no occluder) for queries a..b: out (3, q) float32, radius_out (q,) float64.
+                    skips, kernel_id, norm, only_indirect, out, radius_out, kept, kept_weight, a, b, dist, index,
+                    stack):
+    """PhotonMap._estimate (no occluder) for queries a..b: out (3, q) float32, radius_out (q,) float64; and,
+    unless kept is empty, the photons it counted: kept (q, k) int64 (-1 past them) and their kernel
+    weights kept_weight (q, k) float32 (for an estimate with walls, which leaves out those behind one).
 
     points (3, n) float32 in tree order with split, axes, leaf (kdtree.KdTree);
     normal_bits (3, n) the photons' float16 normals as uint16; power (3, n)
@@ -395,6 +388,8 @@ def estimate_kernel(points, split, axes, leaf, normal_bits, power, indirect, que
         total0 = 0.0
         total1 = 0.0
         total2 = 0.0
+        if kept.shape[0]:
+            kept[i, :] = -1
         for j in range(min(count, k)):
             p = index[j]
             agree = (_half(normal_bits[0, p]) * nx + _half(normal_bits[1, p]) * ny) + _half(normal_bits[2, p]) * nz
@@ -411,6 +406,9 @@ def estimate_kernel(points, split, axes, leaf, normal_bits, power, indirect, que
             if only_indirect and indirect[p] == 0:
                 continue
             w = _kernel_weight(np.float32(d / radius), kernel_id)
+            if kept.shape[0]:
+                kept[i, j] = p
+                kept_weight[i, j] = w
             total0 += np.float64(power[0, p] * w)
             total1 += np.float64(power[1, p] * w)
             total2 += np.float64(power[2, p] * w)
@@ -423,21 +421,22 @@ def estimate_kernel(points, split, axes, leaf, normal_bits, power, indirect, que
 
 @compiled()
 def _estimate_serial(points, split, axes, leaf, normal_bits, power, indirect, queries, query_normals, k, max_radius,
-                     skips, kernel_id, norm, only_indirect, out, radius_out):
+                     skips, kernel_id, norm, only_indirect, out, radius_out, kept, kept_weight):
     dist, index, stack = np.empty(k + 1, np.float64), np.empty(k + 1, np.int64), new_stack()
     estimate_kernel(points, split, axes, leaf, normal_bits, power, indirect, queries, query_normals, k, max_radius,
-                    skips, kernel_id, norm, only_indirect, out, radius_out, 0, queries.shape[1], dist, index, stack)
+                    skips, kernel_id, norm, only_indirect, out, radius_out, kept, kept_weight, 0, queries.shape[1],
+                    dist, index, stack)
 
 
 @compiled(parallel=True)
 def _estimate_parallel(points, split, axes, leaf, normal_bits, power, indirect, queries, query_normals, k,
-                       max_radius, skips, kernel_id, norm, only_indirect, out, radius_out, chunk):
+                       max_radius, skips, kernel_id, norm, only_indirect, out, radius_out, kept, kept_weight, chunk):
     q = queries.shape[1]
     for c in prange((q + chunk - 1) // chunk):
         dist, index, stack = np.empty(k + 1, np.float64), np.empty(k + 1, np.int64), new_stack()
         estimate_kernel(points, split, axes, leaf, normal_bits, power, indirect, queries, query_normals, k,
-                        max_radius, skips, kernel_id, norm, only_indirect, out, radius_out, c * chunk,
-                        min(q, (c + 1) * chunk), dist, index, stack)
+                        max_radius, skips, kernel_id, norm, only_indirect, out, radius_out, kept, kept_weight,
+                        c * chunk, min(q, (c + 1) * chunk), dist, index, stack)
 
 
 class Occupancy:
@@ -494,5 +493,5 @@ def warm_up():
         for skips in (np.zeros(0, np.int64), np.zeros(1, np.int64)):
             args = (tree.points, tree.split, tree.axes, tree.leaf, photons.normal.view(np.uint16), photons.power,
                     photons.indirect, points, normals, 2, 1.0, skips, 1, 1.0 / 3.0, False,
-                    np.empty((3, 1), np.float32), np.empty(1, np.float64))
+                    np.empty((3, 1), np.float32), np.empty(1, np.float64), *_no_pairs())
             estimate(*args) if estimate is _estimate_serial else estimate(*args, ESTIMATE_CHUNK)

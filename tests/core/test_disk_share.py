@@ -6,7 +6,7 @@ import pytest
 
 from photon_engine.core.geometry import Geometry
 from photon_engine.core.irradiance import IrradianceCache, disk_share
-from photon_engine.core.photon_map import PhotonMap, kernel_weights
+from photon_engine.core.photon_map import PhotonMap, kernel_norm, kernel_weights
 from scenes import box_mesh, icosphere
 
 UP = np.array([0.0, 0.0, 1.0])
@@ -160,3 +160,42 @@ def test_the_precomputed_irradiance_along_a_floors_walls_and_edges_reads_the_pho
     # without the geometry the disks past the edge count as empty: the band reads low
     blind = IrradianceCache.build(photons, k=k, max_radius=0.5).lookup(points, normals, 0.5)[0]
     assert blind.mean() < 0.9 * density
+
+
+@pytest.mark.parametrize("kernel", ["box", "cone"])
+def test_an_estimate_with_walls_leaves_out_exactly_the_photons_behind_a_wall(kernel):
+    # A floor through a wall at x = 0 (the floor continues on both sides, as a room's floor does as the
+    # ground outside), photons on both sides at random. The estimate at points near the wall, walls tested,
+    # is the brute force: the k + 1 nearest photons set the radius, and of the k nearest those on the
+    # point's side of the wall count, by the kernel's weight.
+    geometry = mesh(rectangle(-3.0, 3.0, -3.0, 3.0), wall_at_x(0.0))
+    rng = np.random.default_rng(7)
+    n, k = 4000, 40
+    position = np.stack([rng.uniform(-2.0, 2.0, n), rng.uniform(-2.0, 2.0, n), np.zeros(n)])
+    power = rng.uniform(0.5, 1.5, (3, n))
+    photons = PhotonMap(position, power, np.tile(-UP[:, None], (1, n)), np.tile(UP[:, None], (1, n)), emitted=n)
+    q = 200
+    points = np.stack([rng.uniform(-0.3, 0.3, q), rng.uniform(-1.0, 1.0, q), np.zeros(q)]).astype(np.float32)
+    points[0] += np.where(points[0] >= 0.0, 0.01, -0.01).astype(np.float32)    # (no point on the wall itself)
+    normals = np.tile(UP.astype(np.float32)[:, None], (1, q))
+    got = photons.irradiance(points, normals, k, 5.0, kernel, occluder=geometry)
+
+    p = photons.position.astype(np.float64)
+    expected, reaches = np.zeros((3, q)), np.zeros(q, bool)
+    for i in range(q):
+        d = np.sqrt(((p - points[:, i:i + 1].astype(np.float64)) ** 2).sum(axis=0))
+        order = np.argsort(d)
+        radius = d[order[k]]
+        near = order[:k]
+        same_side = np.sign(p[0, near]) == np.sign(points[0, i])
+        reaches[i] = not same_side.all()
+        w = kernel_weights((d[near] / radius).astype(np.float32), kernel) * same_side
+        expected[:, i] = (photons.power[:, near] * w).sum(axis=1) / (np.pi * radius ** 2 * kernel_norm(kernel))
+    assert np.all(expected[0] > 0.0)
+    np.testing.assert_allclose(got, expected, rtol=1e-4)
+    # without the walls, every one of the k counts: the same where the k nearest are all on the point's
+    # side, more where some are across
+    plain = photons.irradiance(points, normals, k, 5.0, kernel)
+    assert 20 < reaches.sum() < q - 20
+    np.testing.assert_allclose(plain[:, ~reaches], got[:, ~reaches], rtol=1e-5)
+    assert np.all(plain[0, reaches] > got[0, reaches])
