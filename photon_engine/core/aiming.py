@@ -2,9 +2,11 @@
 
 Before the first photon pass, each light emits PILOT_PHOTONS photons as it
 would without aiming (fewer each when there are more than PILOT_LIGHTS; a
-quarter of them when those already land nearly all where they are seen,
+sixteenth of them when those already land nearly all where they are seen,
 and then the light is not aimed; none when the scene has one light and it
-cannot aim).
+cannot aim). When every light's photons land so, none is aimed and the
+global map keeps every photon that lands (a lamp in a closed room seen
+whole).
 Each pilot photon's emission cell goes with it (its id through
 shading.photon_bounce), and every pilot photon stored where the importance
 says the map is read earns its cell a share of the photons the grid cell it
@@ -44,9 +46,12 @@ from .lights import Photons, Point, Spot, Sun, World
 PILOT_PHOTONS = 1 << 16        # per light, for up to PILOT_LIGHTS lights; beyond, shared among them
 PILOT_LIGHTS = 4
 MIN_PILOT_PHOTONS = 1 << 12
-# The pilot of a light traces this share of its photons first; when at least SEEN_ENOUGH of those that land
-# land where they are seen, the light is not aimed and its pilot stops there.
-PILOT_FIRST = 4
+# The pilot of a light traces this share of its photons first (at least PILOT_FIRST_MIN); when at least
+# SEEN_ENOUGH of those that land land where they are seen, the light is not aimed and its pilot stops there.
+# When that holds for every light, the global map stores every photon that lands, untested: the test would
+# save a tenth of its photons at most, for more time per landing than storing one takes.
+PILOT_FIRST = 16
+PILOT_FIRST_MIN = 1 << 11
 SEEN_ENOUGH = 0.9
 DEFENSIVE = 0.1
 GRID = 64                      # a sun's beam: cells across
@@ -358,10 +363,14 @@ class Focus:
     weights: list
     seen_flux: list
     pilot_photons: int = 0
+    global_everywhere: bool = False     # the pilot found the global map's photons landing nearly all where seen
 
     def storing(self, caustic=False):
         """store(points, normals, rng) -> (k,) factor for the photons landing there: 1 where the maps are
-        read, 1 / STORE_ELSEWHERE for those kept elsewhere by roulette, 0 for the rest."""
+        read, 1 / STORE_ELSEWHERE for those kept elsewhere by roulette, 0 for the rest; None where every
+        photon is stored (the global map's, when global_everywhere)."""
+        if self.global_everywhere and not caustic:
+            return None
         importance = self.importance
 
         def store(points, normals, rng):
@@ -373,7 +382,8 @@ class Focus:
     def describe(self):
         aimed = sum(1 for a in self.aims if a is not None and a.learned is not None)
         return (f"aiming: {self.pilot_photons:,} pilot photons; {aimed} of {len(self.aims)} light(s) aim at what "
-                "is seen")
+                "is seen" + ("; they land where seen nearly all, and the global map keeps every photon"
+                             if self.global_everywhere else ""))
 
 
 def _credit(importance, points, flux):
@@ -412,13 +422,14 @@ def focus(scene, geometry, lights, settings, importance):
         return Focus(importance, [None], list(power), [0.0], 0)
     count = max(MIN_PILOT_PHOTONS, PILOT_PHOTONS * min(1.0, PILOT_LIGHTS / max(len(lights), 1)))
     count = int(count)
-    first = max(1, count // PILOT_FIRST)
+    first = min(count, max(PILOT_FIRST_MIN, count // PILOT_FIRST))
+    everywhere = True
     where = lambda points, normals, rng: importance.test(points, normals).astype(np.float32)
     for index, light in enumerate(lights):
         rng = sampling.rng(settings.seed, sampling.STREAM_PILOT, index)
         aim = aim_for(light)
         parts, traced = [], 0
-        for n in (first, count - first):
+        for part, n in enumerate((first, count - first)):
             if aim is not None:
                 photons, cells = aim.emit(n, rng, ids=True)
             else:
@@ -430,6 +441,8 @@ def focus(scene, geometry, lights, settings, importance):
             parts.append((stored[0], _luminance(stored[1].T.astype(np.float64)), stored[5]))
             # A light that cannot aim needs only its seen flux, for the split; one whose photons land where
             # seen nearly all (a lamp in a closed room) would gain little from aiming, and is not aimed.
+            if part == 0:
+                everywhere &= seen >= SEEN_ENOUGH * landed
             if aim is None or seen >= SEEN_ENOUGH * landed:
                 aim = None
                 break
@@ -447,4 +460,4 @@ def focus(scene, geometry, lights, settings, importance):
         weights = seen + SHARE_FLOOR * power * (seen.sum() / power.sum())
     else:
         weights = power
-    return Focus(importance, aims, list(weights), seen_flux, pilot)
+    return Focus(importance, aims, list(weights), seen_flux, pilot, global_everywhere=everywhere)

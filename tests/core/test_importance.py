@@ -188,7 +188,7 @@ def test_the_pilot_shares_the_photons_by_the_light_each_light_sends_to_what_is_s
     assert focus.aims[0].learned is not None and focus.aims[-1].learned is None
 
 
-def test_a_single_light_that_cannot_aim_traces_no_pilot_and_one_seen_everywhere_is_not_aimed():
+def test_a_single_light_that_cannot_aim_traces_no_pilot_and_one_seen_everywhere_is_not_aimed_nor_tested():
     from photon_engine.core import PointLight, SceneBuilder, SunLight
     from scenes import icosphere
     # the Cornell box's one area light: nothing to learn, nothing to split
@@ -212,3 +212,8 @@ def test_a_single_light_that_cannot_aim_traces_no_pilot_and_one_seen_everywhere_
         first = aiming.PILOT_PHOTONS // aiming.PILOT_FIRST
         # (the sun outside the ball lands nowhere seen: its pilot runs whole, and it stays unaimed, unlearned)
         assert focus.pilot_photons == (first + aiming.PILOT_PHOTONS if with_sun else first)
+        # the lamp alone lands where seen nearly all: the global map keeps every photon, untested (the
+        # caustic map is still tested); with the sun, whose photons land outside, the global map is tested
+        assert focus.global_everywhere is not with_sun
+        assert (focus.storing() is None) is not with_sun
+        assert focus.storing(caustic=True) is not None
