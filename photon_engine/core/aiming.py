@@ -2,7 +2,7 @@
 
 Before the first photon pass, each light emits PILOT_PHOTONS photons as it
 would without aiming (fewer each when there are more than PILOT_LIGHTS; a
-sixteenth of them when those already land nearly all where they are seen,
+quarter of them when those already land nearly all where they are seen,
 and then the light is not aimed; none when the scene has one light and it
 cannot aim). When every light's photons land so, none is aimed and the
 global map keeps every photon that lands (a lamp in a closed room seen
@@ -49,8 +49,11 @@ MIN_PILOT_PHOTONS = 1 << 12
 # The pilot of a light traces this share of its photons first (at least PILOT_FIRST_MIN); when at least
 # SEEN_ENOUGH of those that land land where they are seen, the light is not aimed and its pilot stops there.
 # When that holds for every light, the global map stores every photon that lands, untested: the test would
-# save a tenth of its photons at most, for more time per landing than storing one takes.
-PILOT_FIRST = 16
+# save a tenth of its photons at most, for more time per landing than storing one takes. (A first part of a
+# sixteenth saved the furnace 0.06 s, but drew the window room's sun a different pilot sample, whose learned
+# aim left its 64-pass render 3.6% bright with three times the error: how well a light aims varies from one
+# pilot sample to another.)
+PILOT_FIRST = 4
 PILOT_FIRST_MIN = 1 << 11
 SEEN_ENOUGH = 0.9
 DEFENSIVE = 0.1
