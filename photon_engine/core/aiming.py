@@ -46,15 +46,14 @@ from .lights import Photons, Point, Spot, Sun, World
 PILOT_PHOTONS = 1 << 16        # per light, for up to PILOT_LIGHTS lights; beyond, shared among them
 PILOT_LIGHTS = 4
 MIN_PILOT_PHOTONS = 1 << 12
-# The pilot of a light traces this share of its photons first (at least PILOT_FIRST_MIN); when at least
-# SEEN_ENOUGH of those that land land where they are seen, the light is not aimed and its pilot stops there.
-# When that holds for every light, the global map stores every photon that lands, untested: the test would
-# save a tenth of its photons at most, for more time per landing than storing one takes. (A first part of a
-# sixteenth saved the furnace 0.06 s, but drew the window room's sun a different pilot sample, whose learned
-# aim left its 64-pass render 3.6% bright with three times the error: how well a light aims varies from one
-# pilot sample to another.)
+# The pilot of a light traces this share of its photons first; when at least SEEN_ENOUGH of those that land
+# land where they are seen, the light is not aimed and its pilot stops there. When that holds for every
+# light, the global map stores every photon that lands, untested: the test costs 0.2 us a landing (in the
+# furnace), and leaves out three in forty photons at most, whose kd-tree would take 0.35 us a photon. (A
+# first part of a sixteenth saved the furnace 0.06 s, but drew the window room's sun a different pilot
+# sample, whose learned aim left its 64-pass render 3.6% bright with three times the error: how well a light
+# aims varies from one pilot sample to another.)
 PILOT_FIRST = 4
-PILOT_FIRST_MIN = 1 << 11
 SEEN_ENOUGH = 0.9
 DEFENSIVE = 0.1
 GRID = 64                      # a sun's beam: cells across
@@ -425,7 +424,7 @@ def focus(scene, geometry, lights, settings, importance):
         return Focus(importance, [None], list(power), [0.0], 0)
     count = max(MIN_PILOT_PHOTONS, PILOT_PHOTONS * min(1.0, PILOT_LIGHTS / max(len(lights), 1)))
     count = int(count)
-    first = min(count, max(PILOT_FIRST_MIN, count // PILOT_FIRST))
+    first = max(1, count // PILOT_FIRST)
     everywhere = True
     where = lambda points, normals, rng: importance.test(points, normals).astype(np.float32)
     for index, light in enumerate(lights):

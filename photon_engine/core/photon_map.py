@@ -364,7 +364,7 @@ def _kernel_weight(s, kernel_id):
 def estimate_kernel(points, split, axes, leaf, normal_bits, power, indirect, queries, query_normals, k, max_radius,
                     skips, kernel_id, norm, only_indirect, out, radius_out, kept, kept_weight, a, b, dist, index,
                     stack):
-    """PhotonMap._estimate (no occluder) for queries a..b: out (3, q) float32, radius_out (q,) float64; and,
+    """PhotonMap._estimate, walls aside, for queries a..b: out (3, q) float32, radius_out (q,) float64; and,
     unless kept is empty, the photons it counted: kept (q, k) int64 (-1 past them) and their kernel
     weights kept_weight (q, k) float32 (for an estimate with walls, which leaves out those behind one).
 
