@@ -1,12 +1,11 @@
 """Lights aim their global photons where they matter (importance.py), learned from a few pilot photons.
 
-Before the first photon pass, each light emits PILOT_PHOTONS photons as it
-would without aiming (fewer each when there are more than PILOT_LIGHTS; a
-quarter of them when those already land nearly all where they are seen,
-and then the light is not aimed; none when the scene has one light and it
-cannot aim). When every light's photons land so, none is aimed and the
-global map keeps every photon that lands (a lamp in a closed room seen
-whole).
+Before the first photon pass, each light traces a few check photons as it
+would without aiming (a sixteenth of its pilot): one whose photons land
+nearly all where they are seen (a lamp in a closed room seen whole) is not
+aimed, and when every light's land so, the global map keeps every photon
+that lands. Each other light that can aim emits PILOT_PHOTONS photons as it
+would without aiming (fewer each when there are more than PILOT_LIGHTS).
 Each pilot photon's emission cell goes with it (its id through
 shading.photon_bounce), and every pilot photon stored where the importance
 says the map is read earns its cell a share of the photons the grid cell it
@@ -46,14 +45,12 @@ from .lights import Photons, Point, Spot, Sun, World
 PILOT_PHOTONS = 1 << 16        # per light, for up to PILOT_LIGHTS lights; beyond, shared among them
 PILOT_LIGHTS = 4
 MIN_PILOT_PHOTONS = 1 << 12
-# The pilot of a light traces this share of its photons first; when at least SEEN_ENOUGH of those that land
-# land where they are seen, the light is not aimed and its pilot stops there. When that holds for every
-# light, the global map stores every photon that lands, untested: the test costs 0.2 us a landing (in the
-# furnace), and leaves out three in forty photons at most, whose kd-tree would take 0.35 us a photon. (A
-# first part of a sixteenth saved the furnace 0.06 s, but drew the window room's sun a different pilot
-# sample, whose learned aim left its 64-pass render 3.6% bright with three times the error: how well a light
-# aims varies from one pilot sample to another.)
-PILOT_FIRST = 4
+# Before its pilot, a light traces a share 1 / CHECK_SHARE of its photons as a check, from a stream of their
+# own; when at least SEEN_ENOUGH of those that land land where they are seen, the light is not aimed and has
+# no pilot. When that holds for every light, the global map stores every photon that lands, untested: the
+# test costs 0.2 us a landing (in the furnace), and leaves out three in forty photons at most, whose kd-tree
+# would take 0.35 us a photon.
+CHECK_SHARE = 16
 SEEN_ENOUGH = 0.9
 DEFENSIVE = 0.1
 GRID = 64                      # a sun's beam: cells across
@@ -227,11 +224,7 @@ class SkyAim:
             r = (j + rng.random(len(c))) / self.grid - 0.5
             x[:, c] = self.center[:, None] + 2.0 * self.half[k] * (s * self.t[:, k] + r * self.b[:, k])
         # every photon's point on its bin's plane through the centre, along its direction
-        k = self._bin(d)
-        axis = self.axes[:, k]
-        cos = (d * axis).sum(axis=0)
-        rel = x - self.center[:, None]
-        x_plane = x - ((rel * axis).sum(axis=0) / cos) * d
+        k, x_plane, cos = self._on_plane(x, d)
         cell, inside = self._cell(k, x_plane)
         # the mixture's density per steradian and unit area of the bin's plane
         rel = x_plane - self.center[:, None]
@@ -248,6 +241,15 @@ class SkyAim:
         photons = Photons(np.array(x_plane - back * d, np.float32), np.array(d, np.float32),
                           np.array(power, np.float32))
         return (photons, cell.astype(np.int32)) if ids else photons
+
+    def _on_plane(self, x, d):
+        """(bin (n,), point on the bin's plane through the centre (3, n), cos to the bin's middle (n,)) of the
+        lines through points x (3, n) along directions of travel d (3, n)."""
+        k = self._bin(d)
+        axis = self.axes[:, k]
+        cos = (d * axis).sum(axis=0)
+        rel = x - self.center[:, None]
+        return k, x - ((rel * axis).sum(axis=0) / cos) * d, cos
 
     def _radiance(self, d):
         light = self.light
@@ -358,7 +360,8 @@ STORE_ELSEWHERE = 1.0 / 4.0
 class Focus:
     """What the photon passes take from the importance: where to store (`importance`), how each light aims
     (`aims`, per light: SkyAim, PointAim or None), how the global map's photons are shared among the lights
-    (`weights`), and what the pilot found (`seen_flux` per light, `pilot_photons`)."""
+    (`weights`), and what the check and pilot photons found (`seen_flux` per light; `pilot_photons`, how
+    many of them were traced)."""
 
     importance: object
     aims: list
@@ -383,7 +386,7 @@ class Focus:
 
     def describe(self):
         aimed = sum(1 for a in self.aims if a is not None and a.learned is not None)
-        return (f"aiming: {self.pilot_photons:,} pilot photons; {aimed} of {len(self.aims)} light(s) aim at what "
+        return (f"aiming: {self.pilot_photons:,} check and pilot photons; {aimed} of {len(self.aims)} light(s) aim at what "
                 "is seen" + ("; they land where seen nearly all, and the global map keeps every photon"
                              if self.global_everywhere else ""))
 
@@ -396,66 +399,66 @@ def _credit(importance, points, flux):
     density goes as (R E^2)^(1/3), R the density of reads (the camera paths' landings) and E the
     irradiance: an estimate's bias goes as E times its area (k / density) squared, and is met R times.
     A cell's photons, as the pilot's stored power there gives E, are that share; each of the pilot's
-    photons in it earns an equal part of it.
+    photons in it earns a part of it by its power (an equal part where the light's photons carry equal
+    powers).
     """
     cells = importance.cells_of(points)
     inside = cells >= 0
     out = np.zeros(len(flux))
     if not np.any(inside):
         return out
-    key, index, count = np.unique(cells[inside], return_inverse=True, return_counts=True)
+    key, index = np.unique(cells[inside], return_inverse=True)
     power = np.bincount(index, weights=flux[inside])
     reads = importance.reads.ravel()[key].astype(np.float64) if importance.reads is not None else np.ones(len(key))
     want = np.cbrt(reads * power * power)
-    out[inside] = (want / count)[index]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out[inside] = np.where(power > 0.0, want / power, 0.0)[index] * flux[inside]
     return out
 
 
 def focus(scene, geometry, lights, settings, importance):
-    """The Focus of a render: the pilot photons of every light, traced once, teach the aims and the split."""
+    """The Focus of a render: a few check photons of every light, then the pilot photons of those worth
+    aiming, traced once, teach the aims and the split."""
     from .photons import GLOBAL, MAX_PHOTON_BOUNCES, trace
-    aims, seen_flux, pilot = [], [], 0
     power = np.array([float(np.mean(light.power())) for light in lights])
     if settings.global_photons <= 0:
         # only the caustic map: stored where seen, aimed as always at what can focus light
         return Focus(importance, [None] * len(lights), list(power), [0.0] * len(lights), 0)
-    if len(lights) == 1 and aim_for(lights[0]) is None:
-        # one light that cannot aim: nothing to learn, and no split to make
-        return Focus(importance, [None], list(power), [0.0], 0)
     count = max(MIN_PILOT_PHOTONS, PILOT_PHOTONS * min(1.0, PILOT_LIGHTS / max(len(lights), 1)))
     count = int(count)
-    first = max(1, count // PILOT_FIRST)
-    everywhere = True
+    check = max(1, count // CHECK_SHARE)
     where = lambda points, normals, rng: importance.test(points, normals).astype(np.float32)
-    for index, light in enumerate(lights):
-        rng = sampling.rng(settings.seed, sampling.STREAM_PILOT, index)
-        aim = aim_for(light)
-        parts, traced = [], 0
-        for part, n in enumerate((first, count - first)):
-            if aim is not None:
-                photons, cells = aim.emit(n, rng, ids=True)
-            else:
-                photons, cells = light.emit(n, rng), np.zeros(n, np.int32)
-            photons.power *= np.float32(n / count)   # (each part holds its share of the light's power)
-            stored, _, (landed, seen) = trace(GLOBAL, scene, geometry, MAX_PHOTON_BOUNCES, photons.origins,
-                                              photons.directions, photons.power, rng, where=where, ids=cells)
-            traced += n
-            parts.append((stored[0], _luminance(stored[1].T.astype(np.float64)), stored[5]))
-            # A light that cannot aim needs only its seen flux, for the split; one whose photons land where
-            # seen nearly all (a lamp in a closed room) would gain little from aiming, and is not aimed.
-            if part == 0:
-                everywhere &= seen >= SEEN_ENOUGH * landed
-            if aim is None or seen >= SEEN_ENOUGH * landed:
-                aim = None
-                break
-        pilot += traced
-        points = np.concatenate([p[0] for p in parts], axis=1)
-        flux = np.concatenate([p[1] for p in parts])
-        cells = np.concatenate([p[2] for p in parts])
-        seen_flux.append(float(flux.sum()) * count / traced)
+
+    def traced(light, aim, n, rng):
+        """(points (3, k), luminous flux (k,), emission cells (k,)) of the photons stored where seen of n
+        emitted by light (by aim's cells when given), and (landed, seen) counts"""
         if aim is not None:
-            acc = np.bincount(cells, weights=_credit(importance, points, flux), minlength=aim.cells)
-            aim.learned = _learn(acc[:aim.cells].reshape(aim.acc_shape()))
+            photons, cells = aim.emit(n, rng, ids=True)
+        else:
+            photons, cells = light.emit(n, rng), np.zeros(n, np.int32)
+        stored, _, counts = trace(GLOBAL, scene, geometry, MAX_PHOTON_BOUNCES, photons.origins,
+                                  photons.directions, photons.power, rng, where=where, ids=cells)
+        return stored[0], _luminance(stored[1].T.astype(np.float64)), stored[5], counts
+
+    aims, seen_flux, pilot, everywhere = [], [], 0, True
+    for index, light in enumerate(lights):
+        aim = aim_for(light)
+        # A light whose photons land where seen nearly all (a lamp in a closed room) would gain little from
+        # aiming, and is not aimed: a few photons tell, and give its seen flux for the split.
+        _, flux, _, (landed, seen) = traced(light, None, check, sampling.rng(settings.seed, sampling.STREAM_CHECK,
+                                                                               index))
+        pilot += check
+        lands_seen = seen >= SEEN_ENOUGH * landed
+        everywhere &= lands_seen
+        if aim is None or lands_seen:
+            aims.append(None)
+            seen_flux.append(float(flux.sum()))
+            continue
+        points, flux, cells, _ = traced(light, aim, count, sampling.rng(settings.seed, sampling.STREAM_PILOT, index))
+        pilot += count
+        seen_flux.append(float(flux.sum()))
+        acc = np.bincount(cells, weights=_credit(importance, points, flux), minlength=aim.cells)
+        aim.learned = _learn(acc[:aim.cells].reshape(aim.acc_shape()))
         aims.append(aim)
     seen = np.array(seen_flux)
     if seen.sum() > 0.0 and power.sum() > 0.0:

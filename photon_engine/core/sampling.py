@@ -16,7 +16,8 @@ STREAM_PHOTONS = 1
 STREAM_CAUSTIC = 2
 STREAM_GRID = 3      # where a progressive pass's irradiance grid lies
 STREAM_IMPORTANCE = 4    # the camera paths that find where photons matter (importance.py)
-STREAM_PILOT = 5         # the photons that teach the lights where to aim (importance.py)
+STREAM_PILOT = 5         # the photons that teach the lights where to aim (aiming.py)
+STREAM_CHECK = 6         # the few photons that tell whether a light lands where seen nearly all (aiming.py)
 
 
 def rng(seed, stream, index, pass_index=0):

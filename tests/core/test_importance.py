@@ -188,15 +188,18 @@ def test_the_pilot_shares_the_photons_by_the_light_each_light_sends_to_what_is_s
     assert focus.aims[0].learned is not None and focus.aims[-1].learned is None
 
 
-def test_a_single_light_that_cannot_aim_traces_no_pilot_and_one_seen_everywhere_is_not_aimed_nor_tested():
+def test_a_light_that_lands_where_seen_nearly_all_traces_only_its_check_and_is_neither_aimed_nor_tested():
     from photon_engine.core import PointLight, SceneBuilder, SunLight
     from scenes import icosphere
-    # the Cornell box's one area light: nothing to learn, nothing to split
+    check = aiming.PILOT_PHOTONS // aiming.CHECK_SHARE
+    # the Cornell box's one area light cannot aim: its check says whether the global map need be tested
     scene, geometry, lights = _prepared(cornell_box(width=16, height=16))
     marks = importance.build(scene, geometry, Settings())
-    assert aiming.focus(scene, geometry, lights, Settings(), marks).pilot_photons == 0
-    # a point light inside a closed ball seen from within: every photon lands where it is read, and the
-    # pilot stops at its first part without aiming the light
+    focus = aiming.focus(scene, geometry, lights, Settings(), marks)
+    assert focus.pilot_photons == check and focus.aims == [None]
+    assert focus.global_everywhere and focus.storing() is None
+    # a point light inside a closed ball seen from within: every photon lands where it is read, and its
+    # check alone is traced, without aiming the light
     b = SceneBuilder()
     v, f = icosphere(1.0, subdivisions=3)
     b.add_mesh("Ball", v, f[:, ::-1], material=b.material("white", diffuse=(0.8,) * 3))
@@ -209,9 +212,10 @@ def test_a_single_light_that_cannot_aim_traces_no_pilot_and_one_seen_everywhere_
         marks = importance.build(scene, geometry, Settings())
         focus = aiming.focus(scene, geometry, lights, Settings(), marks)
         assert focus.aims[0] is None
-        first = aiming.PILOT_PHOTONS // aiming.PILOT_FIRST
-        # (the sun outside the ball lands nowhere seen: its pilot runs whole, and it stays unaimed, unlearned)
-        assert focus.pilot_photons == (first + aiming.PILOT_PHOTONS if with_sun else first)
+        # (the sun outside the ball lands nowhere seen: its pilot runs after its check, and it stays
+        # unaimed, unlearned)
+        assert focus.pilot_photons == (2 * check + aiming.PILOT_PHOTONS if with_sun else check)
+        assert focus.seen_flux[0] > 0.0 and (not with_sun or focus.seen_flux[1] == 0.0)
         # the lamp alone lands where seen nearly all: the global map keeps every photon, untested (the
         # caustic map is still tested); with the sun, whose photons land outside, the global map is tested
         assert focus.global_everywhere is not with_sun
