@@ -55,7 +55,15 @@ SEEN_ENOUGH = 0.9
 DEFENSIVE = 0.1
 GRID = 64                      # a sun's beam: cells across
 WORLD_GRID = 16                # the world's beams: cells across each direction bin's plane
-WORLD_BANDS, WORLD_SLICES = 6, 12   # the world's direction bins: bands of equal height in z, slices of phi
+# The world's direction bins: bands of equal height in z, slices of phi. A window is a cell's part in each
+# bin, and the pilot finds a few photons through it in all: with 6 x 12 bins, many bins had none, and the
+# world's photons through those came in by the defensive share alone, at ten times a plain photon's power.
+# In the window room (the core scene at 128 x 128, 64 passes of 50k photons at 8 samples, seeds 1 to 8)
+# two seeds of eight had passes that came out far too bright (seed 1: its passes 36 and 37 twice as bright,
+# by one world photon of 130 times the median power stored on the room's walls), and the errors at 64
+# passes averaged 0.071 (the worst 0.138); with 3 x 6 they average 0.059 (the worst 0.070), with 2 x 4 0.080
+# (seeds 1 to 4).
+WORLD_BANDS, WORLD_SLICES = 3, 6
 POINT_BANDS, POINT_SLICES = 32, 64  # a point or spot light's direction cells
 BLUR = 1                       # cells the learned flux is spread over on each side (a box)
 SHARE_FLOOR = 0.02             # the least share of its photons by power a light keeps
