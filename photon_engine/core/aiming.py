@@ -394,9 +394,9 @@ class Focus:
 
     def describe(self):
         aimed = sum(1 for a in self.aims if a is not None and a.learned is not None)
-        return (f"aiming: {self.pilot_photons:,} check and pilot photons; {aimed} of {len(self.aims)} light(s) aim at what "
-                "is seen" + ("; they land where seen nearly all, and the global map keeps every photon"
-                             if self.global_everywhere else ""))
+        return (f"aiming: {self.pilot_photons:,} check and pilot photons; {aimed} of {len(self.aims)} light(s) "
+                "aim at what is seen" + ("; they land where seen nearly all, and the global map keeps every "
+                                         "photon" if self.global_everywhere else ""))
 
 
 def _credit(importance, points, flux):
