@@ -172,7 +172,8 @@ def assert_combined_matches(combined):
     noise and the photon map's blur."""
     cycles = 0.5 * (combined["CYCLES", 1] + combined["CYCLES", 2])
     ours = combined["PHOTON_MAP", 1]
-    assert ours.mean() == pytest.approx(cycles.mean(), rel=0.02)
+    # the brightness of both our renders against both of Cycles'
+    assert 0.5 * (ours.mean() + combined["PHOTON_MAP", 2].mean()) == pytest.approx(cycles.mean(), rel=0.02)
     # Each engine's own noise, from the difference of its two renders: rmse(a - b) / sqrt(2).
     noise_cycles = relative_rmse(combined["CYCLES", 1], combined["CYCLES", 2]) / np.sqrt(2)
     noise_ours = relative_rmse(combined["PHOTON_MAP", 1], combined["PHOTON_MAP", 2]) / np.sqrt(2)
@@ -222,6 +223,10 @@ def test_window_room_combined_matches_cycles(bpy, tmp_path):
     through the window and kept where the camera and its final gather look, and the image is Cycles'."""
     from photon_engine.blender import engine
     scene = make_samples.window_room(resolution=96)
+    # One pass at the default settings spreads by 3% in mean brightness from seed to seed (0.98 to 1.05 of
+    # Cycles' over six seeds: the sun's and the sky's photons through the window are few); four passes
+    # by 0.8%.
+    scene.photon_map.passes = 4
     combined = combined_blocks(bpy, scene, tmp_path, cycles_samples=512)
     assert_combined_matches(combined)
     notes = engine.LAST_RENDER[(scene.name, scene.view_layers[0].name)]["notes"]
