@@ -232,7 +232,11 @@ class SkyAim:
             r = (j + rng.random(len(c))) / self.grid - 0.5
             x[:, c] = self.center[:, None] + 2.0 * self.half[k] * (s * self.t[:, k] + r * self.b[:, k])
         # every photon's point on its bin's plane through the centre, along its direction
-        k, x_plane, cos = self._on_plane(x, d)
+        k = self._bin(d)
+        axis = self.axes[:, k]
+        cos = (d * axis).sum(axis=0)
+        rel = x - self.center[:, None]
+        x_plane = x - ((rel * axis).sum(axis=0) / cos) * d
         cell, inside = self._cell(k, x_plane)
         # the mixture's density per steradian and unit area of the bin's plane
         rel = x_plane - self.center[:, None]
@@ -249,15 +253,6 @@ class SkyAim:
         photons = Photons(np.array(x_plane - back * d, np.float32), np.array(d, np.float32),
                           np.array(power, np.float32))
         return (photons, cell.astype(np.int32)) if ids else photons
-
-    def _on_plane(self, x, d):
-        """(bin (n,), point on the bin's plane through the centre (3, n), cos to the bin's middle (n,)) of the
-        lines through points x (3, n) along directions of travel d (3, n)."""
-        k = self._bin(d)
-        axis = self.axes[:, k]
-        cos = (d * axis).sum(axis=0)
-        rel = x - self.center[:, None]
-        return k, x - ((rel * axis).sum(axis=0) / cos) * d, cos
 
     def _radiance(self, d):
         light = self.light
