@@ -1,11 +1,13 @@
 """Lights aim their global photons where they matter (importance.py), learned from a few pilot photons.
 
 Before the first photon pass, each light traces a few check photons as it
-would without aiming (a sixteenth of its pilot): one whose photons land
+would without aiming (a sixty-fourth of its pilot): one whose photons land
 nearly all where they are seen (a lamp in a closed room seen whole) is not
 aimed, and when every light's land so, the global map keeps every photon
-that lands. Each other light that can aim emits PILOT_PHOTONS photons as it
-would without aiming (fewer each when there are more than PILOT_LIGHTS).
+that lands (and a first look of a few camera paths is all the importance
+the render needs: integrator._marks). Each other light that can aim emits
+PILOT_PHOTONS photons as it would without aiming (fewer each when there are
+more than PILOT_LIGHTS).
 Each pilot photon's emission cell goes with it (its id through
 shading.photon_bounce), and every pilot photon stored where the importance
 says the map is read earns its cell a share of the photons the grid cell it
@@ -45,12 +47,15 @@ from .lights import Photons, Point, Spot, Sun, World
 PILOT_PHOTONS = 1 << 16        # per light, for up to PILOT_LIGHTS lights; beyond, shared among them
 PILOT_LIGHTS = 4
 MIN_PILOT_PHOTONS = 1 << 12
-# Before its pilot, a light traces a share 1 / CHECK_SHARE of its photons as a check, from a stream of their
-# own; when at least SEEN_ENOUGH of those that land land where they are seen, the light is not aimed and has
-# no pilot. When that holds for every light, the global map stores every photon that lands, untested: the
-# test costs 0.2 us a landing (in the furnace), and leaves out three in forty photons at most, whose kd-tree
-# would take 0.35 us a photon.
-CHECK_SHARE = 16
+# Before its pilot, a light traces a share 1 / CHECK_SHARE of its photons as a check (MIN_CHECK at least),
+# from a stream of their own; when at least SEEN_ENOUGH of those that land land where they are seen, the
+# light is not aimed and has no pilot. When that holds for every light, the global map stores every photon
+# that lands, untested: the test costs 0.2 us a landing (in the furnace), and leaves out three in forty
+# photons at most, whose kd-tree would take 0.35 us a photon. The shares seen lie far from the line: 1.0 in
+# the Cornell boxes and the furnace, 0.23 and 0.12 for the window room's sun and sky, with 1,024 check
+# photons as with 4,096 (which took 0.016 s in the furnace, against 0.005 s).
+CHECK_SHARE = 64
+MIN_CHECK = 256
 SEEN_ENOUGH = 0.9
 DEFENSIVE = 0.1
 GRID = 64                      # a sun's beam: cells across
@@ -419,48 +424,87 @@ def _credit(importance, points, flux):
     return out
 
 
-def focus(scene, geometry, lights, settings, importance):
-    """The Focus of a render: a few check photons of every light, then the pilot photons of those worth
-    aiming, traced once, teach the aims and the split."""
+def check_count(lights):
+    """Check photons per light: a share 1 / CHECK_SHARE of its pilot, MIN_CHECK at least."""
+    return max(MIN_CHECK, _pilot_count(lights) // CHECK_SHARE)
+
+
+def _pilot_count(lights):
+    return int(max(MIN_PILOT_PHOTONS, PILOT_PHOTONS * min(1.0, PILOT_LIGHTS / max(len(lights), 1))))
+
+
+@dataclass
+class Check:
+    """Where a few photons of each light land as it emits them, aimed nowhere: per light, the landings'
+    points and normals (3, k) and luminous powers (k,); `photons`, how many were traced in all."""
+
+    points: list
+    normals: list
+    flux: list
+    photons: int
+
+    def verdicts(self, importance):
+        """Per light (whether at least SEEN_ENOUGH of its landings lie where `importance` says the global map
+        is read, the luminous flux landing there)."""
+        out = []
+        for points, normals, flux in zip(self.points, self.normals, self.flux):
+            seen = importance.test(points, normals)
+            out.append((int(np.count_nonzero(seen)) >= SEEN_ENOUGH * len(seen), float(flux[seen].sum())))
+        return out
+
+    def everywhere(self, importance):
+        """Whether every light's check photons land where seen nearly all."""
+        return all(lands for lands, _ in self.verdicts(importance))
+
+
+def check(scene, geometry, lights, settings):
+    """The Check of a render: check_count photons of each light, from a stream of their own. Where they land
+    does not depend on the importance (only what is stored does), so that one check serves any marks."""
+    from .photons import GLOBAL, MAX_PHOTON_BOUNCES, trace
+    n = check_count(lights)
+    points, normals, flux = [], [], []
+    for index, light in enumerate(lights):
+        rng = sampling.rng(settings.seed, sampling.STREAM_CHECK, index)
+        photons = light.emit(n, rng)
+        stored, _, _ = trace(GLOBAL, scene, geometry, MAX_PHOTON_BOUNCES, photons.origins, photons.directions,
+                             photons.power, rng)
+        points.append(stored[0])
+        normals.append(stored[3])
+        flux.append(_luminance(stored[1].T.astype(np.float64)))
+    return Check(points, normals, flux, n * len(lights))
+
+
+def focus(scene, geometry, lights, settings, importance, checked=None):
+    """The Focus of a render: a few check photons of every light (`checked`, a Check, when traced already),
+    then the pilot photons of those worth aiming, traced once, teach the aims and the split."""
     from .photons import GLOBAL, MAX_PHOTON_BOUNCES, trace
     power = np.array([float(np.mean(light.power())) for light in lights])
     if settings.global_photons <= 0:
         # only the caustic map: stored where seen, aimed as always at what can focus light
         return Focus(importance, [None] * len(lights), list(power), [0.0] * len(lights), 0)
-    count = max(MIN_PILOT_PHOTONS, PILOT_PHOTONS * min(1.0, PILOT_LIGHTS / max(len(lights), 1)))
-    count = int(count)
-    check = max(1, count // CHECK_SHARE)
+    count = _pilot_count(lights)
     where = lambda points, normals, rng: importance.test(points, normals).astype(np.float32)
-
-    def traced(light, aim, n, rng):
-        """(points (3, k), luminous flux (k,), emission cells (k,)) of the photons stored where seen of n
-        emitted by light (by aim's cells when given), and (landed, seen) counts"""
-        if aim is not None:
-            photons, cells = aim.emit(n, rng, ids=True)
-        else:
-            photons, cells = light.emit(n, rng), np.zeros(n, np.int32)
-        stored, _, counts = trace(GLOBAL, scene, geometry, MAX_PHOTON_BOUNCES, photons.origins,
-                                  photons.directions, photons.power, rng, where=where, ids=cells)
-        return stored[0], _luminance(stored[1].T.astype(np.float64)), stored[5], counts
-
-    aims, seen_flux, pilot, everywhere = [], [], 0, True
+    if checked is None:
+        checked = check(scene, geometry, lights, settings)
+    verdicts = checked.verdicts(importance)
+    aims, seen_flux, pilot = [], [], checked.photons
     for index, light in enumerate(lights):
         aim = aim_for(light)
         # A light whose photons land where seen nearly all (a lamp in a closed room) would gain little from
-        # aiming, and is not aimed: a few photons tell, and give its seen flux for the split.
-        _, flux, _, (landed, seen) = traced(light, None, check, sampling.rng(settings.seed, sampling.STREAM_CHECK,
-                                                                               index))
-        pilot += check
-        lands_seen = seen >= SEEN_ENOUGH * landed
-        everywhere &= lands_seen
+        # aiming, and is not aimed: its check tells, and gives its seen flux for the split.
+        lands_seen, flux = verdicts[index]
         if aim is None or lands_seen:
             aims.append(None)
-            seen_flux.append(float(flux.sum()))
+            seen_flux.append(flux)
             continue
-        points, flux, cells, _ = traced(light, aim, count, sampling.rng(settings.seed, sampling.STREAM_PILOT, index))
+        rng = sampling.rng(settings.seed, sampling.STREAM_PILOT, index)
+        photons, cells = aim.emit(count, rng, ids=True)
+        stored, _, _ = trace(GLOBAL, scene, geometry, MAX_PHOTON_BOUNCES, photons.origins, photons.directions,
+                             photons.power, rng, where=where, ids=cells)
+        flux = _luminance(stored[1].T.astype(np.float64))
         pilot += count
         seen_flux.append(float(flux.sum()))
-        acc = np.bincount(cells, weights=_credit(importance, points, flux), minlength=aim.cells)
+        acc = np.bincount(stored[5], weights=_credit(importance, stored[0], flux), minlength=aim.cells)
         aim.learned = _learn(acc[:aim.cells].reshape(aim.acc_shape()))
         aims.append(aim)
     seen = np.array(seen_flux)
@@ -468,4 +512,5 @@ def focus(scene, geometry, lights, settings, importance):
         weights = seen + SHARE_FLOOR * power * (seen.sum() / power.sum())
     else:
         weights = power
+    everywhere = all(lands for lands, _ in verdicts)
     return Focus(importance, aims, list(weights), seen_flux, pilot, global_everywhere=everywhere)

@@ -49,6 +49,9 @@ IMPORTONS = 1 << 17
 PATHS_PER_PIXEL = 2
 MIN_IMPORTONS = 1 << 15
 IMPORTON_BATCH = 1 << 15
+# A first look, for a scene whose lights may land where seen nearly all as they are (integrator._marks): in
+# the furnace (a lamp in a closed ball) 2^11 paths already mark every check photon's landing as seen.
+FIRST_PATHS = 1 << 12
 # The automatic search radius is a share of the size of the box holding the seen points between these
 # percentiles along each axis (and of the scene's, whichever is smaller).
 SEEN_PERCENTILE = 2.5

@@ -21,7 +21,7 @@ from . import materials
 from . import parallel
 from .parallel import run_batches
 from .map_cache import maps_key, scene_key
-from .photons import search_radius, trace_maps
+from .photons import can_focus, search_radius, trace_maps
 from . import progressive
 from .sampling import gather, scatter
 from .scene import validate
@@ -93,18 +93,16 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None, o
     # the views the scene holds); the lights' aims, learned from pilot photons at the first tracing.
     focus_of, focus_digest, made = None, None, []
     if settings.importance and lights and (settings.global_photons > 0 or settings.caustic_photons > 0):
-        t = time.perf_counter()
-        marks = importance.build(scene, geometry, settings, views=_views(scene))
+        marks, checked = _marks(scene, geometry, lights, settings, stats)
         settings = replace(settings, max_radius=marks.radius)
         focus_digest = marks.digest()
-        stats["seconds_importance"] = time.perf_counter() - t
         notes_textures.append(marks.describe())
 
         def make_focus():
             if not made:
                 t = time.perf_counter()
-                made.append(aiming.focus(scene, geometry, lights, settings, marks))
-                stats["seconds_aiming"] = time.perf_counter() - t
+                made.append(aiming.focus(scene, geometry, lights, settings, marks, checked))
+                stats["seconds_aiming"] = stats.get("seconds_aiming", 0.0) + time.perf_counter() - t
             return made[0]
         focus_of = make_focus
 
@@ -178,6 +176,29 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None, o
                  width=scene.camera.width, height=scene.camera.height)
     return RenderResult(passes=passes, stats=stats, warnings=warnings,
                         log=([kernels] if kernels else []) + notes_textures + notes)
+
+
+def _marks(scene, geometry, lights, settings, stats):
+    """(the render's Importance, the lights' aiming.Check or None). Where the global map alone is traced and
+    every light's check photons land where a first look of importance.FIRST_PATHS camera paths marks nearly
+    all (a lamp in a closed room), that look is the importance: its global map keeps every photon, untested,
+    and the camera paths to aim by are not needed. Else the full count of camera paths marks the scene."""
+    views = _views(scene)
+    checked = None
+    t = time.perf_counter()
+    if settings.global_photons > 0:
+        checked = aiming.check(scene, geometry, lights, settings)
+    stats["seconds_aiming"] = time.perf_counter() - t
+    t = time.perf_counter()
+    marks = None
+    if checked is not None and not (settings.caustic_photons > 0 and can_focus(scene)):
+        marks = importance.build(scene, geometry, settings, views=views, paths=importance.FIRST_PATHS)
+        if not checked.everywhere(marks):
+            marks = None
+    if marks is None:
+        marks = importance.build(scene, geometry, settings, views=views)
+    stats["seconds_importance"] = time.perf_counter() - t
+    return marks, checked
 
 
 def _views(scene):

@@ -61,11 +61,16 @@ class TraceStats:
     seconds: float = 0.0
 
 
+def can_focus(scene):
+    """Whether any surface of the scene reflects or refracts specularly (the caustic map's photons' targets)."""
+    return bool(np.any(scene.materials.has_specular[scene.material_index]))
+
+
 def specular_targets(scene, geometry):
     """Bounding spheres of the objects whose materials can focus light, or None when there are none."""
-    specular = scene.materials.has_specular[scene.material_index]
-    if not np.any(specular):
+    if not can_focus(scene):
         return None
+    specular = scene.materials.has_specular[scene.material_index]
     objects = scene.object_index[specular]
     tris = np.flatnonzero(specular)
     corners = np.stack([geometry.v0[:, tris], geometry.v0[:, tris] + geometry.e1[:, tris],

@@ -188,27 +188,36 @@ def test_the_pilot_shares_the_photons_by_the_light_each_light_sends_to_what_is_s
     assert focus.aims[0].learned is not None and focus.aims[-1].learned is None
 
 
-def test_a_light_that_lands_where_seen_nearly_all_traces_only_its_check_and_is_neither_aimed_nor_tested():
+def _lamp_in_a_ball(with_sun=False, mirror=False):
+    """A point light inside a closed white ball, seen from within; with a sun outside it, or a mirror ball
+    inside it too (something to focus light)."""
     from photon_engine.core import PointLight, SceneBuilder, SunLight
     from scenes import icosphere
-    check = aiming.PILOT_PHOTONS // aiming.CHECK_SHARE
+    b = SceneBuilder()
+    v, f = icosphere(1.0, subdivisions=3)
+    b.add_mesh("Ball", v, f[:, ::-1], material=b.material("white", diffuse=(0.8,) * 3))
+    if mirror:
+        v, f = icosphere(0.2, center=(0.0, 0.4, -0.3), subdivisions=2)
+        b.add_mesh("Mirror", v, f, material=b.material("mirror", diffuse=(0.0,) * 3, specular=(0.9,) * 3))
+    inside = Camera(look_at((0.0, -0.5, 0.0), (0.0, 1.0, 0.0)), cornell_box(width=16, height=16).camera.projection,
+                    16, 16)
+    lamp = PointLight("Lamp", np.zeros(3), np.full(3, 10.0))
+    sun = SunLight("Sun", np.array([0.0, 0.0, -1.0]), np.full(3, 1.0), 0.01)
+    return _prepared(b.build(camera=inside, lights=[lamp, sun] if with_sun else [lamp]))
+
+
+def test_a_light_that_lands_where_seen_nearly_all_traces_only_its_check_and_is_neither_aimed_nor_tested():
     # the Cornell box's one area light cannot aim: its check says whether the global map need be tested
     scene, geometry, lights = _prepared(cornell_box(width=16, height=16))
+    check = aiming.check_count(lights)
     marks = importance.build(scene, geometry, Settings())
     focus = aiming.focus(scene, geometry, lights, Settings(), marks)
     assert focus.pilot_photons == check and focus.aims == [None]
     assert focus.global_everywhere and focus.storing() is None
     # a point light inside a closed ball seen from within: every photon lands where it is read, and its
     # check alone is traced, without aiming the light
-    b = SceneBuilder()
-    v, f = icosphere(1.0, subdivisions=3)
-    b.add_mesh("Ball", v, f[:, ::-1], material=b.material("white", diffuse=(0.8,) * 3))
-    inside = Camera(look_at((0.0, -0.5, 0.0), (0.0, 1.0, 0.0)), cornell_box(width=16, height=16).camera.projection,
-                    16, 16)
-    lamp = PointLight("Lamp", np.zeros(3), np.full(3, 10.0))
-    sun = SunLight("Sun", np.array([0.0, 0.0, -1.0]), np.full(3, 1.0), 0.01)
     for with_sun in (False, True):
-        scene, geometry, lights = _prepared(b.build(camera=inside, lights=[lamp, sun] if with_sun else [lamp]))
+        scene, geometry, lights = _lamp_in_a_ball(with_sun)
         marks = importance.build(scene, geometry, Settings())
         focus = aiming.focus(scene, geometry, lights, Settings(), marks)
         assert focus.aims[0] is None
@@ -221,3 +230,31 @@ def test_a_light_that_lands_where_seen_nearly_all_traces_only_its_check_and_is_n
         assert focus.global_everywhere is not with_sun
         assert (focus.storing() is None) is not with_sun
         assert focus.storing(caustic=True) is not None
+
+
+def test_a_first_look_of_a_few_camera_paths_is_the_importance_where_every_light_lands_where_seen(room):
+    """The lamp alone in the ball needs only the first look; the full count of camera paths marks the scene
+    when a light lands elsewhere (the sun outside the ball, the window room's sun and sky), when the caustic
+    map is traced (it is stored only where seen, whatever the lights), or when the global map is not."""
+    def paths(prepared, settings=Settings()):
+        scene, geometry, lights = prepared
+        stats = {}
+        marks, checked = integrator._marks(scene, geometry, lights, settings, stats)
+        assert stats["seconds_importance"] > 0.0
+        return marks.paths, checked
+    full = importance.path_count([room[0].camera])
+    assert full > importance.FIRST_PATHS
+    first, checked = paths(_lamp_in_a_ball())
+    assert first == importance.FIRST_PATHS and checked.photons == aiming.check_count([None])
+    assert paths(_lamp_in_a_ball(with_sun=True))[0] == full
+    assert paths(_lamp_in_a_ball(mirror=True))[0] == full
+    # with no caustic photons the mirror ball focuses nothing that is traced, and the lamp is all there is
+    assert paths(_lamp_in_a_ball(mirror=True), Settings(caustic_photons=0))[0] == importance.FIRST_PATHS
+    assert paths(room)[0] == full
+    only_caustics, checked = paths(_lamp_in_a_ball(mirror=True), Settings(global_photons=0))
+    assert only_caustics == full and checked is None
+    # the first look's render: every photon of the lamp stored, untested, and the log says how it was marked
+    scene, geometry, lights = _lamp_in_a_ball()
+    out = render(scene, Settings(global_photons=20_000, samples=1))
+    assert out.stats["global_stored"] == out.stats["global_landed"] == out.stats["global_stored_seen"]
+    assert any(line.startswith(f"importance: {importance.FIRST_PATHS:,} camera paths") for line in out.log)
