@@ -224,9 +224,11 @@ def test_window_room_combined_matches_cycles(bpy, tmp_path):
     from photon_engine.blender import engine
     scene = make_samples.window_room(resolution=96)
     # One pass at the default settings spreads by 3% in mean brightness from seed to seed (0.98 to 1.05 of
-    # Cycles' over six seeds: the sun's and the sky's photons through the window are few); four passes
-    # by 0.8%.
-    scene.photon_map.passes = 4
+    # Cycles' over six seeds: the sun's and the sky's photons through the window are few). Four passes
+    # still spread 1.004 to 1.042 over seeds 1 and 2 (the mean of the two at 1.023 failed), and eight come
+    # out 1.006 to 1.026 over four seeds (the fewer the passes, the brighter on average, as their estimates
+    # narrow). Sixteen give 1.001 to 1.017 over four seeds (1.010 for seeds 1 and 2).
+    scene.photon_map.passes = 16
     combined = combined_blocks(bpy, scene, tmp_path, cycles_samples=512)
     assert_combined_matches(combined)
     notes = engine.LAST_RENDER[(scene.name, scene.view_layers[0].name)]["notes"]
