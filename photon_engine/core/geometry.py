@@ -239,7 +239,8 @@ class Geometry:
         Both ends are lifted off their surfaces by LIFT_SHARE of the way
         between them, so that a gently curved surface (whose chord dips
         r^2 / 8R below it) does not hide its own points, while a wall standing
-        on the surface does.
+        on the surface does. (photon_map._wall_rays makes the same rays in a
+        kernel, for an estimate's photons.)
         """
         gap = b - a
         lift = np.maximum(np.float32(LIFT_SHARE) * np.sqrt((gap * gap).sum(axis=0)),

@@ -36,6 +36,7 @@ from numba import prange
 
 from . import timing
 from .jit import kernel as compiled
+from .geometry import FAR, LIFT_SHARE, OFFSET_SCALE
 from .kdtree import KdTree, knn, new_stack
 from .parallel import kernel_call
 from .sampling import gather
@@ -270,7 +271,8 @@ class PhotonMap:
                     if radius_out is not None:
                         radius_out[near] = radius
                 return out
-        # the compiled estimate keeps no (points x k) arrays: in chunks only when walls are tested in numpy
+        # the compiled estimate keeps no (points x k) arrays: in chunks only when walls are tested (their rays
+        # are arrays over the pairs)
         chunk = q if occluder is None else min(self.QUERY_CHUNK, max(1, self.QUERY_NEIGHBOURS // (k + 2)))
         for a in range(0, q, chunk):
             b = min(q, a + chunk)
@@ -293,15 +295,16 @@ class PhotonMap:
         kept, weight = np.empty((q, k), np.int64), np.empty((q, k), np.float32)
         out, radius = self._estimate_compiled(points, normals, k, max_radius, kernel, only_indirect, selves,
                                               pairs=(kept, weight))
-        qi, ki = np.nonzero(kept >= 0)
-        if len(qi):
-            photon = kept[qi, ki]
-            seen = occluder.visible(gather(points, qi), gather(np.asarray(normals, np.float32), qi),
-                                    gather(self.position, photon), gather(self.normal, photon).astype(np.float32))
-            w = np.where(seen, weight[qi, ki], np.float32(0.0))
-            scale = 1.0 / (np.pi * radius ** 2 * kernel_norm(kernel))
-            for c in range(3):
-                out[c] = np.bincount(qi, weights=np.take(self.power[c], photon) * w, minlength=q) * scale
+        # one ray a counted photon, from the query to it, as Geometry.visible makes them (in two kernels, not
+        # numpy over the pairs: a lookup's few queries no bin serves pay the call alone)
+        m = int(np.count_nonzero(kept >= 0))
+        if m:
+            o, d, t = np.empty((m, 3), np.float32), np.empty((m, 3), np.float32), np.empty(m, np.float32)
+            _wall_rays(np.ascontiguousarray(points, np.float32), np.ascontiguousarray(normals, np.float32),
+                       self.position, self.normal.view(np.uint16), kept, np.float32(LIFT_SHARE),
+                       np.float32(4 * OFFSET_SCALE), o, d, t)
+            blocked = occluder.occluded_rows(o, d, t)
+            _sum_visible(kept, weight, blocked, self.power, radius, kernel_norm(kernel), out)
         return out, radius
 
     def _estimate_compiled(self, points, normals, k, max_radius, kernel, only_indirect, selves, pairs=None):
@@ -323,6 +326,60 @@ class PhotonMap:
             else:
                 _estimate_serial(*args)
         return out, radius
+
+
+@compiled()
+def _wall_rays(points, normals, position, normal_bits, kept, lift_share, floor, o, d, t):
+    """Rows o, d (m, 3) and lengths t (m,) of the rays between each query of points, normals (3, q) and each
+    photon kept (q, k) names (-1 where none), in row order, as Geometry.visible makes them (in float32): both
+    ends lifted off their surfaces along their normals by lift_share of the way between them, or by floor
+    times the largest coordinate of either."""
+    row = 0
+    for i in range(kept.shape[0]):
+        ax, ay, az = points[0, i], points[1, i], points[2, i]
+        nx, ny, nz = normals[0, i], normals[1, i], normals[2, i]
+        size_a = max(abs(ax), abs(ay), abs(az))
+        for j in range(kept.shape[1]):
+            p = kept[i, j]
+            if p < 0:
+                continue
+            bx, by, bz = position[0, p], position[1, p], position[2, p]
+            gx, gy, gz = bx - ax, by - ay, bz - az
+            gap = np.float32(math.sqrt(gx * gx + gy * gy + gz * gz))
+            lift = max(lift_share * gap, floor * max(size_a, max(abs(bx), abs(by), abs(bz))))
+            sx, sy, sz = ax + nx * lift, ay + ny * lift, az + nz * lift
+            dx = (bx + _half(normal_bits[0, p]) * lift) - sx
+            dy = (by + _half(normal_bits[1, p]) * lift) - sy
+            dz = (bz + _half(normal_bits[2, p]) * lift) - sz
+            length = np.float32(math.sqrt(dx * dx + dy * dy + dz * dz))
+            scale = length if length > np.float32(0.0) else np.float32(1.0)
+            o[row, 0], o[row, 1], o[row, 2] = sx, sy, sz
+            d[row, 0], d[row, 1], d[row, 2] = dx / scale, dy / scale, dz / scale
+            t[row] = min(length, np.float32(FAR))
+            row += 1
+
+
+@compiled()
+def _sum_visible(kept, weight, blocked, power, radius, norm, out):
+    """out (3, q): the estimate over the photons kept (q, k) names (-1 where none), with kernel weights
+    weight (q, k), leaving out those blocked (one flag each, in row order), within radius (q,)."""
+    row = 0
+    for i in range(kept.shape[0]):
+        e0 = e1 = e2 = 0.0
+        for j in range(kept.shape[1]):
+            p = kept[i, j]
+            if p < 0:
+                continue
+            if not blocked[row]:
+                w = weight[i, j]
+                e0 += power[0, p] * w
+                e1 += power[1, p] * w
+                e2 += power[2, p] * w
+            row += 1
+        scale = 1.0 / (math.pi * radius[i] ** 2 * norm)
+        out[0, i] = e0 * scale
+        out[1, i] = e1 * scale
+        out[2, i] = e2 * scale
 
 
 def _no_pairs():
@@ -495,3 +552,9 @@ def warm_up():
                     photons.indirect, points, normals, 2, 1.0, skips, 1, 1.0 / 3.0, False,
                     np.empty((3, 1), np.float32), np.empty(1, np.float64), *_no_pairs())
             estimate(*args) if estimate is _estimate_serial else estimate(*args, ESTIMATE_CHUNK)
+    kept, weight = np.zeros((1, 2), np.int64), np.ones((1, 2), np.float32)
+    o, d, t = np.empty((2, 3), np.float32), np.empty((2, 3), np.float32), np.empty(2, np.float32)
+    _wall_rays(points, normals, photons.position, photons.normal.view(np.uint16), kept, np.float32(LIFT_SHARE),
+               np.float32(4 * OFFSET_SCALE), o, d, t)
+    _sum_visible(kept, weight, np.zeros(2, bool), photons.power, np.ones(1, np.float64), 1.0 / 3.0,
+                 np.empty((3, 1), np.float32))
