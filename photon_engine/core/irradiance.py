@@ -15,7 +15,7 @@ from . import timing
 from .jit import kernel as compiled
 from .kdtree import KdTree, knn, new_stack
 from .parallel import kernel_call
-from .photon_map import ENCODE_CHUNK, ESTIMATE_CHUNK, NORMAL_COS, PLANE_SHARE, kernel_weights, plane_tolerance
+from .photon_map import ENCODE_CHUNK, ESTIMATE_CHUNK, NORMAL_COS, PLANE_SHARE, kernel_weights
 from .sampling import gather
 
 
@@ -611,63 +611,47 @@ def disk_share(geometry, points, normals, radius, kernel):
 
 def _disk_share(geometry, points, normals, radius, kernel, turn):
     from .geometry import OFFSET_SCALE
-    from .sampling import abs_max, dot, orthonormal_basis
+    from .sampling import abs_max, orthonormal_basis
     m = points.shape[1]
     f32 = np.float32
-    points = np.asarray(points, f32)
-    normals = np.asarray(normals, f32)
-    r = np.asarray(radius, f32)
+    points = np.ascontiguousarray(points, f32)
+    normals = np.ascontiguousarray(normals, f32)
+    r = np.ascontiguousarray(radius, f32)
     t, b = orthonormal_basis(normals)
     angle = (2.0 * np.pi / SHARE_DIRECTIONS) * (np.arange(SHARE_DIRECTIONS)[:, None] + turn[None, :])
-    # (3, directions x m): direction j of bin i at column j * m + i
-    d = (np.cos(angle)[None] * t[:, None, :] + np.sin(angle)[None] * b[:, None, :]).reshape(3, -1).astype(f32)
-    column = np.tile(np.arange(m), SHARE_DIRECTIONS)
     eps = f32(4 * OFFSET_SCALE) * np.maximum(abs_max(points), f32(1e-30))
     lift = np.maximum(f32(0.02) * r, eps)
-    rr = r[column]
-    # the wall rays run just above the height up to which the estimate takes photons as its surface's (a rug
-    # on the floor, lower than that, is floor to it, and no wall)
-    o = (points + normals * (f32(PLANE_SHARE) * r + lift))[:, column]
-    hits = geometry.intersect(o, d, rr)
+    # ray j * m + i looks along direction j of bin i; the wall rays run just above the height up to which the
+    # estimate takes photons as its surface's (a rug on the floor, lower than that, is floor to it, and no wall)
+    k = SHARE_DIRECTIONS * m
+    o, d, rr = np.empty((k, 3), f32), np.empty((k, 3), f32), np.empty(k, f32)
+    _share_rays(points, normals, r, lift, np.ascontiguousarray(t, f32), np.ascontiguousarray(b, f32),
+                np.cos(angle), np.sin(angle), o, d, rr)
+    hits = geometry.intersect_rows(o, d, rr.copy())
     reach = rr.copy()
-    at = np.flatnonzero(hits.hit)
-    # (a hit at the start is a wall the point stands on, met by every ray: past it the floor runs on, unseen)
-    wall = ((np.abs(dot(gather(geometry.normals, hits.prim[at]), normals[:, column[at]])) <= NORMAL_COS)
-            & (hits.t[at] > eps[column[at]]))
-    reach[at[wall]] = hits.t[at[wall]]
+    _walls_reached(geometry.normals, normals, eps, hits.prim, hits.t, reach)
 
     def on_surface(rows, dist):
         """Whether a surface of the bin's lies under the point dist (k,) along directions `rows` (k,): the
         first surface a ray down meets within plane_tolerance of the plane, facing the same way, past up to
         DOWN_HITS - 1 others above it (a shelf, a ball resting on the floor)."""
-        c = column[rows]
-        n = normals[:, c]
-        high = f32(0.5) * r[c] + lift[c]
-        start = points[:, c] + d[:, rows] * dist + n * high
         gone = np.zeros(len(rows), f32)          # how far down each ray has come
         out = np.zeros(len(rows), bool)
-        pending = np.arange(len(rows))
+        pending = np.arange(len(rows), dtype=np.int64)
         for _ in range(DOWN_HITS):
-            down = geometry.intersect(start[:, pending] - n[:, pending] * gone[pending], -n[:, pending],
-                                      2.0 * high[pending] - gone[pending])
-            hit = down.hit
-            at = pending[hit]
-            cos = np.abs(dot(gather(geometry.normals, down.prim[hit]), n[:, at]))
-            height = high[at] - (gone[at] + down.t[hit])
-            ok = (cos > NORMAL_COS) & (np.abs(height) <= plane_tolerance(r[c[at]], dist[at], height, cos))
-            out[at[ok]] = True
-            # on past a surface above the plane's tolerance; one at or below it ends the search
-            above = ~ok & (height > 0.0)
-            gone[at[above]] += down.t[hit][above] + lift[c[at[above]]]
-            pending = at[above]
-            pending = pending[gone[pending] < 2.0 * high[pending]]
+            q = len(pending)
+            start, down, tmax = np.empty((q, 3), f32), np.empty((q, 3), f32), np.empty(q, f32)
+            _down_rays(points, normals, r, lift, d, rows, dist, gone, pending, start, down, tmax)
+            hits = geometry.intersect_rows(start, down, tmax)
+            pending = pending[:_down_hits(geometry.normals, normals, r, lift, rows, dist, gone, pending, hits.prim,
+                                          hits.t, out)]
             if len(pending) == 0:
                 break
         return out
 
     # the rim (just short of a wall, whose foot the ray down would meet)
     run = reach.copy()
-    ends = np.flatnonzero(~on_surface(np.arange(len(reach)), f32(0.98) * reach))
+    ends = np.flatnonzero(~on_surface(np.arange(k, dtype=np.int64), f32(0.98) * reach))
     lo, hi = np.zeros(len(ends), f32), reach[ends]
     for _ in range(SHARE_STEPS):
         mid = f32(0.5) * (lo + hi)
@@ -681,6 +665,87 @@ def _disk_share(geometry, points, normals, radius, kernel, turn):
     share = weight.reshape(SHARE_DIRECTIONS, m).mean(axis=0) / table[-1]
     # (no radius: the estimate found nothing, and nothing needs mending)
     return np.where(r > 0.0, np.maximum(share, SHARE_FLOOR), 1.0).astype(f32)
+
+
+@compiled()
+def _share_rays(points, normals, r, lift, t, b, cos, sin, o, d, reach):
+    """disk_share's wall rays (rows o, d and their length reach) of the bins at points (3, m): ray j * m + i
+    from bin i's point lifted along its normal, along cos[j, i] t + sin[j, i] b of its tangents t, b."""
+    directions, m = cos.shape
+    for j in range(directions):
+        for i in range(m):
+            ray = j * m + i
+            up = np.float32(PLANE_SHARE) * r[i] + lift[i]
+            for a in range(3):
+                o[ray, a] = points[a, i] + normals[a, i] * up
+                # (the direction in float64, then rounded once)
+                d[ray, a] = np.float32(cos[j, i] * t[a, i] + sin[j, i] * b[a, i])
+            reach[ray] = r[i]
+
+
+@compiled()
+def _walls_reached(triangle_normals, normals, eps, prim, t, reach):
+    """reach (k,) of disk_share's wall rays cut to the walls they meet: a surface not facing the bin's way,
+    past the ray's start (one at the start is a wall the point stands on, met by every ray: past it the floor
+    runs on, unseen)."""
+    m = normals.shape[1]
+    for ray in range(len(prim)):
+        p = prim[ray]
+        if p < 0:
+            continue
+        i = ray % m
+        cos = abs((triangle_normals[0, p] * normals[0, i] + triangle_normals[1, p] * normals[1, i])
+                  + triangle_normals[2, p] * normals[2, i])
+        if cos <= np.float32(NORMAL_COS) and t[ray] > eps[i]:
+            reach[ray] = t[ray]
+
+
+@compiled()
+def _down_rays(points, normals, r, lift, d, rows, dist, gone, pending, start, down, tmax):
+    """The rays down (rows start, down, their length tmax) of disk_share's on_surface for the entries
+    `pending` of rows: from half the bin's radius (and its lift) above the point dist along the wall ray's
+    direction, less the way already come down past surfaces above the plane."""
+    m = normals.shape[1]
+    for q in range(len(pending)):
+        e = pending[q]
+        ray = rows[e]
+        i = ray % m
+        high = np.float32(0.5) * r[i] + lift[i]
+        for a in range(3):
+            above = (points[a, i] + d[ray, a] * dist[e]) + normals[a, i] * high
+            start[q, a] = above - normals[a, i] * gone[e]
+            down[q, a] = -normals[a, i]
+        tmax[q] = np.float32(2.0) * high - gone[e]
+
+
+@compiled()
+def _down_hits(triangle_normals, normals, r, lift, rows, dist, gone, pending, prim, t, out):
+    """What the rays down of the entries `pending` met (prim, t): out[e] is set where a surface facing the
+    bin's way lies within plane_tolerance of its plane; one above the tolerance is passed (gone grows past
+    it) and its entry kept for another ray down, moved to the front of pending. Returns how many are kept."""
+    m = normals.shape[1]
+    kept = 0
+    for q in range(len(pending)):
+        p = prim[q]
+        if p < 0:
+            continue
+        e = pending[q]
+        i = rows[e] % m
+        high = np.float32(0.5) * r[i] + lift[i]
+        cos = abs((triangle_normals[0, p] * normals[0, i] + triangle_normals[1, p] * normals[1, i])
+                  + triangle_normals[2, p] * normals[2, i])
+        height = high - (gone[e] + t[q])
+        run = math.sqrt(max(dist[e] * dist[e] - height * height, np.float32(0.0)))
+        turn = math.sqrt(max(np.float32(1.0) - cos * cos, np.float32(0.0)))
+        tolerance = np.float32(PLANE_SHARE) * r[i] + np.float32(2.0) * np.float32(run) * np.float32(turn)
+        if cos > np.float32(NORMAL_COS) and abs(height) <= tolerance:
+            out[e] = True
+        elif height > np.float32(0.0):
+            gone[e] += t[q] + lift[i]
+            if gone[e] < np.float32(2.0) * high:
+                pending[kept] = e
+                kept += 1
+    return kept
 
 
 def _bin_keys(points, normals, cell, origin):
@@ -704,3 +769,11 @@ def warm_up():
                 True, bins.points, bins.split, bins.axes, bins.leaf, bins.order, points, normals, 1.0,
                 np.empty((1, 2), np.int64))
         lookup(*args) if lookup is _lookup_serial else lookup(*args, ESTIMATE_CHUNK)
+    # disk_share's rays: one bin, one direction, its ray down
+    one, none = np.ones(1, np.float32), np.zeros(1, np.float32)
+    rows, dist, o, d = np.zeros(1, np.int64), np.zeros(1, np.float32), np.zeros((1, 3), np.float32), np.zeros((1, 3), np.float32)
+    _share_rays(points, normals, one, one, points, points, np.ones((1, 1)), np.zeros((1, 1)), o, d, none.copy())
+    _walls_reached(normals, normals, none, np.full(1, -1, np.int32), none, none.copy())
+    _down_rays(points, normals, one, one, d, rows, dist, none.copy(), rows.copy(), o, d.copy(), none.copy())
+    _down_hits(normals, normals, one, one, rows, dist, none.copy(), rows.copy(), np.full(1, -1, np.int32), none,
+               np.zeros(1, bool))

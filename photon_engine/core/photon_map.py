@@ -64,7 +64,8 @@ def plane_tolerance(radius, dist, height, cos):
     plane rises rho tan(theta / 2) off its tangent, below rho sin(theta);
     twice that, since a query's normal may be the mean of a bin's photons', not
     the surface's at its point. A parallel surface close by (the floor under a
-    box) turns not at all and stays outside.
+    box) turns not at all and stays outside. (irradiance._down_hits and
+    irradiance._on_plane_of compute it in their kernels.)
     """
     run = np.sqrt(np.maximum(dist * dist - height * height, 0.0))
     turn = np.sqrt(np.maximum(1.0 - cos * cos, 0.0))
