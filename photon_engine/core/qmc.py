@@ -66,33 +66,36 @@ def _reverse(x):
 
 
 @kernel(inline="always")
-def _owen(x, seed):
-    """A nested uniform scramble of the bits of x: each bit flipped by a hash of the bits above it (with
-    Laine and Karras' permutation on the reversed bits, with Burley's constants)."""
-    x = _reverse(x)
+def _permute(x, seed):
+    """Laine and Karras' permutation of x < 2^32 with Burley's constants: each bit flipped by a hash of the
+    bits below it. On the reversed bits of a number it is a nested uniform (Owen) scramble of that number."""
     x = (x + seed) & MASK
     x ^= (x * K_6C50B47C) & MASK
     x ^= (x * K_B82F1E52) & MASK
     x ^= (x * K_C7AFE638) & MASK
     x ^= (x * K_8D22F6E6) & MASK
-    return _reverse(x)
+    return x
 
 
 @kernel(inline="always")
-def _sobol_pair(i):
-    """The first two coordinates of Sobol point i, as 32-bit fractions: the base-2 radical inverse, and the
-    dimension whose generator matrix is Pascal's triangle mod 2."""
-    x, y = np.uint64(0), np.uint64(0)
-    v = np.uint64(1 << 31)
-    w = np.uint64(1 << 31)
+def _owen(x, seed):
+    """A nested uniform scramble of the bits of x: each bit flipped by a hash of the bits above it."""
+    return _reverse(_permute(_reverse(x), seed))
+
+
+@kernel(inline="always")
+def _pascal_reversed(i):
+    """The second coordinate of Sobol point i (the dimension whose generator matrix is Pascal's triangle mod
+    2) as a 32-bit fraction, with its bits reversed: the XOR of the reversed columns 1, 11, 101, 1111, ...
+    (each the one before XOR itself shifted by one) of the bits set in i."""
+    y = np.uint64(0)
+    w = np.uint64(1)
     while i:
-        if i & 1:
-            x ^= v
+        if i & np.uint64(1):
             y ^= w
-        i >>= 1
-        v >>= 1
-        w ^= w >> 1
-    return x, y
+        i >>= np.uint64(1)
+        w = (w ^ (w << np.uint64(1))) & MASK
+    return y
 
 
 TO_UNIT = np.float32(1.0 / (1 << 24))
@@ -116,23 +119,26 @@ def fill(seed, p0, spp, first, per, columns, use, bits, out):
     # per pair: the index's shuffle and the two coordinates' scrambles, hashed once per pixel (a batch holds
     # a pixel's samples one after another)
     seeds = np.empty((pairs, 3), np.uint64)
-    last = -1
+    base = -spp - 1                       # the first column of the pixel whose seeds are in `seeds`
     for j in range(columns.shape[0]):
-        pixel = p0 + columns[j] // spp
-        if pixel != last:
-            last = pixel
-            pixel_seed = _combine(s, np.uint64(pixel) & MASK)
+        sample = columns[j] - base
+        if sample < 0 or sample >= spp:
+            pixel = columns[j] // spp
+            base = pixel * spp
+            sample = columns[j] - base
+            pixel_seed = _combine(s, np.uint64(p0 + pixel) & MASK)
             for r in range(pairs):
                 h = _combine(pixel_seed, np.uint64(use + r) & MASK)
                 seeds[r, 0], seeds[r, 1], seeds[r, 2] = h, _combine(h, np.uint64(1)), _combine(h, np.uint64(2))
         for k in range(per):
-            index = (first + columns[j] % spp) * per + k
+            index = (first + sample) * per + k
             at = j * per + k
             for r in range(pairs):
                 shuffled = _owen(np.uint64(index) & MASK, seeds[r, 0]) & low
-                x, y = _sobol_pair(shuffled)
-                x = _owen(x, seeds[r, 1])
-                y = _owen(y, seeds[r, 2])
+                # the first coordinate is the radical inverse, the reversed bits of the index, so its
+                # scramble reverses them once, and the second is made reversed
+                x = _reverse(_permute(shuffled, seeds[r, 1]))
+                y = _reverse(_permute(_pascal_reversed(shuffled), seeds[r, 2]))
                 out[2 * r, at] = np.float32(x >> 8) * TO_UNIT
                 out[2 * r + 1, at] = np.float32(y >> 8) * TO_UNIT
 
