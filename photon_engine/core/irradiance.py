@@ -492,7 +492,7 @@ def lookup_kernel(keys, position, normal, radius, cell, origin, own, tree_points
                 filled += 1
 
 
-@compiled()
+@compiled(allocates=True)
 def _lookup_serial(keys, position, normal, radius, cell, origin, own, tree_points, split, axes, leaf, order,
                    queries, query_normals, max_radius, candidates):
     c = candidates.shape[1] - 1

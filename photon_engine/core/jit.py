@@ -78,11 +78,19 @@ def cache_directory():
     return _chosen[0]
 
 
-def kernel(parallel=False, **options):
+def kernel(parallel=False, allocates=False, **options):
     """numba.njit with the core's settings: cached where a folder allows, no fast-math, numpy's rules for
     division by zero, and the GIL released
     (a serial kernel runs on the batch threads side by side; a parallel one uses numba's own threads while
-    the caller waits, which leaves the interpreter to Blender's other threads)."""
+    the caller waits, which leaves the interpreter to Blender's other threads).
+
+    A serial kernel that makes no array of its own (allocates=False) is compiled without numba's runtime:
+    every array it reads is its caller's, held for the whole call, so nothing needs counting. With the
+    runtime, numba counts references with an atomic add and subtract for each array of a tuple handed to
+    an inlined helper (the geometry's and materials' tables), at every hit: the camera pass's shading of the
+    Cornell box took four times as long, and both threads shared the counts' cache lines. A kernel that
+    makes arrays (np.empty) says allocates=True; so does any kernel it is inlined into or called from, since
+    numba compiles what a kernel calls with the kernel's own runtime setting."""
     import numba
     options.setdefault("cache", cache_directory() is not None)
     options.setdefault("fastmath", False)
@@ -92,6 +100,8 @@ def kernel(parallel=False, **options):
     options.setdefault("nogil", True)
     if parallel:
         options["parallel"] = True
+    elif not allocates:
+        options["_nrt"] = False
     return numba.njit(**options)
 
 

@@ -246,7 +246,7 @@ def knn(points, split, axes, leaf, qx, qy, qz, k, r2max, skip, dist, index, stac
     return count
 
 
-@kernel()
+@kernel(allocates=True)
 def _query_range(points, split, axes, leaf, queries, k, r2max, skips, out_dist, out_index, a, b):
     n = points.shape[1]
     dist = np.empty(k, np.float64)
@@ -264,7 +264,7 @@ def _query_range(points, split, axes, leaf, queries, k, r2max, skips, out_dist, 
             out_index[i, j] = n
 
 
-@kernel()
+@kernel(allocates=True)
 def _query_serial(points, split, axes, leaf, queries, k, r2max, skips, out_dist, out_index):
     _query_range(points, split, axes, leaf, queries, k, r2max, skips, out_dist, out_index, 0, queries.shape[1])
 

@@ -477,7 +477,7 @@ def estimate_kernel(points, split, axes, leaf, normal_bits, power, indirect, que
         radius_out[i] = radius
 
 
-@compiled()
+@compiled(allocates=True)
 def _estimate_serial(points, split, axes, leaf, normal_bits, power, indirect, queries, query_normals, k, max_radius,
                      skips, kernel_id, norm, only_indirect, out, radius_out, kept, kept_weight):
     dist, index, stack = np.empty(k + 1, np.float64), np.empty(k + 1, np.int64), new_stack()

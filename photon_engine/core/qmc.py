@@ -101,7 +101,7 @@ def _pascal_reversed(i):
 TO_UNIT = np.float32(1.0 / (1 << 24))
 
 
-@kernel()
+@kernel(allocates=True)
 def fill(seed, p0, spp, first, per, columns, use, bits, out):
     """out (2 * pairs, len(columns) * per) float32: pairs of stratified numbers for the batch's samples
     `columns` (spp samples of each pixel from pixel p0 on, stored pixel by pixel, the pixel's samples
