@@ -89,8 +89,9 @@ def kernel(parallel=False, allocates=False, **options):
     runtime, numba counts references with an atomic add and subtract for each array of a tuple handed to
     an inlined helper (the geometry's and materials' tables), at every hit: the camera pass's shading of the
     Cornell box took four times as long, and both threads shared the counts' cache lines. A kernel that
-    makes arrays (np.empty) says allocates=True; so does any kernel it is inlined into or called from, since
-    numba compiles what a kernel calls with the kernel's own runtime setting."""
+    makes arrays (np.empty) says allocates=True, and so does any kernel that inlines it or calls it: an
+    inlined helper is compiled as part of its caller, and a kernel that leaves the runtime to numba (as
+    allocates=True and parallel kernels do) takes its first caller's setting."""
     import numba
     options.setdefault("cache", cache_directory() is not None)
     options.setdefault("fastmath", False)

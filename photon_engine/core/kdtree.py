@@ -182,7 +182,7 @@ def _heap_sort(dist, index, count):
         _sift_down(dist, index, end, d, i)
 
 
-@kernel(inline="always")
+@kernel(inline="always", allocates=True)
 def new_stack():
     """Scratch for one query at a time: (STACK, 3) int64 of (node, lo, hi), (STACK,) float64 of plane bounds."""
     return np.empty((STACK, 3), np.int64), np.empty(STACK, np.float64)
