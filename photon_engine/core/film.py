@@ -64,12 +64,17 @@ class Sum:
         for name, total in self._sums.items():
             total += passes[name]
 
-    def mean(self):
-        """The mean of the passes so far (passes as new_passes makes them), or None before the first."""
+    def mean(self, last=False):
+        """The mean of the passes so far (passes as new_passes makes them), or None before the first.
+
+        last: nothing is added or read after it, so the first pass's own arrays go into the image rather
+        than copies of them (a one-pass render at 1024 x 1024 peaked 116 MiB higher with the copies)."""
         if self._sums is None:
-            return None if self._first is None else combine({name: image.copy() for name, image in self._first.items()})
+            if self._first is None:
+                return None
+            return combine(self._first if last else {name: image.copy() for name, image in self._first.items()})
         out = {name: (total * (1.0 / self.count)).astype(np.float32) for name, total in self._sums.items()}
-        out["Depth"] = self._first["Depth"].copy()
+        out["Depth"] = self._first["Depth"] if last else self._first["Depth"].copy()
         return combine(out)
 
 

@@ -164,7 +164,7 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None, o
 
     if nonfinite:
         warnings.append(f"{nonfinite} camera samples had NaN or infinite values and were set to zero")
-    passes = total.mean()
+    passes = total.mean(last=True)
     stats["maps_source"] = sources[0] if len(set(sources)) == 1 else "+".join(sorted(set(sources)))
     if made:
         notes = [made[0].describe()] + notes
