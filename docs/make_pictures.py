@@ -9,6 +9,14 @@ compared with each other and they add up to Combined.
 The window room is rendered at the default settings instead (a user's first
 render), and a second sheet, docs/window_room_where_seen.png, sets its
 Combined and Photon Map passes with Photons Where Seen off beside them on.
+
+    ./dev python docs/make_pictures.py --scenes mirror_caustic --samples 128 [--cycles-samples 256]
+
+renders docs/mirror_caustic.png alone (as it was made): what a path tracer
+cannot render, a point lamp's caustic in a flat mirror
+(make_samples.mirror_caustic), Photon Map's Combined and Caustics passes
+beside Cycles' Combined of the same scene at 320 x 240 (Cycles on the CPU),
+all through Photon Map's exposure.
 """
 
 import argparse
@@ -37,7 +45,8 @@ def main():
     parser.add_argument("--samples", type=int, default=64)
     parser.add_argument("--scenes", nargs="+",
                         default=["cornell_box", "cornell_spheres", "metal_ring", "depth_of_field", "textured_box",
-                                 "glass_in_hdri", "glass_under_sky", "window_room"])
+                                 "glass_in_hdri", "glass_under_sky", "window_room", "mirror_caustic"])
+    parser.add_argument("--cycles-samples", type=int, default=256, help="Cycles' samples for mirror_caustic")
     args = parser.parse_args()
 
     import bpy
@@ -51,6 +60,9 @@ def main():
     photon_engine.register()
     tmp = tempfile.mkdtemp()
     for name in args.scenes:
+        if name == "mirror_caustic":
+            mirror_caustic(bpy, plt, blend, make_samples, args, tmp)
+            continue
         scene = make_samples.SAMPLES[name](resolution=args.size)
         pm = scene.photon_map
         defaults = name == "window_room"
@@ -72,9 +84,27 @@ def main():
                   os.path.join(HERE, f"{name}_where_seen.png"))
 
 
-def sheet(plt, panels, white, title, path):
-    """A row of (title, image) panels through one exposure (white), written to path."""
-    fig, axes = plt.subplots(1, len(panels), figsize=(2.4 * len(panels), 2.7))
+def mirror_caustic(bpy, plt, blend, make_samples, args, tmp):
+    """docs/mirror_caustic.png: the mirror's caustic in Photon Map's Combined and Caustics, and Cycles' Combined."""
+    scene = make_samples.mirror_caustic(resolution=320)
+    pm = scene.photon_map
+    pm.samples = args.samples
+    pm.global_photons, pm.caustic_photons, pm.final_gather_rays = 400_000, 400_000, 2
+    ours = blend.render_passes(bpy, scene, os.path.join(tmp, "mirror_caustic.exr"))
+    blend.use_cycles(scene, args.cycles_samples, bounces=8)
+    cycles = blend.render_passes(bpy, scene, os.path.join(tmp, "mirror_caustic_cycles.exr"), engine="CYCLES")
+    white = float(np.percentile(ours["Combined"][..., :3], 99.5)) or 1.0
+    panels = [(f"Photon Map, {args.samples} samples: Combined", ours["Combined"]),
+              ("Photon Map: Caustics", ours["Caustics"]),
+              (f"Cycles, {args.cycles_samples} samples: Combined", cycles["Combined"])]
+    sheet(plt, panels, white, "A point lamp's light in a flat mirror: the bright patch on the back wall is its "
+          "caustic (the dark square before it is the lamp's shade)",
+          os.path.join(HERE, "mirror_caustic.png"), width=3.2)
+
+
+def sheet(plt, panels, white, title, path, width=2.4):
+    """A row of (title, image) panels through one exposure (white), each `width` inches wide, written to path."""
+    fig, axes = plt.subplots(1, len(panels), figsize=(width * len(panels), 2.7))
     for ax, (label, image) in zip(axes, panels):
         ax.imshow(srgb(image[..., :3] / white))
         ax.set_title(label, fontsize=10 if len(label) < 12 else 7)

@@ -22,7 +22,8 @@ window_room.blend      a closed room on a wide ground, lit through one window by
                        sun and a blue sky: the light comes from far outside what is seen.
 
 The scene functions are also used by the tests, which build the same scenes
-in memory.
+in memory. mirror_caustic() (a point lamp's caustic in a flat mirror, for
+docs/mirror_caustic.png) is built in memory only and not saved.
 """
 
 import math
@@ -506,6 +507,50 @@ def window_room(resolution=512):
     finish(scene, resolution)
     _, tree, background = background_world(scene, "Sky", ROOM_SKY[1])
     background.inputs["Color"].default_value = (*ROOM_SKY[0], 1.0)
+    return scene
+
+
+def mirror_caustic(resolution=320, lamp_power=60.0):
+    """A point lamp (radius 0) under an open-bottomed shade over a flat mirror, tilted towards the back wall
+    of a room open towards the camera (4:3): the mirror throws a bright patch of the lamp's light onto the
+    wall, which the lamp does not light directly. A path tracer cannot find that patch: from the wall, a path
+    reaches a lamp of no size through a perfect mirror with probability 0. Made in memory for
+    docs/mirror_caustic.png, not saved."""
+    scene = reset()
+    scene.name = "Mirror Caustic"
+    white = diffuse_material("White", (0.8, 0.8, 0.8))
+    grey = diffuse_material("Grey", (0.5, 0.5, 0.5))
+    # a room 3 m wide, 3 m deep, 2 m high, open towards the camera (y = -1)
+    walls = {"Floor": ([(-1.5, -1, 0), (1.5, -1, 0), (1.5, 2, 0), (-1.5, 2, 0)], grey),
+             "Ceiling": ([(-1.5, -1, 2), (-1.5, 2, 2), (1.5, 2, 2), (1.5, -1, 2)], white),
+             "Back Wall": ([(-1.5, 2, 0), (1.5, 2, 0), (1.5, 2, 2), (-1.5, 2, 2)], white),
+             "Left Wall": ([(-1.5, -1, 0), (-1.5, 2, 0), (-1.5, 2, 2), (-1.5, -1, 2)], white),
+             "Right Wall": ([(1.5, -1, 0), (1.5, -1, 2), (1.5, 2, 2), (1.5, 2, 0)], white)}
+    for name, (vertices, material) in walls.items():
+        mesh_object(name, vertices, [(0, 1, 2, 3)], material, scene)
+    # the shade: a box 0.3 m across and 0.25 m high without its bottom face, its opening 0.15 m below the
+    # lamp, so that the lamp lights a cone of 45 degrees about the vertical and never the walls
+    sx, sy, z0, z1 = 0.15, 0.15, 0.65, 0.9
+    v = [(x, y, z) for z in (z0, z1) for y in (-sy, sy) for x in (-sx, sx)]
+    shade = mesh_object("Shade", v, [(4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2), (1, 3, 7, 5)],
+                        grey, scene)
+    shade.location = (0.0, 0.6, 0.0)
+    lamp_data = bpy.data.lights.new("Lamp", "POINT")
+    lamp_data.energy = lamp_power
+    lamp_data.shadow_soft_size = 0.0
+    lamp = bpy.data.objects.new("Lamp", lamp_data)
+    lamp.location = (0.0, 0.6, 0.8)
+    scene.collection.objects.link(lamp)
+    # the mirror, 0.4 m square, tilted 30 degrees towards the back wall (its normal towards +y) on the floor
+    mirror = node_material("Mirror", "ShaderNodeBsdfPrincipled", Metallic=1.0, Roughness=0.0)
+    mirror.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (0.9, 0.9, 0.9, 1.0)
+    h = 0.2
+    plane = mesh_object("Mirror", [(-h, -h, 0), (h, -h, 0), (h, h, 0), (-h, h, 0)], [(0, 1, 2, 3)], mirror, scene)
+    plane.location = (0.0, 0.6, h * math.sin(math.radians(30.0)) + 0.005)
+    plane.rotation_euler = (math.radians(-30.0), 0.0, 0.0)
+    add_camera(scene, (0.0, -2.6, 1.1), (math.radians(87.0), 0.0, 0.0), lens=30.0)
+    finish(scene, resolution)
+    scene.render.resolution_y = resolution * 3 // 4
     return scene
 
 
