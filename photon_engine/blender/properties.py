@@ -88,7 +88,7 @@ class PhotonMapSettings(bpy.types.PropertyGroup):
 # Names shared with the core's Settings (the rest are the Blender side's own).
 SETTING_NAMES = tuple(name for name in PhotonMapSettings.__annotations__ if hasattr(_D, name))
 
-# name -> (label, tooltip, values). Times and errors are measured in the README.
+# name -> (label, tooltip, values). Times and errors are measured in docs/measurements.md (Presets).
 PRESETS = {
     "PREVIEW": ("Preview", "Quick look: few photons, one gather ray, 4 samples",
                 dict(global_photons=50_000, caustic_photons=25_000, global_gather=50, caustic_gather=40,
