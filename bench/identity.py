@@ -77,6 +77,7 @@ def main():
             json.dump(results, handle)
         from photon_engine.blender import compat
         compat.exit_before_finalizing(0)
+        return 0
 
     everything = {}
     for threads in args.threads:
