@@ -21,6 +21,8 @@ import sys
 import tempfile
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if "--root" in sys.argv:     # the checkout to render (another worktree): its engine and its samples
+    ROOT = os.path.abspath(sys.argv[sys.argv.index("--root") + 1])
 
 
 def _digests(path):
@@ -57,6 +59,7 @@ def main():
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--out", default=None, help="write the digests to this JSON file")
     parser.add_argument("--compare", nargs=2, metavar=("BEFORE", "AFTER"))
+    parser.add_argument("--root", default=ROOT, help="the checkout whose engine renders (default: this one)")
     parser.add_argument("--child", type=str, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
 
@@ -84,7 +87,7 @@ def main():
         with tempfile.NamedTemporaryFile(suffix=".json", delete=False) as handle:
             child = handle.name
         env = dict(os.environ, PHOTON_MAP_THREADS=str(threads))
-        subprocess.run([sys.executable, __file__, "--child", child, "--size", str(args.size),
+        subprocess.run([sys.executable, __file__, "--child", child, "--root", ROOT, "--size", str(args.size),
                         "--seeds", *map(str, args.seeds)], env=env, check=True)
         for key, value in json.load(open(child)).items():
             everything[f"{key}/threads {threads}"] = value
