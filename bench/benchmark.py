@@ -136,7 +136,7 @@ def find_reference(name, size):
         value = furnace_value(**FURNACE)
         return np.full((size, size, 3), value, np.float32), f"closed form {value:.5f}", 0.0
     import json
-    from photon_engine.core import film
+    from photon_engine.core.rendering import film
     folder = os.path.join(HERE, "reference")
     index_path = os.path.join(folder, "references.json")
     index = json.load(open(index_path)) if os.path.exists(index_path) else {}
@@ -271,7 +271,7 @@ def ours_label(settings, has_caustics):
 
 
 def breakdown(stats, wall):
-    """Where a Photon Map render's time went, from the core's stats (see photon_engine/core/timing.py)."""
+    """Where a Photon Map render's time went, from the core's stats (see photon_engine/core/kernels/timing.py)."""
     s = lambda key: float(stats.get(key, 0.0))
     threads = int(stats.get("threads", 1))
     core = s("seconds_total")
@@ -404,7 +404,7 @@ def main():
 
 def write_results(args, results, timing, references, total):
     import platform
-    from photon_engine.core import parallel
+    from photon_engine.core.kernels import threads as parallel
     command = " ".join(["./dev python bench/benchmark.py"] + (["--quick"] if args.quick else []) +
                        ([f"--repeat {args.repeat}"] if args.repeat != 2 else []) +
                        ([f"--seconds {args.seconds:g}"] if args.seconds != LADDER_SECONDS and not args.quick else []) +
@@ -465,11 +465,11 @@ def write_results(args, results, timing, references, total):
               "direct light, final gathering and map reads. Then the share of the cores' time in the core "
               "(core wall x threads): inside Embree, inside the compiled kd-trees (builds, and queries with the "
               "estimates and lookups made in them), inside the compiled shading kernels (surfaces, materials, "
-              "roulette, light samples, next rays: photon_engine/core/shading.py and direct.py), in our own numpy "
+              "roulette, light samples, next rays: photon_engine/core/surfaces/shading.py and lights/direct.py), in our own numpy "
               "and Python, and idle (serial steps, the interpreter lock). Last, the camera pass's CPU time split "
               "into Embree, map reads (irradiance lookups and caustic estimates, with their kd-tree queries), "
               "compiled shading and our own numpy and Python (the rest). Measured with thread timers around each native call and the process's CPU "
-              "clock (photon_engine/core/timing.py); on a loaded machine the timers also count waiting for a core.",
+              "clock (photon_engine/core/kernels/timing.py); on a loaded machine the timers also count waiting for a core.",
               "",
               "| scene | settings | wall s | Blender | setup | tracing | kd-tree | precompute | camera "
               "| Embree | kd-tree | compiled shading | own numpy/Python | idle "

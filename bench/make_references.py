@@ -33,7 +33,7 @@ SEEDS = (1001, 2002)
 
 
 def make(bpy, name, size, samples, tmp):
-    from photon_engine.core import film
+    from photon_engine.core.rendering import film
     scene = benchmark.build(name, size)
     halves = []
     started = time.perf_counter()

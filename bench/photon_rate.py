@@ -25,10 +25,11 @@ def main():
     import bpy
     import photon_engine
     from photon_engine.blender import export, properties
-    from photon_engine.core import parallel, validate
-    from photon_engine.core.geometry import Geometry
-    from photon_engine.core.lights import build_lights
-    from photon_engine.core.photons import GLOBAL, trace_map
+    from photon_engine.core import validate
+    from photon_engine.core.kernels import threads as parallel
+    from photon_engine.core.rays.geometry import Geometry
+    from photon_engine.core.lights.emitters import build_lights
+    from photon_engine.core.photons.tracing import GLOBAL, trace_map
 
     photon_engine.register()
     bpy.ops.wm.open_mainfile(filepath=os.path.join(ROOT, "sample_blends", "cornell_box.blend"))

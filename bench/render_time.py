@@ -27,6 +27,7 @@ def main():
     import bpy
     import photon_engine
     from photon_engine import core
+    from photon_engine.core.kernels import threads
     from photon_engine.blender import engine, export, properties
 
     photon_engine.register()
@@ -37,7 +38,7 @@ def main():
     scene.render.resolution_percentage = 100
     scene.photon_map.samples = args.samples
 
-    print(f"Cornell box, {args.size} x {args.size}, {args.samples} samples, {core.parallel.WORKERS} threads")
+    print(f"Cornell box, {args.size} x {args.size}, {args.samples} samples, {threads.WORKERS} threads")
     for run in range(args.repeat):
         engine.map_cache().clear()   # every run traces its photons (the engine would reuse the last run's)
         start = time.perf_counter()

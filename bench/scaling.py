@@ -82,7 +82,7 @@ def measure(scene_path, size, photons, samples, gather):
 
     import numpy as np
     from photon_engine import core
-    from photon_engine.core.scene import Settings
+    from photon_engine.core.scene.records import Settings
     with open(scene_path, "rb") as f:
         scene = pickle.load(f)
     # the sample is square, and its projection does not depend on the pixel count

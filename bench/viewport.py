@@ -38,7 +38,7 @@ def main():
     from conftest import sample_path
     from photon_engine.blender import export, properties, viewport
     from photon_engine.core import prepare_kernels
-    from photon_engine.core.viewport import ViewSession
+    from photon_engine.core.rendering.viewport import ViewSession
     print(prepare_kernels() or "kernels ready", flush=True)
 
     width, height = viewport.view_size(*region)

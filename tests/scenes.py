@@ -3,7 +3,7 @@
 import numpy as np
 
 from photon_engine.core import Camera, SceneBuilder
-from photon_engine.core.camera import look_at, orthographic, perspective
+from photon_engine.core.rays.camera import look_at, orthographic, perspective
 
 
 def quad(half, z=0.0):

@@ -9,7 +9,7 @@ def _kernel_cache_in_the_extensions_folder():
     """Have the core cache its compiled kernels in the extension's own user folder (never inside the
     installed extension, which may be read-only and is replaced on update). Outside an extension (the
     repository on sys.path) the core's per-user default applies."""
-    from ..core.jit import CACHE_ENV   # the core's jit module itself is not loaded here (it imports numba)
+    from ..core.kernels.jit import CACHE_ENV   # the core's jit module itself is not loaded here (it imports numba)
     package = __package__.rpartition(".photon_engine")[0]
     if not package.startswith("bl_ext.") or CACHE_ENV in os.environ:
         return

@@ -7,7 +7,7 @@ import traceback
 import bpy
 import numpy as np
 
-from ..core import film
+from ..core.rendering import film
 
 # Blender's pass type for each channel layout.
 _PASS_TYPES = {"RGBA": "COLOR", "RGB": "COLOR", "XYZ": "VECTOR", "Z": "VALUE"}
@@ -43,7 +43,7 @@ _job_views = {}
 def map_cache():
     global _map_cache
     if _map_cache is None:
-        from ..core.map_cache import MapCache
+        from ..core.maps.map_cache import MapCache
         _map_cache = MapCache()
     return _map_cache
 

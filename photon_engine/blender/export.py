@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..core.scene import (IDENTITY_UV_MAP, AreaLight, Camera, Environment, PointLight, SceneBuilder, SpotLight,
+from ..core.scene.records import (IDENTITY_UV_MAP, AreaLight, Camera, Environment, PointLight, SceneBuilder, SpotLight,
                           SunLight)
 from . import compat
 from .materials import Reading, material_row, world_light

@@ -25,8 +25,8 @@ import numpy as np
 
 from . import color_nodes, compat
 from .color_nodes import source as _source
-from ..core.scene import IDENTITY_UV_MAP, TEXTURE_DIFFUSE, TEXTURE_SPECULAR, TEXTURE_TRANSMISSION
-from ..core.textures import missing_image, srgb_to_linear
+from ..core.scene.records import IDENTITY_UV_MAP, TEXTURE_DIFFUSE, TEXTURE_SPECULAR, TEXTURE_TRANSMISSION
+from ..core.scene.textures import missing_image, srgb_to_linear
 
 
 class TextureRef(NamedTuple):

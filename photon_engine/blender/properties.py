@@ -8,8 +8,8 @@ the values it sets.
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
-from ..core import film
-from ..core.scene import Settings
+from ..core.rendering import film
+from ..core.scene.records import Settings
 
 _D = Settings()
 

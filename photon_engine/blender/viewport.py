@@ -32,7 +32,7 @@ def view_camera(view_matrix, window_matrix, width, height, perspective, origin):
     Blender's calc_matrix_camera gives a camera's) at width x height pixels, moved into the exported scene's
     coordinates (origin: the scene's Scene.origin)."""
     from ..core import Camera
-    from ..core.scene import shifted
+    from ..core.scene.records import shifted
     to_world = np.linalg.inv(np.array(view_matrix, dtype=np.float64))
     return shifted(Camera(to_world=to_world, projection=np.array(window_matrix, dtype=np.float64), width=width,
                           height=height, orthographic=not perspective), origin)
@@ -50,7 +50,7 @@ def changes_render(depsgraph):
 
 def update(engine, depsgraph):
     """view_update: a new session when there is none or the scene changed."""
-    from ..core.viewport import ViewSession
+    from ..core.rendering.viewport import ViewSession
     from . import export, properties
     session = getattr(engine, "session", None)
     if session is not None and not changes_render(depsgraph):

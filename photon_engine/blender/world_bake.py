@@ -19,7 +19,7 @@ import bpy
 import mathutils
 import numpy as np
 
-from ..core import film
+from ..core.rendering import film
 from . import compat
 
 # The camera's turn that puts the panorama's centre along +X with +Z up (Blender's cameras look along -Z).

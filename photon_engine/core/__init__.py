@@ -1,15 +1,15 @@
 """The renderer itself: compiled kernels and Embree, no Blender. `render(scene, settings)` returns every pass.
 
 The names below load their modules when first used, so that importing a
-light module of the core (film, scene) loads neither numba nor Embree.
+light module of the core (rendering.film, scene) loads neither numba nor Embree.
 """
 
 import importlib
 
 _EXPORTS = {
-    "render": "integrator", "RenderResult": "integrator", "Cancelled": "integrator",
-    "prepare_kernels": "integrator",
-    **{name: "scene" for name in ("Scene", "Settings", "Camera", "Materials", "PointLight", "SpotLight", "SunLight",
+    "render": "rendering.integrator", "RenderResult": "rendering.integrator", "Cancelled": "rendering.integrator",
+    "prepare_kernels": "rendering.integrator",
+    **{name: "scene.records" for name in ("Scene", "Settings", "Camera", "Materials", "PointLight", "SpotLight", "SunLight",
                                   "AreaLight", "Environment", "SceneBuilder", "SceneError", "SettingsError", "default_material",
                                   "empty_scene", "validate")},
 }
@@ -19,7 +19,7 @@ __all__ = list(_EXPORTS)
 
 def __getattr__(name):
     module = _EXPORTS.get(name)
-    if module is None:   # a module of the core (core.parallel, ...)
+    if module is None:   # a package of the core (core.rendering, ...)
         try:
             return importlib.import_module(f"{__name__}.{name}")
         except ModuleNotFoundError as error:

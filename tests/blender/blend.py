@@ -1,7 +1,7 @@
 """Helpers for tests that drive Blender (bpy): render a scene with an engine and read its passes back."""
 
 import make_samples
-from photon_engine.core import film
+from photon_engine.core.rendering import film
 
 
 def render_passes(bpy, scene, path, engine="PHOTON_MAP"):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, run_cli, sample_path
-from photon_engine.core import film
+from photon_engine.core.rendering import film
 import blend
 
 pytestmark = pytest.mark.blender
@@ -194,7 +194,7 @@ def test_export_keeps_smooth_flat_and_custom_normals(bpy, empty_blend):
 def test_camera_rays_pass_through_what_blender_projects_to_each_pixel(bpy, empty_blend, kind):
     from bpy_extras.object_utils import world_to_camera_view
     from mathutils import Vector
-    from photon_engine.core.camera import RayGenerator
+    from photon_engine.core.rays.camera import RayGenerator
 
     scene = empty_blend
     cam = blend.add_camera(bpy, scene, location=(1.0, -6.0, 2.0), rotation=(math.radians(80), 0.0, math.radians(8)),

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from conftest import sample_path
-from photon_engine.core import film
+from photon_engine.core.rendering import film
 import blend
 
 pytestmark = pytest.mark.blender

@@ -12,7 +12,7 @@ import pytest
 
 from conftest import ROOT, run_cli, sample_path
 from photon_engine.__main__ import frame_path
-from photon_engine.core import film
+from photon_engine.core.rendering import film
 
 pytestmark = pytest.mark.blender
 

@@ -9,7 +9,7 @@ import blend
 import make_samples
 from conftest import ROOT
 from photon_engine.blender import compat
-from photon_engine.core import film
+from photon_engine.core.rendering import film
 
 pytestmark = pytest.mark.blender
 

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, sample_path
-from photon_engine.core import film
+from photon_engine.core.rendering import film
 
 pytestmark = [pytest.mark.blender, pytest.mark.slow]
 

@@ -30,7 +30,7 @@ def test_a_texture_is_read_from_its_node_with_its_image_mapping_and_uv_map(bpy):
     assert tuple(checker[1:]) == (8, 8, 1, 0, 1) and tuple(stripes[1:]) == (6, 2, 0, 0, 0)
     assert scene.textures.bytes.dtype == np.uint8
     assert scene.textures.pixels(scene.materials.texture[floor])[..., 0].max() == pytest.approx(230 / 255)
-    from photon_engine.core.texels import lookup
+    from photon_engine.core.surfaces.texels import lookup
     # looked up at a texel's centre, 0.9 stored as byte 230 is 0.791 linear
     bright = lookup(scene.textures, scene.materials.texture[floor], [0.5 / 8], [0.5 / 8])[0, 0]
     assert bright == pytest.approx(((230 / 255 + 0.055) / 1.055) ** 2.4, rel=1e-5)

@@ -45,7 +45,7 @@ def camera_view(bpy, depsgraph, width, height):
 
 def test_the_view_through_the_camera_renders_as_the_camera_does(bpy):
     from photon_engine.blender import export, viewport
-    from photon_engine.core.camera import RayGenerator
+    from photon_engine.core.rays.camera import RayGenerator
     bpy.ops.wm.open_mainfile(filepath=SAMPLE)
     depsgraph = bpy.context.evaluated_depsgraph_get()
     scene, _ = export.scene_from_depsgraph(depsgraph, bake=False)

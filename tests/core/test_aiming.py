@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from photon_engine.core import PointLight, SpotLight, SunLight
-from photon_engine.core import aiming
-from photon_engine.core import lights as L
-from photon_engine.core import sampling
+from photon_engine.core.photons import aiming
+from photon_engine.core.lights import emitters as L
+from photon_engine.core.rays import sampling
 
 N = 400_000
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from photon_engine.core import Camera, SceneBuilder, Settings, SunLight, render
-from photon_engine.core.camera import look_at, orthographic
+from photon_engine.core.rays.camera import look_at, orthographic
 from scenes import quad
 
 E = 2.0          # the sun's irradiance

@@ -5,8 +5,8 @@ import pytest
 
 from photon_engine.core import (Camera, PointLight, SceneBuilder, SceneError, Settings, SettingsError, render,
                                 validate)
-from photon_engine.core import film
-from photon_engine.core.camera import look_at, perspective
+from photon_engine.core.rendering import film
+from photon_engine.core.rays.camera import look_at, perspective
 from scenes import plane_scene, quad
 
 
@@ -105,7 +105,7 @@ def test_materials_whose_reflectances_sum_past_one_are_scaled_with_a_warning():
 @pytest.mark.parametrize("phase", ["Tracing", "Rendering"])
 def test_a_cancelled_render_stops_at_the_next_batch(phase):
     from photon_engine.core import Cancelled
-    from photon_engine.core.parallel import WORKERS
+    from photon_engine.core.kernels.threads import WORKERS
     calls = []
 
     def progress(fraction, message):

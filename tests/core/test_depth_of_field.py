@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from photon_engine.core import Camera, SceneBuilder, Settings, render
-from photon_engine.core.camera import RayGenerator, aperture_points, look_at, orthographic, perspective
-from photon_engine.core.scene import validate
+from photon_engine.core.rays.camera import RayGenerator, aperture_points, look_at, orthographic, perspective
+from photon_engine.core.scene.records import validate
 from scenes import quad
 
 

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from photon_engine.core import AreaLight, PointLight, SpotLight, SunLight
-from photon_engine.core import direct
-from photon_engine.core.geometry import FAR, Geometry
-from photon_engine.core.lights import EmissiveTriangles, World, _RUNTIME
+from photon_engine.core.lights import direct
+from photon_engine.core.rays.geometry import FAR, Geometry
+from photon_engine.core.lights.emitters import EmissiveTriangles, World, _RUNTIME
 from scenes import icosphere, quad
 
 

@@ -64,7 +64,7 @@ def test_a_sun_disc_is_seen_by_the_camera_only_when_its_record_says(seen):
     E / (pi sin^2(half)) in the Emission pass where its rays meet the disc, and the disc's area in pixels
     is its solid angle; a Blender sun lamp (not camera_visible) shows nothing."""
     from photon_engine.core import Camera, SceneBuilder
-    from photon_engine.core.camera import look_at, perspective
+    from photon_engine.core.rays.camera import look_at, perspective
     angle, strength = np.radians(4.0), 3.0
     sun = SunLight("Sun", np.array([0.0, 0.0, -1.0]), np.full(3, strength), angle=angle, camera_visible=seen)
     fov = np.radians(10.0)
@@ -158,8 +158,8 @@ def test_a_white_rough_metal_under_a_white_sky_reflects_all_of_it_with_multiscat
     directional albedo E alone, which is lower the rougher and the more grazing (measured against the
     table's integral, itself checked against a brute-force sum)."""
     from photon_engine.core import Camera, SceneBuilder
-    from photon_engine.core.camera import look_at, orthographic
-    from photon_engine.core.materials import ggx_albedo, ggx_reflection
+    from photon_engine.core.rays.camera import look_at, orthographic
+    from photon_engine.core.surfaces.materials import ggx_albedo, ggx_reflection
     from scenes import quad
     seen = {}
     for multiscatter in (True, False):

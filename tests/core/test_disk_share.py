@@ -4,9 +4,9 @@ force, and the precomputed irradiance at a floor's walls and edges against the p
 import numpy as np
 import pytest
 
-from photon_engine.core.geometry import Geometry
-from photon_engine.core.irradiance import IrradianceCache, disk_share
-from photon_engine.core.photon_map import PhotonMap, kernel_norm, kernel_weights
+from photon_engine.core.rays.geometry import Geometry
+from photon_engine.core.maps.irradiance import IrradianceCache, disk_share
+from photon_engine.core.maps.photon_map import PhotonMap, kernel_norm, kernel_weights
 from scenes import box_mesh, icosphere
 
 UP = np.array([0.0, 0.0, 1.0])

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from photon_engine.core import Camera, SceneBuilder, Settings, render, validate
-from photon_engine.core.camera import look_at, perspective
-from photon_engine.core.lights import build_lights
-from photon_engine.core.geometry import Geometry
+from photon_engine.core.rays.camera import look_at, perspective
+from photon_engine.core.lights.emitters import build_lights
+from photon_engine.core.rays.geometry import Geometry
 from scenes import quad
 
 # a 2 x 1 image of radiance: a warm texel and a dim blue one (float, Closest)

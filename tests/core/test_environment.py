@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 from photon_engine.core import Camera, Environment, SceneBuilder, Settings, render, validate
-from photon_engine.core import environment
-from photon_engine.core.camera import look_at, orthographic, perspective
-from photon_engine.core.lights import World
-from photon_engine.core.textures import Textures
+from photon_engine.core.lights import environment
+from photon_engine.core.rays.camera import look_at, orthographic, perspective
+from photon_engine.core.lights.emitters import World
+from photon_engine.core.scene.textures import Textures
 from scenes import quad
 
 H, W = 32, 64

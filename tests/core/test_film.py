@@ -4,7 +4,7 @@
 import numpy as np
 
 from photon_engine.core import PointLight, SceneBuilder, Settings, render
-from photon_engine.core import film
+from photon_engine.core.rendering import film
 from scenes import plane_scene, quad
 
 
@@ -73,7 +73,8 @@ def _render_with(threads, seed):
     """Every pass of a glass ball's render, flat: 64 x 48 pixels x 32 samples (six camera batches), photons in
     several batches, a caustic map; on `threads` threads."""
     from test_photons import glass_ball_scene
-    from photon_engine.core import Settings, parallel, render
+    from photon_engine.core import Settings, render
+    from photon_engine.core.kernels import threads as parallel
     before = parallel.set_threads(threads)
     try:
         p = render(glass_ball_scene(), Settings(samples=32, seed=seed, global_photons=150_000,

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from photon_engine.core import Camera, PointLight, SceneBuilder, Settings, SunLight, render
-from photon_engine.core import film
-from photon_engine.core.camera import look_at, orthographic
+from photon_engine.core.rendering import film
+from photon_engine.core.rays.camera import look_at, orthographic
 from scenes import floor_points, quad
 
 ALBEDO = 0.5
@@ -110,7 +110,7 @@ def closed_box(wall_albedo, camera):
 
 @pytest.mark.slow
 def test_a_closed_scene_never_brightens_when_its_albedo_is_lowered():
-    from photon_engine.core.camera import perspective
+    from photon_engine.core.rays.camera import perspective
     camera = Camera(look_at((0, -0.9, 1.0), (0, 1, 1.0)), perspective(np.radians(80), 48, 48), 48, 48)
     means = []
     for albedo in (0.8, 0.6, 0.4, 0.2):

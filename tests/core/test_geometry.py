@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from photon_engine.core import sampling
-from photon_engine.core.geometry import Geometry
+from photon_engine.core.rays import sampling
+from photon_engine.core.rays.geometry import Geometry
 from scenes import icosphere
 
 

@@ -31,8 +31,8 @@ import pytest
 
 from photon_engine.core import (AreaLight, Camera, Cancelled, PointLight, SceneBuilder, Settings, SettingsError,
                                 SpotLight, SunLight, empty_scene, render, validate)
-from photon_engine.core import film
-from photon_engine.core.camera import look_at, orthographic, perspective
+from photon_engine.core.rendering import film
+from photon_engine.core.rays.camera import look_at, orthographic, perspective
 from scenes import assert_alike, block_means, box_mesh, cornell_box, icosphere, plane_scene, quad
 
 FAST = Settings(samples=4, global_photons=20_000, caustic_photons=20_000, final_gather_rays=2)
@@ -238,9 +238,9 @@ def test_light_inside_a_closed_mesh_stays_inside(height):
 def test_photons_of_a_light_inside_a_box_are_stored_only_inside():
     """A photon hitting the box's inside on an edge could round to the outside of the neighbouring face
     and start its next ray there (seed 0 once stored one on the outside of the lid)."""
-    from photon_engine.core.geometry import Geometry
-    from photon_engine.core.lights import build_lights
-    from photon_engine.core.photons import GLOBAL, trace_map
+    from photon_engine.core.rays.geometry import Geometry
+    from photon_engine.core.lights.emitters import build_lights
+    from photon_engine.core.photons.tracing import GLOBAL, trace_map
     b = SceneBuilder()
     b.add_mesh("Floor", *quad(5.0))
     b.add_mesh("Box", *box_mesh((1.0, 1.0, 1.0)))
@@ -439,9 +439,9 @@ def test_glass_of_index_one_is_invisible():
 
 
 def test_diamond_glass_renders_and_passes_on_no_more_light_than_falls_on_it():
-    from photon_engine.core.geometry import Geometry
-    from photon_engine.core.lights import build_lights
-    from photon_engine.core.photons import CAUSTIC, specular_targets, trace_map
+    from photon_engine.core.rays.geometry import Geometry
+    from photon_engine.core.lights.emitters import build_lights
+    from photon_engine.core.photons.tracing import CAUSTIC, specular_targets, trace_map
     out = render(glass_ball_scene(2.4), replace(FAST, caustic_photons=50_000))
     assert_finite(out)
     assert out.passes["Caustics"].max() > 0.0 and out.passes["Specular"].max() > 0.0
@@ -494,9 +494,9 @@ def test_a_glass_ball_seen_from_its_centre_shows_the_world(ior):
 def test_photons_through_total_internal_reflection_keep_their_power():
     """A lamp and a glass cube (index 2.4) in a closed diffuse sphere: every photon reaches the sphere
     with its power, however often the cube reflects it inside."""
-    from photon_engine.core.geometry import Geometry
-    from photon_engine.core.lights import build_lights
-    from photon_engine.core.photons import GLOBAL, trace_map
+    from photon_engine.core.rays.geometry import Geometry
+    from photon_engine.core.lights.emitters import build_lights
+    from photon_engine.core.photons.tracing import GLOBAL, trace_map
     b = SceneBuilder()
     b.add_mesh("Sphere", *icosphere(3.0, subdivisions=3), material=b.material("Wall", diffuse=(0.5,) * 3))
     glass = b.material("Glass", diffuse=(0, 0, 0), transmission=(1, 1, 1), ior=2.4, roughness=0.0)
@@ -629,7 +629,7 @@ def test_triangles_naming_no_material_take_the_first_with_a_warning():
 
 def test_a_hit_on_a_sliver_triangle_stays_where_it_is():
     """A 10 x 1e-4 sliver cannot keep a point away from all its edges: its hits are left in place."""
-    from photon_engine.core.geometry import Geometry
+    from photon_engine.core.rays.geometry import Geometry
     positions = np.array([(0.0, 0.0, 0.0), (10.0, 0.0, 0.0), (10.0, 1e-4, 0.0)], np.float32)
     geometry = Geometry(positions, np.array([(0, 1, 2)], np.int32))
     hits = geometry.intersect(np.array([[9.99], [0.5e-5], [1.0]], np.float32), np.array([[0.0], [0.0], [-1.0]],

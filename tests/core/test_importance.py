@@ -7,13 +7,16 @@ import numpy as np
 import pytest
 
 from photon_engine.core import Camera, Settings, render
-from photon_engine.core import aiming, importance, integrator, photons
-from photon_engine.core.camera import look_at
-from photon_engine.core.geometry import Geometry
-from photon_engine.core.lights import build_lights
-from photon_engine.core.scene import validate
-from photon_engine.core import sampling
-from photon_engine.core.map_cache import MapCache
+from photon_engine.core.photons import aiming
+from photon_engine.core.photons import importance
+from photon_engine.core.rendering import integrator
+from photon_engine.core.photons import tracing as photons
+from photon_engine.core.rays.camera import look_at
+from photon_engine.core.rays.geometry import Geometry
+from photon_engine.core.lights.emitters import build_lights
+from photon_engine.core.scene.records import validate
+from photon_engine.core.rays import sampling
+from photon_engine.core.maps.map_cache import MapCache
 from scenes import cornell_box, window_room
 
 
@@ -33,7 +36,7 @@ def _brute_force_views(scene, geometry, pixels=96, gathers=8, seed=123):
     """Points (3, k) and normals of what the camera sees and what cosine rays from there land on, found with
     plain ray casts (no importance code): a fine raster, every hit, `gathers` rays from each (the room is
     diffuse: no specular chains to follow)."""
-    from photon_engine.core.camera import RayGenerator
+    from photon_engine.core.rays.camera import RayGenerator
     rng = np.random.default_rng(seed)
     cam = scene.camera
     gen = RayGenerator(cam)
@@ -175,7 +178,7 @@ def test_the_pilot_shares_the_photons_by_the_light_each_light_sends_to_what_is_s
     """A second sun shining from below the ground lights nothing that is seen: it keeps only the least
     share, where sharing by power would give it half the photons."""
     from photon_engine.core import SunLight
-    from photon_engine.core import lights as L
+    from photon_engine.core.lights import emitters as L
     scene, geometry, lights = room
     under = L.Sun(SunLight("Under", np.array([0.0, 0.0, 1.0]), np.full(3, 5.0), 0.01))
     under.preprocess(lights[0].scene_sphere)

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 
 from photon_engine.core import Settings
-from photon_engine.core.geometry import Geometry
-from photon_engine.core.lights import build_lights
-from photon_engine.core.irradiance import IrradianceCache, _bin_keys
-from photon_engine.core.photon_map import NORMAL_COS, plane_tolerance
-from photon_engine.core.photons import GLOBAL, trace_map
+from photon_engine.core.rays.geometry import Geometry
+from photon_engine.core.lights.emitters import build_lights
+from photon_engine.core.maps.irradiance import IrradianceCache, _bin_keys
+from photon_engine.core.maps.photon_map import NORMAL_COS, plane_tolerance
+from photon_engine.core.photons.tracing import GLOBAL, trace_map
 from scenes import cornell_box
 
 

@@ -7,7 +7,7 @@ import sys
 import pytest
 
 from conftest import ROOT
-from photon_engine.core import jit
+from photon_engine.core.kernels import jit
 
 
 # Warms the kernels up, then renders every kind of map read (estimates, lookups, walls, the indirect cache):
@@ -17,13 +17,14 @@ _SIGNATURES = """
 import importlib, json
 from dataclasses import replace
 import numba
-from photon_engine.core import Settings, jit, render
+from photon_engine.core import Settings, render
+from photon_engine.core.kernels import warm_up
 from scenes import cornell_box
 
 
 def signatures():
     found = {}
-    for name in jit.KERNEL_MODULES:
+    for name in warm_up.KERNEL_MODULES:
         module = importlib.import_module(f"photon_engine.core.{name}")
         for attribute, value in vars(module).items():
             if isinstance(value, numba.core.registry.CPUDispatcher) and value.signatures:
@@ -31,7 +32,7 @@ def signatures():
     return found
 
 
-jit.warm_up()
+warm_up.warm_up()
 before = signatures()
 settings = Settings(global_photons=20_000, caustic_photons=20_000, samples=2, final_gather_rays=2)
 lit = []
@@ -46,7 +47,7 @@ def test_a_render_runs_on_the_kernels_warm_up_compiled_and_no_others():
     import json
     result = json.loads(run_child({}, _SIGNATURES)[-1])
     assert result["lit"] == [True, True]
-    assert {"photon_map._estimate_serial", "irradiance._lookup_serial", "kdtree._build_parallel"} <= set(
+    assert {"maps.photon_map._estimate_serial", "maps.irradiance._lookup_serial", "maps.kdtree._build_parallel"} <= set(
         result["before"])
     # a kernel compiled again for other argument types would cost seconds in the middle of a render
     assert result["after"] == result["before"]
@@ -55,10 +56,11 @@ def test_a_render_runs_on_the_kernels_warm_up_compiled_and_no_others():
 # Prints where kernels are cached, then renders a little: in a process of its own, with the folders given.
 _CHILD = """
 import numpy as np
-from photon_engine.core import Settings, jit, render
+from photon_engine.core import Settings, render
+from photon_engine.core.kernels import jit, warm_up
 from scenes import cornell_box
 print(jit.cache_directory())
-print(jit.warm_up())
+print(warm_up.warm_up())
 out = render(cornell_box(width=8, height=8), Settings(global_photons=2000, samples=1, final_gather_rays=1))
 print(bool(np.all(np.isfinite(out.passes["Combined"]))) and out.passes["Direct"].sum() > 0)
 """
@@ -126,12 +128,12 @@ def test_without_a_writable_folder_the_kernels_are_compiled_and_the_render_still
 def test_one_parallel_kernel_at_a_time_and_none_from_a_batch_thread(monkeypatch):
     import threading
 
-    from photon_engine.core import parallel
+    from photon_engine.core.kernels import threads as parallel
     monkeypatch.setattr(parallel, "WORKERS", 2)
     seen, inside, go_on = [], threading.Event(), threading.Event()
 
     def first():
-        with parallel.kernel_call("kdtree_query") as threads:
+        with parallel.compiled_call("kdtree_query") as threads:
             seen.append(("first", threads))
             inside.set()
             go_on.wait(10)
@@ -139,11 +141,11 @@ def test_one_parallel_kernel_at_a_time_and_none_from_a_batch_thread(monkeypatch)
     thread = threading.Thread(target=first)
     thread.start()
     inside.wait(10)
-    with parallel.kernel_call("kdtree_query") as threads:      # while the first holds the parallel slot
+    with parallel.compiled_call("kdtree_query") as threads:      # while the first holds the parallel slot
         seen.append(("second", threads))
     go_on.set()
     thread.join()
-    with parallel.kernel_call("kdtree_query") as threads:      # free again
+    with parallel.compiled_call("kdtree_query") as threads:      # free again
         seen.append(("after", threads))
     batch = []
     parallel.run_batches(lambda b: batch.append(_threads_in_a_call(parallel)), 2)
@@ -151,5 +153,5 @@ def test_one_parallel_kernel_at_a_time_and_none_from_a_batch_thread(monkeypatch)
 
 
 def _threads_in_a_call(parallel):
-    with parallel.kernel_call("kdtree_query") as threads:
+    with parallel.compiled_call("kdtree_query") as threads:
         return threads

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from photon_engine.core import kdtree
-from photon_engine.core.kdtree import KdTree
-from photon_engine.core.photon_map import NORMAL_COS, PhotonMap, kernel_norm, kernel_weights, plane_tolerance
+from photon_engine.core.maps import kdtree
+from photon_engine.core.maps.kdtree import KdTree
+from photon_engine.core.maps.photon_map import NORMAL_COS, PhotonMap, kernel_norm, kernel_weights, plane_tolerance
 
 
 def surface_points(n, seed=0, duplicates=0):

@@ -3,7 +3,9 @@
 import numpy as np
 import pytest
 
-from photon_engine.core import SceneBuilder, Settings, SunLight, materials, render, sampling
+from photon_engine.core import SceneBuilder, Settings, SunLight, render
+from photon_engine.core.surfaces import materials
+from photon_engine.core.rays import sampling
 from scenes import floor_points, quad
 from test_full_image import top_view
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from photon_engine.core import Camera, PointLight, SceneBuilder, Settings, render, validate
-from photon_engine.core.camera import look_at, perspective
-from photon_engine.core.map_cache import MapCache, file_for, maps_key
+from photon_engine.core.rays.camera import look_at, perspective
+from photon_engine.core.maps.map_cache import MapCache, file_for, maps_key
 from scenes import icosphere, quad
 
 # Without the importance, the maps do not depend on the camera (with it they do, through it alone:
@@ -175,9 +175,9 @@ def test_maps_without_final_gathering_survive_a_file(tmp_path):
 def test_a_later_pass_precomputed_irradiance_survives_a_file(tmp_path):
     # a later pass's bins are placed by the pass before's photons, and queries none of them serves are
     # estimated over the pass's own map, which the file's cache must find again
-    from photon_engine.core.irradiance import IrradianceCache
-    from photon_engine.core.map_cache import load, save
-    from photon_engine.core.photons import Maps
+    from photon_engine.core.maps.irradiance import IrradianceCache
+    from photon_engine.core.maps.map_cache import load, save
+    from photon_engine.core.photons.tracing import Maps
     from test_photons import uniform_map
     photons, previous = uniform_map(density=3.0, seed=1), uniform_map(density=3.0, seed=2, n=150)
     cache = IrradianceCache.build(photons, 20, 0.3, bins_from=previous)

@@ -6,12 +6,13 @@ from scipy import stats
 from scipy.integrate import trapezoid
 
 from photon_engine.core import (AreaLight, Camera, PointLight, SceneBuilder, Settings, SpotLight, SunLight, render)
-from photon_engine.core import lights as L
-from photon_engine.core import materials, sampling
-from photon_engine.core.camera import look_at, perspective
-from photon_engine.core.geometry import Geometry
-from photon_engine.core.irradiance import IrradianceCache
-from photon_engine.core.photon_map import PhotonMap, decode_octahedral, encode_octahedral, kernel_norm, kernel_weights
+from photon_engine.core.lights import emitters as L
+from photon_engine.core.surfaces import materials
+from photon_engine.core.rays import sampling
+from photon_engine.core.rays.camera import look_at, perspective
+from photon_engine.core.rays.geometry import Geometry
+from photon_engine.core.maps.irradiance import IrradianceCache
+from photon_engine.core.maps.photon_map import PhotonMap, decode_octahedral, encode_octahedral, kernel_norm, kernel_weights
 from scenes import icosphere, quad
 
 N = 200_000
@@ -380,9 +381,9 @@ def glass_ball_scene(ior=1.5):
 
 
 def test_a_glass_ball_focuses_caustic_photons_under_itself():
-    from photon_engine.core.geometry import Geometry
-    from photon_engine.core.lights import build_lights
-    from photon_engine.core.photons import CAUSTIC, specular_targets, trace_map
+    from photon_engine.core.rays.geometry import Geometry
+    from photon_engine.core.lights.emitters import build_lights
+    from photon_engine.core.photons.tracing import CAUSTIC, specular_targets, trace_map
     scene = glass_ball_scene()
     g = Geometry(scene.positions, scene.triangles, scene.corner_normals)
     lights = build_lights(scene, g)

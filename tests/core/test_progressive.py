@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from photon_engine.core import Cancelled, PointLight, render
-from photon_engine.core import progressive
-from photon_engine.core.map_cache import MapCache
-from photon_engine.core.scene import Settings, SettingsError
+from photon_engine.core.rendering import progressive
+from photon_engine.core.maps.map_cache import MapCache
+from photon_engine.core.scene.records import Settings, SettingsError
 from scenes import floor_points, plane_scene
 
 from test_photons import furnace
@@ -107,7 +107,7 @@ def test_the_roulette_of_long_photon_paths_keeps_their_light(monkeypatch):
     """From photons.LONG_PATH bounces on photons also go on with probability LONG_PATH_SURVIVAL, their power
     divided by it: unbiased. Set to 2 bounces, in a furnace of albedo 0.9 (paths of 10 bounces on average),
     nearly every photon meets it."""
-    from photon_engine.core import photons
+    from photon_engine.core.photons import tracing as photons
     rho, power = 0.9, 100.0
     total = rho * power / (4 * np.pi ** 2 * (1 - rho))
     monkeypatch.setattr(photons, "LONG_PATH", 2)
@@ -184,7 +184,7 @@ def test_nonsense_progressive_settings_are_named():
 
 def test_photon_passes_are_kept_across_renders_that_move_only_the_camera():
     from photon_engine.core import Camera
-    from photon_engine.core.camera import look_at, orthographic
+    from photon_engine.core.rays.camera import look_at, orthographic
     scene, _ = lamp_over_floor()
     # (without the importance: with it, the photons follow the camera, as the maps' key does)
     settings = Settings(passes=3, global_photons=20_000, importance=False, **MAP_ONLY)
@@ -210,8 +210,8 @@ def test_photon_passes_are_kept_across_renders_that_move_only_the_camera():
 def test_a_view_session_renders_progressively_and_keeps_its_photon_passes_when_the_view_moves():
     import threading
     from photon_engine.core import Camera
-    from photon_engine.core.camera import look_at, orthographic
-    from photon_engine.core.viewport import ViewSession, view_settings
+    from photon_engine.core.rays.camera import look_at, orthographic
+    from photon_engine.core.rendering.viewport import ViewSession, view_settings
     scene, _ = lamp_over_floor()
     settings = Settings(global_photons=20_000, **MAP_ONLY)
     ready = threading.Event()
@@ -253,7 +253,7 @@ def test_a_view_session_renders_progressively_and_keeps_its_photon_passes_when_t
 
 
 def test_a_view_session_ends_when_its_viewport_is_gone():
-    from photon_engine.core.viewport import ViewSession
+    from photon_engine.core.rendering.viewport import ViewSession
     scene, _ = lamp_over_floor()
     shown = [True]
     session = ViewSession(scene, Settings(global_photons=10_000, **MAP_ONLY), alive=lambda: shown[0])

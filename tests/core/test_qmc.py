@@ -4,7 +4,7 @@ uses, and a function of the seed, the pixel, the sample and the use alone."""
 import numpy as np
 import pytest
 
-from photon_engine.core import qmc
+from photon_engine.core.rays import qmc
 
 
 def numbers(seed, pixels, indices, use, pairs=1):

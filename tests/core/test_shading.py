@@ -4,10 +4,11 @@
 import numpy as np
 import pytest
 
-from photon_engine.core import materials, shading
-from photon_engine.core.geometry import Geometry
-from photon_engine.core.jit import kernel
-from photon_engine.core.scene import Materials
+from photon_engine.core.surfaces import materials
+from photon_engine.core.surfaces import shading
+from photon_engine.core.rays.geometry import Geometry
+from photon_engine.core.kernels.jit import compiled
+from photon_engine.core.scene.records import Materials
 from scenes import icosphere
 
 
@@ -22,7 +23,7 @@ class Fixed:
         return self.numbers.astype(dtype)
 
 
-@kernel()
+@compiled()
 def _scatter(mt, m, d, s, t, wo, ns, ng, front, power, u, photons, lobe, direction, weight):
     """shading.scatter_at over columns, for the comparison."""
     for i in range(m.shape[0]):

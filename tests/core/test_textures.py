@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from photon_engine.core import Camera, SceneBuilder, Settings, SunLight, render, validate
-from photon_engine.core.camera import look_at, orthographic
-from photon_engine.core.texels import lookup
-from photon_engine.core.textures import Textures
+from photon_engine.core.rays.camera import look_at, orthographic
+from photon_engine.core.surfaces.texels import lookup
+from photon_engine.core.scene.textures import Textures
 from scenes import quad
 
 
@@ -113,7 +113,7 @@ def between_floor_and_ceiling(textured):
     """A red-textured floor (the material itself white) under a white ceiling 1 m above, a lamp between,
     a camera looking up at the ceiling: the ceiling's indirect light is the floor's reflected light."""
     from photon_engine.core import PointLight
-    from photon_engine.core.camera import perspective
+    from photon_engine.core.rays.camera import perspective
     b = SceneBuilder()
     red = np.tile(np.array([0.8, 0.1, 0.1], np.float32), (2, 2, 1))
     texture = b.texture("red", red, "LINEAR", "REPEAT") if textured else -1
@@ -215,7 +215,7 @@ def test_a_bump_map_tilts_the_normal_against_the_heights_gradient(distance, stre
 def two_halves(b, materials):
     """The builder's scene of a 4 m floor whose left and right halves have materials (left, right), its u
     across the floor; a sun, and a camera that sees a glossy highlight on it."""
-    from photon_engine.core.camera import perspective
+    from photon_engine.core.rays.camera import perspective
     left, right = (np.array([(-2, -2, 0), (0, -2, 0), (0, 2, 0), (-2, 2, 0)], float),
                    np.array([(0, -2, 0), (2, -2, 0), (2, 2, 0), (0, 2, 0)], float))
     faces = np.array([(0, 1, 2), (0, 2, 3)])

@@ -5,7 +5,8 @@ import time
 import numpy as np
 import pytest
 
-from photon_engine.core import Settings, render, timing
+from photon_engine.core import Settings, render
+from photon_engine.core.kernels import timing
 from scenes import cornell_box
 
 

@@ -1,0 +1,409 @@
+"""Photon tracing (stage 1 of the method): photons from the lights into the global and caustic maps.
+
+Photons are emitted in batches of whole index ranges: photon i of a map
+belongs to the light whose share of the count holds i (shares in proportion
+to power), and batch b draws from its own random stream, so the maps depend
+on the seed alone. A batch is traced bounce by bounce, its live photons
+compacted after every bounce.
+
+At each hit: a surface with a diffuse part stores the photon (the global map
+at every such hit; the caustic map only when the path since the light was
+specular, at least one bounce, and ends there); then Russian roulette over
+d / s / t decides what happens next.
+"""
+
+import time
+from contextlib import ExitStack, contextmanager
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..rays import sampling
+from ..kernels import native, timing
+from ..lights.emitters import Targets, allocate, scene_sphere
+from ..kernels.threads import run_batches
+from ..rays.geometry import FAR, OFFSET_SCALE, Hits
+from ..maps.irradiance import IrradianceCache
+from ..maps.maps import Maps
+from ..maps.photon_map import Occupancy, PhotonMap, encode_octahedral
+from ..rays.sampling import abs_max, take_columns
+from ..surfaces import shading
+
+# Photons emitted per batch. Measured on the Cornell box with two threads
+# (bench/photon_rate.py): 2^16 and 2^17 trace about 1.8 M bounces/s, 2^14
+# about 1.1 M: the later bounces of a small batch are arrays too short for
+# numpy, and the threads then contend for the interpreter between calls.
+BATCH_PHOTONS = 1 << 16
+
+GLOBAL = "global"
+CAUSTIC = "caustic"
+
+# Photon paths end by Russian roulette (at each hit a photon goes on with the probability of the
+# surface's albedo, its power unchanged: unbiased), not at a depth: a depth cap takes light from bright
+# interiors (at albedo 0.8 a cap of 16 bounces cut 0.8^17 = 2.3% of a closed room's light). Clear glass
+# and perfect mirrors have albedo 1, and a photon caught among them would go on at the cost of a ray cast
+# per bounce for the whole batch (in the glass and mirror box one photon of a batch ran to 1,024): from
+# LONG_PATH bounces on, a photon also goes on only with probability LONG_PATH_SURVIVAL, its power divided
+# by it (roulette again, still unbiased; at albedo 0.8, 0.8^64 = 6e-7 of the photons get that far).
+# MAX_PHOTON_BOUNCES then only guards against a path that would not end (0.9^960 of them reach it).
+LONG_PATH = 64
+LONG_PATH_SURVIVAL = 0.9
+MAX_PHOTON_BOUNCES = 1024
+
+# Specular objects beyond this count are aimed at as one bounding sphere:
+# the emission pdf sums over every target, per photon.
+MAX_TARGETS = 32
+
+
+@dataclass
+class TraceStats:
+    emitted: int = 0      # photons emitted (64-bit: Python int)
+    bounces: int = 0      # surface interactions traced (rays cast)
+    stored: int = 0
+    landed: int = 0       # photons that landed where they could be stored (a surface with a diffuse part)
+    seen: int = 0         # of the stored, those stored where the importance says the map is read
+    seconds: float = 0.0
+
+
+def can_focus(scene):
+    """Whether any surface of the scene reflects or refracts specularly (the caustic map's photons' targets)."""
+    return bool(np.any(scene.materials.has_specular[scene.material_index]))
+
+
+def specular_targets(scene, geometry):
+    """Bounding spheres of the objects whose materials can focus light, or None when there are none."""
+    if not can_focus(scene):
+        return None
+    specular = scene.materials.has_specular[scene.material_index]
+    objects = scene.object_index[specular]
+    tris = np.flatnonzero(specular)
+    corners = np.stack([geometry.v0[:, tris], geometry.v0[:, tris] + geometry.e1[:, tris],
+                        geometry.v0[:, tris] + geometry.e2[:, tris]]).astype(np.float64)   # (3 corners, 3, k)
+    keys = np.unique(objects)
+    if len(keys) > MAX_TARGETS:
+        objects = np.zeros_like(objects)
+        keys = np.zeros(1, objects.dtype)
+    centers, radii = [], []
+    for key in keys:
+        pts = corners[:, :, objects == key].transpose(1, 0, 2).reshape(3, -1)
+        lo, hi = pts.min(axis=1), pts.max(axis=1)
+        center = 0.5 * (lo + hi)
+        radius = float(np.sqrt(((pts - center[:, None]) ** 2).sum(axis=0)).max())
+        centers.append(center)
+        # padded for the rounding of the corners, relative to size and place (no absolute length: the
+        # aim must not change with the scene's scale)
+        radii.append(radius * (1.0 + 1e-4) + OFFSET_SCALE * float(np.abs(center).max()))
+    return Targets(np.stack(centers, axis=1), np.array(radii))
+
+
+def trace_map(kind, scene, geometry, lights, settings, count, targets=None, report=None, focus=None):
+    """Trace `count` photons into a map of `kind` (GLOBAL or CAUSTIC). Returns (PhotonMap, TraceStats).
+
+    focus (aiming.Focus): store photons only where they are seen, and aim the global map's photons there.
+    report(fraction, message) may return False to stop; then None is returned.
+    """
+    started = time.perf_counter()
+    weights = [float(np.mean(light.power())) for light in lights]
+    if focus is not None and kind == GLOBAL:
+        weights = focus.weights
+    if kind == CAUSTIC:
+        weights = [w * _target_share(light, targets) for w, light in zip(weights, lights)]
+    counts = allocate(count, weights)
+    starts = np.concatenate([[0], np.cumsum(counts)])
+    total = int(starts[-1])
+    batches = -(-total // BATCH_PHOTONS)
+    stream = sampling.STREAM_PHOTONS if kind == GLOBAL else sampling.STREAM_CAUSTIC
+    stats = TraceStats(emitted=total)
+    where = focus.storing(kind == CAUSTIC) if focus is not None else None
+    results = {}
+
+    def batch(b):
+        rng = sampling.rng(settings.seed, stream, b, settings.pass_index)
+        lo, hi = b * BATCH_PHOTONS, min(total, (b + 1) * BATCH_PHOTONS)
+        parts = []
+        for index, (light, n, start) in enumerate(zip(lights, counts, starts[:-1])):
+            a, z = max(lo, start), min(hi, start + n)
+            if z <= a:
+                continue
+            k = int(z - a)
+            aim = focus.aims[index] if focus is not None and kind == GLOBAL else None
+            if kind == CAUSTIC:
+                photons = light.emit_toward(k, rng, targets)
+            elif aim is not None and aim.learned is not None:
+                photons = aim.emit(k, rng, aim.learned)
+            else:
+                photons = light.emit(k, rng)
+            photons.power *= np.float32(k / n)  # emit() shares the light's power among k; the light has n
+            parts.append(photons)
+        o = np.concatenate([p.origins for p in parts], axis=1)
+        d = np.concatenate([p.directions for p in parts], axis=1)
+        power = np.concatenate([p.power for p in parts], axis=1)
+        photons, bounces, tally = trace(kind, scene, geometry, MAX_PHOTON_BOUNCES, o, d, power, rng, where=where)
+        return compact(*photons), bounces, tally
+
+    def done(b, result):
+        results[b] = result
+        if report is None:
+            return True
+        return report(len(results) / max(batches, 1), f"Tracing {kind} photons") is not False
+
+    if not run_batches(batch, batches, done):
+        return None, stats
+    ordered = [results.pop(b) for b in range(batches)]
+    stats.bounces = int(sum(r[1] for r in ordered))
+    stats.landed = int(sum(r[2][0] for r in ordered))
+    stats.seen = int(sum(r[2][1] for r in ordered))
+    stored = [r[0] for r in ordered] or [compact(*_NOTHING_STORED)]
+    del ordered
+    fields = join(stored)
+    release_freed_memory()
+    stats.seconds = time.perf_counter() - started    # the map's kd-tree, built next, is timed on its own
+    photon_map = PhotonMap.from_stored(*fields, emitted=total)
+    stats.stored = len(photon_map)
+    return photon_map, stats
+
+
+def compact(position, power, direction, normal, indirect):
+    """One batch's stored photons as the map keeps them (35 bytes a photon, not 49 in float32)."""
+    return [np.ascontiguousarray(position, np.float32), np.ascontiguousarray(power, np.float32),
+            encode_octahedral(direction), np.ascontiguousarray(normal, np.float16),
+            np.asarray(indirect, np.uint8)]
+
+
+def join(stored):
+    """The batches' compacted photons (lists of five fields, in batch order) joined into one array per field.
+
+    Joined one field at a time, each batch's piece of a field let go once it
+    is copied: the peak is the batches' photons plus one field (35 + 12 bytes
+    a photon), not the batches' photons and the whole map.
+    """
+    n = sum(s[0].shape[-1] for s in stored)
+    fields = []
+    for i in range(len(stored[0])):
+        out = np.empty(stored[0][i].shape[:-1] + (n,), stored[0][i].dtype)
+        at = 0
+        for s in stored:
+            m = s[i].shape[-1]
+            out[..., at:at + m] = s[i]
+            s[i] = None
+            at += m
+        fields.append(out)
+    return fields
+
+
+def release_freed_memory():
+    """Give the memory freed by the batch threads back to the system (glibc; elsewhere nothing is done).
+
+    glibc keeps what a thread frees in that thread's arena for its next
+    allocations; after tracing, the batches' freed photons and temporaries
+    (about as large again as the map) would stay resident through the
+    kd-tree and irradiance builds, which run on the calling thread.
+    """
+    global _malloc_trim
+    if _malloc_trim is None:
+        _malloc_trim = native.malloc_trim() or False
+    if _malloc_trim:
+        _malloc_trim(0)
+
+
+_malloc_trim = None
+
+
+def _target_share(light, targets):
+    """Rough share of a light's photons that can reach the targets (for splitting the caustic count)."""
+    position = light.emission_center()
+    if position is None:
+        return 1.0
+    to = targets.centers - position.astype(np.float64)
+    d2 = (to ** 2).sum(axis=0)
+    sin2 = np.minimum(1.0, targets.radii ** 2 / np.maximum(d2, 1e-300))
+    return float(np.minimum(1.0, (0.5 * sin2 / (1.0 + np.sqrt(1.0 - sin2))).sum()) + 1e-3)
+
+
+def trace(kind, scene, geometry, max_depth, o, d, power, rng, where=None, ids=None):
+    """Trace one batch of photons from origins o, directions d and powers (3, n).
+
+    Python calls Embree once a bounce; everything at the hits (the surface, the material there, storing,
+    roulette, the next ray) is the compiled shading.photon_bounce. where(points, normals, rng) -> (k,)
+    float32, when given, is the factor by which each photon that lands is stored: 1 where it is seen (the
+    maps are read there), 0 not at all (it bounces on all the same), else its power is multiplied by it.
+    ids (n,) int32: each photon's id, returned with the stored ones. Returns ((position, power, direction,
+    normal, indirect[, id]) of the stored photons (id only when ids are given), bounces traced, (photons
+    that landed where they could be stored, of those the ones stored where seen)).
+    """
+    g = geometry.tables
+    mt = shading.scene_material_tables(scene)
+    index = scene.material_index
+    caustic = kind == CAUSTIC
+    n = o.shape[1]
+    # rows (n, 3) as Embree takes them; each bounce writes the photons going on into the other pair
+    rays_o = np.ascontiguousarray(o.T, np.float32)
+    rays_d = np.ascontiguousarray(d.T, np.float32)
+    power = np.ascontiguousarray(power.T, np.float32)
+    next_o, next_d, next_power = np.empty_like(rays_o), np.empty_like(rays_d), np.empty_like(power)
+    # Caustic paths end at their first diffuse bounce, so every caustic photon
+    # still flying has had only specular bounces.
+    bounced, next_bounced = np.zeros(n, bool), np.zeros(n, bool)
+    fields = 5 if ids is None else 6
+    ids = np.zeros(n, np.int32) if ids is None else np.ascontiguousarray(ids, np.int32)
+    next_ids = np.empty_like(ids)
+    stored = []
+    bounces = landed = seen = 0
+    for depth in range(max_depth + 1):          # the hit after emission, then max_depth bounces
+        if n == 0:
+            break
+        if depth == 0:
+            hits = _past_the_emitter(geometry, rays_o.T, rays_d.T, geometry.intersect_rows(
+                rays_o, rays_d, np.full(n, FAR, np.float32)))
+        else:
+            if depth >= LONG_PATH:
+                n = _roulette_of_long_paths(rng, n, rays_o, rays_d, power, bounced, ids)
+                if n == 0:
+                    break
+            hits = geometry.intersect_rows(rays_o[:n], rays_d[:n], np.full(n, FAR, np.float32))
+        bounces += n
+        u = sampling.uniform(rng, 4, n)
+        kept = [np.empty((3, n), np.float32) for _ in range(4)] + [np.empty(n, bool), np.empty(n, np.int32)]
+        with timing.timed("shading"):
+            alive, count = shading.photon_bounce(
+                g, mt, index, hits.prim, hits.u, hits.v, rays_d[:n], power[:n], bounced[:n], u,
+                not caustic or depth > 0, caustic, depth == max_depth, next_o, next_d, next_power, next_bounced,
+                *kept[:5], ids[:n], next_ids, kept[5])
+        landed += count
+        if count and where is not None:
+            factor = where(kept[0][:, :count], kept[3][:, :count], rng)
+            at = np.flatnonzero(factor > 0.0)
+            seen += int(np.count_nonzero(factor == 1.0))
+            kept, count = [field[..., at] for field in kept], len(at)
+            kept[1] *= factor[at]
+        elif where is None:
+            seen += count
+        if count:
+            stored.append(tuple(field[..., :count] for field in kept[:fields]))
+        rays_o, next_o = next_o, rays_o
+        rays_d, next_d = next_d, rays_d
+        power, next_power = next_power, power
+        bounced, next_bounced = next_bounced, bounced
+        ids, next_ids = next_ids, ids
+        n = alive
+
+    parts = stored or [_NOTHING_STORED + (np.zeros(0, np.int32),)]
+    return (tuple(np.concatenate([s[i] for s in parts], axis=-1) for i in range(fields)), bounces,
+            (landed, seen))
+
+
+def _roulette_of_long_paths(rng, n, o, d, power, bounced, ids):
+    """Keep each of the n photons in the first rows of the arrays with probability LONG_PATH_SURVIVAL,
+    dividing the power of those kept by it; they are moved to the first rows. Returns how many."""
+    keep = np.flatnonzero(rng.random(n) < LONG_PATH_SURVIVAL)
+    k = len(keep)
+    o[:k], d[:k], bounced[:k], ids[:k] = o[keep], d[keep], bounced[keep], ids[keep]
+    power[:k] = power[keep] * np.float32(1.0 / LONG_PATH_SURVIVAL)
+    return k
+
+
+def _past_the_emitter(geometry, o, d, hits):
+    """Hits of emitted photons, with a hit within a surface offset of the emission point traced past.
+
+    Such a hit is the surface the light lies on: an area light flush with the
+    ceiling, a lamp on a wall, an emissive triangle itself. Stored there, the
+    photons would pile up at the light (an estimate without bound); the light
+    sampling of the camera pass likewise ignores them (lights._stop_short).
+    """
+    hit = np.flatnonzero(hits.hit)
+    if len(hit) == 0:
+        return hits
+    eps = np.float32(4.0 * OFFSET_SCALE) * np.maximum(abs_max(take_columns(o, hit)), np.take(geometry.magnitude,
+                                                                                      hits.prim[hit]))
+    close = hits.t[hit] <= eps
+    if not np.any(close):
+        return hits
+    again = hit[close]
+    step = 2.0 * eps[close]
+    second = geometry.intersect(take_columns(o, again) + take_columns(d, again) * step, take_columns(d, again))
+    prim, t, u, v = hits.prim.copy(), hits.t.copy(), hits.u.copy(), hits.v.copy()
+    prim[again], t[again], u[again], v[again] = second.prim, second.t + step, second.u, second.v
+    return Hits(prim, t, u, v)
+
+
+# (position, power, direction, normal, indirect) of no photon
+_NOTHING_STORED = tuple(np.zeros((3, 0), np.float32) for _ in range(4)) + (np.zeros(0, bool),)
+
+
+# With max_radius = 0 the search radius is this share of the scene's bounding
+# sphere: large enough that k photons are found wherever light arrives at
+# all, small enough to stop a sparse region from blurring across the scene.
+AUTO_RADIUS_SHARE = 0.1
+
+
+def search_radius(scene, settings):
+    """The largest photon search radius: settings.max_radius, or with 0 a share of the scene's size."""
+    if settings.max_radius > 0.0:
+        return float(settings.max_radius)
+    _, radius = scene_sphere(scene)
+    return AUTO_RADIUS_SHARE * radius
+
+
+def trace_maps(scene, geometry, lights, settings, report=None, bins_from=None, focus=None):
+    """Stage 1: the global and caustic maps, as the scene needs them. Returns (Maps, stats, notes).
+
+    notes say in words what was traced and what was skipped and why. bins_from: the previous pass's global
+    map, whose photons place the bins of this pass's precomputed irradiance (IrradianceCache.build).
+    focus (aiming.Focus): photons stored only where they are seen, the global map's aimed there.
+    """
+    maps = Maps(max_radius=search_radius(scene, settings))
+    stats, notes = {}, []
+    if not lights:
+        notes.append("no photons traced: the scene has no lights")
+        return maps, stats, notes
+
+    if settings.global_photons > 0:
+        maps.global_map, s = trace_map(GLOBAL, scene, geometry, lights, settings, settings.global_photons,
+                                       report=report, focus=focus)
+        if maps.global_map is None:
+            return None, stats, notes
+        t = time.perf_counter()
+        # the first pass's grid is where a render of one pass has it; later passes' lie at random
+        shift = (sampling.rng(settings.seed, sampling.STREAM_GRID, 0, settings.pass_index).random(3)
+                 if settings.pass_index else None)
+        maps.irradiance = IrradianceCache.build(maps.global_map, settings.global_gather, maps.max_radius,
+                                                geometry=geometry, shift=shift, bins_from=bins_from)
+        if settings.final_gather_rays == 0:
+            maps.indirect_irradiance = IrradianceCache.build(maps.global_map, settings.global_gather,
+                                                             maps.max_radius, only_indirect=True, geometry=geometry,
+                                                             same_bins=maps.irradiance)
+        stats.update(_map_stats(GLOBAL, maps.global_map, s), seconds_irradiance=time.perf_counter() - t)
+        notes.append(_describe(GLOBAL, maps.global_map, s))
+    else:
+        notes.append("global map skipped: global_photons is 0")
+
+    targets = specular_targets(scene, geometry)
+    if targets is None:
+        notes.append("caustic map skipped: no surface in the scene reflects or refracts specularly")
+    elif settings.caustic_photons <= 0:
+        notes.append("caustic map skipped: caustic_photons is 0")
+    else:
+        maps.caustic_map, s = trace_map(CAUSTIC, scene, geometry, lights, settings, settings.caustic_photons,
+                                        targets=targets, report=report, focus=focus)
+        if maps.caustic_map is None:
+            return None, stats, notes
+        maps.caustic_cells = Occupancy(maps.caustic_map, maps.max_radius)
+        stats.update(_map_stats(CAUSTIC, maps.caustic_map, s))
+        notes.append(_describe(CAUSTIC, maps.caustic_map, s) + f", aimed at {targets.radii.size} specular object(s)")
+    release_freed_memory()   # the builds' temporaries, before the camera pass
+    return maps, stats, notes
+
+
+def _map_stats(kind, photon_map, s):
+    return {f"{kind}_emitted": s.emitted, f"{kind}_landed": s.landed, f"{kind}_stored": s.stored,
+            f"{kind}_stored_seen": s.seen, f"{kind}_bounces": s.bounces, f"{kind}_seconds": s.seconds,
+            f"{kind}_bytes": photon_map.nbytes}
+
+
+def _describe(kind, photon_map, s):
+    rate = s.bounces / s.seconds / 1e6 if s.seconds > 0 else 0.0
+    where = (f" ({s.seen:,} where seen, of {s.landed:,} that landed)" if s.landed != s.seen
+             else "")
+    return (f"{kind} map: {s.emitted:,} photons emitted, {s.stored:,} stored{where} "
+            f"({photon_map.nbytes / 2 ** 20:.1f} MiB), {s.bounces:,} bounces in {s.seconds:.2f} s "
+            f"({rate:.2f} M bounces/s)")

@@ -1,0 +1,868 @@
+"""Compiled surface work that photon paths and camera paths share: the shading frame at a hit, the
+material's d / s / t seen from the incoming direction, Russian roulette with a direction from the chosen
+lobe, and the offset of the next ray's origin.
+
+The per-hit functions take and return scalars; the batch kernels below loop over a batch's hits with
+them. They follow geometry.py (hit points kept inside the edges, two-sided normals, offsets scaled by
+the coordinates' magnitude) and materials.py (the d / s / t model, Fresnel, GGX lobes, the reflection
+normal of leaning shading normals), which state each rule and keep numpy forms of them for the
+directions the rest of the core still draws in numpy.
+
+Tables are passed as tuples (Geometry.tables, material_tables): per triangle v0, e1, e2, normals
+(3, nt), corner_normals (3, 3, nt), edge_margin (3, nt), magnitude (nt,); the materials' colours
+(3: d, s, t; 3, m), their integers (I_*, m) and numbers (F_*, m), their texture coordinate maps (UV_*:
+the colour texture's, the normal map's, ...; 6, m), then the textures' info, float and byte texels, the
+triangles' uv (nt, 3, 2) and the coats' tables (m, 3, cosines, alphas: materials.coat_tables). A few
+arrays rather than one per field: every array the tuple holds costs the batch kernels' loops time,
+textured or not (the Cornell box's shading took 0.80 s on one thread with 21 arrays, 0.89 s with 28,
+0.50 s with these 9). Random numbers come in from the caller's stream (four per hit), so a batch's
+result depends on its seed alone; a blend's choice of row and alpha's of a hole are hashes of the hit.
+"""
+
+import math
+
+import numpy as np
+
+from ..rays.geometry import OFFSET_SCALE
+from ..kernels.jit import compiled
+from . import materials as materials_module
+from .materials import (COAT_ALPHAS, COAT_COSINES, LOBE_DIFFUSE, LOBE_NONE, LOBE_SPECULAR, LOBE_TRANSMISSION,
+                        SMOOTH_ROUGHNESS)
+from ..scene.records import Materials, TEXTURE_DIFFUSE, TEXTURE_SPECULAR, TEXTURE_TRANSMISSION
+from .texels import sample
+from ..scene.textures import Textures
+
+SMOOTH_ALPHA = SMOOTH_ROUGHNESS ** 2
+# The material table's entries (material_tables) ...
+MT_COLOURS, MT_INTS, MT_FLOATS, MT_MAPS, MT_INFO, MT_TEXELS, MT_BYTES, MT_UV, MT_COATS = range(9)
+# ... the rows of its integers per material ...
+(I_TEXTURE, I_TEXTURE_USE, I_NORMAL_TEXTURE, I_ROUGHNESS_TEXTURE, I_MIX_WITH, I_MIX_TEXTURE, I_ALPHA_TEXTURE,
+ I_READS_TEXTURES, I_EMISSION_TEXTURE) = range(9)
+# ... of its numbers ...
+F_ROUGHNESS, F_IOR, F_COAT, F_COAT_IOR, F_NORMAL_STRENGTH, F_BUMP_DISTANCE, F_ALPHA, F_MULTISCATTER = range(8)
+# ... and its texture coordinate maps.
+UV_COLOUR, UV_NORMAL, UV_ROUGHNESS, UV_MIX, UV_ALPHA, UV_EMISSION = range(6)
+# How far above the face (the cosine to the geometric normal) a normal map's normal is kept at least.
+NORMAL_MAP_LIFT = 0.01
+INV_PI = 1.0 / math.pi
+# Specular surfaces a camera path's gather ray passes through before it reads the map (the camera pass's
+# final gathering, and the importance's gather paths that follow it).
+GATHER_SPECULAR_DEPTH = 4
+
+
+def material_tables(materials, textures=None, uv=None):
+    """The material table as the kernels take it (see the module's docstring), with the textures
+    (textures.Textures) and the triangles' texture coordinates uv (nt, 3, 2) that textured materials read."""
+    if textures is None:
+        textures = Textures()
+    if uv is None or not materials.textured:
+        uv = np.zeros((1, 3, 2), np.float32)
+    colours = np.stack([materials.diffuse_t, materials.specular_t, materials.transmission_t])
+    reads = ((materials.texture >= 0) | (materials.normal_texture >= 0) | (materials.roughness_texture >= 0)
+             | (materials.mix_texture >= 0))
+    ints = np.stack([materials.texture, materials.texture_use, materials.normal_texture,
+                     materials.roughness_texture, materials.mix_with, materials.mix_texture,
+                     materials.alpha_texture, reads, materials.emission_texture]).astype(np.int32)
+    floats = np.stack([materials.roughness, materials.ior, materials.coat, materials.coat_ior,
+                       materials.normal_strength, materials.bump_distance, materials.alpha,
+                       materials.multiscatter]).astype(np.float32)
+    maps = np.stack([materials.uv_map.T, materials.normal_uv_map.T, materials.roughness_uv_map.T,
+                     materials.mix_uv_map.T, materials.alpha_uv_map.T, materials.emission_uv_map.T]).astype(np.float32)
+    return (np.ascontiguousarray(colours, np.float32), np.ascontiguousarray(ints), np.ascontiguousarray(floats),
+            np.ascontiguousarray(maps), textures.info, textures.texels, textures.bytes,
+            np.ascontiguousarray(uv, np.float32), materials_module.coat_tables(materials))
+
+
+def scene_material_tables(scene):
+    """material_tables of a scene's materials, textures and texture coordinates."""
+    return material_tables(scene.materials, scene.textures, scene.uv)
+
+
+# --- vectors ---------------------------------------------------------------------------
+
+@compiled(inline="always")
+def _dot(ax, ay, az, bx, by, bz):
+    return ax * bx + ay * by + az * bz
+
+
+@compiled(inline="always")
+def _unit(x, y, z):
+    length = math.sqrt(x * x + y * y + z * z)
+    if length > 0.0:
+        return x / length, y / length, z / length
+    return 0.0, 0.0, 0.0
+
+
+@compiled(inline="always")
+def basis(nx, ny, nz):
+    """Tangents (t, b) with (t, b, n) right-handed for a unit n (Duff et al. 2017), as sampling.orthonormal_basis."""
+    sign = 1.0 if nz >= 0.0 else -1.0
+    a = -1.0 / (sign + nz)
+    b = nx * ny * a
+    return (1.0 + sign * nx * nx * a, sign * b, -sign * nx), (b, sign + ny * ny * a, -ny)
+
+
+@compiled(inline="always")
+def to_world(lx, ly, lz, nx, ny, nz):
+    """A direction given in the frame around unit n (z along n) in world space."""
+    t, b = basis(nx, ny, nz)
+    return (lx * t[0] + ly * b[0] + lz * nx, lx * t[1] + ly * b[1] + lz * ny, lx * t[2] + ly * b[2] + lz * nz)
+
+
+@compiled(inline="always")
+def cosine_direction(u1, u2, nx, ny, nz):
+    """A cosine-distributed direction around unit n (pdf cos / pi), by the polar map of sampling.cosine_hemisphere."""
+    r = math.sqrt(u1)
+    phi = 2.0 * math.pi * u2
+    x, y = r * math.cos(phi), r * math.sin(phi)
+    return to_world(x, y, math.sqrt(max(0.0, 1.0 - x * x - y * y)), nx, ny, nz)
+
+
+# --- the surface at a hit ------------------------------------------------------------------
+
+@compiled(inline="always")
+def hit_point(g, prim, u, v):
+    """The point of triangle prim at barycentrics u, v (weights of corners 1 and 2), kept inside the
+    triangle's edges by its margins (Geometry.hit_points)."""
+    v0, e1, e2, margin = g[0], g[1], g[2], g[5]
+    b1 = max(u, margin[1, prim])
+    b2 = max(v, margin[2, prim])
+    b0 = max(1.0 - u - v, margin[0, prim])
+    scale = 1.0 / (b0 + b1 + b2)
+    b1 *= scale
+    b2 *= scale
+    return (v0[0, prim] + b1 * e1[0, prim] + b2 * e2[0, prim], v0[1, prim] + b1 * e1[1, prim] + b2 * e2[1, prim],
+            v0[2, prim] + b1 * e1[2, prim] + b2 * e2[2, prim])
+
+
+@compiled(inline="always")
+def surface_at(g, prim, u, v, dx, dy, dz):
+    """The hit point, geometric and shading normals on the side the ray (along d) came from, and whether it
+    met the triangle's front: (px, py, pz, gx, gy, gz, sx, sy, sz, front), as Geometry.surface."""
+    normals, corner_normals = g[3], g[4]
+    px, py, pz = hit_point(g, prim, u, v)
+    gx, gy, gz = normals[0, prim], normals[1, prim], normals[2, prim]
+    front = _dot(gx, gy, gz, dx, dy, dz) < 0.0
+    if not front:
+        gx, gy, gz = -gx, -gy, -gz
+    w = 1.0 - u - v
+    sx = w * corner_normals[0, 0, prim] + u * corner_normals[1, 0, prim] + v * corner_normals[2, 0, prim]
+    sy = w * corner_normals[0, 1, prim] + u * corner_normals[1, 1, prim] + v * corner_normals[2, 1, prim]
+    sz = w * corner_normals[0, 2, prim] + u * corner_normals[1, 2, prim] + v * corner_normals[2, 2, prim]
+    length = math.sqrt(sx * sx + sy * sy + sz * sz)
+    if length > 1e-6:
+        s = (-1.0 if _dot(sx, sy, sz, gx, gy, gz) < 0.0 else 1.0) / length
+        sx, sy, sz = sx * s, sy * s, sz * s
+    else:
+        sx, sy, sz = gx, gy, gz
+    return px, py, pz, gx, gy, gz, sx, sy, sz, front
+
+
+@compiled(inline="always")
+def offset_origin(g, prim, px, py, pz, tx, ty, tz):
+    """A ray origin just off triangle prim at p, on the side of direction t (Geometry.offset_origins)."""
+    normals, magnitude = g[3], g[6]
+    nx, ny, nz = normals[0, prim], normals[1, prim], normals[2, prim]
+    m = max(magnitude[prim], max(abs(px), max(abs(py), abs(pz))))
+    step = (OFFSET_SCALE if _dot(nx, ny, nz, tx, ty, tz) >= 0.0 else -OFFSET_SCALE) * m
+    return px + nx * step, py + ny * step, pz + nz * step
+
+
+# --- materials ----------------------------------------------------------------------------
+
+@compiled(inline="always")
+def fresnel(cos_i, eta):
+    """Unpolarised dielectric Fresnel reflectance (materials.fresnel_dielectric); 1 beyond the critical angle."""
+    cos_i = min(max(cos_i, 0.0), 1.0)
+    sin2_t = (1.0 - cos_i * cos_i) / (eta * eta)
+    if sin2_t >= 1.0:
+        return 1.0
+    cos_t = math.sqrt(max(0.0, 1.0 - sin2_t))
+    rs = (cos_i - eta * cos_t) / max(cos_i + eta * cos_t, 1e-30)
+    rp = (eta * cos_i - cos_t) / max(eta * cos_i + cos_t, 1e-30)
+    return 0.5 * (rs * rs + rp * rp)
+
+
+@compiled(inline="always")
+def coat_share(tables, m, cos_o, alpha, which):
+    """Entry `which` of material m's coat table (materials.coat_table: 0 the albedo E, 1 the Fresnel share F)
+    at cos(theta_o) and GGX alpha, bilinear."""
+    x = min(max(cos_o, 0.0), 1.0) * (COAT_COSINES - 1)
+    y = min(max(alpha, 0.0), 1.0) * (COAT_ALPHAS - 1)
+    i = min(int(x), COAT_COSINES - 2)
+    j = min(int(y), COAT_ALPHAS - 2)
+    fx, fy = x - i, y - j
+    return ((1.0 - fx) * (1.0 - fy) * tables[m, which, i, j] + fx * (1.0 - fy) * tables[m, which, i + 1, j]
+            + (1.0 - fx) * fy * tables[m, which, i, j + 1] + fx * fy * tables[m, which, i + 1, j + 1])
+
+
+@compiled(inline="always")
+def multiscatter_share(tables, m, cos_o, alpha):
+    """1 - E of a GGX lobe of unit reflectance at cos(theta_o) and alpha (E: the coat tables' entry 2,
+    materials.ggx_albedo), what its single scattering loses: a lobe of colour s reflects 1 / (1 - s (1 - E))
+    times its single scattering (materials.multiscatter_gain)."""
+    return min(max(1.0 - coat_share(tables, m, cos_o, alpha, 2), 0.0), 0.999)
+
+
+@compiled(inline="always")
+def coated(mt, m, cos_o, rough, d, s, t):
+    """d, s of material m under its coat, seen at cos(theta_o) with specular roughness `rough`
+    (materials.coefficients: the base keeps 1 - E of the light, the coat's lobe takes the Fresnel share F,
+    and d + s + t stays within 1)."""
+    c = mt[MT_FLOATS][F_COAT, m]
+    if c > 0.0:
+        alpha = rough * rough
+        e = coat_share(mt[MT_COATS], m, cos_o, alpha, 0)
+        f = coat_share(mt[MT_COATS], m, cos_o, alpha, 1)
+        s = (s[0] + c * f, s[1] + c * f, s[2] + c * f)
+        d = (min(d[0] * (1.0 - e), max(1.0 - s[0] - t[0], 0.0)), min(d[1] * (1.0 - e), max(1.0 - s[1] - t[1], 0.0)),
+             min(d[2] * (1.0 - e), max(1.0 - s[2] - t[2], 0.0)))
+    return d, s
+
+
+@compiled(inline="always")
+def _g1(cos_theta, alpha):
+    """Smith's masking for GGX (materials.ggx_g1)."""
+    cos2 = min(max(cos_theta * cos_theta, 1e-12), 1.0)
+    tan2 = (1.0 - cos2) / cos2
+    return 1.0 / (1.0 + 0.5 * (math.sqrt(1.0 + alpha * alpha * tan2) - 1.0))
+
+
+@compiled(inline="always")
+def _g2(cos_o, cos_i, alpha):
+    """Smith's height-correlated masking and shadowing for GGX, 1 / (1 + Lambda_o + Lambda_i)
+    (materials.ggx_g2), as Cycles has it."""
+    return 1.0 / (1.0 / _g1(cos_o, alpha) + 1.0 / _g1(cos_i, alpha) - 1.0)
+
+
+@compiled(inline="always")
+def _visible_normal(wx, wy, wz, alpha, u1, u2):
+    """A GGX microfacet normal in the local frame, drawn from the normals wo sees (Heitz 2018)."""
+    vx, vy, vz = _unit(alpha * wx, alpha * wy, wz)
+    lensq = vx * vx + vy * vy
+    if lensq > 0.0:
+        inv = 1.0 / math.sqrt(lensq)
+        t1x, t1y, t1z = -vy * inv, vx * inv, 0.0
+    else:
+        t1x, t1y, t1z = 1.0, 0.0, 0.0
+    t2x, t2y, t2z = vy * t1z - vz * t1y, vz * t1x - vx * t1z, vx * t1y - vy * t1x
+    r = math.sqrt(u1)
+    phi = 2.0 * math.pi * u2
+    p1, p2 = r * math.cos(phi), r * math.sin(phi)
+    s = 0.5 * (1.0 + vz)
+    p2 = (1.0 - s) * math.sqrt(max(0.0, 1.0 - p1 * p1)) + s * p2
+    p3 = math.sqrt(max(0.0, 1.0 - p1 * p1 - p2 * p2))
+    nx = p1 * t1x + p2 * t2x + p3 * vx
+    ny = p1 * t1y + p2 * t2y + p3 * vy
+    nz = p1 * t1z + p2 * t2z + p3 * vz
+    return _unit(alpha * nx, alpha * ny, max(nz, 1e-7))
+
+
+@compiled(inline="always")
+def _microfacet(wox, woy, woz, nx, ny, nz, alpha, u1, u2):
+    """A visible GGX microfacet normal around n for wo, in world space."""
+    t, b = basis(nx, ny, nz)
+    lx, ly, lz = _visible_normal(_dot(wox, woy, woz, t[0], t[1], t[2]), _dot(wox, woy, woz, b[0], b[1], b[2]),
+                                 _dot(wox, woy, woz, nx, ny, nz), alpha, u1, u2)
+    return (lx * t[0] + ly * b[0] + lz * nx, lx * t[1] + ly * b[1] + lz * ny, lx * t[2] + ly * b[2] + lz * nz)
+
+
+@compiled(inline="always")
+def _reflect(wox, woy, woz, nx, ny, nz):
+    c = 2.0 * _dot(wox, woy, woz, nx, ny, nz)
+    return c * nx - wox, c * ny - woy, c * nz - woz
+
+
+@compiled(inline="always")
+def reflection_normal(gx, gy, gz, wox, woy, woz, nx, ny, nz):
+    """The shading normal a camera path reflects about: n, raised towards g just far enough that the mirror
+    of wo rises min(0.9 cos_g, 0.01) above the face (materials.valid_reflection_normal states the rule)."""
+    cos_g = _dot(wox, woy, woz, gx, gy, gz)
+    rx, ry, rz = _reflect(wox, woy, woz, nx, ny, nz)
+    threshold = min(0.9 * cos_g, 0.01)
+    if _dot(rx, ry, rz, gx, gy, gz) >= threshold:
+        return nx, ny, nz
+    c = _dot(nx, ny, nz, gx, gy, gz)
+    tx, ty, tz = nx - c * gx, ny - c * gy, nz - c * gz
+    length = math.sqrt(tx * tx + ty * ty + tz * tz)
+    if length <= 1e-7:
+        return gx, gy, gz
+    tx, ty, tz = tx / length, ty / length, tz / length
+    wx = _dot(wox, woy, woz, tx, ty, tz)
+    wz = max(cos_g, 0.0)
+    a = math.sqrt(wx * wx + wz * wz)
+    phi = 0.5 * (math.atan2(wx, wz) + math.acos(min(max(threshold / max(a, 1e-30), -1.0), 1.0)))
+    sp, cp = math.sin(phi), math.cos(phi)
+    return _unit(sp * tx + cp * gx, sp * ty + cp * gy, sp * tz + cp * gz)
+
+
+@compiled(inline="always")
+def _photon_reflection_weight(wox, woy, woz, wix, wiy, wiz, gx, gy, gz, nx, ny, nz):
+    """The factor a photon's power takes on a reflection about a shading normal (materials.photon_reflection_weight)."""
+    cos_og = _dot(wox, woy, woz, gx, gy, gz)
+    cos_ig = _dot(wix, wiy, wiz, gx, gy, gz)
+    cos_os = abs(_dot(wox, woy, woz, nx, ny, nz))
+    cos_is = abs(_dot(wix, wiy, wiz, nx, ny, nz))
+    if cos_ig > 0.0 and cos_og > 0.0 and cos_og >= min(0.9 * cos_ig, 0.01) and cos_is > 0.0:
+        return cos_os * cos_ig / (cos_og * cos_is)
+    return 0.0
+
+
+@compiled(inline="always")
+def ggx_reflection(wox, woy, woz, wix, wiy, wiz, nx, ny, nz, alpha):
+    """f cos(theta_i) of a GGX reflection lobe of unit reflectance (materials.ggx_reflection)."""
+    cos_o = _dot(wox, woy, woz, nx, ny, nz)
+    cos_i = _dot(wix, wiy, wiz, nx, ny, nz)
+    if cos_o <= 0.0 or cos_i <= 0.0:
+        return 0.0
+    hx, hy, hz = _unit(wox + wix, woy + wiy, woz + wiz)
+    cos_m = _dot(hx, hy, hz, nx, ny, nz)
+    if cos_m <= 0.0:
+        return 0.0
+    a2 = alpha * alpha
+    denom = cos_m * cos_m * (a2 - 1.0) + 1.0
+    d = a2 / (math.pi * denom * denom)
+    return d * _g2(cos_o, cos_i, alpha) / (4.0 * max(cos_o, 1e-7))
+
+
+@compiled(inline="always")
+def scatter_at(mt, m, roughness, d, s, t, wo, ns, ng, entering, power, u0, u1, u2, u3, photons):
+    """Russian roulette over d / s / t weighted by the power's colour, and a direction from the chosen lobe
+    (materials.scatter). wo, ns, ng are 3-tuples on wo's side; power the photon's power (or a camera path's
+    throughput). Returns (lobe, (dx, dy, dz), (w0, w1, w2)): the weight multiplies the power; LOBE_NONE
+    ends the path. Photons reflect about ns and take the photon reflection weight; camera paths reflect
+    about reflection_normal and never into the face."""
+    total = power[0] + power[1] + power[2]
+    inv = 1.0 / total if total > 0.0 else 0.0
+    pd = (d[0] * power[0] + d[1] * power[1] + d[2] * power[2]) * inv
+    ps = (s[0] * power[0] + s[1] * power[1] + s[2] * power[2]) * inv
+    pt = (t[0] * power[0] + t[1] * power[1] + t[2] * power[2]) * inv
+    wox, woy, woz = wo
+    nx, ny, nz = ns
+    gx, gy, gz = ng
+    cos_o = _dot(wox, woy, woz, nx, ny, nz)
+    nothing = (LOBE_NONE, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    if u0 < pd:
+        dx, dy, dz = cosine_direction(u1, u2, nx, ny, nz)
+        w = (d[0] / pd, d[1] / pd, d[2] / pd)
+        return LOBE_DIFFUSE, (dx, dy, dz), w
+    alpha = roughness * roughness
+    if u0 < pd + ps:
+        if not photons:
+            nx, ny, nz = reflection_normal(gx, gy, gz, wox, woy, woz, nx, ny, nz)
+        if alpha < SMOOTH_ALPHA:
+            dx, dy, dz = _reflect(wox, woy, woz, nx, ny, nz)
+            gain = 1.0
+        else:
+            mx, my, mz = _microfacet(wox, woy, woz, nx, ny, nz, alpha, u1, u2)
+            dx, dy, dz = _reflect(wox, woy, woz, mx, my, mz)
+            cos_i = _dot(dx, dy, dz, nx, ny, nz)
+            # f cos / pdf of visible normals: G2 / G1(o)
+            cos_on = _dot(wox, woy, woz, nx, ny, nz)
+            gain = _g2(cos_on, cos_i, alpha) / _g1(cos_on, alpha) if cos_i > 0.0 else 0.0
+        if photons:
+            gain *= _photon_reflection_weight(wox, woy, woz, dx, dy, dz, gx, gy, gz, nx, ny, nz)
+        elif _dot(dx, dy, dz, gx, gy, gz) <= 0.0:
+            gain = 0.0
+        w = (s[0] / ps * gain, s[1] / ps * gain, s[2] / ps * gain)
+        if alpha >= SMOOTH_ALPHA and mt[MT_FLOATS][F_MULTISCATTER, m] != 0.0:
+            # the light the lobe's single scattering loses, returned (materials.multiscatter_gain)
+            k = multiscatter_share(mt[MT_COATS], m, cos_o, alpha)
+            w = (w[0] / (1.0 - s[0] * k), w[1] / (1.0 - s[1] * k), w[2] / (1.0 - s[2] * k))
+    elif u0 < pd + ps + pt:
+        ior = mt[MT_FLOATS][F_IOR, m]
+        eta = ior if entering else 1.0 / ior
+        smooth = alpha < SMOOTH_ALPHA
+        if smooth:
+            mx, my, mz = nx, ny, nz
+        else:
+            mx, my, mz = _microfacet(wox, woy, woz, nx, ny, nz, alpha, u1, u2)
+        cos_om = max(_dot(wox, woy, woz, mx, my, mz), 0.0)
+        through = u3 >= fresnel(cos_om, eta)
+        if through:
+            sin2_t = (1.0 - cos_om * cos_om) / (eta * eta)
+            through = sin2_t < 1.0
+        if through:
+            cos_t = math.sqrt(max(0.0, 1.0 - sin2_t))
+            c = cos_om / eta - cos_t
+            dx, dy, dz = _unit(-wox / eta + c * mx, -woy / eta + c * my, -woz / eta + c * mz)
+        else:
+            dx, dy, dz = _reflect(wox, woy, woz, mx, my, mz)
+        cos_i = _dot(dx, dy, dz, nx, ny, nz)
+        ok = cos_i < 0.0 if through else cos_i > 0.0
+        gain = 0.0
+        if ok:
+            if smooth:
+                gain = 1.0
+            else:
+                cos_on = abs(_dot(wox, woy, woz, nx, ny, nz))
+                gain = _g2(cos_on, abs(cos_i), alpha) / _g1(cos_on, alpha)
+        w = (t[0] / pt * gain, t[1] / pt * gain, t[2] / pt * gain)
+    else:
+        return nothing
+    if not (math.isfinite(w[0]) and math.isfinite(w[1]) and math.isfinite(w[2])):
+        return nothing
+    if max(w[0], max(w[1], w[2])) <= 0.0:
+        return nothing
+    lobe = LOBE_SPECULAR if u0 < pd + ps else LOBE_TRANSMISSION
+    return lobe, (dx, dy, dz), w
+
+
+@compiled(inline="always")
+def material_hit(g, mt, material_index, prim, u, v, dx, dy, dz):
+    """surface_at a ray's hit on triangle prim, with the material that shades it (the triangle's, or its
+    blend's other row), its d, s, t seen from the ray and its specular roughness there: (px, py, pz, gx,
+    gy, gz, sx, sy, sz, front, material, d, s, t, roughness)."""
+    px, py, pz, gx, gy, gz, sx, sy, sz, front = surface_at(g, prim, u, v, dx, dy, dz)
+    m = material_index[prim]
+    # All texture work is one call out of line behind one branch: more branches or calls here (this
+    # function is inlined into every batch kernel) made every hit's shading about twice as slow, textured
+    # or not.
+    if mt[MT_INTS][I_READS_TEXTURES, m]:
+        m, sx, sy, sz, cd, cs, ct, rough = textured_hit(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front)
+    else:
+        colours = mt[MT_COLOURS]
+        cd = (colours[0, 0, m], colours[0, 1, m], colours[0, 2, m])
+        cs = (colours[1, 0, m], colours[1, 1, m], colours[1, 2, m])
+        ct = (colours[2, 0, m], colours[2, 1, m], colours[2, 2, m])
+        rough = mt[MT_FLOATS][F_ROUGHNESS, m]
+    # the coat over what the texture coloured: a dielectric's reflection takes no base colour
+    cd, cs = coated(mt, m, -_dot(dx, dy, dz, sx, sy, sz), rough, cd, cs, ct)
+    return px, py, pz, gx, gy, gz, sx, sy, sz, front, m, cd, cs, ct, rough
+
+
+@compiled(inline="always")
+def hit_hash(prim, u, v, salt):
+    """A number in [0, 1) that a hit's triangle and barycentrics give, uniform and uncorrelated from hit
+    to hit (a 64-bit mix of their bits) and between salts, which picks a blend's row or a hole of alpha:
+    no stream's numbers are spent on it, and every ray that meets the point makes the same choice."""
+    x = ((np.uint64(prim) * _GOLDEN) ^ (np.uint64(int(u * 16777216.0)) << np.uint64(24))
+         ^ np.uint64(int(v * 16777216.0)) ^ salt)
+    x = (x ^ (x >> np.uint64(30))) * _MIX1
+    x = (x ^ (x >> np.uint64(27))) * _MIX2
+    x = x ^ (x >> np.uint64(31))
+    return np.float64(x >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
+_MIX2 = np.uint64(0x94D049BB133111EB)
+_BLEND = np.uint64(0x5851F42D4C957F2D)
+_ALPHA = np.uint64(0x14057B7EF767814F)
+
+
+@compiled()
+def emission_factors(mt, material, prim, u, v, out):
+    """out (3, k) = the colour of each hit's material's emission texture (1 without one) at barycentrics
+    u, v of triangles prim (k,): what multiplies the material's emission there."""
+    for i in range(prim.shape[0]):
+        m = material[i]
+        image = mt[MT_INTS][I_EMISSION_TEXTURE, m]
+        if image >= 0:
+            r, gr, b = texture_sample(mt, m, image, UV_EMISSION, prim[i], u[i], v[i])
+            out[0, i], out[1, i], out[2, i] = r, gr, b
+        else:
+            out[0, i], out[1, i], out[2, i] = 1.0, 1.0, 1.0
+
+
+@compiled()
+def passes_through(mt, material_index, prim, u, v, through):
+    """through[i] = whether a ray that met triangle prim[i] at barycentrics u[i], v[i] goes straight on:
+    the material's alpha (times its alpha texture's luminance there) is the chance the point is opaque."""
+    for i in range(prim.shape[0]):
+        m = material_index[prim[i]]
+        alpha = mt[MT_FLOATS][F_ALPHA, m]
+        image = mt[MT_INTS][I_ALPHA_TEXTURE, m]
+        if image >= 0 and alpha > 0.0:
+            r, gr, b = texture_sample(mt, m, image, UV_ALPHA, prim[i], u[i], v[i])
+            alpha *= min(max(0.2126 * r + 0.7152 * gr + 0.0722 * b, 0.0), 1.0)
+        through[i] = hit_hash(prim[i], u[i], v[i], _ALPHA) >= alpha
+
+
+@compiled()
+def textured_hit(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front):
+    """material_hit's reading of textures at barycentrics u, v of triangle prim on material m: the row a
+    blend picks (its other row with probability the blend texture's luminance), its shading normal (normal
+    or bump map), roughness (a texture's luminance) and d, s, t (coloured by its texture where the row
+    says), before the coat: (material, sx, sy, sz, d, s, t, roughness)."""
+    other = mt[MT_INTS][I_MIX_WITH, m]
+    if other >= 0:
+        r, gr, b = texture_sample(mt, m, mt[MT_INTS][I_MIX_TEXTURE, m], UV_MIX, prim, u, v)
+        if hit_hash(prim, u, v, _BLEND) < 0.2126 * r + 0.7152 * gr + 0.0722 * b:
+            m = other
+    if mt[MT_INTS][I_NORMAL_TEXTURE, m] >= 0:
+        sx, sy, sz = normal_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front)
+    rough = mt[MT_FLOATS][F_ROUGHNESS, m]
+    if mt[MT_INTS][I_ROUGHNESS_TEXTURE, m] >= 0:
+        r, gr, b = texture_sample(mt, m, mt[MT_INTS][I_ROUGHNESS_TEXTURE, m], UV_ROUGHNESS, prim, u, v)
+        # a colour read as a number, as Blender converts it: its luminance
+        rough = np.float32(min(max(0.2126 * r + 0.7152 * gr + 0.0722 * b, 0.0), 1.0))
+    colours = mt[MT_COLOURS]
+    cd = (colours[0, 0, m], colours[0, 1, m], colours[0, 2, m])
+    cs = (colours[1, 0, m], colours[1, 1, m], colours[1, 2, m])
+    ct = (colours[2, 0, m], colours[2, 1, m], colours[2, 2, m])
+    image = mt[MT_INTS][I_TEXTURE, m]
+    if image >= 0:
+        r, gr, b = texture_at(mt, m, image, prim, u, v)
+        use = mt[MT_INTS][I_TEXTURE_USE, m]
+        if use & TEXTURE_DIFFUSE:
+            cd = (cd[0] * r, cd[1] * gr, cd[2] * b)
+        if use & TEXTURE_SPECULAR:
+            cs = (cs[0] * r, cs[1] * gr, cs[2] * b)
+        if use & TEXTURE_TRANSMISSION:
+            ct = (ct[0] * r, ct[1] * gr, ct[2] * b)
+    return m, sx, sy, sz, cd, cs, ct, rough
+
+
+@compiled()
+def normal_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front):
+    """The shading normal (on the side of g, the side the ray came from) that material m's tangent-space
+    normal map gives at barycentrics u, v of triangle prim: the texel c as 2 c - 1 along the tangent and
+    bitangent that follow the UVs' u and v across the triangle and the interpolated normal, blended with it
+    by the map's strength, and kept at least a little above the face."""
+    if mt[MT_FLOATS][F_BUMP_DISTANCE, m] != 0.0:
+        return bump_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz)     # a height map instead
+    e1, e2, uv = g[1], g[2], mt[MT_UV]
+    # the normal as the face's front sees it: the map's z points out of the front
+    flip = 1.0 if front else -1.0
+    nx, ny, nz = sx * flip, sy * flip, sz * flip
+    du1, dv1 = uv[prim, 1, 0] - uv[prim, 0, 0], uv[prim, 1, 1] - uv[prim, 0, 1]
+    du2, dv2 = uv[prim, 2, 0] - uv[prim, 0, 0], uv[prim, 2, 1] - uv[prim, 0, 1]
+    det = du1 * dv2 - du2 * dv1
+    if det == 0.0 or not math.isfinite(det):
+        return sx, sy, sz                  # UVs that do not span the triangle give no tangent frame
+    inv = 1.0 / det
+    tx = (e1[0, prim] * dv2 - e2[0, prim] * dv1) * inv
+    ty = (e1[1, prim] * dv2 - e2[1, prim] * dv1) * inv
+    tz = (e1[2, prim] * dv2 - e2[2, prim] * dv1) * inv
+    bx = (e2[0, prim] * du1 - e1[0, prim] * du2) * inv
+    by = (e2[1, prim] * du1 - e1[1, prim] * du2) * inv
+    bz = (e2[2, prim] * du1 - e1[2, prim] * du2) * inv
+    # the tangent made perpendicular to the normal, the bitangent across both with the UVs' handedness
+    c = _dot(tx, ty, tz, nx, ny, nz)
+    tx, ty, tz = _unit(tx - c * nx, ty - c * ny, tz - c * nz)
+    cx, cy, cz = ny * tz - nz * ty, nz * tx - nx * tz, nx * ty - ny * tx
+    sign = 1.0 if _dot(cx, cy, cz, bx, by, bz) >= 0.0 else -1.0
+    cx, cy, cz = cx * sign, cy * sign, cz * sign
+    r, gr, b = texture_sample(mt, m, mt[MT_INTS][I_NORMAL_TEXTURE, m], UV_NORMAL, prim, u, v)
+    mx, my, mz = 2.0 * r - 1.0, 2.0 * gr - 1.0, 2.0 * b - 1.0
+    ox, oy, oz = _unit(mx * tx + my * cx + mz * nx, mx * ty + my * cy + mz * ny, mx * tz + my * cz + mz * nz)
+    strength = mt[MT_FLOATS][F_NORMAL_STRENGTH, m]
+    if strength != 1.0:
+        ox, oy, oz = _unit(nx + strength * (ox - nx), ny + strength * (oy - ny), nz + strength * (oz - nz))
+    ox, oy, oz = ox * flip, oy * flip, oz * flip
+    if ox == 0.0 and oy == 0.0 and oz == 0.0:
+        return sx, sy, sz
+    # above the face on the ray's side (g), as a bent normal must stay for light to reach it
+    return _lifted(ox, oy, oz, gx, gy, gz)
+
+
+@compiled()
+def bump_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz):
+    """The shading normal that material m's bump map gives at barycentrics u, v of triangle prim, as
+    Blender's Bump node makes it: the height h (the texture's luminance at its coordinates) has the surface
+    gradient grad h, from the texture's derivative along s and t (central differences half a texel
+    apart) and the gradients of s and t across the triangle, and the normal tilts to n - distance grad h,
+    blended in by the strength, kept a little above the face (on g's side, the side the ray came from)."""
+    e1, e2, uv, uv_map = g[1], g[2], mt[MT_UV], mt[MT_MAPS][UV_NORMAL]
+    info, texels, bytes_ = mt[MT_INFO], mt[MT_TEXELS], mt[MT_BYTES]
+    image = mt[MT_INTS][I_NORMAL_TEXTURE, m]
+    # the texture coordinates at the corners, then their gradients on the triangle: grad s . e1 = ds1, ...
+    s0 = uv_map[0, m] * uv[prim, 0, 0] + uv_map[1, m] * uv[prim, 0, 1] + uv_map[2, m]
+    t0 = uv_map[3, m] * uv[prim, 0, 0] + uv_map[4, m] * uv[prim, 0, 1] + uv_map[5, m]
+    s1 = uv_map[0, m] * uv[prim, 1, 0] + uv_map[1, m] * uv[prim, 1, 1] + uv_map[2, m]
+    t1 = uv_map[3, m] * uv[prim, 1, 0] + uv_map[4, m] * uv[prim, 1, 1] + uv_map[5, m]
+    s2 = uv_map[0, m] * uv[prim, 2, 0] + uv_map[1, m] * uv[prim, 2, 1] + uv_map[2, m]
+    t2 = uv_map[3, m] * uv[prim, 2, 0] + uv_map[4, m] * uv[prim, 2, 1] + uv_map[5, m]
+    ax, ay, az = e1[0, prim], e1[1, prim], e1[2, prim]
+    bx, by, bz = e2[0, prim], e2[1, prim], e2[2, prim]
+    aa, ab, bb = _dot(ax, ay, az, ax, ay, az), _dot(ax, ay, az, bx, by, bz), _dot(bx, by, bz, bx, by, bz)
+    det = aa * bb - ab * ab
+    if not det > 0.0:
+        return sx, sy, sz
+    ds1, ds2, dt1, dt2 = s1 - s0, s2 - s0, t1 - t0, t2 - t0
+    ps, qs = (bb * ds1 - ab * ds2) / det, (aa * ds2 - ab * ds1) / det
+    pt, qt = (bb * dt1 - ab * dt2) / det, (aa * dt2 - ab * dt1) / det
+    w = 1.0 - u - v
+    s = np.float64(w * s0 + u * s1 + v * s2)
+    t = np.float64(w * t0 + u * t1 + v * t2)
+    hs = 0.5 / max(info[image, 1], 1)
+    ht = 0.5 / max(info[image, 2], 1)
+    r, gr, b = sample(info, texels, bytes_, image, s + hs, t)
+    right = 0.2126 * r + 0.7152 * gr + 0.0722 * b
+    r, gr, b = sample(info, texels, bytes_, image, s - hs, t)
+    left = 0.2126 * r + 0.7152 * gr + 0.0722 * b
+    r, gr, b = sample(info, texels, bytes_, image, s, t + ht)
+    up = 0.2126 * r + 0.7152 * gr + 0.0722 * b
+    r, gr, b = sample(info, texels, bytes_, image, s, t - ht)
+    down = 0.2126 * r + 0.7152 * gr + 0.0722 * b
+    dh_ds = (right - left) / (2.0 * hs)
+    dh_dt = (up - down) / (2.0 * ht)
+    # grad h = dh/ds grad s + dh/dt grad t, grad s = ps e1 + qs e2 (and t alike)
+    cs, ct = dh_ds * ps + dh_dt * pt, dh_ds * qs + dh_dt * qt
+    hx, hy, hz = cs * ax + ct * bx, cs * ay + ct * by, cs * az + ct * bz
+    # along the surface: the gradient's part across the shading normal
+    along = _dot(hx, hy, hz, sx, sy, sz)
+    hx, hy, hz = hx - along * sx, hy - along * sy, hz - along * sz
+    distance = mt[MT_FLOATS][F_BUMP_DISTANCE, m]
+    ox, oy, oz = _unit(sx - distance * hx, sy - distance * hy, sz - distance * hz)
+    strength = mt[MT_FLOATS][F_NORMAL_STRENGTH, m]
+    if strength != 1.0:
+        ox, oy, oz = _unit(sx + strength * (ox - sx), sy + strength * (oy - sy), sz + strength * (oz - sz))
+    if ox == 0.0 and oy == 0.0 and oz == 0.0:
+        return sx, sy, sz
+    return _lifted(ox, oy, oz, gx, gy, gz)
+
+
+@compiled(inline="always")
+def _lifted(ox, oy, oz, gx, gy, gz):
+    """A bent normal kept above the face on g's side, as it must stay for light to reach it."""
+    lift = _dot(ox, oy, oz, gx, gy, gz)
+    if lift < NORMAL_MAP_LIFT:
+        ox, oy, oz = _unit(ox + (NORMAL_MAP_LIFT - lift) * gx, oy + (NORMAL_MAP_LIFT - lift) * gy,
+                           oz + (NORMAL_MAP_LIFT - lift) * gz)
+    return np.float32(ox), np.float32(oy), np.float32(oz)
+
+
+@compiled()
+def texture_sample(mt, m, image, which, prim, u, v):
+    """The colour of texture `image` at barycentrics u, v of triangle prim, through material m's texture
+    coordinate map `which` (UV_*)."""
+    info, texels, bytes_, uv = mt[MT_INFO], mt[MT_TEXELS], mt[MT_BYTES], mt[MT_UV]
+    uv_map = mt[MT_MAPS][which]
+    w = 1.0 - u - v
+    a = w * uv[prim, 0, 0] + u * uv[prim, 1, 0] + v * uv[prim, 2, 0]
+    b = w * uv[prim, 0, 1] + u * uv[prim, 1, 1] + v * uv[prim, 2, 1]
+    s = uv_map[0, m] * a + uv_map[1, m] * b + uv_map[2, m]
+    t = uv_map[3, m] * a + uv_map[4, m] * b + uv_map[5, m]
+    return sample(info, texels, bytes_, image, np.float64(s), np.float64(t))
+
+
+@compiled()
+def texture_at(mt, m, image, prim, u, v):
+    """The colour of material m's texture `image` at barycentrics u, v of triangle prim: the corners' UVs
+    interpolated, through the material's mapping, looked up in the image."""
+    r, g, b = texture_sample(mt, m, image, UV_COLOUR, prim, u, v)
+    return np.float32(r), np.float32(g), np.float32(b)
+
+
+# --- batch kernels ------------------------------------------------------------------------
+
+@compiled()
+def photon_bounce(g, mt, material_index, hit_prim, hit_u, hit_v, d, power, bounced, u, store, caustic, last,
+                  next_o, next_d, next_power, next_bounced, kept_position, kept_power, kept_direction,
+                  kept_normal, kept_bounced, ids, next_ids, kept_ids):
+    """One bounce of a batch of photons (rows of d, power: (n, 3)) whose rays found hit_prim (-1: none).
+
+    A hit on a surface with a diffuse part stores the photon when `store` (its position, power, direction
+    of travel, shading normal and whether some bounce was diffuse, into the kept_* columns); unless this
+    is the `last` bounce, roulette then picks a lobe (u: four numbers per photon, (4, n)) and the photons
+    that go on are written, in order, to the next_* rows, their origins just off the surface. A caustic
+    path (`caustic`) ends at its first diffuse surface. Each photon's id (ids (n,) int32: what it came from,
+    such as its cell of the emission guide) goes with it into next_ids and kept_ids. Returns (photons going
+    on, photons stored).
+    """
+    alive = 0
+    kept = 0
+    for i in range(hit_prim.shape[0]):
+        prim = hit_prim[i]
+        if prim < 0:
+            continue
+        dx, dy, dz = d[i, 0], d[i, 1], d[i, 2]
+        px, py, pz, gx, gy, gz, sx, sy, sz, front, m, cd, cs, ct, rough = material_hit(g, mt, material_index, prim,
+                                                                               hit_u[i], hit_v[i], dx, dy, dz)
+        p = (power[i, 0], power[i, 1], power[i, 2])
+        if store and max(cd[0], max(cd[1], cd[2])) > 0.0:
+            kept_position[0, kept], kept_position[1, kept], kept_position[2, kept] = px, py, pz
+            kept_power[0, kept], kept_power[1, kept], kept_power[2, kept] = p[0], p[1], p[2]
+            kept_direction[0, kept], kept_direction[1, kept], kept_direction[2, kept] = dx, dy, dz
+            kept_normal[0, kept], kept_normal[1, kept], kept_normal[2, kept] = sx, sy, sz
+            kept_bounced[kept] = bounced[i]
+            kept_ids[kept] = ids[i]
+            kept += 1
+        if last:
+            continue
+        lobe, w, weight = scatter_at(mt, m, rough, cd, cs, ct, (-dx, -dy, -dz), (sx, sy, sz), (gx, gy, gz),
+                                     front, p,
+                                     u[0, i], u[1, i], u[2, i], u[3, i], True)
+        if lobe == LOBE_NONE or (caustic and lobe == LOBE_DIFFUSE):
+            continue
+        ox, oy, oz = offset_origin(g, prim, px, py, pz, w[0], w[1], w[2])
+        next_o[alive, 0], next_o[alive, 1], next_o[alive, 2] = ox, oy, oz
+        next_d[alive, 0], next_d[alive, 1], next_d[alive, 2] = w[0], w[1], w[2]
+        next_power[alive, 0] = p[0] * weight[0]
+        next_power[alive, 1] = p[1] * weight[1]
+        next_power[alive, 2] = p[2] * weight[2]
+        next_bounced[alive] = bounced[i] or lobe == LOBE_DIFFUSE
+        next_ids[alive] = ids[i]
+        alive += 1
+    return alive, kept
+
+
+@compiled()
+def surfaces(g, mt, material_index, hit_prim, hit_u, hit_v, d, idx, points, ng, ns, front, material, diffuse,
+             specular, transmission, roughness):
+    """The Surface, the d / s / t and the roughness at the hits idx of rays with directions d (3, n), into the
+    (3, k) and (k,) outputs (the camera pass's shading at hits: Geometry.surface and materials.coefficients
+    in one loop)."""
+    for j in range(idx.shape[0]):
+        i = idx[j]
+        prim = hit_prim[i]
+        px, py, pz, gx, gy, gz, sx, sy, sz, f, m, cd, cs, ct, rough = material_hit(g, mt, material_index, prim,
+                                                                                   hit_u[i],
+                                                                            hit_v[i], d[0, i], d[1, i], d[2, i])
+        points[0, j], points[1, j], points[2, j] = px, py, pz
+        ng[0, j], ng[1, j], ng[2, j] = gx, gy, gz
+        ns[0, j], ns[1, j], ns[2, j] = sx, sy, sz
+        front[j] = f
+        material[j] = m
+        roughness[j] = rough
+        for c in range(3):
+            diffuse[c, j] = cd[c]
+            specular[c, j] = cs[c]
+            transmission[c, j] = ct[c]
+
+
+@compiled()
+def specular_scatter(g, mt, on, prim, material, roughness, specular, transmission, wo, ns, ng, front, points,
+                     beta, u, go, lobes, origins, directions, weights):
+    """Roulette over the specular part (s, t) of the hits `on` of a camera path, and their new rays.
+
+    The paths that go on are written in order: go (their hit), their lobe, ray origin and direction (3, j)
+    and throughput (3, j) = beta x the lobe's weight. Returns how many go on.
+    """
+    count = 0
+    zero = (0.0, 0.0, 0.0)
+    for j in range(on.shape[0]):
+        h = on[j]
+        b = (beta[0, h], beta[1, h], beta[2, h])
+        lobe, w, weight = scatter_at(mt, material[h], roughness[h], zero,
+                                     (specular[0, h], specular[1, h], specular[2, h]),
+                                     (transmission[0, h], transmission[1, h], transmission[2, h]),
+                                     (wo[0, h], wo[1, h], wo[2, h]), (ns[0, h], ns[1, h], ns[2, h]),
+                                     (ng[0, h], ng[1, h], ng[2, h]), front[h], b, u[0, j], u[1, j], u[2, j],
+                                     u[3, j], False)
+        if lobe == LOBE_NONE:
+            continue
+        ox, oy, oz = offset_origin(g, prim[h], points[0, h], points[1, h], points[2, h], w[0], w[1], w[2])
+        go[count] = h
+        lobes[count] = lobe
+        origins[0, count], origins[1, count], origins[2, count] = ox, oy, oz
+        directions[0, count], directions[1, count], directions[2, count] = w[0], w[1], w[2]
+        for c in range(3):
+            weights[c, count] = b[c] * weight[c]
+        count += 1
+    return count
+
+
+@compiled()
+def gather_rays(g, prim, points, ns, per_point, u, origins, directions):
+    """per_point cosine-distributed rays from each of k surface points (3, k) into origins, directions
+    (k x per_point, 3) rows (a point's rays one after another); u (2, k x per_point)."""
+    for i in range(points.shape[1]):
+        for j in range(per_point):
+            r = i * per_point + j
+            dx, dy, dz = cosine_direction(u[0, r], u[1, r], ns[0, i], ns[1, i], ns[2, i])
+            ox, oy, oz = offset_origin(g, prim[i], points[0, i], points[1, i], points[2, i], dx, dy, dz)
+            origins[r, 0], origins[r, 1], origins[r, 2] = ox, oy, oz
+            directions[r, 0], directions[r, 1], directions[r, 2] = dx, dy, dz
+
+
+@compiled()
+def gather_bounce(g, mt, material_index, hit_prim, hit_t, hit_u, hit_v, d, beta, path, u, last, next_o, next_d,
+                  next_beta, next_path, q_points, q_ng, q_ns, q_prim, q_weight, q_path, q_t):
+    """One bounce of final-gather rays (rows of d, beta: (n, 3); path: the gather ray each belongs to).
+
+    At a hit on a surface with a diffuse part, a query for the precomputed irradiance is written (point,
+    normals, triangle, weight = beta x albedo / pi, path, hit distance) to the q_* columns; unless `last`,
+    roulette over the specular part then sends the ray on, as a camera path goes on (the next_* rows, in
+    order). Returns (rays going on, queries).
+    """
+    alive = 0
+    queries = 0
+    zero = (0.0, 0.0, 0.0)
+    for i in range(hit_prim.shape[0]):
+        prim = hit_prim[i]
+        if prim < 0:
+            continue
+        dx, dy, dz = d[i, 0], d[i, 1], d[i, 2]
+        px, py, pz, gx, gy, gz, sx, sy, sz, front, m, cd, cs, ct, rough = material_hit(g, mt, material_index, prim,
+                                                                               hit_u[i], hit_v[i], dx, dy, dz)
+        b = (beta[i, 0], beta[i, 1], beta[i, 2])
+        if max(cd[0], max(cd[1], cd[2])) > 0.0:
+            q_points[0, queries], q_points[1, queries], q_points[2, queries] = px, py, pz
+            q_ng[0, queries], q_ng[1, queries], q_ng[2, queries] = gx, gy, gz
+            q_ns[0, queries], q_ns[1, queries], q_ns[2, queries] = sx, sy, sz
+            for c in range(3):
+                q_weight[c, queries] = b[c] * cd[c] * INV_PI
+            q_prim[queries] = prim
+            q_path[queries] = path[i]
+            q_t[queries] = hit_t[i]
+            queries += 1
+        if last or max(cs[0], max(cs[1], cs[2])) + max(ct[0], max(ct[1], ct[2])) <= 0.0:
+            continue
+        lobe, w, weight = scatter_at(mt, m, rough, zero, cs, ct, (-dx, -dy, -dz), (sx, sy, sz), (gx, gy, gz),
+                                     front, b,
+                                     u[0, i], u[1, i], u[2, i], u[3, i], False)
+        if lobe == LOBE_NONE:
+            continue
+        ox, oy, oz = offset_origin(g, prim, px, py, pz, w[0], w[1], w[2])
+        next_o[alive, 0], next_o[alive, 1], next_o[alive, 2] = ox, oy, oz
+        next_d[alive, 0], next_d[alive, 1], next_d[alive, 2] = w[0], w[1], w[2]
+        for c in range(3):
+            next_beta[alive, c] = b[c] * weight[c]
+        next_path[alive] = path[i]
+        alive += 1
+    return alive, queries
+
+
+@compiled()
+def add_columns(target, columns, values, scale):
+    """target[:, columns[j]] += values[:, j] x scale[:, j] (columns may repeat)."""
+    for j in range(columns.shape[0]):
+        c = columns[j]
+        for row in range(target.shape[0]):
+            target[row, c] += values[row, j] * scale[row, j]
+
+
+def warm_up_tables():
+    """Geometry.tables of one triangle, for warm-ups."""
+    tri = np.zeros((3, 1), np.float32)
+    return (tri, np.array([[1.0], [0.0], [0.0]], np.float32), np.array([[0.0], [1.0], [0.0]], np.float32),
+            np.array([[0.0], [0.0], [1.0]], np.float32), np.zeros((3, 3, 1), np.float32), tri.copy(),
+            np.ones(1, np.float32))
+
+
+def warm_up():
+    """Compile the kernels for the argument types a render passes (one triangle, one material)."""
+    g = warm_up_tables()
+    mt = material_tables(Materials.build([{}]))
+    index = np.zeros(1, np.int32)
+    prim, uv = np.zeros(1, np.int32), np.full(1, 0.25, np.float32)
+    rows = np.array([[0.0, 0.0, -1.0]], np.float32)
+    u = np.full((4, 1), 0.5, np.float32)
+    columns = lambda: np.zeros((3, 1), np.float32)
+    for flag in (False, True):
+        photon_bounce(g, mt, index, prim, uv, uv, rows, np.ones((1, 3), np.float32), np.zeros(1, bool), u, flag,
+                      flag, flag, np.empty((1, 3), np.float32), np.empty((1, 3), np.float32),
+                      np.empty((1, 3), np.float32), np.empty(1, bool), columns(), columns(), columns(), columns(),
+                      np.empty(1, bool), np.zeros(1, np.int32), np.empty(1, np.int32), np.empty(1, np.int32))
+    idx = np.zeros(1, np.int64)
+    s = [columns() for _ in range(3)]
+    front, material = np.ones(1, bool), np.zeros(1, np.int32)
+    rough = np.zeros(1, np.float32)
+    surfaces(g, mt, index, prim, uv, uv, rows.T.copy(), idx, *s, front, material, columns(), columns(), columns(),
+             rough)
+    specular_scatter(g, mt, idx, prim, material, rough, columns(), columns(), columns(), s[2], s[1], front, s[0],
+                     np.ones((3, 1), np.float32), u, np.empty(1, np.int64), np.empty(1, np.int8), columns(),
+                     columns(), columns())
+    gather_rays(g, prim, s[0], s[2], 2, np.full((2, 2), 0.5, np.float32), np.empty((2, 3), np.float32),
+                np.empty((2, 3), np.float32))
+    for flag in (False, True):
+        gather_bounce(g, mt, index, prim, uv, uv, uv, rows, np.ones((1, 3), np.float32), idx, u, flag,
+                      np.empty((1, 3), np.float32), np.empty((1, 3), np.float32), np.empty((1, 3), np.float32),
+                      np.empty(1, np.int64), columns(), columns(), columns(), np.empty(1, np.int32), columns(),
+                      np.empty(1, np.int64), np.empty(1, np.float32))
+    add_columns(columns(), idx, columns(), columns())
+    passes_through(mt, index, prim, uv, uv, np.empty(1, bool))
+    emission_factors(mt, index, prim, uv, uv, columns())
