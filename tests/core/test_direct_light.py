@@ -159,7 +159,8 @@ def test_a_white_rough_metal_under_a_white_sky_reflects_all_of_it_with_multiscat
     table's integral, itself checked against a brute-force sum)."""
     from photon_engine.core import Camera, SceneBuilder
     from photon_engine.core.rays.camera import look_at, orthographic
-    from photon_engine.core.surfaces.materials import ggx_albedo, ggx_reflection
+    from photon_engine.core.surfaces.materials import ggx_albedo
+    from surface_reference import ggx_reflection
     from scenes import quad
     seen = {}
     for multiscatter in (True, False):

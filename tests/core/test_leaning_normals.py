@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from photon_engine.core import SceneBuilder, Settings, SunLight, render
-from photon_engine.core.surfaces import materials
 from photon_engine.core.rays import sampling
 from scenes import floor_points, quad
+import surface_reference
 from test_full_image import top_view
 
 ALBEDO = 0.5
@@ -25,10 +25,10 @@ def test_a_raised_normal_lifts_the_reflection_just_to_the_threshold_and_no_furth
     keep = sampling.dot(wo, ns) > 0.0
     ng, ns, wo = ng[:, keep], ns[:, keep], wo[:, keep]
 
-    raised = materials.valid_reflection_normal(ng, wo, ns)
-    height = sampling.dot(materials.reflect(wo, raised), ng)
+    raised = surface_reference.valid_reflection_normal(ng, wo, ns)
+    height = sampling.dot(surface_reference.reflect(wo, raised), ng)
     threshold = np.minimum(0.9 * wo[2], 0.01)
-    before = sampling.dot(materials.reflect(wo, ns), ng)
+    before = sampling.dot(surface_reference.reflect(wo, ns), ng)
     low = before < threshold
     assert 0.2 < low.mean() < 0.9                                    # both cases are exercised
     np.testing.assert_array_equal(raised[:, ~low], ns[:, ~low])      # a reflection above the face is kept

@@ -14,6 +14,7 @@ from photon_engine.core.rays.geometry import Geometry
 from photon_engine.core.maps.irradiance import IrradianceCache
 from photon_engine.core.maps.photon_map import PhotonMap, decode_octahedral, encode_octahedral, kernel_norm, kernel_weights
 from scenes import icosphere, quad
+import surface_reference
 
 N = 200_000
 
@@ -194,8 +195,8 @@ def test_roulette_keeps_the_expected_power_per_channel_and_never_adds_power():
     wo /= np.linalg.norm(wo, axis=0)
     ns = np.tile(np.array([[0.0], [0.0], [1.0]], np.float32), (1, n))
     power = np.tile(np.array([[1.0], [0.6], [0.3]], np.float32), (1, n))
-    c = materials.coefficients(scene.materials, m, wo[2])
-    bounce = materials.scatter(scene.materials, m, c, wo, ns, np.ones(n, bool), power, sampling.rng(0, 0, 0))
+    c = surface_reference.coefficients(scene.materials, m, wo[2])
+    bounce = surface_reference.scatter(scene.materials, m, c, wo, ns, np.ones(n, bool), power, sampling.rng(0, 0, 0))
     out = power * bounce.weight
     coefficient = c.diffuse + c.specular + c.transmission
     mean = out.astype(np.float64).mean(axis=1)

@@ -1,5 +1,5 @@
-"""The compiled work at hits (core/shading.py) against the numpy statements of the same rules
-(Geometry.surface, materials.coefficients, materials.scatter), fed the same hits and random numbers."""
+"""The compiled work at hits (core/surfaces/shading.py) against the numpy statements of the same rules
+(Geometry.surface, surface_reference.coefficients and .scatter), fed the same hits and random numbers."""
 
 import numpy as np
 import pytest
@@ -10,10 +10,11 @@ from photon_engine.core.rays.geometry import Geometry
 from photon_engine.core.kernels.jit import compiled
 from photon_engine.core.scene.records import Materials
 from scenes import icosphere
+import surface_reference
 
 
 class Fixed:
-    """A stand-in random generator that hands out given numbers (materials.scatter draws four per hit)."""
+    """A stand-in random generator that hands out given numbers (surface_reference.scatter draws four per hit)."""
 
     def __init__(self, numbers):
         self.numbers = numbers
@@ -77,7 +78,7 @@ def test_the_surface_and_the_material_at_hits_are_those_of_the_numpy_rules(hits)
     np.testing.assert_array_equal(rough, table.roughness[material_index[h.prim[idx]]])
     surface = geometry.surface(h.prim[idx], h.u[idx], h.v[idx], d[:, idx])
     expected_m = material_index[h.prim[idx]]
-    c = materials.coefficients(table, expected_m, np.maximum((-d[:, idx] * surface.ns).sum(axis=0), 0.0))
+    c = surface_reference.coefficients(table, expected_m, np.maximum((-d[:, idx] * surface.ns).sum(axis=0), 0.0))
     np.testing.assert_array_equal(m, expected_m)
     np.testing.assert_array_equal(front, surface.front)
     assert 0.2 < front.mean() < 0.8                        # both sides were met
@@ -97,18 +98,18 @@ def test_roulette_and_the_lobes_draw_what_the_numpy_rules_draw_from_the_same_num
     surface = geometry.surface(h.prim[idx], h.u[idx], h.v[idx], d[:, idx])
     m = material_index[h.prim[idx]]
     wo = np.ascontiguousarray(-d[:, idx])
-    c = materials.coefficients(table, m, np.maximum((wo * surface.ns).sum(axis=0), 0.0))
+    c = surface_reference.coefficients(table, m, np.maximum((wo * surface.ns).sum(axis=0), 0.0))
     rng = np.random.default_rng(3)
     power = rng.uniform(0.1, 1.0, (3, k)).astype(np.float32)
     u = rng.random((4, k), dtype=np.float32)
-    want = materials.scatter(table, m, c, wo, surface.ns, surface.front, power, Fixed(u), ng=surface.ng,
+    want = surface_reference.scatter(table, m, c, wo, surface.ns, surface.front, power, Fixed(u), ng=surface.ng,
                              photons=photons)
     lobe, direction, weight = np.empty(k, np.int64), np.empty((3, k), np.float32), np.empty((3, k), np.float32)
     _scatter(shading.material_tables(table), m, c.diffuse, c.specular, c.transmission, wo, surface.ns, surface.ng,
              surface.front, power, u, photons, lobe, direction, weight)
     # every lobe is among the cases, and paths ended by roulette and by a direction into the surface
     assert all(np.any(want.lobe == lobe_) for lobe_ in range(4))
-    chosen = u[0] < materials.roulette_probabilities(c, power).sum(axis=0)
+    chosen = u[0] < surface_reference.roulette_probabilities(c, power).sum(axis=0)
     assert np.any(~chosen & (lobe == materials.LOBE_NONE)) and np.any(chosen & (lobe == materials.LOBE_NONE))
     same = lobe == want.lobe
     assert same.mean() > 0.999          # a different lobe only where float32 rounding moves a threshold
@@ -130,10 +131,10 @@ def numpy_bounce(geometry, table, material_index, h, d, power, bounced, u, store
     surface = geometry.surface(prim, h.u[keep], h.v[keep], d)
     m = material_index[prim]
     wo = -d
-    c = materials.coefficients(table, m, np.maximum((wo * surface.ns).sum(axis=0), 0.0))
+    c = surface_reference.coefficients(table, m, np.maximum((wo * surface.ns).sum(axis=0), 0.0))
     at = np.flatnonzero(c.diffuse.max(axis=0) > 0.0) if store else np.zeros(0, np.int64)
     stored = (surface.points[:, at], power[:, at], d[:, at], surface.ns[:, at], bounced[at])
-    bounce = materials.scatter(table, m, c, wo, surface.ns, surface.front, power, Fixed(u[:, keep]),
+    bounce = surface_reference.scatter(table, m, c, wo, surface.ns, surface.front, power, Fixed(u[:, keep]),
                                ng=surface.ng, photons=True)
     go = bounce.lobe != materials.LOBE_NONE
     if caustic:
