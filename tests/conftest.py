@@ -86,6 +86,10 @@ def pytest_sessionfinish(session, exitstatus):
 @pytest.hookimpl(trylast=True)
 def pytest_unconfigure(config):
     """Blender 4.2 as a Python module crashes while Python shuts down: end with pytest's own status first."""
-    if "bpy" in sys.modules and _exit_status:
+    if sys.modules.get("bpy") is None or not _exit_status:
+        return      # the core's tests alone, or Blender never loaded: Python shuts down as usual
+    try:
         from photon_engine.blender import compat
-        compat.exit_before_finalizing(_exit_status[-1])
+    except ImportError:     # a bpy that cannot load the add-on has nothing to finalize either
+        return
+    compat.exit_before_finalizing(_exit_status[-1])
