@@ -124,3 +124,12 @@ def standard_pass_names(passes):
 def has_property(struct, name):
     """Whether a Blender type (bpy.types.PointLight, ...) has the property `name` in this version."""
     return name in struct.bl_rna.properties
+
+
+def uses_nodes(datablock):
+    """Whether a material, world or light renders with its node tree.
+
+    Blender 5.0 always does (use_nodes is deprecated there, and warns when
+    read); before, use_nodes switches the tree on.
+    """
+    return VERSION >= (5, 0) or bool(getattr(datablock, "use_nodes", False))

@@ -16,6 +16,7 @@ from ..core.scene.records import (IDENTITY_UV_MAP, AreaLight, Camera, Environmen
                           SunLight)
 from . import compat
 from .materials import Reading, material_row, world_light
+from .unsupported import Unsupported, instance_name
 
 # Object types that have a surface (Blender converts them to meshes for rendering).
 SURFACE_TYPES = {"MESH", "CURVE", "SURFACE", "META", "FONT"}
@@ -40,39 +41,10 @@ def scene_from_depsgraph(depsgraph, bake=True, views=()):
     scene = depsgraph.scene
     warnings = []
     builder = SceneBuilder()
-    lights = []
-    meshes = {}
-    materials = {}      # material key -> (index in the builder, the UV map its texture reads or None)
-    for inst in depsgraph.object_instances:
-        obj = inst.object
-        # A render's depsgraph has already left out objects hidden from rendering;
-        # a viewport one has not. show_self is off for an emitter that hides itself.
-        if obj.original.hide_render or not inst.show_self:
-            continue
-        if obj.type == "LIGHT":
-            record = light_record(obj, _matrix(inst.matrix_world), warnings)
-            if record is not None:
-                lights.append(record)
-        elif obj.type in SURFACE_TYPES:
-            mesh = _mesh_arrays(obj, meshes, warnings)
-            if mesh is None:
-                continue
-            matrix = _matrix(inst.matrix_world)
-            # slots are the object's (a slot may link its material to the object, not the mesh)
-            slots = [s.material for s in obj.material_slots] or list(mesh.materials) or [None]
-            entries = [_material(builder, m, materials, images, warnings, obj) for m in slots]
-            material = np.array([index for index, _ in entries], dtype=np.int64)
-            local_material = np.clip(mesh.material_index, 0, len(slots) - 1)
-            uv = _triangle_uvs(obj.name, mesh, [layer for _, layer in entries], local_material, warnings)
-            # NaN and infinite vertices pass through (validate() drops their triangles, by name)
-            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-                world_pos = mesh.positions @ matrix[:3, :3].T + matrix[:3, 3]
-                world_normals = mesh.normals.reshape(-1, 3) @ _normal_matrix(matrix).T
-                world_normals /= np.linalg.norm(world_normals, axis=1, keepdims=True)
-            name = obj.name if not inst.is_instance else f"{obj.name} (instance of {inst.parent.name})"
-            builder.add_mesh(name, world_pos, mesh.triangles, world_normals.reshape(-1, 3, 3),
-                             material[local_material], uv=uv)
-
+    unsupported = Unsupported()
+    unsupported.scene(scene)
+    surfaces = _Surfaces(builder, images, warnings, unsupported)
+    lights = _read_instances(depsgraph, surfaces, unsupported, warnings)
     camera = camera_record(scene, depsgraph, warnings)
     world, image = world_light(scene.world, warnings, images, scene.photon_map.world_resolution)
     environment = None
@@ -87,7 +59,78 @@ def scene_from_depsgraph(depsgraph, bake=True, views=()):
     built = builder.build(camera=camera, lights=lights, world=world, film_transparent=scene.render.film_transparent,
                           environment=environment, views=tuple(views))
     # a material read once per object says the same things for each: once is enough
-    return built, list(dict.fromkeys(warnings))
+    return built, list(dict.fromkeys(warnings + unsupported.warnings()))
+
+
+def _read_instances(depsgraph, surfaces, unsupported, warnings):
+    """Add every surface the depsgraph renders to the builder (surfaces); the light records."""
+    lights = []
+    pending, meshed = {}, set()
+    for inst in depsgraph.object_instances:
+        obj = inst.object
+        # A render's depsgraph has already left out objects hidden from rendering;
+        # a viewport one has not.
+        if obj.original.hide_render:
+            continue
+        unsupported.instance(inst)
+        # show_self is off for an emitter that hides itself
+        if not inst.show_self:
+            continue
+        if obj.type == "LIGHT":
+            record = light_record(obj, _matrix(inst.matrix_world), warnings)
+            if record is not None:
+                lights.append(record)
+        elif obj.type in SURFACE_TYPES:
+            if obj.type != "MESH" and not inst.is_instance:
+                # A curve, text, surface or metaball is evaluated into a mesh that the depsgraph gives as an
+                # instance of the object (the one Cycles draws): the object is converted here only when
+                # that mesh does not come.
+                pending[obj.name] = (obj, _matrix(inst.matrix_world))
+                continue
+            if inst.is_instance and inst.parent is not None and inst.parent.name == obj.name:
+                meshed.add(obj.name)
+            surfaces.add(obj, _matrix(inst.matrix_world), instance_name(inst))
+    for name, (obj, matrix) in pending.items():
+        if name not in meshed:
+            surfaces.add(obj, matrix, name)
+    return lights
+
+
+class _Surfaces:
+    """Adds surface objects to the builder, reading each mesh and material once."""
+
+    def __init__(self, builder, images, warnings, unsupported):
+        self.builder, self.images, self.warnings, self.unsupported = builder, images, warnings, unsupported
+        self.meshes = {}
+        self.materials = {}     # material key -> (index in the builder, the UV map its texture reads or None)
+
+    def add(self, obj, matrix, name):
+        """Add an evaluated surface object at `matrix` (4, 4) under `name`, without the faces of its
+        volume-only materials (unsupported.left_out)."""
+        mesh = _mesh_arrays(obj, self.meshes, self.warnings)
+        if mesh is None:
+            return
+        # slots are the object's (a slot may link its material to the object, not the mesh)
+        slots = [s.material for s in obj.material_slots] or list(mesh.materials) or [None]
+        drawn = [not self.unsupported.left_out(m, obj.name) for m in slots]
+        entries = [_material(self.builder, m, self.materials, self.images, self.warnings, obj) if shown
+                   else (-1, None) for m, shown in zip(slots, drawn)]
+        material = np.array([index for index, _ in entries], dtype=np.int64)
+        local_material = np.clip(mesh.material_index, 0, len(slots) - 1)
+        uv = _triangle_uvs(obj.name, mesh, [layer for _, layer in entries], local_material, self.warnings)
+        # NaN and infinite vertices pass through (validate() drops their triangles, by name)
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            world_pos = mesh.positions @ matrix[:3, :3].T + matrix[:3, 3]
+            world_normals = mesh.normals.reshape(-1, 3) @ _normal_matrix(matrix).T
+            world_normals /= np.linalg.norm(world_normals, axis=1, keepdims=True)
+        triangles, normals = mesh.triangles, world_normals.reshape(-1, 3, 3)
+        if not all(drawn):
+            keep = np.asarray(drawn)[local_material]
+            if not keep.any():
+                return
+            triangles, normals, local_material = triangles[keep], normals[keep], local_material[keep]
+            uv = uv[keep] if uv is not None else None
+        self.builder.add_mesh(name, world_pos, triangles, normals, material[local_material], uv=uv)
 
 
 # --- materials and textures ------------------------------------------------------

@@ -10,6 +10,7 @@ lights, which draw the node trees and light settings the engine reads.
 Cycles' and EEVEE's render settings stay hidden: they do nothing here.
 """
 
+import blf
 import bpy
 
 from . import properties
@@ -119,14 +120,64 @@ class RENDER_PT_photon_map_last_render(PhotonMapPanel, bpy.types.Panel):
         if record is None:
             layout.label(text="Not rendered yet in this session")
             return
+        width = label_width(context)
         if record["error"]:
-            layout.label(text=record["error"], icon="ERROR")
+            draw_wrapped(layout, record["error"], width, icon="ERROR")
         if record["summary"]:
-            layout.label(text=record["summary"], icon="INFO")
+            draw_wrapped(layout, record["summary"], width, icon="INFO")
         for line in record["notes"]:
-            layout.label(text=line)
-        for line in record["warnings"]:
-            layout.label(text=line, icon="ERROR")
+            draw_wrapped(layout, line, width)
+        warnings = record["warnings"]
+        if not warnings:
+            return
+        # a long list folds away under its count (layout panels: Blender 4.1 and later)
+        body = layout
+        if hasattr(layout, "panel"):
+            header, body = layout.panel("photon_map_last_render_warnings", default_closed=False)
+            header.label(text=f"Warnings ({len(warnings)})", icon="ERROR")
+        if body is not None:
+            for line in warnings:
+                draw_wrapped(body, line, width, icon="ERROR")
+
+
+# Pixels of a Properties panel's width that its margins and a label's icon take, at interface scale 1.
+_PANEL_MARGINS = 60.0
+
+
+def label_width(context):
+    """(pixels a label's text may take in the panel, the interface font's size in pixels): the region's
+    width less its margins; 400 px where there is no region (a panel drawn outside a window)."""
+    preferences = getattr(context, "preferences", None) or bpy.context.preferences
+    # (0 without a window: Blender as a module)
+    scale = float(preferences.system.ui_scale or 1.0)
+    styles = preferences.ui_styles
+    points = float(styles[0].widget.points) if len(styles) else 11.0
+    region = getattr(context, "region", None)
+    width = float(region.width) if region is not None else 400.0 * scale
+    return max(width - _PANEL_MARGINS * scale, 100.0 * scale), points * scale
+
+
+def wrapped(text, width):
+    """Lines of `text` split at spaces so that each fits a label of `width` (label_width) in the interface
+    font; a word longer than a line stays whole."""
+    pixels, size = width
+    blf.size(0, size)
+    lines, line = [], ""
+    for word in text.split(" "):
+        trial = f"{line} {word}" if line else word
+        if line and blf.dimensions(0, trial)[0] > pixels:
+            lines.append(line)
+            line = word
+        else:
+            line = trial
+    return lines + [line]
+
+
+def draw_wrapped(layout, text, width, icon="NONE"):
+    """A label of `text` over as many lines as it takes, the icon on the first, the rest indented as far."""
+    column = layout.column(align=True)
+    for i, line in enumerate(wrapped(text, width)):
+        column.label(text=line, icon=icon if i == 0 or icon == "NONE" else "BLANK1")
 
 
 class DATA_PT_photon_map_light(bpy.types.Panel):
