@@ -58,7 +58,7 @@ def test_the_cornell_box_sample_exports_without_a_warning(bpy):
                                   "window_room", "depth_of_field"])
 def test_the_samples_hold_nothing_that_is_not_rendered(bpy, name):
     from conftest import sample_path
-    from photon_engine.blender.unsupported import MESSAGES
+    from photon_engine.blender.export.unsupported import MESSAGES
     bpy.ops.wm.open_mainfile(filepath=sample_path(name))
     _, warnings = export(bpy)
     openings = [message.split("{")[0] for message in MESSAGES.values()]

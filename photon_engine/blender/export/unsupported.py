@@ -7,7 +7,7 @@ only dims, so the faces of a material with only a Volume output are left out of 
 the fog there; Photon Map draws nothing) and named.
 """
 
-from . import compat
+from .. import compat
 
 # Names a warning spells out before it counts the rest.
 FEW = 3
@@ -16,7 +16,7 @@ FEW = 3
 _OBJECT_TYPES = {"VOLUME": "volume_object", "CURVES": "curves", "POINTCLOUD": "point_cloud"}
 
 # The Cycles ray visibility switches of an object, as the Visibility panel names them; a light's camera
-# visibility is read (export.light_record), a volume's scattering has nothing to act on.
+# visibility is read (lights.convert_light), a volume's scattering has nothing to act on.
 _RAYS = (("visible_camera", "camera"), ("visible_diffuse", "diffuse"), ("visible_glossy", "glossy"),
          ("visible_transmission", "transmission"), ("visible_shadow", "shadow"))
 
@@ -46,11 +46,15 @@ MESSAGES = {
 }
 
 
+def listed(items, few=FEW):
+    """"A, B, C and 2 more" of items (in the order given)."""
+    items = list(items)
+    return ", ".join(items[:few]) + (f" and {len(items) - few} more" if len(items) > few else "")
+
+
 def named(names, few=FEW):
     """"'A', 'B', 'C' and 2 more" of names (in the order given)."""
-    names = list(names)
-    shown = ", ".join(f"'{name}'" for name in names[:few])
-    return shown + (f" and {len(names) - few} more" if len(names) > few else "")
+    return listed((f"'{name}'" for name in names), few)
 
 
 def linked(socket):
@@ -82,12 +86,6 @@ def output_links(datablock):
     if output is None:
         return {}
     return {socket.name: linked(socket) for socket in output.inputs}
-
-
-def volume_only(material):
-    """Whether a material has a Volume output and no Surface: a fog's boundary, no surface to draw."""
-    links = output_links(material) if material is not None else {}
-    return links.get("Volume", False) and not links.get("Surface", False)
 
 
 class Unsupported:
@@ -182,8 +180,7 @@ class Unsupported:
                 continue
             items = [f"'{name}'" + (f" ({_details(kind, details)})" if details else "")
                      for name, details in found.items()]
-            shown = ", ".join(items[:FEW]) + (f" and {len(items) - FEW} more" if len(items) > FEW else "")
-            out.append(message.format(names=shown))
+            out.append(message.format(names=listed(items)))
         return out
 
 
