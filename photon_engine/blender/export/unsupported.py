@@ -132,14 +132,15 @@ class Unsupported:
         object read once)."""
         obj = inst.object
         kind = _OBJECT_TYPES.get(obj.type)
-        name = instance_name(inst)
         if kind is not None:
-            self.note(kind, name)
+            self.note(kind, instance_name(inst))
             return
+        # (a million particles of one object are read once, without a name made for each)
         key = (obj.type, obj.name)
         if key in self._objects:
             return
         self._objects.add(key)
+        name = instance_name(inst)
         if obj.type == "LIGHT":
             self._light(obj)
         elif inst.show_particles:
