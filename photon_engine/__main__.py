@@ -143,10 +143,39 @@ class ProgressBar:
 
 
 def render(args):
+    """Render the frames `args` asks for, each into OUTPUT.exr and OUTPUT.png."""
+    scene = _open_scene(args)
+    frames = _frames(args, scene)
+    output = os.path.abspath(args.output)
+    if output.lower().endswith(".exr"):
+        output = output[:-4]
+    bar = ProgressBar(enabled=not args.quiet)
+
+    def listener(fraction, message):
+        bar(fraction, message)
+        return not INTERRUPTED
+
+    from .blender import engine, export
+    engine.progress_listeners.append(listener)
+    if len(frames) > 1 and scene.photon_map.importance:
+        # photons are placed for every frame's camera, so that the frames share one set of maps
+        engine.animation_views[scene.name] = export.animation_views(scene, frames)
+    try:
+        for number, frame in enumerate(frames, 1):
+            bar.start(f"frame {frame} ({number}/{len(frames)})")
+            _render_frame(scene, frame, frame_path(output, frame, args.animation), bar)
+    finally:
+        engine.progress_listeners.remove(listener)
+        engine.animation_views.pop(scene.name, None)
+
+
+def _open_scene(args):
+    """The scene of args.blend to render, with the engine picked and --set applied; its settings checked."""
     import bpy
 
     from . import register
-    from .blender import compat, engine, export
+    from .blender.properties import to_settings
+    from .core import SettingsError
 
     blend = os.path.abspath(args.blend)
     if not os.path.isfile(blend):
@@ -165,72 +194,56 @@ def render(args):
     scene.render.engine = "PHOTON_MAP"
     for assignment in args.set:
         _assign(scene, assignment)
-    from .blender.properties import to_settings
-    from .core import SettingsError
     try:
         to_settings(scene).validate()
     except SettingsError as error:
         raise Failure(f"the scene's settings cannot be rendered: {error}", USAGE) from None
+    return scene
 
-    if args.animation:
-        start = scene.frame_start if args.frame_start is None else args.frame_start
-        end = scene.frame_end if args.frame_end is None else args.frame_end
-        if end < start:
-            raise Failure(f"the frame range {start}..{end} is empty", USAGE)
-        frames = list(range(start, end + 1, max(1, scene.frame_step)))
-    else:
-        frames = [scene.frame_current if args.frame is None else args.frame]
 
-    output = os.path.abspath(args.output)
-    if output.lower().endswith(".exr"):
-        output = output[:-4]
-    image = scene.render.image_settings
+def _frames(args, scene):
+    """The frame numbers to render: the range with -a, else -f's frame or the file's current one."""
+    if not args.animation:
+        return [scene.frame_current if args.frame is None else args.frame]
+    start = scene.frame_start if args.frame_start is None else args.frame_start
+    end = scene.frame_end if args.frame_end is None else args.frame_end
+    if end < start:
+        raise Failure(f"the frame range {start}..{end} is empty", USAGE)
+    return list(range(start, end + 1, max(1, scene.frame_step)))
 
-    bar = ProgressBar(enabled=not args.quiet)
 
-    def listener(fraction, message):
-        bar(fraction, message)
-        return not INTERRUPTED
+def _render_frame(scene, frame, out, bar):
+    """Render `frame` and write out.exr (every pass) and out.png (Combined through the view transform)."""
+    import bpy
 
-    engine.progress_listeners.append(listener)
-    if len(frames) > 1 and scene.photon_map.importance:
-        # photons are placed for every frame's camera, so that the frames share one set of maps
-        engine.animation_views[scene.name] = export.animation_views(scene, frames)
+    from .blender import compat
+    os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
+    scene.frame_set(frame)
     try:
-        for number, frame in enumerate(frames, 1):
-            out = frame_path(output, frame, args.animation)
-            os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
-            bar.start(f"frame {frame} ({number}/{len(frames)})")
-            scene.frame_set(frame)
-            try:
-                bpy.ops.render.render(scene=scene.name)
-            except RuntimeError as error:
-                bar.finish()
-                reason = str(error).strip().removeprefix("Error:").strip()
-                raise Failure(reason.splitlines()[0] if reason else "the render failed") from None
-            bar.finish()
-            kept = _passes_kept(scene)
-            if INTERRUPTED and not kept:
-                # nothing is written, so no earlier output is overwritten by a partial frame
-                raise Failure(f"cancelled at frame {frame}", CANCELLED)
-            result = bpy.data.images["Render Result"]
-            compat.set_file_format(image, "OPEN_EXR_MULTILAYER")
-            image.color_depth = "32"
-            image.exr_codec = "ZIP"
-            result.save_render(out + ".exr", scene=scene)
-            # Combined as a PNG, through the scene's view transform (what Blender shows).
-            compat.set_file_format(image, "PNG")
-            image.color_mode = "RGBA"
-            image.color_depth = "8"
-            result.save_render(out + ".png", scene=scene)
-            print(f"Photon Map: wrote {out}.exr and {out}.png", flush=True)
-            if INTERRUPTED:
-                # a progressive render cancelled after its first pass: the passes done are the frame
-                raise Failure(f"cancelled at frame {frame}, which was written with the {kept} pass(es) done",
-                              CANCELLED)
-    finally:
-        engine.progress_listeners.remove(listener)
-        engine.animation_views.pop(scene.name, None)
+        bpy.ops.render.render(scene=scene.name)
+    except RuntimeError as error:
+        bar.finish()
+        reason = str(error).strip().removeprefix("Error:").strip()
+        raise Failure(reason.splitlines()[0] if reason else "the render failed") from None
+    bar.finish()
+    kept = _passes_kept(scene)
+    if INTERRUPTED and not kept:
+        # nothing is written, so no earlier output is overwritten by a partial frame
+        raise Failure(f"cancelled at frame {frame}", CANCELLED)
+    result = bpy.data.images["Render Result"]
+    image = scene.render.image_settings
+    compat.set_file_format(image, "OPEN_EXR_MULTILAYER")
+    image.color_depth = "32"
+    image.exr_codec = "ZIP"
+    result.save_render(out + ".exr", scene=scene)
+    compat.set_file_format(image, "PNG")
+    image.color_mode = "RGBA"
+    image.color_depth = "8"
+    result.save_render(out + ".png", scene=scene)
+    print(f"Photon Map: wrote {out}.exr and {out}.png", flush=True)
+    if INTERRUPTED:
+        # a progressive render cancelled after its first pass: the passes done are the frame
+        raise Failure(f"cancelled at frame {frame}, which was written with the {kept} pass(es) done", CANCELLED)
 
 
 def _passes_kept(scene):

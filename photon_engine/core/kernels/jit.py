@@ -1,4 +1,4 @@
-"""Compiled kernels: the numba decorator the core's kernels use, where their machine code is cached, and warm-up.
+"""Compiled kernels: the numba decorator the core's kernels use, and where their machine code is cached.
 
 numba compiles a kernel the first time it is called (3-5 s per group of
 kernels) and, with caching on, keeps the machine code in a folder for later

@@ -682,6 +682,15 @@ def _validate_textures(textures, warnings, radiant=()):
 
 
 def _validate_materials(m, warnings, texture_count=0):
+    """The material table with every value the renderer cannot use repaired, each repair named in `warnings`."""
+    numbers = _material_numbers(m, warnings)
+    textures = _material_textures(m, warnings, texture_count)
+    blends = _material_blends(m, warnings, textures)
+    return replace(m, **numbers, **blends, **textures)
+
+
+def _material_numbers(m, warnings):
+    """The reflectances, emission, IORs, coat and roughness per material, as float32 within their ranges."""
     diffuse, specular, transmission = (np.array(a, dtype=np.float64) for a in (m.diffuse, m.specular, m.transmission))
     emission = np.array(m.emission, dtype=np.float64)
     ior = np.array(m.ior, dtype=np.float64)
@@ -717,6 +726,13 @@ def _validate_materials(m, warnings, texture_count=0):
             rough[i] = np.clip(np.nan_to_num(rough[i], nan=0.5), 0.0, 1.0)
         if notes:
             warnings.append(f"Material '{name}': " + "; ".join(notes))
+    f32 = lambda a: a.astype(np.float32)
+    return dict(diffuse=f32(diffuse), specular=f32(specular), transmission=f32(transmission),
+                emission=f32(emission), ior=f32(ior), roughness=f32(rough), coat=f32(coat), coat_ior=f32(coat_ior))
+
+
+def _material_textures(m, warnings, texture_count):
+    """Each texture slot's image index (-1 where the image is not in the scene) and its finite UV mapping."""
     textures = {}
     for kind, index_name, map_name in (("texture", "texture", "uv_map"),
                                        ("normal map", "normal_texture", "normal_uv_map"),
@@ -737,6 +753,12 @@ def _validate_materials(m, warnings, texture_count=0):
                             "they are")
         uv_map[bad_map] = IDENTITY_UV_MAP
         textures[index_name], textures[map_name] = texture, uv_map
+    return textures
+
+
+def _material_blends(m, warnings, textures):
+    """Normal-map strength, bump distance, the blend's partner row and alpha, repaired; a bump distance that is
+    not a number leaves the normal map out (textures is changed there)."""
     strength = np.array(m.normal_strength, np.float32)
     bad_strength = ~np.isfinite(strength) | (strength < 0.0)
     for i in np.flatnonzero(bad_strength & (textures["normal_texture"] >= 0)):
@@ -762,12 +784,7 @@ def _validate_materials(m, warnings, texture_count=0):
         warnings.append(f"Material '{m.names[i]}': alpha {alpha[i]} is outside [0, 1] or not a number; "
                         + ("using 1" if np.isnan(alpha[i]) else "clamped"))
     alpha = np.clip(np.nan_to_num(alpha, nan=1.0, posinf=1.0, neginf=0.0), 0.0, 1.0)
-    f32 = lambda a: a.astype(np.float32)
-    return replace(m, diffuse=f32(diffuse), specular=f32(specular), transmission=f32(transmission),
-                   emission=f32(emission), ior=f32(ior), roughness=f32(rough), coat=f32(coat),
-                   coat_ior=f32(coat_ior), normal_strength=strength, bump_distance=bump, mix_with=mix_with,
-                   alpha=f32(alpha),
-                   **textures)
+    return dict(normal_strength=strength, bump_distance=bump, mix_with=mix_with, alpha=alpha.astype(np.float32))
 
 
 def _validate_lights(lights, warnings):

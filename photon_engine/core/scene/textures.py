@@ -1,4 +1,4 @@
-"""Image textures: the scene's images in one table, and their lookup at texture coordinates in compiled code.
+"""Image textures: the scene's images in one table (surfaces/texels.py looks them up in compiled code).
 
 An image is linear RGB (float32, rows from the bottom, as Blender's pixels
 are), with an interpolation and an extension as Blender's Image Texture node

@@ -1,4 +1,4 @@
-"""Surface scattering, batched: the article's d / s / t model, Fresnel, GGX lobes, Russian roulette.
+"""The materials' model: the article's d / s / t, the lobes, and the Fresnel and GGX tables the shading reads.
 
 Here: the lobes' constants, the Fresnel and GGX functions that build the coat's and the multiscatter's
 tables at start-up, and the Coefficients record. Renders scatter in the compiled shading
