@@ -7,8 +7,9 @@ Renders each .blend of sample_blends/ through the command line's code (the
 bpy module, the engine's export and render), at a small size and two
 progressive passes, for each seed and each thread count (a fresh process per
 thread count: PHOTON_MAP_THREADS is read at start-up), and prints a SHA-256
-of every pass's float32 pixels. `--compare` lists the passes whose digests
-differ between two such files (exit 1 when any does).
+of every pass's float32 pixels as the engine hands them to Blender, and of the
+written EXR's channels. `--compare` lists the passes whose digests differ
+between two such files (exit 1 when any does).
 """
 
 import argparse
@@ -25,13 +26,18 @@ if "--root" in sys.argv:     # the checkout to render (another worktree): its en
     ROOT = os.path.abspath(sys.argv[sys.argv.index("--root") + 1])
 
 
+def _digest(array):
+    import numpy as np
+    return hashlib.sha256(np.ascontiguousarray(array, np.float32).tobytes()).hexdigest()[:16]
+
+
 def _digests(path):
     """{channel: sha256} of a multilayer EXR's channels."""
     import OpenEXR
     digests = {}
     with OpenEXR.File(path, separate_channels=True) as exr:
         for name, channel in sorted(exr.channels().items()):
-            digests[name] = hashlib.sha256(channel.pixels.astype("float32").tobytes()).hexdigest()[:16]
+            digests[name] = _digest(channel.pixels)
     return digests
 
 
@@ -39,6 +45,16 @@ def _render_all(size, seeds, out_dir):
     """Renders every sample at every seed in this process; {scene/seed: {channel: digest}}."""
     sys.path.insert(0, ROOT)
     from photon_engine.__main__ import main
+    from photon_engine.blender import engine
+    written = []
+    write_passes = engine.write_passes
+
+    def digesting(result, passes):
+        """The engine's own write of the passes into Blender's result, with a digest of every pass kept."""
+        written.append({f"pass {name}": _digest(value) for name, value in sorted(passes.items())})
+        return write_passes(result, passes)
+
+    engine.write_passes = digesting
     results = {}
     for blend in sorted(glob.glob(os.path.join(ROOT, "sample_blends", "*.blend"))):
         name = os.path.splitext(os.path.basename(blend))[0]
@@ -48,7 +64,9 @@ def _render_all(size, seeds, out_dir):
                          "--set", f"render.resolution_y={size}", "--set", "render.resolution_percentage=100",
                          "--set", f"photon_map.seed={seed}", "--set", "photon_map.passes=2",
                          "--set", "photon_map.time_limit=0"])
-            results[f"{name}/seed {seed}"] = _digests(out + ".exr") if code == 0 else {"failed": str(code)}
+            # every pass as the core made it (the last write is the render's image), and the EXR's channels
+            results[f"{name}/seed {seed}"] = ({**written[-1], **_digests(out + ".exr")} if code == 0
+                                              else {"failed": str(code)})
     return results
 
 
