@@ -28,7 +28,7 @@ def main():
     from photon_engine.core import validate
     from photon_engine.core.kernels import threads as parallel
     from photon_engine.core.rays.geometry import Geometry
-    from photon_engine.core.lights.emitters import build_lights
+    from photon_engine.core.lights.build import build_lights
     from photon_engine.core.photons.tracing import GLOBAL, trace_map
 
     photon_engine.register()

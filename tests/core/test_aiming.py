@@ -5,7 +5,10 @@ import pytest
 
 from photon_engine.core import PointLight, SpotLight, SunLight
 from photon_engine.core.photons import aiming
-from photon_engine.core.lights import emitters as L
+from photon_engine.core.lights.point import Point
+from photon_engine.core.lights.spot import Spot
+from photon_engine.core.lights.sun import Sun
+from photon_engine.core.lights.world import World
 from photon_engine.core.rays import sampling
 
 N = 400_000
@@ -30,12 +33,12 @@ def _through(ph, center, radius):
 
 
 LIGHTS = {
-    "sun": lambda: L.Sun(SunLight("Sun", np.array([0.3, 0.1, -1.0]), np.full(3, 2.0), np.radians(5))),
-    "sharp sun": lambda: L.Sun(SunLight("Sun", np.array([-0.2, 0.4, -1.0]), np.full(3, 2.0), 0.0)),
-    "world": lambda: L.World(np.array([0.5, 0.4, 0.3])),
-    "point": lambda: L.Point(PointLight("P", np.array([0.0, 0.0, 2.0]), np.full(3, 10.0))),
-    "sphere light": lambda: L.Point(PointLight("P", np.array([0.0, 0.0, 2.0]), np.full(3, 10.0), 0.3)),
-    "spot": lambda: L.Spot(SpotLight("S", np.array([0.0, 0.0, 2.0]), np.full(3, 10.0),
+    "sun": lambda: Sun(SunLight("Sun", np.array([0.3, 0.1, -1.0]), np.full(3, 2.0), np.radians(5))),
+    "sharp sun": lambda: Sun(SunLight("Sun", np.array([-0.2, 0.4, -1.0]), np.full(3, 2.0), 0.0)),
+    "world": lambda: World(np.array([0.5, 0.4, 0.3])),
+    "point": lambda: Point(PointLight("P", np.array([0.0, 0.0, 2.0]), np.full(3, 10.0))),
+    "sphere light": lambda: Point(PointLight("P", np.array([0.0, 0.0, 2.0]), np.full(3, 10.0), 0.3)),
+    "spot": lambda: Spot(SpotLight("S", np.array([0.0, 0.0, 2.0]), np.full(3, 10.0),
                                      np.array([0.2, 0.0, -1.0]), np.radians(70), 0.4)),
 }
 
@@ -107,8 +110,8 @@ def test_photons_from_learned_cells_go_where_those_cells_are():
 
 
 def test_a_stretched_spot_and_lights_with_a_shape_of_their_own_are_not_aimed():
-    stretched = L.Spot(SpotLight("S", np.array([0.0, 0.0, 2.0]), np.full(3, 10.0), np.array([0.0, 0.0, -1.0]),
+    stretched = Spot(SpotLight("S", np.array([0.0, 0.0, 2.0]), np.full(3, 10.0), np.array([0.0, 0.0, -1.0]),
                                  np.radians(40), 0.5, local_from_world=np.diag([2.0, 1.0, 1.0])))
     assert aiming.aim_for(stretched) is None
-    wide = L.Sun(SunLight("Sun", np.array([0.0, 0.0, -1.0]), np.full(3, 2.0), np.radians(150)))
+    wide = Sun(SunLight("Sun", np.array([0.0, 0.0, -1.0]), np.full(3, 2.0), np.radians(150)))
     assert aiming.aim_for(wide) is None

@@ -15,7 +15,7 @@ import pytest
 from photon_engine.core import Camera, PointLight, SceneBuilder, Settings, render
 from photon_engine.core.rays.camera import look_at, orthographic
 from photon_engine.core.rays.geometry import Geometry
-from photon_engine.core.lights.emitters import build_lights
+from photon_engine.core.lights.build import build_lights
 from photon_engine.core.maps.irradiance import IrradianceCache
 from photon_engine.core.photons.tracing import GLOBAL, trace_map
 from scenes import icosphere, quad

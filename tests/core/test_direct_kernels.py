@@ -1,5 +1,5 @@
-"""Compiled light sampling (core/direct.py) against each light's numpy statement of its rules (sample_li),
-fed the same points and random numbers; and the shadow rays against Geometry.shadowed."""
+"""Compiled light sampling (core/lights/direct.py) against each light's numpy statement of its rules
+(light_reference.py), fed the same points and random numbers; and the shadow rays against Geometry.shadowed."""
 
 import numpy as np
 import pytest
@@ -7,7 +7,11 @@ import pytest
 from photon_engine.core import AreaLight, PointLight, SpotLight, SunLight
 from photon_engine.core.lights import direct
 from photon_engine.core.rays.geometry import FAR, Geometry
-from photon_engine.core.lights.emitters import EmissiveTriangles, World, _RUNTIME
+from photon_engine.core.lights import build  # noqa: F401  (registers the light types)
+from photon_engine.core.lights.base import Light, runtime
+from photon_engine.core.lights.emissive import EmissiveTriangles
+from photon_engine.core.lights.world import World
+from light_reference import sample_li, visible
 from scenes import icosphere, quad
 
 
@@ -52,7 +56,7 @@ def _light(name, geometry, ball):
     elif name == "world":
         light = World(np.array([0.4, 0.5, 0.7]))
     else:
-        light = _RUNTIME[type(RECORDS[name])](RECORDS[name])
+        light = runtime(RECORDS[name])
     light.preprocess((np.zeros(3), 5.0))
     return light
 
@@ -71,7 +75,7 @@ def test_a_compiled_light_sample_is_the_numpy_one_for_the_same_numbers(name):
     ns = up + np.concatenate([rng.uniform(-0.7, 0.7, (2, k)), np.zeros((1, k))]).astype(np.float32)
     ns /= np.linalg.norm(ns, axis=0)
     u = rng.random((3, 1, k), dtype=np.float32)
-    want = light.sample_li(points, ns, Fixed(u[:, 0]))
+    want = sample_li(light, points, ns, Fixed(u[:, 0]))
     li_want = np.broadcast_to(want.li, (3, k))
     arrives = (want.wi[2] > 0.0) & ((ns * want.wi).sum(axis=0) > 0.0) & (li_want.max(axis=0) > 0.0)
     assert 0.05 < arrives.mean()
@@ -130,7 +134,7 @@ def test_every_light_type_of_a_scene_has_a_compiled_form():
     assert list(table.kinds) == [direct.POINT] * 3 + [direct.SPOT, direct.SUN, direct.SUN, direct.AREA, direct.AREA,
                                                      direct.EMISSIVE, direct.WORLD]
     with pytest.raises(TypeError, match="no compiled sampling"):
-        direct.LightTable.build([object()])
+        direct.LightTable.build([Light()])
 
 
 @pytest.mark.parametrize("name", ["point disk", "point sphere", "spot", "sun", "area", "disk"])
@@ -151,7 +155,7 @@ def test_the_light_a_ray_sees_is_what_the_numpy_rule_sees(name):
     directions /= np.linalg.norm(directions, axis=0)
     origins, directions = origins.astype(np.float32), directions.astype(np.float32)
     tmax = np.where(rng.uniform(0, 1, n) < 0.8, np.float32(FAR), rng.uniform(0.5, 4.0, n)).astype(np.float32)
-    mask, radiance = light.visible(origins, directions, tmax)
+    mask, radiance = visible(light, origins, directions, tmax)
     want = np.where(mask, np.broadcast_to(radiance, (3, n)), 0.0)
     assert 0.02 < mask.mean() < 0.98
     table = direct.LightTable.build([light])

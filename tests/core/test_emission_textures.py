@@ -6,7 +6,7 @@ import pytest
 
 from photon_engine.core import Camera, SceneBuilder, Settings, render, validate
 from photon_engine.core.rays.camera import look_at, perspective
-from photon_engine.core.lights.emitters import build_lights
+from photon_engine.core.lights.build import build_lights
 from photon_engine.core.rays.geometry import Geometry
 from scenes import quad
 

@@ -7,7 +7,7 @@ import pytest
 from photon_engine.core import Camera, Environment, SceneBuilder, Settings, render, validate
 from photon_engine.core.lights import environment
 from photon_engine.core.rays.camera import look_at, orthographic, perspective
-from photon_engine.core.lights.emitters import World
+from photon_engine.core.lights.world import World
 from photon_engine.core.scene.textures import Textures
 from scenes import quad
 

@@ -239,7 +239,7 @@ def test_photons_of_a_light_inside_a_box_are_stored_only_inside():
     """A photon hitting the box's inside on an edge could round to the outside of the neighbouring face
     and start its next ray there (seed 0 once stored one on the outside of the lid)."""
     from photon_engine.core.rays.geometry import Geometry
-    from photon_engine.core.lights.emitters import build_lights
+    from photon_engine.core.lights.build import build_lights
     from photon_engine.core.photons.tracing import GLOBAL, trace_map
     b = SceneBuilder()
     b.add_mesh("Floor", *quad(5.0))
@@ -440,7 +440,7 @@ def test_glass_of_index_one_is_invisible():
 
 def test_diamond_glass_renders_and_passes_on_no_more_light_than_falls_on_it():
     from photon_engine.core.rays.geometry import Geometry
-    from photon_engine.core.lights.emitters import build_lights
+    from photon_engine.core.lights.build import build_lights
     from photon_engine.core.photons.tracing import CAUSTIC, specular_targets, trace_map
     out = render(glass_ball_scene(2.4), replace(FAST, caustic_photons=50_000))
     assert_finite(out)
@@ -495,7 +495,7 @@ def test_photons_through_total_internal_reflection_keep_their_power():
     """A lamp and a glass cube (index 2.4) in a closed diffuse sphere: every photon reaches the sphere
     with its power, however often the cube reflects it inside."""
     from photon_engine.core.rays.geometry import Geometry
-    from photon_engine.core.lights.emitters import build_lights
+    from photon_engine.core.lights.build import build_lights
     from photon_engine.core.photons.tracing import GLOBAL, trace_map
     b = SceneBuilder()
     b.add_mesh("Sphere", *icosphere(3.0, subdivisions=3), material=b.material("Wall", diffuse=(0.5,) * 3))

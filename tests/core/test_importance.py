@@ -13,7 +13,7 @@ from photon_engine.core.rendering import integrator
 from photon_engine.core.photons import tracing as photons
 from photon_engine.core.rays.camera import look_at
 from photon_engine.core.rays.geometry import Geometry
-from photon_engine.core.lights.emitters import build_lights
+from photon_engine.core.lights.build import build_lights
 from photon_engine.core.scene.records import validate
 from photon_engine.core.rays import sampling
 from photon_engine.core.maps.map_cache import MapCache
@@ -178,9 +178,9 @@ def test_the_pilot_shares_the_photons_by_the_light_each_light_sends_to_what_is_s
     """A second sun shining from below the ground lights nothing that is seen: it keeps only the least
     share, where sharing by power would give it half the photons."""
     from photon_engine.core import SunLight
-    from photon_engine.core.lights import emitters as L
+    from photon_engine.core.lights.sun import Sun
     scene, geometry, lights = room
-    under = L.Sun(SunLight("Under", np.array([0.0, 0.0, 1.0]), np.full(3, 5.0), 0.01))
+    under = Sun(SunLight("Under", np.array([0.0, 0.0, 1.0]), np.full(3, 5.0), 0.01))
     under.preprocess(lights[0].scene_sphere)
     both = lights + [under]
     marks = importance.build(scene, geometry, Settings(), paths=1 << 15)

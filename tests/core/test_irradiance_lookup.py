@@ -5,7 +5,7 @@ import pytest
 
 from photon_engine.core import Settings
 from photon_engine.core.rays.geometry import Geometry
-from photon_engine.core.lights.emitters import build_lights
+from photon_engine.core.lights.build import build_lights
 from photon_engine.core.maps.irradiance import IrradianceCache, _bin_keys
 from photon_engine.core.maps.photon_map import NORMAL_COS, plane_tolerance
 from photon_engine.core.photons.tracing import GLOBAL, trace_map

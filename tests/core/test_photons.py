@@ -6,7 +6,13 @@ from scipy import stats
 from scipy.integrate import trapezoid
 
 from photon_engine.core import (AreaLight, Camera, PointLight, SceneBuilder, Settings, SpotLight, SunLight, render)
-from photon_engine.core.lights import emitters as L
+from photon_engine.core.lights.area import Area
+from photon_engine.core.lights.emissive import EmissiveTriangles
+from photon_engine.core.lights.point import Point
+from photon_engine.core.lights.emission import Targets
+from photon_engine.core.lights.spot import Spot, spot_attenuation
+from photon_engine.core.lights.sun import Sun
+from photon_engine.core.lights.world import World
 from photon_engine.core.surfaces import materials
 from photon_engine.core.rays import sampling
 from photon_engine.core.rays.camera import look_at, perspective
@@ -40,7 +46,7 @@ def total(photons):
 # --- emission ----------------------------------------------------------------------------
 
 def test_point_light_emits_its_power_uniformly_over_the_sphere():
-    light = L.Point(PointLight("P", np.array([1.0, 2.0, 3.0]), np.array([100.0, 50.0, 25.0])))
+    light = Point(PointLight("P", np.array([1.0, 2.0, 3.0]), np.array([100.0, 50.0, 25.0])))
     ph = light.emit(N, sampling.rng(0, 0, 0))
     np.testing.assert_allclose(total(ph), [100.0, 50.0, 25.0], rtol=1e-5)
     np.testing.assert_allclose(ph.origins, np.broadcast_to([[1.0], [2.0], [3.0]], (3, N)))
@@ -52,7 +58,7 @@ def test_point_light_emits_its_power_uniformly_over_the_sphere():
 
 def test_a_point_light_with_a_radius_emits_lambertian_light_from_its_sphere():
     center = np.array([0.0, 0.0, 1.0])
-    light = L.Point(PointLight("P", center, np.full(3, 10.0), radius=0.25))
+    light = Point(PointLight("P", center, np.full(3, 10.0), radius=0.25))
     ph = light.emit(N, sampling.rng(0, 0, 1))
     np.testing.assert_allclose(total(ph), 10.0, rtol=1e-5)
     r = ph.origins.astype(np.float64) - center[:, None]
@@ -66,25 +72,25 @@ def test_a_point_light_with_a_radius_emits_lambertian_light_from_its_sphere():
 def test_spot_emits_its_cone_power_with_blenders_falloff(blend):
     size = np.radians(60)
     record = SpotLight("S", np.zeros(3), np.full(3, 40.0), np.array([0.0, 0.0, -1.0]), size, blend)
-    light = L.Spot(record)
+    light = Spot(record)
     ph = light.emit(N, sampling.rng(0, 0, 2))
     cos_half = np.cos(size / 2)
     # the power is I times the integral of the attenuation over the sphere
     c = np.linspace(cos_half, 1, 200001)
     intensity = 40.0 / (4 * np.pi)
-    expected = intensity * 2 * np.pi * trapezoid(L.spot_attenuation(c, size, blend), c)
+    expected = intensity * 2 * np.pi * trapezoid(spot_attenuation(c, size, blend), c)
     np.testing.assert_allclose(light.power(), expected, rtol=1e-5)   # the integral is numerical
     np.testing.assert_allclose(total(ph), light.power(), rtol=1e-5)
     cos_axis = -ph.directions[2].astype(np.float64)
     assert cos_axis.min() >= cos_half - 1e-6
-    cdf_c = np.cumsum(L.spot_attenuation(c, size, blend))
+    cdf_c = np.cumsum(spot_attenuation(c, size, blend))
     cdf = lambda x: np.interp(x, c, cdf_c / cdf_c[-1])
     assert chi2_against_cdf(cos_axis, cdf, np.linspace(cos_half, 1, 41)) > 1e-3
 
 
 def test_sun_sends_its_strength_into_the_scene_from_within_its_angle():
     angle = np.radians(10)
-    light = L.Sun(SunLight("Sun", np.array([0.0, 0.6, -0.8]), np.full(3, 3.0), angle))
+    light = Sun(SunLight("Sun", np.array([0.0, 0.6, -0.8]), np.full(3, 3.0), angle))
     center, radius = np.array([0.0, 0.0, 1.0]), 4.0
     light.preprocess((center, radius))
     ph = light.emit(N, sampling.rng(0, 0, 3))
@@ -107,7 +113,7 @@ def test_sun_sends_its_strength_into_the_scene_from_within_its_angle():
 def test_area_light_emits_cosine_distributed_light_from_its_surface(shape):
     hu, hv = np.array([0.5, 0.0, 0.0]), np.array([0.0, 0.25, 0.0])
     record = AreaLight("A", np.array([0.0, 0.0, 2.0]), hu, hv, np.array([0.0, 0.0, -1.0]), np.full(3, 30.0), shape)
-    light = L.Area(record)
+    light = Area(record)
     ph = light.emit(N, sampling.rng(0, 0, 4))
     np.testing.assert_allclose(total(ph), 30.0, rtol=1e-5)
     o = ph.origins.astype(np.float64)
@@ -126,7 +132,7 @@ def test_emissive_triangles_and_the_world_emit_their_power():
     b.add_mesh("Panel", v, f, material=m)
     scene = b.build(rebase=False)
     g = Geometry(scene.positions, scene.triangles)
-    glow = L.EmissiveTriangles(g, scene.emissive_triangles(), np.full((2, 3), 2.0))
+    glow = EmissiveTriangles(g, scene.emissive_triangles(), np.full((2, 3), 2.0))
     ph = glow.emit(N, sampling.rng(0, 0, 5))
     np.testing.assert_allclose(total(ph), 2 * np.pi * 1.0 * 2.0, rtol=1e-5)   # two sides, area 1
     np.testing.assert_allclose(ph.origins[2], 0.0, atol=1e-6)
@@ -134,7 +140,7 @@ def test_emissive_triangles_and_the_world_emit_their_power():
     assert chi2_uniform(cos ** 2, 0, 1) > 1e-3
     assert 0.48 < np.mean(ph.directions[2] > 0) < 0.52                       # both sides
 
-    world = L.World(np.array([0.5, 0.5, 0.5]))
+    world = World(np.array([0.5, 0.5, 0.5]))
     world.preprocess((np.zeros(3), 3.0))
     ph = world.emit(N, sampling.rng(0, 0, 6))
     np.testing.assert_allclose(total(ph), 0.5 * 4 * np.pi ** 2 * 9.0, rtol=1e-5)
@@ -155,19 +161,18 @@ def _through_sphere(ph, center, radius):
 def test_photons_aimed_at_a_target_carry_the_power_the_light_sends_through_it(make):
     center, radius = np.array([0.4, -0.3, 0.0]), 0.35
     lights = {
-        "point": lambda: L.Point(PointLight("P", np.array([0.0, 0.0, 2.0]), np.full(3, 10.0))),
-        "sphere light": lambda: L.Point(PointLight("P", np.array([0.0, 0.0, 2.0]), np.full(3, 10.0), 0.3)),
-        "spot": lambda: L.Spot(SpotLight("S", np.array([0.0, 0.0, 2.0]), np.full(3, 10.0),
+        "point": lambda: Point(PointLight("P", np.array([0.0, 0.0, 2.0]), np.full(3, 10.0))),
+        "sphere light": lambda: Point(PointLight("P", np.array([0.0, 0.0, 2.0]), np.full(3, 10.0), 0.3)),
+        "spot": lambda: Spot(SpotLight("S", np.array([0.0, 0.0, 2.0]), np.full(3, 10.0),
                                          np.array([0.0, 0.0, -1.0]), np.radians(40), 0.5)),
-        "area": lambda: L.Area(AreaLight("A", np.array([0.0, 0.0, 2.0]), np.array([0.3, 0, 0]),
+        "area": lambda: Area(AreaLight("A", np.array([0.0, 0.0, 2.0]), np.array([0.3, 0, 0]),
                                          np.array([0, 0.3, 0]), np.array([0.0, 0.0, -1.0]), np.full(3, 10.0))),
-        "sun": lambda: L.Sun(SunLight("Sun", np.array([0.3, 0.0, -1.0]), np.full(3, 2.0), np.radians(5))),
-        "world": lambda: L.World(np.array([0.5, 0.5, 0.5])),
+        "sun": lambda: Sun(SunLight("Sun", np.array([0.3, 0.0, -1.0]), np.full(3, 2.0), np.radians(5))),
+        "world": lambda: World(np.array([0.5, 0.5, 0.5])),
     }
     light = lights[make]()
-    if hasattr(light, "scene_sphere"):
-        light.preprocess((np.zeros(3), 3.0))
-    targets = L.Targets(center[:, None], np.array([radius]))
+    light.preprocess((np.zeros(3), 3.0))
+    targets = Targets(center[:, None], np.array([radius]))
     aimed = light.emit_toward(N, sampling.rng(1, 0, 0), targets)
     assert np.all(np.isfinite(aimed.power)) and aimed.power.min() >= 0
     # reference: the light's ordinary emission, counting what goes through the sphere
@@ -383,7 +388,7 @@ def glass_ball_scene(ior=1.5):
 
 def test_a_glass_ball_focuses_caustic_photons_under_itself():
     from photon_engine.core.rays.geometry import Geometry
-    from photon_engine.core.lights.emitters import build_lights
+    from photon_engine.core.lights.build import build_lights
     from photon_engine.core.photons.tracing import CAUSTIC, specular_targets, trace_map
     scene = glass_ball_scene()
     g = Geometry(scene.positions, scene.triangles, scene.corner_normals)

@@ -1,8 +1,9 @@
 """Direct light, compiled: one sample of every light at each shading point, and its shadow ray.
 
 The lights are packed once per render into a table (LightTable.build): a kind and a row of constants per
-light, and the emissive triangles' pick table. `samples` draws one direction towards each light per point
-by the same rules lights.py states for each type (`sample_li`: a point, a facing disk or a sphere for
+light (each light writes its own: base.Light.direct_row), and the emissive triangles' pick table. `samples`
+draws one direction towards each light per point by its kind's rules (written out in numpy, as the
+reference these are tested against, in tests/core/light_reference.py: a point, a facing disk or a sphere for
 round lights with their spot cone, the sun's cone, a point on an area light with its spread, an emissive
 triangle picked by power, the world cosine-weighted, or with an image half by its table and half by the
 cosine, weighted by the two densities together) and writes the shadow rays of the samples that arrive
@@ -21,7 +22,6 @@ from .environment import W_MAP, W_RADIANCE
 from ..kernels.jit import compiled
 from ..surfaces.materials import COAT_ALPHAS, COAT_COSINES
 from ..surfaces.texels import sample as texel_colour
-from .emitters import Area, EmissiveTriangles, Point, Spot, Sun, World
 from ..surfaces.shading import (INV_PI, _dot, basis, coat_share, cosine_direction, fresnel, ggx_reflection, hit_point,
                       multiscatter_share, offset_origin, reflection_normal, to_world, warm_up_tables)
 
@@ -57,6 +57,8 @@ class LightTable:
 
     @staticmethod
     def build(lights):
+        """The table of lights (base.Light): each writes its own row and names its kind (Light.direct_row), and
+        hands over the tables beyond its row it needs (Light.direct_tables)."""
         kinds = np.zeros(len(lights), np.int64)
         rows = np.zeros((len(lights), ROW), np.float64)
         emissive = (np.zeros(1), np.zeros(1, np.int64), np.zeros(1, np.float32), np.zeros((3, 1), np.float32),
@@ -64,54 +66,12 @@ class LightTable:
         tables = None
         textures = None
         for i, light in enumerate(lights):
-            row = rows[i]
-            if isinstance(light, (Point, Spot)):
-                kinds[i] = SPOT if isinstance(light, Spot) else POINT
-                row[R_POSITION:R_POSITION + 3] = light.position[:, 0]
-                row[R_INTENSITY:R_INTENSITY + 3] = light.intensity[:, 0]
-                row[R_RADIUS] = light.radius
-                row[R_SOFT] = light.soft
-                if light.radiance is not None:
-                    row[R_RADIANCE:R_RADIANCE + 3] = light.radiance[:, 0]
-                if isinstance(light, Spot):
-                    row[R_FRAME:R_FRAME + 9] = light.local_from_world.reshape(9)
-                    cos_half = math.cos(0.5 * light.spot_size)
-                    row[R_COS_HALF] = cos_half
-                    row[R_SMOOTH] = (1.0 - cos_half) * light.spot_blend
-            elif isinstance(light, Sun):
-                kinds[i] = SUN
-                row[S_TOWARD:S_TOWARD + 3] = light.toward[:, 0]
-                row[S_COS_MAX] = light.cos_max
-                row[S_LI:S_LI + 3] = light.li[:, 0]
-                if light.has_shape:
-                    row[S_RADIANCE:S_RADIANCE + 3] = light.radiance[:, 0]
-            elif isinstance(light, Area):
-                kinds[i] = AREA
-                row[A_CENTER:A_CENTER + 3] = light.center[:, 0]
-                row[A_HALF_U:A_HALF_U + 3] = light.half_u[:, 0]
-                row[A_HALF_V:A_HALF_V + 3] = light.half_v[:, 0]
-                row[A_NORMAL:A_NORMAL + 3] = light.normal[:, 0]
-                row[A_ELLIPSE] = light.shape == "ELLIPSE"
-                row[A_AREA] = light.area
-                row[A_RADIANCE:A_RADIANCE + 3] = light.radiance[:, 0]
-                row[A_TAN_HALF] = -1.0 if light.tan_half is None else light.tan_half
-                row[A_SPREAD_NORM] = getattr(light, "spread_norm", 0.0)
-            elif isinstance(light, EmissiveTriangles):
-                kinds[i] = EMISSIVE
-                emissive = (np.ascontiguousarray(light.cdf, np.float64), np.ascontiguousarray(light.prims, np.int64),
-                            np.ascontiguousarray(light.inv_pdf, np.float32),
-                            np.ascontiguousarray(light.radiance, np.float32),
-                            np.ascontiguousarray(light.images, np.int64),
-                            np.ascontiguousarray(light.corners, np.float64))
-                if light.textured:
-                    textures = light.textures
-            elif isinstance(light, World):
-                kinds[i] = WORLD
-                row[:] = light.row
-                if light.tables is not None:
-                    tables = light.tables
-            else:
-                raise TypeError(f"no compiled sampling for lights of type {type(light).__name__}")
+            kinds[i] = light.direct_row(rows[i])
+            extra = light.direct_tables()
+            if extra is not None:
+                emissive = emissive if extra.emissive is None else extra.emissive
+                tables = tables if extra.environment is None else extra.environment
+                textures = textures if extra.textures is None else extra.textures
         if tables is None and textures is not None:
             # emission textures are read from the world's tables: the scene's images, without a world image
             empty = environment.no_tables()
@@ -290,8 +250,8 @@ def sample_light(kind, row, emissive, env, g, px, py, pz, nx, ny, nz, u0, u1, u2
 @compiled(inline="always")
 def light_seen(kind, row, ox, oy, oz, dx, dy, dz, tmax):
     """The radiance a ray from o along unit d sees of a light with a shape before tmax, or None-like zeros
-    (Light.visible: the round light's facing disk or sphere with its spot cone at o, the sun's disk for a
-    ray that leaves the scene, the area light's emitting side with its spread)."""
+    (the tests' light_reference.visible: the round light's facing disk or sphere with its spot cone at o, the
+    sun's disk for a ray that leaves the scene, the area light's emitting side with its spread)."""
     if kind == POINT or kind == SPOT:
         cx, cy, cz = row[R_POSITION] - ox, row[R_POSITION + 1] - oy, row[R_POSITION + 2] - oz
         along = _dot(cx, cy, cz, dx, dy, dz)

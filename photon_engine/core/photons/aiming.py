@@ -40,11 +40,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..lights import environment
 from ..rays import sampling
 from .importance import spread
 from .tracing import GLOBAL, MAX_PHOTON_BOUNCES, trace
-from ..lights.emitters import Photons, Point, Spot, Sun, World
+from ..lights.emission import Photons
 
 PILOT_PHOTONS = 1 << 16        # per light, for up to PILOT_LIGHTS lights; beyond, shared among them
 PILOT_LIGHTS = 4
@@ -138,13 +137,14 @@ class SkyAim:
         center, radius = light.scene_sphere
         self.center = np.asarray(center, np.float64)
         self.radius = float(radius)
-        if isinstance(light, Sun):
-            axis = -light.toward.astype(np.float64)
+        cone = light.travel_cone
+        if cone is not None:
+            axis = cone.axis.astype(np.float64)
             self.bands = None
             self.axes = axis / np.linalg.norm(axis)
             self.grid = GRID
-            self.solid = np.array([2.0 * np.pi * (1.0 - light.cos_max)]) if light.cos_max < 1.0 else np.ones(1)
-            cos_min = np.array([light.cos_max])
+            self.solid = np.array([cone.solid_angle])
+            cos_min = np.array([cone.cos_max])
         else:
             self.bands = (WORLD_BANDS, WORLD_SLICES)
             self.axes = _middles(*self.bands)
@@ -165,8 +165,9 @@ class SkyAim:
 
     @staticmethod
     def suits(light):
-        """Whether a light can be aimed this way: the world, or a sun whose cone is narrower than 120 degrees."""
-        return isinstance(light, World) or (isinstance(light, Sun) and light.cos_max >= 0.5)
+        """Whether a light can be aimed this way: one at infinity, from every direction (the world) or from a cone
+        narrower than 120 degrees (a sun)."""
+        return light.at_infinity and (light.travel_cone is None or light.travel_cone.cos_max >= 0.5)
 
     @property
     def cells(self):
@@ -186,30 +187,6 @@ class SkyAim:
         j = np.clip((r * self.grid).astype(np.int64), 0, self.grid - 1)
         return (k * self.grid + i) * self.grid + j, inside
 
-    def _own_directions(self, n, rng):
-        """Directions of travel (3, n) as the light draws them and L / pdf (3, n) per photon."""
-        light = self.light
-        if isinstance(light, Sun):
-            return light._directions(n, rng), np.broadcast_to(light.li.astype(np.float64), (3, n))
-        if light.tables is None:
-            d = sampling.uniform_sphere(rng.random(n), rng.random(n))
-            return d, np.broadcast_to(light.radiance.astype(np.float64) * 4.0 * np.pi, (3, n))
-        toward, p = np.empty((3, n)), np.empty(n)
-        environment.draw_many(light.row, light.tables, rng.random((2, n)), toward, p)
-        weight = np.where(p > 0.0, 1.0 / np.maximum(p, 1e-300), 0.0)
-        return -toward, light.radiance_from(toward) * weight
-
-    def _own_density(self, d):
-        """The light's own density per steradian of directions of travel d (3, n)."""
-        light = self.light
-        if isinstance(light, Sun):
-            return np.full(d.shape[1], 1.0 / self.solid[0])
-        if light.tables is None:
-            return np.full(d.shape[1], 1.0 / (4.0 * np.pi))
-        out = np.empty(d.shape[1])
-        environment.density_of(light.row, light.tables, np.ascontiguousarray(-d), out)
-        return out
-
     def emit(self, n, rng, learned=None, ids=False):
         """n photons, from the learned cells (Learned) in the mixture, or as the light emits without one;
         with ids, also each photon's cell (n,) int32."""
@@ -219,7 +196,7 @@ class SkyAim:
         x = np.empty((3, n))
         # the light's own photons: a direction, then a point on the disk the scene casts across it
         a = np.flatnonzero(own)
-        da, _ = self._own_directions(len(a), rng)
+        da = self.light.pilot_directions(len(a), rng)
         d[:, a] = da
         if len(a):
             xy = sampling.uniform_disk(rng.random(len(a)), rng.random(len(a))) * self.radius
@@ -232,7 +209,7 @@ class SkyAim:
             k, rest = cell // (self.grid * self.grid), cell % (self.grid * self.grid)
             i, j = rest // self.grid, rest % self.grid
             if self.bands is None:
-                d[:, c] = self._own_directions(len(c), rng)[0]
+                d[:, c] = self.light.pilot_directions(len(c), rng)
             else:
                 d[:, c] = _in_band(k, rng.random((2, len(c))), *self.bands)
             s = (i + rng.random(len(c))) / self.grid - 0.5
@@ -249,23 +226,17 @@ class SkyAim:
         rel = x_plane - self.center[:, None]
         across = rel - (rel * d).sum(axis=0) * d
         in_disk = (across * across).sum(axis=0) <= self.radius ** 2 * (1.0 + 1e-9)
-        density = eps * self._own_density(d) * np.where(in_disk, cos / (np.pi * self.radius ** 2), 0.0)
+        density = eps * self.light.direction_density(d) * np.where(in_disk, cos / (np.pi * self.radius ** 2), 0.0)
         if learned is not None:
             area = (2.0 * self.half[k] / self.grid) ** 2
             density = density + (1.0 - eps) * np.where(inside, learned.p[cell], 0.0) / (self.solid[k] * area)
-        radiance = self._radiance(d)
+        radiance = self.light.radiance_along(d)
         with np.errstate(divide="ignore", invalid="ignore"):
             power = np.where(density > 0.0, radiance * cos / (n * density), 0.0)
         back = (rel * d).sum(axis=0) + 1.01 * self.radius
         photons = Photons(np.array(x_plane - back * d, np.float32), np.array(d, np.float32),
                           np.array(power, np.float32))
         return (photons, cell.astype(np.int32)) if ids else photons
-
-    def _radiance(self, d):
-        light = self.light
-        if isinstance(light, Sun):
-            return np.broadcast_to(light.li.astype(np.float64) / self.solid[0], d.shape)
-        return light.radiance_from(-d)
 
     def acc_shape(self):
         return (self.axes.shape[1], self.grid, self.grid)
@@ -281,11 +252,9 @@ class PointAim:
 
     @staticmethod
     def suits(light):
-        """A point light, or a spot whose frame is a rotation (a spot scaled unevenly has a stretched cone)."""
-        if isinstance(light, Spot):
-            m = light.local_from_world.astype(np.float64)
-            return bool(np.allclose(m @ m.T, np.eye(3), atol=1e-4))
-        return isinstance(light, Point)
+        """A small light whose photons leave in directions it can be aimed by (a point light, or a spot whose
+        cone is round)."""
+        return light.aimed_by_direction
 
     @property
     def cells(self):
@@ -294,59 +263,27 @@ class PointAim:
     def acc_shape(self):
         return self.bands
 
-    def _solid(self):
-        """The solid angle a spot's cone weighs (Spot.power / its intensity)."""
-        cos_half = np.cos(0.5 * self.light.spot_size)
-        return 2.0 * np.pi * (1.0 - cos_half - 0.5 * (1.0 - cos_half) * self.light.spot_blend)
-
-    def _profile(self, d):
-        """The light's intensity factor (n,) along directions d (3, n): the spot's cone, else 1."""
-        light = self.light
-        if isinstance(light, Spot):
-            return light.cone(np.array(d, np.float32) + light.position).astype(np.float64)
-        return np.ones(d.shape[1])
-
-    def _own(self, n, rng):
-        """Directions (3, n) as the light emits them and their density per steradian."""
-        light = self.light
-        if isinstance(light, Spot):
-            d = light.emit(n, rng).directions.astype(np.float64)
-            return d, self._profile(d) / self._solid()
-        return sampling.uniform_sphere(rng.random(n), rng.random(n)), np.full(n, 1.0 / (4.0 * np.pi))
-
     def emit(self, n, rng, learned=None, ids=False):
         light = self.light
         eps = 1.0 if learned is None else DEFENSIVE
         own = rng.random(n) < eps
         d = np.empty((3, n))
         a = np.flatnonzero(own)
-        d[:, a] = self._own(len(a), rng)[0]
+        d[:, a] = light.pilot_directions(len(a), rng)
         c = np.flatnonzero(~own)
         if len(c):
             d[:, c] = _in_band(_pick(learned.p, rng.random(len(c))), rng.random((2, len(c))), *self.bands)
         cell = _bands(d, *self.bands)
-        profile = self._profile(d)
-        if isinstance(light, Spot):
-            own_density = profile / self._solid()
-        else:
-            own_density = np.full(n, 1.0 / (4.0 * np.pi))
-        density = eps * own_density
+        profile = light.profile(d)
+        density = eps * light.direction_density(d)
         if learned is not None:
             density = density + (1.0 - eps) * learned.p[cell] * (self.cells / (4.0 * np.pi))
         intensity = light.intensity.astype(np.float64)
-        origins = np.broadcast_to(light.position.astype(np.float64), (3, n))
         with np.errstate(divide="ignore", invalid="ignore"):
             weight = np.where(density > 0.0, profile / (n * density), 0.0)
-        if isinstance(light, Point) and light.radius > 0.0:
-            # from the light's surface (radiance I / (pi r^2), cosine directions): a point drawn uniformly on
-            # the half of the sphere facing the photon's way (density 1 / (2 pi r^2)) carries 2 cos times
-            # what one from the centre would, since that half's projected area is pi r^2
-            normal = sampling.uniform_sphere(rng.random(n), rng.random(n))
-            normal = np.where((normal * d).sum(axis=0) < 0.0, -normal, normal)
-            origins = light.position.astype(np.float64) + light.radius * normal
-            weight = weight * 2.0 * (normal * d).sum(axis=0)
+        origins, factor = light.photon_origins(d, rng)
         photons = Photons(np.array(origins, np.float32), np.array(d, np.float32),
-                          np.array(intensity * weight, np.float32))
+                          np.array(intensity * (weight * factor), np.float32))
         return (photons, cell.astype(np.int32)) if ids else photons
 
 

@@ -20,7 +20,8 @@ import numpy as np
 
 from ..rays import sampling
 from ..kernels import native, timing
-from ..lights.emitters import Targets, allocate, scene_sphere
+from ..lights.build import scene_sphere
+from ..lights.emission import Targets, allocate
 from ..kernels.threads import run_batches
 from ..rays.geometry import FAR, OFFSET_SCALE, Hits
 from ..maps.irradiance import IrradianceCache
@@ -308,7 +309,7 @@ def _past_the_emitter(geometry, o, d, hits):
     Such a hit is the surface the light lies on: an area light flush with the
     ceiling, a lamp on a wall, an emissive triangle itself. Stored there, the
     photons would pile up at the light (an estimate without bound); the light
-    sampling of the camera pass likewise ignores them (lights._stop_short).
+    sampling of the camera pass likewise ignores them (direct._stop_short).
     """
     hit = np.flatnonzero(hits.hit)
     if len(hit) == 0:

@@ -24,7 +24,7 @@ from ..surfaces.shading import GATHER_SPECULAR_DEPTH
 from ..kernels import timing, warm_up
 from ..rays.camera import RayGenerator
 from ..rays.geometry import FAR, Geometry, Surface
-from ..lights.emitters import World, build_lights
+from ..lights.build import build_lights
 from ..surfaces import materials
 from ..kernels import threads
 from ..kernels.threads import run_batches
@@ -332,8 +332,8 @@ class Context:
 
     @property
     def world(self):
-        """The world's light (lights.World), or None for a black world."""
-        return next((light for light in self.lights if isinstance(light, World)), None)
+        """The light rays that leave the scene see (the world: Light.background), or None for a black world."""
+        return next((light for light in self.lights if light.background), None)
 
 
 

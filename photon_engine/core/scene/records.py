@@ -16,7 +16,7 @@ from .textures import Textures
 
 __all__ = ["SceneError", "SettingsError", "Materials", "TEXTURE_DIFFUSE", "TEXTURE_SPECULAR",
            "TEXTURE_TRANSMISSION", "IDENTITY_UV_MAP", "default_material", "PointLight", "SpotLight", "SunLight",
-           "AreaLight", "LIGHT_TYPES", "Environment", "Camera", "Settings", "MAX_GATHER", "Scene", "empty_scene",
+           "AreaLight", "LightRecord", "LIGHT_TYPES", "Environment", "Camera", "Settings", "MAX_GATHER", "Scene", "empty_scene",
            "DEGENERATE_AREA_RATIO", "validate", "SceneBuilder", "shifted", "Textures"]
 
 
@@ -199,10 +199,49 @@ def default_material(name="Default"):
 
 # --- lights ----------------------------------------------------------------------
 # Power and strength are Blender's (colour x energy x 2^exposure already applied);
-# core/lights.py turns them into intensity and radiance.
+# each light type's module in core/lights/ turns them into intensity and radiance.
+
+def _zero(axis, vector):
+    """A light's warning when its `axis` vector is zero, else None."""
+    if np.linalg.norm(np.asarray(vector, dtype=np.float64)) > 0.0:
+        return None
+    return f"its {axis} is the zero vector (an object scaled to nothing?)"
+
+
+class LightRecord:
+    """What validation and rebasing ask of every light record (a light type's record subclasses it; its
+    runtime light registers for it in core/lights/)."""
+
+    @property
+    def emitted(self):
+        """(3,) what the light emits: its power [W] (a sun's irradiance)."""
+        return self.power
+
+    def problem(self):
+        """Why the light cannot be rendered (the warning's words), or None."""
+        return None
+
+    def repaired(self):
+        """The record with what can be mended mended (a negative radius made 0)."""
+        return self
+
+    def moved(self, origin):
+        """The record moved by -origin (3,) float64; directions are unchanged."""
+        return self
+
+
+class _RoundRecord(LightRecord):
+    """A point or spot light's record: a position and a radius."""
+
+    def repaired(self):
+        return replace(self, radius=0.0) if self.radius < 0.0 else self
+
+    def moved(self, origin):
+        return replace(self, position=np.asarray(self.position, np.float64) - origin)
+
 
 @dataclass(frozen=True)
-class PointLight:
+class PointLight(_RoundRecord):
     name: str
     position: np.ndarray   # (3,)
     power: np.ndarray      # (3,) W
@@ -212,7 +251,7 @@ class PointLight:
 
 
 @dataclass(frozen=True)
-class SpotLight:
+class SpotLight(_RoundRecord):
     name: str
     position: np.ndarray   # (3,)
     power: np.ndarray      # (3,) W, the power the light would have without its cone
@@ -227,18 +266,37 @@ class SpotLight:
     # cone around `direction`.
     local_from_world: np.ndarray = None
 
+    def problem(self):
+        zero = _zero("direction", self.direction)
+        if zero:
+            return zero
+        if self.local_from_world is not None:
+            m = np.asarray(self.local_from_world, dtype=np.float64)
+            if not (np.linalg.svd(m, compute_uv=False).min() > 1e-12 * np.abs(m).max()):
+                return "the spot's transform is flat (scaled to nothing along an axis)"
+        if not self.spot_size > 0.0:
+            return "spot cone of zero angle"
+        return None
+
 
 @dataclass(frozen=True)
-class SunLight:
+class SunLight(LightRecord):
     name: str
     direction: np.ndarray   # (3,) unit, the way the light travels (the object's -Z)
     irradiance: np.ndarray  # (3,) W/m^2 on a surface facing the sun
     angle: float = 0.0      # angular diameter [rad]
     camera_visible: bool = False  # its disc seen by camera rays too (a Sky Texture's sun), not only in mirrors
 
+    @property
+    def emitted(self):
+        return self.irradiance
+
+    def problem(self):
+        return _zero("direction", self.direction)
+
 
 @dataclass(frozen=True)
-class AreaLight:
+class AreaLight(LightRecord):
     name: str
     center: np.ndarray   # (3,)
     half_u: np.ndarray   # (3,) half the extent along the light's local X
@@ -253,6 +311,14 @@ class AreaLight:
     def area(self):
         cross = np.linalg.norm(np.cross(self.half_u, self.half_v))
         return float(4.0 * cross if self.shape == "RECTANGLE" else np.pi * cross)
+
+    def problem(self):
+        if not self.area > 0.0:
+            return "area light of zero size"
+        return _zero("normal", self.normal)
+
+    def moved(self, origin):
+        return replace(self, center=np.asarray(self.center, np.float64) - origin)
 
 
 LIGHT_TYPES = (PointLight, SpotLight, SunLight, AreaLight)
@@ -289,6 +355,12 @@ class Camera:
     blades: int = 0
     blade_rotation: float = 0.0
     aperture_ratio: float = 1.0
+
+    def moved(self, origin):
+        """The camera moved by -origin (3,) float64."""
+        m = np.array(self.to_world, dtype=np.float64)
+        m[:3, 3] -= origin
+        return replace(self, to_world=m)
 
 
 # --- settings --------------------------------------------------------------------
@@ -794,33 +866,18 @@ def _validate_lights(lights, warnings):
         if not all(np.all(np.isfinite(v)) for v in values):
             warnings.append(f"Light '{light.name}': position, direction, size or power is not finite; skipped")
             continue
-        emitted = light.irradiance if isinstance(light, SunLight) else light.power
-        if np.any(np.asarray(emitted) < 0.0):
+        emitted = np.asarray(light.emitted)
+        if np.any(emitted < 0.0):
             warnings.append(f"Light '{light.name}': negative power; skipped")
             continue
-        if not np.any(np.asarray(emitted) > 0.0):
+        if not np.any(emitted > 0.0):
             warnings.append(f"Light '{light.name}': zero power; skipped")
             continue
-        if isinstance(light, AreaLight) and not light.area > 0.0:
-            warnings.append(f"Light '{light.name}': area light of zero size; skipped")
+        problem = light.problem()
+        if problem:
+            warnings.append(f"Light '{light.name}': {problem}; skipped")
             continue
-        axis = {SunLight: "direction", SpotLight: "direction", AreaLight: "normal"}.get(type(light))
-        if axis and not np.linalg.norm(np.asarray(getattr(light, axis), dtype=np.float64)) > 0.0:
-            warnings.append(f"Light '{light.name}': its {axis} is the zero vector (an object scaled to nothing?); "
-                            "skipped")
-            continue
-        if isinstance(light, SpotLight) and light.local_from_world is not None:
-            m = np.asarray(light.local_from_world, dtype=np.float64)
-            if not (np.linalg.svd(m, compute_uv=False).min() > 1e-12 * np.abs(m).max()):
-                warnings.append(f"Light '{light.name}': the spot's transform is flat (scaled to nothing along "
-                                "an axis); skipped")
-                continue
-        if isinstance(light, (PointLight, SpotLight)) and light.radius < 0.0:
-            light = replace(light, radius=0.0)
-        if isinstance(light, SpotLight) and not light.spot_size > 0.0:
-            warnings.append(f"Light '{light.name}': spot cone of zero angle; skipped")
-            continue
-        yield light
+        yield light.repaired()
 
 
 def _name(names, index):
@@ -962,17 +1019,8 @@ def _validate_lens(cam, warnings):
 
 
 def shifted(record, origin):
-    """A light or camera record moved by -origin (directions are unchanged)."""
-    origin = np.asarray(origin, dtype=np.float64)
-    if isinstance(record, (PointLight, SpotLight)):
-        return replace(record, position=np.asarray(record.position, np.float64) - origin)
-    if isinstance(record, AreaLight):
-        return replace(record, center=np.asarray(record.center, np.float64) - origin)
-    if isinstance(record, Camera):
-        m = np.array(record.to_world, dtype=np.float64)
-        m[:3, 3] -= origin
-        return replace(record, to_world=m)
-    return record
+    """A light or camera record moved by -origin (directions are unchanged); None stays None."""
+    return None if record is None else record.moved(np.asarray(origin, dtype=np.float64))
 
 
 def _flat_normals(positions, triangles):
