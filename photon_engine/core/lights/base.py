@@ -16,15 +16,17 @@ emissive.py, world.py):
 and has these properties: `name`; `has_shape` (a ray can meet it: the compiled light_seen answers what the
 ray sees), `camera_visible` (the camera sees it), `background` (rays that leave the scene see its
 `radiance_from(directions)`: the world). Photon aiming (photons/aiming.py) asks further, with defaults here
-for lights it does not aim: `at_infinity`, `travel_cone`, `aimed_by_direction`, `pilot_directions`,
-`direction_density`, `radiance_along`, `profile`, `photon_origins`.
+for lights it does not aim: `at_infinity` (then `scene_sphere`, `travel_cone`, `radiance_along`),
+`aimed_by_direction` (then `intensity`, `profile`, `photon_origins`), and of both `pilot_directions` and
+`direction_density`.
 
 Direct light is sampled, and what rays see of a light is judged, in compiled code (lights/direct.py) that
 dispatches on the light's kind and reads its row: a new light type whose sampling is one of the existing
 kinds' (a point light in other units, a disk built from the area kind) needs only its own module, which
-subclasses Light, writes that kind's row and registers itself for its record type (`register`); one with a
-sampling of its own needs a compiled sampler for a new kind in direct.py (sample_light, light_seen and
-their dispatch). Its numpy statement, the brute-force reference the compiled code is tested against,
+subclasses Light, writes that kind's row and registers itself (`register`) for its record type (a
+scene.records.LightRecord, which validates and moves itself), and is imported where the scene's lights are
+built (build.py; tests/core/test_light_types.py shows one). A light with a sampling of its own needs a
+compiled sampler for a new kind in direct.py (sample_light, light_seen and their dispatch). Its numpy statement, the brute-force reference the compiled code is tested against,
 lives in tests/core/light_reference.py.
 
 Units follow Blender and Cycles, so that a scene is as bright in both; each type's module says its own.
@@ -87,6 +89,7 @@ class Light:
     background = False
     at_infinity = False
     aimed_by_direction = False
+    intensity = None        # (3, 1) [W/sr]: a small light's radiant intensity (aimed_by_direction)
 
     def preprocess(self, scene_sphere):
         """Nothing to do by default: only lights at infinity need the scene's size."""
