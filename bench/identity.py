@@ -83,12 +83,15 @@ def main():
 
     if args.compare:
         before, after = (json.load(open(path)) for path in args.compare)
-        differ = [(key, channel) for key in sorted(set(before) | set(after))
-                  for channel in sorted(set(before.get(key, {})) | set(after.get(key, {})))
-                  if before.get(key, {}).get(channel) != after.get(key, {}).get(channel)]
+        for key in sorted(set(before) ^ set(after)):     # a sample added or removed since: nothing to compare
+            print(f"only in {'the first' if key in before else 'the second'}: {key}")
+        common = sorted(set(before) & set(after))
+        differ = [(key, channel) for key in common
+                  for channel in sorted(set(before[key]) | set(after[key]))
+                  if before[key].get(channel) != after[key].get(channel)]
         for key, channel in differ:
             print(f"differs: {key} {channel}")
-        print(f"{len(differ)} of {sum(len(v) for v in after.values())} channels differ")
+        print(f"{len(differ)} of {sum(len(after[key]) for key in common)} channels differ")
         return 1 if differ else 0
 
     if args.child:
