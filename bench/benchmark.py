@@ -164,7 +164,7 @@ class CoreStats:
         kwargs.pop("map_cache", None)
         kwargs.pop("map_directory", None)
         out = self._render(*args, **kwargs)
-        self.last = out.stats
+        self.last = out.stats.as_dict()
         return out
 
 

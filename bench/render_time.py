@@ -48,7 +48,7 @@ def main():
         depsgraph = bpy.context.evaluated_depsgraph_get()
         core_scene, _ = export.scene_from_depsgraph(depsgraph)
         out = core.render(core_scene, properties.to_settings(scene))
-        s = out.stats
+        s = out.stats.as_dict()   # the figures by name
         share = s["seconds_embree"] / (s["seconds_total"] * s["threads"])
         print(f"run {run + 1}: {wall:.2f} s in Blender (export, render, passes); core render {s['seconds_total']:.2f} s "
               f"= photons {s.get('seconds_photons', 0.0):.2f} s (of which precomputed irradiance "

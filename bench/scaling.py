@@ -101,7 +101,7 @@ def measure(scene_path, size, photons, samples, gather):
     out = core.render(scene, settings)
     wall = time.perf_counter() - start
     peak = monitor.stop()
-    s = out.stats
+    s = out.stats.as_dict()   # the figures by name
     images = sum(image.nbytes for image in out.passes.values())
     return {"size": size, "pixels": size * size, "photons": photons, "samples": samples, "gather": gather,
             "wall": wall, "tracing": s.get("global_seconds", 0.0),

@@ -146,12 +146,12 @@ def render_frame(engine, depsgraph):
         for line in out.log:
             log(line)
         write_passes(result, out.passes)
-        stats.update(out.stats)
-        passes = (f"{stats['passes']} passes, " if stats["passes"] > 1 else "") + \
-            ("cancelled, kept " if stats["cancelled"] else "")
-        summary = (f"{stats['width']} x {stats['height']}, {passes}{stats['samples_per_pixel']} samples: "
-                   f"{stats['seconds_total']:.2f} s render ({stats['seconds_embree']:.2f} s in Embree, "
-                   f"{stats['rays']:,} rays), {stats['seconds_export']:.2f} s export")
+        # the Last Render panel, the command line and the benchmarks read the figures by name
+        stats.update(out.stats.as_dict())
+        s = out.stats
+        passes = (f"{s.passes} passes, " if s.passes > 1 else "") + ("cancelled, kept " if s.cancelled else "")
+        summary = (f"{s.width} x {s.height}, {passes}{s.samples_per_pixel} samples: {s.seconds_total:.2f} s render "
+                   f"({s.seconds_embree:.2f} s in Embree, {s.rays:,} rays), {stats['seconds_export']:.2f} s export")
         engine.update_stats("", summary)
         log(summary)
         record.update(summary=summary, stats=stats)

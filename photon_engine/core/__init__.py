@@ -7,8 +7,8 @@ light module of the core (rendering.film, scene) loads neither numba nor Embree.
 import importlib
 
 _EXPORTS = {
-    "render": "rendering.integrator", "RenderResult": "rendering.integrator", "Cancelled": "rendering.integrator",
-    "prepare_kernels": "rendering.integrator",
+    "render": "rendering.driver", "prepare_kernels": "rendering.driver",
+    "RenderResult": "rendering.result", "Cancelled": "rendering.result",
     **{name: "scene.records" for name in ("Scene", "Settings", "Camera", "Materials", "PointLight", "SpotLight", "SunLight",
                                   "AreaLight", "Environment", "SceneBuilder", "SceneError", "SettingsError", "default_material",
                                   "empty_scene", "validate")},

@@ -148,7 +148,7 @@ def test_the_zip_holds_the_engine_and_this_platforms_wheels_for_each_python_and_
     import zipfile
     names = zipfile.ZipFile(extension_zip).namelist()
     assert "__init__.py" in names and "blender_manifest.toml" in names
-    assert "photon_engine/blender/engine.py" in names and "photon_engine/core/integrator.py" in names
+    assert "photon_engine/blender/engine.py" in names and "photon_engine/core/rendering/driver.py" in names
     wheels = sorted(tuple(n.split("/")[1].split("-")[i] for i in (0, 1, 2))
                     for n in names if n.startswith("wheels/"))
     expected = sorted((name.lower(), version, "cp" + python.replace(".", ""))

@@ -78,7 +78,7 @@ def test_lights_with_zero_or_nan_power_are_skipped_by_name():
     out = render(plane_scene(lights), Settings(samples=1))
     assert any("'Dark'" in w and "zero power" in w for w in out.warnings)
     assert any("'Broken Lamp'" in w for w in out.warnings)
-    assert out.stats["lights"] == 1
+    assert out.stats.lights == 1
 
 
 @pytest.mark.parametrize("field, value, words", [

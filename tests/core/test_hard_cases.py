@@ -230,7 +230,7 @@ def test_light_inside_a_closed_mesh_stays_inside(height):
                         np.array([0.0, 0.2, 0.0]), np.array([0.0, 0.0, -1.0]), np.full(3, 50.0))]
     out = render(b.build(camera=top_view(), lights=lights, rebase=False), replace(FAST, global_photons=50_000))
     assert_finite(out)
-    assert out.stats["global_stored"] > 100_000   # the photons were traced, inside
+    assert out.stats.maps.global_map.stored > 100_000   # the photons were traced, inside
     for name, image in light_passes(out).items():
         assert np.all(image == 0.0), name
 
@@ -267,7 +267,7 @@ def test_a_closed_room_on_sunlit_ground_is_black_inside(where_seen):
     out = render(b.build(camera=camera, lights=[SunLight("Sun", np.array([0.3, 0.5, -0.8]), np.full(3, 5.0))]),
                  replace(FAST, global_photons=200_000, importance=where_seen))
     assert_finite(out)
-    assert out.stats["global_stored"] > (5_000 if where_seen else 100_000)
+    assert out.stats.maps.global_map.stored > (5_000 if where_seen else 100_000)
     for name, image in light_passes(out).items():
         assert np.all(image == 0.0), name
 
@@ -327,7 +327,7 @@ def test_lights_of_zero_size_or_power_are_skipped_by_name():
     for light, words in zip(odd, ("zero size", "zero angle", "zero power", "zero power", "zero vector", "zero vector",
                                   "zero vector", "flat")):
         assert any(f"'{light.name}'" in w and words in w for w in out.warnings), (light.name, out.warnings)
-    assert out.stats["lights"] == 1
+    assert out.stats.lights == 1
     for name, image in light_passes(out).items():
         np.testing.assert_array_equal(image, light_passes(alone)[name], err_msg=name)
     # a point light of zero radius is a point, not a zero-size emitter
@@ -384,7 +384,7 @@ def test_a_camera_inside_a_closed_box_lit_from_outside_sees_black(height, where_
     out = render(b.build(camera=camera, lights=[PointLight("Lamp", np.array([2.0, -2.0, 3.0]), np.full(3, 300.0))],
                          world=(0.0, 0.0, 0.0), rebase=False), replace(FAST, importance=where_seen))
     assert_finite(out)
-    assert out.stats["global_stored"] > (100 if where_seen else 1000)    # the outside is lit
+    assert out.stats.maps.global_map.stored > (100 if where_seen else 1000)    # the outside is lit
     for name, image in light_passes(out).items():
         assert np.all(image == 0.0), name
     assert np.all(out.passes["Albedo"] > 0.0)   # it sees the box's inside
@@ -540,8 +540,8 @@ def test_ten_million_photons_take_memory_for_the_stored_ones_only():
     render(scene, replace(settings, global_photons=100_000))     # first-call allocations out of the way
     out, peak = traced_peak(scene, settings)
     assert_finite(out)
-    assert out.stats["global_emitted"] == 10_000_000
-    stored, map_bytes = out.stats["global_stored"], out.stats["global_bytes"]
+    assert out.stats.maps.global_map.emitted == 10_000_000
+    stored, map_bytes = out.stats.maps.global_map.stored, out.stats.maps.global_map.bytes
     assert 400_000 < stored < 1_000_000 and map_bytes <= 35 * stored
     # measured: 110 MiB peak for 641,000 photons stored (21 MiB of map), 197 MiB before the batches were
     # compacted and the irradiance cache built in chunks; the batches in flight take 20 MB

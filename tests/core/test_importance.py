@@ -6,10 +6,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from photon_engine.core import Camera, Settings, render
+from photon_engine.core import Camera, Settings, prepare_kernels, render
 from photon_engine.core.photons import aiming
 from photon_engine.core.photons import importance
-from photon_engine.core.rendering import integrator
+from photon_engine.core.rendering.seen import where_seen
 from photon_engine.core.photons import tracing as photons
 from photon_engine.core.rays.camera import look_at
 from photon_engine.core.rays.geometry import Geometry
@@ -28,7 +28,7 @@ def _prepared(scene):
 
 @pytest.fixture(scope="module")
 def room():
-    integrator.prepare_kernels()
+    prepare_kernels()
     return _prepared(window_room(64, 64))
 
 
@@ -81,13 +81,14 @@ def test_four_fifths_of_the_window_rooms_photons_are_stored_on_surfaces_seen_or_
     shares = {}
     for on in (True, False):
         focus = aiming.focus(scene, geometry, lights, settings, marks) if on else None
-        maps, stats, notes = photons.trace_maps(scene, geometry, lights, settings, focus=focus)
-        shares[on] = _share_on_seen_surfaces(maps.global_map, seen_points, seen_normals, marks.cell, marks.lo,
+        traced = photons.trace_maps(scene, geometry, lights, settings, focus=focus)
+        shares[on] = _share_on_seen_surfaces(traced.maps.global_map, seen_points, seen_normals, marks.cell, marks.lo,
                                              marks.shape)
         if on:
-            assert stats["global_stored_seen"] >= 0.8 * stats["global_stored"]
-            assert stats["global_emitted"] == 60_000
-            assert "where seen" in notes[0]
+            stats = traced.stats.global_map
+            assert stats.seen >= 0.8 * stats.stored
+            assert stats.emitted == 60_000
+            assert "where seen" in traced.notes[0]
     # measured: 0.90 with the importance, 0.22 without (the sun's photons then land on the roof, the walls'
     # outsides and the ground far from the window)
     assert shares[True] >= 0.8
@@ -141,10 +142,10 @@ def test_an_animations_frames_share_one_set_of_maps_and_a_still_reads_as_bright(
     cache = MapCache()
     frame_a = render(replace(base, views=(a, b)), settings, map_cache=cache)
     frame_b = render(replace(base, camera=b, views=(a, b)), settings, map_cache=cache)
-    assert frame_a.stats["maps_source"] == "traced"
-    assert frame_b.stats["maps_source"] == "memory"
+    assert frame_a.stats.maps_source == "traced"
+    assert frame_b.stats.maps_source == "memory"
     still = render(base, settings, map_cache=cache)
-    assert still.stats["maps_source"] == "traced"       # another importance: other maps
+    assert still.stats.maps_source == "traced"       # another importance: other maps
     for name in ("Indirect", "Combined"):
         x = frame_a.passes[name][..., :3].mean()
         y = still.passes[name][..., :3].mean()
@@ -241,10 +242,9 @@ def test_a_first_look_of_a_few_camera_paths_is_the_importance_where_every_light_
     map is traced (it is stored only where seen, whatever the lights), or when the global map is not."""
     def paths(prepared, settings=Settings()):
         scene, geometry, lights = prepared
-        stats = {}
-        marks, checked = integrator._marks(scene, geometry, lights, settings, stats)
-        assert stats["seconds_importance"] > 0.0
-        return marks.paths, checked
+        seen = where_seen(scene, geometry, lights, settings)
+        assert seen.seconds_importance > 0.0
+        return seen.importance.paths, seen.checked
     full = importance.path_count([room[0].camera])
     assert full > importance.FIRST_PATHS
     first, checked = paths(_lamp_in_a_ball())
@@ -259,5 +259,5 @@ def test_a_first_look_of_a_few_camera_paths_is_the_importance_where_every_light_
     # the first look's render: every photon of the lamp stored, untested, and the log says how it was marked
     scene, geometry, lights = _lamp_in_a_ball()
     out = render(scene, Settings(global_photons=20_000, samples=1))
-    assert out.stats["global_stored"] == out.stats["global_landed"] == out.stats["global_stored_seen"]
+    assert out.stats.maps.global_map.stored == out.stats.maps.global_map.landed == out.stats.maps.global_map.seen
     assert any(line.startswith(f"importance: {importance.FIRST_PATHS:,} camera paths") for line in out.log)

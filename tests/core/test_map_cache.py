@@ -60,16 +60,16 @@ def test_the_key_ignores_the_camera_and_camera_settings_but_nothing_the_maps_dep
 def test_a_camera_move_reuses_the_maps_and_renders_what_fresh_maps_give():
     cache = MapCache()
     first = render(glass_scene(), SETTINGS, map_cache=cache)
-    assert first.stats["maps_source"] == "traced"
+    assert first.stats.maps_source == "traced"
     moved = glass_scene(eye=(3.0, -3.0, 2.0))
     second = render(moved, SETTINGS, map_cache=cache)
-    assert second.stats["maps_source"] == "memory"
+    assert second.stats.maps_source == "memory"
     assert images_equal(second, render(moved, SETTINGS))
     # maps kept between renders do not hold on to a render's Embree scene
-    maps = cache.get(first.stats["maps_key"])[0]
+    maps = cache.get(first.stats.maps_key)[0]
     assert maps.irradiance.occluder is None and maps.irradiance.walled is not None
     # camera-side settings do not touch the maps either
-    assert render(moved, replace(SETTINGS, samples=3), map_cache=cache).stats["maps_source"] == "memory"
+    assert render(moved, replace(SETTINGS, samples=3), map_cache=cache).stats.maps_source == "memory"
 
 
 @pytest.mark.parametrize("change", ["light", "material", "photons"])
@@ -84,20 +84,20 @@ def test_a_change_to_what_the_maps_depend_on_traces_them_again(change):
     else:
         settings = replace(SETTINGS, global_photons=25_000)
     again = render(scene, settings, map_cache=cache)
-    assert again.stats["maps_source"] == "traced"
+    assert again.stats.maps_source == "traced"
     assert images_equal(again, render(scene, settings))
 
 
 def test_maps_saved_to_a_file_are_read_by_another_renderer_and_give_the_same_image(tmp_path):
     scene = glass_scene()
     first = render(scene, SETTINGS, map_cache=MapCache(), map_directory=str(tmp_path))
-    path = file_for(str(tmp_path), first.stats["maps_key"])
+    path = file_for(str(tmp_path), first.stats.maps_key)
     assert os.path.isfile(path)
-    assert first.stats["caustic_stored"] > 0 and first.stats["global_stored"] > 0
+    assert first.stats.maps.caustic_map.stored > 0 and first.stats.maps.global_map.stored > 0
     # a fresh cache stands for another process or another machine of a farm
     second = render(glass_scene(eye=(3.0, -3.0, 2.0)), SETTINGS, map_cache=MapCache(), map_directory=str(tmp_path))
-    assert second.stats["maps_source"] == "file"
-    assert second.stats["global_stored"] == first.stats["global_stored"]
+    assert second.stats.maps_source == "file"
+    assert second.stats.maps.global_map.stored == first.stats.maps.global_map.stored
     assert images_equal(second, render(glass_scene(eye=(3.0, -3.0, 2.0)), SETTINGS))
 
 
@@ -106,17 +106,17 @@ def test_a_stale_or_broken_file_is_never_used(tmp_path):
     old = render(glass_scene(), SETTINGS, map_cache=MapCache(), map_directory=directory)
     moved_light = glass_scene(light_at=(0.0, 0.5, 4.0))
     new_key = maps_key(validate(moved_light)[0], SETTINGS)   # the key of the scene as rendered
-    assert render(moved_light, SETTINGS, map_cache=MapCache()).stats["maps_key"] == new_key
+    assert render(moved_light, SETTINGS, map_cache=MapCache()).stats.maps_key == new_key
     # the old maps under the new key's name: the key inside the file is checked, not the name
-    shutil.copy(file_for(directory, old.stats["maps_key"]), file_for(directory, new_key))
+    shutil.copy(file_for(directory, old.stats.maps_key), file_for(directory, new_key))
     result = render(moved_light, SETTINGS, map_cache=MapCache(), map_directory=directory)
-    assert result.stats["maps_source"] == "traced"
+    assert result.stats.maps_source == "traced"
     assert images_equal(result, render(moved_light, SETTINGS))
     # a truncated file: a warning, and the maps are traced again
     with open(file_for(directory, new_key), "r+b") as f:
         f.truncate(100)
     broken = render(moved_light, SETTINGS, map_cache=MapCache(), map_directory=directory)
-    assert broken.stats["maps_source"] == "traced"
+    assert broken.stats.maps_source == "traced"
     assert any("cannot be read" in w for w in broken.warnings)
     assert images_equal(broken, result)
 
@@ -130,7 +130,7 @@ def test_a_directory_that_cannot_be_written_warns_and_the_render_goes_on(tmp_pat
     assert np.all(np.isfinite(result.passes["Combined"]))
     # maps found in memory that cannot be saved either: the same warning, and no tracing again
     again = render(glass_scene(), SETTINGS, map_cache=cache, map_directory=str(blocker / "maps"))
-    assert again.stats["maps_source"] == "memory"
+    assert again.stats.maps_source == "memory"
     assert any("could not be saved" in w for w in again.warnings)
 
 
@@ -140,24 +140,24 @@ def test_the_memory_cache_keeps_the_newest_maps_within_its_budget():
     for scene in scenes:
         render(scene, SETTINGS, map_cache=cache)
     assert len(cache) == 2
-    assert render(scenes[0], SETTINGS, map_cache=cache).stats["maps_source"] == "traced"   # the oldest went
-    assert render(scenes[2], SETTINGS, map_cache=cache).stats["maps_source"] == "memory"
+    assert render(scenes[0], SETTINGS, map_cache=cache).stats.maps_source == "traced"   # the oldest went
+    assert render(scenes[2], SETTINGS, map_cache=cache).stats.maps_source == "memory"
     tight = MapCache(entries=5, budget=1)    # room for one set only: the newest stays
     for scene in scenes[:2]:
         render(scene, SETTINGS, map_cache=tight)
     assert len(tight) == 1
-    assert render(scenes[1], SETTINGS, map_cache=tight).stats["maps_source"] == "memory"
+    assert render(scenes[1], SETTINGS, map_cache=tight).stats.maps_source == "memory"
 
 
 def test_maps_in_memory_are_saved_once_saving_is_switched_on_and_files_load_ready(tmp_path):
     cache = MapCache()
     first = render(glass_scene(), SETTINGS, map_cache=cache)
     again = render(glass_scene(), SETTINGS, map_cache=cache, map_directory=str(tmp_path))
-    assert again.stats["maps_source"] == "memory"
-    path = file_for(str(tmp_path), first.stats["maps_key"])
+    assert again.stats.maps_source == "memory"
+    path = file_for(str(tmp_path), first.stats.maps_key)
     assert os.path.isfile(path)
     assert os.stat(path).st_mode & 0o044 == 0o044       # other users (farm machines) can read it
-    maps, _, _, source = MapCache().get(first.stats["maps_key"], str(tmp_path))
+    maps, _, _, source = MapCache().get(first.stats.maps_key, str(tmp_path))
     assert source == "file"
     # the maps come back with their kd-trees, over their own photons
     for m in (maps.global_map, maps.caustic_map):
@@ -168,7 +168,7 @@ def test_maps_without_final_gathering_survive_a_file(tmp_path):
     settings = replace(SETTINGS, final_gather_rays=0)
     first = render(glass_scene(), settings, map_cache=MapCache(), map_directory=str(tmp_path))
     second = render(glass_scene(), settings, map_cache=MapCache(), map_directory=str(tmp_path))
-    assert second.stats["maps_source"] == "file"
+    assert second.stats.maps_source == "file"
     assert images_equal(first, second)
 
 

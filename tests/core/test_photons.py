@@ -369,7 +369,8 @@ def test_white_furnace_photon_map_pass_matches_the_closed_form(rho):
 
 def test_a_diffuse_only_scene_traces_no_caustic_map():
     out = render(furnace(0.5), Settings(samples=1, global_photons=20_000))
-    assert "global_stored" in out.stats and "caustic_stored" not in out.stats
+    assert out.stats.maps.global_map is not None and out.stats.maps.caustic_map is None
+    assert "global_stored" in out.stats.as_dict() and "caustic_stored" not in out.stats.as_dict()
     assert any("caustic map skipped" in line and "specular" in line for line in out.log)
 
 

@@ -68,8 +68,8 @@ def test_passes_converge_where_more_photons_in_one_pass_do_not():
     # under the lamp, where one pass's estimates are blurred low, the mean of 64 is within 1.5%
     centre = (floor_points(SIZE, SIZE, VIEW)[..., :2] ** 2).sum(axis=-1) < 0.25 ** 2
     assert many.passes["Photon Map"][..., 0][centre].mean() == pytest.approx(exact[centre].mean(), rel=0.015)
-    assert many.stats["passes"] == 64 and many.stats["samples_per_pixel"] == 64
-    assert many.stats["global_emitted"] == 64 * 50_000
+    assert many.stats.passes == 64 and many.stats.samples_per_pixel == 64
+    assert many.stats.maps.global_map.emitted == 64 * 50_000
 
 
 @pytest.mark.slow
@@ -117,7 +117,7 @@ def test_the_roulette_of_long_photon_paths_keeps_their_light(monkeypatch):
     # by the survival the light of the second bounce on (81% of it) would be short by 10% and more
     assert out.passes["Photon Map"][..., 0].mean() == pytest.approx(total, rel=0.02)
     # the paths were cut short: 4 x 100,000 photons of 1 + 0.9 + 0.9 x 0.81 + ... bounces, not 10 each
-    assert out.stats["global_bounces"] < 4 * 100_000 * 6
+    assert out.stats.maps.global_map.bounces < 4 * 100_000 * 6
 
 
 def test_each_pass_is_shown_and_a_cancel_keeps_the_passes_done():
@@ -131,7 +131,7 @@ def test_each_pass_is_shown_and_a_cancel_keeps_the_passes_done():
 
     out = render(scene, settings, on_pass=on_pass)
     assert [done for done, _ in shown] == [1, 2]
-    assert out.stats["cancelled"] and out.stats["passes"] == 2
+    assert out.stats.cancelled and out.stats.passes == 2
     for name in ("Combined", "Photon Map", "Depth"):
         assert np.array_equal(out.passes[name], shown[1][1][name]), name
     # two passes make another image than one
@@ -146,7 +146,7 @@ def test_each_pass_is_shown_and_a_cancel_keeps_the_passes_done():
         return not message.startswith("Pass 3")
 
     out = render(scene, settings, progress)
-    assert out.stats["cancelled"] and out.stats["passes"] == 2
+    assert out.stats.cancelled and out.stats.passes == 2
     assert np.array_equal(out.passes["Photon Map"], shown[1][1]["Photon Map"])
     # in the first pass, nothing is kept
     with pytest.raises(Cancelled):
@@ -157,17 +157,17 @@ def test_a_time_limit_ends_the_render_at_the_pass_that_would_overrun_it():
     scene, _ = lamp_over_floor()
     settings = Settings(passes=0, time_limit=1.5, global_photons=20_000, **MAP_ONLY)
     out = render(scene, settings)
-    passes = out.stats["passes"]
-    assert passes >= 2 and not out.stats["cancelled"]
+    passes = out.stats.passes
+    assert passes >= 2 and not out.stats.cancelled
     # a pass starts only when the longest so far would end within the limit: the render overruns it by at
     # most its longest pass (and what follows the last pass)
-    longest = max(out.stats["seconds_passes"])
-    assert len(out.stats["seconds_passes"]) == passes
-    assert out.stats["seconds_total"] <= 1.5 + longest + 0.5
-    assert out.stats["seconds_total"] + longest > 1.5     # and no pass that fitted was left out
+    longest = max(out.stats.seconds_passes)
+    assert len(out.stats.seconds_passes) == passes
+    assert out.stats.seconds_total <= 1.5 + longest + 0.5
+    assert out.stats.seconds_total + longest > 1.5     # and no pass that fitted was left out
     assert any("time limit" in line for line in out.log)
     # whichever comes first: a pass count below what the limit allows ends the render
-    assert render(scene, replace(settings, passes=2, time_limit=60.0)).stats["passes"] == 2
+    assert render(scene, replace(settings, passes=2, time_limit=60.0)).stats.passes == 2
 
 
 def test_nonsense_progressive_settings_are_named():
@@ -178,7 +178,7 @@ def test_nonsense_progressive_settings_are_named():
             render(scene, Settings(**bad))
     # no pass count and no time limit: one pass, and a warning that says so
     out = render(scene, Settings(passes=0, global_photons=10_000, **MAP_ONLY))
-    assert out.stats["passes"] == 1
+    assert out.stats.passes == 1
     assert any("time limit" in w for w in out.warnings)
 
 
@@ -190,11 +190,11 @@ def test_photon_passes_are_kept_across_renders_that_move_only_the_camera():
     settings = Settings(passes=3, global_photons=20_000, importance=False, **MAP_ONLY)
     cache = MapCache()
     first = render(scene, settings, map_cache=cache)
-    assert first.stats["maps_source"] == "traced" and len(cache) == 3
+    assert first.stats.maps_source == "traced" and len(cache) == 3
     moved = replace(scene, camera=Camera(look_at((0.3, 0.0, 10.0), (0.3, 0.0, 0.0), up=(0.0, 1.0, 0.0)),
                                          orthographic(VIEW, SIZE, SIZE), SIZE, SIZE, orthographic=True))
     second = render(moved, settings, map_cache=cache)
-    assert second.stats["maps_source"] == "memory"
+    assert second.stats.maps_source == "memory"
     fresh = render(moved, settings)
     assert np.array_equal(second.passes["Combined"], fresh.passes["Combined"])
 
@@ -203,7 +203,7 @@ def test_photon_passes_are_kept_across_renders_that_move_only_the_camera():
     render(scene, settings, map_cache=small)
     assert len(small) == 1
     again = render(moved, settings, map_cache=small)
-    assert again.stats["maps_source"] == "memory+traced"
+    assert again.stats.maps_source == "memory+traced"
     assert np.array_equal(again.passes["Combined"], fresh.passes["Combined"])
 
 

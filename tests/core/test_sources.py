@@ -35,7 +35,7 @@ def test_the_digest_changes_with_a_module_in_a_subfolder(tmp_path):
 
 def test_the_core_digest_reads_every_package_and_keys_the_saved_maps():
     names = sources.source_files()
-    for module in ("rendering/integrator.py", "maps/photon_map.py", "kernels/jit.py", "scene/records.py"):
+    for module in ("rendering/driver.py", "maps/photon_map.py", "kernels/jit.py", "scene/records.py"):
         assert module in names
     assert not any("__pycache__" in name for name in names)
     assert map_cache.CODE == sources.digest()

@@ -32,6 +32,7 @@ Counters:
 import threading
 import time
 from contextlib import contextmanager
+from dataclasses import astuple, dataclass
 
 _lock = threading.Lock()
 _seconds = {}
@@ -67,26 +68,49 @@ def snapshot():
         return dict(_seconds)
 
 
+@dataclass
+class PhaseTimes:
+    """Seconds one phase of a render took (summed over its passes, with +): its wall-clock time as the
+    caller measured it, the process's CPU time, and each counter's thread-seconds."""
+
+    wall: float = 0.0
+    cpu: float = 0.0
+    embree: float = 0.0
+    kdtree_build: float = 0.0
+    kdtree_query: float = 0.0
+    map_estimate: float = 0.0
+    map_lookup: float = 0.0
+    shading: float = 0.0
+
+    def __add__(self, other):
+        return PhaseTimes(*(a + b for a, b in zip(astuple(self), astuple(other))))
+
+    def as_dict(self, phase):
+        """{seconds_<phase>: wall, seconds_<phase>_cpu: cpu, seconds_<phase>_<counter>: seconds}."""
+        return {f"seconds_{phase}": self.wall, f"seconds_{phase}_cpu": self.cpu,
+                **{f"seconds_{phase}_{name}": getattr(self, name) for name in COUNTERS}}
+
+
 class Probe:
     """Growth of the counters and of process CPU time between marks.
 
-    probe = Probe(); ...stage one...; probe.mark("photons"); ...stage two...; probe.mark("camera")
-    gives stats keys seconds_photons_cpu, seconds_photons_embree, ..., seconds_camera_cpu, ...
+    probe = Probe(); ...stage one...; photons = probe.mark(); ...stage two...; camera = probe.mark()
+    gives each stage's PhaseTimes.
     """
 
     def __init__(self):
         self._last = (time.process_time(), snapshot())
 
-    def mark(self, phase):
-        """End `phase`: {seconds_<phase>_cpu, seconds_<phase>_<counter>: seconds} since the last mark."""
+    def mark(self, wall=0.0):
+        """End a phase: its PhaseTimes since the last mark. wall: the phase's wall-clock seconds, which the
+        caller measures (the marks also span what the caller does between phases)."""
         cpu, counters = time.process_time(), snapshot()
         cpu0, counters0 = self._last
         self._last = (cpu, counters)
-        out = {f"seconds_{phase}_cpu": cpu - cpu0}
-        for name in COUNTERS:
-            out[f"seconds_{phase}_{name}"] = counters.get(name, 0.0) - counters0.get(name, 0.0)
-        return out
+        return PhaseTimes(wall, cpu - cpu0, **{name: counters.get(name, 0.0) - counters0.get(name, 0.0)
+                                               for name in COUNTERS})
 
 
+# the counters, each a field of PhaseTimes
 COUNTERS = ("embree", "kdtree_build", "kdtree_query", "map_estimate", "map_lookup", "shading")
 NATIVE = ("embree", "kdtree_build", "kdtree_query", "shading")

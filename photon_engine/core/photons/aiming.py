@@ -5,7 +5,7 @@ would without aiming (a sixty-fourth of its pilot): one whose photons land
 nearly all where they are seen (a lamp in a closed room seen whole) is not
 aimed, and when every light's land so, the global map keeps every photon
 that lands (and a first look of a few camera paths is all the importance
-the render needs: integrator._marks). Each other light that can aim emits
+the render needs: rendering.seen.where_seen). Each other light that can aim emits
 PILOT_PHOTONS photons as it would without aiming (fewer each when there are
 more than PILOT_LIGHTS).
 Each pilot photon's emission cell goes with it (its id through

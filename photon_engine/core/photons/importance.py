@@ -10,7 +10,7 @@ and Peter and Pietrek's work, or LuxCore's visibility map) find those points:
   as a photon's would be, up to max_depth, marks every surface with a diffuse
   part it meets; roulette's diffuse lobe there sends a gather ray;
 - reached: a gather ray, followed through specular lobes as the final gather
-  follows it (integrator.GATHER_SPECULAR_DEPTH), marks the surfaces it meets.
+  follows it (shading.GATHER_SPECULAR_DEPTH), marks the surfaces it meets.
 
 The marks are kept in a grid over the scene of cells at least the largest
 search radius across, per cell 64 bits: one per bin of normals (an 8 x 8
@@ -53,7 +53,7 @@ IMPORTONS = 1 << 17
 PATHS_PER_PIXEL = 2
 MIN_IMPORTONS = 1 << 15
 IMPORTON_BATCH = 1 << 15
-# A first look, for a scene whose lights may land where seen nearly all as they are (integrator._marks): in
+# A first look, for a scene whose lights may land where seen nearly all as they are (where_seen): in
 # the furnace (a lamp in a closed ball) 2^11 paths already mark every check photon's landing as seen.
 FIRST_PATHS = 1 << 12
 # The automatic search radius is a share of the size of the box holding the seen points between these

@@ -58,12 +58,80 @@ MAX_TARGETS = 32
 
 @dataclass
 class TraceStats:
+    """What tracing one map measured. Passes add up with +: counts and seconds summed, bytes the larger
+    (one pass's maps are held at a time)."""
+
     emitted: int = 0      # photons emitted (64-bit: Python int)
     bounces: int = 0      # surface interactions traced (rays cast)
     stored: int = 0
     landed: int = 0       # photons that landed where they could be stored (a surface with a diffuse part)
     seen: int = 0         # of the stored, those stored where the importance says the map is read
     seconds: float = 0.0
+    bytes: int = 0        # the map's photons (PhotonMap.nbytes)
+
+    def __add__(self, other):
+        return TraceStats(self.emitted + other.emitted, self.bounces + other.bounces, self.stored + other.stored,
+                          self.landed + other.landed, self.seen + other.seen, self.seconds + other.seconds,
+                          max(self.bytes, other.bytes))
+
+    def as_dict(self, kind):
+        """The figures named <kind>_emitted, ... as the map cache's files and the Last Render panel have them."""
+        return {f"{kind}_{name}": getattr(self, field) for name, field in _KEYS}
+
+    @classmethod
+    def from_dict(cls, kind, figures):
+        """The map's figures from as_dict's names, or None when they hold none for `kind`."""
+        if f"{kind}_emitted" not in figures:
+            return None
+        return cls(**{field: figures.get(f"{kind}_{name}", 0) for name, field in _KEYS})
+
+
+# TraceStats' names in as_dict, in their order there: (name, field)
+_KEYS = (("emitted", "emitted"), ("landed", "landed"), ("stored", "stored"), ("stored_seen", "seen"),
+         ("bounces", "bounces"), ("seconds", "seconds"), ("bytes", "bytes"))
+
+
+@dataclass
+class PhotonStats:
+    """What tracing a pass's maps measured: each map's figures (None: that map was not traced) and the
+    precomputed irradiance's build. Passes add up with +, as TraceStats do."""
+
+    global_map: TraceStats = None
+    caustic_map: TraceStats = None
+    seconds_irradiance: float = None
+
+    def __add__(self, other):
+        return PhotonStats(_plus(self.global_map, other.global_map), _plus(self.caustic_map, other.caustic_map),
+                           _plus(self.seconds_irradiance, other.seconds_irradiance))
+
+    def as_dict(self):
+        """The figures by name (TraceStats.as_dict, and seconds_irradiance): what the map cache's files keep."""
+        out = {} if self.global_map is None else self.global_map.as_dict(GLOBAL)
+        if self.seconds_irradiance is not None:
+            out["seconds_irradiance"] = self.seconds_irradiance
+        if self.caustic_map is not None:
+            out.update(self.caustic_map.as_dict(CAUSTIC))
+        return out
+
+    @classmethod
+    def from_dict(cls, figures):
+        return cls(TraceStats.from_dict(GLOBAL, figures), TraceStats.from_dict(CAUSTIC, figures),
+                   figures.get("seconds_irradiance"))
+
+
+def _plus(a, b):
+    """a + b, where None is nothing."""
+    return a if b is None else b if a is None else a + b
+
+
+@dataclass(frozen=True)
+class TracedMaps:
+    """What stage 1 hands on: the maps, what tracing them measured, and in words what was traced and what
+    was skipped, and why."""
+
+    maps: Maps
+    stats: PhotonStats
+    notes: list
 
 
 def can_focus(scene):
@@ -160,7 +228,7 @@ def trace_map(kind, scene, geometry, lights, settings, count, targets=None, repo
     release_freed_memory()
     stats.seconds = time.perf_counter() - started    # the map's kd-tree, built next, is timed on its own
     photon_map = PhotonMap.from_stored(*fields, emitted=total)
-    stats.stored = len(photon_map)
+    stats.stored, stats.bytes = len(photon_map), photon_map.nbytes
     return photon_map, stats
 
 
@@ -346,23 +414,24 @@ def search_radius(scene, settings):
 
 
 def trace_maps(scene, geometry, lights, settings, report=None, bins_from=None, focus=None):
-    """Stage 1: the global and caustic maps, as the scene needs them. Returns (Maps, stats, notes).
+    """Stage 1: the global and caustic maps, as the scene needs them: TracedMaps, or None when report stopped
+    the tracing.
 
-    notes say in words what was traced and what was skipped and why. bins_from: the previous pass's global
-    map, whose photons place the bins of this pass's precomputed irradiance (IrradianceCache.build).
-    focus (aiming.Focus): photons stored only where they are seen, the global map's aimed there.
+    bins_from: the previous pass's global map, whose photons place the bins of this pass's precomputed
+    irradiance (IrradianceCache.build). focus (aiming.Focus): photons stored only where they are seen, the
+    global map's aimed there.
     """
     maps = Maps(max_radius=search_radius(scene, settings))
-    stats, notes = {}, []
+    stats, notes = PhotonStats(), []
     if not lights:
         notes.append("no photons traced: the scene has no lights")
-        return maps, stats, notes
+        return TracedMaps(maps, stats, notes)
 
     if settings.global_photons > 0:
         maps.global_map, s = trace_map(GLOBAL, scene, geometry, lights, settings, settings.global_photons,
                                        report=report, focus=focus)
         if maps.global_map is None:
-            return None, stats, notes
+            return None
         t = time.perf_counter()
         # the first pass's grid is where a render of one pass has it; later passes' lie at random
         shift = (sampling.rng(settings.seed, sampling.STREAM_GRID, 0, settings.pass_index).random(3)
@@ -373,7 +442,7 @@ def trace_maps(scene, geometry, lights, settings, report=None, bins_from=None, f
             maps.indirect_irradiance = IrradianceCache.build(maps.global_map, settings.global_gather,
                                                              maps.max_radius, only_indirect=True, geometry=geometry,
                                                              same_bins=maps.irradiance)
-        stats.update(_map_stats(GLOBAL, maps.global_map, s), seconds_irradiance=time.perf_counter() - t)
+        stats.global_map, stats.seconds_irradiance = s, time.perf_counter() - t
         notes.append(_describe(GLOBAL, maps.global_map, s))
     else:
         notes.append("global map skipped: global_photons is 0")
@@ -387,18 +456,12 @@ def trace_maps(scene, geometry, lights, settings, report=None, bins_from=None, f
         maps.caustic_map, s = trace_map(CAUSTIC, scene, geometry, lights, settings, settings.caustic_photons,
                                         targets=targets, report=report, focus=focus)
         if maps.caustic_map is None:
-            return None, stats, notes
+            return None
         maps.caustic_cells = Occupancy(maps.caustic_map, maps.max_radius)
-        stats.update(_map_stats(CAUSTIC, maps.caustic_map, s))
+        stats.caustic_map = s
         notes.append(_describe(CAUSTIC, maps.caustic_map, s) + f", aimed at {targets.radii.size} specular object(s)")
     release_freed_memory()   # the builds' temporaries, before the camera pass
-    return maps, stats, notes
-
-
-def _map_stats(kind, photon_map, s):
-    return {f"{kind}_emitted": s.emitted, f"{kind}_landed": s.landed, f"{kind}_stored": s.stored,
-            f"{kind}_stored_seen": s.seen, f"{kind}_bounces": s.bounces, f"{kind}_seconds": s.seconds,
-            f"{kind}_bytes": photon_map.nbytes}
+    return TracedMaps(maps, stats, notes)
 
 
 def _describe(kind, photon_map, s):

@@ -17,7 +17,8 @@ from dataclasses import replace
 import numpy as np
 
 from ..maps.map_cache import MapCache
-from .integrator import Cancelled, render
+from .driver import render
+from .result import Cancelled
 from .progressive import MAX_PASSES
 
 
@@ -126,7 +127,7 @@ class ViewSession:
                 except Exception:
                     self.close()
                 continue
-            keep(out.passes, out.stats["passes"], out.stats["seconds_total"])
+            keep(out.passes, out.stats.passes, out.stats.seconds_total)
 
 
 def _same_camera(a, b):
