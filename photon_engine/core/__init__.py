@@ -9,9 +9,9 @@ import importlib
 _EXPORTS = {
     "render": "rendering.driver", "prepare_kernels": "rendering.driver",
     "RenderResult": "rendering.result", "Cancelled": "rendering.result",
-    **{name: "scene.records" for name in ("Scene", "Settings", "Camera", "Materials", "PointLight", "SpotLight", "SunLight",
-                                  "AreaLight", "Environment", "SceneBuilder", "SceneError", "SettingsError", "default_material",
-                                  "empty_scene", "validate")},
+    **{name: "scene.records" for name in ("Scene", "Settings", "Camera", "Materials", "MaterialRow", "PointLight",
+                                          "SpotLight", "SunLight", "AreaLight", "Environment", "SceneBuilder",
+                                          "SceneError", "SettingsError", "default_material", "empty_scene", "validate")},
 }
 
 __all__ = list(_EXPORTS)

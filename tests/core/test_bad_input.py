@@ -7,6 +7,7 @@ from photon_engine.core import (Camera, PointLight, SceneBuilder, SceneError, Se
                                 validate)
 from photon_engine.core.rendering import film
 from photon_engine.core.rays.camera import look_at, perspective
+from photon_engine.core.scene import MaterialRow, Materials
 from scenes import plane_scene, quad
 
 
@@ -100,6 +101,28 @@ def test_materials_whose_reflectances_sum_past_one_are_scaled_with_a_warning():
     assert any("'Too Bright'" in w and "exceeds 1" in w for w in warnings)
     total = scene.materials.diffuse + scene.materials.specular + scene.materials.transmission
     assert np.all(total <= 1.0 + 1e-6)
+
+
+def test_a_misspelled_material_field_is_refused_not_ignored():
+    with pytest.raises(TypeError, match="difuse"):
+        MaterialRow(name="Typo", difuse=(0.5, 0.5, 0.5))
+    with pytest.raises(TypeError, match="'Typo'.*'roughnes'"):
+        SceneBuilder().material("Typo", diffuse=(0.5, 0.5, 0.5), roughnes=0.2)
+    with pytest.raises(TypeError, match="MaterialRow records"):
+        Materials.build([dict(name="Plain", diffuse=(0.5, 0.5, 0.5))])
+
+
+def test_a_material_row_states_each_default_once_and_the_table_holds_them():
+    table = Materials.build([MaterialRow(name="Plain"), MaterialRow(name="Red", diffuse=(1.0, 0.0, 0.0))])
+    assert table.names == ("Plain", "Red")
+    np.testing.assert_array_equal(table.diffuse, np.float32([[0.8, 0.8, 0.8], [1.0, 0.0, 0.0]]))
+    assert table.roughness.tolist() == [0.5, 0.5] and table.texture.tolist() == [-1, -1]
+    # a table made without its optional columns holds the rows' defaults
+    bare = Materials(names=("A",), diffuse=table.diffuse[:1], specular=table.specular[:1],
+                     transmission=table.transmission[:1], emission=table.emission[:1], ior=table.ior[:1],
+                     roughness=table.roughness[:1], coat=table.coat[:1], coat_ior=table.coat_ior[:1])
+    for name in ("texture", "normal_strength", "uv_map", "alpha", "mix_with", "multiscatter"):
+        np.testing.assert_array_equal(getattr(bare, name), getattr(table, name)[:1])
 
 
 @pytest.mark.parametrize("phase", ["Tracing", "Rendering"])

@@ -8,7 +8,7 @@ from photon_engine.core.surfaces import materials
 from photon_engine.core.surfaces import shading
 from photon_engine.core.rays.geometry import Geometry
 from photon_engine.core.kernels.jit import compiled
-from photon_engine.core.scene.records import Materials
+from photon_engine.core.scene.records import MaterialRow, Materials
 from scenes import icosphere
 import surface_reference
 
@@ -49,7 +49,7 @@ def hits():
     rows = []
     for i in range(12):
         d, s, t = rng.dirichlet([1.0, 1.0, 1.0, 0.3], size=3).T[:3] * rng.uniform(0.5, 1.0)
-        rows.append(dict(name=f"m{i}", diffuse=d, specular=s, transmission=t, ior=rng.uniform(1.1, 2.0),
+        rows.append(MaterialRow(name=f"m{i}", diffuse=d, specular=s, transmission=t, ior=rng.uniform(1.1, 2.0),
                          roughness=[0.0, 0.0005, 0.05, 0.3, 0.8][i % 5], coat=[0.0, 0.7][i % 2] * (i % 3 > 0),
                          coat_ior=1.5))
     table = Materials.build(rows)

@@ -14,7 +14,7 @@ import numpy as np
 
 from .textures import Textures
 
-__all__ = ["SceneError", "SettingsError", "Materials", "TEXTURE_DIFFUSE", "TEXTURE_SPECULAR",
+__all__ = ["SceneError", "SettingsError", "Materials", "MaterialRow", "TEXTURE_DIFFUSE", "TEXTURE_SPECULAR",
            "TEXTURE_TRANSMISSION", "IDENTITY_UV_MAP", "default_material", "PointLight", "SpotLight", "SunLight",
            "AreaLight", "LightRecord", "LIGHT_TYPES", "Environment", "Camera", "Settings", "MAX_GATHER", "Scene", "empty_scene",
            "DEGENERATE_AREA_RATIO", "validate", "SceneBuilder", "shifted", "Textures"]
@@ -93,57 +93,20 @@ class Materials:
     multiscatter: np.ndarray = None       # (m,) float32
 
     def __post_init__(self):
+        # a table made without some columns holds the rows' defaults in them
         m = len(self.names)
-        identity = np.tile(np.array(IDENTITY_UV_MAP, np.float32), (m, 1))
-        defaults = dict(texture=np.full(m, -1, np.int32), texture_use=np.zeros(m, np.int32), uv_map=identity,
-                        normal_texture=np.full(m, -1, np.int32), normal_strength=np.ones(m, np.float32),
-                        normal_uv_map=identity.copy(), roughness_texture=np.full(m, -1, np.int32),
-                        roughness_uv_map=identity.copy(), bump_distance=np.zeros(m, np.float32),
-                        mix_with=np.full(m, -1, np.int32), mix_texture=np.full(m, -1, np.int32),
-                        mix_uv_map=identity.copy(), alpha=np.ones(m, np.float32),
-                        alpha_texture=np.full(m, -1, np.int32), alpha_uv_map=identity.copy(),
-                        emission_texture=np.full(m, -1, np.int32), emission_uv_map=identity.copy(),
-                        multiscatter=np.zeros(m, np.float32))
-        for name, value in defaults.items():
+        for name, (dtype, width) in _COLUMNS.items():
             if getattr(self, name) is None:
-                object.__setattr__(self, name, value)
+                object.__setattr__(self, name, _column([MaterialRow()] * m, name, dtype, width))
 
     @staticmethod
     def build(rows):
-        """From a list of dicts with the field names (missing fields take the defaults of `default_material`)."""
-        rows = [dict(default_material(), **r) for r in rows]
-        f3 = lambda k: np.array([r[k] for r in rows], dtype=np.float32).reshape(len(rows), 3)
-        f1 = lambda k: np.array([r[k] for r in rows], dtype=np.float32).reshape(len(rows))
-        return Materials(
-            names=tuple(r["name"] for r in rows),
-            diffuse=f3("diffuse"), specular=f3("specular"), transmission=f3("transmission"),
-            emission=f3("emission"), ior=f1("ior"), roughness=f1("roughness"), coat=f1("coat"),
-            coat_ior=f1("coat_ior"),
-            texture=np.array([r.get("texture", -1) for r in rows], np.int32).reshape(len(rows)),
-            texture_use=np.array([r.get("texture_use", 0) for r in rows], np.int32).reshape(len(rows)),
-            uv_map=np.array([r.get("uv_map", IDENTITY_UV_MAP) for r in rows], np.float32).reshape(len(rows), 6),
-            normal_texture=np.array([r.get("normal_texture", -1) for r in rows], np.int32).reshape(len(rows)),
-            normal_strength=np.array([r.get("normal_strength", 1.0) for r in rows], np.float32).reshape(len(rows)),
-            normal_uv_map=np.array([r.get("normal_uv_map", IDENTITY_UV_MAP) for r in rows],
-                                   np.float32).reshape(len(rows), 6),
-            bump_distance=np.array([r.get("bump_distance", 0.0) for r in rows], np.float32).reshape(len(rows)),
-            mix_with=np.array([r.get("mix_with", -1) for r in rows], np.int32).reshape(len(rows)),
-            mix_texture=np.array([r.get("mix_texture", -1) for r in rows], np.int32).reshape(len(rows)),
-            mix_uv_map=np.array([r.get("mix_uv_map", IDENTITY_UV_MAP) for r in rows], np.float32).reshape(len(rows), 6),
-            alpha=np.array([r.get("alpha", 1.0) for r in rows], np.float32).reshape(len(rows)),
-            alpha_texture=np.array([r.get("alpha_texture", -1) for r in rows], np.int32).reshape(len(rows)),
-            alpha_uv_map=np.array([r.get("alpha_uv_map", IDENTITY_UV_MAP) for r in rows],
-                                  np.float32).reshape(len(rows), 6),
-            emission_texture=np.array([r.get("emission_texture", -1) for r in rows], np.int32).reshape(len(rows)),
-            emission_uv_map=np.array([r.get("emission_uv_map", IDENTITY_UV_MAP) for r in rows],
-                                     np.float32).reshape(len(rows), 6),
-            multiscatter=np.array([float(bool(r.get("multiscatter", False))) for r in rows],
-                                  np.float32).reshape(len(rows)),
-            roughness_texture=np.array([r.get("roughness_texture", -1) for r in rows],
-                                       np.int32).reshape(len(rows)),
-            roughness_uv_map=np.array([r.get("roughness_uv_map", IDENTITY_UV_MAP) for r in rows],
-                                      np.float32).reshape(len(rows), 6),
-        )
+        """The table of a list of MaterialRow records, one row each."""
+        for row in rows:
+            if not isinstance(row, MaterialRow):
+                raise TypeError(f"Materials.build takes MaterialRow records, not {type(row).__name__}")
+        columns = {name: _column(rows, name, dtype, width) for name, (dtype, width) in _COLUMNS.items()}
+        return Materials(names=tuple(row.name for row in rows), **columns)
 
     @property
     def textured(self):
@@ -191,10 +154,69 @@ TEXTURE_DIFFUSE, TEXTURE_SPECULAR, TEXTURE_TRANSMISSION = 1, 2, 4
 IDENTITY_UV_MAP = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0)
 
 
+@dataclass(frozen=True, eq=False)
+class MaterialRow:
+    """One material: a row of Materials, whose fields (there as columns) it names; each default is stated
+    here alone, and a field it does not have is an error. The defaults are Cycles' default grey diffuse.
+
+    Images (texture, normal_texture, roughness_texture, alpha_texture, emission_texture, mix_texture) are
+    indices into the scene's textures, -1 for none, and mix_with the index of the row blended in; while an
+    exporter reads a material it may hold its own reference to the image (or the row) there, and puts the
+    index in its place when it registers it (SceneBuilder.texture, SceneBuilder.material).
+    """
+
+    name: str = "Default"
+    diffuse: tuple = (0.8, 0.8, 0.8)
+    specular: tuple = (0.0, 0.0, 0.0)
+    transmission: tuple = (0.0, 0.0, 0.0)
+    emission: tuple = (0.0, 0.0, 0.0)
+    ior: float = 1.5
+    roughness: float = 0.5
+    coat: float = 0.0
+    coat_ior: float = 1.5
+    texture: int = -1
+    texture_use: int = 0
+    uv_map: tuple = IDENTITY_UV_MAP
+    normal_texture: int = -1
+    normal_strength: float = 1.0
+    normal_uv_map: tuple = IDENTITY_UV_MAP
+    bump_distance: float = 0.0
+    roughness_texture: int = -1
+    roughness_uv_map: tuple = IDENTITY_UV_MAP
+    mix_with: int = -1
+    mix_texture: int = -1
+    mix_uv_map: tuple = IDENTITY_UV_MAP
+    alpha: float = 1.0
+    alpha_texture: int = -1
+    alpha_uv_map: tuple = IDENTITY_UV_MAP
+    emission_texture: int = -1
+    emission_uv_map: tuple = IDENTITY_UV_MAP
+    multiscatter: bool = False
+
+
+# Materials' columns: (dtype, values per row; 0 for one value)
+_COLUMNS = dict(
+    diffuse=(np.float32, 3), specular=(np.float32, 3), transmission=(np.float32, 3), emission=(np.float32, 3),
+    ior=(np.float32, 0), roughness=(np.float32, 0), coat=(np.float32, 0), coat_ior=(np.float32, 0),
+    texture=(np.int32, 0), texture_use=(np.int32, 0), uv_map=(np.float32, 6),
+    normal_texture=(np.int32, 0), normal_strength=(np.float32, 0), normal_uv_map=(np.float32, 6),
+    bump_distance=(np.float32, 0), mix_with=(np.int32, 0), mix_texture=(np.int32, 0), mix_uv_map=(np.float32, 6),
+    alpha=(np.float32, 0), alpha_texture=(np.int32, 0), alpha_uv_map=(np.float32, 6),
+    emission_texture=(np.int32, 0), emission_uv_map=(np.float32, 6), multiscatter=(np.float32, 0),
+    roughness_texture=(np.int32, 0), roughness_uv_map=(np.float32, 6))
+
+
+def _column(rows, name, dtype, width):
+    """Field `name` of every row as one array: (m,) or (m, width)."""
+    values = [getattr(row, name) for row in rows]
+    if name == "multiscatter":
+        values = [float(bool(v)) for v in values]
+    return np.array(values, dtype).reshape((len(rows), width) if width else (len(rows),))
+
+
 def default_material(name="Default"):
     """What a surface without a material is: Cycles' default grey diffuse."""
-    return dict(name=name, diffuse=(0.8, 0.8, 0.8), specular=(0.0, 0.0, 0.0), transmission=(0.0, 0.0, 0.0),
-                emission=(0.0, 0.0, 0.0), ior=1.5, roughness=0.5, coat=0.0, coat_ior=1.5)
+    return MaterialRow(name=name)
 
 
 # --- lights ----------------------------------------------------------------------
@@ -913,10 +935,14 @@ class SceneBuilder:
         return self._image_keys[key]
 
     def material(self, key, **row):
-        """Index of the material known as `key`, adding it (with `row` fields) the first time."""
+        """Index of the material known as `key`, adding it the first time: a MaterialRow named `key` with
+        the fields `row` gives (a name there stands for the key's); a field MaterialRow has not is refused."""
         if key not in self._material_keys:
+            unknown = sorted(set(row) - {f.name for f in fields(MaterialRow)})
+            if unknown:
+                raise TypeError(f"material '{key}': MaterialRow has no field {', '.join(map(repr, unknown))}")
             self._material_keys[key] = len(self._materials)
-            self._materials.append(dict(default_material(str(key)), **row))
+            self._materials.append(MaterialRow(**dict(dict(name=str(key)), **row)))
         return self._material_keys[key]
 
     def add_mesh(self, name, positions, triangles, corner_normals=None, material=None, uv=None):

@@ -28,7 +28,7 @@ from ..kernels.jit import compiled
 from . import materials as materials_module
 from .materials import (COAT_ALPHAS, COAT_COSINES, LOBE_DIFFUSE, LOBE_NONE, LOBE_SPECULAR, LOBE_TRANSMISSION,
                         SMOOTH_ROUGHNESS)
-from ..scene.records import Materials, TEXTURE_DIFFUSE, TEXTURE_SPECULAR, TEXTURE_TRANSMISSION
+from ..scene.records import MaterialRow, Materials, TEXTURE_DIFFUSE, TEXTURE_SPECULAR, TEXTURE_TRANSMISSION
 from .texels import sample
 from ..scene.textures import Textures
 
@@ -836,7 +836,7 @@ def warm_up_tables():
 def warm_up():
     """Compile the kernels for the argument types a render passes (one triangle, one material)."""
     g = warm_up_tables()
-    mt = material_tables(Materials.build([{}]))
+    mt = material_tables(Materials.build([MaterialRow()]))
     index = np.zeros(1, np.int32)
     prim, uv = np.zeros(1, np.int32), np.full(1, 0.25, np.float32)
     rows = np.array([[0.0, 0.0, -1.0]], np.float32)
