@@ -16,6 +16,7 @@ frames of an animation bake once.
 import bpy
 import numpy as np
 
+from .nodes.sockets import output_node
 from .world_bake import signature
 
 _BAKED = {}
@@ -75,9 +76,8 @@ def _mesh_digest(mesh, layer):
 
 
 def _bake(obj, material, socket, width, frame):
-    from .materials import _output_node
     tree = material.node_tree
-    output = _output_node(tree, "OUTPUT_MATERIAL")
+    output = output_node(tree, "OUTPUT_MATERIAL")
     if output is None or not socket.is_linked:
         raise BakeError("nothing to bake")
     source = socket.links[0].from_socket
