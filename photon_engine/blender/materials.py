@@ -13,10 +13,10 @@ from typing import NamedTuple
 import numpy as np
 
 from . import compat
-from .nodes import Reading, read_material  # (the exporter takes Reading from here)
+from .nodes import read_material
 from .nodes.inputs import NO_IMAGE, NO_ROW
 from .nodes.sockets import linked_node, output_node, source
-from .nodes.textures import INTERPOLATION, image_pixels
+from .nodes.textures import INTERPOLATION, Reading, image_pixels  # (the exporter takes Reading from here)
 
 
 def material_row(material, warnings, cache=None):

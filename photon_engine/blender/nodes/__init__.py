@@ -16,9 +16,6 @@ from ...core.scene import MaterialRow
 from . import bsdfs, mix, principled
 from .inputs import NO_ROW, Context, Inputs
 from .sockets import linked_node, output_node, rgb
-from .textures import Reading, TextureRef, image_pixels
-
-__all__ = ["READERS", "Reader", "read_material", "read_shader", "Reading", "TextureRef", "image_pixels"]
 
 
 class Reader(NamedTuple):
