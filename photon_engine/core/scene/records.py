@@ -154,7 +154,7 @@ TEXTURE_DIFFUSE, TEXTURE_SPECULAR, TEXTURE_TRANSMISSION = 1, 2, 4
 IDENTITY_UV_MAP = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0)
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False)     # (no ==: a field may hold an array, which has no single truth)
 class MaterialRow:
     """One material: a row of Materials, whose fields (there as columns) it names; each default is stated
     here alone, and a field it does not have is an error. The defaults are Cycles' default grey diffuse.
@@ -942,7 +942,7 @@ class SceneBuilder:
             if unknown:
                 raise TypeError(f"material '{key}': MaterialRow has no field {', '.join(map(repr, unknown))}")
             self._material_keys[key] = len(self._materials)
-            self._materials.append(MaterialRow(**dict(dict(name=str(key)), **row)))
+            self._materials.append(MaterialRow(**{"name": str(key), **row}))
         return self._material_keys[key]
 
     def add_mesh(self, name, positions, triangles, corner_normals=None, material=None, uv=None):
