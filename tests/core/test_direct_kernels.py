@@ -83,8 +83,8 @@ def test_a_compiled_light_sample_is_the_numpy_one_for_the_same_numbers(name):
     table = direct.LightTable.build([light])
     wi, li, point = np.empty((3, k), np.float32), np.empty((3, k), np.float32), np.empty(k, np.int64)
     origins, directions, tmax = np.empty((k, 3), np.float32), np.empty((k, 3), np.float32), np.empty(k, np.float32)
-    count = direct.samples(table.kinds, table.rows, table.emissive, table.environment, geometry.tables, prim, points, up, ns, u, wi, li,
-                           point, origins, directions, tmax)
+    count = direct.samples(table.tables, geometry.tables, direct.ShadingPoints(prim, points, up, ns), u,
+                           direct.LightSamples(wi, li, point, origins, directions, tmax))
     same = np.isin(point[:count], np.flatnonzero(arrives))
     assert same.mean() > 0.999 and abs(count - arrives.sum()) <= max(2, 0.001 * k)   # a threshold's rounding
     at = point[:count][same]
@@ -115,8 +115,8 @@ def test_several_lights_are_sampled_one_after_another_each_with_its_own_numbers(
         n = k * len(table)
         out = [np.empty((3, n), np.float32), np.empty((3, n), np.float32), np.empty(n, np.int64),
                np.empty((n, 3), np.float32), np.empty((n, 3), np.float32), np.empty(n, np.float32)]
-        count = direct.samples(table.kinds, table.rows, table.emissive, table.environment, geometry.tables, prim, points, up, up,
-                               np.ascontiguousarray(numbers), *out)
+        count = direct.samples(table.tables, geometry.tables, direct.ShadingPoints(prim, points, up, up),
+                               np.ascontiguousarray(numbers), direct.LightSamples(*out))
         return [a[..., :count] if a.ndim == 2 and a.shape[0] == 3 else a[:count] for a in out]
 
     together = run(direct.LightTable.build(lights), u)

@@ -14,22 +14,16 @@ from photon_engine.core.kernels import jit
 # the signatures each kernel has before and after, in a process of its own (so that no other test's calls
 # count).
 _SIGNATURES = """
-import importlib, json
+import json
 from dataclasses import replace
-import numba
 from photon_engine.core import Settings, render
-from photon_engine.core.kernels import warm_up
+from photon_engine.core.kernels import jit, warm_up
 from scenes import cornell_box
 
 
 def signatures():
-    found = {}
-    for name in warm_up.KERNEL_MODULES:
-        module = importlib.import_module(f"photon_engine.core.{name}")
-        for attribute, value in vars(module).items():
-            if isinstance(value, numba.core.registry.CPUDispatcher) and value.signatures:
-                found[f"{name}.{attribute}"] = [str(s) for s in value.signatures]
-    return found
+    return {kernel.name.removeprefix("photon_engine.core."): [str(s) for s in kernel.dispatcher.signatures]
+            for kernel in jit.KERNELS if kernel.dispatcher.signatures}
 
 
 warm_up.warm_up()

@@ -6,6 +6,7 @@ import pytest
 
 from photon_engine.core.surfaces import materials
 from photon_engine.core.surfaces import shading
+from photon_engine.core.surfaces.tables import PhotonRays, StoredPhotons, Surfaces, material_table
 from photon_engine.core.rays.geometry import Geometry
 from photon_engine.core.kernels.jit import compiled
 from photon_engine.core.scene.records import MaterialRow, Materials
@@ -29,9 +30,9 @@ def _scatter(mt, m, d, s, t, wo, ns, ng, front, power, u, photons, lobe, directi
     """shading.scatter_at over columns, for the comparison."""
     for i in range(m.shape[0]):
         col = lambda a: (a[0, i], a[1, i], a[2, i])
-        rough = mt[shading.MT_FLOATS][shading.F_ROUGHNESS, m[i]]
-        lobe[i], w, g = shading.scatter_at(mt, m[i], rough, col(d), col(s), col(t), col(wo), col(ns), col(ng),
-                                           front[i], col(power), u[0, i], u[1, i], u[2, i], u[3, i], photons)
+        rough = mt.material[m[i]].roughness
+        lobe[i], w, g = shading.scatter_at(mt, m[i], rough, (col(d), col(s), col(t)), col(wo), col(ns), col(ng),
+                                           front[i], col(power), (u[0, i], u[1, i], u[2, i], u[3, i]), photons)
         for c in range(3):
             direction[c, i] = w[c]
             weight[c, i] = g[c]
@@ -73,8 +74,8 @@ def test_the_surface_and_the_material_at_hits_are_those_of_the_numpy_rules(hits)
     out = [np.empty((3, k), np.float32) for _ in range(6)]
     front, m = np.empty(k, bool), np.empty(k, np.int32)
     rough = np.empty(k, np.float32)
-    shading.surfaces(geometry.tables, shading.material_tables(table), material_index, h.prim, h.u, h.v, d, idx,
-                     *out[:3], front, m, *out[3:], rough)
+    shading.surfaces(geometry.tables, material_table(table), material_index, h, d, idx,
+                     Surfaces(*out[:3], front, m, *out[3:], rough))
     np.testing.assert_array_equal(rough, table.roughness[material_index[h.prim[idx]]])
     surface = geometry.surface(h.prim[idx], h.u[idx], h.v[idx], d[:, idx])
     expected_m = material_index[h.prim[idx]]
@@ -105,7 +106,7 @@ def test_roulette_and_the_lobes_draw_what_the_numpy_rules_draw_from_the_same_num
     want = surface_reference.scatter(table, m, c, wo, surface.ns, surface.front, power, Fixed(u), ng=surface.ng,
                              photons=photons)
     lobe, direction, weight = np.empty(k, np.int64), np.empty((3, k), np.float32), np.empty((3, k), np.float32)
-    _scatter(shading.material_tables(table), m, c.diffuse, c.specular, c.transmission, wo, surface.ns, surface.ng,
+    _scatter(material_table(table), m, c.diffuse, c.specular, c.transmission, wo, surface.ns, surface.ng,
              surface.front, power, u, photons, lobe, direction, weight)
     # every lobe is among the cases, and paths ended by roulette and by a direction into the surface
     assert all(np.any(want.lobe == lobe_) for lobe_ in range(4))
@@ -162,10 +163,10 @@ def test_a_compiled_photon_bounce_stores_and_sends_on_what_the_numpy_rules_do(hi
     ids = np.arange(n, dtype=np.int32)
     kept = [columns() for _ in range(4)] + [np.empty(n, bool)]
     kept_ids, next_ids = np.empty(n, np.int32), np.empty(n, np.int32)
-    alive, count = shading.photon_bounce(geometry.tables, shading.material_tables(table), material_index, h.prim,
-                                         h.u, h.v, np.ascontiguousarray(d.T), np.ascontiguousarray(power.T),
-                                         bounced, u, store, caustic, False, next_o, next_d, next_power,
-                                         next_bounced, *kept, ids, next_ids, kept_ids)
+    photons = PhotonRays(rows(), np.ascontiguousarray(d.T), np.ascontiguousarray(power.T), bounced, ids)
+    out = PhotonRays(next_o, next_d, next_power, next_bounced, next_ids)
+    alive, count = shading.photon_bounce(geometry.tables, material_table(table), material_index, h, photons, u,
+                                         store, caustic, False, out, StoredPhotons(*kept, kept_ids))
     assert count == want_stored[0].shape[1] > 0
     for got, want in zip(kept[:4], want_stored[:4]):
         np.testing.assert_allclose(got[:, :count], want, rtol=1e-5, atol=2e-6)
@@ -182,9 +183,6 @@ def test_a_compiled_photon_bounce_stores_and_sends_on_what_the_numpy_rules_do(hi
     np.testing.assert_array_equal(next_bounced[:alive], want_next[3])
     np.testing.assert_array_equal(next_ids[:alive], want_next[4])
     # the last bounce stores and sends nothing on
-    alive, count_last = shading.photon_bounce(geometry.tables, shading.material_tables(table), material_index,
-                                              h.prim, h.u, h.v, np.ascontiguousarray(d.T),
-                                              np.ascontiguousarray(power.T), bounced, u, store, caustic, True,
-                                              next_o, next_d, next_power, next_bounced, *kept, ids, next_ids,
-                                              kept_ids)
+    alive, count_last = shading.photon_bounce(geometry.tables, material_table(table), material_index, h, photons,
+                                              u, store, caustic, True, out, StoredPhotons(*kept, kept_ids))
     assert alive == 0 and count_last == count

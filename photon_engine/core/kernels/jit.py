@@ -21,6 +21,7 @@ import hashlib
 import os
 import sys
 import tempfile
+from collections import namedtuple
 
 from . import native, sources
 
@@ -79,7 +80,15 @@ def cache_directory():
     return _chosen[0]
 
 
-def compiled(parallel=False, allocates=False, **options):
+# A kernel the core defines: its module-qualified name, numba's dispatcher, and its examples (below).
+Kernel = namedtuple("Kernel", "name dispatcher examples")
+
+# Every kernel defined so far, in the order defined: a kernel module registers its kernels as it is
+# imported (warm-up and the tests read this list).
+KERNELS = []
+
+
+def compiled(parallel=False, allocates=False, examples=None, **options):
     """numba.njit with the core's settings: cached where a folder allows, no fast-math, numpy's rules for
     division by zero, and the GIL released
     (a serial kernel runs on the batch threads side by side; a parallel one uses numba's own threads while
@@ -92,7 +101,13 @@ def compiled(parallel=False, allocates=False, **options):
     Cornell box took four times as long, and both threads shared the counts' cache lines. A kernel that
     makes arrays (np.empty) says allocates=True, and so does any kernel that inlines it or calls it: an
     inlined helper is compiled as part of its caller, and a kernel that leaves the runtime to numba (as
-    allocates=True and parallel kernels do) takes its first caller's setting."""
+    allocates=True and parallel kernels do) takes its first caller's setting. Named records (namedtuples
+    of arrays and numbers) pass as tuples do, without the runtime.
+
+    examples, for a kernel that Python calls: the kernel's signature, written once, as a function of no
+    arguments returning the argument tuples a render passes it (small records of the same types), one
+    tuple per signature; warm-up compiles the kernel for each (numba compiles one machine-code version per
+    set of argument types)."""
     numba = native.numba()
     options.setdefault("cache", cache_directory() is not None)
     options.setdefault("fastmath", False)
@@ -104,7 +119,13 @@ def compiled(parallel=False, allocates=False, **options):
         options["parallel"] = True
     elif not allocates:
         options["_nrt"] = False
-    return numba.njit(**options)
+    decorate = numba.njit(**options)
+
+    def register(function):
+        dispatcher = decorate(function)
+        KERNELS.append(Kernel(f"{function.__module__}.{function.__qualname__}", dispatcher, examples))
+        return dispatcher
+    return register
 
 
 def use_threads(count):

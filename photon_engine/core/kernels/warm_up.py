@@ -1,35 +1,39 @@
-"""Warm-up: every kernel compiled (or loaded from the cache) once per process, before a render needs it."""
+"""Warm-up: every kernel compiled (or loaded from the cache) once per process, before a render needs it.
 
-import importlib
+The kernels are those jit.KERNELS lists: each kernel module registers its kernels, with their examples
+(the argument records of each signature a render passes), as it is imported, and the render imports
+every one of them before it warms up.
+"""
+
 import os
 import threading
 import time
 
-from . import jit, native
+from . import jit
 from .threads import exclusive_kernels
-
-# The modules that define kernels, each with a warm_up() that calls every kernel once on small inputs of the
-# types a render passes (numba compiles one machine-code version per set of argument types).
-KERNEL_MODULES = ("maps.kdtree", "maps.photon_map", "maps.irradiance", "photons.importance", "surfaces.texels",
-                  "lights.environment", "surfaces.shading", "lights.direct", "rays.qmc")
-CORE_PACKAGE = __package__.rpartition(".")[0]
 
 _warm = []
 _warming = threading.Lock()      # two renders starting at once warm up once
 
 
-def _compiled(modules):
-    """Whether any kernel of these modules was compiled in this process rather than loaded from the cache."""
-    numba = native.numba()
-    for module in modules:
-        for value in vars(module).values():
-            if isinstance(value, numba.core.registry.CPUDispatcher) and value.signatures:
-                try:
-                    if sum(value.stats.cache_misses.values()):
-                        return True
-                except AttributeError:      # no cache: compiled
+def _compiled(kernels):
+    """Whether any of these kernels was compiled in this process rather than loaded from the cache."""
+    for kernel in kernels:
+        if kernel.dispatcher.signatures:
+            try:
+                if sum(kernel.dispatcher.stats.cache_misses.values()):
                     return True
+            except AttributeError:      # no cache: compiled
+                return True
     return False
+
+
+def run_examples(kernels):
+    """Call each kernel with each of its examples' argument tuples (jit.compiled's examples)."""
+    for kernel in kernels:
+        if kernel.examples is not None:
+            for arguments in kernel.examples():
+                kernel.dispatcher(*arguments)
 
 
 def warm_up(report=None):
@@ -52,15 +56,14 @@ def _warm_up(report):
     if report is not None and not cached:
         report("Compiling the render kernels (once after installing; later renders load them)")
     started = time.perf_counter()
-    modules = [importlib.import_module(f"{CORE_PACKAGE}.{name}") for name in KERNEL_MODULES]
-    with exclusive_kernels():        # the warm-ups launch parallel kernels too
-        for module in modules:
-            module.warm_up()
+    kernels = list(jit.KERNELS)
+    with exclusive_kernels():        # the examples launch parallel kernels too
+        run_examples(kernels)
     seconds = time.perf_counter() - started
     _warm.append(True)
     if stamp is None:
         message = f"render kernels compiled in {seconds:.1f} s (no writable folder to cache them in)"
-    elif not _compiled(modules):
+    elif not _compiled(kernels):
         message = f"render kernels loaded from {directory} in {seconds:.2f} s"
     else:
         message = f"render kernels compiled in {seconds:.1f} s and cached in {directory}"

@@ -11,19 +11,21 @@ on the side the surface is seen from; Embree then tests them, and `sample_direct
 """
 
 import math
+from collections import namedtuple
 
 import numpy as np
 
 from ..kernels import timing
 from ..rays.sampling import take_columns
-from ..rays.geometry import FAR, OFFSET_SCALE
+from ..rays.geometry import FAR, OFFSET_SCALE, example_geometry_tables
 from . import environment
 from .environment import W_MAP, W_RADIANCE
 from ..kernels.jit import compiled
 from ..surfaces.materials import COAT_ALPHAS, COAT_COSINES
+from ..surfaces.tables import example_material_table
 from ..surfaces.texels import sample as texel_colour
 from ..surfaces.shading import (INV_PI, _dot, basis, coat_share, cosine_direction, fresnel, ggx_reflection, hit_point,
-                      multiscatter_share, offset_origin, reflection_normal, to_world, warm_up_tables)
+                      multiscatter_share, offset_origin, reflection_normal, to_world)
 
 POINT, SPOT, SUN, AREA, EMISSIVE, WORLD = range(6)
 
@@ -38,6 +40,20 @@ A_CENTER, A_HALF_U, A_HALF_V, A_NORMAL, A_ELLIPSE, A_AREA, A_RADIANCE, A_TAN_HAL
 ROW = 24
 
 STOP_SHORT = 4.0 * OFFSET_SCALE
+
+# The lights as the kernels read them (LightTable.tables): kinds (L,) int64, rows (L, ROW) float64, the
+# emissive triangles' table (cdf, prims, inv_pdf, radiance, images, corners) and the world's image tables.
+LightTables = namedtuple("LightTables", "kinds rows emissive environment")
+# The points lights are sampled at: prim (k,) int32 (their triangles), points, ng, ns (3, k) float32.
+ShadingPoints = namedtuple("ShadingPoints", "prim points ng ns")
+# What `samples` writes, one entry a sample that arrives: wi, li (3, j) float32 (its direction and
+# radiance / pdf), point (j,) int64 (which point), and its shadow ray, rows origins and directions (j, 3)
+# and lengths tmax (j,) float32.
+LightSamples = namedtuple("LightSamples", "wi li point origins directions tmax")
+# The points light samples are reflected at (reflect_samples): diffuse, specular (3, k) float32, alpha (k,)
+# float32 (the specular lobe's GGX alpha), glossy (k,) bool (reflect by the lobe too), wo, ns, ng (3, k)
+# float32 and material (k,) int64.
+LitPoints = namedtuple("LitPoints", "diffuse specular alpha glossy wo ns ng material")
 
 
 class LightTable:
@@ -54,6 +70,11 @@ class LightTable:
 
     def __len__(self):
         return len(self.kinds)
+
+    @property
+    def tables(self):
+        """The lights as the kernels read them (LightTables)."""
+        return LightTables(self.kinds, self.rows, self.emissive, self.environment)
 
     @staticmethod
     def build(lights):
@@ -158,8 +179,13 @@ def _spread(row, cos_l):
 
 
 @compiled(inline="always")
-def sample_light(kind, row, emissive, env, g, px, py, pz, nx, ny, nz, u0, u1, u2):
-    """One direction from p (shading normal n) towards a light: (wi, tmax, li) with li = radiance / pdf."""
+def sample_light(kind, row, lights, g, p, n, u):
+    """One direction from p (shading normal n; 3-tuples) towards a light of kind `kind` with its row of
+    lights (LightTables), by three numbers u: (wi, tmax, li) with li = radiance / pdf."""
+    px, py, pz = p
+    nx, ny, nz = n
+    u0, u1, u2 = u
+    env = lights.environment
     if kind == POINT or kind == SPOT:
         wi, tmax, scale, of_radiance = _round(row, px, py, pz, u0, u1)
         at = R_RADIANCE if of_radiance == 1 else R_INTENSITY
@@ -199,13 +225,13 @@ def sample_light(kind, row, emissive, env, g, px, py, pz, nx, ny, nz, u0, u1, u2
         return ((wx, wy, wz), _stop_short(d, qx, qy, qz, 0.0),
                 (row[A_RADIANCE] * scale, row[A_RADIANCE + 1] * scale, row[A_RADIANCE + 2] * scale))
     if kind == EMISSIVE:
-        cdf, prims, inv_pdf, radiance, images, corners = emissive
+        cdf, prims, inv_pdf, radiance, images, corners = lights.emissive
         total = cdf[cdf.shape[0] - 1]
         pick = min(np.searchsorted(cdf, u0 * total, side="right"), cdf.shape[0] - 1)
         prim = prims[pick]
         s = math.sqrt(u1)
         b1, b2 = 1.0 - s, u2 * s
-        normals, magnitude = g[3], g[6]
+        normals, magnitude = g.normals, g.magnitude
         qx, qy, qz = hit_point(g, prim, b1, b2)
         tx, ty, tz = qx - px, qy - py, qz - pz
         d2 = tx * tx + ty * ty + tz * tz
@@ -314,7 +340,14 @@ def _seen_of(kind, row, origins, directions, tmax, sees, beta, sample, target):
             target[c, j] += r[c] * beta[c, i]
 
 
-@compiled()
+def _add_seen_examples():
+    table = _samples_examples()[0][0]
+    column, up, one = np.zeros((3, 1), np.float32), np.array([[0.0], [0.0], [1.0]], np.float32), np.zeros(1, np.int64)
+    return [(table.kinds, table.rows, np.ones(6, bool), column, up, np.ones(1, np.float32), np.ones(1, bool),
+             column.copy(), one, column.copy())]
+
+
+@compiled(examples=_add_seen_examples)
 def add_seen(kinds, rows, use, origins, directions, tmax, sees, beta, sample, target):
     """Light the rays (3, n) see of the lights marked `use` before tmax (n,), where `sees` (n,) (the path got
     there by a delta bounce or from the camera), times the throughput beta (3, n), added to
@@ -336,18 +369,19 @@ def add_seen(kinds, rows, use, origins, directions, tmax, sees, beta, sample, ta
 # --- batches -------------------------------------------------------------------------------
 
 @compiled(inline="always")
-def _light_samples(kind, light, row, emissive, env, g, prim, points, ng, ns, u, wi, li, point, origins, directions, tmax,
-                   count):
+def _light_samples(kind, light, row, lights, g, at, u, out, count):
     """samples' loop over the points for one light, of a kind the caller passes as a constant."""
+    points, ng, ns = at.points, at.ng, at.ns
+    wi, li, point, origins, directions, tmax = out.wi, out.li, out.point, out.origins, out.directions, out.tmax
     for i in range(points.shape[1]):
         px, py, pz = points[0, i], points[1, i], points[2, i]
         nx, ny, nz = ns[0, i], ns[1, i], ns[2, i]
-        w, distance, l = sample_light(kind, row, emissive, env, g, px, py, pz, nx, ny, nz, u[0, light, i],
-                                      u[1, light, i], u[2, light, i])
+        w, distance, l = sample_light(kind, row, lights, g, (px, py, pz), (nx, ny, nz),
+                                      (u[0, light, i], u[1, light, i], u[2, light, i]))
         if not (_dot(nx, ny, nz, w[0], w[1], w[2]) > 0.0 and _dot(ng[0, i], ng[1, i], ng[2, i], w[0], w[1], w[2])
                 > 0.0 and max(l[0], max(l[1], l[2])) > 0.0):
             continue
-        ox, oy, oz = offset_origin(g, prim[i], px, py, pz, w[0], w[1], w[2])
+        ox, oy, oz = offset_origin(g, at.prim[i], px, py, pz, w[0], w[1], w[2])
         if distance < 0.5 * FAR:
             # aimed from the offset origin at the light point itself
             ax = px + w[0] * distance - ox
@@ -371,51 +405,65 @@ def _light_samples(kind, light, row, emissive, env, g, prim, points, ng, ns, u, 
     return count
 
 
-@compiled()
-def samples(kinds, rows, emissive, env, g, prim, points, ng, ns, u, wi, li, point, origins, directions, tmax):
-    """One sample of every light at each point (3, k), u (3, lights, k): the samples that arrive on the side
-    the surface is seen from (by both normals: no light through thin walls) and carry light are written
-    in order, with their shadow rays (rows (j, 3), lengths (j,)) aimed from just off the surface at the
-    light point itself. Returns how many were written.
+def _samples_examples():
+    """Every kind of light at one point, for samples' examples."""
+    table = LightTable(np.arange(6, dtype=np.int64), np.zeros((6, ROW)), LightTable.build([]).emissive)
+    table.rows[:, R_RADIUS] = 0.1
+    up = np.array([[0.0], [0.0], [1.0]], np.float32)
+    out = LightSamples(np.empty((3, 6), np.float32), np.empty((3, 6), np.float32), np.empty(6, np.int64),
+                       np.empty((6, 3), np.float32), np.empty((6, 3), np.float32), np.empty(6, np.float32))
+    return [(table.tables, example_geometry_tables(), ShadingPoints(np.zeros(1, np.int32), np.zeros((3, 1), np.float32),
+                                                                    up, up.copy()),
+             np.full((3, 6, 1), 0.5, np.float32), out)]
+
+
+@compiled(examples=_samples_examples)
+def samples(lights, g, at, u, out):
+    """One sample of every light (LightTables) at each point of at (ShadingPoints, (3, k)), u (3, lights,
+    k): the samples that arrive on the side the surface is seen from (by both normals: no light through
+    thin walls) and carry light are written in order into out (LightSamples), with their shadow rays aimed
+    from just off the surface at the light point itself. Returns how many were written.
 
     The loop over the points is written out for each kind of light with the kind a constant, so that the
     compiler drops the other kinds' branches from it (measured on an area light: 9 ns a sample, against
     140 ns with the kind read in the loop)."""
     count = 0
-    for light in range(kinds.shape[0]):
-        kind, row = kinds[light], rows[light]
+    for light in range(lights.kinds.shape[0]):
+        kind, row = lights.kinds[light], lights.rows[light]
         if kind == POINT:
-            count = _light_samples(POINT, light, row, emissive, env, g, prim, points, ng, ns, u, wi, li, point,
-                                   origins, directions, tmax, count)
+            count = _light_samples(POINT, light, row, lights, g, at, u, out, count)
         elif kind == SPOT:
-            count = _light_samples(SPOT, light, row, emissive, env, g, prim, points, ng, ns, u, wi, li, point,
-                                   origins, directions, tmax, count)
+            count = _light_samples(SPOT, light, row, lights, g, at, u, out, count)
         elif kind == SUN:
-            count = _light_samples(SUN, light, row, emissive, env, g, prim, points, ng, ns, u, wi, li, point,
-                                   origins, directions, tmax, count)
+            count = _light_samples(SUN, light, row, lights, g, at, u, out, count)
         elif kind == AREA:
-            count = _light_samples(AREA, light, row, emissive, env, g, prim, points, ng, ns, u, wi, li, point,
-                                   origins, directions, tmax, count)
+            count = _light_samples(AREA, light, row, lights, g, at, u, out, count)
         elif kind == EMISSIVE:
-            count = _light_samples(EMISSIVE, light, row, emissive, env, g, prim, points, ng, ns, u, wi, li, point,
-                                   origins, directions, tmax, count)
+            count = _light_samples(EMISSIVE, light, row, lights, g, at, u, out, count)
         else:
-            count = _light_samples(WORLD, light, row, emissive, env, g, prim, points, ng, ns, u, wi, li, point,
-                                   origins, directions, tmax, count)
+            count = _light_samples(WORLD, light, row, lights, g, at, u, out, count)
     return count
 
 
-@compiled()
-def reflect_samples(need, point, wi, li, diffuse, specular, alpha, glossy, wo, ns, ng, material, coat, coat_ior,
-                    coat_tables, multiscatter, out_diffuse, out_glossy):
+def _reflect_examples():
+    one, column = np.zeros(1, np.int64), lambda: np.zeros((3, 1), np.float32)
+    up = np.array([[0.0], [0.0], [1.0]], np.float32)
+    at = LitPoints(column(), column(), np.full(1, 0.5, np.float32), np.ones(1, bool), up, up.copy(), up.copy(), one)
+    return [(one, one, up.copy(), up.copy(), at, example_material_table(), column(), column())]
+
+
+@compiled(examples=_reflect_examples)
+def reflect_samples(need, point, wi, li, at, mt, out_diffuse, out_glossy):
     """The light samples (wi, li (3, j); point (j,) into need, the hits (k,) that were sampled) reflected
-    towards wo by the diffuse part (d / pi x li x cos, into out_diffuse (3, k)) and, at hits marked glossy,
-    by the rough specular lobe about the camera's reflection normal (s x li x GGX f cos, into out_glossy);
-    alpha (k,) the lobe's GGX alpha. At a coated material (material (k,) into coat, coat_ior (m,) and the
-    coat tables) the coat's share of s (shading.coated) is weighed by the Fresnel of each sample's
-    microfacet instead: a rough dielectric reflects little at grazing half-vectors. Where multiscatter (m,)
-    is set, the rest of s (a metal's, a glossy lobe's) returns the light its single scattering loses
-    (materials.multiscatter_gain)."""
+    at the points `at` (LitPoints) towards wo by the diffuse part (d / pi x li x cos, into out_diffuse
+    (3, k)) and, at hits marked glossy, by the rough specular lobe about the camera's reflection normal
+    (s x li x GGX f cos, into out_glossy); alpha (k,) the lobe's GGX alpha. At a coated material (its row
+    of the material table mt) the coat's share of s (shading.coated) is weighed by the Fresnel of each
+    sample's microfacet instead: a rough dielectric reflects little at grazing half-vectors. Where the
+    material's multiscatter is set, the rest of s (a metal's, a glossy lobe's) returns the light its
+    single scattering loses (materials.multiscatter_gain)."""
+    diffuse, specular, alpha, glossy, wo, ns, ng = at.diffuse, at.specular, at.alpha, at.glossy, at.wo, at.ns, at.ng
+    coat_tables = mt.coats
     for j in range(point.shape[0]):
         h = need[point[j]]
         w = (wi[0, j], wi[1, j], wi[2, j])
@@ -427,16 +475,17 @@ def reflect_samples(need, point, wi, li, diffuse, specular, alpha, glossy, wo, n
             ox, oy, oz = wo[0, h], wo[1, h], wo[2, h]
             mx, my, mz = reflection_normal(ng[0, h], ng[1, h], ng[2, h], ox, oy, oz, nx, ny, nz)
             f = ggx_reflection(ox, oy, oz, w[0], w[1], w[2], mx, my, mz, alpha[h])
-            m = material[h]
+            m = at.material[h]
+            row = mt.material[m]
             k = multiscatter_share(coat_tables, m, _dot(ox, oy, oz, nx, ny, nz), alpha[h]) \
-                if multiscatter[m] != 0.0 else 0.0
-            weight = coat[m]
+                if row.multiscatter != 0.0 else 0.0
+            weight = row.coat
             if weight > 0.0:
                 share = weight * coat_share(coat_tables, m, _dot(ox, oy, oz, nx, ny, nz), alpha[h], 1)
                 hx, hy, hz = ox + w[0], oy + w[1], oz + w[2]
                 length = math.sqrt(hx * hx + hy * hy + hz * hz)
                 cos_h = _dot(ox, oy, oz, hx, hy, hz) / length if length > 0.0 else 1.0
-                own = weight * fresnel(cos_h, coat_ior[m])
+                own = weight * fresnel(cos_h, row.coat_ior)
                 for c in range(3):
                     rest = max(specular[c, h] - share, 0.0)
                     out_glossy[c, h] += (rest / (1.0 - rest * k) + own) * li[c, j] * f
@@ -462,29 +511,9 @@ def sample_direct(geometry, table, surface, rng, u=None):
     wi, li = np.empty((3, n), np.float32), np.empty((3, n), np.float32)
     point = np.empty(n, np.int64)
     origins, directions, tmax = np.empty((n, 3), np.float32), np.empty((n, 3), np.float32), np.empty(n, np.float32)
+    at = ShadingPoints(surface.prim, np.ascontiguousarray(surface.points, np.float32),
+                       np.ascontiguousarray(surface.ng, np.float32), np.ascontiguousarray(surface.ns, np.float32))
     with timing.timed("shading"):
-        count = samples(table.kinds, table.rows, table.emissive, table.environment, geometry.tables, surface.prim,
-                        np.ascontiguousarray(surface.points, np.float32), np.ascontiguousarray(surface.ng, np.float32),
-                        np.ascontiguousarray(surface.ns, np.float32), u, wi, li, point, origins, directions, tmax)
+        count = samples(table.tables, geometry.tables, at, u, LightSamples(wi, li, point, origins, directions, tmax))
     free = np.flatnonzero(~geometry.occluded_rows(origins[:count], directions[:count], tmax[:count]))
     return take_columns(wi, free), take_columns(li, free), point[free]
-
-
-def warm_up():
-    """Compile the kernels for the argument types a render passes."""
-    g = warm_up_tables()
-    table = LightTable(np.arange(6, dtype=np.int64), np.zeros((6, ROW)), LightTable.build([]).emissive)
-    table.rows[:, R_RADIUS] = 0.1
-    column = lambda: np.zeros((3, 1), np.float32)
-    up = np.array([[0.0], [0.0], [1.0]], np.float32)
-    samples(table.kinds, table.rows, table.emissive, table.environment, g, np.zeros(1, np.int32), column(), up, up,
-            np.full((3, 6, 1), 0.5, np.float32), np.empty((3, 6), np.float32), np.empty((3, 6), np.float32),
-            np.empty(6, np.int64), np.empty((6, 3), np.float32), np.empty((6, 3), np.float32),
-            np.empty(6, np.float32))
-    one = np.zeros(1, np.int64)
-    add_seen(table.kinds, table.rows, np.ones(6, bool), column(), up, np.ones(1, np.float32), np.ones(1, bool),
-             column(), one, column())
-    reflect_samples(one, one, up, up, column(), column(), np.full(1, 0.5, np.float32), np.ones(1, bool), up, up, up,
-                    one, np.ones(1, np.float32), np.full(1, 1.5, np.float32),
-                    np.zeros((1, 3, COAT_COSINES, COAT_ALPHAS), np.float32), np.ones(1, np.float32), column(),
-                    column())

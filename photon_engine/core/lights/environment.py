@@ -179,7 +179,19 @@ def draw(row, tables, u0, u1):
     return (wx, wy, wz), pdf
 
 
-@compiled()
+def _example():
+    """A world image's row and tables (2 x 4 texels) and one direction, for the kernels' examples."""
+    tiny = Textures.build([("warm", np.ones((2, 4, 3), np.float32), "LINEAR", "REPEAT")])
+    marginal, conditional = importance(np.ones((2, 4, 3)), np.ones(3))
+    tables = (tiny.info, tiny.texels, tiny.bytes, marginal, conditional)
+    row = np.zeros(24)
+    row[W_MAP], row[W_FRAME], row[W_FRAME + 4], row[W_FRAME + 8], row[W_COLUMNS], row[W_ROWS] = 1, 1, 1, 1, 4, 2
+    d = np.zeros((3, 1))
+    d[2] = 1.0
+    return row, tables, d
+
+
+@compiled(examples=lambda: [_example() + (np.zeros((3, 1)),)])
 def radiance_of(row, tables, directions, out):
     """out (3, n) = the radiance arriving from each of directions (3, n)."""
     for k in range(directions.shape[1]):
@@ -187,7 +199,7 @@ def radiance_of(row, tables, directions, out):
         out[0, k], out[1, k], out[2, k] = r[0], r[1], r[2]
 
 
-@compiled()
+@compiled(examples=lambda: [_example()[:2] + (np.full((2, 1), 0.5), np.zeros((3, 1)), np.zeros(1))])
 def draw_many(row, tables, u, directions, pdf):
     """Directions (3, n) and their densities (n,) from numbers u (2, n)."""
     for k in range(u.shape[1]):
@@ -196,20 +208,7 @@ def draw_many(row, tables, u, directions, pdf):
         pdf[k] = p
 
 
-@compiled()
+@compiled(examples=lambda: [_example() + (np.zeros(1),)])
 def density_of(row, tables, directions, out):
     for k in range(directions.shape[1]):
         out[k] = density(row, tables, directions[0, k], directions[1, k], directions[2, k])
-
-
-def warm_up():
-    tiny = Textures.build([("warm", np.ones((2, 4, 3), np.float32), "LINEAR", "REPEAT")])
-    marginal, conditional = importance(np.ones((2, 4, 3)), np.ones(3))
-    tables = (tiny.info, tiny.texels, tiny.bytes, marginal, conditional)
-    row = np.zeros(24)
-    row[W_MAP], row[W_FRAME], row[W_FRAME + 4], row[W_FRAME + 8], row[W_COLUMNS], row[W_ROWS] = 1, 1, 1, 1, 4, 2
-    d = np.zeros((3, 1))
-    d[2] = 1.0
-    radiance_of(row, tables, d, np.zeros((3, 1)))
-    draw_many(row, tables, np.full((2, 1), 0.5), np.zeros((3, 1)), np.zeros(1))
-    density_of(row, tables, d, np.zeros(1))

@@ -6,6 +6,7 @@ for the bins that have a wall near.
 """
 
 import math
+from collections import namedtuple
 from contextlib import contextmanager
 
 import numpy as np
@@ -13,11 +14,20 @@ from numba import prange
 
 from ..kernels import timing
 from ..kernels.jit import compiled
-from .kdtree import KdTree, knn, new_stack
+from .kdtree import KdTree, knn, new_scratch
 from ..kernels.threads import compiled_call
 from .photon_map import ENCODE_CHUNK, ESTIMATE_CHUNK, NORMAL_COS, PLANE_SHARE, kernel_weights
 from ..rays.geometry import OFFSET_SCALE
 from ..rays.sampling import abs_max, dot, take_columns, orthonormal_basis
+
+
+# The bins as the lookup reads them, beside their kd-tree (IrradianceCache.tables): keys (m,) int64 sorted,
+# position and normal (3, m) float32, radius (m,) float32, the grid's cell and origin (3,) float64, and the
+# tree's order (m,) int64 (its points are a reordered copy).
+BinTables = namedtuple("BinTables", "keys position normal radius cell origin order")
+# A lookup's queries: points and unit normals (3, q) float32, max_radius, and own (read the query's own
+# bin first).
+LookupQuery = namedtuple("LookupQuery", "points normals max_radius own")
 
 
 def _normal_bucket(normals):
@@ -281,17 +291,20 @@ class IrradianceCache:
         """(q, c + 1) bins each query may read, best first (lookup_kernel): with `own`, its own bin, and the
         nearest where that is missing; else the nearest alone (column 0 is -1)."""
         candidates = np.empty((points.shape[1], c + 1), np.int64)
-        tree = self.tree
-        args = (self.keys, self.position, self.normal, self.radius, float(self.cell),
-                np.asarray(self.origin, np.float64), own, tree.points, tree.split, tree.axes, tree.leaf, tree.order,
-                np.ascontiguousarray(points, np.float32), np.ascontiguousarray(normals, np.float32),
-                float(max_radius), candidates)
+        query = LookupQuery(np.ascontiguousarray(points, np.float32), np.ascontiguousarray(normals, np.float32),
+                            float(max_radius), own)
         with compiled_call("kdtree_query") as threads:
             if threads > 1:
-                _lookup_parallel(*args, ESTIMATE_CHUNK)
+                _lookup_parallel(self.tables, self.tree.tables, query, candidates, ESTIMATE_CHUNK)
             else:
-                _lookup_serial(*args)
+                _lookup_serial(self.tables, self.tree.tables, query, candidates)
         return candidates
+
+    @property
+    def tables(self):
+        """The bins as the lookup's kernels read them, beside their tree's tables (BinTables)."""
+        return BinTables(self.keys, self.position, self.normal, self.radius, float(self.cell),
+                         np.asarray(self.origin, np.float64), self.tree.order)
 
     # --- walls between a query and its bin ----------------------------------------------
     # A bin near a wall that stands on its surface (a room's floor, continued
@@ -447,13 +460,15 @@ def _on_plane_of(position, normal, radius, b, px, py, pz, nx, ny, nz):
 
 
 @compiled()
-def lookup_kernel(keys, position, normal, radius, cell, origin, own, tree_points, split, axes, leaf, order,
-                  queries, query_normals, max_radius, candidates, a, b, dist, index, stack):
-    """The bins that IrradianceCache.lookup may read for queries a..b, best first, into candidates (q, c + 1):
-    with `own`, the query's own bin when it exists and the query lies on its plane, else -1; then, where
-    there is no own bin or not `own`, those of the c nearest bins (kd-tree over the bins: tree_points,
-    split, axes, leaf, order) that face like the query, reach it and have it on their plane; -1 where
-    there are fewer."""
+def lookup_kernel(bins, tree, query, candidates, a, b, scratch):
+    """The bins (BinTables, with their kd-tree's KdTables) that IrradianceCache.lookup may read for queries a..b of query (LookupQuery),
+    best first, into candidates (q, c + 1): with query.own, the query's own bin when it exists and the
+    query lies on its plane, else -1; then, where there is no own bin or not own, those of the c nearest
+    bins (the bins' kd-tree) that face like the query, reach it and have it on their plane; -1 where
+    there are fewer. scratch (kdtree.Scratch) of c points is one query's."""
+    keys, position, normal, radius, cell, origin = bins.keys, bins.position, bins.normal, bins.radius, bins.cell, bins.origin
+    queries, query_normals, max_radius, own = query.points, query.normals, query.max_radius, query.own
+    dist, index = scratch.dist, scratch.index
     m = keys.shape[0]
     c = candidates.shape[1] - 1
     top = np.float64((1 << 19) - 1)
@@ -478,11 +493,11 @@ def lookup_kernel(keys, position, normal, radius, cell, origin, own, tree_points
             if keys[slot] == key and _on_plane_of(position, normal, radius, slot, px, py, pz, nx, ny, nz):
                 candidates[i, 0] = slot
                 continue
-        count = knn(tree_points, split, axes, leaf, np.float64(px), np.float64(py), np.float64(pz), c,
-                    max_radius * max_radius, -1, dist, index, stack)
+        count = knn(tree, np.float64(px), np.float64(py), np.float64(pz), c, max_radius * max_radius, -1,
+                    scratch)
         filled = 1
         for j in range(count):
-            bin_ = order[index[j]]
+            bin_ = bins.order[index[j]]
             agree = (normal[0, bin_] * nx + normal[1, bin_] * ny) + normal[2, bin_] * nz
             if not (agree > NORMAL_COS and math.sqrt(dist[j]) <= max(radius[bin_], cell32)):
                 continue
@@ -491,25 +506,25 @@ def lookup_kernel(keys, position, normal, radius, cell, origin, own, tree_points
                 filled += 1
 
 
-@compiled(allocates=True)
-def _lookup_serial(keys, position, normal, radius, cell, origin, own, tree_points, split, axes, leaf, order,
-                   queries, query_normals, max_radius, candidates):
-    c = candidates.shape[1] - 1
-    dist, index, stack = np.empty(c, np.float64), np.empty(c, np.int64), new_stack()
-    lookup_kernel(keys, position, normal, radius, cell, origin, own, tree_points, split, axes, leaf, order,
-                  queries, query_normals, max_radius, candidates, 0, queries.shape[1], dist, index, stack)
+def _lookup_examples(chunk=()):
+    points, normals = np.zeros((3, 1), np.float32), np.array([[0.0], [0.0], [1.0]], np.float32)
+    tree = KdTree(np.zeros((3, 1), np.float32), parallel=False)
+    bins = BinTables(np.zeros(1, np.int64), np.zeros((3, 1), np.float32), normals, np.ones(1, np.float32), 1.0,
+                     np.zeros(3), tree.order)
+    return [(bins, tree.tables, LookupQuery(points, normals, 1.0, True), np.empty((1, 2), np.int64)) + chunk]
 
 
-@compiled(parallel=True)
-def _lookup_parallel(keys, position, normal, radius, cell, origin, own, tree_points, split, axes, leaf, order,
-                     queries, query_normals, max_radius, candidates, chunk):
-    q = queries.shape[1]
+@compiled(allocates=True, examples=_lookup_examples)
+def _lookup_serial(bins, tree, query, candidates):
+    lookup_kernel(bins, tree, query, candidates, 0, query.points.shape[1], new_scratch(candidates.shape[1] - 1))
+
+
+@compiled(parallel=True, examples=lambda: _lookup_examples((ESTIMATE_CHUNK,)))
+def _lookup_parallel(bins, tree, query, candidates, chunk):
+    q = query.points.shape[1]
     c = candidates.shape[1] - 1
     for t in prange((q + chunk - 1) // chunk):
-        dist, index, stack = np.empty(c, np.float64), np.empty(c, np.int64), new_stack()
-        lookup_kernel(keys, position, normal, radius, cell, origin, own, tree_points, split, axes, leaf, order,
-                      queries, query_normals, max_radius, candidates, t * chunk, min(q, (t + 1) * chunk), dist,
-                      index, stack)
+        lookup_kernel(bins, tree, query, candidates, t * chunk, min(q, (t + 1) * chunk), new_scratch(c))
 
 
 def _nearest_in_bins(position, order, first, centre):
@@ -662,7 +677,36 @@ def _disk_share(geometry, points, normals, radius, kernel, turn):
     return np.where(r > 0.0, np.maximum(share, SHARE_FLOOR), 1.0).astype(f32)
 
 
-@compiled()
+def _share_inputs():
+    """disk_share's rays' arrays for one bin, one direction and its ray down, for the kernels' examples:
+    (points, normals, ones, zeros, rows, dist, o, d)."""
+    return (np.zeros((3, 1), np.float32), np.array([[0.0], [0.0], [1.0]], np.float32), np.ones(1, np.float32),
+            np.zeros(1, np.float32), np.zeros(1, np.int64), np.zeros(1, np.float32), np.zeros((1, 3), np.float32),
+            np.zeros((1, 3), np.float32))
+
+
+def _share_rays_examples():
+    points, normals, one, none, _, _, o, d = _share_inputs()
+    return [(points, normals, one, one, points, points, np.ones((1, 1)), np.zeros((1, 1)), o, d, none)]
+
+
+def _walls_reached_examples():
+    _, normals, _, none, _, _, _, _ = _share_inputs()
+    return [(normals, normals, none, np.full(1, -1, np.int32), none, none.copy())]
+
+
+def _down_rays_examples():
+    points, normals, one, none, rows, dist, o, d = _share_inputs()
+    return [(points, normals, one, one, d, rows, dist, none, rows.copy(), o, d.copy(), none.copy())]
+
+
+def _down_hits_examples():
+    _, normals, one, none, rows, dist, _, _ = _share_inputs()
+    return [(normals, normals, one, one, rows, dist, none, rows.copy(), np.full(1, -1, np.int32), none.copy(),
+             np.zeros(1, bool))]
+
+
+@compiled(examples=_share_rays_examples)
 def _share_rays(points, normals, r, lift, t, b, cos, sin, o, d, reach):
     """disk_share's wall rays (rows o, d and their length reach) of the bins at points (3, m): ray j * m + i
     from bin i's point lifted along its normal, along cos[j, i] t + sin[j, i] b of its tangents t, b."""
@@ -678,7 +722,7 @@ def _share_rays(points, normals, r, lift, t, b, cos, sin, o, d, reach):
             reach[ray] = r[i]
 
 
-@compiled()
+@compiled(examples=_walls_reached_examples)
 def _walls_reached(triangle_normals, normals, eps, prim, t, reach):
     """reach (k,) of disk_share's wall rays cut to the walls they meet: a surface not facing the bin's way,
     past the ray's start (one at the start is a wall the point stands on, met by every ray: past it the floor
@@ -695,7 +739,7 @@ def _walls_reached(triangle_normals, normals, eps, prim, t, reach):
             reach[ray] = t[ray]
 
 
-@compiled()
+@compiled(examples=_down_rays_examples)
 def _down_rays(points, normals, r, lift, d, rows, dist, gone, pending, start, down, tmax):
     """The rays down (rows start, down, their length tmax) of disk_share's on_surface for the entries
     `pending` of rows: from half the bin's radius (and its lift) above the point dist along the wall ray's
@@ -713,7 +757,7 @@ def _down_rays(points, normals, r, lift, d, rows, dist, gone, pending, start, do
         tmax[q] = np.float32(2.0) * high - gone[e]
 
 
-@compiled()
+@compiled(examples=_down_hits_examples)
 def _down_hits(triangle_normals, normals, r, lift, rows, dist, gone, pending, prim, t, out):
     """What the rays down of the entries `pending` met (prim, t): out[e] is set where a surface facing the
     bin's way lies within plane_tolerance of its plane; one above the tolerance is passed (gone grows past
@@ -754,21 +798,3 @@ def _bin_keys(points, normals, cell, origin):
     keys = ((c[0] << 38) | (c[1] << 19) | c[2]) * 6 + _normal_bucket(np.asarray(normals, np.float32))
     return np.where(outside, -1, keys)
 
-
-def warm_up():
-    """Compile the lookup's kernels for the argument types a render passes."""
-    points, normals = np.zeros((3, 1), np.float32), np.array([[0.0], [0.0], [1.0]], np.float32)
-    bins = KdTree(np.zeros((3, 1), np.float32), parallel=False)
-    for lookup in (_lookup_serial, _lookup_parallel):
-        args = (np.zeros(1, np.int64), np.zeros((3, 1), np.float32), normals, np.ones(1, np.float32), 1.0, np.zeros(3),
-                True, bins.points, bins.split, bins.axes, bins.leaf, bins.order, points, normals, 1.0,
-                np.empty((1, 2), np.int64))
-        lookup(*args) if lookup is _lookup_serial else lookup(*args, ESTIMATE_CHUNK)
-    # disk_share's rays: one bin, one direction, its ray down
-    one, none = np.ones(1, np.float32), np.zeros(1, np.float32)
-    rows, dist, o, d = np.zeros(1, np.int64), np.zeros(1, np.float32), np.zeros((1, 3), np.float32), np.zeros((1, 3), np.float32)
-    _share_rays(points, normals, one, one, points, points, np.ones((1, 1)), np.zeros((1, 1)), o, d, none.copy())
-    _walls_reached(normals, normals, none, np.full(1, -1, np.int32), none, none.copy())
-    _down_rays(points, normals, one, one, d, rows, dist, none.copy(), rows.copy(), o, d.copy(), none.copy())
-    _down_hits(normals, normals, one, one, rows, dist, none.copy(), rows.copy(), np.full(1, -1, np.int32), none,
-               np.zeros(1, bool))

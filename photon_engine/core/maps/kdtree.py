@@ -11,12 +11,15 @@ every LEAF / 2 to LEAF points. Queries descend nearer child first and skip a sub
 splitting plane is farther than the k-th nearest found so far.
 """
 
+import functools
 import math
+from collections import namedtuple
 
 import numpy as np
 from numba import prange
 
 from ..kernels.jit import compiled
+
 # Points per leaf. Measured in one run on 1.5 M points on the faces of a cube, 1e5 queries, one
 # thread (build s; query s at k = 50 and at k = 100): 4 points 0.54, 0.99, 1.80; 8: 0.49, 0.72,
 # 1.67; 16: 0.46, 0.71, 1.60; 32: 0.41, 0.71, 1.57 (scipy's cKDTree, leaves of 16: 0.44, 1.22, 2.43).
@@ -25,8 +28,33 @@ LEAF = 16
 # Depth of the stack a query keeps: twice the deepest tree (2^60 points).
 STACK = 128
 
+# A tree as the kernels read it (KdTree.tables): points (3, n) float32 in tree order, split (inner,)
+# float32 and axes (inner,) uint8 per inner node, leaf the points per leaf.
+KdTables = namedtuple("KdTables", "points split axes leaf")
+# One query's scratch (new_scratch): dist (k,) float64 and index (k,) int64 of the nearest found, and the
+# stack of nodes (STACK, 3) int64 (node, lo, hi) with their planes' bounds (STACK,) float64.
+Scratch = namedtuple("Scratch", "dist index nodes bounds")
 
-@compiled()
+
+@functools.cache
+def example_tree():
+    """A small KdTree, for kernels' examples."""
+    return KdTree(np.zeros((3, 2 * LEAF), np.float32), parallel=False)
+
+
+def _build_examples():
+    n = 2 * LEAF
+    return [(np.zeros((3, n), np.float32), np.arange(n, dtype=np.int64), np.zeros(n, np.float32),
+             np.zeros(n, np.uint8), LEAF)]
+
+
+def _query_examples(chunk=()):
+    tables = example_tree().tables
+    return [(tables, np.zeros((3, 1), np.float64), 1, 1.0, skips, np.empty((1, 1), np.float64),
+             np.empty((1, 1), np.int64)) + chunk for skips in (np.zeros(0, np.int64), np.zeros(1, np.int64))]
+
+
+@compiled(examples=lambda: [(2 * LEAF, LEAF)])
 def _depth(n, leaf):
     """Levels of inner nodes of a tree over n points."""
     d = 0
@@ -117,14 +145,14 @@ def _split_node(points, order, split, axes, node, leaf):
     axes[node] = best_axis
 
 
-@compiled()
+@compiled(examples=_build_examples)
 def _build_serial(points, order, split, axes, leaf):
     for level in range(_depth(points.shape[1], leaf)):
         for node in range((1 << level) - 1, (1 << (level + 1)) - 1):
             _split_node(points, order, split, axes, node, leaf)
 
 
-@compiled(parallel=True)
+@compiled(parallel=True, examples=_build_examples)
 def _build_parallel(points, order, split, axes, leaf):
     for level in range(_depth(points.shape[1], leaf)):
         first = (1 << level) - 1
@@ -182,20 +210,20 @@ def _heap_sort(dist, index, count):
 
 
 @compiled(inline="always", allocates=True)
-def new_stack():
-    """Scratch for one query at a time: (STACK, 3) int64 of (node, lo, hi), (STACK,) float64 of plane bounds."""
-    return np.empty((STACK, 3), np.int64), np.empty(STACK, np.float64)
+def new_scratch(k):
+    """Scratch for one query of up to k points at a time (Scratch)."""
+    return Scratch(np.empty(k, np.float64), np.empty(k, np.int64), np.empty((STACK, 3), np.int64),
+                   np.empty(STACK, np.float64))
 
 
 @compiled()
-def knn(points, split, axes, leaf, qx, qy, qz, k, r2max, skip, dist, index, stack):
-    """The k nearest points closer than sqrt(r2max) to (qx, qy, qz) (float64), leaving out point `skip`
-    (-1: none), into dist (their squared distances) and index, nearest first; returns how many were found.
-
-    points, split, axes, leaf: a KdTree's; dist (k,) float64 and index (k,)
-    int64 are written; stack is new_stack()'s.
+def knn(tree, qx, qy, qz, k, r2max, skip, scratch):
+    """The k nearest points of tree (KdTables) closer than sqrt(r2max) to (qx, qy, qz) (float64), leaving
+    out point `skip` (-1: none), into scratch.dist (their squared distances) and scratch.index, nearest
+    first; returns how many were found. scratch is new_scratch's, of at least k points.
     """
-    nodes, bounds = stack
+    points, split, axes, leaf = tree.points, tree.split, tree.axes, tree.leaf
+    dist, index, nodes, bounds = scratch.dist, scratch.index, scratch.nodes, scratch.bounds
     count = 0
     if k <= 0 or not (math.isfinite(qx) and math.isfinite(qy) and math.isfinite(qz)):
         return 0                               # nothing wanted, or no place to search from
@@ -246,34 +274,30 @@ def knn(points, split, axes, leaf, qx, qy, qz, k, r2max, skip, dist, index, stac
 
 
 @compiled(allocates=True)
-def _query_range(points, split, axes, leaf, queries, k, r2max, skips, out_dist, out_index, a, b):
-    n = points.shape[1]
-    dist = np.empty(k, np.float64)
-    index = np.empty(k, np.int64)
-    stack = new_stack()
+def _query_range(tree, queries, k, r2max, skips, out_dist, out_index, a, b):
+    n = tree.points.shape[1]
+    scratch = new_scratch(k)
     for i in range(a, b):
         skip = skips[i] if skips.shape[0] else -1
-        count = knn(points, split, axes, leaf, queries[0, i], queries[1, i], queries[2, i], k, r2max, skip,
-                    dist, index, stack)
+        count = knn(tree, queries[0, i], queries[1, i], queries[2, i], k, r2max, skip, scratch)
         for j in range(count):
-            out_dist[i, j] = math.sqrt(dist[j])
-            out_index[i, j] = index[j]
+            out_dist[i, j] = math.sqrt(scratch.dist[j])
+            out_index[i, j] = scratch.index[j]
         for j in range(count, k):
             out_dist[i, j] = np.inf
             out_index[i, j] = n
 
 
-@compiled(allocates=True)
-def _query_serial(points, split, axes, leaf, queries, k, r2max, skips, out_dist, out_index):
-    _query_range(points, split, axes, leaf, queries, k, r2max, skips, out_dist, out_index, 0, queries.shape[1])
+@compiled(allocates=True, examples=_query_examples)
+def _query_serial(tree, queries, k, r2max, skips, out_dist, out_index):
+    _query_range(tree, queries, k, r2max, skips, out_dist, out_index, 0, queries.shape[1])
 
 
-@compiled(parallel=True)
-def _query_parallel(points, split, axes, leaf, queries, k, r2max, skips, out_dist, out_index, chunk):
+@compiled(parallel=True, examples=lambda: _query_examples((256,)))
+def _query_parallel(tree, queries, k, r2max, skips, out_dist, out_index, chunk):
     q = queries.shape[1]
     for c in prange((q + chunk - 1) // chunk):
-        _query_range(points, split, axes, leaf, queries, k, r2max, skips, out_dist, out_index, c * chunk,
-                     min(q, (c + 1) * chunk))
+        _query_range(tree, queries, k, r2max, skips, out_dist, out_index, c * chunk, min(q, (c + 1) * chunk))
 
 
 class KdTree:
@@ -296,6 +320,11 @@ class KdTree:
         return self.points.shape[1]
 
     @property
+    def tables(self):
+        """The tree as the kernels read it (KdTables)."""
+        return KdTables(self.points, self.split, self.axes, self.leaf)
+
+    @property
     def nbytes(self):
         return self.points.nbytes + self.split.nbytes + self.axes.nbytes + (
             0 if self.order is None else self.order.nbytes)
@@ -312,16 +341,7 @@ class KdTree:
         skips = np.zeros(0, np.int64) if skips is None else np.ascontiguousarray(skips, np.int64)
         r2 = float(max_radius) ** 2
         if parallel:
-            _query_parallel(self.points, self.split, self.axes, self.leaf, queries, k, r2, skips, dist, index, 256)
+            _query_parallel(self.tables, queries, k, r2, skips, dist, index, 256)
         else:
-            _query_serial(self.points, self.split, self.axes, self.leaf, queries, k, r2, skips, dist, index)
+            _query_serial(self.tables, queries, k, r2, skips, dist, index)
         return dist, index
-
-
-def warm_up():
-    """Compile the kernels of this module for the argument types a render passes."""
-    tree = KdTree(np.zeros((3, 2 * LEAF), np.float32), parallel=False)
-    KdTree(np.zeros((3, 2 * LEAF), np.float32), parallel=True)
-    for parallel in (False, True):
-        tree.query(np.zeros((3, 1), np.float32), 1, 1.0, parallel=parallel)
-        tree.query(np.zeros((3, 1), np.float32), 1, 1.0, skips=np.zeros(1, np.int64), parallel=parallel)

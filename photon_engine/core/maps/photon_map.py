@@ -29,7 +29,9 @@ uniform density the k photons strictly inside the disk then make an unbiased
 estimate (with r at the k-th photon, it is biased by k / (k - 1)).
 """
 
+import functools
 import math
+from collections import namedtuple
 
 import numpy as np
 from numba import prange
@@ -37,7 +39,7 @@ from numba import prange
 from ..kernels import timing
 from ..kernels.jit import compiled
 from ..rays.geometry import FAR, LIFT_SHARE, OFFSET_SCALE
-from .kdtree import KdTree, knn, new_stack
+from .kdtree import KdTree, knn, new_scratch
 from ..kernels.threads import compiled_call
 from ..rays.sampling import take_columns
 
@@ -52,6 +54,20 @@ NORMAL_COS = 0.9
 # none of its photons. A sphere of radius R strays r^2 / 2R from the tangent
 # plane within the disk: below this share wherever r < R / 2.
 PLANE_SHARE = 0.25
+
+
+# A photon map as the estimate reads it, beside its kd-tree (kdtree.KdTables, whose points are the photons'
+# positions): normal_bits (3, n) uint16 (the float16 normals' bits), power (3, n) float32 and indirect
+# (n,) uint8. (Records are not nested: numba's parallel loops take no record within a record.)
+MapTables = namedtuple("MapTables", "normal_bits power indirect")
+# An estimate's queries: points and unit normals (3, q) float32, the photons k per estimate, max_radius,
+# skips (q,) int64 (each query's own photon) or empty, kernel_id (an index into KERNELS), norm (its
+# kernel_norm) and only_indirect (count only photons whose path had a diffuse bounce).
+EstimateQuery = namedtuple("EstimateQuery", "points normals k max_radius skips kernel_id norm only_indirect")
+# What an estimate writes: irradiance (3, q) float32 and radius (q,) float64; and, unless kept is empty,
+# the photons it counted, kept (q, k) int64 (-1 past them), with their kernel weights kept_weight (q, k)
+# float32 (for an estimate with walls, which leaves out those behind one).
+Estimate = namedtuple("Estimate", "irradiance radius kept kept_weight")
 
 
 def plane_tolerance(radius, dist, height, cos):
@@ -225,6 +241,11 @@ class PhotonMap:
         return self.position.shape[1]
 
     @property
+    def tables(self):
+        """The map as the estimate's kernels read it, beside its tree's tables (MapTables)."""
+        return MapTables(self.normal.view(np.uint16), self.power, self.indirect)
+
+    @property
     def nbytes(self):
         """Bytes of the photons (35 a photon)."""
         return (self.position.nbytes + self.power.nbytes + self.direction.nbytes + self.normal.nbytes
@@ -311,25 +332,29 @@ class PhotonMap:
     def _estimate_compiled(self, points, normals, k, max_radius, kernel, only_indirect, selves, pairs=None):
         """_estimate without an occluder, in one compiled kernel (estimate_kernel); pairs: (kept, weight)
         (q, k) arrays it fills with the photons it counted and their kernel weights."""
-        tree = self.tree
         q = points.shape[1]
-        out = np.empty((3, q), np.float32)
-        radius = np.empty(q, np.float64)
         skips = np.zeros(0, np.int64) if selves is None else np.ascontiguousarray(selves, np.int64)
         norm = kernel_norm(kernel)          # a kernel of another name is refused here, by name
-        args = (tree.points, tree.split, tree.axes, tree.leaf, self.normal.view(np.uint16), self.power,
-                self.indirect, np.ascontiguousarray(points, np.float32), np.ascontiguousarray(normals, np.float32),
-                k, float(max_radius), skips, KERNELS.index(kernel), norm, bool(only_indirect), out, radius,
-                *(pairs or _no_pairs()))
+        query = EstimateQuery(np.ascontiguousarray(points, np.float32), np.ascontiguousarray(normals, np.float32),
+                              k, float(max_radius), skips, KERNELS.index(kernel), norm, bool(only_indirect))
+        result = Estimate(np.empty((3, q), np.float32), np.empty(q, np.float64), *(pairs or _no_pairs()))
         with compiled_call("kdtree_query") as threads:
             if threads > 1:
-                _estimate_parallel(*args, ESTIMATE_CHUNK)
+                _estimate_parallel(self.tree.tables, self.tables, query, result, ESTIMATE_CHUNK)
             else:
-                _estimate_serial(*args)
-        return out, radius
+                _estimate_serial(self.tree.tables, self.tables, query, result)
+        return result.irradiance, result.radius
 
 
-@compiled()
+def _wall_examples():
+    photons = example_map()
+    return [(np.zeros((3, 1), np.float32), np.array([[0.0], [0.0], [1.0]], np.float32), photons.position,
+             photons.normal.view(np.uint16), np.zeros((1, 2), np.int64), np.float32(LIFT_SHARE),
+             np.float32(4 * OFFSET_SCALE), np.empty((2, 3), np.float32), np.empty((2, 3), np.float32),
+             np.empty(2, np.float32))]
+
+
+@compiled(examples=_wall_examples)
 def _wall_rays(points, normals, position, normal_bits, kept, lift_share, floor, o, d, t):
     """Rows o, d (m, 3) and lengths t (m,) of the rays between each query of points, normals (3, q) and each
     photon kept (q, k) names (-1 where none), in row order, as Geometry.visible makes them (in float32): both
@@ -360,7 +385,8 @@ def _wall_rays(points, normals, position, normal_bits, kept, lift_share, floor, 
             row += 1
 
 
-@compiled()
+@compiled(examples=lambda: [(np.zeros((1, 2), np.int64), np.ones((1, 2), np.float32), np.zeros(2, bool),
+                             example_map().power, np.ones(1, np.float64), 1.0 / 3.0, np.empty((3, 1), np.float32))])
 def _sum_visible(kept, weight, blocked, power, radius, norm, out):
     """out (3, q): the estimate over the photons kept (q, k) names (-1 where none), with kernel weights
     weight (q, k), leaving out those blocked (one flag each, in row order), within radius (q,)."""
@@ -418,29 +444,38 @@ def _kernel_weight(s, kernel_id):
     return max(np.float32(0.0), np.float32(math.exp(np.float32(-0.5 * GAUSS_BETA) * s * s)) - edge)
 
 
-@compiled()
-def estimate_kernel(points, split, axes, leaf, normal_bits, power, indirect, queries, query_normals, k, max_radius,
-                    skips, kernel_id, norm, only_indirect, out, radius_out, kept, kept_weight, a, b, dist, index,
-                    stack):
-    """PhotonMap._estimate, walls aside, for queries a..b: out (3, q) float32, radius_out (q,) float64; and,
-    unless kept is empty, the photons it counted: kept (q, k) int64 (-1 past them) and their kernel
-    weights kept_weight (q, k) float32 (for an estimate with walls, which leaves out those behind one).
+@functools.cache
+def example_map():
+    """A map of four photons, for kernels' examples."""
+    return PhotonMap(np.zeros((3, 4), np.float32), np.ones((3, 4), np.float32), np.tile([[0.0], [0.0], [-1.0]], 4),
+                     np.tile([[0.0], [0.0], [1.0]], 4), emitted=4)
 
-    points (3, n) float32 in tree order with split, axes, leaf (kdtree.KdTree);
-    normal_bits (3, n) the photons' float16 normals as uint16; power (3, n)
-    float32; indirect (n,) uint8; queries (3, q) float32 with unit normals
-    query_normals (3, q) float32; skips (q,) int64 (the query's own photon) or
-    empty; dist (k + 1,) float64, index (k + 1,) int64 and stack the scratch of
-    one query.
+
+def _estimate_examples(chunk=()):
+    """The estimate's arguments, with and without the queries' own photons left out."""
+    points, normals = np.zeros((3, 1), np.float32), np.array([[0.0], [0.0], [1.0]], np.float32)
+    return [(example_map().tree.tables, example_map().tables, EstimateQuery(points, normals, 2, 1.0, skips, 1, 1.0 / 3.0, False),
+             Estimate(np.empty((3, 1), np.float32), np.empty(1, np.float64), *_no_pairs())) + chunk
+            for skips in (np.zeros(0, np.int64), np.zeros(1, np.int64))]
+
+
+@compiled()
+def estimate_kernel(tree, photons, query, result, a, b, scratch):
+    """PhotonMap._estimate, walls aside, for queries a..b of query (EstimateQuery) on photons (MapTables)
+    and their kd-tree (kdtree.KdTables), into result (Estimate); scratch (kdtree.Scratch) of k + 1 points is
+    one query's.
     """
+    k, max_radius, skips, only_indirect = query.k, query.max_radius, query.skips, query.only_indirect
+    points, normal_bits, power, indirect = tree.points, photons.normal_bits, photons.power, photons.indirect
+    out, radius_out, kept, kept_weight = result.irradiance, result.radius, result.kept, result.kept_weight
+    dist, index = scratch.dist, scratch.index
     r2max = max_radius * max_radius
-    inv = 1.0 / (math.pi * norm)
+    inv = 1.0 / (math.pi * query.norm)
     for i in range(a, b):
-        qx, qy, qz = queries[0, i], queries[1, i], queries[2, i]
-        nx, ny, nz = query_normals[0, i], query_normals[1, i], query_normals[2, i]
+        qx, qy, qz = query.points[0, i], query.points[1, i], query.points[2, i]
+        nx, ny, nz = query.normals[0, i], query.normals[1, i], query.normals[2, i]
         skip = skips[i] if skips.shape[0] else -1
-        count = knn(points, split, axes, leaf, np.float64(qx), np.float64(qy), np.float64(qz), k + 1, r2max,
-                    skip, dist, index, stack)
+        count = knn(tree, np.float64(qx), np.float64(qy), np.float64(qz), k + 1, r2max, skip, scratch)
         radius = math.sqrt(dist[k]) if count == k + 1 else max_radius
         radius = max(radius, 1e-12)
         total0 = 0.0
@@ -463,7 +498,7 @@ def estimate_kernel(points, split, axes, leaf, normal_bits, power, indirect, que
                 continue
             if only_indirect and indirect[p] == 0:
                 continue
-            w = _kernel_weight(np.float32(d / radius), kernel_id)
+            w = _kernel_weight(np.float32(d / radius), query.kernel_id)
             if kept.shape[0]:
                 kept[i, j] = p
                 kept_weight[i, j] = w
@@ -477,24 +512,16 @@ def estimate_kernel(points, split, axes, leaf, normal_bits, power, indirect, que
         radius_out[i] = radius
 
 
-@compiled(allocates=True)
-def _estimate_serial(points, split, axes, leaf, normal_bits, power, indirect, queries, query_normals, k, max_radius,
-                     skips, kernel_id, norm, only_indirect, out, radius_out, kept, kept_weight):
-    dist, index, stack = np.empty(k + 1, np.float64), np.empty(k + 1, np.int64), new_stack()
-    estimate_kernel(points, split, axes, leaf, normal_bits, power, indirect, queries, query_normals, k, max_radius,
-                    skips, kernel_id, norm, only_indirect, out, radius_out, kept, kept_weight, 0, queries.shape[1],
-                    dist, index, stack)
+@compiled(allocates=True, examples=_estimate_examples)
+def _estimate_serial(tree, photons, query, result):
+    estimate_kernel(tree, photons, query, result, 0, query.points.shape[1], new_scratch(query.k + 1))
 
 
-@compiled(parallel=True)
-def _estimate_parallel(points, split, axes, leaf, normal_bits, power, indirect, queries, query_normals, k,
-                       max_radius, skips, kernel_id, norm, only_indirect, out, radius_out, kept, kept_weight, chunk):
-    q = queries.shape[1]
+@compiled(parallel=True, examples=lambda: _estimate_examples((ESTIMATE_CHUNK,)))
+def _estimate_parallel(tree, photons, query, result, chunk):
+    q = query.points.shape[1]
     for c in prange((q + chunk - 1) // chunk):
-        dist, index, stack = np.empty(k + 1, np.float64), np.empty(k + 1, np.int64), new_stack()
-        estimate_kernel(points, split, axes, leaf, normal_bits, power, indirect, queries, query_normals, k,
-                        max_radius, skips, kernel_id, norm, only_indirect, out, radius_out, kept, kept_weight,
-                        c * chunk, min(q, (c + 1) * chunk), dist, index, stack)
+        estimate_kernel(tree, photons, query, result, c * chunk, min(q, (c + 1) * chunk), new_scratch(query.k + 1))
 
 
 class Occupancy:
@@ -540,22 +567,3 @@ class Occupancy:
         slot = np.minimum(np.searchsorted(self.keys, keys), len(self.keys) - 1)
         return self.keys[slot] == keys
 
-
-def warm_up():
-    """Compile the estimate's kernels for the argument types a render passes."""
-    photons = PhotonMap(np.zeros((3, 4), np.float32), np.ones((3, 4), np.float32), np.tile([[0.0], [0.0], [-1.0]], 4),
-                        np.tile([[0.0], [0.0], [1.0]], 4), emitted=4)
-    points, normals = np.zeros((3, 1), np.float32), np.array([[0.0], [0.0], [1.0]], np.float32)
-    tree = photons.tree
-    for estimate in (_estimate_serial, _estimate_parallel):
-        for skips in (np.zeros(0, np.int64), np.zeros(1, np.int64)):
-            args = (tree.points, tree.split, tree.axes, tree.leaf, photons.normal.view(np.uint16), photons.power,
-                    photons.indirect, points, normals, 2, 1.0, skips, 1, 1.0 / 3.0, False,
-                    np.empty((3, 1), np.float32), np.empty(1, np.float64), *_no_pairs())
-            estimate(*args) if estimate is _estimate_serial else estimate(*args, ESTIMATE_CHUNK)
-    kept, weight = np.zeros((1, 2), np.int64), np.ones((1, 2), np.float32)
-    o, d, t = np.empty((2, 3), np.float32), np.empty((2, 3), np.float32), np.empty(2, np.float32)
-    _wall_rays(points, normals, photons.position, photons.normal.view(np.uint16), kept, np.float32(LIFT_SHARE),
-               np.float32(4 * OFFSET_SCALE), o, d, t)
-    _sum_visible(kept, weight, np.zeros(2, bool), photons.power, np.ones(1, np.float64), 1.0 / 3.0,
-                 np.empty((3, 1), np.float32))

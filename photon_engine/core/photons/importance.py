@@ -41,6 +41,7 @@ from ..rays.camera import RayGenerator
 from ..rays.geometry import FAR
 from ..kernels.jit import compiled
 from ..surfaces.shading import GATHER_SPECULAR_DEPTH
+from ..surfaces.tables import PhotonRays, StoredPhotons, scene_material_table
 from .tracing import AUTO_RADIUS_SHARE, search_radius
 
 # Camera paths over all views. In the window room sample, 2^17 of them (0.18 s) mark the landings of all but
@@ -150,13 +151,14 @@ def _bin_of(x, y, z):
     return i * SIDE + j
 
 
-@compiled()
+@compiled(examples=lambda: [(np.array([[0.0], [0.0], [1.0]]), np.empty(1, np.int64))])
 def _normal_bins(normals, out):
     for k in range(normals.shape[1]):
         out[k] = _bin_of(normals[0, k], normals[1, k], normals[2, k])
 
 
-@compiled()
+@compiled(examples=lambda: [(np.zeros((3, 1), np.float32), np.array([[0.0], [0.0], [1.0]], np.float32), np.zeros(3),
+                             1.0, 1, 1, 1, np.zeros(1, np.uint64), np.empty(1, bool))])
 def _test_kernel(points, normals, lo, cell, nx, ny, nz, bits, out):
     """out (n,) = Importance.test of points, normals (3, n) float32 in the grid from lo (3,) of cells `cell`
     across, (nx, ny, nz) of them, its bits flat (nx x ny x nz,) uint64."""
@@ -170,13 +172,6 @@ def _test_kernel(points, normals, lo, cell, nx, ny, nz, bits, out):
             continue
         b = _bin_of(np.float64(normals[0, k]), np.float64(normals[1, k]), np.float64(normals[2, k]))
         out[k] = ((bits[(int(i) * ny + int(j)) * nz + int(m)] >> np.uint64(b)) & np.uint64(1)) != 0
-
-
-def warm_up():
-    """Compile the kernels for the argument types a render passes."""
-    normal_bin(np.array([[0.0], [0.0], [1.0]], np.float32))
-    _test_kernel(np.zeros((3, 1), np.float32), np.array([[0.0], [0.0], [1.0]], np.float32), np.zeros(3), 1.0, 1, 1,
-                 1, np.zeros(1, np.uint64), np.empty(1, bool))
 
 
 def _bins():
@@ -284,7 +279,7 @@ def build(scene, geometry, settings, views=None, paths=None):
     at most that share of the scene's."""
     views = list(views) if views else [scene.camera]
     paths = path_count(views) if paths is None else int(paths)
-    tables = shading.scene_material_tables(scene)
+    tables = scene_material_table(scene)
     per_view = max(1, -(-paths // len(views)))
     seen_points, reached_points = [], []
     batch = 0
@@ -391,9 +386,9 @@ def _walk(geometry, tables, material_index, o, d, tmax, max_depth, rng, gather):
         kept = [np.empty((3, n), np.float32) for _ in range(4)] + [np.empty(n, bool), np.empty(n, np.int32)]
         with timing.timed("shading"):
             alive, count = shading.photon_bounce(
-                g, tables, material_index, hits.prim, hits.u, hits.v, d[:n], power[:n], bounced[:n], u, True,
-                not gather, depth == max_depth and not gather, next_o, next_d, next_power, next_bounced,
-                *kept[:5], ids[:n], next_ids, kept[5])
+                g, tables, material_index, hits, PhotonRays(o[:n], d[:n], power[:n], bounced[:n], ids[:n]), u, True,
+                not gather, depth == max_depth and not gather,
+                PhotonRays(next_o, next_d, next_power, next_bounced, next_ids), StoredPhotons(*kept))
         points.append(kept[0][:, :count])
         normals.append(kept[3][:, :count])
         starts.append(kept[5][:count].copy())

@@ -28,7 +28,8 @@ from ..maps.irradiance import IrradianceCache
 from ..maps.maps import Maps
 from ..maps.photon_map import Occupancy, PhotonMap, encode_octahedral
 from ..rays.sampling import abs_max, take_columns
-from ..surfaces import shading
+from ..surfaces import shading, tables
+from ..surfaces.tables import PhotonRays, StoredPhotons
 
 # Photons emitted per batch. Measured on the Cornell box with two threads
 # (bench/photon_rate.py): 2^16 and 2^17 trace about 1.8 M bounces/s, 2^14
@@ -301,7 +302,7 @@ def trace(kind, scene, geometry, max_depth, o, d, power, rng, where=None, ids=No
     that landed where they could be stored, of those the ones stored where seen)).
     """
     g = geometry.tables
-    mt = shading.scene_material_tables(scene)
+    mt = tables.scene_material_table(scene)
     index = scene.material_index
     caustic = kind == CAUSTIC
     n = o.shape[1]
@@ -335,9 +336,9 @@ def trace(kind, scene, geometry, max_depth, o, d, power, rng, where=None, ids=No
         kept = [np.empty((3, n), np.float32) for _ in range(4)] + [np.empty(n, bool), np.empty(n, np.int32)]
         with timing.timed("shading"):
             alive, count = shading.photon_bounce(
-                g, mt, index, hits.prim, hits.u, hits.v, rays_d[:n], power[:n], bounced[:n], u,
-                not caustic or depth > 0, caustic, depth == max_depth, next_o, next_d, next_power, next_bounced,
-                *kept[:5], ids[:n], next_ids, kept[5])
+                g, mt, index, hits, PhotonRays(rays_o[:n], rays_d[:n], power[:n], bounced[:n], ids[:n]), u,
+                not caustic or depth > 0, caustic, depth == max_depth,
+                PhotonRays(next_o, next_d, next_power, next_bounced, next_ids), StoredPhotons(*kept))
         landed += count
         if count and where is not None:
             factor = where(kept[0][:, :count], kept[3][:, :count], rng)

@@ -5,9 +5,12 @@ chunks that a thread pool sized to the cores runs side by side. All triangles
 of the scene are one Embree geometry, so Embree's primID is our triangle index.
 """
 
+import functools
 import threading
 import time
+from collections import namedtuple
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -53,9 +56,9 @@ class Surface:
                        ns=take_columns(self.ns, at), front=self.front[at])
 
 
-@dataclass
-class Hits:
-    """Nearest hits of a batch of rays. `prim` is -1 for a miss; the other fields are then undefined."""
+class Hits(NamedTuple):
+    """Nearest hits of a batch of rays. `prim` is -1 for a miss; the other fields are then undefined. (A
+    named record: the shading kernels take it whole.)"""
 
     prim: np.ndarray  # (n,) int32 triangle index or -1
     t: np.ndarray     # (n,) float32 distance along the (unit) ray direction
@@ -65,6 +68,27 @@ class Hits:
     @property
     def hit(self):
         return self.prim >= 0
+
+
+# The per-triangle arrays compiled kernels read (Geometry.tables): v0, e1, e2 (corner 0 and the edges from
+# it), normals (3, nt), corner_normals (3 corners, 3, nt), edge_margin (3, nt) and magnitude (nt,), float32.
+GeometryTables = namedtuple("GeometryTables", "v0 e1 e2 normals corner_normals edge_margin magnitude")
+
+
+@functools.cache
+def example_geometry_tables():
+    """GeometryTables of one triangle, for kernels' examples."""
+    tri = np.zeros((3, 1), np.float32)
+    return GeometryTables(tri, np.array([[1.0], [0.0], [0.0]], np.float32), np.array([[0.0], [1.0], [0.0]], np.float32),
+                          np.array([[0.0], [0.0], [1.0]], np.float32), np.zeros((3, 3, 1), np.float32), tri.copy(),
+                          np.ones(1, np.float32))
+
+
+@functools.cache
+def example_hits():
+    """One ray's Hits on example_geometry_tables' triangle, for kernels' examples."""
+    return Hits(np.zeros(1, np.int32), np.ones(1, np.float32), np.full(1, 0.25, np.float32),
+                np.full(1, 0.25, np.float32))
 
 
 class Geometry:
@@ -121,9 +145,9 @@ class Geometry:
 
     @property
     def tables(self):
-        """The per-triangle arrays compiled kernels read (core/shading.py): v0, e1, e2, normals, corner_normals,
-        edge_margin, magnitude."""
-        return (self.v0, self.e1, self.e2, self.normals, self.corner_normals, self.edge_margin, self.magnitude)
+        """The per-triangle arrays compiled kernels read (GeometryTables)."""
+        return GeometryTables(self.v0, self.e1, self.e2, self.normals, self.corner_normals, self.edge_margin,
+                              self.magnitude)
 
     # --- queries -----------------------------------------------------------------
 

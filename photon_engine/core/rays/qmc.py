@@ -100,7 +100,7 @@ def _pascal_reversed(i):
 TO_UNIT = np.float32(1.0 / (1 << 24))
 
 
-@compiled(allocates=True)
+@compiled(allocates=True, examples=lambda: [(1, 0, 1, 0, 1, np.zeros(1, np.int64), 0, 1, np.empty((2, 1), np.float32))])
 def fill(seed, p0, spp, first, per, columns, use, bits, out):
     """out (2 * pairs, len(columns) * per) float32: pairs of stratified numbers for the batch's samples
     `columns` (spp samples of each pixel from pixel p0 on, stored pixel by pixel, the pixel's samples
@@ -169,8 +169,3 @@ class PixelSampler:
         bits = max(1, int(self.total * per - 1).bit_length())
         fill(self.seed, self.p0, self.spp, self.first, int(per), columns, int(use), bits, out)
         return out[:count]
-
-
-def warm_up():
-    """Compile the kernel for the argument types a render passes."""
-    PixelSampler(1, 0, 1, None).pairs(0, np.zeros(1, np.int64), 2)

@@ -20,6 +20,7 @@ from ..rays.camera import RayGenerator
 from ..rays.geometry import FAR
 from ..rays.sampling import put_columns, take_columns
 from ..surfaces import materials, shading
+from ..surfaces.tables import SpecularRays, Surfaces
 from . import film
 from .context import Context, add_distinct, at_hits
 from .final_gather import final_gather
@@ -236,11 +237,12 @@ def _specular_bounce(ctx, on, prim, wo, surface, m, roughness, c, b, u):
     k = len(on)
     go, lobe = np.empty(k, np.int64), np.empty(k, np.int8)
     o, d, beta = (np.empty((3, k), np.float32) for _ in range(3))
+    at = Surfaces(surface.points, surface.ng, surface.ns, surface.front, m, c.diffuse, c.specular, c.transmission,
+                  roughness)
     with timing.timed("shading"):
-        count = shading.specular_scatter(ctx.geometry.tables, ctx.tables, np.ascontiguousarray(on, np.int64),
-                                         prim, m, roughness, c.specular, c.transmission, np.ascontiguousarray(wo),
-                                         surface.ns, surface.ng, surface.front, surface.points,
-                                         np.ascontiguousarray(b, np.float32), u, go, lobe, o, d, beta)
+        count = shading.specular_scatter(ctx.geometry.tables, ctx.tables, np.ascontiguousarray(on, np.int64), prim,
+                                         at, np.ascontiguousarray(wo), np.ascontiguousarray(b, np.float32), u,
+                                         SpecularRays(go, lobe, o, d, beta))
     if count == 0:
         return None
     return go[:count], lobe[:count], o[:, :count], d[:, :count], beta[:, :count]
@@ -283,11 +285,9 @@ def surface_terms(ctx, surface, m, c, roughness, wo, map_sample, first, rng, col
         g = np.zeros((3, k), np.float32)
         alpha = np.square(roughness).astype(np.float32)
         with timing.timed("shading"):
-            direct.reflect_samples(need, point, wi, li, kd, c.specular, alpha, glossy, np.ascontiguousarray(wo),
-                                   surface.ns, surface.ng, np.ascontiguousarray(m, np.int64),
-                                   ctx.tables[shading.MT_FLOATS][shading.F_COAT],
-                                   ctx.tables[shading.MT_FLOATS][shading.F_COAT_IOR], ctx.tables[shading.MT_COATS],
-                                   ctx.tables[shading.MT_FLOATS][shading.F_MULTISCATTER], terms.direct, g)
+            at = direct.LitPoints(kd, c.specular, alpha, glossy, np.ascontiguousarray(wo), surface.ns, surface.ng,
+                                  np.ascontiguousarray(m, np.int64))
+            direct.reflect_samples(need, point, wi, li, at, ctx.tables, terms.direct, g)
         if np.any(glossy):
             terms.glossy = g
 

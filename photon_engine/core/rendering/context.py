@@ -10,6 +10,7 @@ from ..lights import direct
 from ..rays.geometry import Surface
 from ..rays.sampling import take_columns
 from ..surfaces import materials, shading
+from ..surfaces.tables import Surfaces, scene_material_table
 
 
 @dataclass
@@ -25,7 +26,7 @@ class Context:
     # Photon-map terms (Caustics, Photon Map) are evaluated on this many of a
     # pixel's samples, each weighted by spp / that many.
     map_samples: int = 1
-    tables: tuple = None      # the material table as the compiled kernels read it (shading.material_tables)
+    tables: tuple = None      # the material table as the compiled kernels read it (tables.MaterialTable)
     light_table: object = None  # the lights as the compiled kernels read them (direct.LightTable)
     has_specular: np.ndarray = None   # per material: has it a specular part (scene.Materials.has_specular)
     specular: bool = None     # whether any material has (else no path goes on from a hit)
@@ -39,7 +40,7 @@ class Context:
         if self.specular is None:
             self.specular = bool(np.any(self.has_specular))
         if self.tables is None:
-            self.tables = shading.scene_material_tables(self.scene)
+            self.tables = scene_material_table(self.scene)
         if self.light_table is None:
             self.light_table = direct.LightTable.build(self.lights)
 
@@ -53,13 +54,12 @@ def at_hits(ctx, hits, idx, d):
     """(prim, wo, Surface, material, Coefficients, roughness) at the hits idx of rays with directions d."""
     k = len(idx)
     prim = hits.prim[idx]
-    columns = [np.empty((3, k), np.float32) for _ in range(6)]
+    points, ng, ns, diffuse, specular, transmission = (np.empty((3, k), np.float32) for _ in range(6))
     front, m, roughness = np.empty(k, bool), np.empty(k, np.int32), np.empty(k, np.float32)
     with timing.timed("shading"):
-        shading.surfaces(ctx.geometry.tables, ctx.tables, ctx.scene.material_index, hits.prim, hits.u, hits.v,
-                         np.ascontiguousarray(d, np.float32), np.ascontiguousarray(idx, np.int64), *columns[:3],
-                         front, m, *columns[3:], roughness)
-    points, ng, ns, diffuse, specular, transmission = columns
+        shading.surfaces(ctx.geometry.tables, ctx.tables, ctx.scene.material_index, hits,
+                         np.ascontiguousarray(d, np.float32), np.ascontiguousarray(idx, np.int64),
+                         Surfaces(points, ng, ns, front, m, diffuse, specular, transmission, roughness))
     wo = -take_columns(d, idx)
     surface = Surface(prim=prim, points=points, ng=ng, ns=ns, front=front)
     return prim, wo, surface, m, materials.Coefficients(diffuse, specular, transmission), roughness

@@ -20,6 +20,7 @@ from ..photons.tracing import search_radius
 from ..rays.geometry import Geometry
 from ..scene.records import validate
 from ..surfaces import shading
+from ..surfaces.tables import scene_material_table
 from . import film, progressive
 from .camera_pass import camera_pass
 from .pass_maps import RenderContext, pass_maps
@@ -165,7 +166,7 @@ def cut_out(geometry, scene):
     cut = scene.materials.cut_out
     if not np.any(cut):
         return
-    tables = shading.scene_material_tables(scene)
+    tables = scene_material_table(scene)
 
     def passes(prim, u, v):
         through = np.empty(len(prim), bool)

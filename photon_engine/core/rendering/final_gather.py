@@ -9,6 +9,7 @@ from ..rays import sampling
 from ..rays.geometry import FAR, Surface
 from ..rays.sampling import take_columns
 from ..surfaces import shading
+from ..surfaces.tables import GatherRays, IrradianceQueries
 from ..surfaces.shading import GATHER_SPECULAR_DEPTH
 from .context import add_distinct, add_repeated, at_hits
 
@@ -67,10 +68,10 @@ def final_gather(ctx, surface, rays_per_point, rng, u=None):
         q_points, q_ng, q_ns, q_weight = (np.empty((3, n), f32) for _ in range(4))
         q_prim, q_path, q_t = np.empty(n, np.int32), np.empty(n, np.int64), np.empty(n, f32)
         with timing.timed("shading"):
-            n, count = shading.gather_bounce(g, ctx.tables, ctx.scene.material_index, hits.prim, hits.t, hits.u,
-                                             hits.v, d[:n], beta[:n], path[:n], u, depth == GATHER_SPECULAR_DEPTH,
-                                             next_o, next_d, next_beta, next_path, q_points, q_ng, q_ns, q_prim,
-                                             q_weight, q_path, q_t)
+            n, count = shading.gather_bounce(
+                g, ctx.tables, ctx.scene.material_index, hits, GatherRays(o[:n], d[:n], beta[:n], path[:n]), u,
+                depth == GATHER_SPECULAR_DEPTH, GatherRays(next_o, next_d, next_beta, next_path),
+                IrradianceQueries(q_points, q_ng, q_ns, q_prim, q_weight, q_path, q_t))
         if count:
             points, ns = q_points[:, :count], q_ns[:, :count]
             e, blur = maps.irradiance.lookup(points, ns, maps.max_radius, with_radius=True)

@@ -8,74 +8,35 @@ the coordinates' magnitude) and materials.py (the d / s / t model, Fresnel, GGX 
 normal of leaning shading normals), which state each rule and keep numpy forms of them for the
 directions the rest of the core still draws in numpy.
 
-Tables are passed as tuples (Geometry.tables, material_tables): per triangle v0, e1, e2, normals
-(3, nt), corner_normals (3, 3, nt), edge_margin (3, nt), magnitude (nt,); the materials' colours
-(3: d, s, t; 3, m), their integers (I_*, m) and numbers (F_*, m), their texture coordinate maps (UV_*:
-the colour texture's, the normal map's, ...; 6, m), then the textures' info, float and byte texels, the
-triangles' uv (nt, 3, 2) and the coats' tables (m, 3, cosines, alphas: materials.coat_tables). A few
-arrays rather than one per field: every array the tuple holds costs the batch kernels' loops time,
-textured or not (the Cornell box's shading took 0.80 s on one thread with 21 arrays, 0.89 s with 28,
-0.50 s with these 9). Random numbers come in from the caller's stream (four per hit), so a batch's
-result depends on its seed alone; a blend's choice of row and alpha's of a hole are hashes of the hit.
+The kernels take named records: the geometry's per-triangle tables (geometry.GeometryTables), the
+material table (tables.MaterialTable, read by field name), the rays' hits (geometry.Hits), and the batch
+records of tables.py that a bounce reads and writes; material_hit returns a tables.SurfaceHit. Random
+numbers come in from the caller's stream (four per hit), so a batch's result depends on its seed alone;
+a blend's choice of row and alpha's of a hole are hashes of the hit.
 """
 
 import math
 
 import numpy as np
 
-from ..rays.geometry import OFFSET_SCALE
+from ..rays.geometry import OFFSET_SCALE, example_geometry_tables, example_hits
 from ..kernels.jit import compiled
 from . import materials as materials_module
 from .materials import (COAT_ALPHAS, COAT_COSINES, LOBE_DIFFUSE, LOBE_NONE, LOBE_SPECULAR, LOBE_TRANSMISSION,
                         SMOOTH_ROUGHNESS)
-from ..scene.records import MaterialRow, Materials, TEXTURE_DIFFUSE, TEXTURE_SPECULAR, TEXTURE_TRANSMISSION
+from ..scene.records import TEXTURE_DIFFUSE, TEXTURE_SPECULAR, TEXTURE_TRANSMISSION
+from .tables import (UV_ALPHA, UV_COLOUR, UV_EMISSION, UV_MIX, UV_NORMAL, UV_ROUGHNESS, GatherRays,
+                     IrradianceQueries, PhotonRays, SpecularRays, StoredPhotons, SurfaceHit, Surfaces,
+                     example_material_table)
 from .texels import sample
-from ..scene.textures import Textures
 
 SMOOTH_ALPHA = SMOOTH_ROUGHNESS ** 2
-# The material table's entries (material_tables) ...
-MT_COLOURS, MT_INTS, MT_FLOATS, MT_MAPS, MT_INFO, MT_TEXELS, MT_BYTES, MT_UV, MT_COATS = range(9)
-# ... the rows of its integers per material ...
-(I_TEXTURE, I_TEXTURE_USE, I_NORMAL_TEXTURE, I_ROUGHNESS_TEXTURE, I_MIX_WITH, I_MIX_TEXTURE, I_ALPHA_TEXTURE,
- I_READS_TEXTURES, I_EMISSION_TEXTURE) = range(9)
-# ... of its numbers ...
-F_ROUGHNESS, F_IOR, F_COAT, F_COAT_IOR, F_NORMAL_STRENGTH, F_BUMP_DISTANCE, F_ALPHA, F_MULTISCATTER = range(8)
-# ... and its texture coordinate maps.
-UV_COLOUR, UV_NORMAL, UV_ROUGHNESS, UV_MIX, UV_ALPHA, UV_EMISSION = range(6)
 # How far above the face (the cosine to the geometric normal) a normal map's normal is kept at least.
 NORMAL_MAP_LIFT = 0.01
 INV_PI = 1.0 / math.pi
 # Specular surfaces a camera path's gather ray passes through before it reads the map (the camera pass's
 # final gathering, and the importance's gather paths that follow it).
 GATHER_SPECULAR_DEPTH = 4
-
-
-def material_tables(materials, textures=None, uv=None):
-    """The material table as the kernels take it (see the module's docstring), with the textures
-    (textures.Textures) and the triangles' texture coordinates uv (nt, 3, 2) that textured materials read."""
-    if textures is None:
-        textures = Textures()
-    if uv is None or not materials.textured:
-        uv = np.zeros((1, 3, 2), np.float32)
-    colours = np.stack([materials.diffuse_t, materials.specular_t, materials.transmission_t])
-    reads = ((materials.texture >= 0) | (materials.normal_texture >= 0) | (materials.roughness_texture >= 0)
-             | (materials.mix_texture >= 0))
-    ints = np.stack([materials.texture, materials.texture_use, materials.normal_texture,
-                     materials.roughness_texture, materials.mix_with, materials.mix_texture,
-                     materials.alpha_texture, reads, materials.emission_texture]).astype(np.int32)
-    floats = np.stack([materials.roughness, materials.ior, materials.coat, materials.coat_ior,
-                       materials.normal_strength, materials.bump_distance, materials.alpha,
-                       materials.multiscatter]).astype(np.float32)
-    maps = np.stack([materials.uv_map.T, materials.normal_uv_map.T, materials.roughness_uv_map.T,
-                     materials.mix_uv_map.T, materials.alpha_uv_map.T, materials.emission_uv_map.T]).astype(np.float32)
-    return (np.ascontiguousarray(colours, np.float32), np.ascontiguousarray(ints), np.ascontiguousarray(floats),
-            np.ascontiguousarray(maps), textures.info, textures.texels, textures.bytes,
-            np.ascontiguousarray(uv, np.float32), materials_module.coat_tables(materials))
-
-
-def scene_material_tables(scene):
-    """material_tables of a scene's materials, textures and texture coordinates."""
-    return material_tables(scene.materials, scene.textures, scene.uv)
 
 
 # --- vectors ---------------------------------------------------------------------------
@@ -124,7 +85,7 @@ def cosine_direction(u1, u2, nx, ny, nz):
 def hit_point(g, prim, u, v):
     """The point of triangle prim at barycentrics u, v (weights of corners 1 and 2), kept inside the
     triangle's edges by its margins (Geometry.hit_points)."""
-    v0, e1, e2, margin = g[0], g[1], g[2], g[5]
+    v0, e1, e2, margin = g.v0, g.e1, g.e2, g.edge_margin
     b1 = max(u, margin[1, prim])
     b2 = max(v, margin[2, prim])
     b0 = max(1.0 - u - v, margin[0, prim])
@@ -139,7 +100,7 @@ def hit_point(g, prim, u, v):
 def surface_at(g, prim, u, v, dx, dy, dz):
     """The hit point, geometric and shading normals on the side the ray (along d) came from, and whether it
     met the triangle's front: (px, py, pz, gx, gy, gz, sx, sy, sz, front), as Geometry.surface."""
-    normals, corner_normals = g[3], g[4]
+    normals, corner_normals = g.normals, g.corner_normals
     px, py, pz = hit_point(g, prim, u, v)
     gx, gy, gz = normals[0, prim], normals[1, prim], normals[2, prim]
     front = _dot(gx, gy, gz, dx, dy, dz) < 0.0
@@ -161,7 +122,7 @@ def surface_at(g, prim, u, v, dx, dy, dz):
 @compiled(inline="always")
 def offset_origin(g, prim, px, py, pz, tx, ty, tz):
     """A ray origin just off triangle prim at p, on the side of direction t (Geometry.offset_origins)."""
-    normals, magnitude = g[3], g[6]
+    normals, magnitude = g.normals, g.magnitude
     nx, ny, nz = normals[0, prim], normals[1, prim], normals[2, prim]
     m = max(magnitude[prim], max(abs(px), max(abs(py), abs(pz))))
     step = (OFFSET_SCALE if _dot(nx, ny, nz, tx, ty, tz) >= 0.0 else -OFFSET_SCALE) * m
@@ -209,11 +170,11 @@ def coated(mt, m, cos_o, rough, d, s, t):
     """d, s of material m under its coat, seen at cos(theta_o) with specular roughness `rough`
     (materials.coefficients: the base keeps 1 - E of the light, the coat's lobe takes the Fresnel share F,
     and d + s + t stays within 1)."""
-    c = mt[MT_FLOATS][F_COAT, m]
+    c = mt.material[m].coat
     if c > 0.0:
         alpha = rough * rough
-        e = coat_share(mt[MT_COATS], m, cos_o, alpha, 0)
-        f = coat_share(mt[MT_COATS], m, cos_o, alpha, 1)
+        e = coat_share(mt.coats, m, cos_o, alpha, 0)
+        f = coat_share(mt.coats, m, cos_o, alpha, 1)
         s = (s[0] + c * f, s[1] + c * f, s[2] + c * f)
         d = (min(d[0] * (1.0 - e), max(1.0 - s[0] - t[0], 0.0)), min(d[1] * (1.0 - e), max(1.0 - s[1] - t[1], 0.0)),
              min(d[2] * (1.0 - e), max(1.0 - s[2] - t[2], 0.0)))
@@ -326,12 +287,14 @@ def ggx_reflection(wox, woy, woz, wix, wiy, wiz, nx, ny, nz, alpha):
 
 
 @compiled(inline="always")
-def scatter_at(mt, m, roughness, d, s, t, wo, ns, ng, entering, power, u0, u1, u2, u3, photons):
-    """Russian roulette over d / s / t weighted by the power's colour, and a direction from the chosen lobe
-    (materials.scatter). wo, ns, ng are 3-tuples on wo's side; power the photon's power (or a camera path's
-    throughput). Returns (lobe, (dx, dy, dz), (w0, w1, w2)): the weight multiplies the power; LOBE_NONE
-    ends the path. Photons reflect about ns and take the photon reflection weight; camera paths reflect
-    about reflection_normal and never into the face."""
+def scatter_at(mt, m, roughness, lobes, wo, ns, ng, entering, power, u, photons):
+    """Russian roulette over lobes = (d, s, t) of material m weighted by the power's colour, and a direction
+    from the chosen lobe (materials.scatter). wo, ns, ng are 3-tuples on wo's side; power the photon's power
+    (or a camera path's throughput); u four numbers. Returns (lobe, (dx, dy, dz), (w0, w1, w2)): the weight
+    multiplies the power; LOBE_NONE ends the path. Photons reflect about ns and take the photon reflection
+    weight; camera paths reflect about reflection_normal and never into the face."""
+    d, s, t = lobes
+    u0, u1, u2, u3 = u
     total = power[0] + power[1] + power[2]
     inv = 1.0 / total if total > 0.0 else 0.0
     pd = (d[0] * power[0] + d[1] * power[1] + d[2] * power[2]) * inv
@@ -365,12 +328,12 @@ def scatter_at(mt, m, roughness, d, s, t, wo, ns, ng, entering, power, u0, u1, u
         elif _dot(dx, dy, dz, gx, gy, gz) <= 0.0:
             gain = 0.0
         w = (s[0] / ps * gain, s[1] / ps * gain, s[2] / ps * gain)
-        if alpha >= SMOOTH_ALPHA and mt[MT_FLOATS][F_MULTISCATTER, m] != 0.0:
+        if alpha >= SMOOTH_ALPHA and mt.material[m].multiscatter != 0.0:
             # the light the lobe's single scattering loses, returned (materials.multiscatter_gain)
-            k = multiscatter_share(mt[MT_COATS], m, cos_o, alpha)
+            k = multiscatter_share(mt.coats, m, cos_o, alpha)
             w = (w[0] / (1.0 - s[0] * k), w[1] / (1.0 - s[1] * k), w[2] / (1.0 - s[2] * k))
     elif u0 < pd + ps + pt:
-        ior = mt[MT_FLOATS][F_IOR, m]
+        ior = mt.material[m].ior
         eta = ior if entering else 1.0 / ior
         smooth = alpha < SMOOTH_ALPHA
         if smooth:
@@ -411,24 +374,28 @@ def scatter_at(mt, m, roughness, d, s, t, wo, ns, ng, entering, power, u0, u1, u
 @compiled(inline="always")
 def material_hit(g, mt, material_index, prim, u, v, dx, dy, dz):
     """surface_at a ray's hit on triangle prim, with the material that shades it (the triangle's, or its
-    blend's other row), its d, s, t seen from the ray and its specular roughness there: (px, py, pz, gx,
-    gy, gz, sx, sy, sz, front, material, d, s, t, roughness)."""
+    blend's other row), its d, s, t seen from the ray and its specular roughness there: a SurfaceHit."""
     px, py, pz, gx, gy, gz, sx, sy, sz, front = surface_at(g, prim, u, v, dx, dy, dz)
     m = material_index[prim]
     # All texture work is one call out of line behind one branch: more branches or calls here (this
     # function is inlined into every batch kernel) made every hit's shading about twice as slow, textured
     # or not.
-    if mt[MT_INTS][I_READS_TEXTURES, m]:
-        m, sx, sy, sz, cd, cs, ct, rough = textured_hit(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front)
+    row = mt.material[m]
+    if row.reads_textures:
+        m, (sx, sy, sz), cd, cs, ct, rough = textured_hit(g, mt, m, prim, u, v, (gx, gy, gz), (sx, sy, sz), front)
     else:
-        colours = mt[MT_COLOURS]
-        cd = (colours[0, 0, m], colours[0, 1, m], colours[0, 2, m])
-        cs = (colours[1, 0, m], colours[1, 1, m], colours[1, 2, m])
-        ct = (colours[2, 0, m], colours[2, 1, m], colours[2, 2, m])
-        rough = mt[MT_FLOATS][F_ROUGHNESS, m]
+        cd, cs, ct = _colours(row)
+        rough = row.roughness
     # the coat over what the texture coloured: a dielectric's reflection takes no base colour
     cd, cs = coated(mt, m, -_dot(dx, dy, dz, sx, sy, sz), rough, cd, cs, ct)
-    return px, py, pz, gx, gy, gz, sx, sy, sz, front, m, cd, cs, ct, rough
+    return SurfaceHit((px, py, pz), (gx, gy, gz), (sx, sy, sz), front, m, cd, cs, ct, rough)
+
+
+@compiled(inline="always")
+def _colours(row):
+    """A material row's d, s, t as 3-tuples."""
+    d, s, t = row.diffuse, row.specular, row.transmission
+    return (d[0], d[1], d[2]), (s[0], s[1], s[2]), (t[0], t[1], t[2])
 
 
 @compiled(inline="always")
@@ -451,13 +418,18 @@ _BLEND = np.uint64(0x5851F42D4C957F2D)
 _ALPHA = np.uint64(0x14057B7EF767814F)
 
 
-@compiled()
+def _textures_examples(out):
+    _, mt, index, hits = _hit_examples()
+    return [(mt, index, hits.prim, hits.u, hits.v, out)]
+
+
+@compiled(examples=lambda: _textures_examples(np.zeros((3, 1), np.float32)))
 def emission_factors(mt, material, prim, u, v, out):
     """out (3, k) = the colour of each hit's material's emission texture (1 without one) at barycentrics
     u, v of triangles prim (k,): what multiplies the material's emission there."""
     for i in range(prim.shape[0]):
         m = material[i]
-        image = mt[MT_INTS][I_EMISSION_TEXTURE, m]
+        image = mt.material[m].emission_texture
         if image >= 0:
             r, gr, b = texture_sample(mt, m, image, UV_EMISSION, prim[i], u[i], v[i])
             out[0, i], out[1, i], out[2, i] = r, gr, b
@@ -465,14 +437,14 @@ def emission_factors(mt, material, prim, u, v, out):
             out[0, i], out[1, i], out[2, i] = 1.0, 1.0, 1.0
 
 
-@compiled()
+@compiled(examples=lambda: _textures_examples(np.empty(1, bool)))
 def passes_through(mt, material_index, prim, u, v, through):
     """through[i] = whether a ray that met triangle prim[i] at barycentrics u[i], v[i] goes straight on:
     the material's alpha (times its alpha texture's luminance there) is the chance the point is opaque."""
     for i in range(prim.shape[0]):
         m = material_index[prim[i]]
-        alpha = mt[MT_FLOATS][F_ALPHA, m]
-        image = mt[MT_INTS][I_ALPHA_TEXTURE, m]
+        alpha = mt.material[m].alpha
+        image = mt.material[m].alpha_texture
         if image >= 0 and alpha > 0.0:
             r, gr, b = texture_sample(mt, m, image, UV_ALPHA, prim[i], u[i], v[i])
             alpha *= min(max(0.2126 * r + 0.7152 * gr + 0.0722 * b, 0.0), 1.0)
@@ -480,49 +452,50 @@ def passes_through(mt, material_index, prim, u, v, through):
 
 
 @compiled()
-def textured_hit(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front):
+def textured_hit(g, mt, m, prim, u, v, ng, ns, front):
     """material_hit's reading of textures at barycentrics u, v of triangle prim on material m: the row a
     blend picks (its other row with probability the blend texture's luminance), its shading normal (normal
     or bump map), roughness (a texture's luminance) and d, s, t (coloured by its texture where the row
-    says), before the coat: (material, sx, sy, sz, d, s, t, roughness)."""
-    other = mt[MT_INTS][I_MIX_WITH, m]
+    says), before the coat: (material, shading normal, d, s, t, roughness); ng, ns the normals on the side
+    the ray came from."""
+    other = mt.material[m].mix_with
     if other >= 0:
-        r, gr, b = texture_sample(mt, m, mt[MT_INTS][I_MIX_TEXTURE, m], UV_MIX, prim, u, v)
+        r, gr, b = texture_sample(mt, m, mt.material[m].mix_texture, UV_MIX, prim, u, v)
         if hit_hash(prim, u, v, _BLEND) < 0.2126 * r + 0.7152 * gr + 0.0722 * b:
             m = other
-    if mt[MT_INTS][I_NORMAL_TEXTURE, m] >= 0:
-        sx, sy, sz = normal_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front)
-    rough = mt[MT_FLOATS][F_ROUGHNESS, m]
-    if mt[MT_INTS][I_ROUGHNESS_TEXTURE, m] >= 0:
-        r, gr, b = texture_sample(mt, m, mt[MT_INTS][I_ROUGHNESS_TEXTURE, m], UV_ROUGHNESS, prim, u, v)
+    row = mt.material[m]
+    if row.normal_texture >= 0:
+        ns = normal_mapped(g, mt, m, prim, u, v, ng, ns, front)
+    rough = row.roughness
+    if row.roughness_texture >= 0:
+        r, gr, b = texture_sample(mt, m, row.roughness_texture, UV_ROUGHNESS, prim, u, v)
         # a colour read as a number, as Blender converts it: its luminance
         rough = np.float32(min(max(0.2126 * r + 0.7152 * gr + 0.0722 * b, 0.0), 1.0))
-    colours = mt[MT_COLOURS]
-    cd = (colours[0, 0, m], colours[0, 1, m], colours[0, 2, m])
-    cs = (colours[1, 0, m], colours[1, 1, m], colours[1, 2, m])
-    ct = (colours[2, 0, m], colours[2, 1, m], colours[2, 2, m])
-    image = mt[MT_INTS][I_TEXTURE, m]
+    cd, cs, ct = _colours(row)
+    image = row.texture
     if image >= 0:
         r, gr, b = texture_at(mt, m, image, prim, u, v)
-        use = mt[MT_INTS][I_TEXTURE_USE, m]
+        use = row.texture_use
         if use & TEXTURE_DIFFUSE:
             cd = (cd[0] * r, cd[1] * gr, cd[2] * b)
         if use & TEXTURE_SPECULAR:
             cs = (cs[0] * r, cs[1] * gr, cs[2] * b)
         if use & TEXTURE_TRANSMISSION:
             ct = (ct[0] * r, ct[1] * gr, ct[2] * b)
-    return m, sx, sy, sz, cd, cs, ct, rough
+    return m, ns, cd, cs, ct, rough
 
 
 @compiled()
-def normal_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front):
+def normal_mapped(g, mt, m, prim, u, v, ng, ns, front):
     """The shading normal (on the side of g, the side the ray came from) that material m's tangent-space
     normal map gives at barycentrics u, v of triangle prim: the texel c as 2 c - 1 along the tangent and
     bitangent that follow the UVs' u and v across the triangle and the interpolated normal, blended with it
     by the map's strength, and kept at least a little above the face."""
-    if mt[MT_FLOATS][F_BUMP_DISTANCE, m] != 0.0:
-        return bump_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz)     # a height map instead
-    e1, e2, uv = g[1], g[2], mt[MT_UV]
+    if mt.material[m].bump_distance != 0.0:
+        return bump_mapped(g, mt, m, prim, u, v, ng, ns)     # a height map instead
+    gx, gy, gz = ng
+    sx, sy, sz = ns
+    e1, e2, uv = g.e1, g.e2, mt.uv
     # the normal as the face's front sees it: the map's z points out of the front
     flip = 1.0 if front else -1.0
     nx, ny, nz = sx * flip, sy * flip, sz * flip
@@ -544,10 +517,10 @@ def normal_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front):
     cx, cy, cz = ny * tz - nz * ty, nz * tx - nx * tz, nx * ty - ny * tx
     sign = 1.0 if _dot(cx, cy, cz, bx, by, bz) >= 0.0 else -1.0
     cx, cy, cz = cx * sign, cy * sign, cz * sign
-    r, gr, b = texture_sample(mt, m, mt[MT_INTS][I_NORMAL_TEXTURE, m], UV_NORMAL, prim, u, v)
+    r, gr, b = texture_sample(mt, m, mt.material[m].normal_texture, UV_NORMAL, prim, u, v)
     mx, my, mz = 2.0 * r - 1.0, 2.0 * gr - 1.0, 2.0 * b - 1.0
     ox, oy, oz = _unit(mx * tx + my * cx + mz * nx, mx * ty + my * cy + mz * ny, mx * tz + my * cz + mz * nz)
-    strength = mt[MT_FLOATS][F_NORMAL_STRENGTH, m]
+    strength = mt.material[m].normal_strength
     if strength != 1.0:
         ox, oy, oz = _unit(nx + strength * (ox - nx), ny + strength * (oy - ny), nz + strength * (oz - nz))
     ox, oy, oz = ox * flip, oy * flip, oz * flip
@@ -558,22 +531,24 @@ def normal_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz, front):
 
 
 @compiled()
-def bump_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz):
+def bump_mapped(g, mt, m, prim, u, v, ng, ns):
     """The shading normal that material m's bump map gives at barycentrics u, v of triangle prim, as
     Blender's Bump node makes it: the height h (the texture's luminance at its coordinates) has the surface
     gradient grad h, from the texture's derivative along s and t (central differences half a texel
     apart) and the gradients of s and t across the triangle, and the normal tilts to n - distance grad h,
     blended in by the strength, kept a little above the face (on g's side, the side the ray came from)."""
-    e1, e2, uv, uv_map = g[1], g[2], mt[MT_UV], mt[MT_MAPS][UV_NORMAL]
-    info, texels, bytes_ = mt[MT_INFO], mt[MT_TEXELS], mt[MT_BYTES]
-    image = mt[MT_INTS][I_NORMAL_TEXTURE, m]
+    gx, gy, gz = ng
+    sx, sy, sz = ns
+    e1, e2, uv, uv_map = g.e1, g.e2, mt.uv, mt.material[m].uv_maps[UV_NORMAL]
+    info, texels, bytes_ = mt.info, mt.texels, mt.bytes
+    image = mt.material[m].normal_texture
     # the texture coordinates at the corners, then their gradients on the triangle: grad s . e1 = ds1, ...
-    s0 = uv_map[0, m] * uv[prim, 0, 0] + uv_map[1, m] * uv[prim, 0, 1] + uv_map[2, m]
-    t0 = uv_map[3, m] * uv[prim, 0, 0] + uv_map[4, m] * uv[prim, 0, 1] + uv_map[5, m]
-    s1 = uv_map[0, m] * uv[prim, 1, 0] + uv_map[1, m] * uv[prim, 1, 1] + uv_map[2, m]
-    t1 = uv_map[3, m] * uv[prim, 1, 0] + uv_map[4, m] * uv[prim, 1, 1] + uv_map[5, m]
-    s2 = uv_map[0, m] * uv[prim, 2, 0] + uv_map[1, m] * uv[prim, 2, 1] + uv_map[2, m]
-    t2 = uv_map[3, m] * uv[prim, 2, 0] + uv_map[4, m] * uv[prim, 2, 1] + uv_map[5, m]
+    s0 = uv_map[0] * uv[prim, 0, 0] + uv_map[1] * uv[prim, 0, 1] + uv_map[2]
+    t0 = uv_map[3] * uv[prim, 0, 0] + uv_map[4] * uv[prim, 0, 1] + uv_map[5]
+    s1 = uv_map[0] * uv[prim, 1, 0] + uv_map[1] * uv[prim, 1, 1] + uv_map[2]
+    t1 = uv_map[3] * uv[prim, 1, 0] + uv_map[4] * uv[prim, 1, 1] + uv_map[5]
+    s2 = uv_map[0] * uv[prim, 2, 0] + uv_map[1] * uv[prim, 2, 1] + uv_map[2]
+    t2 = uv_map[3] * uv[prim, 2, 0] + uv_map[4] * uv[prim, 2, 1] + uv_map[5]
     ax, ay, az = e1[0, prim], e1[1, prim], e1[2, prim]
     bx, by, bz = e2[0, prim], e2[1, prim], e2[2, prim]
     aa, ab, bb = _dot(ax, ay, az, ax, ay, az), _dot(ax, ay, az, bx, by, bz), _dot(bx, by, bz, bx, by, bz)
@@ -604,9 +579,9 @@ def bump_mapped(g, mt, m, prim, u, v, gx, gy, gz, sx, sy, sz):
     # along the surface: the gradient's part across the shading normal
     along = _dot(hx, hy, hz, sx, sy, sz)
     hx, hy, hz = hx - along * sx, hy - along * sy, hz - along * sz
-    distance = mt[MT_FLOATS][F_BUMP_DISTANCE, m]
+    distance = mt.material[m].bump_distance
     ox, oy, oz = _unit(sx - distance * hx, sy - distance * hy, sz - distance * hz)
-    strength = mt[MT_FLOATS][F_NORMAL_STRENGTH, m]
+    strength = mt.material[m].normal_strength
     if strength != 1.0:
         ox, oy, oz = _unit(sx + strength * (ox - sx), sy + strength * (oy - sy), sz + strength * (oz - sz))
     if ox == 0.0 and oy == 0.0 and oz == 0.0:
@@ -628,13 +603,13 @@ def _lifted(ox, oy, oz, gx, gy, gz):
 def texture_sample(mt, m, image, which, prim, u, v):
     """The colour of texture `image` at barycentrics u, v of triangle prim, through material m's texture
     coordinate map `which` (UV_*)."""
-    info, texels, bytes_, uv = mt[MT_INFO], mt[MT_TEXELS], mt[MT_BYTES], mt[MT_UV]
-    uv_map = mt[MT_MAPS][which]
+    info, texels, bytes_, uv = mt.info, mt.texels, mt.bytes, mt.uv
+    uv_map = mt.material[m].uv_maps[which]
     w = 1.0 - u - v
     a = w * uv[prim, 0, 0] + u * uv[prim, 1, 0] + v * uv[prim, 2, 0]
     b = w * uv[prim, 0, 1] + u * uv[prim, 1, 1] + v * uv[prim, 2, 1]
-    s = uv_map[0, m] * a + uv_map[1, m] * b + uv_map[2, m]
-    t = uv_map[3, m] * a + uv_map[4, m] * b + uv_map[5, m]
+    s = uv_map[0] * a + uv_map[1] * b + uv_map[2]
+    t = uv_map[3] * a + uv_map[4] * b + uv_map[5]
     return sample(info, texels, bytes_, image, np.float64(s), np.float64(t))
 
 
@@ -648,114 +623,145 @@ def texture_at(mt, m, image, prim, u, v):
 
 # --- batch kernels ------------------------------------------------------------------------
 
-@compiled()
-def photon_bounce(g, mt, material_index, hit_prim, hit_u, hit_v, d, power, bounced, u, store, caustic, last,
-                  next_o, next_d, next_power, next_bounced, kept_position, kept_power, kept_direction,
-                  kept_normal, kept_bounced, ids, next_ids, kept_ids):
-    """One bounce of a batch of photons (rows of d, power: (n, 3)) whose rays found hit_prim (-1: none).
+def _hit_examples():
+    """The arguments every batch kernel starts with: one triangle's tables, one material's, the triangle's
+    material index and one ray's hit on it."""
+    return example_geometry_tables(), example_material_table(), np.zeros(1, np.int32), example_hits()
+
+
+def _columns(*dtypes):
+    return tuple(np.zeros((3, 1), np.float32) if dtype is None else np.zeros(1, dtype) for dtype in dtypes)
+
+
+def _photon_bounce_examples():
+    rows = lambda: np.array([[0.0, 0.0, -1.0]], np.float32)
+    photons = PhotonRays(rows(), rows(), np.ones((1, 3), np.float32), np.zeros(1, bool), np.zeros(1, np.int32))
+    kept = StoredPhotons(*_columns(None, None, None, None, bool, np.int32))
+    return [_hit_examples() + (photons, np.full((4, 1), 0.5, np.float32), True, False, False,
+                               photons._replace(o=rows()), kept)]
+
+
+@compiled(examples=_photon_bounce_examples)
+def photon_bounce(g, mt, material_index, hits, photons, u, store, caustic, last, out, kept):
+    """One bounce of a batch of photons (PhotonRays, rows) whose rays found hits (geometry.Hits; prim -1:
+    none).
 
     A hit on a surface with a diffuse part stores the photon when `store` (its position, power, direction
-    of travel, shading normal and whether some bounce was diffuse, into the kept_* columns); unless this
-    is the `last` bounce, roulette then picks a lobe (u: four numbers per photon, (4, n)) and the photons
-    that go on are written, in order, to the next_* rows, their origins just off the surface. A caustic
-    path (`caustic`) ends at its first diffuse surface. Each photon's id (ids (n,) int32: what it came from,
-    such as its cell of the emission guide) goes with it into next_ids and kept_ids. Returns (photons going
-    on, photons stored).
+    of travel, shading normal, whether some bounce was diffuse and its id, into the columns of kept,
+    StoredPhotons); unless this is the `last` bounce, roulette then picks a lobe (u: four numbers per
+    photon, (4, n)) and the photons that go on are written, in order, to the rows of out (PhotonRays), their
+    origins just off the surface. A caustic path (`caustic`) ends at its first diffuse surface. Returns
+    (photons going on, photons stored).
     """
+    d, power = photons.d, photons.power
     alive = 0
-    kept = 0
-    for i in range(hit_prim.shape[0]):
-        prim = hit_prim[i]
+    count = 0
+    for i in range(hits.prim.shape[0]):
+        prim = hits.prim[i]
         if prim < 0:
             continue
         dx, dy, dz = d[i, 0], d[i, 1], d[i, 2]
-        px, py, pz, gx, gy, gz, sx, sy, sz, front, m, cd, cs, ct, rough = material_hit(g, mt, material_index, prim,
-                                                                               hit_u[i], hit_v[i], dx, dy, dz)
+        h = material_hit(g, mt, material_index, prim, hits.u[i], hits.v[i], dx, dy, dz)
         p = (power[i, 0], power[i, 1], power[i, 2])
-        if store and max(cd[0], max(cd[1], cd[2])) > 0.0:
-            kept_position[0, kept], kept_position[1, kept], kept_position[2, kept] = px, py, pz
-            kept_power[0, kept], kept_power[1, kept], kept_power[2, kept] = p[0], p[1], p[2]
-            kept_direction[0, kept], kept_direction[1, kept], kept_direction[2, kept] = dx, dy, dz
-            kept_normal[0, kept], kept_normal[1, kept], kept_normal[2, kept] = sx, sy, sz
-            kept_bounced[kept] = bounced[i]
-            kept_ids[kept] = ids[i]
-            kept += 1
+        if store and max(h.d[0], max(h.d[1], h.d[2])) > 0.0:
+            kept.position[0, count], kept.position[1, count], kept.position[2, count] = h.p[0], h.p[1], h.p[2]
+            kept.power[0, count], kept.power[1, count], kept.power[2, count] = p[0], p[1], p[2]
+            kept.normal[0, count], kept.normal[1, count], kept.normal[2, count] = h.ns[0], h.ns[1], h.ns[2]
+            kept.direction[0, count], kept.direction[1, count], kept.direction[2, count] = dx, dy, dz
+            kept.bounced[count] = photons.bounced[i]
+            kept.ids[count] = photons.ids[i]
+            count += 1
         if last:
             continue
-        lobe, w, weight = scatter_at(mt, m, rough, cd, cs, ct, (-dx, -dy, -dz), (sx, sy, sz), (gx, gy, gz),
-                                     front, p,
-                                     u[0, i], u[1, i], u[2, i], u[3, i], True)
+        lobe, w, weight = scatter_at(mt, h.material, h.roughness, (h.d, h.s, h.t), (-dx, -dy, -dz), h.ns, h.ng,
+                                     h.front, p, (u[0, i], u[1, i], u[2, i], u[3, i]), True)
         if lobe == LOBE_NONE or (caustic and lobe == LOBE_DIFFUSE):
             continue
-        ox, oy, oz = offset_origin(g, prim, px, py, pz, w[0], w[1], w[2])
-        next_o[alive, 0], next_o[alive, 1], next_o[alive, 2] = ox, oy, oz
-        next_d[alive, 0], next_d[alive, 1], next_d[alive, 2] = w[0], w[1], w[2]
-        next_power[alive, 0] = p[0] * weight[0]
-        next_power[alive, 1] = p[1] * weight[1]
-        next_power[alive, 2] = p[2] * weight[2]
-        next_bounced[alive] = bounced[i] or lobe == LOBE_DIFFUSE
-        next_ids[alive] = ids[i]
+        ox, oy, oz = offset_origin(g, prim, h.p[0], h.p[1], h.p[2], w[0], w[1], w[2])
+        out.o[alive, 0], out.o[alive, 1], out.o[alive, 2] = ox, oy, oz
+        out.d[alive, 0], out.d[alive, 1], out.d[alive, 2] = w[0], w[1], w[2]
+        out.power[alive, 0] = p[0] * weight[0]
+        out.power[alive, 1] = p[1] * weight[1]
+        out.power[alive, 2] = p[2] * weight[2]
+        out.bounced[alive] = photons.bounced[i] or lobe == LOBE_DIFFUSE
+        out.ids[alive] = photons.ids[i]
         alive += 1
-    return alive, kept
+    return alive, count
 
 
-@compiled()
-def surfaces(g, mt, material_index, hit_prim, hit_u, hit_v, d, idx, points, ng, ns, front, material, diffuse,
-             specular, transmission, roughness):
-    """The Surface, the d / s / t and the roughness at the hits idx of rays with directions d (3, n), into the
-    (3, k) and (k,) outputs (the camera pass's shading at hits: Geometry.surface and materials.coefficients
-    in one loop)."""
+def _surfaces_examples():
+    out = Surfaces(*_columns(None, None, None, bool, np.int32, None, None, None, np.float32))
+    return [_hit_examples() + (np.array([[0.0], [0.0], [-1.0]], np.float32), np.zeros(1, np.int64), out)]
+
+
+@compiled(examples=_surfaces_examples)
+def surfaces(g, mt, material_index, hits, d, idx, out):
+    """The surface, the d / s / t and the roughness at the hits idx of rays with directions d (3, n), into
+    out's (3, k) and (k,) columns (Surfaces; the camera pass's shading at hits: Geometry.surface and
+    materials.coefficients in one loop)."""
     for j in range(idx.shape[0]):
         i = idx[j]
-        prim = hit_prim[i]
-        px, py, pz, gx, gy, gz, sx, sy, sz, f, m, cd, cs, ct, rough = material_hit(g, mt, material_index, prim,
-                                                                                   hit_u[i],
-                                                                            hit_v[i], d[0, i], d[1, i], d[2, i])
-        points[0, j], points[1, j], points[2, j] = px, py, pz
-        ng[0, j], ng[1, j], ng[2, j] = gx, gy, gz
-        ns[0, j], ns[1, j], ns[2, j] = sx, sy, sz
-        front[j] = f
-        material[j] = m
-        roughness[j] = rough
+        h = material_hit(g, mt, material_index, hits.prim[i], hits.u[i], hits.v[i], d[0, i], d[1, i], d[2, i])
+        out.points[0, j], out.points[1, j], out.points[2, j] = h.p[0], h.p[1], h.p[2]
+        out.ng[0, j], out.ng[1, j], out.ng[2, j] = h.ng[0], h.ng[1], h.ng[2]
+        out.ns[0, j], out.ns[1, j], out.ns[2, j] = h.ns[0], h.ns[1], h.ns[2]
         for c in range(3):
-            diffuse[c, j] = cd[c]
-            specular[c, j] = cs[c]
-            transmission[c, j] = ct[c]
+            out.diffuse[c, j] = h.d[c]
+            out.specular[c, j] = h.s[c]
+            out.transmission[c, j] = h.t[c]
+        out.front[j] = h.front
+        out.material[j] = h.material
+        out.roughness[j] = h.roughness
 
 
-@compiled()
-def specular_scatter(g, mt, on, prim, material, roughness, specular, transmission, wo, ns, ng, front, points,
-                     beta, u, go, lobes, origins, directions, weights):
-    """Roulette over the specular part (s, t) of the hits `on` of a camera path, and their new rays.
+def _specular_examples():
+    g, mt, _, hits = _hit_examples()
+    at = _surfaces_examples()[0][-1]
+    out = SpecularRays(np.empty(1, np.int64), np.empty(1, np.int8), *_columns(None, None, None))
+    return [(g, mt, np.zeros(1, np.int64), hits.prim, at, np.zeros((3, 1), np.float32), np.ones((3, 1), np.float32),
+             np.full((4, 1), 0.5, np.float32), out)]
 
-    The paths that go on are written in order: go (their hit), their lobe, ray origin and direction (3, j)
-    and throughput (3, j) = beta x the lobe's weight. Returns how many go on.
+
+@compiled(examples=_specular_examples)
+def specular_scatter(g, mt, on, prim, at, wo, beta, u, out):
+    """Roulette over the specular part (s, t) of the hits `on` of camera paths at surfaces `at` (Surfaces,
+    on triangles prim) seen from wo (3, k), and their new rays.
+
+    The paths that go on are written in order into out (SpecularRays): their hit, lobe, ray origin and
+    direction and throughput = beta (3, k) x the lobe's weight. Returns how many go on.
     """
     count = 0
     zero = (0.0, 0.0, 0.0)
     for j in range(on.shape[0]):
         h = on[j]
         b = (beta[0, h], beta[1, h], beta[2, h])
-        lobe, w, weight = scatter_at(mt, material[h], roughness[h], zero,
-                                     (specular[0, h], specular[1, h], specular[2, h]),
-                                     (transmission[0, h], transmission[1, h], transmission[2, h]),
-                                     (wo[0, h], wo[1, h], wo[2, h]), (ns[0, h], ns[1, h], ns[2, h]),
-                                     (ng[0, h], ng[1, h], ng[2, h]), front[h], b, u[0, j], u[1, j], u[2, j],
-                                     u[3, j], False)
+        lobe, w, weight = scatter_at(mt, at.material[h], at.roughness[h],
+                                     (zero, (at.specular[0, h], at.specular[1, h], at.specular[2, h]),
+                                      (at.transmission[0, h], at.transmission[1, h], at.transmission[2, h])),
+                                     (wo[0, h], wo[1, h], wo[2, h]), (at.ns[0, h], at.ns[1, h], at.ns[2, h]),
+                                     (at.ng[0, h], at.ng[1, h], at.ng[2, h]), at.front[h], b,
+                                     (u[0, j], u[1, j], u[2, j], u[3, j]), False)
         if lobe == LOBE_NONE:
             continue
-        ox, oy, oz = offset_origin(g, prim[h], points[0, h], points[1, h], points[2, h], w[0], w[1], w[2])
-        go[count] = h
-        lobes[count] = lobe
-        origins[0, count], origins[1, count], origins[2, count] = ox, oy, oz
-        directions[0, count], directions[1, count], directions[2, count] = w[0], w[1], w[2]
+        ox, oy, oz = offset_origin(g, prim[h], at.points[0, h], at.points[1, h], at.points[2, h], w[0], w[1], w[2])
+        out.hit[count] = h
+        out.lobe[count] = lobe
+        out.origins[0, count], out.origins[1, count], out.origins[2, count] = ox, oy, oz
+        out.directions[0, count], out.directions[1, count], out.directions[2, count] = w[0], w[1], w[2]
         for c in range(3):
-            weights[c, count] = b[c] * weight[c]
+            out.weights[c, count] = b[c] * weight[c]
         count += 1
     return count
 
 
-@compiled()
+def _gather_rays_examples():
+    g, _, prim, _ = _hit_examples()
+    points, ns = _columns(None, None)
+    return [(g, prim, points, ns, 2, np.full((2, 2), 0.5, np.float32), np.empty((2, 3), np.float32),
+             np.empty((2, 3), np.float32))]
+
+
+@compiled(examples=_gather_rays_examples)
 def gather_rays(g, prim, points, ns, per_point, u, origins, directions):
     """per_point cosine-distributed rays from each of k surface points (3, k) into origins, directions
     (k x per_point, 3) rows (a point's rays one after another); u (2, k x per_point)."""
@@ -768,101 +774,64 @@ def gather_rays(g, prim, points, ns, per_point, u, origins, directions):
             directions[r, 0], directions[r, 1], directions[r, 2] = dx, dy, dz
 
 
-@compiled()
-def gather_bounce(g, mt, material_index, hit_prim, hit_t, hit_u, hit_v, d, beta, path, u, last, next_o, next_d,
-                  next_beta, next_path, q_points, q_ng, q_ns, q_prim, q_weight, q_path, q_t):
-    """One bounce of final-gather rays (rows of d, beta: (n, 3); path: the gather ray each belongs to).
+def _gather_bounce_examples():
+    rows = lambda: np.array([[0.0, 0.0, -1.0]], np.float32)
+    rays = GatherRays(rows(), rows(), np.ones((1, 3), np.float32), np.zeros(1, np.int64))
+    queries = IrradianceQueries(*_columns(None, None, None, np.int32, None, np.int64, np.float32))
+    return [_hit_examples() + (rays, np.full((4, 1), 0.5, np.float32), False, rays._replace(o=rows()), queries)]
+
+
+@compiled(examples=_gather_bounce_examples)
+def gather_bounce(g, mt, material_index, hits, rays, u, last, out, queries):
+    """One bounce of final-gather rays (GatherRays, rows; path: the gather ray each belongs to) whose rays
+    found hits (geometry.Hits).
 
     At a hit on a surface with a diffuse part, a query for the precomputed irradiance is written (point,
-    normals, triangle, weight = beta x albedo / pi, path, hit distance) to the q_* columns; unless `last`,
-    roulette over the specular part then sends the ray on, as a camera path goes on (the next_* rows, in
-    order). Returns (rays going on, queries).
+    normals, triangle, weight = beta x albedo / pi, path, hit distance) to the columns of queries
+    (IrradianceQueries); unless `last`, roulette over the specular part then sends the ray on, as a camera
+    path goes on (the rows of out, in order). Returns (rays going on, queries).
     """
+    d, beta = rays.d, rays.beta
     alive = 0
-    queries = 0
+    q = 0
     zero = (0.0, 0.0, 0.0)
-    for i in range(hit_prim.shape[0]):
-        prim = hit_prim[i]
+    for i in range(hits.prim.shape[0]):
+        prim = hits.prim[i]
         if prim < 0:
             continue
         dx, dy, dz = d[i, 0], d[i, 1], d[i, 2]
-        px, py, pz, gx, gy, gz, sx, sy, sz, front, m, cd, cs, ct, rough = material_hit(g, mt, material_index, prim,
-                                                                               hit_u[i], hit_v[i], dx, dy, dz)
+        h = material_hit(g, mt, material_index, prim, hits.u[i], hits.v[i], dx, dy, dz)
         b = (beta[i, 0], beta[i, 1], beta[i, 2])
-        if max(cd[0], max(cd[1], cd[2])) > 0.0:
-            q_points[0, queries], q_points[1, queries], q_points[2, queries] = px, py, pz
-            q_ng[0, queries], q_ng[1, queries], q_ng[2, queries] = gx, gy, gz
-            q_ns[0, queries], q_ns[1, queries], q_ns[2, queries] = sx, sy, sz
+        if max(h.d[0], max(h.d[1], h.d[2])) > 0.0:
+            queries.points[0, q], queries.points[1, q], queries.points[2, q] = h.p[0], h.p[1], h.p[2]
+            queries.ng[0, q], queries.ng[1, q], queries.ng[2, q] = h.ng[0], h.ng[1], h.ng[2]
+            queries.ns[0, q], queries.ns[1, q], queries.ns[2, q] = h.ns[0], h.ns[1], h.ns[2]
             for c in range(3):
-                q_weight[c, queries] = b[c] * cd[c] * INV_PI
-            q_prim[queries] = prim
-            q_path[queries] = path[i]
-            q_t[queries] = hit_t[i]
-            queries += 1
-        if last or max(cs[0], max(cs[1], cs[2])) + max(ct[0], max(ct[1], ct[2])) <= 0.0:
+                queries.weight[c, q] = b[c] * h.d[c] * INV_PI
+            queries.prim[q] = prim
+            queries.path[q] = rays.path[i]
+            queries.t[q] = hits.t[i]
+            q += 1
+        if last or max(h.s[0], max(h.s[1], h.s[2])) + max(h.t[0], max(h.t[1], h.t[2])) <= 0.0:
             continue
-        lobe, w, weight = scatter_at(mt, m, rough, zero, cs, ct, (-dx, -dy, -dz), (sx, sy, sz), (gx, gy, gz),
-                                     front, b,
-                                     u[0, i], u[1, i], u[2, i], u[3, i], False)
+        lobe, w, weight = scatter_at(mt, h.material, h.roughness, (zero, h.s, h.t), (-dx, -dy, -dz), h.ns, h.ng,
+                                     h.front, b, (u[0, i], u[1, i], u[2, i], u[3, i]), False)
         if lobe == LOBE_NONE:
             continue
-        ox, oy, oz = offset_origin(g, prim, px, py, pz, w[0], w[1], w[2])
-        next_o[alive, 0], next_o[alive, 1], next_o[alive, 2] = ox, oy, oz
-        next_d[alive, 0], next_d[alive, 1], next_d[alive, 2] = w[0], w[1], w[2]
+        ox, oy, oz = offset_origin(g, prim, h.p[0], h.p[1], h.p[2], w[0], w[1], w[2])
+        out.o[alive, 0], out.o[alive, 1], out.o[alive, 2] = ox, oy, oz
+        out.d[alive, 0], out.d[alive, 1], out.d[alive, 2] = w[0], w[1], w[2]
         for c in range(3):
-            next_beta[alive, c] = b[c] * weight[c]
-        next_path[alive] = path[i]
+            out.beta[alive, c] = b[c] * weight[c]
+        out.path[alive] = rays.path[i]
         alive += 1
-    return alive, queries
+    return alive, q
 
 
-@compiled()
+@compiled(examples=lambda: [_columns(None) + (np.zeros(1, np.int64),) + _columns(None, None)])
 def add_columns(target, columns, values, scale):
     """target[:, columns[j]] += values[:, j] x scale[:, j] (columns may repeat)."""
     for j in range(columns.shape[0]):
         c = columns[j]
         for row in range(target.shape[0]):
             target[row, c] += values[row, j] * scale[row, j]
-
-
-def warm_up_tables():
-    """Geometry.tables of one triangle, for warm-ups."""
-    tri = np.zeros((3, 1), np.float32)
-    return (tri, np.array([[1.0], [0.0], [0.0]], np.float32), np.array([[0.0], [1.0], [0.0]], np.float32),
-            np.array([[0.0], [0.0], [1.0]], np.float32), np.zeros((3, 3, 1), np.float32), tri.copy(),
-            np.ones(1, np.float32))
-
-
-def warm_up():
-    """Compile the kernels for the argument types a render passes (one triangle, one material)."""
-    g = warm_up_tables()
-    mt = material_tables(Materials.build([MaterialRow()]))
-    index = np.zeros(1, np.int32)
-    prim, uv = np.zeros(1, np.int32), np.full(1, 0.25, np.float32)
-    rows = np.array([[0.0, 0.0, -1.0]], np.float32)
-    u = np.full((4, 1), 0.5, np.float32)
-    columns = lambda: np.zeros((3, 1), np.float32)
-    for flag in (False, True):
-        photon_bounce(g, mt, index, prim, uv, uv, rows, np.ones((1, 3), np.float32), np.zeros(1, bool), u, flag,
-                      flag, flag, np.empty((1, 3), np.float32), np.empty((1, 3), np.float32),
-                      np.empty((1, 3), np.float32), np.empty(1, bool), columns(), columns(), columns(), columns(),
-                      np.empty(1, bool), np.zeros(1, np.int32), np.empty(1, np.int32), np.empty(1, np.int32))
-    idx = np.zeros(1, np.int64)
-    s = [columns() for _ in range(3)]
-    front, material = np.ones(1, bool), np.zeros(1, np.int32)
-    rough = np.zeros(1, np.float32)
-    surfaces(g, mt, index, prim, uv, uv, rows.T.copy(), idx, *s, front, material, columns(), columns(), columns(),
-             rough)
-    specular_scatter(g, mt, idx, prim, material, rough, columns(), columns(), columns(), s[2], s[1], front, s[0],
-                     np.ones((3, 1), np.float32), u, np.empty(1, np.int64), np.empty(1, np.int8), columns(),
-                     columns(), columns())
-    gather_rays(g, prim, s[0], s[2], 2, np.full((2, 2), 0.5, np.float32), np.empty((2, 3), np.float32),
-                np.empty((2, 3), np.float32))
-    for flag in (False, True):
-        gather_bounce(g, mt, index, prim, uv, uv, uv, rows, np.ones((1, 3), np.float32), idx, u, flag,
-                      np.empty((1, 3), np.float32), np.empty((1, 3), np.float32), np.empty((1, 3), np.float32),
-                      np.empty(1, np.int64), columns(), columns(), columns(), np.empty(1, np.int32), columns(),
-                      np.empty(1, np.int64), np.empty(1, np.float32))
-    add_columns(columns(), idx, columns(), columns())
-    passes_through(mt, index, prim, uv, uv, np.empty(1, bool))
-    emission_factors(mt, index, prim, uv, uv, columns())

@@ -107,7 +107,12 @@ def sample(info, texels, bytes_, image, s, t):
     return _decoded(r, g, b, encoding)
 
 
-@compiled()
+def _lookup_examples():
+    tiny = Textures.build([("warm", np.zeros((2, 2, 3), np.float32), "LINEAR", "REPEAT")])
+    return [(tiny.info, tiny.texels, tiny.bytes, np.zeros(1, np.int64), np.zeros(1), np.zeros(1), np.zeros((3, 1)))]
+
+
+@compiled(examples=_lookup_examples)
 def _lookup(info, texels, bytes_, image, s, t, out):
     for k in range(s.shape[0]):
         r, g, b = sample(info, texels, bytes_, image[k], s[k], t[k])
@@ -123,8 +128,3 @@ def lookup(textures, image, s, t):
     _lookup(textures.info, textures.texels, textures.bytes, np.broadcast_to(np.asarray(image, np.int64), s.shape).copy(), s,
             np.ascontiguousarray(t, np.float64), out)
     return out
-
-
-def warm_up():
-    tiny = Textures.build([("warm", np.zeros((2, 2, 3), np.float32), "LINEAR", "REPEAT")])
-    lookup(tiny, np.zeros(1, np.int64), np.zeros(1), np.zeros(1))

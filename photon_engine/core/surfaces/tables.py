@@ -1,0 +1,107 @@
+"""The records the shading kernels read and write: the material table by field name, a hit's surface and
+material, and the batches of photons, camera paths and gather rays that go through a bounce.
+
+Records are namedtuples of arrays and numbers, which numba compiles as tuples whose fields it reads by
+name (without its runtime: every array is the caller's). The material table holds one structured row per
+material (MATERIAL), so a kernel reads `mt.material[m].roughness` rather than a row of a table through an
+index constant; a row of one array, not an array per field, since every array a record holds costs the
+batch kernels' loops time, textured or not (the Cornell box's shading took 0.80 s on one thread with 21
+arrays, 0.89 s with 28, 0.50 s with 9).
+"""
+
+import functools
+from collections import namedtuple
+
+import numpy as np
+
+from ..scene.records import MaterialRow, Materials
+from ..scene.textures import Textures
+from . import materials as materials_module
+
+# A texture coordinate map (u, v -> s = a u + b v + c, t = d u + e v + f: six numbers) per use of a texture:
+# MATERIAL's uv_maps[UV_*].
+UV_COLOUR, UV_NORMAL, UV_ROUGHNESS, UV_MIX, UV_ALPHA, UV_EMISSION = range(6)
+
+# One material as the kernels read it: its d / s / t colours, numbers, the textures it reads (an image
+# index, -1 for none; texture_use the TEXTURE_* bits of what the colour texture colours, mix_with the row a
+# blend picks with probability its mix texture's luminance) and their coordinate maps.
+MATERIAL = np.dtype([
+    ("diffuse", np.float32, (3,)), ("specular", np.float32, (3,)), ("transmission", np.float32, (3,)),
+    ("roughness", np.float32), ("ior", np.float32), ("coat", np.float32), ("coat_ior", np.float32),
+    ("normal_strength", np.float32), ("bump_distance", np.float32), ("alpha", np.float32),
+    ("multiscatter", np.float32),
+    ("texture", np.int32), ("texture_use", np.int32), ("normal_texture", np.int32),
+    ("roughness_texture", np.int32), ("mix_with", np.int32), ("mix_texture", np.int32),
+    ("alpha_texture", np.int32), ("emission_texture", np.int32),
+    ("reads_textures", np.bool_),       # any texture read at a hit (the colour, normal, roughness or mix one)
+    ("uv_maps", np.float32, (6, 6)),    # [UV_*, the map's six numbers]
+], align=True)
+
+# The material table (material_table): material (m,) MATERIAL rows; the textures' info, float and byte
+# texels (textures.Textures); the triangles' texture coordinates uv (nt, 3, 2) float32; and the coats'
+# tables coats (m, 3, cosines, alphas) float32 (materials.coat_tables).
+MaterialTable = namedtuple("MaterialTable", "material info texels bytes uv coats")
+
+# A ray's hit as material_hit sees it: the point p, geometric and shading normals ng, ns on the side the
+# ray came from (3-tuples), whether it met the triangle's front, the material that shades it (the
+# triangle's, or its blend's other row), its d, s, t (3-tuples) seen from the ray, and its specular
+# roughness there.
+SurfaceHit = namedtuple("SurfaceHit", "p ng ns front material d s t roughness")
+
+# What `surfaces` writes at a batch's hits: points, ng, ns (3, k) float32, front (k,) bool, material (k,)
+# int32, diffuse, specular, transmission (3, k) float32 and roughness (k,) float32.
+Surfaces = namedtuple("Surfaces", "points ng ns front material diffuse specular transmission roughness")
+
+# Photons in flight, as rows (n, 3) float32: origins o, directions d, power; bounced (n,) bool (some bounce
+# was diffuse) and ids (n,) int32 (what each came from, such as its cell of the emission guide).
+PhotonRays = namedtuple("PhotonRays", "o d power bounced ids")
+# Photons stored, as columns (3, k) float32: position, power, direction of travel, shading normal; bounced
+# (k,) bool and ids (k,) int32.
+StoredPhotons = namedtuple("StoredPhotons", "position power direction normal bounced ids")
+
+# Final-gather rays in flight, as rows (n, 3) float32: origins o, directions d, throughput beta; path (n,)
+# int64 (the gather ray each belongs to).
+GatherRays = namedtuple("GatherRays", "o d beta path")
+# Queries for the precomputed irradiance where gather rays meet a diffuse part: points, ng, ns (3, q)
+# float32, prim (q,) int32, weight (3, q) float32 (beta x albedo / pi), path (q,) int64, t (q,) float32
+# (the hit's distance).
+IrradianceQueries = namedtuple("IrradianceQueries", "points ng ns prim weight path t")
+
+# Camera paths that go on through a specular lobe (specular_scatter): hit (j,) int64 (which of the hits),
+# lobe (j,) int8, origins and directions (3, j) float32, weights (3, j) float32 (the new throughput).
+SpecularRays = namedtuple("SpecularRays", "hit lobe origins directions weights")
+
+
+def material_table(materials, textures=None, uv=None):
+    """The MaterialTable of materials (scene.records.Materials), with the textures (textures.Textures) and
+    the triangles' texture coordinates uv (nt, 3, 2) that textured materials read."""
+    if textures is None:
+        textures = Textures()
+    if uv is None or not materials.textured:
+        uv = np.zeros((1, 3, 2), np.float32)
+    m = len(materials.roughness)
+    rows = np.zeros(m, MATERIAL)
+    rows["diffuse"], rows["specular"], rows["transmission"] = (
+        np.asarray(materials.diffuse_t, np.float32).T, np.asarray(materials.specular_t, np.float32).T,
+        np.asarray(materials.transmission_t, np.float32).T)
+    for name in ("roughness", "ior", "coat", "coat_ior", "normal_strength", "bump_distance", "alpha", "multiscatter",
+                 "texture", "texture_use", "normal_texture", "roughness_texture", "mix_with", "mix_texture",
+                 "alpha_texture", "emission_texture"):
+        rows[name] = getattr(materials, name)
+    rows["reads_textures"] = ((materials.texture >= 0) | (materials.normal_texture >= 0)
+                              | (materials.roughness_texture >= 0) | (materials.mix_texture >= 0))
+    rows["uv_maps"] = np.stack([materials.uv_map, materials.normal_uv_map, materials.roughness_uv_map,
+                                materials.mix_uv_map, materials.alpha_uv_map, materials.emission_uv_map], axis=1)
+    return MaterialTable(rows, textures.info, textures.texels, textures.bytes, np.ascontiguousarray(uv, np.float32),
+                         materials_module.coat_tables(materials))
+
+
+def scene_material_table(scene):
+    """material_table of a scene's materials, textures and texture coordinates."""
+    return material_table(scene.materials, scene.textures, scene.uv)
+
+
+@functools.cache
+def example_material_table():
+    """The table of one default material, for kernels' examples."""
+    return material_table(Materials.build([MaterialRow()]))
