@@ -21,7 +21,6 @@ from ..rays.geometry import FAR, OFFSET_SCALE, example_geometry_tables
 from . import environment
 from .environment import W_MAP, W_RADIANCE
 from ..kernels.jit import compiled
-from ..surfaces.materials import COAT_ALPHAS, COAT_COSINES
 from ..surfaces.tables import example_material_table
 from ..surfaces.texels import sample as texel_colour
 from ..surfaces.shading import (INV_PI, _dot, basis, coat_share, cosine_direction, fresnel, ggx_reflection, hit_point,

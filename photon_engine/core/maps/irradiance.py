@@ -461,12 +461,13 @@ def _on_plane_of(position, normal, radius, b, px, py, pz, nx, ny, nz):
 
 @compiled()
 def lookup_kernel(bins, tree, query, candidates, a, b, scratch):
-    """The bins (BinTables, with their kd-tree's KdTables) that IrradianceCache.lookup may read for queries a..b of query (LookupQuery),
-    best first, into candidates (q, c + 1): with query.own, the query's own bin when it exists and the
-    query lies on its plane, else -1; then, where there is no own bin or not own, those of the c nearest
-    bins (the bins' kd-tree) that face like the query, reach it and have it on their plane; -1 where
-    there are fewer. scratch (kdtree.Scratch) of c points is one query's."""
-    keys, position, normal, radius, cell, origin = bins.keys, bins.position, bins.normal, bins.radius, bins.cell, bins.origin
+    """The bins (BinTables, with their kd-tree's KdTables) that IrradianceCache.lookup may read for queries
+    a..b of query (LookupQuery), best first, into candidates (q, c + 1): with query.own, the query's own
+    bin when it exists and the query lies on its plane, else -1; then, where there is no own bin or not
+    own, those of the c nearest bins that face like the query, reach it and have it on their plane; -1
+    where there are fewer. scratch (kdtree.Scratch) of c points is one query's."""
+    keys, position, normal, radius, cell = bins.keys, bins.position, bins.normal, bins.radius, bins.cell
+    origin = bins.origin
     queries, query_normals, max_radius, own = query.points, query.normals, query.max_radius, query.own
     dist, index = scratch.dist, scratch.index
     m = keys.shape[0]

@@ -454,7 +454,8 @@ def example_map():
 def _estimate_examples(chunk=()):
     """The estimate's arguments, with and without the queries' own photons left out."""
     points, normals = np.zeros((3, 1), np.float32), np.array([[0.0], [0.0], [1.0]], np.float32)
-    return [(example_map().tree.tables, example_map().tables, EstimateQuery(points, normals, 2, 1.0, skips, 1, 1.0 / 3.0, False),
+    photons = example_map()
+    return [(photons.tree.tables, photons.tables, EstimateQuery(points, normals, 2, 1.0, skips, 1, 1.0 / 3.0, False),
              Estimate(np.empty((3, 1), np.float32), np.empty(1, np.float64), *_no_pairs())) + chunk
             for skips in (np.zeros(0, np.int64), np.zeros(1, np.int64))]
 

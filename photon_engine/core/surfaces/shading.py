@@ -21,7 +21,6 @@ import numpy as np
 
 from ..rays.geometry import OFFSET_SCALE, example_geometry_tables, example_hits
 from ..kernels.jit import compiled
-from . import materials as materials_module
 from .materials import (COAT_ALPHAS, COAT_COSINES, LOBE_DIFFUSE, LOBE_NONE, LOBE_SPECULAR, LOBE_TRANSMISSION,
                         SMOOTH_ROUGHNESS)
 from ..scene.records import TEXTURE_DIFFUSE, TEXTURE_SPECULAR, TEXTURE_TRANSMISSION
