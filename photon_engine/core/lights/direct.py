@@ -181,10 +181,7 @@ def _spread(row, cos_l):
 def sample_light(kind, row, lights, g, p, n, u):
     """One direction from p (shading normal n; 3-tuples) towards a light of kind `kind` with its row of
     lights (LightTables), by three numbers u: (wi, tmax, li) with li = radiance / pdf."""
-    px, py, pz = p
-    nx, ny, nz = n
-    u0, u1, u2 = u
-    env = lights.environment
+    (px, py, pz), (nx, ny, nz), (u0, u1, u2), env = p, n, u, lights.environment
     if kind == POINT or kind == SPOT:
         wi, tmax, scale, of_radiance = _round(row, px, py, pz, u0, u1)
         at = R_RADIANCE if of_radiance == 1 else R_INTENSITY

@@ -287,21 +287,18 @@ def ggx_reflection(wox, woy, woz, wix, wiy, wiz, nx, ny, nz, alpha):
 
 @compiled(inline="always")
 def scatter_at(mt, m, roughness, lobes, wo, ns, ng, entering, power, u, photons):
-    """Russian roulette over lobes = (d, s, t) of material m weighted by the power's colour, and a direction
-    from the chosen lobe (materials.scatter). wo, ns, ng are 3-tuples on wo's side; power the photon's power
-    (or a camera path's throughput); u four numbers. Returns (lobe, (dx, dy, dz), (w0, w1, w2)): the weight
-    multiplies the power; LOBE_NONE ends the path. Photons reflect about ns and take the photon reflection
-    weight; camera paths reflect about reflection_normal and never into the face."""
-    d, s, t = lobes
-    u0, u1, u2, u3 = u
+    """Russian roulette over lobes (d, s, t) weighted by the power's colour, and a direction from the chosen
+    lobe (materials.scatter). wo, ns, ng are 3-tuples on wo's side; power the photon's power (or a camera
+    path's throughput), u four numbers. Returns (lobe, (dx, dy, dz), (w0, w1, w2)): the weight multiplies
+    the power; LOBE_NONE ends the path. Photons reflect about ns and take the photon reflection weight;
+    camera paths reflect about reflection_normal and never into the face."""
+    (d, s, t), (u0, u1, u2, u3) = lobes, u
     total = power[0] + power[1] + power[2]
     inv = 1.0 / total if total > 0.0 else 0.0
     pd = (d[0] * power[0] + d[1] * power[1] + d[2] * power[2]) * inv
     ps = (s[0] * power[0] + s[1] * power[1] + s[2] * power[2]) * inv
     pt = (t[0] * power[0] + t[1] * power[1] + t[2] * power[2]) * inv
-    wox, woy, woz = wo
-    nx, ny, nz = ns
-    gx, gy, gz = ng
+    (wox, woy, woz), (nx, ny, nz), (gx, gy, gz) = wo, ns, ng
     cos_o = _dot(wox, woy, woz, nx, ny, nz)
     nothing = (LOBE_NONE, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     if u0 < pd:
