@@ -178,6 +178,38 @@ def _spread(row, cos_l):
 
 
 @compiled(inline="always")
+def _emissive(lights, g, px, py, pz, u0, u1, u2):
+    """sample_light for an emissive mesh: a triangle picked by its power (three numbers u0, u1, u2), a uniform
+    point on it, and its emission texture there: (wi, tmax, li)."""
+    env = lights.environment
+    cdf, prims, inv_pdf, radiance, images, corners = lights.emissive
+    total = cdf[cdf.shape[0] - 1]
+    pick = min(np.searchsorted(cdf, u0 * total, side="right"), cdf.shape[0] - 1)
+    prim = prims[pick]
+    s = math.sqrt(u1)
+    b1, b2 = 1.0 - s, u2 * s
+    normals, magnitude = g.normals, g.magnitude
+    qx, qy, qz = hit_point(g, prim, b1, b2)
+    tx, ty, tz = qx - px, qy - py, qz - pz
+    d2 = tx * tx + ty * ty + tz * tz
+    d = math.sqrt(d2)
+    inv = 1.0 / d if d > 0.0 else 0.0
+    wx, wy, wz = tx * inv, ty * inv, tz * inv
+    cos_l = abs(_dot(wx, wy, wz, normals[0, prim], normals[1, prim], normals[2, prim]))
+    scale = cos_l * inv_pdf[pick] * inv * inv
+    r, gr, b = radiance[0, pick] * scale, radiance[1, pick] * scale, radiance[2, pick] * scale
+    image = images[pick]
+    if image >= 0:
+        # the emission texture at the point (its tables are the world's: env)
+        w0 = 1.0 - b1 - b2
+        ts = w0 * corners[pick, 0, 0] + b1 * corners[pick, 1, 0] + b2 * corners[pick, 2, 0]
+        tt = w0 * corners[pick, 0, 1] + b1 * corners[pick, 1, 1] + b2 * corners[pick, 2, 1]
+        fr, fg, fb = texel_colour(env[0], env[1], env[2], image, ts, tt)
+        r, gr, b = r * fr, gr * fg, b * fb
+    return (wx, wy, wz), _stop_short(d, qx, qy, qz, magnitude[prim]), (r, gr, b)
+
+
+@compiled(inline="always")
 def sample_light(kind, row, lights, g, p, n, u):
     """One direction from p (shading normal n; 3-tuples) towards a light of kind `kind` with its row of
     lights (LightTables), by three numbers u: (wi, tmax, li) with li = radiance / pdf."""
@@ -221,31 +253,7 @@ def sample_light(kind, row, lights, g, p, n, u):
         return ((wx, wy, wz), _stop_short(d, qx, qy, qz, 0.0),
                 (row[A_RADIANCE] * scale, row[A_RADIANCE + 1] * scale, row[A_RADIANCE + 2] * scale))
     if kind == EMISSIVE:
-        cdf, prims, inv_pdf, radiance, images, corners = lights.emissive
-        total = cdf[cdf.shape[0] - 1]
-        pick = min(np.searchsorted(cdf, u0 * total, side="right"), cdf.shape[0] - 1)
-        prim = prims[pick]
-        s = math.sqrt(u1)
-        b1, b2 = 1.0 - s, u2 * s
-        normals, magnitude = g.normals, g.magnitude
-        qx, qy, qz = hit_point(g, prim, b1, b2)
-        tx, ty, tz = qx - px, qy - py, qz - pz
-        d2 = tx * tx + ty * ty + tz * tz
-        d = math.sqrt(d2)
-        inv = 1.0 / d if d > 0.0 else 0.0
-        wx, wy, wz = tx * inv, ty * inv, tz * inv
-        cos_l = abs(_dot(wx, wy, wz, normals[0, prim], normals[1, prim], normals[2, prim]))
-        scale = cos_l * inv_pdf[pick] * inv * inv
-        r, gr, b = radiance[0, pick] * scale, radiance[1, pick] * scale, radiance[2, pick] * scale
-        image = images[pick]
-        if image >= 0:
-            # the emission texture at the point (its tables are the world's: env)
-            w0 = 1.0 - b1 - b2
-            ts = w0 * corners[pick, 0, 0] + b1 * corners[pick, 1, 0] + b2 * corners[pick, 2, 0]
-            tt = w0 * corners[pick, 0, 1] + b1 * corners[pick, 1, 1] + b2 * corners[pick, 2, 1]
-            fr, fg, fb = texel_colour(env[0], env[1], env[2], image, ts, tt)
-            r, gr, b = r * fr, gr * fg, b * fb
-        return (wx, wy, wz), _stop_short(d, qx, qy, qz, magnitude[prim]), (r, gr, b)
+        return _emissive(lights, g, px, py, pz, u0, u1, u2)
     if row[W_MAP] == 0.0:
         # the constant world: cosine-weighted around the shading normal; li = L pi / cos
         wx, wy, wz = cosine_direction(u0, u1, nx, ny, nz)
