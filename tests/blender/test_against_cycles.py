@@ -39,23 +39,27 @@ def two_renders(bpy, scene, tmp_path, engine, samples):
     return images
 
 
-def block_statistics(a, b, size):
-    """Block means of the average of two independent renders, and the variance of those means.
+def block_statistics(*renders, size):
+    """Block means of the average of two or more independent renders, and the variance of those means.
 
     Pixels are independent (each sample lands in one pixel), so the variance of
     a block's mean is the pixel variance / pixels, and the pixel variance is
-    estimated from the two renders' differences over the block.
+    estimated from the renders' spread about their mean over the block.
     """
-    mean = block_means(0.5 * (a + b), size)
-    half_diff_sq = block_means(((a - b) / 2.0) ** 2, size)  # E[((a - b) / 2)^2] = var(pixel) / 2
-    var_of_mean = half_diff_sq * (size * size) / (size * size - 1) / (size * size)
+    n = len(renders)
+    x = np.stack(renders)
+    mean = block_means(x.mean(axis=0), size)
+    # E[sum (x_i - mean)^2 / (n - 1)] = var(pixel); the mean of n renders has var(pixel) / n
+    spread = block_means(((x - x.mean(axis=0)) ** 2).sum(axis=0) / (n - 1) / n, size)
+    var_of_mean = spread * (size * size) / (size * size - 1) / (size * size)
     return mean, var_of_mean
 
 
 def compare(ours, theirs, size=BLOCK):
-    """Block means of both engines and the z-score of their difference (on the mean of RGB)."""
-    m1, v1 = block_statistics(*ours, size)
-    m2, v2 = block_statistics(*theirs, size)
+    """Block means of both engines (lists of two or more renders with different seeds) and the z-score of
+    their difference (on the mean of RGB)."""
+    m1, v1 = block_statistics(*ours, size=size)
+    m2, v2 = block_statistics(*theirs, size=size)
     grey = lambda x: x.mean(axis=-1)
     # the RGB channels' noise is almost perfectly correlated, so the grey
     # value's variance is close to the mean of the channels' variances
