@@ -30,7 +30,9 @@ render that follows the same convention:
 Both engines render the benchmark's ring (the sun widened to 15 degrees, so
 that Cycles finds the caustic's light through the mirror often enough) with
 two or more seeds; the renders' spread from seed to seed gives each engine's
-own noise, and every tolerance below is in those standard errors.
+own noise, and the mirror's tolerances are in those standard errors. The
+floor's light and the whole image keep bounds of a few percent: there the two
+Cycles renders that should agree differ by 3.5% +- 1.6% (see the test).
 """
 
 import math
@@ -48,7 +50,6 @@ pytestmark = [pytest.mark.blender, pytest.mark.slow]
 SIZE = 64
 BLOCK = 4
 SUN_ANGLE = 15.0     # degrees, as bench/benchmark.py widens it
-CYCLES_SAMPLES = 1024
 FALSE_ALARM = 1e-3   # odds that noise alone puts some block beyond the bound
 MEAN_Z = 4.0         # standard errors allowed on a mean, and on the blocks' mean z^2 about 1
 
@@ -62,11 +63,11 @@ def ring(bpy):
     return scene
 
 
-def cycles_renders(bpy, scene, tmp_path, tag):
+def cycles_renders(bpy, scene, tmp_path, tag, samples):
     """Per seed: Cycles' (glossy radiance, diffuse indirect radiance, combined, glossy colour)."""
     out = []
     for seed in (1, 2):
-        blend.use_cycles(scene, CYCLES_SAMPLES, seed=seed, bounces=16)
+        blend.use_cycles(scene, samples, seed=seed, bounces=16)
         c = blend.render_passes(bpy, scene, tmp_path / f"cycles_{tag}_{seed}.exr", "CYCLES")
         glossy = (c["Glossy Direct"] + c["Glossy Indirect"]) * c["Glossy Color"]
         out.append((glossy[..., :3], (c["Diffuse Indirect"] * c["Diffuse Color"])[..., :3],
@@ -139,10 +140,11 @@ def renders(bpy, tmp_path_factory):
     ring_object = bpy.data.objects["Ring"]
     metal = ring_object.data.materials[0]
     undo = transparent_to_diffuse_rays(bpy, metal)
-    sunlit = cycles_renders(bpy, scene, tmp_path, "sunlit")
+    # the ring's standard error in Cycles at 512 samples is an eighth of ours
+    sunlit = cycles_renders(bpy, scene, tmp_path, "sunlit", 512)
     undo()
     undo = plain_twin_for_other_rays(bpy, scene, ring_object)
-    split = cycles_renders(bpy, scene, tmp_path, "split")
+    split = cycles_renders(bpy, scene, tmp_path, "split", 1024)
     undo()
     # without photons the floor is lit by the sun alone, as in `sunlit`; four seeds, as each takes a second
     mirror = our_renders(bpy, scene, tmp_path, (1, 2, 3, 4), photons=False)
@@ -177,7 +179,7 @@ def assert_blocks_within_noise(z, what):
 
 def test_the_ring_in_the_specular_pass_is_the_ring_cycles_shows(renders):
     # The floor lit by the sun alone: the ring shows the sun's disc (two thirds of its light) and the
-    # sunlit floor. (Measured: the mean 3.1% below Cycles', 1.1 standard errors: our highlights' noise is
+    # sunlit floor. (Measured: the mean 2.2% below Cycles', 0.8 standard errors: our highlights' noise is
     # the camera path's Russian roulette at the mirror, which a path survives with the chance of the
     # colour's mean, 0.82. Over eight seeds of ours the disc reads 219.8 +- 5.4 against Cycles' 225.8,
     # the floor 77.4 against 77.3 +- 1.0; docs/measurements.md.)
@@ -190,8 +192,8 @@ def test_the_ring_in_the_specular_pass_is_the_ring_cycles_shows(renders):
     assert abs(z) < MEAN_Z, f"the ring's mean {m1:.4f} +- {e1:.4f} against Cycles' {m2:.4f} +- {e2:.4f}"
     # Per block of 4 x 4 pixels: a normal leaning 45 degrees sends the lower half of the front wall's
     # reflections into the wall unless it is raised as Cycles raises it (then the wall shows the lit
-    # floor at its foot, not streaks of black). (Measured: 23 blocks, worst |z| 3.3 where noise allows
-    # 4.1, mean z^2 1.3 where it allows 2.2; against Cycles without the correction, worst |z| 100 and
+    # floor at its foot, not streaks of black). (Measured: 24 blocks, worst |z| 3.7 where noise allows
+    # 4.1, mean z^2 1.2 where it allows 2.2; against Cycles without the correction, worst |z| 100 and
     # mean z^2 1,400, while the ring's mean moves by 2% only.)
     b1, b2, zb = compare(mirror, sunlit, size=BLOCK)
     seen = (b1.mean(-1) > 0.01) | (b2.mean(-1) > 0.01)
