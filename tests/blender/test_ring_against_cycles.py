@@ -14,8 +14,8 @@ ratio of the face's cosines, so that it follows the camera's radiance.
 Cycles raises the normal for every ray that meets the ring, the floor's
 diffuse rays included, and so finds light on the floor along directions just
 above the face that no photon from the sun takes: with the correction its
-floor's Diffuse Indirect is 5% brighter than without it (measured at 2048
-samples, 217.2 against 206.4; ours 205.5), and the ring, which reflects that
+floor's Diffuse Indirect is 4.5% brighter than without it (217.2 at 2048
+samples against 207.8 at 4096; ours 205.5), and the ring, which reflects that
 floor, is 1% brighter. Each of our terms is therefore judged against a Cycles
 render that follows the same convention:
 - the mirror itself (the Specular pass) against Cycles with the correction,
@@ -31,8 +31,10 @@ Both engines render the benchmark's ring (the sun widened to 15 degrees, so
 that Cycles finds the caustic's light through the mirror often enough) with
 two or more seeds; the renders' spread from seed to seed gives each engine's
 own noise, and the mirror's tolerances are in those standard errors. The
-floor's light and the whole image keep bounds of a few percent: there the two
-Cycles renders that should agree differ by 3.5% +- 1.6% (see the test).
+floor's light and the whole image keep bounds of a few percent: the light
+that reaches the floor through the mirror is a rare path for Cycles, whose
+error at 1024 samples is larger than its two seeds' spread shows (see the
+test).
 """
 
 import math
@@ -203,10 +205,9 @@ def test_the_ring_in_the_specular_pass_is_the_ring_cycles_shows(renders):
 
 def test_the_light_the_ring_throws_on_the_floor_is_the_light_cycles_finds(renders):
     # The floor's light from the ring (our Caustics + Indirect, Cycles' Diffuse Indirect), Cycles' diffuse
-    # rays meeting the ring without the raised normals, as our photons do. (Measured: 3.0% below; over
-    # eight seeds of ours 205.5 against Cycles' 213.6 +- 1.9 here and 206.4 +- 2.7 with a single ring
-    # without the correction, which traces these paths alike but for the twin's 1 mm inset: which of the
-    # two is nearer is not resolved.)
+    # rays meeting the ring without the raised normals, as our photons do. (Measured: 3.0% below this
+    # render, whose seeds read 211.7 and 215.5 where 4096 samples read 207.6 and 205.5, and a single ring
+    # without the correction 208.2 and 207.3; ours over eight seeds 205.5 +- 0.7.)
     o, c = pair(renders["ours"], 1), pair(renders["split"], 1)
     mean_ours = np.mean(o)
     mean_cycles = np.mean(c)
@@ -225,7 +226,7 @@ def test_the_light_the_ring_throws_on_the_floor_is_the_light_cycles_finds(render
 
 
 def test_the_whole_image_is_as_bright_as_cycles_makes_it(renders):
-    # (Measured: 0.9% below; over eight seeds of ours 0.4%.)
+    # (Measured: 0.9% below; over eight seeds of ours, against Cycles at 4096 samples, 0.2%.)
     o, c = pair(renders["ours"], 2), pair(renders["split"], 2)
     print(f"the whole image: {np.mean(o):.5f} against {np.mean(c):.5f}")
     assert np.mean(o) == pytest.approx(np.mean(c), rel=0.02)
