@@ -1,7 +1,9 @@
 """Photon maps reused between renders: only when nothing they depend on changed; files never stale."""
 
+import json
 import os
 import shutil
+import threading
 from dataclasses import replace
 
 import numpy as np
@@ -9,7 +11,7 @@ import pytest
 
 from photon_engine.core import Camera, PointLight, SceneBuilder, Settings, render, validate
 from photon_engine.core.rays.camera import look_at, perspective
-from photon_engine.core.maps.map_cache import MapCache, file_for, maps_key
+from photon_engine.core.maps.map_cache import FORMAT, MapCache, file_for, load, maps_key, save
 from scenes import icosphere, quad
 
 # Without the importance, the maps do not depend on the camera (with it they do, through it alone:
@@ -191,3 +193,184 @@ def test_a_later_pass_precomputed_irradiance_survives_a_file(tmp_path):
     save(path, "key", Maps(global_map=photons, irradiance=cache, max_radius=0.3), {}, [])
     maps, _, _ = load(path, "key")
     np.testing.assert_array_equal(maps.irradiance.lookup(points, up, 0.3), before)
+
+
+# --- damaged files and their writing -------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):
+    """(the arrays of a file of the glass scene's maps, their key, the image those maps give)."""
+    directory = str(tmp_path_factory.mktemp("maps"))
+    first = render(glass_scene(), SETTINGS, map_cache=MapCache(), map_directory=directory)
+    with np.load(file_for(directory, first.stats.maps_key)) as data:
+        arrays = {name: data[name] for name in data.files}
+    return arrays, first.stats.maps_key, first
+
+
+def write_npz(path, arrays):
+    with open(path, "wb") as out:
+        np.savez(out, **arrays)
+
+
+def rewritten(change):
+    """A writer of a file of the arrays that change(arrays) gives."""
+    return lambda arrays, path: write_npz(path, change(arrays))
+
+
+def replaced(name, value):
+    """A writer of a file whose array `name` is value(that array)."""
+    return rewritten(lambda arrays: {**arrays, name: value(arrays[name])})
+
+
+def without(*prefixes):
+    """A writer of a file without the arrays whose names start with one of `prefixes`."""
+    return rewritten(lambda arrays: {k: v for k, v in arrays.items() if not k.startswith(prefixes)})
+
+
+def written(data, mode="wb"):
+    """A writer of a file that holds `data` alone."""
+    return lambda arrays, path: open(path, mode).write(data)
+
+
+# Ways a file under a key's name can be unusable, and words its warning says.
+DAMAGED = {
+    "another format": (replaced("format", lambda f: f - 1), f"format {FORMAT - 1}, not {FORMAT}"),
+    "empty": (written(b""), "cannot be read"),
+    "garbage": (written(bytes(range(256)) * 40), "cannot be read"),
+    "text": (written("photon maps\n", "w"), "cannot be read"),
+    "another archive": (rewritten(lambda a: {"image": np.zeros((4, 4))}), "not a photon map file"),
+    "no meta": (without("meta"), "incomplete"),
+    "meta without figures": (replaced("meta", lambda m: np.array(json.dumps({"notes": []}))), "incomplete"),
+    "meta not json": (replaced("meta", lambda m: np.array("{stats")), "incomplete"),
+    "a map's array missing": (without("global_power"), "incomplete"),
+    "a whole map missing": (without("caustic_"), "incomplete"),
+    "powers of fewer photons": (replaced("global_power", lambda p: p[:, :-7]), "global_power has the shape"),
+    "a flat position table": (replaced("global_position", lambda p: p[:2]), "global_position has the shape"),
+    "probes past the photons": (replaced("global_probes", lambda p: p + 10 ** 6), "global_probes point past"),
+    "irradiance of fewer bins": (replaced("irradiance_radius", lambda r: r[1:]), "irradiance_radius has the shape"),
+}
+
+
+@pytest.mark.parametrize("damage", list(DAMAGED))
+def test_a_damaged_file_is_refused_with_a_reason_naming_it(saved, tmp_path, damage):
+    arrays, key, _ = saved
+    write, words = DAMAGED[damage]
+    path = file_for(str(tmp_path), key)
+    write(arrays, path)
+    with pytest.raises(ValueError) as refused:
+        load(path, key)
+    assert path in str(refused.value) and words in str(refused.value), str(refused.value)
+    # the cache passes the reason on (the render warns with it and traces the maps again)
+    with pytest.raises(ValueError, match="photon_maps_"):
+        MapCache().get(key, str(tmp_path))
+
+
+def test_a_whole_file_rewritten_by_the_test_loads(saved, tmp_path):
+    # the damaged files above are written as this one: what refuses them is the damage, not the writing
+    arrays, key, _ = saved
+    path = file_for(str(tmp_path), key)
+    write_npz(path, arrays)
+    maps, stats, notes = load(path, key)
+    assert len(maps.global_map) == len(arrays["global_power"][0]) and maps.caustic_map is not None
+    assert stats["global_emitted"] == SETTINGS.global_photons and notes
+
+
+def test_a_file_of_another_format_is_named_and_replaced_by_maps_traced_again(saved, tmp_path):
+    arrays, key, first = saved
+    path = file_for(str(tmp_path), key)
+    DAMAGED["another format"][0](arrays, path)
+    result = render(glass_scene(), SETTINGS, map_cache=MapCache(), map_directory=str(tmp_path))
+    assert result.stats.maps_source == "traced"
+    assert any(path in w and f"format {FORMAT - 1}" in w and "tracing the photon maps again" in w
+               for w in result.warnings), result.warnings
+    assert images_equal(result, first)
+    # the file written over it is whole: the next render reads it, with no warning
+    again = render(glass_scene(), SETTINGS, map_cache=MapCache(), map_directory=str(tmp_path))
+    assert again.stats.maps_source == "file" and not any(path in w for w in again.warnings), again.warnings
+
+
+def failing_savez(error, written=4096):
+    """np.savez that writes `written` bytes of the file, then fails with `error` (a full disk, Ctrl+C)."""
+    def savez(out, **arrays):
+        out.write(b"PK\x03\x04" + bytes(written - 4))
+        out.flush()
+        raise error
+    return savez
+
+
+@pytest.mark.parametrize("error", [OSError(28, "No space left on device"), KeyboardInterrupt()])
+def test_a_write_that_fails_half_way_leaves_no_half_file(saved, tmp_path, monkeypatch, error):
+    arrays, key, _ = saved
+    directory = str(tmp_path)
+    path = file_for(directory, key)
+    maps, stats, notes = _whole_maps(arrays, key, tmp_path / "whole")
+    monkeypatch.setattr(np, "savez", failing_savez(error))
+    with pytest.raises(type(error)):
+        save(path, key, maps, stats, notes)
+    assert os.listdir(directory) == ["whole"]          # neither a file under the key's name nor its temporary
+    # over a whole file, a failed write leaves that file as it was
+    monkeypatch.undo()
+    save(path, key, maps, stats, notes)
+    before = open(path, "rb").read()
+    monkeypatch.setattr(np, "savez", failing_savez(error))
+    with pytest.raises(type(error)):
+        save(path, key, maps, stats, notes)
+    assert open(path, "rb").read() == before
+    assert sorted(os.listdir(directory)) == sorted(["whole", os.path.basename(path)])
+
+
+def _whole_maps(arrays, key, folder):
+    """The maps, figures and notes of `arrays` read back through a file in `folder`."""
+    folder.mkdir()
+    path = file_for(str(folder), key)
+    write_npz(path, arrays)
+    return load(path, key)
+
+
+def test_a_render_whose_maps_cannot_be_written_warns_and_leaves_no_file(tmp_path, monkeypatch):
+    monkeypatch.setattr(np, "savez", failing_savez(OSError(28, "No space left on device")))
+    result = render(glass_scene(), SETTINGS, map_cache=MapCache(), map_directory=str(tmp_path))
+    assert any("could not be saved" in w and "No space left" in w for w in result.warnings), result.warnings
+    assert np.all(np.isfinite(result.passes["Combined"])) and result.passes["Combined"].mean() > 0.0
+    assert os.listdir(tmp_path) == []
+
+
+def test_writers_of_the_same_key_at_once_leave_one_whole_file_and_readers_never_see_part_of_one(saved,
+                                                                                               tmp_path):
+    arrays, key, _ = saved
+    maps, stats, notes = _whole_maps(arrays, key, tmp_path / "whole")
+    directory = str(tmp_path / "shared")
+    path = file_for(directory, key)
+    writes, failures, seen = 8, [], []
+    start = threading.Barrier(3)
+
+    def writer(name):
+        start.wait()
+        try:
+            for _ in range(writes):
+                save(path, key, maps, {**stats, "writer": name}, notes)
+        except BaseException as error:      # (raised in the test's thread below)
+            failures.append(error)
+
+    def reader():
+        start.wait()
+        while any(t.is_alive() for t in writers):
+            try:
+                found = load(path, key)
+            except BaseException as error:
+                failures.append(error)
+                return
+            if found is not None:
+                seen.append(found[1]["writer"])
+
+    writers = [threading.Thread(target=writer, args=(name,)) for name in "AB"]
+    threads = writers + [threading.Thread(target=reader)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not failures, failures
+    assert seen and set(seen) <= {"A", "B"}
+    final = load(path, key)
+    assert final[1]["writer"] in "AB" and len(final[0].global_map) == len(maps.global_map)
+    assert os.listdir(directory) == [os.path.basename(path)]     # no temporary left behind

@@ -9,7 +9,9 @@ camera moves, whose importance covers every frame; any re-render with the
 importance off), and any change to what the maps depend on gives a new key.
 
 A file holds one set of maps and the key it was made for; it is read only
-when that key equals the wanted one, so a stale file is never used. Files are
+when that key equals the wanted one, so a stale file is never used, and a
+damaged one (truncated, of another format, with arrays missing or of shapes
+that disagree) is refused with the reason, never half read. Files are
 written to a temporary name and renamed into place, so a reader on another
 machine of a render farm sees a whole file or none.
 """
@@ -29,8 +31,8 @@ from .photon_map import Occupancy, PhotonMap
 from .maps import Maps
 
 # Bumped whenever the file's layout changes (3: photons in their kd-tree's order; 4: the precomputed
-# irradiance's estimates at queries no bin serves).
-FORMAT = 4
+# irradiance's estimates at queries no bin serves; 5: the parts a file holds are listed in it).
+FORMAT = 5
 
 # Settings the maps depend on (the camera-side settings, caustic_gather among them, are left out).
 PHOTON_SETTINGS = ("global_photons", "caustic_photons", "global_gather", "max_radius", "seed", "pass_index")
@@ -199,15 +201,26 @@ _PARTS = (("global_", "global_map", PhotonMap), ("caustic_", "caustic_map", Phot
           ("irradiance_", "irradiance", IrradianceCache), ("indirect_", "indirect_irradiance", IrradianceCache),
           ("cells_", "caustic_cells", Occupancy))
 
+# The shape of each array of a stored object (a number: that length; "n": as many as the object's
+# positions; None: any), checked before a kd-tree is built over them, so that a damaged file is refused
+# rather than read out of bounds.
+_SHAPES = {
+    PhotonMap: {"position": (3, "n"), "power": (3, "n"), "direction": (None, "n"), "normal": (None, "n"),
+                "indirect": ("n",), "emitted": (), "probes": (None,)},
+    IrradianceCache: {"position": (3, "n"), "normal": (3, "n"), "irradiance": (3, "n"), "radius": ("n",),
+                      "cell": (), "origin": (3,), "keys": ("n",), "walled": ("n",)},
+    Occupancy: {"cell": (), "origin": (3,), "keys": (None,)},
+}
+
 
 def save(path, key, maps, stats, notes):
     """Write `maps` and the key they were made for to `path`, atomically."""
+    parts = [name for _, name, _ in _PARTS if getattr(maps, name) is not None]
     arrays = {"key": np.array(key), "format": np.int64(FORMAT), "max_radius": np.float64(maps.max_radius),
-              "meta": np.array(json.dumps({"stats": stats, "notes": notes}))}
+              "parts": np.array(parts, dtype=str), "meta": np.array(json.dumps({"stats": stats, "notes": notes}))}
     for prefix, name, _ in _PARTS:
-        part = getattr(maps, name)
-        if part is not None:
-            arrays.update({prefix + field: value for field, value in part.to_arrays().items()})
+        if name in parts:
+            arrays.update({prefix + field: value for field, value in getattr(maps, name).to_arrays().items()})
     directory = os.path.dirname(os.path.abspath(path))
     os.makedirs(directory, exist_ok=True)
     fd, temporary = tempfile.mkstemp(prefix=".photon_maps_", suffix=".npz", dir=directory)
@@ -226,8 +239,8 @@ def save(path, key, maps, stats, notes):
 def load(path, key):
     """(maps, stats, notes) from `path` when it holds the maps for `key`; None when absent or made for another.
 
-    A file that cannot be read (truncated, another format) raises ValueError
-    naming it; the caller traces the maps again.
+    A file that cannot be used (truncated, not a photon map file, of another format, with arrays missing
+    or of shapes that disagree) raises ValueError naming it and why; the caller traces the maps again.
     """
     if not os.path.exists(path):
         return None
@@ -237,18 +250,50 @@ def load(path, key):
             a = {name: data[name] for name in data.files}
     except Exception as error:
         raise ValueError(f"photon map file {path} cannot be read ({type(error).__name__}: {error})") from error
-    if str(a.get("key")) != key or int(a.get("format", -1)) != FORMAT:
+    if "key" not in a or "format" not in a:
+        raise ValueError(f"{path} is not a photon map file (it holds no key and format)")
+    if str(a["key"]) != key:
         return None
+    if a["format"].shape != () or a["format"].dtype.kind not in "iu" or int(a["format"]) != FORMAT:
+        raise ValueError(f"photon map file {path} is of format {a['format']}, not {FORMAT} (written by another "
+                         "version of Photon Map)")
     try:
-        maps = Maps(max_radius=float(a["max_radius"]))
-        for prefix, name, kind in _PARTS:
-            fields = {field[len(prefix):]: value for field, value in a.items() if field.startswith(prefix)}
-            if fields:
-                setattr(maps, name, kind.from_arrays(fields))
-        for cache in (maps.irradiance, maps.indirect_irradiance):
-            if cache is not None:
-                cache.attach(maps.global_map)
+        maps = _maps_from(a)
         meta = json.loads(str(a["meta"]))
-    except (KeyError, ValueError) as error:
-        raise ValueError(f"photon map file {path} is incomplete ({error})") from error
-    return maps, meta["stats"], meta["notes"]
+        stats, notes = meta["stats"], meta["notes"]
+        if not isinstance(stats, dict) or not isinstance(notes, list):
+            raise ValueError("its figures or notes are not a table and a list")
+    except (KeyError, ValueError, TypeError, IndexError) as error:
+        raise ValueError(f"photon map file {path} is incomplete ({type(error).__name__}: {error})") from error
+    return maps, stats, notes
+
+
+def _maps_from(arrays):
+    """The Maps the named arrays of a file hold (KeyError, ValueError when they are not whole)."""
+    maps = Maps(max_radius=float(arrays["max_radius"]))
+    kinds = {name: (prefix, kind) for prefix, name, kind in _PARTS}
+    for name in arrays["parts"].tolist():
+        prefix, kind = kinds[name]
+        fields = {field[len(prefix):]: value for field, value in arrays.items() if field.startswith(prefix)}
+        _check_shapes(fields, _SHAPES[kind], prefix)
+        setattr(maps, name, kind.from_arrays(fields))
+    for cache in (maps.irradiance, maps.indirect_irradiance):
+        if cache is not None:
+            cache.attach(maps.global_map)
+    return maps
+
+
+def _check_shapes(fields, shapes, prefix):
+    """Raise ValueError naming the first array of `fields` whose shape is not as `shapes` gives it, or a
+    photon map's sample that points past its photons."""
+    count = fields["position"].shape[-1] if "position" in fields else None
+    for name, shape in shapes.items():
+        if name not in fields:
+            continue                    # (from_arrays names a missing one that it needs)
+        wanted = tuple(count if size == "n" else size for size in shape)
+        found = fields[name].shape
+        if len(found) != len(wanted) or any(w is not None and f != w for f, w in zip(found, wanted)):
+            raise ValueError(f"{prefix}{name} has the shape {found}, not {wanted}")
+    probes = fields.get("probes")
+    if probes is not None and count is not None and probes.size and not (probes.min() >= 0 and probes.max() < count):
+        raise ValueError(f"{prefix}probes point past the map's {count} photons")
