@@ -1,5 +1,7 @@
 """Bad input is repaired or refused with a message that names what is wrong; no NaN reaches a pass."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -141,3 +143,58 @@ def test_a_cancelled_render_stops_at_the_next_batch(phase):
     # 31 photon batches, 256 camera batches: the cancel is seen after one of
     # them, and only the few already queued on the threads may still report
     assert 1 <= len(in_phase) <= 1 + 2 * WORKERS, calls
+
+
+@pytest.mark.parametrize("field, value, shown", [
+    ("global_photons", -5, "-5"), ("caustic_photons", -1, "-1"), ("samples", 0, "0"),
+    ("max_radius", float("nan"), "nan"), ("max_radius", -0.5, "-0.5"), ("filter_width", float("inf"), "inf"),
+    ("time_limit", -2.0, "-2.0"), ("global_gather", 0, "0"), ("caustic_gather", 20_000, "20000"),
+    ("max_depth", 0, "0"), ("passes", -3, "-3"), ("final_gather_rays", -4, "-4"), ("seed", 1.5, "1.5"),
+    ("samples", "8", "'8'"), ("samples", None, "None"), ("global_photons", 2 ** 70, str(2 ** 70)),
+])
+def test_a_refused_setting_is_named_with_the_value_it_was_given(field, value, shown):
+    with pytest.raises(SettingsError) as refused:
+        render(broken_scene(), Settings(**{field: value}))
+    message = str(refused.value)
+    # the setting's name, then the value as given (not a clamped or converted one)
+    assert re.search(rf"\b{field}\b.*(?<![\w.]){re.escape(shown)}(?![\w.])", message), message
+
+
+def stained_scene():
+    """A floor painted with an image of NaN and infinite texels beside good ones, lit by a lamp and by a panel
+    whose emission image holds NaN, infinite and negative radiance; a ball whose roughness image is NaN."""
+    from photon_engine.core.scene import TEXTURE_DIFFUSE
+    from scenes import icosphere
+    nan, inf = np.nan, np.inf
+    b = SceneBuilder()
+    stains = np.array([[[0.5, 0.5, 0.5], [nan, 0.2, 0.2]], [[inf, 0.1, 0.1], [0.3, -inf, 0.3]]], np.float32)
+    floor = b.material("Painted Floor", diffuse=(1.0,) * 3, texture=b.texture("Stains", stains, "CLOSEST"),
+                       texture_use=TEXTURE_DIFFUSE)
+    v, f = quad(3.0)
+    b.add_mesh("Floor", v, f, material=floor, uv=(v[f][..., :2] + 3.0) / 6.0)
+    glow = np.array([[[2.0, 2.0, 2.0], [inf, 1.0, 1.0], [nan, 1.0, 1.0], [-4.0, 1.0, 1.0]]], np.float32)
+    panel = b.material("Glowing Panel", emission=(1.0,) * 3, emission_texture=b.texture("Glow", glow, "CLOSEST"))
+    v, f = quad(0.5, z=2.0)
+    b.add_mesh("Panel", v, f[:, ::-1], material=panel, uv=(v[f[:, ::-1]][..., :2] + 0.5))
+    rough = np.full((2, 2, 3), np.nan, np.float32)
+    ball = b.material("Rough Ball", diffuse=(0.2,) * 3, specular=(0.6,) * 3, roughness=0.3,
+                      roughness_texture=b.texture("Roughness", rough, "LINEAR"))
+    v, f = icosphere(0.5, (0.8, 0.0, 0.5), subdivisions=2)
+    b.add_mesh("Ball", v, f, material=ball, uv=np.full((len(f), 3, 2), 0.5))
+    cam = Camera(look_at((0, -5, 3), (0, 0, 0.5)), perspective(np.radians(50), 32, 32), 32, 32)
+    return b.build(camera=cam, lights=[PointLight("Lamp", np.array([0.0, -1.0, 3.0]), np.full(3, 60.0))])
+
+
+def test_nan_and_infinite_texels_are_black_with_a_warning_naming_the_image_and_its_material():
+    out = render(stained_scene(), Settings(global_photons=20_000, caustic_photons=5_000, samples=2,
+                                           final_gather_rays=2))
+    for image, material, texels in (("Stains", "Painted Floor", 3), ("Glow", "Glowing Panel", 2),
+                                    ("Roughness", "Rough Ball", 4)):
+        named = [w for w in out.warnings if f"Image '{image}'" in w and "not finite" in w]
+        assert len(named) == 1, out.warnings
+        assert f"material '{material}'" in named[0] and f"{texels} texels" in named[0], named[0]
+    assert any("Image 'Glow'" in w and "negative radiance" in w for w in out.warnings), out.warnings
+    for name, image in out.passes.items():
+        assert np.all(np.isfinite(image)), name
+    # the render went on: the floor is lit and the panel glows
+    assert out.passes["Direct"].mean() > 0.01 and out.passes["Emission"].max() > 0.5

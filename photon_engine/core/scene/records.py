@@ -421,8 +421,7 @@ class Settings:
                 raise SettingsError(message)
         for f in fields(self):
             value = getattr(self, f.name)
-            need(isinstance(value, (int, float, np.integer, np.floating)) and np.isfinite(value),
-                 f"setting {f.name} = {value!r} is not a finite number")
+            need(_finite_number(value), f"setting {f.name} = {value!r} is not a finite number")
         need(self.global_photons >= 0, f"global_photons must be 0 or more (got {self.global_photons})")
         need(self.caustic_photons >= 0, f"caustic_photons must be 0 or more (got {self.caustic_photons})")
         need(self.global_gather >= 1, f"global_gather must be at least 1 photon (got {self.global_gather})")
@@ -440,6 +439,7 @@ class Settings:
             value = getattr(self, name)
             whole = isinstance(value, (int, np.integer)) or float(value).is_integer()
             need(whole, f"{name} must be a whole number (got {value!r})")
+            need(-2 ** 63 <= value < 2 ** 63, f"{name} = {value} does not fit the engine's 64-bit counters")
         for name in ("global_gather", "caustic_gather"):
             need(getattr(self, name) <= MAX_GATHER, f"{name} = {getattr(self, name)} photons per estimate is more "
                  f"than {MAX_GATHER:,}: estimates that wide blur the whole map and need memory in proportion")
@@ -456,6 +456,14 @@ class Settings:
                                 "an estimate that wide averages all the light of the scene; use 0 (chosen from the "
                                 "scene's size) or a smaller radius")
         return self
+
+
+def _finite_number(value):
+    """Whether a setting's value is a finite real number (a Python int of any size is one: numpy's isfinite
+    refuses those beyond 64 bits)."""
+    if isinstance(value, (int, np.integer)):
+        return True
+    return isinstance(value, (float, np.floating)) and bool(np.isfinite(value))
 
 
 # The most photons an estimate may gather (global_gather, caustic_gather).
@@ -566,7 +574,7 @@ def validate(scene):
     radiant = set(int(i) for i in np.asarray(mats.emission_texture) if i >= 0) - reflecting
     if scene.environment is not None:
         radiant.add(int(scene.environment.image))
-    scene = replace(scene, textures=_validate_textures(scene.textures, warnings, radiant))
+    scene = replace(scene, textures=_validate_textures(scene.textures, warnings, radiant, _image_readers(scene)))
     scene = replace(scene, materials=_validate_materials(scene.materials, warnings, len(scene.textures)))
     scene = replace(scene, lights=tuple(_validate_lights(scene.lights, warnings)))
     world = np.asarray(scene.world, dtype=np.float64)
@@ -746,9 +754,25 @@ def _validate_environment(scene, warnings):
     return replace(env, image=image, strength=strength.copy(), frame=orthogonal)
 
 
-def _validate_textures(textures, warnings, radiant=()):
+def _image_readers(scene):
+    """{image: "material 'A', material 'B'"} of every image something in `scene` reads (the world's too), so
+    that a warning about an image says where it shows."""
+    readers = {}
+    mats = scene.materials
+    for column in (mats.texture, mats.normal_texture, mats.roughness_texture, mats.mix_texture, mats.alpha_texture,
+                   mats.emission_texture):
+        for row, image in enumerate(np.asarray(column).tolist()):
+            if image >= 0 and f"material '{mats.names[row]}'" not in readers.setdefault(image, []):
+                readers[image].append(f"material '{mats.names[row]}'")
+    if scene.environment is not None:
+        readers.setdefault(int(scene.environment.image), []).append("the world")
+    return {image: ", ".join(names) for image, names in readers.items()}
+
+
+def _validate_textures(textures, warnings, radiant=(), readers=None):
     """Textures with every texel a colour in [0, 1]: they scale reflectances, which must stay within 1.
-    The images in `radiant` give radiance (the world's): finite and non-negative, with no upper bound."""
+    The images in `radiant` give radiance (the world's): finite and non-negative, with no upper bound.
+    readers: what reads each image (_image_readers), named in the warnings."""
     texels = textures.texels
     if len(textures) == 0 or (np.all(np.isfinite(texels)) and texels.min() >= 0.0 and texels.max() <= 1.0):
         return textures
@@ -757,19 +781,20 @@ def _validate_textures(textures, warnings, radiant=()):
         if encoding != 0:
             continue                        # bytes: within [0, 1] by what they are
         part = texels[offset:offset + w * h]
+        read_by = (readers or {}).get(image)
+        label = f"Image '{textures.names[image]}'" + (f" (read by {read_by})" if read_by else "")
         bad = ~np.isfinite(part)
         if np.any(bad):
-            warnings.append(f"Image '{textures.names[image]}': {int(np.count_nonzero(np.any(bad, axis=1)))} texels "
-                            "are not finite numbers; they are black")
+            warnings.append(f"{label}: {int(np.count_nonzero(np.any(bad, axis=1)))} texels are not finite numbers; "
+                            "they are black")
             part[bad] = 0.0
         if image in radiant:
             if part.min() < 0.0:
-                warnings.append(f"Image '{textures.names[image]}': negative radiance (down to {part.min():.3g}) "
-                                "is black")
+                warnings.append(f"{label}: negative radiance (down to {part.min():.3g}) is black")
                 np.maximum(part, 0.0, out=part)
             continue
         if part.min() < 0.0 or part.max() > 1.0:
-            warnings.append(f"Image '{textures.names[image]}': colours outside [0, 1] (from {part.min():.3g} to "
+            warnings.append(f"{label}: colours outside [0, 1] (from {part.min():.3g} to "
                             f"{part.max():.3g}) colour a surface's reflectance; clamped to [0, 1]")
             np.clip(part, 0.0, 1.0, out=part)
     return replace(textures, texels=texels)
