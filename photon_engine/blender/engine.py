@@ -155,7 +155,9 @@ def render_frame(engine, depsgraph):
         engine.update_stats("", summary)
         log(summary)
         record.update(summary=summary, stats=stats)
-    except core.Cancelled:
+    except (core.Cancelled, KeyboardInterrupt):
+        # KeyboardInterrupt: the command line's second Ctrl+C, which stops at once (__main__); raised on, it
+        # would reach Blender, which prints it as a script error, before the command line says it once
         record["summary"] = "cancelled"
         log("render cancelled")
     except (core.SceneError, core.SettingsError) as error:

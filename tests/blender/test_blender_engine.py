@@ -48,7 +48,7 @@ def test_command_line_writes_every_pass_and_a_png(tmp_path):
 
 def test_command_line_fails_with_a_one_line_reason(tmp_path):
     missing = run_cli("render", str(tmp_path / "nope.blend"), "-o", str(tmp_path / "x"))
-    assert missing.returncode == 2 and "no such .blend file" in missing.stderr
+    assert missing.returncode == 2 and f"no such .blend file: {tmp_path / 'nope.blend'}" in missing.stderr
     bad_setting = run_cli("render", SAMPLE, "-o", str(tmp_path / "x"), "--set", "photon_map.nonsense=1")
     assert bad_setting.returncode == 2 and "nonsense" in bad_setting.stderr
     refused = run_cli("render", SAMPLE, "-o", str(tmp_path / "x"), "--set", "photon_map.samples=0",

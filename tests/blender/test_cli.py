@@ -116,12 +116,13 @@ def test_an_output_that_cannot_be_written_fails_in_one_line(tmp_path):
     assert lines[-1].startswith("error: ") and "Traceback" not in result.stderr
 
 
-def interrupted_render(out, settings, stream, waited_for, timeout):
+def interrupted_render(out, settings, stream, waited_for, timeout, program=("-m", "photon_engine"), again=None):
     """Run the command line's render of SAMPLE into `out` with --set `settings`, send it Ctrl+C once
-    `stream` ("stdout" or "stderr") shows the text `waited_for`; returns (process, seconds from the signal to
-    its end, its stdout, its stderr)."""
+    `stream` ("stdout" or "stderr") shows the text `waited_for` (and again `again` seconds later, checking that
+    it still runs then); returns (process, seconds from the last signal to its end, its stdout, its stderr).
+    program: the interpreter's arguments that run the command line."""
     env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    command = [sys.executable, "-m", "photon_engine", "render", SAMPLE, "-o", str(out)]
+    command = [sys.executable, *program, "render", SAMPLE, "-o", str(out)]
     if stream == "stdout":
         command.append("-q")     # the progress bar, unread on stderr meanwhile, could fill its pipe
     for setting in settings:
@@ -132,8 +133,12 @@ def interrupted_render(out, settings, stream, waited_for, timeout):
         for line in getattr(process, stream):
             if waited_for in line:
                 break
-        sent = time.monotonic()
         process.send_signal(signal.SIGINT)
+        if again is not None:
+            time.sleep(again)
+            assert process.poll() is None, "the first Ctrl+C ended the render before its next progress report"
+            process.send_signal(signal.SIGINT)
+        sent = time.monotonic()
         rest = process.communicate(timeout=timeout)
         return process, time.monotonic() - sent, rest[0], rest[1]
     finally:
@@ -151,6 +156,58 @@ def test_ctrl_c_cancels_promptly_with_its_exit_code(tmp_path):
     assert process.returncode == 130
     assert "error: cancelled" in rest
     assert not list(tmp_path.iterdir())   # no partial frame was written
+
+
+# The command line with an export that takes a minute and reports no progress (as a heavy scene's can): a
+# first Ctrl+C is honoured at the next progress report only, so a second one has to stop it.
+_SILENT_EXPORT = """
+import runpy, sys, time
+from photon_engine.blender import export
+scene_from_depsgraph = export.scene_from_depsgraph
+def silent(*args, **kwargs):
+    print("exporting", flush=True)
+    for _ in range(600):
+        time.sleep(0.1)
+    return scene_from_depsgraph(*args, **kwargs)
+export.scene_from_depsgraph = silent
+runpy.run_module("photon_engine", run_name="__main__", alter_sys=True)
+"""
+
+
+def test_a_second_ctrl_c_stops_at_once_with_one_line_and_its_exit_code(tmp_path):
+    settings = [setting for setting in SMALL if setting != "--set"]
+    process, seconds, _, err = interrupted_render(tmp_path / "x", settings, "stdout", "exporting", 60,
+                                                  program=("-c", _SILENT_EXPORT), again=1.0)
+    assert seconds < 15                        # the export alone would take 60 s
+    assert process.returncode == 130, err
+    # one line, the reason: no traceback of the interrupt from Blender
+    assert err.strip().splitlines() == ["error: cancelled at frame 1"], err
+    assert not list(tmp_path.iterdir())        # no partial frame was written
+
+
+@pytest.mark.parametrize("assignment, shown", [
+    ("photon_map.global_photons=-5", "-5"), ("photon_map.samples=0", "=0"), ("photon_map.max_radius=nan", "nan"),
+    ("photon_map.max_radius=inf", "inf"), ("photon_map.global_gather=20000", "20000"),
+    ("photon_map.samples=many", "many"), ("photon_map.caustic_photons=5000000000", "5000000000"),
+])
+def test_an_out_of_range_setting_is_refused_naming_it_and_its_value(bpy, tmp_path, capsys, assignment, shown):
+    from photon_engine.__main__ import main
+    code = main(["render", SAMPLE, "-o", str(tmp_path / "x"), "-q", "--set", assignment])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    name = assignment.split("=")[0].split(".")[1]
+    assert len(err.strip().splitlines()) == 1 and err.startswith("error: "), err
+    assert name in err and shown in err, err
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_missing_scene_file_is_named_by_its_path(bpy, tmp_path, capsys, monkeypatch):
+    from photon_engine.__main__ import main
+    monkeypatch.chdir(tmp_path)
+    code = main(["render", os.path.join("shots", "nope.blend"), "-o", "x"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.strip() == f"error: no such .blend file: {tmp_path / 'shots' / 'nope.blend'}", err
 
 
 def test_a_cancelled_render_leaves_blender_usable(bpy, tmp_path):
