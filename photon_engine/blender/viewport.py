@@ -102,7 +102,11 @@ def draw(engine, context, depsgraph):
             engine.update_stats("", "Rendering the first pass")
         return
     passes, count, seconds = shown
-    _draw_image(engine, depsgraph.scene, passes["Combined"], region.width, region.height)
+    try:
+        _draw_image(engine, depsgraph.scene, passes["Combined"], region.width, region.height)
+    except Exception as failure:   # no GPU context to draw in (a background Blender), a texture the GPU refuses
+        engine.update_stats("", f"Photon Map cannot draw the view: {type(failure).__name__}: {failure}")
+        return
     if not error:
         engine.update_stats("", f"Pass {count}, {seconds:.1f} s")
 
@@ -112,14 +116,23 @@ def _draw_image(engine, scene, rgba, width, height):
     import gpu
     from gpu_extras.batch import batch_for_shader
     h, w = rgba.shape[:2]
-    pixels = np.ascontiguousarray(rgba[::-1], np.float32).ravel()
+    pixels = texture_pixels(rgba)
     texture = gpu.types.GPUTexture((w, h), format="RGBA16F", data=gpu.types.Buffer("FLOAT", len(pixels), pixels))
     shader = gpu.shader.from_builtin("IMAGE")
     batch = batch_for_shader(shader, "TRI_STRIP", {"pos": ((0, 0), (width, 0), (0, height), (width, height)),
                                                    "texCoord": ((0, 0), (1, 0), (0, 1), (1, 1))})
     gpu.state.blend_set("ALPHA_PREMULT")
     engine.bind_display_space_shader(scene)
-    shader.uniform_sampler("image", texture)
-    batch.draw(shader)
-    engine.unbind_display_space_shader()
-    gpu.state.blend_set("NONE")
+    try:
+        shader.uniform_sampler("image", texture)
+        batch.draw(shader)
+    finally:
+        # the region's next drawing (Blender's overlays) starts from the state it expects
+        engine.unbind_display_space_shader()
+        gpu.state.blend_set("NONE")
+
+
+def texture_pixels(rgba):
+    """The texels (h * w * 4,) float32 of the view's texture: rgba (h, w, 4), row 0 at the top, turned so
+    that row 0 is the bottom, as a GPU texture's is."""
+    return np.ascontiguousarray(rgba[::-1], np.float32).ravel()

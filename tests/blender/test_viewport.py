@@ -155,3 +155,37 @@ def test_the_image_is_drawn_over_the_region_right_way_up(bpy):
     # read_color's row 0 is the bottom of the region
     assert pixels[-3, width // 2, :3] == pytest.approx((0.75, 0.0, 0.0), abs=2e-3)
     assert pixels[2, width // 2, :3] == pytest.approx((0.0, 0.0, 0.25), abs=2e-3)
+
+
+def test_where_there_is_no_gpu_context_the_view_says_so_instead_of_raising(bpy, monkeypatch):
+    import gpu
+    from photon_engine.blender import viewport
+    # the texture's texels: the image turned so that row 0 is its bottom row, as a GPU texture's is
+    rgba = np.zeros((2, 3, 4), np.float32)
+    rgba[0, :, 0], rgba[..., 3] = 0.75, 1.0         # the top row red
+    texels = viewport.texture_pixels(rgba)
+    assert texels.dtype == np.float32 and texels.shape == (2 * 3 * 4,)
+    assert np.all(texels.reshape(2, 3, 4)[1, :, 0] == 0.75) and np.all(texels.reshape(2, 3, 4)[0, :, 0] == 0.0)
+    try:
+        gpu.types.GPUTexture((1, 1), format="RGBA16F")
+        # a GPU context here (another test made one): stand for a Blender without one as it answers
+        def no_context(*args, **kwargs):
+            raise SystemError("GPU functions for drawing requires the gpu module to be initialized")
+        monkeypatch.setattr(gpu.types, "GPUTexture", no_context)
+    except SystemError:
+        pass
+    images = [None, ({"Combined": rgba}, 3, 1.5)]
+    session = SimpleNamespace(error=None, scene=SimpleNamespace(origin=np.zeros(3)), show=lambda camera: None,
+                              image=lambda: images[0])
+    engine = Engine()
+    engine.session, engine.error = session, None
+    identity = [[float(i == j) for j in range(4)] for i in range(4)]
+    context = SimpleNamespace(region=SimpleNamespace(width=30, height=20),
+                              region_data=SimpleNamespace(view_matrix=identity, window_matrix=identity,
+                                                          is_perspective=True))
+    viewport.draw(engine, context, SimpleNamespace(scene=bpy.context.scene))    # no image yet: nothing to draw
+    assert engine.stats[-1] == "Rendering the first pass"
+    images.pop(0)
+    viewport.draw(engine, context, SimpleNamespace(scene=bpy.context.scene))
+    assert engine.stats[-1].startswith("Photon Map cannot draw the view: SystemError"), engine.stats
+    assert engine.bound == 0
