@@ -81,6 +81,56 @@ def test_a_missing_image_shows_magenta_with_a_warning_naming_it(bpy, tmp_path):
     assert all(np.all(np.isfinite(image)) for image in passes.values())
 
 
+def damaged_images(bpy, folder):
+    """{name: image}: Blender images of a PNG cut in half, an EXR cut in half and a .png of bytes that are no
+    image (files that exist, unlike a missing one's), and a float image whose pixels hold NaN and infinities."""
+    rng = np.random.default_rng(3)
+    images = {}
+    for name, float_buffer, extension in (("Cut PNG", False, "png"), ("Cut EXR", True, "exr")):
+        source = bpy.data.images.new(f"{name} source", 8, 8, float_buffer=float_buffer)
+        source.pixels.foreach_set(rng.random(8 * 8 * 4).astype(np.float32))
+        path = folder / f"{name.replace(' ', '_')}.{extension}"
+        source.filepath_raw, source.file_format = str(path), "PNG" if extension == "png" else "OPEN_EXR"
+        source.save()
+        whole = path.read_bytes()
+        path.write_bytes(whole[:len(whole) // 2])
+        images[name] = bpy.data.images.load(str(path))
+    garbage = folder / "garbage.png"
+    garbage.write_bytes(bytes(range(256)) * 8)
+    images["Garbage"] = bpy.data.images.load(str(garbage))
+    for name, image in images.items():
+        image.name = name
+    stained = bpy.data.images.new("Stained", 4, 4, float_buffer=True)
+    pixels = np.full((4, 4, 4), 0.5, np.float32)
+    pixels[0, 0, :3], pixels[1, 2, 0], pixels[3, 3, 1] = np.nan, np.inf, -np.inf
+    stained.pixels.foreach_set(pixels.ravel())
+    images["Stained"] = stained
+    return images
+
+
+def test_damaged_image_files_and_nan_texels_are_named_with_their_material_and_reach_no_pass(bpy, tmp_path):
+    from photon_engine.blender import engine
+    scene = make_samples.cornell_box(resolution=24)
+    images = damaged_images(bpy, tmp_path)
+    for wall, (name, image) in zip(("Floor", "Back Wall", "Left Wall", "Ceiling"), images.items()):
+        make_samples.unit_square_uvs(bpy.data.objects[wall])
+        bpy.data.objects[wall].data.materials[0] = make_samples.textured_material(f"{name} Paint", image)
+    blend.small_render(scene, 24, 24, samples=2)
+    scene.photon_map.global_photons = 5000
+    passes = blend.render_passes(bpy, scene, tmp_path / "damaged.exr")
+    record = engine.LAST_RENDER[(scene.name, scene.view_layers[0].name)]
+    warnings = record["warnings"]
+    assert not record["error"], record["error"]
+    for name in ("Cut PNG", "Cut EXR", "Garbage"):
+        assert any(f"'{name} Paint'" in w and f"'{name}'" in w and "magenta" in w for w in warnings), warnings
+    assert any("Image 'Stained'" in w and "material 'Stained Paint'" in w and "3 texels are not finite" in w
+               for w in warnings), warnings
+    assert all(np.all(np.isfinite(image)) for image in passes.values())
+    # the render went on: the box is lit, the unreadable walls' magenta among it
+    combined = passes["Combined"][..., :3]
+    assert combined.mean() > 0.01
+
+
 @pytest.mark.slow
 def test_the_textured_box_has_the_direct_light_and_brightness_cycles_gives_it(bpy, tmp_path):
     """Per 8 x 8 block of direct light the engines differ by their noise alone, checker and stripes
