@@ -15,9 +15,8 @@ from photon_engine.core.rays.camera import look_at
 from photon_engine.core.rays.geometry import Geometry
 from photon_engine.core.lights.build import build_lights
 from photon_engine.core.scene.records import validate
-from photon_engine.core.rays import sampling
 from photon_engine.core.maps.map_cache import MapCache
-from scenes import cornell_box, window_room
+from scenes import block_means, cornell_box, plane_scene, window_room
 
 
 def _prepared(scene):
@@ -32,67 +31,100 @@ def room():
     return _prepared(window_room(64, 64))
 
 
-def _brute_force_views(scene, geometry, pixels=96, gathers=8, seed=123):
-    """Points (3, k) and normals of what the camera sees and what cosine rays from there land on, found with
-    plain ray casts (no importance code): a fine raster, every hit, `gathers` rays from each (the room is
-    diffuse: no specular chains to follow)."""
-    from photon_engine.core.rays.camera import RayGenerator
-    rng = np.random.default_rng(seed)
-    cam = scene.camera
-    gen = RayGenerator(cam)
-    x = (rng.random(pixels * pixels) * cam.width).astype(np.float32)
-    y = (rng.random(pixels * pixels) * cam.height).astype(np.float32)
-    rays = gen.rays(x, y)
-    hits = geometry.intersect(rays.origins.astype(np.float32), rays.directions.astype(np.float32))
+def _in_frame(camera, points):
+    """(n,) whether points (3, n) lie in front of the camera and inside its image: their clip-space position
+    (the camera's projection of its view of them) within the unit square."""
+    view = np.linalg.inv(camera.to_world) @ np.vstack([points, np.ones(points.shape[1])])
+    clip = camera.projection @ view
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inside = np.all(np.abs(clip[:2] / clip[3]) <= 1.0, axis=0)
+    return (view[2] < 0.0) & inside
+
+
+def _clear(geometry, a, b, lift_a, lift_b):
+    """(n,) whether nothing lies between points a and b (3, n), each lifted 1 mm along its lift (3, n) (a unit
+    normal; zeros for a point in the air, the camera's eye)."""
+    a = a + 1e-3 * lift_a
+    b = b + 1e-3 * lift_b
+    gap = b - a
+    length = np.linalg.norm(gap, axis=0)
+    blocked = geometry.occluded(a.astype(np.float32), (gap / length).astype(np.float32),
+                                (length * (1.0 - 1e-4)).astype(np.float32))
+    return ~blocked
+
+
+def _seen_from_camera(camera, geometry, points, normals):
+    """(n,) whether the camera sees the surface points (3, n) with unit normals (3, n): in its frame, on the
+    side facing its eye, and no surface on the way from the eye to them."""
+    eye = np.repeat(camera.to_world[:3, 3:4], points.shape[1], axis=1)
+    out = _in_frame(camera, points) & ((normals * (eye - points)).sum(axis=0) > 0.0)
+    at = np.flatnonzero(out)
+    out[at] = _clear(geometry, eye[:, at], points[:, at], np.zeros((3, len(at))), normals[:, at])
+    return out
+
+
+def _camera_points(camera, geometry, count, rng):
+    """Surface points (3, k) and their normals facing the camera, where `count` rays from the eye through
+    random points of the image (through the inverse of the camera's projection) first meet a surface."""
+    ndc = np.vstack([rng.uniform(-1.0, 1.0, (2, count)), np.ones((2, count))])
+    far = np.linalg.inv(camera.projection) @ ndc
+    d = camera.to_world[:3, :3] @ (far[:3] / far[3])
+    d /= np.linalg.norm(d, axis=0)
+    eye = np.repeat(camera.to_world[:3, 3:4], count, axis=1)
+    hits = geometry.intersect(eye.astype(np.float32), d.astype(np.float32))
     at = np.flatnonzero(hits.hit)
-    surface = geometry.surface(hits.prim[at], hits.u[at], hits.v[at], rays.directions[:, at].astype(np.float32))
-    # the side the camera sees
-    ns = np.where((surface.ns * rays.directions[:, at]).sum(axis=0) > 0.0, -surface.ns, surface.ns)
-    points = [surface.points]
-    normals = [ns]
-    prim = np.repeat(hits.prim[at], gathers)
-    p = np.repeat(surface.points, gathers, axis=1)
-    n = np.repeat(ns, gathers, axis=1)
-    u = rng.random((2, p.shape[1]))
-    d = sampling.to_world(sampling.cosine_hemisphere(u[0], u[1]), n).astype(np.float32)
-    second = geometry.intersect(geometry.offset_origins(p.astype(np.float32), prim, d), d)
-    on = np.flatnonzero(second.hit)
-    s2 = geometry.surface(second.prim[on], second.u[on], second.v[on], d[:, on])
-    points.append(s2.points)
-    normals.append(np.where((s2.ns * d[:, on]).sum(axis=0) > 0.0, -s2.ns, s2.ns))
-    return np.concatenate(points, axis=1), np.concatenate(normals, axis=1)
+    surface = geometry.surface(hits.prim[at], hits.u[at], hits.v[at], d[:, at].astype(np.float32))
+    normals = np.where((surface.ns * d[:, at]).sum(axis=0) > 0.0, -surface.ns, surface.ns)
+    return surface.points.astype(np.float64), normals.astype(np.float64)
 
 
-def _share_on_seen_surfaces(photon_map, seen_points, seen_normals, cell, lo, shape):
-    """The share of the map's photons that lie on surfaces seen or gathered: within a cell (a search radius)
-    of one of the brute force's points, on a side that faces like theirs (the same normal bin)."""
-    bits = importance.widen(importance.mark(seen_points, seen_normals, lo, cell, shape), 1)
-    found = importance.Importance(lo, cell, shape, bits, bits)
-    return float(found.test(photon_map.position.astype(np.float32), photon_map.normal.astype(np.float32)).mean())
+def _reached_from(geometry, points, normals, seen, seen_normals):
+    """(n,) whether a straight ray from one of the surface points the camera sees (seen, seen_normals (3, m))
+    reaches the surface points (3, n): it leaves the seen point's surface above it, meets the point's side
+    that faces it, and nothing lies between."""
+    out = np.zeros(points.shape[1], bool)
+    for j in range(seen.shape[1]):
+        gap = points - seen[:, j:j + 1]
+        at = np.flatnonzero(~out & ((seen_normals[:, j:j + 1] * gap).sum(axis=0) > 0.0)
+                            & ((normals * gap).sum(axis=0) < 0.0))
+        if len(at):
+            k = len(at)
+            out[at] = _clear(geometry, np.repeat(seen[:, j:j + 1], k, axis=1), points[:, at],
+                             np.repeat(seen_normals[:, j:j + 1], k, axis=1), normals[:, at])
+    return out
 
 
 def test_four_fifths_of_the_window_rooms_photons_are_stored_on_surfaces_seen_or_gathered(room):
+    """Judged by rays alone, not by the importance's marks: a photon is seen when a ray from the camera's
+    eye reaches it, and gathered when one from a surface point the camera sees (256 of them, the final
+    gather's first bounce) does."""
     scene, geometry, lights = room
     settings = Settings(global_photons=60_000)
-    # 512^2 camera rays and 4 cosine rays from each of their hits: ten times the importance's paths
-    seen_points, seen_normals = _brute_force_views(scene, geometry, pixels=512, gathers=4)
+    rng = np.random.default_rng(5)
+    seen, seen_normals = _camera_points(scene.camera, geometry, 1024, rng)
+    seen, seen_normals = seen[:, :256], seen_normals[:, :256]
     marks = importance.build(scene, geometry, settings)
     settings = replace(settings, max_radius=marks.radius)
     shares = {}
     for on in (True, False):
         focus = aiming.focus(scene, geometry, lights, settings, marks) if on else None
         traced = photons.trace_maps(scene, geometry, lights, settings, focus=focus)
-        shares[on] = _share_on_seen_surfaces(traced.maps.global_map, seen_points, seen_normals, marks.cell, marks.lo,
-                                             marks.shape)
+        global_map = traced.maps.global_map
+        at = rng.choice(len(global_map), 4000, replace=False)
+        points = global_map.position[:, at].astype(np.float64)
+        normals = global_map.normal[:, at].astype(np.float64)
+        normals /= np.linalg.norm(normals, axis=0)
+        direct = _seen_from_camera(scene.camera, geometry, points, normals)
+        shares[on] = direct.mean(), (direct | _reached_from(geometry, points, normals, seen, seen_normals)).mean()
         if on:
             stats = traced.stats.global_map
             assert stats.seen >= 0.8 * stats.stored
             assert stats.emitted == 60_000
             assert "where seen" in traced.notes[0]
-    # measured: 0.90 with the importance, 0.22 without (the sun's photons then land on the roof, the walls'
-    # outsides and the ground far from the window)
-    assert shares[True] >= 0.8
-    assert shares[False] < 0.4
+    # measured (seen, seen or gathered): (0.28, 0.89) with the importance, (0.027, 0.24) without (the sun's
+    # photons then land on the roof, the walls' outsides and the ground far from the window)
+    assert shares[True][0] >= 0.2 and shares[True][1] >= 0.8
+    assert shares[False][0] < 0.05 and shares[False][1] < 0.4
 
 
 def test_the_back_of_a_wall_is_not_seen_for_its_front_nor_is_the_roof(room):
@@ -131,25 +163,110 @@ def test_photons_where_nothing_is_marked_are_kept_now_and_then_at_the_power_of_t
     assert factor.mean() == pytest.approx(1.0, rel=0.03)      # in expectation all the power is stored
 
 
-def test_an_animations_frames_share_one_set_of_maps_and_a_still_reads_as_bright():
-    """Two frames of a camera move over the Cornell box: their importance covers both, so the second frame
-    reads the first's maps from the cache, and a still of the first frame (its own importance) renders the
-    same image in expectation."""
-    base = cornell_box(width=24, height=24)
+# --- Renders with the importance against renders without, where lights are aimed and photons tested ---------
+# Each setting is rendered at every seed of SEEDS, and a pass's luminance averaged over blocks of BLOCK x BLOCK
+# pixels. A block's noise is the spread of its means over the seeds: each setting's variance there taken as
+# its mean squared times its relative variance pooled over the image's blocks (4 blocks x 3 degrees of freedom
+# a setting, where one block's 3 alone would give z a tail too heavy to judge by), over len(SEEDS). Two
+# settings agree when every block's difference lies within Z_TOL standard errors of it. Measured with seeds
+# 1-4, 5-8 and 9-12, the largest |z| of any block was 2.1 (the window room, on against off); a defect that
+# leaves out the photons of the room's floor made it 7.6 (see each test).
+SEEDS = (1, 2, 3, 4)
+Z_TOL = 5.0
+
+
+def _block_means(scene, settings, names, block, map_cache=None):
+    """({name: (len(SEEDS), blocks) luminance block means of that pass}, the first seed's RenderResult) of
+    renders of scene with settings at each of SEEDS."""
+    means, first = {name: [] for name in names}, None
+    for seed in SEEDS:
+        out = render(scene, replace(settings, seed=seed), map_cache=map_cache)
+        first = first or out
+        for name in names:
+            luminance = out.passes[name][..., :3].mean(axis=-1, keepdims=True)
+            means[name].append(block_means(luminance, block)[..., 0].ravel())
+    return {name: np.array(m, np.float64) for name, m in means.items()}, first
+
+
+def _z_scores(a, b):
+    """(blocks,) z of the seeds' mean of a less theirs of b ((seeds, blocks) each): see SEEDS."""
+    mean_a, mean_b = a.mean(axis=0), b.mean(axis=0)
+    relative_a = np.mean(a.var(axis=0, ddof=1) / mean_a ** 2)
+    relative_b = np.mean(b.var(axis=0, ddof=1) / mean_b ** 2)
+    error = np.sqrt((relative_a * mean_a ** 2) / len(a) + (relative_b * mean_b ** 2) / len(b))
+    return (mean_a - mean_b) / error
+
+
+def _assert_alike(a, b, names):
+    for name in names:
+        z = _z_scores(a[name], b[name])
+        assert np.all(np.abs(z) <= Z_TOL), f"{name}: z of the blocks' differences {np.round(z, 1)}"
+
+
+def _aimed_and_tested(out, lights):
+    """Assert that a render's lights were aimed and that photons landing unmarked were left out."""
+    assert any(line.startswith("importance:") for line in out.log)
+    assert any(f"{lights} of {lights} light(s) aim at what is seen" in line for line in out.log), out.log
+    maps = out.stats.maps.global_map
+    assert maps.seen < maps.stored < maps.landed
+
+
+# The window room as the tests below render it: 200,000 photons with the importance, and four times as many
+# without. Without, a sixth of them land in the room, and its sparse map reads low where an estimate finds few
+# photons: the estimate's bias, which more photons take away (Indirect's mean over seeds 1-4: 0.0164 at 50,000
+# photons, 0.0182 at 200,000, 0.0198 at 800,000; with the importance 0.0202 at 50,000, 0.0197 at 200,000).
+# The search radius is fixed, so that both read their maps alike.
+ROOM_SETTINGS = Settings(global_photons=200_000, caustic_photons=0, samples=1, final_gather_rays=2, max_radius=0.25)
+ROOM_PASSES = ("Indirect", "Photon Map")
+
+
+def test_in_the_window_room_the_importance_renders_as_without_it_in_expectation():
+    """The sun and the sky are aimed through the window, and photons landing where nothing reads them are
+    mostly left out; without, they cover the roof and the ground. Every block of the passes that read the
+    global map agrees within Z_TOL standard errors. (Photons on the floor left out without re-weighting, in
+    Focus.storing: |z| up to 7.6.)"""
+    scene = window_room(32, 32)
+    on, first = _block_means(scene, ROOM_SETTINGS, ROOM_PASSES, 16)
+    _aimed_and_tested(first, 2)
+    off, first = _block_means(scene, replace(ROOM_SETTINGS, global_photons=800_000, importance=False),
+                              ROOM_PASSES, 16)
+    assert not any(line.startswith(("importance:", "aiming:")) for line in first.log)
+    _assert_alike(on, off, ROOM_PASSES)
+
+
+def test_a_lamp_aimed_at_the_floor_it_lights_renders_as_unaimed_in_expectation():
+    """A point lamp a metre over a floor 40 m wide, of which the camera sees 4 m: aimed, nearly all its photons
+    land in view; unaimed, one in forty. The photon map read directly agrees within Z_TOL standard errors."""
+    from photon_engine.core import PointLight
+    lamp = PointLight("Lamp", np.array([0.0, 0.0, 1.0]), np.full(3, 20.0))
+    scene = plane_scene([lamp], size=40.0, width=24, height=24, view=4.0)
+    settings = Settings(global_photons=50_000, caustic_photons=0, samples=1, final_gather_rays=0, max_radius=0.25)
+    on, first = _block_means(scene, settings, ("Photon Map",), 12)
+    assert any("1 of 1 light(s) aim at what is seen" in line for line in first.log), first.log
+    maps = first.stats.maps.global_map
+    assert maps.seen >= 0.9 * maps.landed
+    off, _ = _block_means(scene, replace(settings, global_photons=200_000, importance=False), ("Photon Map",), 12)
+    _assert_alike(on, off, ("Photon Map",))
+
+
+def test_a_still_of_the_window_room_renders_as_the_same_frame_of_its_animation():
+    """Two frames of a camera move through the window room: their importance covers both views, so the second
+    frame reads the first's maps from the cache, and a still of the first frame (its own importance, one view)
+    renders the same image in expectation: every block within Z_TOL standard errors."""
+    base = window_room(32, 32)
     a = base.camera
-    b = Camera(look_at((0.6, -3.5, 1.3), (0.3, 0.0, 0.8)), a.projection, a.width, a.height)
-    settings = Settings(global_photons=40_000, samples=4, final_gather_rays=2)
+    b = Camera(look_at((1.5, -2.0, 1.4), (-1.0, 1.0, 0.8)), a.projection, a.width, a.height)
     cache = MapCache()
-    frame_a = render(replace(base, views=(a, b)), settings, map_cache=cache)
-    frame_b = render(replace(base, camera=b, views=(a, b)), settings, map_cache=cache)
-    assert frame_a.stats.maps_source == "traced"
-    assert frame_b.stats.maps_source == "memory"
-    still = render(base, settings, map_cache=cache)
-    assert still.stats.maps_source == "traced"       # another importance: other maps
-    for name in ("Indirect", "Combined"):
-        x = frame_a.passes[name][..., :3].mean()
-        y = still.passes[name][..., :3].mean()
-        assert x == pytest.approx(y, rel=0.03), name
+    frame, first = _block_means(replace(base, views=(a, b)), ROOM_SETTINGS, ROOM_PASSES, 16, map_cache=cache)
+    _aimed_and_tested(first, 2)
+    assert first.stats.maps_source == "traced"
+    assert any(line.startswith("importance:") and "from 2 view(s)" in line for line in first.log)
+    second = render(replace(base, camera=b, views=(a, b)), replace(ROOM_SETTINGS, seed=SEEDS[0]), map_cache=cache)
+    assert second.stats.maps_source == "memory"
+    still, first = _block_means(base, ROOM_SETTINGS, ROOM_PASSES, 16, map_cache=cache)
+    assert first.stats.maps_source == "traced"       # another importance: other maps
+    assert any(line.startswith("importance:") and "from 1 view(s)" in line for line in first.log)
+    _assert_alike(frame, still, ROOM_PASSES)
 
 
 def test_the_importance_is_the_same_for_a_seed_and_follows_the_camera():
@@ -161,18 +278,6 @@ def test_the_importance_is_the_same_for_a_seed_and_follows_the_camera():
     other = replace(scene.camera, to_world=look_at((0.5, -3.0, 1.5), (-0.5, 0.5, 0.2)))
     moved = importance.build(scene, geometry, settings, views=[other], paths=1 << 14)
     assert moved.digest() != one.digest()
-
-
-def test_with_the_importance_on_the_box_renders_as_bright_as_with_it_off():
-    """The Cornell box, where every photon lands where it is seen: on and off agree in every term."""
-    scene = cornell_box(width=24, height=24)
-    out = {on: render(scene, Settings(global_photons=100_000, samples=4, importance=on, passes=4)) for on in (True, False)}
-    for name in ("Indirect", "Photon Map", "Combined"):
-        x = out[True].passes[name][..., :3].mean()
-        y = out[False].passes[name][..., :3].mean()
-        assert x == pytest.approx(y, rel=0.02), name
-    assert any(line.startswith("importance:") for line in out[True].log)
-    assert not any(line.startswith("importance:") for line in out[False].log)
 
 
 def test_the_pilot_shares_the_photons_by_the_light_each_light_sends_to_what_is_seen(room):
