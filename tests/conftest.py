@@ -67,6 +67,17 @@ def sample_path(name):
     return path
 
 
+def as_the_viewport_renders(settings, passes):
+    """A render's settings for the image of `passes` of the viewport's passes, as its module's docstrings state
+    them (core/rendering/viewport.py), written out here rather than asked of it: one sample a pixel, at most
+    50,000 photons a map and one gather ray, photons over the whole scene (no importance), no time limit."""
+    from dataclasses import replace
+    return replace(settings, passes=passes, time_limit=0.0, samples=1, importance=False,
+                   global_photons=min(settings.global_photons, 50_000),
+                   caustic_photons=min(settings.caustic_photons, 50_000),
+                   final_gather_rays=min(settings.final_gather_rays, 1))
+
+
 def run_cli(*args, env=None, timeout=600):
     """Run `python -m photon_engine ...` in a fresh interpreter; returns the CompletedProcess."""
     full_env = dict(os.environ)

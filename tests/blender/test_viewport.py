@@ -103,6 +103,24 @@ def test_view_update_and_view_draw_show_passes_as_they_come(bpy, monkeypatch):
     assert engine.stats[-1].startswith("Pass ")
     viewport.close(engine)
     assert engine.session is None
+    # what was drawn is a render's Combined of the view, made here without the viewport's code: the exported
+    # scene seen through the region's matrices (Blender's, for its camera) at the view's size, its settings as
+    # the viewport's are documented (up to MAX_PASSES passes), stopped after the passes the drawing says it shows
+    from dataclasses import replace
+    from photon_engine.blender import export, properties
+    from photon_engine.core import render
+    from photon_engine.core.rendering.progressive import MAX_PASSES
+    from conftest import as_the_viewport_renders
+    shown = int(engine.stats[-1].split()[1].rstrip(","))
+    scene, _ = export.scene_from_depsgraph(depsgraph, bake=False)
+    to_world = np.linalg.inv(np.array(view, np.float64))       # the view matrix's camera, in the scene's frame
+    to_world[:3, 3] -= scene.origin
+    camera = replace(scene.camera, to_world=to_world, projection=np.array(window, np.float64), width=rgba.shape[1],
+                     height=rgba.shape[0])
+    settings = as_the_viewport_renders(properties.to_settings(depsgraph.scene), MAX_PASSES)
+    expected = render(replace(scene, camera=camera), settings, on_pass=lambda passes, done, seconds: done < shown)
+    assert expected.stats.passes == shown
+    np.testing.assert_array_equal(rgba, expected.passes["Combined"])
 
 
 def test_only_edits_of_what_is_rendered_restart_the_view():

@@ -211,7 +211,8 @@ def test_a_view_session_renders_progressively_and_keeps_its_photon_passes_when_t
     import threading
     from photon_engine.core import Camera
     from photon_engine.core.rays.camera import look_at, orthographic
-    from photon_engine.core.rendering.viewport import ViewSession, view_settings
+    from photon_engine.core.rendering.viewport import ViewSession
+    from conftest import as_the_viewport_renders
     scene, _ = lamp_over_floor()
     settings = Settings(global_photons=20_000, **MAP_ONLY)
     ready = threading.Event()
@@ -236,7 +237,7 @@ def test_a_view_session_renders_progressively_and_keeps_its_photon_passes_when_t
         passes, count, _ = wait_for(3)
         # the image of three passes is a render's of three
         assert count == 3 and len(puts) == 3
-        three = render(scene, view_settings(settings, 3))
+        three = render(scene, as_the_viewport_renders(settings, 3))
         assert np.array_equal(passes["Combined"], three.passes["Combined"])
 
         # the view moves: the camera's passes start again, and the three photon passes are read, not traced
@@ -245,7 +246,7 @@ def test_a_view_session_renders_progressively_and_keeps_its_photon_passes_when_t
         session.show(moved)
         again, count, _ = wait_for(3)
         assert len(puts) == 3
-        fresh = render(replace(scene, camera=moved), view_settings(settings, 3))
+        fresh = render(replace(scene, camera=moved), as_the_viewport_renders(settings, 3))
         assert np.array_equal(again["Combined"], fresh.passes["Combined"])
         assert not np.array_equal(again["Combined"], passes["Combined"])
     finally:
