@@ -168,9 +168,9 @@ def test_photons_where_nothing_is_marked_are_kept_now_and_then_at_the_power_of_t
 # pixels. A block's noise is the spread of its means over the seeds: each setting's variance there taken as
 # its mean squared times its relative variance pooled over the image's blocks (4 blocks x 3 degrees of freedom
 # a setting, where one block's 3 alone would give z a tail too heavy to judge by), over len(SEEDS). Two
-# settings agree when every block's difference lies within Z_TOL standard errors of it. Measured with seeds
-# 1-4, 5-8 and 9-12, the largest |z| of any block was 2.1 (the window room, on against off); a defect that
-# leaves out the photons of the room's floor made it 7.6 (see each test).
+# settings agree when every block's difference lies within Z_TOL standard errors of it. Measured: the largest
+# |z| of any block was 1.2 in each test with seeds 1-4, and 2.1 with seeds 5-8 and 9-12 (the window room, on
+# against off); the defects each test names made it 6.3 to 8.9.
 SEEDS = (1, 2, 3, 4)
 Z_TOL = 5.0
 
@@ -220,13 +220,20 @@ ROOM_SETTINGS = Settings(global_photons=200_000, caustic_photons=0, samples=1, f
 ROOM_PASSES = ("Indirect", "Photon Map")
 
 
-def test_in_the_window_room_the_importance_renders_as_without_it_in_expectation():
+@pytest.fixture(scope="module")
+def room_still():
+    """The window room at 32 x 32 pixels, and its ROOM_PASSES' block means (16 pixels a side) at ROOM_SETTINGS
+    with the importance: (scene, means, the first seed's RenderResult)."""
+    scene = window_room(32, 32)
+    return (scene,) + _block_means(scene, ROOM_SETTINGS, ROOM_PASSES, 16)
+
+
+def test_in_the_window_room_the_importance_renders_as_without_it_in_expectation(room_still):
     """The sun and the sky are aimed through the window, and photons landing where nothing reads them are
     mostly left out; without, they cover the roof and the ground. Every block of the passes that read the
     global map agrees within Z_TOL standard errors. (Photons on the floor left out without re-weighting, in
-    Focus.storing: |z| up to 7.6.)"""
-    scene = window_room(32, 32)
-    on, first = _block_means(scene, ROOM_SETTINGS, ROOM_PASSES, 16)
+    Focus.storing: |z| up to 6.5.)"""
+    scene, on, first = room_still
     _aimed_and_tested(first, 2)
     off, first = _block_means(scene, replace(ROOM_SETTINGS, global_photons=800_000, importance=False),
                               ROOM_PASSES, 16)
@@ -235,8 +242,11 @@ def test_in_the_window_room_the_importance_renders_as_without_it_in_expectation(
 
 
 def test_a_lamp_aimed_at_the_floor_it_lights_renders_as_unaimed_in_expectation():
-    """A point lamp a metre over a floor 40 m wide, of which the camera sees 4 m: aimed, nearly all its photons
-    land in view; unaimed, one in forty. The photon map read directly agrees within Z_TOL standard errors."""
+    """A point lamp a metre over a floor 40 m wide, of which the camera sees 4 m across: aimed, nearly all its
+    photons land where seen; unaimed, half go up into the void, and three in ten land in view. The photon map
+    read directly agrees within Z_TOL standard errors.
+    (The aimed photons weighed as if the learned cells drew them all, the defensive share's 1 - eps left out of
+    the mixture's density in PointAim.emit: |z| up to 8.9.)"""
     from photon_engine.core import PointLight
     lamp = PointLight("Lamp", np.array([0.0, 0.0, 1.0]), np.full(3, 20.0))
     scene = plane_scene([lamp], size=40.0, width=24, height=24, view=4.0)
@@ -244,16 +254,17 @@ def test_a_lamp_aimed_at_the_floor_it_lights_renders_as_unaimed_in_expectation()
     on, first = _block_means(scene, settings, ("Photon Map",), 12)
     assert any("1 of 1 light(s) aim at what is seen" in line for line in first.log), first.log
     maps = first.stats.maps.global_map
-    assert maps.seen >= 0.9 * maps.landed
+    assert maps.landed >= 0.9 * maps.emitted and maps.seen >= 0.9 * maps.landed
     off, _ = _block_means(scene, replace(settings, global_photons=200_000, importance=False), ("Photon Map",), 12)
     _assert_alike(on, off, ("Photon Map",))
 
 
-def test_a_still_of_the_window_room_renders_as_the_same_frame_of_its_animation():
+def test_a_still_of_the_window_room_renders_as_the_same_frame_of_its_animation(room_still):
     """Two frames of a camera move through the window room: their importance covers both views, so the second
     frame reads the first's maps from the cache, and a still of the first frame (its own importance, one view)
-    renders the same image in expectation: every block within Z_TOL standard errors."""
-    base = window_room(32, 32)
+    renders the same image in expectation: every block within Z_TOL standard errors. (The animation's marks
+    made from its second frame alone, and photons kept elsewhere not re-weighted: |z| up to 6.3.)"""
+    base, still, _ = room_still
     a = base.camera
     b = Camera(look_at((1.5, -2.0, 1.4), (-1.0, 1.0, 0.8)), a.projection, a.width, a.height)
     cache = MapCache()
@@ -263,7 +274,7 @@ def test_a_still_of_the_window_room_renders_as_the_same_frame_of_its_animation()
     assert any(line.startswith("importance:") and "from 2 view(s)" in line for line in first.log)
     second = render(replace(base, camera=b, views=(a, b)), replace(ROOM_SETTINGS, seed=SEEDS[0]), map_cache=cache)
     assert second.stats.maps_source == "memory"
-    still, first = _block_means(base, ROOM_SETTINGS, ROOM_PASSES, 16, map_cache=cache)
+    first = render(base, replace(ROOM_SETTINGS, seed=SEEDS[0]), map_cache=cache)
     assert first.stats.maps_source == "traced"       # another importance: other maps
     assert any(line.startswith("importance:") and "from 1 view(s)" in line for line in first.log)
     _assert_alike(frame, still, ROOM_PASSES)
