@@ -212,9 +212,10 @@ def _aimed_and_tested(out, lights):
 
 
 # The window room as the tests below render it: 200,000 photons with the importance, and four times as many
-# without. Without, a sixth of them land in the room, and its sparse map reads low where an estimate finds few
-# photons: the estimate's bias, which more photons take away (Indirect's mean over seeds 1-4: 0.0164 at 50,000
-# photons, 0.0182 at 200,000, 0.0198 at 800,000; with the importance 0.0202 at 50,000, 0.0197 at 200,000).
+# without. Without, a quarter of the photons stored lie where the camera or its gather sees (the test above),
+# and the room's sparse map reads low where an estimate finds few photons: the estimate's bias, which more
+# photons take away (Indirect's mean over seeds 1-4, at two samples and two passes: 0.0164 at 50,000 photons,
+# 0.0182 at 200,000, 0.0198 at 800,000; with the importance 0.0202 at 50,000, 0.0197 at 200,000).
 # The search radius is fixed, so that both read their maps alike.
 ROOM_SETTINGS = Settings(global_photons=200_000, caustic_photons=0, samples=1, final_gather_rays=2, max_radius=0.25)
 ROOM_PASSES = ("Indirect", "Photon Map")
