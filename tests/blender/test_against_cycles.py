@@ -13,17 +13,17 @@ import pytest
 
 import blend
 import make_samples
-from scenes import block_means
+import noise
 
 pytestmark = [pytest.mark.blender, pytest.mark.slow]
 
 BLOCK = 8
 
 
-def two_renders(bpy, scene, tmp_path, engine, samples):
-    """Direct diffuse radiance of two renders with seeds 1 and 2."""
+def two_renders(bpy, scene, tmp_path, engine, samples, seeds=(1, 2)):
+    """Direct diffuse radiance of renders with each of `seeds`."""
     images = []
-    for seed in (1, 2):
+    for seed in seeds:
         if engine == "CYCLES":
             blend.use_cycles(scene, samples, seed=seed)
             passes = blend.render_passes(bpy, scene, tmp_path / f"cycles_{seed}.exr", "CYCLES")
@@ -39,47 +39,19 @@ def two_renders(bpy, scene, tmp_path, engine, samples):
     return images
 
 
-def block_statistics(*renders, size):
-    """Block means of the average of two or more independent renders, and the variance of those means.
-
-    Pixels are independent (each sample lands in one pixel), so the variance of
-    a block's mean is the pixel variance / pixels, and the pixel variance is
-    estimated from the renders' spread about their mean over the block.
-    """
-    n = len(renders)
-    x = np.stack(renders)
-    mean = block_means(x.mean(axis=0), size)
-    # E[sum (x_i - mean)^2 / (n - 1)] = var(pixel); the mean of n renders has var(pixel) / n
-    spread = block_means(((x - x.mean(axis=0)) ** 2).sum(axis=0) / (n - 1) / n, size)
-    var_of_mean = spread * (size * size) / (size * size - 1) / (size * size)
-    return mean, var_of_mean
-
-
 def compare(ours, theirs, size=BLOCK):
-    """Block means of both engines (lists of two or more renders with different seeds) and the z-score of
-    their difference (on the mean of RGB)."""
-    m1, v1 = block_statistics(*ours, size=size)
-    m2, v2 = block_statistics(*theirs, size=size)
-    grey = lambda x: x.mean(axis=-1)
-    # the RGB channels' noise is almost perfectly correlated, so the grey
-    # value's variance is close to the mean of the channels' variances
-    z = (grey(m1) - grey(m2)) / np.sqrt(grey(v1) + grey(v2) + 1e-12)
-    return m1, m2, z
+    """Grey block means of both engines' renders (lists of seeds) and the z-score of their difference."""
+    j = noise.judge(ours, theirs, size)
+    return j.ours.mean, j.theirs.mean, j.z
 
 
 def assert_direct_matches(bpy, scene, tmp_path, our_samples=64, cycles_samples=128):
-    """Our Direct pass against Cycles' Diffuse Direct x Color: the means within 2%, and per block the
-    difference is noise (|z| beyond 4.5 has odds of 7e-6 per block, and the spread of z is that of noise,
-    not of a bias that grows with brightness). Returns (ours, theirs, z of the lit blocks)."""
+    """Our Direct pass against Cycles' Diffuse Direct x Color, per 8 x 8 block and in the mean, within both
+    engines' noise (noise.assert_agree). Returns (ours, theirs, the blocks judged)."""
     ours = two_renders(bpy, scene, tmp_path, "PHOTON_MAP", samples=our_samples)
     theirs = two_renders(bpy, scene, tmp_path, "CYCLES", samples=cycles_samples)
-    m1, m2, z = compare(ours, theirs)
-    assert np.mean(ours) == pytest.approx(np.mean(theirs), rel=0.02)
-    lit = (m1.mean(-1) > 1e-3) | (m2.mean(-1) > 1e-3)
-    assert lit.sum() >= 32                  # enough blocks to judge by
-    worst = np.abs(z[lit]).max()
-    assert worst < 4.5 and np.mean(z[lit] ** 2) < 2.0, (worst, np.mean(z[lit] ** 2))
-    return ours, theirs, lit
+    j = noise.assert_agree(ours, theirs, BLOCK, what="Direct", min_blocks=32)
+    return ours, theirs, j.region
 
 
 def test_cornell_box_direct_light_matches_cycles(bpy, tmp_path):
@@ -138,88 +110,83 @@ def test_each_light_has_the_brightness_cycles_gives_it(bpy, tmp_path, case):
     scene = light_plane(bpy, kind, **dict(props))
     ours = two_renders(bpy, scene, tmp_path, "PHOTON_MAP", samples=32)
     theirs = two_renders(bpy, scene, tmp_path, "CYCLES", samples=64)
-    mean_ours = np.mean(ours[0] + ours[1]) / 2
-    mean_cycles = np.mean(theirs[0] + theirs[1]) / 2
-    assert mean_cycles > 1e-3
-    assert mean_ours == pytest.approx(mean_cycles, rel=0.02)
-    _, _, z = compare(ours, theirs, size=6)
-    assert np.abs(z).max() < 5.0, f"block z-scores up to {np.abs(z).max():.1f}"
+    noise.assert_agree(ours, theirs, 6, what=case, min_blocks=8)
 
 
 # --- the full image ------------------------------------------------------------------
 
-def downsample(image, factor=4):
-    return block_means(image, factor)
-
-
-def relative_rmse(a, b):
-    return float(np.sqrt(np.mean((a - b) ** 2)) / np.mean(b))
-
-
-def combined_blocks(bpy, scene, tmp_path, cycles_samples=512, our_samples=16):
-    """4 x 4 block means of Combined, by (engine, seed), of two renders with each engine."""
+def combined_renders(bpy, scene, tmp_path, cycles_samples=512, our_samples=16, seeds=(1, 2)):
+    """Combined (RGB) of renders with each engine and each of `seeds`: {engine: [image per seed]}."""
     combined = {}
     for engine, samples in (("CYCLES", cycles_samples), ("PHOTON_MAP", our_samples)):
-        for seed in (1, 2):
+        for seed in seeds:
             if engine == "CYCLES":
                 blend.use_cycles(scene, samples, seed=seed, bounces=64)
             else:
                 scene.photon_map.samples = samples
                 scene.photon_map.seed = seed
             passes = blend.render_passes(bpy, scene, tmp_path / f"{engine}_{seed}.exr", engine)
-            combined[engine, seed] = downsample(passes["Combined"][..., :3])
+            combined.setdefault(engine, []).append(passes["Combined"][..., :3])
     return combined
 
 
-def assert_combined_matches(combined):
-    """combined_blocks' images agree with Cycles': the mean within 2%, and the blocks within both engines'
-    noise and the photon map's blur."""
-    cycles = 0.5 * (combined["CYCLES", 1] + combined["CYCLES", 2])
-    ours = combined["PHOTON_MAP", 1]
-    # the brightness of both our renders against both of Cycles'
-    assert 0.5 * (ours.mean() + combined["PHOTON_MAP", 2].mean()) == pytest.approx(cycles.mean(), rel=0.02)
-    # Each engine's own noise, from the difference of its two renders: rmse(a - b) / sqrt(2).
-    noise_cycles = relative_rmse(combined["CYCLES", 1], combined["CYCLES", 2]) / np.sqrt(2)
-    noise_ours = relative_rmse(combined["PHOTON_MAP", 1], combined["PHOTON_MAP", 2]) / np.sqrt(2)
-    # Against the mean of Cycles' two renders, pure noise would give
-    # sqrt(ours^2 + cycles^2 / 2). Allowed beyond it: 3% for what a photon map
-    # does by design, blurring light over its gather radius (the corners of the
-    # box, the edges of shadows).
-    expected_noise = np.sqrt(noise_ours ** 2 + noise_cycles ** 2 / 2)
-    error = relative_rmse(ours, cycles)
-    assert error < np.sqrt(expected_noise ** 2 + 0.03 ** 2), (error, noise_ours, noise_cycles)
+def assert_combined_matches(combined, size=BLOCK):
+    """combined_renders' images agree with Cycles' per block and in the mean, within both engines' noise.
+    A photon map spreads each photon's light over its gather radius, which correlates neighbouring pixels:
+    noise.blocks measures by how much from the seeds, and blocks of 8 pixels are wider than the radius."""
+    return noise.assert_agree(combined["PHOTON_MAP"], combined["CYCLES"], size, what="Combined", min_blocks=32)
 
 
 def test_cornell_box_combined_matches_cycles(bpy, tmp_path):
     scene = make_samples.cornell_box(resolution=128)
-    assert_combined_matches(combined_blocks(bpy, scene, tmp_path))
+    assert_combined_matches(combined_renders(bpy, scene, tmp_path))
 
 
-def test_glass_and_mirror_spheres_terms_match_cycles_passes(bpy, tmp_path):
-    scene = make_samples.cornell_spheres(resolution=96)
-    blend.use_cycles(scene, 512, seed=1, bounces=64)
+def sphere_passes(bpy, scene, tmp_path, seeds=(1, 2)):
+    """Per engine, per seed, the terms both engines write: {engine: {term: [image per seed]}}."""
     layer = scene.view_layers[0]
     for name in ("glossy_direct", "glossy_indirect", "glossy_color", "transmission_direct",
                  "transmission_indirect", "transmission_color"):
         setattr(layer, f"use_pass_{name}", True)
-    c = blend.render_passes(bpy, scene, tmp_path / "cycles.exr", "CYCLES")
     # The Specular pass holds the light's reflections in the spheres: a few
     # pixels of radiance 40, whose share of a pixel takes many samples to settle.
     scene.photon_map.samples = 64
     scene.photon_map.final_gather_rays = 1
-    o = blend.render_passes(bpy, scene, tmp_path / "ours.exr")
-    glossy = (c["Glossy Direct"] + c["Glossy Indirect"]) * c["Glossy Color"]
-    transmission = (c["Transmission Direct"] + c["Transmission Indirect"]) * c["Transmission Color"]
-    pairs = {
-        "Direct": (o["Direct"], c["Diffuse Direct"] * c["Diffuse Color"]),
-        "Indirect + Caustics": (o["Indirect"] + o["Caustics"], c["Diffuse Indirect"] * c["Diffuse Color"]),
-        "Specular": (o["Specular"], glossy + transmission),
-        "Combined": (o["Combined"][..., :3], c["Combined"][..., :3]),
-    }
-    for name, (ours, theirs) in pairs.items():
-        assert theirs.mean() > 1e-3, name
-        np.testing.assert_allclose(ours.mean(axis=(0, 1)), theirs.mean(axis=(0, 1)), rtol=0.05, err_msg=name)
-    assert o["Caustics"].mean() > 0.01 * o["Combined"][..., :3].mean()   # the caustic map did contribute
+    terms = {"CYCLES": {}, "PHOTON_MAP": {}}
+    for seed in seeds:
+        blend.use_cycles(scene, 512, seed=seed, bounces=64)
+        c = blend.render_passes(bpy, scene, tmp_path / f"cycles_{seed}.exr", "CYCLES")
+        scene.photon_map.seed = seed
+        o = blend.render_passes(bpy, scene, tmp_path / f"ours_{seed}.exr")
+        glossy = (c["Glossy Direct"] + c["Glossy Indirect"]) * c["Glossy Color"]
+        transmission = (c["Transmission Direct"] + c["Transmission Indirect"]) * c["Transmission Color"]
+        for engine, values in (
+                ("CYCLES", (c["Diffuse Direct"] * c["Diffuse Color"], c["Diffuse Indirect"] * c["Diffuse Color"],
+                            glossy + transmission, c["Combined"])),
+                ("PHOTON_MAP", (o["Direct"], o["Indirect"] + o["Caustics"], o["Specular"], o["Combined"]))):
+            for term, image in zip(("Direct", "Indirect + Caustics", "Specular", "Combined"), values):
+                terms[engine].setdefault(term, []).append(image[..., :3])
+        terms["PHOTON_MAP"].setdefault("Caustics", []).append(o["Caustics"][..., :3])
+    return terms
+
+
+def test_glass_and_mirror_spheres_terms_match_cycles_passes(bpy, tmp_path):
+    """Each term of the glass and mirror box per 8 x 8 block and in the mean within both engines' noise:
+    Direct, Specular (the box and the light in the mirror, through the glass), the light reflected
+    between diffuse surfaces with the caustics (Cycles' Diffuse Indirect holds both), and Combined; and
+    the blocks where the caustic under the glass ball is most of that light, on their own."""
+    scene = make_samples.cornell_spheres(resolution=96)
+    terms = sphere_passes(bpy, scene, tmp_path)
+    ours, theirs = terms["PHOTON_MAP"], terms["CYCLES"]
+    for term in ("Direct", "Indirect + Caustics", "Specular", "Combined"):
+        noise.assert_agree(ours[term], theirs[term], BLOCK, what=term, min_blocks=8)
+    # The caustic under the glass ball, per 4 x 4 block where it is a fifth or more of that light: few
+    # blocks, and a path tracer's noise there is large, so this holds the caustic's place and brightness to
+    # a few percent (tests/core/test_full_image.py holds the caustics' brightness to closed forms).
+    caustic = noise.blocks(ours["Caustics"], 4).mean
+    focused = caustic > 0.2 * noise.blocks(ours["Indirect + Caustics"], 4).mean
+    noise.assert_agree(ours["Indirect + Caustics"], theirs["Indirect + Caustics"], 4, region=focused,
+                       what="the caustics' blocks", min_blocks=8)
 
 
 def test_window_room_combined_matches_cycles(bpy, tmp_path):
@@ -233,7 +200,7 @@ def test_window_room_combined_matches_cycles(bpy, tmp_path):
     # out 1.006 to 1.026 over four seeds (the fewer the passes, the brighter on average, as their estimates
     # narrow). Sixteen give 1.001 to 1.017 over four seeds (1.010 for seeds 1 and 2).
     scene.photon_map.passes = 16
-    combined = combined_blocks(bpy, scene, tmp_path, cycles_samples=512)
+    combined = combined_renders(bpy, scene, tmp_path, cycles_samples=512)
     assert_combined_matches(combined)
     notes = engine.LAST_RENDER[(scene.name, scene.view_layers[0].name)]["notes"]
     assert any(line.startswith("importance:") for line in notes)

@@ -7,6 +7,7 @@ import pytest
 
 import blend
 import make_samples
+import noise
 from test_against_cycles import compare
 
 pytestmark = [pytest.mark.blender]
@@ -97,21 +98,15 @@ def test_the_bokeh_of_a_ball_out_of_focus_is_the_bladed_oval_cycles_renders(bpy,
     ours = two_seeds(bpy, scene, tmp_path, "PHOTON_MAP", 256)
     theirs = two_seeds(bpy, scene, tmp_path, "CYCLES", 512)
 
-    def z_scores(a, b):
-        m1, m2, z = compare(a, b, size=4)
-        grey = lambda m: m.mean(axis=-1)
-        return z, (grey(m1) > 0.02 * grey(m1).max()) | (grey(m2) > 0.02 * grey(m2).max())
-
-    z, lit = z_scores(ours, theirs)
+    m1, m2, _ = compare(ours, theirs, size=4)
+    lit = (m1 > 0.02 * m1.max()) | (m2 > 0.02 * m2.max())
     assert lit.sum() > 40                      # the bokeh covers many blocks
-    assert np.mean(ours) == pytest.approx(np.mean(theirs), rel=0.02)
-    assert np.mean(z[lit] ** 2) < 2.0, np.mean(z[lit] ** 2)
-    assert np.abs(z[lit]).max() < 4.5
+    noise.assert_agree(ours, theirs, 4, region=lit, what="the bokeh")
 
     # the same comparison tells a wrong shape apart: the blades turned by half a blade, or no anamorphic squeeze
     scene.camera.data.dof.aperture_rotation = 0.3 + math.pi / 5
     turned = two_seeds(bpy, scene, tmp_path, "PHOTON_MAP", 256)
-    assert np.mean(z_scores(turned, theirs)[0][lit] ** 2) > 10.0
+    assert noise.judge(turned, theirs, 4, region=lit).mean_z2 > 10.0
 
 
 @pytest.mark.slow

@@ -9,9 +9,11 @@ import pytest
 
 import blend
 import make_samples
-from scenes import block_means
+import noise
 
 pytestmark = [pytest.mark.blender]
+
+BLOCK = 4
 
 
 def grazing_floor(bpy, roughness, sun_tilt):
@@ -34,33 +36,75 @@ def grazing_floor(bpy, roughness, sun_tilt):
     return scene
 
 
+SEEDS = (1, 2)
+
+
 def both_renders(bpy, scene, tmp_path):
-    """(Cycles' passes at 64 samples with no bounces, ours at 16 with cheap photon terms)."""
-    blend.use_cycles(scene, 64, seed=1, bounces=0)
-    theirs = blend.render_passes(bpy, scene, tmp_path / "cycles.exr", "CYCLES")
+    """Per seed, (Cycles' passes at 64 samples with no bounces, ours at 16 with cheap photon terms)."""
+    theirs, ours = [], []
     scene.photon_map.samples = 16
     scene.photon_map.global_photons, scene.photon_map.final_gather_rays = 20_000, 1
-    return theirs, blend.render_passes(bpy, scene, tmp_path / "ours.exr")
+    for seed in SEEDS:
+        blend.use_cycles(scene, 64, seed=seed, bounces=0)
+        theirs.append(blend.render_passes(bpy, scene, tmp_path / f"cycles_{seed}.exr", "CYCLES"))
+        scene.photon_map.seed = seed
+        ours.append(blend.render_passes(bpy, scene, tmp_path / f"ours_{seed}.exr"))
+    return theirs, ours
+
+
+def bands(rows, count=4):
+    """Masks of BLOCK x BLOCK blocks: `count` bands of the block rows wholly in `rows` (a mask of pixel rows)."""
+    block_rows = np.flatnonzero(rows[:len(rows) - len(rows) % BLOCK].reshape(-1, BLOCK).all(axis=1))
+    masks = []
+    for band in np.array_split(block_rows, count):
+        mask = np.zeros((len(rows) // BLOCK, len(rows) // BLOCK), bool)
+        mask[band] = True
+        masks.append(mask)
+    return masks
+
+
+def band_differences(ours, theirs, rows, count=4):
+    """Per band of rows: (our mean / theirs - 1, its standard error, the judgement) over lists of seeds' images."""
+    out = []
+    for band in bands(rows, count):
+        j = noise.judge(ours, theirs, BLOCK, region=band)
+        m1, m2, z = j.means()
+        out.append((m1 / m2 - 1.0, abs(m1 / m2 - 1.0) / max(abs(z), 1e-12), j))
+    return out
+
+
+def assert_bands_agree(ours, theirs, rows, what):
+    """Per band of rows, our mean within MEAN_Z standard errors of theirs."""
+    for i, (difference, error, j) in enumerate(band_differences(ours, theirs, rows)):
+        assert abs(difference) < noise.MEAN_Z * error, f"{what}, band {i}: {j}"
+        print(f"{what}, band {i}: {difference:+.2%} +- {error:.2%}")
 
 
 @pytest.mark.parametrize("roughness, sun_tilt", [(0.5, 45.0), (0.8, 45.0), (0.3, -70.0), (0.6, -60.0)])
 def test_a_rough_coat_over_a_diffuse_base_reflects_as_in_cycles_at_every_angle(bpy, tmp_path, roughness,
                                                                                  sun_tilt):
-    """Per band of rows from the horizon down (views about 1 to 47 degrees above the floor): the diffuse base's
-    direct light within 2.5%, the coat's within 6% (Cycles' rough dielectric returns a little of what its
-    single scattering loses at high roughness; ours does not: 4% at 0.8), their sum within 2.5%."""
+    """Per band of rows from the horizon down (views about 1 to 47 degrees above the floor), within both
+    engines' noise: the diffuse base's direct light, and the coat's and their sum where the coat's single
+    scattering is what Cycles renders. At roughness 0.8 Cycles' rough dielectric also returns some of what
+    its single scattering loses, and ours does not: the coat measures 2 to 6% below Cycles' there, to
+    within a standard error under 1%."""
     scene = grazing_floor(bpy, roughness, sun_tilt)
     theirs, ours = both_renders(bpy, scene, tmp_path)
-    diffuse = (theirs["Diffuse Direct"] * theirs["Diffuse Color"])[..., :3]
-    glossy = (theirs["Glossy Direct"] * theirs["Glossy Color"])[..., :3]
-    floor = theirs["Diffuse Color"][..., 0].mean(axis=1) > 0.5        # rows that see the floor only
+    diffuse = [(t["Diffuse Direct"] * t["Diffuse Color"])[..., :3] for t in theirs]
+    glossy = [(t["Glossy Direct"] * t["Glossy Color"])[..., :3] for t in theirs]
+    floor = theirs[0]["Diffuse Color"][..., 0].mean(axis=1) > 0.5        # rows that see the floor only
     assert floor.sum() >= 20
-    for rows in np.array_split(np.flatnonzero(floor), 4):
-        band = lambda image: float(image[rows].mean())
-        assert band(ours["Direct"][..., :3]) == pytest.approx(band(diffuse), rel=0.025)
-        assert band(ours["Specular"][..., :3]) == pytest.approx(band(glossy), rel=0.06)
-        assert band(ours["Direct"][..., :3] + ours["Specular"][..., :3]) == pytest.approx(
-            band(diffuse + glossy), rel=0.025)
+    our_direct = [o["Direct"][..., :3] for o in ours]
+    our_glossy = [o["Specular"][..., :3] for o in ours]
+    assert_bands_agree(our_direct, diffuse, floor, "the diffuse base")
+    if roughness < 0.8:
+        assert_bands_agree(our_glossy, glossy, floor, "the coat")
+        assert_bands_agree([a + b for a, b in zip(our_direct, our_glossy)],
+                           [a + b for a, b in zip(diffuse, glossy)], floor, "the sum")
+        return
+    for i, (difference, error, j) in enumerate(band_differences(our_glossy, glossy, floor)):
+        print(f"the coat, band {i}: {difference:+.2%} +- {error:.2%}")
+        assert -0.06 < difference < -0.02 and error < 0.01, f"the coat, band {i}: {j}"
 
 
 def checker_plane(bpy, build):
@@ -113,29 +157,24 @@ def mixed_checker(image):
 @pytest.mark.parametrize("build", [metallic_checker, mixed_checker], ids=["metallic", "mix shader"])
 def test_a_texture_that_blends_two_kinds_of_surface_gives_each_texel_its_own_as_cycles_does(bpy, tmp_path, build):
     """Principled's Metallic from a checker, and a Mix Shader of a red diffuse and a rough mirror whose factor
-    the checker gives: per 8 x 8 block the diffuse and the glossy direct light as Cycles gives them."""
+    the checker gives: per 8 x 8 block the diffuse and the glossy direct light as Cycles gives them, within
+    both engines' noise."""
     from photon_engine.blender.export import scene_from_depsgraph
     scene = checker_plane(bpy, build)
     built, warnings = scene_from_depsgraph(bpy.context.evaluated_depsgraph_get())
     assert not warnings, warnings
     assert np.sum(built.materials.mix_with >= 0) == 1
-    blend.use_cycles(scene, 64, seed=1, bounces=0)
-    theirs = blend.render_passes(bpy, scene, tmp_path / "cycles.exr", "CYCLES")
-    scene.photon_map.samples = 32
-    scene.photon_map.global_photons, scene.photon_map.final_gather_rays = 20_000, 1
-    ours = blend.render_passes(bpy, scene, tmp_path / "ours.exr")
-    diffuse = block_means((theirs["Diffuse Direct"] * theirs["Diffuse Color"])[..., :3], 8).mean(-1)
-    glossy = block_means((theirs["Glossy Direct"] * theirs["Glossy Color"])[..., :3], 8).mean(-1)
-    our_diffuse = block_means(ours["Direct"][..., :3], 8).mean(-1)
-    our_glossy = block_means(ours["Specular"][..., :3], 8).mean(-1)
-    total = diffuse + glossy
+    theirs, ours = both_renders(bpy, scene, tmp_path)
+    diffuse = [(t["Diffuse Direct"] * t["Diffuse Color"])[..., :3] for t in theirs]
+    glossy = [(t["Glossy Direct"] * t["Glossy Color"])[..., :3] for t in theirs]
+    d, g = noise.blocks(diffuse, 8).mean, noise.blocks(glossy, 8).mean
+    total = d + g
     seen = total > 0.05 * total.max()
     assert seen.sum() >= 16
     # the checker shows: some blocks are mostly diffuse, some mostly glossy
-    assert (diffuse[seen] / total[seen]).min() < 0.5 < (diffuse[seen] / total[seen]).max()
-    scale = total[seen].mean()
-    assert np.abs(our_diffuse - diffuse)[seen].max() < 0.03 * scale
-    assert np.abs(our_glossy - glossy)[seen].max() < 0.06 * scale
+    assert (d[seen] / total[seen]).min() < 0.5 < (d[seen] / total[seen]).max()
+    noise.assert_agree([o["Direct"][..., :3] for o in ours], diffuse, 8, region=seen, what="diffuse")
+    noise.assert_agree([o["Specular"][..., :3] for o in ours], glossy, 8, region=seen, what="glossy")
 
 
 @pytest.mark.parametrize("shader, distribution, roughness, sun_tilt", [
@@ -144,8 +183,8 @@ def test_a_texture_that_blends_two_kinds_of_surface_gives_each_texel_its_own_as_
 def test_a_rough_metal_returns_the_light_single_scattering_loses_as_cycles_multiscatter_ggx_does(
         bpy, tmp_path, shader, distribution, roughness, sun_tilt):
     """A white-gold metal floor (Glossy BSDF, or Principled at Metallic 1), seen as the coat above is: per
-    band of rows, its glossy direct light within 3% of Cycles' for Multiscatter GGX (about 5 to 10% more
-    than a single-scattering lobe reflects at these roughnesses) and for plain GGX."""
+    band of rows, its glossy direct light within both engines' noise of Cycles' for Multiscatter GGX (about
+    5 to 10% more than a single-scattering lobe reflects at these roughnesses) and for plain GGX."""
     scene = grazing_floor(bpy, roughness, sun_tilt)
     material = make_samples.node_material("Metal", shader)
     node = next(n for n in material.node_tree.nodes if n.type != "OUTPUT_MATERIAL")
@@ -159,9 +198,7 @@ def test_a_rough_metal_returns_the_light_single_scattering_loses_as_cycles_multi
     node.distribution = distribution
     bpy.data.objects["Floor"].data.materials[0] = material
     theirs, ours = both_renders(bpy, scene, tmp_path)
-    glossy = (theirs["Glossy Direct"] * theirs["Glossy Color"])[..., :3]
-    floor = theirs["Glossy Color"][..., 0].mean(axis=1) > 0.5
+    glossy = [(t["Glossy Direct"] * t["Glossy Color"])[..., :3] for t in theirs]
+    floor = theirs[0]["Glossy Color"][..., 0].mean(axis=1) > 0.5
     assert floor.sum() >= 20
-    for rows in np.array_split(np.flatnonzero(floor), 4):
-        band = lambda image: float(image[rows].mean())
-        assert band(ours["Specular"][..., :3]) == pytest.approx(band(glossy), rel=0.03), (rows, distribution)
+    assert_bands_agree([o["Specular"][..., :3] for o in ours], glossy, floor, f"{shader} {distribution}")

@@ -41,10 +41,10 @@ import math
 
 import numpy as np
 import pytest
-from scipy import stats
 
 import blend
 import make_samples
+import noise
 from test_against_cycles import compare
 
 pytestmark = [pytest.mark.blender, pytest.mark.slow]
@@ -52,8 +52,7 @@ pytestmark = [pytest.mark.blender, pytest.mark.slow]
 SIZE = 64
 BLOCK = 4
 SUN_ANGLE = 15.0     # degrees, as bench/benchmark.py widens it
-FALSE_ALARM = 1e-3   # odds that noise alone puts some block beyond the bound
-MEAN_Z = 4.0         # standard errors allowed on a mean, and on the blocks' mean z^2 about 1
+MEAN_Z = noise.MEAN_Z
 
 
 def ring(bpy):
@@ -167,18 +166,6 @@ def region_mean(images, region):
     return x.mean(), math.sqrt(variance.sum()) / region.sum()
 
 
-def assert_blocks_within_noise(z, what):
-    """No block beyond what noise reaches with odds FALSE_ALARM anywhere, and the blocks' mean z^2 within
-    MEAN_Z of its own standard errors (sqrt(2 / blocks)) of 1."""
-    worst_allowed = stats.norm.isf(0.5 * FALSE_ALARM / len(z))
-    mean_allowed = 1.0 + MEAN_Z * math.sqrt(2.0 / len(z))
-    # the measured figures, in pytest's report of a passing test with -rP
-    print(f"{what}: {len(z)} blocks, worst |z| {np.abs(z).max():.2f} (noise allows {worst_allowed:.2f}), "
-          f"mean z^2 {np.mean(z ** 2):.2f} (allowed {mean_allowed:.2f})")
-    assert np.abs(z).max() < worst_allowed, f"{what}: a block at {np.abs(z).max():.2f} standard errors"
-    assert np.mean(z ** 2) < mean_allowed, f"{what}: mean z^2 {np.mean(z ** 2):.2f}, noise gives {mean_allowed:.2f}"
-
-
 def test_the_ring_in_the_specular_pass_is_the_ring_cycles_shows(renders):
     # The floor lit by the sun alone: the ring shows the sun's disc (two thirds of its light) and the
     # sunlit floor. (Measured: the mean 2.2% below Cycles', 0.8 standard errors: our highlights' noise is
@@ -197,10 +184,7 @@ def test_the_ring_in_the_specular_pass_is_the_ring_cycles_shows(renders):
     # floor at its foot, not streaks of black). (Measured: 24 blocks, worst |z| 3.7 where noise allows
     # 4.1, mean z^2 1.2 where it allows 2.2; against Cycles without the correction, worst |z| 100 and
     # mean z^2 1,400, while the ring's mean moves by 2% only.)
-    b1, b2, zb = compare(mirror, sunlit, size=BLOCK)
-    seen = (b1.mean(-1) > 0.01) | (b2.mean(-1) > 0.01)
-    assert seen.sum() > 20
-    assert_blocks_within_noise(zb[seen], "the ring's blocks")
+    noise.assert_agree(mirror, sunlit, BLOCK, lit=0.01, what="the ring's blocks", min_blocks=20, mean=False)
 
 
 def test_the_light_the_ring_throws_on_the_floor_is_the_light_cycles_finds(renders):
@@ -214,12 +198,12 @@ def test_the_light_the_ring_throws_on_the_floor_is_the_light_cycles_finds(render
     assert mean_cycles > 1e-3
     print(f"the floor's light from the ring: {mean_ours:.5f} against {mean_cycles:.5f}")
     # Cycles' own noise in this mean, from its two renders (the sun through a mirror is a rare path)
-    noise = abs(np.mean(c[0]) - np.mean(c[1])) / 2.0
-    assert abs(mean_ours - mean_cycles) < 0.05 * mean_cycles + 3.0 * noise, (mean_ours, mean_cycles, noise)
+    spread = abs(np.mean(c[0]) - np.mean(c[1])) / 2.0
+    assert abs(mean_ours - mean_cycles) < 0.05 * mean_cycles + 3.0 * spread, (mean_ours, mean_cycles, spread)
     # Blocks of 8 x 8: a photon-map estimate spreads each photon over its gather radius, so our pixels'
     # noise is not independent below that size.
     m1, m2, z = compare(o, c, size=2 * BLOCK)
-    lit = (m1.mean(-1) > 1e-3) | (m2.mean(-1) > 1e-3)
+    lit = (m1 > 1e-3) | (m2 > 1e-3)
     assert lit.sum() > 20
     print(f"the floor's light from the ring: {lit.sum()} blocks, mean z^2 {np.mean(z[lit] ** 2):.2f}")
     assert np.mean(z[lit] ** 2) < 3.0, f"mean z^2 {np.mean(z[lit] ** 2):.1f}"

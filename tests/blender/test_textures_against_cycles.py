@@ -8,7 +8,7 @@ import pytest
 import blend
 import make_samples
 from scenes import block_means
-from test_against_cycles import assert_combined_matches, assert_direct_matches, combined_blocks, two_renders
+from test_against_cycles import assert_combined_matches, assert_direct_matches, combined_renders, two_renders
 
 pytestmark = [pytest.mark.blender]
 
@@ -140,7 +140,7 @@ def test_the_textured_box_has_the_direct_light_and_brightness_cycles_gives_it(bp
     scene.photon_map.global_photons, scene.photon_map.final_gather_rays = 200_000, 4
     # per 4 x 4 block, within both engines' noise and the photon map's blur, as for the plain box
     # (measured: 0.024 against noise of 0.021 and 0.009)
-    assert_combined_matches(combined_blocks(bpy, scene, tmp_path))
+    assert_combined_matches(combined_renders(bpy, scene, tmp_path))
 
 
 def normal_mapped_plane(bpy, size=48):

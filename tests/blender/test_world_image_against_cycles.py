@@ -8,7 +8,7 @@ import pytest
 
 import blend
 import make_samples
-from test_against_cycles import assert_combined_matches, assert_direct_matches, combined_blocks
+from test_against_cycles import assert_combined_matches, assert_direct_matches, combined_renders
 
 pytestmark = [pytest.mark.blender]
 
@@ -78,9 +78,9 @@ def test_a_sky_texture_lights_the_scene_as_in_cycles_its_sun_disc_a_sun_of_its_o
     ours = two_renders(bpy, scene, tmp_path, "PHOTON_MAP", samples=64)
     theirs = two_renders(bpy, scene, tmp_path, "CYCLES", samples=128)
     m1, m2, _ = compare(ours, theirs)
-    lit = (m1.mean(-1) > 1e-3) | (m2.mean(-1) > 1e-3)
+    lit = (m1 > 1e-3) | (m2 > 1e-3)
     assert np.mean(ours) == pytest.approx(np.mean(theirs), rel=0.01)
-    off = np.abs(m1.mean(-1) - m2.mean(-1))[lit] / m2.mean(-1)[lit].mean()
+    off = np.abs(m1 - m2)[lit] / m2[lit].mean()
     assert off.max() < 0.01, off.max()
 
 
@@ -95,4 +95,4 @@ def test_glass_in_hdri_combined_matches_cycles(bpy, tmp_path):
     under the ball (from photons drawn from the image), the light between the floor and the box."""
     scene = make_samples.glass_in_hdri(resolution=96)
     # the sun seen in the ball and through it is a few pixels' integral of a bright disk: 128 samples settle it
-    assert_combined_matches(combined_blocks(bpy, scene, tmp_path, cycles_samples=256, our_samples=128))
+    assert_combined_matches(combined_renders(bpy, scene, tmp_path, cycles_samples=256, our_samples=128))

@@ -1,14 +1,29 @@
 """The full image against closed forms: caustics off a mirror and through glass, energy, the sum of passes."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from photon_engine.core import Camera, PointLight, SceneBuilder, Settings, SunLight, render
 from photon_engine.core.rendering import film
 from photon_engine.core.rays.camera import look_at, orthographic
-from scenes import floor_points, quad
+import noise
+from scenes import block_means, floor_points, quad
 
 ALBEDO = 0.5
+SEEDS = (1, 2)
+BLOCK = 4
+
+
+def renders(scene, settings):
+    """The passes of renders of `scene` with each of SEEDS."""
+    return [render(scene, replace(settings, seed=seed)).passes for seed in SEEDS]
+
+
+def blocks_within(mask):
+    """The BLOCK x BLOCK blocks wholly inside a mask of pixels."""
+    return block_means(mask[..., None].astype(float), BLOCK)[..., 0] == 1.0
 
 
 def box(lo, hi):
@@ -39,9 +54,8 @@ def test_a_flat_mirror_adds_the_light_of_its_mirror_image():
     lamp = np.array([0.5, 0.0, 1.5])
     power = 200.0
     scene = b.build(camera=top_view(), lights=[PointLight("Lamp", lamp, np.full(3, power))], rebase=False)
-    out = render(scene, Settings(samples=4, filter_width=0.0, caustic_photons=400_000, caustic_gather=200,
-                                 global_photons=10_000))
-    p = out.passes
+    passes = renders(scene, Settings(samples=4, filter_width=0.0, caustic_photons=400_000, caustic_gather=200,
+                                     global_photons=10_000))
     points = floor_points()
     intensity = power / (4 * np.pi)
 
@@ -51,14 +65,16 @@ def test_a_flat_mirror_adds_the_light_of_its_mirror_image():
         return intensity * (to[..., 2] / np.sqrt(r2)) / r2
     image = np.array([2 * 2.0 - lamp[0], lamp[1], lamp[2]])   # the lamp mirrored in x = 2
     expected = ALBEDO / np.pi * (irradiance(lamp) + reflectance * irradiance(image))
-    got = (p["Direct"] + p["Caustics"])[..., 0]
     # the floor in front of the mirror, away from the mirror's foot where the
-    # caustic estimate's disk reaches past the floor's edge
+    # caustic estimate's disk reaches past the floor's edge: per block and in the mean within the noise
+    # (measured: the mean 0.09% +- 0.07% high, mean z^2 1.1)
     region = (points[..., 0] > -2.5) & (points[..., 0] < 1.6) & (np.abs(points[..., 1]) < 2.5)
-    ratio = got[region].mean() / expected[region].mean()
-    assert ratio == pytest.approx(1.0, abs=0.03)
+    noise.assert_agree([(p["Direct"] + p["Caustics"])[..., 0] for p in passes], noise.exact(expected, BLOCK),
+                       BLOCK, region=blocks_within(region), what="the floor's light")
     # the mirror's share is in the Caustics pass, not Direct
-    np.testing.assert_allclose(p["Direct"][..., 0][region], (ALBEDO / np.pi * irradiance(lamp))[region], rtol=1e-3)
+    for p in passes:
+        np.testing.assert_allclose(p["Direct"][..., 0][region], (ALBEDO / np.pi * irradiance(lamp))[region],
+                                   rtol=1e-3)
 
 
 def test_light_through_a_glass_slab_is_the_fresnel_transmission():
@@ -75,29 +91,34 @@ def test_light_through_a_glass_slab_is_the_fresnel_transmission():
     sun = SunLight("Sun", np.array([0.0, 0.0, -1.0]), np.full(3, strength))
     # the camera looks down from under the slab, so it sees the floor itself
     scene = b.build(camera=top_view(height_above=0.6), lights=[sun], rebase=False)
-    out = render(scene, Settings(samples=4, filter_width=0.0, caustic_photons=400_000, caustic_gather=200,
-                                 global_photons=10_000))
-    p = out.passes
+    settings = Settings(samples=4, filter_width=0.0, caustic_photons=400_000, caustic_gather=200,
+                        global_photons=10_000)
+    passes = renders(scene, settings)
     points = floor_points()
-    under = (np.abs(points[..., 0]) < 2.0) & (np.abs(points[..., 1]) < 2.0)
+    inside = (np.abs(points[..., 0]) < 2.0) & (np.abs(points[..., 1]) < 2.0)
+    under = blocks_within(inside)
     # each interface transmits 1 - F, F = ((n - 1) / (n + 1))^2; summing the
     # light that reflects back and forth inside: T = (1 - F)^2 / (1 - F^2)
     fresnel = (0.5 / 2.5) ** 2
     transmitted = (1 - fresnel) ** 2 / (1 - fresnel ** 2)
     expected = ALBEDO / np.pi * strength * transmitted
-    assert np.all(p["Direct"][under] == 0.0)   # the slab shadows the floor from the sun itself
-    assert p["Caustics"][..., 0][under].mean() == pytest.approx(expected, rel=0.03)
+    for p in passes:
+        assert np.all(p["Direct"][inside] == 0.0)   # the slab shadows the floor from the sun itself
+    flat = np.full(points.shape[:2], expected)
+    noise.assert_agree([p["Caustics"] for p in passes], noise.exact(flat, BLOCK), BLOCK, region=under,
+                       what="the caustic under the slab")
 
     # Seen from above through the slab, the floor's light comes back through the
     # glass (attenuated by T again): the Specular pass. The floor's light there
     # also holds what the slab reflects back down (R = 1 - T of it, again and
     # again): its radiance is the caustic's / (1 - albedo R).
     scene = b.build(camera=top_view(), lights=[sun], rebase=False)
-    p = render(scene, Settings(samples=4, filter_width=0.0, caustic_photons=400_000, caustic_gather=200,
-                               global_photons=10_000)).passes
-    assert np.all(p["Caustics"][under] == 0.0)
+    passes = renders(scene, settings)
+    for p in passes:
+        assert np.all(p["Caustics"][inside] == 0.0)
     floor_light = expected / (1 - ALBEDO * (1 - transmitted))
-    assert p["Specular"][..., 0][under].mean() == pytest.approx(floor_light * transmitted, rel=0.03)
+    noise.assert_agree([p["Specular"] for p in passes], noise.exact(flat * floor_light / expected * transmitted,
+                       BLOCK), BLOCK, region=under, what="the floor seen through the slab")
 
 
 def closed_box(wall_albedo, camera):

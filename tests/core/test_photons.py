@@ -19,6 +19,7 @@ from photon_engine.core.rays.camera import look_at, perspective
 from photon_engine.core.rays.geometry import Geometry
 from photon_engine.core.maps.irradiance import IrradianceCache
 from photon_engine.core.maps.photon_map import PhotonMap, decode_octahedral, encode_octahedral, kernel_norm, kernel_weights
+import noise
 from scenes import icosphere, quad
 import surface_reference
 
@@ -358,13 +359,15 @@ def furnace(rho, power=100.0, radius=1.0):
 @pytest.mark.slow
 @pytest.mark.parametrize("rho", [0.5, 0.8])
 def test_white_furnace_photon_map_pass_matches_the_closed_form(rho):
+    """Every surface of a closed sphere of albedo rho around a lamp of power P has the radiance of all the
+    light it ever reflects, rho P / (4 pi^2 R^2 (1 - rho)): per 8 x 8 block of the Photon Map pass and in
+    the mean, within the noise of two seeds' renders."""
     power, radius = 100.0, 1.0
-    out = render(furnace(rho, power, radius), Settings(samples=4, global_photons=200_000, max_depth=100))
+    scene = furnace(rho, power, radius)
+    views = [render(scene, Settings(samples=4, global_photons=200_000, max_depth=100, seed=seed)
+                    ).passes["Photon Map"][..., 0] for seed in (1, 2)]
     expected = rho * power / (4 * np.pi ** 2 * radius ** 2 * (1 - rho))
-    view = out.passes["Photon Map"][..., 0]
-    assert view.mean() == pytest.approx(expected, rel=0.02)
-    # each pixel is one estimate of k = 100 photons: about 10% noise
-    assert np.percentile(np.abs(view / expected - 1), 95) < 0.3
+    noise.assert_agree(views, noise.exact(np.full(views[0].shape, expected), 8), 8, what="the furnace")
 
 
 def test_a_diffuse_only_scene_traces_no_caustic_map():
