@@ -228,10 +228,14 @@ def test_window_room_direct_light_matches_cycles_and_photons_are_kept_where_seen
 
 
 # Measured (two seeds of each, 96 x 96): the room's light reflected from its surfaces (our Indirect against
-# Cycles' Diffuse Indirect x Color) is 1.4% brighter than Cycles', 7 standard errors, evenly over the room:
-# with the sun alone 2.3% (12.5 standard errors), with the sky alone 1.6% (1.5); at 64 passes 1.2%, so it is
-# not the progressive radius's. The direct light agrees to 0.04%. The test holds it within 5 of its standard
-# errors (0.2%) of that: a change that moves it, either way, shows.
+# Cycles' Diffuse Indirect x Color) is 1.4% brighter than Cycles', 6 standard errors, evenly over the room:
+# with the sun alone 2.3% (12.5 standard errors), with the sky alone 1.6% (1.5); at 64 passes 1.2%. The direct
+# light agrees to 0.02%. It comes from the estimates' mending at walls and edges (irradiance.disk_share, each
+# estimate divided by the share of its disk on its own surface): without it, the sun alone at 4 passes reads
+# 1.5% below Cycles' where it reads 2.2% above with it, and with the photons spread over the whole ground
+# (Photons Where Seen off, estimates up to 2 m wide) 2.1% below against 6.3% above: the division mends more
+# than the walls take where the light on a surface is far from even up to its edge (the sun's patch). The test
+# holds the bias within 5 of its standard errors (0.2%) of 1.4%: a change that moves it, either way, shows.
 INDIRECT_BIAS = (0.004, 0.024)
 
 
