@@ -4,6 +4,8 @@ of the pixels themselves."""
 import numpy as np
 import pytest
 
+import noise
+
 from photon_engine.core import Camera, Environment, SceneBuilder, Settings, render, validate
 from photon_engine.core.lights import environment
 from photon_engine.core.rays.camera import look_at, orthographic, perspective
@@ -121,10 +123,12 @@ def test_photons_from_the_image_carry_its_light_into_the_photon_map():
     img = sky()
     want = 0.5 / np.pi * np.einsum("hwc,h->c", img, upward_cosine_integrals(H, W))
     scene = floor_scene(img)
-    out = render(scene, Settings(samples=4, global_photons=200_000, caustic_photons=0, final_gather_rays=0,
-                                 global_gather=200, max_radius=0.2))
-    photon = out.passes["Photon Map"].reshape(-1, 3).mean(axis=0)
-    np.testing.assert_allclose(photon, want, rtol=0.05)
+    views = [render(scene, Settings(samples=4, global_photons=200_000, caustic_photons=0, final_gather_rays=0,
+                                    global_gather=200, max_radius=0.2, seed=seed)).passes["Photon Map"]
+             for seed in (1, 2)]
+    # per 2 x 2 block and in the mean, within the noise of two seeds
+    exact = noise.exact(np.broadcast_to(want, views[0].shape[:2] + (3,)), 2)
+    noise.assert_agree(views, exact, 2, what="the Photon Map pass")
 
 
 def test_the_camera_sees_the_image_where_it_sees_nothing_else():

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+import noise
 from photon_engine.core import SceneBuilder, Settings, SunLight, render
 from test_full_image import top_view
 from scenes import quad
@@ -24,14 +25,17 @@ def mirror_under_a_sun(tilt_degrees, angle_degrees, irradiance=3.0):
 
 @pytest.mark.parametrize("angle", [2.0, 10.0])
 def test_a_mirror_facing_the_sun_shows_its_disk_at_its_radiance(angle):
-    out = render(mirror_under_a_sun(0.0, angle), Settings(samples=16, global_photons=1000, caustic_photons=0))
+    scene = mirror_under_a_sun(0.0, angle)
+    outs = [render(scene, Settings(samples=16, global_photons=1000, caustic_photons=0, seed=seed)) for seed in (1, 2)]
     radiance = 3.0 / (np.pi * np.sin(np.radians(angle) / 2) ** 2)
-    specular = out.passes["Specular"][..., :3]
     # Russian roulette keeps a reflected path with probability 0.9 at weight 1: each sample sees the disk's
-    # radiance or nothing, so the mean of 4096 samples is within 0.5% (one sigma) of 0.9 L
-    assert specular.mean() == pytest.approx(REFLECTANCE * radiance, rel=0.03)
-    assert specular.max() <= radiance * (1 + 1e-4)
-    assert np.all(out.passes["Emission"][..., :3] == 0.0)     # the camera does not see the sun directly
+    # radiance or nothing. Per 4 x 4 block and in the mean 0.9 L, within the noise of two seeds.
+    speculars = [out.passes["Specular"][..., :3] for out in outs]
+    noise.assert_agree(speculars, noise.exact(np.full(speculars[0].shape, REFLECTANCE * radiance), 4), 4,
+                       what="the sun's disk in the mirror")
+    for out, specular in zip(outs, speculars):
+        assert specular.max() <= radiance * (1 + 1e-4)
+        assert np.all(out.passes["Emission"][..., :3] == 0.0)     # the camera does not see the sun directly
 
 
 def test_a_mirror_shows_no_sun_outside_its_disk():
