@@ -25,9 +25,14 @@ CASES = [
      "[disk area light]", ["bright:Direct"]),
     ("tests/blender/test_against_cycles.py::test_cornell_box_combined_matches_cycles",
      ["bright:Indirect", "cosine"]),
+    # (a caustic 3% too bright is a third of a percent of the box's light between surfaces, within the
+    # noise of Cycles' caustics there: the closed forms of test_full_image.py hold the caustics' brightness)
     ("tests/blender/test_against_cycles.py::test_glass_and_mirror_spheres_terms_match_cycles_passes",
-     ["moved:Specular", "bright:Caustics"]),
-    ("tests/blender/test_against_cycles.py::test_window_room_combined_matches_cycles", ["bright:Combined"]),
+     ["moved:Specular", "bright:Specular"]),
+    ("tests/blender/test_against_cycles.py::"
+     "test_window_room_direct_light_matches_cycles_and_photons_are_kept_where_seen", ["bright:Direct"]),
+    ("tests/blender/test_against_cycles.py::test_window_room_light_between_its_surfaces_is_as_bright_as_measured",
+     ["bright:Indirect"]),
     ("tests/blender/test_ring_against_cycles.py", ["bright:Specular", "moved:Specular"]),
     ("tests/blender/test_principled_against_cycles.py::"
      "test_a_rough_coat_over_a_diffuse_base_reflects_as_in_cycles_at_every_angle[0.5-45.0]", ["bright:Specular"]),
