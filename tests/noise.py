@@ -30,6 +30,7 @@ from scenes import block_means
 # Odds that noise alone fails a judgement, per test: 1 in 1,000 for the blocks' worst z.
 FALSE_ALARM = 1e-3
 MEAN_Z = 4.0        # standard errors allowed on a region's mean and on the blocks' mean z^2
+EXACT = 1e-4        # relative: the least standard error of a block, the float arithmetic's own spread
 
 
 @dataclass
@@ -98,7 +99,10 @@ def z_scores(a, b):
     """Per block, the difference of a's and b's means in standard errors, as the standard normal number of the
     same odds: each variance is estimated from a limited number of pixels (fewer in effect where they are
     correlated), so the raw ratio follows Student's t with the Welch-Satterthwaite degrees of freedom."""
-    total = a.variance + b.variance + 1e-30
+    # Where neither has noise (a sunlit floor without shadows), two renderers' float32 arithmetic still
+    # differ: by up to EXACT of the value, taken as a standard error.
+    floor = (EXACT * np.maximum(np.abs(a.mean), np.abs(b.mean))) ** 2 + 1e-30
+    total = a.variance + b.variance + floor
     t = (a.mean - b.mean) / np.sqrt(total)
     with np.errstate(invalid="ignore", divide="ignore"):
         degrees = np.nan_to_num(total ** 2 / (a.variance ** 2 / a.degrees + b.variance ** 2 / b.degrees), nan=1.0)
@@ -129,7 +133,7 @@ class Judgement:
         """(our mean, their mean, z of the difference) over the region."""
         m1, v1 = self.ours.region_mean(self.region)
         m2, v2 = self.theirs.region_mean(self.region)
-        return m1, m2, (m1 - m2) / np.sqrt(v1 + v2 + 1e-30)
+        return m1, m2, (m1 - m2) / np.sqrt(v1 + v2 + (EXACT * max(abs(m1), abs(m2))) ** 2 + 1e-30)
 
     def __str__(self):
         m1, m2, zm = self.means()

@@ -73,22 +73,31 @@ def band_differences(ours, theirs, rows, count=4):
     return out
 
 
-def assert_bands_agree(ours, theirs, rows, what, model=0.0):
-    """Per band of rows, our mean within `model` (the two renderers' models' measured difference, relative; 0
-    where they compute the same) and MEAN_Z standard errors of theirs. Under a sun without an angle the
-    direct light has almost no noise (a standard error of 0.02% a band), so what is left is the models'."""
+def assert_bands_agree(ours, theirs, rows, what, model=(0.0, 0.0)):
+    """Per band of rows, our mean / theirs - 1 within `model` (low, high: the two renderers' models' measured
+    difference, 0 where they compute the same), widened by MEAN_Z standard errors. Under a sun without an
+    angle the direct light has almost no noise (a standard error of 0.02% a band or less), so what is left is
+    the models' difference, whose sign the models give."""
+    low, high = model
     for i, (difference, error, j) in enumerate(band_differences(ours, theirs, rows)):
         print(f"{what}, band {i}: {difference:+.2%} +- {error:.2%}")
-        assert abs(difference) < model + noise.MEAN_Z * error, f"{what}, band {i}: {difference:+.2%}: {j}"
+        slack = noise.MEAN_Z * error + noise.EXACT
+        assert low - slack < difference < high + slack, f"{what}, band {i}: {difference:+.2%}: {j}"
+
+
+# The coat's light below Cycles' by the multiple scattering Cycles' rough dielectric returns and ours does not,
+# by roughness: the most measured over the bands, rounded up (-0.5%, -1.5%, -2.0%, -3.8%).
+COAT_BELOW = {0.3: 0.006, 0.5: 0.016, 0.6: 0.021, 0.8: 0.04}
 
 
 @pytest.mark.parametrize("roughness, sun_tilt", [(0.5, 45.0), (0.8, 45.0), (0.3, -70.0), (0.6, -60.0)])
 def test_a_rough_coat_over_a_diffuse_base_reflects_as_in_cycles_at_every_angle(bpy, tmp_path, roughness,
                                                                                  sun_tilt):
-    """Per band of rows from the horizon down (views about 1 to 47 degrees above the floor): the diffuse base's
-    direct light within 1.2% of Cycles', the coat's within 4% (low at roughness 0.8, where Cycles' rough
-    dielectric also returns some of what its single scattering loses, and ours does not), their sum within
-    1.2%, each beyond a standard error of about 0.02%."""
+    """Per band of rows from the horizon down (views about 1 to 47 degrees above the floor): the coat's direct
+    light below Cycles' by at most COAT_BELOW (Cycles' rough dielectric also returns some of what its single
+    scattering loses, and ours does not: 0.5% at roughness 0.3, 3.8% at 0.8), the diffuse base's above it by at
+    most 1.2% (it receives what the coat does not reflect), their sum within -0.4% and +1.2%; each to within
+    standard errors of about 0.02%."""
     scene = grazing_floor(bpy, roughness, sun_tilt)
     theirs, ours = both_renders(bpy, scene, tmp_path)
     diffuse = [(t["Diffuse Direct"] * t["Diffuse Color"])[..., :3] for t in theirs]
@@ -97,10 +106,11 @@ def test_a_rough_coat_over_a_diffuse_base_reflects_as_in_cycles_at_every_angle(b
     assert floor.sum() >= 20
     our_direct = [o["Direct"][..., :3] for o in ours]
     our_glossy = [o["Specular"][..., :3] for o in ours]
-    assert_bands_agree(our_direct, diffuse, floor, "the diffuse base", model=0.012)
-    assert_bands_agree(our_glossy, glossy, floor, "the coat", model=0.04)
+    # what the coat does not reflect reaches the base: ours is up to 1.2% brighter there
+    assert_bands_agree(our_direct, diffuse, floor, "the diffuse base", model=(0.0, 0.012))
+    assert_bands_agree(our_glossy, glossy, floor, "the coat", model=(-COAT_BELOW[roughness], 0.0))
     assert_bands_agree([a + b for a, b in zip(our_direct, our_glossy)], [a + b for a, b in zip(diffuse, glossy)],
-                       floor, "the sum", model=0.012)
+                       floor, "the sum", model=(-0.004, 0.012))
 
 
 def checker_plane(bpy, build):
@@ -204,5 +214,7 @@ def test_a_rough_metal_returns_the_light_single_scattering_loses_as_cycles_multi
     glossy = [(t["Glossy Direct"] * t["Glossy Color"])[..., :3] for t in theirs]
     floor = theirs[0]["Glossy Color"][..., 0].mean(axis=1) > 0.5
     assert floor.sum() >= 20
-    model = {"GGX": 0.0, "MULTI_GGX": 0.008 if shader == "ShaderNodeBsdfGlossy" else 0.021}[distribution]
+    # measured: Glossy within +-0.8%, Principled (whose Fresnel tints differently) 0.8 to 1.8% below, GGX 0.01%
+    model = {"GGX": (0.0, 0.0), "MULTI_GGX": (-0.008, 0.008) if shader == "ShaderNodeBsdfGlossy" else (-0.021, 0.0)
+             }[distribution]
     assert_bands_agree([o["Specular"][..., :3] for o in ours], glossy, floor, f"{shader} {distribution}", model)
