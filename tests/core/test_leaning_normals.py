@@ -5,7 +5,8 @@ import pytest
 
 from photon_engine.core import SceneBuilder, Settings, SunLight, render
 from photon_engine.core.rays import sampling
-from scenes import floor_points, quad
+import noise
+from scenes import block_means, floor_points, quad
 import surface_reference
 from test_full_image import top_view
 
@@ -69,19 +70,23 @@ def test_photons_off_a_leaning_mirror_bring_the_light_the_camera_sees_in_it():
     scene, s, n = leaning_mirror_scene(tilt_degrees=15.0, elevation_degrees=40.0, irradiance=irradiance)
     d = 2.0 * np.dot(s, n) * n - s
     assert d[2] < 0.0 and -d[0] > 0.0                      # down onto the floor, in front of the mirror
-    out = render(scene, Settings(samples=4, filter_width=0.0, caustic_photons=300_000, caustic_gather=200,
-                                 global_photons=10_000))
+    outs = [render(scene, Settings(samples=4, filter_width=0.0, caustic_photons=300_000, caustic_gather=200,
+                                   global_photons=10_000, seed=seed)) for seed in (1, 2)]
     points = floor_points()
     # the beam leaves the mirror (x = 2, 0 < z < 4) along d: it covers 2 - 4 d_x / d_z < x < 2
     reach = 2.0 - 4.0 * d[0] / d[2]
     region = (points[..., 0] > reach + 0.3) & (points[..., 0] < 1.6) & (np.abs(points[..., 1]) < 2.5)
     assert region.sum() > 100
     expected = ALBEDO / np.pi * REFLECTANCE * irradiance * -d[2]
-    got = out.passes["Caustics"][..., 0][region].mean()
-    assert got == pytest.approx(expected, rel=0.04)
+    # per 4 x 4 block inside the beam and in the mean, within the noise of two seeds
+    blocks = block_means(region[..., None].astype(float), 4)[..., 0] == 1.0
+    caustics = [out.passes["Caustics"][..., 0] for out in outs]
+    noise.assert_agree(caustics, noise.exact(np.full(region.shape, expected), 4), 4, region=blocks,
+                       what="the beam off the mirror", min_blocks=8)
     # and nothing of the beam falls beyond it (x < reach), where the camera sees no sun in the mirror
     beyond = (points[..., 0] < reach - 0.6) & (np.abs(points[..., 1]) < 2.5)
-    assert out.passes["Caustics"][..., 0][beyond].mean() < 0.02 * expected
+    for caustic in caustics:
+        assert caustic[beyond].mean() < 0.02 * expected
 
 
 def test_photons_reflected_into_the_face_are_absorbed():
