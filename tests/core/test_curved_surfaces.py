@@ -78,7 +78,8 @@ def test_the_irradiance_cache_gives_a_balls_lit_side_its_light(radius, floor, to
     for got in (looked, looked_plain):
         assert np.all(got[cap] > 0.2 * e[cap]), f"{np.sum(got[cap] <= 0.2 * e[cap])} of {cap.sum()} points dark"
     # no wall stands near the ball's top: no bin there is taken to have one, and the wall tests change nothing
-    slot, found = own_bins(walled, points[:, cap], normals[:, cap])
+    slot, _ = own_bins(walled, points[:, cap], normals[:, cap])
+    found = slot >= 0
     wall = walled.walled[slot[found]]
     assert not np.any(wall), f"{np.sum(wall)} of the bins of {found.sum()} points walled"
     assert looked[cap].mean() == pytest.approx(looked_plain[cap].mean(), rel=0.03)

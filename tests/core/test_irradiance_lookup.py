@@ -32,7 +32,7 @@ def _side(normals):
     return 2 * axis + (normals[axis, np.arange(normals.shape[1])] < 0.0)
 
 
-def _own_bins(cache, points, normals):
+def own_bins(cache, points, normals):
     """(slot (q,), -1 where the query's cube and side have no bin; close (q,)): each query's bin among all the
     cache's, by its cube's indices and side, read from every bin's key (the cube's indices 19 bits each, times
     six, plus the side)."""
@@ -95,7 +95,7 @@ def lookup_by_brute_force(cache, points, normals, max_radius, triangles=None):
     choice hangs on a close call)."""
     q = points.shape[1]
     normals = np.asarray(normals, np.float64)
-    slot, close = _own_bins(cache, points, normals)
+    slot, close = own_bins(cache, points, normals)
     chosen = np.full(q, -1, np.int64)
     at = np.flatnonzero(slot >= 0)
     on, near = _on_plane(cache, points[:, at], normals[:, at], slot[at])
@@ -192,7 +192,7 @@ def test_the_compiled_lookup_reads_the_bins_the_rules_choose(box_cache):
     got, radius = cache.lookup(points, normals, 0.35, with_radius=True)
     expected, own, close = lookup_by_brute_force(cache, points, normals, 0.35, triangles)
     _assert_reads_as_the_rules(got, expected, close)
-    slot, _ = _own_bins(cache, points, normals)
+    slot, _ = own_bins(cache, points, normals)
     own_radius = np.where(own, cache.radius[np.maximum(slot, 0)], np.float32(cache.median_radius))
     np.testing.assert_array_equal(radius[~close], own_radius[~close])
     # the cases are all there: own bins, fallbacks to a neighbour, and points that read nothing; and own bins
