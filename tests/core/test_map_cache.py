@@ -137,6 +137,7 @@ def test_a_directory_that_cannot_be_written_warns_and_the_render_goes_on(tmp_pat
 
 
 def test_the_memory_cache_keeps_the_newest_maps_within_its_budget():
+    assert MapCache().budget == 1 << 30          # the README's 1 GiB, which the Blender engine's cache takes
     scenes = [glass_scene(light_at=(0.0, 0.1 * i, 4.0)) for i in range(3)]
     cache = MapCache(entries=2)
     for scene in scenes:
