@@ -8,7 +8,6 @@ pixels is judged against the noise of both rather than a hand-picked tolerance.
 
 import math
 
-import numpy as np
 import pytest
 
 import blend

@@ -1,7 +1,6 @@
 """Mirrors whose shading normals lean away from their faces: the camera's reflection and the photons' agree."""
 
 import numpy as np
-import pytest
 
 from photon_engine.core import SceneBuilder, Settings, SunLight, render
 from photon_engine.core.rays import sampling
