@@ -35,6 +35,8 @@ def scene_from_depsgraph(depsgraph, bake=True, views=()):
     scene = depsgraph.scene
     warnings = []
     builder = SceneBuilder()
+    if scene.camera is not None:
+        builder.camera_to_world = matrix_of(scene.camera.matrix_world)   # programs' Camera coordinates
     unsupported = Unsupported()
     unsupported.scene(scene)
     surfaces = Surfaces(builder, images, warnings, unsupported)
@@ -71,12 +73,12 @@ def _read_instances(depsgraph, surfaces, unsupported, warnings):
                 # A curve, text, surface or metaball is evaluated into a mesh that the depsgraph gives as an
                 # instance of the object (the one Cycles draws): the object is converted here only when
                 # that mesh does not come.
-                pending[obj.name] = (obj, matrix_of(inst.matrix_world))
+                pending[obj.name] = (obj, matrix_of(inst.matrix_world), inst.random_id)
                 continue
             if inst.is_instance and inst.parent is not None and inst.parent.name == obj.name:
                 meshed.add(obj.name)
-            surfaces.add(obj, matrix_of(inst.matrix_world), instance_name(inst))
-    for name, (obj, matrix) in pending.items():
+            surfaces.add(obj, matrix_of(inst.matrix_world), instance_name(inst), inst.random_id)
+    for name, (obj, matrix, random_id) in pending.items():
         if name not in meshed:
-            surfaces.add(obj, matrix, name)
+            surfaces.add(obj, matrix, name, random_id)
     return lights

@@ -30,13 +30,14 @@ def material_entry(builder, material, known, images, warnings, obj=None):
         weight, second = mix
         second_layer = _register_textures(builder, second, layer)
         layer = layer or second_layer
-        row["mix_texture"] = builder.texture(weight.key, weight.pixels, weight.interpolation, weight.extension,
-                                             name=weight.name, encoding=weight.encoding)
+        row["mix_texture"] = register_texture(builder, weight)
         row["mix_uv_map"] = weight.uv_map
-        if layer is not None and (weight.coordinates, weight.uv_layer) != layer:
+        if weight.encoding == "PROGRAM":
+            pass
+        elif layer is not None and (weight.coordinates, weight.uv_layer) != layer:
             warnings.append(f"Material '{material.name}': the texture that blends its shaders reads other "
                             "coordinates than its other textures; Photon Map gives it theirs")
-        layer = layer or (weight.coordinates, weight.uv_layer)
+        layer = layer or (None if weight.encoding == "PROGRAM" else (weight.coordinates, weight.uv_layer))
         # lights are made of the first row's emission: the second shows the same
         second.update(name=f"{row.get('name', key)} (blended)", emission=row.get("emission", (0.0, 0.0, 0.0)),
                       emission_texture=row.get("emission_texture", -1),
@@ -56,11 +57,24 @@ def _register_textures(builder, row, layer):
                              ("normal_texture", "normal_uv_map"), ("texture", "uv_map")):
         texture = row.pop(field, None)
         if texture is not None:
-            row[field] = builder.texture(texture.key, texture.pixels, texture.interpolation, texture.extension,
-                                         name=texture.name, encoding=texture.encoding)
+            row[field] = register_texture(builder, texture)
             row[map_field] = texture.uv_map
-            found = (texture.coordinates, texture.uv_layer)
+            if texture.encoding != "PROGRAM":       # a program reads its coordinates itself
+                found = (texture.coordinates, texture.uv_layer)
     return found or layer
+
+
+def register_texture(builder, texture):
+    """The builder's index of a TextureRef: an image, or a shader program with the images and attributes it
+    reads registered first (their indices placed in its words)."""
+    if texture.encoding != "PROGRAM":
+        return builder.texture(texture.key, texture.pixels, texture.interpolation, texture.extension,
+                               name=texture.name, encoding=texture.encoding)
+    program = texture.pixels
+    images = [register_texture(builder, image) for image in program.images]
+    attributes = [builder.attribute(name) for name in program.attributes]
+    return builder.texture(texture.key, (program.placed(images, attributes), program.constants), name=texture.name,
+                           encoding="PROGRAM")
 
 
 def _material_key(material):

@@ -8,6 +8,7 @@ import numpy as np
 from .. import compat
 from .material_table import material_entry
 from .matrices import normal_matrix
+from ...core.scene.objects import ObjectInfo
 
 # Object types that have a surface (Blender converts them to meshes for rendering).
 SURFACE_TYPES = {"MESH", "CURVE", "SURFACE", "META", "FONT"}
@@ -21,9 +22,9 @@ class Surfaces:
         self.meshes = {}
         self.materials = {}     # material key -> (index in the builder, the UV map its texture reads or None)
 
-    def add(self, obj, matrix, name):
-        """Add an evaluated surface object at `matrix` (4, 4) under `name`, without the faces of its
-        volume-only materials (unsupported.left_out)."""
+    def add(self, obj, matrix, name, random_id=0):
+        """Add an evaluated surface object at `matrix` (4, 4) under `name` (an instance's random_id gives
+        its Object Info Random), without the faces of its volume-only materials (unsupported.left_out)."""
         mesh = mesh_arrays(obj, self.meshes, self.warnings)
         if mesh is None:
             return
@@ -47,7 +48,20 @@ class Surfaces:
                 return
             triangles, normals, local_material = triangles[keep], normals[keep], local_material[keep]
             uv = uv[keep] if uv is not None else None
-        self.builder.add_mesh(name, world_pos, triangles, normals, material[local_material], uv=uv)
+        wanted = self.builder.attribute_names
+        corners = {}
+        if wanted:
+            mesh = mesh_arrays(obj, self.meshes, self.warnings, wanted)
+            corners = {self.builder.attribute(n): mesh.attributes[n] for n in wanted if n in mesh.attributes}
+            if not all(drawn):
+                corners = {k: v[keep] for k, v in corners.items()}
+        info = ObjectInfo(matrix=np.asarray(matrix, np.float64), texspace_location=tuple(mesh.texspace_location),
+                          texspace_size=tuple(mesh.texspace_size), color=tuple(obj.color),
+                          pass_index=int(getattr(obj, "pass_index", 0)),
+                          material_index=int(getattr(slots[0], "pass_index", 0)) if slots[0] is not None else 0,
+                          random=object_random(random_id))
+        self.builder.add_mesh(name, world_pos, triangles, normals, material[local_material], uv=uv, info=info,
+                              attributes=corners)
 
 
 def triangle_uvs(object_name, mesh, layers, local_material, warnings):
@@ -104,12 +118,20 @@ class MeshArrays(NamedTuple):
     uv_active_render: str       # the UV map a texture reads by default ("" when the mesh has none)
     texspace_location: np.ndarray  # (3,) the centre of the mesh's texture space (Generated coordinates)
     texspace_size: np.ndarray      # (3,) its half size along each axis
+    attributes: dict = {}          # name (graph.inputs' naming) -> (nt, 3, 4) float32 corner values read
 
 
-def mesh_arrays(obj, cache, warnings):
-    """MeshArrays of an evaluated object, read once per mesh datablock; None when it has no triangles."""
+def object_random(random_id):
+    """Object Info's Random of an instance's random_id (which Blender gives every instance, and every object
+    from its name), as Cycles scales it into [0, 1]."""
+    return float(int(random_id) & 0xFFFFFFFF) / 4294967295.0
+
+
+def mesh_arrays(obj, cache, warnings, attributes=()):
+    """MeshArrays of an evaluated object, read once per mesh datablock (again when it is asked for corner
+    attributes it was not read with); None when it has no triangles."""
     key = _mesh_key(obj)
-    if key in cache:
+    if key in cache and (cache[key] is None or set(attributes) <= set(cache[key].attributes)):
         return cache[key]
     try:
         mesh = obj.to_mesh()
@@ -144,10 +166,12 @@ def mesh_arrays(obj, cache, warnings):
         if uv_layers and not active:
             active = next(iter(uv_layers))
         space = _texture_space(obj, mesh)
+        corners = {name: corner_attribute(mesh, name, loops, triangles, uv_layers, active) for name in attributes}
     finally:
         obj.to_mesh_clear()
     entry = MeshArrays(positions.reshape(nv, 3).astype(np.float64), triangles.reshape(nt, 3), normals,
-                       own_materials, material_index, uv_layers, active, *space) if nt else None
+                       own_materials, material_index, uv_layers, active, *space,
+                       {n: v for n, v in corners.items() if v is not None}) if nt else None
     cache[key] = entry
     return entry
 
@@ -160,3 +184,57 @@ def _texture_space(obj, mesh):
             return (np.array(data.texspace_location, dtype=np.float64),
                     np.array(data.texspace_size, dtype=np.float64))
     return np.zeros(3), np.ones(3)
+
+
+# Attribute value fields by data type, and how many numbers each has.
+_ATTRIBUTE_FIELDS = {"FLOAT": ("value", 1), "INT": ("value", 1), "BOOLEAN": ("value", 1), "INT8": ("value", 1),
+                     "FLOAT_VECTOR": ("vector", 3), "FLOAT2": ("vector", 2), "FLOAT_COLOR": ("color", 4),
+                     "BYTE_COLOR": ("color", 4), "INT32_2D": ("value", 2)}
+
+
+def corner_attribute(mesh, name, loops, triangles, uv_layers, active_uv):
+    """(nt, 3, 4) float32 of a mesh's attribute at its triangles' corners, named as graph.inputs names it
+    ("uv:" a UV map, "color:" a colour attribute, "attr:" any attribute; "" the render default): colour or
+    vector, and alpha (1 for what has none, as Cycles reads it); None when the mesh has none."""
+    kind, _, own = name.partition(":")
+    nt = len(loops) // 3
+    if kind == "uv":
+        corners = uv_layers.get(own or active_uv)
+        if corners is None:
+            return None
+        out = np.zeros((nt, 3, 4), np.float32)
+        out[..., :2] = corners
+        out[..., 3] = 1.0
+        return out
+    attributes = getattr(mesh, "color_attributes", None) if kind == "color" else mesh.attributes
+    if attributes is None:
+        return None
+    if kind == "color" and not own:
+        index = getattr(attributes, "render_color_index", -1)
+        layer = attributes[index] if 0 <= index < len(attributes) else None
+    else:
+        layer = attributes.get(own)
+    if layer is None or layer.data_type not in _ATTRIBUTE_FIELDS:
+        return None
+    field, width = _ATTRIBUTE_FIELDS[layer.data_type]
+    values = np.empty(len(layer.data) * width, np.float32)
+    layer.data.foreach_get(field, values)
+    values = values.reshape(-1, width)
+    if layer.domain == "POINT":
+        values = values[triangles].reshape(nt, 3, width)
+    elif layer.domain == "CORNER":
+        values = values[loops].reshape(nt, 3, width)
+    elif layer.domain == "FACE":
+        polygon = np.empty(nt, np.int32)
+        mesh.loop_triangles.foreach_get("polygon_index", polygon)
+        values = np.repeat(values[polygon][:, None, :], 3, axis=1)
+    else:
+        return None
+    out = np.zeros((nt, 3, 4), np.float32)
+    if width == 1:
+        out[..., :3] = values[..., :1]
+    else:
+        out[..., :min(width, 4)] = values[..., :4]
+    if width < 4:
+        out[..., 3] = 1.0
+    return out

@@ -56,28 +56,30 @@ class Inputs:
         """Input `name`'s own value (a float or a tuple), warning when links drive it."""
         return constant(self.node, name, self.context.material, self.context.warnings, default)
 
-    def texture(self, socket):
+    def texture(self, socket, programs=False):
         """The TextureRef of what drives `socket`, or NO_IMAGE (textures.texture_of names what it cannot
-        read)."""
-        return image(texture_of(socket, self.context.material, self.context.warnings, self.context.cache))
+        read); `programs`: whether a shader program may compute it (a slot the kernels run them for)."""
+        return image(texture_of(socket, self.context.material, self.context.warnings, self.context.cache,
+                                programs))
 
-    def color(self, name):
+    def color(self, name, programs=True):
         """(constant RGB, TextureRef or NO_IMAGE) of colour input `name`: white under a texture, which then
-        gives the colour."""
+        gives the colour (`programs`: whether a shader program may compute it)."""
         socket = self.node.inputs.get(name)
         if socket is not None and socket.is_linked:
-            texture = self.texture(socket)
+            texture = self.texture(socket, programs)
             if texture != NO_IMAGE:
                 return (1.0, 1.0, 1.0), texture
             return rgb(socket.default_value), NO_IMAGE
         return rgb(self.value(name)), NO_IMAGE
 
-    def number(self, name, default):
+    def number(self, name, default, programs=True):
         """(constant value, TextureRef or NO_IMAGE) of number input `name`: an image that drives it gives
-        the value (its luminance, as Blender turns a colour into a number)."""
+        the value (its luminance, as Blender turns a colour into a number), or a shader program does
+        (`programs`)."""
         socket = self.node.inputs.get(name)
         if socket is not None and socket.is_linked and source(socket)[0] is not None:
-            return float(socket.default_value), self.texture(socket)
+            return float(socket.default_value), self.texture(socket, programs)
         return float(self.value(name, default)), NO_IMAGE
 
     def alpha(self):
@@ -87,7 +89,7 @@ class Inputs:
         if socket is None:
             return 1.0, NO_IMAGE
         if socket.is_linked:
-            value, texture = self.number("Alpha", 1.0)
+            value, texture = self.number("Alpha", 1.0, programs=False)
             if texture != NO_IMAGE:
                 return 1.0, texture
             return float(min(max(value, 0.0), 1.0)), NO_IMAGE

@@ -9,7 +9,7 @@ import numpy as np
 from .. import color_nodes
 from .inputs import NO_IMAGE, NO_ROW, PARTS, textured
 from .sockets import constant, linked_node, source
-from .textures import linear_mean, linear_pixels, texture_of, view_dependent
+from .textures import linear_mean, linear_pixels, program_of, texture_of, view_dependent
 
 _SUMMED = ("diffuse", "specular", "transmission", "emission")
 
@@ -18,7 +18,7 @@ def mix_shader(node, context):
     cut = _transparent_side(node)
     if cut is not None:
         return _cut_out(node, context, cut)
-    weight = _mix_weight(node, context)
+    weight = _mix_weight(node, context, programs=True)
     if weight != NO_IMAGE:
         return _blended(node, context, weight)
     fac = _mix_factor(node, context)
@@ -147,7 +147,7 @@ def _flattened(part, node, context):
     if part.mix_with == NO_ROW:
         return part
     weight, second = part.mix_texture, part.mix_with
-    w = float(np.clip(linear_mean(weight.pixels, weight.encoding) @ color_nodes.LUMINANCE, 0.0, 1.0))
+    w = float(np.clip(mean_colour(weight, context) @ color_nodes.LUMINANCE, 0.0, 1.0))
     context.warn(f"a {node.bl_label} ('{node.name}') joins a shader blended by texture '{weight.name}'; Photon "
                  f"Map blends it by the texture's mean ({w:.2f})")
     sums = {key: tuple((1.0 - w) * a + w * b for a, b in zip(getattr(part, key), getattr(second, key)))
@@ -160,14 +160,18 @@ def _mix_factor_name(node):
     return "Factor" if node.inputs.get("Factor") is not None else "Fac"
 
 
-def _mix_weight(node, context):
+def _mix_weight(node, context, programs=False):
     """The TextureRef of a Mix Shader's factor when nodes drive it (an Image Texture, through colour nodes
-    or not, or anything Cycles bakes), else NO_IMAGE; texture_of names what it cannot read. A factor by
-    the view (Fresnel, Layer Weight) is left to _mix_factor."""
+    or not, a shader program when `programs`, or anything Cycles bakes), else NO_IMAGE; texture_of names
+    what it cannot read. A factor by the view (Fresnel, Layer Weight) only a program computes; without one
+    it is left to _mix_factor."""
     socket = node.inputs.get(_mix_factor_name(node))
-    if source(socket)[0] is None or view_dependent(socket) is not None:
+    if source(socket)[0] is None:
         return NO_IMAGE
-    texture = texture_of(socket, context.material, context.warnings, context.cache)
+    if view_dependent(socket) is not None:
+        found = program_of(socket, context.material, context.warnings, context.cache) if programs else None
+        return NO_IMAGE if found is None else found
+    texture = texture_of(socket, context.material, context.warnings, context.cache, programs)
     return NO_IMAGE if texture is None else texture
 
 
@@ -202,15 +206,25 @@ def _one_texture(parts, context):
     names = sorted({part.texture.name for part in coloured})
     context.warn(f"a Mix or Add Shader joins what image(s) {', '.join(names)} colour with what they do not; "
                  "Photon Map gives those parts the images' mean colour")
-    return [(w, _mean_coloured(part)) for w, part in parts]
+    return [(w, _mean_coloured(part, context)) for w, part in parts]
 
 
-def _mean_coloured(part):
+def mean_colour(texture, context):
+    """The mean linear colour (3,) of a TextureRef's image; a shader program's (whose mean is not known
+    before the render) is taken as mid grey, with a warning."""
+    if texture.encoding == "PROGRAM":
+        context.warn(f"the node graph '{texture.name}' is joined where one material holds one texture; Photon Map "
+                     "takes it as mid grey (0.5) there")
+        return np.full(3, 0.5)
+    return linear_mean(texture.pixels, texture.encoding)
+
+
+def _mean_coloured(part, context):
     """A shader part with its texture (if any) replaced by the texture's mean colour."""
     texture = part.texture
     if texture == NO_IMAGE:
         return part
-    mean = linear_mean(texture.pixels, texture.encoding)
+    mean = mean_colour(texture, context)
     means = {key: tuple(float(c) * float(m) for c, m in zip(getattr(part, key), mean))
              for key, bit in PARTS if part.texture_use & bit}
     return replace(part, **means, texture=NO_IMAGE, texture_use=0)

@@ -166,13 +166,18 @@ def _coordinates(socket, material_name, warnings):
     return "UV", "", uv_map
 
 
-def texture_of(socket, material_name, warnings, cache=None):
+def texture_of(socket, material_name, warnings, cache=None, programs=False):
     """The TextureRef of the Image Texture node linked to input `socket`, directly or through colour nodes
-    (color_nodes: the chain evaluated per texel into an image of its own), or None (with a warning when
-    something else drives it)."""
+    (color_nodes: the chain evaluated per texel into an image of its own); with `programs` (a slot the
+    kernels run shader programs for), of any other graph that the program compiler takes (encoding
+    PROGRAM); or None (with a warning when something else drives it)."""
     node, output = source(socket)
     if node is None:
         return None
+    if programs and not _plain_image(socket):
+        found = program_of(socket, material_name, warnings, cache)
+        if found is not None:
+            return found
     if node.type == "TEX_IMAGE":
         if output.name == "Alpha":
             return _alpha_texture(node, material_name, warnings, cache)
@@ -195,6 +200,54 @@ def texture_of(socket, material_name, warnings, cache=None):
         pixels = np.broadcast_to(pixels, (1, 1, 3))
     key = ("nodes", base.key, material_name, socket.node.name, socket.identifier)
     return base._replace(key=key, pixels=np.ascontiguousarray(pixels, np.float32), encoding="LINEAR")
+
+
+def _plain_image(socket):
+    """Whether an Image Texture feeds the socket as the image slots read one: directly or through colour
+    nodes per texel (color_nodes), at UV, Generated or Object coordinates through Mapping nodes that turn
+    about Z alone. Anything else is a shader program's to compute."""
+    node, output = source(socket)
+    if node is not None and node.type != "TEX_IMAGE":
+        if node.type not in color_nodes.SUPPORTED:
+            return False
+        try:
+            node = color_nodes.image_node(socket)
+        except color_nodes.Unsupported:
+            return False
+    if node is None or getattr(node, "projection", "FLAT") != "FLAT":
+        return False
+    vector, output = source(node.inputs.get("Vector"))
+    while vector is not None and vector.type == "MAPPING":
+        if any(s.is_linked for s in vector.inputs if s.name != "Vector"):
+            return False
+        rotation = vector.inputs.get("Rotation")
+        if rotation is not None and (abs(rotation.default_value[0]) > 1e-6 or abs(rotation.default_value[1]) > 1e-6):
+            return False
+        if getattr(vector, "vector_type", "POINT") not in ("POINT", "TEXTURE", "VECTOR"):
+            return False
+        vector, output = source(vector.inputs.get("Vector"))
+    if vector is None or vector.type == "UVMAP":
+        return True
+    return vector.type == "TEX_COORD" and output.name in ("UV", "Generated", "Object") and \
+        getattr(vector, "object", None) is None
+
+
+def program_of(socket, material_name, warnings, cache=None):
+    """The TextureRef (encoding PROGRAM) of the shader program that computes what feeds `socket`, or None
+    (with nothing said: the caller goes on to its other readings, which name the node they cannot read)."""
+    from ..graph.compiler import Unsupported, compile_socket
+    said = []
+    try:
+        program = compile_socket(socket, material_name, said, cache)
+    except Unsupported as error:
+        if isinstance(cache, Reading):
+            cache.unprogrammed[(material_name, socket.node.name, socket.identifier)] = str(error)
+        return None
+    warnings.extend(said)
+    key = ("program", material_name, socket.node.name, socket.identifier, program.words.tobytes(),
+           program.constants.tobytes())
+    return TextureRef(key, f"{material_name} ({socket.name}, nodes)", program, "PROGRAM", "LINEAR", "REPEAT", "",
+                      IDENTITY_UV_MAP, "PROGRAM")
 
 
 # Nodes whose output depends on the view, the light's path or the shading point's surroundings: a bake
@@ -232,6 +285,7 @@ class Reading(dict):
         self.baked = {}
         self.bake_key = None
         self.unread = []
+        self.unprogrammed = {}     # (material, node, input) -> why no shader program computes it
         self.probing = probing     # a reading that only looks for inputs to bake: no image's pixels read
 
 

@@ -10,6 +10,7 @@ from .base import DirectTables, Light
 from .direct import EMISSIVE
 from .emission import photons, sample_cones
 from .environment import LUMINANCE
+from ..scene.textures import PROGRAM
 
 
 class EmissiveTriangles(Light):
@@ -66,6 +67,14 @@ class EmissiveTriangles(Light):
             mean = scene.textures.linear_pixels(int(mats.alpha_texture[m])).reshape(-1, 3).mean(axis=0)
             there[m] *= float(np.clip(mean @ LUMINANCE, 0.0, 1.0))
         radiance = mats.emission[material] * there[material, None]
+        programmed = np.flatnonzero((images >= 0) & (scene.textures.info[np.maximum(images, 0), 5] == PROGRAM)) \
+            if len(scene.textures) else np.zeros(0, np.int64)
+        if len(programmed):
+            # a shader program's emission lights other surfaces with each triangle's mean of it (the camera
+            # sees the program itself)
+            radiance[programmed] *= program_means(scene, geometry, prims[programmed])
+            images = images.copy()
+            images[programmed] = -1
         glowing = np.flatnonzero(radiance.max(axis=1) > 0.0)
         if not len(glowing):
             return None
@@ -148,3 +157,23 @@ class EmissiveTriangles(Light):
         directions, pdf = sample_cones(points, targets, rng)
         cos = np.abs(np.einsum("ij,ij->j", normal, directions))
         return photons(points, directions, radiance * (cos * self._inv_pdf[pick] / (n * pdf)))
+
+
+def program_means(scene, geometry, prims, side=4):
+    """(k, 3): the mean of each triangle's emission program over side^2 points spread across it, seen
+    from its front (surfaces.shading.emission_factors), never below 0."""
+    from ..surfaces import shading
+    from ..surfaces.tables import scene_material_table
+    grid = (np.arange(side) + 0.5) / side
+    u1, u2 = (a.ravel() for a in np.meshgrid(grid, grid))
+    b1, b2 = sampling.uniform_triangle(u1, u2)
+    n = len(b1)
+    pick = np.repeat(np.asarray(prims, np.int64), n)
+    normals = np.asarray(geometry.normals)[:, pick]
+    out = np.empty((3, len(pick)), np.float32)
+    shading.emission_factors(geometry.tables, scene_material_table(scene),
+                             np.ascontiguousarray(scene.material_index[pick], np.int32),
+                             np.ascontiguousarray(pick, np.int32), np.tile(b1, len(prims)).astype(np.float32),
+                             np.tile(b2, len(prims)).astype(np.float32),
+                             np.ascontiguousarray(-normals, np.float32), out)
+    return np.maximum(out.reshape(3, len(prims), n).mean(axis=2).T, 0.0)     # no light of negative power

@@ -83,6 +83,13 @@ def scene_key(scene):
         add(scene.textures.info)
         add(scene.textures.texels)
         add(scene.textures.bytes)
+    # shader programs read the objects' rows and the meshes' attributes (a scene without them adds nothing,
+    # so that its key stays what it was)
+    if scene.textures.programs():
+        add(scene.textures.code)
+        add(scene.textures.data)
+        add(scene.objects)
+        add(scene.attributes)
     for light in scene.lights:
         add(type(light).__name__)
         for f in fields(light):

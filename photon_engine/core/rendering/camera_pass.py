@@ -149,7 +149,7 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
         b = take_columns(beta, idx)
         at = sample[idx]
         if scene.emissive_triangles_any:
-            add_distinct(seen_target, at, b * _emission_at_hits(ctx, hits, idx, prim, m, sees_emission))
+            add_distinct(seen_target, at, b * _emission_at_hits(ctx, hits, idx, prim, m, sees_emission, d))
         if first:
             out["Depth"][0, at] = ctx.generator.depth(surface.points)
             put_columns(out["Normal"], at, surface.ns)
@@ -200,15 +200,16 @@ def _add_light_seen(ctx, first, o, d, hits, sees_emission, beta, sample, target)
         add_distinct(target, sample[at], world.radiance_from(take_columns(d, at)) * take_columns(beta, at))
 
 
-def _emission_at_hits(ctx, hits, idx, prim, m, sees_emission):
-    """Emitted radiance (3, k) of the emissive triangles at the hits idx (materials m), where it counts."""
+def _emission_at_hits(ctx, hits, idx, prim, m, sees_emission, d):
+    """Emitted radiance (3, k) of the emissive triangles at the hits idx (materials m) of rays along d,
+    where it counts."""
     e = take_columns(ctx.scene.materials.emission_t, m) * sees_emission[idx]
     if ctx.emission_textured:
         factor = np.empty((3, len(idx)), np.float32)
         with timing.timed("shading"):
-            shading.emission_factors(ctx.tables, np.ascontiguousarray(m, np.int32), prim,
+            shading.emission_factors(ctx.geometry.tables, ctx.tables, np.ascontiguousarray(m, np.int32), prim,
                                      np.ascontiguousarray(hits.u[idx]), np.ascontiguousarray(hits.v[idx]),
-                                     factor)
+                                     np.ascontiguousarray(take_columns(d, idx), np.float32), factor)
         e = e * factor
     return e
 

@@ -171,7 +171,7 @@ def cut_out(geometry, scene):
     def passes(prim, u, v):
         through = np.empty(len(prim), bool)
         with timing.timed("shading"):
-            shading.passes_through(tables, scene.material_index, np.ascontiguousarray(prim, np.int32),
+            shading.passes_through(geometry.tables, tables, scene.material_index, np.ascontiguousarray(prim, np.int32),
                                    np.ascontiguousarray(u, np.float32), np.ascontiguousarray(v, np.float32), through)
         return through
 

@@ -12,6 +12,7 @@ from functools import cached_property
 
 import numpy as np
 
+from .objects import ATTRIBUTE_CORNERS, ObjectInfo, moved_table, object_table
 from .textures import Textures
 
 __all__ = ["SceneError", "SettingsError", "Materials", "MaterialRow", "TEXTURE_DIFFUSE", "TEXTURE_SPECULAR",
@@ -494,8 +495,21 @@ class Scene:
     # The cameras of all the frames rendered with these photon maps (an animation's, in frame order, this
     # frame's among them): photons are placed where any of them, and `camera`, sees (Settings.importance).
     views: tuple = ()
+    # What shader programs read (scene.objects): the scene's row and each object's, (1 + objects, width)
+    # float32 (a triangle's row is its object_index + 1; None: rows of identity objects), and the meshes'
+    # corner attributes by name, (len(attribute_names), nt, 3, 4) float32 (0 where a mesh has none).
+    objects: np.ndarray = None
+    attributes: np.ndarray = None
+    attribute_names: tuple = ()
+
+    @property
+    def prim_object(self):
+        """(nt,) int32: each triangle's row of `objects`."""
+        return (np.asarray(self.object_index, np.int32) + 1).astype(np.int32)
 
     def __post_init__(self):
+        if self.objects is None:
+            object.__setattr__(self, "objects", object_table([ObjectInfo()] * len(self.object_names), self.origin))
         if self.uv is None:
             object.__setattr__(self, "uv", np.zeros((len(self.triangles), 3, 2), np.float32))
 
@@ -660,9 +674,12 @@ def _validate_geometry(scene, warnings):
         for o in np.unique(obj[keep][~np.all(np.isfinite(uv), axis=(1, 2))]):
             warnings.append(f"Object '{_name(names, o)}': texture coordinates that are not finite are set to 0")
         uv = np.where(np.isfinite(uv), uv, np.float32(0.0))
+    attributes = scene.attributes
+    if attributes is not None and len(attributes):
+        attributes = np.ascontiguousarray(np.nan_to_num(np.asarray(attributes, np.float32)[:, keep]), np.float32)
     return replace(scene, positions=pos, triangles=tri[keep].astype(np.int32), corner_normals=normals,
                    material_index=mat.astype(np.int32), object_index=obj[keep].astype(np.int32),
-                   uv=np.ascontiguousarray(uv, np.float32))
+                   uv=np.ascontiguousarray(uv, np.float32), attributes=attributes)
 
 
 def _duplicates(corners, material, candidate):
@@ -717,7 +734,7 @@ def _rebase(scene):
     positions = (scene.positions.astype(np.float64) - center).astype(np.float32)
     return replace(scene, positions=positions, lights=tuple(shifted(light, center) for light in scene.lights),
                    camera=shifted(scene.camera, center), views=tuple(shifted(v, center) for v in scene.views),
-                   origin=np.asarray(scene.origin, np.float64) + center)
+                   origin=np.asarray(scene.origin, np.float64) + center, objects=moved_table(scene.objects, center))
 
 
 def _validate_environment(scene, warnings):
@@ -948,6 +965,18 @@ class SceneBuilder:
         self._objects = []
         self._images = []
         self._image_keys = {}
+        self._infos = []
+        self._attribute_names = {}
+        self.camera_to_world = None
+
+    def attribute(self, name):
+        """Index of the corner attribute called `name` that a shader program reads, adding it the first time."""
+        return self._attribute_names.setdefault(str(name), len(self._attribute_names))
+
+    @property
+    def attribute_names(self):
+        """The attributes programs read so far, in index order."""
+        return tuple(self._attribute_names)
 
     def texture(self, key, pixels, interpolation="LINEAR", extension="REPEAT", name=None, encoding="LINEAR"):
         """Index of the image texture known as `key` (pixels (h, w, 3 or 4), rows from the bottom, as
@@ -970,10 +999,13 @@ class SceneBuilder:
             self._materials.append(MaterialRow(**{"name": str(key), **row}))
         return self._material_keys[key]
 
-    def add_mesh(self, name, positions, triangles, corner_normals=None, material=None, uv=None):
+    def add_mesh(self, name, positions, triangles, corner_normals=None, material=None, uv=None, info=None,
+                 attributes=None):
         """positions (nv, 3) world space; triangles (nt, 3); corner_normals (nt, 3, 3) or None for flat;
         material an index (from material()) or (nt,) indices, None for the default material; uv (nt, 3, 2)
-        texture coordinates at the corners, or None (zero)."""
+        texture coordinates at the corners, or None (zero); info the object as programs see it
+        (objects.ObjectInfo; None: at the origin, unturned); attributes {index from attribute(): (nt, 3, 4)}
+        of the corner attributes it has."""
         positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
         triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
         if material is None:
@@ -983,8 +1015,9 @@ class SceneBuilder:
             corner_normals = _flat_normals(positions, triangles)
         uv = np.zeros((len(triangles), 3, 2)) if uv is None else np.asarray(uv, np.float64).reshape(-1, 3, 2)
         self._objects.append(str(name))
+        self._infos.append(info if info is not None else ObjectInfo())
         self._meshes.append((positions, triangles, np.asarray(corner_normals, dtype=np.float64).reshape(-1, 3, 3),
-                             material, len(self._objects) - 1, uv))
+                             material, len(self._objects) - 1, uv, dict(attributes or {})))
         return self
 
     def build(self, camera=None, lights=(), world=(0.0, 0.0, 0.0), film_transparent=False, rebase=True,
@@ -1000,7 +1033,7 @@ class SceneBuilder:
                 origin = 0.5 * (pos.min(axis=0) + pos.max(axis=0))
         positions, triangles, normals, materials, objects, uvs = [], [], [], [], [], []
         base = 0
-        for pos, tri, cn, mat, obj, uv in self._meshes:
+        for pos, tri, cn, mat, obj, uv, _ in self._meshes:
             positions.append(pos - origin)
             triangles.append(tri + base)
             normals.append(cn)
@@ -1027,7 +1060,23 @@ class SceneBuilder:
             textures=Textures.build(self._images),
             uv=cat(uvs, (0, 3, 2), np.float32),
             environment=environment,
+            objects=object_table(self._infos, origin, self.camera_to_world),
+            attributes=self._attribute_table(),
+            attribute_names=self.attribute_names,
         )
+
+    def _attribute_table(self):
+        """(attributes, nt, 3, 4) float32 of every mesh's corner attributes (0 where a mesh has none)."""
+        count = len(self._attribute_names)
+        total = sum(len(m[1]) for m in self._meshes)
+        table = np.zeros((count, total, 3, ATTRIBUTE_CORNERS), np.float32)
+        start = 0
+        for _, tri, _, _, _, _, attributes in self._meshes:
+            for index, values in attributes.items():
+                values = np.asarray(values, np.float32).reshape(len(tri), 3, -1)[..., :ATTRIBUTE_CORNERS]
+                table[index, start:start + len(tri), :, :values.shape[-1]] = values
+            start += len(tri)
+        return table
 
 
 def _validate_views(views, warnings):

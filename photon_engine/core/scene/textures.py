@@ -28,7 +28,10 @@ INTERPOLATIONS = ("CLOSEST", "LINEAR", "CUBIC")
 EXTENSIONS = ("REPEAT", "EXTEND", "CLIP", "MIRROR")
 # How an image's texels are held: linear float32; 8-bit sRGB (looked up as stored, then made linear, as
 # Cycles reads 8-bit sRGB images); 8-bit linear (Non-Color data).
-ENCODINGS = ("LINEAR", "SRGB_BYTES", "LINEAR_BYTES")
+# A shader program (surfaces/programs.py) is a texture of a fourth kind: its row names its first word in
+# `code`, and the hit runs it in place of a lookup.
+ENCODINGS = ("LINEAR", "SRGB_BYTES", "LINEAR_BYTES", "PROGRAM")
+PROGRAM = 3
 
 # What a texture that cannot be read shows, as Blender's renderers show a missing image.
 MISSING = (1.0, 0.0, 1.0)
@@ -38,19 +41,27 @@ MISSING = (1.0, 0.0, 1.0)
 class Textures:
     """The images of a scene, each in the precision it is stored in: float texels (n, 3) float32 and byte
     texels (n', 3) uint8 of all images one after another, info (k, 6) int64 of (offset into its table,
-    width, height, interpolation, extension, encoding), and each image's name."""
+    width, height, interpolation, extension, encoding), and each image's name; the shader programs' words
+    code (int32) and constants data (float32), all programs one after another (a program's row: its first
+    word, zeros, PROGRAM)."""
 
     texels: np.ndarray = field(default_factory=lambda: np.zeros((1, 3), np.float32))
     bytes: np.ndarray = field(default_factory=lambda: np.zeros((1, 3), np.uint8))
     info: np.ndarray = field(default_factory=lambda: np.zeros((0, 6), np.int64))
     names: tuple = ()
+    code: np.ndarray = field(default_factory=lambda: np.zeros(1, np.int32))
+    data: np.ndarray = field(default_factory=lambda: np.zeros(1, np.float32))
+
+    def programs(self):
+        """Whether any texture is a shader program."""
+        return bool(np.any(self.info[:, 5] == PROGRAM)) if len(self.info) else False
 
     def __len__(self):
         return len(self.names)
 
     @property
     def nbytes(self):
-        return int(self.texels.nbytes + self.bytes.nbytes + self.info.nbytes)
+        return int(self.texels.nbytes + self.bytes.nbytes + self.info.nbytes + self.code.nbytes + self.data.nbytes)
 
     def linear_pixels(self, image):
         """Image `image`'s texels (h, w, 3) as linear colours (8-bit sRGB decoded texel by texel)."""
@@ -67,12 +78,26 @@ class Textures:
     @staticmethod
     def build(images):
         """From (name, pixels (h, w, 3 or 4), interpolation, extension[, encoding]) tuples: float pixels for
-        LINEAR, values 0..255 (or 0..1, rounded to bytes) for the byte encodings; alpha is dropped."""
+        LINEAR, values 0..255 (or 0..1, rounded to bytes) for the byte encodings; alpha is dropped. For
+        PROGRAM, `pixels` is (words, constants) of one program (its header's constants offset is set here)."""
         floats, bytes_, info, names = [], [], [], []
+        code, data = [], []
         offsets = [0, 0]
+        words = values = 0
         for entry in images:
             name, pixels, interpolation, extension = entry[:4]
             encoding = entry[4] if len(entry) > 4 else "LINEAR"
+            if encoding == "PROGRAM":
+                program, constants = (np.array(part) for part in pixels)
+                program = program.astype(np.int32)
+                program[2] = values
+                code.append(program)
+                data.append(np.asarray(constants, np.float32))
+                info.append((words, 0, 0, 0, 0, PROGRAM))
+                names.append(str(name))
+                words += len(program)
+                values += len(constants)
+                continue
             pixels = np.asarray(pixels)
             if pixels.ndim != 3 or pixels.shape[2] < 3 or pixels.size == 0:
                 pixels, encoding = missing_image(), "LINEAR"   # nothing to show: the missing image's magenta
@@ -95,7 +120,10 @@ class Textures:
         empty = Textures()
         return Textures(np.ascontiguousarray(np.concatenate(floats), np.float32) if floats else empty.texels,
                         np.ascontiguousarray(np.concatenate(bytes_), np.uint8) if bytes_ else empty.bytes,
-                        np.array(info, np.int64).reshape(-1, 6), tuple(names))
+                        np.array(info, np.int64).reshape(-1, 6), tuple(names),
+                        np.ascontiguousarray(np.concatenate(code), np.int32) if code else empty.code,
+                        np.ascontiguousarray(np.concatenate(data + [np.zeros(1, np.float32)]), np.float32)
+                        if data else empty.data)
 
 
 def srgb_to_linear(x):

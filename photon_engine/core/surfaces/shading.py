@@ -28,6 +28,9 @@ from .tables import (UV_ALPHA, UV_COLOUR, UV_EMISSION, UV_MIX, UV_NORMAL, UV_ROU
                      IrradianceQueries, PhotonRays, SpecularRays, StoredPhotons, SurfaceHit, Surfaces,
                      example_material_table)
 from .texels import sample
+from ..scene.textures import PROGRAM
+from . import programs
+from .programs import RAY_CAMERA, RAY_DIFFUSE, RAY_SHADOW
 
 SMOOTH_ALPHA = SMOOTH_ROUGHNESS ** 2
 # How far above the face (the cosine to the geometric normal) a normal map's normal is kept at least.
@@ -368,9 +371,10 @@ def scatter_at(mt, m, roughness, lobes, wo, ns, ng, entering, power, u, photons)
 
 
 @compiled(inline="always")
-def material_hit(g, mt, material_index, prim, u, v, dx, dy, dz):
+def material_hit(g, mt, material_index, prim, u, v, dx, dy, dz, ray):
     """surface_at a ray's hit on triangle prim, with the material that shades it (the triangle's, or its
-    blend's other row), its d, s, t seen from the ray and its specular roughness there: a SurfaceHit."""
+    blend's other row), its d, s, t seen from the ray and its specular roughness there: a SurfaceHit. `ray`
+    is the kind of ray (programs.RAY_*), which shader programs may read."""
     px, py, pz, gx, gy, gz, sx, sy, sz, front = surface_at(g, prim, u, v, dx, dy, dz)
     m = material_index[prim]
     # All texture work is one call out of line behind one branch: more branches or calls here (this
@@ -378,7 +382,8 @@ def material_hit(g, mt, material_index, prim, u, v, dx, dy, dz):
     # or not.
     row = mt.material[m]
     if row.reads_textures:
-        m, (sx, sy, sz), cd, cs, ct, rough = textured_hit(g, mt, m, prim, u, v, (gx, gy, gz), (sx, sy, sz), front)
+        m, (sx, sy, sz), cd, cs, ct, rough = textured_hit(g, mt, m, prim, u, v, (gx, gy, gz), (sx, sy, sz), front,
+                                                          (px, py, pz), (-dx, -dy, -dz), ray)
     else:
         cd, cs, ct = _colours(row)
         rough = row.roughness
@@ -414,19 +419,31 @@ _BLEND = np.uint64(0x5851F42D4C957F2D)
 _ALPHA = np.uint64(0x14057B7EF767814F)
 
 
-def _textures_examples(out):
-    _, mt, index, hits = _hit_examples()
-    return [(mt, index, hits.prim, hits.u, hits.v, out)]
+def _textures_examples(*out):
+    g, mt, index, hits = _hit_examples()
+    return [(g, mt, index, hits.prim, hits.u, hits.v) + out]
 
 
-@compiled(examples=lambda: _textures_examples(np.zeros((3, 1), np.float32)))
-def emission_factors(mt, material, prim, u, v, out):
+@compiled(inline="always")
+def program_hit(g, mt, prim, u, v, dx, dy, dz, ray):
+    """The HitContext a program sees at barycentrics u, v of triangle prim, met along direction d."""
+    px, py, pz, gx, gy, gz, sx, sy, sz, front = surface_at(g, prim, u, v, dx, dy, dz)
+    return programs.hit_context(prim, u, v, (px, py, pz), (gx, gy, gz), (sx, sy, sz), (-dx, -dy, -dz), front, ray)
+
+
+@compiled(examples=lambda: _textures_examples(np.zeros((3, 1), np.float32), np.zeros((3, 1), np.float32)))
+def emission_factors(g, mt, material, prim, u, v, d, out):
     """out (3, k) = the colour of each hit's material's emission texture (1 without one) at barycentrics
-    u, v of triangles prim (k,): what multiplies the material's emission there."""
+    u, v of triangles prim (k,), met along directions d (3, k): what multiplies the material's emission
+    there (a shader program's as it computes it, negative too, as Cycles shows it)."""
     for i in range(prim.shape[0]):
         m = material[i]
         image = mt.material[m].emission_texture
-        if image >= 0:
+        if image >= 0 and mt.info[image, 5] == PROGRAM:
+            hit = program_hit(g, mt, prim[i], u[i], v[i], d[0, i], d[1, i], d[2, i], RAY_CAMERA)
+            r, gr, b = programs.run(mt, mt.info[image, 0], hit)
+            out[0, i], out[1, i], out[2, i] = r, gr, b
+        elif image >= 0:
             r, gr, b = texture_sample(mt, m, image, UV_EMISSION, prim[i], u[i], v[i])
             out[0, i], out[1, i], out[2, i] = r, gr, b
         else:
@@ -434,29 +451,38 @@ def emission_factors(mt, material, prim, u, v, out):
 
 
 @compiled(examples=lambda: _textures_examples(np.empty(1, bool)))
-def passes_through(mt, material_index, prim, u, v, through):
+def passes_through(g, mt, material_index, prim, u, v, through):
     """through[i] = whether a ray that met triangle prim[i] at barycentrics u[i], v[i] goes straight on:
-    the material's alpha (times its alpha texture's luminance there) is the chance the point is opaque."""
+    the material's alpha (times its alpha texture's luminance there, or its shader program's) is the chance
+    the point is opaque (a program sees the point as from its front, along its normal: the ray's own
+    direction is not known here)."""
     for i in range(prim.shape[0]):
         m = material_index[prim[i]]
         alpha = mt.material[m].alpha
         image = mt.material[m].alpha_texture
         if image >= 0 and alpha > 0.0:
-            r, gr, b = texture_sample(mt, m, image, UV_ALPHA, prim[i], u[i], v[i])
+            if mt.info[image, 5] == PROGRAM:
+                p = prim[i]
+                hit = program_hit(g, mt, p, u[i], v[i], -g.normals[0, p], -g.normals[1, p], -g.normals[2, p],
+                                  RAY_SHADOW)
+                r, gr, b = programs.run(mt, mt.info[image, 0], hit)
+            else:
+                r, gr, b = texture_sample(mt, m, image, UV_ALPHA, prim[i], u[i], v[i])
             alpha *= min(max(0.2126 * r + 0.7152 * gr + 0.0722 * b, 0.0), 1.0)
         through[i] = hit_hash(prim[i], u[i], v[i], _ALPHA) >= alpha
 
 
 @compiled()
-def textured_hit(g, mt, m, prim, u, v, ng, ns, front):
+def textured_hit(g, mt, m, prim, u, v, ng, ns, front, p, wo, ray):
     """material_hit's reading of textures at barycentrics u, v of triangle prim on material m: the row a
     blend picks (its other row with probability the blend texture's luminance), its shading normal (normal
     or bump map), roughness (a texture's luminance) and d, s, t (coloured by its texture where the row
     says), before the coat: (material, shading normal, d, s, t, roughness); ng, ns the normals on the side
-    the ray came from."""
+    the ray came from, p the point, wo the direction back along the ray, ray its kind (for programs)."""
+    hit = programs.hit_context(prim, u, v, p, ng, ns, wo, front, ray)
     other = mt.material[m].mix_with
     if other >= 0:
-        r, gr, b = texture_sample(mt, m, mt.material[m].mix_texture, UV_MIX, prim, u, v)
+        r, gr, b = slot_colour(mt, m, mt.material[m].mix_texture, UV_MIX, hit)
         if hit_hash(prim, u, v, _BLEND) < 0.2126 * r + 0.7152 * gr + 0.0722 * b:
             m = other
     row = mt.material[m]
@@ -464,13 +490,14 @@ def textured_hit(g, mt, m, prim, u, v, ng, ns, front):
         ns = normal_mapped(g, mt, m, prim, u, v, ng, ns, front)
     rough = row.roughness
     if row.roughness_texture >= 0:
-        r, gr, b = texture_sample(mt, m, row.roughness_texture, UV_ROUGHNESS, prim, u, v)
+        r, gr, b = slot_colour(mt, m, row.roughness_texture, UV_ROUGHNESS, hit)
         # a colour read as a number, as Blender converts it: its luminance
         rough = np.float32(min(max(0.2126 * r + 0.7152 * gr + 0.0722 * b, 0.0), 1.0))
     cd, cs, ct = _colours(row)
     image = row.texture
     if image >= 0:
-        r, gr, b = texture_at(mt, m, image, prim, u, v)
+        r, gr, b = slot_colour(mt, m, image, UV_COLOUR, hit)
+        r, gr, b = np.float32(r), np.float32(gr), np.float32(b)
         use = row.texture_use
         if use & TEXTURE_DIFFUSE:
             cd = (cd[0] * r, cd[1] * gr, cd[2] * b)
@@ -609,6 +636,17 @@ def texture_sample(mt, m, image, which, prim, u, v):
     return sample(info, texels, bytes_, image, np.float64(s), np.float64(t))
 
 
+@compiled(inline="always")
+def slot_colour(mt, m, image, which, hit):
+    """The colour a material slot's texture gives at a hit (programs.hit_context): its image through the
+    material's coordinate map `which` (UV_*), or its shader program's value, kept within [0, 1] as a
+    reflectance, a weight or a roughness must be."""
+    if mt.info[image, 5] == PROGRAM:
+        r, g, b = programs.run(mt, mt.info[image, 0], hit)
+        return min(max(r, 0.0), 1.0), min(max(g, 0.0), 1.0), min(max(b, 0.0), 1.0)
+    return texture_sample(mt, m, image, which, hit[0], hit[1], hit[2])
+
+
 @compiled()
 def texture_at(mt, m, image, prim, u, v):
     """The colour of material m's texture `image` at barycentrics u, v of triangle prim: the corners' UVs
@@ -657,7 +695,7 @@ def photon_bounce(g, mt, material_index, hits, photons, u, store, caustic, last,
         if prim < 0:
             continue
         dx, dy, dz = d[i, 0], d[i, 1], d[i, 2]
-        h = material_hit(g, mt, material_index, prim, hits.u[i], hits.v[i], dx, dy, dz)
+        h = material_hit(g, mt, material_index, prim, hits.u[i], hits.v[i], dx, dy, dz, RAY_DIFFUSE)
         p = (power[i, 0], power[i, 1], power[i, 2])
         if store and max(h.d[0], max(h.d[1], h.d[2])) > 0.0:
             kept.position[0, count], kept.position[1, count], kept.position[2, count] = h.p[0], h.p[1], h.p[2]
@@ -697,7 +735,8 @@ def surfaces(g, mt, material_index, hits, d, idx, out):
     materials.coefficients in one loop)."""
     for j in range(idx.shape[0]):
         i = idx[j]
-        h = material_hit(g, mt, material_index, hits.prim[i], hits.u[i], hits.v[i], d[0, i], d[1, i], d[2, i])
+        h = material_hit(g, mt, material_index, hits.prim[i], hits.u[i], hits.v[i], d[0, i], d[1, i], d[2, i],
+                         RAY_CAMERA)
         out.points[0, j], out.points[1, j], out.points[2, j] = h.p[0], h.p[1], h.p[2]
         out.ng[0, j], out.ng[1, j], out.ng[2, j] = h.ng[0], h.ng[1], h.ng[2]
         out.ns[0, j], out.ns[1, j], out.ns[2, j] = h.ns[0], h.ns[1], h.ns[2]
@@ -796,7 +835,7 @@ def gather_bounce(g, mt, material_index, hits, rays, u, last, out, queries):
         if prim < 0:
             continue
         dx, dy, dz = d[i, 0], d[i, 1], d[i, 2]
-        h = material_hit(g, mt, material_index, prim, hits.u[i], hits.v[i], dx, dy, dz)
+        h = material_hit(g, mt, material_index, prim, hits.u[i], hits.v[i], dx, dy, dz, RAY_DIFFUSE)
         b = (beta[i, 0], beta[i, 1], beta[i, 2])
         if max(h.d[0], max(h.d[1], h.d[2])) > 0.0:
             queries.points[0, q], queries.points[1, q], queries.points[2, q] = h.p[0], h.p[1], h.p[2]

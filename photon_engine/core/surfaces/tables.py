@@ -15,6 +15,7 @@ from collections import namedtuple
 import numpy as np
 
 from ..scene.records import MaterialRow, Materials
+from ..scene.objects import ATTRIBUTE_CORNERS, OBJECT_WIDTH
 from ..scene.textures import Textures
 from . import materials as materials_module
 
@@ -38,9 +39,13 @@ MATERIAL = np.dtype([
 ], align=True)
 
 # The material table (material_table): material (m,) MATERIAL rows; the textures' info, float and byte
-# texels (textures.Textures); the triangles' texture coordinates uv (nt, 3, 2) float32; and the coats'
-# tables coats (m, 3, cosines, alphas) float32 (materials.coat_tables).
-MaterialTable = namedtuple("MaterialTable", "material info texels bytes uv coats")
+# texels (textures.Textures); the triangles' texture coordinates uv (nt, 3, 2) float32; the coats' tables
+# coats (m, 3, cosines, alphas) float32 (materials.coat_tables); and what shader programs read
+# (programs.py): their words code (int32) and constants data (float32), the object rows objects
+# (1 + objects, OBJECT_WIDTH) float32 (scene.objects), each triangle's row prim_object (nt,) int32, and the
+# corner attributes (attributes, nt, 3, 4) float32.
+MaterialTable = namedtuple("MaterialTable", "material info texels bytes uv coats code data objects prim_object "
+                                            "attributes")
 
 # A ray's hit as material_hit sees it: the point p, geometric and shading normals ng, ns on the side the
 # ray came from (3-tuples), whether it met the triangle's front, the material that shades it (the
@@ -72,13 +77,18 @@ IrradianceQueries = namedtuple("IrradianceQueries", "points ng ns prim weight pa
 SpecularRays = namedtuple("SpecularRays", "hit lobe origins directions weights")
 
 
-def material_table(materials, textures=None, uv=None):
-    """The MaterialTable of materials (scene.records.Materials), with the textures (textures.Textures) and
-    the triangles' texture coordinates uv (nt, 3, 2) that textured materials read."""
+def material_table(materials, textures=None, uv=None, objects=None, prim_object=None, attributes=None):
+    """The MaterialTable of materials (scene.records.Materials), with the textures (textures.Textures), the
+    triangles' texture coordinates uv (nt, 3, 2) that textured materials read, and what shader programs
+    read of the objects (scene.objects: the object rows, each triangle's row, the corner attributes)."""
     if textures is None:
         textures = Textures()
     if uv is None or not materials.textured:
         uv = np.zeros((1, 3, 2), np.float32)
+    if objects is None or not textures.programs():
+        objects, prim_object = np.zeros((1, OBJECT_WIDTH), np.float32), np.zeros(1, np.int32)
+    if attributes is None or len(attributes) == 0 or not textures.programs():
+        attributes = np.zeros((1, 1, 3, ATTRIBUTE_CORNERS), np.float32)
     m = len(materials.roughness)
     rows = np.zeros(m, MATERIAL)
     rows["diffuse"], rows["specular"], rows["transmission"] = (
@@ -93,12 +103,15 @@ def material_table(materials, textures=None, uv=None):
     rows["uv_maps"] = np.stack([materials.uv_map, materials.normal_uv_map, materials.roughness_uv_map,
                                 materials.mix_uv_map, materials.alpha_uv_map, materials.emission_uv_map], axis=1)
     return MaterialTable(rows, textures.info, textures.texels, textures.bytes, np.ascontiguousarray(uv, np.float32),
-                         materials_module.coat_tables(materials))
+                         materials_module.coat_tables(materials), textures.code, textures.data,
+                         np.ascontiguousarray(objects, np.float32), np.ascontiguousarray(prim_object, np.int32),
+                         np.ascontiguousarray(attributes, np.float32))
 
 
 def scene_material_table(scene):
-    """material_table of a scene's materials, textures and texture coordinates."""
-    return material_table(scene.materials, scene.textures, scene.uv)
+    """material_table of a scene's materials, textures, texture coordinates and what programs read."""
+    return material_table(scene.materials, scene.textures, scene.uv, scene.objects, scene.prim_object,
+                          scene.attributes)
 
 
 @functools.cache

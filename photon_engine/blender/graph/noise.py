@@ -1,0 +1,1 @@
+"""The Noise and White Noise textures' instructions (core.surfaces.nodes_noise)."""

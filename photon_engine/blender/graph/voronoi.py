@@ -1,0 +1,1 @@
+"""The Voronoi texture's instructions (core.surfaces.nodes_voronoi)."""

@@ -1,0 +1,394 @@
+"""Shader programs: a material's node graph, compiled at export into a small register machine, run at a hit.
+
+A program is a texture of its own kind (scene.textures: encoding PROGRAM): where a material's slot names
+it (its colour, roughness, blend weight, alpha, emission or bump height), the hit runs it in place of an
+image lookup, by camera rays, shadow rays, gather rays and photons alike. Programs are data, so a new
+material never compiles anything; the machine below is compiled once.
+
+The program's words (Textures.code, int32) are a header, then instructions:
+    header:      total words, constants, the constants' offset into Textures.data, the output register
+    instruction: opcode, n, then n operands (register indices or integer parameters, as the op reads them)
+Registers are float64; a vector or a colour takes three in a row. The constants are the first registers'
+starting values (the compiler puts every unlinked socket's value there), so an instruction's operands are
+registers only. Opcodes are split by family: the hit's inputs and image lookups here (1-99), then
+nodes_math (100-149: Math, Vector Math and the vector converters), nodes_color (150-199: Mix and the
+colour converters), nodes_noise (200-239: Noise, White Noise), nodes_voronoi (240-269) and nodes_patterns
+(270-299: Checker, Gradient, Wave, Magic, Brick, Gabor).
+
+What a hit gives a program (its HitContext): the point (rebased world), the geometric and shading normals on
+the side the ray came from, the direction towards where the ray came from (Blender's Incoming), the
+triangle and its barycentrics, whether the ray met the front, and the kind of ray (RAY_*). The object's
+own data (its matrices, texture space, Object Info) come from the material table's object rows, by the
+triangle's object (scene.objects).
+"""
+
+import math
+
+import numpy as np
+
+from ..kernels.jit import compiled
+from ..scene.objects import (ATTRIBUTE_CORNERS, OBJECT_ALPHA, OBJECT_COLOR, OBJECT_INDEX, OBJECT_LOCATION,
+                             OBJECT_MATERIAL_INDEX, OBJECT_NORMAL, OBJECT_RANDOM, OBJECT_TEXSPACE, OBJECT_TO_LOCAL,
+                             SCENE_CAMERA, SCENE_ORIGIN, SCENE_ROW)
+from . import nodes_color, nodes_math, nodes_noise, nodes_patterns, nodes_voronoi
+from .texels import sample
+
+HEADER = 4
+REGISTERS = 512
+
+# What kind of ray met the surface (Light Path): a camera ray, a shadow ray, a ray after a diffuse, glossy
+# or transmission bounce; photons are followed as the light's own rays after a bounce of that kind.
+RAY_CAMERA, RAY_SHADOW, RAY_DIFFUSE, RAY_GLOSSY, RAY_TRANSMISSION = range(5)
+
+# --- the hit's inputs (opcodes 1-99) ----------------------------------------------------------------------
+# operands: [kind, out] (three registers from out); kinds as below
+OP_COORDINATES = 1      # Texture Coordinate: GENERATED, NORMAL, UV, OBJECT, CAMERA, WINDOW, REFLECTION
+COORD_GENERATED, COORD_NORMAL, COORD_UV, COORD_OBJECT, COORD_CAMERA, COORD_WINDOW, COORD_REFLECTION = range(7)
+OP_GEOMETRY = 2         # Geometry: POSITION, NORMAL, TANGENT, TRUE_NORMAL, INCOMING, PARAMETRIC (vectors),
+GEOMETRY_POSITION, GEOMETRY_NORMAL, GEOMETRY_TANGENT, GEOMETRY_TRUE_NORMAL, GEOMETRY_INCOMING, \
+    GEOMETRY_PARAMETRIC, GEOMETRY_BACKFACING, GEOMETRY_POINTINESS, GEOMETRY_RANDOM_PER_ISLAND = range(9)
+OP_OBJECT_INFO = 3      # Object Info: [kind, out]: LOCATION, COLOR (3), ALPHA, OBJECT_INDEX, MATERIAL_INDEX, RANDOM
+INFO_LOCATION, INFO_COLOR, INFO_ALPHA, INFO_OBJECT_INDEX, INFO_MATERIAL_INDEX, INFO_RANDOM = range(6)
+OP_ATTRIBUTE = 4        # [attribute index (-1: none), out]: colour (3) at out, alpha at out + 3
+OP_IMAGE = 5            # [image, vector, out]: colour (3) at out, alpha at out + 3 (1: no alpha channel)
+OP_FRESNEL = 6          # [ior, normal, out]
+OP_LAYER_WEIGHT = 7     # [blend, normal, out]: Fresnel at out, Facing at out + 1
+OP_LIGHT_PATH = 8       # [kind, out]: the output LIGHT_* below
+LIGHT_CAMERA, LIGHT_SHADOW, LIGHT_DIFFUSE, LIGHT_GLOSSY, LIGHT_SINGULAR, LIGHT_REFLECTION, LIGHT_TRANSMISSION, \
+    LIGHT_RAY_LENGTH, LIGHT_RAY_DEPTH, LIGHT_DIFFUSE_DEPTH, LIGHT_GLOSSY_DEPTH, LIGHT_TRANSPARENT_DEPTH, \
+    LIGHT_TRANSMISSION_DEPTH = range(13)
+OP_CAMERA_DATA = 9      # [out]: View Vector (3) at out, View Z Depth at out + 3, View Distance at out + 4
+OP_COPY = 10            # [count, from, to]
+OP_NORMAL_FROM_HEIGHT = 11  # reserved for Bump's own evaluation
+
+
+def _stack_factory():
+    """An intrinsic that gives a function REGISTERS float64 on its own stack, as a 1-D array: the machine's
+    registers, with neither an allocation nor numba's runtime (the kernels run without it)."""
+    from numba import types
+    from numba.core import cgutils
+    from numba.extending import intrinsic
+    from numba.np.arrayobj import make_array, populate_array
+    array = types.Array(types.float64, 1, "C")
+
+    @intrinsic
+    def registers(typingctx):
+        def codegen(context, builder, signature, args):
+            count = context.get_constant(types.intp, REGISTERS)
+            data = cgutils.alloca_once(builder, context.get_value_type(types.float64), size=count)
+            item = context.get_constant(types.intp, 8)
+            view = make_array(array)(context, builder)
+            populate_array(view, data=data, shape=cgutils.pack_array(builder, [count]),
+                           strides=cgutils.pack_array(builder, [item]), itemsize=item, meminfo=None)
+            return view._getvalue()
+        return array(), codegen
+    return registers
+
+
+_registers = _stack_factory()
+
+
+@compiled(inline="always")
+def _put3(regs, at, x, y, z):
+    regs[at] = x
+    regs[at + 1] = y
+    regs[at + 2] = z
+
+
+@compiled(inline="always")
+def _unit3(x, y, z):
+    length = math.sqrt(x * x + y * y + z * z)
+    if length > 0.0:
+        return x / length, y / length, z / length
+    return 0.0, 0.0, 0.0
+
+
+@compiled(inline="always")
+def _local_point(objects, row, px, py, pz):
+    """The rebased world point in the object's own space."""
+    m = objects[row]
+    k = OBJECT_TO_LOCAL
+    return (m[k] * px + m[k + 1] * py + m[k + 2] * pz + m[k + 3],
+            m[k + 4] * px + m[k + 5] * py + m[k + 6] * pz + m[k + 7],
+            m[k + 8] * px + m[k + 9] * py + m[k + 10] * pz + m[k + 11])
+
+
+@compiled(inline="always")
+def _local_normal(objects, row, nx, ny, nz):
+    m = objects[row]
+    k = OBJECT_NORMAL
+    return _unit3(m[k] * nx + m[k + 1] * ny + m[k + 2] * nz, m[k + 3] * nx + m[k + 4] * ny + m[k + 5] * nz,
+                  m[k + 6] * nx + m[k + 7] * ny + m[k + 8] * nz)
+
+
+@compiled(inline="always")
+def _uv(mt, prim, u, v):
+    if prim < 0 or prim >= mt.uv.shape[0]:
+        return 0.0, 0.0
+    w = 1.0 - u - v
+    uv = mt.uv
+    return (w * uv[prim, 0, 0] + u * uv[prim, 1, 0] + v * uv[prim, 2, 0],
+            w * uv[prim, 0, 1] + u * uv[prim, 1, 1] + v * uv[prim, 2, 1])
+
+
+@compiled()
+def _coordinates(mt, kind, regs, out, hit):
+    prim, u, v, p, ng, ns, wo, front, ray = hit
+    objects = mt.objects
+    row = mt.prim_object[prim] if 0 <= prim < mt.prim_object.shape[0] else SCENE_ROW
+    if kind == COORD_GENERATED or kind == COORD_OBJECT:
+        x, y, z = p[0], p[1], p[2]              # no object (the machine alone): its space is the world's
+        if row != SCENE_ROW:
+            x, y, z = _local_point(objects, row, x, y, z)
+        if kind == COORD_GENERATED and row != SCENE_ROW:
+            t = OBJECT_TEXSPACE
+            sx, sy, sz = objects[row, t + 3], objects[row, t + 4], objects[row, t + 5]
+            x = (x - (objects[row, t] - sx)) / (2.0 * sx) if sx != 0.0 else 0.0
+            y = (y - (objects[row, t + 1] - sy)) / (2.0 * sy) if sy != 0.0 else 0.0
+            z = (z - (objects[row, t + 2] - sz)) / (2.0 * sz) if sz != 0.0 else 0.0
+        _put3(regs, out, x, y, z)
+    elif kind == COORD_NORMAL:
+        x, y, z = ns[0], ns[1], ns[2]
+        if row != SCENE_ROW:
+            x, y, z = _local_normal(objects, row, x, y, z)
+        _put3(regs, out, x, y, z)
+    elif kind == COORD_UV:
+        a, b = _uv(mt, prim, u, v)
+        _put3(regs, out, a, b, 0.0)
+    elif kind == COORD_REFLECTION:
+        c = 2.0 * (wo[0] * ns[0] + wo[1] * ns[1] + wo[2] * ns[2])
+        _put3(regs, out, c * ns[0] - wo[0], c * ns[1] - wo[1], c * ns[2] - wo[2])
+    else:                                   # camera space (and Window, read as it until the camera's film is here)
+        m = objects[SCENE_ROW]
+        k = SCENE_CAMERA
+        px, py, pz = p[0], p[1], p[2]
+        _put3(regs, out, m[k] * px + m[k + 1] * py + m[k + 2] * pz + m[k + 3],
+              m[k + 4] * px + m[k + 5] * py + m[k + 6] * pz + m[k + 7],
+              m[k + 8] * px + m[k + 9] * py + m[k + 10] * pz + m[k + 11])
+
+
+@compiled()
+def _geometry(mt, kind, regs, out, hit):
+    prim, u, v, p, ng, ns, wo, front, ray = hit
+    if kind == GEOMETRY_POSITION:
+        o = mt.objects[SCENE_ROW]
+        _put3(regs, out, p[0] + o[SCENE_ORIGIN], p[1] + o[SCENE_ORIGIN + 1], p[2] + o[SCENE_ORIGIN + 2])
+    elif kind == GEOMETRY_NORMAL:
+        _put3(regs, out, ns[0], ns[1], ns[2])
+    elif kind == GEOMETRY_TRUE_NORMAL:
+        _put3(regs, out, ng[0], ng[1], ng[2])
+    elif kind == GEOMETRY_INCOMING:
+        _put3(regs, out, wo[0], wo[1], wo[2])
+    elif kind == GEOMETRY_PARAMETRIC:
+        _put3(regs, out, 1.0 - u - v, u, 0.0)
+    elif kind == GEOMETRY_BACKFACING:
+        regs[out] = 0.0 if front else 1.0
+    elif kind == GEOMETRY_POINTINESS:
+        regs[out] = 0.5
+    elif kind == GEOMETRY_TANGENT:
+        # Blender's default tangent: around the object's Z axis, made perpendicular to the normal
+        x, y, z = -ns[1], ns[0], 0.0
+        x, y, z = _unit3(x, y, z)
+        if x == 0.0 and y == 0.0:
+            x = 1.0
+        _put3(regs, out, x, y, z)
+    else:
+        regs[out] = 0.0
+
+
+@compiled()
+def _object_info(mt, kind, regs, out, hit):
+    prim = hit[0]
+    objects = mt.objects
+    row = mt.prim_object[prim] if 0 <= prim < mt.prim_object.shape[0] else SCENE_ROW
+    if kind == INFO_LOCATION:
+        _put3(regs, out, objects[row, OBJECT_LOCATION], objects[row, OBJECT_LOCATION + 1],
+              objects[row, OBJECT_LOCATION + 2])
+    elif kind == INFO_COLOR:
+        _put3(regs, out, objects[row, OBJECT_COLOR], objects[row, OBJECT_COLOR + 1], objects[row, OBJECT_COLOR + 2])
+    elif kind == INFO_ALPHA:
+        regs[out] = objects[row, OBJECT_ALPHA]
+    elif kind == INFO_OBJECT_INDEX:
+        regs[out] = objects[row, OBJECT_INDEX]
+    elif kind == INFO_MATERIAL_INDEX:
+        regs[out] = objects[row, OBJECT_MATERIAL_INDEX]
+    else:
+        regs[out] = objects[row, OBJECT_RANDOM]
+
+
+@compiled()
+def _attribute(mt, index, regs, out, hit):
+    """A corner attribute interpolated at the hit (0 where no mesh has it, as Cycles gives)."""
+    prim, u, v = hit[0], hit[1], hit[2]
+    table = mt.attributes
+    if index < 0 or index >= table.shape[0] or prim < 0 or prim >= table.shape[1]:
+        _put3(regs, out, 0.0, 0.0, 0.0)
+        regs[out + 3] = 0.0
+        return
+    w = 1.0 - u - v
+    for c in range(ATTRIBUTE_CORNERS):
+        regs[out + c] = w * table[index, prim, 0, c] + u * table[index, prim, 1, c] + v * table[index, prim, 2, c]
+
+
+@compiled(inline="always")
+def _fresnel_dielectric(cos_i, eta):
+    """Blender's Fresnel node: the dielectric reflectance for cos_i from the side with relative index eta
+    (the node's own formula, which holds cos_i of either sign)."""
+    c = abs(cos_i)
+    g = eta * eta - 1.0 + c * c
+    if g > 0.0:
+        g = math.sqrt(g)
+        a = (g - c) / (g + c)
+        b = (c * (g + c) - 1.0) / (c * (g - c) + 1.0)
+        return 0.5 * a * a * (1.0 + b * b)
+    return 1.0
+
+
+@compiled()
+def _view_dependent(op, code, a, regs, hit):
+    """Fresnel and Layer Weight: the shading normal they are given (or the hit's) against the Incoming."""
+    wo, front = hit[6], hit[7]
+    n = code[a + 1]
+    nx, ny, nz = _unit3(regs[n], regs[n + 1], regs[n + 2])
+    cos_i = wo[0] * nx + wo[1] * ny + wo[2] * nz
+    out = code[a + 2]
+    value = regs[code[a]]
+    if op == OP_FRESNEL:
+        eta = max(value, 1e-5)
+        regs[out] = _fresnel_dielectric(cos_i, eta if front else 1.0 / eta)
+        return
+    blend = min(max(value, 0.0), 1.0 - 1e-5)
+    eta = 1.0 / (1.0 - blend)
+    regs[out] = _fresnel_dielectric(cos_i, eta if front else 1.0 / eta)
+    facing = abs(cos_i)
+    if blend != 0.5:
+        b = min(max(blend, 0.0), 1.0 - 1e-5)
+        b = 2.0 * b if b < 0.5 else 0.5 / (1.0 - b)
+        facing = facing ** b
+    regs[out + 1] = 1.0 - facing
+
+
+@compiled()
+def _light_path(kind, regs, out, hit):
+    ray = hit[8]
+    kind_of_ray = ray % 8
+    depth = ray // 8
+    value = 0.0
+    if kind == LIGHT_CAMERA:
+        value = 1.0 if kind_of_ray == RAY_CAMERA else 0.0
+    elif kind == LIGHT_SHADOW:
+        value = 1.0 if kind_of_ray == RAY_SHADOW else 0.0
+    elif kind == LIGHT_DIFFUSE:
+        value = 1.0 if kind_of_ray == RAY_DIFFUSE else 0.0
+    elif kind == LIGHT_GLOSSY or kind == LIGHT_REFLECTION:
+        value = 1.0 if kind_of_ray == RAY_GLOSSY else 0.0
+    elif kind == LIGHT_TRANSMISSION:
+        value = 1.0 if kind_of_ray == RAY_TRANSMISSION else 0.0
+    elif kind == LIGHT_RAY_DEPTH:
+        value = float(depth)
+    elif kind == LIGHT_RAY_LENGTH:
+        value = 0.0
+    regs[out] = value
+
+
+@compiled()
+def _image(mt, code, a, regs):
+    image = code[a]
+    at = code[a + 1]
+    out = code[a + 2]
+    r, g, b = sample(mt.info, mt.texels, mt.bytes, image, regs[at], regs[at + 1])
+    _put3(regs, out, r, g, b)
+    regs[out + 3] = 1.0
+
+
+@compiled()
+def _input(mt, op, code, a, regs, hit):
+    """The instructions that read the hit (opcodes below 100)."""
+    if op == OP_COORDINATES:
+        _coordinates(mt, code[a], regs, code[a + 1], hit)
+    elif op == OP_GEOMETRY:
+        _geometry(mt, code[a], regs, code[a + 1], hit)
+    elif op == OP_OBJECT_INFO:
+        _object_info(mt, code[a], regs, code[a + 1], hit)
+    elif op == OP_ATTRIBUTE:
+        _attribute(mt, code[a], regs, code[a + 1], hit)
+    elif op == OP_IMAGE:
+        _image(mt, code, a, regs)
+    elif op == OP_FRESNEL or op == OP_LAYER_WEIGHT:
+        _view_dependent(op, code, a, regs, hit)
+    elif op == OP_LIGHT_PATH:
+        _light_path(code[a], regs, code[a + 1], hit)
+    elif op == OP_COPY:
+        for i in range(code[a]):
+            regs[code[a + 2] + i] = regs[code[a + 1] + i]
+
+
+@compiled(inline="always")
+def hit_context(prim, u, v, p, ng, ns, wo, front, ray):
+    """A program's HitContext, in the one set of types the machine is compiled for (every caller's numbers
+    cast alike: one compiled machine, not one per caller)."""
+    return (np.int64(prim), np.float64(u), np.float64(v),
+            (np.float64(p[0]), np.float64(p[1]), np.float64(p[2])),
+            (np.float64(ng[0]), np.float64(ng[1]), np.float64(ng[2])),
+            (np.float64(ns[0]), np.float64(ns[1]), np.float64(ns[2])),
+            (np.float64(wo[0]), np.float64(wo[1]), np.float64(wo[2])), bool(front), np.int64(ray))
+
+
+@compiled()
+def run(mt, start, hit):
+    """The colour (r, g, b) the program at word `start` of the material table's code gives at `hit`
+    (prim, u, v, p, ng, ns, wo, front, ray); a value that is not a finite number gives 0, as Blender's
+    nodes give where they cannot compute one."""
+    code, data = mt.code, mt.data
+    regs = _registers()
+    end = start + code[start]
+    constants, at, output = code[start + 1], code[start + 2], code[start + 3]
+    for i in range(constants):
+        regs[i] = data[at + i]
+    pc = start + HEADER
+    while pc < end:
+        op = code[pc]
+        a = pc + 2
+        if op < 100:
+            _input(mt, op, code, a, regs, hit)
+        elif op < 150:
+            nodes_math.run(op, code, a, regs)
+        elif op < 200:
+            nodes_color.run(op, code, a, regs)
+        elif op < 240:
+            nodes_noise.run(op, code, a, regs)
+        elif op < 270:
+            nodes_voronoi.run(op, code, a, regs)
+        else:
+            nodes_patterns.run(op, code, a, regs)
+        pc = a + code[pc + 1]
+    r, g, b = regs[output], regs[output + 1], regs[output + 2]
+    return (r if math.isfinite(r) else 0.0), (g if math.isfinite(g) else 0.0), (b if math.isfinite(b) else 0.0)
+
+
+def constant_program(r, g, b):
+    """(words, constants) of a program that gives the colour (r, g, b) everywhere."""
+    return np.array([HEADER, 3, 0, 0], np.int32), np.array([r, g, b], np.float32)
+
+
+def _points_examples():
+    from ..scene.records import Materials, MaterialRow
+    from ..scene.textures import Textures
+    from .tables import material_table
+    table = material_table(Materials.build([MaterialRow()]),
+                           Textures.build([("grey", constant_program(0.5, 0.5, 0.5), "LINEAR", "REPEAT", "PROGRAM")]))
+    points = np.zeros((3, 1))
+    return [(table, 0, points, points, points, np.zeros((3, 1)))]
+
+
+@compiled(examples=_points_examples)
+def run_at_points(mt, start, points, normals, incoming, out):
+    """out (3, n) = the program at `start` at points (3, n) (rebased world) with shading and true normal
+    `normals` and Incoming `incoming`, seen by a camera ray from the front, on no triangle (the scene's own
+    row: object space is world space): the machine alone, for the tests."""
+    for i in range(points.shape[1]):
+        p = (points[0, i], points[1, i], points[2, i])
+        n = (normals[0, i], normals[1, i], normals[2, i])
+        w = (incoming[0, i], incoming[1, i], incoming[2, i])
+        r, g, b = run(mt, start, hit_context(-1, 0.0, 0.0, p, n, n, w, True, RAY_CAMERA))
+        out[0, i], out[1, i], out[2, i] = r, g, b
