@@ -1,10 +1,326 @@
 """The noise textures of shader programs (programs.py): Noise (every dimension and fractal type) and White
 Noise, with the hashes and gradients Cycles defines them by (hashes.py), so that a texture gives Cycles'
-own values. Opcodes 200-239."""
+own values. Opcodes 200-239.
+
+Cycles computes these in float32. The values that decide which lattice cell a point falls in and where in
+it (the scaled coordinate, each octave's coordinate, the distortion's offsets) are rounded to float32 here
+as Cycles rounds them: far from the origin a float64 coordinate would fall elsewhere in its cell. The
+gradients, fade curves and sums that follow are bounded and computed in float64 (a few float32 steps
+apart from Cycles').
+
+Perlin noise of D dimensions at p (Cycles' "signed noise"): each coordinate wrapped into (-100000, 100000)
+(fmod; one of 10^6 or more in size also moved by half a cell, Cycles' guard against float32 steps of a
+whole cell), the lattice cell's corners hashed (lookup3 of the integer corner), a gradient chosen by the
+hash's low bits (1D: 1..8 with a sign; 2D: one axis and twice the other; 3D: two of the three axes, 12
+edges with 4 repeated; 4D: three of the four, 32 edges), dotted with the offset from the corner, blended
+by the quintic fade 6t^5 - 15t^4 + 10t^3 and scaled by 0.25, 0.6616, 0.9820, 0.8344 for 1D to 4D.
+"""
+
+import math
+
+import numpy as np
 
 from ..kernels.jit import compiled
+from .hashes import (hash_float2_to_float, hash_float3_to_float, hash_float4_to_float, hash_float_to_float,
+                     hash_uint, hash_uint2, hash_uint3, hash_uint4)
+
+# --- instructions ---------------------------------------------------------------------------------------
+# [dimensions, type, normalize, vector, w, scale, detail, roughness, lacunarity, offset, gain, distortion,
+#  fac out, colour out (-1: not needed)]
+OP_NOISE = 200
+# [dimensions, vector, w, value out (-1: not needed), colour out (-1: not needed)]
+OP_WHITE_NOISE = 201
+
+# The Noise texture's types (Blender's noise_type)
+NOISE_FBM, NOISE_MULTIFRACTAL, NOISE_HYBRID_MULTIFRACTAL, NOISE_RIDGED_MULTIFRACTAL, NOISE_HETERO_TERRAIN = range(5)
+
+# Perlin noise's scale per dimension (1D..4D), float32 as Cycles multiplies by them
+_SCALE1, _SCALE2, _SCALE3, _SCALE4 = (float(np.float32(s)) for s in (0.25, 0.6616, 0.9820, 0.8344))
+
+
+@compiled(inline="always")
+def _f32(x):
+    return np.float64(np.float32(x))
+
+
+@compiled(inline="always")
+def _fade(t):
+    return t * t * t * (t * (t * 6.0 - 15.0) + 10.0)
+
+
+@compiled(inline="always")
+def _signed(value, bit):
+    return -value if bit != 0 else value
+
+
+@compiled(inline="always")
+def _gradient(dims, h, x, y, z, w):
+    """The gradient the hash h picks, dotted with the offset (x, y, z, w) from its corner."""
+    if dims == 1:
+        h &= 15
+        return _signed(1.0 + (h & 7), h & 8) * x
+    if dims == 2:
+        h &= 7
+        u = x if h < 4 else y
+        v = 2.0 * (y if h < 4 else x)
+        return _signed(u, h & 1) + _signed(v, h & 2)
+    if dims == 3:
+        h &= 15
+        u = x if h < 8 else y
+        v = y if h < 4 else (x if h == 12 or h == 14 else z)
+        return _signed(u, h & 1) + _signed(v, h & 2)
+    h &= 31
+    u = x if h < 24 else y
+    v = y if h < 16 else z
+    s = z if h < 8 else w
+    return _signed(u, h & 1) + _signed(v, h & 2) + _signed(s, h & 4)
+
+
+@compiled(inline="always")
+def _corner_hash(dims, X, Y, Z, W):
+    if dims == 1:
+        return hash_uint(X)
+    if dims == 2:
+        return hash_uint2(X, Y)
+    if dims == 3:
+        return hash_uint3(X, Y, Z)
+    return hash_uint4(X, Y, Z, W)
+
+
+@compiled(inline="always")
+def _wrap(c):
+    """A coordinate as Cycles wraps it before the lattice (float32 in, float32 out)."""
+    shift = 0.5 if abs(c) >= 1000000.0 else 0.0
+    return _f32(np.fmod(c, 100000.0) + shift)
+
+
+@compiled(inline="always")
+def _perlin(dims, x, y, z, w):
+    """Unscaled gradient noise of the first `dims` coordinates (the rest ignored)."""
+    fx, fy, fz, fw = math.floor(x), math.floor(y), math.floor(z), math.floor(w)
+    X, Y, Z, W = int(fx), int(fy), int(fz), int(fw)
+    fx, fy, fz, fw = x - fx, y - fy, z - fz, w - fw
+    u, v, t, s = _fade(fx), _fade(fy), _fade(fz), _fade(fw)
+    total = 0.0
+    for corner in range(1 << dims):
+        i, j, k, m = corner & 1, (corner >> 1) & 1, (corner >> 2) & 1, (corner >> 3) & 1
+        g = _gradient(dims, _corner_hash(dims, X + i, Y + j, Z + k, W + m), fx - i, fy - j, fz - k, fw - m)
+        weight = u if i else 1.0 - u
+        if dims > 1:
+            weight *= v if j else 1.0 - v
+        if dims > 2:
+            weight *= t if k else 1.0 - t
+        if dims > 3:
+            weight *= s if m else 1.0 - s
+        total += weight * g
+    return total
+
+
+@compiled()
+def snoise(dims, x, y, z, w):
+    """Cycles' signed Perlin noise (about -1..1) of the first `dims` of (x, y, z, w), each first rounded to
+    float32 as Cycles holds it."""
+    x, y, z, w = _wrap(_f32(x)), _wrap(_f32(y)), _wrap(_f32(z)), _wrap(_f32(w))
+    value = _perlin(dims, x, y, z, w)
+    if dims == 1:
+        return _SCALE1 * value
+    if dims == 2:
+        return _SCALE2 * value
+    if dims == 3:
+        return _SCALE3 * value
+    return _SCALE4 * value
+
+
+@compiled()
+def noise_fbm(dims, x, y, z, w, detail, roughness, lacunarity, normalize):
+    """Cycles' fractal Brownian motion of Perlin noise at the first `dims` of (x, y, z, w): octaves 0 to
+    int(detail), each at lacunarity times the last one's frequency and roughness times its amplitude, the
+    fraction of detail blending in one more; normalize: the sum over the amplitudes' sum, mapped from -1..1
+    to 0..1 (what the Noise texture's Fac and the Wave texture's distortion read), else the raw sum.
+    No clamping here: the caller clamps detail and roughness as its node does (the Noise texture: detail
+    to 0..15, roughness to 0 or more); detail sets the loop's length."""
+    x, y, z, w = _f32(x), _f32(y), _f32(z), _f32(w)
+    fscale, amp, maxamp, total = 1.0, 1.0, 0.0, 0.0
+    for _ in range(int(detail) + 1):
+        t = snoise(dims, _f32(fscale * x), _f32(fscale * y), _f32(fscale * z), _f32(fscale * w))
+        total += t * amp
+        maxamp += amp
+        amp *= roughness
+        fscale = _f32(fscale * lacunarity)
+    rmd = detail - math.floor(detail)
+    if rmd != 0.0:
+        t = snoise(dims, _f32(fscale * x), _f32(fscale * y), _f32(fscale * z), _f32(fscale * w))
+        total2 = total + t * amp
+        if normalize:
+            a = 0.5 * total / maxamp + 0.5
+            return a + rmd * ((0.5 * total2 / (maxamp + amp) + 0.5) - a)
+        return total + rmd * (total2 - total)
+    if normalize:
+        return 0.5 * total / maxamp + 0.5
+    return total
+
+
+@compiled()
+def _multifractal(dims, x, y, z, w, detail, roughness, lacunarity):
+    value, pwr = 1.0, 1.0
+    for _ in range(int(detail) + 1):
+        value *= pwr * snoise(dims, x, y, z, w) + 1.0
+        pwr *= roughness
+        x, y, z, w = _f32(x * lacunarity), _f32(y * lacunarity), _f32(z * lacunarity), _f32(w * lacunarity)
+    rmd = detail - math.floor(detail)
+    if rmd != 0.0:
+        value *= rmd * pwr * snoise(dims, x, y, z, w) + 1.0
+    return value
+
+
+@compiled()
+def _hetero_terrain(dims, x, y, z, w, detail, roughness, lacunarity, offset):
+    pwr = roughness
+    value = offset + snoise(dims, x, y, z, w)
+    x, y, z, w = _f32(x * lacunarity), _f32(y * lacunarity), _f32(z * lacunarity), _f32(w * lacunarity)
+    for _ in range(1, int(detail) + 1):
+        value += (snoise(dims, x, y, z, w) + offset) * pwr * value
+        pwr *= roughness
+        x, y, z, w = _f32(x * lacunarity), _f32(y * lacunarity), _f32(z * lacunarity), _f32(w * lacunarity)
+    rmd = detail - math.floor(detail)
+    if rmd != 0.0:
+        value += rmd * ((snoise(dims, x, y, z, w) + offset) * pwr * value)
+    return value
+
+
+@compiled()
+def _hybrid_multifractal(dims, x, y, z, w, detail, roughness, lacunarity, offset, gain):
+    pwr, value, weight = 1.0, 0.0, 1.0
+    octaves = int(detail)
+    i = 0
+    while weight > 0.001 and i <= octaves:
+        weight = min(weight, 1.0)
+        signal = (snoise(dims, x, y, z, w) + offset) * pwr
+        pwr *= roughness
+        value += weight * signal
+        weight *= gain * signal
+        x, y, z, w = _f32(x * lacunarity), _f32(y * lacunarity), _f32(z * lacunarity), _f32(w * lacunarity)
+        i += 1
+    rmd = detail - math.floor(detail)
+    if rmd != 0.0 and weight > 0.001:
+        weight = min(weight, 1.0)
+        value += rmd * weight * ((snoise(dims, x, y, z, w) + offset) * pwr)
+    return value
+
+
+@compiled()
+def _ridged_multifractal(dims, x, y, z, w, detail, roughness, lacunarity, offset, gain):
+    pwr = roughness
+    signal = offset - abs(snoise(dims, x, y, z, w))
+    signal *= signal
+    value = signal
+    for _ in range(1, int(detail) + 1):
+        x, y, z, w = _f32(x * lacunarity), _f32(y * lacunarity), _f32(z * lacunarity), _f32(w * lacunarity)
+        weight = min(max(signal * gain, 0.0), 1.0)
+        signal = offset - abs(snoise(dims, x, y, z, w))
+        signal *= signal * weight
+        value += signal * pwr
+        pwr *= roughness
+    return value
+
+
+@compiled()
+def _fractal(kind, dims, x, y, z, w, detail, roughness, lacunarity, offset, gain, normalize):
+    """The Noise texture's value of type `kind` (NOISE_*) at a float32 point."""
+    if kind == NOISE_FBM:
+        return noise_fbm(dims, x, y, z, w, detail, roughness, lacunarity, normalize)
+    if kind == NOISE_MULTIFRACTAL:
+        return _multifractal(dims, x, y, z, w, detail, roughness, lacunarity)
+    if kind == NOISE_HYBRID_MULTIFRACTAL:
+        return _hybrid_multifractal(dims, x, y, z, w, detail, roughness, lacunarity, offset, gain)
+    if kind == NOISE_RIDGED_MULTIFRACTAL:
+        return _ridged_multifractal(dims, x, y, z, w, detail, roughness, lacunarity, offset, gain)
+    return _hetero_terrain(dims, x, y, z, w, detail, roughness, lacunarity, offset)
+
+
+@compiled()
+def _seed_offset(dims, seed, k):
+    """Component k of Cycles' random offset number `seed` for a texture of `dims` dimensions (100..200)."""
+    h = hash_float_to_float(seed) if dims == 1 else hash_float2_to_float(seed, float(k))
+    return _f32(100.0 + _f32(h * 100.0))
+
+
+@compiled(inline="always")
+def _shifted(dims, seed, x, y, z, w):
+    """The point moved by random offset `seed` (float32 sums, as Cycles adds them)."""
+    return (_f32(x + _seed_offset(dims, seed, 0)), _f32(y + _seed_offset(dims, seed, 1)),
+            _f32(z + _seed_offset(dims, seed, 2)), _f32(w + _seed_offset(dims, seed, 3)))
+
+
+@compiled(inline="always")
+def _distortion(dims, axis, x, y, z, w, distortion):
+    a, b, c, e = _shifted(dims, float(axis), x, y, z, w)
+    return _f32(snoise(dims, a, b, c, e) * distortion)
+
+
+@compiled()
+def noise_texture(dims, kind, normalize, x, y, z, w, scale, detail, roughness, lacunarity, offset, gain,
+                  distortion, color):
+    """The Noise texture node: (Fac, r, g, b) at vector (x, y, z) and W (1D reads W alone; 2D x, y; 3D
+    x, y, z; 4D all four), as Cycles' node computes them; the colour only when `color` (else zeros)."""
+    detail = min(max(detail, 0.0), 15.0)
+    roughness = max(roughness, 0.0)
+    scale = _f32(scale)
+    if dims == 1:
+        x, y, z, w = w, 0.0, 0.0, 0.0
+    x, y, z, w = _f32(_f32(x) * scale), _f32(_f32(y) * scale), _f32(_f32(z) * scale), _f32(_f32(w) * scale)
+    distortion = _f32(distortion)
+    if distortion != 0.0:       # every axis moved by noise of the undistorted point
+        dx = _distortion(dims, 0, x, y, z, w, distortion)
+        dy = _distortion(dims, 1, x, y, z, w, distortion) if dims > 1 else 0.0
+        dz = _distortion(dims, 2, x, y, z, w, distortion) if dims > 2 else 0.0
+        dw = _distortion(dims, 3, x, y, z, w, distortion) if dims > 3 else 0.0
+        x, y, z, w = _f32(x + dx), _f32(y + dy), _f32(z + dz), _f32(w + dw)
+    fac = _fractal(kind, dims, x, y, z, w, detail, roughness, lacunarity, offset, gain, normalize)
+    if not color:
+        return fac, 0.0, 0.0, 0.0
+    a, b, c, e = _shifted(dims, float(dims), x, y, z, w)
+    g = _fractal(kind, dims, a, b, c, e, detail, roughness, lacunarity, offset, gain, normalize)
+    a, b, c, e = _shifted(dims, float(dims + 1), x, y, z, w)
+    bl = _fractal(kind, dims, a, b, c, e, detail, roughness, lacunarity, offset, gain, normalize)
+    return fac, fac, g, bl
+
+
+@compiled()
+def white_noise(dims, x, y, z, w):
+    """The White Noise texture node: (Value, r, g, b) of vector (x, y, z) and W (1D: W; 2D: x, y; 3D:
+    x, y, z; 4D: all four), hashes of their float32 bits as Cycles takes them."""
+    if dims == 1:
+        return (hash_float_to_float(w), hash_float_to_float(w), hash_float2_to_float(w, 1.0),
+                hash_float2_to_float(w, 2.0))
+    if dims == 2:
+        value = hash_float2_to_float(x, y)
+        return value, value, hash_float3_to_float(x, y, 1.0), hash_float3_to_float(x, y, 2.0)
+    if dims == 3:
+        value = hash_float3_to_float(x, y, z)
+        return value, value, hash_float4_to_float(x, y, z, 1.0), hash_float4_to_float(x, y, z, 2.0)
+    value = hash_float4_to_float(x, y, z, w)
+    return value, value, hash_float4_to_float(z, x, w, y), hash_float4_to_float(w, z, y, x)
 
 
 @compiled()
 def run(op, code, a, regs):
-    pass
+    if op == OP_NOISE:
+        v = code[a + 3]
+        fac, r, g, b = noise_texture(code[a], code[a + 1], code[a + 2] != 0, regs[v], regs[v + 1], regs[v + 2],
+                                     regs[code[a + 4]], regs[code[a + 5]], regs[code[a + 6]], regs[code[a + 7]],
+                                     regs[code[a + 8]], regs[code[a + 9]], regs[code[a + 10]],
+                                     regs[code[a + 11]], code[a + 13] >= 0)
+        if code[a + 12] >= 0:
+            regs[code[a + 12]] = fac
+        if code[a + 13] >= 0:
+            out = code[a + 13]
+            regs[out], regs[out + 1], regs[out + 2] = r, g, b
+    elif op == OP_WHITE_NOISE:
+        v = code[a + 1]
+        value, r, g, b = white_noise(code[a], regs[v], regs[v + 1], regs[v + 2], regs[code[a + 2]])
+        if code[a + 3] >= 0:
+            regs[code[a + 3]] = value
+        if code[a + 4] >= 0:
+            out = code[a + 4]
+            regs[out], regs[out + 1], regs[out + 2] = r, g, b
