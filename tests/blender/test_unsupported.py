@@ -176,6 +176,7 @@ def test_displacement_holdouts_ray_visibility_and_light_settings_are_named(bpy):
     material = bpy.data.materials["White"]
     bump = material.node_tree.nodes.new("ShaderNodeDisplacement")
     material.node_tree.links.new(bump.outputs[0], material.node_tree.get_output_node("CYCLES").inputs["Displacement"])
+    material.displacement_method = "DISPLACEMENT"       # (Bump Only, the default, is read as a bump)
     bpy.data.objects["Tall Box"].is_holdout = True
     bpy.data.objects["Short Box"].is_shadow_catcher = True
     bpy.data.objects["Left Wall"].visible_shadow = False

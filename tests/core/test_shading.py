@@ -75,7 +75,7 @@ def test_the_surface_and_the_material_at_hits_are_those_of_the_numpy_rules(hits)
     front, m = np.empty(k, bool), np.empty(k, np.int32)
     rough = np.empty(k, np.float32)
     shading.surfaces(geometry.tables, material_table(table), material_index, h, d, idx,
-                     Surfaces(*out[:3], front, m, *out[3:], rough))
+                     np.zeros(d.shape[1], np.int64), Surfaces(*out[:3], front, m, *out[3:], rough))
     np.testing.assert_array_equal(rough, table.roughness[material_index[h.prim[idx]]])
     surface = geometry.surface(h.prim[idx], h.u[idx], h.v[idx], d[:, idx])
     expected_m = material_index[h.prim[idx]]

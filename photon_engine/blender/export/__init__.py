@@ -73,11 +73,12 @@ def _read_instances(depsgraph, surfaces, unsupported, warnings):
                 # A curve, text, surface or metaball is evaluated into a mesh that the depsgraph gives as an
                 # instance of the object (the one Cycles draws): the object is converted here only when
                 # that mesh does not come.
-                pending[obj.name] = (obj, matrix_of(inst.matrix_world), inst.random_id)
+                pending[obj.name] = (obj, matrix_of(inst.matrix_world), inst.random_id)   # (not an instance)
                 continue
             if inst.is_instance and inst.parent is not None and inst.parent.name == obj.name:
                 meshed.add(obj.name)
-            surfaces.add(obj, matrix_of(inst.matrix_world), instance_name(inst), inst.random_id)
+            surfaces.add(obj, matrix_of(inst.matrix_world), instance_name(inst), inst.random_id,
+                         inst.parent if inst.is_instance else None, inst.is_instance)
     for name, (obj, matrix, random_id) in pending.items():
         if name not in meshed:
             surfaces.add(obj, matrix, name, random_id)

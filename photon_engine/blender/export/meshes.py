@@ -22,9 +22,10 @@ class Surfaces:
         self.meshes = {}
         self.materials = {}     # material key -> (index in the builder, the UV map its texture reads or None)
 
-    def add(self, obj, matrix, name, random_id=0):
+    def add(self, obj, matrix, name, random_id=0, instancer=None, is_instance=False):
         """Add an evaluated surface object at `matrix` (4, 4) under `name` (an instance's random_id gives
-        its Object Info Random), without the faces of its volume-only materials (unsupported.left_out)."""
+        its Object Info Random; instancer the object that instances it, whose properties Instancer
+        attributes read), without the faces of its volume-only materials (unsupported.left_out)."""
         mesh = mesh_arrays(obj, self.meshes, self.warnings)
         if mesh is None:
             return
@@ -51,15 +52,24 @@ class Surfaces:
         wanted = self.builder.attribute_names
         corners = {}
         if wanted:
-            mesh = mesh_arrays(obj, self.meshes, self.warnings, wanted)
+            mesh = mesh_arrays(obj, self.meshes, self.warnings,
+                               [n for n in wanted if n.partition(":")[0] in ("uv", "color", "attr")])
             corners = {self.builder.attribute(n): mesh.attributes[n] for n in wanted if n in mesh.attributes}
+            for n in wanted:
+                kind, _, own = n.partition(":")
+                if kind in ("object", "instancer"):
+                    holders = (instancer, obj) if kind == "instancer" else (obj,)
+                    value = next((v for v in (object_attribute(h, own) for h in holders if h is not None)
+                                  if v is not None), None)
+                    if value is not None:
+                        corners[self.builder.attribute(n)] = np.broadcast_to(value, (len(mesh.triangles), 3, 4))
             if not all(drawn):
                 corners = {k: v[keep] for k, v in corners.items()}
         info = ObjectInfo(matrix=np.asarray(matrix, np.float64), texspace_location=tuple(mesh.texspace_location),
                           texspace_size=tuple(mesh.texspace_size), color=tuple(obj.color),
                           pass_index=int(getattr(obj, "pass_index", 0)),
                           material_index=int(getattr(slots[0], "pass_index", 0)) if slots[0] is not None else 0,
-                          random=object_random(random_id))
+                          random=object_random(random_id, None if is_instance else obj.name))
         self.builder.add_mesh(name, world_pos, triangles, normals, material[local_material], uv=uv, info=info,
                               attributes=corners)
 
@@ -121,10 +131,61 @@ class MeshArrays(NamedTuple):
     attributes: dict = {}          # name (graph.inputs' naming) -> (nt, 3, 4) float32 corner values read
 
 
-def object_random(random_id):
-    """Object Info's Random of an instance's random_id (which Blender gives every instance, and every object
-    from its name), as Cycles scales it into [0, 1]."""
-    return float(int(random_id) & 0xFFFFFFFF) / 4294967295.0
+def object_attribute(obj, name):
+    """(4,) float32 of an Object attribute of `obj` as Cycles looks one up: a property by its path (such as
+    "color" or "location"), else a custom property of the object, else of its data; None when none is
+    there or it is not a number or a short sequence of them (alpha 1 unless given)."""
+    found = None
+    for holder in (obj, getattr(obj, "original", None), getattr(obj, "data", None)):
+        if holder is None:
+            continue
+        try:
+            found = holder.path_resolve(name)
+        except (ValueError, TypeError, AttributeError):
+            try:
+                found = holder.get(name)
+            except (TypeError, AttributeError):
+                found = None
+        if found is not None:
+            break
+    try:
+        values = [float(v) for v in found] if hasattr(found, "__len__") else [float(found)]
+    except (TypeError, ValueError):
+        return None
+    if not 1 <= len(values) <= 4:
+        return None
+    if len(values) == 1:
+        values = values * 3
+    values = (values + [0.0] * (3 - len(values)))[:4]
+    return np.array(values + [1.0] * (4 - len(values)), np.float32)
+
+
+def object_random(random_id, name=None):
+    """Object Info's Random, as Cycles makes it: an instance's random_id (Blender's, for what a particle
+    system or a collection instances), or for an object of its own (name given) the lookup3 hash of the
+    hash of its name, scaled into [0, 1]."""
+    if name is not None:
+        text = 0
+        for byte in name.encode():
+            text = (text * 37 + byte) & 0xFFFFFFFF
+        random_id = hash_uint2(text, 0)
+    return float(np.float32(np.float32(int(random_id) & 0xFFFFFFFF) * np.float32(1.0 / 4294967295.0)))
+
+
+def hash_uint2(kx, ky):
+    """Bob Jenkins' lookup3 of two 32-bit words, in Python integers (core.surfaces.hashes compiles it)."""
+    mask = 0xFFFFFFFF
+
+    def rot(x, k):
+        return ((x << k) | (x >> (32 - k))) & mask
+    a = b = c = (0xDEADBEEF + (2 << 2) + 13) & mask
+    a, b = (a + kx) & mask, (b + ky) & mask
+    for x, y, k in (("c", "b", 14), ("a", "c", 11), ("b", "a", 25), ("c", "b", 16), ("a", "c", 4), ("b", "a", 14),
+                    ("c", "b", 24)):
+        words = {"a": a, "b": b, "c": c}
+        words[x] = ((words[x] ^ words[y]) - rot(words[y], k)) & mask
+        a, b, c = words["a"], words["b"], words["c"]
+    return c
 
 
 def mesh_arrays(obj, cache, warnings, attributes=()):

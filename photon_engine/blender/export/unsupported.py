@@ -31,8 +31,6 @@ MESSAGES = {
     "curves": "Photon Map renders no Curves objects (hair curves); left out: {names}",
     "point_cloud": "Photon Map renders no Point Cloud objects; left out: {names}",
     "hair": "Photon Map renders no particle hair; left out: the hair of {names}",
-    "displacement": "Photon Map does not read a material's Displacement output (neither as bump nor as "
-                    "displacement): {names}",
     "motion_blur": "Motion Blur is on (Render Properties); Photon Map renders every object where it is at the "
                    "frame, without blur",
     "holdout": "Photon Map renders holdout objects as the surfaces they are: {names}",
@@ -121,8 +119,6 @@ class Unsupported:
             links = output_links(material)
             volume, surface = links.get("Volume", False), links.get("Surface", False)
             kind = self._materials[name] = ("volume_only" if not surface else "volume") if volume else None
-            if links.get("Displacement", False):
-                self.note("displacement", name)
         if kind is not None:
             self.note(kind, name, object_name)
         return kind == "volume_only"

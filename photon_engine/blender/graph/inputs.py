@@ -93,9 +93,11 @@ def _attribute_outputs(c, node, name):
 @emitter("ShaderNodeAttribute")
 def attribute(c, node):
     kind = getattr(node, "attribute_type", "GEOMETRY")
+    if kind in ("OBJECT", "INSTANCER"):
+        return _attribute_outputs(c, node, f"{kind.lower()}:{node.attribute_name}")
     if kind != "GEOMETRY":
         c.warn(f"the Attribute node ('{node.name}') reads a {kind.replace('_', ' ').title()} attribute "
-               f"('{node.attribute_name}'), which Photon Map does not read yet; it gives 0")
+               f"('{node.attribute_name}'), which Photon Map does not read; it gives 0")
         return _attribute_outputs(c, node, "none:")
     return _attribute_outputs(c, node, f"attr:{node.attribute_name}")
 

@@ -14,7 +14,7 @@ from typing import Callable, NamedTuple
 
 from ...core.scene import MaterialRow
 from . import bsdfs, mix, principled
-from .inputs import NO_ROW, Context, Inputs
+from .inputs import NO_IMAGE, NO_ROW, Context, Inputs
 from .sockets import linked_node, output_node, rgb
 
 
@@ -67,4 +67,46 @@ def read_material(material, warnings, cache=None):
     if surface is None:
         # No shader nodes: the viewport colour is the best meaning of the material.
         return MaterialRow(name=material.name, diffuse=rgb(material.diffuse_color))
-    return read_shader(surface, Context(material.name, warnings, {} if cache is None else cache, read_shader))
+    context = Context(material.name, warnings, {} if cache is None else cache, read_shader)
+    row = read_shader(surface, context)
+    displacement = output.inputs.get("Displacement")
+    if displacement is not None and linked_node(displacement) is not None:
+        row = _displaced(row, material, linked_node(displacement), context)
+    return row
+
+
+def _displaced(row, material, node, context):
+    """The row with its Displacement output read as a bump (Cycles' default, Bump Only): a Displacement
+    node's Height, less its Midlevel, times its Scale, bends the normal as a Bump node of that distance
+    would; a bump or normal map on the shader itself wins, with a warning."""
+    method = getattr(material, "displacement_method", "BUMP")
+    if node.bl_idname != "ShaderNodeDisplacement":
+        context.warn(f"its Displacement output comes from a {node.bl_label} node ('{node.name}'), which Photon Map "
+                     "does not read; the surface is not displaced")
+        return row
+    if row.normal_texture != NO_IMAGE:
+        context.warn("its Displacement output and a bump or normal map on its shader both bend the normal; Photon "
+                     "Map reads the shader's")
+        return row
+    from .textures import program_of
+    if method != "BUMP":
+        context.warn(f"its Displacement output ({method.title()}) is read as a bump: Photon Map does not move the "
+                     "surface")
+    height = node.inputs.get("Height")
+    texture = program_of(height, context.material, context.warnings, context.cache) if height.is_linked else None
+    if texture is None:
+        if height.is_linked:
+            context.warn(f"its Displacement node's Height ('{node.name}') is driven by nodes Photon Map does not "
+                         "evaluate; the surface is not displaced")
+        return row
+    if node.inputs.get("Normal") is not None and node.inputs["Normal"].is_linked:
+        context.warn(f"the Displacement node's own Normal input ('{node.name}') is not evaluated")
+    if getattr(node, "space", "OBJECT") == "OBJECT":
+        pass    # (object space: the scale is the object's; read for an object of unit scale)
+    scale = float(node.inputs["Scale"].default_value) if not node.inputs["Scale"].is_linked else 1.0
+    if node.inputs["Scale"].is_linked:
+        context.warn(f"the Displacement node's Scale ('{node.name}') is linked; Photon Map reads it as 1")
+    bumped = dict(normal_texture=texture, normal_strength=1.0, bump_distance=scale)
+    if row.mix_with != NO_ROW:
+        row = replace(row, mix_with=replace(row.mix_with, **bumped))
+    return replace(row, **bumped) if scale != 0.0 else row

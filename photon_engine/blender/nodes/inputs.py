@@ -97,8 +97,8 @@ class Inputs:
 
     def normal(self):
         """(TextureRef or NO_IMAGE, strength, bump distance) of what bends the Normal input: a tangent-space
-        Normal Map node with an image (distance 0), or a Bump node whose Height an image gives (the
-        distance negative when inverted); a warning names what else drives it."""
+        Normal Map node with an image (distance 0), or a Bump node whose Height an image or a shader program
+        gives (the distance negative when inverted); a warning names what else drives it."""
         nothing = NO_IMAGE, 1.0, 0.0
         node, _ = source(self.node.inputs.get("Normal"))
         if node is None:
@@ -131,10 +131,10 @@ class Inputs:
         height = bump.inputs.get("Height")
         if height is None or not height.is_linked:
             return nothing                                  # a constant height bends nothing
-        texture = self.texture(height)
+        texture = self.texture(height, programs=True)
         if texture == NO_IMAGE:
             return nothing
-        if texture.coordinates != "UV":
+        if texture.coordinates not in ("UV", "PROGRAM"):
             self.context.warn(f"a bump map at {texture.coordinates.title()} coordinates is not supported (only "
                               "UV maps); using the surface's own normal")
             return nothing

@@ -163,6 +163,7 @@ def program_means(scene, geometry, prims, side=4):
     """(k, 3): the mean of each triangle's emission program over side^2 points spread across it, seen
     from its front (surfaces.shading.emission_factors), never below 0."""
     from ..surfaces import shading
+    from ..surfaces.programs import RAY_DIFFUSE
     from ..surfaces.tables import scene_material_table
     grid = (np.arange(side) + 0.5) / side
     u1, u2 = (a.ravel() for a in np.meshgrid(grid, grid))
@@ -175,5 +176,8 @@ def program_means(scene, geometry, prims, side=4):
                              np.ascontiguousarray(scene.material_index[pick], np.int32),
                              np.ascontiguousarray(pick, np.int32), np.tile(b1, len(prims)).astype(np.float32),
                              np.tile(b2, len(prims)).astype(np.float32),
-                             np.ascontiguousarray(-normals, np.float32), out)
+                             np.ascontiguousarray(-normals, np.float32),
+                             # (the light a surface receives reaches it after a diffuse bounce, as
+                             # Cycles' Light Path sees an emitter a light sample finds)
+                             np.full(len(pick), RAY_DIFFUSE + 8, np.int64), out)
     return np.maximum(out.reshape(3, len(prims), n).mean(axis=2).T, 0.0)     # no light of negative power

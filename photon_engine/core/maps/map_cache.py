@@ -65,7 +65,8 @@ def scene_key(scene):
         if isinstance(value, np.ndarray):
             a = np.ascontiguousarray(value)
             h.update(f"{a.dtype.str}{a.shape}".encode())
-            h.update(memoryview(a).cast("B"))
+            if a.size:
+                h.update(memoryview(a).cast("B"))
         else:
             h.update(repr(value).encode())
         h.update(b"|")

@@ -19,7 +19,7 @@ from ..rays import qmc, sampling
 from ..rays.camera import RayGenerator
 from ..rays.geometry import FAR
 from ..rays.sampling import put_columns, take_columns
-from ..surfaces import materials, shading
+from ..surfaces import materials, programs, shading
 from ..surfaces.tables import SpecularRays, Surfaces
 from . import film
 from .context import Context, add_distinct, at_hits
@@ -130,6 +130,7 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
     o, d, tmax = rays.origins, rays.directions, rays.tmax
     beta = np.ones((3, n), np.float32)       # path throughput
     sees_emission = np.ones(n, bool)         # the last bounce was a delta: light seen directly counts
+    rays = np.full(n, programs.RAY_CAMERA, np.int64)   # what kind of ray each is (shader programs read it)
     for depth in range(settings.max_depth + 1):
         first = depth == 0
         hits = geometry.intersect(o, d, tmax)
@@ -145,11 +146,11 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
         idx = np.flatnonzero(hit)
         if len(idx) == 0:
             break
-        prim, wo, surface, m, c, roughness = at_hits(ctx, hits, idx, d)
+        prim, wo, surface, m, c, roughness = at_hits(ctx, hits, idx, d, rays)
         b = take_columns(beta, idx)
         at = sample[idx]
         if scene.emissive_triangles_any:
-            add_distinct(seen_target, at, b * _emission_at_hits(ctx, hits, idx, prim, m, sees_emission, d))
+            add_distinct(seen_target, at, b * _emission_at_hits(ctx, hits, idx, prim, m, sees_emission, d, rays))
         if first:
             out["Depth"][0, at] = ctx.generator.depth(surface.points)
             put_columns(out["Normal"], at, surface.ns)
@@ -177,6 +178,8 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
         sees_emission = smooth | (lobe == materials.LOBE_TRANSMISSION)
         tmax = np.full(len(go), FAR, np.float32)
         sample = at[go]
+        rays = np.where(lobe == materials.LOBE_TRANSMISSION, programs.RAY_TRANSMISSION,
+                        programs.RAY_GLOSSY).astype(np.int64) + 8 * (depth + 1)
     out["Alpha"] = alpha[None, :]
     return out
 
@@ -200,16 +203,17 @@ def _add_light_seen(ctx, first, o, d, hits, sees_emission, beta, sample, target)
         add_distinct(target, sample[at], world.radiance_from(take_columns(d, at)) * take_columns(beta, at))
 
 
-def _emission_at_hits(ctx, hits, idx, prim, m, sees_emission, d):
-    """Emitted radiance (3, k) of the emissive triangles at the hits idx (materials m) of rays along d,
-    where it counts."""
+def _emission_at_hits(ctx, hits, idx, prim, m, sees_emission, d, rays):
+    """Emitted radiance (3, k) of the emissive triangles at the hits idx (materials m) of rays along d of
+    kinds rays (programs.RAY_*), where it counts."""
     e = take_columns(ctx.scene.materials.emission_t, m) * sees_emission[idx]
     if ctx.emission_textured:
         factor = np.empty((3, len(idx)), np.float32)
         with timing.timed("shading"):
             shading.emission_factors(ctx.geometry.tables, ctx.tables, np.ascontiguousarray(m, np.int32), prim,
                                      np.ascontiguousarray(hits.u[idx]), np.ascontiguousarray(hits.v[idx]),
-                                     np.ascontiguousarray(take_columns(d, idx), np.float32), factor)
+                                     np.ascontiguousarray(take_columns(d, idx), np.float32),
+                                     np.ascontiguousarray(rays[idx], np.int64), factor)
         e = e * factor
     return e
 

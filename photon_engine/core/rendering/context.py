@@ -50,15 +50,18 @@ class Context:
         return next((light for light in self.lights if light.background), None)
 
 
-def at_hits(ctx, hits, idx, d):
-    """(prim, wo, Surface, material, Coefficients, roughness) at the hits idx of rays with directions d."""
+def at_hits(ctx, hits, idx, d, rays=None):
+    """(prim, wo, Surface, material, Coefficients, roughness) at the hits idx of rays with directions d;
+    rays (n,) int64 the rays' kinds as shader programs read them (programs.RAY_* + 8 x the bounces before;
+    None: camera rays)."""
     k = len(idx)
     prim = hits.prim[idx]
     points, ng, ns, diffuse, specular, transmission = (np.empty((3, k), np.float32) for _ in range(6))
     front, m, roughness = np.empty(k, bool), np.empty(k, np.int32), np.empty(k, np.float32)
     with timing.timed("shading"):
+        kinds = np.zeros(d.shape[1], np.int64) if rays is None else np.ascontiguousarray(rays, np.int64)
         shading.surfaces(ctx.geometry.tables, ctx.tables, ctx.scene.material_index, hits,
-                         np.ascontiguousarray(d, np.float32), np.ascontiguousarray(idx, np.int64),
+                         np.ascontiguousarray(d, np.float32), np.ascontiguousarray(idx, np.int64), kinds,
                          Surfaces(points, ng, ns, front, m, diffuse, specular, transmission, roughness))
     wo = -take_columns(d, idx)
     surface = Surface(prim=prim, points=points, ng=ng, ns=ns, front=front)

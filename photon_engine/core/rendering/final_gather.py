@@ -10,6 +10,7 @@ from ..rays.geometry import FAR, Surface
 from ..rays.sampling import take_columns
 from ..surfaces import shading
 from ..surfaces.tables import GatherRays, IrradianceQueries
+from ..surfaces.programs import RAY_DIFFUSE
 from ..surfaces.shading import GATHER_SPECULAR_DEPTH
 from .context import add_distinct, add_repeated, at_hits
 
@@ -108,7 +109,7 @@ def _close_irradiance(ctx, surface, rng):
     hits = geometry.intersect(geometry.offset_origins(surface.points, surface.prim, d), d)
     idx = np.flatnonzero(hits.hit)
     if len(idx):
-        _, _, s3, _, c, _ = at_hits(ctx, hits, idx, d)
+        _, _, s3, _, c, _ = at_hits(ctx, hits, idx, d, np.full(d.shape[1], RAY_DIFFUSE + 8, np.int64))
         # E = pi x L found by a cosine ray; L = albedo / pi x E there
         add_distinct(e, idx, c.diffuse * maps.irradiance.lookup(s3.points, s3.ns, maps.max_radius))
     return e

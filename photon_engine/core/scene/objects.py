@@ -68,12 +68,14 @@ def object_row(info, origin):
 
 def scene_row(origin, camera_to_world=None):
     """The scene's row: its origin and, with a camera (4, 4 camera -> world, world space), the map into the
-    camera's space (Blender's camera looks down its -Z)."""
+    camera's space as Cycles has it (Blender's camera looks down its -Z; Cycles' camera space has the view
+    along +Z)."""
     row = np.zeros(OBJECT_WIDTH, np.float64)
     row[SCENE_ORIGIN:SCENE_ORIGIN + 3] = origin
     if camera_to_world is not None:
         inverse = np.linalg.inv(np.asarray(camera_to_world, np.float64))[:3].copy()
         inverse[:, 3] += inverse[:, :3] @ np.asarray(origin, np.float64)
+        inverse[2] = -inverse[2]         # Cycles' camera space has +Z ahead of the camera
         row[SCENE_CAMERA:SCENE_CAMERA + 12] = inverse.ravel()
     return np.nan_to_num(row).astype(np.float32)
 

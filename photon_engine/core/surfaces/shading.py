@@ -431,16 +431,18 @@ def program_hit(g, mt, prim, u, v, dx, dy, dz, ray):
     return programs.hit_context(prim, u, v, (px, py, pz), (gx, gy, gz), (sx, sy, sz), (-dx, -dy, -dz), front, ray)
 
 
-@compiled(examples=lambda: _textures_examples(np.zeros((3, 1), np.float32), np.zeros((3, 1), np.float32)))
-def emission_factors(g, mt, material, prim, u, v, d, out):
+@compiled(examples=lambda: _textures_examples(np.zeros((3, 1), np.float32), np.zeros(1, np.int64),
+                                              np.zeros((3, 1), np.float32)))
+def emission_factors(g, mt, material, prim, u, v, d, rays, out):
     """out (3, k) = the colour of each hit's material's emission texture (1 without one) at barycentrics
-    u, v of triangles prim (k,), met along directions d (3, k): what multiplies the material's emission
-    there (a shader program's as it computes it, negative too, as Cycles shows it)."""
+    u, v of triangles prim (k,), met along directions d (3, k) by rays of kinds rays (k,) (programs.RAY_*
+    + 8 x the bounces before): what multiplies the material's emission there (a shader program's as it
+    computes it, negative too, as Cycles shows it)."""
     for i in range(prim.shape[0]):
         m = material[i]
         image = mt.material[m].emission_texture
         if image >= 0 and mt.info[image, 5] == PROGRAM:
-            hit = program_hit(g, mt, prim[i], u[i], v[i], d[0, i], d[1, i], d[2, i], RAY_CAMERA)
+            hit = program_hit(g, mt, prim[i], u[i], v[i], d[0, i], d[1, i], d[2, i], rays[i])
             r, gr, b = programs.run(mt, mt.info[image, 0], hit)
             out[0, i], out[1, i], out[2, i] = r, gr, b
         elif image >= 0:
@@ -487,7 +489,10 @@ def textured_hit(g, mt, m, prim, u, v, ng, ns, front, p, wo, ray):
             m = other
     row = mt.material[m]
     if row.normal_texture >= 0:
-        ns = normal_mapped(g, mt, m, prim, u, v, ng, ns, front)
+        if mt.info[row.normal_texture, 5] == PROGRAM:
+            ns = program_bumped(g, mt, m, hit)
+        else:
+            ns = normal_mapped(g, mt, m, prim, u, v, ng, ns, front)
     rough = row.roughness
     if row.roughness_texture >= 0:
         r, gr, b = slot_colour(mt, m, row.roughness_texture, UV_ROUGHNESS, hit)
@@ -506,6 +511,47 @@ def textured_hit(g, mt, m, prim, u, v, ng, ns, front, p, wo, ray):
         if use & TEXTURE_TRANSMISSION:
             ct = (ct[0] * r, ct[1] * gr, ct[2] * b)
     return m, ns, cd, cs, ct, rough
+
+
+# How far apart (times the coordinates' magnitude at the triangle) a program's height is taken for its
+# gradient: small against any pixel's footprint, large against float32's grid.
+BUMP_STEP = 1e-4
+
+
+@compiled()
+def program_bumped(g, mt, m, hit):
+    """The shading normal material m's bump gives where its height is a shader program (Blender's Bump
+    node): the height's gradient along the surface from its values a small step along two tangents, and
+    the normal tilted to n - distance grad h, blended in by the strength and kept a little above the face
+    (Cycles takes the steps along the pixel's footprint; for a height smooth at that scale the two agree)."""
+    prim, u, v, p, ng, ns, wo, front, ray = hit
+    start = mt.info[mt.material[m].normal_texture, 0]
+    sx, sy, sz = ns
+    t, b = basis(sx, sy, sz)
+    step = BUMP_STEP * max(g.magnitude[prim], 1e-6)
+    h0 = _luminance(programs.run(mt, start, hit))
+    moved = programs.hit_context(prim, u, v, (p[0] + step * t[0], p[1] + step * t[1], p[2] + step * t[2]), ng, ns,
+                                 wo, front, ray)
+    ht = _luminance(programs.run(mt, start, moved))
+    moved = programs.hit_context(prim, u, v, (p[0] + step * b[0], p[1] + step * b[1], p[2] + step * b[2]), ng, ns,
+                                 wo, front, ray)
+    hb = _luminance(programs.run(mt, start, moved))
+    dt, db = (ht - h0) / step, (hb - h0) / step
+    distance = mt.material[m].bump_distance
+    ox, oy, oz = _unit(sx - distance * (dt * t[0] + db * b[0]), sy - distance * (dt * t[1] + db * b[1]),
+                       sz - distance * (dt * t[2] + db * b[2]))
+    strength = mt.material[m].normal_strength
+    if strength != 1.0:
+        ox, oy, oz = _unit(sx + strength * (ox - sx), sy + strength * (oy - sy), sz + strength * (oz - sz))
+    if ox == 0.0 and oy == 0.0 and oz == 0.0 or not (math.isfinite(ox) and math.isfinite(oy) and math.isfinite(oz)):
+        return np.float32(sx), np.float32(sy), np.float32(sz)
+    return _lifted(ox, oy, oz, ng[0], ng[1], ng[2])
+
+
+@compiled(inline="always")
+def _luminance(c):
+    """A colour read as a number, as Blender converts one."""
+    return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]
 
 
 @compiled()
@@ -725,18 +771,20 @@ def photon_bounce(g, mt, material_index, hits, photons, u, store, caustic, last,
 
 def _surfaces_examples():
     out = Surfaces(*_columns(None, None, None, bool, np.int32, None, None, None, np.float32))
-    return [_hit_examples() + (np.array([[0.0], [0.0], [-1.0]], np.float32), np.zeros(1, np.int64), out)]
+    return [_hit_examples() + (np.array([[0.0], [0.0], [-1.0]], np.float32), np.zeros(1, np.int64),
+                               np.zeros(1, np.int64), out)]
 
 
 @compiled(examples=_surfaces_examples)
-def surfaces(g, mt, material_index, hits, d, idx, out):
-    """The surface, the d / s / t and the roughness at the hits idx of rays with directions d (3, n), into
+def surfaces(g, mt, material_index, hits, d, idx, rays, out):
+    """The surface, the d / s / t and the roughness at the hits idx of rays with directions d (3, n) and
+    kinds rays (n,) (programs.RAY_* + 8 x the bounces before: what shader programs' Light Path reads), into
     out's (3, k) and (k,) columns (Surfaces; the camera pass's shading at hits: Geometry.surface and
     materials.coefficients in one loop)."""
     for j in range(idx.shape[0]):
         i = idx[j]
         h = material_hit(g, mt, material_index, hits.prim[i], hits.u[i], hits.v[i], d[0, i], d[1, i], d[2, i],
-                         RAY_CAMERA)
+                         rays[i])
         out.points[0, j], out.points[1, j], out.points[2, j] = h.p[0], h.p[1], h.p[2]
         out.ng[0, j], out.ng[1, j], out.ng[2, j] = h.ng[0], h.ng[1], h.ng[2]
         out.ns[0, j], out.ns[1, j], out.ns[2, j] = h.ns[0], h.ns[1], h.ns[2]

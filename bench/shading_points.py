@@ -1,0 +1,154 @@
+"""The cost of a shading point by material: a constant Principled BSDF, one whose Base Color an image gives,
+and one whose Base Color, Roughness and bump a procedural graph of about 15 nodes gives (shader programs).
+
+    ./dev python bench/shading_points.py [--hits 200000] [--repeat 5]
+
+Each material is put on a plane that rays from above meet at random points; the camera pass's shading
+kernel (surfaces.shading.surfaces: the surface, d / s / t and roughness at each hit) runs over the hits on
+one thread, and the best of the runs is printed per material in ns per hit, with the ratio to the constant
+Principled measured in the same run.
+"""
+
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+
+def _principled(bpy, name):
+    material = bpy.data.materials.new(name)
+    if bpy.app.version < (5, 0, 0):
+        material.use_nodes = True
+    tree = material.node_tree
+    return material, tree, next(n for n in tree.nodes if n.type == "BSDF_PRINCIPLED")
+
+
+def procedural(bpy):
+    """A Principled BSDF whose Base Color, Roughness and Normal come from 15 nodes: coordinates through a
+    Mapping into a Noise and a Voronoi texture, mixed, through a Color Ramp; the roughness from the noise
+    through a Map Range; a bump from the Voronoi distance."""
+    material, tree, bsdf = _principled(bpy, "Procedural")
+    nodes, links = tree.nodes, tree.links
+    coordinates = nodes.new("ShaderNodeTexCoord")
+    mapping = nodes.new("ShaderNodeMapping")
+    mapping.inputs["Scale"].default_value = (3.0, 3.0, 3.0)
+    links.new(coordinates.outputs["Object"], mapping.inputs["Vector"])
+    noise = nodes.new("ShaderNodeTexNoise")
+    noise.inputs["Detail"].default_value = 4.0
+    links.new(mapping.outputs[0], noise.inputs["Vector"])
+    voronoi = nodes.new("ShaderNodeTexVoronoi")
+    links.new(mapping.outputs[0], voronoi.inputs["Vector"])
+    mix = nodes.new("ShaderNodeMix")
+    mix.data_type = "RGBA"
+    mix.blend_type = "MULTIPLY"
+    mix.inputs[0].default_value = 0.5
+    links.new(noise.outputs["Color"], mix.inputs[6])
+    links.new(voronoi.outputs["Color"], mix.inputs[7])
+    ramp = nodes.new("ShaderNodeValToRGB")
+    links.new(noise.outputs["Fac"], ramp.inputs["Fac"])
+    tint = nodes.new("ShaderNodeMix")
+    tint.data_type = "RGBA"
+    tint.blend_type = "OVERLAY"
+    links.new(ramp.outputs["Color"], tint.inputs[6])
+    links.new(mix.outputs[2], tint.inputs[7])
+    hsv = nodes.new("ShaderNodeHueSaturation")
+    links.new(tint.outputs[2], hsv.inputs["Color"])
+    links.new(hsv.outputs["Color"], bsdf.inputs["Base Color"])
+    rough = nodes.new("ShaderNodeMapRange")
+    links.new(noise.outputs["Fac"], rough.inputs[0])
+    rough.inputs[3].default_value = 0.2
+    rough.inputs[4].default_value = 0.7
+    links.new(rough.outputs[0], bsdf.inputs["Roughness"])
+    scaled = nodes.new("ShaderNodeMath")
+    scaled.operation = "MULTIPLY"
+    links.new(voronoi.outputs["Distance"], scaled.inputs[0])
+    scaled.inputs[1].default_value = 0.5
+    power = nodes.new("ShaderNodeMath")
+    power.operation = "POWER"
+    links.new(scaled.outputs[0], power.inputs[0])
+    power.inputs[1].default_value = 2.0
+    clamp = nodes.new("ShaderNodeClamp")
+    links.new(power.outputs[0], clamp.inputs[0])
+    bump = nodes.new("ShaderNodeBump")
+    bump.inputs["Distance"].default_value = 0.05
+    links.new(clamp.outputs[0], bump.inputs["Height"])
+    links.new(bump.outputs[0], bsdf.inputs["Normal"])
+    return material
+
+
+def imaged(bpy):
+    material, tree, bsdf = _principled(bpy, "Image")
+    image = bpy.data.images.new("Checks", 256, 256, float_buffer=False)
+    pixels = np.indices((256, 256)).sum(axis=0) % 2
+    image.pixels.foreach_set(np.repeat(pixels.ravel().astype(np.float32), 4))
+    node = tree.nodes.new("ShaderNodeTexImage")
+    node.image = image
+    tree.links.new(node.outputs["Color"], bsdf.inputs["Base Color"])
+    return material
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--hits", type=int, default=200_000)
+    parser.add_argument("--repeat", type=int, default=5)
+    args = parser.parse_args()
+
+    import bpy
+    import photon_engine
+    from photon_engine.blender import export
+    from photon_engine.core import validate
+    from photon_engine.core.kernels import threads
+    from photon_engine.core.rays.geometry import Geometry
+    from photon_engine.core.surfaces import shading
+    from photon_engine.core.surfaces.tables import Surfaces, scene_material_table
+
+    photon_engine.register()
+    threads.set_threads(1)
+    results = {}
+    for name, make in (("constant Principled", lambda: _principled(bpy, "Constant")[0]), ("image", lambda: imaged(bpy)),
+                       ("procedural, 15 nodes", lambda: procedural(bpy))):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        material = make()
+        bpy.ops.mesh.primitive_plane_add(size=2.0)
+        plane = bpy.context.object
+        plane.data.materials.append(material)
+        bpy.ops.object.camera_add(location=(0.0, 0.0, 5.0))
+        bpy.context.scene.camera = bpy.context.object
+        scene, warnings = export.scene_from_depsgraph(bpy.context.evaluated_depsgraph_get(), bake=False)
+        scene, more = validate(scene)
+        if warnings or more:
+            print(f"{name}: {warnings + more}")
+        geometry = Geometry(scene.positions, scene.triangles, scene.corner_normals)
+        rng = np.random.default_rng(1)
+        n = args.hits
+        origins = np.stack([rng.uniform(-0.99, 0.99, n), rng.uniform(-0.99, 0.99, n), np.ones(n)], 1).astype(np.float32)
+        directions = np.tile(np.array([[0.0, 0.0, -1.0]], np.float32), (n, 1))
+        hits = geometry.intersect(origins.T, directions.T, np.full(n, 10.0, np.float32))
+        idx = np.flatnonzero(hits.hit).astype(np.int64)
+        k = len(idx)
+        out = Surfaces(*(np.empty((3, k), np.float32) for _ in range(3)), np.empty(k, bool), np.empty(k, np.int32),
+                       *(np.empty((3, k), np.float32) for _ in range(3)), np.empty(k, np.float32))
+        table = scene_material_table(scene)
+        d = np.ascontiguousarray(directions.T)
+        kinds = np.zeros(n, np.int64)
+        best = float("inf")
+        for _ in range(args.repeat + 1):       # the first run compiles or loads the kernel
+            start = time.perf_counter()
+            try:
+                shading.surfaces(geometry.tables, table, scene.material_index, hits, d, idx, kinds, out)
+            except TypeError:       # (the kernel before shader programs, for comparisons: no ray kinds)
+                shading.surfaces(geometry.tables, table, scene.material_index, hits, d, idx, out)
+            best = min(best, time.perf_counter() - start)
+        results[name] = best / k * 1e9
+        base = results["constant Principled"]
+        print(f"{name}: {results[name]:.0f} ns per shading point ({results[name] / base:.2f}x the constant "
+              f"Principled), {k:,} hits, best of {args.repeat}")
+
+
+if __name__ == "__main__":
+    main()

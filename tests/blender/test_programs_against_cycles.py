@@ -1,0 +1,376 @@
+"""Shader programs against Cycles: the input nodes a program reads at a hit (Texture Coordinate, Geometry,
+Object Info, attributes, Fresnel, Layer Weight, Light Path), each through an Emission shader, pixel by pixel;
+a bump whose height a node graph gives; and the same image whether Cycles could bake or not (the window
+and the viewport never bake)."""
+
+import math
+
+import numpy as np
+import pytest
+
+import blend
+import node_grid
+
+pytestmark = [pytest.mark.blender]
+
+
+def _show(nodes, links, socket):
+    return socket
+
+
+def _grid_with(bpy, make, size=12, **kwargs):
+    """A grid scene whose Emission shows make(nodes, links, vector)."""
+    return node_grid.grid(bpy, make, size=size, **kwargs)
+
+
+def _agree(bpy, scene, tmp_path, name, tolerance=1e-4, mask=None):
+    theirs = node_grid.cycles(bpy, scene, tmp_path, f"{name}_cycles")
+    ours = node_grid.ours(bpy, scene, tmp_path, f"{name}_ours")
+    error = node_grid.relative_error(ours, theirs)
+    if mask is not None:
+        error = error[mask]
+    assert error.max() < tolerance, (name, float(error.max()), theirs[..., 0], ours[..., 0])
+    return theirs, ours
+
+
+def test_texture_coordinates_and_geometry_give_cycles_values(bpy, tmp_path):
+    """Generated, Object, UV, Normal, Camera and Reflection coordinates, and Geometry's Position, Normal,
+    True Normal, Incoming and Backfacing, on a plane moved, turned and scaled away from the world's axes (so that object and world
+    spaces differ), each pixel within 1e-4 of Cycles."""
+    outputs = [("ShaderNodeTexCoord", "Generated"), ("ShaderNodeTexCoord", "Object"), ("ShaderNodeTexCoord", "UV"),
+               ("ShaderNodeTexCoord", "Normal"), ("ShaderNodeTexCoord", "Camera"),
+               ("ShaderNodeTexCoord", "Reflection"), ("ShaderNodeNewGeometry", "Position"),
+               ("ShaderNodeNewGeometry", "Normal"), ("ShaderNodeNewGeometry", "True Normal"),
+               ("ShaderNodeNewGeometry", "Incoming"), ("ShaderNodeNewGeometry", "Backfacing")]
+    scene = _grid_with(bpy, lambda nodes, links, vector: vector, size=10, low=(0.2, -0.4), span=1.0)
+    plane = bpy.data.objects["Grid"]
+    plane.data.uv_layers.new(name="UVMap")
+    plane.location = (0.3, -0.2, 0.1)
+    plane.rotation_euler = (0.0, 0.0, math.radians(20.0))
+    plane.scale = (1.3, 1.3, 1.0)
+    tree = bpy.data.materials["Grid"].node_tree
+    emission = next(n for n in tree.nodes if n.type == "EMISSION")
+    for kind, output in outputs:
+        node = tree.nodes.new(kind)
+        tree.links.new(node.outputs[output], emission.inputs["Color"])
+        # pixels whose 3 x 3 neighbourhood is all plane (the plane's edge is not on the pixel grid)
+        theirs = node_grid.cycles(bpy, scene, tmp_path, f"{output}_c")
+        ours = node_grid.ours(bpy, scene, tmp_path, f"{output}_o")
+        inside = _inside(bpy, scene, tmp_path)
+        assert inside.sum() > 20
+        assert_at_sample_points(ours, theirs, inside, (kind, output))
+        tree.nodes.remove(node)
+
+
+def assert_at_sample_points(ours, theirs, where, what):
+    """Each pixel where `where` holds within what the two engines' sample points can make of a value that
+    varies across the image: both put a pixel's one sample within 0.005 px of its centre (a pixel filter
+    of 0.01 px), so their values differ by at most a hundredth of the change to the next pixel (twice
+    that is allowed), on top of 1e-4 of the value."""
+    step = np.zeros(theirs.shape[:2])
+    for axis in (0, 1):
+        change = np.abs(np.diff(theirs, axis=axis)).max(axis=-1)
+        pad = [(0, 0), (0, 0)]
+        pad[axis] = (1, 0)
+        step = np.maximum(step, np.pad(change, pad))
+        pad[axis] = (0, 1)
+        step = np.maximum(step, np.pad(change, pad))
+    allowed = 0.02 * step + 1e-4 * np.abs(theirs).max(axis=-1) + 1e-6
+    excess = np.abs(ours - theirs).max(axis=-1) - allowed
+    assert excess[where].max() <= 0.0, (what, float(excess[where].max()))
+
+
+_INSIDE = {}
+
+
+def _inside(bpy, scene, tmp_path):
+    """Pixels whose 3 x 3 neighbourhood Cycles sees all on the plane (a white Emission: 1 there)."""
+    if "mask" in _INSIDE:
+        return _INSIDE["mask"]
+    tree = bpy.data.materials["Grid"].node_tree
+    emission = next(n for n in tree.nodes if n.type == "EMISSION")
+    links = list(emission.inputs["Color"].links)
+    source = links[0].from_socket if links else None
+    for link in links:
+        tree.links.remove(link)
+    emission.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    white = node_grid.cycles(bpy, scene, tmp_path, "white")[..., 0] > 0.999
+    if source is not None:
+        tree.links.new(source, emission.inputs["Color"])
+    h, w = white.shape
+    mask = np.zeros_like(white)
+    mask[1:-1, 1:-1] = np.all([white[1 + dy:h - 1 + dy, 1 + dx:w - 1 + dx] for dy in (-1, 0, 1) for dx in (-1, 0, 1)],
+                              axis=0)
+    _INSIDE["mask"] = mask
+    return mask
+
+
+def test_fresnel_and_layer_weight_give_cycles_values_on_a_grid_of_their_inputs(bpy, tmp_path):
+    """Fresnel (IOR) and Layer Weight (Blend; Fresnel and Facing) on a plane turned 50 degrees from the view,
+    their inputs from the cell's coordinate: every pixel within 1e-4 of Cycles."""
+    def fresnel(nodes, links, vector):
+        separate = nodes.new("ShaderNodeSeparateXYZ")
+        links.new(vector, separate.inputs[0])
+        ior = nodes.new("ShaderNodeMath")
+        ior.operation = "MULTIPLY_ADD"
+        links.new(separate.outputs[0], ior.inputs[0])
+        ior.inputs[1].default_value = 2.0
+        ior.inputs[2].default_value = 1.0
+        node = nodes.new("ShaderNodeFresnel")
+        links.new(ior.outputs[0], node.inputs["IOR"])
+        weight = nodes.new("ShaderNodeLayerWeight")
+        links.new(separate.outputs[1], weight.inputs["Blend"])
+        combine = nodes.new("ShaderNodeCombineXYZ")
+        links.new(node.outputs[0], combine.inputs[0])
+        links.new(weight.outputs["Fresnel"], combine.inputs[1])
+        links.new(weight.outputs["Facing"], combine.inputs[2])
+        return combine.outputs[0]
+    _INSIDE.clear()
+    scene = _grid_with(bpy, fresnel, size=10, low=(0.0, 0.0), span=1.0)
+    camera = scene.camera
+    camera.rotation_euler = (math.radians(50.0), 0.0, 0.0)
+    camera.location = (0.5, 0.5 - 5.0 * math.sin(math.radians(50.0)), 5.0 * math.cos(math.radians(50.0)))
+    camera.data.ortho_scale = 0.6
+    theirs = node_grid.cycles(bpy, scene, tmp_path, "fresnel_c")
+    ours = node_grid.ours(bpy, scene, tmp_path, "fresnel_o")
+    inside = _inside(bpy, scene, tmp_path)
+    assert inside.sum() > 20
+    assert node_grid.relative_error(ours, theirs)[inside].max() < 1e-4
+    # the back of the plane: Fresnel from inside (1 / IOR), Layer Weight's too
+    camera.rotation_euler = (math.radians(180.0 - 50.0), 0.0, 0.0)
+    camera.location = (0.5, 0.5 - 5.0 * math.sin(math.radians(50.0)), -5.0 * math.cos(math.radians(50.0)))
+    _INSIDE.clear()
+    theirs = node_grid.cycles(bpy, scene, tmp_path, "fresnel_back_c")
+    ours = node_grid.ours(bpy, scene, tmp_path, "fresnel_back_o")
+    inside = _inside(bpy, scene, tmp_path)
+    assert inside.sum() > 20
+    assert node_grid.relative_error(ours, theirs)[inside].max() < 1e-4
+
+
+def _objects_scene(bpy, make_output):
+    """Nine small planes sharing one mesh and one Emission material showing make_output's socket, each
+    with its own location, colour, pass index and name (so its own Random), seen from above."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    material = bpy.data.materials.new("Info")
+    if bpy.app.version < (5, 0, 0):
+        material.use_nodes = True
+    material.pass_index = 7
+    tree = material.node_tree
+    for node in list(tree.nodes):
+        tree.nodes.remove(node)
+    emission = tree.nodes.new("ShaderNodeEmission")
+    tree.links.new(make_output(tree.nodes, tree.links), emission.inputs["Color"])
+    out = tree.nodes.new("ShaderNodeOutputMaterial")
+    tree.links.new(emission.outputs[0], out.inputs["Surface"])
+    mesh = bpy.data.meshes.new("Tile")
+    mesh.from_pydata([(-0.4, -0.4, 0.0), (0.4, -0.4, 0.0), (0.4, 0.4, 0.0), (-0.4, 0.4, 0.0)], [], [(0, 1, 2, 3)])
+    mesh.materials.append(material)
+    rng = np.random.default_rng(3)
+    for i in range(9):
+        tile = bpy.data.objects.new(f"Tile.{i:03d}", mesh)
+        tile.location = (i % 3 - 1.0, i // 3 - 1.0, 0.1 * i)
+        tile.color = (*rng.random(3), float(rng.random()))
+        tile.pass_index = 10 + i
+        scene.collection.objects.link(tile)
+    camera = blend.add_camera(bpy, scene, location=(0.0, 0.0, 5.0), ortho_scale=3.0)
+    camera.data.type = "ORTHO"
+    camera.data.ortho_scale = 3.0
+    world = bpy.data.worlds.new("Black")
+    world.color = (0.0, 0.0, 0.0)
+    scene.world = world
+    scene.render.resolution_x = scene.render.resolution_y = 30
+    scene.render.filter_size = 0.01
+    scene.cycles.filter_width = 0.01
+    scene.view_settings.view_transform = "Standard"
+    return scene
+
+
+def test_object_info_gives_each_object_what_cycles_gives_it(bpy, tmp_path):
+    """Object Info's Location, Color, Alpha, Object Index, Material Index and Random on nine objects that
+    share a mesh and a material: every pixel well inside a tile within 1e-4 of Cycles."""
+    for output in ("Location", "Color", "Alpha", "Object Index", "Material Index", "Random"):
+        def make(nodes, links, output=output):
+            node = nodes.new("ShaderNodeObjectInfo")
+            if output in ("Object Index", "Material Index"):
+                scale = nodes.new("ShaderNodeMath")
+                scale.operation = "MULTIPLY"
+                links.new(node.outputs[output], scale.inputs[0])
+                scale.inputs[1].default_value = 0.01
+                return scale.outputs[0]
+            return node.outputs[output]
+        scene = _objects_scene(bpy, make)
+        theirs = node_grid.cycles(bpy, scene, tmp_path, f"info_{output}_c")
+        ours = node_grid.ours(bpy, scene, tmp_path, f"info_{output}_o")
+        flat = _flat_interior(theirs)
+        assert flat.sum() > 50
+        error = node_grid.relative_error(ours, theirs)[flat]
+        assert error.max() < 1e-4, (output, float(error.max()))
+
+
+def _flat_interior(image):
+    """Pixels whose 3 x 3 neighbourhood has the same non-black value."""
+    h, w = image.shape[:2]
+    near = np.stack([image[1 + dy:h - 1 + dy, 1 + dx:w - 1 + dx] for dy in (-1, 0, 1) for dx in (-1, 0, 1)])
+    flat = np.zeros((h, w), bool)
+    flat[1:-1, 1:-1] = (np.abs(near - image[None, 1:-1, 1:-1]).max(axis=(0, -1)) < 1e-6) & \
+        (np.abs(image[1:-1, 1:-1]).max(axis=-1) > 1e-4)
+    return flat
+
+
+def test_colour_attributes_and_uv_maps_are_read_as_cycles_reads_them(bpy, tmp_path):
+    """A Color Attribute (per corner, bytes), an Attribute node on a float point attribute (Fac and Color),
+    a named UV Map and an attribute no mesh has (0, as Cycles gives it): pixels within 1e-4 of Cycles where
+    they are not on a triangle's edge."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = node_grid.grid(bpy, lambda nodes, links, vector: vector, size=12)
+    plane = bpy.data.objects["Grid"]
+    mesh = plane.data
+    colours = mesh.color_attributes.new("Paint", "BYTE_COLOR", "CORNER")
+    values = np.array([(0.9, 0.1, 0.2, 1.0), (0.1, 0.8, 0.3, 0.5), (0.2, 0.3, 0.9, 1.0), (1.0, 1.0, 0.1, 0.2)])
+    colours.data.foreach_set("color", values.ravel())
+    height = mesh.attributes.new("height", "FLOAT", "POINT")
+    height.data.foreach_set("value", [0.1, 0.5, 0.9, 0.3])
+    layer = mesh.uv_layers.new(name="Second")
+    layer.data.foreach_set("uv", [0.2, 0.1, 0.9, 0.3, 0.7, 0.8, 0.1, 0.6])
+    tree = bpy.data.materials["Grid"].node_tree
+    emission = next(n for n in tree.nodes if n.type == "EMISSION")
+    cases = []
+    node = tree.nodes.new("ShaderNodeVertexColor")
+    node.layer_name = "Paint"
+    cases += [(node, "Color"), (node, "Alpha")]
+    node = tree.nodes.new("ShaderNodeAttribute")
+    node.attribute_name = "height"
+    cases += [(node, "Fac"), (node, "Color")]
+    node = tree.nodes.new("ShaderNodeUVMap")
+    node.uv_map = "Second"
+    cases += [(node, "UV")]
+    node = tree.nodes.new("ShaderNodeAttribute")
+    node.attribute_name = "nothing_has_this"
+    cases += [(node, "Color")]
+    for node, output in cases:
+        tree.links.new(node.outputs[output], emission.inputs["Color"])
+        theirs = node_grid.cycles(bpy, scene, tmp_path, f"{node.name}_{output}_c")
+        ours = node_grid.ours(bpy, scene, tmp_path, f"{node.name}_{output}_o")
+        # the diagonal between the plane's two triangles: a pixel's samples may fall on either
+        i, j = np.meshgrid(np.arange(12), np.arange(12), indexing="ij")
+        away = np.abs(i - j) > 1
+        assert_at_sample_points(ours, theirs, away, (node.bl_idname, output))
+
+
+def test_light_path_tells_the_camera_from_a_mirror(bpy, tmp_path):
+    """An Emission of Light Path's Is Camera Ray and Is Glossy Ray, seen directly on a floor (1, 0) and in a
+    mirror on a wall (0, 1), as Cycles renders them."""
+    def make(nodes, links):
+        path = nodes.new("ShaderNodeLightPath")
+        combine = nodes.new("ShaderNodeCombineXYZ")
+        links.new(path.outputs["Is Camera Ray"], combine.inputs[0])
+        links.new(path.outputs["Is Glossy Ray"], combine.inputs[1])
+        return combine.outputs[0]
+    scene = _objects_scene(bpy, make)
+    for name in [o.name for o in scene.objects if o.name.startswith("Tile")]:
+        bpy.data.objects.remove(bpy.data.objects[name])
+    glowing = bpy.data.materials["Info"]
+    blend.add_plane(bpy, scene, name="Floor", size=1.4, material=glowing, location=(-0.8, 0.0, 0.0))
+    wall = blend.add_plane(bpy, scene, name="Wall", size=4.0, material=glowing, location=(1.6, 0.0, 0.5))
+    wall.rotation_euler = (0.0, math.radians(-90.0), 0.0)
+    mirror = bpy.data.materials.new("Mirror")
+    if bpy.app.version < (5, 0, 0):
+        mirror.use_nodes = True
+    glossy = mirror.node_tree.nodes.new("ShaderNodeBsdfGlossy")
+    glossy.inputs["Roughness"].default_value = 0.0
+    glossy.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    output = next(n for n in mirror.node_tree.nodes if n.type == "OUTPUT_MATERIAL")
+    mirror.node_tree.links.new(glossy.outputs[0], output.inputs["Surface"])
+    # turned so that rays from above leave along +x, towards the wall
+    reflector = blend.add_plane(bpy, scene, name="Mirror", size=1.2, material=mirror, location=(0.7, 0.0, 0.0))
+    reflector.rotation_euler = (0.0, math.radians(45.0), 0.0)
+    scene.view_layers[0].use_pass_emit = True
+    blend.use_cycles(scene, 1, bounces=2)
+    theirs = blend.render_passes(bpy, scene, tmp_path / "path_c.exr", "CYCLES")["Combined"][..., :3]
+    ours = node_grid.ours(bpy, scene, tmp_path, "path_o")
+    flat = _flat_interior(theirs)
+    assert flat.sum() > 10
+    assert np.abs(ours - theirs).max(axis=-1)[flat].max() < 1e-4
+    seen = theirs[flat]
+    assert (seen[:, 0] > 0.5).any() and (seen[:, 1] > 0.5).any(), "both the floor and the wall's reflection are seen"
+
+
+def test_a_procedural_material_exports_the_same_with_or_without_bakes(bpy):
+    """The window and the viewport never bake: a graph of nodes the programs compute exports the same
+    program either way, with no warning."""
+    from photon_engine.blender.export import scene_from_depsgraph
+
+    def graph(nodes, links, vector):
+        separate = nodes.new("ShaderNodeSeparateXYZ")
+        links.new(vector, separate.inputs[0])
+        fresnel = nodes.new("ShaderNodeFresnel")
+        product = nodes.new("ShaderNodeMath")
+        product.operation = "MULTIPLY"
+        links.new(separate.outputs[0], product.inputs[0])
+        links.new(fresnel.outputs[0], product.inputs[1])
+        return product.outputs[0]
+    node_grid.grid(bpy, graph, size=8)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    baked, warnings = scene_from_depsgraph(depsgraph, bake=True)
+    plain, plain_warnings = scene_from_depsgraph(depsgraph, bake=False)
+    assert not warnings and not plain_warnings, (warnings, plain_warnings)
+    assert baked.textures.programs() and plain.textures.programs()
+    np.testing.assert_array_equal(baked.textures.code, plain.textures.code)
+    np.testing.assert_array_equal(baked.textures.data, plain.textures.data)
+
+
+def test_a_bump_whose_height_a_graph_gives_tilts_the_normal_as_cycles_does(bpy, tmp_path):
+    """A diffuse plane bumped by a height linear in x and y (a graph: Separate XYZ, Math): the shading normal
+    in every pixel within 1e-5 of Cycles' and of the closed form, N - Distance x grad h blended by
+    Strength."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    material = bpy.data.materials.new("Bumped")
+    if bpy.app.version < (5, 0, 0):
+        material.use_nodes = True
+    tree = material.node_tree
+    nodes, links = tree.nodes, tree.links
+    principled = next(n for n in nodes if n.type == "BSDF_PRINCIPLED")
+    nodes.remove(principled)
+    diffuse = nodes.new("ShaderNodeBsdfDiffuse")
+    diffuse.inputs["Color"].default_value = (0.8, 0.8, 0.8, 1.0)
+    output = next(n for n in nodes if n.type == "OUTPUT_MATERIAL")
+    links.new(diffuse.outputs[0], output.inputs["Surface"])
+    coordinates = nodes.new("ShaderNodeTexCoord")
+    separate = nodes.new("ShaderNodeSeparateXYZ")
+    links.new(coordinates.outputs["Object"], separate.inputs[0])
+    height = nodes.new("ShaderNodeMath")
+    height.operation = "MULTIPLY_ADD"
+    links.new(separate.outputs[0], height.inputs[0])
+    height.inputs[1].default_value = 0.6
+    links.new(separate.outputs[1], height.inputs[2])
+    bump = nodes.new("ShaderNodeBump")
+    bump.inputs["Distance"].default_value = 0.8
+    bump.inputs["Strength"].default_value = 0.7
+    links.new(height.outputs[0], bump.inputs["Height"])
+    links.new(bump.outputs[0], diffuse.inputs["Normal"])
+    blend.add_plane(bpy, scene, size=2.0, material=material)
+    blend.add_light(bpy, scene, "SUN", energy=3.0, angle=0.0)
+    camera = blend.add_camera(bpy, scene, location=(0.0, 0.0, 5.0), ortho_scale=1.5)
+    camera.data.type = "ORTHO"
+    camera.data.ortho_scale = 1.5
+    world = bpy.data.worlds.new("Black")
+    world.color = (0.0, 0.0, 0.0)
+    scene.world = world
+    scene.render.filter_size = 0.01
+    scene.cycles.filter_width = 0.01
+    blend.use_cycles(scene, 1)
+    blend.small_render(scene, 12, 12, samples=1)
+    scene.view_layers[0].use_pass_normal = True
+    # the Normal passes: both engines' shading normal at the first hit (their direct light differs by Cycles'
+    # shadowing term for bumps, which Photon Map leaves out)
+    theirs = blend.render_passes(bpy, scene, tmp_path / "bump_c.exr", "CYCLES")["Normal"][..., :3]
+    ours = blend.render_passes(bpy, scene, tmp_path / "bump_o.exr")["Normal"][..., :3]
+    gradient = np.array([0.6, 1.0, 0.0])
+    tilted = np.array([0.0, 0.0, 1.0]) - 0.8 * gradient
+    tilted /= np.linalg.norm(tilted)
+    expected = 0.3 * np.array([0.0, 0.0, 1.0]) + 0.7 * tilted
+    expected /= np.linalg.norm(expected)
+    assert np.abs(theirs - expected).max() < 1e-5, "Cycles' normal is the closed form's"
+    assert np.abs(ours - theirs).max() < 1e-5
