@@ -11,7 +11,6 @@ option is ignored, as Cycles ignores it (sockets carry no alpha).
 import numpy as np
 
 from ...core.surfaces import nodes_color as nc
-from ...core.surfaces import nodes_math as nm
 from .compiler import FLOAT, RGBA, VECTOR, Unsupported, Value, emitter
 
 # XYZ (D65) to Linear Rec.709 as Blender's OpenColorIO configuration defines its working space, and as
@@ -22,6 +21,9 @@ _XYZ_TO_LINEAR_REC709 = np.array([[3.2409699, -1.5373832, -0.4986108], [-0.96924
 _XYZ_TO_REC709_CYCLES = np.array([[3.2404542, -1.5371385, -0.4985314], [-0.9692660, 1.8760108, 0.0415560],
                                   [0.0556434, -0.2040259, 1.0572252]])
 _WORKING_SPACE = "Linear Rec.709"
+# RGB to BW's weights: the Y row of that matrix's inverse, as Cycles derives them (not the rounded 0.2126,
+# 0.7152, 0.0722)
+_LUMINANCE = np.linalg.inv(_XYZ_TO_LINEAR_REC709)[1]
 
 
 def _by_identifier(node, identifier):
@@ -137,9 +139,10 @@ def adjust(c, node):
 
 @emitter("ShaderNodeRGBToBW")
 def rgb_to_bw(c, node):
-    color = c.input(node, "Color", RGBA).register
+    _working_space(node)
+    color = c.input(node, 0, RGBA).register
     out = c.temp()
-    c.emit(nm.OP_TO_FLOAT, 0, color, out)
+    c.emit(nc.OP_RGB_TO_BW, color, c.constant(*_LUMINANCE), out)
     return {node.outputs[0].identifier: Value(out, FLOAT)}
 
 

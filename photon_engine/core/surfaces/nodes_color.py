@@ -29,6 +29,7 @@ OP_WAVELENGTH = 160     # [wavelength, matrix (9 registers: XYZ to the working s
 OP_RAMP = 161           # [factor, colour out, alpha out, interpolate, entries, table (entries x 4 words)]
 OP_CURVES = 162         # [factor, colour, out, extrapolate, min x, max x, entries, table (entries x 3 words)]
 OP_CURVE = 163          # [factor, value, out, extrapolate, min x, max x, entries, table (entries words)]
+OP_RGB_TO_BW = 164      # [colour, weights (3 registers: the working space's luminance), out]
 
 # The blend modes, in the order of Cycles' NodeMix (a blend's number is its index here)
 BLENDS = ("MIX", "ADD", "MULTIPLY", "SUBTRACT", "SCREEN", "DIVIDE", "DIFFERENCE", "DARKEN", "LIGHTEN",
@@ -198,61 +199,72 @@ def hsl_to_rgb(h, s, lightness):
 
 # --- Mix --------------------------------------------------------------------------------------------------
 
+# The blends that work on each channel alone, each operation rounded to float32 in the order Cycles computes
+# it: where a result near 0 is the difference of numbers near 1 (Burn, Screen, Soft Light...), Cycles'
+# rounding is larger than the comparison's floor, and doing as it does gives its numbers.
+
+@compiled(inline="always")
+def _r(x):
+    return np.float64(np.float32(x))
+
+
+@compiled(inline="always")
+def _lerp32(a, b, t):
+    """Cycles' interp(a, b, t): (1 - t) a + t b, in float32."""
+    return _r(_r(_r(1.0 - t) * a) + _r(t * b))
+
+
 @compiled(inline="always")
 def _dodge(a, b, t):
     if a == 0.0:
         return a
-    d = 1.0 - t * b
+    d = _r(1.0 - _r(t * b))
     if d <= 0.0:
         return 1.0
-    return min(a / d, 1.0)
+    return min(_r(a / d), 1.0)
 
 
 @compiled(inline="always")
 def _burn(a, b, t):
-    d = 1.0 - t + t * b
+    d = _r(_r(1.0 - t) + _r(t * b))
     if d <= 0.0:
         return 0.0
-    return _saturate(1.0 - (1.0 - a) / d)
+    return _saturate(_r(1.0 - _r(_r(1.0 - a) / d)))
 
 
 @compiled(inline="always")
 def _overlay(a, b, t):
+    tm = _r(1.0 - t)
     if a < 0.5:
-        return a * (1.0 - t + 2.0 * t * b)
-    return 1.0 - (1.0 - t + 2.0 * t * (1.0 - b)) * (1.0 - a)
-
-
-@compiled(inline="always")
-def _divide(a, b, t):
-    return (1.0 - t) * a + t * a / b if b != 0.0 else a
+        return _r(a * _r(tm + _r(_r(2.0 * t) * b)))
+    return _r(1.0 - _r(_r(tm + _r(_r(2.0 * t) * _r(1.0 - b))) * _r(1.0 - a)))
 
 
 @compiled(inline="always")
 def _soft_light(a, b, t):
-    screen = 1.0 - (1.0 - b) * (1.0 - a)
-    return (1.0 - t) * a + t * ((1.0 - a) * b * a + a * screen)
+    screen = _r(1.0 - _r(_r(1.0 - b) * _r(1.0 - a)))
+    return _r(_r(_r(1.0 - t) * a) + _r(t * _r(_r(_r(_r(1.0 - a) * b) * a) + _r(a * screen))))
 
 
 @compiled(inline="always")
 def _per_channel(blend, a, b, t):
-    """The blend modes that work on each channel alone (all but Hue, Saturation, Value and Color)."""
+    """The per-channel blend modes (all but Hue, Saturation, Value and Color) of float32 numbers a, b, t."""
     if blend == 1:
-        return _lerp(a, a + b, t)
+        return _lerp32(a, _r(a + b), t)
     if blend == 2:
-        return _lerp(a, a * b, t)
+        return _lerp32(a, _r(a * b), t)
     if blend == 3:
-        return _lerp(a, a - b, t)
+        return _lerp32(a, _r(a - b), t)
     if blend == 4:
-        return 1.0 - (1.0 - t + t * (1.0 - b)) * (1.0 - a)
+        return _r(1.0 - _r(_r(_r(1.0 - t) + _r(t * _r(1.0 - b))) * _r(1.0 - a)))
     if blend == 5:
-        return _divide(a, b, t)
+        return _r(_r(_r(1.0 - t) * a) + _r(_r(t * a) / b)) if b != 0.0 else a
     if blend == 6:
-        return _lerp(a, abs(a - b), t)
+        return _lerp32(a, abs(_r(a - b)), t)
     if blend == 7:
-        return _lerp(a, min(a, b), t)
+        return _lerp32(a, min(a, b), t)
     if blend == 8:
-        return _lerp(a, max(a, b), t)
+        return _lerp32(a, max(a, b), t)
     if blend == 9:
         return _overlay(a, b, t)
     if blend == 10:
@@ -262,17 +274,19 @@ def _per_channel(blend, a, b, t):
     if blend == 16:
         return _soft_light(a, b, t)
     if blend == 17:
-        return a + t * (2.0 * b - 1.0)
+        return _r(a + _r(t * _r(_r(2.0 * b) - 1.0)))
     if blend == 18:
-        return max(_lerp(a, a + b - 2.0 * a * b, t), 0.0)
-    return _lerp(a, b, t)
+        return max(_lerp32(a, _r(_r(a + b) - _r(_r(2.0 * a) * b)), t), 0.0)
+    return _lerp32(a, b, t)
 
 
 @compiled()
 def mix_color(blend, t, ar, ag, ab, br, bg, bb):
     """Blend mode `blend` (an index into BLENDS) of colour b over colour a by factor t, as Cycles' Mix."""
     if blend < 12 or blend > 15:
-        return _per_channel(blend, ar, br, t), _per_channel(blend, ag, bg, t), _per_channel(blend, ab, bb, t)
+        t = _r(t)
+        return (_per_channel(blend, _r(ar), _r(br), t), _per_channel(blend, _r(ag), _r(bg), t),
+                _per_channel(blend, _r(ab), _r(bb), t))
     h2, s2, v2 = rgb_to_hsv(br, bg, bb)
     h, s, v = rgb_to_hsv(ar, ag, ab)
     if blend == 14:                                 # Value: the value mixed, always
@@ -356,7 +370,7 @@ def _gamma(c, gamma):
 
 @compiled()
 def _adjust(op, code, a, regs):
-    """Hue/Saturation/Value, Invert, Bright/Contrast and Gamma."""
+    """Hue/Saturation/Value, Invert, Bright/Contrast, Gamma and RGB to BW."""
     if op == OP_HUE_SATURATION:
         at = code[a + 4]
         r, g, b = hue_saturation(regs[code[a]], regs[code[a + 1]], regs[code[a + 2]], regs[code[a + 3]],
@@ -372,6 +386,11 @@ def _adjust(op, code, a, regs):
         k = 1.0 + contrast
         m = regs[code[a + 1]] - contrast * 0.5
         r, g, b = max(k * regs[at] + m, 0.0), max(k * regs[at + 1] + m, 0.0), max(k * regs[at + 2] + m, 0.0)
+    elif op == OP_RGB_TO_BW:
+        at, w, out = code[a], code[a + 1], code[a + 2]
+        # in float32, as Cycles' dot product: a grey near 0 is a difference of larger terms
+        regs[out] = _r(_r(_r(regs[at] * regs[w]) + _r(regs[at + 1] * regs[w + 1])) + _r(regs[at + 2] * regs[w + 2]))
+        return
     else:
         at, gamma, out = code[a], regs[code[a + 1]], code[a + 2]
         if gamma == 0.0:
@@ -482,7 +501,9 @@ def _tables(op, code, a, regs):
 
 @compiled()
 def run(op, code, a, regs):
-    if op <= OP_MIX_VECTOR:
+    if op == OP_RGB_TO_BW:
+        _adjust(op, code, a, regs)
+    elif op <= OP_MIX_VECTOR:
         _mix(op, code, a, regs)
     elif op <= OP_COMBINE_COLOR:
         _separate_combine(op, code, a, regs)
