@@ -124,21 +124,22 @@ def test_a_node_the_chain_cannot_evaluate_is_named_and_baked_or_the_socket_value
     from photon_engine.blender.export import scene_from_depsgraph
 
     def with_noise(tree, color):
-        noise = tree.nodes.new("ShaderNodeTexNoise")
+        # a node the shader programs do not compute either (a Wireframe), so that the chain is baked
+        noise = tree.nodes.new("ShaderNodeWireframe")
         mix = tree.nodes.new("ShaderNodeMix")
         mix.data_type = "RGBA"
         tree.links.new(color, mix.inputs[6])
-        tree.links.new(noise.outputs["Color"], mix.inputs[7])
+        tree.links.new(noise.outputs["Fac"], mix.inputs[7])
         return mix.outputs[2]
 
     scene = textured_plane(bpy, with_noise)
     # with baking off, the socket's value, named
     scene.photon_map.bake_resolution = 0
     built, warnings = scene_from_depsgraph(bpy.context.evaluated_depsgraph_get())
-    assert any("'Chained'" in w and "Noise Texture" in w and "socket's own value" in w for w in warnings), warnings
+    assert any("'Chained'" in w and "Wireframe" in w and "socket's own value" in w for w in warnings), warnings
     assert len(built.textures) == 0
     # with it on, Cycles bakes the whole chain (image and noise) into one image of its own
     scene.photon_map.bake_resolution = 64
     built, warnings = scene_from_depsgraph(bpy.context.evaluated_depsgraph_get())
-    assert any("'Chained'" in w and "Noise Texture" in w and "baked it into a 64 x 64" in w for w in warnings)
+    assert any("'Chained'" in w and "Wireframe" in w and "baked it into a 64 x 64" in w for w in warnings)
     assert len(built.textures) == 1 and tuple(built.textures.info[0][1:3]) == (64, 64)

@@ -1,5 +1,5 @@
-"""Inputs driven by nodes Photon Map does not read (procedural textures), baked by Cycles at export onto each
-object's UV map, against Cycles rendering the nodes themselves."""
+"""Inputs driven by nodes the shader programs do not compute (a Wireframe node), baked by Cycles at export
+onto each object's UV map, against Cycles rendering the nodes themselves."""
 
 import math
 
@@ -13,15 +13,16 @@ pytestmark = [pytest.mark.blender]
 
 
 def noisy_floor(bpy):
-    """A 2 m floor whose Diffuse Color is a Noise Texture (at its default Generated coordinates) through a
-    Color Ramp from dark red to pale yellow, and a second, smaller plane of the same material beside it
-    (one bake per object: the noise follows each object's own coordinates); a sun from 40 degrees."""
+    """A 2 m floor whose Diffuse Color is a Wireframe node (lines 0.3 m wide along the triangles' edges)
+    through a Color Ramp from dark red to pale yellow, and a second, smaller plane of the same material
+    beside it (one bake per object: the lines follow each object's own triangles); a sun from 40 degrees."""
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     material = make_samples.node_material("Noisy", "ShaderNodeBsdfDiffuse")
     tree = material.node_tree
-    noise = tree.nodes.new("ShaderNodeTexNoise")
-    noise.inputs["Scale"].default_value = 4.0
+    noise = tree.nodes.new("ShaderNodeWireframe")
+    noise.use_pixel_size = False
+    noise.inputs["Size"].default_value = 0.3
     ramp = tree.nodes.new("ShaderNodeValToRGB")
     ramp.color_ramp.elements[0].color = (0.3, 0.02, 0.01, 1.0)
     ramp.color_ramp.elements[1].color = (0.9, 0.85, 0.5, 1.0)

@@ -374,3 +374,23 @@ def test_a_bump_whose_height_a_graph_gives_tilts_the_normal_as_cycles_does(bpy, 
     expected /= np.linalg.norm(expected)
     assert np.abs(theirs - expected).max() < 1e-5, "Cycles' normal is the closed form's"
     assert np.abs(ours - theirs).max() < 1e-5
+
+
+def test_an_emission_strength_that_nodes_give_multiplies_its_colour_as_in_cycles(bpy, tmp_path):
+    """Emission Color from one graph and Strength from another (the cell's y and x): their product in every
+    pixel within 1e-4 of Cycles."""
+    made = {}
+
+    def build(nodes, links, vector):
+        separate = made["separate"] = nodes.new("ShaderNodeSeparateXYZ")
+        links.new(vector, separate.inputs[0])
+        combine = nodes.new("ShaderNodeCombineXYZ")
+        links.new(separate.outputs[1], combine.inputs[0])
+        combine.inputs[1].default_value = 0.5
+        combine.inputs[2].default_value = 2.0
+        return combine.outputs[0]
+    scene = node_grid.grid(bpy, build, size=8, low=(0.1, 0.3), span=1.0)
+    tree = bpy.data.materials["Grid"].node_tree
+    emission = next(n for n in tree.nodes if n.type == "EMISSION")
+    tree.links.new(made["separate"].outputs[0], emission.inputs["Strength"])
+    _agree(bpy, scene, tmp_path, "strength")

@@ -285,3 +285,15 @@ def compile_socket(socket, material, warnings, reading=None):
     from . import colors, converters, inputs, noise, patterns, voronoi  # noqa: F401  (emitters register)
     compiler = Compiler(material, warnings, reading)
     return compiler.program(compiler.socket(socket))
+
+
+def compile_product(color, strength, material, warnings, reading=None):
+    """The Program of colour input `color` times number input `strength` (an emission's Color x Strength
+    where nodes drive the strength)."""
+    from . import colors, converters, inputs, noise, patterns, voronoi  # noqa: F401  (emitters register)
+    compiler = Compiler(material, warnings, reading)
+    c, k = compiler.socket(color, RGBA), compiler.socket(strength, FLOAT)
+    out = compiler.temp(3)
+    for i in range(3):
+        compiler.emit(nm.OP_MATH, nm.MATH.index("MULTIPLY"), 0, c.register.at(i), k.register, k.register, out.at(i))
+    return compiler.program(Value(out, RGBA))

@@ -58,8 +58,7 @@ def transparent(node, context):
 
 def emission(node, context):
     inputs = Inputs(node, context)
-    glow, glow_texture = inputs.color("Color")
-    radiance = scale(glow, float(inputs.value("Strength", 1.0)))
+    radiance, glow_texture = inputs.emission("Color", "Strength", 1.0)
     return replace(context.blank(), emission=radiance, emission_texture=glow_texture if any(radiance) else NO_IMAGE)
 
 

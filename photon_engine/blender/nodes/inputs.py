@@ -73,6 +73,20 @@ class Inputs:
             return rgb(socket.default_value), NO_IMAGE
         return rgb(self.value(name)), NO_IMAGE
 
+    def emission(self, color_name, strength_name, default_strength):
+        """(radiance constant RGB, TextureRef or NO_IMAGE) of an emission's Color x Strength: a shader
+        program gives both when nodes drive the strength (the constant is then white)."""
+        strength = self.node.inputs.get(strength_name)
+        if strength is not None and strength.is_linked and source(strength)[0] is not None:
+            from .textures import program_of
+            found = program_of(self.node.inputs[color_name], self.context.material, self.context.warnings,
+                               self.context.cache, times=strength)
+            if found is not None:
+                return (1.0, 1.0, 1.0), found
+        glow, texture = self.color(color_name)
+        k = float(self.value(strength_name, default_strength))
+        return scale(glow, k), texture if k > 0.0 and any(glow) else NO_IMAGE
+
     def number(self, name, default, programs=True):
         """(constant value, TextureRef or NO_IMAGE) of number input `name`: an image that drives it gives
         the value (its luminance, as Blender turns a colour into a number), or a shader program does

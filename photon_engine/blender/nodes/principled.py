@@ -38,10 +38,9 @@ def principled(node, context):
         row = replace(layers(metal, 0.0), mix_with=layers(metal, 1.0), mix_texture=glass_texture)
     else:
         row = layers(metal, glass)
-    strength = float(inputs.value("Emission Strength", 0.0))
-    glow, glow_texture = inputs.color("Emission Color")
+    radiance, glow_texture = inputs.emission("Emission Color", "Emission Strength", 0.0)
     alpha, alpha_texture = inputs.alpha()
-    row = replace(row, emission=scale(glow, strength), emission_texture=glow_texture if strength > 0.0 else NO_IMAGE,
+    row = replace(row, emission=radiance, emission_texture=glow_texture if any(radiance) else NO_IMAGE,
                   alpha=alpha, alpha_texture=alpha_texture)
     ignored = [name for name, neutral in IGNORED.items()
                if node.inputs.get(name) is not None and float(node.inputs[name].default_value) != neutral]

@@ -232,20 +232,22 @@ def _plain_image(socket):
         getattr(vector, "object", None) is None
 
 
-def program_of(socket, material_name, warnings, cache=None):
-    """The TextureRef (encoding PROGRAM) of the shader program that computes what feeds `socket`, or None
-    (with nothing said: the caller goes on to its other readings, which name the node they cannot read)."""
-    from ..graph.compiler import Unsupported, compile_socket
+def program_of(socket, material_name, warnings, cache=None, times=None):
+    """The TextureRef (encoding PROGRAM) of the shader program that computes what feeds `socket` (times
+    what feeds number input `times`, when given), or None (with nothing said: the caller goes on to its
+    other readings, which name the node they cannot read)."""
+    from ..graph.compiler import Unsupported, compile_product, compile_socket
     said = []
     try:
-        program = compile_socket(socket, material_name, said, cache)
+        program = (compile_socket(socket, material_name, said, cache) if times is None
+                   else compile_product(socket, times, material_name, said, cache))
     except Unsupported as error:
         if isinstance(cache, Reading):
             cache.unprogrammed[(material_name, socket.node.name, socket.identifier)] = str(error)
         return None
     warnings.extend(said)
-    key = ("program", material_name, socket.node.name, socket.identifier, program.words.tobytes(),
-           program.constants.tobytes())
+    key = ("program", material_name, socket.node.name, socket.identifier, times is not None,
+           program.words.tobytes(), program.constants.tobytes())
     return TextureRef(key, f"{material_name} ({socket.name}, nodes)", program, "PROGRAM", "LINEAR", "REPEAT", "",
                       IDENTITY_UV_MAP, "PROGRAM")
 
@@ -290,9 +292,12 @@ class Reading(dict):
 
 
 def _baked(socket, material_name, warnings, cache, what):
-    """The TextureRef of input `socket` (driven through `what`) baked by Cycles when the reading allows it,
-    else None, with a warning either way."""
+    """The TextureRef of input `socket` (driven through `what`, or through the node the shader programs
+    could not compute, when the reading knows it) baked by Cycles when the reading allows it, else None,
+    with a warning either way."""
     owner = f"Material '{material_name}'"
+    if isinstance(cache, Reading):
+        what = cache.unprogrammed.get((material_name, socket.node.name, socket.identifier), what)
     seeing = view_dependent(socket)
     if seeing is not None:
         warnings.append(f"{owner}: the input '{socket.name}' is driven by {what}, through {seeing}, which "
