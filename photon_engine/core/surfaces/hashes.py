@@ -124,3 +124,84 @@ def hash_float3_to_float(x, y, z):
 @compiled(inline="always")
 def hash_float4_to_float(x, y, z, w):
     return uint_to_float(hash_uint4(float_bits(x), float_bits(y), float_bits(z), float_bits(w)))
+
+
+
+
+# --- a cell's hashes as several numbers (the 1D Voronoi's feature points and colours) -------------------
+# Cycles makes each further number by hashing the cell with a constant appended (1, 2). Each is compiled
+# once, out of line: inlined at every use, a loop over cells took minutes to compile.
+
+@compiled()
+def cell_hash(x):
+    return hash_float_to_float(x)
+
+
+@compiled()
+def cell_hash2(x, y):
+    return hash_float2_to_float(x, y)
+
+
+@compiled(inline="always")
+def hash_float_to_float3(x):
+    return cell_hash(x), cell_hash2(x, 1.0), cell_hash2(x, 2.0)
+
+# --- PCG hashes of integer cells (Voronoi in 2D-4D since Blender 4.1) ------------------------------------
+# The 2D, 3D and 4D PCG hashes of Jarzynski and Olano, "Hash Functions for GPU Rendering" (JCGT 2020), on
+# signed 32-bit integers as Cycles has them: the words multiplied by 1664525 and offset by 1013904223,
+# mixed, shifted right by 16 (arithmetically: the words are signed) and xored, mixed again, and the sign bit
+# cleared; a number is the word / 2^31, its word rounded to float32 first.
+_PCG_MULTIPLIER, _PCG_INCREMENT = 1664525, 1013904223
+
+
+@compiled(inline="always")
+def _pcg_start(x):
+    return (np.int64(x) * _PCG_MULTIPLIER + _PCG_INCREMENT) & MASK
+
+
+@compiled(inline="always")
+def _pcg_shift(x):
+    """x ^ (x >> 16), x read as a signed 32-bit word."""
+    signed = x - 0x100000000 if x >= 0x80000000 else x
+    return (x ^ (signed >> 16)) & MASK
+
+
+@compiled(inline="always")
+def _pcg_float(x):
+    return np.float64(np.float32(x & 0x7FFFFFFF)) * (1.0 / 2147483648.0)
+
+
+@compiled()
+def hash_int2_to_float2(kx, ky):
+    x, y = _pcg_start(kx), _pcg_start(ky)
+    for step in range(2):
+        x = (x + y * _PCG_MULTIPLIER) & MASK
+        y = (y + x * _PCG_MULTIPLIER) & MASK
+        if step == 0:
+            x, y = _pcg_shift(x), _pcg_shift(y)
+    return _pcg_float(x), _pcg_float(y)
+
+
+@compiled()
+def hash_int3_to_float3(kx, ky, kz):
+    x, y, z = _pcg_start(kx), _pcg_start(ky), _pcg_start(kz)
+    for step in range(2):
+        x = (x + y * z) & MASK
+        y = (y + z * x) & MASK
+        z = (z + x * y) & MASK
+        if step == 0:
+            x, y, z = _pcg_shift(x), _pcg_shift(y), _pcg_shift(z)
+    return _pcg_float(x), _pcg_float(y), _pcg_float(z)
+
+
+@compiled()
+def hash_int4_to_float4(kx, ky, kz, kw):
+    x, y, z, w = _pcg_start(kx), _pcg_start(ky), _pcg_start(kz), _pcg_start(kw)
+    for step in range(2):
+        x = (x + y * w) & MASK
+        y = (y + z * x) & MASK
+        z = (z + x * y) & MASK
+        w = (w + y * z) & MASK
+        if step == 0:
+            x, y, z, w = _pcg_shift(x), _pcg_shift(y), _pcg_shift(z), _pcg_shift(w)
+    return _pcg_float(x), _pcg_float(y), _pcg_float(z), _pcg_float(w)
