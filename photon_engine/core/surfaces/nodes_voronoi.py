@@ -1,9 +1,390 @@
-"""The Voronoi texture of shader programs (programs.py): every feature, metric and dimension, with the
-hashes Cycles defines it by (hashes.py). Opcodes 240-269."""
+"""The Voronoi texture of shader programs (programs.py): every feature, metric and dimension, and the fractal
+sum of octaves (Detail, Roughness, Lacunarity, Normalize), with the hashes Cycles defines it by (hashes.py),
+so that a texture gives Cycles' own values. Opcodes 240-269.
+
+A coordinate is held as four numbers, the first `dims` of them used (1D: W alone, first). Where Cycles'
+float32 arithmetic decides which cell a point is in (the scaled coordinate, each octave's coordinate, the
+point within its cell), it is rounded to float32 as Cycles rounds it; what follows from the cell is
+computed in float64."""
+
+import math
+
+import numpy as np
 
 from ..kernels.jit import compiled
+from .hashes import cell_hash, hash_float_to_float3, hash_int2_to_float2, hash_int3_to_float3, hash_int4_to_float4
+
+# [dimensions (1-4), feature, metric, normalize, vector (3), w, scale, detail, roughness, lacunarity, smoothness,
+#  exponent, randomness, out]: out = Distance, Color (3), Position (3), W, Radius
+OP_VORONOI = 240
+OUTPUTS = 9
+
+# Blender's menus, in the order of Cycles' NODE_VORONOI_* numbers
+FEATURES = ("F1", "F2", "SMOOTH_F1", "DISTANCE_TO_EDGE", "N_SPHERE_RADIUS")
+F1, F2, SMOOTH_F1, DISTANCE_TO_EDGE, N_SPHERE_RADIUS = range(5)
+METRICS = ("EUCLIDEAN", "MANHATTAN", "CHEBYCHEV", "MINKOWSKI")
+EUCLIDEAN, MANHATTAN, CHEBYCHEV, MINKOWSKI = range(4)
+
+# the square distance under which Distance to Edge takes two feature points for one (Cycles' 1e-4 in float32)
+_SAME_POINT = float(np.float32(1e-4))
+# where a search for the nearest starts (Cycles' FLT_MAX)
+_LARGEST = float(np.finfo(np.float32).max)
+
+
+@compiled(inline="always")
+def _f32(x):
+    return np.float64(np.float32(x))
+
+
+@compiled(inline="always")
+def _mix(a, b, t):
+    return a + t * (b - a)
+
+
+@compiled(inline="always")
+def _smoothstep(x):
+    if x < 0.0:
+        return 0.0
+    if x >= 1.0:
+        return 1.0
+    return (3.0 - 2.0 * x) * (x * x)
+
+
+@compiled()
+def _point(dims, x, y, z, w):
+    """The feature point of cell (x, y, z, w) within it, in [0, 1] (the components past dims 0): 1D hashes
+    the cell's float32 bits, 2D-4D its integer coordinates (PCG)."""
+    if dims == 1:
+        return cell_hash(x), 0.0, 0.0, 0.0
+    if dims == 2:
+        a, b = hash_int2_to_float2(int(x), int(y))
+        return a, b, 0.0, 0.0
+    if dims == 3:
+        a, b, c = hash_int3_to_float3(int(x), int(y), int(z))
+        return a, b, c, 0.0
+    return hash_int4_to_float4(int(x), int(y), int(z), int(w))
+
+
+@compiled()
+def _color(dims, x, y, z, w):
+    """Cell (x, y, z, w)'s colour (2D: the 3D hash with z 0; 4D: the first three of its point's hash)."""
+    if dims == 1:
+        return hash_float_to_float3(x)
+    if dims == 2:
+        return hash_int3_to_float3(int(x), int(y), 0)
+    if dims == 3:
+        return hash_int3_to_float3(int(x), int(y), int(z))
+    a, b, c, d = hash_int4_to_float4(int(x), int(y), int(z), int(w))
+    return a, b, c
+
+
+@compiled(inline="always")
+def _power_sum(exponent, dims, ax, ay, az, aw):
+    total = ax ** exponent
+    if dims > 1:
+        total += ay ** exponent
+    if dims > 2:
+        total += az ** exponent
+    if dims > 3:
+        total += aw ** exponent
+    return total
+
+
+@compiled(inline="always")
+def _distance(metric, exponent, dims, dx, dy, dz, dw):
+    """The length of (dx, dy, dz, dw) (components past dims 0) in the metric."""
+    ax, ay, az, aw = abs(dx), abs(dy), abs(dz), abs(dw)
+    if metric == EUCLIDEAN:
+        return math.sqrt(ax * ax + ay * ay + az * az + aw * aw)
+    if metric == MANHATTAN:
+        return ax + ay + az + aw
+    if metric == CHEBYCHEV:
+        return max(max(ax, ay), max(az, aw))
+    return _power_sum(exponent, dims, ax, ay, az, aw) ** (1.0 / exponent)
+
+
+@compiled(inline="always")
+def _bound(metric, exponent, dims, dx, dy, dz, dw):
+    """What F1 and N-Sphere Radius compare in place of the distance, as Cycles does: the square for
+    Euclidean, the sum of powers for Minkowski (which order the points alike for a positive exponent)."""
+    if metric == EUCLIDEAN:
+        return dx * dx + dy * dy + dz * dz + dw * dw
+    if metric == MINKOWSKI:
+        return _power_sum(exponent, dims, abs(dx), abs(dy), abs(dz), abs(dw))
+    return _distance(metric, exponent, dims, dx, dy, dz, dw)
+
+
+@compiled(inline="always")
+def _cell(dims, cx, cy, cz, cw):
+    """The cell a coordinate is in and the coordinate within it (float32, as Cycles has both)."""
+    fx, fy, fz, fw = math.floor(cx), math.floor(cy), math.floor(cz), math.floor(cw)
+    return fx, fy, fz, fw, _f32(cx - fx), _f32(cy - fy), _f32(cz - fz), _f32(cw - fw)
+
+
+@compiled(inline="always")
+def _cells(dims, r):
+    """How many cells a search reaching r cells along each of dims axes visits."""
+    return (2 * r + 1) ** dims
+
+
+@compiled(inline="always")
+def _offset(n, dims, r):
+    """The n-th cell's offset (i, j, k, u) in Cycles' order of search (i fastest, then j, k, u; none past
+    dims)."""
+    side = 2 * r + 1
+    i, n = n % side - r, n // side
+    j, n = (n % side - r, n // side) if dims > 1 else (0, n)
+    k, n = (n % side - r, n // side) if dims > 2 else (0, n)
+    u = n % side - r if dims > 3 else 0
+    return i, j, k, u
+
+
+@compiled()
+def _feature_point(dims, randomness, fx, fy, fz, fw, i, j, k, u):
+    """The feature point of the cell at offset (i, j, k, u) from cell f, relative to cell f."""
+    hx, hy, hz, hw = _point(dims, fx + i, fy + j, fz + k, fw + u)
+    return (_f32(i + _f32(hx * randomness)), _f32(j + _f32(hy * randomness)), _f32(k + _f32(hz * randomness)),
+            _f32(u + _f32(hw * randomness)))
+
+
+@compiled()
+def octave(dims, feature, metric, exponent, randomness, smoothness, cx, cy, cz, cw):
+    """One octave of F1, F2 or Smooth F1 at coordinate c: (distance, colour (3), position (4))."""
+    fx, fy, fz, fw, lx, ly, lz, lw = _cell(dims, cx, cy, cz, cw)
+    reach = 2 if feature == SMOOTH_F1 else 1
+    first = second = _LARGEST
+    o1 = o2 = (0.0, 0.0, 0.0, 0.0)
+    p1 = p2 = (0.0, 0.0, 0.0, 0.0)
+    smooth, sr, sg, sb = 0.0, 0.0, 0.0, 0.0
+    h = -1.0                                    # the first point is taken whole
+    s = (0.0, 0.0, 0.0, 0.0)
+    for n in range(_cells(dims, reach)):
+        i, j, k, u = _offset(n, dims, reach)
+        p = _feature_point(dims, randomness, fx, fy, fz, fw, i, j, k, u)
+        if feature == F1:
+            d = _bound(metric, exponent, dims, p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
+        else:
+            d = _distance(metric, exponent, dims, p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
+        if feature == SMOOTH_F1:
+            h = 1.0 if h == -1.0 else _smoothstep(0.5 + 0.5 * (smooth - d) / smoothness)
+            correction = smoothness * h * (1.0 - h)
+            smooth = _mix(smooth, d, h) - correction
+            correction /= 1.0 + 3.0 * smoothness
+            r, g, b = _color(dims, fx + i, fy + j, fz + k, fw + u)
+            sr, sg, sb = (_mix(sr, r, h) - correction, _mix(sg, g, h) - correction,
+                          _mix(sb, b, h) - correction)
+            s = (_mix(s[0], p[0], h) - correction, _mix(s[1], p[1], h) - correction,
+                 _mix(s[2], p[2], h) - correction, _mix(s[3], p[3], h) - correction)
+        elif d < first:
+            second, o2, p2 = first, o1, p1
+            first, o1, p1 = d, (float(i), float(j), float(k), float(u)), p
+        elif d < second:
+            second, o2, p2 = d, (float(i), float(j), float(k), float(u)), p
+    if feature == SMOOTH_F1:
+        distance, r, g, b, p = smooth, sr, sg, sb, s
+    else:
+        distance, o, p = (first, o1, p1) if feature == F1 else (second, o2, p2)
+        if feature == F1:
+            distance = _distance(metric, exponent, dims, p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
+        r, g, b = _color(dims, fx + o[0], fy + o[1], fz + o[2], fw + o[3])
+    # a position's components past dims are none (Smooth F1's corrections would leave some there)
+    return (distance, r, g, b, fx + p[0], fy + p[1] if dims > 1 else 0.0, fz + p[2] if dims > 2 else 0.0,
+            fw + p[3] if dims > 3 else 0.0)
+
+
+@compiled()
+def distance_to_edge(dims, randomness, cx, cy, cz, cw):
+    """One octave of Distance to Edge at coordinate c: to the nearest bisector of the closest feature point
+    and another (1D: the midpoints to the neighbouring cells' points)."""
+    fx, fy, fz, fw, lx, ly, lz, lw = _cell(dims, cx, cy, cz, cw)
+    if dims == 1:
+        middle = _f32(cell_hash(fx) * randomness)
+        left = _f32(-1.0 + _f32(cell_hash(fx - 1.0) * randomness))
+        right = _f32(1.0 + _f32(cell_hash(fx + 1.0) * randomness))
+        return min(abs((middle + left) / 2.0 - lx), abs((middle + right) / 2.0 - lx))
+    reach = 1
+    nearest = _LARGEST
+    c = (0.0, 0.0, 0.0, 0.0)
+    for n in range(_cells(dims, reach)):
+        i, j, k, u = _offset(n, dims, reach)
+        p = _feature_point(dims, randomness, fx, fy, fz, fw, i, j, k, u)
+        v = (p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
+        d = v[0] * v[0] + v[1] * v[1] + v[2] * v[2] + v[3] * v[3]
+        if d < nearest:
+            nearest, c = d, v
+    edge = _LARGEST
+    for n in range(_cells(dims, reach)):
+        i, j, k, u = _offset(n, dims, reach)
+        p = _feature_point(dims, randomness, fx, fy, fz, fw, i, j, k, u)
+        v = (p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
+        e = (v[0] - c[0], v[1] - c[1], v[2] - c[2], v[3] - c[3])
+        square = e[0] * e[0] + e[1] * e[1] + e[2] * e[2] + e[3] * e[3]
+        if square > _SAME_POINT:
+            length = math.sqrt(square)
+            along = ((c[0] + v[0]) / 2.0 * (e[0] / length) + (c[1] + v[1]) / 2.0 * (e[1] / length)
+                     + (c[2] + v[2]) / 2.0 * (e[2] / length) + (c[3] + v[3]) / 2.0 * (e[3] / length))
+            edge = min(edge, along)
+    return edge
+
+
+@compiled()
+def n_sphere_radius(dims, randomness, cx, cy, cz, cw):
+    """N-Sphere Radius at coordinate c: half the distance from the closest feature point to its own closest."""
+    fx, fy, fz, fw, lx, ly, lz, lw = _cell(dims, cx, cy, cz, cw)
+    reach = 1
+    nearest = _LARGEST
+    c = (0.0, 0.0, 0.0, 0.0)
+    o = (0, 0, 0, 0)
+    for n in range(_cells(dims, reach)):
+        i, j, k, u = _offset(n, dims, reach)
+        p = _feature_point(dims, randomness, fx, fy, fz, fw, i, j, k, u)
+        d = _bound(EUCLIDEAN, 1.0, dims, p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
+        if d < nearest:
+            nearest, c, o = d, p, (i, j, k, u)
+    nearest = _LARGEST
+    q = (0.0, 0.0, 0.0, 0.0)
+    for n in range(_cells(dims, reach)):
+        i, j, k, u = _offset(n, dims, reach)
+        if i == 0 and j == 0 and k == 0 and u == 0:
+            continue
+        p = _feature_point(dims, randomness, fx, fy, fz, fw, i + o[0], j + o[1], k + o[2], u + o[3])
+        d = _bound(EUCLIDEAN, 1.0, dims, c[0] - p[0], c[1] - p[1], c[2] - p[2], c[3] - p[3])
+        if d < nearest:
+            nearest, q = d, p
+    return _distance(EUCLIDEAN, 1.0, dims, q[0] - c[0], q[1] - c[1], q[2] - c[2], q[3] - c[3]) / 2.0
+
+
+@compiled(inline="always")
+def _octaves_of(detail, roughness, lacunarity):
+    """How many octaves the fractal sum takes, and whether it takes the first alone (Cycles' zero input)."""
+    return int(math.ceil(detail)) + 1, detail == 0.0 or roughness == 0.0 or lacunarity == 0.0
+
+
+@compiled(inline="always")
+def _safe_divided(p, scale):
+    """p / scale, 0 where scale is 0 (Cycles' safe_divide)."""
+    if scale == 0.0:
+        return 0.0, 0.0, 0.0, 0.0
+    return p[0] / scale, p[1] / scale, p[2] / scale, p[3] / scale
+
+
+@compiled()
+def fractal_features(dims, feature, metric, exponent, randomness, smoothness, detail, roughness, lacunarity,
+                     normalize, scale, c):
+    """F1, F2 or Smooth F1 summed over octaves: (distance, colour (3), position (4)), the position divided by
+    the node's Scale (as the node's Position output gives it)."""
+    amplitude, largest, step = 1.0, 0.0, 1.0
+    distance, r, g, b = 0.0, 0.0, 0.0, 0.0
+    p = (0.0, 0.0, 0.0, 0.0)
+    count, first_only = _octaves_of(detail, roughness, lacunarity)
+    for i in range(count):
+        o = octave(dims, feature, metric, exponent, randomness, smoothness, _f32(c[0] * step), _f32(c[1] * step),
+                   _f32(c[2] * step), _f32(c[3] * step))
+        if first_only:
+            largest = 1.0
+            distance, r, g, b = o[0], o[1], o[2], o[3]
+            p = (o[4], o[5], o[6], o[7])
+            break
+        if i <= detail:
+            largest += amplitude
+            distance, r, g, b = (distance + o[0] * amplitude, r + o[1] * amplitude, g + o[2] * amplitude,
+                                 b + o[3] * amplitude)
+            p = (_mix(p[0], o[4] / step, amplitude), _mix(p[1], o[5] / step, amplitude),
+                 _mix(p[2], o[6] / step, amplitude), _mix(p[3], o[7] / step, amplitude))
+            step = _f32(step * lacunarity)
+            amplitude *= roughness
+        else:
+            remainder = detail - math.floor(detail)
+            if remainder != 0.0:
+                largest = _mix(largest, largest + amplitude, remainder)
+                distance = _mix(distance, distance + o[0] * amplitude, remainder)
+                r, g, b = (_mix(r, r + o[1] * amplitude, remainder), _mix(g, g + o[2] * amplitude, remainder),
+                           _mix(b, b + o[3] * amplitude, remainder))
+                p = (_mix(p[0], _mix(p[0], o[4] / step, amplitude), remainder),
+                     _mix(p[1], _mix(p[1], o[5] / step, amplitude), remainder),
+                     _mix(p[2], _mix(p[2], o[6] / step, amplitude), remainder),
+                     _mix(p[3], _mix(p[3], o[7] / step, amplitude), remainder))
+    if normalize:
+        # the largest distance an octave gives: to the far corner of a cell's reach of feature points
+        h = 0.5 + 0.5 * randomness
+        farthest = h if dims == 1 else _distance(metric, exponent, dims, h, h if dims > 1 else 0.0,
+                                                 h if dims > 2 else 0.0, h if dims > 3 else 0.0)
+        distance /= largest * farthest * (2.0 if feature == F2 else 1.0)
+        r, g, b = r / largest, g / largest, b / largest
+    p = _safe_divided(p, scale)
+    return distance, r, g, b, p[0], p[1], p[2], p[3]
+
+
+
+@compiled()
+def fractal_edge(dims, randomness, detail, roughness, lacunarity, normalize, c):
+    """Distance to Edge over octaves: the nearest edge of any octave, each octave's distance in the first's
+    units."""
+    amplitude, step, distance = 1.0, 1.0, 8.0
+    edge = 0.5 + 0.5 * randomness
+    largest = edge
+    count, first_only = _octaves_of(detail, roughness, lacunarity)
+    for i in range(count):
+        d = distance_to_edge(dims, randomness, _f32(c[0] * step), _f32(c[1] * step), _f32(c[2] * step),
+                             _f32(c[3] * step))
+        if first_only:
+            distance = d
+            break
+        if i <= detail:
+            largest = _mix(largest, edge / step, amplitude)
+            distance = _mix(distance, min(distance, d / step), amplitude)
+            step = _f32(step * lacunarity)
+            amplitude *= roughness
+        else:
+            remainder = detail - math.floor(detail)
+            if remainder != 0.0:
+                largest = _mix(largest, _mix(largest, edge / step, amplitude), remainder)
+                distance = _mix(distance, min(distance, _mix(distance, min(distance, d / step), amplitude)),
+                                remainder)
+    if normalize:
+        distance /= largest
+    return distance
+
+
+@compiled()
+def voronoi(code, a, regs):
+    """The Voronoi Texture node: its settings and inputs as Cycles reads and clamps them, the coordinate
+    scaled, and the feature's outputs (those a feature does not give are 0)."""
+    dims, feature, metric, normalize = code[a], code[a + 1], code[a + 2], code[a + 3] != 0
+    if dims == 1:
+        metric = MANHATTAN                      # a 1D distance is |a - b| in every metric
+    v = code[a + 4]
+    w, scale, detail, roughness = (_f32(regs[code[a + 5]]), _f32(regs[code[a + 6]]), _f32(regs[code[a + 7]]),
+                                   _f32(regs[code[a + 8]]))
+    lacunarity, smoothness, exponent, randomness = (_f32(regs[code[a + 9]]), _f32(regs[code[a + 10]]),
+                                                    _f32(regs[code[a + 11]]), _f32(regs[code[a + 12]]))
+    detail = min(max(detail, 0.0), 15.0)
+    roughness = min(max(roughness, 0.0), 1.0)
+    randomness = min(max(randomness, 0.0), 1.0)
+    smoothness = min(max(smoothness / 2.0, 0.0), 0.5)
+    x, y, z = _f32(_f32(regs[v]) * scale), _f32(_f32(regs[v + 1]) * scale), _f32(_f32(regs[v + 2]) * scale)
+    w = _f32(w * scale)
+    c = (w, 0.0, 0.0, 0.0) if dims == 1 else (x, y, 0.0, 0.0) if dims == 2 else (x, y, z, w if dims == 4 else 0.0)
+    out = code[a + 13]
+    for i in range(OUTPUTS):
+        regs[out + i] = 0.0
+    if feature == DISTANCE_TO_EDGE:
+        regs[out] = fractal_edge(dims, randomness, detail, roughness, lacunarity, normalize, c)
+    elif feature == N_SPHERE_RADIUS:
+        regs[out + 8] = n_sphere_radius(dims, randomness, c[0], c[1], c[2], c[3])
+    else:
+        o = fractal_features(dims, feature, metric, exponent, randomness, smoothness, detail, roughness,
+                             lacunarity, normalize, scale, c)
+        for i in range(4):
+            regs[out + i] = o[i]
+        if dims == 1:
+            regs[out + 7] = o[4]                # 1D: the point's position is a W
+        else:
+            regs[out + 4], regs[out + 5], regs[out + 6] = o[4], o[5], o[6]
+            regs[out + 7] = o[7]
 
 
 @compiled()
 def run(op, code, a, regs):
-    pass
+    if op == OP_VORONOI:
+        voronoi(code, a, regs)
