@@ -17,14 +17,6 @@ LOW, SPAN = (-0.5, 0.25), 1.0
 STEP = SPAN / SIZE
 
 
-@pytest.fixture(autouse=True)
-def _no_map_cache(monkeypatch):
-    """The photon maps are not what these renders compare (nothing but the emission lights them): each
-    render is made without the map cache."""
-    from photon_engine.blender import engine
-    monkeypatch.setattr(engine, "map_cache", lambda: None)
-
-
 def _voronoi(nodes, links, vector, setting):
     """A Voronoi Texture node set as `setting` says (node properties and input values by name), fed the
     tile's coordinate mapped by (scale, offset) as setting['map'] gives, and W from it; its shown output."""
@@ -93,9 +85,9 @@ def tiled(bpy, settings):
 
 
 def _tile(values, t):
-    """Tile t's pixels of a (SIZE, SIZE, 3) image (row 0 at the bottom, as the passes are read)."""
+    """Tile t's pixels of a (SIZE, SIZE, ...) image (row 0 at the top, as the passes are read)."""
     side = SIZE // TILES
-    i, j = t % TILES, t // TILES
+    i, j = t % TILES, TILES - 1 - t // TILES
     return values[j * side:(j + 1) * side, i * side:(i + 1) * side]
 
 
@@ -195,7 +187,8 @@ def test_ties_on_cell_boundaries(bpy, tmp_path):
     """Randomness 0 puts every feature point on a cell's corner, and these coordinates (eighths of a cell,
     z and many x halfway) sit where two or more points are equally near: the outputs that name a point
     (Color, Position) follow the first of the tied points in Cycles' order of cells, and must still agree.
-    Cycles' own F1 and F2 distances count the ties (equal where the nearest two tie)."""
+    Cycles' own F1 and F2 distances count the ties (equal where the nearest two tie): 576 of the first 12
+    tiles' 768 pixels, and none of them differs."""
     shown = [dict(voronoi_dimensions=d, distance=m, Randomness=0.0, Scale=1.0, map=(8.0, -3.25), output=o,
                   feature=f)
              for d, m, f, o in [("2D", "EUCLIDEAN", "F1", "Color"), ("3D", "EUCLIDEAN", "F1", "Color"),
@@ -215,7 +208,7 @@ def test_ties_on_cell_boundaries(bpy, tmp_path):
         distances[feature] = node_grid.cycles(bpy, scene, tmp_path, f"ties_{feature}")[..., 0]
     tied = distances["F1"] == distances["F2"]
     counted = sum(int(_tile(tied[..., None], t).sum()) for t in range(12))
-    assert counted > 200, f"only {counted} pixels of the first 12 tiles sit on a tie"
+    assert counted > 500, f"only {counted} of the 768 pixels of the first 12 tiles sit on a tie"
 
 
 def test_unlinked_vector_is_generated(bpy, tmp_path):
