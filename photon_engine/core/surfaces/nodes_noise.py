@@ -4,7 +4,9 @@ own values. Opcodes 200-239.
 
 Cycles computes these in float32. The values that decide which lattice cell a point falls in and where in
 it (the scaled coordinate, each octave's coordinate, the distortion's offsets) are rounded to float32 here
-as Cycles rounds them: far from the origin a float64 coordinate would fall elsewhere in its cell. The
+as Cycles rounds them: far from the origin a float64 coordinate would fall elsewhere in its cell, and one
+float32 step in a colour channel's offset (100..200) is half a cell at the 15th octave. Cycles' CPU
+kernels fuse a multiply and an add into one rounding (the offsets' 100 + 100 h, distortion's p + d n). The
 gradients, fade curves and sums that follow are bounded and computed in float64 (a few float32 steps
 apart from Cycles').
 
@@ -242,7 +244,7 @@ def _fractal(kind, dims, x, y, z, w, detail, roughness, lacunarity, offset, gain
 def _seed_offset(dims, seed, k):
     """Component k of Cycles' random offset number `seed` for a texture of `dims` dimensions (100..200)."""
     h = hash_float_to_float(seed) if dims == 1 else hash_float2_to_float(seed, float(k))
-    return _f32(100.0 + _f32(h * 100.0))
+    return _f32(100.0 + h * 100.0)          # one rounding: Cycles' CPU kernels fuse the multiply-add
 
 
 @compiled(inline="always")
@@ -254,8 +256,9 @@ def _shifted(dims, seed, x, y, z, w):
 
 @compiled(inline="always")
 def _distortion(dims, axis, x, y, z, w, distortion):
+    """The noise that moves coordinate `axis` (seed `axis`), times distortion."""
     a, b, c, e = _shifted(dims, float(axis), x, y, z, w)
-    return _f32(snoise(dims, a, b, c, e) * distortion)
+    return snoise(dims, a, b, c, e) * distortion
 
 
 @compiled()
@@ -275,7 +278,7 @@ def noise_texture(dims, kind, normalize, x, y, z, w, scale, detail, roughness, l
         dy = _distortion(dims, 1, x, y, z, w, distortion) if dims > 1 else 0.0
         dz = _distortion(dims, 2, x, y, z, w, distortion) if dims > 2 else 0.0
         dw = _distortion(dims, 3, x, y, z, w, distortion) if dims > 3 else 0.0
-        x, y, z, w = _f32(x + dx), _f32(y + dy), _f32(z + dz), _f32(w + dw)
+        x, y, z, w = _f32(x + dx), _f32(y + dy), _f32(z + dz), _f32(w + dw)     # fused, one rounding
     fac = _fractal(kind, dims, x, y, z, w, detail, roughness, lacunarity, offset, gain, normalize)
     if not color:
         return fac, 0.0, 0.0, 0.0
