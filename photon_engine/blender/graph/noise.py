@@ -1,1 +1,102 @@
-"""The Noise and White Noise textures' instructions (core.surfaces.nodes_noise)."""
+"""The Noise and White Noise textures' instructions (core.surfaces.nodes_noise): the node's dimensions, type
+and inputs read as Cycles reads them, an unlinked Vector as the Generated coordinates."""
+
+from ...core.surfaces import nodes_noise as nn
+from ...core.surfaces import programs as pg
+from .compiler import FLOAT, RGBA, VECTOR, Unsupported, Value, emitter
+
+_DIMENSIONS = {"1D": 1, "2D": 2, "3D": 3, "4D": 4}
+_TYPES = {"FBM": nn.NOISE_FBM, "MULTIFRACTAL": nn.NOISE_MULTIFRACTAL,
+          "HYBRID_MULTIFRACTAL": nn.NOISE_HYBRID_MULTIFRACTAL,
+          "RIDGED_MULTIFRACTAL": nn.NOISE_RIDGED_MULTIFRACTAL, "HETERO_TERRAIN": nn.NOISE_HETERO_TERRAIN}
+# Blender's Noise node's inputs after the Vector, with Cycles' defaults for a Blender without one
+_NOISE_INPUTS = (("W", 0.0), ("Scale", 5.0), ("Detail", 2.0), ("Roughness", 0.5), ("Lacunarity", 2.0),
+                 ("Offset", 0.0), ("Gain", 1.0), ("Distortion", 0.0))
+
+
+def _dimensions(node):
+    name = getattr(node, "noise_dimensions", "3D")
+    if name not in _DIMENSIONS:
+        raise Unsupported(f"the {node.bl_label} node ('{node.name}') in {name} dimensions")
+    return _DIMENSIONS[name]
+
+
+def _linked(socket):
+    return socket is not None and any(link.is_valid and not getattr(link, "is_muted", False)
+                                      for link in socket.links)
+
+
+def texture_vector(c, node, default=pg.COORD_GENERATED):
+    """A texture node's Vector input: its link's value, or (unlinked) the `default` coordinates, as
+    Cycles gives a texture's unlinked vector; refused where the node's own texture mapping is not the
+    identity (Photon Map does not apply it)."""
+    mapping = getattr(node, "texture_mapping", None)
+    if mapping is not None and not _identity(mapping):
+        raise Unsupported(f"the {node.bl_label} node ('{node.name}') with a texture mapping of its own")
+    socket = node.inputs.get("Vector")             # None where the node's dimensions leave it out (1D)
+    if socket is None:
+        return Value(c.constant(0.0, 0.0, 0.0), VECTOR)
+    if _linked(socket):
+        return c.input(node, "Vector", VECTOR)
+    out = c.temp(3)
+    c.emit(pg.OP_COORDINATES, default, out)
+    return Value(out, VECTOR)
+
+
+def _identity(mapping):
+    near = lambda values, want: all(abs(v - want) < 1e-12 for v in values)
+    return (near(mapping.translation, 0.0) and near(mapping.rotation, 0.0) and near(mapping.scale, 1.0)
+            and not mapping.use_min and not mapping.use_max
+            and (mapping.mapping_x, mapping.mapping_y, mapping.mapping_z) == ("X", "Y", "Z"))
+
+
+def _float_input(c, node, name, default):
+    """An input's Value, or a constant where the node leaves it out (a socket its dimensions or type do not
+    read, unavailable and not found by name; or one this Blender's node lacks)."""
+    if node.inputs.get(name) is None:
+        return Value(c.constant(default), FLOAT)
+    return c.input(node, name, FLOAT)
+
+
+def _outputs(c, node, names):
+    """Registers for the linked outputs among `names` (value, colour): (value register or -1, colour or -1,
+    the Values by identifier)."""
+    value_name, color_name = names
+    values, value_out, color_out = {}, -1, -1
+    for socket in node.outputs:
+        if socket.identifier == value_name and socket.is_linked:
+            value_out = c.temp(1)
+            values[socket.identifier] = Value(value_out, FLOAT)
+        elif socket.identifier == color_name and socket.is_linked:
+            color_out = c.temp(3)
+            values[socket.identifier] = Value(color_out, RGBA)
+    return value_out, color_out, values
+
+
+@emitter("ShaderNodeTexNoise")
+def noise_texture(c, node):
+    dims = _dimensions(node)
+    kind = getattr(node, "noise_type", "FBM")
+    if kind not in _TYPES:
+        raise Unsupported(f"the {node.bl_label} node ('{node.name}') of type {kind}")
+    vector = texture_vector(c, node)
+    inputs = [_float_input(c, node, name, default).register for name, default in _NOISE_INPUTS]
+    fac, color, values = _outputs(c, node, ("Fac", "Color"))
+    if fac == -1 and color == -1:
+        return values
+    normalize = 1 if getattr(node, "normalize", True) else 0
+    c.emit(nn.OP_NOISE, dims, _TYPES[kind], normalize, vector.register, *inputs, fac, color)
+    return values
+
+
+@emitter("ShaderNodeTexWhiteNoise")
+def white_noise_texture(c, node):
+    dims = _dimensions(node)
+    # Cycles' White Noise has no default coordinates: an unlinked Vector is the socket's own value
+    vector = (c.input(node, "Vector", VECTOR) if node.inputs.get("Vector") is not None
+              else Value(c.constant(0.0, 0.0, 0.0), VECTOR))
+    w = _float_input(c, node, "W", 0.0)
+    value, color, values = _outputs(c, node, ("Value", "Color"))
+    if value != -1 or color != -1:
+        c.emit(nn.OP_WHITE_NOISE, dims, vector.register, w.register, value, color)
+    return values
