@@ -1,2 +1,108 @@
 """The pattern textures' instructions (core.surfaces.nodes_patterns): Checker, Gradient, Wave, Magic, Brick,
 Gabor."""
+
+from ...core.surfaces import nodes_patterns as pt
+from ...core.surfaces import programs as pg
+from .compiler import FLOAT, RGBA, VECTOR, Unsupported, Value, emitter
+
+# a node's Texture Mapping (kept from Blender's older texture panel, and applied by Cycles) when it is
+# left as Blender makes it
+_IDENTITY_MAPPING = {"vector_type": "POINT", "translation": (0.0, 0.0, 0.0), "rotation": (0.0, 0.0, 0.0),
+                     "scale": (1.0, 1.0, 1.0), "use_min": False, "use_max": False, "mapping_x": "X",
+                     "mapping_y": "Y", "mapping_z": "Z"}
+
+
+def _vector(c, node):
+    """The texture's coordinates: its Vector input's link, or (unlinked) the surface's Generated
+    coordinates, as Cycles gives a texture node; a Texture Mapping that is not Blender's default is
+    refused."""
+    mapping = getattr(node, "texture_mapping", None)
+    if mapping is not None:
+        for name, default in _IDENTITY_MAPPING.items():
+            value = getattr(mapping, name)
+            if (tuple(value) if not isinstance(value, (str, bool)) else value) != default:
+                raise Unsupported(f"the {node.bl_label} node ('{node.name}') with a Texture Mapping "
+                                  f"({name.replace('_', ' ')} changed)")
+    socket = node.inputs["Vector"]
+    if any(link.is_valid and not getattr(link, "is_muted", False) for link in socket.links):
+        return c.socket(socket, VECTOR).register
+    out = c.temp(3)
+    c.emit(pg.OP_COORDINATES, pg.COORD_GENERATED, out)
+    return out
+
+
+def _colour_and_fac(node, out):
+    """The outputs of a texture whose instruction writes a colour at `out` and its factor after it."""
+    return {node.outputs["Color"].identifier: Value(out, RGBA),
+            node.outputs["Fac"].identifier: Value(out.at(3), FLOAT)}
+
+
+def _floats(c, node, *names):
+    return [c.input(node, name, FLOAT).register for name in names]
+
+
+def _colours(c, node, *names):
+    return [c.input(node, name, RGBA).register for name in names]
+
+
+@emitter("ShaderNodeTexChecker")
+def checker(c, node):
+    vector = _vector(c, node)
+    colour1, colour2 = _colours(c, node, "Color1", "Color2")
+    (scale,) = _floats(c, node, "Scale")
+    out = c.temp(4)
+    c.emit(pt.OP_CHECKER, vector, colour1, colour2, scale, out)
+    return _colour_and_fac(node, out)
+
+
+@emitter("ShaderNodeTexGradient")
+def gradient(c, node):
+    if node.gradient_type not in pt.GRADIENT:
+        raise Unsupported(f"the Gradient Texture node ('{node.name}') of type {node.gradient_type}")
+    vector, out = _vector(c, node), c.temp(4)
+    c.emit(pt.OP_GRADIENT, pt.GRADIENT.index(node.gradient_type), vector, out)
+    return _colour_and_fac(node, out)
+
+
+@emitter("ShaderNodeTexMagic")
+def magic(c, node):
+    vector = _vector(c, node)
+    scale, distortion = _floats(c, node, "Scale", "Distortion")
+    out = c.temp(4)
+    c.emit(pt.OP_MAGIC, int(node.turbulence_depth), vector, scale, distortion, out)
+    return _colour_and_fac(node, out)
+
+
+@emitter("ShaderNodeTexBrick")
+def brick(c, node):
+    vector = _vector(c, node)
+    colours = _colours(c, node, "Color1", "Color2", "Mortar")
+    numbers = _floats(c, node, "Scale", "Mortar Size", "Mortar Smooth", "Bias", "Brick Width", "Row Height")
+    offset, squash = c.constant(node.offset), c.constant(node.squash)
+    out = c.temp(4)
+    c.emit(pt.OP_BRICK, int(node.offset_frequency), int(node.squash_frequency), vector, *colours, *numbers,
+           offset, squash, out)
+    return _colour_and_fac(node, out)
+
+
+def _input_by_identifier(c, node, identifier, kind):
+    """An input found by its identifier (the Gabor node's two inputs are both named Orientation)."""
+    socket = next((s for s in node.inputs if s.identifier == identifier), None)
+    if socket is None:
+        raise Unsupported(f"the {node.bl_label} node ('{node.name}') has no input '{identifier}' in this Blender")
+    return c.socket(socket, kind).register
+
+
+@emitter("ShaderNodeTexGabor")
+def gabor(c, node):
+    if node.gabor_type not in ("2D", "3D"):
+        raise Unsupported(f"the Gabor Texture node ('{node.name}') of type {node.gabor_type}")
+    vector = _vector(c, node)
+    scale, frequency, anisotropy = _floats(c, node, "Scale", "Frequency", "Anisotropy")
+    orientation_2d = _input_by_identifier(c, node, "Orientation 2D", FLOAT)
+    orientation_3d = _input_by_identifier(c, node, "Orientation 3D", VECTOR)
+    out = c.temp(3)
+    c.emit(pt.OP_GABOR, 0 if node.gabor_type == "2D" else 1, vector, scale, frequency, anisotropy, orientation_2d,
+           orientation_3d, out)
+    return {node.outputs[name].identifier: Value(out.at(i), FLOAT)
+            for i, name in enumerate(("Value", "Phase", "Intensity"))}
