@@ -14,12 +14,16 @@ import numpy as np
 
 from ..kernels.jit import compiled
 from .hashes import hash_float3_to_float, hash_float4_to_float
+from .nodes_noise import noise_fbm
 
 OP_CHECKER = 270        # [vector, colour 1, colour 2, scale, out]
 OP_GRADIENT = 271       # [type (GRADIENT), vector, out]
 OP_MAGIC = 272          # [depth, vector, scale, distortion, out]
 OP_BRICK = 273          # [offset frequency, squash frequency, vector, colour 1, colour 2, mortar colour, scale,
 #                          mortar size, mortar smooth, bias, brick width, row height, offset, squash, out]
+OP_WAVE = 274          # [type (0 bands, 1 rings), direction (bands: X, Y, Z, diagonal; rings: X, Y, Z,
+#                          spherical), profile (sine, saw, triangle), vector, scale, distortion, detail,
+#                          detail scale, detail roughness, phase offset, out]
 OP_GABOR = 275          # [type (0 2D, 1 3D), vector, scale, frequency, anisotropy, orientation 2D,
 #                          orientation 3D, out]: Value at out, Phase at out + 1, Intensity at out + 2
 
@@ -33,6 +37,10 @@ def _float32(x):
 # Cycles' own float32 constants
 PI = _float32(math.pi)
 TWO_PI = _float32(2.0 * math.pi)
+HALF_PI = _float32(0.5 * math.pi)
+# Cycles' kernels are built with fast math, which makes the wave's division by 2 pi a product with its
+# float32 reciprocal (its saw and triangle near 0 show the difference)
+INVERSE_TWO_PI = _float32(1.0 / TWO_PI)
 NUDGE = _float32(0.000001)          # the checker's and the wave's shift off unit coordinates ...
 SHRINK = _float32(0.999999)         # ... and their scale towards the origin; the gradient's sphere's bias
 
@@ -219,6 +227,47 @@ def brick(code, a, regs):
 
 
 @compiled(inline="always")
+def _length3(x, y, z):
+    return _f(math.sqrt(_f(_f(_f(x * x) + _f(y * y)) + _f(z * z))))
+
+
+@compiled()
+def _wave(kind, direction, profile, x, y, z, distortion, detail, detail_scale, roughness, phase):
+    """Cycles' svm_wave at the scaled point (x, y, z), float32 as it."""
+    x, y, z = _f(_f(x + NUDGE) * SHRINK), _f(_f(y + NUDGE) * SHRINK), _f(_f(z + NUDGE) * SHRINK)
+    if kind == 0:
+        if direction == 3:
+            n = _f(_f(_f(x + y) + z) * 10.0)
+        else:
+            n = _f((x if direction == 0 else y if direction == 1 else z) * 20.0)
+    else:
+        n = _f(_length3(0.0 if direction == 0 else x, 0.0 if direction == 1 else y, 0.0 if direction == 2 else z)
+               * 20.0)
+    n = _f(n + phase)
+    if distortion != 0.0:
+        # the distortion's fBM: lacunarity 2, normalised; octaves beyond the socket's 15 are not summed
+        fbm = noise_fbm(3, _f(x * detail_scale), _f(y * detail_scale), _f(z * detail_scale), 0.0, min(detail, 15.0),
+                        roughness, 2.0, True)
+        n = _f(n + _f(distortion * _f(_f(fbm * 2.0) - 1.0)))
+    if profile == 0:
+        return _f(0.5 + _f(0.5 * _f(math.sin(_f(n - HALF_PI)))))
+    n = _f(n * INVERSE_TWO_PI)
+    if profile == 1:
+        return _f(n - math.floor(n))
+    return _f(abs(_f(n - math.floor(_f(n + 0.5)))) * 2.0)
+
+
+@compiled()
+def wave(code, a, regs):
+    v, out = code[a + 3], code[a + 10]
+    scale = _f(regs[code[a + 4]])
+    f = _wave(code[a], code[a + 1], code[a + 2], _f(_f(regs[v]) * scale), _f(_f(regs[v + 1]) * scale),
+              _f(_f(regs[v + 2]) * scale), _f(regs[code[a + 5]]), _f(regs[code[a + 6]]), _f(regs[code[a + 7]]),
+              _f(regs[code[a + 8]]), _f(regs[code[a + 9]]))
+    _put_colour(regs, out, f, f, f, f)
+
+
+@compiled(inline="always")
 def _gabor_kernel(d2, dot, weight):
     """An impulse's phasor at squared distance d2 from it, whose position along the frequency vector is
     `dot`: the Gaussian of unit width, windowed by Hann's, turned by 2 pi dot; weight 1 or -1."""
@@ -338,5 +387,7 @@ def run(op, code, a, regs):
         magic(code, a, regs)
     elif op == OP_BRICK:
         brick(code, a, regs)
+    elif op == OP_WAVE:
+        wave(code, a, regs)
     elif op == OP_GABOR:
         gabor(code, a, regs)
