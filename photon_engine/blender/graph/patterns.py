@@ -85,6 +85,26 @@ def brick(c, node):
     return _colour_and_fac(node, out)
 
 
+_WAVE_DIRECTIONS = {"BANDS": ("X", "Y", "Z", "DIAGONAL"), "RINGS": ("X", "Y", "Z", "SPHERICAL")}
+_WAVE_PROFILES = ("SIN", "SAW", "TRI")
+
+
+@emitter("ShaderNodeTexWave")
+def wave(c, node):
+    kind = node.wave_type
+    direction = node.bands_direction if kind == "BANDS" else node.rings_direction
+    known = kind in _WAVE_DIRECTIONS and direction in _WAVE_DIRECTIONS[kind]
+    if not known or node.wave_profile not in _WAVE_PROFILES:
+        raise Unsupported(f"the Wave Texture node ('{node.name}') of type {kind}, direction {direction}, profile "
+                          f"{node.wave_profile}")
+    vector = _vector(c, node)
+    numbers = _floats(c, node, "Scale", "Distortion", "Detail", "Detail Scale", "Detail Roughness", "Phase Offset")
+    out = c.temp(4)
+    c.emit(pt.OP_WAVE, 0 if kind == "BANDS" else 1, _WAVE_DIRECTIONS[kind].index(direction),
+           _WAVE_PROFILES.index(node.wave_profile), vector, *numbers, out)
+    return _colour_and_fac(node, out)
+
+
 def _input_by_identifier(c, node, identifier, kind):
     """An input found by its identifier (the Gabor node's two inputs are both named Orientation)."""
     socket = next((s for s in node.inputs if s.identifier == identifier), None)
