@@ -155,6 +155,69 @@ def test_brick_every_setting(bpy, tmp_path):
     _assert_close(worst)
 
 
+def _waves(nodes, links, vector):
+    """Three Wave textures on the grid's (x, y, x + y) (so that every direction varies over the grid), their
+    factors as red, green and blue."""
+    separate = nodes.new("ShaderNodeSeparateXYZ")
+    links.new(vector, separate.inputs[0])
+    diagonal = nodes.new("ShaderNodeMath")
+    diagonal.operation = "ADD"
+    links.new(separate.outputs[0], diagonal.inputs[0])
+    links.new(separate.outputs[1], diagonal.inputs[1])
+    leaning = nodes.new("ShaderNodeCombineXYZ")
+    for i, socket in enumerate((separate.outputs[0], separate.outputs[1], diagonal.outputs[0])):
+        links.new(socket, leaning.inputs[i])
+    combine = nodes.new("ShaderNodeCombineXYZ")
+    for i in range(3):
+        node = nodes.new("ShaderNodeTexWave")
+        node.name = f"Texture{i}"
+        links.new(leaning.outputs[0], node.inputs["Vector"])
+        links.new(node.outputs["Fac"], combine.inputs[i])
+    return combine.outputs[0]
+
+
+def _wave(kind, direction, profile, **inputs):
+    key = "bands_direction" if kind == "BANDS" else "rings_direction"
+    return {"wave_type": kind, key: direction, "wave_profile": profile, "Distortion": 0.0, **inputs}
+
+
+def test_wave_every_direction_and_profile(bpy, tmp_path):
+    scene = node_grid.grid(bpy, _waves, size=32, low=(-0.5, -0.25), span=1.0, z=0.0)
+    cases = [{0: _wave("BANDS", "X", "SIN"), 1: _wave("BANDS", "Y", "SAW"), 2: _wave("BANDS", "Z", "TRI")},
+             {0: _wave("BANDS", "DIAGONAL", "SIN", **{"Phase Offset": 1.3}), 1: _wave("RINGS", "X", "SAW"),
+              2: _wave("RINGS", "Y", "TRI", Scale=2.6)},
+             {0: _wave("RINGS", "Z", "SIN"), 1: _wave("RINGS", "SPHERICAL", "SAW", Scale=2.1),
+              2: _wave("BANDS", "DIAGONAL", "TRI", **{"Phase Offset": -4.2})}]
+    _assert_close(_compare(bpy, scene, tmp_path, cases, "fac"))
+
+
+def test_wave_distortion_and_detail(bpy, tmp_path):
+    scene = node_grid.grid(bpy, _waves, size=32, low=(-0.5, -0.25), span=1.0, z=0.0)
+    cases = [{0: _wave("BANDS", "X", "SIN", Distortion=2.5),
+              1: _wave("RINGS", "SPHERICAL", "SIN", Distortion=4.0, Detail=3.6, **{"Detail Scale": 1.7,
+                                                                                    "Detail Roughness": 0.7}),
+              2: _wave("BANDS", "Y", "TRI", Distortion=1.2, Detail=0.0, **{"Detail Scale": 3.3,
+                                                                            "Detail Roughness": 0.3})},
+             {0: _wave("RINGS", "X", "TRI", Distortion=-1.7, Detail=6.0, **{"Phase Offset": 0.4}),
+              1: _wave("BANDS", "DIAGONAL", "SIN", Distortion=0.8, Detail=15.0, **{"Detail Roughness": 1.0})}]
+    _assert_close(_compare(bpy, scene, tmp_path, cases, "fac"))
+
+
+@pytest.mark.xfail(strict=True, reason="measured 3.4e-4 relative at a pixel where the saw is 8e-4: the "
+                   "distortion's fBM (nodes_noise.noise_fbm) differs from Cycles' by about 3e-7 there, which a "
+                   "distortion of 3 and the saw's value near 0 make more than 1e-4")
+def test_wave_saw_distorted_near_zero(bpy, tmp_path):
+    scene = node_grid.grid(bpy, _waves, size=32, low=(-0.5, -0.25), span=1.0, z=0.0)
+    cases = [{0: _wave("BANDS", "Z", "SAW", Distortion=3.0, Detail=1.5)}]
+    _assert_close(_compare(bpy, scene, tmp_path, cases, "fac"))
+
+
+def test_wave_colour_output(bpy, tmp_path):
+    build = _textures("ShaderNodeTexWave", [(0, "Color")], wave_type="RINGS", Distortion=1.5)
+    scene = node_grid.grid(bpy, build, size=16, low=(-0.5, -0.25), span=1.0, z=0.25)
+    _assert_close(_compare(bpy, scene, tmp_path, [{}], "colour"))
+
+
 def test_gabor_value_phase_and_intensity(bpy, tmp_path):
     if bpy.app.version < (4, 3, 0):
         pytest.skip("the Gabor Texture node is Blender 4.3's")
