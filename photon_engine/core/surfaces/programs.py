@@ -60,6 +60,9 @@ LIGHT_CAMERA, LIGHT_SHADOW, LIGHT_DIFFUSE, LIGHT_GLOSSY, LIGHT_SINGULAR, LIGHT_R
 OP_CAMERA_DATA = 9      # [out]: View Vector (3) at out, View Z Depth at out + 3, View Distance at out + 4
 OP_COPY = 10            # [count, from, to]
 OP_NORMAL_FROM_HEIGHT = 11  # reserved for Bump's own evaluation
+OP_MATRIX = 12          # [kind, out]: a 3 x 4 matrix (rows, 12 registers) between Blender's world space and
+                        # the hit's object's or the camera's (Cycles': x right, y up, z ahead), kinds below
+MATRIX_WORLD_TO_OBJECT, MATRIX_OBJECT_TO_WORLD, MATRIX_WORLD_TO_CAMERA, MATRIX_CAMERA_TO_WORLD = range(4)
 
 
 def _stack_factory():
@@ -291,6 +294,66 @@ def _light_path(kind, regs, out, hit):
     regs[out] = value
 
 
+@compiled(inline="always")
+def _world_row(m, r, origin, s):
+    t = m[r + 3] - (m[r] * origin[0] + m[r + 1] * origin[1] + m[r + 2] * origin[2])
+    return s * np.float64(m[r]), s * np.float64(m[r + 1]), s * np.float64(m[r + 2]), s * t
+
+
+@compiled(inline="always")
+def _world_to(m, k, origin, flip_z):
+    """The 3 x 4 rows at m[k:k + 12] (a map of rebased world points) as a map of Blender's world points,
+    the third row negated where flip_z."""
+    return (_world_row(m, k, origin, 1.0), _world_row(m, k + 4, origin, 1.0),
+            _world_row(m, k + 8, origin, -1.0 if flip_z else 1.0))
+
+
+@compiled(inline="always")
+def _inverse(r0, r1, r2):
+    """The inverse of the affine map of rows r0, r1, r2 (3 x 4); zero where it has none."""
+    a, b, c = r0[0], r0[1], r0[2]
+    d, e, f = r1[0], r1[1], r1[2]
+    g, h, i = r2[0], r2[1], r2[2]
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    s = 1.0 / det if det != 0.0 else 0.0
+    m = ((s * (e * i - f * h), s * (c * h - b * i), s * (b * f - c * e)),
+         (s * (f * g - d * i), s * (a * i - c * g), s * (c * d - a * f)),
+         (s * (d * h - e * g), s * (b * g - a * h), s * (a * e - b * d)))
+    tx, ty, tz = r0[3], r1[3], r2[3]
+    return ((m[0][0], m[0][1], m[0][2], -(m[0][0] * tx + m[0][1] * ty + m[0][2] * tz)),
+            (m[1][0], m[1][1], m[1][2], -(m[1][0] * tx + m[1][1] * ty + m[1][2] * tz)),
+            (m[2][0], m[2][1], m[2][2], -(m[2][0] * tx + m[2][1] * ty + m[2][2] * tz)))
+
+
+@compiled()
+def _matrix(mt, kind, regs, out, hit):
+    """OP_MATRIX: with no object (the machine alone) object space is world space."""
+    prim = hit[0]
+    objects = mt.objects
+    row = mt.prim_object[prim] if 0 <= prim < mt.prim_object.shape[0] else SCENE_ROW
+    scene = objects[SCENE_ROW]
+    origin = (np.float64(scene[SCENE_ORIGIN]), np.float64(scene[SCENE_ORIGIN + 1]),
+              np.float64(scene[SCENE_ORIGIN + 2]))
+    r0, r1, r2 = (1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0)
+    if kind == MATRIX_WORLD_TO_CAMERA or kind == MATRIX_CAMERA_TO_WORLD:
+        r0, r1, r2 = _world_to(scene, SCENE_CAMERA, origin, True)
+        if kind == MATRIX_CAMERA_TO_WORLD:
+            r0, r1, r2 = _inverse(r0, r1, r2)
+    elif row != SCENE_ROW:
+        m = objects[row]
+        if kind == MATRIX_WORLD_TO_OBJECT:
+            r0, r1, r2 = _world_to(m, OBJECT_TO_LOCAL, origin, False)
+        else:                           # the object's own matrix: OBJECT_NORMAL holds its 3 x 3 transposed
+            n, p = OBJECT_NORMAL, OBJECT_LOCATION
+            r0 = (np.float64(m[n]), np.float64(m[n + 3]), np.float64(m[n + 6]), np.float64(m[p]))
+            r1 = (np.float64(m[n + 1]), np.float64(m[n + 4]), np.float64(m[n + 7]), np.float64(m[p + 1]))
+            r2 = (np.float64(m[n + 2]), np.float64(m[n + 5]), np.float64(m[n + 8]), np.float64(m[p + 2]))
+    for i in range(4):
+        regs[out + i] = r0[i]
+        regs[out + 4 + i] = r1[i]
+        regs[out + 8 + i] = r2[i]
+
+
 @compiled()
 def _image(mt, code, a, regs):
     image = code[a]
@@ -318,6 +381,8 @@ def _input(mt, op, code, a, regs, hit):
         _view_dependent(op, code, a, regs, hit)
     elif op == OP_LIGHT_PATH:
         _light_path(code[a], regs, code[a + 1], hit)
+    elif op == OP_MATRIX:
+        _matrix(mt, code[a], regs, code[a + 1], hit)
     elif op == OP_COPY:
         for i in range(code[a]):
             regs[code[a + 2] + i] = regs[code[a + 1] + i]
