@@ -328,7 +328,7 @@ def _range_clamp(x, low, high):
 @compiled()
 def map_range(kind, clamp, value, from_min, from_max, to_min, to_max, steps):
     """The float Map Range node (kind an index into MAP_RANGE): 0 where the from range is empty; Clamp
-    holds Linear and Stepped results within the to range (Cycles' Smooth steps stay within it anyway)."""
+    holds the result within the to range, whichever way round (of every kind: an empty from range's 0 too)."""
     if from_max == from_min:
         result = 0.0
     else:
@@ -344,14 +344,15 @@ def map_range(kind, clamp, value, from_min, from_max, to_min, to_max, steps):
             if kind == 1:
                 factor = math.floor(factor * (steps + 1.0)) / steps if steps > 0.0 else 0.0
         result = to_min + factor * (to_max - to_min)
-    if clamp != 0 and kind < 2:
+    if clamp != 0:
         result = _range_clamp(result, to_min, to_max)
     return result
 
 
 @compiled(inline="always")
 def _map_range3(kind, clamp, value, from_min, from_max, to_min, to_max, steps):
-    """One component of the vector Map Range, whose factor is a safe division (no empty-range case)."""
+    """One component of the vector Map Range, whose factor is a safe division (no empty-range case), and
+    whose Clamp holds Linear and Stepped results alone."""
     factor = _safe_divide(value - from_min, from_max - from_min)
     if kind == 1:
         factor = math.floor(factor * (steps + 1.0)) / steps if steps > 0.0 else 0.0
