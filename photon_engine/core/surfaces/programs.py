@@ -295,17 +295,15 @@ def _light_path(kind, regs, out, hit):
 
 
 @compiled(inline="always")
-def _world_row(m, r, origin, s):
+def _world_row(m, r, origin):
     t = m[r + 3] - (m[r] * origin[0] + m[r + 1] * origin[1] + m[r + 2] * origin[2])
-    return s * np.float64(m[r]), s * np.float64(m[r + 1]), s * np.float64(m[r + 2]), s * t
+    return np.float64(m[r]), np.float64(m[r + 1]), np.float64(m[r + 2]), t
 
 
 @compiled(inline="always")
-def _world_to(m, k, origin, flip_z):
-    """The 3 x 4 rows at m[k:k + 12] (a map of rebased world points) as a map of Blender's world points,
-    the third row negated where flip_z."""
-    return (_world_row(m, k, origin, 1.0), _world_row(m, k + 4, origin, 1.0),
-            _world_row(m, k + 8, origin, -1.0 if flip_z else 1.0))
+def _world_to(m, k, origin):
+    """The 3 x 4 rows at m[k:k + 12] (a map of rebased world points) as a map of Blender's world points."""
+    return _world_row(m, k, origin), _world_row(m, k + 4, origin), _world_row(m, k + 8, origin)
 
 
 @compiled(inline="always")
@@ -336,13 +334,13 @@ def _matrix(mt, kind, regs, out, hit):
               np.float64(scene[SCENE_ORIGIN + 2]))
     r0, r1, r2 = (1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0)
     if kind == MATRIX_WORLD_TO_CAMERA or kind == MATRIX_CAMERA_TO_WORLD:
-        r0, r1, r2 = _world_to(scene, SCENE_CAMERA, origin, True)
+        r0, r1, r2 = _world_to(scene, SCENE_CAMERA, origin)
         if kind == MATRIX_CAMERA_TO_WORLD:
             r0, r1, r2 = _inverse(r0, r1, r2)
     elif row != SCENE_ROW:
         m = objects[row]
         if kind == MATRIX_WORLD_TO_OBJECT:
-            r0, r1, r2 = _world_to(m, OBJECT_TO_LOCAL, origin, False)
+            r0, r1, r2 = _world_to(m, OBJECT_TO_LOCAL, origin)
         else:                           # the object's own matrix: OBJECT_NORMAL holds its 3 x 3 transposed
             n, p = OBJECT_NORMAL, OBJECT_LOCATION
             r0 = (np.float64(m[n]), np.float64(m[n + 3]), np.float64(m[n + 6]), np.float64(m[p]))
