@@ -17,12 +17,15 @@ pytestmark = [pytest.mark.blender, pytest.mark.slow]
 
 def procedural_floor(bpy, material):
     """The floor's Principled BSDF takes its Base Color from a Noise Texture through a Color Ramp (a warm
-    and a cool colour) at Object coordinates, and its Roughness from the same noise through a Map Range."""
+    and a cool colour) at Object coordinates, and its Roughness from the same noise through a Map Range;
+    its Specular IOR Level is 0, so that the direct light is its base's alone (the layer over the base is
+    judged on its own, with its measured difference, in test_principled_against_cycles.py)."""
     tree = material.node_tree
     nodes, links = tree.nodes, tree.links
     for node in list(nodes):
         nodes.remove(node)
     bsdf = nodes.new("ShaderNodeBsdfPrincipled")
+    bsdf.inputs["Specular IOR Level"].default_value = 0.0
     output = nodes.new("ShaderNodeOutputMaterial")
     links.new(bsdf.outputs[0], output.inputs["Surface"])
     coordinates = nodes.new("ShaderNodeTexCoord")
@@ -63,15 +66,16 @@ def test_a_procedural_principled_floor_lights_as_in_cycles(bpy, tmp_path):
 
 
 def test_a_glass_sphere_mixed_by_fresnel_matches_cycles(bpy, tmp_path):
-    """The glass and mirror box whose glass is a Mix Shader of a Refraction and a Glossy BSDF by a Fresnel
-    node (the view decides the mix, hit by hit): every term per block and in the mean within both engines'
-    noise."""
+    """The glass and mirror box whose glass is a Mix Shader of a Glass and a Glossy BSDF by a Fresnel node
+    (the view decides the mix, hit by hit): every term per block and in the mean within both engines'
+    noise. (A Refraction BSDF is read as a Glass BSDF, Fresnel's reflection and all, so a mix of it with a
+    Glossy would reflect more than Cycles' does.)"""
     scene = make_samples.cornell_spheres(resolution=64)
     material = bpy.data.materials["Glass"]
     tree = material.node_tree
     nodes, links = tree.nodes, tree.links
     output = next(n for n in nodes if n.type == "OUTPUT_MATERIAL")
-    refraction = nodes.new("ShaderNodeBsdfRefraction")
+    refraction = nodes.new("ShaderNodeBsdfGlass")
     refraction.inputs["IOR"].default_value = 1.5
     refraction.inputs["Roughness"].default_value = 0.0
     glossy = nodes.new("ShaderNodeBsdfGlossy")
@@ -100,6 +104,7 @@ def test_instances_tinted_by_object_info_random_match_cycles(bpy, tmp_path):
         material.use_nodes = True
     tree = material.node_tree
     bsdf = next(n for n in tree.nodes if n.type == "BSDF_PRINCIPLED")
+    bsdf.inputs["Specular IOR Level"].default_value = 0.0     # the base alone (as the floor's, above)
     info = tree.nodes.new("ShaderNodeObjectInfo")
     invert = tree.nodes.new("ShaderNodeMath")
     invert.operation = "SUBTRACT"

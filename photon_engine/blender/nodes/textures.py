@@ -253,7 +253,7 @@ def program_of(socket, material_name, warnings, cache=None, times=None):
 
 
 # Nodes whose output depends on the view, the light's path or the shading point's surroundings: a bake
-# into the surface's texture cannot hold them.
+# into the surface's texture cannot hold them (a Wireframe only with its width in pixels).
 _VIEW_DEPENDENT = {"FRESNEL", "LAYER_WEIGHT", "LIGHT_PATH", "NEW_GEOMETRY", "CAMERA", "AMBIENT_OCCLUSION",
                    "BEVEL", "WIREFRAME", "TEX_COORD_REFLECTION"}
 
@@ -267,7 +267,7 @@ def view_dependent(socket):
             node = link.from_node
             if node.type == "TEX_COORD" and link.from_socket.name in ("Camera", "Window", "Reflection"):
                 return f"Texture Coordinate's {link.from_socket.name} output"
-            if node.type in _VIEW_DEPENDENT:
+            if node.type in _VIEW_DEPENDENT and not (node.type == "WIREFRAME" and not node.use_pixel_size):
                 return f"a {node.bl_label} node ('{node.name}')"
             if node.name not in seen:
                 seen.add(node.name)
