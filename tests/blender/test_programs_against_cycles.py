@@ -394,3 +394,29 @@ def test_an_emission_strength_that_nodes_give_multiplies_its_colour_as_in_cycles
     emission = next(n for n in tree.nodes if n.type == "EMISSION")
     tree.links.new(made["separate"].outputs[0], emission.inputs["Strength"])
     _agree(bpy, scene, tmp_path, "strength")
+
+
+def test_an_image_at_coordinates_a_graph_makes_is_looked_up_as_cycles_looks_it_up(bpy, tmp_path):
+    """An Image Texture (a float image of 4 x 2 texels, Linear, Repeat) whose Vector comes from a Mapping
+    turned about X (which the image slots cannot read: a program looks it up): every pixel within 1e-4 of
+    Cycles."""
+    colours = np.array([[(1.0, 0.2, 0.1), (0.1, 1.0, 0.2), (0.2, 0.1, 1.0), (1.0, 1.0, 1.0)],
+                        [(0.0, 0.0, 0.0), (1.0, 0.8, 0.1), (0.1, 0.8, 1.0), (0.5, 0.5, 0.5)]], np.float32)
+    pixels = np.concatenate([colours, np.ones((2, 4, 1), np.float32)], axis=-1)
+
+    def build(nodes, links, vector):
+        mapping = nodes.new("ShaderNodeMapping")
+        mapping.inputs["Rotation"].default_value = (0.4, 0.0, 0.3)
+        mapping.inputs["Scale"].default_value = (1.7, 1.3, 1.0)
+        links.new(vector, mapping.inputs["Vector"])
+        node = nodes.new("ShaderNodeTexImage")
+        node.interpolation = "Linear"
+        links.new(mapping.outputs[0], node.inputs["Vector"])
+        return node.outputs["Color"]
+    scene = node_grid.grid(bpy, build, size=12, low=(-0.3, -0.2), span=1.5)
+    image = bpy.data.images.new("Texels", 4, 2, float_buffer=True)
+    image.pixels.foreach_set(pixels.ravel())
+    image.pack()
+    bpy.data.materials["Grid"].node_tree.nodes["Image Texture"].image = image
+    theirs, _ = _agree(bpy, scene, tmp_path, "image")
+    assert theirs.std(axis=(0, 1)).min() > 0.05, "the texels differ across the grid: the comparison can fail"
