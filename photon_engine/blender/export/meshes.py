@@ -54,7 +54,8 @@ class Surfaces:
         if wanted:
             mesh = mesh_arrays(obj, self.meshes, self.warnings,
                                [n for n in wanted if n.partition(":")[0] in ("uv", "color", "attr")])
-            corners = {self.builder.attribute(n): mesh.attributes[n] for n in wanted if n in mesh.attributes}
+            corners = {self.builder.attribute(n): mesh.attributes[n] for n in wanted
+                       if mesh.attributes.get(n) is not None}
             for n in wanted:
                 kind, _, own = n.partition(":")
                 if kind in ("object", "instancer"):
@@ -65,8 +66,12 @@ class Surfaces:
                         corners[self.builder.attribute(n)] = np.broadcast_to(value, (len(mesh.triangles), 3, 4))
             if not all(drawn):
                 corners = {k: v[keep] for k, v in corners.items()}
-        info = ObjectInfo(matrix=np.asarray(matrix, np.float64), texspace_location=tuple(mesh.texspace_location),
-                          texspace_size=tuple(mesh.texspace_size), color=tuple(obj.color),
+        # (a mesh with infinite vertices has an infinite texture space: Generated coordinates mean nothing there)
+        centre, half = np.asarray(mesh.texspace_location, np.float64), np.asarray(mesh.texspace_size, np.float64)
+        finite = np.all(np.isfinite(centre)) and np.all(np.isfinite(half)) and np.abs(np.r_[centre, half]).max() < 1e30
+        info = ObjectInfo(matrix=np.asarray(matrix, np.float64),
+                          texspace_location=tuple(centre) if finite else (0.0, 0.0, 0.0),
+                          texspace_size=tuple(half) if finite else (1.0, 1.0, 1.0), color=tuple(obj.color),
                           pass_index=int(getattr(obj, "pass_index", 0)),
                           material_index=int(getattr(slots[0], "pass_index", 0)) if slots[0] is not None else 0,
                           random=object_random(random_id, None if is_instance else obj.name))
@@ -128,7 +133,7 @@ class MeshArrays(NamedTuple):
     uv_active_render: str       # the UV map a texture reads by default ("" when the mesh has none)
     texspace_location: np.ndarray  # (3,) the centre of the mesh's texture space (Generated coordinates)
     texspace_size: np.ndarray      # (3,) its half size along each axis
-    attributes: dict = {}          # name (graph.inputs' naming) -> (nt, 3, 4) float32 corner values read
+    attributes: dict = {}          # name (graph.inputs' naming) -> (nt, 3, 4) float32 corner values, or None
 
 
 def object_attribute(obj, name):
@@ -232,7 +237,7 @@ def mesh_arrays(obj, cache, warnings, attributes=()):
         obj.to_mesh_clear()
     entry = MeshArrays(positions.reshape(nv, 3).astype(np.float64), triangles.reshape(nt, 3), normals,
                        own_materials, material_index, uv_layers, active, *space,
-                       {n: v for n, v in corners.items() if v is not None}) if nt else None
+                       corners) if nt else None     # (a name the mesh lacks kept as None: not read again)
     cache[key] = entry
     return entry
 

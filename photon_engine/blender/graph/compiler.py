@@ -228,9 +228,10 @@ class Compiler:
         try:
             values = {}
             for socket in node.outputs:
-                if socket.type == "SHADER":
+                # (only what is used: a node the programs lack on an unused output refuses nothing)
+                if socket.type == "SHADER" or not socket.is_linked:
                     continue
-                inner = active.inputs.get(socket.name) if active is not None else None
+                inner = _matching(active.inputs, socket) if active is not None else None
                 kind = KIND.get(socket.type, FLOAT)
                 values[socket.identifier] = (self.socket(inner, kind) if inner is not None
                                              else Value(self.constant(*[0.0] * WIDTH[kind]), kind))
@@ -242,7 +243,7 @@ class Compiler:
     def _group_input(self, output):
         """The Value a Group Input node's output gives: the group node's input, read outside the group."""
         tree, node = self.trees[-1]
-        outer = node.inputs.get(output.name)
+        outer = _matching(node.inputs, output)
         saved_scope, saved_trees = self.scope, self.trees
         self.scope, self.trees = self.scope[:-1], self.trees[:-1]
         try:
@@ -277,6 +278,12 @@ class Compiler:
         words[0] = len(words)
         return Program(np.array(words, np.int32), np.array(self.constants, np.float32), tuple(self.images),
                        tuple(self.attributes), tuple(image_slots), tuple(attribute_slots))
+
+
+def _matching(sockets, socket):
+    """The socket of `sockets` that stands for `socket` across a group's boundary: the one of the same
+    identifier (two of a group's sockets may share a name), else of the same name."""
+    return next((s for s in sockets if s.identifier == socket.identifier), None) or sockets.get(socket.name)
 
 
 def compile_socket(socket, material, warnings, reading=None):

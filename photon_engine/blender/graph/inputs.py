@@ -56,6 +56,9 @@ _GEOMETRY = {"Position": pg.GEOMETRY_POSITION, "Normal": pg.GEOMETRY_NORMAL, "Ta
 
 @emitter("ShaderNodeNewGeometry")
 def geometry(c, node):
+    if node.outputs["Tangent"].is_linked:
+        c.warn(f"the Geometry node's Tangent output ('{node.name}') is read about the world's Z axis, not as "
+               "Cycles' tangent around the object's own")
     for name in ("Pointiness", "Random Per Island"):
         if node.outputs[name].is_linked:
             c.warn(f"the Geometry node's {name} output ('{node.name}') is not computed; it reads "
@@ -86,7 +89,8 @@ def _attribute_outputs(c, node, name):
         elif socket.name == "Alpha":
             values[socket.identifier] = Value(out.at(3), FLOAT)
         elif socket.name == "Fac":
-            values[socket.identifier] = c.convert(Value(out, RGBA), FLOAT) if socket.is_linked else Value(out, FLOAT)
+            # (Cycles' Fac of a colour or vector attribute is its components' mean, not a luminance)
+            values[socket.identifier] = c.convert(Value(out, VECTOR), FLOAT) if socket.is_linked else Value(out, FLOAT)
     return values
 
 
@@ -185,7 +189,7 @@ def image_texture(c, node):
     else:
         at = c.temp(4)
         c.emit(pg.OP_ATTRIBUTE, c.attribute(uv_attribute("")), at)
-    texture = _image_texture(node, c.material, c.warnings, c.reading)
+    texture = _image_texture(node, c.material, c.warnings, c.reading, coordinates=False)
     out = c.temp(4)
     c.emit(pg.OP_IMAGE, c.image(texture), at, out)
     return {node.outputs["Color"].identifier: Value(out, RGBA), node.outputs["Alpha"].identifier: Value(out.at(3), FLOAT)}

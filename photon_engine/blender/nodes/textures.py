@@ -326,8 +326,9 @@ def _baked(socket, material_name, warnings, cache, what):
 
 
 
-def _image_texture(node, material_name, warnings, cache):
-    """The TextureRef of an Image Texture node."""
+def _image_texture(node, material_name, warnings, cache, coordinates=True):
+    """The TextureRef of an Image Texture node (its coordinates read as the image slots read them unless
+    `coordinates` is off: a shader program computes them itself)."""
     image = node.image
     owner = f"Material '{material_name}'"
     pixels, encoding = image_pixels(image, owner, warnings, cache)
@@ -336,11 +337,12 @@ def _image_texture(node, material_name, warnings, cache):
         warnings.append(f"{owner}: the image texture's {projection.title()} projection is read as Flat")
     interpolation = INTERPOLATION.get(node.interpolation, "LINEAR")
     extension = node.extension if node.extension in ("REPEAT", "EXTEND", "CLIP", "MIRROR") else "REPEAT"
-    coordinates, uv_layer, uv_map = _coordinates(node.inputs.get("Vector"), material_name, warnings)
+    kind, uv_layer, uv_map = (_coordinates(node.inputs.get("Vector"), material_name, warnings) if coordinates
+                              else ("UV", "", IDENTITY_UV_MAP))
     name = image.name if image is not None else "(none)"
     key = (image.name_full if image is not None else None, image.colorspace_settings.name if image else "",
            interpolation, extension)
-    return TextureRef(key, name, pixels, encoding, interpolation, extension, uv_layer, tuple(uv_map), coordinates)
+    return TextureRef(key, name, pixels, encoding, interpolation, extension, uv_layer, tuple(uv_map), kind)
 
 
 

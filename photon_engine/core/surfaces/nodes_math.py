@@ -43,7 +43,7 @@ ROTATE = ("AXIS_ANGLE", "X_AXIS", "Y_AXIS", "Z_AXIS", "EULER_XYZ")
 TRANSFORM_POINT, TRANSFORM_VECTOR, TRANSFORM_NORMAL = 0, 1, 2
 
 # Blender's luminance weights for a colour read as a number (Rec. 709, the default scene's)
-LUMINANCE = (0.2126, 0.7152, 0.0722)
+LUMINANCE = (0.2126390059, 0.7151686788, 0.0721923154)
 # Compare's least tolerance: float32's machine epsilon, as Cycles has it
 FLT_EPSILON = 1.1920928955078125e-07
 

@@ -252,20 +252,19 @@ def _view_dependent(op, code, a, regs, hit):
     """Fresnel and Layer Weight: the shading normal they are given (or the hit's) against the Incoming."""
     wo, front = hit[6], hit[7]
     n = code[a + 1]
-    nx, ny, nz = _unit3(regs[n], regs[n + 1], regs[n + 2])
-    cos_i = wo[0] * nx + wo[1] * ny + wo[2] * nz
+    # the normal as given (Cycles does not normalise it)
+    cos_i = wo[0] * regs[n] + wo[1] * regs[n + 1] + wo[2] * regs[n + 2]
     out = code[a + 2]
     value = regs[code[a]]
     if op == OP_FRESNEL:
         eta = max(value, 1e-5)
         regs[out] = _fresnel_dielectric(cos_i, eta if front else 1.0 / eta)
         return
-    blend = min(max(value, 0.0), 1.0 - 1e-5)
-    eta = 1.0 / (1.0 - blend)
+    eta = 1.0 / max(1.0 - value, 1e-5)
     regs[out] = _fresnel_dielectric(cos_i, eta if front else 1.0 / eta)
     facing = abs(cos_i)
-    if blend != 0.5:
-        b = min(max(blend, 0.0), 1.0 - 1e-5)
+    if value != 0.5:
+        b = min(max(value, 0.0), 1.0 - 1e-5)
         b = 2.0 * b if b < 0.5 else 0.5 / (1.0 - b)
         facing = facing ** b
     regs[out + 1] = 1.0 - facing
@@ -283,8 +282,10 @@ def _light_path(kind, regs, out, hit):
         value = 1.0 if kind_of_ray == RAY_SHADOW else 0.0
     elif kind == LIGHT_DIFFUSE:
         value = 1.0 if kind_of_ray == RAY_DIFFUSE else 0.0
-    elif kind == LIGHT_GLOSSY or kind == LIGHT_REFLECTION:
+    elif kind == LIGHT_GLOSSY:
         value = 1.0 if kind_of_ray == RAY_GLOSSY else 0.0
+    elif kind == LIGHT_REFLECTION:
+        value = 1.0 if kind_of_ray == RAY_GLOSSY or kind_of_ray == RAY_DIFFUSE else 0.0
     elif kind == LIGHT_TRANSMISSION:
         value = 1.0 if kind_of_ray == RAY_TRANSMISSION else 0.0
     elif kind == LIGHT_RAY_DEPTH:

@@ -883,7 +883,7 @@ def gather_bounce(g, mt, material_index, hits, rays, u, last, out, queries):
         if prim < 0:
             continue
         dx, dy, dz = d[i, 0], d[i, 1], d[i, 2]
-        h = material_hit(g, mt, material_index, prim, hits.u[i], hits.v[i], dx, dy, dz, RAY_DIFFUSE)
+        h = material_hit(g, mt, material_index, prim, hits.u[i], hits.v[i], dx, dy, dz, RAY_DIFFUSE + 8)
         b = (beta[i, 0], beta[i, 1], beta[i, 2])
         if max(h.d[0], max(h.d[1], h.d[2])) > 0.0:
             queries.points[0, q], queries.points[1, q], queries.points[2, q] = h.p[0], h.p[1], h.p[2]
