@@ -104,6 +104,11 @@ def compiled(parallel=False, allocates=False, examples=None, **options):
     allocates=True and parallel kernels do) takes its first caller's setting. Named records (namedtuples
     of arrays and numbers) pass as tuples do, without the runtime.
 
+    inline="always", for a small helper: LLVM puts its code into every caller (numba's forceinline), not
+    numba, which inlines a function's IR and types it again at every call site (240 such inlines were 90
+    of direct.samples' 120 seconds of first compile; LLVM's inlining gives the same machine code in a
+    fraction of it). A helper that makes arrays keeps numba's inlining.
+
     examples, for a kernel that Python calls: the kernel's signature, written once, as a function of no
     arguments returning the argument tuples a render passes it (small records of the same types), one
     tuple per signature; warm-up compiles the kernel for each (numba compiles one machine-code version per
@@ -119,13 +124,34 @@ def compiled(parallel=False, allocates=False, examples=None, **options):
         options["parallel"] = True
     elif not allocates:
         options["_nrt"] = False
+    if options.get("inline") == "always" and not allocates:
+        del options["inline"]
+        options["forceinline"] = True
+    # set either way: numba would otherwise give a function its first caller's setting
+    options.setdefault("forceinline", False)
     decorate = numba.njit(**options)
 
     def register(function):
         dispatcher = decorate(function)
+        if not options.get("inline"):
+            _typed_by_kind(dispatcher)
         KERNELS.append(Kernel(f"{function.__module__}.{function.__qualname__}", dispatcher, examples))
         return dispatcher
     return register
+
+
+def _typed_by_kind(dispatcher):
+    """Compile a function called from compiled code once per set of argument types, not once per constant
+    it is given: numba types a call's constant arguments (f(x, 3), f(x, True)) as literals and compiles a
+    version for each literal value, which made the shader machine's helpers compile 188 times for 120
+    functions. A literal becomes its plain type here; the call converts it (a helper that needs a literal
+    to pick its types would fail to compile, not misbehave)."""
+    types = native.numba().core.types
+    template = dispatcher.get_call_template
+
+    def get_call_template(args, kws):
+        return template(tuple(types.unliteral(a) for a in args), {k: types.unliteral(v) for k, v in kws.items()})
+    dispatcher.get_call_template = get_call_template
 
 
 def use_threads(count):

@@ -310,7 +310,7 @@ def white_noise(dims, x, y, z, w):
 def run(op, code, a, regs):
     if op == OP_NOISE:
         v = code[a + 3]
-        fac, r, g, b = noise_texture(code[a], code[a + 1], code[a + 2] != 0, regs[v], regs[v + 1], regs[v + 2],
+        fac, r, g, b = noise_texture(np.int64(code[a]), np.int64(code[a + 1]), code[a + 2] != 0, regs[v], regs[v + 1], regs[v + 2],
                                      regs[code[a + 4]], regs[code[a + 5]], regs[code[a + 6]], regs[code[a + 7]],
                                      regs[code[a + 8]], regs[code[a + 9]], regs[code[a + 10]],
                                      regs[code[a + 11]], code[a + 13] >= 0)
@@ -321,7 +321,7 @@ def run(op, code, a, regs):
             regs[out], regs[out + 1], regs[out + 2] = r, g, b
     elif op == OP_WHITE_NOISE:
         v = code[a + 1]
-        value, r, g, b = white_noise(code[a], regs[v], regs[v + 1], regs[v + 2], regs[code[a + 2]])
+        value, r, g, b = white_noise(np.int64(code[a]), regs[v], regs[v + 1], regs[v + 2], regs[code[a + 2]])
         if code[a + 3] >= 0:
             regs[code[a + 3]] = value
         if code[a + 4] >= 0:

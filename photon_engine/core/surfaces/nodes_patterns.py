@@ -281,6 +281,7 @@ def _gabor_kernel(d2, dot, weight):
 def _gabor_cell_2d(gx, gy, px, py, frequency, isotropy, orientation):
     """The sum of the impulses of cell (gx, gy) at (px, py) in the cell's own coordinates."""
     re = im = 0.0
+    gx, gy = float(gx), float(gy)       # the hashes take the cell's corner as float32 numbers
     for k in range(GABOR_IMPULSES):
         s = 3.0 * k
         turn = _f(_f(hash_float3_to_float(gx, gy, s) - 0.5) * PI)
@@ -325,6 +326,7 @@ def _gabor_orientation(ox, oy, oz, isotropy, gx, gy, gz, s):
 @compiled()
 def _gabor_cell_3d(gx, gy, gz, px, py, pz, frequency, isotropy, ox, oy, oz):
     re = im = 0.0
+    gx, gy, gz = float(gx), float(gy), float(gz)
     for k in range(GABOR_IMPULSES):
         s = 3.0 * k
         dx, dy, dz = _gabor_orientation(ox, oy, oz, isotropy, gx, gy, gz, s)

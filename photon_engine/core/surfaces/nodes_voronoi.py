@@ -170,7 +170,7 @@ def octave(dims, feature, metric, exponent, randomness, smoothness, cx, cy, cz, 
             correction = smoothness * h * (1.0 - h)
             smooth = _mix(smooth, d, h) - correction
             correction /= 1.0 + 3.0 * smoothness
-            r, g, b = _color(dims, fx + i, fy + j, fz + k, fw + u)
+            r, g, b = _color(dims, float(fx + i), float(fy + j), float(fz + k), float(fw + u))
             sr, sg, sb = (_mix(sr, r, h) - correction, _mix(sg, g, h) - correction,
                           _mix(sb, b, h) - correction)
             s = (_mix(s[0], p[0], h) - correction, _mix(s[1], p[1], h) - correction,

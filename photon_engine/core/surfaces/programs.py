@@ -23,9 +23,12 @@ triangle's object (scene.objects).
 """
 
 import math
+import threading
+from collections import namedtuple
 
 import numpy as np
 
+from ..kernels import jit, native
 from ..kernels.jit import compiled
 from ..scene.objects import (ATTRIBUTE_CORNERS, OBJECT_ALPHA, OBJECT_COLOR, OBJECT_INDEX, OBJECT_LOCATION,
                              OBJECT_MATERIAL_INDEX, OBJECT_NORMAL, OBJECT_RANDOM, OBJECT_TEXSPACE, OBJECT_TO_LOCAL,
@@ -399,8 +402,8 @@ def hit_context(prim, u, v, p, ng, ns, wo, front, ray):
 
 
 @compiled()
-def run(mt, start, hit):
-    """The colour (r, g, b) the program at word `start` of the material table's code gives at `hit`
+def evaluate(mt, start, hit):
+    """The colour (r, g, b) the program at word `start` of mt's code (mt: ProgramTables) gives at `hit`
     (prim, u, v, p, ng, ns, wo, front, ray); a value that is not a finite number gives 0, as Blender's
     nodes give where they cannot compute one."""
     code, data = mt.code, mt.data
@@ -428,6 +431,121 @@ def run(mt, start, hit):
         pc = a + code[pc + 1]
     r, g, b = regs[output], regs[output + 1], regs[output + 2]
     return (r if math.isfinite(r) else 0.0), (g if math.isfinite(g) else 0.0), (b if math.isfinite(b) else 0.0)
+
+
+# --- the machine, compiled once ----------------------------------------------------------------------------
+# The kernels do not compile the machine into themselves: each of them (a dozen call it) would carry its own
+# copy, and numba optimises a function again with everything it calls in every function that calls it, which
+# doubled the kernels' first compile. The machine is one C function (numba.cfunc, cached like the kernels);
+# a kernel calls it through its address, which the material table carries (the last row of its info table,
+# set only where the scene has programs), and hands it what it reads by pointer: the tables, the hit,
+# and where its three numbers go.
+
+# What the machine reads of the material table.
+ProgramTables = namedtuple("ProgramTables", "code data objects prim_object attributes uv info texels bytes")
+
+
+def _machine_types():
+    from numba import types
+    array = types.Array
+    tables = types.NamedTuple([array(types.int32, 1, "C"), array(types.float32, 1, "C"), array(types.float32, 2, "C"),
+                               array(types.int32, 1, "C"), array(types.float32, 4, "C"), array(types.float32, 3, "C"),
+                               array(types.int64, 2, "C"), array(types.float32, 2, "C"), array(types.uint8, 2, "C")],
+                              ProgramTables)
+    vector = types.UniTuple(types.float64, 3)
+    hit = types.Tuple([types.int64, types.float64, types.float64, vector, vector, vector, vector, types.boolean,
+                       types.int64])
+    return tables, hit
+
+
+_TABLES_TYPE, _HIT_TYPE = _machine_types()
+
+
+def _intrinsics():
+    """The calls across the machine's boundary: the kernels' side (call) and the machine's (load, store)."""
+    from llvmlite import ir
+    from numba import types
+    from numba.core import cgutils
+    from numba.core.errors import TypingError
+    from numba.extending import intrinsic
+    word = ir.IntType(64)
+    signature = ir.FunctionType(ir.VoidType(), [word, word, word, word])
+
+    @intrinsic
+    def call(typingctx, address, tables, start, hit):
+        if tables != _TABLES_TYPE or hit != _HIT_TYPE:
+            raise TypingError(f"the shader machine takes {_TABLES_TYPE} and {_HIT_TYPE}, not {tables} and {hit}")
+
+        def codegen(context, builder, sig, args):
+            function, tables_value, start_value, hit_value = args
+            tables_at = cgutils.alloca_once_value(builder, tables_value)
+            hit_at = cgutils.alloca_once_value(builder, hit_value)
+            out = cgutils.alloca_once(builder, ir.DoubleType(), size=3)
+            builder.call(builder.inttoptr(function, signature.as_pointer()),
+                         [builder.ptrtoint(tables_at, word), start_value, builder.ptrtoint(hit_at, word),
+                          builder.ptrtoint(out, word)])
+            values = [builder.load(builder.gep(out, [ir.Constant(word, i)])) for i in range(3)]
+            return context.make_tuple(builder, sig.return_type, values)
+        return types.UniTuple(types.float64, 3)(types.int64, tables, types.int64, hit), codegen
+
+    def loader(kind):
+        @intrinsic
+        def load(typingctx, address):
+            def codegen(context, builder, sig, args):
+                return builder.load(builder.inttoptr(args[0], context.get_value_type(kind).as_pointer()))
+            return kind(types.int64), codegen
+        return load
+
+    @intrinsic
+    def store3(typingctx, address, r, g, b):
+        def codegen(context, builder, sig, args):
+            out = builder.inttoptr(args[0], ir.DoubleType().as_pointer())
+            for i in range(3):
+                builder.store(args[1 + i], builder.gep(out, [ir.Constant(word, i)]))
+            return context.get_dummy_value()
+        return types.void(types.int64, types.float64, types.float64, types.float64), codegen
+    return call, loader(_TABLES_TYPE), loader(_HIT_TYPE), store3
+
+
+_call_machine, _load_tables, _load_hit, _store3 = _intrinsics()
+
+
+def _machine(tables, start, hit, out):
+    r, g, b = evaluate(_load_tables(tables), start, _load_hit(hit))
+    _store3(out, r, g, b)
+
+
+_machines = []
+_machine_lock = threading.Lock()
+
+
+def machine():
+    """The compiled machine (numba.cfunc; compiled, or loaded from the kernels' cache, at the first call)."""
+    with _machine_lock:
+        if not _machines:
+            numba = native.numba()
+            cached = jit.cache_directory() is not None
+            compile_machine = numba.cfunc(numba.types.void(*(numba.types.int64,) * 4), cache=cached,
+                                          error_model="numpy", fastmath=False, _nrt=False)
+            _machines.append(compile_machine(_machine))
+        return _machines[0]
+
+
+def machine_address():
+    """Where the machine's code is (this process's), for the material table (tables.material_table)."""
+    return machine().address
+
+
+@compiled()
+def run(mt, start, hit):
+    """The colour (r, g, b) the program at word `start` of the material table mt's code gives at `hit` (a
+    hit_context): the machine called through its address (no colour, 0, where the table has none)."""
+    address = mt.info[mt.info.shape[0] - 1, 0]
+    if address == 0:
+        return 0.0, 0.0, 0.0
+    tables = ProgramTables(mt.code, mt.data, mt.objects, mt.prim_object, mt.attributes, mt.uv, mt.info, mt.texels,
+                           mt.bytes)
+    return _call_machine(address, tables, np.int64(start), hit)
 
 
 def constant_program(r, g, b):

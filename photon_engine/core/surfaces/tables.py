@@ -44,6 +44,9 @@ MATERIAL = np.dtype([
 # (programs.py): their words code (int32) and constants data (float32), the object rows objects
 # (1 + objects, OBJECT_WIDTH) float32 (scene.objects), each triangle's row prim_object (nt,) int32, and the
 # corner attributes (attributes, nt, 3, 4) float32.
+# The info table has one row more than the textures: its last row's first number is the shader machine's
+# address where the textures hold programs (programs.machine), else 0 (a field of its own would have cost
+# the batch kernels' loops time, as every array a record holds does: an image's shading took 4x as long).
 MaterialTable = namedtuple("MaterialTable", "material info texels bytes uv coats code data objects prim_object "
                                             "attributes")
 
@@ -102,10 +105,17 @@ def material_table(materials, textures=None, uv=None, objects=None, prim_object=
                               | (materials.roughness_texture >= 0) | (materials.mix_texture >= 0))
     rows["uv_maps"] = np.stack([materials.uv_map, materials.normal_uv_map, materials.roughness_uv_map,
                                 materials.mix_uv_map, materials.alpha_uv_map, materials.emission_uv_map], axis=1)
-    return MaterialTable(rows, textures.info, textures.texels, textures.bytes, np.ascontiguousarray(uv, np.float32),
+    machine = np.array([[_machine_address() if textures.programs() else 0, 0, 0, 0, 0, -1]], np.int64)
+    info = np.ascontiguousarray(np.concatenate([textures.info, machine]), np.int64)
+    return MaterialTable(rows, info, textures.texels, textures.bytes, np.ascontiguousarray(uv, np.float32),
                          materials_module.coat_tables(materials), textures.code, textures.data,
                          np.ascontiguousarray(objects, np.float32), np.ascontiguousarray(prim_object, np.int32),
                          np.ascontiguousarray(attributes, np.float32))
+
+
+def _machine_address():
+    from . import programs       # the machine is compiled (or loaded) when a table first holds a program
+    return programs.machine_address()
 
 
 def scene_material_table(scene):
