@@ -2,7 +2,6 @@
 hash their cells (so that a Noise or Voronoi texture gives Cycles' own values), and the bits of float32
 numbers they hash. Words are held in int64 and masked to 32 bits after every step."""
 
-import math
 
 import numpy as np
 
@@ -87,23 +86,31 @@ def uint_to_float(n):
     return np.float64(np.float32(np.float32(n) * np.float32(1.0 / 4294967295.0)))
 
 
+def _bits_factory():
+    """An intrinsic: the 32 bits of a float32 number as an unsigned word (C's reinterpretation)."""
+    from llvmlite import ir
+    from numba import types
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def bits(typingctx, x):
+        def codegen(context, builder, signature, args):
+            return builder.zext(builder.bitcast(args[0], ir.IntType(32)), ir.IntType(64))
+        return types.int64(types.float32), codegen
+    return bits
+
+
+_bits = _bits_factory()
+
+
 @compiled(inline="always")
 def float_bits(x):
-    """The bits (a 32-bit word) of x rounded to float32, as C's reinterpretation of a float gives them."""
-    f = np.float64(np.float32(x))
-    if math.isnan(f):
+    """The bits (a 32-bit word) of x rounded to float32, as C's reinterpretation of a float gives them (a
+    NaN's as the quiet NaN's)."""
+    f = np.float32(x)
+    if f != f:
         return 0x7FC00000
-    sign = 0x80000000 if math.copysign(1.0, f) < 0.0 else 0
-    f = abs(f)
-    if f == 0.0:
-        return sign
-    if math.isinf(f):
-        return sign | 0x7F800000
-    m, e = math.frexp(f)                    # f = m 2^e, 0.5 <= m < 1
-    exponent = e + 126
-    if exponent <= 0:                       # subnormal: f / 2^-149 texels of the smallest step
-        return sign | int(f * 713623846352979940529142984724747568191373312.0)
-    return sign | (exponent << 23) | (int((m * 2.0 - 1.0) * 8388608.0) & 0x7FFFFF)
+    return _bits(f)
 
 
 @compiled(inline="always")

@@ -92,8 +92,44 @@ def _corner_hash(dims, X, Y, Z, W):
 @compiled(inline="always")
 def _wrap(c):
     """A coordinate as Cycles wraps it before the lattice (float32 in, float32 out)."""
+    if abs(c) < 100000.0:                   # fmod leaves it as it is (and fmod is slow)
+        return c
     shift = 0.5 if abs(c) >= 1000000.0 else 0.0
     return _f32(np.fmod(c, 100000.0) + shift)
+
+
+@compiled(inline="always")
+def _gradient3(h, x, y, z):
+    """_gradient's 3D case without branches (a hash's bits are a coin toss to a branch predictor): the
+    signs as factors of 1 or -1, the picks as selects."""
+    h &= 15
+    u = x if h < 8 else y
+    w = x if (h | 2) == 14 else z          # h is 12 or 14
+    v = y if h < 4 else w
+    return u * (1.0 - (h & 1) * 2.0) + v * (1.0 - (h & 2) * 1.0)
+
+
+@compiled(inline="always")
+def _lerp(a, b, t):
+    return a + t * (b - a)
+
+
+@compiled()
+def _perlin3(x, y, z):
+    """_perlin of three dimensions, its eight corners written out (the Noise texture's most common form)."""
+    fx, fy, fz = math.floor(x), math.floor(y), math.floor(z)
+    X, Y, Z = int(fx), int(fy), int(fz)
+    fx, fy, fz = x - fx, y - fy, z - fz
+    u, v, t = _fade(fx), _fade(fy), _fade(fz)
+    gx, gy, hx, hy = fx - 1.0, fy - 1.0, X + 1, Y + 1
+    bottom = _lerp(_lerp(_gradient3(hash_uint3(X, Y, Z), fx, fy, fz), _gradient3(hash_uint3(hx, Y, Z), gx, fy, fz), u),
+                   _lerp(_gradient3(hash_uint3(X, hy, Z), fx, gy, fz), _gradient3(hash_uint3(hx, hy, Z), gx, gy, fz), u),
+                   v)
+    Z += 1
+    fz -= 1.0
+    top = _lerp(_lerp(_gradient3(hash_uint3(X, Y, Z), fx, fy, fz), _gradient3(hash_uint3(hx, Y, Z), gx, fy, fz), u),
+                _lerp(_gradient3(hash_uint3(X, hy, Z), fx, gy, fz), _gradient3(hash_uint3(hx, hy, Z), gx, gy, fz), u), v)
+    return _lerp(bottom, top, t)
 
 
 @compiled(inline="always")
@@ -123,6 +159,8 @@ def snoise(dims, x, y, z, w):
     """Cycles' signed Perlin noise (about -1..1) of the first `dims` of (x, y, z, w), each first rounded to
     float32 as Cycles holds it."""
     x, y, z, w = _wrap(_f32(x)), _wrap(_f32(y)), _wrap(_f32(z)), _wrap(_f32(w))
+    if dims == 3:
+        return _SCALE3 * _perlin3(x, y, z)
     value = _perlin(dims, x, y, z, w)
     if dims == 1:
         return _SCALE1 * value
