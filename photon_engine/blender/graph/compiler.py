@@ -97,6 +97,31 @@ class Compiler:
         self.scope = ()              # the group nodes we are inside, outermost first
         self.trees = []              # the node trees entered (a group that nests itself is refused)
         self.images, self.attributes = [], []
+        self.reached = None          # the output sockets upstream of the program's inputs (reach())
+
+    def reach(self, *sockets):
+        """Note the output sockets of the material's own tree upstream of input `sockets`: an output that is
+        linked but leads elsewhere (a Noise's Color that feeds the base colour, while this program computes
+        the roughness from its Fac) is not computed (needed()). A group's or a muted node's every input
+        counts as upstream of its outputs."""
+        reached, todo = set(), list(sockets)
+        while todo:
+            socket = todo.pop()
+            for link in getattr(socket, "links", ()):
+                if getattr(link, "is_muted", False) or link.from_socket.as_pointer() in reached:
+                    continue
+                reached.add(link.from_socket.as_pointer())
+                todo.extend(link.from_node.inputs)
+        self.reached = reached
+
+    def needed(self, output):
+        """Whether the program needs output socket `output` of a node: linked, and (for a node of the
+        material's own tree) upstream of what the program computes."""
+        if not output.is_linked:
+            return False
+        if self.reached is None or self.scope:
+            return True
+        return output.as_pointer() in self.reached
 
     # --- registers and instructions --------------------------------------------------------------------
 
@@ -291,6 +316,7 @@ def compile_socket(socket, material, warnings, reading=None):
     it)."""
     from . import colors, converters, inputs, noise, patterns, voronoi  # noqa: F401  (emitters register)
     compiler = Compiler(material, warnings, reading)
+    compiler.reach(socket)
     return compiler.program(compiler.socket(socket))
 
 
@@ -299,6 +325,7 @@ def compile_product(color, strength, material, warnings, reading=None):
     where nodes drive the strength)."""
     from . import colors, converters, inputs, noise, patterns, voronoi  # noqa: F401  (emitters register)
     compiler = Compiler(material, warnings, reading)
+    compiler.reach(color, strength)
     c, k = compiler.socket(color, RGBA), compiler.socket(strength, FLOAT)
     out = compiler.temp(3)
     for i in range(3):

@@ -59,15 +59,15 @@ def _float_input(c, node, name, default):
 
 
 def _outputs(c, node, names):
-    """Registers for the linked outputs among `names` (value, colour): (value register or -1, colour or -1,
-    the Values by identifier)."""
+    """Registers for the outputs among `names` (value, colour) the program needs: (value register or -1,
+    colour or -1, the Values by identifier)."""
     value_name, color_name = names
     values, value_out, color_out = {}, -1, -1
     for socket in node.outputs:
-        if socket.identifier == value_name and socket.is_linked:
+        if socket.identifier == value_name and c.needed(socket):
             value_out = c.temp(1)
             values[socket.identifier] = Value(value_out, FLOAT)
-        elif socket.identifier == color_name and socket.is_linked:
+        elif socket.identifier == color_name and c.needed(socket):
             color_out = c.temp(3)
             values[socket.identifier] = Value(color_out, RGBA)
     return value_out, color_out, values
