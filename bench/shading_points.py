@@ -7,6 +7,14 @@ Each material is put on a plane that rays from above meet at random points; the 
 kernel (surfaces.shading.surfaces: the surface, d / s / t and roughness at each hit) runs over the hits on
 one thread, and the best of the runs is printed per material in ns per hit, with the ratio to the constant
 Principled measured in the same run.
+
+    ./dev python bench/shading_points.py --render [--size 96] [--repeat 3]
+
+The whole of a shading point instead: the Cornell box sample rendered at the defaults on one thread, every
+surface's material swapped for the constant Principled, then for the procedural one (its lights kept), and
+the best render's seconds (the photons', the camera pass's with its final gather, the total) printed for
+each, with their ratios. The two materials reflect different amounts of light, so the photons' paths differ
+a little in length; the camera pass shades the same points.
 """
 
 import argparse
@@ -92,10 +100,45 @@ def imaged(bpy):
     return material
 
 
+def render_ratio(bpy, args):
+    """The Cornell box's render seconds with each material on every surface (--render)."""
+    from photon_engine.core import render
+    from photon_engine.blender import export, properties
+    results = {}
+    for name, make in (("constant Principled", lambda: _principled(bpy, "Constant")[0]),
+                       ("procedural, 15 nodes", lambda: procedural(bpy))):
+        bpy.ops.wm.open_mainfile(filepath=os.path.join(ROOT, "sample_blends", "cornell_box.blend"))
+        scene = bpy.context.scene
+        scene.render.resolution_x = scene.render.resolution_y = args.size
+        scene.render.resolution_percentage = 100
+        material = make()
+        for obj in scene.objects:
+            if obj.type == "MESH" and obj.data.materials:
+                for slot in obj.material_slots:
+                    tree = slot.material.node_tree if slot.material is not None else None
+                    if tree is None or not any(n.type == "EMISSION" for n in tree.nodes):
+                        slot.material = material
+        core_scene, _ = export.scene_from_depsgraph(bpy.context.evaluated_depsgraph_get(), bake=False)
+        settings = properties.to_settings(scene)
+        best = None
+        for _ in range(args.repeat + 1):       # the first run compiles or loads the kernels
+            stats = render(core_scene, settings).stats.as_dict()
+            if best is None or stats["seconds_total"] < best["seconds_total"]:
+                best = stats
+        results[name] = best
+        base = results["constant Principled"]
+        print(f"{name}: render {best['seconds_total']:.2f} s ({best['seconds_total'] / base['seconds_total']:.2f}x), "
+              f"photons {best.get('seconds_photons') or 0.0:.2f} s, camera pass {best['seconds_camera']:.2f} s "
+              f"({best['seconds_camera'] / base['seconds_camera']:.2f}x), {args.size} x {args.size}, one thread, "
+              f"best of {args.repeat}")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--hits", type=int, default=200_000)
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--render", action="store_true", help="the Cornell box rendered with each material")
+    parser.add_argument("--size", type=int, default=96, help="the render's size in pixels (--render)")
     args = parser.parse_args()
 
     import bpy
@@ -109,6 +152,9 @@ def main():
 
     photon_engine.register()
     threads.set_threads(1)
+    if args.render:
+        render_ratio(bpy, args)
+        return
     results = {}
     for name, make in (("constant Principled", lambda: _principled(bpy, "Constant")[0]), ("image", lambda: imaged(bpy)),
                        ("procedural, 15 nodes", lambda: procedural(bpy))):
