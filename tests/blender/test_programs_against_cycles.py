@@ -320,9 +320,11 @@ def test_a_procedural_material_exports_the_same_with_or_without_bakes(bpy):
     np.testing.assert_array_equal(baked.textures.data, plain.textures.data)
 
 
-def test_a_bump_whose_height_a_graph_gives_tilts_the_normal_as_cycles_does(bpy, tmp_path):
-    """A diffuse plane bumped by a height linear in x and y (a graph: Separate XYZ, Math): the shading normal
-    in every pixel within 1e-5 of Cycles' and of the closed form, N - Distance x grad h blended by
+@pytest.mark.parametrize("source, scale", [("Object", 1.0), ("UV", 0.5)])
+def test_a_bump_whose_height_a_graph_gives_tilts_the_normal_as_cycles_does(bpy, tmp_path, source, scale):
+    """A diffuse plane bumped by a height linear in x and y (a graph: Separate XYZ, Math) of its Object
+    coordinates, or of its UV map (which runs 0..1 over the plane's 2 units: half the gradient): the shading
+    normal in every pixel within 1e-5 of Cycles' and of the closed form, N - Distance x grad h blended by
     Strength."""
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
@@ -339,7 +341,7 @@ def test_a_bump_whose_height_a_graph_gives_tilts_the_normal_as_cycles_does(bpy, 
     links.new(diffuse.outputs[0], output.inputs["Surface"])
     coordinates = nodes.new("ShaderNodeTexCoord")
     separate = nodes.new("ShaderNodeSeparateXYZ")
-    links.new(coordinates.outputs["Object"], separate.inputs[0])
+    links.new(coordinates.outputs[source], separate.inputs[0])
     height = nodes.new("ShaderNodeMath")
     height.operation = "MULTIPLY_ADD"
     links.new(separate.outputs[0], height.inputs[0])
@@ -350,7 +352,11 @@ def test_a_bump_whose_height_a_graph_gives_tilts_the_normal_as_cycles_does(bpy, 
     bump.inputs["Strength"].default_value = 0.7
     links.new(height.outputs[0], bump.inputs["Height"])
     links.new(bump.outputs[0], diffuse.inputs["Normal"])
-    blend.add_plane(bpy, scene, size=2.0, material=material)
+    plane = blend.add_plane(bpy, scene, size=2.0, material=material)
+    uv = plane.data.uv_layers.new(name="UVMap")
+    for loop in plane.data.loops:          # 0..1 over the plane's 2 units
+        x, y, _ = plane.data.vertices[loop.vertex_index].co
+        uv.data[loop.index].uv = (x / 2.0 + 0.5, y / 2.0 + 0.5)
     blend.add_light(bpy, scene, "SUN", energy=3.0, angle=0.0)
     camera = blend.add_camera(bpy, scene, location=(0.0, 0.0, 5.0), ortho_scale=1.5)
     camera.data.type = "ORTHO"
@@ -367,7 +373,7 @@ def test_a_bump_whose_height_a_graph_gives_tilts_the_normal_as_cycles_does(bpy, 
     # shadowing term for bumps, which Photon Map leaves out)
     theirs = blend.render_passes(bpy, scene, tmp_path / "bump_c.exr", "CYCLES")["Normal"][..., :3]
     ours = blend.render_passes(bpy, scene, tmp_path / "bump_o.exr")["Normal"][..., :3]
-    gradient = np.array([0.6, 1.0, 0.0])
+    gradient = scale * np.array([0.6, 1.0, 0.0])
     tilted = np.array([0.0, 0.0, 1.0]) - 0.8 * gradient
     tilted /= np.linalg.norm(tilted)
     expected = 0.3 * np.array([0.0, 0.0, 1.0]) + 0.7 * tilted

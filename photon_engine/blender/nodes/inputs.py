@@ -148,9 +148,6 @@ class Inputs:
         texture = self.texture(height, programs=True)
         if texture == NO_IMAGE:
             return nothing
-        if texture.coordinates == "PROGRAM" and texture.pixels.attributes:
-            self.context.warn("a bump whose height reads a UV map or an attribute is taken flat along them (only "
-                              "the point moves for its gradient); it bends the normal by what else drives it")
         if texture.coordinates not in ("UV", "PROGRAM"):
             self.context.warn(f"a bump map at {texture.coordinates.title()} coordinates is not supported (only "
                               "UV maps); using the surface's own normal")

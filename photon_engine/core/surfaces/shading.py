@@ -519,6 +519,23 @@ BUMP_STEP = 1e-4
 
 
 @compiled()
+def _stepped(g, hit, dx, dy, dz):
+    """The hit moved by (dx, dy, dz) along the surface, its barycentrics with it (the step's part in the
+    triangle's plane, by least squares on the two edges), so that what the height reads at the corners (UV
+    maps, attributes) moves as its point does, as Cycles moves them by their derivatives for a bump."""
+    prim, u, v, p, ng, ns, wo, front, ray = hit
+    ax, ay, az = g.e1[0, prim], g.e1[1, prim], g.e1[2, prim]
+    bx, by, bz = g.e2[0, prim], g.e2[1, prim], g.e2[2, prim]
+    aa, ab, bb = _dot(ax, ay, az, ax, ay, az), _dot(ax, ay, az, bx, by, bz), _dot(bx, by, bz, bx, by, bz)
+    pa, pb = _dot(ax, ay, az, dx, dy, dz), _dot(bx, by, bz, dx, dy, dz)
+    det = aa * bb - ab * ab
+    du = dv = 0.0
+    if det > 1e-12 * aa * bb:
+        du, dv = (bb * pa - ab * pb) / det, (aa * pb - ab * pa) / det
+    return programs.hit_context(prim, u + du, v + dv, (p[0] + dx, p[1] + dy, p[2] + dz), ng, ns, wo, front, ray)
+
+
+@compiled()
 def program_bumped(g, mt, m, hit):
     """The shading normal material m's bump gives where its height is a shader program (Blender's Bump
     node): the height's gradient along the surface from its values a small step along two tangents, and
@@ -530,12 +547,8 @@ def program_bumped(g, mt, m, hit):
     t, b = basis(sx, sy, sz)
     step = BUMP_STEP * max(g.magnitude[prim], 1e-6)
     h0 = _luminance(programs.run(mt, start, hit))
-    moved = programs.hit_context(prim, u, v, (p[0] + step * t[0], p[1] + step * t[1], p[2] + step * t[2]), ng, ns,
-                                 wo, front, ray)
-    ht = _luminance(programs.run(mt, start, moved))
-    moved = programs.hit_context(prim, u, v, (p[0] + step * b[0], p[1] + step * b[1], p[2] + step * b[2]), ng, ns,
-                                 wo, front, ray)
-    hb = _luminance(programs.run(mt, start, moved))
+    ht = _luminance(programs.run(mt, start, _stepped(g, hit, step * t[0], step * t[1], step * t[2])))
+    hb = _luminance(programs.run(mt, start, _stepped(g, hit, step * b[0], step * b[1], step * b[2])))
     dt, db = (ht - h0) / step, (hb - h0) / step
     distance = mt.material[m].bump_distance
     ox, oy, oz = _unit(sx - distance * (dt * t[0] + db * b[0]), sy - distance * (dt * t[1] + db * b[1]),
