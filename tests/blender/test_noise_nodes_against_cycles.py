@@ -180,5 +180,5 @@ def test_a_noise_node_with_a_texture_mapping_of_its_own_is_refused_by_name(bpy, 
     material.node_tree.links.new(node.outputs["Fac"], emission.inputs["Color"])
     assert len(compile_socket(emission.inputs["Color"], material.name, []).words) > 4
     node.texture_mapping.scale[0] = 2.0
-    with pytest.raises(Unsupported, match=f"'{node.name}'.*texture mapping"):
+    with pytest.raises(Unsupported, match=f"'{node.name}'.*Texture Mapping"):
         compile_socket(emission.inputs["Color"], material.name, [])

@@ -85,6 +85,18 @@ class _Attribute(NamedTuple):
     which: int
 
 
+# a texture node's Texture Mapping (kept from Blender's older texture panel, and applied by Cycles) when it is
+# left as Blender makes it
+_IDENTITY_MAPPING = {"vector_type": "POINT", "translation": (0.0, 0.0, 0.0), "rotation": (0.0, 0.0, 0.0),
+                     "scale": (1.0, 1.0, 1.0), "use_min": False, "use_max": False, "mapping_x": "X",
+                     "mapping_y": "Y", "mapping_z": "Z"}
+
+
+def linked(socket):
+    """Whether an input socket takes a value from a link (a valid one, not muted)."""
+    return any(link.is_valid and not getattr(link, "is_muted", False) for link in socket.links)
+
+
 class Compiler:
     """Compiles the graph upstream of sockets of one material into a program."""
 
@@ -225,6 +237,26 @@ class Compiler:
         if found is None:
             raise Unsupported(f"the {output.name} output of a {node.bl_label} node ('{node.name}')")
         return found
+
+    def texture_vector(self, node):
+        """A texture node's Vector: its link's value, or (unlinked) the surface's Generated coordinates, as
+        Cycles gives a texture node; zeros where the node's dimensions leave the Vector out (1D). A Texture
+        Mapping that is not Blender's default is refused (Photon Map does not apply it)."""
+        mapping = getattr(node, "texture_mapping", None)
+        if mapping is not None:
+            for name, default in _IDENTITY_MAPPING.items():
+                value = getattr(mapping, name)
+                if (tuple(value) if not isinstance(value, (str, bool)) else value) != default:
+                    raise Unsupported(f"the {node.bl_label} node ('{node.name}') with a Texture Mapping "
+                                      f"({name.replace('_', ' ')} changed)")
+        socket = node.inputs.get("Vector")         # None where the node's dimensions leave it out
+        if socket is None:
+            return Value(self.constant(0.0, 0.0, 0.0), VECTOR)
+        if linked(socket):
+            return self.socket(socket, VECTOR)
+        out = self.temp(3)
+        self.emit(pg.OP_COORDINATES, pg.COORD_GENERATED, out)
+        return Value(out, VECTOR)
 
     def convert(self, value, kind):
         """A Value as another kind, as Blender converts between sockets: a colour read as a number is its

@@ -2,7 +2,6 @@
 and inputs read as Cycles reads them, an unlinked Vector as the Generated coordinates."""
 
 from ...core.surfaces import nodes_noise as nn
-from ...core.surfaces import programs as pg
 from .compiler import FLOAT, RGBA, VECTOR, Unsupported, Value, emitter
 
 _DIMENSIONS = {"1D": 1, "2D": 2, "3D": 3, "4D": 4}
@@ -19,35 +18,6 @@ def _dimensions(node):
     if name not in _DIMENSIONS:
         raise Unsupported(f"the {node.bl_label} node ('{node.name}') in {name} dimensions")
     return _DIMENSIONS[name]
-
-
-def _linked(socket):
-    return socket is not None and any(link.is_valid and not getattr(link, "is_muted", False)
-                                      for link in socket.links)
-
-
-def texture_vector(c, node, default=pg.COORD_GENERATED):
-    """A texture node's Vector input: its link's value, or (unlinked) the `default` coordinates, as
-    Cycles gives a texture's unlinked vector; refused where the node's own texture mapping is not the
-    identity (Photon Map does not apply it)."""
-    mapping = getattr(node, "texture_mapping", None)
-    if mapping is not None and not _identity(mapping):
-        raise Unsupported(f"the {node.bl_label} node ('{node.name}') with a texture mapping of its own")
-    socket = node.inputs.get("Vector")             # None where the node's dimensions leave it out (1D)
-    if socket is None:
-        return Value(c.constant(0.0, 0.0, 0.0), VECTOR)
-    if _linked(socket):
-        return c.input(node, "Vector", VECTOR)
-    out = c.temp(3)
-    c.emit(pg.OP_COORDINATES, default, out)
-    return Value(out, VECTOR)
-
-
-def _identity(mapping):
-    near = lambda values, want: all(abs(v - want) < 1e-12 for v in values)
-    return (near(mapping.translation, 0.0) and near(mapping.rotation, 0.0) and near(mapping.scale, 1.0)
-            and not mapping.use_min and not mapping.use_max
-            and (mapping.mapping_x, mapping.mapping_y, mapping.mapping_z) == ("X", "Y", "Z"))
 
 
 def _float_input(c, node, name, default):
@@ -79,7 +49,7 @@ def noise_texture(c, node):
     kind = getattr(node, "noise_type", "FBM")
     if kind not in _TYPES:
         raise Unsupported(f"the {node.bl_label} node ('{node.name}') of type {kind}")
-    vector = texture_vector(c, node)
+    vector = c.texture_vector(node)
     inputs = [_float_input(c, node, name, default).register for name, default in _NOISE_INPUTS]
     fac, color, values = _outputs(c, node, ("Fac", "Color"))
     if fac == -1 and color == -1:

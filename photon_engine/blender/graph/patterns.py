@@ -2,34 +2,7 @@
 Gabor."""
 
 from ...core.surfaces import nodes_patterns as pt
-from ...core.surfaces import programs as pg
 from .compiler import FLOAT, RGBA, VECTOR, Unsupported, Value, emitter
-
-# a node's Texture Mapping (kept from Blender's older texture panel, and applied by Cycles) when it is
-# left as Blender makes it
-_IDENTITY_MAPPING = {"vector_type": "POINT", "translation": (0.0, 0.0, 0.0), "rotation": (0.0, 0.0, 0.0),
-                     "scale": (1.0, 1.0, 1.0), "use_min": False, "use_max": False, "mapping_x": "X",
-                     "mapping_y": "Y", "mapping_z": "Z"}
-
-
-def _vector(c, node):
-    """The texture's coordinates: its Vector input's link, or (unlinked) the surface's Generated
-    coordinates, as Cycles gives a texture node; a Texture Mapping that is not Blender's default is
-    refused."""
-    mapping = getattr(node, "texture_mapping", None)
-    if mapping is not None:
-        for name, default in _IDENTITY_MAPPING.items():
-            value = getattr(mapping, name)
-            if (tuple(value) if not isinstance(value, (str, bool)) else value) != default:
-                raise Unsupported(f"the {node.bl_label} node ('{node.name}') with a Texture Mapping "
-                                  f"({name.replace('_', ' ')} changed)")
-    socket = node.inputs["Vector"]
-    if any(link.is_valid and not getattr(link, "is_muted", False) for link in socket.links):
-        return c.socket(socket, VECTOR).register
-    out = c.temp(3)
-    c.emit(pg.OP_COORDINATES, pg.COORD_GENERATED, out)
-    return out
-
 
 def _colour_and_fac(node, out):
     """The outputs of a texture whose instruction writes a colour at `out` and its factor after it."""
@@ -47,7 +20,7 @@ def _colours(c, node, *names):
 
 @emitter("ShaderNodeTexChecker")
 def checker(c, node):
-    vector = _vector(c, node)
+    vector = c.texture_vector(node).register
     colour1, colour2 = _colours(c, node, "Color1", "Color2")
     (scale,) = _floats(c, node, "Scale")
     out = c.temp(4)
@@ -59,14 +32,14 @@ def checker(c, node):
 def gradient(c, node):
     if node.gradient_type not in pt.GRADIENT:
         raise Unsupported(f"the Gradient Texture node ('{node.name}') of type {node.gradient_type}")
-    vector, out = _vector(c, node), c.temp(4)
+    vector, out = c.texture_vector(node).register, c.temp(4)
     c.emit(pt.OP_GRADIENT, pt.GRADIENT.index(node.gradient_type), vector, out)
     return _colour_and_fac(node, out)
 
 
 @emitter("ShaderNodeTexMagic")
 def magic(c, node):
-    vector = _vector(c, node)
+    vector = c.texture_vector(node).register
     scale, distortion = _floats(c, node, "Scale", "Distortion")
     out = c.temp(4)
     c.emit(pt.OP_MAGIC, int(node.turbulence_depth), vector, scale, distortion, out)
@@ -75,7 +48,7 @@ def magic(c, node):
 
 @emitter("ShaderNodeTexBrick")
 def brick(c, node):
-    vector = _vector(c, node)
+    vector = c.texture_vector(node).register
     colours = _colours(c, node, "Color1", "Color2", "Mortar")
     numbers = _floats(c, node, "Scale", "Mortar Size", "Mortar Smooth", "Bias", "Brick Width", "Row Height")
     offset, squash = c.constant(node.offset), c.constant(node.squash)
@@ -97,7 +70,7 @@ def wave(c, node):
     if not known or node.wave_profile not in _WAVE_PROFILES:
         raise Unsupported(f"the Wave Texture node ('{node.name}') of type {kind}, direction {direction}, profile "
                           f"{node.wave_profile}")
-    vector = _vector(c, node)
+    vector = c.texture_vector(node).register
     numbers = _floats(c, node, "Scale", "Distortion", "Detail", "Detail Scale", "Detail Roughness", "Phase Offset")
     out = c.temp(4)
     c.emit(pt.OP_WAVE, 0 if kind == "BANDS" else 1, _WAVE_DIRECTIONS[kind].index(direction),
@@ -117,7 +90,7 @@ def _input_by_identifier(c, node, identifier, kind):
 def gabor(c, node):
     if node.gabor_type not in ("2D", "3D"):
         raise Unsupported(f"the Gabor Texture node ('{node.name}') of type {node.gabor_type}")
-    vector = _vector(c, node)
+    vector = c.texture_vector(node).register
     scale, frequency, anisotropy = _floats(c, node, "Scale", "Frequency", "Anisotropy")
     orientation_2d = _input_by_identifier(c, node, "Orientation 2D", FLOAT)
     orientation_3d = _input_by_identifier(c, node, "Orientation 3D", VECTOR)

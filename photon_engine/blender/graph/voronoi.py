@@ -2,7 +2,6 @@
 reads them, and Generated coordinates where its Vector is not linked."""
 
 from ...core.surfaces import nodes_voronoi as nv
-from ...core.surfaces import programs as pg
 from .compiler import FLOAT, RGBA, VECTOR, Unsupported, Value, emitter
 
 # the inputs in the instruction's order, with the value Cycles takes where a Blender lacks the input
@@ -18,40 +17,13 @@ def _socket(node, identifier):
     return next((s for s in node.inputs if s.identifier == identifier), None)
 
 
-def _linked(socket):
-    return any(link.is_valid and not getattr(link, "is_muted", False) for link in socket.links)
-
-
-def _refuse_texture_mapping(node):
-    """The node's own Texture Mapping (set from Python only; Cycles applies it before the texture)."""
-    m = getattr(node, "texture_mapping", None)
-    if m is None:
-        return
-    moved = (tuple(m.translation) != (0.0, 0.0, 0.0) or tuple(m.rotation) != (0.0, 0.0, 0.0)
-             or tuple(m.scale) != (1.0, 1.0, 1.0) or (m.mapping_x, m.mapping_y, m.mapping_z) != ("X", "Y", "Z")
-             or m.use_min or m.use_max)
-    if moved:
-        raise Unsupported(f"the Voronoi Texture node ('{node.name}') with its own Texture Mapping")
-
-
-def _vector(c, node):
-    """The Vector input, or Generated coordinates where it is not linked (as Cycles gives a texture)."""
-    socket = _socket(node, "Vector")
-    if socket is not None and _linked(socket):
-        return c.socket(socket, VECTOR).register
-    out = c.temp(3)
-    c.emit(pg.OP_COORDINATES, pg.COORD_GENERATED, out)
-    return out
-
-
 @emitter("ShaderNodeTexVoronoi")
 def voronoi(c, node):
-    _refuse_texture_mapping(node)
     if node.feature not in nv.FEATURES or node.distance not in nv.METRICS:
         raise Unsupported(f"the Voronoi Texture node ('{node.name}') with feature {node.feature}, "
                           f"distance {node.distance}")
     dimensions = int(node.voronoi_dimensions[0])
-    vector = _vector(c, node) if dimensions > 1 else c.constant(0.0, 0.0, 0.0)
+    vector = c.texture_vector(node).register
     inputs = [c.socket(socket, FLOAT).register if socket is not None else c.constant(default)
               for socket, default in ((_socket(node, name), default) for name, default in _INPUTS)]
     out = c.temp(nv.OUTPUTS)
