@@ -128,24 +128,15 @@ def _cells(dims, r):
 
 
 @compiled(inline="always")
-def _first(dims, r):
-    """The first cell's offset (i, j, k, u) in Cycles' order of search (i fastest, then j, k, u; none past
+def _offset(n, dims, r):
+    """The n-th cell's offset (i, j, k, u) in Cycles' order of search (i fastest, then j, k, u; none past
     dims)."""
-    return -r, (-r if dims > 1 else 0), (-r if dims > 2 else 0), (-r if dims > 3 else 0)
-
-
-@compiled(inline="always")
-def _next(i, j, k, u, r):
-    """The offset after (i, j, k, u), counted as an odometer counts (no division: the search's 27 or 125
-    cells took more time in the divisions that found each offset than in the cells). An axis past dims
-    would only turn after the last cell, which nothing asks for."""
-    if i < r:
-        return i + 1, j, k, u
-    if j < r:
-        return -r, j + 1, k, u
-    if k < r:
-        return -r, -r, k + 1, u
-    return -r, -r, -r, u + 1
+    side = 2 * r + 1
+    i, n = n % side - r, n // side
+    j, n = (n % side - r, n // side) if dims > 1 else (0, n)
+    k, n = (n % side - r, n // side) if dims > 2 else (0, n)
+    u = n % side - r if dims > 3 else 0
+    return i, j, k, u
 
 
 @compiled()
@@ -167,10 +158,8 @@ def octave(dims, feature, metric, exponent, randomness, smoothness, cx, cy, cz, 
     smooth, sr, sg, sb = 0.0, 0.0, 0.0, 0.0
     h = -1.0                                    # the first point is taken whole
     s = (0.0, 0.0, 0.0, 0.0)
-    i, j, k, u = _first(dims, reach)
     for n in range(_cells(dims, reach)):
-        if n > 0:
-            i, j, k, u = _next(i, j, k, u, reach)
+        i, j, k, u = _offset(n, dims, reach)
         p = _feature_point(dims, randomness, fx, fy, fz, fw, i, j, k, u)
         if feature == F1:
             d = _bound(metric, exponent, dims, p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
@@ -216,20 +205,16 @@ def distance_to_edge(dims, randomness, cx, cy, cz, cw):
     reach = 1
     nearest = _LARGEST
     c = (0.0, 0.0, 0.0, 0.0)
-    i, j, k, u = _first(dims, reach)
     for n in range(_cells(dims, reach)):
-        if n > 0:
-            i, j, k, u = _next(i, j, k, u, reach)
+        i, j, k, u = _offset(n, dims, reach)
         p = _feature_point(dims, randomness, fx, fy, fz, fw, i, j, k, u)
         v = (p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
         d = v[0] * v[0] + v[1] * v[1] + v[2] * v[2] + v[3] * v[3]
         if d < nearest:
             nearest, c = d, v
     edge = _LARGEST
-    i, j, k, u = _first(dims, reach)
     for n in range(_cells(dims, reach)):
-        if n > 0:
-            i, j, k, u = _next(i, j, k, u, reach)
+        i, j, k, u = _offset(n, dims, reach)
         p = _feature_point(dims, randomness, fx, fy, fz, fw, i, j, k, u)
         v = (p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
         e = (v[0] - c[0], v[1] - c[1], v[2] - c[2], v[3] - c[3])
@@ -250,20 +235,16 @@ def n_sphere_radius(dims, randomness, cx, cy, cz, cw):
     nearest = _LARGEST
     c = (0.0, 0.0, 0.0, 0.0)
     o = (0, 0, 0, 0)
-    i, j, k, u = _first(dims, reach)
     for n in range(_cells(dims, reach)):
-        if n > 0:
-            i, j, k, u = _next(i, j, k, u, reach)
+        i, j, k, u = _offset(n, dims, reach)
         p = _feature_point(dims, randomness, fx, fy, fz, fw, i, j, k, u)
         d = _bound(EUCLIDEAN, 1.0, dims, p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
         if d < nearest:
             nearest, c, o = d, p, (i, j, k, u)
     nearest = _LARGEST
     q = (0.0, 0.0, 0.0, 0.0)
-    i, j, k, u = _first(dims, reach)
     for n in range(_cells(dims, reach)):
-        if n > 0:
-            i, j, k, u = _next(i, j, k, u, reach)
+        i, j, k, u = _offset(n, dims, reach)
         if i == 0 and j == 0 and k == 0 and u == 0:
             continue
         p = _feature_point(dims, randomness, fx, fy, fz, fw, i + o[0], j + o[1], k + o[2], u + o[3])
