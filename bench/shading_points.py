@@ -15,6 +15,12 @@ surface's material swapped for the constant Principled, then for the procedural 
 the best render's seconds (the photons', the camera pass's with its final gather, the total) printed for
 each, with their ratios. The two materials reflect different amounts of light, so the photons' paths differ
 a little in length; the camera pass shades the same points.
+
+    ./dev python bench/shading_points.py --cycles [--size 96] [--repeat 3]
+
+The same two Cornell boxes rendered by Cycles on one CPU thread (no adaptive sampling, no denoising) at 16
+and 256 samples, best of the runs: what each material costs Cycles per sample (the slope between the two,
+which leaves out the fixed cost of a render) and the ratio of the two.
 """
 
 import argparse
@@ -100,24 +106,62 @@ def imaged(bpy):
     return material
 
 
+MATERIALS = (("constant Principled", lambda bpy: _principled(bpy, "Constant")[0]),
+             ("procedural, 15 nodes", procedural))
+
+
+def _box_with(bpy, make, size):
+    """The Cornell box sample at size x size with every surface but the lamp's made of make(bpy)."""
+    bpy.ops.wm.open_mainfile(filepath=os.path.join(ROOT, "sample_blends", "cornell_box.blend"))
+    scene = bpy.context.scene
+    scene.render.resolution_x = scene.render.resolution_y = size
+    scene.render.resolution_percentage = 100
+    material = make(bpy)
+    for obj in scene.objects:
+        if obj.type == "MESH" and obj.data.materials:
+            for slot in obj.material_slots:
+                tree = slot.material.node_tree if slot.material is not None else None
+                if tree is None or not any(n.type == "EMISSION" for n in tree.nodes):
+                    slot.material = material
+    return scene
+
+
+def cycles_ratio(bpy, args):
+    """Cycles' seconds per sample for the Cornell box with each material on every surface (--cycles)."""
+    import tempfile
+    slopes = {}
+    for name, make in MATERIALS:
+        seconds = {}
+        for samples in (16, 256):
+            scene = _box_with(bpy, make, args.size)
+            scene.render.engine = "CYCLES"
+            scene.cycles.device = "CPU"
+            scene.cycles.samples = samples
+            scene.cycles.use_adaptive_sampling = False
+            scene.cycles.use_denoising = False
+            scene.render.threads_mode = "FIXED"
+            scene.render.threads = 1
+            scene.render.filepath = os.path.join(tempfile.mkdtemp(), "cycles.png")
+            best = float("inf")
+            for _ in range(args.repeat):
+                start = time.perf_counter()
+                bpy.ops.render.render(write_still=True)
+                best = min(best, time.perf_counter() - start)
+            seconds[samples] = best
+        slopes[name] = (seconds[256] - seconds[16]) / 240.0
+        base = slopes[MATERIALS[0][0]]
+        print(f"Cycles, {name}: {seconds[16]:.2f} s at 16 samples, {seconds[256]:.2f} s at 256: "
+              f"{slopes[name] * 1e3:.1f} ms a sample ({slopes[name] / base:.2f}x), {args.size} x {args.size}, "
+              f"one thread, best of {args.repeat}")
+
+
 def render_ratio(bpy, args):
     """The Cornell box's render seconds with each material on every surface (--render)."""
     from photon_engine.core import render
     from photon_engine.blender import export, properties
     results = {}
-    for name, make in (("constant Principled", lambda: _principled(bpy, "Constant")[0]),
-                       ("procedural, 15 nodes", lambda: procedural(bpy))):
-        bpy.ops.wm.open_mainfile(filepath=os.path.join(ROOT, "sample_blends", "cornell_box.blend"))
-        scene = bpy.context.scene
-        scene.render.resolution_x = scene.render.resolution_y = args.size
-        scene.render.resolution_percentage = 100
-        material = make()
-        for obj in scene.objects:
-            if obj.type == "MESH" and obj.data.materials:
-                for slot in obj.material_slots:
-                    tree = slot.material.node_tree if slot.material is not None else None
-                    if tree is None or not any(n.type == "EMISSION" for n in tree.nodes):
-                        slot.material = material
+    for name, make in MATERIALS:
+        scene = _box_with(bpy, make, args.size)
         core_scene, _ = export.scene_from_depsgraph(bpy.context.evaluated_depsgraph_get(), bake=False)
         settings = properties.to_settings(scene)
         best = None
@@ -138,6 +182,7 @@ def main():
     parser.add_argument("--hits", type=int, default=200_000)
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--render", action="store_true", help="the Cornell box rendered with each material")
+    parser.add_argument("--cycles", action="store_true", help="the Cornell box rendered by Cycles with each")
     parser.add_argument("--size", type=int, default=96, help="the render's size in pixels (--render)")
     args = parser.parse_args()
 
@@ -154,6 +199,9 @@ def main():
     threads.set_threads(1)
     if args.render:
         render_ratio(bpy, args)
+        return
+    if args.cycles:
+        cycles_ratio(bpy, args)
         return
     results = {}
     for name, make in (("constant Principled", lambda: _principled(bpy, "Constant")[0]), ("image", lambda: imaged(bpy)),

@@ -426,3 +426,90 @@ def test_an_image_at_coordinates_a_graph_makes_is_looked_up_as_cycles_looks_it_u
     bpy.data.materials["Grid"].node_tree.nodes["Image Texture"].image = image
     theirs, _ = _agree(bpy, scene, tmp_path, "image")
     assert theirs.std(axis=(0, 1)).min() > 0.05, "the texels differ across the grid: the comparison can fail"
+
+
+def _noise_shared_by_three_slots(bpy):
+    """A plane whose Principled BSDF takes its Base Color (through a Color Ramp), Roughness (through a Map
+    Range) and bump height from one Noise texture."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    material = bpy.data.materials.new("Shared")
+    if material.node_tree is None:
+        material.use_nodes = True
+    nodes, links = material.node_tree.nodes, material.node_tree.links
+    bsdf = next(n for n in nodes if n.type == "BSDF_PRINCIPLED")
+    noise = nodes.new("ShaderNodeTexNoise")
+    noise.inputs["Scale"].default_value = 7.0
+    ramp = nodes.new("ShaderNodeValToRGB")
+    ramp.color_ramp.elements[0].color = (0.1, 0.5, 0.2, 1.0)
+    links.new(noise.outputs["Fac"], ramp.inputs["Fac"])
+    links.new(ramp.outputs["Color"], bsdf.inputs["Base Color"])
+    rough = nodes.new("ShaderNodeMapRange")
+    links.new(noise.outputs["Fac"], rough.inputs[0])
+    rough.inputs[3].default_value, rough.inputs[4].default_value = 0.1, 0.8
+    links.new(rough.outputs[0], bsdf.inputs["Roughness"])
+    bump = nodes.new("ShaderNodeBump")
+    bump.inputs["Distance"].default_value = 0.02
+    links.new(noise.outputs["Fac"], bump.inputs["Height"])
+    links.new(bump.outputs[0], bsdf.inputs["Normal"])
+    bpy.ops.mesh.primitive_plane_add(size=2.0)
+    bpy.context.object.data.materials.append(material)
+    bpy.ops.object.camera_add(location=(0.0, 0.0, 4.0))
+    bpy.context.scene.camera = bpy.context.object
+
+
+def _opcodes(code, start):
+    from photon_engine.core.surfaces import programs
+    found, pc = [], start + programs.HEADER
+    while pc < start + code[start]:
+        found.append(int(code[pc]))
+        pc += 2 + int(code[pc + 1])
+    return found
+
+
+def test_slots_that_share_nodes_compute_them_once_and_shade_as_their_own_programs_do(bpy):
+    """A Noise that drives the colour, the roughness and the bump of one material runs once in the
+    material's program (each slot's own program holds its own copy); the hit's colour, roughness and bumped
+    normal are those of the three programs run one by one, to the last bit."""
+    from dataclasses import replace
+    from photon_engine.blender import export
+    from photon_engine.core import validate
+    from photon_engine.core.rays.geometry import Geometry
+    from photon_engine.core.scene.textures import PROGRAM
+    from photon_engine.core.surfaces import nodes_noise, shading
+    from photon_engine.core.surfaces.tables import Surfaces, scene_material_table
+    _noise_shared_by_three_slots(bpy)
+    scene, _ = export.scene_from_depsgraph(bpy.context.evaluated_depsgraph_get(), bake=False)
+    scene, _ = validate(scene)
+    m = scene.materials
+    shared = int(m.program[0])
+    slots = [int(m.texture[0]), int(m.roughness_texture[0]), int(m.normal_texture[0])]
+    assert shared >= 0 and all(s >= 0 for s in slots)
+    assert all(scene.textures.info[k, 5] == PROGRAM for k in [shared] + slots)
+    starts = [int(scene.textures.info[k, 0]) for k in [shared] + slots]
+    noise_ops = [_opcodes(scene.textures.code, s).count(nodes_noise.OP_NOISE) for s in starts]
+    assert noise_ops == [1, 1, 1, 1], noise_ops
+
+    geometry = Geometry(scene.positions, scene.triangles, scene.corner_normals)
+    rng = np.random.default_rng(5)
+    n = 2000
+    origins = np.stack([rng.uniform(-0.9, 0.9, n), rng.uniform(-0.9, 0.9, n), np.ones(n)]).astype(np.float32)
+    directions = np.tile(np.array([[0.0], [0.0], [-1.0]], np.float32), (1, n))
+    hits = geometry.intersect(origins, directions, np.full(n, 10.0, np.float32))
+    idx = np.flatnonzero(hits.hit).astype(np.int64)
+    assert len(idx) == n
+
+    def shade(materials):
+        k = len(idx)
+        out = Surfaces(*(np.empty((3, k), np.float32) for _ in range(3)), np.empty(k, bool), np.empty(k, np.int32),
+                       *(np.empty((3, k), np.float32) for _ in range(3)), np.empty(k, np.float32))
+        shading.surfaces(geometry.tables, scene_material_table(replace(scene, materials=materials)),
+                         scene.material_index, hits, directions, idx, np.zeros(n, np.int64), out)
+        return out
+
+    together = shade(m)
+    apart = shade(replace(m, program=np.full_like(m.program, -1)))
+    for field in together._fields:
+        assert np.array_equal(getattr(together, field), getattr(apart, field)), field
+    # the graph does vary over the plane: colour, roughness and normal all differ between hits
+    assert np.ptp(together.diffuse[1]) > 0.05 and np.ptp(together.roughness) > 0.05
+    assert np.ptp(together.ns[0]) > 1e-3

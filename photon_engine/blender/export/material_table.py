@@ -3,6 +3,7 @@ when Cycles bakes inputs of it on each object), its textures registered with the
 
 from ...core.scene.records import IDENTITY_UV_MAP
 from ..materials import material_row
+from ..nodes.textures import shared_program
 
 
 def material_entry(builder, material, known, images, warnings, obj=None):
@@ -25,10 +26,11 @@ def material_entry(builder, material, known, images, warnings, obj=None):
     finally:
         images.bake_key = None
     mix = row.pop("mix", None)
-    layer = _register_textures(builder, row, None)
+    name = material.name if material is not None else "Default"
+    layer = _register_textures(builder, row, None, name, images)
     if mix is not None:
         weight, second = mix
-        second_layer = _register_textures(builder, second, layer)
+        second_layer = _register_textures(builder, second, layer, name, images)
         layer = layer or second_layer
         row["mix_texture"] = register_texture(builder, weight)
         row["mix_uv_map"] = weight.uv_map
@@ -47,9 +49,14 @@ def material_entry(builder, material, known, images, warnings, obj=None):
     return known[key]
 
 
-def _register_textures(builder, row, layer):
-    """Register a material row's textures with the builder (their indices replace them in the row); the
-    (coordinates, UV map) they read, the normal map's first, or `layer` when they read none."""
+def _register_textures(builder, row, layer, material_name, reading):
+    """Register a material row's textures with the builder (their indices replace them in the row), and the
+    program that computes its colour, roughness and bump height programs at once (their Reading: reading);
+    the (coordinates, UV map) they read, the normal map's first, or `layer` when they read none."""
+    shared = shared_program([row.get(name) for name in ("texture", "roughness_texture", "normal_texture")],
+                            material_name, reading)
+    if shared is not None:
+        row["program"] = register_texture(builder, shared)
     found = None
     # the normal map first: the colour texture's UV map, when both have one, is the one both read
     for field, map_field in (("emission_texture", "emission_uv_map"), ("alpha_texture", "alpha_uv_map"),

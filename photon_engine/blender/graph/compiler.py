@@ -66,6 +66,8 @@ class Program(NamedTuple):
     attributes: tuple
     image_slots: tuple
     attribute_slots: tuple
+    # what it computes, for compile_shared: ((input socket, number input it is multiplied by or None), ...)
+    sources: tuple = ()
 
     def placed(self, image_indices, attribute_indices):
         """The words with the builder's indices of the images and attributes in their slots."""
@@ -313,15 +315,18 @@ class Compiler:
 
     # --- the program -------------------------------------------------------------------------------------
 
-    def program(self, value):
-        """The Program whose output is `value` (read as a colour)."""
-        value = self.convert(value, RGBA)
+    def program(self, *values):
+        """The Program whose outputs are `values` (each read as a colour; one to pg.OUTPUTS of them)."""
+        if not 1 <= len(values) <= pg.OUTPUTS:
+            raise ValueError(f"a program has 1 to {pg.OUTPUTS} outputs, not {len(values)}")
+        outputs = [self.convert(value, RGBA).register for value in values]
+        outputs += outputs[:1] * (pg.OUTPUTS - len(outputs))
         count = len(self.constants)
         if count + self.temps > pg.REGISTERS:
             raise Unsupported(f"a graph of more than {pg.REGISTERS} values")
         place = lambda r: r.index if r.space == "c" else count + r.index
         words, image_slots, attribute_slots = [], [], []
-        for w in [0, count, 0, value.register] + self.words:
+        for w in [0, count, 0] + outputs + self.words:
             if isinstance(w, Register):
                 words.append(place(w))
             elif isinstance(w, _Image):
@@ -346,20 +351,34 @@ def _matching(sockets, socket):
 def compile_socket(socket, material, warnings, reading=None):
     """The Program that computes what feeds input `socket` of a material's shader (Unsupported: what stops
     it)."""
-    from . import colors, converters, inputs, noise, patterns, voronoi  # noqa: F401  (emitters register)
-    compiler = Compiler(material, warnings, reading)
-    compiler.reach(socket)
-    return compiler.program(compiler.socket(socket))
+    return compile_shared(((socket, None),), material, warnings, reading)
 
 
 def compile_product(color, strength, material, warnings, reading=None):
     """The Program of colour input `color` times number input `strength` (an emission's Color x Strength
     where nodes drive the strength)."""
+    return compile_shared(((color, strength),), material, warnings, reading)
+
+
+def compile_shared(sources, material, warnings, reading=None):
+    """One Program whose outputs are what feeds each input of `sources` ((input socket, None or a number
+    input it is multiplied by), one to pg.OUTPUTS of them; None: an output of zeros), in order: a node that
+    several of them read is computed once."""
     from . import colors, converters, inputs, noise, patterns, voronoi  # noqa: F401  (emitters register)
     compiler = Compiler(material, warnings, reading)
-    compiler.reach(color, strength)
-    c, k = compiler.socket(color, RGBA), compiler.socket(strength, FLOAT)
-    out = compiler.temp(3)
-    for i in range(3):
-        compiler.emit(nm.OP_MATH, nm.MATH.index("MULTIPLY"), 0, c.register.at(i), k.register, k.register, out.at(i))
-    return compiler.program(Value(out, RGBA))
+    compiler.reach(*[s for source in sources if source is not None for s in source if s is not None])
+    values = []
+    for source in sources:
+        if source is None:
+            values.append(Value(compiler.constant(0.0, 0.0, 0.0), RGBA))
+            continue
+        socket, times = source
+        if times is None:
+            values.append(compiler.socket(socket))
+            continue
+        c, k = compiler.socket(socket, RGBA), compiler.socket(times, FLOAT)
+        out = compiler.temp(3)
+        for i in range(3):
+            compiler.emit(nm.OP_MATH, nm.MATH.index("MULTIPLY"), 0, c.register.at(i), k.register, k.register, out.at(i))
+        values.append(Value(out, RGBA))
+    return compiler.program(*values)._replace(sources=tuple(sources))

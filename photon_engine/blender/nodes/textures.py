@@ -252,6 +252,26 @@ def program_of(socket, material_name, warnings, cache=None, times=None):
                       IDENTITY_UV_MAP, "PROGRAM")
 
 
+def shared_program(textures, material_name, cache=None):
+    """The TextureRef (encoding PROGRAM) of one program whose outputs are what the programs among
+    `textures` (TextureRefs or None, at most programs.OUTPUTS) compute, in order (zeros for the others), a
+    node they share computed once; None where fewer than two are programs or they cannot be computed
+    together."""
+    from ..graph.compiler import Unsupported, compile_shared
+    sources = [t.pixels.sources[0] if isinstance(t, TextureRef) and t.encoding == "PROGRAM" and t.pixels.sources
+               else None for t in textures]
+    if sum(source is not None for source in sources) < 2:
+        return None
+    try:
+        program = compile_shared(sources, material_name, [], cache)     # (each program said its warnings)
+    except Unsupported:
+        return None
+    key = ("program", material_name, "shared", tuple(getattr(t, "key", None) for t in textures),
+           program.words.tobytes(), program.constants.tobytes())
+    return TextureRef(key, f"{material_name} (its slots' programs at once)", program, "PROGRAM", "LINEAR",
+                      "REPEAT", "", IDENTITY_UV_MAP, "PROGRAM")
+
+
 # Nodes whose output depends on the view, the light's path or the shading point's surroundings: a bake
 # into the surface's texture cannot hold them (a Wireframe only with its width in pixels).
 _VIEW_DEPENDENT = {"FRESNEL", "LAYER_WEIGHT", "LIGHT_PATH", "NEW_GEOMETRY", "CAMERA", "AMBIENT_OCCLUSION",

@@ -92,6 +92,10 @@ class Materials:
     # 1 where the rough specular lobe returns the light its single scattering loses (Blender's Multiscatter
     # GGX, materials.multiscatter_gain); 0 for plain GGX, the core's own model.
     multiscatter: np.ndarray = None       # (m,) float32
+    # A shader program (an index into Scene.textures, -1 none) whose outputs are, in order, what the programs
+    # of the colour, roughness and normal (a bump's height) textures give, computed at once: where those
+    # share nodes (one Noise feeding the colour and the roughness) a hit computes them once.
+    program: np.ndarray = None            # (m,) int32
 
     def __post_init__(self):
         # a table made without some columns holds the rows' defaults in them
@@ -193,6 +197,7 @@ class MaterialRow:
     emission_texture: int = -1
     emission_uv_map: tuple = IDENTITY_UV_MAP
     multiscatter: bool = False
+    program: int = -1
 
 
 # Materials' columns: (dtype, values per row; 0 for one value)
@@ -204,7 +209,7 @@ _COLUMNS = dict(
     bump_distance=(np.float32, 0), mix_with=(np.int32, 0), mix_texture=(np.int32, 0), mix_uv_map=(np.float32, 6),
     alpha=(np.float32, 0), alpha_texture=(np.int32, 0), alpha_uv_map=(np.float32, 6),
     emission_texture=(np.int32, 0), emission_uv_map=(np.float32, 6), multiscatter=(np.float32, 0),
-    roughness_texture=(np.int32, 0), roughness_uv_map=(np.float32, 6))
+    roughness_texture=(np.int32, 0), roughness_uv_map=(np.float32, 6), program=(np.int32, 0))
 
 
 def _column(rows, name, dtype, width):
@@ -822,7 +827,10 @@ def _validate_materials(m, warnings, texture_count=0):
     numbers = _material_numbers(m, warnings)
     textures = _material_textures(m, warnings, texture_count)
     blends = _material_blends(m, warnings, textures)
-    return replace(m, **numbers, **blends, **textures)
+    # (the shared program is the slots' own programs computed at once: without a slot it is not read)
+    program = np.array(m.program, np.int32)
+    program[(program >= texture_count) | (program < -1)] = -1
+    return replace(m, **numbers, **blends, **textures, program=program)
 
 
 def _material_numbers(m, warnings):

@@ -6,7 +6,9 @@ image lookup, by camera rays, shadow rays, gather rays and photons alike. Progra
 material never compiles anything; the machine below is compiled once.
 
 The program's words (Textures.code, int32) are a header, then instructions:
-    header:      total words, constants, the constants' offset into Textures.data, the output register
+    header:      total words, constants, the constants' offset into Textures.data, the output registers
+                 (three: a program of one output names it three times; a material's program computes the
+                 colour, roughness and bump height its slots would each compute, sharing what they share)
     instruction: opcode, n, then n operands (register indices or integer parameters, as the op reads them)
 Registers are float64; a vector or a colour takes three in a row. The constants are the first registers'
 starting values (the compiler puts every unlinked socket's value there), so an instruction's operands are
@@ -36,7 +38,8 @@ from ..scene.objects import (ATTRIBUTE_CORNERS, OBJECT_ALPHA, OBJECT_COLOR, OBJE
 from . import nodes_color, nodes_math, nodes_noise, nodes_patterns, nodes_voronoi
 from .texels import sample
 
-HEADER = 4
+HEADER = 6
+OUTPUTS = 3
 REGISTERS = 512
 
 # What kind of ray met the surface (Light Path): a camera ray, a shadow ray, a ray after a diffuse, glossy
@@ -401,15 +404,15 @@ def hit_context(prim, u, v, p, ng, ns, wo, front, ray):
             (np.float64(wo[0]), np.float64(wo[1]), np.float64(wo[2])), bool(front), np.int64(ray))
 
 
-@compiled()
+@compiled(inline="always")
 def evaluate(mt, start, hit):
-    """The colour (r, g, b) the program at word `start` of mt's code (mt: ProgramTables) gives at `hit`
-    (prim, u, v, p, ng, ns, wo, front, ray); a value that is not a finite number gives 0, as Blender's
-    nodes give where they cannot compute one."""
+    """The colours (r, g, b) x OUTPUTS the program at word `start` of mt's code (mt: ProgramTables) gives at
+    `hit` (prim, u, v, p, ng, ns, wo, front, ray), one after the other; a value that is not a finite number
+    gives 0, as Blender's nodes give where they cannot compute one."""
     code, data = mt.code, mt.data
     regs = _registers()
     end = start + code[start]
-    constants, at, output = code[start + 1], code[start + 2], code[start + 3]
+    constants, at = code[start + 1], code[start + 2]
     for i in range(constants):
         regs[i] = data[at + i]
     pc = start + HEADER
@@ -429,8 +432,14 @@ def evaluate(mt, start, hit):
         else:
             nodes_patterns.run(op, code, a, regs)
         pc = a + code[pc + 1]
-    r, g, b = regs[output], regs[output + 1], regs[output + 2]
-    return (r if math.isfinite(r) else 0.0), (g if math.isfinite(g) else 0.0), (b if math.isfinite(b) else 0.0)
+    o, p, q = code[start + 3], code[start + 4], code[start + 5]
+    return (_finite(regs[o]), _finite(regs[o + 1]), _finite(regs[o + 2]), _finite(regs[p]), _finite(regs[p + 1]),
+            _finite(regs[p + 2]), _finite(regs[q]), _finite(regs[q + 1]), _finite(regs[q + 2]))
+
+
+@compiled(inline="always")
+def _finite(x):
+    return x if math.isfinite(x) else 0.0
 
 
 # --- the machine, compiled once ----------------------------------------------------------------------------
@@ -439,7 +448,7 @@ def evaluate(mt, start, hit):
 # doubled the kernels' first compile. The machine is one C function (numba.cfunc, cached like the kernels);
 # a kernel calls it through its address, which the material table carries (the last row of its info table,
 # set only where the scene has programs), and hands it what it reads by pointer: the tables, the hit,
-# and where its three numbers go.
+# and where its numbers go (three for each of its OUTPUTS).
 
 # What the machine reads of the material table.
 ProgramTables = namedtuple("ProgramTables", "code data objects prim_object attributes uv info texels bytes")
@@ -480,13 +489,13 @@ def _intrinsics():
             function, tables_value, start_value, hit_value = args
             tables_at = cgutils.alloca_once_value(builder, tables_value)
             hit_at = cgutils.alloca_once_value(builder, hit_value)
-            out = cgutils.alloca_once(builder, ir.DoubleType(), size=3)
+            out = cgutils.alloca_once(builder, ir.DoubleType(), size=3 * OUTPUTS)
             builder.call(builder.inttoptr(function, signature.as_pointer()),
                          [builder.ptrtoint(tables_at, word), start_value, builder.ptrtoint(hit_at, word),
                           builder.ptrtoint(out, word)])
-            values = [builder.load(builder.gep(out, [ir.Constant(word, i)])) for i in range(3)]
+            values = [builder.load(builder.gep(out, [ir.Constant(word, i)])) for i in range(3 * OUTPUTS)]
             return context.make_tuple(builder, sig.return_type, values)
-        return types.UniTuple(types.float64, 3)(types.int64, tables, types.int64, hit), codegen
+        return types.UniTuple(types.float64, 3 * OUTPUTS)(types.int64, tables, types.int64, hit), codegen
 
     def loader(kind):
         @intrinsic
@@ -497,22 +506,21 @@ def _intrinsics():
         return load
 
     @intrinsic
-    def store3(typingctx, address, r, g, b):
+    def store(typingctx, address, values):
         def codegen(context, builder, sig, args):
             out = builder.inttoptr(args[0], ir.DoubleType().as_pointer())
-            for i in range(3):
-                builder.store(args[1 + i], builder.gep(out, [ir.Constant(word, i)]))
+            for i in range(3 * OUTPUTS):
+                builder.store(builder.extract_value(args[1], i), builder.gep(out, [ir.Constant(word, i)]))
             return context.get_dummy_value()
-        return types.void(types.int64, types.float64, types.float64, types.float64), codegen
-    return call, loader(_TABLES_TYPE), loader(_HIT_TYPE), store3
+        return types.void(types.int64, types.UniTuple(types.float64, 3 * OUTPUTS)), codegen
+    return call, loader(_TABLES_TYPE), loader(_HIT_TYPE), store
 
 
-_call_machine, _load_tables, _load_hit, _store3 = _intrinsics()
+_call_machine, _load_tables, _load_hit, _store = _intrinsics()
 
 
 def _machine(tables, start, hit, out):
-    r, g, b = evaluate(_load_tables(tables), start, _load_hit(hit))
-    _store3(out, r, g, b)
+    _store(out, evaluate(_load_tables(tables), start, _load_hit(hit)))
 
 
 _machines = []
@@ -537,20 +545,29 @@ def machine_address():
 
 
 @compiled()
-def run(mt, start, hit):
-    """The colour (r, g, b) the program at word `start` of the material table mt's code gives at `hit` (a
-    hit_context): the machine called through its address (no colour, 0, where the table has none)."""
+def run_all(mt, start, hit):
+    """The colours (r, g, b) x OUTPUTS the program at word `start` of the material table mt's code gives at
+    `hit` (a hit_context), one after the other: the machine called through its address (all 0 where the
+    table has none)."""
     address = mt.info[mt.info.shape[0] - 1, 0]
     if address == 0:
-        return 0.0, 0.0, 0.0
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     tables = ProgramTables(mt.code, mt.data, mt.objects, mt.prim_object, mt.attributes, mt.uv, mt.info, mt.texels,
                            mt.bytes)
     return _call_machine(address, tables, np.int64(start), hit)
 
 
+@compiled(inline="always")
+def run(mt, start, hit):
+    """The colour (r, g, b) the program at word `start` of the material table mt's code gives at `hit` (its
+    first output)."""
+    o = run_all(mt, start, hit)
+    return o[0], o[1], o[2]
+
+
 def constant_program(r, g, b):
     """(words, constants) of a program that gives the colour (r, g, b) everywhere."""
-    return np.array([HEADER, 3, 0, 0], np.int32), np.array([r, g, b], np.float32)
+    return np.array([HEADER, 3, 0, 0, 0, 0], np.int32), np.array([r, g, b], np.float32)
 
 
 def _points_examples():

@@ -488,20 +488,29 @@ def textured_hit(g, mt, m, prim, u, v, ng, ns, front, p, wo, ray):
         if hit_hash(prim, u, v, _BLEND) < 0.2126 * r + 0.7152 * gr + 0.0722 * b:
             m = other
     row = mt.material[m]
+    # the material's own program, where its slots' programs share nodes: computed once for all three
+    shared = row.program >= 0 and mt.info[row.program, 5] == PROGRAM
+    o = programs.run_all(mt, mt.info[row.program, 0], hit) if shared else _NO_OUTPUTS
     if row.normal_texture >= 0:
         if mt.info[row.normal_texture, 5] == PROGRAM:
-            ns = program_bumped(g, mt, m, hit)
+            ns = program_bumped(g, mt, m, hit, shared, _luminance((o[6], o[7], o[8])))
         else:
             ns = normal_mapped(g, mt, m, prim, u, v, ng, ns, front)
     rough = row.roughness
     if row.roughness_texture >= 0:
-        r, gr, b = slot_colour(mt, m, row.roughness_texture, UV_ROUGHNESS, hit)
+        if shared and mt.info[row.roughness_texture, 5] == PROGRAM:
+            r, gr, b = _clamped(o[3], o[4], o[5])
+        else:
+            r, gr, b = slot_colour(mt, m, row.roughness_texture, UV_ROUGHNESS, hit)
         # a colour read as a number, as Blender converts it: its luminance
         rough = np.float32(min(max(0.2126 * r + 0.7152 * gr + 0.0722 * b, 0.0), 1.0))
     cd, cs, ct = _colours(row)
     image = row.texture
     if image >= 0:
-        r, gr, b = slot_colour(mt, m, image, UV_COLOUR, hit)
+        if shared and mt.info[image, 5] == PROGRAM:
+            r, gr, b = _clamped(o[0], o[1], o[2])
+        else:
+            r, gr, b = slot_colour(mt, m, image, UV_COLOUR, hit)
         r, gr, b = np.float32(r), np.float32(gr), np.float32(b)
         use = row.texture_use
         if use & TEXTURE_DIFFUSE:
@@ -511,6 +520,15 @@ def textured_hit(g, mt, m, prim, u, v, ng, ns, front, p, wo, ray):
         if use & TEXTURE_TRANSMISSION:
             ct = (ct[0] * r, ct[1] * gr, ct[2] * b)
     return m, ns, cd, cs, ct, rough
+
+
+_NO_OUTPUTS = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@compiled(inline="always")
+def _clamped(r, g, b):
+    """A colour kept within [0, 1], as a reflectance, a weight or a roughness must be."""
+    return min(max(r, 0.0), 1.0), min(max(g, 0.0), 1.0), min(max(b, 0.0), 1.0)
 
 
 # How far apart (times the coordinates' magnitude at the triangle) a program's height is taken for its
@@ -536,17 +554,18 @@ def _stepped(g, hit, dx, dy, dz):
 
 
 @compiled()
-def program_bumped(g, mt, m, hit):
+def program_bumped(g, mt, m, hit, known, height):
     """The shading normal material m's bump gives where its height is a shader program (Blender's Bump
     node): the height's gradient along the surface from its values a small step along two tangents, and
     the normal tilted to n - distance grad h, blended in by the strength and kept a little above the face
-    (Cycles takes the steps along the pixel's footprint; for a height smooth at that scale the two agree)."""
+    (Cycles takes the steps along the pixel's footprint; for a height smooth at that scale the two agree).
+    `known`: the height at the hit is `height` already (the material's program computed it)."""
     prim, u, v, p, ng, ns, wo, front, ray = hit
     start = mt.info[mt.material[m].normal_texture, 0]
     sx, sy, sz = ns
     t, b = basis(sx, sy, sz)
     step = BUMP_STEP * max(g.magnitude[prim], 1e-6)
-    h0 = _luminance(programs.run(mt, start, hit))
+    h0 = height if known else _luminance(programs.run(mt, start, hit))
     ht = _luminance(programs.run(mt, start, _stepped(g, hit, step * t[0], step * t[1], step * t[2])))
     hb = _luminance(programs.run(mt, start, _stepped(g, hit, step * b[0], step * b[1], step * b[2])))
     dt, db = (ht - h0) / step, (hb - h0) / step
@@ -702,7 +721,7 @@ def slot_colour(mt, m, image, which, hit):
     reflectance, a weight or a roughness must be."""
     if mt.info[image, 5] == PROGRAM:
         r, g, b = programs.run(mt, mt.info[image, 0], hit)
-        return min(max(r, 0.0), 1.0), min(max(g, 0.0), 1.0), min(max(b, 0.0), 1.0)
+        return _clamped(r, g, b)
     return texture_sample(mt, m, image, which, hit[0], hit[1], hit[2])
 
 

@@ -34,6 +34,7 @@ MATERIAL = np.dtype([
     ("texture", np.int32), ("texture_use", np.int32), ("normal_texture", np.int32),
     ("roughness_texture", np.int32), ("mix_with", np.int32), ("mix_texture", np.int32),
     ("alpha_texture", np.int32), ("emission_texture", np.int32),
+    ("program", np.int32),              # the colour, roughness and height programs at once (-1 none)
     ("reads_textures", np.bool_),       # any texture read at a hit (the colour, normal, roughness or mix one)
     ("uv_maps", np.float32, (6, 6)),    # [UV_*, the map's six numbers]
 ], align=True)
@@ -99,7 +100,7 @@ def material_table(materials, textures=None, uv=None, objects=None, prim_object=
         np.asarray(materials.transmission_t, np.float32).T)
     for name in ("roughness", "ior", "coat", "coat_ior", "normal_strength", "bump_distance", "alpha", "multiscatter",
                  "texture", "texture_use", "normal_texture", "roughness_texture", "mix_with", "mix_texture",
-                 "alpha_texture", "emission_texture"):
+                 "alpha_texture", "emission_texture", "program"):
         rows[name] = getattr(materials, name)
     rows["reads_textures"] = ((materials.texture >= 0) | (materials.normal_texture >= 0)
                               | (materials.roughness_texture >= 0) | (materials.mix_texture >= 0))
