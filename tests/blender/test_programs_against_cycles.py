@@ -513,3 +513,161 @@ def test_slots_that_share_nodes_compute_them_once_and_shade_as_their_own_program
     # the graph does vary over the plane: colour, roughness and normal all differ between hits
     assert np.ptp(together.diffuse[1]) > 0.05 and np.ptp(together.roughness) > 0.05
     assert np.ptp(together.ns[0]) > 1e-3
+
+
+def _white_inside(bpy, scene, tmp_path, name):
+    """Pixels whose 3 x 3 neighbourhood Cycles sees all on the grid's object (shown white for the while)."""
+    tree = bpy.data.materials["Grid"].node_tree
+    emission = next(n for n in tree.nodes if n.type == "EMISSION")
+    source = emission.inputs["Color"].links[0].from_socket
+    tree.links.remove(emission.inputs["Color"].links[0])
+    emission.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    white = node_grid.cycles(bpy, scene, tmp_path, f"{name}_white")[..., 0] > 0.999
+    tree.links.new(source, emission.inputs["Color"])
+    h, w = white.shape
+    mask = np.zeros_like(white)
+    mask[1:-1, 1:-1] = np.all([white[1 + dy:h - 1 + dy, 1 + dx:w - 1 + dx] for dy in (-1, 0, 1) for dx in (-1, 0, 1)],
+                              axis=0)
+    return mask
+
+
+def _grid_shape(bpy, vertices, faces):
+    """The grid scene's object given another mesh (its material kept)."""
+    mesh = bpy.data.meshes.new("Shape")
+    mesh.from_pydata(vertices, [], faces)
+    mesh.materials.append(bpy.data.materials["Grid"])
+    bpy.data.objects["Grid"].data = mesh
+
+
+def test_pointiness_and_random_per_island_give_cycles_values(bpy, tmp_path):
+    """Geometry's Pointiness on a bumpy height field cut in two along a seam (its vertices there doubled, as
+    Cycles welds them) and Random Per Island on 16 separate quads and a pair of joined ones, as the exporter
+    computes them from the mesh: each pixel within 1e-4 of Cycles."""
+    def show(name):
+        def build(nodes, links, vector):
+            return nodes.new("ShaderNodeNewGeometry").outputs[name]
+        return build
+
+    scene = _grid_with(bpy, show("Pointiness"), size=24, low=(0.0, 0.0), span=1.0)
+    n = 9
+    height = lambda x, y: 0.08 * math.sin(7.0 * x + 1.0) * math.cos(5.0 * y) + 0.03 * math.sin(23.0 * x * y)
+    vertices, faces, index = [], [], {}
+    for half, columns in ((0, range(0, n // 2 + 1)), (1, range(n // 2, n))):
+        for i in columns:
+            for j in range(n):
+                x, y = -0.1 + 1.2 * i / (n - 1), -0.1 + 1.2 * j / (n - 1)
+                index[half, i, j] = len(vertices)
+                vertices.append((x, y, height(x, y)))
+        for i in list(columns)[:-1]:
+            for j in range(n - 1):
+                faces.append((index[half, i, j], index[half, i + 1, j], index[half, i + 1, j + 1],
+                              index[half, i, j + 1]))
+    _grid_shape(bpy, vertices, faces)
+    inside = _white_inside(bpy, scene, tmp_path, "pointiness")
+    theirs = node_grid.cycles(bpy, scene, tmp_path, "pointiness_cycles")
+    ours = node_grid.ours(bpy, scene, tmp_path, "pointiness_ours")
+    assert inside.sum() > 300
+    assert np.ptp(theirs[inside, 0]) > 0.05          # it varies: a constant would not pass
+    assert_at_sample_points(ours, theirs, inside, "Pointiness")
+
+    tree = bpy.data.materials["Grid"].node_tree
+    geometry = next(node for node in tree.nodes if node.type == "NEW_GEOMETRY")
+    emission = next(node for node in tree.nodes if node.type == "EMISSION")
+    tree.links.new(geometry.outputs["Random Per Island"], emission.inputs["Color"])
+    vertices, faces = [], []
+    for i in range(4):
+        for j in range(4):
+            x, y = 0.25 * i + 0.02, 0.25 * j + 0.02
+            if (i, j) == (3, 3):         # joined to its neighbour below by a shared edge: one island of two quads
+                faces.append((faces[-1][3], len(vertices), len(vertices) + 1, faces[-1][2]))
+                vertices += [(x, y + 0.21, 0.0), (x + 0.21, y + 0.21, 0.0)]
+                continue
+            base = len(vertices)
+            vertices += [(x, y, 0.0), (x + 0.21, y, 0.0), (x + 0.21, y + 0.21, 0.0), (x, y + 0.21, 0.0)]
+            faces.append((base, base + 1, base + 2, base + 3))
+    _grid_shape(bpy, vertices, faces)
+    inside = _white_inside(bpy, scene, tmp_path, "islands")
+    theirs = node_grid.cycles(bpy, scene, tmp_path, "islands_cycles")
+    ours = node_grid.ours(bpy, scene, tmp_path, "islands_ours")
+    assert inside.sum() > 100
+    assert len(np.unique(np.round(theirs[inside, 0], 5))) >= 12
+    error = node_grid.relative_error(ours, theirs)[inside]
+    assert error.max() < 1e-4, (float(error.max()), theirs[..., 0], ours[..., 0])
+
+
+def test_flat_faces_and_tangents_give_cycles_values(bpy, tmp_path):
+    """On a bumpy height field of quads that are not planar, its object turned and scaled unevenly: flat
+    faces shade with each triangle's own normal, as in Cycles; and (the faces smooth) Geometry's Tangent and
+    the Tangent node's radial tangents about X, Y and Z turn as normals do: each pixel within what the
+    engines' sample points can make of it. A UV map's tangent is refused (it goes to the bake)."""
+    def build(nodes, links, vector):
+        return nodes.new("ShaderNodeNewGeometry").outputs["Tangent"]
+
+    scene = _grid_with(bpy, build, size=20, low=(0.0, 0.0), span=1.0)
+    n = 8
+    height = lambda x, y: 0.1 * math.sin(5.0 * x + 0.5) * math.cos(4.0 * y + 0.3)
+    vertices = [(-0.2 + 1.4 * i / (n - 1), -0.2 + 1.4 * j / (n - 1), 0.0) for i in range(n) for j in range(n)]
+    vertices = [(x, y, height(x, y)) for x, y, _ in vertices]
+    faces = [(i * n + j, (i + 1) * n + j, (i + 1) * n + j + 1, i * n + j + 1) for i in range(n - 1) for j in range(n - 1)]
+    _grid_shape(bpy, vertices, faces)
+    shape = bpy.data.objects["Grid"]
+    shape.rotation_euler = (0.0, 0.0, math.radians(25.0))
+    shape.scale = (1.2, 0.8, 1.5)
+    shape.location = (0.1, -0.05, 0.0)
+    inside = _white_inside(bpy, scene, tmp_path, "tangent")
+    assert inside.sum() > 150
+    tree = bpy.data.materials["Grid"].node_tree
+    emission = next(node for node in tree.nodes if node.type == "EMISSION")
+    geometry = next(node for node in tree.nodes if node.type == "NEW_GEOMETRY")
+
+    # all faces flat: each triangle shades with its own normal, as in Cycles (these quads are not planar,
+    # so their face's one normal would differ); compared inside the facets (a pixel on a facet's edge shows
+    # either facet, as the two engines' sample points fall)
+    tree.links.new(geometry.outputs["Normal"], emission.inputs["Color"])
+    theirs = node_grid.cycles(bpy, scene, tmp_path, "flat_cycles")
+    ours = node_grid.ours(bpy, scene, tmp_path, "flat_ours")
+    padded = np.pad(theirs, ((1, 1), (1, 1), (0, 0)), mode="edge")
+    facet = np.all([np.abs(padded[1 + dy:21 + dy, 1 + dx:21 + dx] - theirs).max(axis=-1) < 1e-5
+                    for dy, dx in ((-1, 0), (1, 0), (0, -1), (0, 1))], axis=0) & inside
+    assert facet.sum() > 10
+    assert node_grid.relative_error(ours, theirs)[facet].max() < 1e-4
+
+    # smooth faces (continuous normals, and so continuous tangents) for the tangents
+    for polygon in shape.data.polygons:
+        polygon.use_smooth = True
+    # where a radial tangent is well defined: its direction (from Cycles' own Generated coordinates, turned
+    # as a normal is) not near the normal, whose cross product it is made from (near it, the 0.005 px
+    # between the engines' sample points swings it a long way)
+    coordinates = tree.nodes.new("ShaderNodeTexCoord")
+    tree.links.new(coordinates.outputs["Generated"], emission.inputs["Color"])
+    generated = node_grid.cycles(bpy, scene, tmp_path, "generated_cycles") - 0.5
+    tree.links.new(geometry.outputs["Normal"], emission.inputs["Color"])
+    normal = node_grid.cycles(bpy, scene, tmp_path, "normal_cycles")
+    turn = np.linalg.inv(np.array(shape.matrix_world)[:3, :3]).T
+    gx, gy, gz = generated[..., 0], generated[..., 1], generated[..., 2]
+    zero = np.zeros_like(gx)
+    radial = {"X": np.stack([zero, -gz, gy], -1), "Y": np.stack([-gz, zero, gx], -1), "Z": np.stack([-gy, gx, zero], -1)}
+
+    def defined(axis):
+        t = radial[axis] @ turn.T
+        t /= np.maximum(np.linalg.norm(t, axis=-1, keepdims=True), 1e-12)
+        return inside & (np.linalg.norm(np.cross(t, normal), axis=-1) > 0.3)
+
+    tree.links.new(geometry.outputs["Tangent"], emission.inputs["Color"])
+    node = tree.nodes.new("ShaderNodeTangent")
+    for what in ("geometry", "X", "Y", "Z"):
+        if what != "geometry":
+            node.direction_type = "RADIAL"
+            node.axis = what
+            tree.links.new(node.outputs["Tangent"], emission.inputs["Color"])
+        where = defined("Z" if what == "geometry" else what)
+        assert where.sum() > 100, what
+        theirs = node_grid.cycles(bpy, scene, tmp_path, f"tangent_{what}_cycles")
+        ours = node_grid.ours(bpy, scene, tmp_path, f"tangent_{what}_ours")
+        assert np.abs(theirs[where]).max() > 0.3, what        # a tangent, not zeros
+        assert_at_sample_points(ours, theirs, where, what)
+    node.direction_type = "UV_MAP"
+    tree.links.new(node.outputs["Tangent"], emission.inputs["Color"])
+    from photon_engine.blender.graph.compiler import Unsupported, compile_socket
+    with pytest.raises(Unsupported, match="UV map"):
+        compile_socket(emission.inputs["Color"], "Grid", [])

@@ -53,7 +53,8 @@ class Surfaces:
         corners = {}
         if wanted:
             mesh = mesh_arrays(obj, self.meshes, self.warnings,
-                               [n for n in wanted if n.partition(":")[0] in ("uv", "color", "attr")])
+                               [n for n in wanted
+                                if n.partition(":")[0] in ("uv", "color", "attr", "geometry")])
             corners = {self.builder.attribute(n): mesh.attributes[n] for n in wanted
                        if mesh.attributes.get(n) is not None}
             for n in wanted:
@@ -136,6 +137,102 @@ class MeshArrays(NamedTuple):
     attributes: dict = {}          # name (graph.inputs' naming) -> (nt, 3, 4) float32 corner values, or None
 
 
+def _measured(mesh, what, triangles, loops):
+    """(nt, 3, 4) float32 corner values of what Cycles computes from a mesh when it syncs it: "pointiness"
+    (per vertex) or "island" (Random Per Island, per triangle); None for anything else."""
+    nv, ne = len(mesh.vertices), len(mesh.edges)
+    positions = np.empty(nv * 3, np.float32)
+    mesh.vertices.foreach_get("co", positions)
+    edges = np.empty(ne * 2, np.int32)
+    mesh.edges.foreach_get("vertices", edges)
+    edges = edges.reshape(ne, 2)
+    if what == "pointiness":
+        normals = np.empty(nv * 3, np.float32)
+        mesh.vertices.foreach_get("normal", normals)
+        values = pointiness(positions.reshape(nv, 3), normals.reshape(nv, 3), edges)[triangles]
+    elif what == "island":
+        corner_verts = np.empty(len(mesh.loops), np.int32)
+        mesh.loops.foreach_get("vertex_index", corner_verts)
+        first = corner_verts[loops.reshape(-1, 3)[:, 0]]
+        values = np.repeat(island_random(nv, edges, first)[:, None], 3, axis=1)
+    else:
+        return None
+    out = np.ones((len(triangles), 3, 4), np.float32)
+    out[..., :3] = values[..., None]
+    return out
+
+
+def pointiness(positions, normals, edges):
+    """(nv,) float32 Pointiness per vertex, as Cycles computes it: vertices at one place welded, and at each
+    the angle between its (welded) normal and the mean direction of its edges, over pi, then averaged with
+    its neighbours' across its edges. positions, normals (nv, 3) float32, edges (ne, 2) vertex indices."""
+    nv = len(positions)
+    if nv == 0:
+        return np.zeros(0, np.float32)
+    # welding: every vertex points to the first vertex at exactly its place
+    _, first, inverse = np.unique(positions, axis=0, return_index=True, return_inverse=True)
+    welded = first[inverse.reshape(-1)]
+    total = np.zeros((nv, 3), np.float32)
+    np.add.at(total, welded, normals)
+    normal = total[welded]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        normal = np.nan_to_num(normal / np.linalg.norm(normal, axis=1, keepdims=True)).astype(np.float32)
+    # each edge once between welded vertices (in either direction), in the mesh's order
+    ends = welded[edges] if len(edges) else np.zeros((0, 2), np.int64)
+    _, once = np.unique(np.sort(ends, axis=1), axis=0, return_index=True)
+    ends = ends[np.sort(once)]
+    a, b = ends[:, 0], ends[:, 1]
+    step = positions[b] - positions[a]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        length = np.linalg.norm(step, axis=1, keepdims=True)
+        step = np.where(length > 0.0, step / length, 0.0).astype(np.float32)
+    along = np.zeros((nv, 3), np.float32)
+    np.add.at(along, a, step)
+    np.add.at(along, b, -step)
+    count = np.zeros(nv, np.int64)
+    np.add.at(count, a, 1)
+    np.add.at(count, b, 1)
+    raw = np.zeros(nv, np.float32)
+    own = (welded == np.arange(nv)) & (count > 0)
+    mean = along[own] / count[own, None].astype(np.float32)
+    cosine = np.clip(np.einsum("ij,ij->i", normal[own], mean), -1.0, 1.0)
+    raw[own] = (np.arccos(cosine) * np.float32(1.0 / np.pi)).astype(np.float32)
+    # one blur across the edges (a two-ring neighbourhood, roughly)
+    value = raw.copy()
+    np.add.at(value, a, raw[b])
+    np.add.at(value, b, raw[a])
+    value /= (count + 1).astype(np.float32)
+    return value[welded]
+
+
+def island_random(nv, edges, first_vertex):
+    """(nt,) float32 Random Per Island of triangles whose first corners are vertices first_vertex (nt,), as
+    Cycles computes it: vertices joined across the edges (union by rank, in the edges' order), and each
+    triangle's island root hashed (lookup3) into [0, 1]."""
+    parent, rank = list(range(nv)), [0] * nv
+
+    def find(x):
+        root = x
+        while parent[root] != root:
+            root = parent[root]
+        while parent[x] != root:
+            parent[x], x = root, parent[x]
+        return root
+    for x, y in edges.tolist():
+        x, y = find(x), find(y)
+        if x == y:
+            continue
+        if rank[x] < rank[y]:
+            x, y = y, x
+        parent[y] = x
+        if rank[x] == rank[y]:
+            rank[x] += 1
+    roots = np.array([find(int(v)) for v in first_vertex], np.int64)
+    unique, index = np.unique(roots, return_inverse=True)
+    hashed = np.array([hash_to_float(lookup3(r & 0xFFFFFFFF)) for r in unique.tolist()], np.float32)
+    return hashed[index.reshape(-1)]
+
+
 def object_attribute(obj, name):
     """(4,) float32 of an Object attribute of `obj` as Cycles looks one up: a property by its path (such as
     "color" or "location"), else a custom property of the object, else of its data; None when none is
@@ -173,24 +270,32 @@ def object_random(random_id, name=None):
         text = 0
         for byte in name.encode():
             text = (text * 37 + byte) & 0xFFFFFFFF
-        random_id = hash_uint2(text, 0)
-    return float(np.float32(np.float32(int(random_id) & 0xFFFFFFFF) * np.float32(1.0 / 4294967295.0)))
+        random_id = lookup3(text, 0)
+    return hash_to_float(random_id)
 
 
-def hash_uint2(kx, ky):
-    """Bob Jenkins' lookup3 of two 32-bit words, in Python integers (core.surfaces.hashes compiles it)."""
+def lookup3(*words):
+    """Bob Jenkins' lookup3 of one to three 32-bit words, in Python integers, as Cycles' hash_uint,
+    hash_uint2, hash_uint3 (core.surfaces.hashes compiles them)."""
     mask = 0xFFFFFFFF
 
     def rot(x, k):
         return ((x << k) | (x >> (32 - k))) & mask
-    a = b = c = (0xDEADBEEF + (2 << 2) + 13) & mask
-    a, b = (a + kx) & mask, (b + ky) & mask
+    state = [(0xDEADBEEF + (len(words) << 2) + 13) & mask] * 3
+    for i, word in enumerate(words):
+        state[i] = (state[i] + word) & mask
+    a, b, c = state
     for x, y, k in (("c", "b", 14), ("a", "c", 11), ("b", "a", 25), ("c", "b", 16), ("a", "c", 4), ("b", "a", 14),
                     ("c", "b", 24)):
-        words = {"a": a, "b": b, "c": c}
-        words[x] = ((words[x] ^ words[y]) - rot(words[y], k)) & mask
-        a, b, c = words["a"], words["b"], words["c"]
+        named = {"a": a, "b": b, "c": c}
+        named[x] = ((named[x] ^ named[y]) - rot(named[y], k)) & mask
+        a, b, c = named["a"], named["b"], named["c"]
     return c
+
+
+def hash_to_float(h):
+    """A 32-bit hash in [0, 1], as Cycles turns one into a number (float32 h / (2^32 - 1))."""
+    return float(np.float32(np.float32(int(h) & 0xFFFFFFFF) * np.float32(1.0 / 4294967295.0)))
 
 
 def mesh_arrays(obj, cache, warnings, attributes=()):
@@ -221,6 +326,8 @@ def mesh_arrays(obj, cache, warnings, attributes=()):
         mesh.loop_triangles.foreach_get("material_index", material_index)
         corner = compat.corner_normals(mesh, np.empty(len(mesh.loops) * 3, np.float32))
         normals = corner.reshape(-1, 3)[loops].reshape(nt, 3, 3)
+        if getattr(mesh, "normals_domain", "CORNER") == "FACE":
+            normals = _triangle_normals(positions.reshape(nv, 3), triangles.reshape(nt, 3), normals)
         own_materials = list(mesh.materials)
         uv_layers, active = {}, ""
         for layer in mesh.uv_layers:
@@ -240,6 +347,20 @@ def mesh_arrays(obj, cache, warnings, attributes=()):
                        corners) if nt else None     # (a name the mesh lacks kept as None: not read again)
     cache[key] = entry
     return entry
+
+
+def _triangle_normals(positions, triangles, fallback):
+    """(nt, 3, 3) float32 each triangle's own normal at its three corners: how Cycles shades a mesh whose
+    faces are all flat (a quad that is not planar shows two facets, not its face's one normal); `fallback`
+    (nt, 3, 3) where a triangle has no area."""
+    corners = positions[triangles].astype(np.float64)
+    normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    length = np.linalg.norm(normal, axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        normal = normal / length
+    flat = np.repeat(normal[:, None, :], 3, axis=1).astype(np.float32)
+    good = (length[:, 0] > 0.0) & np.all(np.isfinite(normal), axis=1)
+    return np.where(good[:, None, None], flat, fallback)
 
 
 def _texture_space(obj, mesh):
@@ -264,6 +385,8 @@ def corner_attribute(mesh, name, loops, triangles, uv_layers, active_uv):
     vector, and alpha (1 for what has none, as Cycles reads it); None when the mesh has none."""
     kind, _, own = name.partition(":")
     nt = len(loops) // 3
+    if kind == "geometry":
+        return _measured(mesh, own, triangles.reshape(-1, 3), loops)
     if kind == "uv":
         corners = uv_layers.get(own or active_uv)
         if corners is None:

@@ -48,27 +48,44 @@ def texture_coordinate(c, node):
     return values
 
 
-_GEOMETRY = {"Position": pg.GEOMETRY_POSITION, "Normal": pg.GEOMETRY_NORMAL, "Tangent": pg.GEOMETRY_TANGENT,
+_GEOMETRY = {"Position": pg.GEOMETRY_POSITION, "Normal": pg.GEOMETRY_NORMAL,
              "True Normal": pg.GEOMETRY_TRUE_NORMAL, "Incoming": pg.GEOMETRY_INCOMING,
-             "Parametric": pg.GEOMETRY_PARAMETRIC, "Backfacing": pg.GEOMETRY_BACKFACING,
-             "Pointiness": pg.GEOMETRY_POINTINESS, "Random Per Island": pg.GEOMETRY_RANDOM_PER_ISLAND}
+             "Parametric": pg.GEOMETRY_PARAMETRIC, "Backfacing": pg.GEOMETRY_BACKFACING}
+# Geometry outputs that the exporter computes from the mesh, as Cycles does when it syncs one: read as the
+# mesh's attributes of these names (meshes.corner_attribute)
+_MEASURED = {"Pointiness": "geometry:pointiness", "Random Per Island": "geometry:island"}
 
 
 @emitter("ShaderNodeNewGeometry")
 def geometry(c, node):
-    if node.outputs["Tangent"].is_linked:
-        c.warn(f"the Geometry node's Tangent output ('{node.name}') is read about the world's Z axis, not as "
-               "Cycles' tangent around the object's own")
-    for name in ("Pointiness", "Random Per Island"):
-        if node.outputs[name].is_linked:
-            c.warn(f"the Geometry node's {name} output ('{node.name}') is not computed; it reads "
-                   f"{0.5 if name == 'Pointiness' else 0.0}")
-    floats = {"Backfacing": FLOAT, "Pointiness": FLOAT, "Random Per Island": FLOAT}
-    return _outputs(c, node, _GEOMETRY, pg.OP_GEOMETRY, floats)
+    values = _outputs(c, node, _GEOMETRY, pg.OP_GEOMETRY, {"Backfacing": FLOAT})
+    tangent = node.outputs["Tangent"]
+    if c.needed(tangent):       # Cycles' default tangent: around the object's Z axis
+        out = c.temp(4)
+        c.emit(pg.OP_TANGENT, pg.TANGENT_RADIAL_Z, -1, out)
+        values[tangent.identifier] = Value(out, VECTOR)
+    for name, attribute in _MEASURED.items():
+        socket = node.outputs[name]
+        if c.needed(socket):
+            out = c.temp(4)
+            c.emit(pg.OP_ATTRIBUTE, c.attribute(attribute), out)
+            values[socket.identifier] = Value(out, FLOAT)
+    return values
 
 
 _INFO = {"Location": pg.INFO_LOCATION, "Color": pg.INFO_COLOR, "Alpha": pg.INFO_ALPHA,
          "Object Index": pg.INFO_OBJECT_INDEX, "Material Index": pg.INFO_MATERIAL_INDEX, "Random": pg.INFO_RANDOM}
+
+
+@emitter("ShaderNodeTangent")
+def tangent(c, node):
+    if node.direction_type == "UV_MAP":
+        # (Blender's MikkTSpace tangents differ from those Cycles computes by a percent or two)
+        raise Unsupported(f"the Tangent node ('{node.name}') along a UV map")
+    out = c.temp(4)
+    axis = {"X": pg.TANGENT_RADIAL_X, "Y": pg.TANGENT_RADIAL_Y, "Z": pg.TANGENT_RADIAL_Z}[node.axis]
+    c.emit(pg.OP_TANGENT, axis, -1, out)
+    return {node.outputs[0].identifier: Value(out, VECTOR)}
 
 
 @emitter("ShaderNodeObjectInfo")

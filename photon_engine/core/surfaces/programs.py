@@ -50,9 +50,9 @@ RAY_CAMERA, RAY_SHADOW, RAY_DIFFUSE, RAY_GLOSSY, RAY_TRANSMISSION = range(5)
 # operands: [kind, out] (three registers from out); kinds as below
 OP_COORDINATES = 1      # Texture Coordinate: GENERATED, NORMAL, UV, OBJECT, CAMERA, WINDOW, REFLECTION
 COORD_GENERATED, COORD_NORMAL, COORD_UV, COORD_OBJECT, COORD_CAMERA, COORD_WINDOW, COORD_REFLECTION = range(7)
-OP_GEOMETRY = 2         # Geometry: POSITION, NORMAL, TANGENT, TRUE_NORMAL, INCOMING, PARAMETRIC (vectors),
-GEOMETRY_POSITION, GEOMETRY_NORMAL, GEOMETRY_TANGENT, GEOMETRY_TRUE_NORMAL, GEOMETRY_INCOMING, \
-    GEOMETRY_PARAMETRIC, GEOMETRY_BACKFACING, GEOMETRY_POINTINESS, GEOMETRY_RANDOM_PER_ISLAND = range(9)
+OP_GEOMETRY = 2         # Geometry: POSITION, NORMAL, TRUE_NORMAL, INCOMING, PARAMETRIC (vectors), BACKFACING
+GEOMETRY_POSITION, GEOMETRY_NORMAL, GEOMETRY_TRUE_NORMAL, GEOMETRY_INCOMING, GEOMETRY_PARAMETRIC, \
+    GEOMETRY_BACKFACING = range(6)     # (its Tangent: OP_TANGENT)
 OP_OBJECT_INFO = 3      # Object Info: [kind, out]: LOCATION, COLOR (3), ALPHA, OBJECT_INDEX, MATERIAL_INDEX, RANDOM
 INFO_LOCATION, INFO_COLOR, INFO_ALPHA, INFO_OBJECT_INDEX, INFO_MATERIAL_INDEX, INFO_RANDOM = range(6)
 OP_ATTRIBUTE = 4        # [attribute index (-1: none), out]: colour (3) at out, alpha at out + 3
@@ -69,6 +69,10 @@ OP_NORMAL_FROM_HEIGHT = 11  # reserved for Bump's own evaluation
 OP_MATRIX = 12          # [kind, out]: a 3 x 4 matrix (rows, 12 registers) between Blender's world space and
                         # the hit's object's or the camera's (Cycles': x right, y up, z ahead), kinds below
 MATRIX_WORLD_TO_OBJECT, MATRIX_OBJECT_TO_WORLD, MATRIX_WORLD_TO_CAMERA, MATRIX_CAMERA_TO_WORLD = range(4)
+OP_TANGENT = 13         # [kind, -1, out]: a tangent as Cycles makes one around the object's X, Y or Z axis
+                        # (kinds below) through its texture space's centre (Generated coordinates), turned
+                        # into the world as a normal is and made perpendicular to the shading normal
+TANGENT_RADIAL_X, TANGENT_RADIAL_Y, TANGENT_RADIAL_Z = range(3)
 
 
 def _stack_factory():
@@ -192,17 +196,35 @@ def _geometry(mt, kind, regs, out, hit):
         _put3(regs, out, 1.0 - u - v, u, 0.0)
     elif kind == GEOMETRY_BACKFACING:
         regs[out] = 0.0 if front else 1.0
-    elif kind == GEOMETRY_POINTINESS:
-        regs[out] = 0.5
-    elif kind == GEOMETRY_TANGENT:
-        # Blender's default tangent: around the object's Z axis, made perpendicular to the normal
-        x, y, z = -ns[1], ns[0], 0.0
-        x, y, z = _unit3(x, y, z)
-        if x == 0.0 and y == 0.0:
-            x = 1.0
-        _put3(regs, out, x, y, z)
     else:
         regs[out] = 0.0
+
+
+@compiled()
+def _tangent(mt, code, a, regs, hit):
+    """OP_TANGENT: Cycles' radial tangent (about an axis of the object through its texture space's centre),
+    turned into the world as a normal is and made perpendicular to the shading normal."""
+    kind, out = code[a], code[a + 2]
+    prim, ns = hit[0], hit[5]
+    objects = mt.objects
+    row = mt.prim_object[prim] if 0 <= prim < mt.prim_object.shape[0] else SCENE_ROW
+    _coordinates(mt, COORD_GENERATED, regs, out, hit)
+    gx, gy, gz = regs[out] - 0.5, regs[out + 1] - 0.5, regs[out + 2] - 0.5
+    if kind == TANGENT_RADIAL_X:
+        x, y, z = 0.0, -gz, gy
+    elif kind == TANGENT_RADIAL_Y:
+        x, y, z = -gz, 0.0, gx
+    else:
+        x, y, z = -gy, gx, 0.0
+    if row != SCENE_ROW:         # as a normal is turned: by the transpose of world -> object
+        m, k = objects[row], OBJECT_TO_LOCAL
+        x, y, z = (m[k] * x + m[k + 4] * y + m[k + 8] * z, m[k + 1] * x + m[k + 5] * y + m[k + 9] * z,
+                   m[k + 2] * x + m[k + 6] * y + m[k + 10] * z)
+    x, y, z = _unit3(x, y, z)
+    nx, ny, nz = ns[0], ns[1], ns[2]
+    # cross(n, unit(cross(t, n))): the tangent's part across the normal, of unit length
+    cx, cy, cz = _unit3(y * nz - z * ny, z * nx - x * nz, x * ny - y * nx)
+    _put3(regs, out, ny * cz - nz * cy, nz * cx - nx * cz, nx * cy - ny * cx)
 
 
 @compiled()
@@ -388,6 +410,8 @@ def _input(mt, op, code, a, regs, hit):
         _light_path(code[a], regs, code[a + 1], hit)
     elif op == OP_MATRIX:
         _matrix(mt, code[a], regs, code[a + 1], hit)
+    elif op == OP_TANGENT:
+        _tangent(mt, code, a, regs, hit)
     elif op == OP_COPY:
         for i in range(code[a]):
             regs[code[a + 2] + i] = regs[code[a + 1] + i]
