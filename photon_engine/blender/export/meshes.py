@@ -149,7 +149,8 @@ def _measured(mesh, what, triangles, loops):
     if what == "pointiness":
         normals = np.empty(nv * 3, np.float32)
         mesh.vertices.foreach_get("normal", normals)
-        values = pointiness(positions.reshape(nv, 3), normals.reshape(nv, 3), edges)[triangles]
+        with np.errstate(all="ignore"):      # (NaN vertices give NaN there, which validate() drops)
+            values = pointiness(positions.reshape(nv, 3), normals.reshape(nv, 3), edges)[triangles]
     elif what == "island":
         corner_verts = np.empty(len(mesh.loops), np.int32)
         mesh.loops.foreach_get("vertex_index", corner_verts)
@@ -169,7 +170,8 @@ def pointiness(positions, normals, edges):
     nv = len(positions)
     if nv == 0:
         return np.zeros(0, np.float32)
-    # welding: every vertex points to the first vertex at exactly its place
+    # welding: every vertex points to the first vertex at exactly its place (Cycles also welds two whose
+    # coordinates' sums lie within 3 float32 epsilons and whose distance is under sqrt(epsilon))
     _, first, inverse = np.unique(positions, axis=0, return_index=True, return_inverse=True)
     welded = first[inverse.reshape(-1)]
     total = np.zeros((nv, 3), np.float32)
@@ -354,9 +356,9 @@ def _triangle_normals(positions, triangles, fallback):
     faces are all flat (a quad that is not planar shows two facets, not its face's one normal); `fallback`
     (nt, 3, 3) where a triangle has no area."""
     corners = positions[triangles].astype(np.float64)
-    normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    length = np.linalg.norm(normal, axis=1, keepdims=True)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(all="ignore"):          # (a broken mesh's NaN or infinite vertices pass through)
+        normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+        length = np.linalg.norm(normal, axis=1, keepdims=True)
         normal = normal / length
     flat = np.repeat(normal[:, None, :], 3, axis=1).astype(np.float32)
     good = (length[:, 0] > 0.0) & np.all(np.isfinite(normal), axis=1)
