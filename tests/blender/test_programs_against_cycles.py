@@ -671,3 +671,25 @@ def test_flat_faces_and_tangents_give_cycles_values(bpy, tmp_path):
     from photon_engine.blender.graph.compiler import Unsupported, compile_socket
     with pytest.raises(Unsupported, match="UV map"):
         compile_socket(emission.inputs["Color"], "Grid", [])
+
+
+def test_a_node_whose_cycles_changed_is_named_in_an_older_blender(bpy, monkeypatch):
+    """Programs compute nodes as Blender 5.2's Cycles does; in a Blender whose Cycles computed one otherwise
+    (here a Voronoi texture in Blender 4.5), a warning names the material, the node and the Blender its
+    values come from; in this Blender, none."""
+    from photon_engine.blender.export import scene_from_depsgraph
+    from photon_engine.blender.graph import compiler
+
+    def graph(nodes, links, vector):
+        voronoi = nodes.new("ShaderNodeTexVoronoi")
+        voronoi.name = "Cells"
+        links.new(vector, voronoi.inputs["Vector"])
+        return voronoi.outputs["Distance"]
+    node_grid.grid(bpy, graph, size=4)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    _, warnings = scene_from_depsgraph(depsgraph, bake=False)
+    assert not [w for w in warnings if "Cycles differs" in w], warnings
+    monkeypatch.setattr(compiler, "blender_version", lambda: (4, 5, 3))
+    _, warnings = scene_from_depsgraph(depsgraph, bake=False)
+    named = [w for w in warnings if "'Cells'" in w and "Blender 5.0" in w and "Material 'Grid'" in w]
+    assert named, warnings

@@ -94,6 +94,27 @@ _IDENTITY_MAPPING = {"vector_type": "POINT", "translation": (0.0, 0.0, 0.0), "ro
                      "mapping_y": "Y", "mapping_z": "Z"}
 
 
+# Nodes whose Cycles definition changed between the Blenders Photon Map installs on: programs compute them as
+# Blender 5.2's Cycles does, and each was compared with each Blender's own Cycles (./dev test-blender). In a
+# Blender before the first version here its Cycles gives other values, by about what is said; a node read
+# there is named in a warning. (Blackbody and Wavelength differ by 2e-4 relative in some Blenders: too
+# little to name.)
+CYCLES_CHANGED = {
+    "ShaderNodeTexVoronoi": ((5, 0, 0), "its cells lie elsewhere"),
+    "ShaderNodeTexNoise": ((5, 1, 0), "by up to 2% (more octaves, distortion, far from the origin)"),
+    "ShaderNodeTexWave": ((5, 1, 0), "by up to 0.1% (the noise of its distortion)"),
+    "ShaderNodeTexMagic": ((5, 2, 0), "by up to 0.5% (its turbulence)"),
+    "ShaderNodeMath": ((5, 0, 0), "in its Power operation at some inputs"),
+    "ShaderNodeRGBToBW": ((5, 0, 0), "by about 0.4% (the colour configuration's luminance)"),
+}
+
+
+def blender_version():
+    """The running Blender's version (major, minor, patch)."""
+    import bpy
+    return tuple(bpy.app.version)
+
+
 def linked(socket):
     """Whether an input socket takes a value from a link (a valid one, not muted)."""
     return any(link.is_valid and not getattr(link, "is_muted", False) for link in socket.links)
@@ -234,6 +255,11 @@ class Compiler:
                 if emit is None:
                     raise Unsupported(f"a {node.bl_label} node ('{node.name}')")
                 self.done[key] = emit(self, node)
+                changed = CYCLES_CHANGED.get(node.bl_idname)
+                if changed is not None and blender_version() < changed[0]:
+                    since = ".".join(str(v) for v in changed[0][:2])
+                    self.warn(f"the {node.bl_label} node ('{node.name}') is computed as Cycles computes it from "
+                              f"Blender {since} on; this Blender's own Cycles differs, {changed[1]}")
         values = self.done[key]
         found = values.get(output.identifier, values.get(output.name))
         if found is None:

@@ -258,10 +258,10 @@ def shared_program(textures, material_name, cache=None):
     node they share computed once; None where fewer than two are programs or they cannot be computed
     together."""
     from ..graph.compiler import Unsupported, compile_shared
-    sources = [t.pixels.sources[0] if isinstance(t, TextureRef) and t.encoding == "PROGRAM" and t.pixels.sources
-               else None for t in textures]
-    if sum(source is not None for source in sources) < 2:
-        return None
+    programs = [isinstance(t, TextureRef) and t.encoding == "PROGRAM" for t in textures]
+    if sum(programs) < 2 or any(p and not t.pixels.sources for p, t in zip(programs, textures)):
+        return None         # (a hit reads every program slot from it: each must be there)
+    sources = [t.pixels.sources[0] if p else None for p, t in zip(programs, textures)]
     try:
         program = compile_shared(sources, material_name, [], cache)     # (each program said its warnings)
     except Unsupported:
