@@ -675,21 +675,49 @@ def test_flat_faces_and_tangents_give_cycles_values(bpy, tmp_path):
 
 def test_a_node_whose_cycles_changed_is_named_in_an_older_blender(bpy, monkeypatch):
     """Programs compute nodes as Blender 5.2's Cycles does; in a Blender whose Cycles computed one otherwise
-    (here a Voronoi texture in Blender 4.5), a warning names the material, the node and the Blender its
-    values come from; in this Blender, none."""
+    (here a Noise texture in Blender 4.5), a warning names the material, the node and the Blender its values
+    come from; in this Blender, none."""
     from photon_engine.blender.export import scene_from_depsgraph
     from photon_engine.blender.graph import compiler
 
     def graph(nodes, links, vector):
-        voronoi = nodes.new("ShaderNodeTexVoronoi")
-        voronoi.name = "Cells"
-        links.new(vector, voronoi.inputs["Vector"])
-        return voronoi.outputs["Distance"]
+        noise = nodes.new("ShaderNodeTexNoise")
+        noise.name = "Clouds"
+        links.new(vector, noise.inputs["Vector"])
+        return noise.outputs["Fac"]
     node_grid.grid(bpy, graph, size=4)
     depsgraph = bpy.context.evaluated_depsgraph_get()
     _, warnings = scene_from_depsgraph(depsgraph, bake=False)
     assert not [w for w in warnings if "Cycles differs" in w], warnings
     monkeypatch.setattr(compiler, "blender_version", lambda: (4, 5, 3))
     _, warnings = scene_from_depsgraph(depsgraph, bake=False)
-    named = [w for w in warnings if "'Cells'" in w and "Blender 5.0" in w and "Material 'Grid'" in w]
+    named = [w for w in warnings if "'Clouds'" in w and "Blender 5.1" in w and "Material 'Grid'" in w]
     assert named, warnings
+
+
+def test_voronoi_cells_are_hashed_as_the_running_blender_hashes_them(bpy, monkeypatch):
+    """A Voronoi texture's program hashes its cells' integer coordinates from Blender 5.0 on and their float32
+    bits before (./dev test-blender 4.5 compares those with that Blender's Cycles), and names nothing."""
+    from photon_engine.blender.export import scene_from_depsgraph
+    from photon_engine.blender.graph import compiler
+    from photon_engine.core.surfaces import nodes_voronoi as nv
+
+    def graph(nodes, links, vector):
+        voronoi = nodes.new("ShaderNodeTexVoronoi")
+        links.new(vector, voronoi.inputs["Vector"])
+        return voronoi.outputs["Distance"]
+    node_grid.grid(bpy, graph, size=4)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+
+    def hashing():
+        scene, warnings = scene_from_depsgraph(depsgraph, bake=False)
+        assert not warnings, warnings
+        code = scene.textures.code
+        start = int(scene.textures.info[0, 0])
+        pc = start + 6
+        while code[pc] != nv.OP_VORONOI:
+            pc += 2 + int(code[pc + 1])
+        return int(code[pc + 2 + int(code[pc + 1]) - 1])
+    assert hashing() == nv.INTEGER_CELLS
+    monkeypatch.setattr(compiler, "blender_version", lambda: (4, 5, 3))
+    assert hashing() == nv.FLOAT_CELLS

@@ -96,16 +96,16 @@ _IDENTITY_MAPPING = {"vector_type": "POINT", "translation": (0.0, 0.0, 0.0), "ro
 
 # Nodes whose Cycles definition changed between the Blenders Photon Map installs on: programs compute them as
 # Blender 5.2's Cycles does, and each was compared with each Blender's own Cycles (./dev test-blender). In a
-# Blender before the first version here its Cycles gives other values, by about what is said; a node read
-# there is named in a warning. (Blackbody and Wavelength differ by 2e-4 relative in some Blenders: too
-# little to name.)
+# Blender before the first version here its Cycles gives other values, by about what is said (Math: in
+# its Power alone); a node read there is named in a warning. (Blackbody and Wavelength differ by 2e-4 relative in some Blenders, and
+# Voronoi's Distance to Edge over octaves by 1.5e-4 before 5.0: too little to name. Voronoi's cells are
+# hashed as each Blender's Cycles hashes them: graph/voronoi.py.)
 CYCLES_CHANGED = {
-    "ShaderNodeTexVoronoi": ((5, 0, 0), "its cells lie elsewhere"),
-    "ShaderNodeTexNoise": ((5, 1, 0), "by up to 2% (more octaves, distortion, far from the origin)"),
-    "ShaderNodeTexWave": ((5, 1, 0), "by up to 0.1% (the noise of its distortion)"),
-    "ShaderNodeTexMagic": ((5, 2, 0), "by up to 0.5% (its turbulence)"),
-    "ShaderNodeMath": ((5, 0, 0), "in its Power operation at some inputs"),
-    "ShaderNodeRGBToBW": ((5, 0, 0), "by about 0.4% (the colour configuration's luminance)"),
+    "ShaderNodeTexNoise": ((5, 1, 0), "by up to 2% (more octaves, distortion, far from the origin)", None),
+    "ShaderNodeTexWave": ((5, 1, 0), "by up to 0.1% (the noise of its distortion)", None),
+    "ShaderNodeTexMagic": ((5, 2, 0), "by up to 0.5% (its turbulence)", None),
+    "ShaderNodeMath": ((5, 0, 0), "in its Power at some inputs", lambda node: node.operation == "POWER"),
+    "ShaderNodeRGBToBW": ((5, 0, 0), "by about 0.4% (the colour configuration's luminance)", None),
 }
 
 
@@ -256,7 +256,8 @@ class Compiler:
                     raise Unsupported(f"a {node.bl_label} node ('{node.name}')")
                 self.done[key] = emit(self, node)
                 changed = CYCLES_CHANGED.get(node.bl_idname)
-                if changed is not None and blender_version() < changed[0]:
+                if changed is not None and blender_version() < changed[0] and (changed[2] is None
+                                                                                or changed[2](node)):
                     since = ".".join(str(v) for v in changed[0][:2])
                     self.warn(f"the {node.bl_label} node ('{node.name}') is computed as Cycles computes it from "
                               f"Blender {since} on; this Blender's own Cycles differs, {changed[1]}")

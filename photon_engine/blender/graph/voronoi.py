@@ -2,6 +2,7 @@
 reads them, and Generated coordinates where its Vector is not linked."""
 
 from ...core.surfaces import nodes_voronoi as nv
+from . import compiler
 from .compiler import FLOAT, RGBA, VECTOR, Unsupported, Value, emitter
 
 # the inputs in the instruction's order, with the value Cycles takes where a Blender lacks the input
@@ -27,7 +28,9 @@ def voronoi(c, node):
     inputs = [c.socket(socket, FLOAT).register if socket is not None else c.constant(default)
               for socket, default in ((_socket(node, name), default) for name, default in _INPUTS)]
     out = c.temp(nv.OUTPUTS)
+    # (Blender 5.0's Cycles hashes the cells' integer coordinates; before, their float32 bits)
+    hashing = nv.INTEGER_CELLS if compiler.blender_version() >= (5, 0, 0) else nv.FLOAT_CELLS
     c.emit(nv.OP_VORONOI, dimensions, nv.FEATURES.index(node.feature), nv.METRICS.index(node.distance),
-           int(bool(getattr(node, "normalize", False))), vector, *inputs, out)
+           int(bool(getattr(node, "normalize", False))), vector, *inputs, out, hashing)
     return {socket.identifier: Value(out.at(at), kind) for name, at, kind in _OUTPUTS
             for socket in node.outputs if socket.name == name}

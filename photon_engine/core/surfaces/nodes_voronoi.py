@@ -12,7 +12,8 @@ import math
 import numpy as np
 
 from ..kernels.jit import compiled
-from .hashes import cell_hash, hash_float_to_float3, hash_int2_to_float2, hash_int3_to_float3, hash_int4_to_float4
+from .hashes import (cell_hash, hash_float2_to_float, hash_float3_to_float, hash_float4_to_float,
+                     hash_float_to_float3, hash_int2_to_float2, hash_int3_to_float3, hash_int4_to_float4)
 
 # [dimensions (1-4), feature, metric, normalize, vector (3), w, scale, detail, roughness, lacunarity, smoothness,
 #  exponent, randomness, out]: out = Distance, Color (3), Position (3), W, Radius
@@ -24,6 +25,9 @@ FEATURES = ("F1", "F2", "SMOOTH_F1", "DISTANCE_TO_EDGE", "N_SPHERE_RADIUS")
 F1, F2, SMOOTH_F1, DISTANCE_TO_EDGE, N_SPHERE_RADIUS = range(5)
 METRICS = ("EUCLIDEAN", "MANHATTAN", "CHEBYCHEV", "MINKOWSKI")
 EUCLIDEAN, MANHATTAN, CHEBYCHEV, MINKOWSKI = range(4)
+# How a cell's feature point and colour are hashed (2D-4D): from its integer coordinates (PCG, Cycles from
+# Blender 5.0 on) or from their float32 bits (lookup3, before)
+INTEGER_CELLS, FLOAT_CELLS = range(2)
 
 # the square distance under which Distance to Edge takes two feature points for one (Cycles' 1e-4 in float32)
 _SAME_POINT = float(np.float32(1e-4))
@@ -51,11 +55,20 @@ def _smoothstep(x):
 
 
 @compiled()
-def _point(dims, x, y, z, w):
+def _point(dims, hashing, x, y, z, w):
     """The feature point of cell (x, y, z, w) within it, in [0, 1] (the components past dims 0): 1D hashes
-    the cell's float32 bits, 2D-4D its integer coordinates (PCG)."""
+    the cell's float32 bits; 2D-4D its integer coordinates (PCG), or (hashing FLOAT_CELLS, Cycles before
+    Blender 5.0) their float32 bits (lookup3)."""
     if dims == 1:
         return cell_hash(x), 0.0, 0.0, 0.0
+    if hashing == FLOAT_CELLS:
+        if dims == 2:
+            return hash_float2_to_float(x, y), hash_float3_to_float(x, y, 1.0), 0.0, 0.0
+        if dims == 3:
+            return (hash_float3_to_float(x, y, z), hash_float4_to_float(x, y, z, 1.0),
+                    hash_float4_to_float(x, y, z, 2.0), 0.0)
+        return (hash_float4_to_float(x, y, z, w), hash_float4_to_float(w, x, y, z), hash_float4_to_float(z, w, x, y),
+                hash_float4_to_float(y, z, w, x))
     if dims == 2:
         a, b = hash_int2_to_float2(int(x), int(y))
         return a, b, 0.0, 0.0
@@ -66,10 +79,17 @@ def _point(dims, x, y, z, w):
 
 
 @compiled()
-def _color(dims, x, y, z, w):
-    """Cell (x, y, z, w)'s colour (2D: the 3D hash with z 0; 4D: the first three of its point's hash)."""
+def _color(dims, hashing, x, y, z, w):
+    """Cell (x, y, z, w)'s colour (2D: the 3D hash with z 0; 4D: the first three of its point's hash; with
+    FLOAT_CELLS, the float32 bits' hashes Cycles took before Blender 5.0)."""
     if dims == 1:
         return hash_float_to_float3(x)
+    if hashing == FLOAT_CELLS:
+        if dims == 2:
+            return hash_float2_to_float(x, y), hash_float3_to_float(x, y, 1.0), hash_float3_to_float(x, y, 2.0)
+        if dims == 3:
+            return hash_float3_to_float(x, y, z), hash_float4_to_float(x, y, z, 1.0), hash_float4_to_float(x, y, z, 2.0)
+        return hash_float4_to_float(x, y, z, w), hash_float4_to_float(z, x, w, y), hash_float4_to_float(w, z, y, x)
     if dims == 2:
         return hash_int3_to_float3(int(x), int(y), 0)
     if dims == 3:
@@ -140,15 +160,15 @@ def _offset(n, dims, r):
 
 
 @compiled()
-def _feature_point(dims, randomness, fx, fy, fz, fw, i, j, k, u):
+def _feature_point(dims, hashing, randomness, fx, fy, fz, fw, i, j, k, u):
     """The feature point of the cell at offset (i, j, k, u) from cell f, relative to cell f."""
-    hx, hy, hz, hw = _point(dims, fx + i, fy + j, fz + k, fw + u)
+    hx, hy, hz, hw = _point(dims, hashing, fx + i, fy + j, fz + k, fw + u)
     return (_f32(i + _f32(hx * randomness)), _f32(j + _f32(hy * randomness)), _f32(k + _f32(hz * randomness)),
             _f32(u + _f32(hw * randomness)))
 
 
 @compiled()
-def octave(dims, feature, metric, exponent, randomness, smoothness, cx, cy, cz, cw):
+def octave(dims, hashing, feature, metric, exponent, randomness, smoothness, cx, cy, cz, cw):
     """One octave of F1, F2 or Smooth F1 at coordinate c: (distance, colour (3), position (4))."""
     fx, fy, fz, fw, lx, ly, lz, lw = _cell(dims, cx, cy, cz, cw)
     reach = 2 if feature == SMOOTH_F1 else 1
@@ -160,7 +180,7 @@ def octave(dims, feature, metric, exponent, randomness, smoothness, cx, cy, cz, 
     s = (0.0, 0.0, 0.0, 0.0)
     for n in range(_cells(dims, reach)):
         i, j, k, u = _offset(n, dims, reach)
-        p = _feature_point(dims, randomness, fx, fy, fz, fw, i, j, k, u)
+        p = _feature_point(dims, hashing, randomness, fx, fy, fz, fw, i, j, k, u)
         if feature == F1:
             d = _bound(metric, exponent, dims, p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
         else:
@@ -170,7 +190,7 @@ def octave(dims, feature, metric, exponent, randomness, smoothness, cx, cy, cz, 
             correction = smoothness * h * (1.0 - h)
             smooth = _mix(smooth, d, h) - correction
             correction /= 1.0 + 3.0 * smoothness
-            r, g, b = _color(dims, float(fx + i), float(fy + j), float(fz + k), float(fw + u))
+            r, g, b = _color(dims, hashing, float(fx + i), float(fy + j), float(fz + k), float(fw + u))
             sr, sg, sb = (_mix(sr, r, h) - correction, _mix(sg, g, h) - correction,
                           _mix(sb, b, h) - correction)
             s = (_mix(s[0], p[0], h) - correction, _mix(s[1], p[1], h) - correction,
@@ -186,14 +206,14 @@ def octave(dims, feature, metric, exponent, randomness, smoothness, cx, cy, cz, 
         distance, o, p = (first, o1, p1) if feature == F1 else (second, o2, p2)
         if feature == F1:
             distance = _distance(metric, exponent, dims, p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
-        r, g, b = _color(dims, fx + o[0], fy + o[1], fz + o[2], fw + o[3])
+        r, g, b = _color(dims, hashing, fx + o[0], fy + o[1], fz + o[2], fw + o[3])
     # a position's components past dims are none (Smooth F1's corrections would leave some there)
     return (distance, r, g, b, fx + p[0], fy + p[1] if dims > 1 else 0.0, fz + p[2] if dims > 2 else 0.0,
             fw + p[3] if dims > 3 else 0.0)
 
 
 @compiled()
-def distance_to_edge(dims, randomness, cx, cy, cz, cw):
+def distance_to_edge(dims, hashing, randomness, cx, cy, cz, cw):
     """One octave of Distance to Edge at coordinate c: to the nearest bisector of the closest feature point
     and another (1D: the midpoints to the neighbouring cells' points)."""
     fx, fy, fz, fw, lx, ly, lz, lw = _cell(dims, cx, cy, cz, cw)
@@ -207,7 +227,7 @@ def distance_to_edge(dims, randomness, cx, cy, cz, cw):
     c = (0.0, 0.0, 0.0, 0.0)
     for n in range(_cells(dims, reach)):
         i, j, k, u = _offset(n, dims, reach)
-        p = _feature_point(dims, randomness, fx, fy, fz, fw, i, j, k, u)
+        p = _feature_point(dims, hashing, randomness, fx, fy, fz, fw, i, j, k, u)
         v = (p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
         d = v[0] * v[0] + v[1] * v[1] + v[2] * v[2] + v[3] * v[3]
         if d < nearest:
@@ -215,7 +235,7 @@ def distance_to_edge(dims, randomness, cx, cy, cz, cw):
     edge = _LARGEST
     for n in range(_cells(dims, reach)):
         i, j, k, u = _offset(n, dims, reach)
-        p = _feature_point(dims, randomness, fx, fy, fz, fw, i, j, k, u)
+        p = _feature_point(dims, hashing, randomness, fx, fy, fz, fw, i, j, k, u)
         v = (p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
         e = (v[0] - c[0], v[1] - c[1], v[2] - c[2], v[3] - c[3])
         square = e[0] * e[0] + e[1] * e[1] + e[2] * e[2] + e[3] * e[3]
@@ -228,7 +248,7 @@ def distance_to_edge(dims, randomness, cx, cy, cz, cw):
 
 
 @compiled()
-def n_sphere_radius(dims, randomness, cx, cy, cz, cw):
+def n_sphere_radius(dims, hashing, randomness, cx, cy, cz, cw):
     """N-Sphere Radius at coordinate c: half the distance from the closest feature point to its own closest."""
     fx, fy, fz, fw, lx, ly, lz, lw = _cell(dims, cx, cy, cz, cw)
     reach = 1
@@ -237,7 +257,7 @@ def n_sphere_radius(dims, randomness, cx, cy, cz, cw):
     o = (0, 0, 0, 0)
     for n in range(_cells(dims, reach)):
         i, j, k, u = _offset(n, dims, reach)
-        p = _feature_point(dims, randomness, fx, fy, fz, fw, i, j, k, u)
+        p = _feature_point(dims, hashing, randomness, fx, fy, fz, fw, i, j, k, u)
         d = _bound(EUCLIDEAN, 1.0, dims, p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
         if d < nearest:
             nearest, c, o = d, p, (i, j, k, u)
@@ -247,7 +267,7 @@ def n_sphere_radius(dims, randomness, cx, cy, cz, cw):
         i, j, k, u = _offset(n, dims, reach)
         if i == 0 and j == 0 and k == 0 and u == 0:
             continue
-        p = _feature_point(dims, randomness, fx, fy, fz, fw, i + o[0], j + o[1], k + o[2], u + o[3])
+        p = _feature_point(dims, hashing, randomness, fx, fy, fz, fw, i + o[0], j + o[1], k + o[2], u + o[3])
         d = _bound(EUCLIDEAN, 1.0, dims, c[0] - p[0], c[1] - p[1], c[2] - p[2], c[3] - p[3])
         if d < nearest:
             nearest, q = d, p
@@ -269,8 +289,8 @@ def _safe_divided(p, scale):
 
 
 @compiled()
-def fractal_features(dims, feature, metric, exponent, randomness, smoothness, detail, roughness, lacunarity,
-                     normalize, scale, c):
+def fractal_features(dims, hashing, feature, metric, exponent, randomness, smoothness, detail, roughness,
+                     lacunarity, normalize, scale, c):
     """F1, F2 or Smooth F1 summed over octaves: (distance, colour (3), position (4)), the position divided by
     the node's Scale (as the node's Position output gives it)."""
     amplitude, largest, step = 1.0, 0.0, 1.0
@@ -278,8 +298,8 @@ def fractal_features(dims, feature, metric, exponent, randomness, smoothness, de
     p = (0.0, 0.0, 0.0, 0.0)
     count, first_only = _octaves_of(detail, roughness, lacunarity)
     for i in range(count):
-        o = octave(dims, feature, metric, exponent, randomness, smoothness, _f32(c[0] * step), _f32(c[1] * step),
-                   _f32(c[2] * step), _f32(c[3] * step))
+        o = octave(dims, hashing, feature, metric, exponent, randomness, smoothness, _f32(c[0] * step),
+                   _f32(c[1] * step), _f32(c[2] * step), _f32(c[3] * step))
         if first_only:
             largest = 1.0
             distance, r, g, b = o[0], o[1], o[2], o[3]
@@ -317,7 +337,7 @@ def fractal_features(dims, feature, metric, exponent, randomness, smoothness, de
 
 
 @compiled()
-def fractal_edge(dims, randomness, detail, roughness, lacunarity, normalize, c):
+def fractal_edge(dims, hashing, randomness, detail, roughness, lacunarity, normalize, c):
     """Distance to Edge over octaves: the nearest edge of any octave, each octave's distance in the first's
     units."""
     amplitude, step, distance = 1.0, 1.0, 8.0
@@ -325,7 +345,7 @@ def fractal_edge(dims, randomness, detail, roughness, lacunarity, normalize, c):
     largest = edge
     count, first_only = _octaves_of(detail, roughness, lacunarity)
     for i in range(count):
-        d = distance_to_edge(dims, randomness, _f32(c[0] * step), _f32(c[1] * step), _f32(c[2] * step),
+        d = distance_to_edge(dims, hashing, randomness, _f32(c[0] * step), _f32(c[1] * step), _f32(c[2] * step),
                              _f32(c[3] * step))
         if first_only:
             distance = d
@@ -365,15 +385,15 @@ def voronoi(code, a, regs):
     x, y, z = _f32(_f32(regs[v]) * scale), _f32(_f32(regs[v + 1]) * scale), _f32(_f32(regs[v + 2]) * scale)
     w = _f32(w * scale)
     c = (w, 0.0, 0.0, 0.0) if dims == 1 else (x, y, 0.0, 0.0) if dims == 2 else (x, y, z, w if dims == 4 else 0.0)
-    out = code[a + 13]
+    out, hashing = code[a + 13], code[a + 14]
     for i in range(OUTPUTS):
         regs[out + i] = 0.0
     if feature == DISTANCE_TO_EDGE:
-        regs[out] = fractal_edge(dims, randomness, detail, roughness, lacunarity, normalize, c)
+        regs[out] = fractal_edge(dims, hashing, randomness, detail, roughness, lacunarity, normalize, c)
     elif feature == N_SPHERE_RADIUS:
-        regs[out + 8] = n_sphere_radius(dims, randomness, c[0], c[1], c[2], c[3])
+        regs[out + 8] = n_sphere_radius(dims, hashing, randomness, c[0], c[1], c[2], c[3])
     else:
-        o = fractal_features(dims, feature, metric, exponent, randomness, smoothness, detail, roughness,
+        o = fractal_features(dims, hashing, feature, metric, exponent, randomness, smoothness, detail, roughness,
                              lacunarity, normalize, scale, c)
         for i in range(4):
             regs[out + i] = o[i]
