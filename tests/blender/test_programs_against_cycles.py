@@ -84,25 +84,10 @@ _INSIDE = {}
 
 
 def _inside(bpy, scene, tmp_path):
-    """Pixels whose 3 x 3 neighbourhood Cycles sees all on the plane (a white Emission: 1 there)."""
-    if "mask" in _INSIDE:
-        return _INSIDE["mask"]
-    tree = bpy.data.materials["Grid"].node_tree
-    emission = next(n for n in tree.nodes if n.type == "EMISSION")
-    links = list(emission.inputs["Color"].links)
-    source = links[0].from_socket if links else None
-    for link in links:
-        tree.links.remove(link)
-    emission.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
-    white = node_grid.cycles(bpy, scene, tmp_path, "white")[..., 0] > 0.999
-    if source is not None:
-        tree.links.new(source, emission.inputs["Color"])
-    h, w = white.shape
-    mask = np.zeros_like(white)
-    mask[1:-1, 1:-1] = np.all([white[1 + dy:h - 1 + dy, 1 + dx:w - 1 + dx] for dy in (-1, 0, 1) for dx in (-1, 0, 1)],
-                              axis=0)
-    _INSIDE["mask"] = mask
-    return mask
+    """Pixels whose 3 x 3 neighbourhood Cycles sees all on the plane (the first grid's; kept for the rest)."""
+    if "mask" not in _INSIDE:
+        _INSIDE["mask"] = _white_inside(bpy, scene, tmp_path, "plane")
+    return _INSIDE["mask"]
 
 
 def test_fresnel_and_layer_weight_give_cycles_values_on_a_grid_of_their_inputs(bpy, tmp_path):
@@ -516,14 +501,18 @@ def test_slots_that_share_nodes_compute_them_once_and_shade_as_their_own_program
 
 
 def _white_inside(bpy, scene, tmp_path, name):
-    """Pixels whose 3 x 3 neighbourhood Cycles sees all on the grid's object (shown white for the while)."""
+    """Pixels whose 3 x 3 neighbourhood Cycles sees all on the grid's object (a white Emission there, shown
+    for the while in place of what the Emission shows)."""
     tree = bpy.data.materials["Grid"].node_tree
     emission = next(n for n in tree.nodes if n.type == "EMISSION")
-    source = emission.inputs["Color"].links[0].from_socket
-    tree.links.remove(emission.inputs["Color"].links[0])
+    links = list(emission.inputs["Color"].links)
+    source = links[0].from_socket if links else None
+    for link in links:
+        tree.links.remove(link)
     emission.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
     white = node_grid.cycles(bpy, scene, tmp_path, f"{name}_white")[..., 0] > 0.999
-    tree.links.new(source, emission.inputs["Color"])
+    if source is not None:
+        tree.links.new(source, emission.inputs["Color"])
     h, w = white.shape
     mask = np.zeros_like(white)
     mask[1:-1, 1:-1] = np.all([white[1 + dy:h - 1 + dy, 1 + dx:w - 1 + dx] for dy in (-1, 0, 1) for dx in (-1, 0, 1)],

@@ -62,7 +62,7 @@ def geometry(c, node):
     tangent = node.outputs["Tangent"]
     if c.needed(tangent):       # Cycles' default tangent: around the object's Z axis
         out = c.temp(4)
-        c.emit(pg.OP_TANGENT, pg.TANGENT_RADIAL_Z, -1, out)
+        c.emit(pg.OP_TANGENT, pg.TANGENT_RADIAL_Z, out)
         values[tangent.identifier] = Value(out, VECTOR)
     for name, attribute in _MEASURED.items():
         socket = node.outputs[name]
@@ -84,7 +84,7 @@ def tangent(c, node):
         raise Unsupported(f"the Tangent node ('{node.name}') along a UV map")
     out = c.temp(4)
     axis = {"X": pg.TANGENT_RADIAL_X, "Y": pg.TANGENT_RADIAL_Y, "Z": pg.TANGENT_RADIAL_Z}[node.axis]
-    c.emit(pg.OP_TANGENT, axis, -1, out)
+    c.emit(pg.OP_TANGENT, axis, out)
     return {node.outputs[0].identifier: Value(out, VECTOR)}
 
 

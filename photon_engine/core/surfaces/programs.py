@@ -69,7 +69,7 @@ OP_NORMAL_FROM_HEIGHT = 11  # reserved for Bump's own evaluation
 OP_MATRIX = 12          # [kind, out]: a 3 x 4 matrix (rows, 12 registers) between Blender's world space and
                         # the hit's object's or the camera's (Cycles': x right, y up, z ahead), kinds below
 MATRIX_WORLD_TO_OBJECT, MATRIX_OBJECT_TO_WORLD, MATRIX_WORLD_TO_CAMERA, MATRIX_CAMERA_TO_WORLD = range(4)
-OP_TANGENT = 13         # [kind, -1, out]: a tangent as Cycles makes one around the object's X, Y or Z axis
+OP_TANGENT = 13         # [kind, out]: a tangent as Cycles makes one around the object's X, Y or Z axis
                         # (kinds below) through its texture space's centre (Generated coordinates), turned
                         # into the world as a normal is and made perpendicular to the shading normal
 TANGENT_RADIAL_X, TANGENT_RADIAL_Y, TANGENT_RADIAL_Z = range(3)
@@ -204,7 +204,7 @@ def _geometry(mt, kind, regs, out, hit):
 def _tangent(mt, code, a, regs, hit):
     """OP_TANGENT: Cycles' radial tangent (about an axis of the object through its texture space's centre),
     turned into the world as a normal is and made perpendicular to the shading normal."""
-    kind, out = code[a], code[a + 2]
+    kind, out = code[a], code[a + 1]
     prim, ns = hit[0], hit[5]
     objects = mt.objects
     row = mt.prim_object[prim] if 0 <= prim < mt.prim_object.shape[0] else SCENE_ROW
