@@ -1,7 +1,6 @@
 """The Embree scene built through Embree's C API (rays/embree.py) against embreex: the flat case bit for bit,
 instances against the same triangles flattened into world space."""
 
-import os
 import threading
 import time
 
@@ -174,27 +173,32 @@ def test_a_closed_scene_is_refused():
         scene.intersect(np.zeros((1, 3)), np.array([[0, 0, 1.0]]))
 
 
-@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="needs two cores")
-def test_two_threads_trace_side_by_side():
+def test_the_kernels_release_the_gil():
+    """While one thread traces, another runs Python: its longest wait is far shorter than the trace (had the
+    kernel held the GIL, it would have waited for the whole of it; the GIL's switch interval, 5 ms, is its wait
+    at the thread's start). Two threads then trace side by side
+    (their speed-up on free cores is bench/rays_native.py's to measure: other processes share these)."""
     rng = np.random.default_rng(4)
     positions, triangles = random_soup(rng, 20000)
-    o, d, tmax = random_rays(rng, 100000)
+    o, d, tmax = random_rays(rng, 300000)
     with Scene(positions, triangles, world=(0, len(triangles))) as scene:
         expected = scene.intersect(o, d, tmax)[0]
-
-        def one():
-            return scene.intersect(o, d, tmax)[0]
         start = time.perf_counter()
-        one()
+        scene.occluded(o, d, tmax)
         alone = time.perf_counter() - start
+        for query in (scene.intersect, scene.occluded):
+            tracer = threading.Thread(target=query, args=(o, d, tmax))
+            last, longest = time.perf_counter(), 0.0
+            tracer.start()
+            while tracer.is_alive():
+                now = time.perf_counter()
+                longest, last = max(longest, now - last), now
+            tracer.join()
+            assert longest < 0.25 * alone, (query.__name__, longest, alone)
         results = []
-        threads = [threading.Thread(target=lambda: results.append(one())) for _ in range(2)]
-        start = time.perf_counter()
+        threads = [threading.Thread(target=lambda: results.append(scene.intersect(o, d, tmax)[0])) for _ in range(2)]
         for thread in threads:
             thread.start()
         for thread in threads:
             thread.join()
-        both = time.perf_counter() - start
-    assert all(np.array_equal(r, expected) for r in results)
-    # twice the work in about the time of one (serialised by the GIL it would take twice as long)
-    assert both < 1.6 * alone, (both, alone)
+    assert len(results) == 2 and all(np.array_equal(r, expected) for r in results)
