@@ -30,15 +30,11 @@ import ctypes
 import ctypes.util
 import glob
 import os
-import sys
 import threading
 
 import numpy as np
-from numba import types
-from numba.core import cgutils
-from numba.extending import intrinsic
-from numba.np.arrayobj import make_array, populate_array
 
+from ..kernels import native
 from ..kernels.jit import compiled
 
 # --- Embree 4's public headers (include/embree4/*.h) ---------------------------------------------------------
@@ -98,13 +94,12 @@ _MEMORY_FUNCTION = ctypes.CFUNCTYPE(ctypes.c_bool, ctypes.c_void_p, ctypes.c_ssi
 
 
 def library_path():
-    """The path of the Embree 4 library embreex bundles (loaded first through embreex.rtcore).
+    """The path of the Embree 4 library embreex bundles (loaded first, by importing embreex's modules).
 
     Wheels keep it beside the package: embreex.libs/ (Linux's auditwheel, Windows' delvewheel),
     embreex/.dylibs/ (macOS's delocate), or the package folder itself."""
-    import embreex
-    import embreex.rtcore  # noqa: F401  (loads the library)
-    package = os.path.dirname(os.path.abspath(embreex.__file__))
+    rtcore_scene, _ = native.embree()
+    package = os.path.dirname(os.path.abspath(rtcore_scene.__file__))
     parent = os.path.dirname(package)
     folders = [os.path.join(parent, "embreex.libs"), os.path.join(package, ".dylibs"), package,
                os.path.join(parent, ".dylibs")]
@@ -124,8 +119,8 @@ class _Library:
 
     def __init__(self):
         self.path = library_path()
-        mode = ctypes.RTLD_GLOBAL if sys.platform != "win32" else 0
-        self.dll = ctypes.CDLL(self.path, mode=mode)
+        # the library embreex loaded already: the same handle, its symbols kept local
+        self.dll = ctypes.CDLL(self.path)
         for name, (result, arguments) in _FUNCTIONS.items():
             function = getattr(self.dll, name)
             function.restype = result
@@ -151,48 +146,60 @@ class EmbreeError(RuntimeError):
 
 # --- compiled calls ----------------------------------------------------------------------------------------
 
-@intrinsic
-def _record(typingctx):
-    """The ray record on the kernel's stack: (float32 view, uint32 view, address), both views RECORD_WORDS
-    long over the same RECORD_ALIGN-aligned bytes (zeroed once, at the function's entry)."""
+def _record_factory():
+    """An intrinsic: the ray record on the kernel's stack, as (float32 view, uint32 view, address), both views
+    RECORD_WORDS long over the same RECORD_ALIGN-aligned bytes (zeroed once, at the function's entry)."""
+    from llvmlite import ir
+    from numba import types
+    from numba.core import cgutils
+    from numba.extending import intrinsic
+    from numba.np.arrayobj import make_array, populate_array
     f32 = types.Array(types.float32, 1, "C")
     u32 = types.Array(types.uint32, 1, "C")
-    signature = types.Tuple([f32, u32, types.intp])()
 
-    def codegen(context, builder, signature, args):
-        from llvmlite import ir
-        word = ir.IntType(32)
-        data = cgutils.alloca_once(builder, ir.ArrayType(word, RECORD_WORDS))
-        data.align = RECORD_ALIGN
-        count = context.get_constant(types.intp, RECORD_WORDS)
-        item = context.get_constant(types.intp, 4)
-        views = []
-        for kind, element in ((f32, ir.FloatType()), (u32, word)):
-            view = make_array(kind)(context, builder)
-            populate_array(view, data=builder.bitcast(data, element.as_pointer()),
-                           shape=cgutils.pack_array(builder, [count]), strides=cgutils.pack_array(builder, [item]),
-                           itemsize=item, meminfo=None)
-            views.append(view._getvalue())
-        address = builder.ptrtoint(data, context.get_value_type(types.intp))
-        return context.make_tuple(builder, signature.return_type, views + [address])
-    return signature, codegen
+    @intrinsic
+    def record(typingctx):
+        def codegen(context, builder, signature, args):
+            word = ir.IntType(32)
+            data = cgutils.alloca_once(builder, ir.ArrayType(word, RECORD_WORDS))
+            data.align = RECORD_ALIGN
+            count = context.get_constant(types.intp, RECORD_WORDS)
+            item = context.get_constant(types.intp, 4)
+            views = []
+            for kind, element in ((f32, ir.FloatType()), (u32, word)):
+                view = make_array(kind)(context, builder)
+                populate_array(view, data=builder.bitcast(data, element.as_pointer()),
+                               shape=cgutils.pack_array(builder, [count]),
+                               strides=cgutils.pack_array(builder, [item]), itemsize=item, meminfo=None)
+                views.append(view._getvalue())
+            address = builder.ptrtoint(data, context.get_value_type(types.intp))
+            return context.make_tuple(builder, signature.return_type, views + [address])
+        return types.Tuple([f32, u32, types.intp])(), codegen
+    return record
 
 
-@intrinsic
-def _call(typingctx, function, scene, record):
-    """function(scene, record, NULL) for a C function void f(void*, void*, void*) at the integer address
-    `function` (rtcIntersect1, rtcOccluded1)."""
-    signature = types.void(types.intp, types.intp, types.intp)
+def _call_factory():
+    """An intrinsic: function(scene, record, NULL) for a C function void f(void*, void*, void*) at the integer
+    address `function` (rtcIntersect1, rtcOccluded1), scene and record integer addresses too."""
+    from llvmlite import ir
+    from numba import types
+    from numba.extending import intrinsic
 
-    def codegen(context, builder, signature, args):
-        from llvmlite import ir
-        pointer = ir.IntType(8).as_pointer()
-        kind = ir.FunctionType(ir.VoidType(), [pointer, pointer, pointer])
-        callee = builder.inttoptr(args[0], kind.as_pointer())
-        builder.call(callee, [builder.inttoptr(args[1], pointer), builder.inttoptr(args[2], pointer),
-                              ir.Constant(pointer, None)])
-        return context.get_dummy_value()
-    return signature, codegen
+    @intrinsic
+    def call(typingctx, function, scene, record):
+        def codegen(context, builder, signature, args):
+            pointer = ir.IntType(8).as_pointer()
+            kind = ir.FunctionType(ir.VoidType(), [pointer, pointer, pointer])
+            callee = builder.inttoptr(args[0], kind.as_pointer())
+            builder.call(callee, [builder.inttoptr(args[1], pointer), builder.inttoptr(args[2], pointer),
+                                  ir.Constant(pointer, None)])
+            return context.get_dummy_value()
+        return types.void(types.intp, types.intp, types.intp), codegen
+    return call
+
+
+_record = _record_factory()
+_call = _call_factory()
 
 
 @compiled(inline="always")
