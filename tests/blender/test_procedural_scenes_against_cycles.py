@@ -93,9 +93,9 @@ def test_a_glass_sphere_mixed_by_fresnel_matches_cycles(bpy, tmp_path):
 
 
 def test_instances_tinted_by_object_info_random_match_cycles(bpy, tmp_path):
-    """Twenty-five cubes instanced on a grid's vertices (one mesh, instances of it), their Principled Base
-    Color from Object Info's Random (through Combine XYZ), under the Cornell box's light: Direct per block
-    and in the mean within both engines' noise."""
+    """Twenty-five cubes instanced on a grid's vertices (one mesh held once, drawn by 25 instances), their
+    Principled Base Color from Object Info's Random (through Combine XYZ), under the Cornell box's light:
+    Direct per block and in the mean within both engines' noise."""
     scene = make_samples.cornell_box(resolution=96)
     for name in ("Tall Box", "Short Box"):
         bpy.data.objects.remove(bpy.data.objects[name], do_unlink=True)
@@ -126,5 +126,11 @@ def test_instances_tinted_by_object_info_random_match_cycles(bpy, tmp_path):
     depsgraph = bpy.context.evaluated_depsgraph_get()
     randoms = {round(i.random_id) for i in depsgraph.object_instances if i.is_instance}
     assert len(randoms) == 25, "the instances have their own random ids"
+    from photon_engine.blender.export import scene_from_depsgraph
+    built, _ = scene_from_depsgraph(depsgraph)
+    # drawn by Embree's instances: the cube's 12 triangles held once
+    assert built.instances is not None and len(built.instances) == 25
+    assert built.instances.prototypes.tolist() == [[built.instances.world_triangles, 12]]
+    assert built.triangle_count == built.instances.world_triangles + 12
     _, _, lit = assert_direct_matches(bpy, scene, tmp_path, our_samples=32, cycles_samples=64)
     assert lit.sum() > 50

@@ -21,32 +21,82 @@ class Surfaces:
         self.builder, self.images, self.warnings, self.unsupported = builder, images, warnings, unsupported
         self.meshes = {}
         self.materials = {}     # material key -> (index in the builder, the UV map its texture reads or None)
+        self.prototypes = {}    # (object, mesh[, instancer]) -> the builder's prototype, or None (draws nothing)
+        self.instanced = set()  # (object, mesh) of the instances read so far
+        self.texture_spaces = {}  # id of a MeshArrays (held in self.meshes) -> its texture space as ObjectInfo's
 
     def add(self, obj, matrix, name, random_id=0, instancer=None, is_instance=False):
         """Add an evaluated surface object at `matrix` (4, 4) under `name` (an instance's random_id gives
         its Object Info Random; instancer the object that instances it, whose properties Instancer
-        attributes read), without the faces of its volume-only materials (unsupported.left_out)."""
+        attributes read), without the faces of its volume-only materials (unsupported.left_out). An
+        instance of another object's (a particle, a collection or geometry nodes instance) draws its mesh,
+        read once, where it is: 10,000 instances of one mesh hold it once."""
         mesh = mesh_arrays(obj, self.meshes, self.warnings)
         if mesh is None:
             return
         # slots are the object's (a slot may link its material to the object, not the mesh)
         slots = [s.material for s in obj.material_slots] or list(mesh.materials) or [None]
+        info = self._info(obj, mesh, slots, matrix, random_id, is_instance)
+        if is_instance and instancer is not None and instancer.name != obj.name:
+            # one mesh for every instance of the object (and of its instancer, where a material reads the
+            # instancer's properties: its materials are read, and what they read known, at the first)
+            key = (obj.name, _mesh_key(obj))
+            local = None
+            if key not in self.instanced:
+                local = self._local(obj, mesh, slots, instancer)
+                self.instanced.add(key)
+            if any(n.startswith("instancer:") for n in self.builder.attribute_names):
+                key += (instancer.name,)
+            if key not in self.prototypes:
+                local = local or self._local(obj, mesh, slots, instancer)
+                self.prototypes[key] = None if local is None else self.builder.add_prototype(*local)
+            if self.prototypes[key] is not None:
+                self.builder.add_instance(self.prototypes[key], matrix, name, info)
+            return
+        local = self._local(obj, mesh, slots, instancer)
+        if local is None:
+            return
+        positions, triangles, normals, material, uv, corners = local
+        # NaN and infinite vertices pass through (validate() drops their triangles, by name)
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            world_pos = positions @ matrix[:3, :3].T + matrix[:3, 3]
+            world_normals = normals.reshape(-1, 3) @ normal_matrix(matrix).T
+            world_normals /= np.linalg.norm(world_normals, axis=1, keepdims=True)
+        self.builder.add_mesh(name, world_pos, triangles, world_normals.reshape(-1, 3, 3), material, uv=uv,
+                              info=info, attributes=corners)
+
+    def _info(self, obj, mesh, slots, matrix, random_id, is_instance):
+        """The object as programs see it (its matrix, texture space and Object Info)."""
+        space = self.texture_spaces.get(id(mesh))
+        if space is None:
+            # (a mesh with infinite vertices has an infinite texture space: Generated coordinates mean nothing
+            # there)
+            centre, half = np.asarray(mesh.texspace_location, np.float64), np.asarray(mesh.texspace_size, np.float64)
+            finite = (np.all(np.isfinite(centre)) and np.all(np.isfinite(half))
+                      and np.abs(np.r_[centre, half]).max() < 1e30)
+            space = self.texture_spaces[id(mesh)] = ((tuple(centre), tuple(half)) if finite
+                                                     else ((0.0, 0.0, 0.0), (1.0, 1.0, 1.0)))
+        return ObjectInfo(matrix=np.asarray(matrix, np.float64), texspace_location=space[0],
+                          texspace_size=space[1], color=tuple(obj.color),
+                          pass_index=int(getattr(obj, "pass_index", 0)),
+                          material_index=int(getattr(slots[0], "pass_index", 0)) if slots[0] is not None else 0,
+                          random=object_random(random_id, None if is_instance else obj.name))
+
+    def _local(self, obj, mesh, slots, instancer):
+        """(positions, triangles, corner normals, material (nt,), uv, corner attributes) of the faces an
+        object draws, in its own space; None when it draws none."""
         drawn = [not self.unsupported.left_out(m, obj.name) for m in slots]
         entries = [material_entry(self.builder, m, self.materials, self.images, self.warnings, obj) if shown
                    else (-1, None) for m, shown in zip(slots, drawn)]
         material = np.array([index for index, _ in entries], dtype=np.int64)
         local_material = np.clip(mesh.material_index, 0, len(slots) - 1)
         uv = triangle_uvs(obj.name, mesh, [layer for _, layer in entries], local_material, self.warnings)
-        # NaN and infinite vertices pass through (validate() drops their triangles, by name)
-        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-            world_pos = mesh.positions @ matrix[:3, :3].T + matrix[:3, 3]
-            world_normals = mesh.normals.reshape(-1, 3) @ normal_matrix(matrix).T
-            world_normals /= np.linalg.norm(world_normals, axis=1, keepdims=True)
-        triangles, normals = mesh.triangles, world_normals.reshape(-1, 3, 3)
+        triangles, normals = mesh.triangles, mesh.normals
+        keep = None
         if not all(drawn):
             keep = np.asarray(drawn)[local_material]
             if not keep.any():
-                return
+                return None
             triangles, normals, local_material = triangles[keep], normals[keep], local_material[keep]
             uv = uv[keep] if uv is not None else None
         wanted = self.builder.attribute_names
@@ -65,19 +115,9 @@ class Surfaces:
                                   if v is not None), None)
                     if value is not None:
                         corners[self.builder.attribute(n)] = np.broadcast_to(value, (len(mesh.triangles), 3, 4))
-            if not all(drawn):
+            if keep is not None:
                 corners = {k: v[keep] for k, v in corners.items()}
-        # (a mesh with infinite vertices has an infinite texture space: Generated coordinates mean nothing there)
-        centre, half = np.asarray(mesh.texspace_location, np.float64), np.asarray(mesh.texspace_size, np.float64)
-        finite = np.all(np.isfinite(centre)) and np.all(np.isfinite(half)) and np.abs(np.r_[centre, half]).max() < 1e30
-        info = ObjectInfo(matrix=np.asarray(matrix, np.float64),
-                          texspace_location=tuple(centre) if finite else (0.0, 0.0, 0.0),
-                          texspace_size=tuple(half) if finite else (1.0, 1.0, 1.0), color=tuple(obj.color),
-                          pass_index=int(getattr(obj, "pass_index", 0)),
-                          material_index=int(getattr(slots[0], "pass_index", 0)) if slots[0] is not None else 0,
-                          random=object_random(random_id, None if is_instance else obj.name))
-        self.builder.add_mesh(name, world_pos, triangles, normals, material[local_material], uv=uv, info=info,
-                              attributes=corners)
+        return mesh.positions, triangles, normals, material[local_material], uv, corners
 
 
 def triangle_uvs(object_name, mesh, layers, local_material, warnings):

@@ -43,7 +43,7 @@ STOP_SHORT = 4.0 * OFFSET_SCALE
 # The lights as the kernels read them (LightTable.tables): kinds (L,) int64, rows (L, ROW) float64, the
 # emissive triangles' table (cdf, prims, inv_pdf, radiance, images, corners) and the world's image tables.
 LightTables = namedtuple("LightTables", "kinds rows emissive environment")
-# The points lights are sampled at: prim (k,) int32 (their triangles), points, ng, ns (3, k) float32.
+# The points lights are sampled at: prim (k,) int64 (their triangles), points, ng, ns (3, k) float32.
 ShadingPoints = namedtuple("ShadingPoints", "prim points ng ns")
 # What `samples` writes, one entry a sample that arrives: wi, li (3, j) float32 (its direction and
 # radiance / pdf), point (j,) int64 (which point), and its shadow ray, rows origins and directions (j, 3)
@@ -416,7 +416,7 @@ def _samples_examples():
     up = np.array([[0.0], [0.0], [1.0]], np.float32)
     out = LightSamples(np.empty((3, 6), np.float32), np.empty((3, 6), np.float32), np.empty(6, np.int64),
                        np.empty((6, 3), np.float32), np.empty((6, 3), np.float32), np.empty(6, np.float32))
-    return [(table.tables, example_geometry_tables(), ShadingPoints(np.zeros(1, np.int32), np.zeros((3, 1), np.float32),
+    return [(table.tables, example_geometry_tables(), ShadingPoints(np.zeros(1, np.int64), np.zeros((3, 1), np.float32),
                                                                     up, up.copy()),
              np.full((3, 6, 1), 0.5, np.float32), out)]
 

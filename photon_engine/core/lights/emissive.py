@@ -174,7 +174,7 @@ def program_means(scene, geometry, prims, side=4):
     out = np.empty((3, len(pick)), np.float32)
     shading.emission_factors(geometry.tables, scene_material_table(scene),
                              np.ascontiguousarray(scene.material_index[pick], np.int32),
-                             np.ascontiguousarray(pick, np.int32), np.tile(b1, len(prims)).astype(np.float32),
+                             np.ascontiguousarray(pick, np.int64), np.tile(b1, len(prims)).astype(np.float32),
                              np.tile(b2, len(prims)).astype(np.float32),
                              np.ascontiguousarray(-normals, np.float32),
                              # (the light a surface receives reaches it after a diffuse bounce, as

@@ -26,6 +26,7 @@ import math
 import numpy as np
 
 from ..kernels.jit import compiled
+from ..kernels.vectors import times3
 from ..scene.textures import Textures
 from ..surfaces.texels import sample as texel_sample
 
@@ -98,9 +99,7 @@ def integral(pixels, strength):
 
 @compiled(inline="always")
 def _to_map(row, dx, dy, dz):
-    f = W_FRAME
-    return (row[f] * dx + row[f + 1] * dy + row[f + 2] * dz, row[f + 3] * dx + row[f + 4] * dy + row[f + 5] * dz,
-            row[f + 6] * dx + row[f + 7] * dy + row[f + 8] * dz)
+    return times3(row, W_FRAME, dx, dy, dz)
 
 
 @compiled(inline="always")

@@ -17,7 +17,8 @@ from ..kernels.jit import compiled
 from .kdtree import KdTree, knn, new_scratch
 from ..kernels.threads import compiled_call
 from .photon_map import ENCODE_CHUNK, ESTIMATE_CHUNK, NORMAL_COS, PLANE_SHARE, kernel_weights
-from ..rays.geometry import OFFSET_SCALE
+from ..rays.geometry import OFFSET_SCALE, example_geometry_tables
+from ..rays.instances import normal_at
 from ..rays.sampling import abs_max, dot, take_columns, orthonormal_basis
 
 
@@ -563,7 +564,7 @@ def _onto_surface(geometry, points, normals, reach):
     for hits, t in ((up, up.t), (down, down.t - eps)):
         at = np.flatnonzero(hits.hit)
         prim = hits.prim[at]
-        facing = np.abs(dot(take_columns(geometry.normals, prim), normals[:, at])) > 0.5
+        facing = np.abs(dot(geometry.normals_at(prim), normals[:, at])) > 0.5
         at, prim = at[facing], prim[facing]
         closer = np.abs(t[at]) < best[at]
         at, prim = at[closer], prim[closer]
@@ -640,7 +641,7 @@ def _disk_share(geometry, points, normals, radius, kernel, turn):
                 np.cos(angle), np.sin(angle), o, d, rr)
     hits = geometry.intersect_rows(o, d, rr.copy())
     reach = rr.copy()
-    _walls_reached(geometry.normals, normals, eps, hits.prim, hits.t, reach)
+    _walls_reached(geometry.tables, normals, eps, hits.prim, hits.t, reach)
 
     def on_surface(rows, dist):
         """Whether a surface of the bin's lies under the point dist (k,) along directions `rows` (k,): the
@@ -654,7 +655,7 @@ def _disk_share(geometry, points, normals, radius, kernel, turn):
             start, down, tmax = np.empty((q, 3), f32), np.empty((q, 3), f32), np.empty(q, f32)
             _down_rays(points, normals, r, lift, d, rows, dist, gone, pending, start, down, tmax)
             hits = geometry.intersect_rows(start, down, tmax)
-            pending = pending[:_down_hits(geometry.normals, normals, r, lift, rows, dist, gone, pending, hits.prim,
+            pending = pending[:_down_hits(geometry.tables, normals, r, lift, rows, dist, gone, pending, hits.prim,
                                           hits.t, out)]
             if len(pending) == 0:
                 break
@@ -693,7 +694,7 @@ def _share_rays_examples():
 
 def _walls_reached_examples():
     _, normals, _, none, _, _, _, _ = _share_inputs()
-    return [(normals, normals, none, np.full(1, -1, np.int32), none, none.copy())]
+    return [(example_geometry_tables(), normals, none, np.full(1, -1, np.int64), none, none.copy())]
 
 
 def _down_rays_examples():
@@ -703,7 +704,8 @@ def _down_rays_examples():
 
 def _down_hits_examples():
     _, normals, one, none, rows, dist, _, _ = _share_inputs()
-    return [(normals, normals, one, one, rows, dist, none, rows.copy(), np.full(1, -1, np.int32), none.copy(),
+    return [(example_geometry_tables(), normals, one, one, rows, dist, none, rows.copy(), np.full(1, -1, np.int64),
+             none.copy(),
              np.zeros(1, bool))]
 
 
@@ -724,7 +726,7 @@ def _share_rays(points, normals, r, lift, t, b, cos, sin, o, d, reach):
 
 
 @compiled(examples=_walls_reached_examples)
-def _walls_reached(triangle_normals, normals, eps, prim, t, reach):
+def _walls_reached(g, normals, eps, prim, t, reach):
     """reach (k,) of disk_share's wall rays cut to the walls they meet: a surface not facing the bin's way,
     past the ray's start (one at the start is a wall the point stands on, met by every ray: past it the floor
     runs on, unseen)."""
@@ -734,8 +736,8 @@ def _walls_reached(triangle_normals, normals, eps, prim, t, reach):
         if p < 0:
             continue
         i = ray % m
-        cos = abs((triangle_normals[0, p] * normals[0, i] + triangle_normals[1, p] * normals[1, i])
-                  + triangle_normals[2, p] * normals[2, i])
+        nx, ny, nz = normal_at(g, p)
+        cos = abs((nx * normals[0, i] + ny * normals[1, i]) + nz * normals[2, i])
         if cos <= np.float32(NORMAL_COS) and t[ray] > eps[i]:
             reach[ray] = t[ray]
 
@@ -759,7 +761,7 @@ def _down_rays(points, normals, r, lift, d, rows, dist, gone, pending, start, do
 
 
 @compiled(examples=_down_hits_examples)
-def _down_hits(triangle_normals, normals, r, lift, rows, dist, gone, pending, prim, t, out):
+def _down_hits(g, normals, r, lift, rows, dist, gone, pending, prim, t, out):
     """What the rays down of the entries `pending` met (prim, t): out[e] is set where a surface facing the
     bin's way lies within plane_tolerance of its plane; one above the tolerance is passed (gone grows past
     it) and its entry kept for another ray down, moved to the front of pending. Returns how many are kept."""
@@ -772,8 +774,8 @@ def _down_hits(triangle_normals, normals, r, lift, rows, dist, gone, pending, pr
         e = pending[q]
         i = rows[e] % m
         high = np.float32(0.5) * r[i] + lift[i]
-        cos = abs((triangle_normals[0, p] * normals[0, i] + triangle_normals[1, p] * normals[1, i])
-                  + triangle_normals[2, p] * normals[2, i])
+        nx, ny, nz = normal_at(g, p)
+        cos = abs((nx * normals[0, i] + ny * normals[1, i]) + nz * normals[2, i])
         height = high - (gone[e] + t[q])
         run = math.sqrt(max(dist[e] * dist[e] - height * height, np.float32(0.0)))
         turn = math.sqrt(max(np.float32(1.0) - cos * cos, np.float32(0.0)))

@@ -76,6 +76,11 @@ def scene_key(scene):
     # object_index: caustic photons are aimed at each specular object's bounding sphere
     for name in ("positions", "triangles", "corner_normals", "material_index", "object_index"):
         add(getattr(scene, name))
+    # (a scene without instances adds nothing, so that its key stays what it was)
+    if scene.instances is not None and len(scene.instances):
+        inst = scene.instances
+        for value in (inst.prototypes, inst.prototype, inst.matrix, inst.object, inst.world_triangles):
+            add(np.asarray(value))
     for f in fields(scene.materials):
         add(getattr(scene.materials, f.name))
     # textures colour the photons that bounce off them

@@ -145,10 +145,31 @@ def specular_targets(scene, geometry):
     if not can_focus(scene):
         return None
     specular = scene.materials.has_specular[scene.material_index]
-    objects = scene.object_index[specular]
-    tris = np.flatnonzero(specular)
+    world = scene.world_triangles
+    objects = scene.object_index[:world][specular[:world]]
+    tris = np.flatnonzero(specular[:world])
     corners = np.stack([geometry.v0[:, tris], geometry.v0[:, tris] + geometry.e1[:, tris],
                         geometry.v0[:, tris] + geometry.e2[:, tris]]).astype(np.float64)   # (3 corners, 3, k)
+    if scene.instances is not None and len(scene.instances):
+        # an instance's focusing triangles: the corners of their box in its mesh's space, where it is drawn
+        inst = scene.instances
+        boxes = {}
+        for p, (first, count) in enumerate(np.asarray(inst.prototypes, np.int64)):
+            at = first + np.flatnonzero(specular[first:first + count])
+            if len(at):
+                pts = np.concatenate([geometry.v0[:, at], geometry.v0[:, at] + geometry.e1[:, at],
+                                      geometry.v0[:, at] + geometry.e2[:, at]], axis=1).astype(np.float64)
+                lo, hi = pts.min(axis=1), pts.max(axis=1)
+                boxes[p] = np.array([[(hi if i >> a & 1 else lo)[a] for a in range(3)] for i in range(9)]).T
+        drawn = [k for k, p in enumerate(inst.prototype) if int(p) in boxes]
+        if drawn:
+            m = np.asarray(inst.matrix, np.float64)[drawn]
+            box = np.stack([boxes[int(inst.prototype[k])] for k in drawn])           # (j, 3, 9)
+            placed = np.einsum("kij,kjc->kic", m[:, :, :3], box) + m[:, :, 3:]       # (j, 3, 9)
+            # as triangles of three corners each: (3 corners, 3, 3 j)
+            extra = placed.reshape(len(drawn), 3, 3, 3).transpose(3, 1, 0, 2).reshape(3, 3, -1)
+            corners = np.concatenate([corners, extra], axis=2)
+            objects = np.concatenate([objects, np.repeat(np.asarray(inst.object)[drawn], 3)])
     keys = np.unique(objects)
     if len(keys) > MAX_TARGETS:
         objects = np.zeros_like(objects)
@@ -383,8 +404,8 @@ def _past_the_emitter(geometry, o, d, hits):
     hit = np.flatnonzero(hits.hit)
     if len(hit) == 0:
         return hits
-    eps = np.float32(4.0 * OFFSET_SCALE) * np.maximum(abs_max(take_columns(o, hit)), np.take(geometry.magnitude,
-                                                                                      hits.prim[hit]))
+    eps = np.float32(4.0 * OFFSET_SCALE) * np.maximum(abs_max(take_columns(o, hit)),
+                                                          geometry.magnitude_at(hits.prim[hit]))
     close = hits.t[hit] <= eps
     if not np.any(close):
         return hits

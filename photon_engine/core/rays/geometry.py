@@ -17,6 +17,7 @@ import numpy as np
 from ..kernels import native, timing
 from ..kernels import threads
 from ..kernels.threads import map_chunks
+from .instances import gather_frames, instance_table
 from .sampling import abs_max, dot, take_columns
 
 # Smallest chunk handed to a thread: below this the pool's overhead (~20 us a
@@ -60,7 +61,7 @@ class Hits(NamedTuple):
     """Nearest hits of a batch of rays. `prim` is -1 for a miss; the other fields are then undefined. (A
     named record: the shading kernels take it whole.)"""
 
-    prim: np.ndarray  # (n,) int32 triangle index or -1
+    prim: np.ndarray  # (n,) int64 triangle number (an instance's: instances.py) or -1
     t: np.ndarray     # (n,) float32 distance along the (unit) ray direction
     u: np.ndarray     # (n,) float32 barycentric weight of corner 1
     v: np.ndarray     # (n,) float32 barycentric weight of corner 2
@@ -71,8 +72,10 @@ class Hits(NamedTuple):
 
 
 # The per-triangle arrays compiled kernels read (Geometry.tables): v0, e1, e2 (corner 0 and the edges from
-# it), normals (3, nt), corner_normals (3 corners, 3, nt), edge_margin (3, nt) and magnitude (nt,), float32.
-GeometryTables = namedtuple("GeometryTables", "v0 e1 e2 normals corner_normals edge_margin magnitude")
+# it), normals (3, nt), corner_normals (3 corners, 3, nt), edge_margin (3, nt) and magnitude (nt,), float32;
+# and the instances' matrices, (1 + instances, instances.INSTANCE_WIDTH) float64 (instances.py: a hit's
+# triangle number beyond nt is an instance's).
+GeometryTables = namedtuple("GeometryTables", "v0 e1 e2 normals corner_normals edge_margin magnitude instances")
 
 
 @functools.cache
@@ -81,13 +84,13 @@ def example_geometry_tables():
     tri = np.zeros((3, 1), np.float32)
     return GeometryTables(tri, np.array([[1.0], [0.0], [0.0]], np.float32), np.array([[0.0], [1.0], [0.0]], np.float32),
                           np.array([[0.0], [0.0], [1.0]], np.float32), np.zeros((3, 3, 1), np.float32), tri.copy(),
-                          np.ones(1, np.float32))
+                          np.ones(1, np.float32), instance_table(np.zeros((0, 3, 4))))
 
 
 @functools.cache
 def example_hits():
     """One ray's Hits on example_geometry_tables' triangle, for kernels' examples."""
-    return Hits(np.zeros(1, np.int32), np.ones(1, np.float32), np.full(1, 0.25, np.float32),
+    return Hits(np.zeros(1, np.int64), np.ones(1, np.float32), np.full(1, 0.25, np.float32),
                 np.full(1, 0.25, np.float32))
 
 
@@ -97,8 +100,9 @@ class Geometry:
     Per-triangle vectors are (3, nt) float32 like the batches that gather them.
     """
 
-    def __init__(self, positions, triangles, corner_normals=None):
-        rtcore_scene, TriangleMesh = native.embree()
+    def __init__(self, positions, triangles, corner_normals=None, instances=None):
+        """instances: scene.records.Instances (the table's last rows are their meshes', in their own space),
+        or None."""
         positions = np.ascontiguousarray(positions, dtype=np.float32)
         triangles = np.ascontiguousarray(triangles, dtype=np.int32)
         self.triangle_count = len(triangles)
@@ -136,7 +140,19 @@ class Geometry:
         self._scene = None
         self._cut = None       # (nt,) bool: triangles rays may pass through (cut_out)
         self._passes = None
-        if self.triangle_count:
+        self._native = False
+        self.instanced = instances is not None and len(instances) > 0
+        self.instances = instance_table(instances.matrix if self.instanced else np.zeros((0, 3, 4)))
+        if self.instanced:
+            # Embree's own instances: each mesh's BVH built once, the instances' above them
+            from . import embree
+            self._scene = embree.Scene(positions, triangles, (0, int(instances.world_triangles)),
+                                       [tuple(p) for p in np.asarray(instances.prototypes, np.int64)],
+                                       (np.asarray(instances.prototype, np.int64),
+                                        np.asarray(instances.matrix, np.float32)))
+            self._native = True
+        elif self.triangle_count:
+            rtcore_scene, TriangleMesh = native.embree()
             self._scene = rtcore_scene.EmbreeScene()
             TriangleMesh(self._scene, positions, triangles)
             # The first query commits (builds the BVH); do it here so that its
@@ -147,7 +163,36 @@ class Geometry:
     def tables(self):
         """The per-triangle arrays compiled kernels read (GeometryTables)."""
         return GeometryTables(self.v0, self.e1, self.e2, self.normals, self.corner_normals, self.edge_margin,
-                              self.magnitude)
+                              self.magnitude, self.instances)
+
+    def frames(self, prim):
+        """(v0, e1, e2, normals, corner_normals, edge_margin, magnitude) of triangles prim (k,) in the world,
+        as the tables hold a world triangle's ((3, k), ..., (3, 3, k), (3, k), (k,) float32): an
+        instance's computed from its mesh's."""
+        prim = np.ascontiguousarray(prim, np.int64)
+        k = len(prim)
+        out = (np.empty((3, k), np.float32), np.empty((3, k), np.float32), np.empty((3, k), np.float32),
+               np.empty((3, k), np.float32), np.empty((3, 3, k), np.float32), np.empty((3, k), np.float32),
+               np.empty(k, np.float32))
+        gather_frames(self.tables, prim, *out)
+        return out
+
+    def normals_at(self, prim):
+        """(3, k) float32 unit geometric (winding) normals of triangles prim in the world."""
+        return self.frames(prim)[3] if self.instanced else take_columns(self.normals, prim)
+
+    def magnitude_at(self, prim):
+        """(k,) float32 largest coordinate magnitude of triangles prim's corners in the world."""
+        return self.frames(prim)[6] if self.instanced else np.take(self.magnitude, prim)
+
+    def local(self, prim):
+        """The table's rows of triangles prim (an instance's triangle: its mesh's row), for what is read per
+        triangle (materials, holes, UVs)."""
+        prim = np.asarray(prim)
+        if not self.instanced:
+            return prim
+        count = max(self.triangle_count, 1)
+        return np.where(prim < count, prim, prim % count).astype(prim.dtype)
 
     # --- queries -----------------------------------------------------------------
 
@@ -155,7 +200,7 @@ class Geometry:
         """Nearest hits. origins, directions (3, n) (directions unit); tmax None, a number or (n,)."""
         n = origins.shape[1]
         if n == 0 or self._scene is None:
-            return Hits(np.full(n, -1, np.int32), np.full(n, np.inf, np.float32),
+            return Hits(np.full(n, -1, np.int64), np.full(n, np.inf, np.float32),
                         np.zeros(n, np.float32), np.zeros(n, np.float32))
         return self.intersect_rows(*self._prepare(origins, directions, tmax))
 
@@ -178,13 +223,16 @@ class Geometry:
     def _nearest(self, o, d, t):
         n = len(o)
         if n == 0 or self._scene is None:
-            return Hits(np.full(n, -1, np.int32), np.full(n, np.inf, np.float32),
+            return Hits(np.full(n, -1, np.int64), np.full(n, np.inf, np.float32),
                         np.zeros(n, np.float32), np.zeros(n, np.float32))
         parts = self._run(o, d, t, "INTERSECT")
+        if self._native:
+            return Hits(*(np.concatenate([p[i] for p in parts]) if len(parts) > 1 else parts[0][i]
+                          for i in range(4)))
         if len(parts) == 1:
             p = parts[0]
-            return Hits(prim=p["primID"], t=p["tfar"], u=p["u"], v=p["v"])
-        return Hits(prim=np.concatenate([p["primID"] for p in parts]),
+            return Hits(prim=p["primID"].astype(np.int64), t=p["tfar"], u=p["u"], v=p["v"])
+        return Hits(prim=np.concatenate([p["primID"] for p in parts]).astype(np.int64),
                     t=np.concatenate([p["tfar"] for p in parts]),
                     u=np.concatenate([p["u"] for p in parts]),
                     v=np.concatenate([p["v"] for p in parts]))
@@ -203,7 +251,9 @@ class Geometry:
             return np.zeros(n, bool)
         tmax = t.copy() if self._cut is not None else t
         parts = self._run(o, d, t, "OCCLUDED")
-        blocked = (parts[0] if len(parts) == 1 else np.concatenate(parts)) == 0
+        blocked = parts[0] if len(parts) == 1 else np.concatenate(parts)
+        if not self._native:
+            blocked = blocked == 0          # embreex: 0 where something is in the way, -1 where not
         if self._cut is not None:
             # something is in the way: is it all holes?
             again = np.flatnonzero(blocked)
@@ -216,7 +266,7 @@ class Geometry:
         hits; after MAX_HOLES holes a ray stops at the next surface it meets."""
         prim, t, u, v = hits.prim.copy(), hits.t.copy(), hits.u.copy(), hits.v.copy()
         on = np.flatnonzero(prim >= 0)
-        on = on[self._cut[prim[on]]]
+        on = on[self._cut[self.local(prim[on])]]
         for _ in range(MAX_HOLES):
             if len(on) == 0:
                 break
@@ -225,7 +275,7 @@ class Geometry:
                 break
             # on from just past the hole, by an offset that the coordinates' magnitude scales
             point = o[on] + d[on] * t[on, None]
-            scale = np.maximum(self.magnitude[prim[on]], np.abs(point).max(axis=1))
+            scale = np.maximum(self.magnitude_at(prim[on]), np.abs(point).max(axis=1))
             start = t[on] + np.float32(4 * OFFSET_SCALE) * scale
             left = tmax[on] - start
             gone = left <= 0.0
@@ -235,7 +285,7 @@ class Geometry:
             h = self._nearest(origin, np.ascontiguousarray(d[on]), np.ascontiguousarray(left, np.float32))
             prim[on], t[on], u[on], v[on] = h.prim, start + h.t, h.u, h.v
             on = on[h.prim >= 0]
-            on = on[self._cut[prim[on]]]
+            on = on[self._cut[self.local(prim[on])]]
         return Hits(prim=prim, t=t.astype(np.float32), u=u, v=v)
 
     def shadowed(self, points, prim, directions, distance):
@@ -293,7 +343,10 @@ class Geometry:
             a, b = bounds[i], bounds[i + 1]
             start, cpu = time.perf_counter(), time.thread_time()
             # embreex writes tfar in place, so each chunk passes its own slice.
-            if query == "INTERSECT":
+            if self._native:
+                out = (self._scene.intersect(o[a:b], d[a:b], t[a:b]) if query == "INTERSECT"
+                       else self._scene.occluded(o[a:b], d[a:b], t[a:b]))
+            elif query == "INTERSECT":
                 out = self._scene.run(o[a:b], d[a:b], dists=t[a:b], output=1)
             else:
                 out = self._scene.run(o[a:b], d[a:b], dists=t[a:b], query="OCCLUDED")
@@ -322,20 +375,27 @@ class Geometry:
         # meet from the wrong side (a photon leaking out of a closed box). Pulling
         # the point along its own triangle never crosses a wall standing on it
         # away from its edges, as a pull towards the centroid could.
-        m = take_columns(self.edge_margin, prim)
+        if self.instanced:
+            v0, e1, e2, _, _, m, _ = self.frames(prim)
+        else:
+            v0, e1, e2, m = (take_columns(a, prim) for a in (self.v0, self.e1, self.e2, self.edge_margin))
         b1, b2 = np.maximum(u, m[1]), np.maximum(v, m[2])
         b0 = np.maximum(1.0 - u - v, m[0])
         scale = 1.0 / (b0 + b1 + b2)
-        return take_columns(self.v0, prim) + (b1 * scale) * take_columns(self.e1, prim) + (b2 * scale) * take_columns(self.e2, prim)
+        return v0 + (b1 * scale) * e1 + (b2 * scale) * e2
 
     def surface(self, prim, u, v, directions):
         """The Surface at hits on triangles prim (k,) with barycentrics u, v, met by rays along directions (3, k)."""
         points = self.hit_points(prim, u, v)
-        ng = take_columns(self.normals, prim)
+        if self.instanced:
+            ng, cn = (np.ascontiguousarray(a) for a in self.frames(prim)[3:5])
+            c0, c1, c2 = cn[0], cn[1], cn[2]
+        else:
+            ng = take_columns(self.normals, prim)
+            c0, c1, c2 = (take_columns(c, prim) for c in self.corner_normals)
         front = dot(ng, directions) < 0.0
         ng *= np.where(front, np.float32(1.0), np.float32(-1.0))
-        cn = self.corner_normals
-        ns = (1.0 - u - v) * take_columns(cn[0], prim) + u * take_columns(cn[1], prim) + v * take_columns(cn[2], prim)
+        ns = (1.0 - u - v) * c0 + u * c1 + v * c2
         # Surfaces are two-sided: the shading normal turns to the viewer's side;
         # where interpolation cancels out (opposed corner normals) it is the face's.
         length = np.sqrt(dot(ns, ns))
@@ -351,7 +411,7 @@ class Geometry:
         rays will take. The offset scales with the coordinates' magnitude (the
         precision float32 has there), not a fixed epsilon.
         """
-        ng = take_columns(self.normals, prim)
-        magnitude = np.maximum(np.take(self.magnitude, prim), abs_max(points))
+        ng = self.normals_at(prim)
+        magnitude = np.maximum(self.magnitude_at(prim), abs_max(points))
         step = np.where(dot(ng, toward) >= 0.0, np.float32(OFFSET_SCALE), np.float32(-OFFSET_SCALE)) * magnitude
         return points + ng * step.astype(points.dtype)

@@ -126,7 +126,7 @@ def _whole_render(stats, started, scene, geometry, settings, plan, cancelled, se
 def _runtime(scene):
     """(the scene's Geometry, its lights, the RenderStats with the scene's figures)."""
     t = time.perf_counter()
-    geometry = Geometry(scene.positions, scene.triangles, scene.corner_normals)
+    geometry = Geometry(scene.positions, scene.triangles, scene.corner_normals, scene.instances)
     cut_out(geometry, scene)
     lights = build_lights(scene, geometry)
     stats = RenderStats(triangles=scene.triangle_count, lights=len(lights), seconds_bvh=time.perf_counter() - t,
@@ -171,7 +171,7 @@ def cut_out(geometry, scene):
     def passes(prim, u, v):
         through = np.empty(len(prim), bool)
         with timing.timed("shading"):
-            shading.passes_through(geometry.tables, tables, scene.material_index, np.ascontiguousarray(prim, np.int32),
+            shading.passes_through(geometry.tables, tables, scene.material_index, np.ascontiguousarray(prim, np.int64),
                                    np.ascontiguousarray(u, np.float32), np.ascontiguousarray(v, np.float32), through)
         return through
 

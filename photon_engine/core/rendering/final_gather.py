@@ -67,7 +67,7 @@ def final_gather(ctx, surface, rays_per_point, rng, u=None):
         # roulette's numbers, where a ray may go on through a specular surface
         u = sampling.uniform(rng, 4, n) if specular and depth < GATHER_SPECULAR_DEPTH else NO_NUMBERS
         q_points, q_ng, q_ns, q_weight = (np.empty((3, n), f32) for _ in range(4))
-        q_prim, q_path, q_t = np.empty(n, np.int32), np.empty(n, np.int64), np.empty(n, f32)
+        q_prim, q_path, q_t = np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n, f32)
         with timing.timed("shading"):
             n, count = shading.gather_bounce(
                 g, ctx.tables, ctx.scene.material_index, hits, GatherRays(o[:n], d[:n], beta[:n], path[:n]), u,

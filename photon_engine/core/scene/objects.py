@@ -42,30 +42,6 @@ class ObjectInfo:
     random: float = 0.0
 
 
-def object_row(info, origin):
-    """An object's row (OBJECT_WIDTH,) float32, for a scene rebased by `origin` (3,)."""
-    row = np.zeros(OBJECT_WIDTH, np.float64)
-    matrix = np.asarray(info.matrix, np.float64)
-    with np.errstate(all="ignore"):
-        try:
-            inverse = np.linalg.inv(matrix)
-        except np.linalg.LinAlgError:
-            inverse = np.linalg.pinv(matrix)
-    local = inverse[:3].copy()
-    local[:, 3] += local[:, :3] @ np.asarray(origin, np.float64)     # the rebased point first moves back
-    row[OBJECT_TO_LOCAL:OBJECT_TO_LOCAL + 12] = local.ravel()
-    row[OBJECT_NORMAL:OBJECT_NORMAL + 9] = matrix[:3, :3].T.ravel()
-    row[OBJECT_TEXSPACE:OBJECT_TEXSPACE + 3] = info.texspace_location
-    row[OBJECT_TEXSPACE + 3:OBJECT_TEXSPACE + 6] = info.texspace_size
-    row[OBJECT_LOCATION:OBJECT_LOCATION + 3] = matrix[:3, 3]
-    row[OBJECT_COLOR:OBJECT_COLOR + 3] = tuple(info.color)[:3]
-    row[OBJECT_ALPHA] = tuple(info.color)[3] if len(info.color) > 3 else 1.0
-    row[OBJECT_INDEX] = info.pass_index
-    row[OBJECT_MATERIAL_INDEX] = info.material_index
-    row[OBJECT_RANDOM] = info.random
-    return np.nan_to_num(row).astype(np.float32)
-
-
 def scene_row(origin, camera_to_world=None):
     """The scene's row: its origin and, with a camera (4, 4 camera -> world, world space), the map into the
     camera's space as Cycles has it (Blender's camera looks down its -Z; Cycles' camera space has the view
@@ -80,9 +56,43 @@ def scene_row(origin, camera_to_world=None):
     return np.nan_to_num(row).astype(np.float32)
 
 
+def _inverse(matrix):
+    """The inverse of a (4, 4) matrix, its pseudo-inverse where it is singular, NaN where not finite."""
+    try:
+        return np.linalg.inv(matrix)
+    except np.linalg.LinAlgError:
+        try:
+            return np.linalg.pinv(matrix)
+        except np.linalg.LinAlgError:
+            return np.full((4, 4), np.nan)
+
+
 def object_table(infos, origin, camera_to_world=None):
-    """(1 + len(infos), OBJECT_WIDTH) float32: the scene's row, then each object's."""
-    return np.stack([scene_row(origin, camera_to_world)] + [object_row(i, origin) for i in infos])
+    """(1 + len(infos), OBJECT_WIDTH) float32: the scene's row, then each object's, for a scene rebased by
+    `origin` (3,) (all at once: a scatter has thousands of objects)."""
+    n = len(infos)
+    rows = np.zeros((n, OBJECT_WIDTH), np.float64)
+    if n:
+        matrix = np.stack([np.asarray(i.matrix, np.float64) for i in infos])
+        with np.errstate(all="ignore"):
+            try:
+                inverse = np.linalg.inv(matrix)
+            except np.linalg.LinAlgError:
+                inverse = np.stack([_inverse(m) for m in matrix])
+        local = inverse[:, :3].copy()
+        local[:, :, 3] += local[:, :, :3] @ np.asarray(origin, np.float64)
+        rows[:, OBJECT_TO_LOCAL:OBJECT_TO_LOCAL + 12] = local.reshape(n, 12)
+        rows[:, OBJECT_NORMAL:OBJECT_NORMAL + 9] = matrix[:, :3, :3].transpose(0, 2, 1).reshape(n, 9)
+        rows[:, OBJECT_TEXSPACE:OBJECT_TEXSPACE + 3] = [i.texspace_location for i in infos]
+        rows[:, OBJECT_TEXSPACE + 3:OBJECT_TEXSPACE + 6] = [i.texspace_size for i in infos]
+        rows[:, OBJECT_LOCATION:OBJECT_LOCATION + 3] = matrix[:, :3, 3]
+        colors = [tuple(i.color) for i in infos]
+        rows[:, OBJECT_COLOR:OBJECT_COLOR + 3] = [c[:3] for c in colors]
+        rows[:, OBJECT_ALPHA] = [c[3] if len(c) > 3 else 1.0 for c in colors]
+        rows[:, OBJECT_INDEX] = [i.pass_index for i in infos]
+        rows[:, OBJECT_MATERIAL_INDEX] = [i.material_index for i in infos]
+        rows[:, OBJECT_RANDOM] = [i.random for i in infos]
+    return np.concatenate([scene_row(origin, camera_to_world)[None], np.nan_to_num(rows).astype(np.float32)])
 
 
 def moved_table(table, center):

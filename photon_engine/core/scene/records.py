@@ -18,7 +18,7 @@ from .textures import Textures
 __all__ = ["SceneError", "SettingsError", "Materials", "MaterialRow", "TEXTURE_DIFFUSE", "TEXTURE_SPECULAR",
            "TEXTURE_TRANSMISSION", "IDENTITY_UV_MAP", "default_material", "PointLight", "SpotLight", "SunLight",
            "AreaLight", "LightRecord", "LIGHT_TYPES", "Environment", "Camera", "Settings", "MAX_GATHER", "Scene", "empty_scene",
-           "DEGENERATE_AREA_RATIO", "validate", "SceneBuilder", "shifted", "Textures"]
+           "DEGENERATE_AREA_RATIO", "validate", "SceneBuilder", "shifted", "Textures", "Instances"]
 
 
 class SceneError(ValueError):
@@ -479,8 +479,26 @@ MAX_GATHER = 10_000
 # --- the scene -------------------------------------------------------------------
 
 @dataclass(frozen=True)
+class Instances:
+    """Meshes held once and drawn at many places (rays/instances.py). The triangle table's rows from
+    `world_triangles` on are the prototypes' (each a range of rows, in its mesh's own space), and so are the
+    vertices from `world_vertices` on; the rows before are the world's own triangles."""
+
+    prototypes: np.ndarray   # (np, 2) int64: first row and count of each prototype's triangles
+    prototype: np.ndarray    # (ni,) int32: each instance's prototype
+    matrix: np.ndarray       # (ni, 3, 4) float64: world (shifted by -origin) <- the mesh's space
+    object: np.ndarray       # (ni,) int32: each instance's object (into Scene.object_names)
+    world_triangles: int
+    world_vertices: int
+
+    def __len__(self):
+        return len(self.prototype)
+
+
+@dataclass(frozen=True)
 class Scene:
-    """All triangles of all objects in one table, in world space shifted by -origin."""
+    """All triangles of all objects in one table, in world space shifted by -origin; with `instances`, the
+    table's last rows are instanced meshes in their own space (Instances)."""
 
     positions: np.ndarray        # (nv, 3) float32
     triangles: np.ndarray        # (nt, 3) int32 indices into positions
@@ -506,11 +524,24 @@ class Scene:
     objects: np.ndarray = None
     attributes: np.ndarray = None
     attribute_names: tuple = ()
+    instances: Instances = None
 
     @property
     def prim_object(self):
-        """(nt,) int32: each triangle's row of `objects`."""
+        """(nt,) int32: each triangle's row of `objects` (an instanced mesh's: its first instance's)."""
         return (np.asarray(self.object_index, np.int32) + 1).astype(np.int32)
+
+    @property
+    def instance_rows(self):
+        """(1 + instances,) int64: the table's triangle count, then each instance's row of `objects`
+        (what a hit's triangle number is decoded with: rays/instances.py)."""
+        rows = [] if self.instances is None else np.asarray(self.instances.object, np.int64) + 1
+        return np.concatenate([[len(self.triangles)], rows]).astype(np.int64)
+
+    @property
+    def world_triangles(self):
+        """How many of the table's triangles are the world's own (the rest are instanced meshes')."""
+        return len(self.triangles) if self.instances is None else int(self.instances.world_triangles)
 
     def __post_init__(self):
         if self.objects is None:
@@ -524,20 +555,33 @@ class Scene:
 
 
     def bounds(self):
-        """(lo, hi) of the positions that triangles use, float64; zeros for an empty scene."""
-        if len(self.triangles) == 0:
+        """(lo, hi) of the positions that triangles use (instances' where they are drawn), float64; zeros
+        for an empty scene."""
+        points = [self.positions[np.unique(self.triangles[:self.world_triangles])].astype(np.float64)]
+        if self.instances is not None and len(self.instances):
+            inst = self.instances
+            boxes = []
+            for first, count in np.asarray(inst.prototypes, np.int64):
+                used = self.positions[np.unique(self.triangles[first:first + count])].astype(np.float64)
+                lo, hi = (used.min(axis=0), used.max(axis=0)) if len(used) else (np.zeros(3), np.zeros(3))
+                boxes.append(np.array([[(hi if i >> a & 1 else lo)[a] for a in range(3)] for i in range(8)]))
+            corners = np.stack(boxes)[np.asarray(inst.prototype)]                  # (ni, 8, 3)
+            matrix = np.asarray(inst.matrix, np.float64)
+            points.append((np.einsum("kij,kcj->kci", matrix[:, :, :3], corners) + matrix[:, None, :, 3]).reshape(-1, 3))
+        points = np.concatenate(points)
+        if len(points) == 0:
             return np.zeros(3), np.zeros(3)
-        used = self.positions[np.unique(self.triangles)].astype(np.float64)
-        return used.min(axis=0), used.max(axis=0)
+        return points.min(axis=0), points.max(axis=0)
 
     @cached_property
     def emissive_triangles_any(self):
         return bool(np.any(self.materials.emission > 0.0))
 
     def emissive_triangles(self):
-        """Indices of triangles whose material emits."""
+        """Indices of the world's triangles whose material emits (an instanced mesh emits none: the builder
+        draws a mesh whose material emits as world triangles)."""
         emits = np.any(self.materials.emission > 0.0, axis=1)
-        return np.flatnonzero(emits[self.material_index])
+        return np.flatnonzero(emits[self.material_index[:self.world_triangles]])
 
     def has_light(self):
         return (bool(self.lights) or len(self.emissive_triangles()) > 0 or bool(np.any(self.world > 0.0))
@@ -627,7 +671,9 @@ def _validate_geometry(scene, warnings):
         degenerate = ~non_finite & ~(area2 > DEGENERATE_AREA_RATIO * longest2)
     drop = non_finite | degenerate
     mat = np.asarray(scene.material_index, dtype=np.int64)
-    duplicate = _duplicates(corners, mat, ~drop)
+    # an instanced mesh's triangles are in its own space: they coincide with no other mesh's
+    group = _groups(scene)
+    duplicate = _duplicates(corners, mat * (int(group.max(initial=0)) + 1) + group, ~drop)
     drop |= duplicate
 
     names = scene.object_names
@@ -684,7 +730,47 @@ def _validate_geometry(scene, warnings):
         attributes = np.ascontiguousarray(np.nan_to_num(np.asarray(attributes, np.float32)[:, keep]), np.float32)
     return replace(scene, positions=pos, triangles=tri[keep].astype(np.int32), corner_normals=normals,
                    material_index=mat.astype(np.int32), object_index=obj[keep].astype(np.int32),
-                   uv=np.ascontiguousarray(uv, np.float32), attributes=attributes)
+                   uv=np.ascontiguousarray(uv, np.float32), attributes=attributes,
+                   instances=_validate_instances(scene, keep, warnings))
+
+
+def _groups(scene):
+    """(nt,) int64: 0 for the world's triangles, 1 + p for prototype p's."""
+    group = np.zeros(len(scene.triangles), np.int64)
+    if scene.instances is not None:
+        for p, (first, count) in enumerate(np.asarray(scene.instances.prototypes, np.int64)):
+            group[first:first + count] = 1 + p
+    return group
+
+
+def _validate_instances(scene, keep, warnings):
+    """The instances of a scene whose triangles `keep` (nt,) are kept: the prototypes' ranges in the kept
+    table, without the instances whose matrix is not finite or flattens their mesh, or whose mesh kept no
+    triangle (each named)."""
+    inst = scene.instances
+    if inst is None:
+        return None
+    before = np.concatenate([[0], np.cumsum(keep)])
+    ranges = np.asarray(inst.prototypes, np.int64).reshape(-1, 2)
+    firsts = before[ranges[:, 0]]
+    counts = before[ranges[:, 0] + ranges[:, 1]] - firsts
+    matrix = np.asarray(inst.matrix, np.float64).reshape(-1, 3, 4)
+    prototype = np.asarray(inst.prototype, np.int64)
+    ok = np.all(np.isfinite(matrix), axis=(1, 2))
+    with np.errstate(all="ignore"):
+        det = np.where(ok, np.linalg.det(np.where(ok[:, None, None], matrix, 0.0)[:, :, :3]), 0.0)
+        scale = np.abs(np.where(ok[:, None, None], matrix, 0.0)[:, :, :3]).max(axis=(1, 2), initial=0.0)
+    flat = ok & ~(np.abs(det) > 1e-12 * scale ** 3)
+    names, objects = scene.object_names, np.asarray(inst.object)
+    for bad, why in ((~ok, "its transform is not finite"), (flat, "its transform is flat (scaled to nothing)")):
+        for o in np.unique(objects[bad]):
+            n = int(np.count_nonzero(bad & (objects == o)))
+            warnings.append(f"Object '{_name(names, o)}': {n} instance{'s' if n != 1 else ''} left out: {why}")
+    good = ok & ~flat & (counts[prototype] > 0 if len(prototype) else np.zeros(0, bool))
+    return Instances(prototypes=np.stack([firsts, counts], axis=1).astype(np.int64),
+                     prototype=prototype[good].astype(np.int32), matrix=matrix[good],
+                     object=objects[good].astype(np.int32), world_triangles=int(before[inst.world_triangles]),
+                     world_vertices=int(inst.world_vertices))
 
 
 def _duplicates(corners, material, candidate):
@@ -736,8 +822,19 @@ def _rebase(scene):
     center = 0.5 * (lo + hi)
     if np.max(np.abs(center)) <= np.max(hi - lo):
         return scene    # the origin is within the scene's own size: nothing to gain
-    positions = (scene.positions.astype(np.float64) - center).astype(np.float32)
-    return replace(scene, positions=positions, lights=tuple(shifted(light, center) for light in scene.lights),
+    positions = scene.positions
+    instances = scene.instances
+    if instances is None:
+        positions = (positions.astype(np.float64) - center).astype(np.float32)
+    else:
+        # an instanced mesh stays in its own space; its instances move
+        w = instances.world_vertices
+        positions = np.concatenate([(positions[:w].astype(np.float64) - center).astype(np.float32), positions[w:]])
+        matrix = np.array(instances.matrix, np.float64)
+        matrix[:, :, 3] -= center
+        instances = replace(instances, matrix=matrix)
+    return replace(scene, positions=positions, instances=instances,
+                   lights=tuple(shifted(light, center) for light in scene.lights),
                    camera=shifted(scene.camera, center), views=tuple(shifted(v, center) for v in scene.views),
                    origin=np.asarray(scene.origin, np.float64) + center, objects=moved_table(scene.objects, center))
 
@@ -975,6 +1072,8 @@ class SceneBuilder:
         self._image_keys = {}
         self._infos = []
         self._attribute_names = {}
+        self._prototypes = []    # add_mesh's tuples, in the mesh's own space
+        self._instances = []     # (prototype, (4, 4) world <- mesh, object)
         self.camera_to_world = None
 
     def attribute(self, name):
@@ -1014,6 +1113,15 @@ class SceneBuilder:
         texture coordinates at the corners, or None (zero); info the object as programs see it
         (objects.ObjectInfo; None: at the origin, unturned); attributes {index from attribute(): (nt, 3, 4)}
         of the corner attributes it has."""
+        self._objects.append(str(name))
+        self._infos.append(info if info is not None else ObjectInfo())
+        self._meshes.append(self._mesh(positions, triangles, corner_normals, material, uv, attributes,
+                                       len(self._objects) - 1))
+        return self
+
+    def _mesh(self, positions, triangles, corner_normals, material, uv, attributes, obj):
+        """A mesh as build() reads it: (positions, triangles, corner normals, material (nt,), object, uv,
+        attributes)."""
         positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
         triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
         if material is None:
@@ -1022,17 +1130,70 @@ class SceneBuilder:
         if corner_normals is None:
             corner_normals = _flat_normals(positions, triangles)
         uv = np.zeros((len(triangles), 3, 2)) if uv is None else np.asarray(uv, np.float64).reshape(-1, 3, 2)
+        return (positions, triangles, np.asarray(corner_normals, dtype=np.float64).reshape(-1, 3, 3), material, obj,
+                uv, dict(attributes or {}))
+
+    def add_prototype(self, positions, triangles, corner_normals=None, material=None, uv=None, attributes=None):
+        """A mesh to draw at many places (add_instance), in its own space: add_mesh's arguments without a
+        name and an object (each instance is an object of its own). Returns its index."""
+        self._prototypes.append(self._mesh(positions, triangles, corner_normals, material, uv, attributes, -1))
+        return len(self._prototypes) - 1
+
+    def add_instance(self, prototype, matrix, name, info=None):
+        """Draw prototype `prototype` (add_prototype's index) at `matrix` (4, 4; world <- the mesh's space)
+        as the object `name` (info: as add_mesh's; its matrix should be `matrix`)."""
+        if not 0 <= int(prototype) < len(self._prototypes):
+            raise IndexError(f"instance '{name}': there is no prototype {prototype}")
         self._objects.append(str(name))
-        self._infos.append(info if info is not None else ObjectInfo())
-        self._meshes.append((positions, triangles, np.asarray(corner_normals, dtype=np.float64).reshape(-1, 3, 3),
-                             material, len(self._objects) - 1, uv, dict(attributes or {})))
+        self._infos.append(info if info is not None else ObjectInfo(matrix=np.asarray(matrix, np.float64)))
+        self._instances.append((int(prototype), np.asarray(matrix, np.float64).reshape(4, 4), len(self._objects) - 1))
         return self
+
+    def _emits(self, material):
+        rows = self._materials or [default_material()]
+        return any(np.any(np.asarray(rows[m].emission, np.float64) > 0.0) for m in np.unique(material)
+                   if 0 <= m < len(rows))
+
+    def _placed(self):
+        """The world's meshes and the prototypes to instance, with (prototype, matrix, object) of each
+        instance: a prototype drawn once, or whose material emits (lights are built from the world's
+        triangles), is drawn as world triangles instead."""
+        meshes = list(self._meshes)
+        drawn = np.bincount([p for p, _, _ in self._instances], minlength=len(self._prototypes))
+        emits = [self._emits(mesh[3]) for mesh in self._prototypes]
+        kept, placed = {}, []
+        for p, matrix, obj in self._instances:
+            pos, tri, cn, mat, _, uv, attributes = self._prototypes[p]
+            if drawn[p] < 2 or emits[p]:
+                with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+                    world = pos @ matrix[:3, :3].T + matrix[:3, 3]
+                    linear = matrix[:3, :3]
+                    normal = np.linalg.inv(linear).T if np.linalg.det(linear) != 0.0 else linear
+                    turned = cn.reshape(-1, 3) @ normal.T
+                    turned = (turned / np.linalg.norm(turned, axis=1, keepdims=True)).reshape(-1, 3, 3)
+                meshes.append((world, tri, turned, mat, obj, uv, attributes))
+                continue
+            if p not in kept:
+                kept[p] = len(kept)
+            placed.append((kept[p], matrix, obj))
+        prototypes = [self._prototypes[p] for p in sorted(kept, key=kept.get)]
+        return meshes, prototypes, placed
 
     def build(self, camera=None, lights=(), world=(0.0, 0.0, 0.0), film_transparent=False, rebase=True,
               environment=None, views=()):
         """The scene; environment an Environment whose image is one of texture()'s indices, or None; views
         the cameras of all the frames rendered with the same maps (Scene.views)."""
-        all_pos = [m[0] for m in self._meshes]
+        meshes, prototypes, placed = self._placed()
+        all_pos = [m[0] for m in meshes]
+        if placed:                           # the instances' boxes' corners where they are drawn
+            boxes = []
+            for pos, *_ in prototypes:
+                finite = pos[np.all(np.isfinite(pos), axis=1)]
+                lo, hi = (finite.min(axis=0), finite.max(axis=0)) if len(finite) else (np.zeros(3), np.zeros(3))
+                boxes.append(np.array([[(hi if i >> a & 1 else lo)[a] for a in range(3)] for i in range(8)]))
+            corners = np.stack(boxes)[[p for p, _, _ in placed]]                      # (ni, 8, 3)
+            matrix = np.stack([m for _, m, _ in placed])
+            all_pos.append((np.einsum("kij,kcj->kci", matrix[:, :3, :3], corners) + matrix[:, None, :3, 3]).reshape(-1, 3))
         origin = np.zeros(3)
         if rebase and all_pos:
             pos = np.concatenate(all_pos)
@@ -1041,14 +1202,33 @@ class SceneBuilder:
                 origin = 0.5 * (pos.min(axis=0) + pos.max(axis=0))
         positions, triangles, normals, materials, objects, uvs = [], [], [], [], [], []
         base = 0
-        for pos, tri, cn, mat, obj, uv, _ in self._meshes:
-            positions.append(pos - origin)
+        first_instance = {}
+        for p, _, obj in placed:
+            first_instance.setdefault(p, obj)
+        world_triangles = sum(len(m[1]) for m in meshes)
+        world_vertices = sum(len(m[0]) for m in meshes)
+        ranges, start = [], world_triangles
+        for index, (pos, tri, cn, mat, obj, uv, _) in enumerate(meshes + prototypes):
+            prototype = index >= len(meshes)
+            positions.append(pos if prototype else pos - origin)
             triangles.append(tri + base)
             normals.append(cn)
             materials.append(mat)
-            objects.append(np.full(len(tri), obj))
+            objects.append(np.full(len(tri), first_instance[index - len(meshes)] if prototype else obj))
             uvs.append(uv)
             base += len(pos)
+            if prototype:
+                ranges.append((start, len(tri)))
+                start += len(tri)
+        self._placed_meshes = meshes + prototypes
+        instances = None
+        if placed:
+            matrix = np.stack([m[:3] for _, m, _ in placed]).astype(np.float64)
+            matrix[:, :, 3] -= origin
+            instances = Instances(prototypes=np.array(ranges, np.int64).reshape(-1, 2),
+                                  prototype=np.array([p for p, _, _ in placed], np.int32), matrix=matrix,
+                                  object=np.array([o for _, _, o in placed], np.int32),
+                                  world_triangles=int(world_triangles), world_vertices=int(world_vertices))
         cat = lambda parts, shape, dtype: (np.concatenate(parts) if parts else np.zeros(shape)).astype(dtype)
         rows = self._materials or [default_material()]
         return Scene(
@@ -1071,15 +1251,16 @@ class SceneBuilder:
             objects=object_table(self._infos, origin, self.camera_to_world),
             attributes=self._attribute_table(),
             attribute_names=self.attribute_names,
+            instances=instances,
         )
 
     def _attribute_table(self):
         """(attributes, nt, 3, 4) float32 of every mesh's corner attributes (0 where a mesh has none)."""
         count = len(self._attribute_names)
-        total = sum(len(m[1]) for m in self._meshes)
+        total = sum(len(m[1]) for m in self._placed_meshes)
         table = np.zeros((count, total, 3, ATTRIBUTE_CORNERS), np.float32)
         start = 0
-        for _, tri, _, _, _, _, attributes in self._meshes:
+        for _, tri, _, _, _, _, attributes in self._placed_meshes:
             for index, values in attributes.items():
                 values = np.asarray(values, np.float32).reshape(len(tri), 3, -1)[..., :ATTRIBUTE_CORNERS]
                 table[index, start:start + len(tri), :, :values.shape[-1]] = values

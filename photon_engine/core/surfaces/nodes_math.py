@@ -9,6 +9,7 @@ import math
 import numpy as np
 
 from ..kernels.jit import compiled
+from ..kernels.vectors import dot as _dot
 
 OP_MATH = 100           # [operation, clamp, a, b, c, out]
 OP_SEPARATE3 = 101      # [vector, out]: x, y, z into three registers one after another (a copy)
@@ -200,11 +201,6 @@ def math_operation(op, a, b, c):
     if op == 12 or op == 13 or op == 14 or op == 15 or op == 16 or 28 <= op <= 34 or op == 40:
         return _rounding(op, a, b, c)
     return _functions(op, a, b)
-
-
-@compiled(inline="always")
-def _dot(ax, ay, az, bx, by, bz):
-    return ax * bx + ay * by + az * bz
 
 
 @compiled(inline="always")

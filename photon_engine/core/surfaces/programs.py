@@ -32,6 +32,7 @@ import numpy as np
 
 from ..kernels import jit, native
 from ..kernels.jit import compiled
+from ..kernels.vectors import unit as _unit3
 from ..scene.objects import (ATTRIBUTE_CORNERS, OBJECT_ALPHA, OBJECT_COLOR, OBJECT_INDEX, OBJECT_LOCATION,
                              OBJECT_MATERIAL_INDEX, OBJECT_NORMAL, OBJECT_RANDOM, OBJECT_TEXSPACE, OBJECT_TO_LOCAL,
                              SCENE_CAMERA, SCENE_ORIGIN, SCENE_ROW)
@@ -109,14 +110,6 @@ def _put3(regs, at, x, y, z):
 
 
 @compiled(inline="always")
-def _unit3(x, y, z):
-    length = math.sqrt(x * x + y * y + z * z)
-    if length > 0.0:
-        return x / length, y / length, z / length
-    return 0.0, 0.0, 0.0
-
-
-@compiled(inline="always")
 def _local_point(objects, row, px, py, pz):
     """The rebased world point in the object's own space."""
     m = objects[row]
@@ -135,7 +128,24 @@ def _local_normal(objects, row, nx, ny, nz):
 
 
 @compiled(inline="always")
+def _triangle(mt, prim):
+    """The table's row of a hit's triangle number (an instance's triangle: its mesh's row; instances.py)."""
+    count = mt.instance_rows[0]
+    return prim if prim < count else prim % count
+
+
+@compiled(inline="always")
+def _row(mt, prim):
+    """The object row of a hit's triangle number: its triangle's, or its instance's."""
+    count = mt.instance_rows[0]
+    if prim >= count:
+        return mt.instance_rows[prim // count]
+    return mt.prim_object[prim] if 0 <= prim < mt.prim_object.shape[0] else SCENE_ROW
+
+
+@compiled(inline="always")
 def _uv(mt, prim, u, v):
+    prim = _triangle(mt, prim)
     if prim < 0 or prim >= mt.uv.shape[0]:
         return 0.0, 0.0
     w = 1.0 - u - v
@@ -148,7 +158,7 @@ def _uv(mt, prim, u, v):
 def _coordinates(mt, kind, regs, out, hit):
     prim, u, v, p, ng, ns, wo, front, ray = hit
     objects = mt.objects
-    row = mt.prim_object[prim] if 0 <= prim < mt.prim_object.shape[0] else SCENE_ROW
+    row = _row(mt, prim)
     if kind == COORD_GENERATED or kind == COORD_OBJECT:
         x, y, z = p[0], p[1], p[2]              # no object (the machine alone): its space is the world's
         if row != SCENE_ROW:
@@ -207,7 +217,7 @@ def _tangent(mt, code, a, regs, hit):
     kind, out = code[a], code[a + 1]
     prim, ns = hit[0], hit[5]
     objects = mt.objects
-    row = mt.prim_object[prim] if 0 <= prim < mt.prim_object.shape[0] else SCENE_ROW
+    row = _row(mt, prim)
     _coordinates(mt, COORD_GENERATED, regs, out, hit)
     gx, gy, gz = regs[out] - 0.5, regs[out + 1] - 0.5, regs[out + 2] - 0.5
     if kind == TANGENT_RADIAL_X:
@@ -231,7 +241,7 @@ def _tangent(mt, code, a, regs, hit):
 def _object_info(mt, kind, regs, out, hit):
     prim = hit[0]
     objects = mt.objects
-    row = mt.prim_object[prim] if 0 <= prim < mt.prim_object.shape[0] else SCENE_ROW
+    row = _row(mt, prim)
     if kind == INFO_LOCATION:
         _put3(regs, out, objects[row, OBJECT_LOCATION], objects[row, OBJECT_LOCATION + 1],
               objects[row, OBJECT_LOCATION + 2])
@@ -250,7 +260,7 @@ def _object_info(mt, kind, regs, out, hit):
 @compiled()
 def _attribute(mt, index, regs, out, hit):
     """A corner attribute interpolated at the hit (0 where no mesh has it, as Cycles gives)."""
-    prim, u, v = hit[0], hit[1], hit[2]
+    prim, u, v = _triangle(mt, hit[0]), hit[1], hit[2]
     table = mt.attributes
     if index < 0 or index >= table.shape[0] or prim < 0 or prim >= table.shape[1]:
         _put3(regs, out, 0.0, 0.0, 0.0)
@@ -357,7 +367,7 @@ def _matrix(mt, kind, regs, out, hit):
     """OP_MATRIX: with no object (the machine alone) object space is world space."""
     prim = hit[0]
     objects = mt.objects
-    row = mt.prim_object[prim] if 0 <= prim < mt.prim_object.shape[0] else SCENE_ROW
+    row = _row(mt, prim)
     scene = objects[SCENE_ROW]
     origin = (np.float64(scene[SCENE_ORIGIN]), np.float64(scene[SCENE_ORIGIN + 1]),
               np.float64(scene[SCENE_ORIGIN + 2]))
@@ -475,7 +485,8 @@ def _finite(x):
 # and where its numbers go (three for each of its OUTPUTS).
 
 # What the machine reads of the material table.
-ProgramTables = namedtuple("ProgramTables", "code data objects prim_object attributes uv info texels bytes")
+ProgramTables = namedtuple("ProgramTables", "code data objects prim_object attributes uv info texels bytes "
+                                            "instance_rows")
 
 
 def _machine_types():
@@ -483,7 +494,8 @@ def _machine_types():
     array = types.Array
     tables = types.NamedTuple([array(types.int32, 1, "C"), array(types.float32, 1, "C"), array(types.float32, 2, "C"),
                                array(types.int32, 1, "C"), array(types.float32, 4, "C"), array(types.float32, 3, "C"),
-                               array(types.int64, 2, "C"), array(types.float32, 2, "C"), array(types.uint8, 2, "C")],
+                               array(types.int64, 2, "C"), array(types.float32, 2, "C"), array(types.uint8, 2, "C"),
+                               array(types.int64, 1, "C")],
                               ProgramTables)
     vector = types.UniTuple(types.float64, 3)
     hit = types.Tuple([types.int64, types.float64, types.float64, vector, vector, vector, vector, types.boolean,
@@ -577,7 +589,7 @@ def run_all(mt, start, hit):
     if address == 0:
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     tables = ProgramTables(mt.code, mt.data, mt.objects, mt.prim_object, mt.attributes, mt.uv, mt.info, mt.texels,
-                           mt.bytes)
+                           mt.bytes, mt.instance_rows)
     return _call_machine(address, tables, np.int64(start), hit)
 
 

@@ -20,7 +20,10 @@ import math
 import numpy as np
 
 from ..rays.geometry import OFFSET_SCALE, example_geometry_tables, example_hits
+from ..rays.instances import (edges_at, instanced_frame, instanced_point, instanced_shading_normal, magnitude_at,
+                              normal_at, split)
 from ..kernels.jit import compiled
+from ..kernels.vectors import dot as _dot, unit as _unit
 from .materials import (COAT_ALPHAS, COAT_COSINES, LOBE_DIFFUSE, LOBE_NONE, LOBE_SPECULAR, LOBE_TRANSMISSION,
                         SMOOTH_ROUGHNESS)
 from ..scene.records import TEXTURE_DIFFUSE, TEXTURE_SPECULAR, TEXTURE_TRANSMISSION
@@ -42,19 +45,6 @@ GATHER_SPECULAR_DEPTH = 4
 
 
 # --- vectors ---------------------------------------------------------------------------
-
-@compiled(inline="always")
-def _dot(ax, ay, az, bx, by, bz):
-    return ax * bx + ay * by + az * bz
-
-
-@compiled(inline="always")
-def _unit(x, y, z):
-    length = math.sqrt(x * x + y * y + z * z)
-    if length > 0.0:
-        return x / length, y / length, z / length
-    return 0.0, 0.0, 0.0
-
 
 @compiled(inline="always")
 def basis(nx, ny, nz):
@@ -88,6 +78,8 @@ def hit_point(g, prim, u, v):
     """The point of triangle prim at barycentrics u, v (weights of corners 1 and 2), kept inside the
     triangle's edges by its margins (Geometry.hit_points)."""
     v0, e1, e2, margin = g.v0, g.e1, g.e2, g.edge_margin
+    if prim >= v0.shape[1]:
+        return instanced_point(g, prim, u, v)
     b1 = max(u, margin[1, prim])
     b2 = max(v, margin[2, prim])
     b0 = max(1.0 - u - v, margin[0, prim])
@@ -104,14 +96,19 @@ def surface_at(g, prim, u, v, dx, dy, dz):
     met the triangle's front: (px, py, pz, gx, gy, gz, sx, sy, sz, front), as Geometry.surface."""
     normals, corner_normals = g.normals, g.corner_normals
     px, py, pz = hit_point(g, prim, u, v)
-    gx, gy, gz = normals[0, prim], normals[1, prim], normals[2, prim]
+    if prim < normals.shape[1]:
+        gx, gy, gz = normals[0, prim], normals[1, prim], normals[2, prim]
+        w = 1.0 - u - v
+        sx = w * corner_normals[0, 0, prim] + u * corner_normals[1, 0, prim] + v * corner_normals[2, 0, prim]
+        sy = w * corner_normals[0, 1, prim] + u * corner_normals[1, 1, prim] + v * corner_normals[2, 1, prim]
+        sz = w * corner_normals[0, 2, prim] + u * corner_normals[1, 2, prim] + v * corner_normals[2, 2, prim]
+    else:
+        n = instanced_frame(g, prim)[3]
+        gx, gy, gz = np.float32(n[0]), np.float32(n[1]), np.float32(n[2])
+        sx, sy, sz = instanced_shading_normal(g, prim, u, v)
     front = _dot(gx, gy, gz, dx, dy, dz) < 0.0
     if not front:
         gx, gy, gz = -gx, -gy, -gz
-    w = 1.0 - u - v
-    sx = w * corner_normals[0, 0, prim] + u * corner_normals[1, 0, prim] + v * corner_normals[2, 0, prim]
-    sy = w * corner_normals[0, 1, prim] + u * corner_normals[1, 1, prim] + v * corner_normals[2, 1, prim]
-    sz = w * corner_normals[0, 2, prim] + u * corner_normals[1, 2, prim] + v * corner_normals[2, 2, prim]
     length = math.sqrt(sx * sx + sy * sy + sz * sz)
     if length > 1e-6:
         s = (-1.0 if _dot(sx, sy, sz, gx, gy, gz) < 0.0 else 1.0) / length
@@ -125,8 +122,13 @@ def surface_at(g, prim, u, v, dx, dy, dz):
 def offset_origin(g, prim, px, py, pz, tx, ty, tz):
     """A ray origin just off triangle prim at p, on the side of direction t (Geometry.offset_origins)."""
     normals, magnitude = g.normals, g.magnitude
-    nx, ny, nz = normals[0, prim], normals[1, prim], normals[2, prim]
-    m = max(magnitude[prim], max(abs(px), max(abs(py), abs(pz))))
+    if prim < magnitude.shape[0]:
+        nx, ny, nz = normals[0, prim], normals[1, prim], normals[2, prim]
+        m = max(magnitude[prim], max(abs(px), max(abs(py), abs(pz))))
+    else:
+        _, _, _, n, mag, _ = instanced_frame(g, prim)
+        nx, ny, nz = np.float32(n[0]), np.float32(n[1]), np.float32(n[2])
+        m = max(np.float32(mag), max(abs(px), max(abs(py), abs(pz))))
     step = (OFFSET_SCALE if _dot(nx, ny, nz, tx, ty, tz) >= 0.0 else -OFFSET_SCALE) * m
     return px + nx * step, py + ny * step, pz + nz * step
 
@@ -376,7 +378,7 @@ def material_hit(g, mt, material_index, prim, u, v, dx, dy, dz, ray):
     blend's other row), its d, s, t seen from the ray and its specular roughness there: a SurfaceHit. `ray`
     is the kind of ray (programs.RAY_*), which shader programs may read."""
     px, py, pz, gx, gy, gz, sx, sy, sz, front = surface_at(g, prim, u, v, dx, dy, dz)
-    m = material_index[prim]
+    m = material_index[split(prim, material_index.shape[0])[1]]
     # All texture work is one call out of line behind one branch: more branches or calls here (this
     # function is inlined into every batch kernel) made every hit's shading about twice as slow, textured
     # or not.
@@ -459,14 +461,14 @@ def passes_through(g, mt, material_index, prim, u, v, through):
     the point is opaque (a program sees the point as from its front, along its normal: the ray's own
     direction is not known here)."""
     for i in range(prim.shape[0]):
-        m = material_index[prim[i]]
+        m = material_index[split(prim[i], material_index.shape[0])[1]]
         alpha = mt.material[m].alpha
         image = mt.material[m].alpha_texture
         if image >= 0 and alpha > 0.0:
             if mt.info[image, 5] == PROGRAM:
                 p = prim[i]
-                hit = program_hit(g, mt, p, u[i], v[i], -g.normals[0, p], -g.normals[1, p], -g.normals[2, p],
-                                  RAY_SHADOW)
+                nx, ny, nz = normal_at(g, p)
+                hit = program_hit(g, mt, p, u[i], v[i], -nx, -ny, -nz, RAY_SHADOW)
                 r, gr, b = programs.run(mt, mt.info[image, 0], hit)
             else:
                 r, gr, b = texture_sample(mt, m, image, UV_ALPHA, prim[i], u[i], v[i])
@@ -542,8 +544,7 @@ def _stepped(g, hit, dx, dy, dz):
     triangle's plane, by least squares on the two edges), so that what the height reads at the corners (UV
     maps, attributes) moves as its point does, as Cycles moves them by their derivatives for a bump."""
     prim, u, v, p, ng, ns, wo, front, ray = hit
-    ax, ay, az = g.e1[0, prim], g.e1[1, prim], g.e1[2, prim]
-    bx, by, bz = g.e2[0, prim], g.e2[1, prim], g.e2[2, prim]
+    (ax, ay, az), (bx, by, bz) = edges_at(g, prim)
     aa, ab, bb = _dot(ax, ay, az, ax, ay, az), _dot(ax, ay, az, bx, by, bz), _dot(bx, by, bz, bx, by, bz)
     pa, pb = _dot(ax, ay, az, dx, dy, dz), _dot(bx, by, bz, dx, dy, dz)
     det = aa * bb - ab * ab
@@ -564,7 +565,7 @@ def program_bumped(g, mt, m, hit, known, height):
     start = mt.info[mt.material[m].normal_texture, 0]
     sx, sy, sz = ns
     t, b = basis(sx, sy, sz)
-    step = BUMP_STEP * max(g.magnitude[prim], 1e-6)
+    step = BUMP_STEP * max(magnitude_at(g, prim), 1e-6)
     h0 = height if known else _luminance(programs.run(mt, start, hit))
     ht = _luminance(programs.run(mt, start, _stepped(g, hit, step * t[0], step * t[1], step * t[2])))
     hb = _luminance(programs.run(mt, start, _stepped(g, hit, step * b[0], step * b[1], step * b[2])))
@@ -596,22 +597,24 @@ def normal_mapped(g, mt, m, prim, u, v, ng, ns, front):
         return bump_mapped(g, mt, m, prim, u, v, ng, ns)     # a height map instead
     gx, gy, gz = ng
     sx, sy, sz = ns
-    e1, e2, uv = g.e1, g.e2, mt.uv
+    uv = mt.uv
+    (e1x, e1y, e1z), (e2x, e2y, e2z) = edges_at(g, prim)
+    t = split(prim, mt.instance_rows[0])[1]
     # the normal as the face's front sees it: the map's z points out of the front
     flip = 1.0 if front else -1.0
     nx, ny, nz = sx * flip, sy * flip, sz * flip
-    du1, dv1 = uv[prim, 1, 0] - uv[prim, 0, 0], uv[prim, 1, 1] - uv[prim, 0, 1]
-    du2, dv2 = uv[prim, 2, 0] - uv[prim, 0, 0], uv[prim, 2, 1] - uv[prim, 0, 1]
+    du1, dv1 = uv[t, 1, 0] - uv[t, 0, 0], uv[t, 1, 1] - uv[t, 0, 1]
+    du2, dv2 = uv[t, 2, 0] - uv[t, 0, 0], uv[t, 2, 1] - uv[t, 0, 1]
     det = du1 * dv2 - du2 * dv1
     if det == 0.0 or not math.isfinite(det):
         return sx, sy, sz                  # UVs that do not span the triangle give no tangent frame
     inv = 1.0 / det
-    tx = (e1[0, prim] * dv2 - e2[0, prim] * dv1) * inv
-    ty = (e1[1, prim] * dv2 - e2[1, prim] * dv1) * inv
-    tz = (e1[2, prim] * dv2 - e2[2, prim] * dv1) * inv
-    bx = (e2[0, prim] * du1 - e1[0, prim] * du2) * inv
-    by = (e2[1, prim] * du1 - e1[1, prim] * du2) * inv
-    bz = (e2[2, prim] * du1 - e1[2, prim] * du2) * inv
+    tx = (e1x * dv2 - e2x * dv1) * inv
+    ty = (e1y * dv2 - e2y * dv1) * inv
+    tz = (e1z * dv2 - e2z * dv1) * inv
+    bx = (e2x * du1 - e1x * du2) * inv
+    by = (e2y * du1 - e1y * du2) * inv
+    bz = (e2z * du1 - e1z * du2) * inv
     # the tangent made perpendicular to the normal, the bitangent across both with the UVs' handedness
     c = _dot(tx, ty, tz, nx, ny, nz)
     tx, ty, tz = _unit(tx - c * nx, ty - c * ny, tz - c * nz)
@@ -640,9 +643,11 @@ def bump_mapped(g, mt, m, prim, u, v, ng, ns):
     blended in by the strength, kept a little above the face (on g's side, the side the ray came from)."""
     gx, gy, gz = ng
     sx, sy, sz = ns
-    e1, e2, uv, uv_map = g.e1, g.e2, mt.uv, mt.material[m].uv_maps[UV_NORMAL]
+    uv, uv_map = mt.uv, mt.material[m].uv_maps[UV_NORMAL]
     info, texels, bytes_ = mt.info, mt.texels, mt.bytes
     image = mt.material[m].normal_texture
+    (ax, ay, az), (bx, by, bz) = edges_at(g, prim)
+    prim = split(prim, mt.instance_rows[0])[1]
     # the texture coordinates at the corners, then their gradients on the triangle: grad s . e1 = ds1, ...
     s0 = uv_map[0] * uv[prim, 0, 0] + uv_map[1] * uv[prim, 0, 1] + uv_map[2]
     t0 = uv_map[3] * uv[prim, 0, 0] + uv_map[4] * uv[prim, 0, 1] + uv_map[5]
@@ -650,8 +655,6 @@ def bump_mapped(g, mt, m, prim, u, v, ng, ns):
     t1 = uv_map[3] * uv[prim, 1, 0] + uv_map[4] * uv[prim, 1, 1] + uv_map[5]
     s2 = uv_map[0] * uv[prim, 2, 0] + uv_map[1] * uv[prim, 2, 1] + uv_map[2]
     t2 = uv_map[3] * uv[prim, 2, 0] + uv_map[4] * uv[prim, 2, 1] + uv_map[5]
-    ax, ay, az = e1[0, prim], e1[1, prim], e1[2, prim]
-    bx, by, bz = e2[0, prim], e2[1, prim], e2[2, prim]
     aa, ab, bb = _dot(ax, ay, az, ax, ay, az), _dot(ax, ay, az, bx, by, bz), _dot(bx, by, bz, bx, by, bz)
     det = aa * bb - ab * ab
     if not det > 0.0:
@@ -706,6 +709,7 @@ def texture_sample(mt, m, image, which, prim, u, v):
     coordinate map `which` (UV_*)."""
     info, texels, bytes_, uv = mt.info, mt.texels, mt.bytes, mt.uv
     uv_map = mt.material[m].uv_maps[which]
+    prim = split(prim, mt.instance_rows[0])[1]
     w = 1.0 - u - v
     a = w * uv[prim, 0, 0] + u * uv[prim, 1, 0] + v * uv[prim, 2, 0]
     b = w * uv[prim, 0, 1] + u * uv[prim, 1, 1] + v * uv[prim, 2, 1]
@@ -870,7 +874,8 @@ def specular_scatter(g, mt, on, prim, at, wo, beta, u, out):
 
 
 def _gather_rays_examples():
-    g, _, prim, _ = _hit_examples()
+    g, _, _, hits = _hit_examples()
+    prim = hits.prim
     points, ns = _columns(None, None)
     return [(g, prim, points, ns, 2, np.full((2, 2), 0.5, np.float32), np.empty((2, 3), np.float32),
              np.empty((2, 3), np.float32))]
@@ -892,7 +897,7 @@ def gather_rays(g, prim, points, ns, per_point, u, origins, directions):
 def _gather_bounce_examples():
     rows = lambda: np.array([[0.0, 0.0, -1.0]], np.float32)
     rays = GatherRays(rows(), rows(), np.ones((1, 3), np.float32), np.zeros(1, np.int64))
-    queries = IrradianceQueries(*_columns(None, None, None, np.int32, None, np.int64, np.float32))
+    queries = IrradianceQueries(*_columns(None, None, None, np.int64, None, np.int64, np.float32))
     return [_hit_examples() + (rays, np.full((4, 1), 0.5, np.float32), False, rays._replace(o=rows()), queries)]
 
 

@@ -44,12 +44,14 @@ MATERIAL = np.dtype([
 # coats (m, 3, cosines, alphas) float32 (materials.coat_tables); and what shader programs read
 # (programs.py): their words code (int32) and constants data (float32), the object rows objects
 # (1 + objects, OBJECT_WIDTH) float32 (scene.objects), each triangle's row prim_object (nt,) int32, and the
-# corner attributes (attributes, nt, 3, 4) float32.
+# corner attributes (attributes, nt, 3, 4) float32; and instance_rows (1 + instances,) int64, the table's
+# triangle count and each instance's object row (scene.instance_rows: how a hit's triangle number is read,
+# rays/instances.py).
 # The info table has one row more than the textures: its last row's first number is the shader machine's
 # address where the textures hold programs (programs.machine), else 0 (a field of its own would have cost
 # the batch kernels' loops time, as every array a record holds does: an image's shading took 4x as long).
 MaterialTable = namedtuple("MaterialTable", "material info texels bytes uv coats code data objects prim_object "
-                                            "attributes")
+                                            "attributes instance_rows")
 
 # A ray's hit as material_hit sees it: the point p, geometric and shading normals ng, ns on the side the
 # ray came from (3-tuples), whether it met the triangle's front, the material that shades it (the
@@ -72,7 +74,7 @@ StoredPhotons = namedtuple("StoredPhotons", "position power direction normal bou
 # int64 (the gather ray each belongs to).
 GatherRays = namedtuple("GatherRays", "o d beta path")
 # Queries for the precomputed irradiance where gather rays meet a diffuse part: points, ng, ns (3, q)
-# float32, prim (q,) int32, weight (3, q) float32 (beta x albedo / pi), path (q,) int64, t (q,) float32
+# float32, prim (q,) int64, weight (3, q) float32 (beta x albedo / pi), path (q,) int64, t (q,) float32
 # (the hit's distance).
 IrradianceQueries = namedtuple("IrradianceQueries", "points ng ns prim weight path t")
 
@@ -81,10 +83,14 @@ IrradianceQueries = namedtuple("IrradianceQueries", "points ng ns prim weight pa
 SpecularRays = namedtuple("SpecularRays", "hit lobe origins directions weights")
 
 
-def material_table(materials, textures=None, uv=None, objects=None, prim_object=None, attributes=None):
+def material_table(materials, textures=None, uv=None, objects=None, prim_object=None, attributes=None,
+                   instance_rows=None):
     """The MaterialTable of materials (scene.records.Materials), with the textures (textures.Textures), the
-    triangles' texture coordinates uv (nt, 3, 2) that textured materials read, and what shader programs
-    read of the objects (scene.objects: the object rows, each triangle's row, the corner attributes)."""
+    triangles' texture coordinates uv (nt, 3, 2) that textured materials read, what shader programs
+    read of the objects (scene.objects: the object rows, each triangle's row, the corner attributes), and
+    the instances' rows (scene.instance_rows; None: no instances, the table's triangles uv's)."""
+    if instance_rows is None:
+        instance_rows = np.array([len(uv) if uv is not None else 1 << 62], np.int64)
     if textures is None:
         textures = Textures()
     if uv is None or not materials.textured:
@@ -111,7 +117,7 @@ def material_table(materials, textures=None, uv=None, objects=None, prim_object=
     return MaterialTable(rows, info, textures.texels, textures.bytes, np.ascontiguousarray(uv, np.float32),
                          materials_module.coat_tables(materials), textures.code, textures.data,
                          np.ascontiguousarray(objects, np.float32), np.ascontiguousarray(prim_object, np.int32),
-                         np.ascontiguousarray(attributes, np.float32))
+                         np.ascontiguousarray(attributes, np.float32), np.ascontiguousarray(instance_rows, np.int64))
 
 
 def _machine_address():
@@ -122,7 +128,7 @@ def _machine_address():
 def scene_material_table(scene):
     """material_table of a scene's materials, textures, texture coordinates and what programs read."""
     return material_table(scene.materials, scene.textures, scene.uv, scene.objects, scene.prim_object,
-                          scene.attributes)
+                          scene.attributes, scene.instance_rows)
 
 
 @functools.cache
