@@ -11,10 +11,11 @@ import make_samples
 pytestmark = pytest.mark.blender
 
 
-def scatter(bpy, count_side, tint=False):
+def scatter(bpy, count_side, tint=False, procedural=False):
     """A floor and a sun, and a cube instanced on each vertex of a count_side x count_side grid (Blender's
     Instancing > Vertices), every instance turned and scaled as the grid's normals and its own scale
-    make it; the cube's material tinted by Object Info's Random when `tint`."""
+    make it; the cube's material tinted by Object Info's Random when `tint`, coloured by a Noise Texture
+    at its Object coordinates (each instance's own) when `procedural`."""
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     blend.add_plane(bpy, scene, size=12.0, material=blend.diffuse_material(bpy, "Grey", (0.5, 0.5, 0.5)))
@@ -26,6 +27,14 @@ def scatter(bpy, count_side, tint=False):
         bsdf = next(n for n in tree.nodes if n.type == "BSDF_DIFFUSE")
         info = tree.nodes.new("ShaderNodeObjectInfo")
         tree.links.new(info.outputs["Random"], bsdf.inputs["Color"])
+    if procedural:
+        tree = material.node_tree
+        bsdf = next(n for n in tree.nodes if n.type == "BSDF_DIFFUSE")
+        coordinates = tree.nodes.new("ShaderNodeTexCoord")
+        texture = tree.nodes.new("ShaderNodeTexNoise")
+        texture.inputs["Scale"].default_value = 2.0
+        tree.links.new(coordinates.outputs["Object"], texture.inputs["Vector"])
+        tree.links.new(texture.outputs["Color"], bsdf.inputs["Color"])
     cube = make_samples.box_object("Cube", (1.0, 1.0, 1.0), (0.0, 0.0, 0.0), 0.0, material, scene)
     step = 10.0 / count_side
     cube.scale = (0.4 * step,) * 3
@@ -67,9 +76,10 @@ def test_ten_thousand_instances_hold_their_mesh_once(bpy, tmp_path):
 
 
 def test_an_instanced_scatter_renders_as_its_copies(bpy, tmp_path):
-    """The same scatter (400 cubes) drawn by instances and made real (Blender's Make Instances Real: the
-    copies as objects of their own): the same image, to the noise of the light the photons carry."""
-    scene = scatter(bpy, 20)
+    """The same scatter (400 cubes, coloured by a Noise at each one's Object coordinates) drawn by instances
+    and made real (Blender's Make Instances Real: the copies as objects of their own): the same image, to
+    the noise of the light the photons carry."""
+    scene = scatter(bpy, 20, procedural=True)
     instanced = blend.render_passes(bpy, scene, tmp_path / "instanced.exr")
     bpy.ops.object.select_all(action="DESELECT")
     grid = bpy.data.objects["Scatter"]

@@ -75,7 +75,10 @@ def test_instances_render_as_their_copies_do():
     flat, _ = validate(balls(False))
     instanced, warnings = validate(balls(True))
     assert not warnings
-    a, b = render(flat, settings).passes, render(instanced, settings).passes
+    ours = render(instanced, settings)
+    a, b = render(flat, settings).passes, ours.passes
+    ball = len(icosphere(0.25, subdivisions=2)[1])
+    assert f"instances: {BALLS} of 1 mesh(es) holding {ball} triangles, {BALLS * ball:,} triangles drawn" in ours.log
     for name in ("Direct", "Normal", "Albedo", "Depth"):
         np.testing.assert_allclose(b[name], a[name], atol=2e-4, rtol=1e-4, err_msg=name)
     for name in ("Indirect", "Photon Map", "Combined"):
@@ -176,3 +179,78 @@ def test_instances_read_their_holes_and_textures_as_their_copies(what):
         # holes are a hash of the hit's triangle number, which an instance's differs in: the same share
         for name in ("Direct", "Albedo"):
             assert abs(b[name].mean() - a[name].mean()) <= 0.03 * a[name].mean(), name
+
+
+def test_instances_copied_into_the_world_render_as_the_copies(monkeypatch):
+    """Where Embree's instances cannot be loaded, a scene's instances are copied into the world, with a
+    warning: the same triangles as the copies', the same image."""
+    flat, _ = validate(balls(False))
+    instanced, _ = validate(balls(True))
+    copied = instanced.flattened()
+    assert copied.instances is None and copied.triangle_count == flat.triangle_count
+    settings = Settings(samples=2, global_photons=20_000, caustic_photons=0)
+    from photon_engine.core.rays import embree
+
+    def missing():
+        raise OSError("no Embree 4 library found")
+    monkeypatch.setattr(embree, "library", missing)
+    out = render(instanced, settings)
+    assert any("instances could not be loaded" in w and f"{BALLS}" in w for w in out.warnings), out.warnings
+    a = render(flat, settings).passes
+    for name in ("Direct", "Normal", "Albedo"):
+        np.testing.assert_allclose(out.passes[name], a[name], atol=2e-4, rtol=1e-4, err_msg=name)
+
+
+def test_a_mesh_whose_instances_are_all_left_out_is_not_drawn():
+    """Its rows stay in the table, in the mesh's own space: no ray may meet them there."""
+    b = SceneBuilder()
+    v, f = quad(4.0)
+    b.add_mesh("Floor", v, f, material=b.material("floor", diffuse=(0.5,) * 3))
+    v, f = quad(1.0, z=1.0)
+    mesh = b.add_prototype(v, f, material=b.material("roof", diffuse=(0.5,) * 3))
+    broken = np.eye(4)
+    broken[1, 3] = np.inf
+    b.add_instance(mesh, broken, "Roof")
+    b.add_instance(mesh, broken, "Roof 2")
+    sun = SunLight("Sun", np.array([0.0, 0.0, -1.0]), np.full(3, 2.0), 0.0)
+    camera = Camera(look_at((0, 0, 5), (0, 0, 0), up=(0, 1, 0)), orthographic(4.0, 16, 16), 16, 16, orthographic=True)
+    scene, warnings = validate(b.build(camera=camera, lights=[sun], rebase=False))
+    assert len(scene.instances) == 0 and any("'Roof'" in w for w in warnings)
+    out = render(scene, Settings(samples=1, global_photons=2000, caustic_photons=0, final_gather_rays=0)).passes
+    # the floor in full sun everywhere: no roof over its middle
+    np.testing.assert_allclose(out["Direct"], 0.5 * 2.0 / np.pi, rtol=1e-3)
+
+
+def test_a_scene_of_instances_alone_far_from_the_origin():
+    """No world triangles at all, and instances 1e5 away, built without the builder's rebasing (validate()
+    rebases the scene: the meshes kept in their own space, the instances moved): the balls render as their
+    copies do, built rebased (copies built where they are would be rounded to float32 there)."""
+    far = np.array([1e5, -2e5, 3e4])
+
+    def shifted(instanced, rebase):
+        b = SceneBuilder()
+        ball = b.material("ball", diffuse=(0.7, 0.7, 0.7))
+        sv, sf = icosphere(0.25, subdivisions=2)
+        normals = (sv / 0.25)[sf]
+        prototype = b.add_prototype(sv, sf, corner_normals=normals, material=ball) if instanced else None
+        for k, m in enumerate(placements(10)):
+            m = m.copy()
+            m[:3, 3] += far
+            if instanced:
+                b.add_instance(prototype, m, f"Ball {k}")
+            else:
+                turned = normals.reshape(-1, 3) @ np.linalg.inv(m[:3, :3])
+                turned = (turned / np.linalg.norm(turned, axis=1, keepdims=True)).reshape(-1, 3, 3)
+                b.add_mesh(f"Ball {k}", sv @ m[:3, :3].T + m[:3, 3], sf, corner_normals=turned, material=ball)
+        sun = SunLight("Sun", np.array([0.3, 0.2, -1.0]) / np.linalg.norm([0.3, 0.2, -1.0]), np.full(3, 2.0), 0.0)
+        camera = Camera(look_at(far + (0.0, 0.0, 8.0), far, up=(0.0, 1.0, 0.0)), orthographic(6.0, 48, 48), 48, 48,
+                        orthographic=True)
+        return validate(b.build(camera=camera, lights=[sun], rebase=rebase))[0]
+    flat, instanced = shifted(False, True), shifted(True, False)
+    assert instanced.world_triangles == 0 and len(instanced.instances) == 10
+    assert np.abs(instanced.origin - far).max() < 5.0        # rebased near the balls
+    settings = Settings(samples=2, global_photons=5000, caustic_photons=0, final_gather_rays=0)
+    a, b = render(flat, settings).passes, render(instanced, settings).passes
+    assert b["Direct"].max() > 0.1
+    np.testing.assert_allclose(b["Direct"], a["Direct"], atol=2e-3)
+    np.testing.assert_allclose(b["Normal"], a["Normal"], atol=2e-3)

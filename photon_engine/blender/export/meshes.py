@@ -23,7 +23,7 @@ class Surfaces:
         self.materials = {}     # material key -> (index in the builder, the UV map its texture reads or None)
         self.prototypes = {}    # (object, mesh[, instancer]) -> the builder's prototype, or None (draws nothing)
         self.instanced = set()  # (object, mesh) of the instances read so far
-        self.texture_spaces = {}  # id of a MeshArrays (held in self.meshes) -> its texture space as ObjectInfo's
+        self.texture_spaces = {}  # mesh key -> its texture space as ObjectInfo holds it
 
     def add(self, obj, matrix, name, random_id=0, instancer=None, is_instance=False):
         """Add an evaluated surface object at `matrix` (4, 4) under `name` (an instance's random_id gives
@@ -67,14 +67,14 @@ class Surfaces:
 
     def _info(self, obj, mesh, slots, matrix, random_id, is_instance):
         """The object as programs see it (its matrix, texture space and Object Info)."""
-        space = self.texture_spaces.get(id(mesh))
+        space = self.texture_spaces.get(_mesh_key(obj))
         if space is None:
             # (a mesh with infinite vertices has an infinite texture space: Generated coordinates mean nothing
             # there)
             centre, half = np.asarray(mesh.texspace_location, np.float64), np.asarray(mesh.texspace_size, np.float64)
             finite = (np.all(np.isfinite(centre)) and np.all(np.isfinite(half))
                       and np.abs(np.r_[centre, half]).max() < 1e30)
-            space = self.texture_spaces[id(mesh)] = ((tuple(centre), tuple(half)) if finite
+            space = self.texture_spaces[_mesh_key(obj)] = ((tuple(centre), tuple(half)) if finite
                                                      else ((0.0, 0.0, 0.0), (1.0, 1.0, 1.0)))
         return ObjectInfo(matrix=np.asarray(matrix, np.float64), texspace_location=space[0],
                           texspace_size=space[1], color=tuple(obj.color),

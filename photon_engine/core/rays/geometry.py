@@ -72,10 +72,9 @@ class Hits(NamedTuple):
 
 
 # The per-triangle arrays compiled kernels read (Geometry.tables): v0, e1, e2 (corner 0 and the edges from
-# it), normals (3, nt), corner_normals (3 corners, 3, nt), edge_margin (3, nt) and magnitude (nt,), float32;
-# and the instances' matrices, (1 + instances, instances.INSTANCE_WIDTH) float64 (instances.py: a hit's
-# triangle number beyond nt is an instance's).
-GeometryTables = namedtuple("GeometryTables", "v0 e1 e2 normals corner_normals edge_margin magnitude instances")
+# it), normals (3, nt), corner_normals (3 corners, 3, nt), edge_margin (3, nt) and magnitude (nt,), float32,
+# the instances' rows after the magnitudes (instances.py: a hit's triangle number beyond nt is an instance's).
+GeometryTables = namedtuple("GeometryTables", "v0 e1 e2 normals corner_normals edge_margin magnitude")
 
 
 @functools.cache
@@ -84,7 +83,7 @@ def example_geometry_tables():
     tri = np.zeros((3, 1), np.float32)
     return GeometryTables(tri, np.array([[1.0], [0.0], [0.0]], np.float32), np.array([[0.0], [1.0], [0.0]], np.float32),
                           np.array([[0.0], [0.0], [1.0]], np.float32), np.zeros((3, 3, 1), np.float32), tri.copy(),
-                          np.ones(1, np.float32), instance_table(np.zeros((0, 3, 4))))
+                          np.ones(1, np.float32))
 
 
 @functools.cache
@@ -141,8 +140,12 @@ class Geometry:
         self._cut = None       # (nt,) bool: triangles rays may pass through (cut_out)
         self._passes = None
         self._native = False
-        self.instanced = instances is not None and len(instances) > 0
-        self.instances = instance_table(instances.matrix if self.instanced else np.zeros((0, 3, 4)))
+        # (a scene whose instances validate() dropped still holds their meshes' rows, which are no world's)
+        self.instanced = instances is not None
+        rows = instance_table(instances.matrix if self.instanced else np.zeros((0, 3, 4)))
+        # the kernels' magnitudes, the instances' rows after them (self.magnitude: the triangles' alone)
+        self._magnitudes = np.concatenate([self.magnitude, rows.ravel()]).astype(np.float32)
+        self.magnitude = self._magnitudes[:self.triangle_count]
         if self.instanced:
             # Embree's own instances: each mesh's BVH built once, the instances' above them
             from . import embree
@@ -163,7 +166,7 @@ class Geometry:
     def tables(self):
         """The per-triangle arrays compiled kernels read (GeometryTables)."""
         return GeometryTables(self.v0, self.e1, self.e2, self.normals, self.corner_normals, self.edge_margin,
-                              self.magnitude, self.instances)
+                              self._magnitudes)
 
     def frames(self, prim):
         """(v0, e1, e2, normals, corner_normals, edge_margin, magnitude) of triangles prim (k,) in the world,

@@ -8,10 +8,12 @@ triangle (materials, UVs, attributes) is read at `triangle`; what is read per ob
 object row; and the triangle's place, edges and normals in the world are the prototype's through the
 instance's matrix, computed at the hit (instanced_* below), so that a mesh drawn 10,000 times is held once.
 
-An instance's row of the geometry's instance table (INSTANCE_WIDTH float64): its matrix world <- mesh
+An instance's row (INSTANCE_WIDTH float32, the matrices Embree traces with): its matrix world <- mesh
 (3 x 4, rows) and the matrix that carries normals (3 x 3, rows: the inverse transpose, times the sign of
-the determinant so that a mirrored instance's normal stays its triangles' winding normal). Row 0 is the
-world's (the identity).
+the determinant so that a mirrored instance's normal stays its triangles' winding normal). The rows follow
+the triangles' magnitudes in the geometry tables' `magnitude` array (instance k's from nt + (k - 1) x
+INSTANCE_WIDTH on): an array more in the tables would cost every hit's shading, instanced or not, the time
+the kernels take to hand it on.
 """
 
 import math
@@ -29,19 +31,17 @@ _OFFSET_SCALE = 2.0 ** -17
 
 
 def instance_table(matrices):
-    """(1 + ni, INSTANCE_WIDTH) float64 of instances' matrices (ni, 3, 4) (world <- mesh); row 0 the world's."""
-    matrices = np.asarray(matrices, np.float64).reshape(-1, 3, 4)
-    table = np.zeros((1 + len(matrices), INSTANCE_WIDTH), np.float64)
-    table[0, INSTANCE_MATRIX:INSTANCE_MATRIX + 12] = np.eye(3, 4).ravel()
-    table[0, INSTANCE_NORMAL:INSTANCE_NORMAL + 9] = np.eye(3).ravel()
-    for k, m in enumerate(matrices, start=1):
+    """(ni, INSTANCE_WIDTH) float32 rows of instances' matrices (ni, 3, 4) (world <- mesh)."""
+    matrices = np.asarray(matrices, np.float32).astype(np.float64).reshape(-1, 3, 4)
+    table = np.zeros((len(matrices), INSTANCE_WIDTH), np.float64)
+    for k, m in enumerate(matrices):
         linear = m[:, :3]
         det = np.linalg.det(linear)
         with np.errstate(all="ignore"):
             normal = np.linalg.inv(linear).T * np.sign(det) if det != 0.0 else np.zeros((3, 3))
         table[k, INSTANCE_MATRIX:INSTANCE_MATRIX + 12] = m.ravel()
         table[k, INSTANCE_NORMAL:INSTANCE_NORMAL + 9] = normal.ravel()
-    return np.ascontiguousarray(table)
+    return np.ascontiguousarray(table, np.float32)
 
 
 @compiled(inline="always")
@@ -60,20 +60,28 @@ def _linear(m, at, x, y, z):
 
 
 @compiled(inline="always")
-def _normal(m, x, y, z):
-    return times3(m, INSTANCE_NORMAL, x, y, z)
+def _normal(m, at, x, y, z):
+    return times3(m, at + INSTANCE_NORMAL, x, y, z)
+
+
+@compiled(inline="always")
+def _instance(g, prim):
+    """(the array its row is in, where the row starts, the table's row of its triangle) of an instance's hit."""
+    count = g.v0.shape[1]
+    k, t = split(prim, count)
+    return g.magnitude, count + (k - 1) * INSTANCE_WIDTH, t
 
 
 @compiled()
 def instanced_edges(g, prim):
     """Corner 0 and the edges from it (v0, e1, e2: 3-tuples, float64) of an instance's triangle in the
     world."""
-    k, t = split(prim, g.v0.shape[1])
-    m = g.instances[k]
+    m, at, t = _instance(g, prim)
     v0, e1, e2 = g.v0, g.e1, g.e2
-    ax, ay, az = _linear(m, 0, v0[0, t], v0[1, t], v0[2, t])
-    return ((ax + m[3], ay + m[7], az + m[11]), _linear(m, 0, e1[0, t], e1[1, t], e1[2, t]),
-            _linear(m, 0, e2[0, t], e2[1, t], e2[2, t]))
+    ax, ay, az = _linear(m, at, np.float64(v0[0, t]), np.float64(v0[1, t]), np.float64(v0[2, t]))
+    return ((ax + m[at + 3], ay + m[at + 7], az + m[at + 11]),
+            _linear(m, at, np.float64(e1[0, t]), np.float64(e1[1, t]), np.float64(e1[2, t])),
+            _linear(m, at, np.float64(e2[0, t]), np.float64(e2[1, t]), np.float64(e2[2, t])))
 
 
 @compiled()
@@ -82,10 +90,9 @@ def instanced_frame(g, prim):
     unit (winding) normal (3-tuples), its coordinates' magnitude and its three edge margins (3-tuple), the
     margins by Geometry's rule from its world corners (geometry.Geometry)."""
     (ox, oy, oz), (ax, ay, az), (bx, by, bz) = instanced_edges(g, prim)
-    k, t = split(prim, g.v0.shape[1])
-    m = g.instances[k]
+    m, at, t = _instance(g, prim)
     n = g.normals
-    nx, ny, nz = _unit(*_normal(m, n[0, t], n[1, t], n[2, t]))
+    nx, ny, nz = _unit(*_normal(m, at, np.float64(n[0, t]), np.float64(n[1, t]), np.float64(n[2, t])))
     magnitude = max(max(abs(ox), max(abs(oy), abs(oz))),
                     max(max(abs(ox + ax), max(abs(oy + ay), abs(oz + az))),
                         max(abs(ox + bx), max(abs(oy + by), abs(oz + bz)))))
@@ -119,16 +126,17 @@ def instanced_point(g, prim, u, v):
 def instanced_shading_normal(g, prim, u, v):
     """The interpolated corner normal (not of unit length) of an instance's triangle at u, v, in the world:
     each corner's normal turned by the instance and made unit first, as a world mesh's are at export."""
-    k, t = split(prim, g.v0.shape[1])
-    m = g.instances[k]
+    m, at, t = _instance(g, prim)
     cn = g.corner_normals
     w = 1.0 - u - v
-    x0, y0, z0 = _unit(*_normal(m, cn[0, 0, t], cn[0, 1, t], cn[0, 2, t]))
-    x1, y1, z1 = _unit(*_normal(m, cn[1, 0, t], cn[1, 1, t], cn[1, 2, t]))
-    x2, y2, z2 = _unit(*_normal(m, cn[2, 0, t], cn[2, 1, t], cn[2, 2, t]))
+    x0, y0, z0 = _unit(*_normal(m, at, np.float64(cn[0, 0, t]), np.float64(cn[0, 1, t]), np.float64(cn[0, 2, t])))
+    x1, y1, z1 = _unit(*_normal(m, at, np.float64(cn[1, 0, t]), np.float64(cn[1, 1, t]), np.float64(cn[1, 2, t])))
+    x2, y2, z2 = _unit(*_normal(m, at, np.float64(cn[2, 0, t]), np.float64(cn[2, 1, t]), np.float64(cn[2, 2, t])))
     # the corner normals' own sign is the mesh's; a mirrored instance's carry the determinant's sign
     # through the normals' matrix, which a shading normal must not take: Blender flips neither
-    d = m[0] * (m[5] * m[10] - m[6] * m[9]) - m[1] * (m[4] * m[10] - m[6] * m[8]) + m[2] * (m[4] * m[9] - m[5] * m[8])
+    a = at
+    d = (m[a] * (m[a + 5] * m[a + 10] - m[a + 6] * m[a + 9]) - m[a + 1] * (m[a + 4] * m[a + 10] - m[a + 6] * m[a + 8])
+         + m[a + 2] * (m[a + 4] * m[a + 9] - m[a + 5] * m[a + 8]))
     s = -1.0 if d < 0.0 else 1.0
     return (s * (w * x0 + u * x1 + v * x2), s * (w * y0 + u * y1 + v * y2), s * (w * z0 + u * z1 + v * z2))
 
@@ -155,7 +163,7 @@ def edges_at(g, prim):
 @compiled(inline="always")
 def magnitude_at(g, prim):
     """The largest coordinate magnitude of triangle prim's corners in the world, float32."""
-    if prim < g.magnitude.shape[0]:
+    if prim < g.v0.shape[1]:
         return g.magnitude[prim]
     return np.float32(instanced_frame(g, prim)[4])
 

@@ -45,11 +45,12 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None, o
     # --- Validate, and build the scene's runtime: the Embree geometry (with the alpha's holes), the lights
     settings = progressive.check(settings.validate())
     scene, warnings = validate(scene)
+    scene = _drawable(scene, warnings)
     settings.check_against(scene)
     kernels = prepare_kernels(lambda message: report(0.0, message))
     probe = timing.Probe()
     geometry, lights, stats = _runtime(scene)
-    log = ([kernels] if kernels else []) + _texture_notes(scene, stats)
+    log = ([kernels] if kernels else []) + _instance_notes(scene) + _texture_notes(scene, stats)
 
     # --- Where photons are seen: the camera paths' marks, made once for every pass (and every frame of the
     # views the scene holds); the lights' aims, learned from pilot photons at the first tracing
@@ -123,6 +124,21 @@ def _whole_render(stats, started, scene, geometry, settings, plan, cancelled, se
                    width=scene.camera.width, height=scene.camera.height)
 
 
+def _drawable(scene, warnings):
+    """The scene, its instances copied into the world where Embree's own instances cannot be loaded (the
+    library embreex bundles not found where its wheels keep it), with a warning."""
+    if scene.instances is None or not len(scene.instances):
+        return scene
+    from ..rays import embree
+    try:
+        embree.library()
+    except (OSError, AttributeError) as error:
+        warnings.append(f"Embree's instances could not be loaded ({error}): the scene's {len(scene.instances):,} "
+                        "instances are drawn as copies of their meshes, which takes more memory")
+        return scene.flattened()
+    return scene
+
+
 def _runtime(scene):
     """(the scene's Geometry, its lights, the RenderStats with the scene's figures)."""
     t = time.perf_counter()
@@ -132,6 +148,17 @@ def _runtime(scene):
     stats = RenderStats(triangles=scene.triangle_count, lights=len(lights), seconds_bvh=time.perf_counter() - t,
                         images=len(scene.textures), texture_bytes=scene.textures.nbytes if len(scene.textures) else 0)
     return geometry, lights, stats
+
+
+def _instance_notes(scene):
+    """The scene's instances in words (none when it has none)."""
+    inst = scene.instances
+    if inst is None or not len(inst):
+        return []
+    counts = np.asarray(inst.prototypes, np.int64)[:, 1]
+    drawn = int(counts[np.asarray(inst.prototype)].sum())
+    return [f"instances: {len(inst):,} of {len(counts):,} mesh(es) holding {int(counts.sum()):,} triangles, "
+            f"{drawn:,} triangles drawn"]
 
 
 def _texture_notes(scene, stats):

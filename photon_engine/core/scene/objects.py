@@ -92,7 +92,9 @@ def object_table(infos, origin, camera_to_world=None):
         rows[:, OBJECT_INDEX] = [i.pass_index for i in infos]
         rows[:, OBJECT_MATERIAL_INDEX] = [i.material_index for i in infos]
         rows[:, OBJECT_RANDOM] = [i.random for i in infos]
-    return np.concatenate([scene_row(origin, camera_to_world)[None], np.nan_to_num(rows).astype(np.float32)])
+    with np.errstate(over="ignore"):     # (an object left out for its infinite matrix: its row is never read)
+        rows = np.nan_to_num(rows).astype(np.float32)
+    return np.concatenate([scene_row(origin, camera_to_world)[None], rows])
 
 
 def moved_table(table, center):

@@ -538,6 +538,41 @@ class Scene:
         rows = [] if self.instances is None else np.asarray(self.instances.object, np.int64) + 1
         return np.concatenate([[len(self.triangles)], rows]).astype(np.int64)
 
+    def flattened(self):
+        """The scene with every instance's triangles copied into the world (what a scene without Embree's
+        instances renders; it holds each mesh once per instance)."""
+        inst = self.instances
+        if inst is None:
+            return self
+        world, w = self.world_triangles, int(inst.world_vertices)
+        positions, triangles = [self.positions[:w]], [self.triangles[:world]]
+        normals, material, objects = [self.corner_normals[:world]], [self.material_index[:world]], [self.object_index[:world]]
+        uv = [self.uv[:world]]
+        attributes = [self.attributes[:, :world]] if self.attributes is not None and len(self.attributes) else None
+        base = w
+        ranges = np.asarray(inst.prototypes, np.int64)
+        for p, matrix, obj in zip(np.asarray(inst.prototype), np.asarray(inst.matrix, np.float64), inst.object):
+            first, count = ranges[p]
+            tri = self.triangles[first:first + count].astype(np.int64)
+            used, local = np.unique(tri, return_inverse=True)
+            positions.append((self.positions[used].astype(np.float64) @ matrix[:, :3].T + matrix[:, 3]).astype(np.float32))
+            triangles.append((local.reshape(-1, 3) + base).astype(np.int32))
+            base += len(used)
+            with np.errstate(all="ignore"):
+                turned = self.corner_normals[first:first + count].reshape(-1, 3).astype(np.float64) @ np.linalg.inv(matrix[:, :3])
+                turned /= np.linalg.norm(turned, axis=1, keepdims=True)
+            normals.append(np.nan_to_num(turned).reshape(-1, 3, 3).astype(np.float32))
+            material.append(self.material_index[first:first + count])
+            objects.append(np.full(count, obj, np.int32))
+            uv.append(self.uv[first:first + count])
+            if attributes is not None:
+                attributes.append(self.attributes[:, first:first + count])
+        return replace(self, positions=np.concatenate(positions), triangles=np.concatenate(triangles),
+                       corner_normals=np.concatenate(normals), material_index=np.concatenate(material),
+                       object_index=np.concatenate(objects), uv=np.concatenate(uv),
+                       attributes=np.concatenate(attributes, axis=1) if attributes is not None else self.attributes,
+                       instances=None)
+
     @property
     def world_triangles(self):
         """How many of the table's triangles are the world's own (the rest are instanced meshes')."""
@@ -1151,8 +1186,9 @@ class SceneBuilder:
 
     def _emits(self, material):
         rows = self._materials or [default_material()]
-        return any(np.any(np.asarray(rows[m].emission, np.float64) > 0.0) for m in np.unique(material)
-                   if 0 <= m < len(rows))
+        # (a material index outside the table is validate()'s material 0)
+        return any(np.any(np.asarray(rows[m if 0 <= m < len(rows) else 0].emission, np.float64) > 0.0)
+                   for m in np.unique(material))
 
     def _placed(self):
         """The world's meshes and the prototypes to instance, with (prototype, matrix, object) of each

@@ -128,24 +128,28 @@ def _local_normal(objects, row, nx, ny, nz):
 
 
 @compiled(inline="always")
-def _triangle(mt, prim):
-    """The table's row of a hit's triangle number (an instance's triangle: its mesh's row; instances.py)."""
-    count = mt.instance_rows[0]
-    return prim if prim < count else prim % count
+def triangle(mt, prim):
+    """The table's row of a hit's triangle number (an instance's triangle: its mesh's row; instances.py), for
+    a material table or the machine's tables (their info's last row holds the triangle count, 0 for none)."""
+    count = mt.info[mt.info.shape[0] - 1, 1]
+    if count == 0 or prim < count:
+        return prim
+    return prim % count
 
 
 @compiled(inline="always")
 def _row(mt, prim):
-    """The object row of a hit's triangle number: its triangle's, or its instance's."""
-    count = mt.instance_rows[0]
-    if prim >= count:
-        return mt.instance_rows[prim // count]
+    """The object row of a hit's triangle number: its triangle's, or its instance's (after the triangles'
+    in prim_object)."""
+    count = mt.info[mt.info.shape[0] - 1, 1]
+    if count != 0 and prim >= count:
+        return mt.prim_object[count + prim // count - 1]
     return mt.prim_object[prim] if 0 <= prim < mt.prim_object.shape[0] else SCENE_ROW
 
 
 @compiled(inline="always")
 def _uv(mt, prim, u, v):
-    prim = _triangle(mt, prim)
+    prim = triangle(mt, prim)
     if prim < 0 or prim >= mt.uv.shape[0]:
         return 0.0, 0.0
     w = 1.0 - u - v
@@ -260,7 +264,7 @@ def _object_info(mt, kind, regs, out, hit):
 @compiled()
 def _attribute(mt, index, regs, out, hit):
     """A corner attribute interpolated at the hit (0 where no mesh has it, as Cycles gives)."""
-    prim, u, v = _triangle(mt, hit[0]), hit[1], hit[2]
+    prim, u, v = triangle(mt, hit[0]), hit[1], hit[2]
     table = mt.attributes
     if index < 0 or index >= table.shape[0] or prim < 0 or prim >= table.shape[1]:
         _put3(regs, out, 0.0, 0.0, 0.0)
@@ -485,8 +489,7 @@ def _finite(x):
 # and where its numbers go (three for each of its OUTPUTS).
 
 # What the machine reads of the material table.
-ProgramTables = namedtuple("ProgramTables", "code data objects prim_object attributes uv info texels bytes "
-                                            "instance_rows")
+ProgramTables = namedtuple("ProgramTables", "code data objects prim_object attributes uv info texels bytes")
 
 
 def _machine_types():
@@ -494,8 +497,7 @@ def _machine_types():
     array = types.Array
     tables = types.NamedTuple([array(types.int32, 1, "C"), array(types.float32, 1, "C"), array(types.float32, 2, "C"),
                                array(types.int32, 1, "C"), array(types.float32, 4, "C"), array(types.float32, 3, "C"),
-                               array(types.int64, 2, "C"), array(types.float32, 2, "C"), array(types.uint8, 2, "C"),
-                               array(types.int64, 1, "C")],
+                               array(types.int64, 2, "C"), array(types.float32, 2, "C"), array(types.uint8, 2, "C")],
                               ProgramTables)
     vector = types.UniTuple(types.float64, 3)
     hit = types.Tuple([types.int64, types.float64, types.float64, vector, vector, vector, vector, types.boolean,
@@ -589,7 +591,7 @@ def run_all(mt, start, hit):
     if address == 0:
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     tables = ProgramTables(mt.code, mt.data, mt.objects, mt.prim_object, mt.attributes, mt.uv, mt.info, mt.texels,
-                           mt.bytes, mt.instance_rows)
+                           mt.bytes)
     return _call_machine(address, tables, np.int64(start), hit)
 
 

@@ -77,9 +77,14 @@ def cosine_direction(u1, u2, nx, ny, nz):
 def hit_point(g, prim, u, v):
     """The point of triangle prim at barycentrics u, v (weights of corners 1 and 2), kept inside the
     triangle's edges by its margins (Geometry.hit_points)."""
-    v0, e1, e2, margin = g.v0, g.e1, g.e2, g.edge_margin
-    if prim >= v0.shape[1]:
+    if prim >= g.v0.shape[1]:
         return instanced_point(g, prim, u, v)
+    return _world_point(g, prim, u, v)
+
+
+@compiled(inline="always")
+def _world_point(g, prim, u, v):
+    v0, e1, e2, margin = g.v0, g.e1, g.e2, g.edge_margin
     b1 = max(u, margin[1, prim])
     b2 = max(v, margin[2, prim])
     b0 = max(1.0 - u - v, margin[0, prim])
@@ -122,7 +127,7 @@ def surface_at(g, prim, u, v, dx, dy, dz):
 def offset_origin(g, prim, px, py, pz, tx, ty, tz):
     """A ray origin just off triangle prim at p, on the side of direction t (Geometry.offset_origins)."""
     normals, magnitude = g.normals, g.magnitude
-    if prim < magnitude.shape[0]:
+    if prim < normals.shape[1]:
         nx, ny, nz = normals[0, prim], normals[1, prim], normals[2, prim]
         m = max(magnitude[prim], max(abs(px), max(abs(py), abs(pz))))
     else:
@@ -599,7 +604,7 @@ def normal_mapped(g, mt, m, prim, u, v, ng, ns, front):
     sx, sy, sz = ns
     uv = mt.uv
     (e1x, e1y, e1z), (e2x, e2y, e2z) = edges_at(g, prim)
-    t = split(prim, mt.instance_rows[0])[1]
+    t = programs.triangle(mt, prim)
     # the normal as the face's front sees it: the map's z points out of the front
     flip = 1.0 if front else -1.0
     nx, ny, nz = sx * flip, sy * flip, sz * flip
@@ -647,7 +652,7 @@ def bump_mapped(g, mt, m, prim, u, v, ng, ns):
     info, texels, bytes_ = mt.info, mt.texels, mt.bytes
     image = mt.material[m].normal_texture
     (ax, ay, az), (bx, by, bz) = edges_at(g, prim)
-    prim = split(prim, mt.instance_rows[0])[1]
+    prim = programs.triangle(mt, prim)
     # the texture coordinates at the corners, then their gradients on the triangle: grad s . e1 = ds1, ...
     s0 = uv_map[0] * uv[prim, 0, 0] + uv_map[1] * uv[prim, 0, 1] + uv_map[2]
     t0 = uv_map[3] * uv[prim, 0, 0] + uv_map[4] * uv[prim, 0, 1] + uv_map[5]
@@ -709,7 +714,7 @@ def texture_sample(mt, m, image, which, prim, u, v):
     coordinate map `which` (UV_*)."""
     info, texels, bytes_, uv = mt.info, mt.texels, mt.bytes, mt.uv
     uv_map = mt.material[m].uv_maps[which]
-    prim = split(prim, mt.instance_rows[0])[1]
+    prim = programs.triangle(mt, prim)
     w = 1.0 - u - v
     a = w * uv[prim, 0, 0] + u * uv[prim, 1, 0] + v * uv[prim, 2, 0]
     b = w * uv[prim, 0, 1] + u * uv[prim, 1, 1] + v * uv[prim, 2, 1]

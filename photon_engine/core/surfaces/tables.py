@@ -44,14 +44,15 @@ MATERIAL = np.dtype([
 # coats (m, 3, cosines, alphas) float32 (materials.coat_tables); and what shader programs read
 # (programs.py): their words code (int32) and constants data (float32), the object rows objects
 # (1 + objects, OBJECT_WIDTH) float32 (scene.objects), each triangle's row prim_object (nt,) int32, and the
-# corner attributes (attributes, nt, 3, 4) float32; and instance_rows (1 + instances,) int64, the table's
-# triangle count and each instance's object row (scene.instance_rows: how a hit's triangle number is read,
-# rays/instances.py).
+# corner attributes (attributes, nt, 3, 4) float32. With instances (rays/instances.py), prim_object holds each
+# instance's row after the triangles' (nt + instances,), and the triangle count nt that a hit's triangle
+# number is read with is the info table's last row's second number (0: no instances).
 # The info table has one row more than the textures: its last row's first number is the shader machine's
 # address where the textures hold programs (programs.machine), else 0 (a field of its own would have cost
-# the batch kernels' loops time, as every array a record holds does: an image's shading took 4x as long).
+# the batch kernels' loops time, as every array a record holds does: an image's shading took 4x as long;
+# the instances' table as a field cost it 13%).
 MaterialTable = namedtuple("MaterialTable", "material info texels bytes uv coats code data objects prim_object "
-                                            "attributes instance_rows")
+                                            "attributes")
 
 # A ray's hit as material_hit sees it: the point p, geometric and shading normals ng, ns on the side the
 # ray came from (3-tuples), whether it met the triangle's front, the material that shades it (the
@@ -88,15 +89,18 @@ def material_table(materials, textures=None, uv=None, objects=None, prim_object=
     """The MaterialTable of materials (scene.records.Materials), with the textures (textures.Textures), the
     triangles' texture coordinates uv (nt, 3, 2) that textured materials read, what shader programs
     read of the objects (scene.objects: the object rows, each triangle's row, the corner attributes), and
-    the instances' rows (scene.instance_rows; None: no instances, the table's triangles uv's)."""
-    if instance_rows is None:
-        instance_rows = np.array([len(uv) if uv is not None else 1 << 62], np.int64)
+    the instances' rows (scene.instance_rows: the triangle count, each instance's object row; None: none)."""
     if textures is None:
         textures = Textures()
     if uv is None or not materials.textured:
         uv = np.zeros((1, 3, 2), np.float32)
+    count = 0
     if objects is None or not textures.programs():
         objects, prim_object = np.zeros((1, OBJECT_WIDTH), np.float32), np.zeros(1, np.int32)
+    if instance_rows is not None and len(instance_rows) > 1:
+        count = int(instance_rows[0])
+        prim_object = np.concatenate([np.broadcast_to(np.asarray(prim_object, np.int32), (count,)),
+                                      np.asarray(instance_rows[1:], np.int32)])
     if attributes is None or len(attributes) == 0 or not textures.programs():
         attributes = np.zeros((1, 1, 3, ATTRIBUTE_CORNERS), np.float32)
     m = len(materials.roughness)
@@ -112,12 +116,12 @@ def material_table(materials, textures=None, uv=None, objects=None, prim_object=
                               | (materials.roughness_texture >= 0) | (materials.mix_texture >= 0))
     rows["uv_maps"] = np.stack([materials.uv_map, materials.normal_uv_map, materials.roughness_uv_map,
                                 materials.mix_uv_map, materials.alpha_uv_map, materials.emission_uv_map], axis=1)
-    machine = np.array([[_machine_address() if textures.programs() else 0, 0, 0, 0, 0, -1]], np.int64)
+    machine = np.array([[_machine_address() if textures.programs() else 0, count, 0, 0, 0, -1]], np.int64)
     info = np.ascontiguousarray(np.concatenate([textures.info, machine]), np.int64)
     return MaterialTable(rows, info, textures.texels, textures.bytes, np.ascontiguousarray(uv, np.float32),
                          materials_module.coat_tables(materials), textures.code, textures.data,
                          np.ascontiguousarray(objects, np.float32), np.ascontiguousarray(prim_object, np.int32),
-                         np.ascontiguousarray(attributes, np.float32), np.ascontiguousarray(instance_rows, np.int64))
+                         np.ascontiguousarray(attributes, np.float32))
 
 
 def _machine_address():
