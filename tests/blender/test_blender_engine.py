@@ -159,6 +159,9 @@ def test_export_reads_instanced_collections_with_their_own_transforms(bpy, empty
         scene.collection.objects.link(empty)
     blend.add_camera(bpy, scene)
     core_scene, _ = exported(bpy)
+    # the tile held once, drawn by three instances; copied into the world, three tiles where the empties are
+    assert core_scene.triangle_count == 2 and len(core_scene.instances) == 3
+    core_scene = core_scene.flattened()
     assert core_scene.triangle_count == 6
     xs = np.sort(core_scene.positions[core_scene.triangles][..., 0].reshape(3, -1).mean(axis=1))
     np.testing.assert_allclose(np.diff(xs), [10.0, 10.0], atol=1e-5)

@@ -97,3 +97,30 @@ def test_an_instanced_scatter_renders_as_its_copies(bpy, tmp_path):
         np.testing.assert_allclose(instanced[name], copies[name], atol=2e-3, err_msg=name)
     for name in ("Indirect", "Combined"):
         assert abs(instanced[name].mean() - copies[name].mean()) <= 0.03 * copies[name].mean() + 1e-6, name
+
+
+def test_instances_read_their_instancers_properties(bpy):
+    """An Attribute node of the Instancer kind reads the instancing object's property, for every instance
+    of the mesh (held once); one the instancer lacks gives 0, named in a warning (Blender gives add-ons no
+    attribute that geometry nodes store on instances)."""
+    from photon_engine.blender.export import scene_from_depsgraph
+    scene = scatter(bpy, 4)
+    material = bpy.data.materials["Cube"]
+    tree = material.node_tree
+    bsdf = next(n for n in tree.nodes if n.type == "BSDF_DIFFUSE")
+    attribute = tree.nodes.new("ShaderNodeAttribute")
+    attribute.attribute_type = "INSTANCER"
+    attribute.attribute_name = "tint"
+    tree.links.new(attribute.outputs["Color"], bsdf.inputs["Color"])
+    grid = bpy.data.objects["Scatter"]
+    grid["tint"] = (0.2, 0.5, 0.9)
+    built, warnings = scene_from_depsgraph(bpy.context.evaluated_depsgraph_get())
+    assert not [w for w in warnings if "tint" in w], warnings
+    assert len(built.instances) == 16
+    first, count = built.instances.prototypes[0]
+    column = built.attribute_names.index("instancer:tint")
+    np.testing.assert_allclose(built.attributes[column, first:first + count, :, :3], np.broadcast_to(
+        [0.2, 0.5, 0.9], (count, 3, 3)), rtol=1e-6)
+    attribute.attribute_name = "wear"
+    built, warnings = scene_from_depsgraph(bpy.context.evaluated_depsgraph_get())
+    assert any("Instancer attribute 'wear'" in w and "'Scatter'" in w for w in warnings), warnings

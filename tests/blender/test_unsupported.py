@@ -135,7 +135,9 @@ def test_hair_particles_are_named_and_instanced_particles_are_drawn(bpy):
     hair.settings.instance_object = bpy.data.objects["Short Box"]
     core_scene, warnings = export(bpy)
     assert not warned(warnings, "hair")
-    assert len(core_scene.triangles) == len(plain_scene.triangles) + 50 * 12
+    # the box's mesh held once more, drawn by 50 instances
+    assert len(core_scene.triangles) == len(plain_scene.triangles) + 12 and len(core_scene.instances) == 50
+    assert len(core_scene.flattened().triangles) == len(plain_scene.triangles) + 50 * 12
 
 
 def test_motion_blur_is_named(bpy):

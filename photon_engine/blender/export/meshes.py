@@ -115,6 +115,12 @@ class Surfaces:
                                   if v is not None), None)
                     if value is not None:
                         corners[self.builder.attribute(n)] = np.broadcast_to(value, (len(mesh.triangles), 3, 4))
+                    elif kind == "instancer" and instancer is not None:
+                        # (Blender gives add-ons no attribute that geometry nodes store on instances)
+                        self.warnings.append(
+                            f"Object '{obj.name}': its material reads the Instancer attribute '{own}', which "
+                            f"neither its instancer '{instancer.name}' nor it holds as a property; it gives 0 "
+                            "(an attribute geometry nodes store on instances cannot be read by an add-on)")
             if keep is not None:
                 corners = {k: v[keep] for k, v in corners.items()}
         return mesh.positions, triangles, normals, material[local_material], uv, corners
