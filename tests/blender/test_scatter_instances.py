@@ -124,3 +124,50 @@ def test_instances_read_their_instancers_properties(bpy):
     attribute.attribute_name = "wear"
     built, warnings = scene_from_depsgraph(bpy.context.evaluated_depsgraph_get())
     assert any("Instancer attribute 'wear'" in w and "'Scatter'" in w for w in warnings), warnings
+
+
+def test_geometry_nodes_instances_of_a_geometry_hold_it_once(bpy, tmp_path):
+    """Instance on Points of an Ico Sphere made in the node tree (no object of its own: the depsgraph names
+    its instances as the modifier's object) on 400 points: one sphere held, 400 instances drawn, each with
+    its own Random; and Realize Instances (the same spheres as one mesh) renders the same image."""
+    from photon_engine.blender.export import scene_from_depsgraph
+    scene = scatter(bpy, 2)
+    bpy.data.objects.remove(bpy.data.objects["Scatter"], do_unlink=True)
+    points = bpy.data.meshes.new("Seeds")
+    points.from_pydata([(-4.75 + 0.5 * i, -4.75 + 0.5 * j, 0.0) for i in range(20) for j in range(20)], [], [])
+    field = bpy.data.objects.new("Field", points)
+    scene.collection.objects.link(field)
+    tree = bpy.data.node_groups.new("Scatter spheres", "GeometryNodeTree")
+    if hasattr(tree, "interface"):
+        tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+        tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    else:
+        tree.inputs.new("NodeSocketGeometry", "Geometry")
+        tree.outputs.new("NodeSocketGeometry", "Geometry")
+    group_in, group_out = tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")
+    on_points = tree.nodes.new("GeometryNodeInstanceOnPoints")
+    sphere = tree.nodes.new("GeometryNodeMeshIcoSphere")
+    sphere.inputs["Radius"].default_value = 0.2
+    material = tree.nodes.new("GeometryNodeSetMaterial")
+    material.inputs["Material"].default_value = bpy.data.materials["Cube"]
+    tree.links.new(sphere.outputs["Mesh"], material.inputs["Geometry"])
+    tree.links.new(group_in.outputs[0], on_points.inputs["Points"])
+    tree.links.new(material.outputs["Geometry"], on_points.inputs["Instance"])
+    tree.links.new(on_points.outputs["Instances"], group_out.inputs[0])
+    field.modifiers.new("Scatter", "NODES").node_group = tree
+    built, warnings = scene_from_depsgraph(bpy.context.evaluated_depsgraph_get())
+    assert not warnings, warnings
+    # (the floor and the cube the other tests instance, then the icosahedron's 20 triangles)
+    assert len(built.instances) == 400 and built.instances.prototypes.tolist() == [[14, 20]]
+    rows = built.objects[built.instance_rows[1:]]
+    from photon_engine.core.scene.objects import OBJECT_RANDOM
+    assert len(np.unique(rows[:, OBJECT_RANDOM])) > 390
+    instanced = blend.render_passes(bpy, scene, tmp_path / "instanced.exr")
+    realize = tree.nodes.new("GeometryNodeRealizeInstances")
+    tree.links.new(on_points.outputs["Instances"], realize.inputs[0])
+    tree.links.new(realize.outputs[0], group_out.inputs[0])
+    built, _ = scene_from_depsgraph(bpy.context.evaluated_depsgraph_get())
+    assert built.instances is None and built.triangle_count == 14 + 400 * 20
+    realized = blend.render_passes(bpy, scene, tmp_path / "realized.exr")
+    for name in ("Direct", "Normal", "Albedo"):
+        np.testing.assert_allclose(instanced[name], realized[name], atol=2e-3, err_msg=name)

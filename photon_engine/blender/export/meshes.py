@@ -30,14 +30,16 @@ class Surfaces:
         its Object Info Random; instancer the object that instances it, whose properties Instancer
         attributes read), without the faces of its volume-only materials (unsupported.left_out). An
         instance of another object's (a particle, a collection or geometry nodes instance) draws its mesh,
-        read once, where it is: 10,000 instances of one mesh hold it once."""
+        read once, where it is: 10,000 instances of one mesh hold it once (the builder draws a mesh drawn
+        once as world triangles)."""
         mesh = mesh_arrays(obj, self.meshes, self.warnings)
         if mesh is None:
             return
         # slots are the object's (a slot may link its material to the object, not the mesh)
         slots = [s.material for s in obj.material_slots] or list(mesh.materials) or [None]
         info = self._info(obj, mesh, slots, matrix, random_id, is_instance)
-        if is_instance and instancer is not None and instancer.name != obj.name:
+        # (geometry nodes' instances of a geometry, not of an object, come as objects named as the instancer)
+        if is_instance and instancer is not None:
             # one mesh for every instance of the object (and of its instancer, where a material reads the
             # instancer's properties: its materials are read, and what they read known, at the first)
             key = (obj.name, _mesh_key(obj))
