@@ -254,3 +254,24 @@ def test_a_scene_of_instances_alone_far_from_the_origin():
     assert b["Direct"].max() > 0.1
     np.testing.assert_allclose(b["Direct"], a["Direct"], atol=2e-3)
     np.testing.assert_allclose(b["Normal"], a["Normal"], atol=2e-3)
+
+
+def test_instanced_glass_focuses_light_as_its_copies_do():
+    """Glass balls drawn by instances: the caustic photons are aimed at each instance (specular_targets
+    places each one's box), and the caustics they focus on the floor hold the light the copies' do."""
+    from photon_engine.core.photons.tracing import specular_targets
+    row = dict(diffuse=(0.0,) * 3, transmission=(1.0,) * 3, ior=1.5, roughness=0.0)
+    flat, _ = validate(balls(False, **row))
+    instanced, _ = validate(balls(True, **row))
+    targets_flat = specular_targets(flat, Geometry(flat.positions, flat.triangles, flat.corner_normals))
+    targets = specular_targets(instanced, Geometry(instanced.positions, instanced.triangles,
+                                                   instanced.corner_normals, instanced.instances))
+    assert targets is not None and targets.centers.shape == targets_flat.centers.shape
+    # the targets hold every ball's every corner where it is drawn
+    corners = (flat.positions[flat.triangles[2:]].reshape(-1, 3) + flat.origin - instanced.origin).T     # (3, k)
+    gap = np.linalg.norm(corners[:, :, None] - targets.centers[:, None, :], axis=0)          # (k, targets)
+    assert np.all((gap <= targets.radii[None, :] * (1 + 1e-6)).any(axis=1))
+    settings = Settings(samples=2, global_photons=20_000, caustic_photons=200_000, final_gather_rays=0)
+    a, b = render(flat, settings).passes, render(instanced, settings).passes
+    assert a["Caustics"].mean() > 0.0
+    assert abs(b["Caustics"].mean() - a["Caustics"].mean()) <= 0.05 * a["Caustics"].mean()
