@@ -17,6 +17,7 @@ import numpy as np
 from ..kernels import native, timing
 from ..kernels import threads
 from ..kernels.threads import map_chunks
+from . import embree          # (imported with the other kernel modules: its kernels warm up with theirs)
 from .instances import gather_frames, instance_table
 from .sampling import abs_max, dot, take_columns
 
@@ -148,7 +149,6 @@ class Geometry:
         self.magnitude = self._magnitudes[:self.triangle_count]
         if self.instanced:
             # Embree's own instances: each mesh's BVH built once, the instances' above them
-            from . import embree
             self._scene = embree.Scene(positions, triangles, (0, int(instances.world_triangles)),
                                        [tuple(p) for p in np.asarray(instances.prototypes, np.int64)],
                                        (np.asarray(instances.prototype, np.int64),

@@ -17,6 +17,7 @@ from ..kernels import threads, timing, warm_up
 from ..lights.build import build_lights
 from ..maps.map_cache import scene_key
 from ..photons.tracing import search_radius
+from ..rays import embree
 from ..rays.geometry import Geometry
 from ..scene.records import validate
 from ..surfaces import shading
@@ -129,7 +130,6 @@ def _drawable(scene, warnings):
     library embreex bundles not found where its wheels keep it), with a warning."""
     if scene.instances is None or not len(scene.instances):
         return scene
-    from ..rays import embree
     try:
         embree.library()
     except (OSError, AttributeError) as error:
