@@ -21,6 +21,15 @@ a little in length; the camera pass shades the same points.
 The same two Cornell boxes rendered by Cycles on one CPU thread (no adaptive sampling, no denoising) at 16
 and 256 samples, best of the runs: what each material costs Cycles per sample (the slope between the two,
 which leaves out the fixed cost of a render) and the ratio of the two.
+
+    ./dev python bench/shading_points.py --cycles-plane [--size 96] [--repeat 3]
+
+What one evaluation of each material costs Cycles: the plane above filling an orthographic camera's view,
+no lights, a black world and no bounces, so that a sample is one camera ray and one evaluation of the
+material's graph (its bump's included) at the hit; rendered by Cycles on one CPU thread at 16 and 256
+samples, the slope per sample over the pixels is the cost of a camera ray and a shading point, and the
+procedural material's slope less the constant one's is what its nodes cost Cycles per evaluation, to set
+beside this kernel's figure for the same material (the default mode).
 """
 
 import argparse
@@ -126,33 +135,74 @@ def _box_with(bpy, make, size):
     return scene
 
 
+def _cycles_seconds(bpy, scene_with, make, args):
+    """{samples: the best of args.repeat renders' seconds} for Cycles on scene_with(bpy, make, args.size) at 16
+    and 256 samples, on one CPU thread, no adaptive sampling, no denoising."""
+    import tempfile
+    seconds = {}
+    for samples in (16, 256):
+        scene = scene_with(bpy, make, args.size)
+        scene.render.engine = "CYCLES"
+        scene.cycles.device = "CPU"
+        scene.cycles.samples = samples
+        scene.cycles.use_adaptive_sampling = False
+        scene.cycles.use_denoising = False
+        scene.render.threads_mode = "FIXED"
+        scene.render.threads = 1
+        scene.render.filepath = os.path.join(tempfile.mkdtemp(), "cycles.png")
+        best = float("inf")
+        for _ in range(args.repeat):
+            start = time.perf_counter()
+            bpy.ops.render.render(write_still=True)
+            best = min(best, time.perf_counter() - start)
+        seconds[samples] = best
+    return seconds
+
+
 def cycles_ratio(bpy, args):
     """Cycles' seconds per sample for the Cornell box with each material on every surface (--cycles)."""
-    import tempfile
     slopes = {}
     for name, make in MATERIALS:
-        seconds = {}
-        for samples in (16, 256):
-            scene = _box_with(bpy, make, args.size)
-            scene.render.engine = "CYCLES"
-            scene.cycles.device = "CPU"
-            scene.cycles.samples = samples
-            scene.cycles.use_adaptive_sampling = False
-            scene.cycles.use_denoising = False
-            scene.render.threads_mode = "FIXED"
-            scene.render.threads = 1
-            scene.render.filepath = os.path.join(tempfile.mkdtemp(), "cycles.png")
-            best = float("inf")
-            for _ in range(args.repeat):
-                start = time.perf_counter()
-                bpy.ops.render.render(write_still=True)
-                best = min(best, time.perf_counter() - start)
-            seconds[samples] = best
+        seconds = _cycles_seconds(bpy, _box_with, make, args)
         slopes[name] = (seconds[256] - seconds[16]) / 240.0
         base = slopes[MATERIALS[0][0]]
         print(f"Cycles, {name}: {seconds[16]:.2f} s at 16 samples, {seconds[256]:.2f} s at 256: "
               f"{slopes[name] * 1e3:.1f} ms a sample ({slopes[name] / base:.2f}x), {args.size} x {args.size}, "
               f"one thread, best of {args.repeat}")
+
+
+def _plane_with(bpy, make, size):
+    """The plane of the default mode, made of make(bpy), filling an orthographic camera's view from above;
+    no lights, a black world, no bounces."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.resolution_x = scene.render.resolution_y = size
+    scene.render.resolution_percentage = 100
+    bpy.ops.mesh.primitive_plane_add(size=2.0)
+    bpy.context.object.data.materials.append(make(bpy))
+    bpy.ops.object.camera_add(location=(0.0, 0.0, 5.0))
+    camera = bpy.context.object
+    camera.data.type = "ORTHO"
+    camera.data.ortho_scale = 1.9
+    scene.camera = camera
+    world = bpy.data.worlds.new("Black")
+    world.color = (0.0, 0.0, 0.0)
+    scene.world = world
+    scene.cycles.max_bounces = 0
+    return scene
+
+
+def cycles_plane(bpy, args):
+    """Cycles' cost of one evaluation of each material at a camera ray's hit (--cycles-plane)."""
+    slopes = {}
+    for name, make in MATERIALS:
+        seconds = _cycles_seconds(bpy, _plane_with, make, args)
+        slopes[name] = (seconds[256] - seconds[16]) / 240.0 / args.size ** 2
+        print(f"Cycles, {name} on the plane: {seconds[16]:.2f} s at 16 samples, {seconds[256]:.2f} s at 256: "
+              f"{slopes[name] * 1e9:.0f} ns a camera ray and its shading point, {args.size} x {args.size}, one "
+              f"thread, best of {args.repeat}")
+    nodes = slopes[MATERIALS[1][0]] - slopes[MATERIALS[0][0]]
+    print(f"Cycles, the procedural material's nodes: {nodes * 1e9:.0f} ns an evaluation")
 
 
 def render_ratio(bpy, args):
@@ -183,6 +233,8 @@ def main():
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--render", action="store_true", help="the Cornell box rendered with each material")
     parser.add_argument("--cycles", action="store_true", help="the Cornell box rendered by Cycles with each")
+    parser.add_argument("--cycles-plane", action="store_true",
+                        help="what one evaluation of each material costs Cycles, on the plane")
     parser.add_argument("--size", type=int, default=96, help="the render's size in pixels (--render)")
     args = parser.parse_args()
 
@@ -202,6 +254,9 @@ def main():
         return
     if args.cycles:
         cycles_ratio(bpy, args)
+        return
+    if args.cycles_plane:
+        cycles_plane(bpy, args)
         return
     results = {}
     for name, make in (("constant Principled", lambda: _principled(bpy, "Constant")[0]), ("image", lambda: imaged(bpy)),

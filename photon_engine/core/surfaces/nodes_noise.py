@@ -51,31 +51,37 @@ def _fade(t):
 
 
 @compiled(inline="always")
-def _signed(value, bit):
-    return -value if bit != 0 else value
+def _sign(h, k):
+    """1 or -1 as bit k of h is clear or set (by arithmetic: a comparison would be compiled into a branch,
+    and a hash's bits are a coin toss to a branch predictor)."""
+    return np.float64(1 - 2 * ((h >> k) & 1))
+
+
+@compiled(inline="always")
+def _pick(bit, a, b):
+    """b where bit (0 or 1) is set, else a: by factors of 0 and 1, which give a or b to the bit."""
+    f = np.float64(bit)
+    return f * b + (1.0 - f) * a
 
 
 @compiled(inline="always")
 def _gradient(dims, h, x, y, z, w):
-    """The gradient the hash h picks, dotted with the offset (x, y, z, w) from its corner."""
+    """The gradient the hash h picks, dotted with the offset (x, y, z, w) from its corner (its picks and
+    signs from the hash's bits, without branches)."""
     if dims == 1:
         h &= 15
-        return _signed(1.0 + (h & 7), h & 8) * x
+        return (1.0 + (h & 7)) * _sign(h, 3) * x
     if dims == 2:
         h &= 7
-        u = x if h < 4 else y
-        v = 2.0 * (y if h < 4 else x)
-        return _signed(u, h & 1) + _signed(v, h & 2)
+        c = (h >> 2) & 1                                    # h >= 4
+        return _pick(c, x, y) * _sign(h, 0) + 2.0 * _pick(c, y, x) * _sign(h, 1)
     if dims == 3:
-        h &= 15
-        u = x if h < 8 else y
-        v = y if h < 4 else (x if h == 12 or h == 14 else z)
-        return _signed(u, h & 1) + _signed(v, h & 2)
+        return _gradient3(h, x, y, z)
     h &= 31
-    u = x if h < 24 else y
-    v = y if h < 16 else z
-    s = z if h < 8 else w
-    return _signed(u, h & 1) + _signed(v, h & 2) + _signed(s, h & 4)
+    u = _pick((h >> 4) & (h >> 3) & 1, x, y)                # h >= 24: y
+    v = _pick((h >> 4) & 1, y, z)                           # h >= 16: z
+    s = _pick(((h >> 4) | (h >> 3)) & 1, z, w)              # h >= 8: w
+    return u * _sign(h, 0) + v * _sign(h, 1) + s * _sign(h, 2)
 
 
 @compiled(inline="always")
@@ -100,13 +106,11 @@ def _wrap(c):
 
 @compiled(inline="always")
 def _gradient3(h, x, y, z):
-    """_gradient's 3D case without branches (a hash's bits are a coin toss to a branch predictor): the
-    signs as factors of 1 or -1, the picks as selects."""
+    """_gradient's 3D case: u is x for h < 8, else y; v is y for h < 4, x for h 12 and 14, else z."""
     h &= 15
-    u = x if h < 8 else y
-    w = x if (h | 2) == 14 else z          # h is 12 or 14
-    v = y if h < 4 else w
-    return u * (1.0 - (h & 1) * 2.0) + v * (1.0 - (h & 2) * 1.0)
+    u = _pick((h >> 3) & 1, x, y)
+    v = _pick(((h >> 2) | (h >> 3)) & 1, y, _pick((h >> 3) & (h >> 2) & ~h & 1, z, x))
+    return u * _sign(h, 0) + v * _sign(h, 1)
 
 
 @compiled(inline="always")

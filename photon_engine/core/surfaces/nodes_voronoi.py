@@ -159,7 +159,7 @@ def _offset(n, dims, r):
     return i, j, k, u
 
 
-@compiled()
+@compiled(inline="always")
 def _feature_point(dims, hashing, randomness, fx, fy, fz, fw, i, j, k, u):
     """The feature point of the cell at offset (i, j, k, u) from cell f, relative to cell f."""
     hx, hy, hz, hw = _point(dims, hashing, fx + i, fy + j, fz + k, fw + u)
@@ -167,49 +167,85 @@ def _feature_point(dims, hashing, randomness, fx, fy, fz, fw, i, j, k, u):
             _f32(u + _f32(hw * randomness)))
 
 
+@compiled(inline="always")
+def _reaches(dims, reach):
+    """How far a search reaches along each axis past the first (0 along those past dims)."""
+    return reach if dims > 1 else 0, reach if dims > 2 else 0, reach if dims > 3 else 0
+
+
 @compiled()
 def octave(dims, hashing, feature, metric, exponent, randomness, smoothness, cx, cy, cz, cw):
     """One octave of F1, F2 or Smooth F1 at coordinate c: (distance, colour (3), position (4))."""
-    fx, fy, fz, fw, lx, ly, lz, lw = _cell(dims, cx, cy, cz, cw)
-    reach = 2 if feature == SMOOTH_F1 else 1
-    first = second = _LARGEST
-    o1 = o2 = (0.0, 0.0, 0.0, 0.0)
-    p1 = p2 = (0.0, 0.0, 0.0, 0.0)
-    smooth, sr, sg, sb = 0.0, 0.0, 0.0, 0.0
-    h = -1.0                                    # the first point is taken whole
-    s = (0.0, 0.0, 0.0, 0.0)
-    for n in range(_cells(dims, reach)):
-        i, j, k, u = _offset(n, dims, reach)
-        p = _feature_point(dims, hashing, randomness, fx, fy, fz, fw, i, j, k, u)
-        if feature == F1:
-            d = _bound(metric, exponent, dims, p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
-        else:
-            d = _distance(metric, exponent, dims, p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
-        if feature == SMOOTH_F1:
-            h = 1.0 if h == -1.0 else _smoothstep(0.5 + 0.5 * (smooth - d) / smoothness)
-            correction = smoothness * h * (1.0 - h)
-            smooth = _mix(smooth, d, h) - correction
-            correction /= 1.0 + 3.0 * smoothness
-            r, g, b = _color(dims, hashing, float(fx + i), float(fy + j), float(fz + k), float(fw + u))
-            sr, sg, sb = (_mix(sr, r, h) - correction, _mix(sg, g, h) - correction,
-                          _mix(sb, b, h) - correction)
-            s = (_mix(s[0], p[0], h) - correction, _mix(s[1], p[1], h) - correction,
-                 _mix(s[2], p[2], h) - correction, _mix(s[3], p[3], h) - correction)
-        elif d < first:
-            second, o2, p2 = first, o1, p1
-            first, o1, p1 = d, (float(i), float(j), float(k), float(u)), p
-        elif d < second:
-            second, o2, p2 = d, (float(i), float(j), float(k), float(u)), p
     if feature == SMOOTH_F1:
-        distance, r, g, b, p = smooth, sr, sg, sb, s
-    else:
-        distance, o, p = (first, o1, p1) if feature == F1 else (second, o2, p2)
-        if feature == F1:
-            distance = _distance(metric, exponent, dims, p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
-        r, g, b = _color(dims, hashing, fx + o[0], fy + o[1], fz + o[2], fw + o[3])
+        return _smooth_octave(dims, hashing, metric, exponent, randomness, smoothness, cx, cy, cz, cw)
+    fx, fy, fz, fw, lx, ly, lz, lw = _cell(dims, cx, cy, cz, cw)
+    rj, rk, ru = _reaches(dims, 1)
+    # The two nearest are kept by their place in the search (i fastest, then j, k, u, as Cycles searches),
+    # their distances by min and max, so that the loop has no branch on a distance: which cell is nearest
+    # is a coin toss to a branch predictor. Their points are found again afterwards.
+    first = second = _LARGEST
+    n1 = n2 = -1
+    n = 0
+    for u in range(-ru, ru + 1):
+        for k in range(-rk, rk + 1):
+            for j in range(-rj, rj + 1):
+                for i in range(-1, 2):
+                    p = _feature_point(dims, hashing, randomness, fx, fy, fz, fw, i, j, k, u)
+                    if feature == F1:
+                        d = _bound(metric, exponent, dims, p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
+                    else:
+                        d = _distance(metric, exponent, dims, p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
+                    d = d if d == d else _LARGEST   # (NaN: nearer than nothing)
+                    nearer = d < first
+                    n2 = n1 if nearer else (n if d < second else n2)
+                    n1 = n if nearer else n1
+                    second = min(second, max(d, first))
+                    first = min(first, d)
+                    n += 1
+    m = n1 if feature == F1 else n2
+    o = p = (0.0, 0.0, 0.0, 0.0)                # no nearer point than the largest float (NaN coordinates)
+    if m >= 0:
+        i, j, k, u = _offset(m, dims, 1)
+        o = (float(i), float(j), float(k), float(u))
+        p = _feature_point(dims, hashing, randomness, fx, fy, fz, fw, i, j, k, u)
+    distance = second
+    if feature == F1:
+        distance = _distance(metric, exponent, dims, p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
+    r, g, b = _color(dims, hashing, fx + o[0], fy + o[1], fz + o[2], fw + o[3])
+    return _position(dims, distance, r, g, b, fx, fy, fz, fw, p)
+
+
+@compiled(inline="always")
+def _position(dims, distance, r, g, b, fx, fy, fz, fw, p):
     # a position's components past dims are none (Smooth F1's corrections would leave some there)
     return (distance, r, g, b, fx + p[0], fy + p[1] if dims > 1 else 0.0, fz + p[2] if dims > 2 else 0.0,
             fw + p[3] if dims > 3 else 0.0)
+
+
+@compiled()
+def _smooth_octave(dims, hashing, metric, exponent, randomness, smoothness, cx, cy, cz, cw):
+    """One octave of Smooth F1: every point within two cells blended in by a smooth minimum of distances."""
+    fx, fy, fz, fw, lx, ly, lz, lw = _cell(dims, cx, cy, cz, cw)
+    rj, rk, ru = _reaches(dims, 2)
+    smooth, sr, sg, sb = 0.0, 0.0, 0.0, 0.0
+    h = -1.0                                    # the first point is taken whole
+    s = (0.0, 0.0, 0.0, 0.0)
+    for u in range(-ru, ru + 1):
+        for k in range(-rk, rk + 1):
+            for j in range(-rj, rj + 1):
+                for i in range(-2, 3):
+                    p = _feature_point(dims, hashing, randomness, fx, fy, fz, fw, i, j, k, u)
+                    d = _distance(metric, exponent, dims, p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
+                    h = 1.0 if h == -1.0 else _smoothstep(0.5 + 0.5 * (smooth - d) / smoothness)
+                    correction = smoothness * h * (1.0 - h)
+                    smooth = _mix(smooth, d, h) - correction
+                    correction /= 1.0 + 3.0 * smoothness
+                    r, g, b = _color(dims, hashing, float(fx + i), float(fy + j), float(fz + k), float(fw + u))
+                    sr, sg, sb = (_mix(sr, r, h) - correction, _mix(sg, g, h) - correction,
+                                  _mix(sb, b, h) - correction)
+                    s = (_mix(s[0], p[0], h) - correction, _mix(s[1], p[1], h) - correction,
+                         _mix(s[2], p[2], h) - correction, _mix(s[3], p[3], h) - correction)
+    return _position(dims, smooth, sr, sg, sb, fx, fy, fz, fw, s)
 
 
 @compiled()
