@@ -191,6 +191,12 @@ def hash_int2_to_float2(kx, ky):
 
 @compiled()
 def hash_int3_to_float3(kx, ky, kz):
+    return pcg3_inline(kx, ky, kz)
+
+
+@compiled(inline="always")
+def pcg3_inline(kx, ky, kz):
+    """hash_int3_to_float3 compiled into its caller (the 3D Voronoi search's loop over cells)."""
     x, y, z = _pcg_start(kx), _pcg_start(ky), _pcg_start(kz)
     for step in range(2):
         x = (x + y * z) & MASK

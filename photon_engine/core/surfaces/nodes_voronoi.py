@@ -13,7 +13,8 @@ import numpy as np
 
 from ..kernels.jit import compiled
 from .hashes import (cell_hash, hash_float2_to_float, hash_float3_to_float, hash_float4_to_float,
-                     hash_float_to_float3, hash_int2_to_float2, hash_int3_to_float3, hash_int4_to_float4)
+                     hash_float_to_float3, hash_int2_to_float2, hash_int3_to_float3, hash_int4_to_float4,
+                     pcg3_inline)
 
 # [dimensions (1-4), feature, metric, normalize, vector (3), w, scale, detail, roughness, lacunarity, smoothness,
 #  exponent, randomness, out]: out = Distance, Color (3), Position (3), W, Radius
@@ -180,6 +181,7 @@ def octave(dims, hashing, feature, metric, exponent, randomness, smoothness, cx,
         return _smooth_octave(dims, hashing, metric, exponent, randomness, smoothness, cx, cy, cz, cw)
     fx, fy, fz, fw, lx, ly, lz, lw = _cell(dims, cx, cy, cz, cw)
     rj, rk, ru = _reaches(dims, 1)
+    X, Y, Z = int(fx), int(fy), int(fz)
     # The two nearest are kept by their place in the search (i fastest, then j, k, u, as Cycles searches),
     # their distances by min and max, so that the loop has no branch on a distance: which cell is nearest
     # is a coin toss to a branch predictor. Their points are found again afterwards.
@@ -190,7 +192,12 @@ def octave(dims, hashing, feature, metric, exponent, randomness, smoothness, cx,
         for k in range(-rk, rk + 1):
             for j in range(-rj, rj + 1):
                 for i in range(-1, 2):
-                    p = _feature_point(dims, hashing, randomness, fx, fy, fz, fw, i, j, k, u)
+                    if dims == 3 and hashing == INTEGER_CELLS:    # the common case, its hash compiled in
+                        hx, hy, hz = pcg3_inline(X + i, Y + j, Z + k)
+                        p = (_f32(i + _f32(hx * randomness)), _f32(j + _f32(hy * randomness)),
+                             _f32(k + _f32(hz * randomness)), 0.0)
+                    else:
+                        p = _feature_point(dims, hashing, randomness, fx, fy, fz, fw, i, j, k, u)
                     if feature == F1:
                         d = _bound(metric, exponent, dims, p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
                     else:
