@@ -1256,7 +1256,6 @@ class SceneBuilder:
             if prototype:
                 ranges.append((start, len(tri)))
                 start += len(tri)
-        self._placed_meshes = meshes + prototypes
         instances = None
         if placed:
             matrix = np.stack([m[:3] for _, m, _ in placed]).astype(np.float64)
@@ -1285,18 +1284,19 @@ class SceneBuilder:
             uv=cat(uvs, (0, 3, 2), np.float32),
             environment=environment,
             objects=object_table(self._infos, origin, self.camera_to_world),
-            attributes=self._attribute_table(),
+            attributes=self._attribute_table(meshes + prototypes),
             attribute_names=self.attribute_names,
             instances=instances,
         )
 
-    def _attribute_table(self):
-        """(attributes, nt, 3, 4) float32 of every mesh's corner attributes (0 where a mesh has none)."""
+    def _attribute_table(self, placed):
+        """(attributes, nt, 3, 4) float32 of the corner attributes of the meshes `placed` (in the order their
+        triangles are; 0 where a mesh has none)."""
         count = len(self._attribute_names)
-        total = sum(len(m[1]) for m in self._placed_meshes)
+        total = sum(len(m[1]) for m in placed)
         table = np.zeros((count, total, 3, ATTRIBUTE_CORNERS), np.float32)
         start = 0
-        for _, tri, _, _, _, _, attributes in self._placed_meshes:
+        for _, tri, _, _, _, _, attributes in placed:
             for index, values in attributes.items():
                 values = np.asarray(values, np.float32).reshape(len(tri), 3, -1)[..., :ATTRIBUTE_CORNERS]
                 table[index, start:start + len(tri), :, :values.shape[-1]] = values
