@@ -9,6 +9,8 @@ from ..kernels.jit import compiled
 
 MASK = 0xFFFFFFFF
 _SEED = 0xDEADBEEF
+# lookup3's starting word for a hash of three words (hash_uint3), for code that computes it itself
+START3 = (_SEED + (3 << 2) + 13) & MASK
 
 
 @compiled(inline="always")
@@ -62,7 +64,7 @@ def hash_uint2(kx, ky):
 
 @compiled(inline="always")
 def hash_uint3(kx, ky, kz):
-    a = b = c = (_SEED + (3 << 2) + 13) & MASK
+    a = b = c = START3
     a = (a + (np.int64(kx) & MASK)) & MASK
     b = (b + (np.int64(ky) & MASK)) & MASK
     c = (c + (np.int64(kz) & MASK)) & MASK

@@ -23,8 +23,8 @@ import math
 import numpy as np
 
 from ..kernels.jit import compiled
-from .hashes import (hash_float2_to_float, hash_float3_to_float, hash_float4_to_float, hash_float_to_float,
-                     hash_uint, hash_uint2, hash_uint3, hash_uint4)
+from .hashes import (START3, hash_float2_to_float, hash_float3_to_float, hash_float4_to_float,
+                     hash_float_to_float, hash_uint, hash_uint2, hash_uint3, hash_uint4)
 
 # --- instructions ---------------------------------------------------------------------------------------
 # [dimensions, type, normalize, vector, w, scale, detail, roughness, lacunarity, offset, gain, distortion,
@@ -118,21 +118,83 @@ def _lerp(a, b, t):
     return a + t * (b - a)
 
 
+def _corner_gradients_factory():
+    """An intrinsic: the eight gradients of 3D Perlin noise at a point, dotted with its offsets from the
+    corners of its lattice cell (X, Y, Z) (fx, fy, fz within it), in the order of _perlin3's corners (x
+    fastest, then y, then z). Written as vector code: the corners' lookup3 hashes (hash_uint3) as eight
+    32-bit lanes, the gradients' picks and signs (_gradient3) as selects across eight float64 lanes. The
+    numbers are _gradient3's of hash_uint3's, to the bit (a pick and a change of sign are exact); a scalar
+    compiler makes a branch of each pick, and a hash's bits are a coin toss to a branch predictor."""
+    from llvmlite import ir
+    from numba import types
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def corner_gradients(typingctx, X, Y, Z, fx, fy, fz):
+        def codegen(context, builder, signature, args):
+            i32, f64 = ir.IntType(32), ir.DoubleType()
+            words, numbers = ir.VectorType(i32, 8), ir.VectorType(f64, 8)
+
+            def each(*values):
+                return ir.Constant(words, [ir.Constant(i32, v) for v in values])
+
+            def lanes(kind, values):
+                vector = ir.Constant(kind, ir.Undefined)
+                for k, value in enumerate(values):
+                    vector = builder.insert_element(vector, value, ir.Constant(i32, k))
+                return vector
+
+            def rot(v, k):
+                return builder.or_(builder.shl(v, each(*[k] * 8)), builder.lshr(v, each(*[32 - k] * 8)))
+
+            x, y, z = (builder.trunc(value, i32) for value in args[:3])
+            px, py, pz = args[3:]
+            one = ir.Constant(f64, 1.0)
+            qx, qy, qz = builder.fsub(px, one), builder.fsub(py, one), builder.fsub(pz, one)
+            seed = each(*[START3] * 8)
+            a = builder.add(builder.add(lanes(words, [x] * 8), each(0, 1, 0, 1, 0, 1, 0, 1)), seed)
+            b = builder.add(builder.add(lanes(words, [y] * 8), each(0, 0, 1, 1, 0, 0, 1, 1)), seed)
+            c = builder.add(builder.add(lanes(words, [z] * 8), each(0, 0, 0, 0, 1, 1, 1, 1)), seed)
+            # lookup3's final mix of three words (hashes._final), its last word the hash
+            c = builder.sub(builder.xor(c, b), rot(b, 14))
+            a = builder.sub(builder.xor(a, c), rot(c, 11))
+            b = builder.sub(builder.xor(b, a), rot(a, 25))
+            c = builder.sub(builder.xor(c, b), rot(b, 16))
+            a = builder.sub(builder.xor(a, c), rot(c, 4))
+            b = builder.sub(builder.xor(b, a), rot(a, 14))
+            c = builder.sub(builder.xor(c, b), rot(b, 24))
+            h = builder.and_(c, each(*[15] * 8))
+            xs = lanes(numbers, [px, qx, px, qx, px, qx, px, qx])
+            ys = lanes(numbers, [py, py, qy, qy, py, py, qy, qy])
+            zs = lanes(numbers, [pz, pz, pz, pz, qz, qz, qz, qz])
+            u = builder.select(builder.icmp_unsigned("<", h, each(*[8] * 8)), xs, ys)
+            edge = builder.icmp_unsigned("==", builder.or_(h, each(*[2] * 8)), each(*[14] * 8))   # 12 or 14
+            v = builder.select(builder.icmp_unsigned("<", h, each(*[4] * 8)), ys, builder.select(edge, xs, zs))
+            zero = each(*[0] * 8)
+            u = builder.select(builder.icmp_unsigned("!=", builder.and_(h, each(*[1] * 8)), zero), builder.fneg(u), u)
+            v = builder.select(builder.icmp_unsigned("!=", builder.and_(h, each(*[2] * 8)), zero), builder.fneg(v), v)
+            g = builder.fadd(u, v)
+            values = [builder.extract_element(g, ir.Constant(i32, k)) for k in range(8)]
+            return context.make_tuple(builder, signature.return_type, values)
+        return types.UniTuple(types.float64, 8)(types.int64, types.int64, types.int64, types.float64, types.float64,
+                                                types.float64), codegen
+    return corner_gradients
+
+
+_corner_gradients = _corner_gradients_factory()
+
+
 @compiled()
 def _perlin3(x, y, z):
-    """_perlin of three dimensions, its eight corners written out (the Noise texture's most common form)."""
+    """_perlin of three dimensions (the Noise texture's most common form), its eight corners' gradients
+    computed at once (_corner_gradients)."""
     fx, fy, fz = math.floor(x), math.floor(y), math.floor(z)
     X, Y, Z = int(fx), int(fy), int(fz)
     fx, fy, fz = x - fx, y - fy, z - fz
     u, v, t = _fade(fx), _fade(fy), _fade(fz)
-    gx, gy, hx, hy = fx - 1.0, fy - 1.0, X + 1, Y + 1
-    bottom = _lerp(_lerp(_gradient3(hash_uint3(X, Y, Z), fx, fy, fz), _gradient3(hash_uint3(hx, Y, Z), gx, fy, fz), u),
-                   _lerp(_gradient3(hash_uint3(X, hy, Z), fx, gy, fz), _gradient3(hash_uint3(hx, hy, Z), gx, gy, fz), u),
-                   v)
-    Z += 1
-    fz -= 1.0
-    top = _lerp(_lerp(_gradient3(hash_uint3(X, Y, Z), fx, fy, fz), _gradient3(hash_uint3(hx, Y, Z), gx, fy, fz), u),
-                _lerp(_gradient3(hash_uint3(X, hy, Z), fx, gy, fz), _gradient3(hash_uint3(hx, hy, Z), gx, gy, fz), u), v)
+    g = _corner_gradients(X, Y, Z, fx, fy, fz)
+    bottom = _lerp(_lerp(g[0], g[1], u), _lerp(g[2], g[3], u), v)
+    top = _lerp(_lerp(g[4], g[5], u), _lerp(g[6], g[7], u), v)
     return _lerp(bottom, top, t)
 
 
