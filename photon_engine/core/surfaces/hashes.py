@@ -160,12 +160,12 @@ def hash_float_to_float3(x):
 # signed 32-bit integers as Cycles has them: the words multiplied by 1664525 and offset by 1013904223,
 # mixed, shifted right by 16 (arithmetically: the words are signed) and xored, mixed again, and the sign bit
 # cleared; a number is the word / 2^31, its word rounded to float32 first.
-_PCG_MULTIPLIER, _PCG_INCREMENT = 1664525, 1013904223
+PCG_MULTIPLIER, PCG_INCREMENT = 1664525, 1013904223
 
 
 @compiled(inline="always")
 def _pcg_start(x):
-    return (np.int64(x) * _PCG_MULTIPLIER + _PCG_INCREMENT) & MASK
+    return (np.int64(x) * PCG_MULTIPLIER + PCG_INCREMENT) & MASK
 
 
 @compiled(inline="always")
@@ -184,8 +184,8 @@ def _pcg_float(x):
 def hash_int2_to_float2(kx, ky):
     x, y = _pcg_start(kx), _pcg_start(ky)
     for step in range(2):
-        x = (x + y * _PCG_MULTIPLIER) & MASK
-        y = (y + x * _PCG_MULTIPLIER) & MASK
+        x = (x + y * PCG_MULTIPLIER) & MASK
+        y = (y + x * PCG_MULTIPLIER) & MASK
         if step == 0:
             x, y = _pcg_shift(x), _pcg_shift(y)
     return _pcg_float(x), _pcg_float(y)
@@ -193,12 +193,6 @@ def hash_int2_to_float2(kx, ky):
 
 @compiled()
 def hash_int3_to_float3(kx, ky, kz):
-    return pcg3_inline(kx, ky, kz)
-
-
-@compiled(inline="always")
-def pcg3_inline(kx, ky, kz):
-    """hash_int3_to_float3 compiled into its caller (the 3D Voronoi search's loop over cells)."""
     x, y, z = _pcg_start(kx), _pcg_start(ky), _pcg_start(kz)
     for step in range(2):
         x = (x + y * z) & MASK

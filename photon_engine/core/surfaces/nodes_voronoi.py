@@ -12,9 +12,10 @@ import math
 import numpy as np
 
 from ..kernels.jit import compiled
+from ..kernels.stack import stack_array
 from .hashes import (cell_hash, hash_float2_to_float, hash_float3_to_float, hash_float4_to_float,
                      hash_float_to_float3, hash_int2_to_float2, hash_int3_to_float3, hash_int4_to_float4,
-                     pcg3_inline)
+                     PCG_INCREMENT, PCG_MULTIPLIER)
 
 # [dimensions (1-4), feature, metric, normalize, vector (3), w, scale, detail, roughness, lacunarity, smoothness,
 #  exponent, randomness, out]: out = Distance, Color (3), Position (3), W, Radius
@@ -168,6 +169,81 @@ def _feature_point(dims, hashing, randomness, fx, fy, fz, fw, i, j, k, u):
             _f32(u + _f32(hw * randomness)))
 
 
+def _cell_distances_factory():
+    """An intrinsic: the square distances from a coordinate (lx, ly, lz within its cell X, Y, Z) to the
+    feature points of the 27 cells around it (integer cells, Blender 4.1 on; lw: a fourth component of
+    the coordinate, which the points lack), in the search's order (i
+    fastest, then j, then k), stored into a 27-number array. Written as vector code over eight lanes: the
+    cells' PCG hashes (hashes.hash_int3_to_float3) as 32-bit words, the points and their offsets as float64
+    rounded to float32 where _feature_point rounds them. The numbers are _bound's (EUCLIDEAN) of
+    _feature_point's, to the bit: the same operations in the same order on each lane."""
+    from llvmlite import ir
+    from numba import types
+    from numba.extending import intrinsic
+    from numba.np.arrayobj import make_array
+
+    @intrinsic
+    def cell_distances(typingctx, X, Y, Z, randomness, lx, ly, lz, lw, target):
+        def codegen(context, builder, signature, args):
+            i32, i64, f32, f64 = ir.IntType(32), ir.IntType(64), ir.FloatType(), ir.DoubleType()
+            words, singles, numbers = ir.VectorType(i32, 8), ir.VectorType(f32, 8), ir.VectorType(f64, 8)
+
+            def each(kind, element, values):
+                return ir.Constant(kind, [ir.Constant(element, v) for v in values])
+
+            def splat(kind, value):
+                vector = ir.Constant(kind, ir.Undefined)
+                for k in range(8):
+                    vector = builder.insert_element(vector, value, ir.Constant(i32, k))
+                return vector
+
+            def rounded(v):                      # to float32 and back (_f32)
+                return builder.fpext(builder.fptrunc(v, singles), numbers)
+
+            x0, y0, z0 = (builder.trunc(value, i32) for value in args[:3])
+            r, px, py, pz, pw = (splat(numbers, value) for value in args[3:8])
+            multiplier = each(words, i32, [PCG_MULTIPLIER] * 8)
+            increment = each(words, i32, [PCG_INCREMENT] * 8)
+            sixteen, sign = each(words, i32, [16] * 8), each(words, i32, [0x7FFFFFFF] * 8)
+            scale = each(numbers, f64, [1.0 / 2147483648.0] * 8)
+            out = make_array(signature.args[8])(context, builder, args[8]).data
+            # the fourth component: no point has one in 3D (a w given with it is the coordinate's own)
+            far = builder.fsub(ir.Constant(numbers, [ir.Constant(f64, 0.0)] * 8), pw)
+            beyond = builder.fmul(far, far)
+            for group in range(4):              # cells 0-7, 8-15, 16-23, 24-26 (the last lanes repeat 26)
+                cells = [min(group * 8 + k, 26) for k in range(8)]
+                offsets = ([n % 3 - 1 for n in cells], [(n // 3) % 3 - 1 for n in cells], [n // 9 - 1 for n in cells])
+                x, y, z = (builder.add(builder.mul(builder.add(splat(words, c), each(words, i32, o)), multiplier),
+                                       increment) for c, o in zip((x0, y0, z0), offsets))
+                for step in range(2):
+                    x = builder.add(x, builder.mul(y, z))
+                    y = builder.add(y, builder.mul(z, x))
+                    z = builder.add(z, builder.mul(x, y))
+                    if step == 0:
+                        x, y, z = (builder.xor(w, builder.ashr(w, sixteen)) for w in (x, y, z))
+                square = None
+                for word, offset, local in zip((x, y, z), offsets, (px, py, pz)):
+                    h = builder.fmul(builder.fpext(builder.sitofp(builder.and_(word, sign), singles), numbers), scale)
+                    point = rounded(builder.fadd(each(numbers, f64, [float(o) for o in offset]),
+                                                 rounded(builder.fmul(h, r))))
+                    delta = builder.fsub(point, local)
+                    term = builder.fmul(delta, delta)
+                    square = term if square is None else builder.fadd(square, term)
+                square = builder.fadd(square, beyond)
+                for k in range(8):
+                    if group * 8 + k < 27:
+                        builder.store(builder.extract_element(square, ir.Constant(i32, k)),
+                                      builder.gep(out, [ir.Constant(i64, group * 8 + k)]))
+            return context.get_dummy_value()
+        return types.void(types.int64, types.int64, types.int64, types.float64, types.float64, types.float64,
+                          types.float64, types.float64, types.Array(types.float64, 1, "C")), codegen
+    return cell_distances
+
+
+_cell_distances = _cell_distances_factory()
+_scratch27 = stack_array(27)
+
+
 @compiled(inline="always")
 def _reaches(dims, reach):
     """How far a search reaches along each axis past the first (0 along those past dims)."""
@@ -182,6 +258,10 @@ def octave(dims, hashing, feature, metric, exponent, randomness, smoothness, cx,
     fx, fy, fz, fw, lx, ly, lz, lw = _cell(dims, cx, cy, cz, cw)
     rj, rk, ru = _reaches(dims, 1)
     X, Y, Z = int(fx), int(fy), int(fz)
+    fast = dims == 3 and hashing == INTEGER_CELLS and metric == EUCLIDEAN     # the common case, as vector code
+    squares = _scratch27()
+    if fast:
+        _cell_distances(X, Y, Z, randomness, lx, ly, lz, lw, squares)
     # The two nearest are kept by their place in the search (i fastest, then j, k, u, as Cycles searches),
     # their distances by min and max, so that the loop has no branch on a distance: which cell is nearest
     # is a coin toss to a branch predictor. Their points are found again afterwards.
@@ -192,16 +272,14 @@ def octave(dims, hashing, feature, metric, exponent, randomness, smoothness, cx,
         for k in range(-rk, rk + 1):
             for j in range(-rj, rj + 1):
                 for i in range(-1, 2):
-                    if dims == 3 and hashing == INTEGER_CELLS:    # the common case, its hash compiled in
-                        hx, hy, hz = pcg3_inline(X + i, Y + j, Z + k)
-                        p = (_f32(i + _f32(hx * randomness)), _f32(j + _f32(hy * randomness)),
-                             _f32(k + _f32(hz * randomness)), 0.0)
+                    if fast:
+                        d = squares[n] if feature == F1 else math.sqrt(squares[n])
                     else:
                         p = _feature_point(dims, hashing, randomness, fx, fy, fz, fw, i, j, k, u)
-                    if feature == F1:
-                        d = _bound(metric, exponent, dims, p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
-                    else:
-                        d = _distance(metric, exponent, dims, p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
+                        if feature == F1:
+                            d = _bound(metric, exponent, dims, p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
+                        else:
+                            d = _distance(metric, exponent, dims, p[0] - lx, p[1] - ly, p[2] - lz, p[3] - lw)
                     d = d if d == d else _LARGEST   # (NaN: nearer than nothing)
                     nearer = d < first
                     n2 = n1 if nearer else (n if d < second else n2)

@@ -32,6 +32,7 @@ import numpy as np
 
 from ..kernels import jit, native
 from ..kernels.jit import compiled
+from ..kernels.stack import stack_array
 from ..kernels.vectors import unit as _unit3
 from ..scene.objects import (ATTRIBUTE_CORNERS, OBJECT_ALPHA, OBJECT_COLOR, OBJECT_INDEX, OBJECT_LOCATION,
                              OBJECT_MATERIAL_INDEX, OBJECT_NORMAL, OBJECT_RANDOM, OBJECT_TEXSPACE, OBJECT_TO_LOCAL,
@@ -76,30 +77,8 @@ OP_TANGENT = 13         # [kind, out]: a tangent as Cycles makes one around the 
 TANGENT_RADIAL_X, TANGENT_RADIAL_Y, TANGENT_RADIAL_Z = range(3)
 
 
-def _stack_factory():
-    """An intrinsic that gives a function REGISTERS float64 on its own stack, as a 1-D array: the machine's
-    registers, with neither an allocation nor numba's runtime (the kernels run without it)."""
-    from numba import types
-    from numba.core import cgutils
-    from numba.extending import intrinsic
-    from numba.np.arrayobj import make_array, populate_array
-    array = types.Array(types.float64, 1, "C")
-
-    @intrinsic
-    def registers(typingctx):
-        def codegen(context, builder, signature, args):
-            count = context.get_constant(types.intp, REGISTERS)
-            data = cgutils.alloca_once(builder, context.get_value_type(types.float64), size=count)
-            item = context.get_constant(types.intp, 8)
-            view = make_array(array)(context, builder)
-            populate_array(view, data=data, shape=cgutils.pack_array(builder, [count]),
-                           strides=cgutils.pack_array(builder, [item]), itemsize=item, meminfo=None)
-            return view._getvalue()
-        return array(), codegen
-    return registers
-
-
-_registers = _stack_factory()
+# the machine's registers
+_registers = stack_array(REGISTERS)
 
 
 @compiled(inline="always")
