@@ -112,13 +112,7 @@ def instanced_frame(g, prim):
 @compiled()
 def instanced_point(g, prim, u, v):
     """geometry's hit point (kept inside the edges by the margins) on an instance's triangle."""
-    return frame_point(instanced_frame(g, prim), u, v)
-
-
-@compiled(inline="always")
-def frame_point(frame, u, v):
-    """The point at barycentrics u, v of an instanced_frame, kept inside its edges by its margins."""
-    (ox, oy, oz), (ax, ay, az), (bx, by, bz), _, _, (m0, m1, m2) = frame
+    (ox, oy, oz), (ax, ay, az), (bx, by, bz), _, _, (m0, m1, m2) = instanced_frame(g, prim)
     b1 = max(u, m1)
     b2 = max(v, m2)
     b0 = max(1.0 - u - v, m0)

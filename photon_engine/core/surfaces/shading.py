@@ -20,8 +20,8 @@ import math
 import numpy as np
 
 from ..rays.geometry import OFFSET_SCALE, example_geometry_tables, example_hits
-from ..rays.instances import (edges_at, frame_point, instanced_frame, instanced_point, instanced_shading_normal,
-                              magnitude_at, normal_at, split)
+from ..rays.instances import (edges_at, instanced_frame, instanced_point, instanced_shading_normal, magnitude_at,
+                              normal_at, split)
 from ..kernels.jit import compiled
 from ..kernels.vectors import dot as _dot, unit as _unit
 from .materials import (COAT_ALPHAS, COAT_COSINES, LOBE_DIFFUSE, LOBE_NONE, LOBE_SPECULAR, LOBE_TRANSMISSION,
@@ -100,17 +100,15 @@ def surface_at(g, prim, u, v, dx, dy, dz):
     """The hit point, geometric and shading normals on the side the ray (along d) came from, and whether it
     met the triangle's front: (px, py, pz, gx, gy, gz, sx, sy, sz, front), as Geometry.surface."""
     normals, corner_normals = g.normals, g.corner_normals
+    px, py, pz = hit_point(g, prim, u, v)
     if prim < normals.shape[1]:
-        px, py, pz = _world_point(g, prim, u, v)
         gx, gy, gz = normals[0, prim], normals[1, prim], normals[2, prim]
         w = 1.0 - u - v
         sx = w * corner_normals[0, 0, prim] + u * corner_normals[1, 0, prim] + v * corner_normals[2, 0, prim]
         sy = w * corner_normals[0, 1, prim] + u * corner_normals[1, 1, prim] + v * corner_normals[2, 1, prim]
         sz = w * corner_normals[0, 2, prim] + u * corner_normals[1, 2, prim] + v * corner_normals[2, 2, prim]
     else:
-        frame = instanced_frame(g, prim)         # once, for the point and the normal
-        px, py, pz = frame_point(frame, u, v)
-        n = frame[3]
+        n = instanced_frame(g, prim)[3]
         gx, gy, gz = np.float32(n[0]), np.float32(n[1]), np.float32(n[2])
         sx, sy, sz = instanced_shading_normal(g, prim, u, v)
     front = _dot(gx, gy, gz, dx, dy, dz) < 0.0
