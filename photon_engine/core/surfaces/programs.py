@@ -137,7 +137,7 @@ def _uv(mt, prim, u, v):
             w * uv[prim, 0, 1] + u * uv[prim, 1, 1] + v * uv[prim, 2, 1])
 
 
-@compiled()
+@compiled(inline="always")
 def _coordinates(mt, kind, regs, out, hit):
     prim, u, v, p, ng, ns, wo, front, ray = hit
     objects = mt.objects
@@ -173,7 +173,7 @@ def _coordinates(mt, kind, regs, out, hit):
               m[k + 8] * px + m[k + 9] * py + m[k + 10] * pz + m[k + 11])
 
 
-@compiled()
+@compiled(inline="always")
 def _geometry(mt, kind, regs, out, hit):
     prim, u, v, p, ng, ns, wo, front, ray = hit
     if kind == GEOMETRY_POSITION:
@@ -220,7 +220,7 @@ def _tangent(mt, code, a, regs, hit):
     _put3(regs, out, ny * cz - nz * cy, nz * cx - nx * cz, nx * cy - ny * cx)
 
 
-@compiled()
+@compiled(inline="always")
 def _object_info(mt, kind, regs, out, hit):
     prim = hit[0]
     objects = mt.objects
@@ -240,7 +240,7 @@ def _object_info(mt, kind, regs, out, hit):
         regs[out] = objects[row, OBJECT_RANDOM]
 
 
-@compiled()
+@compiled(inline="always")
 def _attribute(mt, index, regs, out, hit):
     """A corner attribute interpolated at the hit (0 where no mesh has it, as Cycles gives)."""
     prim, u, v = triangle(mt, hit[0]), hit[1], hit[2]
@@ -374,7 +374,7 @@ def _matrix(mt, kind, regs, out, hit):
         regs[out + 8 + i] = r2[i]
 
 
-@compiled()
+@compiled(inline="always")
 def _image(mt, code, a, regs):
     image = code[a]
     at = code[a + 1]
@@ -384,9 +384,11 @@ def _image(mt, code, a, regs):
     regs[out + 3] = 1.0
 
 
-@compiled()
+@compiled(inline="always")
 def _input(mt, op, code, a, regs, hit):
-    """The instructions that read the hit (opcodes below 100)."""
+    """The instructions that read the hit (opcodes below 100). Compiled into the machine with the common
+    ones it calls: a call that is handed the tables and the hit passes them as a hundred numbers, which
+    was half of what a program of one Texture Coordinate node cost (160 ns against 74 ns)."""
     if op == OP_COORDINATES:
         _coordinates(mt, code[a], regs, code[a + 1], hit)
     elif op == OP_GEOMETRY:
