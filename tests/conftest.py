@@ -87,10 +87,30 @@ def run_cli(*args, env=None, timeout=600):
                           capture_output=True, text=True, timeout=timeout)
 
 
+# A test module whose tests wait for subprocesses that take minutes on one core whatever else runs (each
+# compiles every kernel from nothing) has them started as soon as the tests are collected, when one of its
+# tests is to run: it defines start_early(), which starts them (once, without waiting for them), and
+# stop_early(), which ends whatever is still running. They then run beside the rest of the suite, on the
+# core that its single-threaded parts leave idle, instead of after it; the tests wait for them as before.
+_started_early = []
+
+
+def pytest_collection_finish(session):
+    if session.config.option.collectonly:
+        return
+    modules = {id(module): module for module in (getattr(item, "module", None) for item in session.items)
+               if hasattr(module, "start_early")}
+    for module in modules.values():
+        _started_early.append(module)
+        module.start_early()
+
+
 _exit_status = []
 
 
 def pytest_sessionfinish(session, exitstatus):
+    for module in _started_early:
+        module.stop_early()
     _exit_status.append(int(exitstatus))
 
 

@@ -1,8 +1,11 @@
 """The compiled kernels: every one compiled once, for the types a render passes, and cached where a folder allows."""
 
 import os
+import pathlib
+import shutil
 import subprocess
 import sys
+import tempfile
 
 import pytest
 
@@ -61,20 +64,28 @@ print(bool(np.all(np.isfinite(out.passes["Combined"]))) and out.passes["Direct"]
 
 
 def start_child(env, script=None):
-    """A fresh interpreter running a script (_CHILD by default) with `env` added, started."""
+    """A fresh interpreter running a script (_CHILD by default) with `env` added, started. What it prints
+    goes to files, which hold any amount of it however long the child runs before it is finished."""
     full = {k: v for k, v in os.environ.items() if k not in (jit.CACHE_ENV, "XDG_CACHE_HOME")}
     full.update(env, PYTHONPATH=os.pathsep.join([ROOT, os.path.join(ROOT, "tests"), os.path.join(ROOT, "sample_blends")]))
-    return subprocess.Popen([sys.executable, "-c", script or _CHILD], env=full, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    output = (tempfile.TemporaryFile("w+"), tempfile.TemporaryFile("w+"))
+    child = subprocess.Popen([sys.executable, "-c", script or _CHILD], env=full, stdout=output[0],
+                             stderr=output[1], text=True)
+    child.output = output
+    return child
 
 
 def finish_child(child):
     """The last lines a started child prints, once it has ended well."""
     try:
-        out, err = child.communicate(timeout=900)
+        child.wait(timeout=900)
     except subprocess.TimeoutExpired:
         child.kill()
+        child.wait()
         raise
+    out, err = (file.seek(0) or file.read() for file in child.output)
+    for file in child.output:
+        file.close()
     assert child.returncode == 0, err[-3000:]
     return out.strip().splitlines()[-3:]
 
@@ -84,22 +95,46 @@ def run_child(env, script=None):
     return finish_child(start_child(env, script))
 
 
-@pytest.fixture(scope="module")
-def compiling(tmp_path_factory):
-    """The two children that compile every kernel from nothing, started together (each takes minutes on
-    one core): one caching into a folder it names, one with no writable folder at all."""
-    folder = tmp_path_factory.mktemp("cache") / "kernels"
-    blocker = tmp_path_factory.mktemp("blocked") / "a file"
+# The two children that compile every kernel from nothing, once started: {name: (folder, child)}.
+_early = {}
+_folders = []
+
+
+def start_early():
+    """Start the two children that compile every kernel from nothing (each takes minutes on one core),
+    side by side: one caching into a folder it names, one with no writable folder at all. The session
+    starts them as soon as it has collected a test of this module (conftest.py), so that they run beside
+    the other tests; `compiling` starts them here otherwise."""
+    if _early:
+        return
+    base = pathlib.Path(tempfile.mkdtemp(prefix="photon_map_jit_"))
+    _folders.append(base)
+    folder = base / "cache" / "kernels"
+    blocker = base / "blocked" / "a file"
+    blocker.parent.mkdir()
     blocker.write_text("not a folder")
     # neither the folder named nor the per-user cache folder can be made (both lie under a file)
-    children = {"cached": (folder, start_child({jit.CACHE_ENV: str(folder)})),
-                "blocked": (blocker, start_child({jit.CACHE_ENV: str(blocker / "kernels"),
-                                                  "XDG_CACHE_HOME": str(blocker), "HOME": str(blocker)}))}
-    yield children
-    for _, child in children.values():
+    _early.update(cached=(folder, start_child({jit.CACHE_ENV: str(folder)})),
+                  blocked=(blocker, start_child({jit.CACHE_ENV: str(blocker / "kernels"),
+                                                 "XDG_CACHE_HOME": str(blocker), "HOME": str(blocker)})))
+
+
+def stop_early():
+    """End the children still running and remove their folders."""
+    for _, child in _early.values():
         if child.poll() is None:
             child.kill()
-            child.communicate()
+            child.wait()
+    while _folders:
+        shutil.rmtree(_folders.pop(), ignore_errors=True)
+
+
+@pytest.fixture(scope="module")
+def compiling():
+    """The two children that compile every kernel from nothing (start_early's), started."""
+    start_early()
+    yield _early
+    stop_early()
 
 
 def test_kernels_are_cached_in_the_folder_named_and_load_from_it_the_next_time(compiling):
