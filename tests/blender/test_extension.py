@@ -8,8 +8,11 @@ installed bl_ext.user_default.photon_map.
 
 import json
 import os
+import pathlib
+import shutil
 import subprocess
 import sys
+import tempfile
 
 import numpy as np
 import pytest
@@ -107,17 +110,36 @@ print("REPORT " + json.dumps(report), flush=True)
 """ % {"module": EXTENSION}
 
 
-def run_blender(script, *args, user, cwd):
-    """Run a script in a fresh Blender (the bpy module) whose user directory is `user`; its REPORT as a dict."""
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # the repository stays off the path
+# The subprocesses still running, so that stop_early can end them.
+_running = set()
+
+
+def run(command, timeout, **options):
+    """Run a command to its end (or kill it after `timeout` seconds): its exit code, stdout and stderr."""
+    child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **options)
+    _running.add(child)
+    try:
+        stdout, stderr = child.communicate(timeout=timeout)
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.communicate()
+        _running.discard(child)
+    return child.returncode, stdout, stderr
+
+
+def run_blender(script, *args, user, cwd, environ=None):
+    """Run a script in a fresh Blender (the bpy module) whose user directory is `user`, in `environ` (this
+    process's environment by default); its REPORT as a dict."""
+    environ = os.environ if environ is None else environ
+    env = {k: v for k, v in environ.items() if k != "PYTHONPATH"}  # the repository stays off the path
     env["BLENDER_USER_RESOURCES"] = str(user)
     path = cwd / "script.py"
     path.write_text(script)
-    result = subprocess.run([sys.executable, str(path), *map(str, args)], cwd=cwd, env=env, capture_output=True,
-                            text=True, timeout=600)
-    lines = [line for line in result.stdout.splitlines() if line.startswith("REPORT ")]
-    assert result.returncode == 0 and lines, result.stdout[-4000:] + result.stderr[-4000:]
-    return dict(json.loads(lines[-1][len("REPORT "):]), stdout=result.stdout)
+    code, stdout, stderr = run([sys.executable, str(path), *map(str, args)], 600, cwd=cwd, env=env)
+    lines = [line for line in stdout.splitlines() if line.startswith("REPORT ")]
+    assert code == 0 and lines, stdout[-4000:] + stderr[-4000:]
+    return dict(json.loads(lines[-1][len("REPORT "):]), stdout=stdout)
 
 
 def _current_platform_or_skip():
@@ -127,20 +149,79 @@ def _current_platform_or_skip():
     return platform
 
 
-@pytest.fixture(scope="module")
-def extension_zip(tmp_path_factory):
-    """The extension for this platform, built by the README's command (wheels come from dist/wheels or PyPI)."""
-    platform = _current_platform_or_skip()
-    out = tmp_path_factory.mktemp("extension")
-    result = subprocess.run([sys.executable, os.path.join(ROOT, "tools", "build_extension.py"),
-                             "--platform", platform, "--output-dir", str(out)],
-                            cwd=ROOT, capture_output=True, text=True, timeout=900)
-    if result.returncode != 0:
+def build(out, environ):
+    """The extension for this platform, built into `out` by the README's command (wheels come from
+    dist/wheels or PyPI), in `environ`."""
+    code, stdout, stderr = run([sys.executable, os.path.join(ROOT, "tools", "build_extension.py"),
+                                "--platform", build_extension.this_platform(), "--output-dir", str(out)],
+                               900, cwd=ROOT, env=environ)
+    if code != 0:
         # No silent pass: without the package index and without cached wheels the build cannot happen.
-        pytest.fail("building the extension failed:\n" + result.stdout + result.stderr, pytrace=False)
+        pytest.fail("building the extension failed:\n" + stdout + stderr, pytrace=False)
     zips = sorted(out.glob("photon_map-*.zip"))
-    assert len(zips) == 1, result.stdout
+    assert len(zips) == 1, stdout
     return zips[0]
+
+
+def install_and_render(built, folder, environ):
+    """Install the built zip (a future of build's) into a fresh user directory, then render the sample in
+    the next Blender (which compiles the kernels) and again in the one after (which loads them), in
+    `environ`: the three Blenders' reports, the user directory and the first render's file."""
+    user, cwd = folder / "user", folder / "work"
+    user.mkdir()
+    cwd.mkdir()
+    installed = run_blender(INSTALL, built.result(), user=user, cwd=cwd, environ=environ)
+    out = cwd / "render.exr"
+    report = run_blender(RENDER, SAMPLE, out, user=user, cwd=cwd, environ=environ)
+    again = run_blender(RENDER, SAMPLE, cwd / "again.exr", user=user, cwd=cwd, environ=environ)
+    return installed, report, again, user, out
+
+
+# The zip being built and the Blenders installing and rendering it, once started: {name: future or folder}.
+_early = {}
+
+
+def start_early():
+    """Build the zip, then install it and render with it in turn (the first render compiles every kernel,
+    minutes on one core), in a thread of this process that waits for the subprocesses. The session starts
+    it as soon as it has collected a test of this module (conftest.py), so that it runs beside the other
+    tests; the fixtures start it otherwise. Nothing is started on a platform the extension is not built for.
+    The subprocesses run in this process's environment as it is now, whatever a test sets meanwhile."""
+    from concurrent.futures import ThreadPoolExecutor
+    if _early or build_extension.this_platform() not in build_extension.PLATFORMS:
+        return
+    folder = pathlib.Path(tempfile.mkdtemp(prefix="photon_map_extension_"))
+    (folder / "zip").mkdir()
+    (folder / "installed").mkdir()
+    pool = ThreadPoolExecutor(1)                 # one job after the other: the build, then the Blenders
+    environ = dict(os.environ)
+    built = pool.submit(build, folder / "zip", environ)
+    _early.update(folder=folder, pool=pool, built=built,
+                  rendered=pool.submit(install_and_render, built, folder / "installed", environ))
+
+
+def stop_early():
+    """Cancel what has not started, end the Blender still running, and remove the folder."""
+    from concurrent.futures import wait
+    if not _early:
+        return
+    _early["pool"].shutdown(wait=False, cancel_futures=True)
+    while not (_early["built"].done() and _early["rendered"].done()):
+        for child in list(_running):
+            child.kill()
+        wait([_early["built"], _early["rendered"]], timeout=0.2)
+    _early["pool"].shutdown(wait=True)
+    shutil.rmtree(_early["folder"], ignore_errors=True)
+    _early.clear()
+
+
+@pytest.fixture(scope="module")
+def extension_zip():
+    """The extension for this platform, built by the README's command (start_early's build)."""
+    _current_platform_or_skip()
+    start_early()
+    yield _early["built"].result()
+    stop_early()
 
 
 def test_the_zip_holds_the_engine_and_this_platforms_wheels_for_each_python_and_nothing_for_development(
@@ -169,16 +250,12 @@ def test_blenders_validator_accepts_the_zip(bpy, extension_zip):
     assert result.returncode == 0, result.stdout + result.stderr
 
 
-def test_the_installed_extension_renders_every_pass_with_its_own_wheels(extension_zip, tmp_path):
-    user = tmp_path / "user"
-    user.mkdir()
-    installed = run_blender(INSTALL, extension_zip, user=user, cwd=tmp_path)
+def test_the_installed_extension_renders_every_pass_with_its_own_wheels(extension_zip):
+    installed, report, again, user, out = _early["rendered"].result()
     assert installed["enabled"], installed
     assert installed["file"].startswith(str(user)), installed
     assert installed["engine"] and all(m.startswith(EXTENSION) for m in installed["engine"]), installed
 
-    out = tmp_path / "render.exr"
-    report = run_blender(RENDER, SAMPLE, out, user=user, cwd=tmp_path)
     assert report["file"].startswith(str(user)), report
     assert report["engine"] and all(m.startswith(EXTENSION) for m in report["engine"]), report
     for name, path in report["wheels"].items():
@@ -208,7 +285,6 @@ def test_the_installed_extension_renders_every_pass_with_its_own_wheels(extensio
     inside = [name for _, _, files in os.walk(report["extension_dir"]) for name in files
               if name.endswith((".nbi", ".nbc"))]
     assert inside == [], inside
-    again = run_blender(RENDER, SAMPLE, tmp_path / "again.exr", user=user, cwd=tmp_path)
     assert "Photon Map: render kernels loaded from" in again["stdout"], again["stdout"][-3000:]
 
 
