@@ -11,6 +11,14 @@ import node_grid
 pytestmark = pytest.mark.blender
 
 
+def _skip_where_cycles_noise_differs(bpy):
+    """Programs compute the Noise texture as Cycles does from Blender 5.1 on. An older Blender's Cycles
+    differs where these tests look (more octaves, distortion, far from the origin), and the export names the
+    node in a warning (test_programs_against_cycles.py, test_a_node_whose_cycles_changed_is_named_...)."""
+    if bpy.app.version < (5, 1, 0):
+        pytest.skip(f"Blender {bpy.app.version_string}'s Cycles computes this Noise otherwise (named in a warning)")
+
+
 def _f32(x):
     return float(np.float32(x))
 
@@ -117,6 +125,7 @@ def _noise_settings(dims, kind, detail, roughness=0.5, lacunarity=2.0, distortio
 
 
 def test_noise_fbm_in_every_dimension_with_detail_distortion_and_normalize(bpy, tmp_path):
+    _skip_where_cycles_noise_differs(bpy)
     _texture_grid(bpy, "ShaderNodeTexNoise", "Fac", "Color", low=(-0.75, 0.25))
     settings = [_noise_settings("1D", "FBM", 0.0, scale=2.5),
                 _noise_settings("2D", "FBM", 2.5, distortion=0.7, normalize=False),
@@ -132,6 +141,7 @@ def test_noise_fbm_in_every_dimension_with_detail_distortion_and_normalize(bpy, 
 
 
 def test_noise_fractal_types_give_cycles_values(bpy, tmp_path):
+    _skip_where_cycles_noise_differs(bpy)
     _texture_grid(bpy, "ShaderNodeTexNoise", "Fac", "Color", low=(-7.5, -3.25), span=2.0)
     settings = [_noise_settings("3D", "MULTIFRACTAL", 3.5, roughness=0.6, lacunarity=2.2, scale=1.5),
                 _noise_settings("2D", "MULTIFRACTAL", 2.0, roughness=0.3, distortion=0.4, scale=1.5),
@@ -147,6 +157,7 @@ def test_noise_fractal_types_give_cycles_values(bpy, tmp_path):
 
 
 def test_noise_far_from_the_origin_where_cycles_wraps_and_corrects_its_coordinates(bpy, tmp_path):
+    _skip_where_cycles_noise_differs(bpy)
     # cells at x 1200..1201: scale 80 puts them near 10^5 (the wrap), 1000 past 10^6 (the half-cell shift)
     _texture_grid(bpy, "ShaderNodeTexNoise", "Fac", "Color", low=(1200.0, -1536.5), z=-2048.25)
     settings = [_noise_settings("3D", "FBM", 2.5, scale=80.0), _noise_settings("2D", "FBM", 1.0, scale=1000.0),

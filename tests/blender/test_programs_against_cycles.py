@@ -665,7 +665,7 @@ def test_flat_faces_and_tangents_give_cycles_values(bpy, tmp_path):
 def test_a_node_whose_cycles_changed_is_named_in_an_older_blender(bpy, monkeypatch):
     """Programs compute nodes as Blender 5.2's Cycles does; in a Blender whose Cycles computed one otherwise
     (here a Noise texture in Blender 4.5), a warning names the material, the node and the Blender its values
-    come from; in this Blender, none."""
+    come from; in Blender 5.2, none."""
     from photon_engine.blender.export import scene_from_depsgraph
     from photon_engine.blender.graph import compiler
 
@@ -676,12 +676,19 @@ def test_a_node_whose_cycles_changed_is_named_in_an_older_blender(bpy, monkeypat
         return noise.outputs["Fac"]
     node_grid.grid(bpy, graph, size=4)
     depsgraph = bpy.context.evaluated_depsgraph_get()
-    _, warnings = scene_from_depsgraph(depsgraph, bake=False)
-    assert not [w for w in warnings if "Cycles differs" in w], warnings
+
+    def named():
+        _, warnings = scene_from_depsgraph(depsgraph, bake=False)
+        return [w for w in warnings if "'Clouds'" in w and "Blender 5.1" in w and "Material 'Grid'" in w], warnings
+    # this Blender: named where its Cycles is older than 5.1 (./dev test-blender 4.5), else not
+    found, warnings = named()
+    assert bool(found) == (bpy.app.version < (5, 1, 0)), warnings
     monkeypatch.setattr(compiler, "blender_version", lambda: (4, 5, 3))
-    _, warnings = scene_from_depsgraph(depsgraph, bake=False)
-    named = [w for w in warnings if "'Clouds'" in w and "Blender 5.1" in w and "Material 'Grid'" in w]
-    assert named, warnings
+    found, warnings = named()
+    assert found, warnings
+    monkeypatch.setattr(compiler, "blender_version", lambda: (5, 2, 0))
+    found, warnings = named()
+    assert not found and not [w for w in warnings if "Cycles differs" in w], warnings
 
 
 def test_voronoi_cells_are_hashed_as_the_running_blender_hashes_them(bpy, monkeypatch):
@@ -707,6 +714,8 @@ def test_voronoi_cells_are_hashed_as_the_running_blender_hashes_them(bpy, monkey
         while code[pc] != nv.OP_VORONOI:
             pc += 2 + int(code[pc + 1])
         return int(code[pc + 2 + int(code[pc + 1]) - 1])
-    assert hashing() == nv.INTEGER_CELLS
+    assert hashing() == (nv.INTEGER_CELLS if bpy.app.version >= (5, 0, 0) else nv.FLOAT_CELLS)
     monkeypatch.setattr(compiler, "blender_version", lambda: (4, 5, 3))
     assert hashing() == nv.FLOAT_CELLS
+    monkeypatch.setattr(compiler, "blender_version", lambda: (5, 2, 0))
+    assert hashing() == nv.INTEGER_CELLS
