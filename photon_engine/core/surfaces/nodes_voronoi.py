@@ -170,13 +170,13 @@ def _feature_point(dims, hashing, randomness, fx, fy, fz, fw, i, j, k, u):
 
 
 def _cell_distances_factory():
-    """An intrinsic: the square distances from a coordinate (lx, ly, lz within its cell X, Y, Z) to the
-    feature points of the 27 cells around it (integer cells, Blender 4.1 on; lw: a fourth component of
-    the coordinate, which the points lack), in the search's order (i
-    fastest, then j, then k), stored into a 27-number array. Written as vector code over eight lanes: the
-    cells' PCG hashes (hashes.hash_int3_to_float3) as 32-bit words, the points and their offsets as float64
-    rounded to float32 where _feature_point rounds them. The numbers are _bound's (EUCLIDEAN) of
-    _feature_point's, to the bit: the same operations in the same order on each lane."""
+    """An intrinsic: the square distances from a coordinate (lx, ly, lz within its cell X, Y, Z; lw a fourth
+    component, which the points lack) to the feature points of the 27 cells around it (integer cells,
+    Blender 4.1 on), in the search's order (i fastest, then j, then k), stored into a 27-number array.
+    Written as vector code over eight lanes: the cells' PCG hashes (hashes.hash_int3_to_float3) as 32-bit
+    words, the points and their offsets as float64 rounded to float32 where _feature_point rounds them. The
+    numbers are _bound's (EUCLIDEAN) of _feature_point's, to the bit: the same operations in the same order
+    on each lane."""
     from llvmlite import ir
     from numba import types
     from numba.extending import intrinsic
