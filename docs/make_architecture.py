@@ -12,7 +12,7 @@ import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CORE = os.path.join(ROOT, "photon_engine", "core")
-ORDER = ["kernels", "scene", "rays", "surfaces", "lights", "maps", "photons", "rendering"]
+ORDER = ["kernels", "scene", "rays", "surfaces", "media", "lights", "maps", "photons", "rendering"]
 
 
 def packages():

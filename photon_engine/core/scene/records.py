@@ -12,6 +12,7 @@ from functools import cached_property
 
 import numpy as np
 
+from .media import Media, media_from, validate_media
 from .objects import ATTRIBUTE_CORNERS, ObjectInfo, moved_table, object_table
 from .textures import Textures
 
@@ -525,6 +526,8 @@ class Scene:
     attributes: np.ndarray = None
     attribute_names: tuple = ()
     instances: Instances = None
+    # Participating media (scene.media.Media); None: the scene has none, and pays nothing for them.
+    media: Media = None
 
     @property
     def prim_object(self):
@@ -674,6 +677,7 @@ def validate(scene):
         radiant.add(int(scene.environment.image))
     scene = replace(scene, textures=_validate_textures(scene.textures, warnings, radiant, _image_readers(scene)))
     scene = replace(scene, materials=_validate_materials(scene.materials, warnings, len(scene.textures)))
+    scene = replace(scene, media=validate_media(scene.media, scene.materials, scene.object_names, warnings))
     scene = replace(scene, lights=tuple(_validate_lights(scene.lights, warnings)))
     world = np.asarray(scene.world, dtype=np.float64)
     if not np.all(np.isfinite(world)) or np.any(world < 0.0):
@@ -871,7 +875,8 @@ def _rebase(scene):
     return replace(scene, positions=positions, instances=instances,
                    lights=tuple(shifted(light, center) for light in scene.lights),
                    camera=shifted(scene.camera, center), views=tuple(shifted(v, center) for v in scene.views),
-                   origin=np.asarray(scene.origin, np.float64) + center, objects=moved_table(scene.objects, center))
+                   origin=np.asarray(scene.origin, np.float64) + center, objects=moved_table(scene.objects, center),
+                   media=None if scene.media is None else scene.media.moved(center))
 
 
 def _validate_environment(scene, warnings):
@@ -1110,6 +1115,11 @@ class SceneBuilder:
         self._prototypes = []    # add_mesh's tuples, in the mesh's own space
         self._instances = []     # (prototype, (4, 4) world <- mesh, object)
         self.camera_to_world = None
+        self._media = []         # media_from's rows
+        self._medium_keys = {}
+        self._material_media = {}   # material index -> the medium inside its surfaces
+        self._boundaries = []    # (positions, triangles, medium, object) in world space
+        self._world_medium = -1
 
     def attribute(self, name):
         """Index of the corner attribute called `name` that a shader program reads, adding it the first time."""
@@ -1140,6 +1150,33 @@ class SceneBuilder:
             self._material_keys[key] = len(self._materials)
             self._materials.append(MaterialRow(**{"name": str(key), **row}))
         return self._material_keys[key]
+
+    def medium(self, key, scattering, absorption, emission=(0.0, 0.0, 0.0), anisotropy=0.0):
+        """Index of the homogeneous medium known as `key` (coefficients per unit of length, (3,) each; see
+        scene.media), adding it the first time."""
+        if key not in self._medium_keys:
+            self._medium_keys[key] = len(self._media)
+            self._media.append((str(key), scattering, absorption, emission, anisotropy))
+        return self._medium_keys[key]
+
+    def fill(self, material, medium):
+        """The surfaces of `material` (an index from material()) hold `medium` (from medium()) inside."""
+        self._material_media[int(material)] = int(medium)
+        return self
+
+    def add_medium_boundary(self, name, positions, triangles, medium):
+        """A closed mesh (world space) with no surface of its own, bounding `medium` (from medium()): rays
+        pass its faces, entering the medium by their front sides."""
+        self._objects.append(str(name))
+        self._infos.append(ObjectInfo())
+        self._boundaries.append((np.asarray(positions, np.float64).reshape(-1, 3),
+                                 np.asarray(triangles, np.int64).reshape(-1, 3), int(medium), len(self._objects) - 1))
+        return self
+
+    def world_medium(self, medium):
+        """The medium everywhere (the World's Volume; from medium())."""
+        self._world_medium = int(medium)
+        return self
 
     def add_mesh(self, name, positions, triangles, corner_normals=None, material=None, uv=None, info=None,
                  attributes=None):
@@ -1200,7 +1237,7 @@ class SceneBuilder:
         kept, placed = {}, []
         for p, matrix, obj in self._instances:
             pos, tri, cn, mat, _, uv, attributes = self._prototypes[p]
-            if drawn[p] < 2 or emits[p]:
+            if drawn[p] < 2 or emits[p] or any(int(m) in self._material_media for m in np.unique(mat)):
                 with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
                     world = pos @ matrix[:3, :3].T + matrix[:3, 3]
                     linear = matrix[:3, :3]
@@ -1220,7 +1257,7 @@ class SceneBuilder:
         """The scene; environment an Environment whose image is one of texture()'s indices, or None; views
         the cameras of all the frames rendered with the same maps (Scene.views)."""
         meshes, prototypes, placed = self._placed()
-        all_pos = [m[0] for m in meshes]
+        all_pos = [m[0] for m in meshes] + [b[0] for b in self._boundaries]
         if placed:                           # the instances' boxes' corners where they are drawn
             boxes = []
             for pos, *_ in prototypes:
@@ -1287,7 +1324,19 @@ class SceneBuilder:
             attributes=self._attribute_table(meshes + prototypes),
             attribute_names=self.attribute_names,
             instances=instances,
+            media=self._built_media(origin, len(rows)),
         )
+
+    def _built_media(self, origin, materials):
+        """The media added (scene.media.Media, boundaries rebased by origin), or None."""
+        if not self._media:
+            return None
+        medium = np.full(materials, -1, np.int32)
+        for m, inside in self._material_media.items():
+            if 0 <= m < materials:
+                medium[m] = inside
+        return media_from(self._media, self._world_medium, medium,
+                          [(pos - origin, tri, m, obj) for pos, tri, m, obj in self._boundaries])
 
     def _attribute_table(self, placed):
         """(attributes, nt, 3, 4) float32 of the corner attributes of the meshes `placed` (in the order their

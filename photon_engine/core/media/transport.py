@@ -1,0 +1,416 @@
+"""Light in homogeneous media, compiled: the coefficients of the media a ray is in, the Henyey-Greenstein
+phase function, and along a ray's segment through the media it crosses (crossings.Crossings) its
+transmittance, a photon's free flight, and distances sampled for single scattering.
+
+A segment is walked as intervals between its crossings; in each, the media the ray is in are the bits of
+a mask (bit m: medium m), set where it enters a boundary and cleared where it leaves one, and their
+coefficients add. Flights are sampled by one channel picked at random and weighted by the three channels'
+mean density (single-sample spectral MIS, as pbrt-v4 does it over wavelengths), so that a coloured medium
+gives weights of at most 3 instead of exponentials.
+"""
+
+import math
+from collections import namedtuple
+
+import numpy as np
+
+from ..kernels.jit import compiled
+
+# The media as kernels read them: scattering, extinction and emission (M, 3) float64, anisotropy (M,).
+MediaTables = namedtuple("MediaTables", "scattering extinction emission anisotropy")
+# A batch's segments' crossings (crossings.Crossings): start (n + 1,) int64 into the rest, t (c,) float64
+# along the ray, medium (c,) int64 and enter (c,) bool.
+CrossingTables = namedtuple("CrossingTables", "start t medium enter")
+
+INV_4PI = 1.0 / (4.0 * math.pi)
+
+# Statuses of a photon's flight (flights)
+REACHES, SCATTERS, ABSORBED = 0, 1, 2
+
+
+def tables_of(media):
+    """scene.media.Media as the kernels read it (MediaTables)."""
+    return MediaTables(np.ascontiguousarray(media.scattering, np.float64),
+                       np.ascontiguousarray(media.extinction, np.float64),
+                       np.ascontiguousarray(media.emission, np.float64),
+                       np.ascontiguousarray(media.anisotropy, np.float64))
+
+
+def example_tables():
+    one = np.full((1, 3), 0.5)
+    return MediaTables(one, one * 2.0, one * 0.0, np.zeros(1))
+
+
+def example_crossings(n=1):
+    return CrossingTables(np.zeros(n + 1, np.int64), np.zeros(0), np.zeros(0, np.int64), np.zeros(0, bool))
+
+
+@compiled(inline="always")
+def coefficients(media, mask):
+    """(sigma_s, sigma_t, emission), 3-tuples each, of the media of `mask` together."""
+    s0 = s1 = s2 = t0 = t1 = t2 = e0 = e1 = e2 = 0.0
+    m = 0
+    while mask != 0 and m < media.anisotropy.shape[0]:
+        if mask & 1:
+            s0 += media.scattering[m, 0]
+            s1 += media.scattering[m, 1]
+            s2 += media.scattering[m, 2]
+            t0 += media.extinction[m, 0]
+            t1 += media.extinction[m, 1]
+            t2 += media.extinction[m, 2]
+            e0 += media.emission[m, 0]
+            e1 += media.emission[m, 1]
+            e2 += media.emission[m, 2]
+        mask >>= 1
+        m += 1
+    return (s0, s1, s2), (t0, t1, t2), (e0, e1, e2)
+
+
+@compiled(inline="always")
+def crossed(mask, medium, enter):
+    """The mask after a boundary of `medium` is crossed, entering it or not."""
+    bit = np.int64(1) << medium
+    return (mask | bit) if enter else (mask & ~bit)
+
+
+@compiled(inline="always")
+def hg(g, cos):
+    """The Henyey-Greenstein phase function at cos = the cosine between the directions light travels in
+    before and after scattering (g > 0 scatters forward)."""
+    denom = 1.0 + g * g - 2.0 * g * cos
+    return INV_4PI * (1.0 - g * g) / (denom * math.sqrt(denom)) if denom > 0.0 else 0.0
+
+
+@compiled(inline="always")
+def phase(media, mask, cos):
+    """The phase function of the media of `mask` together: each medium's weighted by its share of the
+    scattering (the channels' mean)."""
+    total = 0.0
+    value = 0.0
+    m = 0
+    while mask != 0 and m < media.anisotropy.shape[0]:
+        if mask & 1:
+            w = media.scattering[m, 0] + media.scattering[m, 1] + media.scattering[m, 2]
+            total += w
+            value += w * hg(media.anisotropy[m], cos)
+        mask >>= 1
+        m += 1
+    return value / total if total > 0.0 else INV_4PI
+
+
+@compiled(inline="always")
+def _frame(x, y, z):
+    """Two unit vectors that make an orthonormal frame with the unit (x, y, z)."""
+    sign = 1.0 if z >= 0.0 else -1.0
+    a = -1.0 / (sign + z)
+    b = x * y * a
+    return (1.0 + sign * x * x * a, sign * b, -sign * x), (b, sign + y * y * a, -y)
+
+
+@compiled(inline="always")
+def sample_phase(media, mask, dx, dy, dz, u0, u1, u2):
+    """A direction light travels in after scattering, travelling along unit d before, drawn from the phase
+    function of the media of `mask` (u0 picks the medium by its share of the scattering; u1, u2 the
+    direction). Its weight, phase / pdf, is 1."""
+    total = 0.0
+    m = 0
+    bits = mask
+    while bits != 0 and m < media.anisotropy.shape[0]:
+        if bits & 1:
+            total += media.scattering[m, 0] + media.scattering[m, 1] + media.scattering[m, 2]
+        bits >>= 1
+        m += 1
+    g = 0.0
+    pick = u0 * total
+    m = 0
+    bits = mask
+    while bits != 0 and m < media.anisotropy.shape[0]:
+        if bits & 1:
+            w = media.scattering[m, 0] + media.scattering[m, 1] + media.scattering[m, 2]
+            g = media.anisotropy[m]
+            if pick < w:
+                break
+            pick -= w
+        bits >>= 1
+        m += 1
+    if abs(g) < 1e-4:
+        cos = 1.0 - 2.0 * u1
+    else:
+        s = (1.0 - g * g) / (1.0 - g + 2.0 * g * u1)
+        cos = (1.0 + g * g - s * s) / (2.0 * g)
+    cos = min(max(cos, -1.0), 1.0)
+    sin = math.sqrt(max(0.0, 1.0 - cos * cos))
+    phi = 2.0 * math.pi * u2
+    t, b = _frame(dx, dy, dz)
+    x, y = sin * math.cos(phi), sin * math.sin(phi)
+    wx = x * t[0] + y * b[0] + cos * dx
+    wy = x * t[1] + y * b[1] + cos * dy
+    wz = x * t[2] + y * b[2] + cos * dz
+    length = math.sqrt(wx * wx + wy * wy + wz * wz)
+    return wx / length, wy / length, wz / length
+
+
+@compiled(inline="always")
+def _end_of(crossings, i, j, tmax):
+    """The far end of interval j of segment i (its crossing j, or the segment's end)."""
+    last = crossings.start[i + 1]
+    return crossings.t[crossings.start[i] + j] if crossings.start[i] + j < last else tmax
+
+
+@compiled(inline="always")
+def transmittance_to(media, crossings, i, mask, t):
+    """(T (3-tuple), the mask there) from the start of segment i, in the media of `mask` there, to t."""
+    a = 0.0
+    o0 = o1 = o2 = 0.0
+    j = crossings.start[i]
+    last = crossings.start[i + 1]
+    while True:
+        b = crossings.t[j] if j < last else math.inf
+        stop = min(b, t)
+        if stop > a:
+            _, st, _ = coefficients(media, mask)
+            o0 += st[0] * (stop - a)
+            o1 += st[1] * (stop - a)
+            o2 += st[2] * (stop - a)
+        if b >= t or j >= last:
+            break
+        mask = crossed(mask, crossings.medium[j], crossings.enter[j])
+        a = b
+        j += 1
+    return (math.exp(-o0), math.exp(-o1), math.exp(-o2)), mask
+
+
+def _transmit_examples():
+    return [(example_tables(), example_crossings(), np.zeros(1, np.int64), np.ones(1), np.empty((3, 1), np.float32),
+             np.empty(1, np.int64))]
+
+
+@compiled(examples=_transmit_examples)
+def transmit(media, crossings, masks, tmax, out, out_masks):
+    """Each segment's transmittance from its start (in the media of masks (n,)) to tmax (n,), into out
+    (3, n), and the mask at its end into out_masks (n,)."""
+    for i in range(masks.shape[0]):
+        tr, mask = transmittance_to(media, crossings, i, masks[i], tmax[i])
+        out[0, i], out[1, i], out[2, i] = tr[0], tr[1], tr[2]
+        out_masks[i] = mask
+
+
+def _emitted_examples():
+    return [(example_tables(), example_crossings(), np.zeros(1, np.int64), np.ones(1), np.ones((3, 1), np.float32),
+             np.zeros((3, 1), np.float32))]
+
+
+@compiled(examples=_emitted_examples)
+def add_emitted(media, crossings, masks, tmax, beta, out):
+    """Add to out (3, n) the radiance that the media along each segment emit towards its start (each
+    interval's emission e: e (1 - exp(-sigma_t L)) / sigma_t, seen through what lies before it), times
+    beta (3, n)."""
+    for i in range(masks.shape[0]):
+        mask = masks[i]
+        a = 0.0
+        seen0 = seen1 = seen2 = 1.0
+        j = crossings.start[i]
+        last = crossings.start[i + 1]
+        while True:
+            b = min(crossings.t[j] if j < last else math.inf, tmax[i])
+            if b > a:
+                _, st, e = coefficients(media, mask)
+                length = b - a
+                for c in range(3):
+                    sigma = st[c]
+                    if sigma * length > 1e-7:
+                        keep = math.exp(-sigma * length)
+                        own = e[c] * (1.0 - keep) / sigma
+                    else:
+                        keep = 1.0 - sigma * length
+                        own = e[c] * length if math.isfinite(length) else (0.0 if e[c] == 0.0 else math.inf)
+                    seen = seen0 if c == 0 else (seen1 if c == 1 else seen2)
+                    out[c, i] += beta[c, i] * seen * own
+                    if c == 0:
+                        seen0 = seen * keep
+                    elif c == 1:
+                        seen1 = seen * keep
+                    else:
+                        seen2 = seen * keep
+            if j >= last or crossings.t[j] >= tmax[i]:
+                break
+            mask = crossed(mask, crossings.medium[j], crossings.enter[j])
+            a = b
+            j += 1
+
+
+@compiled(inline="always")
+def _scattering_span(media, crossings, i, mask, tmax):
+    """(a, b): segment i from the start of its first interval that scatters to the end of its last; (inf,
+    -inf) where none does."""
+    a = 0.0
+    first = math.inf
+    end = -math.inf
+    j = crossings.start[i]
+    last = crossings.start[i + 1]
+    while True:
+        b = min(crossings.t[j] if j < last else math.inf, tmax)
+        if b > a:
+            ss, _, _ = coefficients(media, mask)
+            if ss[0] + ss[1] + ss[2] > 0.0:
+                first = min(first, a)
+                end = b
+        if j >= last or crossings.t[j] >= tmax:
+            break
+        mask = crossed(mask, crossings.medium[j], crossings.enter[j])
+        a = b
+        j += 1
+    return first, end
+
+
+@compiled(inline="always")
+def mean_depth_to(media, crossings, i, mask, t):
+    """The optical depth of the channels' mean extinction from the start of segment i to t."""
+    a = 0.0
+    depth = 0.0
+    j = crossings.start[i]
+    last = crossings.start[i + 1]
+    while True:
+        b = crossings.t[j] if j < last else math.inf
+        stop = min(b, t)
+        if stop > a:
+            _, st, _ = coefficients(media, mask)
+            depth += (st[0] + st[1] + st[2]) * (1.0 / 3.0) * (stop - a)
+        if b >= t or j >= last:
+            break
+        mask = crossed(mask, crossings.medium[j], crossings.enter[j])
+        a = b
+        j += 1
+    return depth
+
+
+@compiled(inline="always")
+def _at_mean_depth(media, crossings, i, mask, depth, tmax):
+    """The t at which the channels' mean optical depth from the start of segment i reaches `depth`
+    (inf beyond tmax), with the mean extinction and the mask there."""
+    a = 0.0
+    j = crossings.start[i]
+    last = crossings.start[i + 1]
+    while True:
+        b = min(crossings.t[j] if j < last else math.inf, tmax)
+        if b > a:
+            _, st, _ = coefficients(media, mask)
+            sigma = (st[0] + st[1] + st[2]) * (1.0 / 3.0)
+            if sigma > 0.0 and depth <= sigma * (b - a):
+                return a + depth / sigma, sigma, mask
+            depth -= sigma * (b - a)
+        if j >= last or crossings.t[j] >= tmax:
+            return math.inf, 0.0, mask
+        mask = crossed(mask, crossings.medium[j], crossings.enter[j])
+        a = b
+        j += 1
+
+
+@compiled(inline="always")
+def scatter_distance(media, crossings, i, mask, tmax, ox, oy, oz, dx, dy, dz, anchored, qx, qy, qz, u):
+    """A distance along segment i (from o along unit d, in the media of `mask` at its start, to tmax) at
+    which to sample light scattered towards the start: equiangular about the point q where `anchored`
+    (a lamp; Kulla and Fajardo 2012), else in proportion to the channels' mean extinction times its
+    transmittance. Returns (t, 1 / pdf), or (-1, 0) where the segment scatters nowhere."""
+    a, b = _scattering_span(media, crossings, i, mask, tmax)
+    if not a < b:
+        return -1.0, 0.0
+    if anchored:
+        vx, vy, vz = qx - ox, qy - oy, qz - oz
+        along = vx * dx + vy * dy + vz * dz
+        px, py, pz = vx - along * dx, vy - along * dy, vz - along * dz
+        h = math.sqrt(px * px + py * py + pz * pz)
+        h = max(h, 1e-7 * (1.0 + abs(along)))
+        theta_a = math.atan((a - along) / h)
+        theta_b = math.atan((b - along) / h) if math.isfinite(b) else 0.5 * math.pi
+        if not theta_b > theta_a:
+            return -1.0, 0.0
+        t = along + h * math.tan(theta_a + u * (theta_b - theta_a))
+        t = min(max(t, a), b)
+        x = t - along
+        return t, (theta_b - theta_a) * (h * h + x * x) / h
+    start = mean_depth_to(media, crossings, i, mask, a)
+    total = mean_depth_to(media, crossings, i, mask, b) - start
+    if not total > 0.0:
+        return -1.0, 0.0
+    kept = -math.expm1(-total)                 # 1 - exp(-total): the share of the span's flights
+    depth = -math.log1p(-u * kept)
+    t, sigma, _ = _at_mean_depth(media, crossings, i, mask, start + depth, b)
+    if not (t < math.inf and sigma > 0.0):
+        return -1.0, 0.0
+    return t, kept / (sigma * math.exp(-depth))
+
+
+def _flights_examples():
+    n = 1
+    return [(example_tables(), example_crossings(n), np.zeros(n, np.int64), np.ones(n, np.float32),
+             np.zeros((n, 3), np.float32), np.zeros((n, 3), np.float32), np.ones((n, 3), np.float32),
+             np.full((6, n), 0.5, np.float32), np.empty(n, np.int8), np.empty(n, np.float64),
+             np.empty(n, np.int64), np.empty((n, 3), np.float32))]
+
+
+@compiled(examples=_flights_examples)
+def flights(media, crossings, masks, tmax, o, d, power, u, status, t_event, masks_out, d_out):
+    """Free flights of photons (rows o, d, power (n, 3), in the media of masks (n,)) along their segments
+    to tmax (n,), by the numbers u (6, n): each either REACHES the segment's end (its power times
+    transmittance over the flight's probability), SCATTERS at t_event (its power times the scattering
+    albedo there over the probability of scattering, roulette deciding between scattering and absorption)
+    into d_out, or is ABSORBED. power is updated in place; masks_out the mask at the end or the event."""
+    for i in range(masks.shape[0]):
+        mask = masks[i]
+        channel = min(int(u[0, i] * 3.0), 2)
+        target = -math.log1p(-min(float(u[1, i]), 1.0 - 1e-12))
+        # walk to the optical depth `target` in the picked channel
+        a = 0.0
+        o0 = o1 = o2 = 0.0
+        j = crossings.start[i]
+        last = crossings.start[i + 1]
+        hit = False
+        t = tmax[i]
+        while True:
+            b = min(crossings.t[j] if j < last else math.inf, tmax[i])
+            if b > a:
+                _, st, _ = coefficients(media, mask)
+                own = o0 if channel == 0 else (o1 if channel == 1 else o2)
+                sigma = st[channel]
+                if sigma > 0.0 and own + sigma * (b - a) >= target:
+                    t = a + (target - own) / sigma
+                    o0 += st[0] * (t - a)
+                    o1 += st[1] * (t - a)
+                    o2 += st[2] * (t - a)
+                    hit = True
+                    break
+                o0 += st[0] * (b - a)
+                o1 += st[1] * (b - a)
+                o2 += st[2] * (b - a)
+            if j >= last or crossings.t[j] >= tmax[i]:
+                break
+            mask = crossed(mask, crossings.medium[j], crossings.enter[j])
+            a = b
+            j += 1
+        tr0, tr1, tr2 = math.exp(-o0), math.exp(-o1), math.exp(-o2)
+        masks_out[i] = mask
+        t_event[i] = t
+        if not hit:
+            pdf = (tr0 + tr1 + tr2) * (1.0 / 3.0)
+            status[i] = REACHES
+            if pdf > 0.0:
+                power[i, 0] *= tr0 / pdf
+                power[i, 1] *= tr1 / pdf
+                power[i, 2] *= tr2 / pdf
+            continue
+        ss, st, _ = coefficients(media, mask)
+        pdf = (st[0] * tr0 + st[1] * tr1 + st[2] * tr2) * (1.0 / 3.0)
+        f0 = ss[0] * tr0 / pdf
+        f1 = ss[1] * tr1 / pdf
+        f2 = ss[2] * tr2 / pdf
+        p0, p1, p2 = power[i, 0] * f0, power[i, 1] * f1, power[i, 2] * f2
+        before = max(power[i, 0], max(power[i, 1], power[i, 2]))
+        keep = min(1.0, max(p0, max(p1, p2)) / before) if before > 0.0 else 0.0
+        if not u[2, i] < keep:
+            status[i] = ABSORBED
+            continue
+        status[i] = SCATTERS
+        power[i, 0], power[i, 1], power[i, 2] = p0 / keep, p1 / keep, p2 / keep
+        w = sample_phase(media, mask, d[i, 0], d[i, 1], d[i, 2], u[3, i], u[4, i], u[5, i])
+        d_out[i, 0], d_out[i, 1], d_out[i, 2] = w[0], w[1], w[2]
