@@ -498,12 +498,14 @@ def reflect_samples(need, point, wi, li, at, mt, out_diffuse, out_glossy):
                     out_glossy[c, h] += specular[c, h] / (1.0 - specular[c, h] * k) * li[c, j] * f
 
 
-def sample_direct(geometry, table, surface, rng, u=None):
+def sample_direct(geometry, table, surface, rng, u=None, through=None):
     """One light sample per light at each point of `surface`, with shadow rays (u (3, lights, k): the
     numbers to use, else drawn from rng).
 
     Returns (wi (3, j), li (3, j), point (j,)): the unoccluded samples that arrive on the side the surface
-    is seen from, their radiance / pdf, and the index of their point.
+    is seen from, their radiance / pdf, and the index of their point. through(origins, directions, tmax,
+    point), given: the share (3, j) of the light that gets through along the unoccluded shadow rays (rows)
+    from the points `point` (the media on the way), by which li is multiplied.
     """
     k, lights = surface.points.shape[1], len(table)
     if k == 0 or lights == 0:
@@ -520,4 +522,7 @@ def sample_direct(geometry, table, surface, rng, u=None):
     with timing.timed("shading"):
         count = samples(table.tables, geometry.tables, at, u, LightSamples(wi, li, point, origins, directions, tmax))
     free = np.flatnonzero(~geometry.occluded_rows(origins[:count], directions[:count], tmax[:count]))
-    return take_columns(wi, free), take_columns(li, free), point[free]
+    li = take_columns(li, free)
+    if through is not None and len(free):
+        li = li * through(origins[free], directions[free], tmax[free], point[free])
+    return take_columns(wi, free), li, point[free]

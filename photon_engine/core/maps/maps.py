@@ -15,6 +15,7 @@ class Maps:
     irradiance: object = None           # IrradianceCache over the global map
     indirect_irradiance: object = None  # the same from photons that bounced diffusely (final_gather_rays = 0)
     caustic_cells: object = None        # Occupancy of the caustic map
+    volume_map: PhotonMap = None        # the global map's photons where they scattered in media
     max_radius: float = 0.0
 
     @contextmanager

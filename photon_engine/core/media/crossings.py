@@ -92,13 +92,14 @@ class MediaScene:
         d = np.repeat(_PROBE[:, None], n, axis=1).astype(np.float32)
         decided = np.zeros((n, len(self.media)), bool)
         found = self.crossings(points.astype(np.float32), d, np.full(n, FAR))
-        for i in range(n):
-            for j in range(found.start[i], found.start[i + 1]):
-                m = int(found.medium[j])
-                if not decided[i, m]:
-                    decided[i, m] = True
-                    if not found.enter[j]:
-                        masks[i] |= np.int64(1) << np.int64(m)
+        if len(found.t):
+            ray = np.repeat(np.arange(n), np.diff(found.start))
+            # each (point, medium)'s nearest crossing (they are in order along each ray)
+            pair = ray * len(self.media) + found.medium
+            _, first = np.unique(pair, return_index=True)
+            decided.reshape(-1)[pair[first]] = True
+            inside = first[~found.enter[first]]
+            np.bitwise_or.at(masks, ray[inside], np.left_shift(np.int64(1), found.medium[inside]))
         if self.has_medium_surfaces:
             # surfaces that hold a medium: the nearest of each such medium's, along the same direction
             o = points.astype(np.float32)

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..rays import sampling
 from ..kernels import native, timing
+from ..lights.base import AtInfinity
 from ..lights.build import scene_sphere
 from ..lights.emission import Targets, allocate
 from ..kernels.threads import run_batches
@@ -27,6 +28,7 @@ from ..rays.geometry import FAR, OFFSET_SCALE, Hits
 from ..maps.irradiance import IrradianceCache
 from ..maps.maps import Maps
 from ..maps.photon_map import Occupancy, PhotonMap, encode_octahedral
+from ..media import transport
 from ..rays.sampling import abs_max, take_columns
 from ..surfaces import shading, tables
 from ..surfaces.tables import PhotonRays, StoredPhotons
@@ -187,8 +189,10 @@ def specular_targets(scene, geometry):
     return Targets(np.stack(centers, axis=1), np.array(radii))
 
 
-def trace_map(kind, scene, geometry, lights, settings, count, targets=None, report=None, focus=None):
-    """Trace `count` photons into a map of `kind` (GLOBAL or CAUSTIC). Returns (PhotonMap, TraceStats).
+def trace_map(kind, scene, geometry, lights, settings, count, targets=None, report=None, focus=None, media=None):
+    """Trace `count` photons into a map of `kind` (GLOBAL or CAUSTIC). Returns (PhotonMap, TraceStats), and
+    with media (crossings.MediaScene) a third, the photons scattered in the media (a PhotonMap; the
+    global map's only, None for the caustic map's).
 
     focus (aiming.Focus): store photons only where they are seen, and aim the global map's photons there.
     report(fraction, message) may return False to stop; then None is returned.
@@ -207,11 +211,12 @@ def trace_map(kind, scene, geometry, lights, settings, count, targets=None, repo
     stats = TraceStats(emitted=total)
     where = focus.storing(kind == CAUSTIC) if focus is not None else None
     results = {}
+    starting = _light_masks(media, lights) if media is not None else None
 
     def batch(b):
         rng = sampling.rng(settings.seed, stream, b, settings.pass_index)
         lo, hi = b * BATCH_PHOTONS, min(total, (b + 1) * BATCH_PHOTONS)
-        parts = []
+        parts, mask_parts = [], []
         for index, (light, n, start) in enumerate(zip(lights, counts, starts[:-1])):
             a, z = max(lo, start), min(hi, start + n)
             if z <= a:
@@ -225,10 +230,20 @@ def trace_map(kind, scene, geometry, lights, settings, count, targets=None, repo
             else:
                 photons = light.emit(k, rng)
             photons.power *= np.float32(k / n)  # emit() shares the light's power among k; the light has n
+            if starting is not None:
+                photons.power *= starting[1][index][:, None]
+                mask = starting[0][index]
+                # (a light with no one place, an emissive mesh: the media at each photon's start)
+                mask_parts.append(np.full(k, mask, np.int64) if mask is not None else media.masks_at(photons.origins))
             parts.append(photons)
         o = np.concatenate([p.origins for p in parts], axis=1)
         d = np.concatenate([p.directions for p in parts], axis=1)
         power = np.concatenate([p.power for p in parts], axis=1)
+        if media is not None:
+            masks = np.concatenate(mask_parts)
+            photons, bounces, tally, scattered = trace(kind, scene, geometry, MAX_PHOTON_BOUNCES, o, d, power, rng,
+                                                       where=where, media=media, masks=masks)
+            return compact(*photons), bounces, tally, scattered
         photons, bounces, tally = trace(kind, scene, geometry, MAX_PHOTON_BOUNCES, o, d, power, rng, where=where)
         return compact(*photons), bounces, tally
 
@@ -239,8 +254,15 @@ def trace_map(kind, scene, geometry, lights, settings, count, targets=None, repo
         return report(len(results) / max(batches, 1), f"Tracing {kind} photons") is not False
 
     if not run_batches(batch, batches, done):
-        return None, stats
+        return (None, stats) if media is None else (None, stats, None)
     ordered = [results.pop(b) for b in range(batches)]
+    volume = None
+    if media is not None and kind == GLOBAL:
+        parts = [r[3] for r in ordered if r[3][0].shape[1]]
+        if parts:
+            v = [np.concatenate([p[i] for p in parts], axis=-1) for i in range(4)]
+            volume = PhotonMap.from_stored(v[0], v[1], encode_octahedral(v[2]), np.zeros(v[0].shape, np.float16),
+                                           v[3].astype(np.uint8), emitted=total)
     stats.bounces = int(sum(r[1] for r in ordered))
     stats.landed = int(sum(r[2][0] for r in ordered))
     stats.seen = int(sum(r[2][1] for r in ordered))
@@ -251,7 +273,31 @@ def trace_map(kind, scene, geometry, lights, settings, count, targets=None, repo
     stats.seconds = time.perf_counter() - started    # the map's kd-tree, built next, is timed on its own
     photon_map = PhotonMap.from_stored(*fields, emitted=total)
     stats.stored, stats.bytes = len(photon_map), photon_map.nbytes
+    if media is not None:
+        return photon_map, stats, volume
     return photon_map, stats
+
+
+def _light_masks(media, lights):
+    """Per light: the mask of the media its photons start in (None: found per photon), and the factor (3,) of
+    its photons' power
+    that reaches the scene (a distant light's photons come from beyond the world's medium, which lets
+    none through where it has any extinction, as in Cycles)."""
+    masks, factors = [], []
+    world = media.media.world
+    through = np.ones(3, np.float32)
+    if world >= 0:
+        through = (np.asarray(media.media.extinction[world]) <= 0.0).astype(np.float32)
+    for light in lights:
+        center = light.emission_center()
+        if isinstance(light, AtInfinity):
+            masks.append(media.world_mask)
+            factors.append(through)
+        else:
+            masks.append(None if center is None else
+                         int(media.masks_at(np.asarray(center, np.float64).reshape(3, 1))[0]))
+            factors.append(np.ones(3, np.float32))
+    return masks, factors
 
 
 def compact(position, power, direction, normal, indirect):
@@ -311,7 +357,7 @@ def _target_share(light, targets):
     return float(np.minimum(1.0, (0.5 * sin2 / (1.0 + np.sqrt(1.0 - sin2))).sum()) + 1e-3)
 
 
-def trace(kind, scene, geometry, max_depth, o, d, power, rng, where=None, ids=None):
+def trace(kind, scene, geometry, max_depth, o, d, power, rng, where=None, ids=None, media=None, masks=None):
     """Trace one batch of photons from origins o, directions d and powers (3, n).
 
     Python calls Embree once a bounce; everything at the hits (the surface, the material there, storing,
@@ -321,7 +367,12 @@ def trace(kind, scene, geometry, max_depth, o, d, power, rng, where=None, ids=No
     ids (n,) int32: each photon's id, returned with the stored ones. Returns ((position, power, direction,
     normal, indirect[, id]) of the stored photons (id only when ids are given), bounces traced, (photons
     that landed where they could be stored, of those the ones stored where seen)).
+
+    media (crossings.MediaScene), with masks (n,) the media each photon starts in: the photons fly through
+    the media too (_trace_in_media), and a fourth item is returned, the photons scattered in them.
     """
+    if media is not None:
+        return _trace_in_media(kind, scene, geometry, max_depth, o, d, power, rng, where, ids, media, masks)
     g = geometry.tables
     mt = tables.scene_material_table(scene)
     index = scene.material_index
@@ -383,6 +434,101 @@ def trace(kind, scene, geometry, max_depth, o, d, power, rng, where=None, ids=No
             (landed, seen))
 
 
+def _trace_in_media(kind, scene, geometry, max_depth, o, d, power, rng, where, ids, media, masks):
+    """trace() through a scene with media: each photon's segment to the surface it finds is flown through
+    the media it crosses (transport.flights); a photon that scatters there is stored in the volume map
+    (unless it is a caustic photon, whose path ends there) and goes on from there, one absorbed ends, and
+    one that gets through reaches the surface as in trace(). Returns trace()'s three items and the
+    scattered photons: (position, power (scattered), direction of travel before, (3, k) float32, and
+    indirect (k,) bool: the photon had met something since it left the light)."""
+    g = geometry.tables
+    mt = tables.scene_material_table(scene)
+    index = scene.material_index
+    caustic = kind == CAUSTIC
+    n = o.shape[1]
+    rays_o = np.ascontiguousarray(o.T, np.float32)
+    rays_d = np.ascontiguousarray(d.T, np.float32)
+    power = np.ascontiguousarray(power.T, np.float32)
+    bounced = np.zeros(n, bool)
+    masks = np.asarray(masks, np.int64)
+    own = np.zeros(n, np.int32) if ids is None else np.ascontiguousarray(ids, np.int32)
+    fields = 5 if ids is None else 6
+    stored, scattered = [], []
+    bounces = landed = seen = 0
+    for depth in range(max_depth + 1):
+        if n == 0:
+            break
+        if depth >= LONG_PATH:
+            keep = np.flatnonzero(rng.random(n) < LONG_PATH_SURVIVAL)
+            rays_o, rays_d, bounced, own, masks = rays_o[keep], rays_d[keep], bounced[keep], own[keep], masks[keep]
+            power = power[keep] * np.float32(1.0 / LONG_PATH_SURVIVAL)
+            n = len(keep)
+            if n == 0:
+                break
+        hits = geometry.intersect_rows(rays_o, rays_d, np.full(n, FAR, np.float32))
+        if depth == 0:
+            hits = _past_the_emitter(geometry, rays_o.T, rays_d.T, hits)
+        bounces += n
+        tmax = np.where(hits.prim >= 0, hits.t, FAR).astype(np.float64)
+        crossings = media.crossings(rays_o.T, rays_d.T, tmax)
+        status, t_event = np.empty(n, np.int8), np.empty(n, np.float64)
+        after, turned = np.empty(n, np.int64), np.empty((n, 3), np.float32)
+        with timing.timed("shading"):
+            transport.flights(media.tables, crossings, masks, tmax, rays_o, rays_d, power,
+                              sampling.uniform(rng, 6, n), status, t_event, after, turned)
+        went = np.flatnonzero(status == transport.SCATTERS)
+        if len(went):
+            at = (rays_o[went].astype(np.float64) + rays_d[went] * t_event[went, None]).astype(np.float32)
+            if not caustic:
+                scattered.append((at.T, power[went].T, rays_d[went].T, np.full(len(went), depth > 0)))
+            else:
+                went = went[:0]
+        # the surfaces, for the photons that reach them
+        reach = np.where(status == transport.REACHES, hits.prim, -1)
+        surface_hits = Hits(reach, hits.t, hits.u, hits.v)
+        u = sampling.uniform(rng, 4, n)
+        next_o, next_d, next_power = np.empty_like(rays_o), np.empty_like(rays_d), np.empty_like(power)
+        next_bounced, next_ids = np.empty(n, bool), np.empty(n, np.int32)
+        kept = [np.empty((3, n), np.float32) for _ in range(4)] + [np.empty(n, bool), np.empty(n, np.int32)]
+        slot = np.arange(n, dtype=np.int32)
+        with timing.timed("shading"):
+            alive, count = shading.photon_bounce(
+                g, mt, index, surface_hits, PhotonRays(rays_o, rays_d, power, bounced, slot), u,
+                not caustic or depth > 0, caustic, depth == max_depth,
+                PhotonRays(next_o, next_d, next_power, next_bounced, next_ids), StoredPhotons(*kept))
+        landed += count
+        kept[5] = own[kept[5][:count]] if count else kept[5]
+        if count and where is not None:
+            factor = where(kept[0][:, :count], kept[3][:, :count], rng)
+            on = np.flatnonzero(factor > 0.0)
+            seen += int(np.count_nonzero(factor == 1.0))
+            kept, count = [field[..., on] for field in kept], len(on)
+            kept[1] *= factor[on]
+        elif where is None:
+            seen += count
+        if count:
+            stored.append(tuple(field[..., :count] for field in kept[:fields]))
+        # on: the photons the surfaces sent on, then those the media scattered
+        came = next_ids[:alive].astype(np.int64)
+        surface_masks = media.through_surfaces(after[came], hits.prim[came], rays_d[came].T.astype(np.float64),
+                                               next_d[:alive].T.astype(np.float64))
+        if depth == max_depth:
+            went = went[:0]
+        rays_o = np.concatenate([next_o[:alive], (rays_o[went].astype(np.float64)
+                                                  + rays_d[went] * t_event[went, None]).astype(np.float32)])
+        rays_d = np.concatenate([next_d[:alive], turned[went]])
+        power = np.concatenate([next_power[:alive], power[went]])
+        bounced = np.concatenate([next_bounced[:alive], np.ones(len(went), bool)])
+        own = np.concatenate([own[came], own[went]])
+        masks = np.concatenate([surface_masks, after[went]])
+        n = len(rays_o)
+    parts = stored or [_NOTHING_STORED + (np.zeros(0, np.int32),)]
+    photons = tuple(np.concatenate([s[i] for s in parts], axis=-1) for i in range(fields))
+    empty = (np.zeros((3, 0), np.float32),) * 3 + (np.zeros(0, bool),)
+    volume = tuple(np.concatenate([s[i] for s in scattered], axis=-1) for i in range(4)) if scattered else empty
+    return photons, bounces, (landed, seen), volume
+
+
 def _roulette_of_long_paths(rng, n, o, d, power, bounced, ids):
     """Keep each of the n photons in the first rows of the arrays with probability LONG_PATH_SURVIVAL,
     dividing the power of those kept by it; they are moved to the first rows. Returns how many."""
@@ -435,13 +581,14 @@ def search_radius(scene, settings):
     return AUTO_RADIUS_SHARE * radius
 
 
-def trace_maps(scene, geometry, lights, settings, report=None, bins_from=None, focus=None):
+def trace_maps(scene, geometry, lights, settings, report=None, bins_from=None, focus=None, media=None):
     """Stage 1: the global and caustic maps, as the scene needs them: TracedMaps, or None when report stopped
     the tracing.
 
     bins_from: the previous pass's global map, whose photons place the bins of this pass's precomputed
     irradiance (IrradianceCache.build). focus (aiming.Focus): photons stored only where they are seen, the
-    global map's aimed there.
+    global map's aimed there. media (crossings.MediaScene): photons fly through the scene's media, and those
+    the global map's photons scatter in are the volume map.
     """
     maps = Maps(max_radius=search_radius(scene, settings))
     stats, notes = PhotonStats(), []
@@ -450,8 +597,11 @@ def trace_maps(scene, geometry, lights, settings, report=None, bins_from=None, f
         return TracedMaps(maps, stats, notes)
 
     if settings.global_photons > 0:
-        maps.global_map, s = trace_map(GLOBAL, scene, geometry, lights, settings, settings.global_photons,
-                                       report=report, focus=focus)
+        traced = trace_map(GLOBAL, scene, geometry, lights, settings, settings.global_photons, report=report,
+                           focus=focus, media=media)
+        maps.global_map, s = traced[:2]
+        if media is not None:
+            maps.volume_map = traced[2]
         if maps.global_map is None:
             return None
         t = time.perf_counter()
@@ -466,6 +616,9 @@ def trace_maps(scene, geometry, lights, settings, report=None, bins_from=None, f
                                                              same_bins=maps.irradiance)
         stats.global_map, stats.seconds_irradiance = s, time.perf_counter() - t
         notes.append(_describe(GLOBAL, maps.global_map, s))
+        if media is not None:
+            scattered = 0 if maps.volume_map is None else len(maps.volume_map)
+            notes.append(f"volume map: {scattered:,} photons scattered in the media")
     else:
         notes.append("global map skipped: global_photons is 0")
 
@@ -476,7 +629,7 @@ def trace_maps(scene, geometry, lights, settings, report=None, bins_from=None, f
         notes.append("caustic map skipped: caustic_photons is 0")
     else:
         maps.caustic_map, s = trace_map(CAUSTIC, scene, geometry, lights, settings, settings.caustic_photons,
-                                        targets=targets, report=report, focus=focus)
+                                        targets=targets, report=report, focus=focus, media=media)[:2]
         if maps.caustic_map is None:
             return None
         maps.caustic_cells = Occupancy(maps.caustic_map, maps.max_radius)

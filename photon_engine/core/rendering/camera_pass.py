@@ -25,6 +25,7 @@ from . import film
 from .context import Context, add_distinct, at_hits
 from .final_gather import final_gather
 from .result import Cancelled
+from .volume import CameraMedia
 
 # Camera samples per batch. Measured on the Cornell box (2 cores): 2^14 was
 # fastest of 2^12..2^16; larger batches overflow the caches with their
@@ -52,14 +53,17 @@ class CameraPass:
     nonfinite: int
 
 
-def camera_pass(scene, settings, geometry, lights, maps, report, total_samples=None):
+def camera_pass(scene, settings, geometry, lights, maps, report, total_samples=None, media=None):
     """The camera's samples of one pass into new passes (CameraPass). report(fraction, message) may return
     False to cancel (Cancelled is raised). total_samples: how many samples per pixel the whole render takes
-    (this pass's are the pixel sequence's settings.pass_index x samples on)."""
+    (this pass's are the pixel sequence's settings.pass_index x samples on). media: the scene's
+    (media.crossings.MediaScene), or None."""
     cam = scene.camera
     width, height, spp = cam.width, cam.height, settings.samples
     generator = RayGenerator(cam)
     ctx = Context(scene, geometry, lights, maps, settings, generator, min(spp, MAP_SAMPLES_PER_PIXEL))
+    if media is not None:
+        ctx.media = CameraMedia(media, np.asarray(cam.to_world, np.float64)[:3, 3], maps, settings)
     passes = film.new_passes(width, height)
     flat = {name: image.reshape(width * height, -1) for name, image in passes.items()}
     pixels = width * height
@@ -121,7 +125,8 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
     scene, geometry, settings = ctx.scene, ctx.geometry, ctx.settings
     n = rays.origins.shape[1]
     out = {name: np.zeros((3, n), np.float32) for name in
-           ("Emission", "Direct", "Specular", "Caustics", "Indirect", "Photon Map", "Normal", "Albedo")}
+           ("Emission", "Direct", "Specular", "Caustics", "Indirect", "Photon Map", "Normal", "Albedo",
+            "Volume Direct", "Volume Indirect")}
     out["Depth"] = np.full((1, n), film.DEPTH_OF_BACKGROUND, np.float32)
     alpha = np.ones(n, np.float32)
     map_weight = np.float32(settings.samples / ctx.map_samples)
@@ -131,6 +136,8 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
     beta = np.ones((3, n), np.float32)       # path throughput
     sees_emission = np.ones(n, bool)         # the last bounce was a delta: light seen directly counts
     rays = np.full(n, programs.RAY_CAMERA, np.int64)   # what kind of ray each is (shader programs read it)
+    media = ctx.media
+    masks = None if media is None else np.full(n, media.camera_mask, np.int64)   # the media each path is in
     for depth in range(settings.max_depth + 1):
         first = depth == 0
         hits = geometry.intersect(o, d, tmax)
@@ -138,6 +145,8 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
         if first:
             if scene.film_transparent:
                 alpha = hit.astype(np.float32)
+        if media is not None:
+            beta, masks = _through_media(ctx, first, o, d, np.where(hit, hits.t, tmax), masks, beta, sample, rng, out)
 
         # --- light seen along the ray: shaped lights, the world where nothing is hit
         seen_target = out["Emission"] if first else out["Specular"]
@@ -149,6 +158,8 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
         prim, wo, surface, m, c, roughness = at_hits(ctx, hits, idx, d, rays)
         b = take_columns(beta, idx)
         at = sample[idx]
+        if media is not None:
+            ctx.point_masks = masks[idx]
         if scene.emissive_triangles_any:
             add_distinct(seen_target, at, b * _emission_at_hits(ctx, hits, idx, prim, m, sees_emission, d, rays))
         if first:
@@ -172,7 +183,13 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
                                 rng.pairs(_use(depth, USE_SPECULAR), at[on], 4)[[2, 0, 1, 3]])
         if step is None:
             break
-        go, lobe, o, d, beta = step
+        go, lobe, o_next, d_next, beta = step
+        if media is not None:
+            hit_index = idx[on[go]]
+            masks = media.scene.through_surfaces(masks[hit_index], hits.prim[hit_index],
+                                                 take_columns(d, hit_index).astype(np.float64),
+                                                 d_next.astype(np.float64))
+        o, d = o_next, d_next
         smooth = roughness[go] < materials.SMOOTH_ROUGHNESS
         # light reached through a delta bounce, or through glass (never light-sampled), counts when seen
         sees_emission = smooth | (lobe == materials.LOBE_TRANSMISSION)
@@ -182,6 +199,22 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
                         programs.RAY_GLOSSY).astype(np.int64) + 8 * (depth + 1)
     out["Alpha"] = alpha[None, :]
     return out
+
+
+def _through_media(ctx, first, o, d, tmax, masks, beta, sample, rng, out):
+    """The light the media along rays o, d (to tmax (n,), from the media masks (n,)) send towards their
+    starts, times the paths' throughput beta, into the passes (their emission into Emission, light scattered
+    once into Volume Direct, the volume map's into Volume Indirect; all into Specular behind a specular
+    bounce). Returns the throughput through them and the masks at their ends."""
+    media = ctx.media
+    crossings, tr, after = media.segments(o, d, tmax, masks)
+    emitted = media.emitted(crossings, o, d, tmax, masks, beta)
+    add_distinct(out["Emission"] if first else out["Specular"], sample, emitted)
+    once = media.single_scattering(ctx, crossings, o, d, tmax, masks, rng)
+    add_distinct(out["Volume Direct"] if first else out["Specular"], sample, beta * once)
+    photons = media.scattered_photons(crossings, o, d, tmax, masks, True)
+    add_distinct(out["Volume Indirect"] if first else out["Specular"], sample, beta * photons)
+    return beta * tr, after
 
 
 def _add_light_seen(ctx, first, o, d, hits, sees_emission, beta, sample, target):
@@ -285,7 +318,8 @@ def surface_terms(ctx, surface, m, c, roughness, wo, map_sample, first, rng, col
     if ctx.lights:
         u = np.stack([_light_numbers(rng, kind, _use(depth, USE_LIGHTS + 2 * light), columns[need])
                       for light, kind in enumerate(ctx.light_table.kinds)], axis=1)
-        wi, li, point = direct.sample_direct(ctx.geometry, ctx.light_table, _subset(surface, need), rng, u)
+        wi, li, point = direct.sample_direct(ctx.geometry, ctx.light_table, _subset(surface, need), rng, u,
+                                             _shadows_through_media(ctx, need))
         terms.direct = np.zeros((3, k), np.float32)
         g = np.zeros((3, k), np.float32)
         alpha = np.square(roughness).astype(np.float32)
@@ -315,7 +349,8 @@ def surface_terms(ctx, surface, m, c, roughness, wo, map_sample, first, rng, col
         if settings.final_gather_rays > 0:
             r = settings.final_gather_rays
             u = rng.pairs(_use(depth, USE_GATHER), columns[at], 2, per=r)
-            found = final_gather(ctx, _subset(surface, at), r, rng, u)
+            found = final_gather(ctx, _subset(surface, at), r, rng, u,
+                                 None if ctx.media is None else ctx.point_masks[at])
             if len(at) == k:
                 indirect = kd * found
             else:
@@ -329,6 +364,16 @@ def surface_terms(ctx, surface, m, c, roughness, wo, map_sample, first, rng, col
             e = maps.irradiance.lookup(take_columns(surface.points, look), take_columns(surface.ns, look), maps.max_radius)
             terms.photon_view = _reflected(k, kd, look, e)
     return terms
+
+
+def _shadows_through_media(ctx, need):
+    """sample_direct's `through` for shadow rays from the surface points `need` of the batch's hits (whose
+    media ctx.point_masks holds), or None in a scene without media."""
+    if ctx.media is None:
+        return None
+    masks = ctx.point_masks[need]
+    return lambda origins, directions, tmax, point: ctx.media.transmittance(origins, directions,
+                                                                            tmax.astype(np.float64), masks[point])
 
 
 def _subset(surface, index):

@@ -16,6 +16,7 @@ import numpy as np
 from ..kernels import threads, timing, warm_up
 from ..lights.build import build_lights
 from ..maps.map_cache import scene_key
+from ..media.crossings import MediaScene
 from ..photons.tracing import search_radius
 from ..rays import embree
 from ..rays.geometry import Geometry
@@ -51,6 +52,7 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None, o
     kernels = prepare_kernels(lambda message: report(0.0, message))
     probe = timing.Probe()
     geometry, lights, stats = _runtime(scene)
+    media = MediaScene(scene, geometry) if scene.media is not None else None
     log = ([kernels] if kernels else []) + _instance_notes(scene) + _texture_notes(scene, stats)
 
     # --- Where photons are seen: the camera paths' marks, made once for every pass (and every frame of the
@@ -68,7 +70,7 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None, o
         map_cache.begin_render()
     context = RenderContext(scene, geometry, lights, warnings, map_cache, map_directory,
                             scene_key(scene) if map_cache is not None else None, aims,
-                            seen.importance.digest() if seen is not None else None)
+                            seen.importance.digest() if seen is not None else None, media)
     radius = search_radius(scene, settings)
     total, notes, cancelled, nonfinite, previous = film.Sum(), [], False, 0, None
     while plan.more():
@@ -86,7 +88,7 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None, o
             t = time.perf_counter()
             with maps.maps.tested_against(geometry):
                 image = camera_pass(scene, s, geometry, lights, maps.maps, stage(PHOTON_SHARE, 1.0 - PHOTON_SHARE),
-                                    plan.passes * settings.samples)
+                                    plan.passes * settings.samples, media)
             camera = probe.mark(time.perf_counter() - t)
         except Cancelled:
             if plan.done == 0:

@@ -20,6 +20,8 @@ PASSES = (
     ("Caustics", "RGB"),
     ("Indirect", "RGB"),
     ("Emission", "RGB"),
+    ("Volume Direct", "RGB"),
+    ("Volume Indirect", "RGB"),
     ("Photon Map", "RGB"),
     ("Depth", "Z"),
     ("Normal", "XYZ"),
@@ -27,7 +29,7 @@ PASSES = (
 )
 
 # The light terms whose sum is Combined, in the order they are added.
-LIGHT_TERMS = ("Emission", "Direct", "Specular", "Caustics", "Indirect")
+LIGHT_TERMS = ("Emission", "Direct", "Specular", "Caustics", "Indirect", "Volume Direct", "Volume Indirect")
 
 # Depth of a pixel that sees nothing, as Blender writes it.
 DEPTH_OF_BACKGROUND = 1e10

@@ -30,14 +30,16 @@ GATHER_CHUNK_RAYS = 1 << 16
 NO_NUMBERS = np.zeros((4, 0), np.float32)
 
 
-def final_gather(ctx, surface, rays_per_point, rng, u=None):
+def final_gather(ctx, surface, rays_per_point, rng, u=None, masks=None):
     """Indirect light (3, k): the mean of what `rays_per_point` cosine rays from each point find.
 
     What a ray finds at a diffuse surface is that surface's reflected light as
     the precomputed irradiance gives it (albedo / pi x E); a specular surface
     passes the ray on; light sources and the world found along the way are
     direct light or caustics, counted by their own terms, and add nothing.
-    The result times the first surface's albedo is its indirect radiance.
+    The result times the first surface's albedo is its indirect radiance. masks (k,): the media the points
+    are in (with ctx.media): a gather ray's first segment is seen through them, and adds the light the
+    volume map's photons scatter along it.
     """
     geometry, maps = ctx.geometry, ctx.maps
     k = surface.points.shape[1]
@@ -46,7 +48,8 @@ def final_gather(ctx, surface, rays_per_point, rng, u=None):
     if k > per:
         # in chunks of points: a batch's memory is bounded whatever the number of gather rays
         return np.concatenate([final_gather(ctx, surface.take(np.arange(a, min(k, a + per))), r, rng,
-                                            None if u is None else u[:, a * r:min(k, a + per) * r])
+                                            None if u is None else u[:, a * r:min(k, a + per) * r],
+                                            None if masks is None else masks[a:a + per])
                                for a in range(0, k, per)], axis=1)
     g, n = geometry.tables, k * r
     f32 = np.float32
@@ -64,6 +67,8 @@ def final_gather(ctx, surface, rays_per_point, rng, u=None):
         if n == 0:
             break
         hits = geometry.intersect_rows(o[:n], d[:n], np.full(n, FAR, f32))
+        if depth == 0 and masks is not None and ctx.media is not None:
+            _through_media(ctx, o[:n], d[:n], hits, np.repeat(masks, r), beta[:n], found)
         # roulette's numbers, where a ray may go on through a specular surface
         u = sampling.uniform(rng, 4, n) if specular and depth < GATHER_SPECULAR_DEPTH else NO_NUMBERS
         q_points, q_ng, q_ns, q_weight = (np.empty((3, n), f32) for _ in range(4))
@@ -86,6 +91,17 @@ def final_gather(ctx, surface, rays_per_point, rng, u=None):
         o, next_o, d, next_d = next_o, o, next_d, d
         beta, next_beta, path, next_path = next_beta, beta, next_path, path
     return found.reshape(3, k, r).mean(axis=2)
+
+
+def _through_media(ctx, o, d, hits, masks, beta, found):
+    """Gather rays o, d (rows (n, 3), the first of each point's) through the media from masks (n,): their
+    throughput beta (n, 3) times the transmittance to their hits, and the light the volume map's photons
+    scatter along them added to found (3, n)."""
+    media = ctx.media
+    tmax = np.where(hits.prim >= 0, hits.t, FAR).astype(np.float64)
+    crossings, tr, _ = media.segments(o.T, d.T, tmax, masks)
+    beta *= tr.T
+    found += media.scattered_photons(crossings, o.T, d.T, tmax, masks, False)
 
 
 def _close_irradiance(ctx, surface, rng):

@@ -20,6 +20,7 @@ class RenderContext:
     scene_digest: str = None      # what the maps depend on in the scene, hashed once for all the passes' keys
     aiming: object = None         # seen.Aiming, or None: photons are not aimed where they are seen
     importance_digest: str = None  # the digest of the importance the lights aim by
+    media: object = None          # the scene's media (media.crossings.MediaScene), None without
 
 
 @dataclass(frozen=True)
@@ -40,6 +41,8 @@ def pass_maps(context, settings, report, bins_from=None):
     still fixed by its key, since the previous pass's are."""
     cache, directory = context.map_cache, context.map_directory
     key = found = None
+    if context.media is not None:
+        cache = None          # (a volume map is not kept between renders: traced each time)
     if cache is not None:
         key = maps_key(context.scene, settings, context.scene_digest, context.importance_digest)
         try:
@@ -54,7 +57,7 @@ def pass_maps(context, settings, report, bins_from=None):
             notes += _saved(context, lambda: cache.ensure_saved(key, directory))
         return PassMaps(maps, PhotonStats.from_dict(figures), notes, source, key)
     traced = trace_maps(context.scene, context.geometry, context.lights, settings, report, bins_from,
-                        context.aiming.focus() if context.aiming is not None else None)
+                        context.aiming.focus() if context.aiming is not None else None, context.media)
     if traced is None:
         raise Cancelled()
     notes = traced.notes

@@ -1,0 +1,146 @@
+"""Participating media against closed forms: Beer-Lambert transmittance through an absorbing slab, single
+scattering from a lamp and from the sun against numerical integrals, and a furnace filled with a medium."""
+
+import numpy as np
+import pytest
+from scipy import integrate
+
+from photon_engine.core import Camera, PointLight, SceneBuilder, Settings, SunLight, render
+from photon_engine.core.lights.build import build_lights
+from photon_engine.core.maps.maps import Maps
+from photon_engine.core.media import transport
+from photon_engine.core.media.crossings import MediaScene
+from photon_engine.core.rays.camera import look_at, orthographic
+from photon_engine.core.rays.geometry import Geometry
+from photon_engine.core.rendering.context import Context
+from photon_engine.core.rendering.volume import CameraMedia
+from photon_engine.core.scene.records import validate
+
+from scenes import box_mesh, icosphere, quad
+
+
+def _camera(eye=(0.0, 0.0, 5.0), target=(0.0, 0.0, 0.0), size=2.0, pixels=8):
+    return Camera(look_at(eye, target, up=(0.0, 1.0, 0.0)), orthographic(size, pixels, pixels), pixels, pixels,
+                  orthographic=True)
+
+
+def test_an_absorbing_slab_lets_through_exp_minus_sigma_a_times_its_thickness():
+    sigma_a = np.array([0.5, 1.0, 2.0])
+    b = SceneBuilder()
+    m = b.medium("Smoked glass", (0.0, 0.0, 0.0), sigma_a)
+    v, f = box_mesh((4.0, 4.0, 1.0), (0.0, 0.0, -0.5))
+    b.add_medium_boundary("Slab", v, f, m)
+    scene = b.build(camera=_camera(), world=(1.0, 1.0, 1.0), rebase=False)
+    out = render(scene, Settings(samples=4, global_photons=1000, caustic_photons=0))
+    seen = out.passes["Combined"][..., :3].reshape(-1, 3)
+    np.testing.assert_allclose(seen, np.broadcast_to(np.exp(-sigma_a), seen.shape), rtol=5e-3)
+    # the world is seen through the slab: the Emission pass; nothing scatters
+    np.testing.assert_array_equal(out.passes["Volume Direct"], 0.0)
+
+
+def _single_scattering_setup(light, medium, box=None, pixels=4):
+    """A scene of nothing but a medium (a boundary box, or the world's) and one light, as the camera pass's
+    media see it: (CameraMedia, Context)."""
+    b = SceneBuilder()
+    m = b.medium("Fog", *medium)
+    if box is None:
+        b.world_medium(m)
+    else:
+        v, f = box_mesh(*box)
+        b.add_medium_boundary("Fog box", v, f, m)
+    scene, _ = validate(b.build(camera=_camera(pixels=pixels), lights=[light], rebase=False))
+    geometry = Geometry(scene.positions, scene.triangles)
+    lights = build_lights(scene, geometry)
+    media = MediaScene(scene, geometry)
+    ctx = Context(scene, geometry, lights, Maps(max_radius=1.0), Settings(), None)
+    ctx.media = CameraMedia(media, np.zeros(3), ctx.maps, ctx.settings)
+    return ctx
+
+
+def _scattered_once(ctx, o, d, tmax, n):
+    """The mean over n rays o, d (3,) to tmax of the light scattered once towards o, the distance's numbers
+    stratified (the lamp's own numbers at random)."""
+    media = ctx.media
+    origins = np.repeat(np.asarray(o, np.float32)[:, None], n, axis=1)
+    directions = np.repeat(np.asarray(d, np.float32)[:, None], n, axis=1)
+    t = np.full(n, tmax, np.float64)
+    masks = media.scene.masks_at(origins[:, :1]).repeat(n)
+    crossings, _, _ = media.segments(origins, directions, t, masks)
+    u = np.random.default_rng(3).random((5, 1, n)).astype(np.float32)
+    u[3, 0] = (np.arange(n) + 0.5) / n
+    found = media.single_scattering(ctx, crossings, origins, directions, t, masks, None, u)
+    return found.astype(np.float64).mean(axis=1)
+
+
+def _phase(g, cos):
+    return (1.0 - g * g) / (4.0 * np.pi * (1.0 + g * g - 2.0 * g * cos) ** 1.5)
+
+
+def test_single_scattering_from_a_lamp_matches_the_integral_along_the_ray():
+    sigma_s, sigma_a, g = np.array([0.3, 0.5, 0.8]), np.array([0.2, 0.1, 0.05]), 0.4
+    q = np.array([2.0, 1.0, 0.5])
+    ctx = _single_scattering_setup(PointLight("Lamp", q, np.full(3, 100.0)), (sigma_s, sigma_a, (0, 0, 0), g))
+    intensity = ctx.light_table.rows[0, 3:6]            # the lamp's intensity [W/sr] as the kernels have it
+    o, d, tmax = np.zeros(3), np.array([1.0, 0.0, 0.0]), 6.0
+    found = _scattered_once(ctx, o, d, tmax, 200_000)
+    sigma_t = sigma_s + sigma_a
+    for c in range(3):
+        def integrand(t):
+            x = o + t * d
+            to = q - x
+            r = np.linalg.norm(to)
+            return (sigma_s[c] * np.exp(-sigma_t[c] * t) * _phase(g, to @ d / r) * intensity[c]
+                    * np.exp(-sigma_t[c] * r) / r ** 2)
+        expected, _ = integrate.quad(integrand, 0.0, tmax, points=[2.0], epsabs=0, epsrel=1e-10, limit=200)
+        assert found[c] == pytest.approx(expected, rel=1e-4)
+
+
+def test_single_scattering_from_the_sun_through_a_box_of_fog_matches_the_integral():
+    """The sun's light crosses the box's side to the ray (a shadow ray through the boundary), and the
+    distance is sampled by the extinction (the sun has no place)."""
+    sigma_s, sigma_a, g = np.array([0.4, 0.4, 0.4]), np.array([0.1, 0.3, 0.6]), -0.3
+    toward = np.array([0.3, 0.2, 1.0]) / np.linalg.norm([0.3, 0.2, 1.0])
+    sun = SunLight("Sun", -toward, np.full(3, 3.0), 0.0)   # (the way its light travels)
+    size, place = (4.0, 4.0, 2.0), (0.0, 0.0, -1.0)          # the box [-2, 2] x [-2, 2] x [-1, 1]
+    ctx = _single_scattering_setup(sun, (sigma_s, sigma_a, (0, 0, 0), g), box=(size, place))
+    irradiance = ctx.light_table.rows[0, 4:7]            # the sun's li
+    o, d = np.array([-3.0, 0.2, 0.1]), np.array([1.0, 0.0, 0.0])
+    found = _scattered_once(ctx, o, d, 100.0, 200_000)
+    sigma_t = sigma_s + sigma_a
+    for c in range(3):
+        def integrand(t):
+            x = o + t * d
+            # the way out of the box towards the sun: the nearest face ahead
+            exits = [(2.0 - x[0]) / toward[0], (2.0 - x[1]) / toward[1], (1.0 - x[2]) / toward[2]]
+            inside = t - 1.0
+            return (sigma_s[c] * np.exp(-sigma_t[c] * inside) * _phase(g, toward @ d) * irradiance[c]
+                    * np.exp(-sigma_t[c] * min(exits)))
+        expected, _ = integrate.quad(integrand, 1.0, 5.0, epsabs=0, epsrel=1e-10, limit=200)
+        assert found[c] == pytest.approx(expected, rel=1e-4)
+
+
+def test_a_furnace_filled_with_a_scattering_medium_stays_at_emission_over_one_minus_albedo():
+    """A closed sphere whose walls emit L_e and reflect diffusely with albedo rho, filled with a medium that
+    scatters and does not absorb: the radiance everywhere inside is L_e / (1 - rho), with the medium as
+    without it."""
+    rho, emitted = 0.5, 1.0
+    expected = emitted / (1.0 - rho)
+    images = {}
+    for sigma in (0.0, 1.5):
+        b = SceneBuilder()
+        wall = b.material("Wall", diffuse=(rho,) * 3, emission=(emitted,) * 3)
+        v, f = icosphere(2.0, subdivisions=4)
+        inward = f[:, ::-1]
+        b.add_mesh("Furnace", v, inward, corner_normals=(-v / 2.0)[inward], material=wall)
+        if sigma > 0.0:
+            m = b.medium("Fog", (sigma,) * 3, (0.0,) * 3, anisotropy=0.3)
+            b.world_medium(m)
+        scene = b.build(camera=Camera(look_at((0.0, -0.5, 0.0), (0.0, 1.0, 0.0), up=(0.0, 0.0, 1.0)),
+                                      orthographic(1.0, 16, 16), 16, 16, orthographic=True), rebase=False)
+        out = render(scene, Settings(samples=16, global_photons=100_000, caustic_photons=0))
+        images[sigma] = out.passes["Combined"][..., :3]
+        if sigma > 0.0:
+            assert out.passes["Volume Direct"].mean() > 0.05 * expected
+            assert out.passes["Volume Indirect"].mean() > 0.05 * expected
+    for sigma, image in images.items():
+        assert image.mean() == pytest.approx(expected, rel=0.03), sigma
