@@ -21,6 +21,8 @@ _XYZ_TO_LINEAR_REC709 = np.array([[3.2409699, -1.5373832, -0.4986108], [-0.96924
 _XYZ_TO_REC709_CYCLES = np.array([[3.2404542, -1.5371385, -0.4985314], [-0.9692660, 1.8760108, 0.0415560],
                                   [0.0556434, -0.2040259, 1.0572252]])
 _WORKING_SPACE = "Linear Rec.709"
+# Cycles' Blackbody fit (Rec.709 by its built-in matrix) into the working space
+_BLACKBODY_TO_WORKING = _XYZ_TO_LINEAR_REC709 @ np.linalg.inv(_XYZ_TO_REC709_CYCLES)
 # RGB to BW's weights: the Y row of that matrix's inverse, as Cycles derives them (not the rounded 0.2126,
 # 0.7152, 0.0722)
 _LUMINANCE = np.linalg.inv(_XYZ_TO_LINEAR_REC709)[1]
@@ -164,7 +166,15 @@ def _spectral(c, node, op, matrix):
 
 @emitter("ShaderNodeBlackbody")
 def blackbody(c, node):
-    return _spectral(c, node, nc.OP_BLACKBODY, _XYZ_TO_LINEAR_REC709 @ np.linalg.inv(_XYZ_TO_REC709_CYCLES))
+    return _spectral(c, node, nc.OP_BLACKBODY, _BLACKBODY_TO_WORKING)
+
+
+def blackbody_color(kelvin):
+    """(3,) float64 the colour of a black body at `kelvin` as Cycles computes it for the Principled Volume's
+    blackbody emission: its fit (core.surfaces.nodes_color.blackbody_rec709) taken into the working space,
+    without the Blackbody node's clamp at 0."""
+    fit = getattr(nc.blackbody_rec709, "py_func", nc.blackbody_rec709)    # (Python's own: nothing compiled)
+    return _BLACKBODY_TO_WORKING @ np.array(fit(float(kelvin)), np.float64)
 
 
 @emitter("ShaderNodeWavelength")
