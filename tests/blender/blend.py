@@ -67,6 +67,16 @@ def add_camera(bpy, scene, location=(0.0, 0.0, 10.0), rotation=(0.0, 0.0, 0.0), 
     return make_samples.add_camera(scene, location, rotation, lens=lens, ortho_scale=ortho_scale)
 
 
+def add_collection_instances(bpy, scene, collection, prefix, offsets):
+    """Empties named prefix 0, 1, ... that instance `collection`, one at each offset (x, y, z)."""
+    for i, offset in enumerate(offsets):
+        empty = bpy.data.objects.new(f"{prefix} {i}", None)
+        empty.instance_type = "COLLECTION"
+        empty.instance_collection = collection
+        empty.location = offset
+        scene.collection.objects.link(empty)
+
+
 def add_light(bpy, scene, kind, name=None, location=(0.0, 0.0, 3.0), rotation=(0.0, 0.0, 0.0), **props):
     data = bpy.data.lights.new(name or kind.title(), kind)
     for key, value in props.items():

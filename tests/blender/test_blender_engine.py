@@ -151,12 +151,7 @@ def test_export_reads_instanced_collections_with_their_own_transforms(bpy, empty
     plane = bpy.data.objects.new("Tile", bpy.data.meshes.new("Tile"))
     plane.data.from_pydata([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)], [], [(0, 1, 2, 3)])
     source.objects.link(plane)
-    for i in range(3):
-        empty = bpy.data.objects.new(f"Instance {i}", None)
-        empty.instance_type = "COLLECTION"
-        empty.instance_collection = source
-        empty.location = (10.0 * i, 0.0, 0.0)
-        scene.collection.objects.link(empty)
+    blend.add_collection_instances(bpy, scene, source, "Instance", [(10.0 * i, 0.0, 0.0) for i in range(3)])
     blend.add_camera(bpy, scene)
     core_scene, _ = exported(bpy)
     # the tile held once, drawn by three instances; copied into the world, three tiles where the empties are

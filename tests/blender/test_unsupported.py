@@ -1,9 +1,7 @@
-"""What a scene holds that Photon Map does not render is named in a warning (and the Last Render panel), and a
-fog's boundary is not drawn as a surface."""
+"""What a scene holds that Photon Map does not render is named in a warning (and the Last Render panel)."""
 
 import types
 
-import numpy as np
 import pytest
 
 import blend
@@ -20,16 +18,10 @@ def warned(warnings, *words):
     return [w for w in warnings if all(word in w for word in words)]
 
 
-def material_of(bpy, name, node_type, output="Surface", **inputs):
-    """A material of one shader node of `node_type` on the Material Output's `output` (Surface, Volume)."""
+def material_of(bpy, name, node_type, **inputs):
+    """A material of one shader node of `node_type` on the Material Output's Surface."""
     import make_samples
-    material = make_samples.node_material(name, node_type, **inputs)
-    tree = material.node_tree
-    if output != "Surface":
-        out = tree.get_output_node("CYCLES")
-        tree.links.remove(out.inputs["Surface"].links[0])
-        tree.links.new(tree.nodes[-1].outputs[0], out.inputs[output])
-    return material
+    return make_samples.node_material(name, node_type, **inputs)
 
 
 def small_box(bpy, seed=0):
@@ -41,11 +33,6 @@ def small_box(bpy, seed=0):
     scene.photon_map.final_gather_rays = 2
     scene.photon_map.seed = seed
     return scene
-
-
-def add_fog_cube(bpy, scene, material):
-    import make_samples
-    return make_samples.box_object("Fog Cube", (0.8, 0.8, 0.8), (0.0, -0.4, 0.6), 0.3, material, scene)
 
 
 def test_the_cornell_box_sample_exports_without_a_warning(bpy):
@@ -63,62 +50,6 @@ def test_the_samples_hold_nothing_that_is_not_rendered(bpy, name):
     _, warnings = export(bpy)
     openings = [message.split("{")[0] for message in MESSAGES.values()]
     assert not [w for w in warnings if any(w.startswith(opening) for opening in openings)]
-
-
-def test_a_fog_cube_is_left_out_of_the_cornell_box_and_its_material_named(bpy, tmp_path):
-    """The box with a cube of Principled Volume renders as the box without it, bit for bit: the cube's faces
-    are not in the scene (drawn, it would be an opaque grey block in front of the tall box)."""
-    from photon_engine.blender.engine import LAST_RENDER
-    scene = small_box(bpy)
-    without = blend.render_passes(bpy, scene, tmp_path / "without.exr")
-    plain_scene, _ = export(bpy)
-    add_fog_cube(bpy, scene, material_of(bpy, "Fog", "ShaderNodeVolumePrincipled", output="Volume"))
-    fog_scene, warnings = export(bpy)
-    assert len(fog_scene.triangles) == len(plain_scene.triangles)
-    assert "Fog Cube" not in fog_scene.object_names
-    assert warned(warnings, "no volumes", "left out", "'Fog' (on 'Fog Cube')")
-    with_fog = blend.render_passes(bpy, scene, tmp_path / "with.exr")
-    for name in ("Combined", "Direct", "Indirect"):
-        assert np.array_equal(with_fog[name], without[name]), name
-    record = LAST_RENDER[(scene.name, scene.view_layers[0].name)]
-    assert warned(record["warnings"], "no volumes", "'Fog'")
-
-
-def test_a_material_with_a_surface_and_a_volume_is_drawn_with_its_surface(bpy):
-    scene = small_box(bpy)
-    plain_scene, _ = export(bpy)
-    material = material_of(bpy, "Milky", "ShaderNodeBsdfDiffuse", Color=(0.9, 0.9, 0.9))
-    volume = material.node_tree.nodes.new("ShaderNodeVolumeScatter")
-    material.node_tree.links.new(volume.outputs[0], material.node_tree.get_output_node("CYCLES").inputs["Volume"])
-    add_fog_cube(bpy, scene, material)
-    core_scene, warnings = export(bpy)
-    assert len(core_scene.triangles) == len(plain_scene.triangles) + 12
-    assert warned(warnings, "no volumes", "Surface only", "'Milky' (on 'Fog Cube')")
-    assert not warned(warnings, "left out")
-
-
-def test_a_mesh_with_a_volume_slot_and_a_surface_slot_keeps_the_surfaces_faces(bpy, empty_blend):
-    scene = empty_blend
-    mesh = bpy.data.meshes.new("Floor")
-    mesh.from_pydata([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0), (0, 0, 1), (1, 0, 1), (0, 1, 1)], [],
-                     [(0, 1, 2, 3), (4, 5, 6)])
-    mesh.materials.append(blend.diffuse_material(bpy, "Grey", (0.5, 0.5, 0.5)))
-    mesh.materials.append(material_of(bpy, "Smoke", "ShaderNodeVolumeScatter", output="Volume"))
-    scene.collection.objects.link(bpy.data.objects.new("Floor", mesh))
-    mesh.polygons[1].material_index = 1
-    blend.add_camera(bpy, scene)
-    core_scene, warnings = export(bpy)
-    assert len(core_scene.triangles) == 2               # the quad's two; the volume's triangle is left out
-    assert warned(warnings, "left out", "'Smoke' (on 'Floor')")
-
-
-def test_the_worlds_volume_is_named(bpy):
-    scene = small_box(bpy)
-    tree = scene.world.node_tree
-    volume = tree.nodes.new("ShaderNodeVolumePrincipled")
-    tree.links.new(volume.outputs[0], tree.get_output_node("CYCLES").inputs["Volume"])
-    _, warnings = export(bpy)
-    assert warned(warnings, "no volumes", f"'{scene.world.name}'")
 
 
 def test_hair_particles_are_named_and_instanced_particles_are_drawn(bpy):
@@ -156,8 +87,8 @@ def test_volume_curves_and_point_cloud_objects_are_named(bpy, kind):
     obj = bpy.data.objects.new(f"Odd {kind}", data.new(kind))
     scene.collection.objects.link(obj)
     _, warnings = export(bpy)
-    words = {"volumes": "no Volume objects", "hair_curves": "no Curves objects",
-             "pointclouds": "no Point Cloud objects"}[kind]
+    words = {"volumes": "no Volume objects: their OpenVDB voxel grids cannot be read through Blender's Python API",
+             "hair_curves": "no Curves objects", "pointclouds": "no Point Cloud objects"}[kind]
     assert warned(warnings, words, f"'Odd {kind}'")
 
 

@@ -1,7 +1,7 @@
 """Evaluated depsgraph -> one core Scene: the depsgraph's instances read into the builder, one reader per kind
 of data: meshes.py (meshes, and what Blender turns into meshes), material_table.py (materials and their
-textures), bakes.py (the inputs Cycles bakes for them), lights.py, camera.py, world.py, and unsupported.py
-(what is not rendered, named).
+textures), bakes.py (the inputs Cycles bakes for them), media.py (the materials' and the world's volumes),
+lights.py, camera.py, world.py, and unsupported.py (what is not rendered, named).
 
 Meshes are read with modifiers applied (the evaluated objects), triangulated
 by Blender (loop triangles), and transformed to world space here in float64
@@ -16,6 +16,7 @@ from .camera import animation_views, convert_camera, render_size
 from .lights import convert_light
 from .bakes import bake_inputs
 from .matrices import matrix_of
+from .media import Media
 from .meshes import SURFACE_TYPES, Surfaces
 from .unsupported import Unsupported, instance_name
 
@@ -39,7 +40,9 @@ def scene_from_depsgraph(depsgraph, bake=True, views=()):
         builder.camera_to_world = matrix_of(scene.camera.matrix_world)   # programs' Camera coordinates
     unsupported = Unsupported()
     unsupported.scene(scene)
-    surfaces = Surfaces(builder, images, warnings, unsupported)
+    media = Media(builder, warnings)
+    media.world(scene.world)
+    surfaces = Surfaces(builder, images, warnings, media)
     lights = _read_instances(depsgraph, surfaces, unsupported, warnings)
     camera = convert_camera(scene, depsgraph, warnings)
     background, environment, sun = world.convert(scene, builder, images, warnings)

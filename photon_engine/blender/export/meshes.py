@@ -1,5 +1,6 @@
 """Surface objects -> the builder's triangles: meshes, and curves, surfaces, metaballs and text as Blender
-evaluates them into meshes, each mesh read once; their texture coordinates as their materials read them."""
+evaluates them into meshes, each mesh read once; their texture coordinates as their materials read them; and
+the faces of materials with only a Volume output as the boundaries of their media (media.py)."""
 
 from typing import NamedTuple
 
@@ -7,6 +8,7 @@ import numpy as np
 
 from .. import compat
 from .material_table import material_entry
+from .media import BOUNDARY, FILLED, SURFACE
 from .matrices import normal_matrix
 from ...core.scene.objects import ObjectInfo
 
@@ -17,26 +19,36 @@ SURFACE_TYPES = {"MESH", "CURVE", "SURFACE", "META", "FONT"}
 class Surfaces:
     """Adds surface objects to the builder, reading each mesh and material once."""
 
-    def __init__(self, builder, images, warnings, unsupported):
-        self.builder, self.images, self.warnings, self.unsupported = builder, images, warnings, unsupported
+    def __init__(self, builder, images, warnings, media):
+        self.builder, self.images, self.warnings, self.media = builder, images, warnings, media
         self.meshes = {}
         self.materials = {}     # material key -> (index in the builder, the UV map its texture reads or None)
         self.prototypes = {}    # (object, mesh[, instancer]) -> the builder's prototype, or None (draws nothing)
         self.instanced = set()  # (object, mesh) of the instances read so far
         self.texture_spaces = {}  # mesh key -> its texture space as ObjectInfo holds it
+        self.boundaries = {}    # (object, mesh) -> its volume boundaries in its own space (_boundaries)
 
     def add(self, obj, matrix, name, random_id=0, instancer=None, is_instance=False):
         """Add an evaluated surface object at `matrix` (4, 4) under `name` (an instance's random_id gives
         its Object Info Random; instancer the object that instances it, whose properties Instancer
-        attributes read), without the faces of its volume-only materials (unsupported.left_out). An
-        instance of another object's (a particle, a collection or geometry nodes instance) draws its mesh,
-        read once, where it is: 10,000 instances of one mesh hold it once (the builder draws a mesh drawn
-        once as world triangles)."""
+        attributes read); the faces of its volume-only materials bound their media instead, in world space
+        for each instance. An instance of another object's (a particle, a collection or geometry nodes
+        instance) draws its mesh, read once, where it is: 10,000 instances of one mesh hold it once (the
+        builder draws a mesh drawn once as world triangles)."""
         mesh = mesh_arrays(obj, self.meshes, self.warnings)
         if mesh is None:
             return
         # slots are the object's (a slot may link its material to the object, not the mesh)
         slots = [s.material for s in obj.material_slots] or list(mesh.materials) or [None]
+        boundaries = self.boundaries.get((obj.name, _mesh_key(obj)))
+        if boundaries is None:
+            boundaries = self.boundaries[(obj.name, _mesh_key(obj))] = self._boundaries(obj, mesh, slots)
+        # (a mirroring matrix turns the faces' winding: reversed, their fronts still face out, as in Cycles)
+        mirrored = bool(boundaries) and np.linalg.det(matrix[:3, :3]) < 0.0
+        for positions, triangles, medium in boundaries:
+            with np.errstate(invalid="ignore", over="ignore"):
+                world_pos = positions @ matrix[:3, :3].T + matrix[:3, 3]
+            self.builder.add_medium_boundary(name, world_pos, triangles[:, ::-1] if mirrored else triangles, medium)
         info = self._info(obj, mesh, slots, matrix, random_id, is_instance)
         # (geometry nodes' instances of a geometry, not of an object, come as objects named as the instancer)
         if is_instance and instancer is not None:
@@ -87,9 +99,13 @@ class Surfaces:
     def _local(self, obj, mesh, slots, instancer):
         """(positions, triangles, corner normals, material (nt,), uv, corner attributes) of the faces an
         object draws, in its own space; None when it draws none."""
-        drawn = [not self.unsupported.left_out(m, obj.name) for m in slots]
+        roles = [self.media.of_material(m) for m in slots]
+        drawn = [role != BOUNDARY for role, _ in roles]
         entries = [material_entry(self.builder, m, self.materials, self.images, self.warnings, obj) if shown
                    else (-1, None) for m, shown in zip(slots, drawn)]
+        for (role, medium), (index, _) in zip(roles, entries):
+            if role == FILLED:
+                self.builder.fill(index, medium)
         material = np.array([index for index, _ in entries], dtype=np.int64)
         local_material = np.clip(mesh.material_index, 0, len(slots) - 1)
         uv = triangle_uvs(obj.name, mesh, [layer for _, layer in entries], local_material, self.warnings)
@@ -126,6 +142,41 @@ class Surfaces:
             if keep is not None:
                 corners = {k: v[keep] for k, v in corners.items()}
         return mesh.positions, triangles, normals, material[local_material], uv, corners
+
+    def _boundaries(self, obj, mesh, slots):
+        """[(positions (nv, 3) float64, triangles (nt, 3), medium)] in the object's space: the faces of each
+        of its volume-only materials, with the vertices they use. An object whose faces around a medium
+        (of volume-only materials or of materials with a Surface too) do not close is named in a warning:
+        it is rendered as Cycles renders it, each face entering the medium by its front and leaving by its
+        back."""
+        local_material = np.clip(mesh.material_index, 0, len(slots) - 1)
+        out, open_around = [], []
+        for slot, material in enumerate(slots):
+            role, medium = self.media.of_material(material)
+            if role == SURFACE or material in slots[:slot]:      # (one material in two slots: once)
+                continue
+            same = [s for s, m in enumerate(slots) if m == material]
+            triangles = mesh.triangles[np.isin(local_material, same)]
+            if not len(triangles):
+                continue
+            if not closed(triangles):
+                open_around.append(material.name)
+            if role == BOUNDARY:
+                used, inverse = np.unique(triangles, return_inverse=True)
+                out.append((mesh.positions[used], inverse.reshape(-1, 3), medium))
+        if open_around:
+            names = ", ".join(f"'{n}'" for n in open_around)
+            self.warnings.append(f"Object '{obj.name}': its faces with the volume of {names} do not close (some "
+                                 "edges border one face only); rendered as Cycles renders them, each face "
+                                 "entering the volume by its front and leaving it by its back")
+        return out
+
+
+def closed(triangles):
+    """Whether a mesh of triangles (nt, 3) vertex indices is closed: every edge borders two faces or more."""
+    edges = np.sort(triangles[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    _, count = np.unique(edges, axis=0, return_counts=True)
+    return bool(np.all(count >= 2))
 
 
 def triangle_uvs(object_name, mesh, layers, local_material, warnings):

@@ -1,10 +1,7 @@
 """What a scene holds that Photon Map does not render, found while its depsgraph is exported: one warning per
-kind (volumes, hair, curves, point clouds, motion blur, ...) naming a few of the objects, materials or
-settings and counting the rest; and which materials' faces are left out (those with a Volume output only).
-
-Photon Map renders surfaces. A volume's boundary is no surface: drawn as one it would hide what the fog
-only dims, so the faces of a material with only a Volume output are left out of the scene (Cycles draws
-the fog there; Photon Map draws nothing) and named.
+kind (Volume objects, hair, curves, point clouds, motion blur, ...) naming a few of the objects, materials
+or settings and counting the rest; and which outputs of a material's, world's or light's active output node
+are linked (what media.py reads a volume from).
 """
 
 from .. import compat
@@ -22,12 +19,8 @@ _RAYS = (("visible_camera", "camera"), ("visible_diffuse", "diffuse"), ("visible
 
 # One warning per kind, in this order: what is not rendered, then what Photon Map does instead.
 MESSAGES = {
-    "volume_only": "Photon Map renders no volumes: the faces of materials with only a Volume output are left "
-                   "out of the scene: {names}",
-    "volume": "Photon Map renders no volumes: materials with a Surface and a Volume output are drawn with "
-              "their Surface only: {names}",
-    "world_volume": "Photon Map renders no volumes: the Volume output of the world {names} is left out",
-    "volume_object": "Photon Map renders no Volume objects; left out: {names}",
+    "volume_object": "Photon Map renders no Volume objects: their OpenVDB voxel grids cannot be read through "
+                     "Blender's Python API; left out: {names}",
     "curves": "Photon Map renders no Curves objects (hair curves); left out: {names}",
     "point_cloud": "Photon Map renders no Point Cloud objects; left out: {names}",
     "hair": "Photon Map renders no particle hair; left out: the hair of {names}",
@@ -92,7 +85,6 @@ class Unsupported:
 
     def __init__(self):
         self.found = {}
-        self._materials = {}        # material name -> "volume_only", "volume" or None
         self._objects = set()
 
     def note(self, kind, name, detail=None):
@@ -101,27 +93,9 @@ class Unsupported:
             details.append(detail)
 
     def scene(self, scene):
-        """The scene's settings and world."""
+        """The scene's settings."""
         if scene.render.use_motion_blur:
             self.note("motion_blur", "Motion Blur")
-        world = scene.world
-        if world is not None and output_links(world).get("Volume", False):
-            self.note("world_volume", world.name)
-
-    def left_out(self, material, object_name):
-        """Whether the faces of `material` are left out of the scene (it has a Volume output only); notes its
-        volume and displacement, with the object `object_name` that uses it."""
-        if material is None:
-            return False
-        name = material.original.name
-        kind = self._materials.get(name, "")
-        if kind == "":
-            links = output_links(material)
-            volume, surface = links.get("Volume", False), links.get("Surface", False)
-            kind = self._materials[name] = ("volume_only" if not surface else "volume") if volume else None
-        if kind is not None:
-            self.note(kind, name, object_name)
-        return kind == "volume_only"
 
     def instance(self, inst):
         """An instance of the depsgraph: its object's type, hair, visibility, and a light's settings (each

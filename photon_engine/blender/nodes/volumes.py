@@ -27,6 +27,9 @@ from .sockets import source
 # blackbody emission)
 _BLACKBODY_SIGMA = 5.670373e-8 * 1e-6 / math.pi
 
+# The phase functions that read the Anisotropy input (Cycles' Draine, as Henyey-Greenstein, reads g from it)
+_ANISOTROPIC_PHASES = ("HENYEY_GREENSTEIN", "DRAINE")
+
 
 class Closure(NamedTuple):
     """One volume closure, weighted: coefficients per unit of length (3,) float64, and its g."""
@@ -109,9 +112,8 @@ def _anisotropy(node, context):
     Henyey-Greenstein (Blender before 4.3 has no other phase); any other phase is named in a warning and
     rendered as Henyey-Greenstein of the node's Anisotropy where that phase reads one, else 0."""
     phase = getattr(node, "phase", "HENYEY_GREENSTEIN")
-    socket = node.inputs.get("Anisotropy")
     if phase != "HENYEY_GREENSTEIN":
-        uses = socket is not None and socket.enabled
+        uses = phase in _ANISOTROPIC_PHASES
         label = phase.replace("_", "-" if phase == "FOURNIER_FORAND" else " ").title()
         context.warn(f"its {node.bl_label} node ('{node.name}') has the {label} phase function; Photon Map "
                      "renders Henyey-Greenstein only, here of "
