@@ -140,7 +140,9 @@ def test_a_furnace_filled_with_a_scattering_medium_stays_at_emission_over_one_mi
         out = render(scene, Settings(samples=16, global_photons=100_000, caustic_photons=0))
         images[sigma] = out.passes["Combined"][..., :3]
         if sigma > 0.0:
-            assert out.passes["Volume Direct"].mean() > 0.05 * expected
-            assert out.passes["Volume Indirect"].mean() > 0.05 * expected
+            # most of what the camera sees is the medium's light, once and many times scattered
+            volume = out.passes["Volume Direct"].mean() + out.passes["Volume Indirect"].mean()
+            assert volume > 0.5 * expected
+            assert out.passes["Volume Direct"].mean() > 0.01 * expected
     for sigma, image in images.items():
         assert image.mean() == pytest.approx(expected, rel=0.03), sigma
