@@ -143,6 +143,11 @@ def validate_media(media, materials, object_names, warnings):
         {world} if world >= 0 else set())
     if not used or not np.any((s + a + np.abs(e))[sorted(used)] > 0.0):
         return None
+    glowing = [out.names[m] for m in sorted(used) if np.any(e[m] > 0.0)]
+    if glowing:
+        warnings.append("Photon Map draws the light a volume emits where rays see it, but it lights no surface "
+                        "and no other volume: " + ", ".join(f"'{n}'" for n in glowing[:3])
+                        + (f" and {len(glowing) - 3} more" if len(glowing) > 3 else ""))
     return out
 
 
