@@ -554,9 +554,88 @@ def mirror_caustic(resolution=320, lamp_power=60.0):
     return scene
 
 
+def volume_material(name, density, color=(1.0, 1.0, 1.0), anisotropy=0.0):
+    """A material of one Principled Volume on the Volume output, no Surface: fog in a mesh that is not drawn."""
+    mat = node_material(name, "ShaderNodeVolumePrincipled", Density=density, Anisotropy=anisotropy)
+    tree = mat.node_tree
+    out = tree.get_output_node("CYCLES")
+    for link in list(out.inputs["Surface"].links):
+        tree.links.remove(link)
+    node = tree.nodes["Principled Volume"]
+    node.inputs["Color"].default_value = (*color, 1.0)
+    tree.links.new(node.outputs[0], out.inputs["Volume"])
+    return mat
+
+
+def spot_light(scene, name, location, target, energy, degrees, blend=0.0, radius=0.0):
+    """A spot at `location` aimed at `target`, its cone `degrees` across."""
+    from mathutils import Vector
+    rotation = (Vector(target) - Vector(location)).to_track_quat("-Z", "Y").to_euler()
+    data = bpy.data.lights.new(name, "SPOT")
+    data.energy = energy
+    data.spot_size = math.radians(degrees)
+    data.spot_blend = blend
+    data.shadow_soft_size = radius
+    light = bpy.data.objects.new(name, data)
+    light.location = location
+    light.rotation_euler = rotation
+    scene.collection.objects.link(light)
+    return light
+
+
+def fog_shaft(resolution=512, energy=400.0, density=0.08):
+    """A spot's shaft of light through a room of thin fog: the spot high in the left wall's corner aims down
+    across the room past a tall box, whose shadow cuts the shaft; the fog (Principled Volume, forward
+    scattering) fills the room, in a cube with no surface a little inside the walls."""
+    scene = reset()
+    scene.name = "Fog Shaft"
+    white = diffuse_material("White", (0.7, 0.7, 0.7))
+    walls = {"Floor": [(-2, -2, 0), (2, -2, 0), (2, 2, 0), (-2, 2, 0)],
+             "Ceiling": [(-2, -2, 3), (-2, 2, 3), (2, 2, 3), (2, -2, 3)],
+             "Back Wall": [(-2, 2, 0), (2, 2, 0), (2, 2, 3), (-2, 2, 3)],
+             "Left Wall": [(-2, -2, 0), (-2, 2, 0), (-2, 2, 3), (-2, -2, 3)],
+             "Right Wall": [(2, -2, 0), (2, -2, 3), (2, 2, 3), (2, 2, 0)],
+             "Front Wall": [(-2, -2, 0), (-2, -2, 3), (2, -2, 3), (2, -2, 0)]}
+    for name, vertices in walls.items():
+        mesh_object(name, vertices, [(0, 1, 2, 3)], white, scene)
+    box_object("Pillar", (0.4, 0.4, 1.8), (-0.6, 0.5, 0.0), math.radians(20.0), white, scene)
+    fog = volume_material("Fog", density, anisotropy=0.3)
+    box_object("Fog", (3.96, 3.96, 2.98), (0.0, 0.0, 0.01), 0.0, fog, scene)
+    # aimed from the upper left corner down towards the floor's right half
+    spot_light(scene, "Spot", (-1.8, 1.7, 2.8), (0.9, -0.3, 0.0), energy, 25.0, blend=0.15, radius=0.02)
+    add_camera(scene, (0.3, -1.9, 1.3), (math.radians(88.0), 0.0, 0.0), lens=18.0)
+    return finish(scene, resolution)
+
+
+def volume_caustic(resolution=512, energy=300.0, density=0.15):
+    """A glass sphere under a narrow spot focuses its light into a room of fog: a cone of light narrowing
+    to the sphere's focus and widening again to the floor's caustic (a volume caustic: light that passes
+    the glass and then scatters, which a path tracer reaches only when a path from the camera scatters in
+    the fog straight towards the glass and the glass refracts it onto the lamp)."""
+    scene = reset()
+    scene.name = "Volume Caustic"
+    white = diffuse_material("White", (0.7, 0.7, 0.7))
+    walls = {"Floor": [(-2, -2, 0), (2, -2, 0), (2, 2, 0), (-2, 2, 0)],
+             "Ceiling": [(-2, -2, 3), (-2, 2, 3), (2, 2, 3), (2, -2, 3)],
+             "Back Wall": [(-2, 2, 0), (2, 2, 0), (2, 2, 3), (-2, 2, 3)],
+             "Left Wall": [(-2, -2, 0), (-2, 2, 0), (-2, 2, 3), (-2, -2, 3)],
+             "Right Wall": [(2, -2, 0), (2, -2, 3), (2, 2, 3), (2, 2, 0)],
+             "Front Wall": [(-2, -2, 0), (-2, -2, 3), (2, -2, 3), (2, -2, 0)]}
+    for name, vertices in walls.items():
+        mesh_object(name, vertices, [(0, 1, 2, 3)], white, scene)
+    sphere_object("Glass Ball", 0.35, (0.0, 0.4, 2.0), glass_material("Glass", 1.5), scene)
+    fog = volume_material("Fog", density)
+    box_object("Fog", (3.96, 3.96, 2.98), (0.0, 0.0, 0.01), 0.0, fog, scene)
+    # straight down at the ball from just under the ceiling, its cone a little wider than the ball
+    spot_light(scene, "Spot", (0.0, 0.4, 2.9), (0.0, 0.4, 0.0), energy, 50.0, blend=0.1, radius=0.05)
+    add_camera(scene, (0.0, -1.9, 1.4), (math.radians(88.0), 0.0, 0.0), lens=20.0)
+    return finish(scene, resolution)
+
+
 SAMPLES = {"cornell_box": cornell_box, "cornell_spheres": cornell_spheres, "metal_ring": metal_ring,
            "depth_of_field": depth_of_field, "textured_box": textured_box, "glass_in_hdri": glass_in_hdri,
-           "glass_under_sky": glass_under_sky, "compositing": compositing, "window_room": window_room}
+           "glass_under_sky": glass_under_sky, "compositing": compositing, "window_room": window_room,
+           "fog_shaft": fog_shaft, "volume_caustic": volume_caustic}
 
 
 def save(path):

@@ -146,3 +146,33 @@ def test_a_furnace_filled_with_a_scattering_medium_stays_at_emission_over_one_mi
             assert out.passes["Volume Direct"].mean() > 0.01 * expected
     for sigma, image in images.items():
         assert image.mean() == pytest.approx(expected, rel=0.03), sigma
+
+
+def test_the_part_of_a_ray_inside_a_spots_cone_is_found_as_a_walk_along_it_finds_it():
+    """Single scattering from a spot samples its distances within the spot's cone only: the span found for
+    random rays against the points along each ray that lie inside the cone."""
+    from photon_engine.core.lights import direct
+    from photon_engine.core.rendering import volume
+    row = np.zeros(direct.ROW)
+    row[direct.R_POSITION:direct.R_POSITION + 3] = (0.3, -0.2, 2.0)
+    turn = np.linalg.qr(np.random.default_rng(5).normal(size=(3, 3)))[0]
+    row[direct.R_FRAME:direct.R_FRAME + 9] = turn.ravel()        # its axis: -(the frame's third row)
+    rng = np.random.default_rng(1)
+    walk = np.linspace(0.0, 30.0, 6001)
+    for degrees in (10.0, 45.0, 120.0):
+        row[direct.R_COS_HALF] = np.cos(np.radians(degrees) / 2)
+        for _ in range(300):
+            o = row[direct.R_POSITION:direct.R_POSITION + 3] + rng.normal(size=3) * 2.0
+            d = rng.normal(size=3)
+            d /= np.linalg.norm(d)
+            lo, hi = volume._in_cone.py_func(row, *o, *d)
+            v = o[None, :] + walk[:, None] * d - row[direct.R_POSITION:direct.R_POSITION + 3]
+            inside = -(v @ turn[2]) > row[direct.R_COS_HALF] * np.linalg.norm(v, axis=1)
+            if not inside.any():
+                assert not hi - lo > 1e-2 or lo > 29.0
+                continue
+            step = walk[1]
+            assert lo <= walk[inside].min() + step and lo >= walk[inside].min() - step
+            assert hi >= walk[inside].max() - step
+            if walk[inside].max() < walk[-1] - step:
+                assert hi <= walk[inside].max() + step

@@ -6,7 +6,7 @@ most the pass's search radius); a ray gathers every photon whose sphere it passe
 2D kernel of its distance to the ray over the sphere's cross-section, the transmittance from the ray's
 start to the photon's place along it, and the phase function there between the photon's direction and
 the ray's. The photons are found by walking the map's kd-tree along the ray, each node's half-space
-widened by the largest radius.
+widened by the largest radius of its photons.
 """
 
 import math
@@ -16,12 +16,13 @@ import numpy as np
 
 from ..kernels.jit import compiled
 from ..media.transport import example_crossings, example_tables, phase, transmittance_to
-from .kdtree import STACK, example_tree
+from .kdtree import STACK, _node_range, example_tree
 from .photon_map import decode_octahedral
 
 # A volume map as the estimate reads it: its tree (KdTables), and per photon power and direction of travel
-# (3, n) float32, radius (n,) float64 and indirect (n,) uint8.
-BeamMap = namedtuple("BeamMap", "tree power direction radius indirect")
+# (3, n) float32, radius (n,) float64 and indirect (n,) uint8; per node of the tree (inner nodes, then the
+# leaves below the deepest) the largest radius of its photons, reach (nodes,) float64.
+BeamMap = namedtuple("BeamMap", "tree power direction radius indirect reach")
 
 
 def beam_map(photon_map, k, max_radius):
@@ -33,26 +34,40 @@ def beam_map(photon_map, k, max_radius):
         dist, _ = photon_map.tree.query(photon_map.position.astype(np.float64), min(int(k) + 1, n), max_radius)
         radius = np.where(np.isfinite(dist[:, -1]), dist[:, -1], max_radius)
         radius = np.maximum(radius, 1e-4 * max_radius)
-    return BeamMap(photon_map.tree.tables, photon_map.power,
-                   np.ascontiguousarray(decode_octahedral(photon_map.direction), np.float32),
-                   np.ascontiguousarray(radius, np.float64), photon_map.indirect)
+    tables = photon_map.tree.tables
+    radius = np.ascontiguousarray(radius, np.float64)
+    reach = np.zeros(2 * max(len(tables.split), 1) + 1, np.float64)
+    _reaches(n, tables.leaf, radius, reach)
+    return BeamMap(tables, photon_map.power, np.ascontiguousarray(decode_octahedral(photon_map.direction), np.float32),
+                   radius, photon_map.indirect, reach)
+
+
+@compiled(examples=lambda: [(4, 16, np.ones(4), np.zeros(3))])
+def _reaches(n, leaf, radius, reach):
+    """reach[node]: the largest radius of the photons of each node of the implicit tree over n points."""
+    for node in range(reach.shape[0]):
+        lo, hi = _node_range(node, n)
+        best = 0.0
+        for j in range(lo, hi):
+            best = max(best, radius[j])
+        reach[node] = best
 
 
 def _beam_examples():
     tree = example_tree()
     n = len(tree)
     bm = BeamMap(tree.tables, np.zeros((3, n), np.float32), np.zeros((3, n), np.float32), np.ones(n),
-                 np.zeros(n, np.uint8))
+                 np.zeros(n, np.uint8), np.ones(2 * len(tree.tables.split) + 1))
     column = lambda: np.zeros((3, 1), np.float32)
-    return [(bm, True, 1.0, example_tables(), example_crossings(), np.zeros(1, np.int64), column(), column(),
+    return [(bm, True, example_tables(), example_crossings(), np.zeros(1, np.int64), column(), column(),
              np.ones(1), column())]
 
 
 @compiled(allocates=True, examples=_beam_examples)
-def beam_estimate(bm, only_indirect, widest, media, crossings, masks, o, d, tmax, out):
+def beam_estimate(bm, only_indirect, media, crossings, masks, o, d, tmax, out):
     """Add to out (3, n) the radiance the photons of bm (BeamMap; with only_indirect, those marked
-    indirect alone) scatter towards the start of each ray o, d (3, n) within tmax (n,); widest: the largest
-    photon radius. crossings and masks (n,): the rays' media (transport)."""
+    indirect alone) scatter towards the start of each ray o, d (3, n) within tmax (n,). crossings and
+    masks (n,): the rays' media (transport)."""
     tree = bm.tree
     points, split, axes, leaf = tree.points, tree.split, tree.axes, tree.leaf
     total = points.shape[1]
@@ -100,17 +115,18 @@ def beam_estimate(bm, only_indirect, widest, media, crossings, masks, o, d, tmax
             oa = ox if axis == 0 else (oy if axis == 1 else oz)
             da = dx if axis == 0 else (dy if axis == 1 else dz)
             mid = lo + (hi - lo) // 2
-            # the child below the plane holds points at or below s: the ray comes within `widest` of one
-            # only where its coordinate is below s + widest; the one above, above s - widest
+            # the child below the plane holds points at or below s: the ray comes within a radius of its
+            # photons (at most wl) only where its coordinate is below s + wl; the one above, above s - wu
+            wl, wu = bm.reach[2 * node + 1], bm.reach[2 * node + 2]
             if da > 0.0:
-                la, lb = ta, min(tb, (s + widest - oa) / da)
-                ua, ub = max(ta, (s - widest - oa) / da), tb
+                la, lb = ta, min(tb, (s + wl - oa) / da)
+                ua, ub = max(ta, (s - wu - oa) / da), tb
             elif da < 0.0:
-                la, lb = max(ta, (s + widest - oa) / da), tb
-                ua, ub = ta, min(tb, (s - widest - oa) / da)
+                la, lb = max(ta, (s + wl - oa) / da), tb
+                ua, ub = ta, min(tb, (s - wu - oa) / da)
             else:
-                la, lb = (ta, tb) if oa <= s + widest else (1.0, 0.0)
-                ua, ub = (ta, tb) if oa >= s - widest else (1.0, 0.0)
+                la, lb = (ta, tb) if oa <= s + wl else (1.0, 0.0)
+                ua, ub = (ta, tb) if oa >= s - wu else (1.0, 0.0)
             if ub >= ua and top < STACK:
                 nodes[top, 0], nodes[top, 1], nodes[top, 2] = 2 * node + 2, mid, hi
                 spans[top, 0], spans[top, 1] = ua, ub

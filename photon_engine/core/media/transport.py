@@ -307,12 +307,14 @@ def _at_mean_depth(media, crossings, i, mask, depth, tmax):
 
 
 @compiled(inline="always")
-def scatter_distance(media, crossings, i, mask, tmax, ox, oy, oz, dx, dy, dz, anchored, qx, qy, qz, u):
-    """A distance along segment i (from o along unit d, in the media of `mask` at its start, to tmax) at
-    which to sample light scattered towards the start: equiangular about the point q where `anchored`
-    (a lamp; Kulla and Fajardo 2012), else in proportion to the channels' mean extinction times its
-    transmittance. Returns (t, 1 / pdf), or (-1, 0) where the segment scatters nowhere."""
+def scatter_distance(media, crossings, i, mask, tmax, ox, oy, oz, dx, dy, dz, anchored, qx, qy, qz, u, lo, hi):
+    """A distance along segment i (from o along unit d, in the media of `mask` at its start, to tmax),
+    within [lo, hi] (where the light can arrive), at which to sample light scattered towards the start:
+    equiangular about the point q where `anchored` (a lamp; Kulla and Fajardo 2012), else in proportion to
+    the channels' mean extinction times its transmittance. Returns (t, 1 / pdf), or (-1, 0) where the
+    segment scatters nowhere."""
     a, b = _scattering_span(media, crossings, i, mask, tmax)
+    a, b = max(a, lo), min(b, hi)
     if not a < b:
         return -1.0, 0.0
     if anchored:

@@ -146,7 +146,8 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
             if scene.film_transparent:
                 alpha = hit.astype(np.float32)
         if media is not None:
-            beta, masks = _through_media(ctx, first, o, d, np.where(hit, hits.t, tmax), masks, beta, sample, rng, out)
+            beta, masks = _through_media(ctx, first, o, d, np.where(hit, hits.t, tmax), masks, beta, sample, rng, out,
+                                         map_sample, map_weight)
 
         # --- light seen along the ray: shaped lights, the world where nothing is hit
         seen_target = out["Emission"] if first else out["Specular"]
@@ -185,7 +186,7 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
             break
         go, lobe, o_next, d_next, beta = step
         if media is not None:
-            hit_index = idx[on[go]]
+            hit_index = idx[go]
             masks = media.scene.through_surfaces(masks[hit_index], hits.prim[hit_index],
                                                  take_columns(d, hit_index).astype(np.float64),
                                                  d_next.astype(np.float64))
@@ -201,19 +202,27 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
     return out
 
 
-def _through_media(ctx, first, o, d, tmax, masks, beta, sample, rng, out):
+def _through_media(ctx, first, o, d, tmax, masks, beta, sample, rng, out, map_sample, map_weight):
     """The light the media along rays o, d (to tmax (n,), from the media masks (n,)) send towards their
     starts, times the paths' throughput beta, into the passes (their emission into Emission, light scattered
-    once into Volume Direct, the volume map's into Volume Indirect; all into Specular behind a specular
-    bounce). Returns the throughput through them and the masks at their ends."""
+    once into Volume Direct, the volume map's into Volume Indirect, on the map samples only as the caustic
+    map is read; all into Specular behind a specular bounce). Returns the throughput through them and the
+    masks at their ends."""
     media = ctx.media
     crossings, tr, after = media.segments(o, d, tmax, masks)
     emitted = media.emitted(crossings, o, d, tmax, masks, beta)
     add_distinct(out["Emission"] if first else out["Specular"], sample, emitted)
     once = media.single_scattering(ctx, crossings, o, d, tmax, masks, rng)
     add_distinct(out["Volume Direct"] if first else out["Specular"], sample, beta * once)
-    photons = media.scattered_photons(crossings, o, d, tmax, masks, True)
-    add_distinct(out["Volume Indirect"] if first else out["Specular"], sample, beta * photons)
+    if media.beams is not None:
+        look = np.flatnonzero(map_sample[sample])
+        if len(look):
+            sub = media.scene.crossings(np.ascontiguousarray(take_columns(o, look)),
+                                        np.ascontiguousarray(take_columns(d, look)), tmax[look])
+            photons = media.scattered_photons(sub, take_columns(o, look), take_columns(d, look), tmax[look],
+                                              masks[look], True)
+            add_distinct(out["Volume Indirect"] if first else out["Specular"], sample[look],
+                         take_columns(beta, look) * photons * map_weight)
     return beta * tr, after
 
 

@@ -68,7 +68,7 @@ def final_gather(ctx, surface, rays_per_point, rng, u=None, masks=None):
             break
         hits = geometry.intersect_rows(o[:n], d[:n], np.full(n, FAR, f32))
         if depth == 0 and masks is not None and ctx.media is not None:
-            _through_media(ctx, o[:n], d[:n], hits, np.repeat(masks, r), beta[:n], found)
+            _through_media(ctx, o[:n], d[:n], hits, np.repeat(masks, r), beta[:n], found, r, rng)
         # roulette's numbers, where a ray may go on through a specular surface
         u = sampling.uniform(rng, 4, n) if specular and depth < GATHER_SPECULAR_DEPTH else NO_NUMBERS
         q_points, q_ng, q_ns, q_weight = (np.empty((3, n), f32) for _ in range(4))
@@ -93,15 +93,24 @@ def final_gather(ctx, surface, rays_per_point, rng, u=None, masks=None):
     return found.reshape(3, k, r).mean(axis=2)
 
 
-def _through_media(ctx, o, d, hits, masks, beta, found):
-    """Gather rays o, d (rows (n, 3), the first of each point's) through the media from masks (n,): their
-    throughput beta (n, 3) times the transmittance to their hits, and the light the volume map's photons
-    scatter along them added to found (3, n)."""
+def _through_media(ctx, o, d, hits, masks, beta, found, per_point, rng):
+    """Gather rays o, d (rows (n, 3), the first of each point's, per_point a point) through the media from
+    masks (n,): their throughput beta (n, 3) times the transmittance to their hits, and the light the
+    volume map's photons scatter along them added to found (3, n). That light is gathered along one of
+    each point's rays, drawn at random, counted for all of them: the beam estimate costs more than the
+    rest of a gather ray, and its light is part of a mean over the point's rays."""
     media = ctx.media
     tmax = np.where(hits.prim >= 0, hits.t, FAR).astype(np.float64)
     crossings, tr, _ = media.segments(o.T, d.T, tmax, masks)
     beta *= tr.T
-    found += media.scattered_photons(crossings, o.T, d.T, tmax, masks, False)
+    if media.beams is None:
+        return
+    points = len(tmax) // per_point
+    pick = np.minimum((sampling.uniform(rng, 1, points)[0] * per_point).astype(np.int64), per_point - 1)
+    one = np.arange(points) * per_point + pick
+    sub = media.scene.crossings(np.ascontiguousarray(o[one].T), np.ascontiguousarray(d[one].T), tmax[one])
+    light = media.scattered_photons(sub, o[one].T, d[one].T, tmax[one], masks[one], False)
+    found[:, one] += light * np.float32(per_point)
 
 
 def _close_irradiance(ctx, surface, rng):

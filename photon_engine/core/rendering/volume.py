@@ -30,6 +30,66 @@ from .context import add_repeated
 ScatterSamples = namedtuple("ScatterSamples", "origins directions tmax masks value ray")
 
 
+@compiled(inline="always")
+def _cone_inside(row, x, y, z):
+    """Whether the point is inside a spot's cone (its outer edge, before the blend)."""
+    vx, vy, vz = x - row[direct.R_POSITION], y - row[direct.R_POSITION + 1], z - row[direct.R_POSITION + 2]
+    lz = row[direct.R_FRAME + 6] * vx + row[direct.R_FRAME + 7] * vy + row[direct.R_FRAME + 8] * vz
+    length = math.sqrt(vx * vx + vy * vy + vz * vz)
+    return length > 0.0 and -lz > row[direct.R_COS_HALF] * length
+
+
+@compiled(inline="always")
+def _in_cone(row, ox, oy, oz, dx, dy, dz):
+    """(lo, hi): the part of the ray o + t d (t >= 0) inside a spot's cone, where its light can arrive;
+    lo > hi where none is. A cone of less than 180 degrees is convex: the part is one interval, found
+    among the points where the ray meets the cone's surface or the plane of its apex."""
+    cos_half = row[direct.R_COS_HALF]
+    if not cos_half > 0.01:
+        return 0.0, math.inf
+    ax, ay, az = -row[direct.R_FRAME + 6], -row[direct.R_FRAME + 7], -row[direct.R_FRAME + 8]
+    wx, wy, wz = ox - row[direct.R_POSITION], oy - row[direct.R_POSITION + 1], oz - row[direct.R_POSITION + 2]
+    k = cos_half * cos_half
+    wa = wx * ax + wy * ay + wz * az
+    da = dx * ax + dy * ay + dz * az
+    wd = wx * dx + wy * dy + wz * dz
+    ww = wx * wx + wy * wy + wz * wz
+    qa = da * da - k
+    qb = 2.0 * (wa * da - k * wd)
+    qc = wa * wa - k * ww
+    # the breakpoints: 0, the roots, the apex plane's crossing (inf where there is none)
+    r1 = r2 = r3 = math.inf
+    if qa != 0.0:
+        disc = qb * qb - 4.0 * qa * qc
+        if disc >= 0.0:
+            root = math.sqrt(disc)
+            r1, r2 = (-qb - root) / (2.0 * qa), (-qb + root) / (2.0 * qa)
+    elif qb != 0.0:
+        r1 = -qc / qb
+    if da != 0.0:
+        r3 = -wa / da
+    r1 = r1 if r1 > 0.0 else math.inf
+    r2 = r2 if r2 > 0.0 else math.inf
+    r3 = r3 if r3 > 0.0 else math.inf
+    r1, r2 = min(r1, r2), max(r1, r2)
+    r2, r3 = min(r2, r3), max(r2, r3)
+    r1, r2 = min(r1, r2), max(r1, r2)
+    last = r3 if r3 < math.inf else (r2 if r2 < math.inf else (r1 if r1 < math.inf else 0.0))
+    far = last + 1.0 + math.sqrt(ww)
+    lo, hi = math.inf, -math.inf
+    a = 0.0
+    for b in (r1, r2, r3, math.inf):
+        if b < a:
+            continue
+        mid = 0.5 * (a + b) if b < math.inf else max(a, last) + far
+        if _cone_inside(row, ox + mid * dx, oy + mid * dy, oz + mid * dz):
+            lo, hi = min(lo, a), max(hi, b)
+        a = b
+        if b == math.inf:
+            break
+    return lo, hi
+
+
 def _scatter_examples():
     table = direct._samples_examples()[0][0]
     column = lambda: np.zeros((3, 1), np.float32)
@@ -63,8 +123,11 @@ def scatter_samples(lights, g, media, crossings, masks, o, d, tmax, u, out):
                 else:
                     w, dist, _ = sample_light(kind, row, lights, g, (ox, oy, oz), (0.0, 0.0, 1.0), numbers)
                     qx, qy, qz = ox + w[0] * dist, oy + w[1] * dist, oz + w[2] * dist
+            lo, hi = 0.0, math.inf
+            if kind == SPOT:
+                lo, hi = _in_cone(row, ox, oy, oz, dx, dy, dz)
             t, inv_pdf = scatter_distance(media, crossings, i, masks[i], tmax[i], ox, oy, oz, dx, dy, dz,
-                                          anchored, qx, qy, qz, u[3, light, i])
+                                          anchored, qx, qy, qz, u[3, light, i], lo, hi)
             if not inv_pdf > 0.0:
                 continue
             tr, mask = transmittance_to(media, crossings, i, masks[i], t)
@@ -101,8 +164,8 @@ class CameraMedia:
         self.camera_mask = int(media.masks_at(np.asarray(camera_position, np.float64).reshape(3, 1))[0])
         self.beams = None
         if maps.volume_map is not None and len(maps.volume_map):
-            self.beams = beam_map(maps.volume_map, settings.global_gather, maps.max_radius)
-            self.widest = float(self.beams.radius.max())
+            import os
+            self.beams = beam_map(maps.volume_map, int(os.environ.get("VK", settings.global_gather)), maps.max_radius)
 
     def segments(self, o, d, tmax, masks):
         """The crossings of segments o, d (3, n) to tmax (n,) from the media masks (n,): (crossings,
@@ -164,7 +227,7 @@ class CameraMedia:
         if self.beams is None:
             return out
         with timing.timed("shading"):
-            beam_estimate(self.beams, only_indirect, self.widest, self.scene.tables, crossings, masks,
+            beam_estimate(self.beams, only_indirect, self.scene.tables, crossings, masks,
                           np.ascontiguousarray(o, np.float32), np.ascontiguousarray(d, np.float32),
                           np.ascontiguousarray(tmax, np.float64), out)
         return out
