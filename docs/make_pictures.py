@@ -17,7 +17,15 @@ cannot render, a point lamp's caustic in a flat mirror
 (make_samples.mirror_caustic), Photon Map's Combined and Caustics passes
 beside Cycles' Combined of the same scene at 320 x 240 (Cycles on the CPU),
 all through Photon Map's exposure.
+
+    ./dev python docs/make_pictures.py --scenes fog_shaft volume_caustic --size 192 --samples 16
+
+renders docs/fog_shaft.png and docs/volume_caustic.png: Photon Map's Combined and its two volume passes
+beside Cycles' Combined at equal time (Cycles with as many volume bounces as bounces; its samples chosen
+from a short timing render so that its render takes as long as Photon Map's).
 """
+
+import time
 
 import argparse
 import os
@@ -63,6 +71,9 @@ def main():
         if name == "mirror_caustic":
             mirror_caustic(bpy, plt, blend, make_samples, args, tmp)
             continue
+        if name in MEDIA:
+            media(bpy, plt, blend, make_samples, name, args, tmp)
+            continue
         scene = make_samples.SAMPLES[name](resolution=args.size)
         pm = scene.photon_map
         defaults = name == "window_room"
@@ -100,6 +111,39 @@ def mirror_caustic(bpy, plt, blend, make_samples, args, tmp):
     sheet(plt, panels, white, "A point lamp's light in a flat mirror: the bright patch on the back wall is its "
           "caustic (the dark square before it is the lamp's shade)",
           os.path.join(HERE, "mirror_caustic.png"), width=3.2)
+
+
+MEDIA = {"fog_shaft": "a spot's shaft through thin fog, the pillar's shadow cutting it",
+         "volume_caustic": "a glass ball focusing a spot into fog: the volume caustic narrows to its focus"}
+
+
+def media(bpy, plt, blend, make_samples, name, args, tmp):
+    """docs/<name>.png for a media sample: Photon Map's Combined and volume passes, and Cycles' Combined at
+    equal time."""
+    scene = make_samples.SAMPLES[name](resolution=args.size)
+    scene.photon_map.samples = args.samples
+    blend.render_passes(bpy, scene, os.path.join(tmp, f"{name}_warm.exr"))      # kernels loaded before timing
+    started = time.perf_counter()
+    ours = blend.render_passes(bpy, scene, os.path.join(tmp, f"{name}.exr"))
+    seconds = time.perf_counter() - started
+    blend.use_cycles(scene, 16, bounces=16)
+    scene.cycles.volume_bounces = 16
+    started = time.perf_counter()
+    blend.render_passes(bpy, scene, os.path.join(tmp, f"{name}_cycles_probe.exr"), engine="CYCLES")
+    per_sample = (time.perf_counter() - started) / 16
+    samples = max(1, int(seconds / per_sample))
+    blend.use_cycles(scene, samples, bounces=16)
+    scene.cycles.volume_bounces = 16
+    started = time.perf_counter()
+    cycles = blend.render_passes(bpy, scene, os.path.join(tmp, f"{name}_cycles.exr"), engine="CYCLES")
+    cycles_seconds = time.perf_counter() - started
+    white = float(np.percentile(ours["Combined"][..., :3], 99.5)) or 1.0
+    panels = [(f"Photon Map, {args.samples} samples, {seconds:.1f} s: Combined", ours["Combined"]),
+              ("Photon Map: Volume Direct", ours["Volume Direct"]),
+              ("Photon Map: Volume Indirect", ours["Volume Indirect"]),
+              (f"Cycles, {samples} samples, {cycles_seconds:.1f} s: Combined", cycles["Combined"])]
+    sheet(plt, panels, white, f"{name}: {args.size} x {args.size}, {MEDIA[name]}", os.path.join(HERE, f"{name}.png"),
+          width=3.0)
 
 
 def sheet(plt, panels, white, title, path, width=2.4):

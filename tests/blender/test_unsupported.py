@@ -42,7 +42,7 @@ def test_the_cornell_box_sample_exports_without_a_warning(bpy):
 
 
 @pytest.mark.parametrize("name", ["cornell_spheres", "metal_ring", "textured_box", "glass_in_hdri",
-                                  "window_room", "depth_of_field"])
+                                  "window_room", "depth_of_field", "fog_shaft", "volume_caustic"])
 def test_the_samples_hold_nothing_that_is_not_rendered(bpy, name):
     from conftest import sample_path
     from photon_engine.blender.export.unsupported import MESSAGES

@@ -271,6 +271,18 @@ def test_a_surface_with_a_volume_holds_the_medium_inside(bpy, empty_blend):
     assert len(media.boundary_triangles) == 0 and not warned(warnings, "volume")
 
 
+def test_a_mirrored_surface_with_a_volume_still_faces_out(bpy, empty_blend):
+    """A surface that holds a medium is entered by its fronts: mirrored, its winding is reversed with it."""
+    material, _ = volume_material(bpy, "Milky", "ShaderNodeVolumeScatter", surface=(0.9, 0.9, 0.9))
+    _, cube = scene_with_cube(bpy, material)
+    cube.scale = (-1.0, 1.0, 1.0)
+    core_scene, _ = export(bpy)
+    corners = core_scene.positions.astype(np.float64)[core_scene.triangles]
+    normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    outward = corners.mean(axis=1) - corners.reshape(-1, 3).mean(axis=0)
+    assert np.all((normal * outward).sum(axis=1) > 0.0)
+
+
 def test_the_worlds_volume_fills_the_scene(bpy, empty_blend):
     scene = empty_blend
     blend.add_camera(bpy, scene)

@@ -71,6 +71,12 @@ class Surfaces:
         if local is None:
             return
         positions, triangles, normals, material, uv, corners = local
+        if np.linalg.det(matrix[:3, :3]) < 0.0 and self.builder.fills(material):
+            # a mirrored surface that holds a medium: its winding reversed, so that its fronts still face
+            # out (where a ray enters the medium), its corners' data with it
+            triangles, normals = triangles[:, ::-1], normals[:, ::-1]
+            uv = uv[:, ::-1] if uv is not None else None
+            corners = {k: v[:, ::-1] for k, v in corners.items()}
         # NaN and infinite vertices pass through (validate() drops their triangles, by name)
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
             world_pos = positions @ matrix[:3, :3].T + matrix[:3, 3]

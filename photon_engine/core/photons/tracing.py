@@ -53,6 +53,10 @@ CAUSTIC = "caustic"
 LONG_PATH = 64
 LONG_PATH_SURVIVAL = 0.9
 MAX_PHOTON_BOUNCES = 1024
+# In a scene with media a path ends at this many interactions instead (_trace_in_media), its power left
+# out: measured on the volume caustic sample (a glass ball in fog), at most 6e-5 of a batch's power is on
+# longer paths (0.6% at 64 interactions, where the roulette of long paths would start).
+LONG_PATH_IN_MEDIA = 256
 
 # Specular objects beyond this count are aimed at as one bounding sphere:
 # the emission pdf sums over every target, per photon.
@@ -458,13 +462,11 @@ def _trace_in_media(kind, scene, geometry, max_depth, o, d, power, rng, where, i
     for depth in range(max_depth + 1):
         if n == 0:
             break
-        if depth >= LONG_PATH:
-            keep = np.flatnonzero(rng.random(n) < LONG_PATH_SURVIVAL)
-            rays_o, rays_d, bounced, own, masks = rays_o[keep], rays_d[keep], bounced[keep], own[keep], masks[keep]
-            power = power[keep] * np.float32(1.0 / LONG_PATH_SURVIVAL)
-            n = len(keep)
-            if n == 0:
-                break
+        if depth >= LONG_PATH_IN_MEDIA:
+            # In media a path ends here: a photon trapped among media and clear glass (scattered, then held
+            # by total internal reflection) would otherwise go on with its power raised by the roulette of
+            # long paths at each step, and stored 30 times brighter than the rest, a blob in the image.
+            break
         hits = geometry.intersect_rows(rays_o, rays_d, np.full(n, FAR, np.float32))
         if depth == 0:
             hits = _past_the_emitter(geometry, rays_o.T, rays_d.T, hits)

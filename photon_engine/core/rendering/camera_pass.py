@@ -159,8 +159,7 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
         prim, wo, surface, m, c, roughness = at_hits(ctx, hits, idx, d, rays)
         b = take_columns(beta, idx)
         at = sample[idx]
-        if media is not None:
-            ctx.point_masks = masks[idx]
+        point_masks = None if media is None else masks[idx]    # the media at the hits
         if scene.emissive_triangles_any:
             add_distinct(seen_target, at, b * _emission_at_hits(ctx, hits, idx, prim, m, sees_emission, d, rays))
         if first:
@@ -169,7 +168,7 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
             put_columns(out["Albedo"], at, np.minimum(c.diffuse + c.specular + c.transmission, 1.0))
 
         # --- the four terms at the diffuse part, and glossy direct light
-        terms = surface_terms(ctx, surface, m, c, roughness, wo, map_sample[at], first, rng, at, depth)
+        terms = surface_terms(ctx, surface, m, c, roughness, wo, map_sample[at], first, rng, at, depth, point_masks)
         # every camera ray met a surface (at is then 0..n-1): added whole
         _add_terms(out, terms, first, None if first and len(at) == n else at, b, map_weight)
 
@@ -306,12 +305,13 @@ class Terms:
     photon_view: np.ndarray = None  # the global map read directly (for map samples only)
 
 
-def surface_terms(ctx, surface, m, c, roughness, wo, map_sample, first, rng, columns, depth):
+def surface_terms(ctx, surface, m, c, roughness, wo, map_sample, first, rng, columns, depth, masks=None):
     """The light terms at surface points with coefficients c and specular roughness (k,), seen from wo
     (first: seen by the camera).
 
     rng is the batch's PixelSampler; columns (k,) are the points' camera samples in the batch, and depth
-    the path's bounces so far (which of the sampler's uses they draw)."""
+    the path's bounces so far (which of the sampler's uses they draw). masks (k,): the media the points are
+    in (with ctx.media)."""
     maps, settings = ctx.maps, ctx.settings
     k = surface.points.shape[1]
     terms = Terms()
@@ -328,7 +328,7 @@ def surface_terms(ctx, surface, m, c, roughness, wo, map_sample, first, rng, col
         u = np.stack([_light_numbers(rng, kind, _use(depth, USE_LIGHTS + 2 * light), columns[need])
                       for light, kind in enumerate(ctx.light_table.kinds)], axis=1)
         wi, li, point = direct.sample_direct(ctx.geometry, ctx.light_table, _subset(surface, need), rng, u,
-                                             _shadows_through_media(ctx, need))
+                                             _shadows_through_media(ctx, masks, need))
         terms.direct = np.zeros((3, k), np.float32)
         g = np.zeros((3, k), np.float32)
         alpha = np.square(roughness).astype(np.float32)
@@ -358,8 +358,7 @@ def surface_terms(ctx, surface, m, c, roughness, wo, map_sample, first, rng, col
         if settings.final_gather_rays > 0:
             r = settings.final_gather_rays
             u = rng.pairs(_use(depth, USE_GATHER), columns[at], 2, per=r)
-            found = final_gather(ctx, _subset(surface, at), r, rng, u,
-                                 None if ctx.media is None else ctx.point_masks[at])
+            found = final_gather(ctx, _subset(surface, at), r, rng, u, None if masks is None else masks[at])
             if len(at) == k:
                 indirect = kd * found
             else:
@@ -375,12 +374,12 @@ def surface_terms(ctx, surface, m, c, roughness, wo, map_sample, first, rng, col
     return terms
 
 
-def _shadows_through_media(ctx, need):
-    """sample_direct's `through` for shadow rays from the surface points `need` of the batch's hits (whose
-    media ctx.point_masks holds), or None in a scene without media."""
-    if ctx.media is None:
+def _shadows_through_media(ctx, masks, need):
+    """sample_direct's `through` for shadow rays from the surface points `need` of the batch's hits, in the
+    media masks (all the hits'), or None in a scene without media."""
+    if ctx.media is None or masks is None:
         return None
-    masks = ctx.point_masks[need]
+    masks = masks[need]
     return lambda origins, directions, tmax, point: ctx.media.transmittance(origins, directions,
                                                                             tmax.astype(np.float64), masks[point])
 

@@ -32,7 +32,6 @@ class Context:
     specular: bool = None     # whether any material has (else no path goes on from a hit)
     emission_textured: bool = None    # whether any material's emission has a texture
     media: object = None      # the media as the camera sees them (volume.CameraMedia), None without
-    point_masks: np.ndarray = None    # the media of the batch's hits being shaded (n,) int64, with media
 
     def __post_init__(self):
         if self.emission_textured is None:

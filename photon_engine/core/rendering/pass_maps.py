@@ -41,8 +41,12 @@ def pass_maps(context, settings, report, bins_from=None):
     still fixed by its key, since the previous pass's are."""
     cache, directory = context.map_cache, context.map_directory
     key = found = None
-    if context.media is not None:
-        cache = None          # (a volume map is not kept between renders: traced each time)
+    if context.media is not None and cache is not None:
+        # a volume map is not kept between renders: a scene with media traces its maps every time
+        cache = None
+        if directory and settings.pass_index == 0:
+            context.warnings.append("the scene has volumes: its photon maps are traced for every render and "
+                                    "not saved to or read from the photon map folder")
     if cache is not None:
         key = maps_key(context.scene, settings, context.scene_digest, context.importance_digest)
         try:

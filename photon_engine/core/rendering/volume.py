@@ -25,6 +25,12 @@ from ..rays.geometry import FAR, example_geometry_tables
 from ..rays.sampling import uniform
 from .context import add_repeated
 
+# A volume photon's radius is the distance to its VOLUME_GATHER-th nearest (at most the pass's search
+# radius). Measured on the fog shaft sample (96 x 96, Cycles' 4096-sample reference, relative MSE at 4 and
+# 16 samples): 30 gave 0.0425 in 5.1 s and 0.0183 in 8.5 s, 100 (the global map's gather) 0.0414 in 7.1 s
+# and 0.0177 in 11.7 s: the beam estimate's cost grows with the photons a ray passes, its error hardly.
+VOLUME_GATHER = 30
+
 # Shadow rays of single scattering: origins, directions (j, 3), lengths (j,) float32, the media at their
 # origins (j,) int64, their light / pdf times everything before (3, j) float32 and the ray each is for (j,).
 ScatterSamples = namedtuple("ScatterSamples", "origins directions tmax masks value ray")
@@ -164,8 +170,7 @@ class CameraMedia:
         self.camera_mask = int(media.masks_at(np.asarray(camera_position, np.float64).reshape(3, 1))[0])
         self.beams = None
         if maps.volume_map is not None and len(maps.volume_map):
-            import os
-            self.beams = beam_map(maps.volume_map, int(os.environ.get("VK", settings.global_gather)), maps.max_radius)
+            self.beams = beam_map(maps.volume_map, min(VOLUME_GATHER, settings.global_gather), maps.max_radius)
 
     def segments(self, o, d, tmax, masks):
         """The crossings of segments o, d (3, n) to tmax (n,) from the media masks (n,): (crossings,

@@ -1164,6 +1164,10 @@ class SceneBuilder:
         self._material_media[int(material)] = int(medium)
         return self
 
+    def fills(self, material):
+        """Whether any of the materials (indices from material()) holds a medium inside its surfaces."""
+        return any(int(m) in self._material_media for m in np.unique(np.asarray(material)))
+
     def add_medium_boundary(self, name, positions, triangles, medium):
         """A closed mesh (world space) with no surface of its own, bounding `medium` (from medium()): rays
         pass its faces, entering the medium by their front sides."""
@@ -1244,6 +1248,10 @@ class SceneBuilder:
                     normal = np.linalg.inv(linear).T if np.linalg.det(linear) != 0.0 else linear
                     turned = cn.reshape(-1, 3) @ normal.T
                     turned = (turned / np.linalg.norm(turned, axis=1, keepdims=True)).reshape(-1, 3, 3)
+                if np.linalg.det(linear) < 0.0 and self.fills(mat):
+                    # mirrored: the winding reversed, so that a medium's surface still faces out
+                    tri, turned, uv = tri[:, ::-1], turned[:, ::-1], uv[:, ::-1]
+                    attributes = {k: v[:, ::-1] for k, v in attributes.items()}
                 meshes.append((world, tri, turned, mat, obj, uv, attributes))
                 continue
             if p not in kept:
