@@ -176,3 +176,46 @@ def test_the_part_of_a_ray_inside_a_spots_cone_is_found_as_a_walk_along_it_finds
             assert hi >= walk[inside].max() - step
             if walk[inside].max() < walk[-1] - step:
                 assert hi <= walk[inside].max() + step
+
+
+def test_two_overlapping_objects_of_one_fog_material_add_up_where_they_overlap():
+    """Each boundary holds its own medium: a ray through two overlapping boxes of one medium is dimmed by
+    the sum of its lengths in each (the overlap twice), and leaving one box keeps it in the other."""
+    b = SceneBuilder()
+    m = b.medium("Cloud", (0.0, 0.0, 0.0), (0.3, 0.3, 0.3))
+    for name, x in (("Puff A", -0.5), ("Puff B", 0.5)):
+        v, f = box_mesh((2.0, 2.0, 2.0), (x, 0.0, -1.0))
+        b.add_medium_boundary(name, v, f, m)
+    scene, _ = validate(b.build(camera=_camera(), world=(1.0, 1.0, 1.0), rebase=False))
+    media = MediaScene(scene, Geometry(scene.positions, scene.triangles))
+    o, d = np.array([[-4.0], [0.1], [0.2]], np.float32), np.array([[1.0], [0.0], [0.0]], np.float32)
+    crossings = media.crossings(o, d, np.array([10.0]))
+    tr, after = np.empty((3, 1), np.float32), np.empty(1, np.int64)
+    transport.transmit(media.tables, crossings, np.zeros(1, np.int64), np.array([10.0]), tr, after)
+    # A spans x in [-1.5, 0.5], B [-0.5, 1.5]: 2 + 2 units of fog
+    np.testing.assert_allclose(tr[:, 0], np.exp(-0.3 * 4.0), rtol=1e-5)
+    assert after[0] == 0
+
+
+def test_a_fog_box_the_size_of_its_room_renders_as_one_a_little_inside_it():
+    """A boundary flush with the walls is not crossed where rays meet the walls: the room is lit as with the
+    fog's faces a millimetre inside them."""
+    means = []
+    for inset in (0.0, 1e-3):
+        b = SceneBuilder()
+        wall = b.material("Wall", diffuse=(0.6,) * 3)
+        # turned and moved off the axes, so that the two meshes' hits round apart
+        v, f = box_mesh((4.0, 4.0, 3.0), (0.1234, 0.0567, 0.0), rotation_z=0.37)
+        b.add_mesh("Room", v, f[:, ::-1], material=wall)          # seen from inside
+        m = b.medium("Fog", (0.15,) * 3, (0.05,) * 3)
+        v, f = box_mesh((4.0 - 2 * inset, 4.0 - 2 * inset, 3.0 - 2 * inset), (0.1234, 0.0567, inset),
+                        rotation_z=0.37)
+        b.add_medium_boundary("Fog", v, f[:, [1, 2, 0]], m)
+        camera = Camera(look_at((0.0, -1.8, 1.5), (0.0, 1.0, 1.2), up=(0.0, 0.0, 1.0)),
+                        orthographic(3.0, 16, 16), 16, 16, orthographic=True)
+        scene = b.build(camera=camera, lights=[PointLight("Lamp", np.array([0.5, 0.5, 2.5]), np.full(3, 200.0))],
+                        rebase=False)
+        out = render(scene, Settings(samples=8, global_photons=50_000, caustic_photons=0))
+        means.append(out.passes["Combined"][..., :3].mean())
+        assert out.passes["Volume Direct"].mean() > 0.0
+    assert means[0] == pytest.approx(means[1], rel=0.03)

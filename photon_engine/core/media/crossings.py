@@ -15,6 +15,10 @@ from .transport import CrossingTables, tables_of
 # thousand times along one ray) are left out.
 MAX_CROSSINGS = 256
 
+# A boundary within this share of the coordinates' magnitude of a segment's end is not crossed there
+# (several times the ray offsets off surfaces, geometry.OFFSET_SCALE).
+FLUSH_SCALE = 16.0 * OFFSET_SCALE
+
 # The direction in which a point's media are found (an irrational one: no axis-aligned wall is met
 # edge on).
 _PROBE = np.array([0.5773502691896258, 0.5773502691896258, 0.5773502691896258]) + np.array([0.01, -0.013, 0.007])
@@ -59,7 +63,10 @@ class MediaScene:
                 left = tmax[live] - t0[live]
                 hits = self.boundaries.intersect(start.astype(np.float32), d[:, live].astype(np.float32),
                                                  np.maximum(left, 0.0).astype(np.float32))
-                ok = (hits.prim >= 0) & (hits.t < left)
+                # a boundary flush with the surface the segment ends on (a fog cube the size of its room) is
+                # not crossed there: the ray stays on its side, as the rays that leave the surface do
+                flush = FLUSH_SCALE * np.maximum(np.abs(start + d64[:, live] * left).max(axis=0), 1e-30)
+                ok = (hits.prim >= 0) & (hits.t < np.where(left < 0.5 * FAR, left - flush, left))
                 live, prim, t = live[ok], hits.prim[ok], hits.t[ok].astype(np.float64)
                 if len(live) == 0:
                     break

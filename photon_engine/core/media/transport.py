@@ -84,7 +84,8 @@ def hg(g, cos):
 @compiled(inline="always")
 def phase(media, mask, cos):
     """The phase function of the media of `mask` together: each medium's weighted by its share of the
-    scattering (the channels' mean)."""
+    scattering (the channels' mean); 0 where they scatter nothing (a photon's disc reaching out of its
+    medium lends the ray no light there)."""
     total = 0.0
     value = 0.0
     m = 0
@@ -95,7 +96,7 @@ def phase(media, mask, cos):
             value += w * hg(media.anisotropy[m], cos)
         mask >>= 1
         m += 1
-    return value / total if total > 0.0 else INV_4PI
+    return value / total if total > 0.0 else 0.0
 
 
 @compiled(inline="always")

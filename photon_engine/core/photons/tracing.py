@@ -295,7 +295,8 @@ def _light_masks(media, lights):
     for light in lights:
         center = light.emission_center()
         if isinstance(light, AtInfinity):
-            masks.append(media.world_mask)
+            # (its photons start on the scene's bounding sphere, which may lie inside a fog box)
+            masks.append(None)
             factors.append(through)
         else:
             masks.append(None if center is None else

@@ -137,7 +137,11 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
     sees_emission = np.ones(n, bool)         # the last bounce was a delta: light seen directly counts
     rays = np.full(n, programs.RAY_CAMERA, np.int64)   # what kind of ray each is (shader programs read it)
     media = ctx.media
-    masks = None if media is None else np.full(n, media.camera_mask, np.int64)   # the media each path is in
+    masks = None                             # the media each path is in
+    if media is not None:
+        # (an orthographic camera's rays start all over its plane: each ray's own)
+        masks = (media.scene.masks_at(o) if getattr(scene.camera, "orthographic", False)
+                 else np.full(n, media.camera_mask, np.int64))
     for depth in range(settings.max_depth + 1):
         first = depth == 0
         hits = geometry.intersect(o, d, tmax)
@@ -146,7 +150,8 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
             if scene.film_transparent:
                 alpha = hit.astype(np.float32)
         if media is not None:
-            beta, masks = _through_media(ctx, first, o, d, np.where(hit, hits.t, tmax), masks, beta, sample, rng, out,
+            # (a ray that meets nothing goes on through the media for ever, whatever the clip distance)
+            beta, masks = _through_media(ctx, first, o, d, np.where(hit, hits.t, FAR), masks, beta, sample, rng, out,
                                          map_sample, map_weight)
 
         # --- light seen along the ray: shaped lights, the world where nothing is hit

@@ -143,7 +143,7 @@ def scatter_samples(lights, g, media, crossings, masks, o, d, tmax, u, out):
             # sphere on average: twice its estimate, for a world of one colour)
             zc = 1.0 - 2.0 * u[4, light, i]
             rc = math.sqrt(max(0.0, 1.0 - zc * zc))
-            phi = 2.0 * math.pi * u[1, light, i]
+            phi = 2.0 * math.pi * u[2, light, i]     # (u1 is the world's own azimuth about it)
             nx, ny, nz = rc * math.cos(phi), rc * math.sin(phi), zc
             w, dist, li = sample_light(kind, row, lights, g, (px, py, pz), (nx, ny, nz), numbers)
             scale = 2.0 if kind == WORLD and row[W_MAP] == 0.0 else 1.0

@@ -114,9 +114,12 @@ def validate_media(media, materials, object_names, warnings):
         g[i] = min(max(g[i], -0.999), 0.999)
     count = len(media.names)
     if count > MAX_MEDIA:
-        warnings.append(f"Photon Map renders at most {MAX_MEDIA} volumes; left out: "
-                        + ", ".join(f"'{n}'" for n in media.names[MAX_MEDIA:MAX_MEDIA + 3])
-                        + (f" and {count - MAX_MEDIA - 3} more" if count - MAX_MEDIA > 3 else ""))
+        beyond = (np.asarray(media.boundary_medium) >= MAX_MEDIA)
+        objects = sorted({_object_name(object_names, o) for o in np.asarray(media.boundary_object)[beyond]})
+        left = objects or sorted(set(media.names[MAX_MEDIA:]))
+        warnings.append(f"Photon Map renders at most {MAX_MEDIA} volumes (each object's its own); left out: "
+                        + ", ".join(f"'{n}'" for n in left[:3])
+                        + (f" and {len(left) - 3} more" if len(left) > 3 else ""))
         s, a, e, g = s[:MAX_MEDIA], a[:MAX_MEDIA], e[:MAX_MEDIA], g[:MAX_MEDIA]
         count = MAX_MEDIA
     material_medium = np.full(len(materials), -1, np.int32)
@@ -143,6 +146,11 @@ def validate_media(media, materials, object_names, warnings):
         {world} if world >= 0 else set())
     if not used or not np.any((s + a + np.abs(e))[sorted(used)] > 0.0):
         return None
+    if world >= 0 and np.any((e[world] > 0.0) & (s[world] + a[world] <= 0.0)):
+        warnings.append(f"Volume '{out.names[world]}': the world's volume emits where it absorbs and scatters "
+                        "nothing, which a ray that leaves the scene would see without end; its emission is "
+                        "left out")
+        e[world] = 0.0
     glowing = [out.names[m] for m in sorted(used) if np.any(e[m] > 0.0)]
     if glowing:
         warnings.append("Photon Map draws the light a volume emits where rays see it, but it lights no surface "

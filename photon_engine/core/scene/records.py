@@ -606,6 +606,9 @@ class Scene:
             corners = np.stack(boxes)[np.asarray(inst.prototype)]                  # (ni, 8, 3)
             matrix = np.asarray(inst.matrix, np.float64)
             points.append((np.einsum("kij,kcj->kci", matrix[:, :, :3], corners) + matrix[:, None, :, 3]).reshape(-1, 3))
+        if self.media is not None and len(self.media.boundary_triangles):
+            # (a fog box larger than the surfaces is part of the scene: distant lights' photons start outside it)
+            points.append(self.media.boundary_positions[np.unique(self.media.boundary_triangles)].astype(np.float64))
         points = np.concatenate(points)
         if len(points) == 0:
             return np.zeros(3), np.zeros(3)
@@ -1119,6 +1122,7 @@ class SceneBuilder:
         self._medium_keys = {}
         self._material_media = {}   # material index -> the medium inside its surfaces
         self._boundaries = []    # (positions, triangles, medium, object) in world space
+        self._bounded = set()    # the media a boundary holds
         self._world_medium = -1
 
     def attribute(self, name):
@@ -1170,7 +1174,14 @@ class SceneBuilder:
 
     def add_medium_boundary(self, name, positions, triangles, medium):
         """A closed mesh (world space) with no surface of its own, bounding `medium` (from medium()): rays
-        pass its faces, entering the medium by their front sides."""
+        pass its faces, entering the medium by their front sides. Each boundary holds a medium of its own
+        (the first the medium itself, the others copies of it): where two objects of one fog material
+        overlap their media add up, as in Cycles, and a ray that leaves one is still in the other."""
+        medium = int(medium)
+        if medium in self._bounded:
+            self._media.append(self._media[medium])
+            medium = len(self._media) - 1
+        self._bounded.add(medium)
         self._objects.append(str(name))
         self._infos.append(ObjectInfo())
         self._boundaries.append((np.asarray(positions, np.float64).reshape(-1, 3),
