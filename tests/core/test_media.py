@@ -219,3 +219,23 @@ def test_a_fog_box_the_size_of_its_room_renders_as_one_a_little_inside_it():
         means.append(out.passes["Combined"][..., :3].mean())
         assert out.passes["Volume Direct"].mean() > 0.0
     assert means[0] == pytest.approx(means[1], rel=0.03)
+
+
+def test_a_lamp_seen_through_an_absorbing_medium_is_dimmed_by_the_way_to_it():
+    """A camera-visible area light 3 units away in a world medium that absorbs: it is seen at its radiance
+    times exp(-sigma_a 3), not dimmed by the medium beyond it (the world behind it, seen through the endless
+    medium, is black)."""
+    from photon_engine.core import AreaLight
+    sigma_a = np.array([0.1, 0.2, 0.4])
+    b = SceneBuilder()
+    m = b.medium("Haze", (0.0, 0.0, 0.0), sigma_a)
+    b.world_medium(m)
+    power = np.full(3, 50.0)
+    lamp = AreaLight("Panel", np.array([0.0, 0.0, 2.0]), np.array([2.0, 0, 0]), np.array([0, 2.0, 0]),
+                     np.array([0.0, 0.0, 1.0]), power, camera_visible=True)
+    scene = b.build(camera=_camera(eye=(0.0, 0.0, 5.0), size=1.0), lights=[lamp], world=(1.0, 1.0, 1.0),
+                    rebase=False)
+    out = render(scene, Settings(samples=4, global_photons=1000, caustic_photons=0))
+    radiance = power / (np.pi * 16.0)          # a Lambertian emitter of 4 x 4 units: P / (pi A)
+    seen = out.passes["Emission"][..., :3].reshape(-1, 3)
+    np.testing.assert_allclose(seen, np.broadcast_to(radiance * np.exp(-3.0 * sigma_a), seen.shape), rtol=5e-3)

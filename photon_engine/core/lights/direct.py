@@ -278,10 +278,11 @@ def sample_light(kind, row, lights, g, p, n, u):
 
 
 @compiled(inline="always")
-def light_seen(kind, row, ox, oy, oz, dx, dy, dz, tmax):
+def light_hit(kind, row, ox, oy, oz, dx, dy, dz, tmax):
     """The radiance a ray from o along unit d sees of a light with a shape before tmax, or None-like zeros
     (the tests' light_reference.visible: the round light's facing disk or sphere with its spot cone at o, the
-    sun's disk for a ray that leaves the scene, the area light's emitting side with its spread)."""
+    sun's disk for a ray that leaves the scene, the area light's emitting side with its spread), and the
+    distance along the ray at which it is seen (FAR for the sun)."""
     if kind == POINT or kind == SPOT:
         cx, cy, cz = row[R_POSITION] - ox, row[R_POSITION + 1] - oy, row[R_POSITION + 2] - oz
         along = _dot(cx, cy, cz, dx, dy, dz)
@@ -293,7 +294,7 @@ def light_seen(kind, row, ox, oy, oz, dx, dy, dz, tmax):
         else:
             t = along - math.sqrt(max(r * r - miss2, 0.0))
         if not (miss2 <= r * r and along > 0.0 and t < tmax):
-            return 0.0, 0.0, 0.0
+            return 0.0, 0.0, 0.0, 0.0
         scale = 1.0
         if kind == SPOT:
             vx, vy, vz = -cx, -cy, -cz
@@ -302,20 +303,20 @@ def light_seen(kind, row, ox, oy, oz, dx, dy, dz, tmax):
             lz = row[R_FRAME + 6] * vx + row[R_FRAME + 7] * vy + row[R_FRAME + 8] * vz
             length = math.sqrt(lx * lx + ly * ly + lz * lz)
             scale = _spot_attenuation(-lz / length if length > 0.0 else 0.0, row[R_COS_HALF], row[R_SMOOTH])
-        return row[R_RADIANCE] * scale, row[R_RADIANCE + 1] * scale, row[R_RADIANCE + 2] * scale
+        return row[R_RADIANCE] * scale, row[R_RADIANCE + 1] * scale, row[R_RADIANCE + 2] * scale, t
     if kind == SUN:
         if _dot(dx, dy, dz, row[S_TOWARD], row[S_TOWARD + 1], row[S_TOWARD + 2]) >= row[S_COS_MAX] and \
                 tmax >= 0.5 * FAR:
-            return row[S_RADIANCE], row[S_RADIANCE + 1], row[S_RADIANCE + 2]
-        return 0.0, 0.0, 0.0
+            return row[S_RADIANCE], row[S_RADIANCE + 1], row[S_RADIANCE + 2], FAR
+        return 0.0, 0.0, 0.0, 0.0
     if kind == AREA:
         nx, ny, nz = row[A_NORMAL], row[A_NORMAL + 1], row[A_NORMAL + 2]
         denom = _dot(dx, dy, dz, nx, ny, nz)
         if not denom < 0.0:             # only the emitting side is seen
-            return 0.0, 0.0, 0.0
+            return 0.0, 0.0, 0.0, 0.0
         t = _dot(ox - row[A_CENTER], oy - row[A_CENTER + 1], oz - row[A_CENTER + 2], nx, ny, nz) / -denom
         if not (t > 0.0 and t < tmax):
-            return 0.0, 0.0, 0.0
+            return 0.0, 0.0, 0.0, 0.0
         qx, qy, qz = ox + t * dx - row[A_CENTER], oy + t * dy - row[A_CENTER + 1], oz + t * dz - row[A_CENTER + 2]
         ux, uy, uz = row[A_HALF_U], row[A_HALF_U + 1], row[A_HALF_U + 2]
         vx, vy, vz = row[A_HALF_V], row[A_HALF_V + 1], row[A_HALF_V + 2]
@@ -323,10 +324,17 @@ def light_seen(kind, row, ox, oy, oz, dx, dy, dz, tmax):
         y = _dot(qx, qy, qz, vx, vy, vz) / (vx * vx + vy * vy + vz * vz)
         inside = x * x + y * y <= 1.0 if row[A_ELLIPSE] != 0.0 else abs(x) <= 1.0 and abs(y) <= 1.0
         if not inside:
-            return 0.0, 0.0, 0.0
+            return 0.0, 0.0, 0.0, 0.0
         scale = _spread(row, -denom)
-        return row[A_RADIANCE] * scale, row[A_RADIANCE + 1] * scale, row[A_RADIANCE + 2] * scale
-    return 0.0, 0.0, 0.0
+        return row[A_RADIANCE] * scale, row[A_RADIANCE + 1] * scale, row[A_RADIANCE + 2] * scale, t
+    return 0.0, 0.0, 0.0, 0.0
+
+
+@compiled(inline="always")
+def light_seen(kind, row, ox, oy, oz, dx, dy, dz, tmax):
+    """light_hit's radiance alone."""
+    r, g, b, _ = light_hit(kind, row, ox, oy, oz, dx, dy, dz, tmax)
+    return r, g, b
 
 
 @compiled(inline="always")

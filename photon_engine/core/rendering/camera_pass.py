@@ -25,7 +25,7 @@ from . import film
 from .context import Context, add_distinct, at_hits
 from .final_gather import final_gather
 from .result import Cancelled
-from .volume import CameraMedia
+from .volume import CameraMedia, add_seen_through
 
 # Camera samples per batch. Measured on the Cornell box (2 cores): 2^14 was
 # fastest of 2^12..2^16; larger batches overflow the caches with their
@@ -149,14 +149,17 @@ def shade_camera_rays(ctx, rays, map_sample, rng):
         if first:
             if scene.film_transparent:
                 alpha = hit.astype(np.float32)
+        through = None                      # (crossings, masks, throughput) at the rays' starts, with media
         if media is not None:
+            through = (masks, beta)
             # (a ray that meets nothing goes on through the media for ever, whatever the clip distance)
-            beta, masks = _through_media(ctx, first, o, d, np.where(hit, hits.t, FAR), masks, beta, sample, rng, out,
-                                         map_sample, map_weight)
+            beta, masks, crossings = _through_media(ctx, first, o, d, np.where(hit, hits.t, FAR), masks, beta,
+                                                    sample, rng, out, map_sample, map_weight)
+            through = (crossings,) + through
 
         # --- light seen along the ray: shaped lights, the world where nothing is hit
         seen_target = out["Emission"] if first else out["Specular"]
-        _add_light_seen(ctx, first, o, d, hits, sees_emission, beta, sample, seen_target)
+        _add_light_seen(ctx, first, o, d, hits, sees_emission, beta, sample, seen_target, through)
 
         idx = np.flatnonzero(hit)
         if len(idx) == 0:
@@ -211,7 +214,7 @@ def _through_media(ctx, first, o, d, tmax, masks, beta, sample, rng, out, map_sa
     starts, times the paths' throughput beta, into the passes (their emission into Emission, light scattered
     once into Volume Direct, the volume map's into Volume Indirect, on the map samples only as the caustic
     map is read; all into Specular behind a specular bounce). Returns the throughput through them and the
-    masks at their ends."""
+    masks at their ends and their crossings."""
     media = ctx.media
     crossings, tr, after = media.segments(o, d, tmax, masks)
     emitted = media.emitted(crossings, o, d, tmax, masks, beta)
@@ -227,16 +230,25 @@ def _through_media(ctx, first, o, d, tmax, masks, beta, sample, rng, out, map_sa
                                               masks[look], True)
             add_distinct(out["Volume Indirect"] if first else out["Specular"], sample[look],
                          take_columns(beta, look) * photons * map_weight)
-    return beta * tr, after
+    return beta * tr, after, crossings
 
 
-def _add_light_seen(ctx, first, o, d, hits, sees_emission, beta, sample, target):
+def _add_light_seen(ctx, first, o, d, hits, sees_emission, beta, sample, target, through=None):
     """Add to target (3, n) the light that rays o, d (their hits) see on their way: shaped lights (those
     the camera sees, at the first hit), and the world where they meet nothing. sees_emission (k,): the
-    rays whose last bounce lets light seen count; beta their throughput, sample their camera samples."""
+    rays whose last bounce lets light seen count; beta their throughput (through the media to their hits),
+    sample their camera samples; through, in a scene with media: (crossings, masks, throughput) of the rays
+    at their starts, by which a light is dimmed as far as it is."""
     hit, world = hits.hit, ctx.world
     use = ctx.light_table.shaped & (ctx.light_table.camera_visible | (not first))
-    if np.any(use):
+    if np.any(use) and through is not None:
+        crossings, masks, before = through
+        with timing.timed("shading"):
+            add_seen_through(ctx.light_table.kinds, ctx.light_table.rows, use, ctx.media.scene.tables, crossings,
+                             masks, np.ascontiguousarray(o, np.float32), np.ascontiguousarray(d, np.float32),
+                             np.ascontiguousarray(np.where(hit, hits.t, FAR), np.float32), sees_emission,
+                             np.ascontiguousarray(before, np.float32), np.ascontiguousarray(sample, np.int64), target)
+    elif np.any(use):
         with timing.timed("shading"):
             direct.add_seen(ctx.light_table.kinds, ctx.light_table.rows, use, np.ascontiguousarray(o, np.float32),
                             np.ascontiguousarray(d, np.float32),

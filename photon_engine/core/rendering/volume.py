@@ -16,7 +16,7 @@ import numpy as np
 from ..kernels import timing
 from ..kernels.jit import compiled
 from ..lights import direct
-from ..lights.direct import AREA, EMISSIVE, POINT, SPOT, SUN, WORLD, sample_light
+from ..lights.direct import AREA, EMISSIVE, POINT, SPOT, SUN, WORLD, light_hit, sample_light
 from ..lights.environment import W_MAP
 from ..maps.beam import beam_estimate, beam_map
 from ..media import transport
@@ -159,6 +159,38 @@ def scatter_samples(lights, g, media, crossings, masks, o, d, tmax, u, out):
             out.ray[count] = i
             count += 1
     return count
+
+
+def _seen_examples():
+    table = direct._samples_examples()[0][0]
+    column, up, one = np.zeros((3, 1), np.float32), np.array([[0.0], [0.0], [1.0]], np.float32), np.zeros(1, np.int64)
+    return [(table.kinds, table.rows, np.ones(6, bool), transport.example_tables(), transport.example_crossings(),
+             np.zeros(1, np.int64), column, up, np.ones(1, np.float32), np.ones(1, bool), column.copy(), one,
+             column.copy())]
+
+
+@compiled(examples=_seen_examples)
+def add_seen_through(kinds, rows, use, media, crossings, masks, origins, directions, tmax, sees, beta, sample,
+                     target):
+    """direct.add_seen through media: the light of each light marked `use` that a ray sees, dimmed by the
+    media between the ray's start (in the media masks (n,)) and the light, times beta, added to
+    target[:, sample]."""
+    for light in range(kinds.shape[0]):
+        if not use[light]:
+            continue
+        kind, row = kinds[light], rows[light]
+        for i in range(origins.shape[1]):
+            if not sees[i]:
+                continue
+            r0, r1, r2, t = light_hit(kind, row, origins[0, i], origins[1, i], origins[2, i], directions[0, i],
+                                      directions[1, i], directions[2, i], tmax[i])
+            if r0 == 0.0 and r1 == 0.0 and r2 == 0.0:
+                continue
+            tr, _ = transmittance_to(media, crossings, i, masks[i], t)
+            j = sample[i]
+            target[0, j] += r0 * beta[0, i] * tr[0]
+            target[1, j] += r1 * beta[1, i] * tr[1]
+            target[2, j] += r2 * beta[2, i] * tr[2]
 
 
 class CameraMedia:
