@@ -583,12 +583,8 @@ def spot_light(scene, name, location, target, energy, degrees, blend=0.0, radius
     return light
 
 
-def fog_shaft(resolution=512, energy=400.0, density=0.08):
-    """A spot's shaft of light through a room of thin fog: the spot high in the left wall's corner aims down
-    across the room past a tall box, whose shadow cuts the shaft; the fog (Principled Volume, forward
-    scattering) fills the room, in a cube with no surface a little inside the walls."""
-    scene = reset()
-    scene.name = "Fog Shaft"
+def closed_room(scene):
+    """A closed room 4 m square and 3 m high of white walls, floor at z = 0; returns their material."""
     white = diffuse_material("White", (0.7, 0.7, 0.7))
     walls = {"Floor": [(-2, -2, 0), (2, -2, 0), (2, 2, 0), (-2, 2, 0)],
              "Ceiling": [(-2, -2, 3), (-2, 2, 3), (2, 2, 3), (2, -2, 3)],
@@ -598,6 +594,16 @@ def fog_shaft(resolution=512, energy=400.0, density=0.08):
              "Front Wall": [(-2, -2, 0), (-2, -2, 3), (2, -2, 3), (2, -2, 0)]}
     for name, vertices in walls.items():
         mesh_object(name, vertices, [(0, 1, 2, 3)], white, scene)
+    return white
+
+
+def fog_shaft(resolution=512, energy=400.0, density=0.08):
+    """A spot's shaft of light through a room of thin fog: the spot high in the left wall's corner aims down
+    across the room past a tall box, whose shadow cuts the shaft; the fog (Principled Volume, forward
+    scattering) fills the room, in a cube with no surface a little inside the walls."""
+    scene = reset()
+    scene.name = "Fog Shaft"
+    white = closed_room(scene)
     box_object("Pillar", (0.4, 0.4, 1.8), (-0.6, 0.5, 0.0), math.radians(20.0), white, scene)
     fog = volume_material("Fog", density, anisotropy=0.3)
     box_object("Fog", (3.96, 3.96, 2.98), (0.0, 0.0, 0.01), 0.0, fog, scene)
@@ -614,15 +620,7 @@ def volume_caustic(resolution=512, energy=300.0, density=0.15):
     the fog straight towards the glass and the glass refracts it onto the lamp)."""
     scene = reset()
     scene.name = "Volume Caustic"
-    white = diffuse_material("White", (0.7, 0.7, 0.7))
-    walls = {"Floor": [(-2, -2, 0), (2, -2, 0), (2, 2, 0), (-2, 2, 0)],
-             "Ceiling": [(-2, -2, 3), (-2, 2, 3), (2, 2, 3), (2, -2, 3)],
-             "Back Wall": [(-2, 2, 0), (2, 2, 0), (2, 2, 3), (-2, 2, 3)],
-             "Left Wall": [(-2, -2, 0), (-2, 2, 0), (-2, 2, 3), (-2, -2, 3)],
-             "Right Wall": [(2, -2, 0), (2, -2, 3), (2, 2, 3), (2, 2, 0)],
-             "Front Wall": [(-2, -2, 0), (-2, -2, 3), (2, -2, 3), (2, -2, 0)]}
-    for name, vertices in walls.items():
-        mesh_object(name, vertices, [(0, 1, 2, 3)], white, scene)
+    white = closed_room(scene)
     sphere_object("Glass Ball", 0.35, (0.0, 0.4, 2.0), glass_material("Glass", 1.5), scene)
     fog = volume_material("Fog", density)
     box_object("Fog", (3.96, 3.96, 2.98), (0.0, 0.0, 0.01), 0.0, fog, scene)

@@ -15,6 +15,7 @@ from collections import namedtuple
 import numpy as np
 
 from ..kernels.jit import compiled
+from ..surfaces.shading import basis
 
 # The media as kernels read them: scattering, extinction and emission (M, 3) float64, anisotropy (M,).
 MediaTables = namedtuple("MediaTables", "scattering extinction emission anisotropy")
@@ -100,15 +101,6 @@ def phase(media, mask, cos):
 
 
 @compiled(inline="always")
-def _frame(x, y, z):
-    """Two unit vectors that make an orthonormal frame with the unit (x, y, z)."""
-    sign = 1.0 if z >= 0.0 else -1.0
-    a = -1.0 / (sign + z)
-    b = x * y * a
-    return (1.0 + sign * x * x * a, sign * b, -sign * x), (b, sign + y * y * a, -y)
-
-
-@compiled(inline="always")
 def sample_phase(media, mask, dx, dy, dz, u0, u1, u2):
     """A direction light travels in after scattering, travelling along unit d before, drawn from the phase
     function of the media of `mask` (u0 picks the medium by its share of the scattering; u1, u2 the
@@ -142,7 +134,7 @@ def sample_phase(media, mask, dx, dy, dz, u0, u1, u2):
     cos = min(max(cos, -1.0), 1.0)
     sin = math.sqrt(max(0.0, 1.0 - cos * cos))
     phi = 2.0 * math.pi * u2
-    t, b = _frame(dx, dy, dz)
+    t, b = basis(dx, dy, dz)
     x, y = sin * math.cos(phi), sin * math.sin(phi)
     wx = x * t[0] + y * b[0] + cos * dx
     wy = x * t[1] + y * b[1] + cos * dy

@@ -417,16 +417,7 @@ def trace(kind, scene, geometry, max_depth, o, d, power, rng, where=None, ids=No
                 not caustic or depth > 0, caustic, depth == max_depth,
                 PhotonRays(next_o, next_d, next_power, next_bounced, next_ids), StoredPhotons(*kept))
         landed += count
-        if count and where is not None:
-            factor = where(kept[0][:, :count], kept[3][:, :count], rng)
-            at = np.flatnonzero(factor > 0.0)
-            seen += int(np.count_nonzero(factor == 1.0))
-            kept, count = [field[..., at] for field in kept], len(at)
-            kept[1] *= factor[at]
-        elif where is None:
-            seen += count
-        if count:
-            stored.append(tuple(field[..., :count] for field in kept[:fields]))
+        seen += _keep_seen(kept, count, where, rng, fields, stored)
         rays_o, next_o = next_o, rays_o
         rays_d, next_d = next_d, rays_d
         power, next_power = next_power, power
@@ -437,6 +428,23 @@ def trace(kind, scene, geometry, max_depth, o, d, power, rng, where=None, ids=No
     parts = stored or [_NOTHING_STORED + (np.zeros(0, np.int32),)]
     return (tuple(np.concatenate([s[i] for s in parts], axis=-1) for i in range(fields)), bounces,
             (landed, seen))
+
+
+def _keep_seen(kept, count, where, rng, fields, stored):
+    """Append to stored the first `fields` of a bounce's `count` landed photons (kept, StoredPhotons'
+    columns), each stored by the factor where(points, normals, rng) gives it (where None: all, whole).
+    Returns how many of them landed where they are seen."""
+    if count and where is not None:
+        factor = where(kept[0][:, :count], kept[3][:, :count], rng)
+        at = np.flatnonzero(factor > 0.0)
+        seen = int(np.count_nonzero(factor == 1.0))
+        kept, count = [field[..., at] for field in kept], len(at)
+        kept[1] *= factor[at]
+    else:
+        seen = count
+    if count:
+        stored.append(tuple(field[..., :count] for field in kept[:fields]))
+    return seen
 
 
 def _trace_in_media(kind, scene, geometry, max_depth, o, d, power, rng, where, ids, media, masks):
@@ -501,16 +509,7 @@ def _trace_in_media(kind, scene, geometry, max_depth, o, d, power, rng, where, i
                 PhotonRays(next_o, next_d, next_power, next_bounced, next_ids), StoredPhotons(*kept))
         landed += count
         kept[5] = own[kept[5][:count]] if count else kept[5]
-        if count and where is not None:
-            factor = where(kept[0][:, :count], kept[3][:, :count], rng)
-            on = np.flatnonzero(factor > 0.0)
-            seen += int(np.count_nonzero(factor == 1.0))
-            kept, count = [field[..., on] for field in kept], len(on)
-            kept[1] *= factor[on]
-        elif where is None:
-            seen += count
-        if count:
-            stored.append(tuple(field[..., :count] for field in kept[:fields]))
+        seen += _keep_seen(kept, count, where, rng, fields, stored)
         # on: the photons the surfaces sent on, then those the media scattered
         came = next_ids[:alive].astype(np.int64)
         surface_masks = media.through_surfaces(after[came], hits.prim[came], rays_d[came].T.astype(np.float64),
