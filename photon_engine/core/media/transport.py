@@ -144,15 +144,9 @@ def sample_phase(media, mask, dx, dy, dz, u0, u1, u2):
 
 
 @compiled(inline="always")
-def _end_of(crossings, i, j, tmax):
-    """The far end of interval j of segment i (its crossing j, or the segment's end)."""
-    last = crossings.start[i + 1]
-    return crossings.t[crossings.start[i] + j] if crossings.start[i] + j < last else tmax
-
-
-@compiled(inline="always")
-def transmittance_to(media, crossings, i, mask, t):
-    """(T (3-tuple), the mask there) from the start of segment i, in the media of `mask` there, to t."""
+def optical_depth_to(media, crossings, i, mask, t):
+    """(the optical depth per channel (3-tuple), the mask there) from the start of segment i, in the media
+    of `mask` there, to t."""
     a = 0.0
     o0 = o1 = o2 = 0.0
     j = crossings.start[i]
@@ -170,6 +164,13 @@ def transmittance_to(media, crossings, i, mask, t):
         mask = crossed(mask, crossings.medium[j], crossings.enter[j])
         a = b
         j += 1
+    return (o0, o1, o2), mask
+
+
+@compiled(inline="always")
+def transmittance_to(media, crossings, i, mask, t):
+    """(T (3-tuple), the mask there) from the start of segment i, in the media of `mask` there, to t."""
+    (o0, o1, o2), mask = optical_depth_to(media, crossings, i, mask, t)
     return (math.exp(-o0), math.exp(-o1), math.exp(-o2)), mask
 
 
@@ -259,22 +260,8 @@ def _scattering_span(media, crossings, i, mask, tmax):
 @compiled(inline="always")
 def mean_depth_to(media, crossings, i, mask, t):
     """The optical depth of the channels' mean extinction from the start of segment i to t."""
-    a = 0.0
-    depth = 0.0
-    j = crossings.start[i]
-    last = crossings.start[i + 1]
-    while True:
-        b = crossings.t[j] if j < last else math.inf
-        stop = min(b, t)
-        if stop > a:
-            _, st, _ = coefficients(media, mask)
-            depth += (st[0] + st[1] + st[2]) * (1.0 / 3.0) * (stop - a)
-        if b >= t or j >= last:
-            break
-        mask = crossed(mask, crossings.medium[j], crossings.enter[j])
-        a = b
-        j += 1
-    return depth
+    (o0, o1, o2), _ = optical_depth_to(media, crossings, i, mask, t)
+    return (o0 + o1 + o2) * (1.0 / 3.0)
 
 
 @compiled(inline="always")
