@@ -15,7 +15,8 @@ from collections import namedtuple
 import numpy as np
 
 from ..kernels.jit import compiled
-from ..media.transport import example_crossings, example_tables, phase, transmittance_to
+from ..rays.geometry import FAR
+from ..media.transport import depth_from, example_crossings, example_tables, phase_at, transmittance_to
 from .kdtree import STACK, _node_range, example_tree
 from .photon_map import decode_octahedral
 
@@ -23,6 +24,11 @@ from .photon_map import decode_octahedral
 # (3, n) float32, radius (n,) float64 and indirect (n,) uint8; per node of the tree (inner nodes, then the
 # leaves below the deepest) the largest radius of its photons, reach (nodes,) float64.
 BeamMap = namedtuple("BeamMap", "tree power direction radius indirect reach")
+
+# Where a medium's density varies, the optical depth along a ray is kept at this many points evenly along
+# its span through the media's boundaries, and a photon's transmittance is integrated on from the nearest
+# before it (not from the ray's start, through every cell of the density's lattice on the way).
+ANCHORS = 32
 
 
 def beam_map(photon_map, k, max_radius):
@@ -73,12 +79,30 @@ def beam_estimate(bm, only_indirect, media, crossings, masks, o, d, tmax, out):
     total = points.shape[1]
     nodes = np.empty((STACK, 3), np.int64)
     spans = np.empty((STACK, 2), np.float64)
+    varies = media.gridded[0] != 0
+    anchor_depth = np.zeros((ANCHORS + 1, 3), np.float64)
+    anchor_at = np.zeros((ANCHORS + 1, 2), np.int64)        # the mask there, the next crossing's index
     for i in range(o.shape[1]):
         if total == 0:
             break
         ox, oy, oz = np.float64(o[0, i]), np.float64(o[1, i]), np.float64(o[2, i])
         dx, dy, dz = np.float64(d[0, i]), np.float64(d[1, i]), np.float64(d[2, i])
         end = tmax[i]
+        step = 0.0
+        if varies:
+            first, last = crossings.start[i], crossings.start[i + 1]
+            # (a ray that leaves the scene: to its last boundary, beyond which no density varies)
+            span = end if end < 0.5 * FAR else (min(end, crossings.t[last - 1]) if last > first else 0.0)
+            step = span / ANCHORS
+            anchor_at[0, 0], anchor_at[0, 1] = masks[i], first
+            anchor_depth[0, 0] = anchor_depth[0, 1] = anchor_depth[0, 2] = 0.0
+            for k in range(1, ANCHORS + 1):
+                dk, mk, jk = depth_from(media, crossings, i, anchor_at[k - 1, 1], anchor_at[k - 1, 0], (k - 1) * step,
+                                        k * step)
+                anchor_depth[k, 0] = anchor_depth[k - 1, 0] + dk[0]
+                anchor_depth[k, 1] = anchor_depth[k - 1, 1] + dk[1]
+                anchor_depth[k, 2] = anchor_depth[k - 1, 2] + dk[2]
+                anchor_at[k, 0], anchor_at[k, 1] = mk, jk
         r0 = r1 = r2 = 0.0
         nodes[0, 0], nodes[0, 1], nodes[0, 2] = 0, 0, total
         spans[0, 0], spans[0, 1] = 0.0, end
@@ -103,9 +127,16 @@ def beam_estimate(bm, only_indirect, media, crossings, masks, o, d, tmax, out):
                         continue
                     s = 1.0 - d2 / (r * r)
                     kernel = 3.0 / math.pi * s * s / (r * r)     # Silverman's 2D kernel, over the disc
-                    tr, mask = transmittance_to(media, crossings, i, masks[i], along)
+                    if varies:
+                        k = min(int(along / step), ANCHORS) if step > 0.0 else ANCHORS
+                        dk, mask, _ = depth_from(media, crossings, i, anchor_at[k, 1], anchor_at[k, 0], k * step,
+                                                 along)
+                        tr = (math.exp(-(anchor_depth[k, 0] + dk[0])), math.exp(-(anchor_depth[k, 1] + dk[1])),
+                              math.exp(-(anchor_depth[k, 2] + dk[2])))
+                    else:
+                        tr, mask = transmittance_to(media, crossings, i, masks[i], along)
                     cos = -(bm.direction[0, j] * dx + bm.direction[1, j] * dy + bm.direction[2, j] * dz)
-                    w = kernel * phase(media, mask, cos)
+                    w = kernel * phase_at(media, mask, cos, ox + along * dx, oy + along * dy, oz + along * dz)
                     r0 += w * tr[0] * bm.power[0, j]
                     r1 += w * tr[1] * bm.power[1, j]
                     r2 += w * tr[2] * bm.power[2, j]

@@ -9,7 +9,8 @@ are crossed by the rays that pass through them (`through_surfaces`).
 import numpy as np
 
 from ..rays.geometry import FAR, OFFSET_SCALE, Geometry
-from .transport import CrossingTables, tables_of
+from .baking import densities_of
+from .transport import crossing_tables, tables_of
 
 # Boundaries a segment is followed through at most; the crossings beyond (a mesh folded on itself a
 # thousand times along one ray) are left out.
@@ -33,7 +34,8 @@ class MediaScene:
     def __init__(self, scene, geometry):
         media = scene.media
         self.media = media
-        self.tables = tables_of(media)
+        self.notes = []         # what was made for the media, for the render's log
+        self.tables = tables_of(media, densities_of(scene, notes=self.notes))
         self.boundaries = Geometry(media.boundary_positions, media.boundary_triangles)
         self.boundary_medium = np.asarray(media.boundary_medium, np.int64)
         self.material_medium = np.full(len(scene.materials), -1, np.int64)
@@ -80,15 +82,16 @@ class MediaScene:
                 step = 4.0 * OFFSET_SCALE * np.maximum(np.abs(point).max(axis=0),
                                                        self.boundaries.magnitude_at(prim).astype(np.float64))
                 t0[live] = t0[live] + t + step
+        origin, direction = np.asarray(o, np.float64), np.asarray(d, np.float64)
         if not rays:
-            return CrossingTables(np.zeros(n + 1, np.int64), np.zeros(0), np.zeros(0, np.int64), np.zeros(0, bool))
+            return crossing_tables(np.zeros(n + 1), np.zeros(0), np.zeros(0), np.zeros(0), origin, direction)
         ray = np.concatenate(rays)
         t = np.concatenate(ts)
         order = np.lexsort((t, ray))
         start = np.zeros(n + 1, np.int64)
         np.cumsum(np.bincount(ray, minlength=n), out=start[1:])
-        return CrossingTables(start, np.ascontiguousarray(t[order]), np.ascontiguousarray(np.concatenate(media)[order]),
-                              np.ascontiguousarray(np.concatenate(enters)[order]))
+        return crossing_tables(start, t[order], np.concatenate(media)[order], np.concatenate(enters)[order], origin,
+                               direction)
 
     def masks_at(self, points):
         """(n,) int64: the media each point (3, n) is in (the world's, and each medium whose nearest

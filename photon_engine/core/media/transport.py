@@ -1,6 +1,9 @@
-"""Light in homogeneous media, compiled: the coefficients of the media a ray is in, the Henyey-Greenstein
-phase function, and along a ray's segment through the media it crosses (crossings.Crossings) its
-transmittance, a photon's free flight, and distances sampled for single scattering.
+"""Light in media, compiled: the coefficients of the media a ray is in, the Henyey-Greenstein phase
+function, and along a ray's segment through the media it crosses (crossings.Crossings) its transmittance,
+a photon's free flight, and distances sampled for single scattering. A medium whose density varies
+(grids.py) scales its coefficients by its density point by point; along a segment its optical depth is
+integrated exactly over its lattice's cells, and a scene whose media are all homogeneous takes the
+closed forms alone.
 
 A segment is walked as intervals between its crossings; in each, the media the ray is in are the bits of
 a mask (bit m: medium m), set where it enters a boundary and cleared where it leaves one, and their
@@ -16,12 +19,19 @@ import numpy as np
 
 from ..kernels.jit import compiled
 from ..surfaces.shading import basis
+from . import grids
+from .grids import density_at
 
-# The media as kernels read them: scattering, extinction and emission (M, 3) float64, anisotropy (M,).
-MediaTables = namedtuple("MediaTables", "scattering extinction emission anisotropy")
+# The media as kernels read them: scattering, extinction and emission (M, 3) float64, anisotropy (M,);
+# each medium's density lattice, grid (M,) int64 (-1: homogeneous), and gridded (1,) int64 the mask of
+# the media that have one; the lattices (grids.lattice_tables): grid_matrix (G, 12), grid_dims (G, 3),
+# grid_base (G,), voxels (V,) float32.
+MediaTables = namedtuple("MediaTables", "scattering extinction emission anisotropy grid gridded grid_matrix grid_dims "
+                                        "grid_base voxels")
 # A batch's segments' crossings (crossings.Crossings): start (n + 1,) int64 into the rest, t (c,) float64
-# along the ray, medium (c,) int64 and enter (c,) bool.
-CrossingTables = namedtuple("CrossingTables", "start t medium enter")
+# along the ray, medium (c,) int64 and enter (c,) bool; and the segments' origin and direction (3, n)
+# float64 (where a varying density is read along them).
+CrossingTables = namedtuple("CrossingTables", "start t medium enter origin direction")
 
 INV_4PI = 1.0 / (4.0 * math.pi)
 
@@ -29,42 +39,159 @@ INV_4PI = 1.0 / (4.0 * math.pi)
 REACHES, SCATTERS, ABSORBED = 0, 1, 2
 
 
-def tables_of(media):
-    """scene.media.Media as the kernels read it (MediaTables)."""
+def tables_of(media, densities=None):
+    """scene.media.Media as the kernels read it (MediaTables); densities: per medium a
+    scene.media.DensityGrid or None (the media's own grids where not given: a density program is sampled
+    into a grid by the caller, crossings.MediaScene)."""
+    count = len(media)
+    densities = list(densities if densities is not None else media.density)
+    densities += [None] * (count - len(densities))
+    grid = np.full(count, -1, np.int64)
+    lattices = []
+    gridded = 0
+    for m, density in enumerate(densities[:count]):
+        if density is not None and not isinstance(density, (int, np.integer)):
+            grid[m] = len(lattices)
+            lattices.append(density)
+            gridded |= 1 << m
+    matrix, dims, base, voxels = grids.lattice_tables(lattices)
     return MediaTables(np.ascontiguousarray(media.scattering, np.float64),
                        np.ascontiguousarray(media.extinction, np.float64),
                        np.ascontiguousarray(media.emission, np.float64),
-                       np.ascontiguousarray(media.anisotropy, np.float64))
+                       np.ascontiguousarray(media.anisotropy, np.float64), grid, np.array([gridded], np.int64),
+                       matrix, dims, base, voxels)
 
 
 def example_tables():
     one = np.full((1, 3), 0.5)
-    return MediaTables(one, one * 2.0, one * 0.0, np.zeros(1))
+    return MediaTables(one, one * 2.0, one * 0.0, np.zeros(1), np.full(1, -1, np.int64), np.zeros(1, np.int64),
+                       np.zeros((0, 12)), np.ones((0, 3), np.int64), np.zeros(0, np.int64), np.zeros(0, np.float32))
+
+
+def crossing_tables(start, t, medium, enter, origin, direction):
+    """CrossingTables with its arrays in the kernels' types."""
+    return CrossingTables(np.ascontiguousarray(start, np.int64), np.ascontiguousarray(t, np.float64),
+                          np.ascontiguousarray(medium, np.int64), np.ascontiguousarray(enter, bool),
+                          np.ascontiguousarray(origin, np.float64), np.ascontiguousarray(direction, np.float64))
 
 
 def example_crossings(n=1):
-    return CrossingTables(np.zeros(n + 1, np.int64), np.zeros(0), np.zeros(0, np.int64), np.zeros(0, bool))
+    return crossing_tables(np.zeros(n + 1), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros((3, n)), np.zeros((3, n)))
 
 
 @compiled(inline="always")
-def coefficients(media, mask):
-    """(sigma_s, sigma_t, emission), 3-tuples each, of the media of `mask` together."""
+def _summed(media, mask, at_point, x, y, z):
     s0 = s1 = s2 = t0 = t1 = t2 = e0 = e1 = e2 = 0.0
     m = 0
     while mask != 0 and m < media.anisotropy.shape[0]:
         if mask & 1:
-            s0 += media.scattering[m, 0]
-            s1 += media.scattering[m, 1]
-            s2 += media.scattering[m, 2]
-            t0 += media.extinction[m, 0]
-            t1 += media.extinction[m, 1]
-            t2 += media.extinction[m, 2]
+            f = density_at(media, m, x, y, z) if at_point else 1.0
+            s0 += media.scattering[m, 0] * f
+            s1 += media.scattering[m, 1] * f
+            s2 += media.scattering[m, 2] * f
+            t0 += media.extinction[m, 0] * f
+            t1 += media.extinction[m, 1] * f
+            t2 += media.extinction[m, 2] * f
             e0 += media.emission[m, 0]
             e1 += media.emission[m, 1]
             e2 += media.emission[m, 2]
         mask >>= 1
         m += 1
     return (s0, s1, s2), (t0, t1, t2), (e0, e1, e2)
+
+
+@compiled(inline="always")
+def coefficients(media, mask):
+    """(sigma_s, sigma_t, emission), 3-tuples each, of the media of `mask` together (a varying medium's at
+    its density 1)."""
+    return _summed(media, mask, False, 0.0, 0.0, 0.0)
+
+
+@compiled(inline="always")
+def coefficients_at(media, mask, x, y, z):
+    """coefficients() at the rebased world point (x, y, z): a varying medium's scaled by its density there
+    (its emission is not)."""
+    return _summed(media, mask, True, x, y, z)
+
+
+@compiled(inline="always")
+def _point(crossings, i, t):
+    o, d = crossings.origin, crossings.direction
+    return o[0, i] + t * d[0, i], o[1, i] + t * d[1, i], o[2, i] + t * d[2, i]
+
+
+@compiled(inline="always")
+def _stretch_depth(media, crossings, i, mask, a, b):
+    """The optical depth per channel over [a, b] of segment i, in the media of `mask` all along it, where
+    some of them vary (their densities integrated over their lattices)."""
+    varying = mask & media.gridded[0]
+    _, st, _ = coefficients(media, mask & ~varying)
+    length = b - a
+    o0 = st[0] * length if st[0] > 0.0 else 0.0
+    o1 = st[1] * length if st[1] > 0.0 else 0.0
+    o2 = st[2] * length if st[2] > 0.0 else 0.0
+    ox, oy, oz = crossings.origin[0, i], crossings.origin[1, i], crossings.origin[2, i]
+    dx, dy, dz = crossings.direction[0, i], crossings.direction[1, i], crossings.direction[2, i]
+    m = 0
+    while varying != 0:
+        if varying & 1:
+            f = grids.integral(media, media.grid[m], ox, oy, oz, dx, dy, dz, a, b)
+            o0 += media.extinction[m, 0] * f
+            o1 += media.extinction[m, 1] * f
+            o2 += media.extinction[m, 2] * f
+        varying >>= 1
+        m += 1
+    return o0, o1, o2
+
+
+@compiled(inline="always")
+def _channel(st, channel):
+    """One channel of a 3-tuple, or (channel 3) their mean."""
+    if channel == 3:
+        return (st[0] + st[1] + st[2]) * (1.0 / 3.0)
+    return st[channel]
+
+
+@compiled(inline="always")
+def _stretch_reach(media, crossings, i, mask, a, b, channel, want):
+    """The t in [a, b] of segment i (in the media of `mask` all along it, some of them varying) at which
+    the optical depth of `channel` (3: the channels' mean) from a reaches `want`; inf where it does not."""
+    varying = mask & media.gridded[0]
+    _, st, _ = coefficients(media, mask & ~varying)
+    h = _channel(st, channel)
+    ox, oy, oz = crossings.origin[0, i], crossings.origin[1, i], crossings.origin[2, i]
+    dx, dy, dz = crossings.direction[0, i], crossings.direction[1, i], crossings.direction[2, i]
+    if varying & (varying - 1) == 0:          # one varying medium: walked cell by cell
+        m = 0
+        while (varying >> m) & 1 == 0:
+            m += 1
+        s = _channel((media.extinction[m, 0], media.extinction[m, 1], media.extinction[m, 2]), channel)
+        return grids.reach(media, media.grid[m], ox, oy, oz, dx, dy, dz, a, b, h, s, want)
+    # several: bisection on their sum, within where the depth can still grow
+    hi = b
+    if h > 0.0:
+        hi = min(hi, a + want / h)
+    if not math.isfinite(hi):
+        hi = a
+        m = 0
+        bits = varying
+        while bits != 0:
+            if bits & 1:
+                g0, gd, n = grids._line(media, media.grid[m], ox, oy, oz, dx, dy, dz)
+                _, end = grids._box_span(g0, gd, n, a, b)
+                hi = max(hi, end)
+            bits >>= 1
+            m += 1
+    if _channel(_stretch_depth(media, crossings, i, mask, a, hi), channel) < want:
+        return math.inf
+    lo = a
+    for _ in range(grids.BISECTION_STEPS):
+        mid = 0.5 * (lo + hi)
+        if _channel(_stretch_depth(media, crossings, i, mask, a, mid), channel) < want:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
 
 
 @compiled(inline="always")
@@ -93,6 +220,25 @@ def phase(media, mask, cos):
     while mask != 0 and m < media.anisotropy.shape[0]:
         if mask & 1:
             w = media.scattering[m, 0] + media.scattering[m, 1] + media.scattering[m, 2]
+            total += w
+            value += w * hg(media.anisotropy[m], cos)
+        mask >>= 1
+        m += 1
+    return value / total if total > 0.0 else 0.0
+
+
+@compiled(inline="always")
+def phase_at(media, mask, cos, x, y, z):
+    """phase() at the rebased world point (x, y, z), each medium's share of the scattering read there."""
+    if mask & media.gridded[0] == 0:
+        return phase(media, mask, cos)
+    total = 0.0
+    value = 0.0
+    m = 0
+    while mask != 0 and m < media.anisotropy.shape[0]:
+        if mask & 1:
+            w = (media.scattering[m, 0] + media.scattering[m, 1] + media.scattering[m, 2]) * density_at(media, m, x, y,
+                                                                                                       z)
             total += w
             value += w * hg(media.anisotropy[m], cos)
         mask >>= 1
@@ -144,27 +290,39 @@ def sample_phase(media, mask, dx, dy, dz, u0, u1, u2):
 
 
 @compiled(inline="always")
-def optical_depth_to(media, crossings, i, mask, t):
-    """(the optical depth per channel (3-tuple), the mask there) from the start of segment i, in the media
-    of `mask` there, to t."""
-    a = 0.0
+def depth_from(media, crossings, i, j, mask, a, t):
+    """(the optical depth per channel (3-tuple), the mask at t, the index of the first crossing after t)
+    along segment i from a (where the media of `mask` are, and j is the index of its next crossing) to t."""
     o0 = o1 = o2 = 0.0
-    j = crossings.start[i]
     last = crossings.start[i + 1]
     while True:
         b = crossings.t[j] if j < last else math.inf
         stop = min(b, t)
         if stop > a:
-            _, st, _ = coefficients(media, mask)
-            o0 += st[0] * (stop - a)
-            o1 += st[1] * (stop - a)
-            o2 += st[2] * (stop - a)
+            if mask & media.gridded[0]:
+                s0, s1, s2 = _stretch_depth(media, crossings, i, mask, a, stop)
+                o0 += s0
+                o1 += s1
+                o2 += s2
+            else:
+                _, st, _ = coefficients(media, mask)
+                o0 += st[0] * (stop - a)
+                o1 += st[1] * (stop - a)
+                o2 += st[2] * (stop - a)
         if b >= t or j >= last:
             break
         mask = crossed(mask, crossings.medium[j], crossings.enter[j])
         a = b
         j += 1
-    return (o0, o1, o2), mask
+    return (o0, o1, o2), mask, j
+
+
+@compiled(inline="always")
+def optical_depth_to(media, crossings, i, mask, t):
+    """(the optical depth per channel (3-tuple), the mask there) from the start of segment i, in the media
+    of `mask` there, to t."""
+    depth, mask, _ = depth_from(media, crossings, i, crossings.start[i], mask, 0.0, t)
+    return depth, mask
 
 
 @compiled(inline="always")
@@ -210,6 +368,10 @@ def add_emitted(media, crossings, masks, tmax, beta, out):
             if b > a:
                 _, st, e = coefficients(media, mask)
                 length = b - a
+                if mask & media.gridded[0]:
+                    # a varying density: its emission seen through the stretch's mean extinction
+                    depth = _stretch_depth(media, crossings, i, mask, a, b)
+                    st = (depth[0] / length, depth[1] / length, depth[2] / length)
                 for c in range(3):
                     sigma = st[c]
                     if sigma * length > 1e-7:
@@ -274,11 +436,21 @@ def _at_mean_depth(media, crossings, i, mask, depth, tmax):
     while True:
         b = min(crossings.t[j] if j < last else math.inf, tmax)
         if b > a:
-            _, st, _ = coefficients(media, mask)
-            sigma = (st[0] + st[1] + st[2]) * (1.0 / 3.0)
-            if sigma > 0.0 and depth <= sigma * (b - a):
-                return a + depth / sigma, sigma, mask
-            depth -= sigma * (b - a)
+            if mask & media.gridded[0]:
+                total = _channel(_stretch_depth(media, crossings, i, mask, a, b), 3)
+                if depth <= total:
+                    t = _stretch_reach(media, crossings, i, mask, a, b, 3, depth)
+                    if t < math.inf:
+                        x, y, z = _point(crossings, i, t)
+                        _, st, _ = coefficients_at(media, mask, x, y, z)
+                        return t, _channel(st, 3), mask
+                depth -= total
+            else:
+                _, st, _ = coefficients(media, mask)
+                sigma = (st[0] + st[1] + st[2]) * (1.0 / 3.0)
+                if sigma > 0.0 and depth <= sigma * (b - a):
+                    return a + depth / sigma, sigma, mask
+                depth -= sigma * (b - a)
         if j >= last or crossings.t[j] >= tmax:
             return math.inf, 0.0, mask
         mask = crossed(mask, crossings.medium[j], crossings.enter[j])
@@ -351,7 +523,22 @@ def flights(media, crossings, masks, tmax, o, d, power, u, status, t_event, mask
         t = tmax[i]
         while True:
             b = min(crossings.t[j] if j < last else math.inf, tmax[i])
-            if b > a:
+            if b > a and mask & media.gridded[0]:
+                own = o0 if channel == 0 else (o1 if channel == 1 else o2)
+                t = _stretch_reach(media, crossings, i, mask, a, b, channel, target - own)
+                if t < math.inf:
+                    depth = _stretch_depth(media, crossings, i, mask, a, t)
+                    o0 += depth[0]
+                    o1 += depth[1]
+                    o2 += depth[2]
+                    hit = True
+                    break
+                t = tmax[i]
+                depth = _stretch_depth(media, crossings, i, mask, a, b)
+                o0 += depth[0]
+                o1 += depth[1]
+                o2 += depth[2]
+            elif b > a:
                 _, st, _ = coefficients(media, mask)
                 own = o0 if channel == 0 else (o1 if channel == 1 else o2)
                 sigma = st[channel]
@@ -381,8 +568,12 @@ def flights(media, crossings, masks, tmax, o, d, power, u, status, t_event, mask
                 power[i, 1] *= tr1 / pdf
                 power[i, 2] *= tr2 / pdf
             continue
-        ss, st, _ = coefficients(media, mask)
+        x, y, z = _point(crossings, i, t)
+        ss, st, _ = coefficients_at(media, mask, x, y, z)
         pdf = (st[0] * tr0 + st[1] * tr1 + st[2] * tr2) * (1.0 / 3.0)
+        if not pdf > 0.0:               # (a flight ended where a varying density is 0: rounding)
+            status[i] = ABSORBED
+            continue
         f0 = ss[0] * tr0 / pdf
         f1 = ss[1] * tr1 / pdf
         f2 = ss[2] * tr2 / pdf

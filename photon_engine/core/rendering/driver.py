@@ -54,6 +54,7 @@ def render(scene, settings, progress=None, map_cache=None, map_directory=None, o
     geometry, lights, stats = _runtime(scene)
     media = MediaScene(scene, geometry) if scene.media is not None else None
     log = ([kernels] if kernels else []) + _instance_notes(scene) + _texture_notes(scene, stats)
+    log += media.notes if media is not None else []
 
     # --- Where photons are seen: the camera paths' marks, made once for every pass (and every frame of the
     # views the scene holds); the lights' aims, learned from pilot photons at the first tracing

@@ -20,7 +20,7 @@ from ..lights.direct import AREA, EMISSIVE, POINT, SPOT, SUN, WORLD, light_hit, 
 from ..lights.environment import W_MAP
 from ..maps.beam import beam_estimate, beam_map
 from ..media import transport
-from ..media.transport import coefficients, phase, scatter_distance, transmittance_to
+from ..media.transport import coefficients_at, phase_at, scatter_distance, transmittance_to
 from ..rays.geometry import FAR, example_geometry_tables
 from ..rays.sampling import uniform
 from .context import add_repeated
@@ -137,8 +137,8 @@ def scatter_samples(lights, g, media, crossings, masks, o, d, tmax, u, out):
             if not inv_pdf > 0.0:
                 continue
             tr, mask = transmittance_to(media, crossings, i, masks[i], t)
-            ss, _, _ = coefficients(media, mask)
             px, py, pz = ox + dx * t, oy + dy * t, oz + dz * t
+            ss, _, _ = coefficients_at(media, mask, px, py, pz)
             # the world is sampled about a direction drawn uniformly (its cosine lobe then covers half the
             # sphere on average: twice its estimate, for a world of one colour)
             zc = 1.0 - 2.0 * u[4, light, i]
@@ -147,7 +147,7 @@ def scatter_samples(lights, g, media, crossings, masks, o, d, tmax, u, out):
             nx, ny, nz = rc * math.cos(phi), rc * math.sin(phi), zc
             w, dist, li = sample_light(kind, row, lights, g, (px, py, pz), (nx, ny, nz), numbers)
             scale = 2.0 if kind == WORLD and row[W_MAP] == 0.0 else 1.0
-            f = phase(media, mask, w[0] * dx + w[1] * dy + w[2] * dz) * inv_pdf * scale
+            f = phase_at(media, mask, w[0] * dx + w[1] * dy + w[2] * dz, px, py, pz) * inv_pdf * scale
             v0, v1, v2 = tr[0] * ss[0] * li[0] * f, tr[1] * ss[1] * li[1] * f, tr[2] * ss[2] * li[2] * f
             if not max(v0, max(v1, v2)) > 0.0:
                 continue

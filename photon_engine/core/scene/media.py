@@ -1,9 +1,11 @@
 """Participating media as a scene holds them: each medium's coefficients, the meshes that bound the media
 with no surface of their own, which materials hold a medium inside their surfaces, and the world's medium.
 
-A medium here is homogeneous: its scattering and absorption coefficients (per unit of length, per RGB
-channel), the radiance it emits per unit of length, and the anisotropy g of its Henyey-Greenstein phase
-function. Media that overlap add their coefficients, as in Cycles. A ray knows which media it is in by
+A medium has scattering and absorption coefficients (per unit of length, per RGB channel), the radiance
+it emits per unit of length, and the anisotropy g of its Henyey-Greenstein phase function. A medium
+whose density varies holds a density (`density`): its coefficients are scaled by it point by point (its
+emission is not, as in Blender's Principled Volume), the density given as a grid of values (DensityGrid)
+or as a shader program that the renderer samples into one over its boundary's bounds. Media that overlap add their coefficients, as in Cycles. A ray knows which media it is in by
 the boundaries it crosses: entering a boundary's front side puts it in that medium, leaving by the back
 takes it out, whether the boundary is a mesh with no surface of its own (`boundary_*`, not drawn) or a
 surface whose material holds a medium (`material_medium`, glass around a liquid: crossed by the rays
@@ -20,6 +22,21 @@ MAX_MEDIA = 62
 # Extinction above this (per scene unit) is taken as this: a fog that dense is opaque within a
 # millionth of a unit, and no flight through it is ever shorter than float32 can place.
 MAX_COEFFICIENT = 1e6
+
+
+@dataclass(frozen=True)
+class DensityGrid:
+    """A density on a lattice of points: values (nx, ny, nz) at the lattice's points, trilinear between them
+    and 0 outside; to_world (4, 4) maps the unit cube [0, 1]^3 onto the lattice's box in the scene's space
+    (lattice point (i, j, k) at to_world @ (i / (nx - 1), j / (ny - 1), k / (nz - 1), 1))."""
+
+    values: np.ndarray
+    to_world: np.ndarray
+
+    def moved(self, by):
+        matrix = np.array(self.to_world, np.float64)
+        matrix[:3, 3] -= np.asarray(by, np.float64)
+        return DensityGrid(self.values, matrix)
 
 
 @dataclass(frozen=True)
@@ -40,6 +57,9 @@ class Media:
     boundary_triangles: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.int32))
     boundary_medium: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
     boundary_object: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
+    # per medium: None (homogeneous), a DensityGrid, or the index of a texture (encoding PROGRAM) whose
+    # program gives the density at a point of its boundary's object (as a Volume's Density input from nodes)
+    density: tuple = ()
 
     def __len__(self):
         return len(self.names)
@@ -51,9 +71,10 @@ class Media:
 
     def moved(self, by):
         """The media with their boundaries shifted by -by (the scene rebased)."""
+        density = tuple(d.moved(by) if isinstance(d, DensityGrid) else d for d in self.density)
         if len(self.boundary_positions) == 0:
-            return self
-        return replace(self, boundary_positions=(np.asarray(self.boundary_positions, np.float64)
+            return replace(self, density=density)
+        return replace(self, density=density, boundary_positions=(np.asarray(self.boundary_positions, np.float64)
                                                  - np.asarray(by, np.float64)).astype(np.float32))
 
     def medium_materials(self):
@@ -62,8 +83,9 @@ class Media:
 
 
 def media_from(rows, world=-1, material_medium=(), boundaries=()):
-    """Media from rows of (name, scattering (3,), absorption (3,), emission (3,), anisotropy), the world's
-    medium, each material's medium and boundaries [(positions (nv, 3), triangles (nt, 3), medium, object)]."""
+    """Media from rows of (name, scattering (3,), absorption (3,), emission (3,), anisotropy[, density]), the
+    world's medium, each material's medium and boundaries [(positions (nv, 3), triangles (nt, 3), medium,
+    object)]."""
     rows = list(rows)
     column = lambda i: np.array([np.asarray(r[i], np.float64) for r in rows], np.float64).reshape(len(rows), 3)
     positions, triangles, medium, objects, base = [], [], [], [], 0
@@ -80,7 +102,8 @@ def media_from(rows, world=-1, material_medium=(), boundaries=()):
                  world=int(world), material_medium=np.asarray(material_medium, np.int32).reshape(-1),
                  boundary_positions=cat(positions, (0, 3), np.float32),
                  boundary_triangles=cat(triangles, (0, 3), np.int32), boundary_medium=cat(medium, (0,), np.int32),
-                 boundary_object=cat(objects, (0,), np.int32))
+                 boundary_object=cat(objects, (0,), np.int32),
+                 density=tuple(r[5] if len(r) > 5 else None for r in rows))
 
 
 def validate_media(media, materials, object_names, warnings):
@@ -138,8 +161,10 @@ def validate_media(media, materials, object_names, warnings):
                             "on " + ", ".join(f"'{o}'" for o in objects))
         keep &= ~bad
     world = media.world if 0 <= media.world < count else -1
+    bounded = set(np.asarray(media.boundary_medium)[keep].tolist())
+    density = tuple(_valid_density(media, m, m in bounded, warnings) for m in range(count))
     out = replace(media, names=tuple(media.names[:count]), scattering=s, absorption=a, emission=e, anisotropy=g,
-                  world=world, material_medium=material_medium, boundary_triangles=tri[keep].astype(np.int32),
+                  world=world, density=density, material_medium=material_medium, boundary_triangles=tri[keep].astype(np.int32),
                   boundary_medium=np.asarray(media.boundary_medium)[keep].astype(np.int32),
                   boundary_object=np.asarray(media.boundary_object)[keep].astype(np.int32))
     used = set(out.boundary_medium.tolist()) | set(material_medium[material_medium >= 0].tolist()) | (
@@ -157,6 +182,41 @@ def validate_media(media, materials, object_names, warnings):
                         "and no other volume: " + ", ".join(f"'{n}'" for n in glowing[:3])
                         + (f" and {len(glowing) - 3} more" if len(glowing) > 3 else ""))
     return out
+
+
+def _valid_density(media, m, bounded, warnings):
+    """Medium m's density as it can be rendered: a grid's values that are not finite numbers or negative
+    are 0, enormous ones MAX_COEFFICIENT; a grid of fewer than two points along an axis or with a matrix
+    that is not finite, or a program where no boundary of the medium's own gives it an object (the world's
+    medium, a medium inside surfaces), is left out (the medium homogeneous), named."""
+    density = media.density[m] if m < len(media.density) else None
+    name = media.names[m]
+    if density is None:
+        return None
+    if isinstance(density, DensityGrid):
+        values = np.array(density.values, np.float32)
+        matrix = np.asarray(density.to_world, np.float64)
+        if values.ndim != 3 or min(values.shape) < 2 or matrix.shape != (4, 4) or not np.all(np.isfinite(matrix)):
+            warnings.append(f"Volume '{name}': its density grid of shape {values.shape} has fewer than two points "
+                            "along an axis or a matrix that is not finite; the volume is rendered with a "
+                            "density of 1 everywhere")
+            return None
+        bad = ~np.isfinite(values) | (values < 0.0)
+        if np.any(bad):
+            warnings.append(f"Volume '{name}': {int(bad.sum())} of its density grid's values are negative or not "
+                            "numbers; taken as 0")
+            values[bad] = 0.0
+        if np.any(values > MAX_COEFFICIENT):
+            warnings.append(f"Volume '{name}': its density grid holds values beyond {MAX_COEFFICIENT:g}; taken "
+                            f"as {MAX_COEFFICIENT:g}")
+            np.minimum(values, MAX_COEFFICIENT, out=values)
+        return DensityGrid(np.ascontiguousarray(values), matrix)
+    if not bounded:
+        warnings.append(f"Volume '{name}': its density comes from nodes, which Photon Map samples over the "
+                        "object a volume fills; this one fills the world or the inside of a surface, and is "
+                        "rendered with the density of 1 everywhere")
+        return None
+    return int(density)
 
 
 def _object_name(names, index):

@@ -12,7 +12,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .media import Media, media_from, validate_media
+from .media import DensityGrid, Media, media_from, validate_media
 from .objects import ATTRIBUTE_CORNERS, ObjectInfo, moved_table, object_table
 from .textures import Textures
 
@@ -1155,12 +1155,14 @@ class SceneBuilder:
             self._materials.append(MaterialRow(**{"name": str(key), **row}))
         return self._material_keys[key]
 
-    def medium(self, key, scattering, absorption, emission=(0.0, 0.0, 0.0), anisotropy=0.0):
-        """Index of the homogeneous medium known as `key` (coefficients per unit of length, (3,) each; see
-        scene.media), adding it the first time."""
+    def medium(self, key, scattering, absorption, emission=(0.0, 0.0, 0.0), anisotropy=0.0, density=None):
+        """Index of the medium known as `key` (coefficients per unit of length, (3,) each; see scene.media),
+        adding it the first time. density: None (homogeneous), a media.DensityGrid that scales the
+        coefficients point by point, or the index of a program texture (texture(..., encoding="PROGRAM"))
+        whose first output's red is the density at a point of each object the medium fills."""
         if key not in self._medium_keys:
             self._medium_keys[key] = len(self._media)
-            self._media.append((str(key), scattering, absorption, emission, anisotropy))
+            self._media.append((str(key), scattering, absorption, emission, anisotropy, density))
         return self._medium_keys[key]
 
     def fill(self, material, medium):
@@ -1172,18 +1174,19 @@ class SceneBuilder:
         """Whether any of the materials (indices from material()) holds a medium inside its surfaces."""
         return any(int(m) in self._material_media for m in np.unique(np.asarray(material)))
 
-    def add_medium_boundary(self, name, positions, triangles, medium):
+    def add_medium_boundary(self, name, positions, triangles, medium, info=None):
         """A closed mesh (world space) with no surface of its own, bounding `medium` (from medium()): rays
         pass its faces, entering the medium by their front sides. Each boundary holds a medium of its own
         (the first the medium itself, the others copies of it): where two objects of one fog material
-        overlap their media add up, as in Cycles, and a ray that leaves one is still in the other."""
+        overlap their media add up, as in Cycles, and a ray that leaves one is still in the other. info:
+        the object as a density program sees it (scene.objects.ObjectInfo: its matrix, texture space)."""
         medium = int(medium)
         if medium in self._bounded:
             self._media.append(self._media[medium])
             medium = len(self._media) - 1
         self._bounded.add(medium)
         self._objects.append(str(name))
-        self._infos.append(ObjectInfo())
+        self._infos.append(info if info is not None else ObjectInfo())
         self._boundaries.append((np.asarray(positions, np.float64).reshape(-1, 3),
                                  np.asarray(triangles, np.int64).reshape(-1, 3), int(medium), len(self._objects) - 1))
         return self
@@ -1347,14 +1350,15 @@ class SceneBuilder:
         )
 
     def _built_media(self, origin, materials):
-        """The media added (scene.media.Media, boundaries rebased by origin), or None."""
+        """The media added (scene.media.Media, boundaries and density grids rebased by origin), or None."""
         if not self._media:
             return None
         medium = np.full(materials, -1, np.int32)
         for m, inside in self._material_media.items():
             if 0 <= m < materials:
                 medium[m] = inside
-        return media_from(self._media, self._world_medium, medium,
+        rows = [row[:5] + (row[5].moved(origin) if isinstance(row[5], DensityGrid) else row[5],) for row in self._media]
+        return media_from(rows, self._world_medium, medium,
                           [(pos - origin, tri, m, obj) for pos, tri, m, obj in self._boundaries])
 
     def _attribute_table(self, placed):

@@ -610,3 +610,25 @@ def run_at_points(mt, start, points, normals, incoming, out):
         w = (incoming[0, i], incoming[1, i], incoming[2, i])
         r, g, b = run(mt, start, hit_context(-1, 0.0, 0.0, p, n, n, w, True, RAY_CAMERA))
         out[0, i], out[1, i], out[2, i] = r, g, b
+
+
+def _object_points_examples():
+    table, start, points, _, _, _ = _points_examples()[0]
+    return [(table, start, np.zeros(1, np.int32), points, np.zeros(1, np.float32))]
+
+
+@compiled(examples=_object_points_examples)
+def run_in_object(mt, start, rows, points, out):
+    """out (n,) = the first output's red of the program at `start` at points (3, n) (rebased world) as a
+    volume's shader sees them inside the object of row rows[0] (its Object and Generated coordinates;
+    the normals up, Incoming along them), for a density sampled over the object. mt is a material table
+    with no UV and no corner attributes (a volume has none: they read 0, as in Cycles)."""
+    address = mt.info[mt.info.shape[0] - 1, 0]
+    if address == 0:
+        return
+    tables = ProgramTables(mt.code, mt.data, mt.objects, rows, mt.attributes, mt.uv, mt.info, mt.texels, mt.bytes)
+    up = (0.0, 0.0, 1.0)
+    for i in range(points.shape[1]):
+        p = (points[0, i], points[1, i], points[2, i])
+        o = _call_machine(address, tables, np.int64(start), hit_context(0, 0.0, 0.0, p, up, up, up, True, RAY_CAMERA))
+        out[i] = o[0]
