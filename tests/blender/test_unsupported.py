@@ -87,7 +87,8 @@ def test_volume_curves_and_point_cloud_objects_are_named(bpy, kind):
     obj = bpy.data.objects.new(f"Odd {kind}", data.new(kind))
     scene.collection.objects.link(obj)
     _, warnings = export(bpy)
-    words = {"volumes": "no Volume objects: their OpenVDB voxel grids cannot be read through Blender's Python API",
+    # (a Volume object is read from the file it loads: this one has none)
+    words = {"volumes": "its grids are not in a file Photon Map can read",
              "hair_curves": "no Curves objects", "pointclouds": "no Point Cloud objects"}[kind]
     assert warned(warnings, words, f"'Odd {kind}'")
 
@@ -129,11 +130,11 @@ def test_displacement_holdouts_ray_visibility_and_light_settings_are_named(bpy):
 def test_a_long_list_names_a_few_and_counts_the_rest(bpy):
     scene = small_box(bpy)
     for i in range(7):
-        obj = bpy.data.objects.new(f"Cloud {i}", bpy.data.volumes.new(f"Cloud {i}"))
+        obj = bpy.data.objects.new(f"Fur {i}", bpy.data.hair_curves.new(f"Fur {i}"))
         scene.collection.objects.link(obj)
     _, warnings = export(bpy)
-    (message,) = warned(warnings, "no Volume objects")
-    assert "'Cloud 0', 'Cloud 1', 'Cloud 2' and 4 more" in message
+    (message,) = warned(warnings, "no Curves objects")
+    assert "'Fur 0', 'Fur 1', 'Fur 2' and 4 more" in message
 
 
 def test_text_curves_and_metaballs_are_drawn_once(bpy, empty_blend):

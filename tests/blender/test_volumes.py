@@ -199,16 +199,45 @@ def test_a_mix_factor_from_nodes_is_named_and_its_own_value_used(bpy, empty_blen
     assert warned(warnings, "Material 'Patchy'", "Mix Shader", "node graph", "0.25")
 
 
-def test_a_density_from_nodes_is_named_and_taken_as_constant(bpy, empty_blend):
-    material, scatter = volume_material(bpy, "Cloud", "ShaderNodeVolumePrincipled", Density=3.0)
+def test_a_density_from_nodes_varies_and_a_colour_from_nodes_is_named_and_taken_as_constant(bpy, empty_blend):
+    """A Noise texture's Density becomes the medium's density program (its coefficients those at density 1);
+    the Color from an Attribute node is named, its socket's value taken."""
+    material, volume = volume_material(bpy, "Cloud", "ShaderNodeVolumePrincipled", Density=3.0)
     tree = material.node_tree
-    tree.links.new(tree.nodes.new("ShaderNodeTexNoise").outputs[0], scatter.inputs["Density"])
-    tree.links.new(tree.nodes.new("ShaderNodeAttribute").outputs["Color"], scatter.inputs["Color"])
-    s, _, _, _, warnings = coefficients(bpy, material)
-    assert np.allclose(s, 0.5 * 3.0)
-    for name in ("Density", "Color"):
-        assert warned(warnings, "Material 'Cloud'", f"the {name} of its Principled Volume", "constant",
-                      "heterogeneous")
+    tree.links.new(tree.nodes.new("ShaderNodeTexNoise").outputs[0], volume.inputs["Density"])
+    tree.links.new(tree.nodes.new("ShaderNodeAttribute").outputs["Color"], volume.inputs["Color"])
+    scene_with_cube(bpy, material)
+    core_scene, warnings = export(bpy)
+    m = medium_of(core_scene, material.name)
+    media = core_scene.media
+    assert np.allclose(media.scattering[m], 0.5)
+    program = media.density[m]
+    assert isinstance(program, int) and core_scene.textures.info[program, 5] == 3      # (PROGRAM)
+    assert not warned(warnings, "the Density")
+    assert warned(warnings, "Material 'Cloud'", "the Color of its Principled Volume", "constant", "only its Density")
+    # the cube's density is sampled from it: the Noise's values, within [0, 1], varying
+    from photon_engine.core.media.baking import densities_of
+    from photon_engine.core.scene.records import validate
+    grid = densities_of(validate(core_scene)[0])[m]
+    assert grid.values.min() >= 0.0 and grid.values.max() <= 1.0 and grid.values.std() > 0.02
+
+
+def test_a_density_from_nodes_in_the_worlds_volume_is_named_and_taken_as_constant(bpy, empty_blend):
+    world = bpy.data.worlds.new("Hazy")
+    bpy.context.scene.world = world
+    if world.node_tree is None:
+        world.use_nodes = True
+    tree = world.node_tree
+    volume = node(tree, "ShaderNodeVolumeScatter", Density=0.2)
+    tree.links.new(tree.nodes.new("ShaderNodeTexNoise").outputs[0], volume.inputs["Density"])
+    tree.links.new(volume.outputs[0], tree.get_output_node("CYCLES").inputs["Volume"])
+    if bpy.context.scene.camera is None:
+        blend.add_camera(bpy, bpy.context.scene)
+    core_scene, warnings = export(bpy)
+    m = core_scene.media.world
+    assert core_scene.media.density[m] is None
+    assert np.allclose(core_scene.media.scattering[m], 0.8 * 0.2)
+    assert warned(warnings, "World 'Hazy'", "the Density of its Volume Scatter", "only inside a mesh", "0.2")
 
 
 def test_a_shader_that_is_no_volume_shader_on_the_volume_output_is_named(bpy, empty_blend):
@@ -346,3 +375,75 @@ def test_a_scene_with_volumes_renders(bpy, tmp_path):
     make_samples.box_object("Fog Cube", (0.8, 0.8, 0.8), (0.0, -0.4, 0.6), 0.3, material, scene)
     passes = blend.render_passes(bpy, scene, tmp_path / "fog.exr")
     assert np.all(np.isfinite(passes["Combined"]))
+
+
+def _vdb(path, name, values, voxel=0.1):
+    from photon_engine.blender.export.volume_objects import openvdb_module
+    openvdb = openvdb_module()
+    if openvdb is None:
+        pytest.skip("this Blender has no openvdb module")
+    grid = openvdb.FloatGrid()
+    grid.copyFromArray(np.ascontiguousarray(values, np.float32), ijk=(2, 3, 4))
+    grid.name = name
+    grid.transform = openvdb.createLinearTransform(voxelSize=voxel)
+    openvdb.write(str(path), grids=[grid])
+
+
+def _volume_object(bpy, path, name="Smoke"):
+    scene = bpy.context.scene
+    if scene.camera is None:
+        blend.add_camera(bpy, scene)
+    volume = bpy.data.volumes.new(name)
+    volume.filepath = str(path)
+    obj = bpy.data.objects.new(name, volume)
+    scene.collection.objects.link(obj)
+    return obj
+
+
+def test_a_volume_object_is_its_grid_in_a_box_where_the_object_is(bpy, empty_blend, tmp_path):
+    """The active voxels with a ring of zeros, their box where the object puts the grid's index space
+    (voxel centres at index x voxel size); without a material, Cycles' default volume (0.5 and 0.5)."""
+    values = np.zeros((3, 4, 5))
+    values[1, 2, 3] = 2.0
+    values[0, 0, 0] = 1.0
+    _vdb(tmp_path / "puff.vdb", "density", values)
+    obj = _volume_object(bpy, tmp_path / "puff.vdb")
+    obj.location = (1.0, -2.0, 0.5)
+    core_scene, warnings = export(bpy)
+    assert not warned(warnings, "Smoke")
+    media = core_scene.media
+    grid = media.density[0]
+    # active voxels (2..3, 3..5, 4..7): 2 x 3 x 4 with the ring, 4 x 5 x 6
+    assert grid.values.shape == (4, 5, 6)
+    assert grid.values[1, 1, 1] == 1.0 and grid.values[2, 3, 4] == 2.0 and grid.values.sum() == 3.0
+    corner = grid.to_world @ np.array([0.0, 0.0, 0.0, 1.0])
+    far = grid.to_world @ np.array([1.0, 1.0, 1.0, 1.0])
+    world = lambda p: np.asarray(p) - core_scene.origin
+    np.testing.assert_allclose(corner[:3], world((1.0 + 0.1, -2.0 + 0.2, 0.5 + 0.3)), atol=1e-6)
+    np.testing.assert_allclose(far[:3], world((1.0 + 0.4, -2.0 + 0.6, 0.5 + 0.8)), atol=1e-6)
+    np.testing.assert_allclose(media.scattering[0], 0.5)
+    np.testing.assert_allclose(media.absorption[0], 0.5)
+    assert len(media.boundary_triangles) == 12
+
+
+def test_a_volume_object_without_a_density_grid_or_its_file_is_named(bpy, empty_blend, tmp_path):
+    _vdb(tmp_path / "heat.vdb", "heat", np.ones((2, 2, 2)))
+    _volume_object(bpy, tmp_path / "heat.vdb", "Heat")
+    _volume_object(bpy, tmp_path / "gone.vdb", "Gone")
+    core_scene, warnings = export(bpy)
+    assert warned(warnings, "Volume object 'Heat'", "no float grid 'density'", "'heat'", "left out")
+    assert warned(warnings, "Volume object 'Gone'", "no file at", "gone.vdb", "left out")
+    assert core_scene.media is None
+
+
+def test_a_smoke_domain_is_named_and_its_volume_left_out(bpy, empty_blend):
+    """Blender simulates a smoke domain's grids into it (not into a file a Volume object reads): rendered as
+    its material's uniform volume it would fill the whole domain, so it is left out, named."""
+    material, _ = volume_material(bpy, "Smoke", "ShaderNodeVolumePrincipled")
+    _, cube = scene_with_cube(bpy, material, "Domain")
+    modifier = cube.modifiers.new("Fluid", "FLUID")
+    modifier.fluid_type = "DOMAIN"
+    modifier.domain_settings.domain_type = "GAS"
+    core_scene, warnings = export(bpy)
+    assert warned(warnings, "Object 'Domain'", "smoke simulation's domain", "leaves its volume out")
+    assert len(core_scene.media.boundary_triangles) == 0 and len(core_scene.triangles) == 0

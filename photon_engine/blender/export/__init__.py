@@ -18,6 +18,7 @@ from .bakes import bake_inputs
 from .matrices import matrix_of
 from .media import Media
 from .meshes import SURFACE_TYPES, Surfaces
+from .volume_objects import VolumeObjects
 from .unsupported import Unsupported, instance_name
 
 __all__ = ["scene_from_depsgraph", "render_size", "animation_views", "convert_camera", "convert_light",
@@ -43,7 +44,7 @@ def scene_from_depsgraph(depsgraph, bake=True, views=()):
     media = Media(builder, warnings)
     media.world(scene.world)
     surfaces = Surfaces(builder, images, warnings, media)
-    lights = _read_instances(depsgraph, surfaces, unsupported, warnings)
+    lights = _read_instances(depsgraph, surfaces, VolumeObjects(builder, warnings), unsupported, warnings)
     camera = convert_camera(scene, depsgraph, warnings)
     background, environment, sun = world.convert(scene, builder, images, warnings)
     lights += [sun] if sun is not None else []
@@ -53,8 +54,9 @@ def scene_from_depsgraph(depsgraph, bake=True, views=()):
     return built, list(dict.fromkeys(warnings + unsupported.warnings()))
 
 
-def _read_instances(depsgraph, surfaces, unsupported, warnings):
-    """Add every surface the depsgraph renders to the builder (surfaces); the light records."""
+def _read_instances(depsgraph, surfaces, volumes, unsupported, warnings):
+    """Add every surface and Volume object the depsgraph renders to the builder (surfaces, volumes); the
+    light records."""
     lights = []
     pending, meshed = {}, set()
     for inst in depsgraph.object_instances:
@@ -71,6 +73,8 @@ def _read_instances(depsgraph, surfaces, unsupported, warnings):
             record = convert_light(obj, matrix_of(inst.matrix_world), warnings)
             if record is not None:
                 lights.append(record)
+        elif obj.type == "VOLUME":
+            volumes.add(obj, matrix_of(inst.matrix_world), instance_name(inst))
         elif obj.type in SURFACE_TYPES:
             if obj.type != "MESH" and not inst.is_instance:
                 # A curve, text, surface or metaball is evaluated into a mesh that the depsgraph gives as an

@@ -45,11 +45,13 @@ class Surfaces:
             boundaries = self.boundaries[(obj.name, _mesh_key(obj))] = self._boundaries(obj, mesh, slots)
         # (a mirroring matrix turns the faces' winding: reversed, their fronts still face out, as in Cycles)
         mirrored = bool(boundaries) and np.linalg.det(matrix[:3, :3]) < 0.0
+        info = self._info(obj, mesh, slots, matrix, random_id, is_instance)
         for positions, triangles, medium in boundaries:
             with np.errstate(invalid="ignore", over="ignore"):
                 world_pos = positions @ matrix[:3, :3].T + matrix[:3, 3]
-            self.builder.add_medium_boundary(name, world_pos, triangles[:, ::-1] if mirrored else triangles, medium)
-        info = self._info(obj, mesh, slots, matrix, random_id, is_instance)
+            # (the object as its volume's density program sees it: its Object and Generated coordinates)
+            self.builder.add_medium_boundary(name, world_pos, triangles[:, ::-1] if mirrored else triangles, medium,
+                                             info=info)
         # (geometry nodes' instances of a geometry, not of an object, come as objects named as the instancer)
         if is_instance and instancer is not None:
             # one mesh for every instance of the object (and of its instancer, where a material reads the
@@ -155,6 +157,13 @@ class Surfaces:
         (of volume-only materials or of materials with a Surface too) do not close is named in a warning:
         it is rendered as Cycles renders it, each face entering the medium by its front and leaving by its
         back."""
+        if _gas_domain(obj):
+            if any(self.media.of_material(m)[0] != SURFACE for m in slots):
+                self.warnings.append(f"Object '{obj.name}': a smoke simulation's domain; Photon Map does not read "
+                                     "the grids Blender simulates into it, and leaves its volume out (a volume of "
+                                     "uniform density would fill the whole domain). Its cache's OpenVDB files "
+                                     "render as a Volume object (File > Import > OpenVDB)")
+            return []
         local_material = np.clip(mesh.material_index, 0, len(slots) - 1)
         out, open_around = [], []
         for slot, material in enumerate(slots):
@@ -534,3 +543,9 @@ def corner_attribute(mesh, name, loops, triangles, uv_layers, active_uv):
     if width < 4:
         out[..., 3] = 1.0
     return out
+
+
+def _gas_domain(obj):
+    """Whether the object is the domain of a smoke or fire simulation (a Fluid modifier's gas domain)."""
+    return any(m.type == "FLUID" and m.fluid_type == "DOMAIN" and getattr(m.domain_settings, "domain_type", "") == "GAS"
+               for m in obj.modifiers)

@@ -1,5 +1,5 @@
 """What a scene holds that Photon Map does not render, found while its depsgraph is exported: one warning per
-kind (Volume objects, hair, curves, point clouds, motion blur, ...) naming a few of the objects, materials
+kind (hair, curves, point clouds, motion blur, ...) naming a few of the objects, materials
 or settings and counting the rest; and which outputs of a material's, world's or light's active output node
 are linked (what media.py reads a volume from).
 """
@@ -10,7 +10,7 @@ from .. import compat
 FEW = 3
 
 # Object types Cycles renders and Photon Map does not: (what the warning calls them).
-_OBJECT_TYPES = {"VOLUME": "volume_object", "CURVES": "curves", "POINTCLOUD": "point_cloud"}
+_OBJECT_TYPES = {"CURVES": "curves", "POINTCLOUD": "point_cloud"}
 
 # The Cycles ray visibility switches of an object, as the Visibility panel names them; a light's camera
 # visibility is read (lights.convert_light), a volume's scattering has nothing to act on.
@@ -19,8 +19,6 @@ _RAYS = (("visible_camera", "camera"), ("visible_diffuse", "diffuse"), ("visible
 
 # One warning per kind, in this order: what is not rendered, then what Photon Map does instead.
 MESSAGES = {
-    "volume_object": "Photon Map renders no Volume objects: their OpenVDB voxel grids cannot be read through "
-                     "Blender's Python API; left out: {names}",
     "curves": "Photon Map renders no Curves objects (hair curves); left out: {names}",
     "point_cloud": "Photon Map renders no Point Cloud objects; left out: {names}",
     "hair": "Photon Map renders no particle hair; left out: the hair of {names}",

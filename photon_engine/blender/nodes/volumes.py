@@ -9,8 +9,11 @@ and f). The closures of one Volume output sum into one medium; the core holds on
 per medium, so several scattering closures share one g, their mean weighted by each one's scattering
 (averaged over the channels).
 
-A medium here is homogeneous: what a node graph gives an input (a texture's density, an Attribute node's
-colour) is taken as the socket's own value, and named in a warning. The formulas are those of Cycles'
+A Density that a node graph gives (a Noise texture's cloud) is compiled into a shader program that the
+renderer samples over the object the volume fills (core.media.baking): the medium's coefficients are
+those at density 1, scaled point by point. One Density per volume varies; what a node graph gives any
+other input (a colour, an anisotropy, a second closure's density), or a Density in the World's volume or
+inside a surface, is taken as the socket's own value, and named in a warning. The formulas are those of Cycles'
 kernel (svm/closure.h), as Blender 4.5 and later evaluate them (Blender 4.2's Principled Volume emits
 without the weight of the Mix Shader above it; here the weight applies in every Blender).
 """
@@ -38,32 +41,50 @@ class Closure(NamedTuple):
     absorption: np.ndarray
     emission: np.ndarray
     anisotropy: float = 0.0
+    varies: bool = False        # its density is the volume's varying one
 
 
 class Medium(NamedTuple):
-    """The sum of a Volume output's closures: coefficients per unit of length (3,) float64 each, and the
-    one anisotropy of the medium's Henyey-Greenstein phase function."""
+    """The sum of a Volume output's closures: coefficients per unit of length (3,) float64 each, the one
+    anisotropy of the medium's Henyey-Greenstein phase function, and the program (a TextureRef) of the
+    density that scales the coefficients point by point (None: homogeneous)."""
 
     scattering: np.ndarray
     absorption: np.ndarray
     emission: np.ndarray
     anisotropy: float
+    density: object = None
 
 
 class _Context(NamedTuple):
     owner: str          # "Material 'Fog'" or "World 'World'", as warnings name it
     warnings: list
+    name: str = ""      # the material's name, for its programs
+    programs: bool = False      # whether a density may vary (a volume that fills a mesh)
+    densities: list = []        # the density programs found: (TextureRef, the node's name)
 
     def warn(self, message):
         self.warnings.append(f"{self.owner}: {message}")
 
 
-def read_volume(socket, owner, warnings):
+def read_volume(socket, owner, warnings, name="", programs=False):
     """The Medium of the closures that feed a Volume input `socket` (a Material or World Output's); None
-    when no node feeds it. owner names the material or world in warnings."""
+    when no node feeds it. owner names the material or world in warnings; with `programs` (the volume of
+    a mesh, bounded by it), a Density from nodes is compiled into the program of a varying density (name:
+    the material's, for it)."""
     if source(socket)[0] is None:
         return None
-    return combined(_closures(socket, 1.0, _Context(owner, warnings)))
+    context = _Context(owner, warnings, name, programs, [])
+    closures = _closures(socket, 1.0, context)
+    medium = combined(closures)
+    if context.densities:
+        program, node_name = context.densities[0]
+        others = [c for c in closures if not c.varies and np.any(np.r_[c.scattering, c.absorption] > 0.0)]
+        if others:
+            context.warn(f"its density from nodes (of '{node_name}') scales the whole volume, and so also the "
+                         "closures whose density is constant")
+        medium = medium._replace(density=program)
+    return medium
 
 
 def combined(closures):
@@ -102,8 +123,8 @@ def _value(node, name, context, default=0.0):
     if source(socket)[0] is not None:
         shown = ", ".join(f"{v:g}" for v in value) if isinstance(value, np.ndarray) else f"{value:g}"
         context.warn(f"the {name} of its {node.bl_label} node ('{node.name}') comes from a node graph; Photon "
-                     f"Map takes it as constant, the socket's own value ({shown}): heterogeneous volumes are "
-                     "not modelled yet")
+                     f"Map takes it as constant, the socket's own value ({shown}): of a volume, only its "
+                     "Density varies from point to point")
     return value
 
 
@@ -124,11 +145,34 @@ def _anisotropy(node, context):
 
 
 def _density(node, weight, context):
-    return weight * max(_value(node, "Density", context, 1.0), 0.0)
+    """(the weight times a node's Density, whether that is the varying density: weight alone)."""
+    socket = node.inputs.get("Density")
+    if socket is not None and source(socket)[0] is not None:
+        if not context.programs:
+            context.warn(f"the Density of its {node.bl_label} node ('{node.name}') comes from a node graph; a "
+                         "density varies in Photon Map only inside a mesh whose volume it is (not in the "
+                         "World's volume nor inside a surface), and is taken as the socket's own value "
+                         f"({socket.default_value:g})")
+        elif context.densities:
+            context.warn(f"the Density of its {node.bl_label} node ('{node.name}') comes from a node graph, as "
+                         f"that of '{context.densities[0][1]}' does; one density per volume varies in Photon "
+                         f"Map, and this one is taken as the socket's own value ({socket.default_value:g})")
+        else:
+            from .textures import program_of
+            said = []
+            program = program_of(socket, context.name, said)
+            context.warnings.extend(said)
+            if program is not None:
+                context.densities.append((program, node.name))
+                return weight, True
+            context.warn(f"the Density of its {node.bl_label} node ('{node.name}') comes from nodes Photon Map "
+                         f"cannot compute; taken as the socket's own value ({socket.default_value:g})")
+        return weight * max(float(socket.default_value), 0.0), False
+    return weight * max(_value(node, "Density", context, 1.0), 0.0), False
 
 
 def principled_volume(node, weight, context):
-    d = _density(node, weight, context)
+    d, varies = _density(node, weight, context)
     color = _value(node, "Color", context)
     absorption_color = np.sqrt(np.maximum(_value(node, "Absorption Color", context), 0.0))
     scattering = color * d
@@ -143,17 +187,19 @@ def principled_volume(node, weight, context):
         power = _BLACKBODY_SIGMA * ((1.0 - intensity) + intensity * kelvin ** 4)
         if power > 0.0:
             emission += _value(node, "Blackbody Tint", context) * power * blackbody_color(kelvin) * weight
-    return [Closure(scattering, absorption, emission, _value(node, "Anisotropy", context))]
+    return [Closure(scattering, absorption, emission, _value(node, "Anisotropy", context), varies)]
 
 
 def volume_scatter(node, weight, context):
-    scattering = _value(node, "Color", context) * _density(node, weight, context)
-    return [Closure(scattering, np.zeros(3), np.zeros(3), _anisotropy(node, context))]
+    d, varies = _density(node, weight, context)
+    scattering = _value(node, "Color", context) * d
+    return [Closure(scattering, np.zeros(3), np.zeros(3), _anisotropy(node, context), varies)]
 
 
 def volume_absorption(node, weight, context):
-    absorption = (1.0 - _value(node, "Color", context)) * _density(node, weight, context)
-    return [Closure(np.zeros(3), absorption, np.zeros(3))]
+    d, varies = _density(node, weight, context)
+    absorption = (1.0 - _value(node, "Color", context)) * d
+    return [Closure(np.zeros(3), absorption, np.zeros(3), 0.0, varies)]
 
 
 def volume_coefficients(node, weight, context):
