@@ -239,3 +239,32 @@ def test_a_lamp_seen_through_an_absorbing_medium_is_dimmed_by_the_way_to_it():
     radiance = power / (np.pi * 16.0)          # a Lambertian emitter of 4 x 4 units: P / (pi A)
     seen = out.passes["Emission"][..., :3].reshape(-1, 3)
     np.testing.assert_allclose(seen, np.broadcast_to(radiance * np.exp(-3.0 * sigma_a), seen.shape), rtol=5e-3)
+
+
+def _indirect_beside_a_filled_glass_cube(sigma_a):
+    """The Indirect pass of a floor patch beside a glass cube filled with a medium of absorption sigma_a, a
+    lamp-lit wall behind the cube: the patch sees the wall only through the cube's glass and medium."""
+    b = SceneBuilder()
+    white = b.material("White", diffuse=(0.8, 0.8, 0.8))
+    glass = b.material("Glass", diffuse=(0.0,) * 3, transmission=(1.0,) * 3, ior=1.33, roughness=0.0)
+    b.fill(glass, b.medium("Ink", (0.0,) * 3, (sigma_a,) * 3))
+    v, f = quad(3.0)
+    b.add_mesh("Floor", v, f, material=white)
+    wall = np.array([(2.0, -3.0, 0.0), (2.0, 3.0, 0.0), (2.0, 3.0, 3.0), (2.0, -3.0, 3.0)])
+    b.add_mesh("Wall", wall, np.array([(0, 2, 1), (0, 3, 2)]), material=white)
+    v, f = box_mesh((1.2, 4.0, 2.5), (0.9, 0.0, 0.0))
+    b.add_mesh("Cube", v, f, material=glass)
+    camera = Camera(look_at((0.0, 0.0, 4.0), (0.0, 0.0, 0.0), up=(1.0, 0.0, 0.0)), orthographic(0.6, 8, 8), 8, 8,
+                    orthographic=True)
+    scene = b.build(camera=camera, lights=[PointLight("Lamp", (1.7, 0.0, 2.8), np.full(3, 300.0))], rebase=False)
+    out = render(scene, Settings(samples=8, global_photons=100_000, caustic_photons=0, seed=3))
+    return out.passes["Indirect"][..., :3].mean()
+
+
+def test_gather_rays_through_a_glass_are_dimmed_by_the_medium_it_holds():
+    """A floor's indirect light from a wall seen through a glass cube: with ink in the cube the wall is
+    hidden (the gather rays' segments inside the glass are dimmed), with clear water it is not."""
+    clear = _indirect_beside_a_filled_glass_cube(1e-4)
+    ink = _indirect_beside_a_filled_glass_cube(50.0)
+    assert clear > 0.0
+    assert ink < 0.5 * clear

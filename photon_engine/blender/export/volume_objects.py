@@ -30,20 +30,20 @@ _DEFAULT = (np.full(3, 0.5), np.full(3, 0.5), np.zeros(3), 0.0)
 
 
 def openvdb_module():
-    """Blender's bundled openvdb module, or None where this Blender has none."""
-    try:
-        import openvdb
-        return openvdb
-    except ImportError:
-        pass
+    """Blender's bundled openvdb module (named pyopenvdb before Blender 4.4), or None where this Blender has
+    none (Blender 4.2 as the bpy module)."""
+    for name in ("openvdb", "pyopenvdb"):
+        try:
+            return __import__(name)
+        except ImportError:
+            pass
     import bpy
     bundled = os.path.join(bpy.utils.resource_path("LOCAL"), "python", "lib",
                            "python%d.%d" % sys.version_info[:2], "site-packages")
     if os.path.isdir(bundled) and bundled not in sys.path:
         sys.path.append(bundled)
     try:
-        import openvdb
-        return openvdb
+        return __import__("openvdb")
     except ImportError:
         return None
 

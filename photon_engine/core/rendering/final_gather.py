@@ -63,12 +63,15 @@ def final_gather(ctx, surface, rays_per_point, rng, u=None, masks=None):
     next_o, next_d, next_beta, next_path = np.empty_like(o), np.empty_like(d), np.empty_like(beta), np.empty_like(path)
     found = np.zeros((3, n), f32)
     specular = ctx.specular
+    in_media = masks is not None and ctx.media is not None
+    # the media each ray is in, by its path (a ray's index at the start: a path goes on as one ray)
+    ray_masks = np.repeat(masks, r) if in_media else None
     for depth in range(GATHER_SPECULAR_DEPTH + 1):
         if n == 0:
             break
         hits = geometry.intersect_rows(o[:n], d[:n], np.full(n, FAR, f32))
-        if depth == 0 and masks is not None and ctx.media is not None:
-            _through_media(ctx, o[:n], d[:n], hits, np.repeat(masks, r), beta[:n], found, r, rng)
+        if in_media:
+            _through_media(ctx, o[:n], d[:n], hits, ray_masks[path[:n]], beta[:n], found, r, rng, depth == 0)
         # roulette's numbers, where a ray may go on through a specular surface
         u = sampling.uniform(rng, 4, n) if specular and depth < GATHER_SPECULAR_DEPTH else NO_NUMBERS
         q_points, q_ng, q_ns, q_weight = (np.empty((3, n), f32) for _ in range(4))
@@ -88,22 +91,32 @@ def final_gather(ctx, surface, rays_per_point, rng, u=None, masks=None):
                 e[:, close] = _close_irradiance(ctx, near, rng)
             with timing.timed("shading"):
                 shading.add_columns(found, q_path[:count], e, np.ascontiguousarray(q_weight[:, :count]))
+        if in_media and n:
+            # a ray passed on through a surface that holds a medium (a liquid's glass) is in it after
+            source = np.empty(len(ray_masks), np.int64)
+            source[path[:len(hits.prim)]] = np.arange(len(hits.prim))
+            went = source[next_path[:n]]
+            ray_masks[next_path[:n]] = ctx.media.scene.through_surfaces(
+                ray_masks[next_path[:n]], hits.prim[went], np.ascontiguousarray(d[went].T, np.float64),
+                np.ascontiguousarray(next_d[:n].T, np.float64))
         o, next_o, d, next_d = next_o, o, next_d, d
         beta, next_beta, path, next_path = next_beta, beta, next_path, path
     return found.reshape(3, k, r).mean(axis=2)
 
 
-def _through_media(ctx, o, d, hits, masks, beta, found, per_point, rng):
-    """Gather rays o, d (rows (n, 3), the first of each point's, per_point a point) through the media from
-    masks (n,): their throughput beta (n, 3) times the transmittance to their hits, and the light the
-    volume map's photons scatter along them added to found (3, n). That light is gathered along one of
-    each point's rays, drawn at random, counted for all of them: the beam estimate costs more than the
-    rest of a gather ray, and its light is part of a mean over the point's rays."""
+def _through_media(ctx, o, d, hits, masks, beta, found, per_point, rng, first):
+    """Gather rays o, d (rows (n, 3)) through the media from masks (n,): their throughput beta (n, 3) times
+    the transmittance to their hits; on their first segment (first: the rays of each point in turn,
+    per_point a point), the light the volume map's photons scatter along them added to found (3, n).
+    That light is gathered along one of each point's rays, drawn at random, counted for all of them: the
+    beam estimate costs more than the rest of a gather ray, and its light is part of a mean over the
+    point's rays. (Beyond a specular surface the rays are dimmed by the media and gather none of their
+    light.)"""
     media = ctx.media
     tmax = np.where(hits.prim >= 0, hits.t, FAR).astype(np.float64)
     crossings, tr, _ = media.segments(o.T, d.T, tmax, masks)
     beta *= tr.T
-    if media.beams is None:
+    if media.beams is None or not first:
         return
     points = len(tmax) // per_point
     pick = np.minimum((sampling.uniform(rng, 1, points)[0] * per_point).astype(np.int64), per_point - 1)
