@@ -459,12 +459,15 @@ def _at_mean_depth(media, crossings, i, mask, depth, tmax):
 
 
 @compiled(inline="always")
-def scatter_distance(media, crossings, i, mask, tmax, ox, oy, oz, dx, dy, dz, anchored, qx, qy, qz, u, lo, hi):
+def scatter_distance(media, crossings, i, mask, tmax, ox, oy, oz, dx, dy, dz, anchored, qx, qy, qz, spread, u, lo,
+                     hi):
     """A distance along segment i (from o along unit d, in the media of `mask` at its start, to tmax),
     within [lo, hi] (where the light can arrive), at which to sample light scattered towards the start:
-    equiangular about the point q where `anchored` (a lamp; Kulla and Fajardo 2012), else in proportion to
-    the channels' mean extinction times its transmittance. Returns (t, 1 / pdf), or (-1, 0) where the
-    segment scatters nowhere."""
+    equiangular about the point q where `anchored` (a lamp; Kulla and Fajardo 2012), as if the ray passed q
+    at least `spread` away (a round lamp's radius: its light does not grow as 1 / d^2 nearer than that, and
+    a ray through it would draw weights of radius^2 / d near its edge), else in proportion to the channels'
+    mean extinction times its transmittance. Returns (t, 1 / pdf), or (-1, 0) where the segment scatters
+    nowhere."""
     a, b = _scattering_span(media, crossings, i, mask, tmax)
     a, b = max(a, lo), min(b, hi)
     if not a < b:
@@ -474,7 +477,7 @@ def scatter_distance(media, crossings, i, mask, tmax, ox, oy, oz, dx, dy, dz, an
         along = vx * dx + vy * dy + vz * dz
         px, py, pz = vx - along * dx, vy - along * dy, vz - along * dz
         h = math.sqrt(px * px + py * py + pz * pz)
-        h = max(h, 1e-7 * (1.0 + abs(along)))
+        h = max(h, spread, 1e-7 * (1.0 + abs(along)))
         theta_a = math.atan((a - along) / h)
         theta_b = math.atan((b - along) / h) if math.isfinite(b) else 0.5 * math.pi
         if not theta_b > theta_a:

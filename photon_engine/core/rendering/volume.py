@@ -121,11 +121,12 @@ def scatter_samples(lights, g, media, crossings, masks, o, d, tmax, u, out):
             dx, dy, dz = np.float64(d[0, i]), np.float64(d[1, i]), np.float64(d[2, i])
             numbers = (u[0, light, i], u[1, light, i], u[2, light, i])
             anchored = kind != SUN and kind != WORLD
-            qx = qy = qz = 0.0
+            qx = qy = qz = spread = 0.0
             if anchored:
                 # the light's point these numbers pick (seen from the ray's start; a round light's centre)
                 if kind == POINT or kind == SPOT:
                     qx, qy, qz = row[direct.R_POSITION], row[direct.R_POSITION + 1], row[direct.R_POSITION + 2]
+                    spread = row[direct.R_RADIUS]
                 else:
                     w, dist, _ = sample_light(kind, row, lights, g, (ox, oy, oz), (0.0, 0.0, 1.0), numbers)
                     qx, qy, qz = ox + w[0] * dist, oy + w[1] * dist, oz + w[2] * dist
@@ -133,7 +134,7 @@ def scatter_samples(lights, g, media, crossings, masks, o, d, tmax, u, out):
             if kind == SPOT:
                 lo, hi = _in_cone(row, ox, oy, oz, dx, dy, dz)
             t, inv_pdf = scatter_distance(media, crossings, i, masks[i], tmax[i], ox, oy, oz, dx, dy, dz,
-                                          anchored, qx, qy, qz, u[3, light, i], lo, hi)
+                                          anchored, qx, qy, qz, spread, u[3, light, i], lo, hi)
             if not inv_pdf > 0.0:
                 continue
             tr, mask = transmittance_to(media, crossings, i, masks[i], t)
