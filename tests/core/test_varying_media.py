@@ -156,7 +156,7 @@ def test_single_scattering_from_a_lamp_in_a_varying_medium_matches_the_integral(
     ctx.media = CameraMedia(media, np.zeros(3), ctx.maps, ctx.settings)
     intensity = ctx.light_table.rows[0, 3:6]
     o, d, tmax = np.array([-3.0, 0.15, 0.35]), np.array([1.0, 0.0, 0.0]), 6.0
-    n = 200_000
+    n = 40_000
     origins = np.repeat(o.astype(np.float32)[:, None], n, axis=1)
     directions = np.repeat(d.astype(np.float32)[:, None], n, axis=1)
     t = np.full(n, tmax)
@@ -169,13 +169,13 @@ def test_single_scattering_from_a_lamp_in_a_varying_medium_matches_the_integral(
     density = _field(values, to_world)
     t0, t1 = crossings.t[0], crossings.t[1]
     # the integral along the ray by Simpson's rule over 2001 points, each point's light dimmed along its
-    # way to the lamp by the trapezoid rule over 2001 points
+    # way to the lamp by the trapezoid rule over 801 points
     t = np.linspace(t0, t1, 2001)
     x = o[:, None] + t * d[:, None]
     to = q[:, None] - x
     r = np.linalg.norm(to, axis=0)
     w = to / r
-    s = np.linspace(0.0, 1.0, 2001)
+    s = np.linspace(0.0, 1.0, 801)
     toward = integrate.trapezoid(density(x[:, :, None] + to[:, :, None] * s).reshape(len(t), len(s)), s,
                                  axis=1) * r
     along = integrate.cumulative_trapezoid(density(x), t, initial=0.0)

@@ -193,6 +193,8 @@ def reach(media, k, ox, oy, oz, dx, dy, dz, a, b, h, s, want):
     """The t in [a, b] at which h (t - a) + s * (the integral of lattice k's density from a to t) reaches
     `want` (h: a constant extinction along the stretch, s: the varying medium's coefficient, both >= 0);
     inf where it does not within [a, b]."""
+    if not want > 0.0:
+        return a
     g0, gd, n = _line(media, k, ox, oy, oz, dx, dy, dz)
     ga, gb = _box_span(g0, gd, n, a, b)
     if not gb > ga:
