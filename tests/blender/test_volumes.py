@@ -424,6 +424,10 @@ def test_a_volume_object_is_its_grid_in_a_box_where_the_object_is(bpy, empty_ble
     np.testing.assert_allclose(media.scattering[0], 0.5)
     np.testing.assert_allclose(media.absorption[0], 0.5)
     assert len(media.boundary_triangles) == 12
+    # a modifier (here Volume Displace) would change the grid: named, the file's grid rendered as it is
+    obj.modifiers.new("Displace", "VOLUME_DISPLACE")
+    _, warnings = export(bpy)
+    assert warned(warnings, "Volume object 'Smoke'", "'Displace'", "not applied")
 
 
 def test_a_volume_object_without_a_density_grid_or_its_file_is_named(bpy, empty_blend, tmp_path):

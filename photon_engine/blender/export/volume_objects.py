@@ -73,6 +73,10 @@ class VolumeObjects:
         found = self._grid(path, attribute, name)
         if found is None:
             return
+        modifiers = [m.name for m in obj.original.modifiers if m.show_render]
+        if modifiers:
+            self.warnings.append(f"Volume object '{name}': its modifiers (" + ", ".join(f"'{m}'" for m in modifiers)
+                                 + ") are not applied; Photon Map renders the grid of its file as it is")
         values, to_grid = found
         # the lattice's unit cube -> its index box (a ring of zeros round the active voxels) -> the world
         lo, shape = values.origin, np.array(values.data.shape, np.float64)
