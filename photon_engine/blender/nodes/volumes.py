@@ -61,7 +61,7 @@ class _Context(NamedTuple):
     warnings: list
     name: str = ""      # the material's name, for its programs
     programs: bool = False      # whether a density may vary (a volume that fills a mesh)
-    densities: list = []        # the density programs found: (TextureRef, the node's name)
+    densities: list = None      # the density programs found: (TextureRef, the node's name)
 
     def warn(self, message):
         self.warnings.append(f"{self.owner}: {message}")

@@ -101,7 +101,7 @@ def density_at(media, m, x, y, z):
 
 
 @compiled(inline="always")
-def _box_span(g0, gd, n, a, b):
+def box_span(g0, gd, n, a, b):
     """The part of [a, b] where g0 + t gd (3-tuples) is within the lattice box [0, n - 1] per axis."""
     for axis in range(3):
         p, v, hi = g0[axis], gd[axis], n[axis] - 1.0
@@ -131,7 +131,7 @@ def _cell_end(g0, gd, t):
 
 
 @compiled(inline="always")
-def _line(media, k, ox, oy, oz, dx, dy, dz):
+def line(media, k, ox, oy, oz, dx, dy, dz):
     g0 = _lattice_point(media, k, ox, oy, oz)
     gd = _lattice_direction(media, k, dx, dy, dz)
     n = (np.float64(media.grid_dims[k, 0]), np.float64(media.grid_dims[k, 1]), np.float64(media.grid_dims[k, 2]))
@@ -146,8 +146,8 @@ def _at(media, k, g0, gd, t):
 @compiled(inline="always")
 def integral(media, k, ox, oy, oz, dx, dy, dz, a, b):
     """The integral of lattice k's density along o + t d over t in [a, b]: exact, cell by cell."""
-    g0, gd, n = _line(media, k, ox, oy, oz, dx, dy, dz)
-    a, b = _box_span(g0, gd, n, a, b)
+    g0, gd, n = line(media, k, ox, oy, oz, dx, dy, dz)
+    a, b = box_span(g0, gd, n, a, b)
     if not b > a:
         return 0.0
     total = 0.0
@@ -195,8 +195,8 @@ def reach(media, k, ox, oy, oz, dx, dy, dz, a, b, h, s, want):
     inf where it does not within [a, b]."""
     if not want > 0.0:
         return a
-    g0, gd, n = _line(media, k, ox, oy, oz, dx, dy, dz)
-    ga, gb = _box_span(g0, gd, n, a, b)
+    g0, gd, n = line(media, k, ox, oy, oz, dx, dy, dz)
+    ga, gb = box_span(g0, gd, n, a, b)
     if not gb > ga:
         ga = gb = b                       # the line misses the box: the constant alone
     # before the box

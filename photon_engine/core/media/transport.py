@@ -177,8 +177,8 @@ def _stretch_reach(media, crossings, i, mask, a, b, channel, want):
         bits = varying
         while bits != 0:
             if bits & 1:
-                g0, gd, n = grids._line(media, media.grid[m], ox, oy, oz, dx, dy, dz)
-                _, end = grids._box_span(g0, gd, n, a, b)
+                g0, gd, n = grids.line(media, media.grid[m], ox, oy, oz, dx, dy, dz)
+                _, end = grids.box_span(g0, gd, n, a, b)
                 hi = max(hi, end)
             bits >>= 1
             m += 1
